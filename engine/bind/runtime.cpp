@@ -1,0 +1,220 @@
+#include "bind/runtime.h"
+
+#include <cstring>
+
+namespace iwm::bind {
+
+namespace detail {
+int DefaultToString(lua_State* L) {
+  lua_getmetatable(L, 1);
+  lua_getfield(L, -1, "__name");
+  const char* name = lua_tostring(L, -1);
+  auto* box = static_cast<Box<void>*>(lua_touserdata(L, 1));
+  if (box && !box->ptr)
+    lua_pushfstring(L, "%s (closed)", name ? name : "object");
+  else
+    lua_pushfstring(L, "%s: %p", name ? name : "object", lua_touserdata(L, 1));
+  return 1;
+}
+}  // namespace detail
+
+const char* TypeName(lua_State* L, int idx) {
+  if (luaL_getmetafield(L, idx, "__name") == LUA_TSTRING) {
+    const char* n = lua_tostring(L, -1);
+    lua_pop(L, 1);
+    return n;  // interned in the metatable, stays valid
+  }
+  return luaL_typename(L, idx);
+}
+
+bool IsType(lua_State* L, int idx, const char* tname) {
+  return luaL_testudata(L, idx, tname) != nullptr;
+}
+
+void CheckArgCount(lua_State* L, int min, int max, const char* fname) {
+  const int n = lua_gettop(L);
+  if (n < min || n > max) {
+    if (min == max) Fail(fname, ": wrong number of arguments (got ", n, ", expected ", min, ")");
+    Fail(fname, ": wrong number of arguments (got ", n, ", expected ", min, " to ", max, ")");
+  }
+}
+
+double CheckNumber(lua_State* L, int idx, const char* fname, const char* what) {
+  if (lua_type(L, idx) != LUA_TNUMBER)
+    Fail(fname, ": ", what, " must be a number (got ", TypeName(L, idx), ")");
+  const double v = lua_tonumber(L, idx);
+  if (!std::isfinite(v)) Fail(fname, ": ", what, " must be finite (got ", v, ")");
+  return v;
+}
+
+int64_t CheckInteger(lua_State* L, int idx, const char* fname, const char* what) {
+  if (lua_type(L, idx) != LUA_TNUMBER)
+    Fail(fname, ": ", what, " must be an integer (got ", TypeName(L, idx), ")");
+  int isnum = 0;
+  const lua_Integer v = lua_tointegerx(L, idx, &isnum);
+  if (!isnum) Fail(fname, ": ", what, " must be an integer (got ", lua_tonumber(L, idx), ")");
+  return v;
+}
+
+std::string CheckString(lua_State* L, int idx, const char* fname, const char* what) {
+  if (lua_type(L, idx) != LUA_TSTRING)
+    Fail(fname, ": ", what, " must be a string (got ", TypeName(L, idx), ")");
+  size_t n = 0;
+  const char* s = lua_tolstring(L, idx, &n);
+  return std::string(s, n);
+}
+
+bool CheckBoolean(lua_State* L, int idx, const char* fname, const char* what) {
+  if (lua_type(L, idx) != LUA_TBOOLEAN)
+    Fail(fname, ": ", what, " must be a boolean (got ", TypeName(L, idx), ")");
+  return lua_toboolean(L, idx) != 0;
+}
+
+std::vector<double> CheckNumberArray(lua_State* L, int idx, const char* fname, const char* what,
+                                     bool allow_nonfinite) {
+  idx = lua_absindex(L, idx);
+  if (lua_type(L, idx) != LUA_TTABLE)
+    Fail(fname, ": ", what, " must be a table of numbers (got ", TypeName(L, idx), ")");
+  const lua_Integer n = luaL_len(L, idx);
+  std::vector<double> out(static_cast<size_t>(n));
+  for (lua_Integer i = 1; i <= n; ++i) {
+    if (lua_rawgeti(L, idx, i) != LUA_TNUMBER) {
+      const char* tn = TypeName(L, -1);
+      lua_pop(L, 1);
+      Fail(fname, ": ", what, "[", i, "] must be a number (got ", tn, ")");
+    }
+    const double v = lua_tonumber(L, -1);
+    lua_pop(L, 1);
+    if (!allow_nonfinite && !std::isfinite(v))
+      Fail(fname, ": ", what, "[", i, "] must be finite (got ", v, ")");
+    out[static_cast<size_t>(i - 1)] = v;
+  }
+  return out;
+}
+
+Options::Options(lua_State* L, int idx, const char* fname, bool optional)
+    : L_(L), idx_(lua_absindex(L, idx)), fname_(fname) {
+  const int t = lua_type(L, idx_);
+  present_ = t == LUA_TTABLE;
+  if (!present_ && !(optional && t == LUA_TNONE) && !(optional && t == LUA_TNIL))
+    Fail(fname, ": options must be a table (got ", TypeName(L, idx_), ")");
+}
+
+bool Options::Has(const char* key) {
+  if (!present_) return false;
+  lua_getfield(L_, idx_, key);
+  const bool has = !lua_isnil(L_, -1);
+  lua_pop(L_, 1);
+  return has;
+}
+
+int Options::PushField(const char* key, int want_type, const char* type_name, bool required) {
+  read_.insert(key);
+  if (!present_) {
+    if (required) Fail(fname_, ": missing required option '", key, "'");
+    lua_pushnil(L_);
+    return LUA_TNIL;
+  }
+  const int t = lua_getfield(L_, idx_, key);
+  if (t == LUA_TNIL) {
+    if (required) Fail(fname_, ": missing required option '", key, "'");
+    return t;
+  }
+  if (want_type != LUA_TNONE && t != want_type) {
+    const char* got = TypeName(L_, -1);
+    Fail(fname_, ": option '", key, "' must be a ", type_name, " (got ", got, ")");
+  }
+  return t;
+}
+
+std::optional<double> Options::Number(const char* key, bool required) {
+  std::optional<double> r;
+  if (PushField(key, LUA_TNUMBER, "number", required) != LUA_TNIL) {
+    r = lua_tonumber(L_, -1);
+    if (!std::isfinite(*r)) Fail(fname_, ": option '", key, "' must be finite (got ", *r, ")");
+  }
+  lua_pop(L_, 1);
+  return r;
+}
+
+std::optional<int64_t> Options::Integer(const char* key, bool required) {
+  std::optional<int64_t> r;
+  if (PushField(key, LUA_TNUMBER, "integer", required) != LUA_TNIL) {
+    int isnum = 0;
+    const lua_Integer v = lua_tointegerx(L_, -1, &isnum);
+    if (!isnum)
+      Fail(fname_, ": option '", key, "' must be an integer (got ", lua_tonumber(L_, -1), ")");
+    r = v;
+  }
+  lua_pop(L_, 1);
+  return r;
+}
+
+std::optional<std::string> Options::String(const char* key, bool required) {
+  std::optional<std::string> r;
+  if (PushField(key, LUA_TSTRING, "string", required) != LUA_TNIL) {
+    size_t n;
+    const char* s = lua_tolstring(L_, -1, &n);
+    r = std::string(s, n);
+  }
+  lua_pop(L_, 1);
+  return r;
+}
+
+std::optional<bool> Options::Boolean(const char* key, bool required) {
+  std::optional<bool> r;
+  if (PushField(key, LUA_TBOOLEAN, "boolean", required) != LUA_TNIL) r = lua_toboolean(L_, -1);
+  lua_pop(L_, 1);
+  return r;
+}
+
+std::optional<std::vector<double>> Options::NumberArray(const char* key, bool required) {
+  std::optional<std::vector<double>> r;
+  if (PushField(key, LUA_TTABLE, "table of numbers", required) != LUA_TNIL) {
+    const std::string what = std::string("option '") + key + "'";
+    r = CheckNumberArray(L_, -1, fname_, what.c_str());
+  }
+  lua_pop(L_, 1);
+  return r;
+}
+
+void Options::PushRaw(const char* key) { PushField(key, LUA_TNONE, "", false); }
+
+void Options::Finish() {
+  if (!present_) return;
+  lua_pushnil(L_);
+  while (lua_next(L_, idx_) != 0) {
+    lua_pop(L_, 1);
+    if (lua_type(L_, -1) != LUA_TSTRING) {
+      lua_pop(L_, 1);
+      Fail(fname_, ": options must have string keys only");
+    }
+    const std::string key = lua_tostring(L_, -1);
+    if (!read_.count(key)) {
+      lua_pop(L_, 1);
+      std::string known;
+      for (const auto& k : read_) known += (known.empty() ? "" : ", ") + k;
+      Fail(fname_, ": unknown option '", key, "' (expected one of: ", known, ")");
+    }
+  }
+}
+
+void PushNumberArray(lua_State* L, const double* data, size_t n) {
+  lua_createtable(L, static_cast<int>(n), 0);
+  for (size_t i = 0; i < n; ++i) {
+    lua_pushnumber(L, data[i]);
+    lua_rawseti(L, -2, static_cast<lua_Integer>(i + 1));
+  }
+}
+
+void PushNumberArray(lua_State* L, const float* data, size_t n) {
+  lua_createtable(L, static_cast<int>(n), 0);
+  for (size_t i = 0; i < n; ++i) {
+    lua_pushnumber(L, data[i]);
+    lua_rawseti(L, -2, static_cast<lua_Integer>(i + 1));
+  }
+}
+
+void SetFunctions(lua_State* L, const luaL_Reg* fns) { luaL_setfuncs(L, fns, 0); }
+
+}  // namespace iwm::bind
