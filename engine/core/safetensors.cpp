@@ -49,8 +49,12 @@ int64_t NumElements(const std::vector<int64_t>& shape) {
 
 std::string ShapeString(const std::vector<int64_t>& shape) {
   std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
-  return s + "]";
+  for (size_t i = 0; i < shape.size(); ++i) {
+    if (i) s.push_back(',');
+    s.append(std::to_string(shape[i]));
+  }
+  s.push_back(']');
+  return s;
 }
 
 namespace {
