@@ -7,8 +7,13 @@
 //   iwm.clock()                      seconds since start (monotonic)
 //   iwm.log.debug/info/warn/error(...) log a line to stderr (arguments tostring'ed, joined)
 //   iwm.log.set_level(name)          debug | info | warn | error | off
-//   iwm.progress{total=, label=}     a Progress: p:update(n [, status]), p:advance([k [, status]]),
-//                                    p:finish() -> line, p:line(), p:rate()
+//   iwm.progress{total=, label=}     a progress line with count, rate and ETA on a terminal;
+//                                    quiet otherwise, then one summary line at the end
+//   Progress:update(n [, status])    sets the count (and a status text)
+//   Progress:advance([k [, status]]) adds k (default 1)
+//   Progress:finish()                prints the final line and returns it
+//   Progress:line()                  the current line
+//   Progress:rate()                  items per second so far
 //   iwm.save_tensors(path, tensors [, metadata])
 //                                    tensors = {name = {dtype=, shape=, data=}}; data is a
 //                                    table of numbers or a string of raw little-endian bytes

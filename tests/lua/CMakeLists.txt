@@ -9,3 +9,7 @@ foreach(t ${lua_tests})
   endif()
   iwm_add_lua_test(${t} TIMEOUT ${timeout})
 endforeach()
+
+# docs/lua-api.md must match the binding export lists and the live iwm table.
+add_test(NAME lua_api_doc COMMAND iwm ${IWM_SOURCE_DIR}/scripts/lua_api.lua --check)
+set_tests_properties(lua_api_doc PROPERTIES TIMEOUT 60 LABELS lua)

@@ -1,0 +1,124 @@
+-- timeout: 60
+-- The core part of the iwm module: every function works and fails with a named error.
+local T = require("iwm.test")
+
+T.case("version and modules", function()
+  T.ok(type(iwm.version) == "string" and iwm.version:match("^%d+%.%d+%.%d+$"), iwm.version)
+  T.ok(type(iwm.root) == "string")
+  T.ok(type(iwm.modules) == "table")
+end)
+
+T.case("seed", function()
+  iwm.set_seed(123)
+  T.eq(iwm.seed(), 123)
+  local a = math.random()
+  iwm.set_seed(123)
+  T.eq(math.random(), a, "math.random follows iwm.set_seed")
+  T.fails(function() iwm.set_seed(-1) end, "iwm.set_seed: seed must be >= 0")
+  T.fails(function() iwm.set_seed("x") end, "iwm.set_seed: seed must be an integer")
+  T.fails(function() iwm.set_seed(1.5) end, "iwm.set_seed: seed must be an integer")
+  T.fails(function() iwm.set_seed() end, "iwm.set_seed: wrong number of arguments")
+end)
+
+T.case("threads", function()
+  local n = iwm.threads()
+  T.ok(n >= 1)
+  iwm.set_threads(2)
+  T.eq(iwm.threads(), 2)
+  iwm.set_threads(n)
+  T.fails(function() iwm.set_threads(0) end, "iwm.set_threads: thread count out of range")
+  T.fails(function() iwm.set_threads(100000) end, "out of range")
+  T.fails(function() iwm.set_threads({}) end, "must be an integer")
+end)
+
+T.case("clock and log", function()
+  local t0 = iwm.clock()
+  T.ok(type(t0) == "number" and t0 >= 0)
+  T.ok(iwm.clock() >= t0)
+  iwm.log.info("a log line from", "core_test", 42)
+  iwm.log.set_level("warn")
+  iwm.log.info("not shown")
+  iwm.log.set_level("info")
+  T.fails(function() iwm.log.set_level("loud") end, "unknown level")
+  T.fails(function() iwm.log.set_level() end, "wrong number of arguments")
+end)
+
+T.case("progress", function()
+  local p = iwm.progress{total = 10, label = "work"}
+  for i = 1, 10 do p:advance(1, "step " .. i) end
+  local line = p:finish()
+  T.ok(line:find("10/10"), line)
+  T.ok(line:find("work"), line)
+  T.ok(p:rate() > 0)
+  T.fails(function() iwm.progress{total = 10, lable = "typo"} end, "unknown option 'lable'")
+  T.fails(function() iwm.progress{label = "x"} end, "missing required option 'total'")
+  T.fails(function() iwm.progress{total = "10"} end, "option 'total' must be a integer")
+  T.fails(function() iwm.progress{total = -1} end, "must be >= 0")
+  T.fails(function() iwm.progress(5) end, "options must be a table")
+  T.fails(function() p.update({}, 1) end, "must be a iwm.Progress")
+  T.fails(function() p:update(-3) end, "count must be >= 0")
+  local q = iwm.progress{total = 1}
+  q:close()
+  T.fails(function() q:update(1) end, "was closed")
+end)
+
+T.case("save and load tensors", function()
+  local dir = T.tmpdir()
+  local path = dir .. "/t.safetensors"
+  iwm.save_tensors(path, {
+    w = {dtype = "F32", shape = {2, 2}, data = {1, 2, 3, 4.5}},
+    h = {dtype = "F16", shape = {2}, data = {0.5, -2}},
+    i = {dtype = "I64", shape = {3}, data = {1, -2, 3}},
+    u = {dtype = "U16", shape = {1}, data = {65535}},
+    b = {dtype = "U8", shape = {3}, data = "\1\2\3"},
+  }, {format = "pt"})
+  local t, meta = iwm.load_tensors(path)
+  T.eq(t.w.shape, {2, 2})
+  T.eq(t.w.data, {1, 2, 3, 4.5})
+  T.eq(t.w.dtype, "F32")
+  T.eq(t.h.data, {0.5, -2})
+  T.eq(t.i.data, {1, -2, 3})
+  T.eq(t.u.data, {65535})
+  T.eq(t.b.data, {1, 2, 3})
+  T.eq(meta.format, "pt")
+  -- bad input: each names the thing and what was expected
+  T.fails(function() iwm.save_tensors(path, {w = {shape = {3}, data = {1, 2}}}) end,
+          "tensor 'w': data has 2 values %(expected 3")
+  T.fails(function() iwm.save_tensors(path, {w = {dtype = "F33", shape = {1}, data = {1}}}) end,
+          "unknown dtype")
+  T.fails(function() iwm.save_tensors(path, {w = {shape = {1}, data = {1}, extra = 1}}) end,
+          "unknown option 'extra'")
+  T.fails(function() iwm.save_tensors(path, {w = {dtype = "I32", shape = {1}, data = {1.5}}}) end,
+          "not an integer")
+  T.fails(function() iwm.save_tensors(path, {w = {dtype = "U8", shape = {1}, data = {300}}}) end,
+          "out of range")
+  T.fails(function() iwm.save_tensors(path, {w = {dtype = "U8", shape = {2}, data = "x"}}) end,
+          "data string has 1 bytes")
+  T.fails(function() iwm.save_tensors(path, {w = {data = {1}}}) end, "missing required option 'shape'")
+  T.fails(function() iwm.save_tensors(path, {w = {shape = {-1}, data = {}}}) end, "non%-negative")
+  T.fails(function() iwm.save_tensors(path, 5) end, "tensors must be a table")
+  T.fails(function() iwm.save_tensors(nil, {}) end, "path must be a string")
+  T.fails(function() iwm.load_tensors(dir .. "/missing.safetensors") end, "cannot open")
+  local f = io.open(dir .. "/junk.safetensors", "wb"); f:write("garbage!garbage!"); f:close()
+  T.fails(function() iwm.load_tensors(dir .. "/junk.safetensors") end, "load_tensors")
+  T.fails(function() iwm.load_tensors() end, "wrong number of arguments")
+end)
+
+T.case("check_options", function()
+  local spec = {n = "integer", name = "string?", f = "function?"}
+  local o = iwm.check_options({n = 3}, spec, "my.fn")
+  T.eq(o.n, 3)
+  T.fails(function() iwm.check_options({n = 3, nme = "x"}, spec, "my.fn") end,
+          "my.fn: unknown option 'nme'")
+  T.fails(function() iwm.check_options({}, spec, "my.fn") end, "missing required option 'n'")
+  T.fails(function() iwm.check_options({n = 1.5}, spec, "my.fn") end, "option 'n' must be a integer")
+  T.fails(function() iwm.check_options(7, spec, "my.fn") end, "options must be a table")
+end)
+
+T.case("inspect", function()
+  T.eq(iwm.inspect({1, 2, a = {b = "c"}}), '{1, 2, a = {b = "c"}}')
+  local cyc = {}; cyc.self = cyc
+  T.ok(iwm.inspect(cyc):find("cycle"))
+end)
+
+T.run()
