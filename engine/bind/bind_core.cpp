@@ -18,13 +18,23 @@
 //                                    tensors = {name = {dtype=, shape=, data=}}; data is a
 //                                    table of numbers or a string of raw little-endian bytes
 //   iwm.load_tensors(path)           -> tensors, metadata (same form, data as a table)
+//   iwm.json.encode(value [, indent]) a JSON string (tables with 1..n keys become arrays,
+//                                    empty tables objects; NaN and infinity are errors)
+//   iwm.json.decode(text)            the Lua value of a JSON text (null becomes nil in
+//                                    objects and iwm.json.null in arrays)
+//   iwm.json.read(path)              decode a JSON file; errors name the file
+//   iwm.json.write(path, value [, indent]) write a JSON file atomically
+//   iwm.write_file(path, text)       write a file atomically (temp file, fsync, rename)
+//   iwm.read_file(path)              the bytes of a file; errors name the file
 #include <cstring>
 #include <limits>
 
 #include "bind/modules.h"
 #include "bind/runtime.h"
 #include "core/error.h"
+#include "core/atomic_file.h"
 #include "core/half.h"
+#include "core/json.h"
 #include "core/log.h"
 #include "core/progress.h"
 #include "core/rng.h"
@@ -207,7 +217,6 @@ IWM_LUA_FN(l_save_tensors) {
   const std::string path = CheckString(L, 1, fn, "path");
   IWM_CHECK(lua_istable(L, 2), fn, ": tensors must be a table {name = {dtype=, shape=, data=}} (got ",
             TypeName(L, 2), ")");
-  std::vector<std::string> storage_names;
   std::map<std::string, std::string> storage;
   TensorMap tensors;
   lua_pushnil(L);
@@ -305,6 +314,158 @@ IWM_LUA_FN(l_load_tensors) {
   return 2;
 }
 
+// ---- JSON ----
+Json ToJson(lua_State* L, int idx, int depth, const std::string& where) {
+  IWM_CHECK(depth < 64, "iwm.json.encode: nesting too deep at ", where);
+  idx = lua_absindex(L, idx);
+  switch (lua_type(L, idx)) {
+    case LUA_TNIL: return nullptr;
+    case LUA_TBOOLEAN: return lua_toboolean(L, idx) != 0;
+    case LUA_TNUMBER: {
+      if (lua_isinteger(L, idx)) return static_cast<int64_t>(lua_tointeger(L, idx));
+      const double v = lua_tonumber(L, idx);
+      IWM_CHECK(std::isfinite(v), "iwm.json.encode: ", where, " is ", v,
+                " (JSON has no NaN or infinity)");
+      return v;
+    }
+    case LUA_TSTRING: return std::string(lua_tostring(L, idx));
+    case LUA_TTABLE: {
+      luaL_checkstack(L, 4, "iwm.json.encode: nesting");
+      if (lua_rawequal(L, idx, lua_upvalueindex(1))) return nullptr;  // iwm.json.null
+      const lua_Integer n = static_cast<lua_Integer>(lua_rawlen(L, idx));
+      size_t count = 0;
+      lua_pushnil(L);
+      while (lua_next(L, idx) != 0) {
+        ++count;
+        lua_pop(L, 1);
+      }
+      if (n > 0 && static_cast<size_t>(n) == count) {
+        Json a = Json::array();
+        for (lua_Integer i = 1; i <= n; ++i) {
+          lua_rawgeti(L, idx, i);
+          a.push_back(ToJson(L, -1, depth + 1, where + "[" + std::to_string(i) + "]"));
+          lua_pop(L, 1);
+        }
+        return a;
+      }
+      Json o = Json::object();
+      lua_pushnil(L);
+      while (lua_next(L, idx) != 0) {
+        std::string key;
+        if (lua_type(L, -2) == LUA_TSTRING) {
+          key = lua_tostring(L, -2);
+        } else if (lua_isinteger(L, -2)) {
+          key = std::to_string(lua_tointeger(L, -2));
+        } else {
+          Fail("iwm.json.encode: ", where, " has a key of type ", TypeName(L, -2),
+               " (expected string or integer keys)");
+        }
+        o[key] = ToJson(L, -1, depth + 1, where + "." + key);
+        lua_pop(L, 1);
+      }
+      return o;
+    }
+    default:
+      Fail("iwm.json.encode: ", where, " is a ", TypeName(L, idx),
+           " (expected nil, boolean, number, string or table)");
+  }
+}
+
+void PushJson(lua_State* L, const Json& j) {
+  luaL_checkstack(L, 4, "json nesting");
+  switch (j.type()) {
+    case Json::value_t::null: lua_pushvalue(L, lua_upvalueindex(1)); return;
+    case Json::value_t::boolean: lua_pushboolean(L, j.get<bool>()); return;
+    case Json::value_t::number_integer: lua_pushinteger(L, j.get<int64_t>()); return;
+    case Json::value_t::number_unsigned:
+      lua_pushinteger(L, static_cast<lua_Integer>(j.get<uint64_t>()));
+      return;
+    case Json::value_t::number_float: lua_pushnumber(L, j.get<double>()); return;
+    case Json::value_t::string: lua_pushstring(L, j.get_ref<const std::string&>().c_str()); return;
+    case Json::value_t::array: {
+      lua_createtable(L, static_cast<int>(j.size()), 0);
+      lua_Integer i = 1;
+      for (const auto& e : j) {
+        PushJson(L, e);
+        lua_rawseti(L, -2, i++);
+      }
+      return;
+    }
+    case Json::value_t::object: {
+      lua_createtable(L, 0, static_cast<int>(j.size()));
+      for (auto it = j.begin(); it != j.end(); ++it) {
+        if (it->is_null()) continue;
+        PushJson(L, *it);
+        lua_setfield(L, -2, it.key().c_str());
+      }
+      return;
+    }
+    default: lua_pushnil(L); return;
+  }
+}
+
+int Indent(lua_State* L, int idx, const char* fn) {
+  if (lua_isnoneornil(L, idx)) return -1;
+  const int64_t k = CheckInteger(L, idx, fn, "indent");
+  IWM_CHECK(k >= 0 && k <= 16, fn, ": indent out of range (got ", k, ", expected 0..16)");
+  return static_cast<int>(k);
+}
+
+IWM_LUA_FN(l_json_encode) {
+  CheckArgCount(L, 1, 2, "iwm.json.encode");
+  const int indent = Indent(L, 2, "iwm.json.encode");
+  const std::string s = ToJson(L, 1, 0, "value").dump(indent);
+  lua_pushlstring(L, s.data(), s.size());
+  return 1;
+}
+
+Json ParseJson(const std::string& text, const std::string& what) {
+  try {
+    return Json::parse(text);
+  } catch (const std::exception& e) {
+    Fail("iwm.json: ", what, " is not valid JSON (", e.what(), ")");
+  }
+}
+
+IWM_LUA_FN(l_json_decode) {
+  CheckArgCount(L, 1, 1, "iwm.json.decode");
+  PushJson(L, ParseJson(CheckString(L, 1, "iwm.json.decode", "text"), "text"));
+  return 1;
+}
+
+IWM_LUA_FN(l_json_read) {
+  CheckArgCount(L, 1, 1, "iwm.json.read");
+  const std::string path = CheckString(L, 1, "iwm.json.read", "path");
+  PushJson(L, ParseJson(ReadFile(path), "'" + path + "'"));
+  return 1;
+}
+
+IWM_LUA_FN(l_json_write) {
+  CheckArgCount(L, 2, 3, "iwm.json.write");
+  const std::string path = CheckString(L, 1, "iwm.json.write", "path");
+  const int indent = Indent(L, 3, "iwm.json.write");
+  WriteFileAtomic(path, ToJson(L, 2, 0, "value").dump(indent < 0 ? 2 : indent) + "\n");
+  return 0;
+}
+
+IWM_LUA_FN(l_write_file) {
+  CheckArgCount(L, 2, 2, "iwm.write_file");
+  const std::string path = CheckString(L, 1, "iwm.write_file", "path");
+  WriteFileAtomic(path, CheckString(L, 2, "iwm.write_file", "text"));
+  return 0;
+}
+
+IWM_LUA_FN(l_read_file) {
+  CheckArgCount(L, 1, 1, "iwm.read_file");
+  const std::string s = ReadFile(CheckString(L, 1, "iwm.read_file", "path"));
+  lua_pushlstring(L, s.data(), s.size());
+  return 1;
+}
+
+const luaL_Reg kJsonFns[] = {{"encode", l_json_encode}, {"decode", l_json_decode},
+                             {"read", l_json_read},     {"write", l_json_write},
+                             {nullptr, nullptr}};
+
 const luaL_Reg kProgressMethods[] = {{"update", l_progress_update},
                                      {"advance", l_progress_advance},
                                      {"finish", l_progress_finish},
@@ -316,6 +477,7 @@ const luaL_Reg kCoreFns[] = {{"set_seed", l_set_seed},         {"seed", l_seed},
                              {"threads", l_threads},           {"set_threads", l_set_threads},
                              {"clock", l_clock},               {"progress", l_progress},
                              {"save_tensors", l_save_tensors}, {"load_tensors", l_load_tensors},
+                             {"write_file", l_write_file},     {"read_file", l_read_file},
                              {nullptr, nullptr}};
 const luaL_Reg kLogFns[] = {{"debug", l_log_debug}, {"info", l_log_info},
                             {"warn", l_log_warn},   {"error", l_log_error},
@@ -332,6 +494,13 @@ void OpenCore(lua_State* L, int iwm_table) {
   lua_newtable(L);
   SetFunctions(L, kLogFns);
   lua_setfield(L, -2, "log");
+  // iwm.json: its functions share the `null` sentinel as upvalue 1.
+  lua_newtable(L);
+  lua_newtable(L);
+  lua_pushvalue(L, -1);
+  lua_setfield(L, -3, "null");
+  luaL_setfuncs(L, kJsonFns, 1);
+  lua_setfield(L, -2, "json");
   lua_pop(L, 1);
 }
 

@@ -104,6 +104,30 @@ T.case("save and load tensors", function()
   T.fails(function() iwm.load_tensors() end, "wrong number of arguments")
 end)
 
+T.case("json and files", function()
+  local dir = T.tmpdir()
+  local v = {name = "run", steps = {1, 2, 3}, nested = {ok = true, x = 0.25}, empty = {}}
+  T.eq(iwm.json.decode(iwm.json.encode(v)), v)
+  T.ok(iwm.json.encode({1, 2}, 2):find("\n"), "indent")
+  iwm.json.write(dir .. "/r.json", v)
+  T.eq(iwm.json.read(dir .. "/r.json"), v)
+  T.eq(iwm.json.decode("[1,null,3]")[2], iwm.json.null)
+  T.eq(iwm.json.encode({iwm.json.null}), "[null]")
+  iwm.write_file(dir .. "/a.txt", "hello\0bytes")
+  T.eq(iwm.read_file(dir .. "/a.txt"), "hello\0bytes")
+  T.fails(function() iwm.json.encode({x = 0 / 0}) end, "value.x is %-?nan")
+  T.fails(function() iwm.json.encode({f = print}) end, "value.f is a function")
+  T.fails(function() iwm.json.encode({[{}] = 1}) end, "key of type table")
+  T.fails(function() iwm.json.decode("{bad") end, "not valid JSON")
+  T.fails(function() iwm.json.read(dir .. "/nope.json") end, "cannot open '.*nope.json'")
+  T.fails(function() iwm.json.encode(1, 99) end, "indent out of range")
+  T.fails(function() iwm.write_file(dir .. "/x", 5) end, "text must be a string")
+  T.fails(function() iwm.read_file(dir .. "/missing") end, "cannot open")
+  local deep = {}; local cur = deep
+  for _ = 1, 100 do cur.x = {}; cur = cur.x end
+  T.fails(function() iwm.json.encode(deep) end, "nesting too deep")
+end)
+
 T.case("check_options", function()
   local spec = {n = "integer", name = "string?", f = "function?"}
   local o = iwm.check_options({n = 3}, spec, "my.fn")
