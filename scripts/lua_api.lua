@@ -24,7 +24,7 @@ local function list(dir, pattern)
 end
 
 -- Entries of one file's leading comment block: {sig=, text=}.
-local function parse(path, prefix)
+local function parse(path, prefix, lua_module)
   local entries, title = {}, nil
   for line in read(path):gmatch("[^\n]*") do
     local body = line:match("^" .. prefix .. "(.*)$")
@@ -34,7 +34,10 @@ local function parse(path, prefix)
     if item then
       local head = item:match("^(iwm%.[%w_%.%/]+%b())") or item:match("^(iwm%.[%w_%.%/]+%b{})")
                    or item:match("^(iwm%.[%w_%.%/]+)") or item:match("^([%w_]+:[%w_]+%b())")
-      if head and (item:sub(1, 4) == "iwm." or item:match("^[%w_]+:")) then
+      if not head and lua_module then
+        head = item:match("^([%w_]+%.[%w_]+%b())") or item:match("^([%w_]+%.[%w_]+%b{})")
+      end
+      if head and (item:sub(1, 4) == "iwm." or item:match("^[%w_]+:") or lua_module) then
         local rest = item:sub(#head + 1):gsub("^%s+", "")
         entries[#entries + 1] = {sig = head, text = rest}
       elseif #entries > 0 then
@@ -52,7 +55,7 @@ local function sources()
     files[#files + 1] = {path = "engine/bind/" .. f, prefix = "//"}
   end
   for _, f in ipairs(list(root .. "/lua/iwm", "%.lua$")) do
-    files[#files + 1] = {path = "lua/iwm/" .. f, prefix = "%-%-"}
+    files[#files + 1] = {path = "lua/iwm/" .. f, prefix = "%-%-", lua_module = f ~= "prelude.lua"}
   end
   return files
 end
@@ -60,7 +63,7 @@ end
 local function generate()
   local out, names = {}, {}
   for _, src in ipairs(sources()) do
-    local title, entries = parse(root .. "/" .. src.path, src.prefix)
+    local title, entries = parse(root .. "/" .. src.path, src.prefix, src.lua_module)
     if #entries > 0 then
       out[#out + 1] = "### `" .. src.path .. "`\n"
       out[#out + 1] = (title or "") .. "\n"
@@ -68,7 +71,7 @@ local function generate()
       for _, e in ipairs(entries) do
         local text = e.text:gsub("|", "\\|")
         out[#out + 1] = string.format("| `%s` | %s |", e.sig:gsub("|", "\\|"), text)
-        local name = e.sig:match("^(iwm[%w_%.%/]*)")
+        local name = not src.lua_module and e.sig:match("^(iwm[%w_%.%/]*)")
         if name then
           local base, alts = name:match("^(.*%.)([%w_%/]+)$")
           for alt in (alts or ""):gmatch("[^/]+") do names[base .. alt] = true end

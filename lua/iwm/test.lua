@@ -1,9 +1,15 @@
 -- A small assertion library for Lua tests run by `iwm` under ctest.
 --   local T = require("iwm.test")
---   T.case("name", function() T.eq(1 + 1, 2) end)
---   T.run()        -- prints a summary line "N passed, M failed" and exits non-zero on failure
--- Assertions: T.ok(v, msg), T.eq(a, b, msg), T.near(a, b, tol, msg), T.fails(fn, pattern),
--- T.skip(reason) (inside a case: ends it as skipped, with the reason printed).
+--   T.case(name, fn)       registers a case: T.case("sum", function() T.eq(1 + 1, 2) end)
+--   T.run()                runs the cases, prints "N passed, M failed", exits non-zero on failure
+-- Assertions:
+--   T.ok(v, msg)           v is true
+--   T.eq(a, b, msg)        deep equality
+--   T.near(a, b, tol, msg) |a - b| <= tol
+--   T.fails(fn, pattern)   fn raises an error matching the Lua pattern; returns the message
+--   T.skip(reason)         ends the case as skipped (the reason is printed)
+--   T.tmpdir()             a fresh directory under IWM_TEST_TMP
+--   T.shared_dir()         ../shared when present (else nil: skip the case)
 local T = {}
 local cases = {}
 local SKIP = {}
