@@ -1,0 +1,38 @@
+// Checkpoints of parameter sets and Adam moments in safetensors (core/safetensors.h),
+// tensors named as in PyTorch with their PyTorch shapes, so torch and JAX tools read them.
+// Loading is strict: every expected tensor must be present with dtype F32 and the same
+// shape, and (when strict) no other tensor may sit under the prefix; the error lists every
+// difference: "nn.load: checkpoint 'f.safetensors' does not match: missing 'q.0.weight'
+// (expected F32 [5, 512, 518]); 'pi.2.bias' has shape [12] (expected [14]); unexpected
+// 'foo'". Nothing is modified unless everything matches.
+// Adam state: "<prefix><param name>.exp_avg", ".exp_avg_sq" and "<prefix>step" (I64 [1]).
+// Owner: nn. Threading: training thread.
+#pragma once
+
+#include <string>
+
+#include "core/safetensors.h"
+#include "nn/optim.h"
+#include "nn/parameter.h"
+
+namespace iwm::nn {
+
+// Adds views of the parameter values (no copy) named prefix + full name. The views point
+// into the parameters: write the map before the parameters change.
+void AddParameters(const ParameterSet& params, const std::string& prefix, TensorMap& out);
+// Copies matching tensors from file into params (all-or-nothing, see above). strict: also
+// fail on tensors under prefix that params do not name.
+void LoadParameters(const SafetensorsFile& file, const ParameterSet& params,
+                    const std::string& prefix = "", bool strict = true);
+
+// Adam moments and step count; `storage` receives the step tensor and must outlive out.
+void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
+                  std::vector<int64_t>& storage);
+void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& prefix = "");
+
+// Whole-file helpers: a parameter set (and optionally an optimiser under "optim.").
+void SaveCheckpoint(const std::string& path, const ParameterSet& params,
+                    const Adam* adam = nullptr, const Metadata& metadata = {});
+void LoadCheckpoint(const std::string& path, const ParameterSet& params, Adam* adam = nullptr);
+
+}  // namespace iwm::nn

@@ -1,0 +1,168 @@
+// Layers with the TD-MPC2 conventions (tdmpc2.md section 2): Linear (N(0, 0.02) weights,
+// zero bias; zero-init option), Conv2d (PyTorch default uniform init), LayerNorm,
+// NormedLinear (linear -> dropout -> layer norm -> activation), Mlp (TD-MPC2's mlp()),
+// and Ensemble (K identical Mlps evaluated as one batched op, outputs side by side).
+// Every layer's Forward records onto the tape of its input Var: with a grad-enabled tape
+// it is the training path, with SetGradEnabled(false) the allocation-free inference path.
+// Parameter names follow PyTorch's state_dict of the same module (see parameter.h).
+// Owner: nn. Threading: a layer is used by one thread at a time.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "nn/ops.h"
+#include "nn/parameter.h"
+#include "nn/tape.h"
+
+namespace iwm {
+class Rng;
+}
+
+namespace iwm::nn {
+
+// How a forward pass runs.
+struct Ctx {
+  bool train = false;       // dropout on (train) or off (eval)
+  Rng* rng = nullptr;       // dropout masks; required when train and a dropout p > 0
+  bool frozen = false;      // record no gradient path into this layer's parameters
+};
+
+enum class Act { kNone, kMish, kRelu, kTanh, kSimNorm };
+const char* ActName(Act a);
+Act ActFromName(const std::string& name);   // "none", "mish", "relu", "tanh", "simnorm"
+// Applies act (SimNorm with groups of 8).
+Var Activate(Var x, Act act);
+
+class Module {
+ public:
+  virtual ~Module() = default;
+  // Appends this module's parameters named prefix + local name.
+  virtual void CollectParameters(ParameterSet& out, const std::string& prefix) = 0;
+  ParameterSet Parameters(const std::string& prefix = "");
+  int64_t NumParameters();
+};
+
+enum class LinearInit { kNormal002, kZero, kTorchDefault };
+
+class Linear : public Module {
+ public:
+  Linear(int64_t in, int64_t out, Rng& rng, LinearInit init = LinearInit::kNormal002,
+         bool bias = true);
+  Var Forward(Var x, const Ctx& ctx = {});
+  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
+  int64_t in() const { return in_; }
+  int64_t out() const { return out_; }
+  Parameter weight;   // [out, in]
+  Parameter bias;     // [out] (empty if no bias)
+
+ private:
+  int64_t in_, out_;
+  bool has_bias_;
+};
+
+class Conv2d : public Module {
+ public:
+  Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng);
+  // x: image batch with in_channels channels.
+  Var Forward(Var x, const Ctx& ctx = {});
+  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
+  int OutSize(int in_size) const { return (in_size - kernel_) / stride_ + 1; }
+  int in_channels() const { return in_c_; }
+  int out_channels() const { return out_c_; }
+  int kernel() const { return kernel_; }
+  int stride() const { return stride_; }
+  Parameter weight;   // [out, in, k, k]
+  Parameter bias;     // [out]
+
+ private:
+  int in_c_, out_c_, kernel_, stride_;
+};
+
+class LayerNorm : public Module {
+ public:
+  // dim features per group, `groups` groups side by side (ensembles): gamma [groups, dim].
+  explicit LayerNorm(int64_t dim, int64_t groups = 1);
+  Var Forward(Var x, const Ctx& ctx = {});
+  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
+  Parameter weight;   // [dim] or [groups, dim], init 1
+  Parameter bias;     // init 0
+
+ private:
+  int64_t dim_, groups_;
+};
+
+// y = act(LayerNorm(Dropout_p(W x + b))). Names: weight, bias, ln.weight, ln.bias.
+class NormedLinear : public Module {
+ public:
+  NormedLinear(int64_t in, int64_t out, Act act, float dropout, Rng& rng);
+  Var Forward(Var x, const Ctx& ctx = {});
+  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
+  Linear linear;
+  LayerNorm ln;
+  Act act;
+  float dropout;
+};
+
+// TD-MPC2's mlp(in, hidden, out, act, dropout): hidden layers NormedLinear + Mish, dropout
+// only on the first; the last layer a plain Linear when out_act is kNone, else
+// NormedLinear(out_act) (Linear -> LN -> act, e.g. SimNorm). Names "0.weight",
+// "0.ln.weight", ..., "<n>.weight" as in the PyTorch nn.Sequential.
+struct MlpConfig {
+  int64_t in = 0;
+  std::vector<int64_t> hidden;
+  int64_t out = 0;
+  Act out_act = Act::kNone;
+  float dropout = 0.0f;
+  bool zero_init_output = false;   // zero the last layer's weight (reward and Q heads)
+};
+
+class Mlp : public Module {
+ public:
+  Mlp(const MlpConfig& config, Rng& rng);
+  Var Forward(Var x, const Ctx& ctx = {});
+  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
+  const MlpConfig& config() const { return config_; }
+  size_t num_layers() const { return config_.hidden.size() + 1; }
+
+ private:
+  MlpConfig config_;
+  std::vector<std::unique_ptr<NormedLinear>> hidden_;
+  std::unique_ptr<NormedLinear> last_normed_;   // when out_act != kNone
+  std::unique_ptr<Linear> last_linear_;         // when out_act == kNone
+};
+
+// K independent Mlps of one config, evaluated as one batched op. The input [B, in] is shared
+// by all members (one GEMM with the K first-layer weights stacked); the output is
+// [B, K*out], member k in columns [k*out, (k+1)*out) (Member() slices it). Dropout draws
+// one mask element per member element, so members get independent masks. Parameters are
+// stacked as in the official TD-MPC2 Ensemble: "0.weight" [K, out, in], "0.ln.weight"
+// [K, out], ... Member k is initialised exactly like an Mlp built from rng.Split(k).
+class Ensemble : public Module {
+ public:
+  Ensemble(int members, const MlpConfig& config, Rng& rng);
+  Var Forward(Var x, const Ctx& ctx = {});
+  // Member k's output, [B, out], from a Forward result.
+  Var Member(Var y, int k) const;
+  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
+  int members() const { return k_; }
+  const MlpConfig& config() const { return config_; }
+
+  struct Layer {
+    Parameter weight, bias, ln_weight, ln_bias;
+    int64_t in, out;
+    bool normed;
+    Act act;
+    float dropout;
+  };
+  std::vector<Layer>& layers() { return layers_; }
+
+ private:
+  int k_;
+  MlpConfig config_;
+  std::vector<Layer> layers_;
+};
+
+}  // namespace iwm::nn

@@ -1,0 +1,80 @@
+// Parameter and ParameterSet: the learnable tensors of a network and named views of them.
+// A Parameter owns its value and its gradient (same 2-D layout) and carries its PyTorch
+// shape for checkpoints: a linear weight is [out, in] stored as out x in; a conv weight
+// [out, in, kh, kw] is stored as out x (in*kh*kw); a bias [n] is 1 x n; an ensemble of K
+// linear layers holds weight [K, out, in] as (K*out) x in and bias [K, out] as 1 x (K*out).
+// Modules own their Parameters; a ParameterSet is a list of (full name, Parameter*) built
+// from modules with a prefix, in PyTorch's state_dict naming ("0.weight", "0.ln.bias").
+// Owner: nn. Threading: not thread-safe; the training thread owns parameters.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "nn/tensor.h"
+
+namespace iwm::nn {
+
+class Module;
+
+struct Parameter {
+  // rows*cols must equal the product of shape.
+  Parameter(std::string name, std::vector<int64_t> shape, int64_t rows, int64_t cols);
+  Parameter(const Parameter&) = default;
+  Parameter& operator=(const Parameter&) = default;
+
+  std::string name;             // local name inside its module ("weight", "ln.bias")
+  std::vector<int64_t> shape;   // PyTorch shape, for checkpoints
+  Tensor value;
+  Tensor grad;                  // accumulated by Tape::Backward, cleared by ZeroGrad
+  // While true, tape ops that read this parameter record no gradient path into it (see
+  // FreezeGuard). Gradients still flow through it into the op's other inputs.
+  bool frozen = false;
+
+  void ZeroGrad() { grad.SetZero(); }
+};
+
+class ParameterSet {
+ public:
+  ParameterSet() = default;
+
+  // Adds every parameter of module, named prefix + local name (prefix "q." -> "q.0.weight").
+  void Add(Module& module, const std::string& prefix = "");
+  void Add(Parameter& p, const std::string& full_name);
+  void Append(const ParameterSet& other, const std::string& prefix = "");
+
+  size_t size() const { return items_.size(); }
+  bool empty() const { return items_.empty(); }
+  Parameter& operator[](size_t i) const { return *items_[i].second; }
+  const std::string& name(size_t i) const { return items_[i].first; }
+  const std::vector<std::pair<std::string, Parameter*>>& items() const { return items_; }
+  // nullptr if absent.
+  Parameter* Find(const std::string& full_name) const;
+
+  int64_t NumElements() const;
+  void ZeroGrad() const;
+  void SetFrozen(bool frozen) const;
+
+ private:
+  std::vector<std::pair<std::string, Parameter*>> items_;
+};
+
+// Freezes a set of parameters for the lifetime of the guard (the policy loss backpropagates
+// through Q into the actions without giving Q's parameters gradients):
+//   { FreezeGuard freeze(q_params); auto q = q_net.Forward(tape.Input(z), ctx); ...;
+//     tape.Backward(loss); }
+// Freezing is read when an op is recorded, so record and backward inside the guard.
+class FreezeGuard {
+ public:
+  explicit FreezeGuard(const ParameterSet& set);
+  ~FreezeGuard();
+  FreezeGuard(const FreezeGuard&) = delete;
+  FreezeGuard& operator=(const FreezeGuard&) = delete;
+
+ private:
+  std::vector<std::pair<Parameter*, bool>> saved_;
+};
+
+}  // namespace iwm::nn

@@ -1,0 +1,129 @@
+// Tape: a reverse-mode autodiff record of small ops (ggml/micrograd style). Each op in
+// nn/ops.h computes its forward at once and pushes a node holding its output, what its
+// backward needs, and a backward function; Tape::Backward walks the nodes in reverse.
+//
+// Reuse without reallocation: Reset() rewinds the tape but keeps every node and its
+// buffers; the next recording reuses node i's tensors for the i-th op, so a training loop
+// that records the same graph each step allocates nothing after the first step (batch
+// sizes may vary below the largest seen). Values of a rewound tape stay readable until
+// an op overwrites them.
+//
+// Inference: SetGradEnabled(false) records no backward and builds no gradient buffers;
+// the same layer code then runs as plain, allocation-free inference (planning).
+//
+// Gradients: inputs do not require grad unless asked; a parameter requires grad unless it
+// is frozen (Param(p, true) or a FreezeGuard). A node requires grad if any input does;
+// StopGradient cuts the path. Backward adds into Parameter::grad (zero it yourself with
+// ParameterSet::ZeroGrad or Adam::ZeroGrad); gradients of non-parameter nodes are readable
+// with Grad() after Backward.
+// Owner: the thread that records. Threading: one thread records and runs Backward; ops
+// may split their inner products over the global ThreadPool (deterministic blocks).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "nn/parameter.h"
+#include "nn/tensor.h"
+
+namespace iwm {
+class Rng;
+}
+
+namespace iwm::nn {
+
+class Tape;
+
+// A handle to one node of a tape. Cheap to copy; valid until the tape is Reset.
+struct Var {
+  Tape* tape = nullptr;
+  int32_t id = -1;
+
+  bool valid() const { return tape != nullptr && id >= 0; }
+  const Tensor& value() const;     // the node's output
+  int64_t rows() const { return value().rows(); }
+  int64_t cols() const { return value().cols(); }
+  bool requires_grad() const;
+};
+
+// ---- internals shared by the op implementations (nn/ops*.cpp) ----
+struct Node;
+using BackwardFn = void (*)(Tape& tape, Node& node);
+
+struct Node {
+  const char* op = "";              // op name, for messages
+  int32_t id = -1;                  // position on the tape
+  BackwardFn backward = nullptr;    // nullptr for leaves
+  std::vector<int32_t> inputs;      // ids of input nodes (capacity reused)
+  Tensor value;                     // output (unused if ext_value is set)
+  const Tensor* ext_value = nullptr;  // output living elsewhere (a parameter's value)
+  Tensor grad;                      // d loss / d value
+  Parameter* param = nullptr;       // leaf parameter: gradient goes to param->grad
+  Tensor aux[3];                    // what the backward needs (masks, statistics, ...)
+  std::vector<Tensor> scratch;      // per-worker buffers (im2col, partial sums)
+  float f[4] = {0, 0, 0, 0};        // op attributes
+  int64_t i[4] = {0, 0, 0, 0};
+  bool requires_grad = false;
+  bool grad_ready = false;          // grad holds a value (else it is the first write)
+
+  const Tensor& out() const { return ext_value ? *ext_value : value; }
+};
+
+class Tape {
+ public:
+  Tape();
+  ~Tape();
+  Tape(const Tape&) = delete;
+  Tape& operator=(const Tape&) = delete;
+
+  // Starts a new recording; keeps all buffers for reuse.
+  void Reset();
+  // false: inference mode (no backward, no gradient buffers). Takes effect for ops recorded
+  // after the call. Default true.
+  void SetGradEnabled(bool enabled) { grad_enabled_ = enabled; }
+  bool grad_enabled() const { return grad_enabled_; }
+
+  // A leaf holding a copy of t. requires_grad: Grad(var) is computed by Backward.
+  Var Input(const Tensor& t, bool requires_grad = false);
+  // A leaf of rows x cols to be filled through MutableValue (no copy).
+  Var Input(int64_t rows, int64_t cols, bool requires_grad = false);
+  Tensor& MutableValue(Var v);
+  // A leaf reading p.value without copying; gradients add into p.grad unless frozen.
+  Var Param(Parameter& p, bool frozen = false);
+
+  const Tensor& Value(Var v) const;
+  // d loss / d v after Backward. Throws if v got no gradient (it did not require one).
+  const Tensor& Grad(Var v) const;
+  bool HasGrad(Var v) const;
+
+  // Backpropagates from a 1 x 1 loss (seed 1). Can be called once per recording.
+  void Backward(Var loss);
+  // Backpropagates from any node with the given seed gradient (same shape as its value).
+  void Backward(Var out, const Tensor& seed);
+
+  size_t num_nodes() const { return size_; }
+
+  // ---- for op implementers ----
+  // Appends (or reuses) a node; requires_grad = grad_enabled && any input requires grad.
+  Node& NewNode(const char* op, BackwardFn backward, std::initializer_list<Var> inputs);
+  Node& NewNode(const char* op, BackwardFn backward, const Var* inputs, size_t n);
+  Var VarOf(const Node& n) const { return Var{const_cast<Tape*>(this), n.id}; }
+  Node& node(int32_t id) { return *nodes_[id]; }
+  const Node& node(int32_t id) const { return *nodes_[id]; }
+  // The gradient buffer of input node id for accumulation: resized and flagged; *first is
+  // true when the caller must assign (=) rather than add (+=). Parameters always add.
+  Tensor& GradTarget(int32_t id, bool* first);
+  // Checks that v belongs to this tape and is current; names fname in the error.
+  void CheckVar(Var v, const char* fname) const;
+
+ private:
+  void RunBackward(int32_t from);
+
+  std::vector<std::unique_ptr<Node>> nodes_;
+  size_t size_ = 0;
+  bool grad_enabled_ = true;
+  bool backward_done_ = false;
+};
+
+}  // namespace iwm::nn
