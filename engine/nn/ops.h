@@ -3,7 +3,8 @@
 // rows = batch. "group" arguments split the feature axis into consecutive chunks of that
 // many columns treated independently (0 = the whole row): an ensemble of K members laid
 // out as [B, K*F] normalises with group F. Every op checks its shapes and throws
-// iwm::Error "nn.<op>: <what> (got X, expected Y)".
+// iwm::Error "nn.<op>: <what> (got X, expected Y)". The ops behind the Linear, Conv2d and
+// LayerNorm layers carry an Op suffix so the layer classes keep the plain names.
 // Element-wise ops make one pass over their data forward and one backward; row ops
 // (layer norm, softmax, SimNorm) work row by row in cache (one pass over memory).
 // Owner: nn. Threading: see tape.h; large products split over the global ThreadPool.
@@ -22,14 +23,14 @@ namespace iwm::nn {
 
 // ---- products ----
 // y = x W^T + b. x [B, in], w [out, in], b [1, out] (or an invalid Var for no bias).
-Var Linear(Var x, Var w, Var b);
+Var LinearOp(Var x, Var w, Var b);
 // Block-diagonal linear for K members side by side: x [B, K*in], w [K*out, in] (member k's
 // [out, in] block at rows k*out..), b [1, K*out] or none -> y [B, K*out].
 Var GroupedLinear(Var x, Var w, Var b, int64_t groups);
 // 2-D convolution, no padding. x: image batch [B, C*H*W] (Tensor::is_image), w [O, C*k*k]
 // (PyTorch [O, C, k, k]), b [1, O] or none -> y image batch [B, O*OH*OW],
 // OH = (H - k) / stride + 1. im2col + GEMM in chunks of samples, split over the pool.
-Var Conv2d(Var x, Var w, Var b, int kernel, int stride);
+Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride);
 
 // ---- element-wise arithmetic (same shapes; b may also be [1, cols], broadcast over rows,
 // for Add/Sub/Mul) ----
@@ -77,7 +78,7 @@ Var MeanRows(Var x);                // [B, 1]
 // ---- normalisation and softmax ----
 // Layer norm over each group of columns, eps inside the square root (PyTorch), then
 // gamma * xhat + beta with gamma, beta [1, cols] (invalid Vars: no affine).
-Var LayerNorm(Var x, Var gamma, Var beta, int64_t group = 0, float eps = 1e-5f);
+Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group = 0, float eps = 1e-5f);
 // Softmax within consecutive groups of `group` columns (TD-MPC2 SimNorm, V = 8).
 Var SimNorm(Var x, int64_t group = 8);
 Var Softmax(Var x, int64_t group = 0);

@@ -1,0 +1,70 @@
+// Internal helpers of the op implementations (not part of the public API): input access,
+// gradient accumulation, and allocation-free parallel splitting over the global pool.
+// Owner: nn. Threading: called from the recording thread only.
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+
+#include "core/error.h"
+#include "core/thread_pool.h"
+#include "nn/tape.h"
+
+namespace iwm::nn::detail {
+
+inline const Tensor& In(Tape& t, const Node& n, int k) { return t.node(n.inputs[k]).out(); }
+inline bool Needs(Tape& t, const Node& n, int k) {
+  return n.inputs[k] >= 0 && t.node(n.inputs[k]).requires_grad;
+}
+
+// g(input k) = expr on first write, += expr after. expr has the input's shape (as a matrix).
+template <class Expr>
+void Accum(Tape& t, const Node& n, int k, const Expr& e) {
+  bool first;
+  Tensor& g = t.GradTarget(n.inputs[k], &first);
+  if (first) {
+    g.map().noalias() = e;
+  } else {
+    g.map().noalias() += e;
+  }
+}
+
+// Copies the image shape of src onto dst when src is an image batch of the same width.
+inline void KeepImageShape(const Tensor& src, Tensor& dst) {
+  if (src.is_image() && src.cols() == dst.cols()) {
+    dst.SetImageShape(src.channels(), src.height(), src.width());
+  }
+}
+
+// Runs f(i, worker) for i in [0, n) on the global pool without heap allocation (the
+// std::function holds one pointer, inside its small buffer).
+template <class F>
+void ParallelTasks(size_t n, F& f) {
+  F* fp = &f;
+  GlobalPool().ParallelFor(n, [fp](size_t i, int worker) { (*fp)(i, worker); });
+}
+
+// Below this many multiply-adds a product runs on the calling thread.
+constexpr double kParallelMacs = 1.5e6;
+
+inline int PoolThreads() { return GlobalPool().size(); }
+
+// Runs f(k, r0, r1) for `count` products of `rows` rows each: serially when small, else
+// split into equal row blocks so every worker gets the same work (static, deterministic
+// for a thread count).
+template <class F>
+void SplitRows(int64_t count, int64_t rows, double macs_each, F&& f) {
+  const int threads = PoolThreads();
+  if (threads == 1 || macs_each * count < kParallelMacs || rows < 2 * threads) {
+    for (int64_t k = 0; k < count; ++k) f(k, int64_t{0}, rows);
+    return;
+  }
+  const int64_t t = threads;
+  auto task = [&](size_t i, int) {
+    const int64_t k = static_cast<int64_t>(i) / t, j = static_cast<int64_t>(i) % t;
+    f(k, rows * j / t, rows * (j + 1) / t);
+  };
+  ParallelTasks(static_cast<size_t>(count * t), task);
+}
+
+}  // namespace iwm::nn::detail

@@ -1,0 +1,364 @@
+// Element-wise arithmetic, activations, shape ops and reductions. Element-wise forward is
+// one vectorised pass (Eigen arrays); backward one pass reading what it needs.
+#include <cmath>
+
+#include "core/error.h"
+#include "nn/op_util.h"
+#include "nn/ops.h"
+
+namespace iwm::nn {
+namespace {
+using detail::Accum;
+using detail::In;
+using detail::Needs;
+using Arr = Eigen::Map<Eigen::ArrayXf>;
+using CArr = Eigen::Map<const Eigen::ArrayXf>;
+
+CArr A(const Tensor& t) { return CArr(t.data(), t.size()); }
+Arr A(Tensor& t) { return Arr(t.data(), t.size()); }
+
+// Adds expr (a flat array of the input's size) into input k's gradient.
+template <class Expr>
+void AccumFlat(Tape& t, const Node& n, int k, const Expr& e) {
+  bool first;
+  Tensor& g = t.GradTarget(n.inputs[k], &first);
+  if (first) {
+    A(g) = e;
+  } else {
+    A(g) += e;
+  }
+}
+
+Tape& TapeOf(Var x, const char* name) {
+  IWM_CHECK(x.valid(), "nn.", name, ": input is an empty Var (expected the result of an op)");
+  x.tape->CheckVar(x, name);
+  return *x.tape;
+}
+
+Node& UnaryNode(const char* name, BackwardFn bw, Var x) {
+  Tape& t = TapeOf(x, name);
+  Node& n = t.NewNode(name, bw, {x});
+  const Tensor& xv = x.value();
+  n.value.Resize(xv.rows(), xv.cols());
+  detail::KeepImageShape(xv, n.value);
+  return n;
+}
+
+// ---- binary, with b either the same shape or one row broadcast over a's rows ----
+bool Broadcast(const Tensor& a, const Tensor& b, const char* name) {
+  if (a.SameShape(b)) return false;
+  IWM_CHECK(b.rows() == 1 && b.cols() == a.cols(), "nn.", name, ": shapes ", a.ShapeString(),
+            " and ", b.ShapeString(), " differ (expected equal, or [1, ", a.cols(), "])");
+  return true;
+}
+
+enum BinOp { kAdd = 0, kSub = 1, kMul = 2 };
+
+void BinaryBackward(Tape& t, Node& n) {
+  const BinOp op = static_cast<BinOp>(n.i[0]);
+  const bool bc = n.i[1] != 0;
+  const Tensor& a = In(t, n, 0);
+  const Tensor& b = In(t, n, 1);
+  const Tensor& dy = n.grad;
+  if (Needs(t, n, 0)) {
+    if (op == kMul) {
+      if (bc) {
+        Accum(t, n, 0, (dy.map().array().rowwise() * b.map().row(0).array()).matrix());
+      } else {
+        AccumFlat(t, n, 0, A(dy) * A(b));
+      }
+    } else {
+      AccumFlat(t, n, 0, A(dy));
+    }
+  }
+  if (Needs(t, n, 1)) {
+    if (bc) {
+      if (op == kMul) {
+        Accum(t, n, 1, (dy.map().array() * a.map().array()).matrix().colwise().sum());
+      } else if (op == kAdd) {
+        Accum(t, n, 1, dy.map().colwise().sum());
+      } else {
+        Accum(t, n, 1, -dy.map().colwise().sum());
+      }
+    } else if (op == kMul) {
+      AccumFlat(t, n, 1, A(dy) * A(a));
+    } else if (op == kAdd) {
+      AccumFlat(t, n, 1, A(dy));
+    } else {
+      AccumFlat(t, n, 1, -A(dy));
+    }
+  }
+}
+
+Var Binary(const char* name, BinOp op, Var a, Var b) {
+  Tape& t = TapeOf(a, name);
+  TapeOf(b, name);
+  const Tensor& av = a.value();
+  const Tensor& bv = b.value();
+  const bool bc = Broadcast(av, bv, name);
+  Node& n = t.NewNode(name, BinaryBackward, {a, b});
+  n.i[0] = op;
+  n.i[1] = bc;
+  n.value.Resize(av.rows(), av.cols());
+  detail::KeepImageShape(av, n.value);
+  if (bc) {
+    auto brow = bv.map().row(0).array();
+    auto y = n.value.map().array();
+    auto x = av.map().array();
+    if (op == kAdd) y = x.rowwise() + brow;
+    if (op == kSub) y = x.rowwise() - brow;
+    if (op == kMul) y = x.rowwise() * brow;
+  } else {
+    if (op == kAdd) A(n.value) = A(av) + A(bv);
+    if (op == kSub) A(n.value) = A(av) - A(bv);
+    if (op == kMul) A(n.value) = A(av) * A(bv);
+  }
+  return t.VarOf(n);
+}
+
+// ---- unary ----
+void ScaleBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad) * n.f[0]); }
+void AddScalarBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad)); }
+void SquareBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, 2.0f * A(n.grad) * A(In(t, n, 0))); }
+void ReluBackward(Tape& t, Node& n) {
+  AccumFlat(t, n, 0, (A(In(t, n, 0)) > 0.0f).select(A(n.grad), 0.0f));
+}
+void TanhBackward(Tape& t, Node& n) {
+  AccumFlat(t, n, 0, A(n.grad) * (1.0f - A(n.value).square()));
+}
+void SigmoidBackward(Tape& t, Node& n) {
+  AccumFlat(t, n, 0, A(n.grad) * A(n.value) * (1.0f - A(n.value)));
+}
+void ExpBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad) * A(n.value)); }
+void LogBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad) / A(In(t, n, 0))); }
+void SoftplusBackward(Tape& t, Node& n) {
+  const CArr x = A(In(t, n, 0));
+  AccumFlat(t, n, 0, A(n.grad) * x.logistic());
+}
+
+// Mish with e = exp(min(x, 20)): tanh(softplus(x)) = e(e+2) / (e(e+2) + 2).
+void MishBackward(Tape& t, Node& n) {
+  const CArr x = A(In(t, n, 0));
+  const auto e = x.min(20.0f).exp();
+  const auto q = e * (e + 2.0f);
+  const auto tsp = q / (q + 2.0f);
+  const auto sig = e / (e + 1.0f);
+  AccumFlat(t, n, 0, A(n.grad) * (tsp + x * (1.0f - tsp * tsp) * sig));
+}
+
+// ---- shape ----
+void ConcatBackward(Tape& t, Node& n) {
+  int64_t c0 = 0;
+  for (size_t k = 0; k < n.inputs.size(); ++k) {
+    const int64_t w = t.node(n.inputs[k]).out().cols();
+    if (Needs(t, n, static_cast<int>(k))) Accum(t, n, static_cast<int>(k), n.grad.cols_block(c0, w));
+    c0 += w;
+  }
+}
+
+void SliceBackward(Tape& t, Node& n) {
+  bool first;
+  Tensor& g = t.GradTarget(n.inputs[0], &first);
+  if (first) g.SetZero();
+  g.cols_block(n.i[0], n.i[1]) += n.grad.map();
+}
+
+void ReshapeBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad)); }
+
+// ---- reductions ----
+void SumBackward(Tape& t, Node& n) {
+  const float g = n.grad(0, 0) * n.f[0];
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  if (first) {
+    dx.Fill(g);
+  } else {
+    A(dx) += g;
+  }
+}
+
+void SumRowsBackward(Tape& t, Node& n) {
+  const Tensor& x = In(t, n, 0);
+  Accum(t, n, 0, (n.grad.map() * n.f[0]).replicate(1, x.cols()));
+}
+
+}  // namespace
+
+Var Add(Var a, Var b) { return Binary("add", kAdd, a, b); }
+Var Sub(Var a, Var b) { return Binary("sub", kSub, a, b); }
+Var Mul(Var a, Var b) { return Binary("mul", kMul, a, b); }
+
+Var Scale(Var x, float s) {
+  Node& n = UnaryNode("scale", ScaleBackward, x);
+  n.f[0] = s;
+  A(n.value) = A(x.value()) * s;
+  return x.tape->VarOf(n);
+}
+
+Var AddScalar(Var x, float s) {
+  Node& n = UnaryNode("add_scalar", AddScalarBackward, x);
+  A(n.value) = A(x.value()) + s;
+  return x.tape->VarOf(n);
+}
+
+Var Square(Var x) {
+  Node& n = UnaryNode("square", SquareBackward, x);
+  A(n.value) = A(x.value()).square();
+  return x.tape->VarOf(n);
+}
+
+Var Relu(Var x) {
+  Node& n = UnaryNode("relu", ReluBackward, x);
+  A(n.value) = A(x.value()).max(0.0f);
+  return x.tape->VarOf(n);
+}
+
+Var Tanh(Var x) {
+  Node& n = UnaryNode("tanh", TanhBackward, x);
+  A(n.value) = A(x.value()).tanh();
+  return x.tape->VarOf(n);
+}
+
+Var Sigmoid(Var x) {
+  Node& n = UnaryNode("sigmoid", SigmoidBackward, x);
+  A(n.value) = A(x.value()).logistic();
+  return x.tape->VarOf(n);
+}
+
+Var Exp(Var x) {
+  Node& n = UnaryNode("exp", ExpBackward, x);
+  A(n.value) = A(x.value()).exp();
+  return x.tape->VarOf(n);
+}
+
+Var Log(Var x) {
+  Node& n = UnaryNode("log", LogBackward, x);
+  A(n.value) = A(x.value()).log();
+  return x.tape->VarOf(n);
+}
+
+Var Softplus(Var x) {
+  Node& n = UnaryNode("softplus", SoftplusBackward, x);
+  const CArr xv = A(x.value());
+  A(n.value) = (xv > 20.0f).select(xv, xv.min(20.0f).exp().log1p());
+  return x.tape->VarOf(n);
+}
+
+Var Mish(Var x) {
+  Node& n = UnaryNode("mish", MishBackward, x);
+  const CArr xv = A(x.value());
+  const auto e = xv.min(20.0f).exp();
+  const auto q = e * (e + 2.0f);
+  A(n.value) = (xv > 20.0f).select(xv, xv * (q / (q + 2.0f)));
+  return x.tape->VarOf(n);
+}
+
+Var Concat(const Var* parts, size_t count) {
+  IWM_CHECK(count >= 1, "nn.concat: no inputs (expected at least one)");
+  Tape& t = TapeOf(parts[0], "concat");
+  const int64_t rows = parts[0].value().rows();
+  int64_t cols = 0;
+  for (size_t k = 0; k < count; ++k) {
+    TapeOf(parts[k], "concat");
+    IWM_CHECK(parts[k].tape == &t, "nn.concat: inputs belong to different tapes");
+    IWM_CHECK(parts[k].value().rows() == rows, "nn.concat: input ", k + 1, " has ",
+              parts[k].value().rows(), " rows (expected ", rows, ")");
+    cols += parts[k].value().cols();
+  }
+  Node& n = t.NewNode("concat", ConcatBackward, parts, count);
+  n.value.Resize(rows, cols);
+  int64_t c0 = 0;
+  for (size_t k = 0; k < count; ++k) {
+    const Tensor& v = parts[k].value();
+    n.value.cols_block(c0, v.cols()) = v.map();
+    c0 += v.cols();
+  }
+  return t.VarOf(n);
+}
+
+Var Concat(std::initializer_list<Var> parts) { return Concat(parts.begin(), parts.size()); }
+
+Var SliceCols(Var x, int64_t begin, int64_t count) {
+  Tape& t = TapeOf(x, "slice_cols");
+  const Tensor& xv = x.value();
+  IWM_CHECK(begin >= 0 && count >= 0 && begin + count <= xv.cols(), "nn.slice_cols: columns [",
+            begin, ", ", begin + count, ") out of range (expected within [0, ", xv.cols(), "])");
+  Node& n = t.NewNode("slice_cols", SliceBackward, {x});
+  n.i[0] = begin;
+  n.i[1] = count;
+  n.value.Resize(xv.rows(), count);
+  n.value.map() = xv.cols_block(begin, count);
+  return t.VarOf(n);
+}
+
+Var Reshape(Var x, int64_t rows, int64_t cols) {
+  Tape& t = TapeOf(x, "reshape");
+  const Tensor& xv = x.value();
+  IWM_CHECK(rows >= 0 && cols >= 0 && rows * cols == xv.size(), "nn.reshape: ",
+            xv.ShapeString(), " cannot be viewed as [", rows, ", ", cols, "] (expected ",
+            xv.size(), " elements)");
+  Node& n = t.NewNode("reshape", ReshapeBackward, {x});
+  n.value.Resize(rows, cols);
+  A(n.value) = A(xv);
+  return t.VarOf(n);
+}
+
+Var StopGradient(Var x) {
+  Tape& t = TapeOf(x, "stop_gradient");
+  Node& n = t.NewNode("stop_gradient", nullptr, {x});
+  n.ext_value = &x.value();   // an alias: no copy
+  n.requires_grad = false;
+  return t.VarOf(n);
+}
+
+Var Sum(Var x) {
+  Tape& t = TapeOf(x, "sum");
+  Node& n = t.NewNode("sum", SumBackward, {x});
+  n.f[0] = 1.0f;
+  n.value.Resize(1, 1);
+  n.value(0, 0) = A(x.value()).sum();
+  return t.VarOf(n);
+}
+
+Var Mean(Var x) {
+  Tape& t = TapeOf(x, "mean");
+  const Tensor& xv = x.value();
+  IWM_CHECK(xv.size() > 0, "nn.mean: empty input (got ", xv.ShapeString(), ")");
+  Node& n = t.NewNode("mean", SumBackward, {x});
+  n.f[0] = 1.0f / static_cast<float>(xv.size());
+  n.value.Resize(1, 1);
+  n.value(0, 0) = A(xv).sum() * n.f[0];
+  return t.VarOf(n);
+}
+
+Var SumRows(Var x) {
+  Tape& t = TapeOf(x, "sum_rows");
+  Node& n = t.NewNode("sum_rows", SumRowsBackward, {x});
+  n.f[0] = 1.0f;
+  n.value.Resize(x.value().rows(), 1);
+  n.value.map() = x.value().map().rowwise().sum();
+  return t.VarOf(n);
+}
+
+Var MeanRows(Var x) {
+  Tape& t = TapeOf(x, "mean_rows");
+  const Tensor& xv = x.value();
+  IWM_CHECK(xv.cols() > 0, "nn.mean_rows: no columns (got ", xv.ShapeString(), ")");
+  Node& n = t.NewNode("mean_rows", SumRowsBackward, {x});
+  n.f[0] = 1.0f / static_cast<float>(xv.cols());
+  n.value.Resize(xv.rows(), 1);
+  n.value.map() = xv.map().rowwise().sum() * n.f[0];
+  return t.VarOf(n);
+}
+
+void CheckFinite(const Tensor& t, const char* what) {
+  const float* p = t.data();
+  for (int64_t i = 0, n = t.size(); i < n; ++i) {
+    if (!std::isfinite(p[i])) {
+      Fail(what, ": non-finite value ", p[i], " at row ", i / t.cols() + 1, ", col ",
+           i % t.cols() + 1, " of a ", t.ShapeString(), " tensor (expected finite numbers)");
+    }
+  }
+}
+
+}  // namespace iwm::nn

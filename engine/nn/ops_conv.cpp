@@ -1,0 +1,227 @@
+// Conv2d (no padding) as im2col + GEMM over chunks of samples, and the DrQ shift augment.
+// Layout of one chunk's patch matrix: row s*P + p is the patch of sample s at output pixel
+// p (P = OH*OW), columns c*k*k + ky*k + kx, matching PyTorch's weight [O, C, k, k] flattened.
+// Chunks are split over the pool in static blocks; each worker owns its scratch (patches,
+// products, partial weight gradients), and partial gradients are summed in worker order,
+// so results depend on the thread count only.
+#include <algorithm>
+#include <cstring>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "nn/op_util.h"
+#include "nn/ops.h"
+
+namespace iwm::nn {
+namespace {
+using detail::In;
+using detail::Needs;
+
+struct Geom {
+  int c, h, w, k, s, oh, ow, o;
+  int64_t p() const { return int64_t{oh} * ow; }
+  int64_t ckk() const { return int64_t{c} * k * k; }
+};
+
+Geom GeomOf(const Node& n) {
+  return Geom{static_cast<int>(n.i[0] >> 32), static_cast<int>(n.i[0] & 0xffffffff),
+              static_cast<int>(n.i[1] >> 32), static_cast<int>(n.i[1] & 0xffffffff),
+              static_cast<int>(n.i[2] >> 32), static_cast<int>(n.i[2] & 0xffffffff),
+              static_cast<int>(n.i[3] >> 32), static_cast<int>(n.i[3] & 0xffffffff)};
+}
+void StoreGeom(Node& n, const Geom& g) {
+  auto pack = [](int a, int b) { return (int64_t{a} << 32) | static_cast<uint32_t>(b); };
+  n.i[0] = pack(g.c, g.h);
+  n.i[1] = pack(g.w, g.k);
+  n.i[2] = pack(g.s, g.oh);
+  n.i[3] = pack(g.ow, g.o);
+}
+
+// Samples per chunk: about 512k floats of patches, at least one.
+int64_t ChunkSamples(const Geom& g, int64_t batch) {
+  const int64_t per = g.p() * g.ckk();
+  return std::clamp<int64_t>((512 * 1024) / std::max<int64_t>(per, 1), 1, std::max<int64_t>(batch, 1));
+}
+
+void Im2Col(const Geom& g, const float* x, float* cols) {
+  const int k = g.k;
+  for (int oy = 0; oy < g.oh; ++oy) {
+    for (int ox = 0; ox < g.ow; ++ox) {
+      float* dst = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
+      for (int c = 0; c < g.c; ++c) {
+        const float* src = x + (int64_t{c} * g.h + oy * g.s) * g.w + ox * g.s;
+        for (int ky = 0; ky < k; ++ky) {
+          const float* row = src + int64_t{ky} * g.w;
+          for (int kx = 0; kx < k; ++kx) dst[kx] = row[kx];
+          dst += k;
+        }
+      }
+    }
+  }
+}
+
+void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
+  const int k = g.k;
+  for (int oy = 0; oy < g.oh; ++oy) {
+    for (int ox = 0; ox < g.ow; ++ox) {
+      const float* src = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
+      for (int c = 0; c < g.c; ++c) {
+        float* dst = dx + (int64_t{c} * g.h + oy * g.s) * g.w + ox * g.s;
+        for (int ky = 0; ky < k; ++ky) {
+          float* row = dst + int64_t{ky} * g.w;
+          for (int kx = 0; kx < k; ++kx) row[kx] += src[kx];
+          src += k;
+        }
+      }
+    }
+  }
+}
+
+constexpr int kScratch = 5;  // per worker: patches, product, d patches, dW, db
+
+Tensor& Scratch(Node& n, int worker, int j) { return n.scratch[worker * kScratch + j]; }
+
+void EnsureScratch(Node& n, int threads) {
+  if (static_cast<int>(n.scratch.size()) < threads * kScratch) n.scratch.resize(threads * kScratch);
+}
+
+// Runs body(first_sample, count, worker) over chunks split statically over the pool.
+template <class F>
+void ForChunks(int64_t batch, int64_t per_chunk, F& body) {
+  const int64_t chunks = (batch + per_chunk - 1) / per_chunk;
+  auto task = [&](size_t i, int worker) {
+    const int64_t s0 = static_cast<int64_t>(i) * per_chunk;
+    body(s0, std::min(per_chunk, batch - s0), worker);
+  };
+  detail::ParallelTasks(static_cast<size_t>(chunks), task);
+}
+
+void ConvBackward(Tape& t, Node& n) {
+  const Geom g = GeomOf(n);
+  const Tensor& x = In(t, n, 0);
+  const Tensor& w = In(t, n, 1);
+  const Tensor& dy = n.grad;
+  const int64_t batch = x.rows(), P = g.p(), CKK = g.ckk();
+  const bool need_x = Needs(t, n, 0), need_w = Needs(t, n, 1);
+  const bool need_b = n.inputs[2] >= 0 && Needs(t, n, 2);
+  const int threads = detail::PoolThreads();
+  EnsureScratch(n, threads);
+  for (int wk = 0; wk < threads; ++wk) {
+    if (need_w) Scratch(n, wk, 3).Resize(g.o, CKK), Scratch(n, wk, 3).SetZero();
+    if (need_b) Scratch(n, wk, 4).Resize(1, g.o), Scratch(n, wk, 4).SetZero();
+  }
+  bool first_x = false;
+  Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first_x) : nullptr;
+  if (dx && first_x) dx->SetZero();
+  const int64_t per = ChunkSamples(g, batch);
+  ConstMatMap wm(w.data(), g.o, CKK);
+  auto body = [&](int64_t s0, int64_t ns, int worker) {
+    Tensor& cols = Scratch(n, worker, 0);
+    Tensor& dyt = Scratch(n, worker, 1);
+    Tensor& dcols = Scratch(n, worker, 2);
+    dyt.Resize(ns * P, g.o);
+    for (int64_t s = 0; s < ns; ++s) {
+      dyt.map().middleRows(s * P, P) = ConstMatMap(dy.row(s0 + s), g.o, P).transpose();
+    }
+    if (need_b) Scratch(n, worker, 4).map() += dyt.map().colwise().sum();
+    if (need_w) {
+      cols.Resize(ns * P, CKK);
+      for (int64_t s = 0; s < ns; ++s) Im2Col(g, x.row(s0 + s), cols.row(s * P));
+      Scratch(n, worker, 3).map().noalias() += dyt.map().transpose() * cols.map();
+    }
+    if (need_x) {
+      dcols.Resize(ns * P, CKK);
+      dcols.map().noalias() = dyt.map() * wm;
+      for (int64_t s = 0; s < ns; ++s) Col2ImAdd(g, dcols.row(s * P), dx->row(s0 + s));
+    }
+  };
+  ForChunks(batch, per, body);
+  if (need_w) {
+    bool first;
+    Tensor& dw = t.GradTarget(n.inputs[1], &first);
+    if (first) dw.SetZero();
+    for (int wk = 0; wk < threads; ++wk) dw.map() += Scratch(n, wk, 3).map();
+  }
+  if (need_b) {
+    bool first;
+    Tensor& db = t.GradTarget(n.inputs[2], &first);
+    if (first) db.SetZero();
+    for (int wk = 0; wk < threads; ++wk) db.map() += Scratch(n, wk, 4).map();
+  }
+}
+
+}  // namespace
+
+Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride) {
+  IWM_CHECK(x.valid() && w.valid(), "nn.conv2d: input and weight are required");
+  Tape& t = *x.tape;
+  t.CheckVar(x, "conv2d");
+  t.CheckVar(w, "conv2d");
+  if (b.valid()) t.CheckVar(b, "conv2d");
+  const Tensor& xv = x.value();
+  const Tensor& wv = w.value();
+  IWM_CHECK(xv.is_image(), "nn.conv2d: input ", xv.ShapeString(),
+            " is not an image batch (expected [B, CxHxW])");
+  IWM_CHECK(kernel >= 1 && stride >= 1, "nn.conv2d: kernel ", kernel, " and stride ", stride,
+            " must be >= 1");
+  Geom g{xv.channels(), xv.height(), xv.width(), kernel, stride, 0, 0,
+         static_cast<int>(wv.rows())};
+  IWM_CHECK(wv.cols() == g.ckk(), "nn.conv2d: weight ", wv.ShapeString(), " does not fit ",
+            g.c, " input channels and kernel ", kernel, " (expected [O, ", g.ckk(), "])");
+  IWM_CHECK(g.h >= kernel && g.w >= kernel, "nn.conv2d: image ", g.h, "x", g.w,
+            " is smaller than the kernel ", kernel);
+  g.oh = (g.h - kernel) / stride + 1;
+  g.ow = (g.w - kernel) / stride + 1;
+  const Tensor* bv = b.valid() ? &b.value() : nullptr;
+  if (bv) {
+    IWM_CHECK(bv->rows() == 1 && bv->cols() == g.o, "nn.conv2d: bias ", bv->ShapeString(),
+              " (expected [1, ", g.o, "])");
+  }
+  Node& n = t.NewNode("conv2d", ConvBackward, {x, w, b});
+  StoreGeom(n, g);
+  const int64_t batch = xv.rows(), P = g.p(), CKK = g.ckk();
+  n.value.ResizeImage(batch, g.o, g.oh, g.ow);
+  const int threads = detail::PoolThreads();
+  EnsureScratch(n, threads);
+  ConstMatMap wm(wv.data(), g.o, CKK);
+  auto body = [&](int64_t s0, int64_t ns, int worker) {
+    Tensor& cols = Scratch(n, worker, 0);
+    Tensor& yt = Scratch(n, worker, 1);
+    cols.Resize(ns * P, CKK);
+    yt.Resize(ns * P, g.o);
+    for (int64_t s = 0; s < ns; ++s) Im2Col(g, xv.row(s0 + s), cols.row(s * P));
+    yt.map().noalias() = cols.map() * wm.transpose();
+    for (int64_t s = 0; s < ns; ++s) {
+      MatMap ys(n.value.row(s0 + s), g.o, P);
+      ys = yt.map().middleRows(s * P, P).transpose();
+      if (bv) ys.colwise() += Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
+    }
+  };
+  ForChunks(batch, ChunkSamples(g, batch), body);
+  return t.VarOf(n);
+}
+
+void ShiftAugment(const Tensor& in, Tensor& out, int pad, Rng& rng) {
+  IWM_CHECK(in.is_image(), "nn.shift_augment: input ", in.ShapeString(),
+            " is not an image batch (expected [B, CxHxW])");
+  IWM_CHECK(pad >= 0, "nn.shift_augment: pad must be >= 0 (got ", pad, ")");
+  IWM_CHECK(&in != &out, "nn.shift_augment: in and out must differ");
+  const int c = in.channels(), h = in.height(), w = in.width();
+  out.ResizeImage(in.rows(), c, h, w);
+  for (int64_t s = 0; s < in.rows(); ++s) {
+    const int dx = static_cast<int>(rng.Below(2 * pad + 1)) - pad;
+    const int dy = static_cast<int>(rng.Below(2 * pad + 1)) - pad;
+    const float* src = in.row(s);
+    float* dst = out.row(s);
+    for (int ch = 0; ch < c; ++ch) {
+      for (int y = 0; y < h; ++y) {
+        const int sy = std::clamp(y + dy, 0, h - 1);
+        const float* srow = src + (int64_t{ch} * h + sy) * w;
+        float* drow = dst + (int64_t{ch} * h + y) * w;
+        for (int x = 0; x < w; ++x) drow[x] = srow[std::clamp(x + dx, 0, w - 1)];
+      }
+    }
+  }
+}
+
+}  // namespace iwm::nn

@@ -1,0 +1,320 @@
+// Row ops: layer norm, (grouped) softmax, log-softmax and SimNorm, soft-target cross-entropy,
+// MSE and dropout. Row ops work one row at a time so each row is read from memory once.
+#include <cmath>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "nn/op_util.h"
+#include "nn/ops.h"
+
+namespace iwm::nn {
+namespace {
+using detail::Accum;
+using detail::In;
+using detail::Needs;
+using Seg = Eigen::Map<Eigen::ArrayXf>;
+using CSeg = Eigen::Map<const Eigen::ArrayXf>;
+
+Tape& TapeOf(Var x, const char* name) {
+  IWM_CHECK(x.valid(), "nn.", name, ": input is an empty Var (expected the result of an op)");
+  x.tape->CheckVar(x, name);
+  return *x.tape;
+}
+
+int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
+  if (group == 0) group = x.cols();
+  IWM_CHECK(group > 0 && x.cols() % group == 0, "nn.", name, ": ", x.cols(),
+            " columns do not split into groups of ", group, " (expected a divisor)");
+  return group;
+}
+
+// ---- layer norm: aux[0] = mean, aux[1] = rstd, both [rows, groups] ----
+void LayerNormBackward(Tape& t, Node& n) {
+  const Tensor& x = In(t, n, 0);
+  const Tensor& dy = n.grad;
+  const int64_t g = n.i[0], cols = x.cols(), ng = cols / g;
+  const bool affine = n.inputs[1] >= 0;
+  const float* gamma = affine ? In(t, n, 1).data() : nullptr;
+  const bool need_x = Needs(t, n, 0);
+  const bool need_g = affine && Needs(t, n, 1);
+  const bool need_b = affine && Needs(t, n, 2);
+  bool first_x = false, fg = false, fb = false;
+  Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first_x) : nullptr;
+  Tensor* dgamma = need_g ? &t.GradTarget(n.inputs[1], &fg) : nullptr;
+  Tensor* dbeta = need_b ? &t.GradTarget(n.inputs[2], &fb) : nullptr;
+  if (dgamma && fg) dgamma->SetZero();
+  if (dbeta && fb) dbeta->SetZero();
+  Tensor& xhat = n.aux[2];   // one row of scratch
+  xhat.Resize(1, g);
+  Tensor& gx = n.scratch.empty() ? n.scratch.emplace_back() : n.scratch[0];
+  gx.Resize(1, g);
+  for (int64_t r = 0; r < x.rows(); ++r) {
+    for (int64_t k = 0; k < ng; ++k) {
+      const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
+      CSeg xs(x.row(r) + k * g, g);
+      CSeg dys(dy.row(r) + k * g, g);
+      Seg xh(xhat.data(), g);
+      xh = (xs - mean) * rstd;
+      if (dgamma) Seg(dgamma->data() + k * g, g) += dys * xh;
+      if (dbeta) Seg(dbeta->data() + k * g, g) += dys;
+      if (dx) {
+        Seg gxs(gx.data(), g);
+        if (gamma) {
+          gxs = dys * CSeg(gamma + k * g, g);
+        } else {
+          gxs = dys;
+        }
+        const float m1 = gxs.mean();
+        const float m2 = (gxs * xh).mean();
+        Seg dxs(dx->row(r) + k * g, g);
+        if (first_x) {
+          dxs = rstd * (gxs - m1 - xh * m2);
+        } else {
+          dxs += rstd * (gxs - m1 - xh * m2);
+        }
+      }
+    }
+  }
+}
+
+// ---- softmax family: aux[0] = softmax probabilities (log-softmax keeps them too) ----
+// Writes softmax of each group of row x into p; returns nothing. Row-wide exp is one
+// vectorised pass.
+void SoftmaxRow(const float* x, float* p, int64_t cols, int64_t g, float* lse_out) {
+  const int64_t ng = cols / g;
+  for (int64_t k = 0; k < ng; ++k) {
+    float m = x[k * g];
+    for (int64_t j = 1; j < g; ++j) m = std::max(m, x[k * g + j]);
+    for (int64_t j = 0; j < g; ++j) p[k * g + j] = x[k * g + j] - m;
+    if (lse_out) lse_out[k] = m;
+  }
+  Seg ps(p, cols);
+  ps = ps.exp();
+  for (int64_t k = 0; k < ng; ++k) {
+    const float s = Seg(p + k * g, g).sum();
+    Seg(p + k * g, g) *= 1.0f / s;
+    if (lse_out) lse_out[k] += std::log(s);
+  }
+}
+
+void SoftmaxBackward(Tape& t, Node& n) {
+  const Tensor& y = n.value;
+  const Tensor& dy = n.grad;
+  const int64_t g = n.i[0], cols = y.cols(), ng = cols / g;
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  for (int64_t r = 0; r < y.rows(); ++r) {
+    for (int64_t k = 0; k < ng; ++k) {
+      CSeg ys(y.row(r) + k * g, g), dys(dy.row(r) + k * g, g);
+      const float s = (ys * dys).sum();
+      Seg dxs(dx.row(r) + k * g, g);
+      if (first) {
+        dxs = ys * (dys - s);
+      } else {
+        dxs += ys * (dys - s);
+      }
+    }
+  }
+}
+
+void LogSoftmaxBackward(Tape& t, Node& n) {
+  const Tensor& p = n.aux[0];
+  const Tensor& dy = n.grad;
+  const int64_t g = n.i[0], cols = p.cols(), ng = cols / g;
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  for (int64_t r = 0; r < p.rows(); ++r) {
+    for (int64_t k = 0; k < ng; ++k) {
+      CSeg ps(p.row(r) + k * g, g), dys(dy.row(r) + k * g, g);
+      const float s = dys.sum();
+      Seg dxs(dx.row(r) + k * g, g);
+      if (first) {
+        dxs = dys - ps * s;
+      } else {
+        dxs += dys - ps * s;
+      }
+    }
+  }
+}
+
+Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
+  Tape& t = TapeOf(x, name);
+  const Tensor& xv = x.value();
+  const int64_t g = GroupOf(xv, group, name);
+  Node& n = t.NewNode(name, log ? LogSoftmaxBackward : SoftmaxBackward, {x});
+  n.i[0] = g;
+  n.value.Resize(xv.rows(), xv.cols());
+  detail::KeepImageShape(xv, n.value);
+  if (!log) {
+    for (int64_t r = 0; r < xv.rows(); ++r) {
+      SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
+    }
+  } else {
+    n.aux[0].Resize(xv.rows(), xv.cols());
+    n.aux[1].Resize(1, xv.cols() / g);
+    float* lse = n.aux[1].data();
+    for (int64_t r = 0; r < xv.rows(); ++r) {
+      SoftmaxRow(xv.row(r), n.aux[0].row(r), xv.cols(), g, lse);
+      for (int64_t k = 0; k < xv.cols() / g; ++k) {
+        Seg(n.value.row(r) + k * g, g) = CSeg(xv.row(r) + k * g, g) - lse[k];
+      }
+    }
+  }
+  return t.VarOf(n);
+}
+
+// ---- soft cross-entropy: aux[0] = softmax, aux[1] = target row sums [rows, 1] ----
+void SoftCeBackward(Tape& t, Node& n) {
+  if (!Needs(t, n, 0)) return;
+  const Tensor& p = n.aux[0];
+  const Tensor& target = In(t, n, 1);
+  const Tensor& dy = n.grad;
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  for (int64_t r = 0; r < p.rows(); ++r) {
+    const float s = n.aux[1](r, 0), d = dy(r, 0);
+    CSeg ps(p.row(r), p.cols()), ts(target.row(r), p.cols());
+    Seg dxs(dx.row(r), p.cols());
+    if (first) {
+      dxs = d * (s * ps - ts);
+    } else {
+      dxs += d * (s * ps - ts);
+    }
+  }
+}
+
+void MseBackward(Tape& t, Node& n) {
+  const Tensor& a = In(t, n, 0);
+  const Tensor& b = In(t, n, 1);
+  const float s = 2.0f * n.grad(0, 0) / static_cast<float>(a.size());
+  CSeg av(a.data(), a.size()), bv(b.data(), b.size());
+  for (int k = 0; k < 2; ++k) {
+    if (!Needs(t, n, k)) continue;
+    bool first;
+    Tensor& g = t.GradTarget(n.inputs[k], &first);
+    Seg gs(g.data(), g.size());
+    const float sk = k == 0 ? s : -s;
+    if (first) {
+      gs = sk * (av - bv);
+    } else {
+      gs += sk * (av - bv);
+    }
+  }
+}
+
+void DropoutBackward(Tape& t, Node& n) {
+  const Tensor& mask = n.aux[0];
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  Seg dxs(dx.data(), dx.size());
+  CSeg ms(mask.data(), mask.size()), dys(n.grad.data(), n.grad.size());
+  if (first) {
+    dxs = dys * ms;
+  } else {
+    dxs += dys * ms;
+  }
+}
+
+}  // namespace
+
+Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
+  Tape& t = TapeOf(x, "layer_norm");
+  const Tensor& xv = x.value();
+  const int64_t g = GroupOf(xv, group, "layer_norm");
+  IWM_CHECK(gamma.valid() == beta.valid(),
+            "nn.layer_norm: give both gamma and beta, or neither");
+  const float* gp = nullptr;
+  const float* bp = nullptr;
+  if (gamma.valid()) {
+    t.CheckVar(gamma, "layer_norm");
+    t.CheckVar(beta, "layer_norm");
+    for (const Tensor* p : {&gamma.value(), &beta.value()}) {
+      IWM_CHECK(p->rows() == 1 && p->cols() == xv.cols(), "nn.layer_norm: affine shape ",
+                p->ShapeString(), " (expected [1, ", xv.cols(), "])");
+    }
+    gp = gamma.value().data();
+    bp = beta.value().data();
+  }
+  Node& n = t.NewNode("layer_norm", LayerNormBackward, {x, gamma, beta});
+  n.i[0] = g;
+  const int64_t ng = xv.cols() / g;
+  n.value.Resize(xv.rows(), xv.cols());
+  n.aux[0].Resize(xv.rows(), ng);
+  n.aux[1].Resize(xv.rows(), ng);
+  for (int64_t r = 0; r < xv.rows(); ++r) {
+    for (int64_t k = 0; k < ng; ++k) {
+      CSeg xs(xv.row(r) + k * g, g);
+      const float mean = xs.mean();
+      const float var = (xs - mean).square().mean();
+      const float rstd = 1.0f / std::sqrt(var + eps);
+      n.aux[0](r, k) = mean;
+      n.aux[1](r, k) = rstd;
+      Seg ys(n.value.row(r) + k * g, g);
+      if (gp) {
+        ys = (xs - mean) * rstd * CSeg(gp + k * g, g) + CSeg(bp + k * g, g);
+      } else {
+        ys = (xs - mean) * rstd;
+      }
+    }
+  }
+  return t.VarOf(n);
+}
+
+Var SimNorm(Var x, int64_t group) { return SoftmaxImpl("simnorm", x, group, false); }
+Var Softmax(Var x, int64_t group) { return SoftmaxImpl("softmax", x, group, false); }
+Var LogSoftmax(Var x, int64_t group) { return SoftmaxImpl("log_softmax", x, group, true); }
+
+Var SoftCrossEntropy(Var logits, Var target) {
+  Tape& t = TapeOf(logits, "soft_cross_entropy");
+  TapeOf(target, "soft_cross_entropy");
+  const Tensor& xv = logits.value();
+  const Tensor& tv = target.value();
+  IWM_CHECK(xv.SameShape(tv), "nn.soft_cross_entropy: target shape ", tv.ShapeString(),
+            " differs from logits (expected ", xv.ShapeString(), ")");
+  Node& n = t.NewNode("soft_cross_entropy", SoftCeBackward, {logits, target});
+  n.value.Resize(xv.rows(), 1);
+  n.aux[0].Resize(xv.rows(), xv.cols());
+  n.aux[1].Resize(xv.rows(), 1);
+  for (int64_t r = 0; r < xv.rows(); ++r) {
+    float lse;
+    SoftmaxRow(xv.row(r), n.aux[0].row(r), xv.cols(), xv.cols(), &lse);
+    CSeg xs(xv.row(r), xv.cols()), ts(tv.row(r), xv.cols());
+    const float s = ts.sum();
+    n.aux[1](r, 0) = s;
+    n.value(r, 0) = s * lse - (ts * xs).sum();
+  }
+  return t.VarOf(n);
+}
+
+Var Mse(Var a, Var b) {
+  Tape& t = TapeOf(a, "mse");
+  TapeOf(b, "mse");
+  const Tensor& av = a.value();
+  const Tensor& bv = b.value();
+  IWM_CHECK(av.SameShape(bv), "nn.mse: shapes ", av.ShapeString(), " and ", bv.ShapeString(),
+            " differ (expected equal)");
+  IWM_CHECK(av.size() > 0, "nn.mse: empty inputs");
+  Node& n = t.NewNode("mse", MseBackward, {a, b});
+  n.value.Resize(1, 1);
+  n.value(0, 0) = (CSeg(av.data(), av.size()) - CSeg(bv.data(), bv.size())).square().sum() /
+                  static_cast<float>(av.size());
+  return t.VarOf(n);
+}
+
+Var Dropout(Var x, float p, Rng& rng) {
+  Tape& t = TapeOf(x, "dropout");
+  IWM_CHECK(p >= 0.0f && p < 1.0f, "nn.dropout: probability ", p, " out of range (expected [0, 1))");
+  if (p == 0.0f) return x;
+  const Tensor& xv = x.value();
+  Node& n = t.NewNode("dropout", DropoutBackward, {x});
+  n.value.Resize(xv.rows(), xv.cols());
+  detail::KeepImageShape(xv, n.value);
+  n.aux[0].Resize(xv.rows(), xv.cols());
+  const float keep = 1.0f / (1.0f - p);
+  float* m = n.aux[0].data();
+  for (int64_t i = 0, k = xv.size(); i < k; ++i) m[i] = rng.UniformF() < p ? 0.0f : keep;
+  Seg(n.value.data(), xv.size()) = CSeg(xv.data(), xv.size()) * CSeg(m, xv.size());
+  return t.VarOf(n);
+}
+
+}  // namespace iwm::nn

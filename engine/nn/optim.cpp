@@ -1,0 +1,129 @@
+#include "nn/optim.h"
+
+#include <cmath>
+
+#include "core/error.h"
+#include "nn/op_util.h"
+
+namespace iwm::nn {
+
+Adam::Adam(const AdamConfig& config) : config_(config) {
+  IWM_CHECK(config.beta1 >= 0 && config.beta1 < 1 && config.beta2 >= 0 && config.beta2 < 1,
+            "nn.adam: betas must be in [0, 1) (got ", config.beta1, ", ", config.beta2, ")");
+  IWM_CHECK(config.eps > 0, "nn.adam: eps must be > 0 (got ", config.eps, ")");
+}
+
+int Adam::AddGroup(const ParameterSet& params, float lr, const std::string& name) {
+  IWM_CHECK(lr >= 0 && std::isfinite(lr), "nn.adam: learning rate ", lr,
+            " (expected a finite number >= 0)");
+  for (const auto& [n, p] : params.items()) {
+    for (const Slot& s : slots_) {
+      IWM_CHECK(s.param != p, "nn.adam: parameter '", n, "' is already in group '", s.name, "'");
+    }
+  }
+  Group g{params, lr, name.empty() ? "group" + std::to_string(groups_.size()) : name,
+          slots_.size(), params.size()};
+  for (const auto& [n, p] : params.items()) {
+    slots_.push_back(Slot{p, n, Tensor(p->value.rows(), p->value.cols()),
+                          Tensor(p->value.rows(), p->value.cols())});
+  }
+  groups_.push_back(std::move(g));
+  return static_cast<int>(groups_.size()) - 1;
+}
+
+void Adam::SetLr(int group, float lr) {
+  IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group, " (expected 0..",
+            num_groups() - 1, ")");
+  IWM_CHECK(lr >= 0 && std::isfinite(lr), "nn.adam: learning rate ", lr,
+            " (expected a finite number >= 0)");
+  groups_[group].lr = lr;
+}
+
+float Adam::lr(int group) const {
+  IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group);
+  return groups_[group].lr;
+}
+
+const ParameterSet& Adam::group_params(int group) const {
+  IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group);
+  return groups_[group].params;
+}
+
+const std::string& Adam::group_name(int group) const {
+  IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group);
+  return groups_[group].name;
+}
+
+void Adam::Step() {
+  for (const Slot& s : slots_) {
+    if (!s.param->grad.AllFinite()) Fail("nn.adam: non-finite gradient in '", s.name, "'");
+  }
+  ++steps_;
+  const float b1 = config_.beta1, b2 = config_.beta2, eps = config_.eps;
+  const double bc1 = 1.0 - std::pow(static_cast<double>(b1), static_cast<double>(steps_));
+  const double bc2 = 1.0 - std::pow(static_cast<double>(b2), static_cast<double>(steps_));
+  const float rbc2 = static_cast<float>(1.0 / std::sqrt(bc2));
+  for (const Group& g : groups_) {
+    const float step = static_cast<float>(g.lr / bc1);
+    for (size_t i = g.first_slot; i < g.first_slot + g.num_slots; ++i) {
+      Slot& s = slots_[i];
+      auto m = s.m.flat().array();
+      auto v = s.v.flat().array();
+      auto grad = s.param->grad.flat().array();
+      m = b1 * m + (1.0f - b1) * grad;
+      v = b2 * v + (1.0f - b2) * grad.square();
+      s.param->value.flat().array() -= step * m / (v.sqrt() * rbc2 + eps);
+    }
+  }
+}
+
+void Adam::ZeroGrad() {
+  for (Slot& s : slots_) s.param->grad.SetZero();
+}
+
+float GradNorm(const ParameterSet& params) {
+  double sum = 0.0;
+  for (const auto& item : params.items()) {
+    sum += static_cast<double>(item.second->grad.flat().squaredNorm());
+  }
+  return static_cast<float>(std::sqrt(sum));
+}
+
+float ClipGradNorm(const ParameterSet& params, float max_norm) {
+  IWM_CHECK(max_norm > 0, "nn.clip_grad_norm: max norm must be > 0 (got ", max_norm, ")");
+  const float norm = GradNorm(params);
+  const float coef = max_norm / (norm + 1e-6f);
+  if (coef < 1.0f) {
+    for (const auto& item : params.items()) item.second->grad.flat() *= coef;
+  }
+  return norm;
+}
+
+namespace {
+void CheckMatch(const ParameterSet& a, const ParameterSet& b, const char* fname) {
+  IWM_CHECK(a.size() == b.size(), "nn.", fname, ": sets have ", a.size(), " and ", b.size(),
+            " parameters (expected equal)");
+  for (size_t i = 0; i < a.size(); ++i) {
+    IWM_CHECK(a.name(i) == b.name(i), "nn.", fname, ": parameter ", i, " is '", a.name(i),
+              "' in the target and '", b.name(i), "' in the source");
+    IWM_CHECK(a[i].value.SameShape(b[i].value), "nn.", fname, ": '", a.name(i), "' has shape ",
+              a[i].value.ShapeString(), " in the target (expected ", b[i].value.ShapeString(), ")");
+  }
+}
+}  // namespace
+
+void PolyakUpdate(const ParameterSet& target, const ParameterSet& source, float tau) {
+  CheckMatch(target, source, "polyak");
+  IWM_CHECK(tau >= 0 && tau <= 1, "nn.polyak: tau ", tau, " out of range (expected [0, 1])");
+  for (size_t i = 0; i < target.size(); ++i) {
+    auto t = target[i].value.flat().array();
+    t += tau * (source[i].value.flat().array() - t);
+  }
+}
+
+void CopyParameters(const ParameterSet& target, const ParameterSet& source) {
+  CheckMatch(target, source, "copy_parameters");
+  for (size_t i = 0; i < target.size(); ++i) target[i].value.flat() = source[i].value.flat();
+}
+
+}  // namespace iwm::nn

@@ -1,0 +1,148 @@
+#include "nn/tensor.h"
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace iwm::nn {
+
+void Tensor::Free::operator()(float* p) const { std::free(p); }
+
+Tensor::Tensor(int64_t rows, int64_t cols) {
+  Resize(rows, cols);
+  SetZero();
+}
+
+Tensor Tensor::Image(int64_t n, int c, int h, int w) {
+  Tensor t;
+  t.ResizeImage(n, c, h, w);
+  t.SetZero();
+  return t;
+}
+
+Tensor Tensor::FromVector(int64_t rows, int64_t cols, const std::vector<float>& values) {
+  IWM_CHECK(rows >= 0 && cols >= 0 && static_cast<int64_t>(values.size()) == rows * cols,
+            "nn.tensor: ", values.size(), " values do not fill a ", rows, " x ", cols,
+            " tensor (expected ", rows * cols, ")");
+  Tensor t;
+  t.Resize(rows, cols);
+  if (!values.empty()) std::memcpy(t.data(), values.data(), values.size() * sizeof(float));
+  return t;
+}
+
+Tensor::Tensor(const Tensor& other) { CopyFrom(other); }
+
+Tensor& Tensor::operator=(const Tensor& other) {
+  if (this != &other) CopyFrom(other);
+  return *this;
+}
+
+Tensor::Tensor(Tensor&& o) noexcept
+    : data_(std::move(o.data_)), rows_(o.rows_), cols_(o.cols_), capacity_(o.capacity_),
+      c_(o.c_), h_(o.h_), w_(o.w_) {
+  o.rows_ = o.cols_ = o.capacity_ = 0;
+  o.c_ = o.h_ = o.w_ = 0;
+}
+
+Tensor& Tensor::operator=(Tensor&& o) noexcept {
+  if (this != &o) {
+    data_ = std::move(o.data_);
+    rows_ = o.rows_;
+    cols_ = o.cols_;
+    capacity_ = o.capacity_;
+    c_ = o.c_;
+    h_ = o.h_;
+    w_ = o.w_;
+    o.rows_ = o.cols_ = o.capacity_ = 0;
+    o.c_ = o.h_ = o.w_ = 0;
+  }
+  return *this;
+}
+
+void Tensor::Reserve(int64_t n) {
+  if (n <= capacity_) return;
+  // Round up to a whole cache line; aligned_alloc needs a multiple of the alignment.
+  const int64_t cap = (n + 15) / 16 * 16;
+  void* p = std::aligned_alloc(64, static_cast<size_t>(cap) * sizeof(float));
+  if (p == nullptr) throw std::bad_alloc();
+  std::unique_ptr<float[], Free> fresh(static_cast<float*>(p));
+  if (data_ && size() > 0) std::memcpy(fresh.get(), data_.get(), size() * sizeof(float));
+  data_ = std::move(fresh);
+  capacity_ = cap;
+}
+
+void Tensor::Resize(int64_t rows, int64_t cols) {
+  IWM_CHECK(rows >= 0 && cols >= 0, "nn.tensor: negative shape (got ", rows, " x ", cols, ")");
+  if (rows * cols > capacity_) {
+    data_.reset();
+    capacity_ = 0;
+    rows_ = cols_ = 0;
+    Reserve(rows * cols);
+  }
+  rows_ = rows;
+  cols_ = cols;
+  c_ = h_ = w_ = 0;
+}
+
+void Tensor::ResizeImage(int64_t n, int c, int h, int w) {
+  IWM_CHECK(c > 0 && h > 0 && w > 0, "nn.tensor: image shape must be positive (got ", c, "x",
+            h, "x", w, ")");
+  Resize(n, static_cast<int64_t>(c) * h * w);
+  c_ = c;
+  h_ = h;
+  w_ = w;
+}
+
+void Tensor::SetImageShape(int c, int h, int w) {
+  IWM_CHECK(c > 0 && h > 0 && w > 0 && static_cast<int64_t>(c) * h * w == cols_,
+            "nn.tensor: image shape ", c, "x", h, "x", w, " does not match ", cols_,
+            " columns (expected c*h*w = cols)");
+  c_ = c;
+  h_ = h;
+  w_ = w;
+}
+
+void Tensor::SetZero() {
+  if (size() > 0) std::memset(data(), 0, size() * sizeof(float));
+}
+
+void Tensor::Fill(float v) {
+  float* p = data();
+  for (int64_t i = 0, n = size(); i < n; ++i) p[i] = v;
+}
+
+void Tensor::CopyFrom(const Tensor& other) {
+  Resize(other.rows_, other.cols_);
+  c_ = other.c_;
+  h_ = other.h_;
+  w_ = other.w_;
+  if (size() > 0) std::memcpy(data(), other.data(), size() * sizeof(float));
+}
+
+bool Tensor::AllFinite() const {
+  const float* p = data();
+  for (int64_t i = 0, n = size(); i < n; ++i) {
+    if (!std::isfinite(p[i])) return false;
+  }
+  return true;
+}
+
+std::string Tensor::ShapeString() const {
+  std::ostringstream os;
+  os << "[" << rows_ << ", ";
+  if (is_image()) {
+    os << c_ << "x" << h_ << "x" << w_;
+  } else {
+    os << cols_;
+  }
+  os << "]";
+  return os.str();
+}
+
+std::vector<float> Tensor::ToVector() const { return std::vector<float>(data(), data() + size()); }
+
+}  // namespace iwm::nn
