@@ -1,0 +1,183 @@
+#include "render/gl_context.h"
+
+#define GL_GLEXT_PROTOTYPES 1
+#include <GL/osmesa.h>
+#include <GL/gl.h>
+#include <GL/glext.h>
+
+#include <cstdlib>
+#include <mutex>
+
+#include "core/error.h"
+#include "render/camera.h"
+
+namespace iwm::render {
+namespace {
+
+std::mutex& CreationMutex() {
+  static std::mutex mu;
+  return mu;
+}
+
+// The thread's context. A unique_ptr so CloseThisThread can drop it; destroyed at thread
+// exit (before Mesa's own globals, which live until the library unloads).
+thread_local std::unique_ptr<GlContext> tls_context;
+
+}  // namespace
+
+GlContext& GlContext::ThisThread() {
+  if (!tls_context) tls_context.reset(new GlContext());
+  return *tls_context;
+}
+
+bool GlContext::ThisThreadHasContext() { return tls_context != nullptr; }
+
+void GlContext::CloseThisThread() { tls_context.reset(); }
+
+GlContext::GlContext() {
+  std::lock_guard<std::mutex> lock(CreationMutex());
+  // llvmpipe would otherwise start its own rasteriser threads per context; with one
+  // context per pool worker they only oversubscribe the cores (native-stack.md 4).
+  // A user's own setting wins.
+  setenv("LP_NUM_THREADS", "0", 0);
+  OSMesaContext ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  IWM_CHECK(ctx != nullptr,
+            "iwm.render: cannot create an OSMesa context (OSMesaCreateContextExt returned "
+            "NULL; is libOSMesa from Mesa installed and linked before any libGL?)");
+  ctx_ = ctx;
+  Begin(8, 8);
+  const GLubyte* version = glGetString(GL_VERSION);
+  if (version == nullptr) {
+    OSMesaDestroyContext(ctx);
+    ctx_ = nullptr;
+    Fail("iwm.render: the OSMesa context has no GL version (gl* calls are bound to another "
+         "libGL; link OSMesa first and never -lGL)");
+  }
+  GLint bits = 0;
+  glGetIntegerv(GL_DEPTH_BITS, &bits);
+  depth_bits_ = bits > 0 ? bits : 24;
+  depth_max_ = depth_bits_ >= 32 ? 0xFFFFFFFFu : ((1u << depth_bits_) - 1u);
+  WarmUp();
+}
+
+GlContext::~GlContext() {
+  if (ctx_ == nullptr) return;
+  OSMesaContext ctx = static_cast<OSMesaContext>(ctx_);
+  if (OSMesaMakeCurrent(ctx, colour_.data(), GL_UNSIGNED_BYTE, width_, height_)) {
+    for (auto& [id, m] : meshes_) {
+      glDeleteBuffers(1, &m.vbo);
+      glDeleteBuffers(1, &m.ibo);
+    }
+  }
+  meshes_.clear();
+  OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
+  OSMesaDestroyContext(ctx);
+}
+
+void GlContext::Begin(int width, int height) {
+  OSMesaContext ctx = static_cast<OSMesaContext>(ctx_);
+  if (width != width_ || height != height_ || OSMesaGetCurrentContext() != ctx) {
+    const size_t n = static_cast<size_t>(width) * height * 4;
+    if (colour_.size() < n) colour_.resize(n);
+    IWM_CHECK(OSMesaMakeCurrent(ctx, colour_.data(), GL_UNSIGNED_BYTE, width, height),
+              "iwm.render: OSMesaMakeCurrent failed for a ", width, "x", height,
+              " framebuffer");
+    width_ = width;
+    height_ = height;
+    glViewport(0, 0, width, height);
+    // Depth only: colour writes off, so llvmpipe skips the colour stores.
+    glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LESS);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_CULL_FACE);  // robust to meshes with inconsistent winding
+    glDisable(GL_LIGHTING);
+    glDisable(GL_DITHER);
+    glClearDepth(1.0);
+    glEnableClientState(GL_VERTEX_ARRAY);
+  }
+  glClear(GL_DEPTH_BUFFER_BIT);
+}
+
+void GlContext::SetProjection(const float* m) {
+  glMatrixMode(GL_PROJECTION);
+  glLoadMatrixf(m);
+  glMatrixMode(GL_MODELVIEW);
+}
+
+void GlContext::Upload(const RenderMesh& mesh) {
+  GpuMesh g;
+  glGenBuffers(1, &g.vbo);
+  glGenBuffers(1, &g.ibo);
+  glBindBuffer(GL_ARRAY_BUFFER, g.vbo);
+  glBufferData(GL_ARRAY_BUFFER, mesh.vertices().size() * sizeof(float), mesh.vertices().data(),
+               GL_STATIC_DRAW);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.ibo);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, mesh.indices().size() * sizeof(uint32_t),
+               mesh.indices().data(), GL_STATIC_DRAW);
+  g.count = static_cast<int>(mesh.indices().size());
+  meshes_[mesh.id()] = g;
+}
+
+void GlContext::Draw(const std::shared_ptr<const RenderMesh>& mesh, const float* modelview) {
+  auto it = meshes_.find(mesh->id());
+  if (it == meshes_.end()) {
+    Upload(*mesh);
+    it = meshes_.find(mesh->id());
+    it->second.owner = mesh;
+  }
+  const GpuMesh& g = it->second;
+  if (g.count == 0) return;
+  glLoadMatrixf(modelview);
+  glBindBuffer(GL_ARRAY_BUFFER, g.vbo);
+  glVertexPointer(3, GL_FLOAT, 0, nullptr);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, g.ibo);
+  glDrawElements(GL_TRIANGLES, g.count, GL_UNSIGNED_INT, nullptr);
+}
+
+const uint32_t* GlContext::End() {
+  glFinish();
+  GLint w = 0, h = 0, bpv = 0;
+  void* buf = nullptr;
+  const GLboolean ok = OSMesaGetDepthBuffer(static_cast<OSMesaContext>(ctx_), &w, &h, &bpv, &buf);
+  IWM_CHECK(ok && buf != nullptr && w == width_ && h == height_ && bpv == 4,
+            "iwm.render: OSMesaGetDepthBuffer gave no 32-bit depth buffer (got ", w, "x", h,
+            ", ", bpv, " bytes per value, expected ", width_, "x", height_, ", 4)");
+  if ((++frames_ & 255) == 0) CollectGarbage();
+  return static_cast<const uint32_t*>(buf);
+}
+
+void GlContext::CollectGarbage() {
+  for (auto it = meshes_.begin(); it != meshes_.end();) {
+    if (it->second.owner.expired()) {
+      glDeleteBuffers(1, &it->second.vbo);
+      glDeleteBuffers(1, &it->second.ibo);
+      it = meshes_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+}
+
+void GlContext::WarmUp() {
+  // One real draw through the same state the renders use, so llvmpipe compiles its
+  // shader variants now (12-19 ms) rather than in the first env step.
+  static const float kTri[9] = {-0.5f, -0.5f, -1.0f, 0.5f, -0.5f, -1.0f, 0.0f, 0.5f, -1.0f};
+  const float identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  Begin(8, 8);
+  SetProjection(identity);
+  glLoadMatrixf(identity);
+  static const uint32_t kIdx[3] = {0, 1, 2};
+  GLuint buf[2] = {0, 0};
+  glGenBuffers(2, buf);
+  glBindBuffer(GL_ARRAY_BUFFER, buf[0]);
+  glBufferData(GL_ARRAY_BUFFER, sizeof(kTri), kTri, GL_STATIC_DRAW);
+  glVertexPointer(3, GL_FLOAT, 0, nullptr);
+  glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buf[1]);
+  glBufferData(GL_ELEMENT_ARRAY_BUFFER, sizeof(kIdx), kIdx, GL_STATIC_DRAW);
+  glDrawElements(GL_TRIANGLES, 3, GL_UNSIGNED_INT, nullptr);
+  glFinish();
+  glDeleteBuffers(2, buf);
+}
+
+}  // namespace iwm::render

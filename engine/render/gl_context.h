@@ -1,0 +1,66 @@
+// GlContext: the calling thread's OSMesa context (internal to engine/render; nothing
+// outside this folder includes OSMesa or GL headers).
+// Owner: render engineer. Threading: one context per thread, created on first use by
+// ThisThread() and destroyed when the thread ends; it is only ever current in its own
+// thread, so no locking is needed after creation (creation itself is serialised).
+// The context renders depth only (colour writes are masked off) into a 24-bit depth
+// buffer of the requested size; a size change re-binds a buffer of the new size.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <unordered_map>
+#include <vector>
+
+namespace iwm::render {
+
+class RenderMesh;
+
+class GlContext {
+ public:
+  // The calling thread's context, created (and warmed up) on first use. Throws
+  // iwm::Error "iwm.render: cannot create an OSMesa context ..." if Mesa refuses.
+  static GlContext& ThisThread();
+  // True once this thread has a context.
+  static bool ThisThreadHasContext();
+  // Destroys this thread's context (its uploaded meshes too); the next use creates a new one.
+  static void CloseThisThread();
+
+  ~GlContext();
+  GlContext(const GlContext&) = delete;
+  GlContext& operator=(const GlContext&) = delete;
+
+  // Makes the context current with a width x height framebuffer and clears depth.
+  void Begin(int width, int height);
+  // Column-major 4x4 matrices (GL convention).
+  void SetProjection(const float* m);
+  // Draws a mesh with a column-major model-view matrix; uploads it on first sight.
+  void Draw(const std::shared_ptr<const RenderMesh>& mesh, const float* modelview);
+  // Finishes the frame and returns the depth buffer: width*height uint32 values, row 0 is
+  // the first row the projection maps to window y = 0; depth in the low depth_bits() bits.
+  const uint32_t* End();
+  int depth_bits() const { return depth_bits_; }
+  uint32_t depth_max() const { return depth_max_; }
+  size_t uploaded_meshes() const { return meshes_.size(); }
+
+ private:
+  GlContext();
+  void Upload(const RenderMesh& mesh);
+  void CollectGarbage();
+  void WarmUp();
+
+  struct GpuMesh {
+    unsigned vbo = 0, ibo = 0;
+    int count = 0;
+    std::weak_ptr<const RenderMesh> owner;
+  };
+  void* ctx_ = nullptr;  // OSMesaContext
+  std::vector<uint8_t> colour_;
+  int width_ = 0, height_ = 0;
+  int depth_bits_ = 24;
+  uint32_t depth_max_ = 0xFFFFFF;
+  uint64_t frames_ = 0;
+  std::unordered_map<uint64_t, GpuMesh> meshes_;
+};
+
+}  // namespace iwm::render
