@@ -1,0 +1,115 @@
+-- Per-assembly curricula over the initial plug displacement (AutoMate's sampling-based
+-- curriculum, insertion-env.md section 8, kept per assembly as the paper describes).
+-- A curriculum holds c in [0, B] with B = disassembly distance + margin: resets draw the
+-- displacement d ~ U[c, B] above the inserted pose (c = 0 is the easiest, c = B the full,
+-- hardest distribution). After a batch of finished episodes of its assembly it moves c by
+-- the success rate S: S > up_threshold -> c += B * up_step; S < down_threshold ->
+-- c -= B * down_step; clamped to [0, B].
+--   local curriculum = require("iwm.curriculum")
+--   curriculum.new{kind=, disassembly_m=, margin_m=, up_threshold=, down_threshold=,
+--                  up_step=, down_step=, min_episodes=}
+--                               kind: "adaptive" (start easy, the default), "inverse" (start
+--                               at the hardest setting, same rule), "none" (always hardest),
+--                               "fixed" (c stays where `start` puts it)
+--   cur:reset_range()           -> {disp_min=, disp_max=} for env:set_reset
+--   cur:record(success)         adds one finished episode (boolean); moves c when
+--                               min_episodes have been recorded since the last move
+--   cur:level()                 c / B in [0, 1]
+--   cur:state()                 a plain table for checkpoints; curriculum.from_state(t)
+--   curriculum.set(ids, opts)   one curriculum per assembly id: returns a table id -> cur
+local curriculum = {}
+local Curriculum = {}
+Curriculum.__index = Curriculum
+
+local KINDS = {adaptive = true, inverse = true, none = true, fixed = true}
+
+function curriculum.new(o)
+  iwm.check_options(o, {kind = "string?", disassembly_m = "number", margin_m = "number?",
+                        up_threshold = "number?", down_threshold = "number?", up_step = "number?",
+                        down_step = "number?", min_episodes = "integer?", start = "number?"},
+                    "curriculum.new")
+  local kind = o.kind or "adaptive"
+  if not KINDS[kind] then
+    error(string.format("curriculum.new: unknown kind '%s' (expected adaptive, inverse, none or fixed)",
+                        kind), 2)
+  end
+  if o.disassembly_m <= 0 then
+    error(string.format("curriculum.new: disassembly_m must be > 0 (got %g)", o.disassembly_m), 2)
+  end
+  local self = setmetatable({
+    kind = kind,
+    upper = o.disassembly_m + (o.margin_m or 0.01),
+    up_threshold = o.up_threshold or 0.8,
+    down_threshold = o.down_threshold or 0.5,
+    up_step = o.up_step or 0.1,
+    down_step = o.down_step or 0.05,
+    min_episodes = o.min_episodes or 10,
+    successes = 0, episodes = 0, total_episodes = 0, moves = 0,
+  }, Curriculum)
+  if self.down_threshold > self.up_threshold then
+    error("curriculum.new: down_threshold must be <= up_threshold", 2)
+  end
+  local start = o.start or ((kind == "adaptive") and 0 or 1)
+  if start < 0 or start > 1 then
+    error(string.format("curriculum.new: start must be in [0, 1] (got %g)", start), 2)
+  end
+  self.c = start * self.upper
+  return self
+end
+
+function Curriculum:reset_range()
+  if self.kind == "none" then return {disp_min = self.upper, disp_max = self.upper} end
+  return {disp_min = self.c, disp_max = self.upper}
+end
+
+function Curriculum:level() return self.c / self.upper end
+
+function Curriculum:record(success)
+  if type(success) ~= "boolean" then
+    error("Curriculum:record: success must be a boolean (got " .. type(success) .. ")", 2)
+  end
+  self.episodes = self.episodes + 1
+  self.total_episodes = self.total_episodes + 1
+  if success then self.successes = self.successes + 1 end
+  if self.episodes < self.min_episodes then return false end
+  local rate = self.successes / self.episodes
+  self.last_rate = rate
+  self.successes, self.episodes = 0, 0
+  if self.kind ~= "adaptive" and self.kind ~= "inverse" then return false end
+  local old = self.c
+  if rate > self.up_threshold then
+    self.c = math.min(self.upper, self.c + self.up_step * self.upper)
+  elseif rate < self.down_threshold then
+    self.c = math.max(0, self.c - self.down_step * self.upper)
+  end
+  if self.c ~= old then self.moves = self.moves + 1 end
+  return self.c ~= old
+end
+
+function Curriculum:state()
+  local t = {}
+  for k, v in pairs(self) do t[k] = v end
+  return t
+end
+
+function curriculum.from_state(t)
+  if type(t) ~= "table" or type(t.c) ~= "number" or type(t.upper) ~= "number" or not KINDS[t.kind] then
+    error("curriculum.from_state: not a curriculum state table", 2)
+  end
+  local self = setmetatable({}, Curriculum)
+  for k, v in pairs(t) do self[k] = v end
+  return self
+end
+
+function curriculum.set(ids, opts)
+  local out = {}
+  for _, a in ipairs(ids) do
+    local o = {}
+    for k, v in pairs(opts or {}) do o[k] = v end
+    o.disassembly_m = a.disassembly_m or o.disassembly_m
+    out[a.id] = curriculum.new(o)
+  end
+  return out
+end
+
+return curriculum

@@ -1,0 +1,49 @@
+-- Reward compositions over the simulator's per-step terms (no weights live in C++).
+-- The default follows the paper and AutoMate (insertion-env.md section 5):
+--   r = s(p) * (w_dist * r_dist + w_imit * r_imit) + w_succ * success
+-- with r_dist = -log(max(distance, floor)) (AutoMate's SDF term: distance is the mean
+-- distance of plug sample points to the plug at its goal pose, metres), r_imit the
+-- imitation term in [0, ~1.14], and the penetration scaling s(p) = 1 - tanh(p / p0) for a
+-- maximum penetration depth p <= p_max; above p_max the step keeps the previous step's
+-- reward (AutoMate's filter) and the episode is flagged so it does not count as a success.
+--   local reward = require("iwm.reward")
+--   reward.composite{distance=, imitation=, success=, floor_m=, p0_m=, pmax_m=}
+--                               -> fn(terms, i, prev) returning the reward of env i and
+--                               whether the step was filtered (terms: per-env arrays
+--                               distance, penetration, imitation, success)
+--   reward.penetration_scale(p, p0)   1 - tanh(p / p0)
+local reward = {}
+
+function reward.penetration_scale(p, p0)
+  if p <= 0 then return 1 end
+  return 1 - math.tanh(p / p0)
+end
+
+function reward.composite(o)
+  iwm.check_options(o, {distance = "number?", imitation = "number?", success = "number?",
+                        floor_m = "number?", p0_m = "number?", pmax_m = "number?"},
+                    "reward.composite")
+  local w_dist = o.distance or 1
+  local w_imit = o.imitation or 1
+  local w_succ = o.success or 10
+  local floor = o.floor_m or 1e-4
+  local p0 = o.p0_m or 0.001
+  local pmax = o.pmax_m or 0.001
+  if floor <= 0 or p0 <= 0 or pmax < 0 then
+    error("reward.composite: floor_m and p0_m must be > 0, pmax_m >= 0", 2)
+  end
+  return function(terms, i, prev)
+    local p = terms.penetration and terms.penetration[i] or 0
+    if p > pmax then return prev or 0, true end
+    local d = terms.distance[i]
+    if d ~= d then error("reward: distance of env " .. i .. " is NaN", 2) end
+    local r = w_dist * -math.log(math.max(d, floor))
+    if terms.imitation then r = r + w_imit * terms.imitation[i] end
+    r = reward.penetration_scale(p, p0) * r
+    local s = terms.success and terms.success[i]
+    if s == true or (type(s) == "number" and s > 0) then r = r + w_succ end
+    return r, false
+  end
+end
+
+return reward
