@@ -1,0 +1,5 @@
+iwm_add_test(nn_ops_test nn_ops_test.cpp LIBS iwm_nn TIMEOUT 120)
+iwm_add_test(nn_gradcheck_test nn_gradcheck_test.cpp LIBS iwm_nn TIMEOUT 120)
+iwm_add_test(nn_golden_test nn_golden_test.cpp LIBS iwm_nn TIMEOUT 60)
+iwm_add_test(nn_train_test nn_train_test.cpp LIBS iwm_nn TIMEOUT 120)
+iwm_add_test(nn_alloc_test nn_alloc_test.cpp LIBS iwm_nn TIMEOUT 60)
