@@ -2,6 +2,7 @@
 // checkpoints. See docs/nn.md for the guide and each header for its contract.
 #pragma once
 
+#include "core/error.h"
 #include "nn/checkpoint.h"
 #include "nn/layers.h"
 #include "nn/ops.h"

@@ -93,6 +93,7 @@ void BinaryBackward(Tape& t, Node& n) {
 Var Binary(const char* name, BinOp op, Var a, Var b) {
   Tape& t = TapeOf(a, name);
   TapeOf(b, name);
+  IWM_CHECK(a.tape == b.tape, "nn.", name, ": inputs belong to another tape");
   const Tensor& av = a.value();
   const Tensor& bv = b.value();
   const bool bc = Broadcast(av, bv, name);

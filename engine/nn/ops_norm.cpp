@@ -267,6 +267,7 @@ Var LogSoftmax(Var x, int64_t group) { return SoftmaxImpl("log_softmax", x, grou
 Var SoftCrossEntropy(Var logits, Var target) {
   Tape& t = TapeOf(logits, "soft_cross_entropy");
   TapeOf(target, "soft_cross_entropy");
+  IWM_CHECK(target.tape == &t, "nn.soft_cross_entropy: inputs belong to another tape");
   const Tensor& xv = logits.value();
   const Tensor& tv = target.value();
   IWM_CHECK(xv.SameShape(tv), "nn.soft_cross_entropy: target shape ", tv.ShapeString(),
@@ -289,6 +290,7 @@ Var SoftCrossEntropy(Var logits, Var target) {
 Var Mse(Var a, Var b) {
   Tape& t = TapeOf(a, "mse");
   TapeOf(b, "mse");
+  IWM_CHECK(b.tape == &t, "nn.mse: inputs belong to another tape");
   const Tensor& av = a.value();
   const Tensor& bv = b.value();
   IWM_CHECK(av.SameShape(bv), "nn.mse: shapes ", av.ShapeString(), " and ", bv.ShapeString(),

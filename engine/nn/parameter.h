@@ -66,6 +66,7 @@ class ParameterSet {
 //   { FreezeGuard freeze(q_params); auto q = q_net.Forward(tape.Input(z), ctx); ...;
 //     tape.Backward(loss); }
 // Freezing is read when an op is recorded, so record and backward inside the guard.
+// The set must outlive the guard. Allocation-free unless a parameter was already frozen.
 class FreezeGuard {
  public:
   explicit FreezeGuard(const ParameterSet& set);
@@ -74,7 +75,8 @@ class FreezeGuard {
   FreezeGuard& operator=(const FreezeGuard&) = delete;
 
  private:
-  std::vector<std::pair<Parameter*, bool>> saved_;
+  const ParameterSet* set_;                          // must outlive the guard
+  std::vector<std::pair<Parameter*, bool>> saved_;   // only when some were frozen already
 };
 
 }  // namespace iwm::nn

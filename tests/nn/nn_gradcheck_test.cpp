@@ -225,11 +225,11 @@ TEST_F(OpsFixture, InputGradientsThroughFrozenParameters) {
   Mlp qnet({6, {8}, 3, Act::kNone}, rng);
   Perturb(qnet, rng);
   Parameter act = MakeParam("act", 3, 6, rng);
+  ParameterSet qp = qnet.Parameters();
   GradCheck("frozen mlp input grad", {&act}, [&](Tape& t) {
-    FreezeGuard freeze(qnet.Parameters());
+    FreezeGuard freeze(qp);
     return qnet.Forward(t.Param(act));
   });
-  ParameterSet qp = qnet.Parameters();
   qp.ZeroGrad();
   Tape t;
   {
