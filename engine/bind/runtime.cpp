@@ -218,3 +218,53 @@ void PushNumberArray(lua_State* L, const float* data, size_t n) {
 void SetFunctions(lua_State* L, const luaL_Reg* fns) { luaL_setfuncs(L, fns, 0); }
 
 }  // namespace iwm::bind
+
+namespace iwm::bind {
+
+void PushArray(lua_State* L, std::shared_ptr<FloatArray> a) { PushShared(L, std::move(a), kArrayType); }
+
+bool IsArray(lua_State* L, int idx) { return IsType(L, idx, kArrayType); }
+
+std::shared_ptr<FloatArray> ToArray(lua_State* L, int idx, const char* fname, const char* what,
+                                    bool allow_nonfinite) {
+  idx = lua_absindex(L, idx);
+  if (IsArray(L, idx)) {
+    auto a = CheckShared<FloatArray>(L, idx, kArrayType, fname);
+    if (!allow_nonfinite) a->CheckFinite(fname, what);
+    return a;
+  }
+  if (lua_type(L, idx) != LUA_TTABLE)
+    Fail(fname, ": ", what, " must be an iwm.Array or a table of numbers (got ", TypeName(L, idx),
+         ")");
+  const lua_Integer n = luaL_len(L, idx);
+  auto a = std::make_shared<FloatArray>();
+  if (n > 0 && lua_rawgeti(L, idx, 1) == LUA_TTABLE) {
+    // A table of rows.
+    const lua_Integer cols = luaL_len(L, -1);
+    lua_pop(L, 1);
+    a->shape = {n, cols};
+    a->data.resize(static_cast<size_t>(n * cols));
+    for (lua_Integer r = 1; r <= n; ++r) {
+      if (lua_rawgeti(L, idx, r) != LUA_TTABLE || luaL_len(L, -1) != cols) {
+        lua_pop(L, 1);
+        Fail(fname, ": ", what, "[", r, "] must be a row of ", cols, " numbers");
+      }
+      for (lua_Integer c = 1; c <= cols; ++c) {
+        if (lua_rawgeti(L, -1, c) != LUA_TNUMBER)
+          Fail(fname, ": ", what, "[", r, "][", c, "] must be a number (got ", TypeName(L, -1), ")");
+        a->data[static_cast<size_t>((r - 1) * cols + (c - 1))] = static_cast<float>(lua_tonumber(L, -1));
+        lua_pop(L, 1);
+      }
+      lua_pop(L, 1);
+    }
+  } else {
+    if (n > 0) lua_pop(L, 1);
+    const auto v = CheckNumberArray(L, idx, fname, what, true);
+    a->shape = {static_cast<int64_t>(v.size())};
+    a->data.assign(v.begin(), v.end());
+  }
+  if (!allow_nonfinite) a->CheckFinite(fname, what);
+  return a;
+}
+
+}  // namespace iwm::bind

@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "core/array.h"
 #include "core/error.h"
 
 namespace iwm::bind {
@@ -115,6 +116,15 @@ class Options {
 
 void PushNumberArray(lua_State* L, const double* data, size_t n);
 void PushNumberArray(lua_State* L, const float* data, size_t n);
+
+// ---- iwm.Array (core/array.h) ----
+constexpr const char* kArrayType = "iwm.Array";
+void PushArray(lua_State* L, std::shared_ptr<FloatArray> a);
+// An Array userdata (shared, no copy) or a table of numbers (flat, or a table of equal
+// rows, copied into a new array). Non-finite values are an error unless allowed.
+std::shared_ptr<FloatArray> ToArray(lua_State* L, int idx, const char* fname, const char* what,
+                                    bool allow_nonfinite = false);
+bool IsArray(lua_State* L, int idx);
 
 // Sets field `name` of the table on top of the stack to a C function.
 void SetFunctions(lua_State* L, const luaL_Reg* fns);
