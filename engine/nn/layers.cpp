@@ -88,11 +88,13 @@ void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
 }
 
 // ---- Conv2d ----
-Conv2d::Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng)
+Conv2d::Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng, Act act)
     : weight("weight", {out_channels, in_channels, kernel, kernel}, out_channels,
              int64_t{in_channels} * kernel * kernel),
       bias("bias", {out_channels}, 1, out_channels),
-      in_c_(in_channels), out_c_(out_channels), kernel_(kernel), stride_(stride) {
+      in_c_(in_channels), out_c_(out_channels), kernel_(kernel), stride_(stride), act_(act) {
+  IWM_CHECK(act == Act::kNone || act == Act::kRelu, "nn.conv2d: activation ", ActName(act),
+            " cannot be fused (expected none or relu)");
   IWM_CHECK(in_channels >= 1 && out_channels >= 1 && kernel >= 1 && stride >= 1,
             "nn.conv2d: channels, kernel and stride must be >= 1 (got ", in_channels, ", ",
             out_channels, ", ", kernel, ", ", stride, ")");
@@ -106,7 +108,8 @@ Var Conv2d::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.value().is_image() && x.value().channels() == in_c_, "nn.conv2d: input ",
             x.value().ShapeString(), " (expected an image batch with ", in_c_, " channels)");
   Tape& t = *x.tape;
-  return Conv2dOp(x, t.Param(weight, ctx.frozen), t.Param(bias, ctx.frozen), kernel_, stride_);
+  return Conv2dOp(x, t.Param(weight, ctx.frozen), t.Param(bias, ctx.frozen), kernel_, stride_,
+                  act_ == Act::kRelu);
 }
 
 void Conv2d::CollectParameters(ParameterSet& out, const std::string& prefix) {

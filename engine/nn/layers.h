@@ -65,7 +65,9 @@ class Linear : public Module {
 
 class Conv2d : public Module {
  public:
-  Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng);
+  // act: kNone or kRelu (fused into the op: TD-MPC2's conv -> ReLU in one pass).
+  Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng,
+         Act act = Act::kNone);
   // x: image batch with in_channels channels.
   Var Forward(Var x, const Ctx& ctx = {});
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
@@ -74,11 +76,13 @@ class Conv2d : public Module {
   int out_channels() const { return out_c_; }
   int kernel() const { return kernel_; }
   int stride() const { return stride_; }
+  Act act() const { return act_; }
   Parameter weight;   // [out, in, k, k]
   Parameter bias;     // [out]
 
  private:
   int in_c_, out_c_, kernel_, stride_;
+  Act act_;
 };
 
 class LayerNorm : public Module {

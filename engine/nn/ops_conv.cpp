@@ -37,14 +37,20 @@ void StoreGeom(Node& n, const Geom& g) {
   n.i[3] = pack(g.ow, g.o);
 }
 
-// Samples per chunk: about 512k floats of patches, at least one.
-int64_t ChunkSamples(const Geom& g, int64_t batch) {
-  const int64_t per = g.p() * g.ckk();
-  return std::clamp<int64_t>((512 * 1024) / std::max<int64_t>(per, 1), 1, std::max<int64_t>(batch, 1));
+}  // namespace
+
+int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
+  return std::clamp<int64_t>(kConvChunkFloats / std::max<int64_t>(patch_floats_per_sample, 1), 1,
+                             std::max<int64_t>(batch, 1));
 }
 
-void Im2Col(const Geom& g, const float* x, float* cols) {
-  const int k = g.k;
+namespace {
+int64_t ChunkSamples(const Geom& g, int64_t batch) { return ConvChunkSamples(g.p() * g.ckk(), batch); }
+
+// K > 0: kernel size known at compile time (the inner copies unroll); K = 0: any size.
+template <int K>
+void Im2ColK(const Geom& g, const float* x, float* cols) {
+  const int k = K > 0 ? K : g.k;
   for (int oy = 0; oy < g.oh; ++oy) {
     for (int ox = 0; ox < g.ow; ++ox) {
       float* dst = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
@@ -60,8 +66,9 @@ void Im2Col(const Geom& g, const float* x, float* cols) {
   }
 }
 
-void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
-  const int k = g.k;
+template <int K>
+void Col2ImAddK(const Geom& g, const float* cols, float* dx) {
+  const int k = K > 0 ? K : g.k;
   for (int oy = 0; oy < g.oh; ++oy) {
     for (int ox = 0; ox < g.ow; ++ox) {
       const float* src = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
@@ -74,6 +81,24 @@ void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
         }
       }
     }
+  }
+}
+
+void Im2Col(const Geom& g, const float* x, float* cols) {
+  switch (g.k) {
+    case 3: return Im2ColK<3>(g, x, cols);
+    case 5: return Im2ColK<5>(g, x, cols);
+    case 7: return Im2ColK<7>(g, x, cols);
+    default: return Im2ColK<0>(g, x, cols);
+  }
+}
+
+void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
+  switch (g.k) {
+    case 3: return Col2ImAddK<3>(g, cols, dx);
+    case 5: return Col2ImAddK<5>(g, cols, dx);
+    case 7: return Col2ImAddK<7>(g, cols, dx);
+    default: return Col2ImAddK<0>(g, cols, dx);
   }
 }
 
@@ -104,6 +129,7 @@ void ConvBackward(Tape& t, Node& n) {
   const int64_t batch = x.rows(), P = g.p(), CKK = g.ckk();
   const bool need_x = Needs(t, n, 0), need_w = Needs(t, n, 1);
   const bool need_b = n.inputs[2] >= 0 && Needs(t, n, 2);
+  const bool relu = n.f[0] != 0.0f;
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
   for (int wk = 0; wk < threads; ++wk) {
@@ -121,7 +147,14 @@ void ConvBackward(Tape& t, Node& n) {
     Tensor& dcols = Scratch(n, worker, 2);
     dyt.Resize(ns * P, g.o);
     for (int64_t s = 0; s < ns; ++s) {
-      dyt.map().middleRows(s * P, P) = ConstMatMap(dy.row(s0 + s), g.o, P).transpose();
+      if (relu) {
+        ConstMatMap ys(n.value.row(s0 + s), g.o, P);
+        dyt.map().middleRows(s * P, P) =
+            (ys.array() > 0.0f).select(ConstMatMap(dy.row(s0 + s), g.o, P).array(), 0.0f)
+                .matrix().transpose();
+      } else {
+        dyt.map().middleRows(s * P, P) = ConstMatMap(dy.row(s0 + s), g.o, P).transpose();
+      }
     }
     if (need_b) Scratch(n, worker, 4).map() += dyt.map().colwise().sum();
     if (need_w) {
@@ -152,7 +185,7 @@ void ConvBackward(Tape& t, Node& n) {
 
 }  // namespace
 
-Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride) {
+Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
   IWM_CHECK(x.valid() && w.valid(), "nn.conv2d: input and weight are required");
   Tape& t = *x.tape;
   t.CheckVar(x, "conv2d");
@@ -179,6 +212,7 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride) {
   }
   Node& n = t.NewNode("conv2d", ConvBackward, {x, w, b});
   StoreGeom(n, g);
+  n.f[0] = relu ? 1.0f : 0.0f;
   const int64_t batch = xv.rows(), P = g.p(), CKK = g.ckk();
   n.value.ResizeImage(batch, g.o, g.oh, g.ow);
   const int threads = detail::PoolThreads();
@@ -195,6 +229,7 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride) {
       MatMap ys(n.value.row(s0 + s), g.o, P);
       ys = yt.map().middleRows(s * P, P).transpose();
       if (bv) ys.colwise() += Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
+      if (relu) ys = ys.cwiseMax(0.0f);
     }
   };
   ForChunks(batch, ChunkSamples(g, batch), body);

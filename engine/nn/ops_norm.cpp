@@ -80,19 +80,26 @@ void LayerNormBackward(Tape& t, Node& n) {
 // ---- softmax family: aux[0] = softmax probabilities (log-softmax keeps them too) ----
 // Writes softmax of each group of row x into p; returns nothing. Row-wide exp is one
 // vectorised pass.
+// Softmax of each group of row x into p; if lse_out, also log-sum-exp per group. Plain
+// loops per group (groups are short: SimNorm's are 8 wide) and one vectorised exp per row.
 void SoftmaxRow(const float* x, float* p, int64_t cols, int64_t g, float* lse_out) {
   const int64_t ng = cols / g;
   for (int64_t k = 0; k < ng; ++k) {
-    float m = x[k * g];
-    for (int64_t j = 1; j < g; ++j) m = std::max(m, x[k * g + j]);
-    for (int64_t j = 0; j < g; ++j) p[k * g + j] = x[k * g + j] - m;
+    const float* xs = x + k * g;
+    float* ps = p + k * g;
+    float m = xs[0];
+    for (int64_t j = 1; j < g; ++j) m = xs[j] > m ? xs[j] : m;
+    for (int64_t j = 0; j < g; ++j) ps[j] = xs[j] - m;
     if (lse_out) lse_out[k] = m;
   }
   Seg ps(p, cols);
   ps = ps.exp();
   for (int64_t k = 0; k < ng; ++k) {
-    const float s = Seg(p + k * g, g).sum();
-    Seg(p + k * g, g) *= 1.0f / s;
+    float* pk = p + k * g;
+    float s = 0;
+    for (int64_t j = 0; j < g; ++j) s += pk[j];
+    const float inv = 1.0f / s;
+    for (int64_t j = 0; j < g; ++j) pk[j] *= inv;
     if (lse_out) lse_out[k] += std::log(s);
   }
 }
@@ -104,14 +111,19 @@ void SoftmaxBackward(Tape& t, Node& n) {
   bool first;
   Tensor& dx = t.GradTarget(n.inputs[0], &first);
   for (int64_t r = 0; r < y.rows(); ++r) {
+    const float* yr = y.row(r);
+    const float* dyr = dy.row(r);
+    float* dxr = dx.row(r);
     for (int64_t k = 0; k < ng; ++k) {
-      CSeg ys(y.row(r) + k * g, g), dys(dy.row(r) + k * g, g);
-      const float s = (ys * dys).sum();
-      Seg dxs(dx.row(r) + k * g, g);
+      const float* ys = yr + k * g;
+      const float* ds = dyr + k * g;
+      float* xs = dxr + k * g;
+      float s = 0;
+      for (int64_t j = 0; j < g; ++j) s += ys[j] * ds[j];
       if (first) {
-        dxs = ys * (dys - s);
+        for (int64_t j = 0; j < g; ++j) xs[j] = ys[j] * (ds[j] - s);
       } else {
-        dxs += ys * (dys - s);
+        for (int64_t j = 0; j < g; ++j) xs[j] += ys[j] * (ds[j] - s);
       }
     }
   }

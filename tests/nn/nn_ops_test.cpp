@@ -110,6 +110,29 @@ TEST(NnOps, ValuesMatchHandComputation) {
   EXPECT_FLOAT_EQ(c.value().at(1), 7.0f);
 }
 
+TEST(NnOps, FusedConvReluEqualsConvThenRelu) {
+  Rng rng(12);
+  Tensor img = Tensor::Image(3, 2, 13, 12);
+  for (int64_t i = 0; i < img.size(); ++i) img.at(i) = rng.NormalF();
+  Conv2d fused(2, 4, 3, 2, rng, Act::kRelu);
+  Conv2d plain(2, 4, 3, 2, rng);
+  plain.weight.value = fused.weight.value;
+  plain.bias.value = fused.bias.value;
+  Tensor seed(3, 4 * 6 * 5);
+  for (int64_t i = 0; i < seed.size(); ++i) seed.at(i) = rng.NormalF();
+  Tape t;
+  Var xa = t.Input(img, true), xb = t.Input(img, true);
+  Var a = fused.Forward(xa), b = Relu(plain.Forward(xb));
+  Tensor seed2(3, 240);
+  seed2.cols_block(0, 120) = seed.map();
+  seed2.cols_block(120, 120) = seed.map();
+  t.Backward(Concat({a, b}), seed2);
+  for (int64_t i = 0; i < a.value().size(); ++i) ASSERT_FLOAT_EQ(a.value().at(i), b.value().at(i));
+  for (int64_t i = 0; i < img.size(); ++i) ASSERT_NEAR(t.Grad(xa).at(i), t.Grad(xb).at(i), 1e-6);
+  for (int64_t i = 0; i < fused.weight.grad.size(); ++i)
+    ASSERT_NEAR(fused.weight.grad.at(i), plain.weight.grad.at(i), 1e-5);
+}
+
 TEST(NnOps, DropoutIsInvertedAndSeeded) {
   Tape t;
   Tensor ones(200, 100);
