@@ -1,10 +1,735 @@
-// Lua module iwm.nn (in progress).
+// Lua module iwm.nn: tensors, a tape, layers, losses and Adam, enough to build and train a
+// network in the REPL (docs/nn.md). Exports:
+//   iwm.nn.tensor(rows)              Tensor from a table of rows {{1, 2}, {3, 4}} (or a flat
+//                                    table of numbers: one row)
+//   iwm.nn.tensor{rows=, cols=, data=, image=}  Tensor rows x cols from a flat row-major data
+//                                    table (zeros without data); image = {c, h, w}
+//   iwm.nn.zeros(rows, cols)         Tensor of zeros
+//   iwm.nn.randn(rows, cols [, seed]) Tensor of standard normals (seeded)
+//   t:shape()                        rows, cols (and c, h, w for images)
+//   t:get(r, c) / t:set(r, c, v)     element access, 1-based
+//   t:to_table()                     table of rows;  t:flat() flat table;  #t rows
+//   iwm.nn.tape()                    a Tape: tape:input(t [, requires_grad]) -> Var,
+//                                    tape:backward(loss), tape:reset(), tape:set_grad(bool),
+//                                    tape:size()
+//   v:value(), v:grad()              Tensor copies of a Var's value and gradient
+//   v:shape()                        rows, cols
+//   v:relu() :tanh() :sigmoid() :exp() :log() :softplus() :mish() :square()
+//   v:simnorm([group]) :softmax([group]) :log_softmax([group]) :layer_norm([group])
+//   v:sum() :mean() :sum_rows() :mean_rows() :scale(s) :slice(first, count) :stop_gradient()
+//   v + w, v - w, v * w, v * s, s * v, v + s, -v   element-wise (w may be one row)
+//   iwm.nn.concat{v1, v2, ...}       concatenation on the feature axis
+//   iwm.nn.mse(a, b)                 mean squared error (1 x 1 Var)
+//   iwm.nn.cross_entropy(logits, target) per-row soft-target cross-entropy ([B, 1] Var)
+//   iwm.nn.linear{input=, output=, init=, bias=, seed=}   Linear layer (init normal|zero|torch)
+//   iwm.nn.mlp{input=, hidden=, output=, act=, dropout=, zero_init=, seed=}  TD-MPC2 mlp
+//   iwm.nn.ensemble{members=, input=, hidden=, output=, act=, dropout=, zero_init=, seed=}
+//   iwm.nn.conv2d{in_channels=, out_channels=, kernel=, stride=, act=, seed=}
+//   m:forward(v [, {train=, frozen=}]) -> Var on v's tape (train: dropout on, seeded)
+//   m(t)                             inference on a Tensor -> Tensor (no gradients)
+//   m:parameters()                   {name = Tensor copy} in PyTorch names and layout
+//   m:num_parameters()               count of learnable numbers
+//   m:save(path) / m:load(path)      safetensors checkpoint (strict load, named mismatches)
+//   iwm.nn.adam{params=, lr=, beta1=, beta2=, eps=, clip=}  Adam over a module or a list of
+//                                    modules; clip = global grad-norm limit (default none)
+//   opt:step() -> grad norm          clip (if set), update, and zero the gradients
+//   opt:zero_grad(), opt:set_lr(lr), opt:lr(), opt:steps()
+#include <cmath>
+#include <memory>
+#include <string>
+#include <vector>
+
 #include "bind/modules.h"
 #include "bind/runtime.h"
+#include "core/error.h"
+#include "core/rng.h"
+#include "nn/nn.h"
 
 namespace iwm::bind {
+namespace {
+
+using nn::Tensor;
+using nn::Var;
+
+constexpr const char* kTensor = "iwm.nn.Tensor";
+constexpr const char* kTape = "iwm.nn.Tape";
+constexpr const char* kVar = "iwm.nn.Var";
+constexpr const char* kModule = "iwm.nn.Module";
+constexpr const char* kAdam = "iwm.nn.Adam";
+
+struct LTape {
+  nn::Tape tape;
+  uint64_t generation = 0;                    // bumped on reset: older Vars are stale
+  std::vector<std::shared_ptr<void>> keep;    // modules whose parameters the nodes read
+};
+
+struct LVar {
+  std::shared_ptr<LTape> tape;
+  uint64_t generation;
+  int32_t id;
+};
+
+struct LModule {
+  std::unique_ptr<nn::Module> module;
+  std::string kind;
+  Rng rng;          // dropout masks in training mode
+  nn::Tape infer;   // inference tape for m(t)
+};
+
+struct LAdam {
+  nn::Adam adam;
+  nn::ParameterSet params;
+  std::vector<std::shared_ptr<LModule>> modules;   // keeps parameters alive
+  float clip = 0;
+};
+
+const std::shared_ptr<Tensor>& CheckTensor(lua_State* L, int idx, const char* fn) {
+  return CheckShared<Tensor>(L, idx, kTensor, fn);
+}
+
+void PushTensor(lua_State* L, Tensor t) {
+  PushShared(L, std::make_shared<Tensor>(std::move(t)), kTensor);
+}
+
+Var CheckVar(lua_State* L, int idx, const char* fn, std::shared_ptr<LTape>* tape_out = nullptr) {
+  const auto& v = CheckShared<LVar>(L, idx, kVar, fn);
+  IWM_CHECK(v->generation == v->tape->generation, fn, ": argument ", idx,
+            " is a stale Var (its tape was reset since)");
+  if (tape_out) *tape_out = v->tape;
+  return Var{&v->tape->tape, v->id};
+}
+
+void PushVar(lua_State* L, const std::shared_ptr<LTape>& tape, Var v) {
+  PushShared(L, std::make_shared<LVar>(LVar{tape, tape->generation, v.id}), kVar);
+}
+
+// ---- tensors ----
+Tensor TensorFromRows(lua_State* L, int idx, const char* fn) {
+  const lua_Integer n = luaL_len(L, idx);
+  IWM_CHECK(n >= 1, fn, ": empty table (expected rows of numbers)");
+  lua_geti(L, idx, 1);
+  const bool nested = lua_istable(L, -1);
+  lua_pop(L, 1);
+  if (!nested) {
+    std::vector<double> v = CheckNumberArray(L, idx, fn, "values");
+    Tensor t(1, static_cast<int64_t>(v.size()));
+    for (size_t i = 0; i < v.size(); ++i) t.at(i) = static_cast<float>(v[i]);
+    return t;
+  }
+  Tensor t;
+  for (lua_Integer r = 1; r <= n; ++r) {
+    lua_geti(L, idx, r);
+    IWM_CHECK(lua_istable(L, -1), fn, ": row ", r, " is a ", TypeName(L, -1),
+              " (expected a table of numbers)");
+    std::vector<double> row = CheckNumberArray(L, lua_gettop(L), fn, "row");
+    lua_pop(L, 1);
+    if (r == 1) t = Tensor(n, static_cast<int64_t>(row.size()));
+    IWM_CHECK(static_cast<int64_t>(row.size()) == t.cols(), fn, ": row ", r, " has ", row.size(),
+              " values (expected ", t.cols(), " like row 1)");
+    for (size_t c = 0; c < row.size(); ++c) t(r - 1, c) = static_cast<float>(row[c]);
+  }
+  return t;
+}
+
+IWM_LUA_FN(l_tensor) {
+  const char* fn = "iwm.nn.tensor";
+  CheckArgCount(L, 1, 1, fn);
+  luaL_checktype(L, 1, LUA_TTABLE);
+  lua_getfield(L, 1, "rows");
+  const bool opts = !lua_isnil(L, -1);
+  lua_pop(L, 1);
+  if (!opts) {
+    PushTensor(L, TensorFromRows(L, 1, fn));
+    return 1;
+  }
+  Options o(L, 1, fn);
+  const int64_t rows = *o.Integer("rows", true), cols = *o.Integer("cols", true);
+  auto data = o.NumberArray("data");
+  auto image = o.NumberArray("image");
+  o.Finish();
+  IWM_CHECK(rows >= 0 && cols >= 0, fn, ": rows and cols must be >= 0 (got ", rows, ", ", cols, ")");
+  Tensor t(rows, cols);
+  if (data) {
+    IWM_CHECK(static_cast<int64_t>(data->size()) == rows * cols, fn, ": data has ", data->size(),
+              " values (expected rows*cols = ", rows * cols, ")");
+    for (size_t i = 0; i < data->size(); ++i) t.at(i) = static_cast<float>((*data)[i]);
+  }
+  if (image) {
+    IWM_CHECK(image->size() == 3, fn, ": image must be {c, h, w} (got ", image->size(), " values)");
+    t.SetImageShape(static_cast<int>((*image)[0]), static_cast<int>((*image)[1]),
+                    static_cast<int>((*image)[2]));
+  }
+  PushTensor(L, std::move(t));
+  return 1;
+}
+
+IWM_LUA_FN(l_zeros) {
+  CheckArgCount(L, 2, 2, "iwm.nn.zeros");
+  const int64_t r = CheckInteger(L, 1, "iwm.nn.zeros", "rows");
+  const int64_t c = CheckInteger(L, 2, "iwm.nn.zeros", "cols");
+  IWM_CHECK(r >= 0 && c >= 0, "iwm.nn.zeros: shape must be >= 0 (got ", r, ", ", c, ")");
+  PushTensor(L, Tensor(r, c));
+  return 1;
+}
+
+IWM_LUA_FN(l_randn) {
+  const char* fn = "iwm.nn.randn";
+  CheckArgCount(L, 2, 3, fn);
+  const int64_t r = CheckInteger(L, 1, fn, "rows"), c = CheckInteger(L, 2, fn, "cols");
+  IWM_CHECK(r >= 0 && c >= 0, fn, ": shape must be >= 0 (got ", r, ", ", c, ")");
+  Rng rng(lua_isnoneornil(L, 3) ? GlobalSeed() : static_cast<uint64_t>(CheckInteger(L, 3, fn, "seed")));
+  Tensor t(r, c);
+  for (int64_t i = 0; i < t.size(); ++i) t.at(i) = rng.NormalF();
+  PushTensor(L, std::move(t));
+  return 1;
+}
+
+IWM_LUA_FN(l_tensor_shape) {
+  auto& t = CheckTensor(L, 1, "Tensor:shape");
+  lua_pushinteger(L, t->rows());
+  lua_pushinteger(L, t->cols());
+  if (!t->is_image()) return 2;
+  lua_pushinteger(L, t->channels());
+  lua_pushinteger(L, t->height());
+  lua_pushinteger(L, t->width());
+  return 5;
+}
+
+void CheckIndex(const Tensor& t, int64_t r, int64_t c, const char* fn) {
+  IWM_CHECK(r >= 1 && r <= t.rows() && c >= 1 && c <= t.cols(), fn, ": index (", r, ", ", c,
+            ") out of range (expected 1..", t.rows(), ", 1..", t.cols(), ")");
+}
+
+IWM_LUA_FN(l_tensor_get) {
+  auto& t = CheckTensor(L, 1, "Tensor:get");
+  const int64_t r = CheckInteger(L, 2, "Tensor:get", "row"), c = CheckInteger(L, 3, "Tensor:get", "col");
+  CheckIndex(*t, r, c, "Tensor:get");
+  lua_pushnumber(L, (*t)(r - 1, c - 1));
+  return 1;
+}
+
+IWM_LUA_FN(l_tensor_set) {
+  auto& t = CheckTensor(L, 1, "Tensor:set");
+  const int64_t r = CheckInteger(L, 2, "Tensor:set", "row"), c = CheckInteger(L, 3, "Tensor:set", "col");
+  CheckIndex(*t, r, c, "Tensor:set");
+  (*t)(r - 1, c - 1) = static_cast<float>(CheckNumber(L, 4, "Tensor:set", "value"));
+  return 0;
+}
+
+IWM_LUA_FN(l_tensor_to_table) {
+  auto& t = CheckTensor(L, 1, "Tensor:to_table");
+  lua_createtable(L, static_cast<int>(t->rows()), 0);
+  for (int64_t r = 0; r < t->rows(); ++r) {
+    PushNumberArray(L, t->row(r), static_cast<size_t>(t->cols()));
+    lua_seti(L, -2, r + 1);
+  }
+  return 1;
+}
+
+IWM_LUA_FN(l_tensor_flat) {
+  auto& t = CheckTensor(L, 1, "Tensor:flat");
+  PushNumberArray(L, t->data(), static_cast<size_t>(t->size()));
+  return 1;
+}
+
+IWM_LUA_FN(l_tensor_len) {
+  lua_pushinteger(L, CheckTensor(L, 1, "Tensor:__len")->rows());
+  return 1;
+}
+
+IWM_LUA_FN(l_tensor_tostring) {
+  auto& t = CheckTensor(L, 1, "Tensor:__tostring");
+  lua_pushfstring(L, "Tensor%s", t->ShapeString().c_str());
+  return 1;
+}
+
+// ---- tape ----
+IWM_LUA_FN(l_tape) {
+  PushShared(L, std::make_shared<LTape>(), kTape);
+  return 1;
+}
+
+IWM_LUA_FN(l_tape_input) {
+  const char* fn = "Tape:input";
+  CheckArgCount(L, 2, 3, fn);
+  auto& tape = CheckShared<LTape>(L, 1, kTape, fn);
+  auto& t = CheckTensor(L, 2, fn);
+  nn::CheckFinite(*t, fn);
+  const bool rg = lua_isnoneornil(L, 3) ? false : CheckBoolean(L, 3, fn, "requires_grad");
+  PushVar(L, tape, tape->tape.Input(*t, rg));
+  return 1;
+}
+
+IWM_LUA_FN(l_tape_backward) {
+  CheckArgCount(L, 2, 2, "Tape:backward");
+  auto& tape = CheckShared<LTape>(L, 1, kTape, "Tape:backward");
+  std::shared_ptr<LTape> owner;
+  Var v = CheckVar(L, 2, "Tape:backward", &owner);
+  IWM_CHECK(owner == tape, "Tape:backward: the loss belongs to another tape");
+  IWM_CHECK(std::isfinite(v.value().at(0)), "Tape:backward: the loss is not finite (got ",
+            v.value().at(0), ")");
+  tape->tape.Backward(v);
+  return 0;
+}
+
+IWM_LUA_FN(l_tape_reset) {
+  auto& tape = CheckShared<LTape>(L, 1, kTape, "Tape:reset");
+  tape->tape.Reset();
+  ++tape->generation;
+  tape->keep.clear();
+  return 0;
+}
+
+IWM_LUA_FN(l_tape_set_grad) {
+  auto& tape = CheckShared<LTape>(L, 1, kTape, "Tape:set_grad");
+  tape->tape.SetGradEnabled(CheckBoolean(L, 2, "Tape:set_grad", "enabled"));
+  return 0;
+}
+
+IWM_LUA_FN(l_tape_size) {
+  lua_pushinteger(L, static_cast<lua_Integer>(CheckShared<LTape>(L, 1, kTape, "Tape:size")->tape.num_nodes()));
+  return 1;
+}
+
+// ---- vars ----
+IWM_LUA_FN(l_var_value) {
+  Var v = CheckVar(L, 1, "Var:value");
+  PushTensor(L, v.value());
+  return 1;
+}
+
+IWM_LUA_FN(l_var_grad) {
+  Var v = CheckVar(L, 1, "Var:grad");
+  PushTensor(L, v.tape->Grad(v));
+  return 1;
+}
+
+IWM_LUA_FN(l_var_shape) {
+  Var v = CheckVar(L, 1, "Var:shape");
+  lua_pushinteger(L, v.rows());
+  lua_pushinteger(L, v.cols());
+  return 2;
+}
+
+IWM_LUA_FN(l_var_tostring) {
+  Var v = CheckVar(L, 1, "Var:__tostring");
+  lua_pushfstring(L, "Var%s", v.value().ShapeString().c_str());
+  return 1;
+}
+
+// Unary ops with an optional integer argument.
+template <Var (*F)(Var)>
+int Unary(lua_State* L, const char* fn) {
+  std::shared_ptr<LTape> tape;
+  Var v = CheckVar(L, 1, fn, &tape);
+  PushVar(L, tape, F(v));
+  return 1;
+}
+#define IWM_NN_UNARY(lname, cfn) \
+  IWM_LUA_FN(lname) { return Unary<cfn>(L, "Var:" #cfn); }
+IWM_NN_UNARY(l_relu, nn::Relu)
+IWM_NN_UNARY(l_tanh, nn::Tanh)
+IWM_NN_UNARY(l_sigmoid, nn::Sigmoid)
+IWM_NN_UNARY(l_exp, nn::Exp)
+IWM_NN_UNARY(l_log, nn::Log)
+IWM_NN_UNARY(l_softplus, nn::Softplus)
+IWM_NN_UNARY(l_mish, nn::Mish)
+IWM_NN_UNARY(l_square, nn::Square)
+IWM_NN_UNARY(l_sum, nn::Sum)
+IWM_NN_UNARY(l_mean, nn::Mean)
+IWM_NN_UNARY(l_sum_rows, nn::SumRows)
+IWM_NN_UNARY(l_mean_rows, nn::MeanRows)
+IWM_NN_UNARY(l_stop_gradient, nn::StopGradient)
+
+int64_t OptGroup(lua_State* L, int idx, const char* fn, int64_t dflt) {
+  return lua_isnoneornil(L, idx) ? dflt : CheckInteger(L, idx, fn, "group");
+}
+
+template <Var (*F)(Var, int64_t)>
+int Grouped(lua_State* L, const char* fn, int64_t dflt) {
+  std::shared_ptr<LTape> tape;
+  Var v = CheckVar(L, 1, fn, &tape);
+  PushVar(L, tape, F(v, OptGroup(L, 2, fn, dflt)));
+  return 1;
+}
+IWM_LUA_FN(l_simnorm) { return Grouped<nn::SimNorm>(L, "Var:simnorm", 8); }
+IWM_LUA_FN(l_softmax) { return Grouped<nn::Softmax>(L, "Var:softmax", 0); }
+IWM_LUA_FN(l_log_softmax) { return Grouped<nn::LogSoftmax>(L, "Var:log_softmax", 0); }
+IWM_LUA_FN(l_layer_norm) {
+  std::shared_ptr<LTape> tape;
+  Var v = CheckVar(L, 1, "Var:layer_norm", &tape);
+  PushVar(L, tape, nn::LayerNormOp(v, {}, {}, OptGroup(L, 2, "Var:layer_norm", 0)));
+  return 1;
+}
+
+IWM_LUA_FN(l_scale) {
+  std::shared_ptr<LTape> tape;
+  Var v = CheckVar(L, 1, "Var:scale", &tape);
+  PushVar(L, tape, nn::Scale(v, static_cast<float>(CheckNumber(L, 2, "Var:scale", "factor"))));
+  return 1;
+}
+
+IWM_LUA_FN(l_slice) {
+  std::shared_ptr<LTape> tape;
+  Var v = CheckVar(L, 1, "Var:slice", &tape);
+  const int64_t first = CheckInteger(L, 2, "Var:slice", "first column");
+  const int64_t count = CheckInteger(L, 3, "Var:slice", "count");
+  PushVar(L, tape, nn::SliceCols(v, first - 1, count));
+  return 1;
+}
+
+// a op b where either side may be a number.
+int Arith(lua_State* L, int op, const char* fn) {
+  const bool a_num = lua_type(L, 1) == LUA_TNUMBER, b_num = lua_type(L, 2) == LUA_TNUMBER;
+  std::shared_ptr<LTape> tape;
+  if (a_num || b_num) {
+    const float s = static_cast<float>(lua_tonumber(L, a_num ? 1 : 2));
+    Var v = CheckVar(L, a_num ? 2 : 1, fn, &tape);
+    Var out;
+    if (op == 0) out = nn::AddScalar(v, s);
+    if (op == 1) out = a_num ? nn::AddScalar(nn::Scale(v, -1.0f), s) : nn::AddScalar(v, -s);
+    if (op == 2) out = nn::Scale(v, s);
+    PushVar(L, tape, out);
+    return 1;
+  }
+  std::shared_ptr<LTape> tb;
+  Var a = CheckVar(L, 1, fn, &tape), b = CheckVar(L, 2, fn, &tb);
+  IWM_CHECK(tape == tb, fn, ": operands belong to different tapes");
+  PushVar(L, tape, op == 0 ? nn::Add(a, b) : op == 1 ? nn::Sub(a, b) : nn::Mul(a, b));
+  return 1;
+}
+IWM_LUA_FN(l_add) { return Arith(L, 0, "Var:__add"); }
+IWM_LUA_FN(l_sub) { return Arith(L, 1, "Var:__sub"); }
+IWM_LUA_FN(l_mul) { return Arith(L, 2, "Var:__mul"); }
+IWM_LUA_FN(l_unm) {
+  std::shared_ptr<LTape> tape;
+  Var v = CheckVar(L, 1, "Var:__unm", &tape);
+  PushVar(L, tape, nn::Scale(v, -1.0f));
+  return 1;
+}
+
+IWM_LUA_FN(l_concat) {
+  const char* fn = "iwm.nn.concat";
+  CheckArgCount(L, 1, 1, fn);
+  luaL_checktype(L, 1, LUA_TTABLE);
+  const lua_Integer n = luaL_len(L, 1);
+  IWM_CHECK(n >= 1, fn, ": no inputs (expected a list of Vars)");
+  std::vector<Var> parts;
+  std::shared_ptr<LTape> tape;
+  for (lua_Integer i = 1; i <= n; ++i) {
+    lua_geti(L, 1, i);
+    std::shared_ptr<LTape> ti;
+    parts.push_back(CheckVar(L, lua_gettop(L), fn, &ti));
+    lua_pop(L, 1);
+    if (i == 1) tape = ti;
+    IWM_CHECK(ti == tape, fn, ": input ", i, " belongs to another tape");
+  }
+  PushVar(L, tape, nn::Concat(parts.data(), parts.size()));
+  return 1;
+}
+
+IWM_LUA_FN(l_mse) {
+  CheckArgCount(L, 2, 2, "iwm.nn.mse");
+  std::shared_ptr<LTape> tape;
+  Var a = CheckVar(L, 1, "iwm.nn.mse", &tape), b = CheckVar(L, 2, "iwm.nn.mse");
+  PushVar(L, tape, nn::Mse(a, b));
+  return 1;
+}
+
+IWM_LUA_FN(l_cross_entropy) {
+  CheckArgCount(L, 2, 2, "iwm.nn.cross_entropy");
+  std::shared_ptr<LTape> tape;
+  Var a = CheckVar(L, 1, "iwm.nn.cross_entropy", &tape), b = CheckVar(L, 2, "iwm.nn.cross_entropy");
+  PushVar(L, tape, nn::SoftCrossEntropy(a, b));
+  return 1;
+}
+
+// ---- modules ----
+uint64_t SeedOf(Options& o) {
+  auto s = o.Integer("seed");
+  IWM_CHECK(!s || *s >= 0, "iwm.nn: option 'seed' must be >= 0 (got ", s.value_or(0), ")");
+  return s ? static_cast<uint64_t>(*s) : GlobalSeed();
+}
+
+void PushModule(lua_State* L, std::unique_ptr<nn::Module> m, const std::string& kind, uint64_t seed) {
+  auto box = std::make_shared<LModule>();
+  box->module = std::move(m);
+  box->kind = kind;
+  box->rng = Rng(seed, 0xd80f);
+  PushShared(L, box, kModule);
+}
+
+int64_t Positive(Options& o, const char* key, const char* fn) {
+  const int64_t v = *o.Integer(key, true);
+  IWM_CHECK(v >= 1, fn, ": option '", key, "' must be >= 1 (got ", v, ")");
+  return v;
+}
+
+IWM_LUA_FN(l_linear) {
+  const char* fn = "iwm.nn.linear";
+  CheckArgCount(L, 1, 1, fn);
+  Options o(L, 1, fn);
+  const int64_t in = Positive(o, "input", fn), out = Positive(o, "output", fn);
+  const std::string init = o.String("init").value_or("normal");
+  const bool bias = o.Boolean("bias").value_or(true);
+  const uint64_t seed = SeedOf(o);
+  o.Finish();
+  nn::LinearInit li = nn::LinearInit::kNormal002;
+  if (init == "zero") li = nn::LinearInit::kZero;
+  else if (init == "torch") li = nn::LinearInit::kTorchDefault;
+  else IWM_CHECK(init == "normal", fn, ": option 'init' is '", init, "' (expected normal, zero or torch)");
+  Rng rng(seed);
+  PushModule(L, std::make_unique<nn::Linear>(in, out, rng, li, bias), "Linear", seed);
+  return 1;
+}
+
+nn::MlpConfig ReadMlp(Options& o, const char* fn) {
+  nn::MlpConfig c;
+  c.in = Positive(o, "input", fn);
+  c.out = Positive(o, "output", fn);
+  for (double h : o.NumberArray("hidden").value_or(std::vector<double>{})) {
+    IWM_CHECK(h >= 1 && h == std::floor(h), fn, ": option 'hidden' holds ", h,
+              " (expected positive integers)");
+    c.hidden.push_back(static_cast<int64_t>(h));
+  }
+  c.out_act = nn::ActFromName(o.String("act").value_or("none"));
+  c.dropout = static_cast<float>(o.Number("dropout").value_or(0.0));
+  c.zero_init_output = o.Boolean("zero_init").value_or(false);
+  return c;
+}
+
+IWM_LUA_FN(l_mlp) {
+  const char* fn = "iwm.nn.mlp";
+  CheckArgCount(L, 1, 1, fn);
+  Options o(L, 1, fn);
+  nn::MlpConfig c = ReadMlp(o, fn);
+  const uint64_t seed = SeedOf(o);
+  o.Finish();
+  Rng rng(seed);
+  PushModule(L, std::make_unique<nn::Mlp>(c, rng), "Mlp", seed);
+  return 1;
+}
+
+IWM_LUA_FN(l_ensemble) {
+  const char* fn = "iwm.nn.ensemble";
+  CheckArgCount(L, 1, 1, fn);
+  Options o(L, 1, fn);
+  const int64_t k = Positive(o, "members", fn);
+  nn::MlpConfig c = ReadMlp(o, fn);
+  const uint64_t seed = SeedOf(o);
+  o.Finish();
+  Rng rng(seed);
+  PushModule(L, std::make_unique<nn::Ensemble>(static_cast<int>(k), c, rng), "Ensemble", seed);
+  return 1;
+}
+
+IWM_LUA_FN(l_conv2d) {
+  const char* fn = "iwm.nn.conv2d";
+  CheckArgCount(L, 1, 1, fn);
+  Options o(L, 1, fn);
+  const int64_t ci = Positive(o, "in_channels", fn), co = Positive(o, "out_channels", fn);
+  const int64_t k = Positive(o, "kernel", fn);
+  const int64_t s = o.Integer("stride").value_or(1);
+  const nn::Act act = nn::ActFromName(o.String("act").value_or("none"));
+  const uint64_t seed = SeedOf(o);
+  o.Finish();
+  Rng rng(seed);
+  PushModule(L, std::make_unique<nn::Conv2d>(static_cast<int>(ci), static_cast<int>(co),
+                                             static_cast<int>(k), static_cast<int>(s), rng, act),
+             "Conv2d", seed);
+  return 1;
+}
+
+const std::shared_ptr<LModule>& CheckModule(lua_State* L, int idx, const char* fn) {
+  return CheckShared<LModule>(L, idx, kModule, fn);
+}
+
+IWM_LUA_FN(l_module_forward) {
+  const char* fn = "Module:forward";
+  CheckArgCount(L, 2, 3, fn);
+  auto& m = CheckModule(L, 1, fn);
+  std::shared_ptr<LTape> tape;
+  Var x = CheckVar(L, 2, fn, &tape);
+  nn::Ctx ctx;
+  if (!lua_isnoneornil(L, 3)) {
+    Options o(L, 3, fn);
+    ctx.train = o.Boolean("train").value_or(false);
+    ctx.frozen = o.Boolean("frozen").value_or(false);
+    o.Finish();
+  }
+  ctx.rng = &m->rng;
+  Var y = m->module->Forward(x, ctx);
+  bool kept = false;
+  for (const auto& k : tape->keep) kept = kept || k == m;
+  if (!kept) tape->keep.push_back(m);
+  PushVar(L, tape, y);
+  return 1;
+}
+
+IWM_LUA_FN(l_module_call) {
+  const char* fn = "Module:__call";
+  CheckArgCount(L, 2, 2, fn);
+  auto& m = CheckModule(L, 1, fn);
+  auto& t = CheckTensor(L, 2, fn);
+  nn::CheckFinite(*t, "Module:__call: input");
+  m->infer.Reset();
+  m->infer.SetGradEnabled(false);
+  Var y = m->module->Forward(m->infer.Input(*t));
+  PushTensor(L, y.value());
+  return 1;
+}
+
+IWM_LUA_FN(l_module_parameters) {
+  auto& m = CheckModule(L, 1, "Module:parameters");
+  nn::ParameterSet ps = m->module->Parameters();
+  lua_createtable(L, 0, static_cast<int>(ps.size()));
+  for (size_t i = 0; i < ps.size(); ++i) {
+    PushTensor(L, ps[i].value);
+    lua_setfield(L, -2, ps.name(i).c_str());
+  }
+  return 1;
+}
+
+IWM_LUA_FN(l_module_num_parameters) {
+  lua_pushinteger(L, CheckModule(L, 1, "Module:num_parameters")->module->NumParameters());
+  return 1;
+}
+
+IWM_LUA_FN(l_module_save) {
+  auto& m = CheckModule(L, 1, "Module:save");
+  const std::string path = CheckString(L, 2, "Module:save", "path");
+  nn::SaveCheckpoint(path, m->module->Parameters(), nullptr, {{"kind", m->kind}});
+  return 0;
+}
+
+IWM_LUA_FN(l_module_load) {
+  auto& m = CheckModule(L, 1, "Module:load");
+  const std::string path = CheckString(L, 2, "Module:load", "path");
+  nn::LoadCheckpoint(path, m->module->Parameters(), nullptr);
+  return 0;
+}
+
+IWM_LUA_FN(l_module_tostring) {
+  auto& m = CheckModule(L, 1, "Module:__tostring");
+  lua_pushfstring(L, "%s (%d parameters)", m->kind.c_str(), static_cast<int>(m->module->NumParameters()));
+  return 1;
+}
+
+// ---- Adam ----
+IWM_LUA_FN(l_adam) {
+  const char* fn = "iwm.nn.adam";
+  CheckArgCount(L, 1, 1, fn);
+  Options o(L, 1, fn);
+  o.PushRaw("params");
+  const int pidx = lua_gettop(L);
+  auto box = std::make_shared<LAdam>();
+  if (IsType(L, pidx, kModule)) {
+    box->modules.push_back(CheckModule(L, pidx, fn));
+  } else {
+    IWM_CHECK(lua_istable(L, pidx), fn, ": option 'params' must be a Module or a list of Modules (got ",
+              TypeName(L, pidx), ")");
+    for (lua_Integer i = 1; i <= luaL_len(L, pidx); ++i) {
+      lua_geti(L, pidx, i);
+      box->modules.push_back(CheckModule(L, lua_gettop(L), fn));
+      lua_pop(L, 1);
+    }
+  }
+  IWM_CHECK(!box->modules.empty(), fn, ": option 'params' is required (a Module or a list)");
+  nn::AdamConfig cfg;
+  cfg.beta1 = static_cast<float>(o.Number("beta1").value_or(0.9));
+  cfg.beta2 = static_cast<float>(o.Number("beta2").value_or(0.999));
+  cfg.eps = static_cast<float>(o.Number("eps").value_or(1e-8));
+  const float lr = static_cast<float>(*o.Number("lr", true));
+  box->clip = static_cast<float>(o.Number("clip").value_or(0.0));
+  o.Finish();
+  IWM_CHECK(box->clip >= 0, fn, ": option 'clip' must be >= 0 (got ", box->clip, ")");
+  for (size_t i = 0; i < box->modules.size(); ++i) {
+    box->params.Append(box->modules[i]->module->Parameters(), std::to_string(i) + ".");
+  }
+  box->adam = nn::Adam(cfg);
+  box->adam.AddGroup(box->params, lr);
+  PushShared(L, box, kAdam);
+  return 1;
+}
+
+IWM_LUA_FN(l_adam_step) {
+  auto& a = CheckShared<LAdam>(L, 1, kAdam, "Adam:step");
+  const float norm = a->clip > 0 ? nn::ClipGradNorm(a->params, a->clip) : nn::GradNorm(a->params);
+  IWM_CHECK(std::isfinite(norm), "Adam:step: gradient norm is not finite (got ", norm,
+            "); parameters unchanged");
+  a->adam.Step();
+  a->adam.ZeroGrad();
+  lua_pushnumber(L, norm);
+  return 1;
+}
+
+IWM_LUA_FN(l_adam_zero_grad) {
+  CheckShared<LAdam>(L, 1, kAdam, "Adam:zero_grad")->adam.ZeroGrad();
+  return 0;
+}
+
+IWM_LUA_FN(l_adam_set_lr) {
+  auto& a = CheckShared<LAdam>(L, 1, kAdam, "Adam:set_lr");
+  a->adam.SetLr(0, static_cast<float>(CheckNumber(L, 2, "Adam:set_lr", "learning rate")));
+  return 0;
+}
+
+IWM_LUA_FN(l_adam_lr) {
+  lua_pushnumber(L, CheckShared<LAdam>(L, 1, kAdam, "Adam:lr")->adam.lr(0));
+  return 1;
+}
+
+IWM_LUA_FN(l_adam_steps) {
+  lua_pushinteger(L, CheckShared<LAdam>(L, 1, kAdam, "Adam:steps")->adam.steps());
+  return 1;
+}
+
+}  // namespace
+
 void OpenNn(lua_State* L, int iwm_table) {
+  static const luaL_Reg tensor_methods[] = {
+      {"shape", l_tensor_shape}, {"get", l_tensor_get}, {"set", l_tensor_set},
+      {"to_table", l_tensor_to_table}, {"flat", l_tensor_flat}, {nullptr, nullptr}};
+  static const luaL_Reg tensor_meta[] = {{"__len", l_tensor_len}, {nullptr, nullptr}};
+  RegisterType<Tensor>(L, {kTensor, "Tensor", tensor_methods, tensor_meta}, l_tensor_tostring);
+
+  static const luaL_Reg tape_methods[] = {
+      {"input", l_tape_input}, {"backward", l_tape_backward}, {"reset", l_tape_reset},
+      {"set_grad", l_tape_set_grad}, {"size", l_tape_size}, {nullptr, nullptr}};
+  RegisterType<LTape>(L, {kTape, "Tape", tape_methods, nullptr});
+
+  static const luaL_Reg var_methods[] = {
+      {"value", l_var_value}, {"grad", l_var_grad}, {"shape", l_var_shape},
+      {"relu", l_relu}, {"tanh", l_tanh}, {"sigmoid", l_sigmoid}, {"exp", l_exp},
+      {"log", l_log}, {"softplus", l_softplus}, {"mish", l_mish}, {"square", l_square},
+      {"sum", l_sum}, {"mean", l_mean}, {"sum_rows", l_sum_rows}, {"mean_rows", l_mean_rows},
+      {"stop_gradient", l_stop_gradient}, {"simnorm", l_simnorm}, {"softmax", l_softmax},
+      {"log_softmax", l_log_softmax}, {"layer_norm", l_layer_norm}, {"scale", l_scale},
+      {"slice", l_slice}, {nullptr, nullptr}};
+  static const luaL_Reg var_meta[] = {{"__add", l_add}, {"__sub", l_sub}, {"__mul", l_mul},
+                                      {"__unm", l_unm}, {nullptr, nullptr}};
+  RegisterType<LVar>(L, {kVar, "Var", var_methods, var_meta}, l_var_tostring);
+
+  static const luaL_Reg module_methods[] = {
+      {"forward", l_module_forward}, {"parameters", l_module_parameters},
+      {"num_parameters", l_module_num_parameters}, {"save", l_module_save},
+      {"load", l_module_load}, {nullptr, nullptr}};
+  static const luaL_Reg module_meta[] = {{"__call", l_module_call}, {nullptr, nullptr}};
+  RegisterType<LModule>(L, {kModule, "Module", module_methods, module_meta}, l_module_tostring);
+
+  static const luaL_Reg adam_methods[] = {
+      {"step", l_adam_step}, {"zero_grad", l_adam_zero_grad}, {"set_lr", l_adam_set_lr},
+      {"lr", l_adam_lr}, {"steps", l_adam_steps}, {nullptr, nullptr}};
+  RegisterType<LAdam>(L, {kAdam, "Adam", adam_methods, nullptr});
+
+  static const luaL_Reg fns[] = {
+      {"tensor", l_tensor}, {"zeros", l_zeros}, {"randn", l_randn}, {"tape", l_tape},
+      {"concat", l_concat}, {"mse", l_mse}, {"cross_entropy", l_cross_entropy},
+      {"linear", l_linear}, {"mlp", l_mlp}, {"ensemble", l_ensemble}, {"conv2d", l_conv2d},
+      {"adam", l_adam}, {nullptr, nullptr}};
   lua_newtable(L);
+  SetFunctions(L, fns);
   lua_setfield(L, iwm_table, "nn");
 }
+
 }  // namespace iwm::bind

@@ -36,6 +36,8 @@ Var Activate(Var x, Act act) {
   return x;
 }
 
+Var Module::Forward(Var, const Ctx&) { Fail("nn: this module has no Forward"); }
+
 ParameterSet Module::Parameters(const std::string& prefix) {
   ParameterSet s;
   CollectParameters(s, prefix);

@@ -39,6 +39,8 @@ Var Activate(Var x, Act act);
 class Module {
  public:
   virtual ~Module() = default;
+  // The layer's forward pass (every layer below overrides it; the default throws).
+  virtual Var Forward(Var x, const Ctx& ctx = {});
   // Appends this module's parameters named prefix + local name.
   virtual void CollectParameters(ParameterSet& out, const std::string& prefix) = 0;
   ParameterSet Parameters(const std::string& prefix = "");
@@ -51,7 +53,7 @@ class Linear : public Module {
  public:
   Linear(int64_t in, int64_t out, Rng& rng, LinearInit init = LinearInit::kNormal002,
          bool bias = true);
-  Var Forward(Var x, const Ctx& ctx = {});
+  Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   int64_t in() const { return in_; }
   int64_t out() const { return out_; }
@@ -69,7 +71,7 @@ class Conv2d : public Module {
   Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng,
          Act act = Act::kNone);
   // x: image batch with in_channels channels.
-  Var Forward(Var x, const Ctx& ctx = {});
+  Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   int OutSize(int in_size) const { return (in_size - kernel_) / stride_ + 1; }
   int in_channels() const { return in_c_; }
@@ -89,7 +91,7 @@ class LayerNorm : public Module {
  public:
   // dim features per group, `groups` groups side by side (ensembles): gamma [groups, dim].
   explicit LayerNorm(int64_t dim, int64_t groups = 1);
-  Var Forward(Var x, const Ctx& ctx = {});
+  Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   Parameter weight;   // [dim] or [groups, dim], init 1
   Parameter bias;     // init 0
@@ -102,7 +104,7 @@ class LayerNorm : public Module {
 class NormedLinear : public Module {
  public:
   NormedLinear(int64_t in, int64_t out, Act act, float dropout, Rng& rng);
-  Var Forward(Var x, const Ctx& ctx = {});
+  Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   Linear linear;
   LayerNorm ln;
@@ -126,7 +128,7 @@ struct MlpConfig {
 class Mlp : public Module {
  public:
   Mlp(const MlpConfig& config, Rng& rng);
-  Var Forward(Var x, const Ctx& ctx = {});
+  Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   const MlpConfig& config() const { return config_; }
   size_t num_layers() const { return config_.hidden.size() + 1; }
@@ -147,7 +149,7 @@ class Mlp : public Module {
 class Ensemble : public Module {
  public:
   Ensemble(int members, const MlpConfig& config, Rng& rng);
-  Var Forward(Var x, const Ctx& ctx = {});
+  Var Forward(Var x, const Ctx& ctx = {}) override;
   // Member k's output, [B, out], from a Forward result.
   Var Member(Var y, int k) const;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;

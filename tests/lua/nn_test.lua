@@ -1,0 +1,102 @@
+-- timeout: 120
+-- iwm.nn from Lua: tensors, tape ops and gradients, layers, a regression that trains, checkpoints,
+-- and named errors for bad shapes, NaN inputs and misuse (the process survives each one).
+local T = require("iwm.test")
+local nn = iwm.nn
+
+T.case("tensors round-trip through tables", function()
+  local t = nn.tensor{{1, 2, 3}, {4, 5, 6}}
+  local r, c = t:shape()
+  T.eq(r, 2); T.eq(c, 3); T.eq(#t, 2)
+  T.eq(t:get(2, 3), 6)
+  t:set(1, 1, -1)
+  T.eq(t:to_table(), {{-1, 2, 3}, {4, 5, 6}})
+  T.eq(nn.tensor{rows = 1, cols = 2, data = {7, 8}}:flat(), {7, 8})
+  local img = nn.tensor{rows = 1, cols = 4, image = {1, 2, 2}}
+  T.eq(select(5, img:shape()), 2)
+  T.ok(tostring(t):find("Tensor%[2, 3%]"))
+end)
+
+T.case("gradients of a small graph", function()
+  local tape = nn.tape()
+  local x = tape:input(nn.tensor{{1, 2}, {3, 4}}, true)
+  local y = (x * x):sum()           -- d/dx = 2x
+  tape:backward(y)
+  T.eq(y:value():get(1, 1), 30)
+  T.eq(x:grad():to_table(), {{2, 4}, {6, 8}})
+  local s = tape:input(nn.tensor{{0, 0, 0, 0, 0, 0, 0, 0}}):simnorm(8)
+  T.near(s:value():get(1, 3), 0.125, 1e-7)
+end)
+
+T.case("an mlp learns a regression", function()
+  local n = 64
+  local xs, ys = {}, {}
+  for i = 1, n do
+    local a = (i - 1) / (n - 1) * 2 - 1
+    xs[i] = {a}
+    ys[i] = {math.sin(3 * a)}
+  end
+  local x, y = nn.tensor(xs), nn.tensor(ys)
+  local net = nn.mlp{input = 1, hidden = {32, 32}, output = 1, seed = 3}
+  local opt = nn.adam{params = net, lr = 3e-3, clip = 20}
+  local tape = nn.tape()
+  local first, last
+  for step = 1, 300 do
+    tape:reset()
+    local loss = nn.mse(net:forward(tape:input(x)), tape:input(y))
+    tape:backward(loss)
+    opt:step()
+    last = loss:value():get(1, 1)
+    first = first or last
+  end
+  T.ok(first > 0.2, "initial loss " .. first)
+  T.ok(last < 0.01, "final loss " .. last)
+  T.eq(opt:steps(), 300)
+  -- inference through __call matches the tape's forward
+  local pred = net(x)
+  T.near(pred:get(10, 1), ys[10][1], 0.15)
+end)
+
+T.case("layers, parameters and checkpoints", function()
+  local q = nn.ensemble{members = 3, input = 6, hidden = {16}, output = 5, seed = 1}
+  local p = q:parameters()
+  local r, c = p["0.weight"]:shape()
+  T.eq(r, 48); T.eq(c, 6)
+  T.eq(q:num_parameters(), 3 * (6 * 16 + 16 + 32 + 16 * 5 + 5))
+  local dir = T.tmpdir()
+  q:save(dir .. "/q.safetensors")
+  local q2 = nn.ensemble{members = 3, input = 6, hidden = {16}, output = 5, seed = 2}
+  q2:load(dir .. "/q.safetensors")
+  T.eq(q2:parameters()["1.bias"]:flat(), p["1.bias"]:flat())
+  local wrong = nn.ensemble{members = 3, input = 7, hidden = {16}, output = 5}
+  T.fails(function() wrong:load(dir .. "/q.safetensors") end,
+          "'0.weight' has shape %[3,16,6%] %(expected %[3,16,7%]%)")
+  local conv = nn.conv2d{in_channels = 1, out_channels = 2, kernel = 3, stride = 2, act = "relu"}
+  local out = conv(nn.tensor{rows = 1, cols = 25, image = {1, 5, 5}})
+  T.eq(select(2, out:shape()), 8)
+end)
+
+T.case("bad input gives named errors", function()
+  local tape = nn.tape()
+  local a = tape:input(nn.zeros(2, 3))
+  local b = tape:input(nn.zeros(3, 3))
+  T.fails(function() return a + b end, "nn.add: shapes %[2, 3%] and %[3, 3%] differ")
+  T.fails(function() nn.tensor{{1, 0 / 0}} end, "must be finite")
+  T.fails(function() nn.zeros(1, 1):set(1, 1, 0 / 0) end, "must be finite")
+  local nan = tape:input(nn.tensor{{-1}}):log()          -- NaN made inside a graph
+  T.fails(function() tape:input(nan:value()) end, "Tape:input: non%-finite value %-?nan at row 1, col 1")
+  T.fails(function() tape:backward(nan:sum()) end, "loss is not finite")
+  local net = nn.mlp{input = 4, output = 2}
+  T.fails(function() net:forward(a) end, "input has 3 features %(expected 4%)")
+  T.fails(function() net(nn.zeros(1, 5)) end, "input has 5 features")
+  T.fails(function() nn.mlp{input = 4, output = 2, hiden = {3}} end, "hiden")
+  T.fails(function() nn.mlp{input = 4, output = 2, act = "gelu"} end, "unknown activation 'gelu'")
+  T.fails(function() nn.tensor{{1, 2}, {3}} end, "row 2 has 1 values %(expected 2")
+  T.fails(function() tape:backward(a) end, "loss must be 1 x 1")
+  tape:reset()
+  T.fails(function() return a:relu() end, "stale Var")
+  T.fails(function() nn.adam{params = net} end, "lr")
+  T.fails(function() nn.tensor{rows = 2, cols = 2, data = {1}} end, "data has 1 values")
+end)
+
+T.run()
