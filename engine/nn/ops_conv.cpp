@@ -138,7 +138,8 @@ void ConvBackward(Tape& t, Node& n) {
   }
   bool first_x = false;
   Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first_x) : nullptr;
-  if (dx && first_x) dx->SetZero();
+  // On first write each worker zeroes its own samples' rows just before scattering into
+  // them (cache-hot), instead of a separate pass over the whole gradient.
   const int64_t per = ChunkSamples(g, batch);
   ConstMatMap wm(w.data(), g.o, CKK);
   auto body = [&](int64_t s0, int64_t ns, int worker) {
@@ -165,7 +166,10 @@ void ConvBackward(Tape& t, Node& n) {
     if (need_x) {
       dcols.Resize(ns * P, CKK);
       dcols.map().noalias() = dyt.map() * wm;
-      for (int64_t s = 0; s < ns; ++s) Col2ImAdd(g, dcols.row(s * P), dx->row(s0 + s));
+      for (int64_t s = 0; s < ns; ++s) {
+        if (first_x) std::memset(dx->row(s0 + s), 0, sizeof(float) * dx->cols());
+        Col2ImAdd(g, dcols.row(s * P), dx->row(s0 + s));
+      }
     }
   };
   ForChunks(batch, per, body);

@@ -27,7 +27,20 @@ long MinorFaults() {
   return u.ru_minflt;
 }
 
+// CPU seconds used by the whole process (all threads).
+double ProcessCpu() {
+  rusage u;
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+// Reports GFLOP/s (wall clock), GFLOP per process CPU-second (efficiency, independent of how
+// many other jobs share the cores) and minor faults per iteration. Call StartCpu() first.
+double g_cpu0 = 0;
+void StartCpu() { g_cpu0 = ProcessCpu(); }
 void Rate(benchmark::State& state, double flops_per_iter, long faults) {
+  const double cpu = ProcessCpu() - g_cpu0;
+  state.counters["GFLOP/cpu-s"] = flops_per_iter * state.iterations() / std::max(cpu, 1e-9) / 1e9;
   state.counters["GFLOP/s"] = benchmark::Counter(flops_per_iter * state.iterations(),
                                                  benchmark::Counter::kIsRate,
                                                  benchmark::Counter::kIs1000);
@@ -46,6 +59,7 @@ void BM_RawLinearGemms(benchmark::State& state) {
   Tensor x(b, 512), w(512, 512), y(b, 512), dy(b, 512), dx(b, 512), dw(512, 512);
   Randomise(x, rng), Randomise(w, rng), Randomise(dy, rng);
   const long f0 = MinorFaults();
+  StartCpu();
   for (auto _ : state) {
     y.map().noalias() = x.map() * w.map().transpose();
     dx.map().noalias() = dy.map() * w.map();
@@ -74,6 +88,7 @@ void BM_LinearFwdBwd(benchmark::State& state) {
   };
   step();
   const long f0 = MinorFaults();
+  StartCpu();
   for (auto _ : state) {
     step();
     benchmark::DoNotOptimize(lin.weight.grad.data());
@@ -124,6 +139,7 @@ void BM_RawConvGemms(benchmark::State& state) {
     Randomise(ls[l].cols, rng), Randomise(ls[l].w, rng), Randomise(ls[l].yt, rng);
   }
   const long f0 = MinorFaults();
+  StartCpu();
   for (auto _ : state) {
     for (int l = 0; l < 4; ++l) {
       L& x = ls[l];
@@ -141,7 +157,7 @@ void BM_RawConvGemms(benchmark::State& state) {
   Rate(state, ConvStackFlops(b), MinorFaults() - f0);
   state.SetLabel("raw Eigen im2col GEMMs, 1 thread");
 }
-BENCHMARK(BM_RawConvGemms)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RawConvGemms)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 
 void BM_ConvStackFwdBwd(benchmark::State& state) {
   const int b = static_cast<int>(state.range(0));
@@ -169,6 +185,7 @@ void BM_ConvStackFwdBwd(benchmark::State& state) {
   };
   step();
   const long f0 = MinorFaults();
+  StartCpu();
   for (auto _ : state) {
     step();
     benchmark::DoNotOptimize(convs[0]->weight.grad.data());
@@ -178,7 +195,7 @@ void BM_ConvStackFwdBwd(benchmark::State& state) {
   SetGlobalThreads(1);
 }
 BENCHMARK(BM_ConvStackFwdBwd)->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMillisecond)
-    ->UseRealTime();
+    ->UseRealTime()->MinTime(3.0);
 
 // ---- row ops ----
 // FLOPs counted per element: layer norm fwd 8 (mean, centre, square, sum, scale, affine),
@@ -189,6 +206,7 @@ void BM_OnePassReference(benchmark::State& state) {
   Rng rng(4);
   Tensor x(256, 512), y(256, 512);
   Randomise(x, rng);
+  StartCpu();
   for (auto _ : state) {
     y.flat().array() = x.flat().array() * 2.0f + 1.0f;
     benchmark::DoNotOptimize(y.data());
@@ -217,6 +235,7 @@ void BM_RowOpFwdBwd(benchmark::State& state) {
   };
   step();
   const long f0 = MinorFaults();
+  StartCpu();
   for (auto _ : state) {
     step();
     benchmark::DoNotOptimize(t.Grad(Var{&t, 0}).data());
