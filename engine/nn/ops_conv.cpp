@@ -1,6 +1,7 @@
 // Conv2d (no padding) as im2col + GEMM over chunks of samples, and the DrQ shift augment.
-// Layout of one chunk's patch matrix: row s*P + p is the patch of sample s at output pixel
-// p (P = OH*OW), columns c*k*k + ky*k + kx, matching PyTorch's weight [O, C, k, k] flattened.
+// Patch matrix of one sample: row p is the patch at output pixel p (P = OH*OW), columns
+// c*k*k + ky*k + kx, matching PyTorch's weight [O, C, k, k] flattened. Products run per
+// sample in the output's [O, P] layout, so no transposes are needed.
 // Chunks are split over the pool in static blocks; each worker owns its scratch (patches,
 // products, partial weight gradients), and partial gradients are summed in worker order,
 // so results depend on the thread count only.
@@ -125,7 +126,6 @@ void ConvBackward(Tape& t, Node& n) {
   const Geom g = GeomOf(n);
   const Tensor& x = In(t, n, 0);
   const Tensor& w = In(t, n, 1);
-  const Tensor& dy = n.grad;
   const int64_t batch = x.rows(), P = g.p(), CKK = g.ckk();
   const bool need_x = Needs(t, n, 0), need_w = Needs(t, n, 1);
   const bool need_b = n.inputs[2] >= 0 && Needs(t, n, 2);
@@ -142,33 +142,30 @@ void ConvBackward(Tape& t, Node& n) {
   // them (cache-hot), instead of a separate pass over the whole gradient.
   const int64_t per = ChunkSamples(g, batch);
   ConstMatMap wm(w.data(), g.o, CKK);
+  // Per sample, in the output's own [O, P] layout (no transposes):
+  //   dW += dY_s cols_s,  db += rowsum(dY_s),  dcols_s = dY_s^T W  -> col2im into dx_s.
+  // With a fused ReLU, dY_s is masked in place (n.grad belongs to this node).
+  Tensor& dyw = n.grad;
   auto body = [&](int64_t s0, int64_t ns, int worker) {
     Tensor& cols = Scratch(n, worker, 0);
-    Tensor& dyt = Scratch(n, worker, 1);
     Tensor& dcols = Scratch(n, worker, 2);
-    dyt.Resize(ns * P, g.o);
-    for (int64_t s = 0; s < ns; ++s) {
+    cols.Resize(P, CKK);
+    dcols.Resize(P, CKK);
+    for (int64_t s = s0; s < s0 + ns; ++s) {
+      MatMap dys(dyw.row(s), g.o, P);
       if (relu) {
-        ConstMatMap ys(n.value.row(s0 + s), g.o, P);
-        dyt.map().middleRows(s * P, P) =
-            (ys.array() > 0.0f).select(ConstMatMap(dy.row(s0 + s), g.o, P).array(), 0.0f)
-                .matrix().transpose();
-      } else {
-        dyt.map().middleRows(s * P, P) = ConstMatMap(dy.row(s0 + s), g.o, P).transpose();
+        ConstMatMap ys(n.value.row(s), g.o, P);
+        dys = (ys.array() > 0.0f).select(dys.array(), 0.0f).matrix();
       }
-    }
-    if (need_b) Scratch(n, worker, 4).map() += dyt.map().colwise().sum();
-    if (need_w) {
-      cols.Resize(ns * P, CKK);
-      for (int64_t s = 0; s < ns; ++s) Im2Col(g, x.row(s0 + s), cols.row(s * P));
-      Scratch(n, worker, 3).map().noalias() += dyt.map().transpose() * cols.map();
-    }
-    if (need_x) {
-      dcols.Resize(ns * P, CKK);
-      dcols.map().noalias() = dyt.map() * wm;
-      for (int64_t s = 0; s < ns; ++s) {
-        if (first_x) std::memset(dx->row(s0 + s), 0, sizeof(float) * dx->cols());
-        Col2ImAdd(g, dcols.row(s * P), dx->row(s0 + s));
+      if (need_b) Scratch(n, worker, 4).map() += dys.rowwise().sum().transpose();
+      if (need_w) {
+        Im2Col(g, x.row(s), cols.data());
+        Scratch(n, worker, 3).map().noalias() += dys * cols.map();
+      }
+      if (need_x) {
+        dcols.map().noalias() = dys.transpose() * wm;
+        if (first_x) std::memset(dx->row(s), 0, sizeof(float) * dx->cols());
+        Col2ImAdd(g, dcols.data(), dx->row(s));
       }
     }
   };
@@ -222,17 +219,19 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
   ConstMatMap wm(wv.data(), g.o, CKK);
+  // Per sample: y_s [O, P] = W cols_s^T (+ b, ReLU), written in place.
   auto body = [&](int64_t s0, int64_t ns, int worker) {
     Tensor& cols = Scratch(n, worker, 0);
-    Tensor& yt = Scratch(n, worker, 1);
-    cols.Resize(ns * P, CKK);
-    yt.Resize(ns * P, g.o);
-    for (int64_t s = 0; s < ns; ++s) Im2Col(g, xv.row(s0 + s), cols.row(s * P));
-    yt.map().noalias() = cols.map() * wm.transpose();
-    for (int64_t s = 0; s < ns; ++s) {
-      MatMap ys(n.value.row(s0 + s), g.o, P);
-      ys = yt.map().middleRows(s * P, P).transpose();
-      if (bv) ys.colwise() += Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
+    cols.Resize(P, CKK);
+    for (int64_t s = s0; s < s0 + ns; ++s) {
+      Im2Col(g, xv.row(s), cols.data());
+      MatMap ys(n.value.row(s), g.o, P);
+      if (bv) {
+        ys.colwise() = Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
+        ys.noalias() += wm * cols.map().transpose();
+      } else {
+        ys.noalias() = wm * cols.map().transpose();
+      }
       if (relu) ys = ys.cwiseMax(0.0f);
     }
   };

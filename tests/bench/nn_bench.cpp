@@ -120,36 +120,30 @@ void BM_RawConvGemms(benchmark::State& state) {
   const int b = static_cast<int>(state.range(0));
   TuneAllocator();
   Rng rng(2);
+  // The op's per-sample products: y [O, P] = W cols^T, dW += dy cols, dcols = dy^T W.
   struct L {
-    Tensor cols, w, yt, dcols, dw;
-    int64_t per, p;
+    Tensor cols, w, y, dcols, dw;
   };
   std::vector<L> ls(4);
   for (int l = 0; l < 4; ++l) {
     const ConvSpec& s = kStack[l];
     const int64_t p = int64_t{s.oh()} * s.oh(), ckk = int64_t{s.c} * s.k * s.k;
-    // Same chunking as the op.
-    ls[l].per = ConvChunkSamples(p * ckk, b);
-    ls[l].p = p;
-    ls[l].cols = Tensor(ls[l].per * p, ckk);
+    ls[l].cols = Tensor(p, ckk);
     ls[l].w = Tensor(s.o, ckk);
-    ls[l].yt = Tensor(ls[l].per * p, s.o);
-    ls[l].dcols = Tensor(ls[l].per * p, ckk);
+    ls[l].y = Tensor(s.o, p);
+    ls[l].dcols = Tensor(p, ckk);
     ls[l].dw = Tensor(s.o, ckk);
-    Randomise(ls[l].cols, rng), Randomise(ls[l].w, rng), Randomise(ls[l].yt, rng);
+    Randomise(ls[l].cols, rng), Randomise(ls[l].w, rng);
   }
   const long f0 = MinorFaults();
   StartCpu();
   for (auto _ : state) {
     for (int l = 0; l < 4; ++l) {
       L& x = ls[l];
-      for (int64_t s0 = 0; s0 < b; s0 += x.per) {
-        const int64_t rows = std::min<int64_t>(x.per, b - s0) * x.p;
-        auto cols = x.cols.map().topRows(rows);
-        auto yt = x.yt.map().topRows(rows);
-        yt.noalias() = cols * x.w.map().transpose();
-        x.dw.map().noalias() += yt.transpose() * cols;
-        if (l > 0) x.dcols.map().topRows(rows).noalias() = yt * x.w.map();
+      for (int s0 = 0; s0 < b; ++s0) {
+        x.y.map().noalias() = x.w.map() * x.cols.map().transpose();
+        x.dw.map().noalias() += x.y.map() * x.cols.map();
+        if (l > 0) x.dcols.map().noalias() = x.y.map().transpose() * x.w.map();
       }
     }
     benchmark::DoNotOptimize(ls[3].dw.data());
