@@ -1,0 +1,7 @@
+# agent: the TD-MPC2 world model, update, MPPI planner, replay buffer and checkpoints.
+# OpenMP drives Eigen's parallel GEMM and the conv chunk loops (thread count set per call).
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+iwm_add_library(agent
+  SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp world_model.cpp
+          update.cpp
+  DEPS iwm_core OpenMP::OpenMP_CXX)

@@ -1,0 +1,216 @@
+#include "agent/conv_stack.h"
+
+#include <omp.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "core/rng.h"
+
+namespace iwm::agent {
+
+namespace {
+constexpr int kK[4] = {7, 5, 3, 3};
+constexpr int kS[4] = {2, 2, 2, 1};
+using CMat = Eigen::Map<const Mat>;
+}  // namespace
+
+void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_size,
+                       int channels, int simnorm_dim, int group) {
+  store_ = store;
+  ch_ = channels;
+  simnorm_ = simnorm_dim;
+  size_[0] = image_size;
+  gsize_ = 0;
+  for (int l = 0; l < 4; ++l) {
+    cin_[l] = l == 0 ? 1 : ch_;
+    size_[l + 1] = (size_[l] - kK[l]) / kS[l] + 1;
+    const std::string p = prefix + "conv" + std::to_string(l) + ".";
+    wid_[l] = store->Add(p + "weight", {ch_, cin_[l], kK[l], kK[l]}, group);
+    bid_[l] = store->Add(p + "bias", {ch_}, group);
+    goff_[l] = gsize_;
+    gsize_ += size_t(ch_) * cin_[l] * kK[l] * kK[l] + ch_;
+  }
+  feat_ = ch_ * size_[4] * size_[4];
+}
+
+void ConvStack::Init(Rng& rng) {
+  for (int l = 0; l < 4; ++l) {
+    const int fan_in = cin_[l] * kK[l] * kK[l];
+    const float bound = 1.0f / std::sqrt(static_cast<float>(fan_in));
+    float* w = store_->Value(wid_[l]);
+    for (int i = 0; i < ch_ * fan_in; ++i) w[i] = static_cast<float>(rng.Uniform(-bound, bound));
+    float* b = store_->Value(bid_[l]);
+    for (int i = 0; i < ch_; ++i) b[i] = static_cast<float>(rng.Uniform(-bound, bound));
+  }
+}
+
+int64_t ConvStack::Macs() const {
+  int64_t m = 0;
+  for (int l = 0; l < 4; ++l)
+    m += int64_t(size_[l + 1]) * size_[l + 1] * ch_ * cin_[l] * kK[l] * kK[l];
+  return m;
+}
+
+void ConvStack::PermuteWeights() {
+  for (int l = 0; l < 4; ++l) {
+    const int k = kK[l], ci = cin_[l];
+    wp_[l].resize(size_t(ch_) * k * k * ci);
+    const float* w = store_->Value(wid_[l]);
+    for (int o = 0; o < ch_; ++o)
+      for (int c = 0; c < ci; ++c)
+        for (int y = 0; y < k; ++y)
+          for (int x = 0; x < k; ++x)
+            wp_[l][((size_t(o) * k + y) * k + x) * ci + c] = w[((size_t(o) * ci + c) * k + y) * k + x];
+  }
+}
+
+ConvStack::Scratch& ConvStack::ThreadScratch(int t) { return scratch_[t]; }
+
+void ConvStack::Im2Col(const float* in, int cb, int l, float* col) const {
+  const int k = kK[l], s = kS[l], ci = cin_[l], hi = size_[l], ho = size_[l + 1];
+  const int row = k * k * ci;
+  for (int b = 0; b < cb; ++b) {
+    const float* img = in + size_t(b) * hi * hi * ci;
+    for (int oy = 0; oy < ho; ++oy)
+      for (int ox = 0; ox < ho; ++ox) {
+        float* dst = col + (size_t(b) * ho * ho + size_t(oy) * ho + ox) * row;
+        for (int ky = 0; ky < k; ++ky) {
+          const float* src = img + (size_t(oy * s + ky) * hi + ox * s) * ci;
+          std::memcpy(dst + ky * k * ci, src, sizeof(float) * k * ci);
+        }
+      }
+  }
+}
+
+void ConvStack::Col2Im(const float* col, int cb, int l, float* din) const {
+  const int k = kK[l], s = kS[l], ci = cin_[l], hi = size_[l], ho = size_[l + 1];
+  const int row = k * k * ci;
+  std::memset(din, 0, sizeof(float) * size_t(cb) * hi * hi * ci);
+  for (int b = 0; b < cb; ++b) {
+    float* img = din + size_t(b) * hi * hi * ci;
+    for (int oy = 0; oy < ho; ++oy)
+      for (int ox = 0; ox < ho; ++ox) {
+        const float* src = col + (size_t(b) * ho * ho + size_t(oy) * ho + ox) * row;
+        for (int ky = 0; ky < k; ++ky) {
+          float* dst = img + (size_t(oy * s + ky) * hi + ox * s) * ci;
+          const float* sr = src + ky * k * ci;
+          for (int j = 0; j < k * ci; ++j) dst[j] += sr[j];
+        }
+      }
+  }
+}
+
+void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
+  PermuteWeights();
+  const int nt = omp_get_max_threads();
+  if (static_cast<int>(scratch_.size()) < nt) scratch_.resize(nt);
+  out->resize(n, feat_);
+  if (cache) {
+    cache->n = n;
+    cache->input.assign(x, x + size_t(n) * size_[0] * size_[0]);
+    cache->act.resize(4);
+    for (int l = 0; l < 4; ++l) cache->act[l].resize(size_t(n) * size_[l + 1] * size_[l + 1] * ch_);
+  }
+  const int chunks = (n + kChunk - 1) / kChunk;
+  const int s4 = size_[4] * size_[4];
+#pragma omp parallel for schedule(static)
+  for (int ck = 0; ck < chunks; ++ck) {
+    Scratch& sc = scratch_[omp_get_thread_num()];
+    const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
+    const float* in = x + size_t(b0) * size_[0] * size_[0];
+    for (int l = 0; l < 4; ++l) {
+      const int k = kK[l], ho = size_[l + 1];
+      const int rows = cb * ho * ho, kk = k * k * cin_[l];
+      sc.col.resize(size_t(kChunk) * ho * ho * kk);
+      Im2Col(in, cb, l, sc.col.data());
+      float* o;
+      if (cache) {
+        o = cache->act[l].data() + size_t(b0) * ho * ho * ch_;
+      } else {
+        sc.a[l].resize(size_t(kChunk) * ho * ho * ch_);
+        o = sc.a[l].data();
+      }
+      Eigen::Map<Mat> O(o, rows, ch_);
+      CMat C(sc.col.data(), rows, kk);
+      CMat W(wp_[l].data(), ch_, kk);
+      O.noalias() = C * W.transpose();
+      O.rowwise() += VecMap(store_->Value(bid_[l]), ch_).transpose();
+      if (l < 3) O = O.cwiseMax(0.0f);
+      in = o;
+    }
+    // NHWC -> NCHW flatten, then SimNorm.
+    for (int b = 0; b < cb; ++b) {
+      const float* src = in + size_t(b) * s4 * ch_;
+      float* dst = out->row(b0 + b).data();
+      for (int p = 0; p < s4; ++p)
+        for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = src[size_t(p) * ch_ + c];
+      SimNormRows(dst, feat_, simnorm_);
+    }
+  }
+  if (cache) cache->out = *out;
+}
+
+void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
+  const int n = cache.n;
+  const int nt = omp_get_max_threads();
+  if (static_cast<int>(scratch_.size()) < nt) scratch_.resize(nt);
+  for (int t = 0; t < nt; ++t) scratch_[t].grad.assign(gsize_, 0.0f);
+  const int chunks = (n + kChunk - 1) / kChunk;
+  const int s4 = size_[4] * size_[4];
+#pragma omp parallel for schedule(static)
+  for (int ck = 0; ck < chunks; ++ck) {
+    Scratch& sc = scratch_[omp_get_thread_num()];
+    const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
+    // SimNorm backward and NCHW -> NHWC into d[3].
+    sc.d[3].resize(size_t(kChunk) * s4 * ch_);
+    sc.tmp.resize(feat_);
+    for (int b = 0; b < cb; ++b) {
+      std::memcpy(sc.tmp.data(), dy_in.row(b0 + b).data(), sizeof(float) * feat_);
+      SimNormBackward(cache.out.row(b0 + b).data(), sc.tmp.data(), feat_, simnorm_);
+      float* dst = sc.d[3].data() + size_t(b) * s4 * ch_;
+      for (int p = 0; p < s4; ++p)
+        for (int c = 0; c < ch_; ++c) dst[size_t(p) * ch_ + c] = sc.tmp[size_t(c) * s4 + p];
+    }
+    for (int l = 3; l >= 0; --l) {
+      const int k = kK[l], ho = size_[l + 1], hi = size_[l];
+      const int rows = cb * ho * ho, kk = k * k * cin_[l];
+      Eigen::Map<Mat> D(sc.d[l].data(), rows, ch_);
+      const float* in = l == 0 ? cache.input.data() + size_t(b0) * hi * hi
+                               : cache.act[l - 1].data() + size_t(b0) * hi * hi * ch_;
+      sc.col.resize(size_t(kChunk) * ho * ho * kk);
+      Im2Col(in, cb, l, sc.col.data());
+      CMat C(sc.col.data(), rows, kk);
+      Eigen::Map<Mat> dW(sc.grad.data() + goff_[l], ch_, kk);
+      dW.noalias() += D.transpose() * C;
+      VecMap db(sc.grad.data() + goff_[l] + size_t(ch_) * kk, ch_);
+      db += D.colwise().sum().transpose();
+      if (l == 0) break;
+      sc.dcol.resize(sc.col.size());
+      Eigen::Map<Mat> DC(sc.dcol.data(), rows, kk);
+      DC.noalias() = D * CMat(wp_[l].data(), ch_, kk);
+      sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
+      Col2Im(sc.dcol.data(), cb, l, sc.d[l - 1].data());
+      float* dd = sc.d[l - 1].data();
+      for (size_t i = 0; i < size_t(cb) * hi * hi * ch_; ++i)
+        if (in[i] <= 0.0f) dd[i] = 0.0f;
+    }
+  }
+  // Sum the per-thread accumulators in thread order and un-permute into the store.
+  for (int l = 0; l < 4; ++l) {
+    const int k = kK[l], ci = cin_[l], kk = k * k * ci;
+    float* gw = store_->Grad(wid_[l]);
+    float* gb = store_->Grad(bid_[l]);
+    for (int t = 0; t < nt; ++t) {
+      const float* g = scratch_[t].grad.data() + goff_[l];
+      for (int o = 0; o < ch_; ++o)
+        for (int c = 0; c < ci; ++c)
+          for (int y = 0; y < k; ++y)
+            for (int x = 0; x < k; ++x)
+              gw[((size_t(o) * ci + c) * k + y) * k + x] += g[size_t(o) * kk + (y * k + x) * ci + c];
+      for (int o = 0; o < ch_; ++o) gb[o] += g[size_t(ch_) * kk + o];
+    }
+  }
+}
+
+}  // namespace iwm::agent

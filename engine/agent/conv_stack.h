@@ -1,0 +1,59 @@
+// ConvStack: h_depth, the TD-MPC2 image encoder on one depth channel:
+//   Conv(1->C,k7,s2) ReLU Conv(C->C,k5,s2) ReLU Conv(C->C,k3,s2) ReLU Conv(C->C,k3,s1)
+//   -> flatten in PyTorch's (C, H, W) order -> SimNorm.
+// Convolutions run as im2col + GEMM on chunks of images, in parallel over chunks (OpenMP,
+// static schedule, so results depend only on the thread count). Activations are NHWC
+// internally. Weights use PyTorch's layout [out, in, kh, kw] (named "<prefix>conv<i>.weight").
+// The training forward keeps the activations in a ConvCache for the backward; inference keeps
+// only per-thread chunk scratch. Buffers are sized once per shape and reused.
+#pragma once
+
+#include <vector>
+
+#include "agent/nets.h"
+
+namespace iwm::agent {
+
+struct ConvCache {
+  int n = 0;
+  std::vector<float> input;             // n x image_size^2 (the network input)
+  std::vector<std::vector<float>> act;  // act[l]: n x H_l x W_l x C (post-ReLU for l < 3)
+  Mat out;                              // n x F, after SimNorm
+};
+
+class ConvStack {
+ public:
+  void Create(ParamStore* store, const std::string& prefix, int image_size, int channels,
+              int simnorm_dim, int group);
+  void Init(Rng& rng);  // PyTorch default: U(+-1/sqrt(fan_in)) for weight and bias
+  int out_dim() const { return feat_; }
+  int64_t Macs() const;       // per image
+
+  // x: n images of image_size^2 floats (network input range). Writes out (n x F).
+  // With cache non-null the activations are kept for Backward.
+  void Forward(const float* x, int n, Mat* out, ConvCache* cache);
+  // dy: n x F gradient of the output; accumulates the parameter gradients.
+  void Backward(ConvCache& cache, const Mat& dy);
+
+ private:
+  struct Scratch {
+    std::vector<float> col, dcol, tmp, a[4], d[4];
+    std::vector<float> grad;  // per-thread parameter gradient accumulator (all layers)
+  };
+  void PermuteWeights();
+  void Im2Col(const float* in, int cb, int l, float* col) const;
+  void Col2Im(const float* col, int cb, int l, float* din) const;
+  Scratch& ThreadScratch(int t);
+
+  ParamStore* store_ = nullptr;
+  int size_[5] = {0, 0, 0, 0, 0};  // spatial size of the input of layer l (size_[4] output)
+  int cin_[4] = {1, 0, 0, 0};
+  int ch_ = 32, feat_ = 0, simnorm_ = 8;
+  int wid_[4], bid_[4];
+  size_t goff_[4], gsize_ = 0;    // offsets of each layer's grads in Scratch::grad
+  std::vector<float> wp_[4];      // weights permuted to [out, kh, kw, in]
+  std::vector<Scratch> scratch_;
+  static constexpr int kChunk = 8;
+};
+
+}  // namespace iwm::agent

@@ -1,0 +1,120 @@
+// Network building blocks of the agent with hand-written, fused forward and backward passes
+// (the `nn` layer's tape is not used on the hot path: every TD-MPC2 block is a fixed
+// composition, so a fused kernel per block is both simpler and faster).
+//  - ParamStore: one contiguous float buffer per set of parameters (values, gradients),
+//    named as PyTorch's module tree names them; Adam, clipping, Polyak and checkpoints work
+//    on the flat buffer.
+//  - Mlp: TD-MPC2's mlp() (NormedLinear = Linear -> [Dropout] -> LayerNorm -> act, last
+//    layer plain Linear or NormedLinear with an activation), weights [out, in] row-major.
+//  - MlpCache: the activations of one forward call, reused across calls of the same shape
+//    (Eigen resize is a no-op for an unchanged shape, so steady-state calls do not allocate).
+// Matrices are row-major batch x features, float32. Threading: a forward/backward call may
+// use Eigen's OpenMP GEMM; distinct caches may be used from distinct threads.
+#pragma once
+
+#include <Eigen/Dense>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace iwm {
+class Rng;
+}
+
+namespace iwm::agent {
+
+using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using Vec = Eigen::VectorXf;
+using MatMap = Eigen::Map<Mat>;
+using VecMap = Eigen::Map<Vec>;
+
+struct ParamInfo {
+  std::string name;
+  std::vector<int64_t> shape;
+  size_t offset = 0, size = 0;
+  int group = 0;   // optimiser parameter group (0: default lr, 1: encoder lr scale)
+};
+
+class ParamStore {
+ public:
+  // Declares a parameter; returns its index. Call before Allocate().
+  int Add(const std::string& name, std::vector<int64_t> shape, int group = 0);
+  void Allocate();
+  float* Value(int i) { return value_.data() + params_[i].offset; }
+  float* Grad(int i) { return grad_.data() + params_[i].offset; }
+  const std::vector<ParamInfo>& params() const { return params_; }
+  size_t size() const { return total_; }
+  std::vector<float>& values() { return value_; }
+  std::vector<float>& grads() { return grad_; }
+  const std::vector<float>& values() const { return value_; }
+  void ZeroGrad();
+  int Find(const std::string& name) const;  // -1 if absent
+
+ private:
+  std::vector<ParamInfo> params_;
+  std::vector<float> value_, grad_;
+  size_t total_ = 0;
+};
+
+enum class Act { kNone, kMish, kReLU, kSimNorm };
+
+struct LayerSpec {
+  int in = 0, out = 0;
+  bool ln = true;       // NormedLinear (Linear + LayerNorm) or plain Linear
+  Act act = Act::kMish;
+};
+
+struct MlpCache {
+  std::vector<Mat> a;      // a[0] input, a[i+1] output of layer i
+  std::vector<Mat> u;      // post-LayerNorm pre-activation (Mish layers)
+  std::vector<Mat> xhat;   // normalised linear output
+  std::vector<Vec> rstd;   // 1/sqrt(var + eps) per row
+  Mat mask;                // dropout mask of layer 0 (scaled keep mask), empty if none
+  Mat d0, d1;              // backward scratch
+  // The input matrix, shaped n x in (reused).
+  Mat& Input(int n, int in);
+};
+
+class Mlp {
+ public:
+  Mlp() = default;
+  // Declares parameters named prefix + "<layer>.weight", ".bias", ".ln.weight", ".ln.bias".
+  void Create(ParamStore* store, const std::string& prefix, std::vector<LayerSpec> layers,
+              int simnorm_dim, int group = 0);
+  // Weights ~ N(0, 0.02) (bias 0, LN 1/0); if zero_last the last weight is zeroed.
+  void Init(Rng& rng, bool zero_last);
+
+  // Forward from cache.a[0]. If use_mask, cache.mask (n x out0) multiplies layer 0's
+  // linear output (dropout). Returns the output (cache.a.back()).
+  const Mat& Forward(MlpCache& c, bool use_mask = false) const;
+  // Backward of dy (n x out). Accumulates parameter gradients if param_grads; writes the
+  // input gradient into *dx if non-null.
+  void Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false);
+
+  int in_dim() const { return layers_.front().in; }
+  int out_dim() const { return layers_.back().out; }
+  int first_out() const { return layers_.front().out; }
+  const std::vector<LayerSpec>& layers() const { return layers_; }
+  int64_t Macs() const;  // multiply-accumulates per sample (linear layers)
+  // Parameter indices of layer i: weight, bias, ln weight, ln bias (-1 when absent).
+  struct Ids { int w = -1, b = -1, g = -1, beta = -1; };
+  const std::vector<Ids>& ids() const { return ids_; }
+  ParamStore* store() const { return store_; }
+
+ private:
+  ParamStore* store_ = nullptr;
+  std::vector<LayerSpec> layers_;
+  std::vector<Ids> ids_;
+  int simnorm_dim_ = 8;
+};
+
+// Elementwise kernels shared with the conv stack and the policy.
+void SimNormRows(float* x, int64_t n, int group);                  // in place
+void SimNormBackward(const float* y, float* dy, int64_t n, int group);  // dy <- dx
+float Mish(float x);
+float MishGrad(float x);
+
+// Fills m (rows x cols) with an inverted-dropout keep mask: 1/(1-p) with probability 1-p.
+void DropoutMask(Rng& rng, float p, Mat* m);
+
+}  // namespace iwm::agent

@@ -1,0 +1,61 @@
+#include "agent/two_hot.h"
+
+#include <algorithm>
+
+namespace iwm::agent {
+
+void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w) {
+  const float y = std::clamp(Symlog(x), s.vmin, s.vmax);
+  const float pos = (y - s.vmin) / s.BinSize();
+  int kk = static_cast<int>(std::floor(pos));
+  float ww = pos - static_cast<float>(kk);
+  if (kk >= s.num_bins - 1) { kk = s.num_bins - 1; ww = 0.0f; }
+  if (kk < 0) { kk = 0; ww = 0.0f; }
+  *k = kk;
+  *w = ww;
+}
+
+void TwoHot(const TwoHotSpec& s, float x, float* p) {
+  std::fill(p, p + s.num_bins, 0.0f);
+  int k; float w;
+  TwoHotIndex(s, x, &k, &w);
+  p[k] = 1.0f - w;
+  if (k + 1 < s.num_bins) p[k + 1] += w;
+}
+
+float DecodeTwoHot(const TwoHotSpec& s, const float* l, float* probs, float* y_out) {
+  float m = l[0];
+  for (int j = 1; j < s.num_bins; ++j) m = std::max(m, l[j]);
+  float z = 0.0f, ey = 0.0f;
+  for (int j = 0; j < s.num_bins; ++j) {
+    const float e = std::exp(l[j] - m);
+    z += e;
+    ey += e * s.Bin(j);
+    if (probs) probs[j] = e;
+  }
+  const float inv = 1.0f / z;
+  if (probs) for (int j = 0; j < s.num_bins; ++j) probs[j] *= inv;
+  const float y = ey * inv;
+  if (y_out) *y_out = y;
+  return Symexp(y);
+}
+
+float SoftCE(const TwoHotSpec& s, const float* l, float x, float scale, float* dl) {
+  float m = l[0];
+  for (int j = 1; j < s.num_bins; ++j) m = std::max(m, l[j]);
+  float z = 0.0f;
+  for (int j = 0; j < s.num_bins; ++j) z += std::exp(l[j] - m);
+  const float lse = m + std::log(z);
+  int k; float w;
+  TwoHotIndex(s, x, &k, &w);
+  float loss = -(1.0f - w) * (l[k] - lse);
+  if (k + 1 < s.num_bins) loss -= w * (l[k + 1] - lse);
+  if (dl) {
+    for (int j = 0; j < s.num_bins; ++j) dl[j] = scale * std::exp(l[j] - lse);
+    dl[k] -= scale * (1.0f - w);
+    if (k + 1 < s.num_bins) dl[k + 1] -= scale * w;
+  }
+  return loss;
+}
+
+}  // namespace iwm::agent

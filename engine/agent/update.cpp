@@ -1,0 +1,330 @@
+#include "agent/update.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/rng.h"
+
+namespace iwm::agent {
+
+namespace {
+constexpr float kHalfLog2Pi = 0.91893853320467274f;
+}
+
+Updater::Updater(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()), scale_(cfg_.tau) {
+  model_adam_.m.assign(wm_.model().size(), 0.0f);
+  model_adam_.v.assign(wm_.model().size(), 0.0f);
+  pi_adam_.m.assign(wm_.policy().size(), 0.0f);
+  pi_adam_.v.assign(wm_.policy().size(), 0.0f);
+  dyn_cache_.resize(cfg_.horizon);
+  q_cache_.resize(cfg_.num_q);
+  zs_.resize(cfg_.horizon + 1);
+}
+
+void Updater::DrawNoise(Rng& rng, UpdateNoise* nz) const {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, K = cfg_.num_q;
+  const int M = cfg_.mlp_dim;
+  if (cfg_.use_depth && cfg_.shift_pad > 0) {
+    nz->shift.resize(size_t(H + 1) * B * 2);
+    for (auto& s : nz->shift) s = static_cast<int32_t>(rng.Below(2 * cfg_.shift_pad + 1));
+  } else {
+    nz->shift.clear();
+  }
+  auto normals = [&](std::vector<float>& v, size_t n) {
+    v.resize(n);
+    for (auto& x : v) x = rng.NormalF();
+  };
+  normals(nz->eps_td, size_t(H) * B * A);
+  auto pair = [&](std::array<int, 2>& p) {
+    // First two entries of a uniform random permutation of {0..K-1}.
+    p[0] = static_cast<int>(rng.Below(K));
+    p[1] = static_cast<int>(rng.Below(K - 1));
+    if (p[1] >= p[0]) ++p[1];
+  };
+  pair(nz->td_pair);
+  nz->mask_val.resize(K);
+  for (int k = 0; k < K; ++k) {
+    if (cfg_.dropout > 0) {
+      nz->mask_val[k].resize(H * B, M);
+      DropoutMask(rng, cfg_.dropout, &nz->mask_val[k]);
+    } else {
+      nz->mask_val[k].resize(0, 0);
+    }
+  }
+  normals(nz->eps_pi, size_t(H + 1) * B * A);
+  pair(nz->pi_pair);
+  for (int h = 0; h < 2; ++h) {
+    if (cfg_.dropout > 0) {
+      nz->mask_pi[h].resize((H + 1) * B, M);
+      DropoutMask(rng, cfg_.dropout, &nz->mask_pi[h]);
+    } else {
+      nz->mask_pi[h].resize(0, 0);
+    }
+  }
+}
+
+void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const {
+  const int S = cfg_.image_size, pad = cfg_.shift_pad;
+  for (int i = 0; i < n; ++i) {
+    const float* in = src + size_t(i) * S * S;
+    float* out = dst + size_t(i) * S * S;
+    if (!shift) {
+      std::copy(in, in + size_t(S) * S, out);
+      continue;
+    }
+    const int sx = shift[2 * i], sy = shift[2 * i + 1];
+    for (int y = 0; y < S; ++y) {
+      const int yy = std::clamp(y + sy - pad, 0, S - 1);
+      for (int x = 0; x < S; ++x) out[y * S + x] = in[yy * S + std::clamp(x + sx - pad, 0, S - 1)];
+    }
+  }
+}
+
+float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
+  std::vector<float>& g = store.grads();
+  double sq = 0.0;
+  for (float x : g) sq += double(x) * x;
+  const float norm = static_cast<float>(std::sqrt(sq));
+  const float coef = std::min(1.0f, cfg_.grad_clip_norm / (norm + 1e-6f));
+  for (float& x : g) x *= coef;
+  st.step += 1;
+  const float b1 = 0.9f, b2 = 0.999f;
+  const float bc1 = 1.0f - static_cast<float>(std::pow(0.9, double(st.step)));
+  const float bc2s = std::sqrt(1.0f - static_cast<float>(std::pow(0.999, double(st.step))));
+  std::vector<float>& p = store.values();
+  for (const ParamInfo& info : store.params()) {
+    const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
+    const float step_size = lr / bc1;
+    for (size_t i = info.offset; i < info.offset + info.size; ++i) {
+      st.m[i] = st.m[i] * b1 + (1.0f - b1) * g[i];
+      st.v[i] = st.v[i] * b2 + (1.0f - b2) * g[i] * g[i];
+      const float denom = std::sqrt(st.v[i]) / bc2s + eps;
+      p[i] -= step_size * (st.m[i] / denom);
+    }
+  }
+  return norm;
+}
+
+void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  const int S2 = cfg_.image_size * cfg_.image_size, P = cfg_.prop_dim, n = H * B;
+  const float* depth = nullptr;
+  if (cfg_.use_depth) {
+    shifted_.resize(size_t(n) * S2);
+    ShiftInto(b.depth.data() + size_t(B) * S2, n,
+              nz.shift.empty() ? nullptr : nz.shift.data() + size_t(B) * 2, shifted_.data());
+    depth = shifted_.data();
+  }
+  wm_.Encode(depth, b.prop.data() + size_t(B) * P, n, &z_next_, &enc_target_, false);
+  pi_cache_.Input(n, L) = z_next_;
+  wm_.PolicySample(wm_.pi().Forward(pi_cache_), nz.eps_td.data(), &a_td_, nullptr);
+  WorldModel::Concat(z_next_, a_td_, &tq_cache_[0].Input(n, L + A));
+  const TwoHotSpec th = wm_.two_hot();
+  td_y_.resize(n, 1);
+  std::vector<float> qmin(n, 0.0f);
+  for (int h = 0; h < 2; ++h) {
+    const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0]);
+    for (int r = 0; r < n; ++r) {
+      const float v = DecodeTwoHot(th, logits.row(r).data());
+      qmin[r] = h == 0 ? v : std::min(qmin[r], v);
+    }
+  }
+  for (int r = 0; r < n; ++r) {
+    const float cont = cfg_.episodic ? 1.0f - b.term[r] : 1.0f;
+    td_y_(r, 0) = b.reward[r] + cfg_.discount * cont * qmin[r];
+  }
+}
+
+void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  const int S2 = cfg_.image_size * cfg_.image_size, K = cfg_.num_q, NB = cfg_.num_bins;
+  const float* depth = nullptr;
+  if (cfg_.use_depth) {
+    shifted_.resize(size_t(B) * S2);
+    ShiftInto(b.depth.data(), B, nz.shift.empty() ? nullptr : nz.shift.data(), shifted_.data());
+    depth = shifted_.data();
+  }
+  wm_.Encode(depth, b.prop.data(), B, &zs_[0], &enc_online_, true);
+  Mat act;
+  for (int t = 0; t < H; ++t) {
+    Mat& x = dyn_cache_[t].Input(B, L + A);
+    x.leftCols(L) = zs_[t];
+    x.rightCols(A) = Eigen::Map<const Mat>(b.action.data() + size_t(t) * B * A, B, A);
+    zs_[t + 1] = wm_.dynamics().Forward(dyn_cache_[t]);
+  }
+  // Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2.
+  std::vector<Mat> dcons(H + 1);
+  float cons = 0.0f, rho_t = 1.0f;
+  for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
+    const Mat diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
+    cons += rho_t * diff.squaredNorm() / float(B * L) / H;
+    dcons[t + 1] = diff * (2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H);
+  }
+  s->consistency_loss = cons;
+  // Reward and value on z_0..z_{H-1}.
+  const int n = H * B;
+  Mat& x = rew_cache_.Input(n, L + A);
+  for (int t = 0; t < H; ++t) {
+    x.block(size_t(t) * B, 0, B, L) = zs_[t];
+    x.block(size_t(t) * B, L, B, A) =
+        Eigen::Map<const Mat>(b.action.data() + size_t(t) * B * A, B, A);
+  }
+  const TwoHotSpec th = wm_.two_hot();
+  const Mat& rl = wm_.reward().Forward(rew_cache_);
+  dlog_.resize(n, NB);
+  float rew_loss = 0.0f;
+  for (int r = 0; r < n; ++r) {
+    const float w = std::pow(cfg_.rho, float(r / B));
+    rew_loss += w * SoftCE(th, rl.row(r).data(), b.reward[r], cfg_.reward_coef * w / float(n),
+                           dlog_.row(r).data()) / float(n);
+  }
+  s->reward_loss = rew_loss;
+  wm_.reward().Backward(rew_cache_, dlog_, true, &dx_sum_);
+  float val_loss = 0.0f;
+  for (int k = 0; k < K; ++k) {
+    MlpCache& qc = q_cache_[k];
+    qc.Input(n, L + A) = x;
+    const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
+    if (use_mask) qc.mask = nz.mask_val[k];
+    const Mat& ql = wm_.q(k).Forward(qc, use_mask);
+    for (int r = 0; r < n; ++r) {
+      const float w = std::pow(cfg_.rho, float(r / B));
+      val_loss += w * SoftCE(th, ql.row(r).data(), td_y_(r, 0),
+                             cfg_.value_coef * w / float(n * K), dlog_.row(r).data()) /
+                  float(n * K);
+    }
+    wm_.q(k).Backward(qc, dlog_, true, &dx_, use_mask);
+    dx_sum_ += dx_;
+  }
+  s->value_loss = val_loss;
+  s->total_loss = cfg_.consistency_coef * cons + cfg_.reward_coef * rew_loss +
+                  cfg_.value_coef * val_loss;
+  // Back through the rollout.
+  Mat g = dcons[H];
+  for (int t = H - 1; t >= 0; --t) {
+    wm_.dynamics().Backward(dyn_cache_[t], g, true, &dx_);
+    g = dx_.leftCols(L) + dx_sum_.block(size_t(t) * B, 0, B, L);
+    if (t >= 1) g += dcons[t];
+  }
+  wm_.EncodeBackward(enc_online_, g);
+}
+
+void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  const int n = (H + 1) * B, NB = cfg_.num_bins;
+  Mat& z = pi_train_.Input(n, L);
+  for (int t = 0; t <= H; ++t) z.middleRows(size_t(t) * B, B) = zs_[t];
+  const Mat& out = wm_.pi().Forward(pi_train_);
+  wm_.PolicySample(out, nz.eps_pi.data(), &a_pi_, &ls_pi_);
+  const TwoHotSpec th = wm_.two_hot();
+  std::vector<float> q[2], ys[2];
+  std::vector<Mat> probs(2);
+  for (int h = 0; h < 2; ++h) {
+    MlpCache& c = qpi_cache_[h];
+    WorldModel::Concat(z, a_pi_, &c.Input(n, L + A));
+    const bool use_mask = nz.mask_pi[h].size() > 0;
+    if (use_mask) c.mask = nz.mask_pi[h];
+    const Mat& ql = wm_.q(nz.pi_pair[h]).Forward(c, use_mask);
+    q[h].resize(n);
+    ys[h].resize(n);
+    probs[h].resize(n, NB);
+    for (int r = 0; r < n; ++r)
+      q[h][r] = DecodeTwoHot(th, ql.row(r).data(), probs[h].row(r).data(), &ys[h][r]);
+  }
+  q_vals_.resize(n);
+  for (int r = 0; r < n; ++r) q_vals_[r] = 0.5f * (q[0][r] + q[1][r]);
+  scale_.Update(q_vals_.data(), B);
+  const float S = scale_.value();
+  // J = sum_t rho^t / (H+1) * mean_b -(alpha * Hs + q / S), Hs = -A * gaussian log-prob.
+  float J = 0.0f, ent = 0.0f, sent = 0.0f, qmean = 0.0f;
+  Mat da = Mat::Zero(n, A);
+  Mat dls = Mat::Zero(n, A);
+  for (int r = 0; r < n; ++r) {
+    const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
+    float lg = 0.0f, corr = 0.0f;
+    for (int j = 0; j < A; ++j) {
+      const float e = nz.eps_pi[size_t(r) * A + j];
+      lg += -0.5f * e * e - ls_pi_(r, j) - kHalfLog2Pi;
+      const float a = a_pi_(r, j);
+      corr += std::log(std::max(1.0f - a * a, 0.0f) + 1e-6f);
+    }
+    const float hs = -float(A) * lg;
+    J += w * -(cfg_.entropy_coef * hs + q_vals_[r] / S);
+    ent += -(lg - corr) / n;
+    sent += hs / n;
+    qmean += q_vals_[r] / n;
+    // dJ/dlog_sigma_j from the entropy term: -w * alpha * A.
+    for (int j = 0; j < A; ++j) dls(r, j) = -w * cfg_.entropy_coef * float(A);
+  }
+  s->pi_loss = J;
+  s->pi_entropy = ent;
+  s->pi_scaled_entropy = sent;
+  s->pi_scale = S;
+  s->q_mean = qmean;
+  // Back through the two Q heads to the action (no parameter gradients).
+  for (int h = 0; h < 2; ++h) {
+    dlog_.resize(n, NB);
+    for (int r = 0; r < n; ++r) {
+      const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
+      const float dq = -w / S * 0.5f * std::exp(std::fabs(ys[h][r]));
+      for (int j = 0; j < NB; ++j)
+        dlog_(r, j) = dq * probs[h](r, j) * (th.Bin(j) - ys[h][r]);
+    }
+    const bool use_mask = nz.mask_pi[h].size() > 0;
+    wm_.q(nz.pi_pair[h]).Backward(qpi_cache_[h], dlog_, false, &dx_, use_mask);
+    da += dx_.rightCols(A);
+  }
+  // Back through a = tanh(mu + sigma * eps), log sigma = lo + span/2 (tanh(x) + 1).
+  dout_pi_.resize(n, 2 * A);
+  const float span = cfg_.log_std_max - cfg_.log_std_min;
+  for (int r = 0; r < n; ++r)
+    for (int j = 0; j < A; ++j) {
+      const float a = a_pi_(r, j);
+      const float du = da(r, j) * (1.0f - a * a);
+      const float e = nz.eps_pi[size_t(r) * A + j];
+      const float dl = dls(r, j) + du * std::exp(ls_pi_(r, j)) * e;
+      const float tx = std::tanh(out(r, A + j));
+      dout_pi_(r, j) = du;
+      dout_pi_(r, A + j) = dl * 0.5f * span * (1.0f - tx * tx);
+    }
+  wm_.policy().ZeroGrad();
+  wm_.pi().Backward(pi_train_, dout_pi_, true, nullptr);
+  if (keep_grads_) last_pi_grad_ = wm_.policy().grads();
+  s->pi_grad_norm = ClipAndStep(wm_.policy(), pi_adam_, 1e-5f, cfg_.lr);
+}
+
+UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
+  const int H = cfg_.horizon, B = cfg_.batch_size;
+  IWM_CHECK(b.reward.size() == size_t(H) * B, "agent:update: batch has ", b.reward.size(),
+            " rewards (expected ", H * B, ")");
+  UpdateStats s;
+  TdTargets(b, nz);
+  s.td_target_mean = td_y_.mean();
+  wm_.model().ZeroGrad();
+  ModelLosses(b, nz, &s);
+  if (keep_grads_) last_model_grad_ = wm_.model().grads();
+  s.grad_norm = ClipAndStep(wm_.model(), model_adam_, 1e-8f, cfg_.lr * cfg_.enc_lr_scale);
+  PolicyStep(nz, &s);
+  // Polyak update of the target Q ensemble.
+  std::vector<float>& tv = wm_.target().values();
+  const std::vector<float>& mv = wm_.model().values();
+  const size_t off = wm_.q_offset();
+  for (size_t i = 0; i < tv.size(); ++i) tv[i] += cfg_.tau * (mv[off + i] - tv[i]);
+  return s;
+}
+
+double Updater::Flops() const {
+  const int H = cfg_.horizon, B = cfg_.batch_size, K = cfg_.num_q;
+  WorldModel& wm = wm_;
+  const double E = double(wm.EncoderMacs()), D = double(wm.dynamics().Macs());
+  const double R = double(wm.reward().Macs()), Q = double(wm.q(0).Macs());
+  const double P = double(wm.pi().Macs());
+  double macs = double(H) * B * (E + P + 2 * Q);                 // TD targets
+  const double fwd = B * E + double(H) * B * (D + R + K * Q);     // online forward
+  macs += 3.0 * fwd;                                              // + backward (2x)
+  macs += double(H + 1) * B * (3.0 * P + 2.0 * 2.0 * Q);           // policy step
+  return 2.0 * macs;
+}
+
+}  // namespace iwm::agent

@@ -1,0 +1,99 @@
+// Updater: one TD-MPC2 gradient step exactly as tdmpc2.md section 4 (TD targets with the
+// target Q pair minimum, latent rollout with rho weighting, consistency / reward / value
+// losses, global-norm clipping, model Adam with the encoder group at enc_lr_scale, then the
+// policy step through the updated Q (dropout on) with the entropy computed directly as
+// -A * gaussian log-prob, the running Q scale, and the Polyak target update).
+// Every random draw of a step is an explicit UpdateNoise, drawn from an Rng by DrawNoise,
+// so a step is a pure function of (state, batch, noise): this is what the golden test
+// against PyTorch feeds in. All buffers are members sized on first use.
+// Not thread-safe; uses OpenMP inside.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "agent/running_scale.h"
+#include "agent/world_model.h"
+
+namespace iwm {
+class Rng;
+}
+
+namespace iwm::agent {
+
+// A batch of B windows of H+1 steps, time-major.
+struct UpdateBatch {
+  std::vector<float> depth;   // (H+1) x B x S*S, network range (unshifted); empty if blind
+  std::vector<float> prop;    // (H+1) x B x P
+  std::vector<float> action;  // H x B x A
+  std::vector<float> reward;  // H x B
+  std::vector<float> term;    // H x B (0/1; used only when episodic)
+};
+
+struct UpdateNoise {
+  std::vector<int32_t> shift;   // (H+1) x B x 2 (sx, sy) in [0, 2*pad]; empty: no shift
+  std::vector<float> eps_td;    // H x B x A
+  std::array<int, 2> td_pair{0, 1};
+  std::vector<Mat> mask_val;    // K masks, (H*B) x M (empty matrices: no dropout)
+  std::vector<float> eps_pi;    // (H+1) x B x A
+  std::array<int, 2> pi_pair{0, 1};
+  std::array<Mat, 2> mask_pi;   // (H+1)*B x M for the two chosen heads
+};
+
+struct UpdateStats {
+  float consistency_loss = 0, reward_loss = 0, value_loss = 0, termination_loss = 0;
+  float total_loss = 0, grad_norm = 0, pi_loss = 0, pi_grad_norm = 0;
+  float pi_entropy = 0, pi_scaled_entropy = 0, pi_scale = 0, q_mean = 0, td_target_mean = 0;
+};
+
+struct AdamState {
+  std::vector<float> m, v;
+  int64_t step = 0;
+};
+
+class Updater {
+ public:
+  explicit Updater(WorldModel& wm);
+
+  // Draws all random inputs of one step.
+  void DrawNoise(Rng& rng, UpdateNoise* noise) const;
+  // One gradient step.
+  UpdateStats Step(const UpdateBatch& batch, const UpdateNoise& noise);
+
+  AdamState& model_adam() { return model_adam_; }
+  AdamState& pi_adam() { return pi_adam_; }
+  RunningScale& scale() { return scale_; }
+  // Pre-clip gradients of the last step (model, policy) — for tests.
+  const std::vector<float>& last_model_grad() const { return last_model_grad_; }
+  const std::vector<float>& last_pi_grad() const { return last_pi_grad_; }
+  void set_keep_grads(bool k) { keep_grads_ = k; }
+
+  // FLOPs (2 x MACs) of one step with this config (linear and conv layers).
+  double Flops() const;
+
+ private:
+  void ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const;
+  float ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1);
+  void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
+  void ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
+  void PolicyStep(const UpdateNoise& nz, UpdateStats* s);
+
+  WorldModel& wm_;
+  AgentConfig cfg_;
+  AdamState model_adam_, pi_adam_;
+  RunningScale scale_;
+  bool keep_grads_ = false;
+  std::vector<float> last_model_grad_, last_pi_grad_;
+  // scratch
+  std::vector<float> shifted_;
+  EncCache enc_target_, enc_online_;
+  Mat z_next_;            // H*B x L, sg[enc(o_{t+1})]
+  MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_;
+  std::vector<MlpCache> dyn_cache_, q_cache_;
+  MlpCache qpi_cache_[2];
+  Mat a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
+  std::vector<Mat> zs_;   // zs_[t], t = 0..H
+  std::vector<float> q_vals_;
+};
+
+}  // namespace iwm::agent

@@ -1,0 +1,115 @@
+#include "agent/world_model.h"
+
+#include <cmath>
+
+#include "core/error.h"
+#include "core/rng.h"
+
+namespace iwm::agent {
+
+namespace {
+std::vector<LayerSpec> Head(int in, int mid, int out, bool ln_last, Act last) {
+  return {{in, mid, true, Act::kMish}, {mid, mid, true, Act::kMish}, {mid, out, ln_last, last}};
+}
+}  // namespace
+
+WorldModel::WorldModel(const AgentConfig& cfg) : cfg_(cfg) {
+  cfg_.Validate();
+  const int L = cfg_.latent_dim, A = cfg_.action_dim, M = cfg_.mlp_dim, E = cfg_.enc_dim;
+  const int g = cfg_.simnorm_dim;
+  // F: the conv feature size for this image size (also used by the blind model, so that
+  // both models have the same h_prop and h_fuse).
+  feat_ = cfg_.DepthFeatureDim();
+  if (cfg_.use_depth)
+    depth_.Create(&model_, "encoder.depth.", cfg_.image_size, cfg_.num_channels, g, 1);
+  prop_.Create(&model_, "encoder.prop.",
+               {{cfg_.prop_dim, E, true, Act::kMish}, {E, feat_, true, Act::kSimNorm}}, g, 1);
+  fuse_.Create(&model_, "encoder.fuse.",
+               {{feat_, E, true, Act::kMish}, {E, L, true, Act::kSimNorm}}, g, 1);
+  enc_size_ = 0;
+  for (const auto& p : model_.params()) enc_size_ += p.size;
+  dyn_.Create(&model_, "dynamics.", Head(L + A, M, L, true, Act::kSimNorm), g);
+  rew_.Create(&model_, "reward.", Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
+  size_t before = 0;
+  for (const auto& p : model_.params()) before += p.size;
+  q_offset_ = before;
+  q_.resize(cfg_.num_q);
+  tq_.resize(cfg_.num_q);
+  for (int k = 0; k < cfg_.num_q; ++k) {
+    q_[k].Create(&model_, "q." + std::to_string(k) + ".",
+                 Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
+    tq_[k].Create(&target_, "target_q." + std::to_string(k) + ".",
+                  Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
+  }
+  pi_.Create(&policy_, "pi.", Head(L, M, 2 * A, false, Act::kNone), g);
+  model_.Allocate();
+  policy_.Allocate();
+  target_.Allocate();
+}
+
+void WorldModel::Init(uint64_t seed) {
+  Rng rng(seed, 0x1417);
+  if (cfg_.use_depth) depth_.Init(rng);
+  prop_.Init(rng, false);
+  fuse_.Init(rng, false);
+  dyn_.Init(rng, false);
+  rew_.Init(rng, true);
+  for (auto& q : q_) q.Init(rng, true);
+  pi_.Init(rng, false);
+  std::copy(model_.values().begin() + q_offset_, model_.values().end(),
+            target_.values().begin());
+}
+
+int64_t WorldModel::NumLearnable() const {
+  return static_cast<int64_t>(model_.size() + policy_.size());
+}
+
+int64_t WorldModel::EncoderMacs() const {
+  return (cfg_.use_depth ? depth_.Macs() : 0) + prop_.Macs() + fuse_.Macs();
+}
+
+void WorldModel::Encode(const float* depth, const float* prop, int n, Mat* z, EncCache* c,
+                        bool keep) {
+  Mat& pin = c->prop.Input(n, cfg_.prop_dim);
+  std::copy(prop, prop + size_t(n) * cfg_.prop_dim, pin.data());
+  const Mat& pf = prop_.Forward(c->prop);
+  Mat& s = c->fuse.Input(n, feat_);
+  if (cfg_.use_depth) {
+    IWM_CHECK(depth != nullptr, "WorldModel: depth input missing for a depth model");
+    depth_.Forward(depth, n, &c->depth_feat, keep ? &c->conv : nullptr);
+    s.noalias() = c->depth_feat + pf;
+  } else {
+    s = pf;
+  }
+  *z = fuse_.Forward(c->fuse);
+}
+
+void WorldModel::EncodeBackward(EncCache& c, const Mat& dz) {
+  Mat ds;
+  fuse_.Backward(c.fuse, dz, true, &ds);
+  prop_.Backward(c.prop, ds, true, nullptr);
+  if (cfg_.use_depth) depth_.Backward(c.conv, ds);
+}
+
+void WorldModel::PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log_std) const {
+  const int n = static_cast<int>(out.rows()), A = cfg_.action_dim;
+  a->resize(n, A);
+  if (log_std) log_std->resize(n, A);
+  const float lo = cfg_.log_std_min, span = cfg_.log_std_max - cfg_.log_std_min;
+  for (int r = 0; r < n; ++r) {
+    for (int j = 0; j < A; ++j) {
+      const float mu = out(r, j);
+      const float ls = lo + 0.5f * span * (std::tanh(out(r, A + j)) + 1.0f);
+      if (log_std) (*log_std)(r, j) = ls;
+      (*a)(r, j) = std::tanh(mu + std::exp(ls) * eps[size_t(r) * A + j]);
+    }
+  }
+}
+
+void WorldModel::Concat(const Mat& z, const Mat& a, Mat* x) {
+  x->resize(z.rows(), z.cols() + a.cols());
+  x->leftCols(z.cols()) = z;
+  x->rightCols(a.cols()) = a;
+}
+
+}  // namespace iwm::agent

@@ -1,0 +1,82 @@
+// WorldModel: the TD-MPC2 networks (tdmpc2.md section 2) with our fused encoder
+//   z = h_fuse(h_depth(x) + h_prop(q))   (each ends in SimNorm; sum in the F-dim space)
+// plus dynamics d(z,a), reward R(z,a), a Q ensemble Q_k(z,a) (dropout on the first layer),
+// its Polyak target copy, and the policy prior pi(z) -> (mu, raw log std).
+// The blind model is the same class with use_depth = false: z = h_fuse(h_prop(q)).
+// Parameters live in three ParamStores: model (encoder [lr group 1], dynamics, reward, Q),
+// policy, target Q; names follow the PyTorch module tree (docs/checkpoint-format.md).
+// Inference helpers below use caller-owned caches (no allocation once shapes are warm).
+// Not thread-safe: one caller at a time (calls use OpenMP internally).
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "agent/config.h"
+#include "agent/conv_stack.h"
+#include "agent/nets.h"
+#include "agent/two_hot.h"
+
+namespace iwm::agent {
+
+struct EncCache {
+  ConvCache conv;
+  Mat depth_feat;
+  MlpCache prop, fuse;
+};
+
+class WorldModel {
+ public:
+  explicit WorldModel(const AgentConfig& cfg);
+  WorldModel(const WorldModel&) = delete;
+  WorldModel& operator=(const WorldModel&) = delete;
+
+  // Initialises every parameter as tdmpc2.md 2.5 (target Q = copy of Q).
+  void Init(uint64_t seed);
+
+  const AgentConfig& cfg() const { return cfg_; }
+  TwoHotSpec two_hot() const { return {cfg_.num_bins, cfg_.vmin, cfg_.vmax}; }
+  int latent() const { return cfg_.latent_dim; }
+  int feat() const { return feat_; }
+  int64_t NumLearnable() const;   // model + policy parameters
+  int64_t EncoderMacs() const;    // per observation
+
+  // Encoder. depth: n x image_size^2 in network range (already shifted), may be null when
+  // blind; prop: n x prop_dim. With train_cache the activations are kept for EncodeBackward.
+  void Encode(const float* depth, const float* prop, int n, Mat* z, EncCache* cache,
+              bool keep_for_backward);
+  void EncodeBackward(EncCache& cache, const Mat& dz);
+
+  // Policy read-out: out is n x 2A from pi; eps n x A. Writes a = tanh(mu + sigma*eps)
+  // and (optionally) log sigma.
+  void PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log_std) const;
+
+  ParamStore& model() { return model_; }
+  ParamStore& policy() { return policy_; }
+  ParamStore& target() { return target_; }
+  ConvStack& depth() { return depth_; }
+  Mlp& prop() { return prop_; }
+  Mlp& fuse() { return fuse_; }
+  Mlp& dynamics() { return dyn_; }
+  Mlp& reward() { return rew_; }
+  Mlp& q(int k) { return q_[k]; }
+  Mlp& target_q(int k) { return tq_[k]; }
+  Mlp& pi() { return pi_; }
+  // Range of the Q ensemble inside model().values() (mirrors target().values()).
+  size_t q_offset() const { return q_offset_; }
+  size_t encoder_size() const { return enc_size_; }
+
+  // Fills x (n x (L + A)) with [z, a].
+  static void Concat(const Mat& z, const Mat& a, Mat* x);
+
+ private:
+  AgentConfig cfg_;
+  int feat_ = 0;
+  ParamStore model_, policy_, target_;
+  ConvStack depth_;
+  Mlp prop_, fuse_, dyn_, rew_, pi_;
+  std::vector<Mlp> q_, tq_;
+  size_t q_offset_ = 0, enc_size_ = 0;
+};
+
+}  // namespace iwm::agent

@@ -1,0 +1,109 @@
+// World model: parameter counts, two-hot, running scale, finite-difference gradient checks
+// of the fused blocks.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "agent/running_scale.h"
+#include "agent/two_hot.h"
+#include "agent/world_model.h"
+#include "core/rng.h"
+
+using namespace iwm::agent;
+
+TEST(AgentModel, FiveMPresetHasExactParameterCount) {
+  AgentConfig c;
+  c.ApplyPreset("5M");
+  c.action_dim = 6;
+  WorldModel wm(c);
+  EXPECT_EQ(wm.NumLearnable(), 6061834);
+  EXPECT_EQ(wm.feat(), 2048);
+  EXPECT_EQ(wm.model().Find("encoder.depth.conv0.weight") >= 0, true);
+  EXPECT_EQ(wm.model().params()[wm.model().Find("dynamics.1.ln.bias")].shape[0], 512);
+  EXPECT_EQ(wm.model().params()[wm.model().Find("q.3.0.weight")].shape[1], 518);
+}
+
+TEST(AgentModel, BlindModelDropsOnlyTheConvStack) {
+  AgentConfig c;
+  c.use_depth = false;
+  WorldModel wm(c);
+  EXPECT_EQ(wm.NumLearnable(), 6061834 - 45728);
+}
+
+TEST(AgentModel, TwoHotRoundTrip) {
+  TwoHotSpec s;
+  float p[101];
+  for (float x : {-3000.0f, -2.5f, 0.0f, 0.7f, 13.0f, 20000.0f}) {
+    TwoHot(s, x, p);
+    float sum = 0, ey = 0;
+    for (int j = 0; j < 101; ++j) { sum += p[j]; ey += p[j] * s.Bin(j); }
+    EXPECT_NEAR(sum, 1.0f, 1e-6f);
+    EXPECT_NEAR(Symexp(ey), x, std::fabs(x) * 1e-4f + 1e-5f);
+  }
+  TwoHot(s, 1e9f, p);
+  EXPECT_FLOAT_EQ(p[100], 1.0f);
+}
+
+TEST(AgentModel, RunningScalePercentilesMatchTorchQuantile) {
+  std::vector<float> x(256);
+  for (int i = 0; i < 256; ++i) x[i] = float(i);
+  RunningScale rs;
+  rs.Update(x.data(), 256);
+  // P95 - P5 = 242.25 - 12.75 = 229.5; S = 1 + 0.01 (229.5 - 1)
+  EXPECT_NEAR(rs.value(), 1.0f + 0.01f * 228.5f, 1e-4f);
+}
+
+// Finite differences of a scalar loss sum(w . out) through an Mlp and the conv stack.
+TEST(AgentModel, GradientsMatchFiniteDifferences) {
+  AgentConfig c;
+  c.image_size = 40;
+  c.num_channels = 4;
+  c.enc_dim = 16;
+  c.latent_dim = 16;
+  c.mlp_dim = 16;
+  c.prop_dim = 5;
+  c.action_dim = 2;
+  c.simnorm_dim = 4;
+  WorldModel wm(c);
+  wm.Init(3);
+  iwm::Rng rng(5);
+  // Perturb LayerNorm affine parameters so their gradients are tested too.
+  for (float& v : wm.model().values()) v += 0.05f * rng.NormalF();
+  const int n = 3, S2 = 40 * 40;
+  std::vector<float> depth(n * S2), prop(n * 5);
+  for (auto& v : depth) v = rng.UniformF() - 0.5f;
+  for (auto& v : prop) v = rng.NormalF();
+  Mat w(n, 16);
+  for (int i = 0; i < w.size(); ++i) w.data()[i] = rng.NormalF();
+  EncCache cache;
+  Mat z;
+  auto loss = [&]() {
+    EncCache c2;
+    Mat z2;
+    wm.Encode(depth.data(), prop.data(), n, &z2, &c2, false);
+    double l = 0;
+    for (int i = 0; i < z2.size(); ++i) l += double(z2.data()[i]) * w.data()[i];
+    return l;
+  };
+  wm.model().ZeroGrad();
+  wm.Encode(depth.data(), prop.data(), n, &z, &cache, true);
+  wm.EncodeBackward(cache, w);
+  std::vector<float> g = wm.model().grads();
+  auto& vals = wm.model().values();
+  int checked = 0;
+  for (const auto& p : wm.model().params()) {
+    if (p.offset >= wm.encoder_size()) break;
+    for (size_t k = 0; k < std::min<size_t>(p.size, 4); ++k) {
+      const size_t i = p.offset + (k * 7919) % p.size;
+      const float old = vals[i];
+      const float h = 1e-3f;
+      vals[i] = old + h; const double lp = loss();
+      vals[i] = old - h; const double lm = loss();
+      vals[i] = old;
+      const double fd = (lp - lm) / (2 * h);
+      EXPECT_NEAR(g[i], fd, 2e-3 + 2e-2 * std::fabs(fd)) << p.name << "[" << i - p.offset << "]";
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 30);
+}
