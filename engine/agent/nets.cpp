@@ -77,7 +77,8 @@ void DropoutMask(Rng& rng, float p, Mat* m) {
 
 // ---------------- Mlp ----------------
 Mat& MlpCache::Input(int n, int in) {
-  if (a.empty()) a.resize(1);
+  // Sized once for the deepest Mlp, so references to a[0] survive Forward.
+  if (a.size() < kMaxLayers + 1) a.resize(kMaxLayers + 1);
   a[0].resize(n, in);
   return a[0];
 }
@@ -86,6 +87,7 @@ void Mlp::Create(ParamStore* store, const std::string& prefix, std::vector<Layer
                  int simnorm_dim, int group) {
   store_ = store;
   layers_ = std::move(layers);
+  IWM_CHECK(layers_.size() <= size_t(MlpCache::kMaxLayers), "Mlp: too many layers");
   simnorm_dim_ = simnorm_dim;
   ids_.clear();
   for (size_t i = 0; i < layers_.size(); ++i) {
@@ -130,10 +132,8 @@ int64_t Mlp::Macs() const {
 
 const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
   const size_t nl = layers_.size();
-  c.a.resize(nl + 1);
-  c.u.resize(nl);
-  c.xhat.resize(nl);
-  c.rstd.resize(nl);
+  IWM_CHECK(c.a.size() >= nl + 1, "Mlp: cache input not set");
+  if (c.u.size() < nl) { c.u.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
   const int n = static_cast<int>(c.a[0].rows());
   IWM_CHECK(c.a[0].cols() == layers_[0].in, "Mlp: input has ", c.a[0].cols(),
             " columns (expected ", layers_[0].in, ")");

@@ -65,6 +65,7 @@ struct LayerSpec {
 };
 
 struct MlpCache {
+  static constexpr int kMaxLayers = 6;
   std::vector<Mat> a;      // a[0] input, a[i+1] output of layer i
   std::vector<Mat> u;      // post-LayerNorm pre-activation (Mish layers)
   std::vector<Mat> xhat;   // normalised linear output
@@ -85,7 +86,7 @@ class Mlp {
   void Init(Rng& rng, bool zero_last);
 
   // Forward from cache.a[0]. If use_mask, cache.mask (n x out0) multiplies layer 0's
-  // linear output (dropout). Returns the output (cache.a.back()).
+  // linear output (dropout). Returns the output (cache.a[layers]).
   const Mat& Forward(MlpCache& c, bool use_mask = false) const;
   // Backward of dy (n x out). Accumulates parameter gradients if param_grads; writes the
   // input gradient into *dx if non-null.

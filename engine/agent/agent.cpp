@@ -1,0 +1,286 @@
+#include "agent/agent.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/json.h"
+#include "core/safetensors.h"
+#include "core/thread_pool.h"
+
+namespace iwm::agent {
+
+namespace {
+constexpr int kFormatVersion = 1;
+
+struct ThreadScope {
+  explicit ThreadScope(int n) : old(omp_get_max_threads()) { omp_set_num_threads(n); }
+  ~ThreadScope() { omp_set_num_threads(old); }
+  int old;
+};
+
+Json RngJson(const Rng& r) { return r.StateString(); }
+}  // namespace
+
+Agent::Agent(const AgentConfig& cfg)
+    : cfg_(cfg), rng_act_(cfg.seed, 101), rng_update_(cfg.seed, 202) {
+  cfg_.Validate();
+  wm_ = std::make_unique<WorldModel>(cfg_);
+  wm_->Init(cfg_.seed);
+  updater_ = std::make_unique<Updater>(*wm_);
+  planner_ = std::make_unique<Planner>(*wm_);
+  buffer_ = std::make_unique<ReplayBuffer>(cfg_.buffer_capacity, cfg_.image_size,
+                                           cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
+}
+
+int Agent::Threads() const { return cfg_.threads > 0 ? cfg_.threads : GlobalThreads(); }
+
+void Agent::DepthToCodes(const float* d, int n, uint16_t* codes) const {
+  const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
+  const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
+  for (size_t i = 0; i < m; ++i) {
+    const float v = std::isnan(d[i]) ? 1.0f : std::clamp((d[i] - lo) * inv, 0.0f, 1.0f);
+    codes[i] = static_cast<uint16_t>(std::lround(v * 65535.0f));
+  }
+}
+
+void Agent::DepthToInput(const float* d, int n, float* input) const {
+  const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
+  const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
+  for (size_t i = 0; i < m; ++i) {
+    const float v = std::isnan(d[i]) ? 1.0f : std::clamp((d[i] - lo) * inv, 0.0f, 1.0f);
+    const uint16_t c = static_cast<uint16_t>(std::lround(v * 65535.0f));
+    input[i] = float(c) * (1.0f / 65535.0f) - 0.5f;
+  }
+}
+
+void Agent::CheckObs(const char* fname, const float* depth, const float* prop, int n) const {
+  IWM_CHECK(n >= 1, fname, ": need at least one observation (got ", n, ")");
+  IWM_CHECK(!cfg_.use_depth || depth != nullptr, fname,
+            ": depth missing (the agent was built with use_depth = true)");
+  for (int i = 0; i < n * cfg_.prop_dim; ++i)
+    IWM_CHECK(std::isfinite(prop[i]), fname, ": prop[", i / cfg_.prop_dim + 1, "][",
+              i % cfg_.prop_dim + 1, "] is not finite (got ", prop[i], ")");
+  if (depth) {
+    const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
+    for (size_t i = 0; i < m; ++i)
+      IWM_CHECK(!std::isinf(depth[i]), fname, ": depth pixel ", i, " is infinite");
+  }
+}
+
+void Agent::Encode(const float* depth, const float* prop, int n, Mat* z) {
+  CheckObs("agent.model:encode", depth, prop, n);
+  ThreadScope ts(Threads());
+  const float* in = nullptr;
+  if (cfg_.use_depth) {
+    input_.resize(size_t(n) * cfg_.image_size * cfg_.image_size);
+    DepthToInput(depth, n, input_.data());
+    in = input_.data();
+  }
+  wm_->Encode(in, prop, n, z, &enc_, false);
+}
+
+void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out) {
+  CheckObs("agent:act", depth, prop, n);
+  const int A = cfg_.action_dim;
+  if (static_cast<int>(t0_.size()) < n) t0_.resize(n, 1);
+  if (!eval && env_steps_ < cfg_.seed_steps) {
+    for (int i = 0; i < n * A; ++i) out[i] = static_cast<float>(rng_act_.Uniform(-1.0, 1.0));
+  } else {
+    Encode(depth, prop, n, &z_);
+    ThreadScope ts(Threads());
+    if (cfg_.mpc) {
+      planner_->Plan(z_, t0_.data(), eval, rng_act_, out);
+    } else {
+      pi_c_.Input(n, cfg_.latent_dim) = z_;
+      const Mat& po = wm_->pi().Forward(pi_c_);
+      std::vector<float> eps(size_t(n) * A, 0.0f);
+      if (!eval) for (auto& e : eps) e = rng_act_.NormalF();
+      wm_->PolicySample(po, eps.data(), &a_, nullptr);
+      std::copy(a_.data(), a_.data() + size_t(n) * A, out);
+    }
+  }
+  std::fill(t0_.begin(), t0_.begin() + n, 0);
+}
+
+void Agent::Observe(const float* depth, const float* prop, int n, const float* action,
+                    const float* reward, const float* term, const uint8_t* first,
+                    const int* envs) {
+  CheckObs("agent:observe", depth, prop, n);
+  const int A = cfg_.action_dim, S2 = cfg_.image_size * cfg_.image_size;
+  for (int e = 0; e < n; ++e) {
+    if (first[e]) continue;
+    for (int j = 0; j < A; ++j)
+      IWM_CHECK(std::isfinite(action[e * A + j]), "agent:observe: action[", e + 1, "][", j + 1,
+                "] is not finite (got ", action[e * A + j], ")");
+    IWM_CHECK(std::isfinite(reward[e]), "agent:observe: reward[", e + 1,
+              "] is not finite (got ", reward[e], ")");
+  }
+  int max_env = n - 1;
+  if (envs)
+    for (int e = 0; e < n; ++e) {
+      IWM_CHECK(envs[e] >= 0 && envs[e] < 65536, "agent:observe: env index ", envs[e] + 1,
+                " out of range (expected 1..65536)");
+      max_env = std::max(max_env, envs[e]);
+    }
+  if (static_cast<int>(t0_.size()) <= max_env) t0_.resize(max_env + 1, 1);
+  if (cfg_.use_depth) {
+    codes_.resize(size_t(n) * S2);
+    DepthToCodes(depth, n, codes_.data());
+  }
+  for (int e = 0; e < n; ++e) {
+    const int env = envs ? envs[e] : e;
+    buffer_->Add(env, first[e] != 0, cfg_.use_depth ? codes_.data() + size_t(e) * S2 : nullptr,
+                 prop + size_t(e) * cfg_.prop_dim, action + size_t(e) * A, reward[e],
+                 term ? term[e] : 0.0f);
+    if (first[e]) {
+      t0_[env] = 1;
+      ++episodes_;
+    } else {
+      ++env_steps_;
+    }
+  }
+}
+
+UpdateStats Agent::Update(int n) {
+  IWM_CHECK(n >= 0, "agent:update: number of steps must be >= 0 (got ", n, ")");
+  ThreadScope ts(Threads());
+  UpdateStats mean;
+  for (int i = 0; i < n; ++i) {
+    buffer_->Sample(cfg_.batch_size, cfg_.horizon, rng_update_, &batch_);
+    updater_->DrawNoise(rng_update_, &noise_);
+    const UpdateStats s = updater_->Step(batch_, noise_);
+    ++updates_;
+    const float w = 1.0f / float(n);
+    mean.consistency_loss += w * s.consistency_loss;
+    mean.reward_loss += w * s.reward_loss;
+    mean.value_loss += w * s.value_loss;
+    mean.total_loss += w * s.total_loss;
+    mean.grad_norm += w * s.grad_norm;
+    mean.pi_loss += w * s.pi_loss;
+    mean.pi_grad_norm += w * s.pi_grad_norm;
+    mean.pi_entropy += w * s.pi_entropy;
+    mean.pi_scaled_entropy += w * s.pi_scaled_entropy;
+    mean.q_mean += w * s.q_mean;
+    mean.td_target_mean += w * s.td_target_mean;
+    mean.pi_scale = s.pi_scale;
+  }
+  return mean;
+}
+
+// ---------------- checkpoints ----------------
+void Agent::Save(const std::string& dir) const {
+  MakeDirs(dir);
+  Agent& self = const_cast<Agent&>(*this);
+  TensorMap weights;
+  for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()})
+    for (const auto& p : st->params())
+      weights[p.name] = {DType::kF32, p.shape, st->values().data() + p.offset};
+  SaveSafetensors(dir + "/model.safetensors", weights,
+                  {{"format", "insertionwm.tdmpc2"}, {"version", std::to_string(kFormatVersion)}});
+  TensorMap state;
+  auto add_adam = [&](const char* tag, ParamStore& st, AdamState& a) {
+    for (const auto& p : st.params()) {
+      state[std::string("optim.") + tag + ".exp_avg." + p.name] = {DType::kF32, p.shape,
+                                                                   a.m.data() + p.offset};
+      state[std::string("optim.") + tag + ".exp_avg_sq." + p.name] = {DType::kF32, p.shape,
+                                                                      a.v.data() + p.offset};
+    }
+  };
+  add_adam("model", self.wm_->model(), self.updater_->model_adam());
+  add_adam("pi", self.wm_->policy(), self.updater_->pi_adam());
+  std::vector<float>& means = self.planner_->means();
+  if (!means.empty())
+    state["planner.mean"] = {DType::kF32,
+                             {int64_t(self.planner_->num_envs()), cfg_.horizon, cfg_.action_dim},
+                             means.data()};
+  std::vector<std::vector<int64_t>> owned;
+  buffer_->AppendTensors(&state, &owned);
+  SaveSafetensors(dir + "/train_state.safetensors", state);
+  Json j;
+  j["format"] = "insertionwm.tdmpc2";
+  j["version"] = kFormatVersion;
+  j["config"] = cfg_.ToJson();
+  j["env_steps"] = env_steps_;
+  j["updates"] = updates_;
+  j["episodes"] = episodes_;
+  j["running_scale"] = self.updater_->scale().value();
+  j["optim_model_step"] = self.updater_->model_adam().step;
+  j["optim_pi_step"] = self.updater_->pi_adam().step;
+  j["rng_act"] = RngJson(rng_act_);
+  j["rng_update"] = RngJson(rng_update_);
+  j["t0"] = t0_;
+  j["planner_envs"] = self.planner_->num_envs();
+  j["buffer"] = buffer_->StateJson();
+  WriteJsonFile(dir + "/agent.json", j);
+}
+
+std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
+  const Json j = ReadJsonFile(dir + "/agent.json");
+  IWM_CHECK(j.value("format", "") == "insertionwm.tdmpc2", "iwm.agent.load: ", dir,
+            "/agent.json is not an InsertionWM agent checkpoint");
+  IWM_CHECK(j.value("version", 0) == kFormatVersion, "iwm.agent.load: checkpoint version ",
+            j.value("version", 0), " (expected ", kFormatVersion, ")");
+  auto agent = std::make_unique<Agent>(AgentConfig::FromJson(j.at("config")));
+  Agent& a = *agent;
+  auto w = SafetensorsFile::Open(dir + "/model.safetensors");
+  auto s = SafetensorsFile::Open(dir + "/train_state.safetensors");
+  for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()})
+    for (const auto& p : st->params()) {
+      const TensorView& v = w->Get(p.name, DType::kF32, p.shape);
+      std::memcpy(st->values().data() + p.offset, v.data, v.nbytes());
+    }
+  auto load_adam = [&](const char* tag, ParamStore& st, AdamState& ad) {
+    for (const auto& p : st.params()) {
+      const TensorView& m = s->Get(std::string("optim.") + tag + ".exp_avg." + p.name,
+                                   DType::kF32, p.shape);
+      std::memcpy(ad.m.data() + p.offset, m.data, m.nbytes());
+      const TensorView& v = s->Get(std::string("optim.") + tag + ".exp_avg_sq." + p.name,
+                                   DType::kF32, p.shape);
+      std::memcpy(ad.v.data() + p.offset, v.data, v.nbytes());
+    }
+  };
+  load_adam("model", a.wm_->model(), a.updater_->model_adam());
+  load_adam("pi", a.wm_->policy(), a.updater_->pi_adam());
+  a.updater_->model_adam().step = j.at("optim_model_step");
+  a.updater_->pi_adam().step = j.at("optim_pi_step");
+  a.updater_->scale().set_value(j.at("running_scale"));
+  const int penv = j.at("planner_envs");
+  if (penv > 0) {
+    a.planner_->Resize(penv);
+    const TensorView& m =
+        s->Get("planner.mean", DType::kF32, {penv, a.cfg_.horizon, a.cfg_.action_dim});
+    std::memcpy(a.planner_->means().data(), m.data, m.nbytes());
+  }
+  a.buffer_->Restore(*s, j.at("buffer"));
+  a.env_steps_ = j.at("env_steps");
+  a.updates_ = j.at("updates");
+  a.episodes_ = j.at("episodes");
+  a.rng_act_ = Rng::FromStateString(j.at("rng_act"));
+  a.rng_update_ = Rng::FromStateString(j.at("rng_update"));
+  a.t0_ = j.at("t0").get<std::vector<uint8_t>>();
+  return agent;
+}
+
+Json Agent::Info() const {
+  Json j;
+  j["config"] = cfg_.ToJson();
+  j["params"] = wm_->NumLearnable();
+  j["params_target"] = static_cast<int64_t>(wm_->target().values().size());
+  j["env_steps"] = env_steps_;
+  j["updates"] = updates_;
+  j["episodes"] = episodes_;
+  j["buffer_size"] = buffer_->size();
+  j["buffer_episodes"] = buffer_->num_episodes();
+  j["buffer_bytes_per_entry"] = ReplayBuffer::BytesPerEntry(cfg_.image_size, cfg_.use_depth,
+                                                            cfg_.prop_dim, cfg_.action_dim);
+  j["running_scale"] = updater_->scale().value();
+  j["update_flops"] = updater_->Flops();
+  j["threads"] = Threads();
+  return j;
+}
+
+}  // namespace iwm::agent

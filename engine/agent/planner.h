@@ -1,0 +1,63 @@
+// Planner: MPPI in latent space (tdmpc2.md section 5) for N environments in one call.
+// The N x num_samples candidate sequences are rolled out together: each horizon step is one
+// batch of matrix products over all N*num_samples rows (dynamics, reward), then the policy
+// and two random online Q heads at the final latent. Policy-prior trajectories occupy the
+// first num_pi_trajs samples of each env and stay fixed across iterations; elites, softmax
+// weights exp(temperature (V - Vmax)), std clamped to [min_std, max_std], warm start of the
+// mean per env (shifted by one step unless the env starts an episode), and the final action
+// drawn from the elite weights (+ std[0] noise unless eval). The 2-of-K Q pair is drawn once
+// per iteration and shared by all envs of the call. Planning does not allocate once the
+// buffers for a given N exist. Not thread-safe; uses OpenMP inside.
+#pragma once
+
+#include <vector>
+
+#include "agent/world_model.h"
+
+namespace iwm {
+class Rng;
+}
+
+namespace iwm::agent {
+
+// Optional fixed draws for a deterministic (golden) evaluation of candidate values.
+struct PlanValueInputs {
+  const float* actions = nullptr;   // H x (N*S) x A candidate actions
+  const float* eps_final = nullptr; // (N*S) x A policy noise at z_H
+  int pair[2] = {0, 1};
+};
+
+class Planner {
+ public:
+  explicit Planner(WorldModel& wm);
+
+  // z: N x L latents; t0[e] != 0 starts an episode for env e (no warm start).
+  // Writes N x A actions into out.
+  void Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* out);
+
+  // Values of N*S given candidate sequences from z (one MPPI value estimate): G (N*S).
+  void EstimateValues(const Mat& z, const PlanValueInputs& in, std::vector<float>* values);
+
+  // Warm-start means, per env H x A (for checkpoints).
+  std::vector<float>& means() { return prev_mean_; }
+  int num_envs() const { return n_env_; }
+  void Resize(int n_env);
+  double FlopsPerCall(int n_env) const;
+
+ private:
+  void Rollout(int rows, const int pair[2], const float* eps_final);  // from z0_, acts_
+
+  WorldModel& wm_;
+  AgentConfig cfg_;
+  int n_env_ = 0;
+  std::vector<float> prev_mean_;          // N x H x A
+  std::vector<float> mean_, std_;         // N x H x A
+  std::vector<Mat> acts_;                 // H of (N*S) x A
+  std::vector<Mat> pi_acts_;              // H of (N*P) x A
+  Mat z0_, z_, zp_, a_h_, eps_;
+  MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_;
+  std::vector<float> values_, weights_, qtmp_;
+  std::vector<int> idx_;
+};
+
+}  // namespace iwm::agent
