@@ -220,8 +220,8 @@ void DepthCamera::RenderView(const Scene& scene, const Pose& X_WC, std::span<flo
                              Rng* noise_rng) const {
   IWM_CHECK(out.size() == num_pixels(), "iwm.render.camera:render: output buffer has ",
             out.size(), " floats (expected ", width(), "x", height(), " = ", num_pixels(), ")");
-  GlContext& gl = GlContext::ThisThread();
-  gl.Begin(width(), height());
+  GlContext& gl = GlContext::ForThisThread(width(), height());
+  gl.Begin();
   gl.SetProjection(projection_);
   // GL eye frame = optical frame rotated by pi about x (GL looks down -z with y up).
   const Pose X_CW = X_WC.Inverse();
@@ -266,9 +266,7 @@ void DepthCamera::RenderView(const Scene& scene, const Pose& X_WC, std::span<flo
 
 void WarmUpContexts(ThreadPool& pool, int width, int height) {
   pool.RunOnEachWorker([width, height](int) {
-    GlContext& gl = GlContext::ThisThread();  // creation warms up
-    gl.Begin(width, height);
-    gl.End();
+    GlContext::ForThisThread(width, height);  // creation warms up
   });
 }
 

@@ -6,7 +6,9 @@
 #include <GL/glext.h>
 
 #include <cstdlib>
+#include <map>
 #include <mutex>
+#include <utility>
 
 #include "core/error.h"
 #include "render/camera.h"
@@ -19,22 +21,29 @@ std::mutex& CreationMutex() {
   return mu;
 }
 
-// The thread's context. A unique_ptr so CloseThisThread can drop it; destroyed at thread
-// exit (before Mesa's own globals, which live until the library unloads).
-thread_local std::unique_ptr<GlContext> tls_context;
+// The thread's contexts by size. unique_ptrs so CloseThisThread can drop them; destroyed
+// at thread exit (before Mesa's own globals, which live until the library unloads).
+thread_local std::map<std::pair<int, int>, std::unique_ptr<GlContext>> tls_contexts;
+thread_local GlContext* tls_current = nullptr;
 
 }  // namespace
 
-GlContext& GlContext::ThisThread() {
-  if (!tls_context) tls_context.reset(new GlContext());
-  return *tls_context;
+GlContext& GlContext::ForThisThread(int width, int height) {
+  IWM_CHECK(width >= 1 && width <= 4096 && height >= 1 && height <= 4096,
+            "iwm.render: framebuffer size must be in 1..4096 (got ", width, "x", height, ")");
+  auto& slot = tls_contexts[{width, height}];
+  if (!slot) slot.reset(new GlContext(width, height));
+  return *slot;
 }
 
-bool GlContext::ThisThreadHasContext() { return tls_context != nullptr; }
+int GlContext::ThisThreadContexts() { return static_cast<int>(tls_contexts.size()); }
 
-void GlContext::CloseThisThread() { tls_context.reset(); }
+void GlContext::CloseThisThread() {
+  tls_contexts.clear();
+  tls_current = nullptr;
+}
 
-GlContext::GlContext() {
+GlContext::GlContext(int width, int height) : width_(width), height_(height) {
   std::lock_guard<std::mutex> lock(CreationMutex());
   // llvmpipe would otherwise start its own rasteriser threads per context; with one
   // context per pool worker they only oversubscribe the cores (native-stack.md 4).
@@ -45,11 +54,14 @@ GlContext::GlContext() {
             "iwm.render: cannot create an OSMesa context (OSMesaCreateContextExt returned "
             "NULL; is libOSMesa from Mesa installed and linked before any libGL?)");
   ctx_ = ctx;
-  Begin(8, 8);
+  colour_.resize(static_cast<size_t>(width) * height * 4);
+  MakeCurrent();
   const GLubyte* version = glGetString(GL_VERSION);
   if (version == nullptr) {
+    OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
     OSMesaDestroyContext(ctx);
     ctx_ = nullptr;
+    tls_current = nullptr;
     Fail("iwm.render: the OSMesa context has no GL version (gl* calls are bound to another "
          "libGL; link OSMesa first and never -lGL)");
   }
@@ -57,6 +69,17 @@ GlContext::GlContext() {
   glGetIntegerv(GL_DEPTH_BITS, &bits);
   depth_bits_ = bits > 0 ? bits : 24;
   depth_max_ = depth_bits_ >= 32 ? 0xFFFFFFFFu : ((1u << depth_bits_) - 1u);
+  glViewport(0, 0, width_, height_);
+  // Depth only: colour writes off, so llvmpipe skips the colour stores.
+  glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+  glEnable(GL_DEPTH_TEST);
+  glDepthFunc(GL_LESS);
+  glDepthMask(GL_TRUE);
+  glDisable(GL_CULL_FACE);  // robust to meshes with inconsistent winding
+  glDisable(GL_LIGHTING);
+  glDisable(GL_DITHER);
+  glClearDepth(1.0);
+  glEnableClientState(GL_VERTEX_ARRAY);
   WarmUp();
 }
 
@@ -71,31 +94,20 @@ GlContext::~GlContext() {
   }
   meshes_.clear();
   OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
+  if (tls_current == this) tls_current = nullptr;
   OSMesaDestroyContext(ctx);
 }
 
-void GlContext::Begin(int width, int height) {
-  OSMesaContext ctx = static_cast<OSMesaContext>(ctx_);
-  if (width != width_ || height != height_ || OSMesaGetCurrentContext() != ctx) {
-    const size_t n = static_cast<size_t>(width) * height * 4;
-    if (colour_.size() < n) colour_.resize(n);
-    IWM_CHECK(OSMesaMakeCurrent(ctx, colour_.data(), GL_UNSIGNED_BYTE, width, height),
-              "iwm.render: OSMesaMakeCurrent failed for a ", width, "x", height,
-              " framebuffer");
-    width_ = width;
-    height_ = height;
-    glViewport(0, 0, width, height);
-    // Depth only: colour writes off, so llvmpipe skips the colour stores.
-    glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
-    glEnable(GL_DEPTH_TEST);
-    glDepthFunc(GL_LESS);
-    glDepthMask(GL_TRUE);
-    glDisable(GL_CULL_FACE);  // robust to meshes with inconsistent winding
-    glDisable(GL_LIGHTING);
-    glDisable(GL_DITHER);
-    glClearDepth(1.0);
-    glEnableClientState(GL_VERTEX_ARRAY);
-  }
+void GlContext::MakeCurrent() {
+  if (tls_current == this) return;
+  IWM_CHECK(OSMesaMakeCurrent(static_cast<OSMesaContext>(ctx_), colour_.data(), GL_UNSIGNED_BYTE,
+                              width_, height_),
+            "iwm.render: OSMesaMakeCurrent failed for a ", width_, "x", height_, " framebuffer");
+  tls_current = this;
+}
+
+void GlContext::Begin() {
+  MakeCurrent();
   glClear(GL_DEPTH_BUFFER_BIT);
 }
 
@@ -164,7 +176,7 @@ void GlContext::WarmUp() {
   // shader variants now (12-19 ms) rather than in the first env step.
   static const float kTri[9] = {-0.5f, -0.5f, -1.0f, 0.5f, -0.5f, -1.0f, 0.0f, 0.5f, -1.0f};
   const float identity[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-  Begin(8, 8);
+  Begin();
   SetProjection(identity);
   glLoadMatrixf(identity);
   static const uint32_t kIdx[3] = {0, 1, 2};

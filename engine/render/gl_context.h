@@ -8,8 +8,10 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace iwm::render {
@@ -18,20 +20,22 @@ class RenderMesh;
 
 class GlContext {
  public:
-  // The calling thread's context, created (and warmed up) on first use. Throws
-  // iwm::Error "iwm.render: cannot create an OSMesa context ..." if Mesa refuses.
-  static GlContext& ThisThread();
-  // True once this thread has a context.
-  static bool ThisThreadHasContext();
-  // Destroys this thread's context (its uploaded meshes too); the next use creates a new one.
+  // The calling thread's context for width x height, created (and warmed up) on first use.
+  // Throws iwm::Error "iwm.render: cannot create an OSMesa context ..." if Mesa refuses.
+  static GlContext& ForThisThread(int width, int height);
+  // Number of contexts this thread holds.
+  static int ThisThreadContexts();
+  // Destroys this thread's contexts (their uploaded meshes too); the next use creates new ones.
   static void CloseThisThread();
 
   ~GlContext();
   GlContext(const GlContext&) = delete;
   GlContext& operator=(const GlContext&) = delete;
 
-  // Makes the context current with a width x height framebuffer and clears depth.
-  void Begin(int width, int height);
+  // Makes the context current and clears depth.
+  void Begin();
+  int width() const { return width_; }
+  int height() const { return height_; }
   // Column-major 4x4 matrices (GL convention).
   void SetProjection(const float* m);
   // Draws a mesh with a column-major model-view matrix; uploads it on first sight.
@@ -44,7 +48,8 @@ class GlContext {
   size_t uploaded_meshes() const { return meshes_.size(); }
 
  private:
-  GlContext();
+  GlContext(int width, int height);
+  void MakeCurrent();
   void Upload(const RenderMesh& mesh);
   void CollectGarbage();
   void WarmUp();
@@ -55,7 +60,7 @@ class GlContext {
     std::weak_ptr<const RenderMesh> owner;
   };
   void* ctx_ = nullptr;  // OSMesaContext
-  std::vector<uint8_t> colour_;
+  std::vector<uint8_t> colour_;  // sized once; Mesa writes into it on flush
   int width_ = 0, height_ = 0;
   int depth_bits_ = 24;
   uint32_t depth_max_ = 0xFFFFFF;

@@ -198,20 +198,24 @@ TEST(DepthCamera, MeshesUploadOnceAndAreFreedAfterTheirLastOwner) {
   {
     Scene s = ClutterScene();
     for (int i = 0; i < 10; ++i) RenderAt(cam, s);
-    EXPECT_EQ(GlContext::ThisThread().uploaded_meshes(), 5u);
+    EXPECT_EQ(GlContext::ForThisThread(32, 32).uploaded_meshes(), 5u);
   }
   Scene other = PlaneScene(0.3);
   for (int i = 0; i < 300; ++i) RenderAt(cam, other);  // garbage collection runs every 256
-  EXPECT_EQ(GlContext::ThisThread().uploaded_meshes(), 1u);
+  EXPECT_EQ(GlContext::ForThisThread(32, 32).uploaded_meshes(), 1u);
 }
 
 TEST(DepthCamera, ResolutionsAndSizesAreChecked) {
-  for (auto [w, h] : {std::pair{96, 96}, std::pair{64, 48}, std::pair{17, 5}}) {
-    const DepthCamera cam(TestConfig(w, h));
-    const auto img = RenderAt(cam, PlaneScene(0.4));
-    ASSERT_EQ(img.size(), static_cast<size_t>(w * h));
-    for (float d : img) ASSERT_NEAR(d, 0.4, 1e-5) << w << "x" << h;
+  // Sizes interleaved on one thread (each size has its own context).
+  for (int rep = 0; rep < 2; ++rep) {
+    for (auto [w, h] : {std::pair{96, 96}, std::pair{320, 240}, std::pair{64, 48}, std::pair{17, 5}}) {
+      const DepthCamera cam(TestConfig(w, h));
+      const auto img = RenderAt(cam, PlaneScene(0.4));
+      ASSERT_EQ(img.size(), static_cast<size_t>(w * h));
+      for (float d : img) ASSERT_NEAR(d, 0.4, 1e-5) << w << "x" << h;
+    }
   }
+  EXPECT_GE(GlContext::ThisThreadContexts(), 4);
   const DepthCamera cam(TestConfig());
   std::vector<float> small(10);
   EXPECT_THROW(cam.RenderFromCamera(PlaneScene(0.4), Pose(), small), Error);

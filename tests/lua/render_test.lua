@@ -1,0 +1,134 @@
+-- timeout: 120
+-- iwm.render from Lua: cameras from scenes/cameras.lua, scenes, images, writers, errors.
+local T = require("iwm.test")
+local R = iwm.render
+
+local function plane_scene(z)
+  local s = R.scene()
+  s:add(R.plane{size = {20, 20}}, {0, 0, z}, "plane")
+  return s
+end
+
+T.case("camera from the scene file: D435 intrinsics at 96x96", function()
+  local cam = R.camera{}
+  local k = cam:intrinsics()
+  T.eq(k.width, 96)
+  T.eq(k.height, 96)
+  T.near(k.fx, 48 / math.tan(math.rad(29)), 1e-9)
+  T.near(k.hfov_deg, 58, 1e-9)
+  T.eq(cam:info().mount, "default")
+  T.eq(cam:info().invalid_depth, 0.0)
+  local small = R.camera{mount = "alt", width = 64, height = 48}
+  T.eq(small:width(), 64)
+  T.eq(small:height(), 48)
+  T.eq(R.mounts(), {"alt", "default"})
+  local ext = R.camera{mount = "external"}
+  T.eq(ext:width(), 320)
+end)
+
+T.case("plane depth and edge pixel from Lua", function()
+  local cam = R.camera{mount = {position = {0, 0, 0}, look_at = {0, 0, 1}, up = {0, -1, 0}}}
+  local img = cam:render(plane_scene(0.4))
+  local st = img:stats()
+  T.eq(st.valid, 96 * 96)
+  T.near(st.min, 0.4, 1e-5)
+  T.near(st.max, 0.4, 1e-5)
+  T.eq(#img, 96 * 96)
+  T.eq(#img:bytes(), 4 * 96 * 96)
+  -- A box whose left edge projects to u = 40.3: column 41 (1-based) is in, column 40 out.
+  local k = cam:intrinsics()
+  local z = 0.3
+  local xe = (40.3 - k.cx) * z / k.fx
+  local s = R.scene()
+  s:add(R.box{size = {1, 1, 0.1}}, {xe + 0.5, 0, z + 0.05}, "box")
+  local b = cam:render(s)
+  T.eq(b:at(48, 40), 0.0)
+  T.near(b:at(48, 41), z, 1e-5)
+  local u, v, d = cam:project({xe, 0, z})
+  T.near(u, 40.3, 1e-9)
+  T.near(d, z, 0)
+end)
+
+T.case("mounts see the demo insertion scene, noise is seeded", function()
+  local scene, hand = R.demo_scene{detail = 1}
+  T.eq(#scene, 6)
+  T.ok(scene:triangles() > 1000 and scene:triangles() < 10000, scene:triangles())
+  for _, mount in ipairs({"default", "alt"}) do
+    local img = R.camera{mount = mount}:render(scene, hand)
+    local st = img:stats()
+    T.ok(st.valid > 96 * 96 * 0.9, mount .. " sees mostly valid depth")
+    T.ok(st.min > 0.03 and st.max < 1.0, mount)
+  end
+  local a = R.camera{noise = true, seed = 5}
+  local b = R.camera{noise = true, seed = 5}
+  local c = R.camera{noise = {sigma_rel = 0.01}, seed = 6}
+  local ia, ib, ic = a:render(scene, hand), b:render(scene, hand), c:render(scene, hand)
+  T.ok(ia:bytes() == ib:bytes(), "same seed, same bytes")
+  T.ok(ia:bytes() ~= ic:bytes(), "other seed, other bytes")
+  T.ok(a:render(scene, hand):bytes() ~= ia:bytes(), "the noise stream advances per frame")
+  a:seed(5)
+  T.ok(a:render(scene, hand):bytes() == ia:bytes(), "reseeding restarts the stream")
+end)
+
+T.case("pngs, grid and video", function()
+  local dir = T.tmpdir()
+  local scene, hand = R.demo_scene{detail = 1}
+  local cam = R.camera{}
+  local img = cam:render(scene, hand)
+  R.save_depth_png(img, dir .. "/d.png")
+  local back = R.load_depth_png(dir .. "/d.png")
+  local worst = 0
+  for r = 1, 96, 5 do
+    for c = 1, 96, 5 do worst = math.max(worst, math.abs(back:at(r, c) - img:at(r, c))) end
+  end
+  T.ok(worst <= 0.5e-4 + 1e-7, "0.1 mm round trip, got " .. worst)
+  R.save_color_png(img, dir .. "/c.png", {min = 0.05, max = 0.3, scale = 2})
+  R.save_color_png(img, dir .. "/s.png", {shade = true, camera = cam})
+  R.save_grid{images = {img, img, img}, labels = {"a", "b", "c"}, cols = 2, path = dir .. "/g.png",
+              camera = cam, title = "grid"}
+  local ext = R.camera{mount = "external"}
+  local rec = R.recorder{path = dir .. "/e.avi", fps = 30, external_camera = ext, min = 0.05, max = 0.3}
+  for i = 1, 5 do
+    scene:set_pose(3, {0, 0, 0.05 - 0.002 * i})
+    rec:add(cam:render(scene, hand), ext:render(scene))
+  end
+  T.eq(rec:frames(), 5)
+  T.eq(rec:close(), 5)
+  for _, f in ipairs({"d.png", "c.png", "s.png", "g.png", "e.avi"}) do
+    local h = io.open(dir .. "/" .. f, "rb")
+    T.ok(h, f .. " written")
+    T.ok(#h:read("a") > 100, f .. " not empty")
+    h:close()
+  end
+end)
+
+T.case("bad input gives named errors", function()
+  T.fails(function() R.camera{mount = "side"} end, "unknown mount 'side'")
+  T.fails(function() R.camera{width = 0} end, "width and height must be in 1..4096")
+  T.fails(function() R.camera{near_m = 2, far_m = 1} end, "0 < near < far")
+  T.fails(function() R.camera{noise = {sigma = 1}} end, "unknown option 'sigma'")
+  T.fails(function() R.camera{noise = {edge_dropout = 2}} end, "noise.edge_dropout")
+  T.fails(function() R.camera{mount = 3} end, "mount")
+  T.fails(function() R.camera{scene_file = "/nonexistent.lua"} end, "cannot load the camera scene file")
+  T.fails(function() R.camera{mount = {position = {0, 0, 0}}} end, "exactly one of 'look_at'")
+  local cam = R.camera{}
+  T.fails(function() cam:render(42) end, "must be an iwm.render.Scene")
+  T.fails(function() cam:render(R.scene(), {1, 2}) end, "pose must have 3")
+  T.fails(function() R.scene():add({vertices = {{0, 0, 0}}, faces = {{1, 2, 3}}}) end,
+          "is not a vertex")
+  T.fails(function() R.scene():set_pose(1, {0, 0, 0}) end, "object index out of range")
+  T.fails(function() R.load_depth_png("/nonexistent.png") end, "nonexistent.png")
+  T.fails(function() R.image(96, 96):at(0, 1) end, "outside the 96x96 image")
+  T.fails(function() R.save_color_png(R.image(4, 4), "/tmp/x.png", {shade = true}) end,
+          "needs camera")
+  cam:close()
+  T.fails(function() cam:render(R.scene()) end, "Camera was closed")
+  -- Any object with a render_camera method renders itself (the sim env's hook).
+  local fake = {render_camera = function(self, c, extra) return "rendered", extra end}
+  local other = R.camera{}
+  local r1, r2 = other:render(fake, 7)
+  T.eq(r1, "rendered")
+  T.eq(r2, 7)
+end)
+
+T.run()
