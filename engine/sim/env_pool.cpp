@@ -1,0 +1,123 @@
+#include "sim/env_pool.h"
+
+#include <cmath>
+#include <cstring>
+
+#include "core/error.h"
+#include "core/thread_pool.h"
+
+namespace iwm::sim {
+
+void BatchTerms::Resize(int n) {
+  for (auto* v : {&sdf_dist, &max_penetration, &imitation, &keypoint_dist, &height})
+    v->assign(n, 0.0);
+  for (auto* v : {&success, &success_any, &engaged, &done, &time_limit, &diverged})
+    v->assign(n, 0);
+}
+
+EnvPool::EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const RobotSpec> robot,
+                 const std::vector<std::shared_ptr<const ContactAssembly>>& assemblies,
+                 uint64_t seed)
+    : cfg_(std::move(cfg)) {
+  IWM_CHECK(!assemblies.empty(), "sim.pool: assemblies must not be empty");
+  const int n = static_cast<int>(assemblies.size());
+  const Rng root(seed);
+  envs_.resize(n);
+  // Building a Simbody system is costly (~ms): build the envs in parallel too.
+  GlobalPool().ParallelFor(n, [&](size_t i, int) {
+    IWM_CHECK(assemblies[i] != nullptr, "sim.pool: assembly ", i + 1, " is nil");
+    envs_[i] = std::make_unique<InsertionEnv>(cfg_, robot, assemblies[i], root.Split(i));
+  });
+  obs_.assign(static_cast<size_t>(n) * kObsDim, 0.0);
+  final_obs_ = obs_;
+  terms_.Resize(n);
+  reasons_.assign(n, "");
+  divergences_.assign(n, 0);
+  targets_.resize(n);
+}
+
+EnvPool::~EnvPool() = default;
+
+InsertionEnv& EnvPool::env(int i) {
+  IWM_CHECK(i >= 0 && i < size(), "sim.pool: env index out of range (got ", i + 1,
+            ", expected 1..", size(), ")");
+  return *envs_[i];
+}
+
+void EnvPool::Reset() {
+  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
+    envs_[i]->Reset();
+    envs_[i]->Observe(&obs_[i * kObsDim]);
+  });
+  terms_.Resize(size());
+}
+
+void EnvPool::AfterStep(int i) {
+  InsertionEnv& e = *envs_[i];
+  const StepTerms& t = e.terms();
+  terms_.sdf_dist[i] = t.sdf_dist;
+  terms_.max_penetration[i] = t.max_penetration;
+  terms_.imitation[i] = t.imitation;
+  terms_.keypoint_dist[i] = t.keypoint_dist;
+  terms_.height[i] = t.height;
+  terms_.success[i] = t.success;
+  terms_.success_any[i] = t.success_any;
+  terms_.engaged[i] = t.engaged;
+  terms_.done[i] = t.done != Done::kNone;
+  terms_.time_limit[i] = t.done == Done::kTimeLimit;
+  terms_.diverged[i] = t.done == Done::kDiverged;
+  double* o = &obs_[static_cast<size_t>(i) * kObsDim];
+  if (t.done == Done::kNone) {
+    e.Observe(o);
+    return;
+  }
+  reasons_[i] = t.reason;
+  if (t.done == Done::kDiverged) {
+    ++divergences_[i];
+    std::fill(o, o + kObsDim, 0.0);
+    std::memcpy(&final_obs_[static_cast<size_t>(i) * kObsDim], o, kObsDim * sizeof(double));
+  } else {
+    e.Observe(o);
+    std::memcpy(&final_obs_[static_cast<size_t>(i) * kObsDim], o, kObsDim * sizeof(double));
+  }
+  e.Reset();
+  e.Observe(o);
+}
+
+void EnvPool::Step(const double* actions, size_t count) {
+  IWM_CHECK(count == static_cast<size_t>(size()) * kActionDim, "pool:step: actions must have ",
+            size() * kActionDim, " values (", size(), " envs x 6) (got ", count, ")");
+  for (size_t k = 0; k < count; ++k) {
+    const double a = actions[k];
+    IWM_CHECK(std::isfinite(a), "pool:step: action ", k % kActionDim + 1, " of env ",
+              k / kActionDim + 1, " is not finite (got ", a, ")");
+    IWM_CHECK(a >= -1.0 && a <= 1.0, "pool:step: action ", k % kActionDim + 1, " of env ",
+              k / kActionDim + 1, " is out of range (got ", a, ", expected [-1, 1])");
+  }
+  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
+    envs_[i]->Step(actions + i * kActionDim);
+    AfterStep(static_cast<int>(i));
+  });
+  ++steps_;
+}
+
+void EnvPool::StepTargets(const double* t, size_t count) {
+  IWM_CHECK(count == static_cast<size_t>(size()) * 7, "pool:step_targets: targets must have ",
+            size() * 7, " values (", size(), " envs x 7) (got ", count, ")");
+  for (int i = 0; i < size(); ++i) {
+    const double* x = t + 7 * i;
+    for (int k = 0; k < 7; ++k)
+      IWM_CHECK(std::isfinite(x[k]), "pool:step_targets: value ", k + 1, " of env ", i + 1,
+                " is not finite");
+    const Eigen::Quaterniond q(x[6], x[3], x[4], x[5]);
+    IWM_CHECK(q.norm() > 1e-6, "pool:step_targets: quaternion of env ", i + 1, " is zero");
+    targets_[i] = Pose(Eigen::Vector3d(x[0], x[1], x[2]), q);
+  }
+  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
+    envs_[i]->StepToTarget(targets_[i]);
+    AfterStep(static_cast<int>(i));
+  });
+  ++steps_;
+}
+
+}  // namespace iwm::sim

@@ -1,0 +1,62 @@
+// EnvPool: N insertion envs (each with its own assembly) stepped in parallel on the
+// process thread pool (core/thread_pool.h), with observations and reward terms gathered into
+// contiguous batch arrays (row-major, env-major). Env i draws all its randomness from
+// Rng(seed).Split(i), and envs never share state, so results are bit-for-bit the same for any
+// thread count. An env whose episode ends (time limit, or divergence: NaN, runaway speed,
+// penetration over the bound, integrator failure) is reset at once; its last observation is
+// kept in final_obs and the reason in reasons(). Owner: Lua (via bind) or a test; call from one
+// thread. Units SI; the observation layout is InsertionEnv::Observe's (24 values).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sim/insertion_env.h"
+
+namespace iwm::sim {
+
+struct BatchTerms {
+  std::vector<double> sdf_dist, max_penetration, imitation, keypoint_dist, height;
+  std::vector<uint8_t> success, success_any, engaged, done, time_limit, diverged;
+  void Resize(int n);
+};
+
+class EnvPool {
+ public:
+  EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const RobotSpec> robot,
+          const std::vector<std::shared_ptr<const ContactAssembly>>& assemblies, uint64_t seed);
+  ~EnvPool();
+
+  int size() const { return static_cast<int>(envs_.size()); }
+  InsertionEnv& env(int i);
+  const SceneConfig& config() const { return *cfg_; }
+
+  void Reset();  // every env, in parallel
+  // actions: size() x 6 row-major, each in [-1, 1]; checked before anything moves.
+  void Step(const double* actions, size_t count);
+  // Absolute fingertip targets (size() x 7: position, quaternion x y z w), for scripted
+  // controllers that know the true poses (tests, oracles, demos).
+  void StepTargets(const double* targets, size_t count);
+
+  const std::vector<double>& obs() const { return obs_; }        // size() x 24
+  const std::vector<double>& final_obs() const { return final_obs_; }
+  const BatchTerms& terms() const { return terms_; }
+  const std::vector<std::string>& reasons() const { return reasons_; }  // last end reason
+  const std::vector<int64_t>& divergences() const { return divergences_; }
+  int64_t steps() const { return steps_; }
+
+ private:
+  void AfterStep(int i);
+  std::shared_ptr<const SceneConfig> cfg_;
+  std::vector<std::unique_ptr<InsertionEnv>> envs_;
+  std::vector<double> obs_, final_obs_;
+  BatchTerms terms_;
+  std::vector<std::string> reasons_;
+  std::vector<int64_t> divergences_;
+  std::vector<Pose> targets_;
+  int64_t steps_ = 0;
+};
+
+}  // namespace iwm::sim

@@ -1,0 +1,5 @@
+if(NOT TARGET iwm_sim)
+  return()
+endif()
+iwm_add_test(sim_robot_test robot_test.cpp LIBS iwm_sim TIMEOUT 120)
+iwm_add_test(sim_env_test env_test.cpp LIBS iwm_sim TIMEOUT 300)
