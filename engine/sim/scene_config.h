@@ -54,7 +54,8 @@ struct SceneConfig {
   // plug
   double plug_density = 8000.0;     // used when the assembly gives no mass
   double plug_linear_damping = 0.5, plug_angular_damping = 0.5;  // 1/s (AM-IGE)
-  // grasp bushing between hand and plug: (rx, ry, rz, x, y, z)
+  // grasp bushing between hand and plug: (rx, ry, rz, x, y, z); grasp = false frees the plug
+  bool grasp = true;
   Vec6d bushing_stiffness = {20, 20, 20, 5000, 5000, 5000};  // N·m/rad, N/m
   Vec6d bushing_damping = {0.03, 0.03, 0.03, 20, 20, 20};
   // SDF contact (plug points vs socket SDF and the table)

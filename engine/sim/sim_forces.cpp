@@ -154,7 +154,7 @@ void ImpedanceForce::calcForce(const SimTK::State& s,
     force(i) = gains_.kp[i] * e_p(i) - gains_.kd[i] * v(i);
     moment(i) = gains_.kp[3 + i] * e_r(i) - gains_.kd[3 + i] * w(i);
   }
-  if (cfg_.plug_weight_feedforward && plug_held_) {
+  if (cfg_.plug_weight_feedforward && cfg_.grasp && plug_held_) {
     // Carry the plug's weight: an upward force m g at the plug's mass centre.
     const SimTK::Transform& X_GP = matter_.getMobilizedBody(plug_).getBodyTransform(s);
     const Eigen::Vector3d c = E3(X_GP * plug_com_);

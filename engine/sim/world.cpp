@@ -83,7 +83,8 @@ World::World(const SceneConfig& cfg, std::shared_ptr<const RobotSpec> robot,
   for (const auto& b : built_.link_body) gravity.setDefaultBodyIsExcluded(b, true);
 
   // The grasp: hand frame H on the hand, X_PH on the plug.
-  bushing_ = SimTK::Force::LinearBushing(forces_, matter_.getMobilizedBody(hand_),
+  if (cfg.grasp)
+    bushing_ = SimTK::Force::LinearBushing(forces_, matter_.getMobilizedBody(hand_),
                                          SimTK::Transform(), plug, ToTransform(asm_->X_plug_hand),
                                          S6(cfg.bushing_stiffness), S6(cfg.bushing_damping));
   contact_ = new SdfContactForce(cfg_, matter_, asm_, plug_);
