@@ -1,0 +1,127 @@
+-- timeout: 240
+-- iwm.sim: scene files, the pool's arrays and terms, reset control, determinism across thread
+-- counts, and named errors for bad input.
+local T = require("iwm.test")
+
+local function flat_equal(a, b)
+  if #a ~= #b then return false end
+  for i = 1, #a do
+    if string.format("%a", a[i]) ~= string.format("%a", b[i]) then return false end
+  end
+  return true
+end
+
+T.case("scene file loads with AutoMate defaults and rejects unknown keys", function()
+  local s = iwm.sim.scene("scenes/automate.lua")
+  local g = s:get()
+  T.eq(g.timing.episode_steps, 128)
+  T.near(g.timing.control_dt, 1 / 60, 1e-15)
+  T.eq(g.controller.kp, {1000, 1000, 1000, 50, 50, 50})
+  T.near(g.socket.z_offset, 0.1435, 1e-15)
+  T.eq(g.integrator.kind, "cpodes")
+  local o = iwm.sim.scene("scenes/automate.lua", {contact = {stiffness = 3000}}):get()
+  T.eq(o.contact.stiffness, 3000)
+  T.fails(function() iwm.sim.scene({contact = {stifness = 1}}) end,
+          "section 'contact': unknown option 'stifness'")
+  T.fails(function() iwm.sim.scene({contacts = {}}) end, "unknown option 'contacts'")
+  T.fails(function() iwm.sim.scene({integrator = {max_step = 0.05}}) end, "max_step must be <= 0.005")
+  T.fails(function() iwm.sim.scene({controller = {kp = {1, 2}}}) end, "'kp' must have 6 numbers")
+  T.fails(function() iwm.sim.scene("/nonexistent/scene.lua") end, "cannot load scene file")
+  T.fails(function() iwm.sim.scene({robot = {urdf = "/nonexistent.urdf"}}) end,
+          "urdf: cannot read '/nonexistent.urdf'")
+end)
+
+T.case("pool steps, returns arrays and terms, resets on time limit", function()
+  local scene = iwm.sim.scene({timing = {episode_steps = 5}})
+  local peg = iwm.sim.round_peg{clearance = 0.0005}
+  local pool = iwm.sim.pool{assemblies = {peg, peg}, scene = scene, seed = 3}
+  T.eq(pool:size(), 2)
+  local obs = pool:reset()
+  T.eq(#obs, 48)
+  local obs2, terms
+  for i = 1, 5 do
+    obs2, terms = pool:step({0, 0, -0.5, 0, 0, 0, 0.2, 0, 0, 0, 0, 0.1})
+  end
+  T.eq(#obs2, 48)
+  T.eq(terms.done, {true, true})
+  T.eq(terms.time_limit, {true, true})
+  T.eq(terms.reason, {"time_limit", "time_limit"})
+  for i = 1, 2 do
+    T.ok(terms.sdf_dist[i] > 0.005, "plug is above the goal")
+    T.ok(terms.max_penetration[i] >= 0)
+    T.ok(not terms.success[i])
+  end
+  -- Observation layout: q(7), fingertip p(3) q(4), noisy socket p(3) q(4), goal - tip (3).
+  local st = pool:env(1):state()
+  T.eq(st.step, 0, "auto-reset after the time limit")
+  for k = 1, 3 do T.near(obs2[7 + k], st.fingertip.p[k], 1e-12) end
+  for k = 1, 3 do T.near(obs2[14 + k], st.socket.p[k], 0.002 + 1e-12) end
+  local qn = 0
+  for k = 1, 4 do qn = qn + obs2[17 + k] ^ 2 end
+  T.near(qn, 1, 1e-9)
+end)
+
+T.case("set_reset controls the displacement; the hardest is the default", function()
+  local peg = iwm.sim.round_peg{clearance = 0.0005, hole_depth = 0.02}
+  local pool = iwm.sim.pool{assemblies = {peg}, seed = 1}
+  local env = pool:env(1)
+  local r = env:reset_spec()
+  T.near(r.disp_max, 0.03, 1e-12)
+  T.near(r.hardest, 0.03, 1e-12)
+  env:set_reset{disp_min = 0.005, disp_max = 0.005}
+  pool:reset()
+  local st = env:state()
+  T.near(st.initial_disp, 0.005, 1e-12)
+  T.near(st.height, 0.005, 1e-3)
+  T.fails(function() env:set_reset{disp_min = 0.02, disp_max = 0.01} end, "disp_min must be <= disp_max")
+  T.fails(function() env:set_reset{disp = 1} end, "unknown option 'disp'")
+end)
+
+T.case("bad actions give named errors and leave the pool usable", function()
+  local peg = iwm.sim.round_peg{}
+  local pool = iwm.sim.pool{assemblies = {peg}, seed = 2}
+  pool:reset()
+  T.fails(function() pool:step({0, 0, 0}) end, "actions must have 6 values")
+  T.fails(function() pool:step({0, 0, 0 / 0, 0, 0, 0}) end, "action 3 of env 1 is not finite")
+  T.fails(function() pool:step({0, 0, 0, 0, 1.5, 0}) end, "action 5 of env 1 is out of range")
+  T.fails(function() pool:step("x") end, "actions must be a table")
+  T.fails(function() pool:step({{0, 0, 0, 0, 0}}) end, "actions of env 1 must have 6 values")
+  T.fails(function() pool:env(2) end, "index out of range")
+  T.fails(function() iwm.sim.pool{assemblies = {}} end, "1..4096 assemblies")
+  T.fails(function() iwm.sim.pool{assemblies = {1}} end, "expected an iwm.sim Assembly")
+  T.fails(function() iwm.sim.pool{assemblies = {peg}, sed = 1} end, "unknown option 'sed'")
+  T.fails(function() iwm.sim.round_peg{clearance = 0.01} end, "clearance must be in")
+  local obs, terms = pool:step({{0, 0, 0, 0, 0, 0}})
+  T.eq(#obs, 24)
+  T.eq(terms.done, {false})
+end)
+
+T.case("same seed, same trajectory bit for bit on 1 and 2 threads", function()
+  local peg = iwm.sim.round_peg{}
+  local function run(threads)
+    iwm.set_threads(threads)
+    local pool = iwm.sim.pool{assemblies = {peg, peg, peg}, seed = 42}
+    local trace = pool:reset()
+    local rng = 12345
+    for step = 1, 12 do
+      local a = {}
+      for k = 1, 18 do
+        rng = (rng * 1103515245 + 12345) % 2147483648
+        a[k] = (rng / 2147483648) * 2 - 1
+      end
+      local obs, terms = pool:step(a)
+      for k = 1, #obs do trace[#trace + 1] = obs[k] end
+      for k = 1, 3 do trace[#trace + 1] = terms.sdf_dist[k] end
+    end
+    return trace
+  end
+  local threads = iwm.threads()
+  local a = run(1)
+  local b = run(2)
+  local c = run(1)
+  iwm.set_threads(threads)
+  T.ok(flat_equal(a, c), "repeatable on 1 thread")
+  T.ok(flat_equal(a, b), "1 and 2 threads agree")
+end)
+
+T.run()
