@@ -13,6 +13,7 @@ return {
     kind = "cpodes",           -- cpodes | semi_explicit_euler2 | rk_merson
     accuracy = 1e-3,
     max_step = 2e-3,           -- always capped: no tunnelling (native-stack.md 10.3)
+    restart = false,           -- restart at every target change (2.5x the force evaluations)
   },
   robot = {
     urdf = "models/franka_panda/panda.urdf",

@@ -91,7 +91,8 @@ std::vector<Section> Schema(SceneConfig& c) {
   return {
       {"timing", {F{"control_dt", F::kNum, &c.control_dt}, F{"episode_steps", F::kInt, &c.episode_steps}}},
       {"integrator", {F{"kind", F::kStr, &c.integrator}, F{"accuracy", F::kNum, &c.accuracy},
-                      F{"max_step", F::kNum, &c.max_step}}},
+                      F{"max_step", F::kNum, &c.max_step},
+                      F{"restart", F::kBool, &c.integrator_restart}}},
       {"robot", {F{"urdf", F::kStr, &c.urdf}, F{"ee_link", F::kStr, &c.ee_link},
                  F{"hand_link", F::kStr, &c.hand_link}, F{"q_reset", F::kVec7, c.q_reset.data()},
                  F{"joint_stop_stiffness", F::kNum, &c.joint_stop_stiffness},

@@ -28,7 +28,7 @@ inline double Box2(double qx, double qy, double hx, double hy, double* gx, doubl
 // Finite cylinder along z: radius r, z in [z0, z1].
 inline double Cylinder(const Eigen::Vector3d& p, double r, double z0, double z1,
                        Eigen::Vector3d* g) {
-  const double rho = std::hypot(p.x(), p.y());
+  const double rho = std::sqrt(p.x() * p.x() + p.y() * p.y());
   const double zc = 0.5 * (z0 + z1), hz = 0.5 * (z1 - z0);
   const double dz = p.z() - zc;
   double gr, gz;
@@ -125,6 +125,8 @@ std::shared_ptr<ContactAssembly> MakeAnalyticRoundPeg(const RoundPegSpec& s,
                                     m * r * r / 2).asDiagonal();
   a->plug_width = 2 * r;
   a->socket_top = s.socket_height;
+  a->socket_box_min = Eigen::Vector3d(-s.socket_half_width, -s.socket_half_width, 0);
+  a->socket_box_max = Eigen::Vector3d(s.socket_half_width, s.socket_half_width, s.socket_height);
   // Grasp: hand z pointing down, fingertip centre grasp_depth below the plug top; the hand
   // origin sits 0.1034 m above the fingertip centre (Franka).
   const Eigen::Vector3d tip(0, 0, z1 - s.grasp_depth);

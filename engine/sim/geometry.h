@@ -39,6 +39,10 @@ struct ContactAssembly {
   Eigen::Matrix3d plug_inertia = Eigen::Matrix3d::Identity() * 1e-6;  // about the COM
   double plug_width = 0.02;     // across the fingers (m), for the finger opening
   double socket_top = 0.0;      // height of the socket's top face in its frame (m)
+  // The socket's bounding box (socket frame): plug points outside it (plus the contact margin)
+  // cannot touch the socket, so the contact force skips their SDF query.
+  Eigen::Vector3d socket_box_min = Eigen::Vector3d::Constant(-1e30);
+  Eigen::Vector3d socket_box_max = Eigen::Vector3d::Constant(1e30);
 
   void Check() const;           // throws iwm::Error naming what is missing or wrong
 };

@@ -21,6 +21,7 @@ struct SceneConfig {
   std::string integrator = "cpodes";  // cpodes | semi_explicit_euler2 | rk_merson
   double accuracy = 1e-3;
   double max_step = 2e-3;             // always capped (native-stack.md 10.3)
+  bool integrator_restart = false;    // restart the integrator at every target change
   // robot
   std::string urdf = "models/franka_panda/panda.urdf";  // relative to the source tree
   std::string ee_link = "panda_fingertip_centered";

@@ -43,6 +43,7 @@ SdfContactForce::SdfContactForce(const SceneConfig& cfg,
   p_S_.resize(n, 3);
   grad_.resize(n, 3);
   dist_.resize(n);
+  near_.reserve(n);
 }
 
 void SdfContactForce::SetSocketPose(const Pose& X_GS) {
@@ -75,7 +76,28 @@ void SdfContactForce::calcForce(const SimTK::State& s,
   p_G_.noalias() = asm_->plug_points * R_GP.transpose();
   p_G_.rowwise() += p_GP.transpose();
   p_S_.noalias() = (p_G_.rowwise() - X_GS_.p.transpose()) * R_GS_;
-  asm_->socket_sdf->Query(p_S_, &dist_, &grad_);
+  // Broad phase: only points inside the socket's box (+1 mm) can touch it.
+  const Eigen::Vector3d lo = asm_->socket_box_min.array() - 1e-3;
+  const Eigen::Vector3d hi = asm_->socket_box_max.array() + 1e-3;
+  near_.clear();
+  for (Eigen::Index i = 0; i < p_S_.rows(); ++i) {
+    const double x = p_S_(i, 0), y = p_S_(i, 1), z = p_S_(i, 2);
+    if (x >= lo.x() && x <= hi.x() && y >= lo.y() && y <= hi.y() && z >= lo.z() && z <= hi.z())
+      near_.push_back(static_cast<int>(i));
+  }
+  dist_.setConstant(1.0);
+  if (!near_.empty()) {
+    const Eigen::Index m = static_cast<Eigen::Index>(near_.size());
+    near_p_.resize(m, 3);  // no reallocation once grown to the point count
+    near_g_.resize(m, 3);
+    near_d_.resize(m);
+    for (Eigen::Index k = 0; k < m; ++k) near_p_.row(k) = p_S_.row(near_[k]);
+    asm_->socket_sdf->Query(near_p_, &near_d_, &near_g_);
+    for (Eigen::Index k = 0; k < m; ++k) {
+      dist_(near_[k]) = near_d_(k);
+      grad_.row(near_[k]) = near_g_.row(k);
+    }
+  }
 
   const double k = cfg_.contact_stiffness, c = cfg_.contact_dissipation;
   const double eps = cfg_.friction_v_eps;

@@ -46,8 +46,9 @@ class SdfContactForce : public SimTK::Force::Custom::Implementation {
   SimTK::MobilizedBodyIndex plug_;
   Pose X_GS_;
   Eigen::Matrix3d R_GS_ = Eigen::Matrix3d::Identity();
-  mutable Points3 p_G_, p_S_, grad_;
-  mutable Eigen::VectorXd dist_;
+  mutable Points3 p_G_, p_S_, grad_, near_p_, near_g_;
+  mutable Eigen::VectorXd dist_, near_d_;
+  mutable std::vector<int> near_;
   mutable int evaluations_ = 0;
 };
 

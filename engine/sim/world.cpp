@@ -180,8 +180,11 @@ double World::SolveIk(const Pose& target) {
 void World::Advance(double dt) {
   if (!running_) Commit();
   const double t_end = integ_->getTime() + dt;
-  // The target changed: restart the integrator so it sees the new force (a discontinuity).
-  integ_->reinitialize(SimTK::Stage::Dynamics, false);
+  // The target changed, so the controller force jumps. With integrator_restart the integrator
+  // restarts here (CPodes then rebuilds its Jacobian: ~2.5x the force evaluations); without, it
+  // meets the jump inside its first step and its error control shortens that step. Both are
+  // error controlled; docs/sim.md compares them.
+  if (cfg_.integrator_restart) integ_->reinitialize(SimTK::Stage::Dynamics, false);
   try {
     int guard = 0;
     // The first stepTo after (re)initialise returns at once (native-stack.md 10.2).

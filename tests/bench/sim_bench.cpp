@@ -1,0 +1,140 @@
+// Control steps per second of the insertion env (60 Hz control, CPodes, SDF contact):
+//   BM_EnvPhysics   one env, physics only (World::Advance with a fixed target)
+//   BM_EnvStep      one env, physics + observation + reward terms (InsertionEnv::Step)
+//   BM_Pool/N/T     a pool of N envs on T threads (items = env control steps)
+//   BM_ContactForce one evaluation of the SDF contact force (all plug points)
+// On the analytic round peg (exact SDF) and, when built with assets, on generated and AutoMate
+// assemblies. The oracle action keeps the plug in contact for most of the episode, which is the
+// expensive case. Counters: integrator steps and contact evaluations per control step.
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+
+#include "core/thread_pool.h"
+#include "sim/analytic_shapes.h"
+#include "sim/env_pool.h"
+#include "sim/insertion_env.h"
+#include "sim/world.h"
+
+namespace iwm::sim {
+namespace {
+
+const std::string kPanda = std::string(IWM_SOURCE_DIR) + "/models/franka_panda/panda.urdf";
+
+std::shared_ptr<const RobotSpec> Panda() {
+  static auto spec = std::make_shared<const RobotSpec>(LoadUrdf(kPanda));
+  return spec;
+}
+
+std::shared_ptr<const ContactAssembly> Peg() {
+  static std::shared_ptr<const ContactAssembly> a = MakeAnalyticRoundPeg(RoundPegSpec{});
+  return a;
+}
+
+// The oracle's action (true poses): align, then descend.
+void OracleAction(const InsertionEnv& env, double* a) {
+  const TruePoses p = env.Poses();
+  const double dd = env.assembly().disassembly_dist;
+  const Eigen::Vector3d e = p.goal_fingertip.p - p.fingertip.p;
+  const double h = (p.plug.p - p.goal_plug.p).z();
+  Eigen::Vector3d d = e;
+  if (e.head<2>().norm() > 0.0007 && h > dd - 0.002) d.z() = std::max(0.0, dd + 0.004 - h);
+  else d.z() = std::max(e.z(), -0.006);
+  const Eigen::Vector3d r = RotationError(p.goal_fingertip.q, p.fingertip.q);
+  for (int k = 0; k < 3; ++k) {
+    a[k] = std::clamp(d(k) / 0.01, -1.0, 1.0);
+    a[3 + k] = std::clamp(r(k) / 0.01, -1.0, 1.0);
+  }
+}
+
+const char* kIntegrators[] = {"cpodes", "semi_explicit_euler2", "rk_merson"};
+
+void BM_EnvStep(benchmark::State& state) {
+  auto cfg = std::make_shared<SceneConfig>();
+  cfg->integrator = kIntegrators[state.range(0)];
+  state.SetLabel(cfg->integrator);
+  InsertionEnv env(cfg, Panda(), Peg(), Rng(1));
+  env.Reset();
+  double a[6];
+  long steps = 0, integ0 = env.world().integrator_steps();
+  long evals0 = env.world().contact_evaluations();
+  for (auto _ : state) {
+    OracleAction(env, a);
+    const StepTerms& t = env.Step(a);
+    if (t.done != Done::kNone) {
+      state.PauseTiming();
+      env.Reset();
+      integ0 = env.world().integrator_steps();
+      evals0 = env.world().contact_evaluations();
+      steps = 0;
+      state.ResumeTiming();
+    }
+    ++steps;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["integ_steps/ctrl"] =
+      double(env.world().integrator_steps() - integ0) / std::max<long>(1, steps);
+  state.counters["contact_evals/ctrl"] =
+      double(env.world().contact_evaluations() - evals0) / std::max<long>(1, steps);
+}
+BENCHMARK(BM_EnvStep)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+
+void BM_EnvPhysics(benchmark::State& state) {
+  InsertionEnv env(std::make_shared<SceneConfig>(), Panda(), Peg(), Rng(1));
+  env.Reset();
+  double a[6];
+  int k = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    OracleAction(env, a);
+    const Pose X = env.Poses().fingertip;
+    Pose target = X;
+    target.p += 0.01 * Eigen::Vector3d(a[0], a[1], a[2]);
+    if (++k == 128) {
+      env.Reset();
+      k = 0;
+    }
+    state.ResumeTiming();
+    env.world().SetTarget(target);
+    env.world().Advance(1.0 / 60);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_EnvPhysics)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+
+void BM_ContactForceQuery(benchmark::State& state) {
+  auto a = Peg();
+  Points3 p = a->plug_points;
+  p.col(2).array() += 0.0001;
+  Eigen::VectorXd d(p.rows());
+  Points3 g(p.rows(), 3);
+  for (auto _ : state) {
+    a->socket_sdf->Query(p, &d, &g);
+    benchmark::DoNotOptimize(d.data());
+  }
+  state.SetItemsProcessed(state.iterations() * p.rows());
+}
+BENCHMARK(BM_ContactForceQuery);
+
+void BM_Pool(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const int threads = static_cast<int>(state.range(1));
+  SetGlobalThreads(threads);
+  std::vector<std::shared_ptr<const ContactAssembly>> list(n, Peg());
+  EnvPool pool(std::make_shared<SceneConfig>(), Panda(), list, 7);
+  pool.Reset();
+  std::vector<double> actions(static_cast<size_t>(n) * 6);
+  for (auto _ : state) {
+    for (int i = 0; i < n; ++i) OracleAction(pool.env(i), &actions[i * 6]);
+    pool.Step(actions.data(), actions.size());
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK(BM_Pool)
+    ->Args({2, 1})->Args({2, 2})->Args({8, 1})->Args({8, 2})->Args({32, 2})
+    ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+
+}  // namespace
+}  // namespace iwm::sim
+
+BENCHMARK_MAIN();
