@@ -1,6 +1,7 @@
 // Conv2d (no padding) as im2col + GEMM over chunks of samples, and the DrQ shift augment.
-// Layout of one chunk's patch matrix: row s*P + p is the patch of sample s at output pixel
-// p (P = OH*OW), columns c*k*k + ky*k + kx, matching PyTorch's weight [O, C, k, k] flattened.
+// Patch matrix of one sample: row p is the patch at output pixel p (P = OH*OW), columns
+// c*k*k + ky*k + kx, matching PyTorch's weight [O, C, k, k] flattened. Products run per
+// sample in the output's [O, P] layout, so no transposes are needed.
 // Chunks are split over the pool in static blocks; each worker owns its scratch (patches,
 // products, partial weight gradients), and partial gradients are summed in worker order,
 // so results depend on the thread count only.
@@ -37,14 +38,20 @@ void StoreGeom(Node& n, const Geom& g) {
   n.i[3] = pack(g.ow, g.o);
 }
 
-// Samples per chunk: about 512k floats of patches, at least one.
-int64_t ChunkSamples(const Geom& g, int64_t batch) {
-  const int64_t per = g.p() * g.ckk();
-  return std::clamp<int64_t>((512 * 1024) / std::max<int64_t>(per, 1), 1, std::max<int64_t>(batch, 1));
+}  // namespace
+
+int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
+  return std::clamp<int64_t>(kConvChunkFloats / std::max<int64_t>(patch_floats_per_sample, 1), 1,
+                             std::max<int64_t>(batch, 1));
 }
 
-void Im2Col(const Geom& g, const float* x, float* cols) {
-  const int k = g.k;
+namespace {
+int64_t ChunkSamples(const Geom& g, int64_t batch) { return ConvChunkSamples(g.p() * g.ckk(), batch); }
+
+// K > 0: kernel size known at compile time (the inner copies unroll); K = 0: any size.
+template <int K>
+void Im2ColK(const Geom& g, const float* x, float* cols) {
+  const int k = K > 0 ? K : g.k;
   for (int oy = 0; oy < g.oh; ++oy) {
     for (int ox = 0; ox < g.ow; ++ox) {
       float* dst = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
@@ -60,8 +67,9 @@ void Im2Col(const Geom& g, const float* x, float* cols) {
   }
 }
 
-void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
-  const int k = g.k;
+template <int K>
+void Col2ImAddK(const Geom& g, const float* cols, float* dx) {
+  const int k = K > 0 ? K : g.k;
   for (int oy = 0; oy < g.oh; ++oy) {
     for (int ox = 0; ox < g.ow; ++ox) {
       const float* src = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
@@ -74,6 +82,24 @@ void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
         }
       }
     }
+  }
+}
+
+void Im2Col(const Geom& g, const float* x, float* cols) {
+  switch (g.k) {
+    case 3: return Im2ColK<3>(g, x, cols);
+    case 5: return Im2ColK<5>(g, x, cols);
+    case 7: return Im2ColK<7>(g, x, cols);
+    default: return Im2ColK<0>(g, x, cols);
+  }
+}
+
+void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
+  switch (g.k) {
+    case 3: return Col2ImAddK<3>(g, cols, dx);
+    case 5: return Col2ImAddK<5>(g, cols, dx);
+    case 7: return Col2ImAddK<7>(g, cols, dx);
+    default: return Col2ImAddK<0>(g, cols, dx);
   }
 }
 
@@ -100,10 +126,10 @@ void ConvBackward(Tape& t, Node& n) {
   const Geom g = GeomOf(n);
   const Tensor& x = In(t, n, 0);
   const Tensor& w = In(t, n, 1);
-  const Tensor& dy = n.grad;
   const int64_t batch = x.rows(), P = g.p(), CKK = g.ckk();
   const bool need_x = Needs(t, n, 0), need_w = Needs(t, n, 1);
   const bool need_b = n.inputs[2] >= 0 && Needs(t, n, 2);
+  const bool relu = n.f[0] != 0.0f;
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
   for (int wk = 0; wk < threads; ++wk) {
@@ -112,27 +138,35 @@ void ConvBackward(Tape& t, Node& n) {
   }
   bool first_x = false;
   Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first_x) : nullptr;
-  if (dx && first_x) dx->SetZero();
+  // On first write each worker zeroes its own samples' rows just before scattering into
+  // them (cache-hot), instead of a separate pass over the whole gradient.
   const int64_t per = ChunkSamples(g, batch);
   ConstMatMap wm(w.data(), g.o, CKK);
+  // Per sample, in the output's own [O, P] layout (no transposes):
+  //   dW += dY_s cols_s,  db += rowsum(dY_s),  dcols_s = dY_s^T W  -> col2im into dx_s.
+  // With a fused ReLU, dY_s is masked in place (n.grad belongs to this node).
+  Tensor& dyw = n.grad;
   auto body = [&](int64_t s0, int64_t ns, int worker) {
     Tensor& cols = Scratch(n, worker, 0);
-    Tensor& dyt = Scratch(n, worker, 1);
     Tensor& dcols = Scratch(n, worker, 2);
-    dyt.Resize(ns * P, g.o);
-    for (int64_t s = 0; s < ns; ++s) {
-      dyt.map().middleRows(s * P, P) = ConstMatMap(dy.row(s0 + s), g.o, P).transpose();
-    }
-    if (need_b) Scratch(n, worker, 4).map() += dyt.map().colwise().sum();
-    if (need_w) {
-      cols.Resize(ns * P, CKK);
-      for (int64_t s = 0; s < ns; ++s) Im2Col(g, x.row(s0 + s), cols.row(s * P));
-      Scratch(n, worker, 3).map().noalias() += dyt.map().transpose() * cols.map();
-    }
-    if (need_x) {
-      dcols.Resize(ns * P, CKK);
-      dcols.map().noalias() = dyt.map() * wm;
-      for (int64_t s = 0; s < ns; ++s) Col2ImAdd(g, dcols.row(s * P), dx->row(s0 + s));
+    cols.Resize(P, CKK);
+    dcols.Resize(P, CKK);
+    for (int64_t s = s0; s < s0 + ns; ++s) {
+      MatMap dys(dyw.row(s), g.o, P);
+      if (relu) {
+        ConstMatMap ys(n.value.row(s), g.o, P);
+        dys = (ys.array() > 0.0f).select(dys.array(), 0.0f).matrix();
+      }
+      if (need_b) Scratch(n, worker, 4).map() += dys.rowwise().sum().transpose();
+      if (need_w) {
+        Im2Col(g, x.row(s), cols.data());
+        Scratch(n, worker, 3).map().noalias() += dys * cols.map();
+      }
+      if (need_x) {
+        dcols.map().noalias() = dys.transpose() * wm;
+        if (first_x) std::memset(dx->row(s), 0, sizeof(float) * dx->cols());
+        Col2ImAdd(g, dcols.data(), dx->row(s));
+      }
     }
   };
   ForChunks(batch, per, body);
@@ -152,7 +186,7 @@ void ConvBackward(Tape& t, Node& n) {
 
 }  // namespace
 
-Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride) {
+Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
   IWM_CHECK(x.valid() && w.valid(), "nn.conv2d: input and weight are required");
   Tape& t = *x.tape;
   t.CheckVar(x, "conv2d");
@@ -179,22 +213,26 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride) {
   }
   Node& n = t.NewNode("conv2d", ConvBackward, {x, w, b});
   StoreGeom(n, g);
+  n.f[0] = relu ? 1.0f : 0.0f;
   const int64_t batch = xv.rows(), P = g.p(), CKK = g.ckk();
   n.value.ResizeImage(batch, g.o, g.oh, g.ow);
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
   ConstMatMap wm(wv.data(), g.o, CKK);
+  // Per sample: y_s [O, P] = W cols_s^T (+ b, ReLU), written in place.
   auto body = [&](int64_t s0, int64_t ns, int worker) {
     Tensor& cols = Scratch(n, worker, 0);
-    Tensor& yt = Scratch(n, worker, 1);
-    cols.Resize(ns * P, CKK);
-    yt.Resize(ns * P, g.o);
-    for (int64_t s = 0; s < ns; ++s) Im2Col(g, xv.row(s0 + s), cols.row(s * P));
-    yt.map().noalias() = cols.map() * wm.transpose();
-    for (int64_t s = 0; s < ns; ++s) {
-      MatMap ys(n.value.row(s0 + s), g.o, P);
-      ys = yt.map().middleRows(s * P, P).transpose();
-      if (bv) ys.colwise() += Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
+    cols.Resize(P, CKK);
+    for (int64_t s = s0; s < s0 + ns; ++s) {
+      Im2Col(g, xv.row(s), cols.data());
+      MatMap ys(n.value.row(s), g.o, P);
+      if (bv) {
+        ys.colwise() = Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
+        ys.noalias() += wm * cols.map().transpose();
+      } else {
+        ys.noalias() = wm * cols.map().transpose();
+      }
+      if (relu) ys = ys.cwiseMax(0.0f);
     }
   };
   ForChunks(batch, ChunkSamples(g, batch), body);

@@ -1,0 +1,7 @@
+if(NOT TARGET iwm_sim)
+  return()
+endif()
+iwm_add_test(sim_robot_test robot_test.cpp LIBS iwm_sim TIMEOUT 120)
+iwm_add_test(sim_env_test env_test.cpp LIBS iwm_sim TIMEOUT 300)
+iwm_add_test(sim_physics_test physics_test.cpp LIBS iwm_sim SimTKsimbody TIMEOUT 300)
+set_target_properties(sim_physics_test PROPERTIES CXX_STANDARD 17)  # includes Simbody (see engine/sim)
