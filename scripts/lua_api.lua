@@ -30,14 +30,15 @@ local function parse(path, prefix, lua_module)
     local body = line:match("^" .. prefix .. "(.*)$")
     if not body then break end
     if not title then title = body:gsub("^%s+", "") end
-    local item = body:match("^%s%s+(%S.*)$")
+    local indent, item = body:match("^(%s%s+)(%S.*)$")
     if item then
+      local continuation = #indent > 5
       local head = item:match("^(iwm%.[%w_%.%/]+%b())") or item:match("^(iwm%.[%w_%.%/]+%b{})")
                    or item:match("^(iwm%.[%w_%.%/]+)") or item:match("^([%w_]+:[%w_]+%b())")
       if not head and lua_module then
         head = item:match("^([%w_]+%.[%w_]+%b())") or item:match("^([%w_]+%.[%w_]+%b{})")
       end
-      if head and (item:sub(1, 4) == "iwm." or item:match("^[%w_]+:") or lua_module) then
+      if head and not continuation and (item:sub(1, 4) == "iwm." or item:match("^[%w_]+:") or lua_module) then
         local rest = item:sub(#head + 1):gsub("^%s+", "")
         entries[#entries + 1] = {sig = head, text = rest}
       elseif #entries > 0 then
@@ -116,7 +117,7 @@ if arg[1] == "--check" then
   for name in pairs(documented) do
     local v = iwm
     for part in name:gmatch("[^%.]+") do if part ~= "iwm" then v = type(v) == "table" and v[part] or nil end end
-    if type(v) ~= "function" and type(v) ~= "string" then
+    if v == nil then
       problems[#problems + 1] = "documented but missing: " .. name
     end
   end
