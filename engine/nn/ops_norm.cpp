@@ -80,27 +80,67 @@ void LayerNormBackward(Tape& t, Node& n) {
 // ---- softmax family: aux[0] = softmax probabilities (log-softmax keeps them too) ----
 // Writes softmax of each group of row x into p; returns nothing. Row-wide exp is one
 // vectorised pass.
-// Softmax of each group of row x into p; if lse_out, also log-sum-exp per group. Plain
-// loops per group (groups are short: SimNorm's are 8 wide) and one vectorised exp per row.
+// A row of `cols` values seen as a g x (cols/g) column-major matrix: column k is group k,
+// so per-group reductions are vectorised column reductions (SimNorm: 64 columns of 8).
+using GroupView = Eigen::Map<Eigen::MatrixXf>;
+using CGroupView = Eigen::Map<const Eigen::MatrixXf>;
+
+// Groups of a compile-time width G (SimNorm's 8): each group is one SIMD packet, so max,
+// exp, sum and scale are single packet operations.
+template <int G>
+void SoftmaxRowFixed(const float* x, float* p, int64_t ng, float* lse_out) {
+  using V = Eigen::Matrix<float, G, 1>;
+  for (int64_t k = 0; k < ng; ++k) {
+    Eigen::Map<const V> xs(x + k * G);
+    Eigen::Map<V> ps(p + k * G);
+    const float m = xs.maxCoeff();
+    ps = (xs.array() - m).exp().matrix();
+    const float sum = ps.sum();
+    ps *= 1.0f / sum;
+    if (lse_out) lse_out[k] = m + std::log(sum);
+  }
+}
+
+template <int G>
+void SoftmaxBackRowFixed(const float* y, const float* dy, float* dx, int64_t ng, bool first) {
+  using V = Eigen::Matrix<float, G, 1>;
+  for (int64_t k = 0; k < ng; ++k) {
+    Eigen::Map<const V> ys(y + k * G), ds(dy + k * G);
+    Eigen::Map<V> xs(dx + k * G);
+    const float s = ys.dot(ds);
+    if (first) {
+      xs.array() = ys.array() * (ds.array() - s);
+    } else {
+      xs.array() += ys.array() * (ds.array() - s);
+    }
+  }
+}
+
+// Softmax of each group of row x into p; if lse_out, also log-sum-exp per group.
 void SoftmaxRow(const float* x, float* p, int64_t cols, int64_t g, float* lse_out) {
   const int64_t ng = cols / g;
-  for (int64_t k = 0; k < ng; ++k) {
-    const float* xs = x + k * g;
-    float* ps = p + k * g;
-    float m = xs[0];
-    for (int64_t j = 1; j < g; ++j) m = xs[j] > m ? xs[j] : m;
-    for (int64_t j = 0; j < g; ++j) ps[j] = xs[j] - m;
-    if (lse_out) lse_out[k] = m;
+  if (g == 8) return SoftmaxRowFixed<8>(x, p, ng, lse_out);
+  if (g == 16) return SoftmaxRowFixed<16>(x, p, ng, lse_out);
+  CGroupView xs(x, g, ng);
+  GroupView ps(p, g, ng);
+  float mx_buf[64];
+  Eigen::Map<Eigen::RowVectorXf> mx(mx_buf, ng <= 64 ? ng : 0);
+  if (ng <= 64) {
+    mx = xs.colwise().maxCoeff();
+    ps = (xs.rowwise() - mx).array().exp().matrix();
+    for (int64_t k = 0; k < ng; ++k) {
+      const float sum = ps.col(k).sum();
+      ps.col(k) *= 1.0f / sum;
+      if (lse_out) lse_out[k] = mx_buf[k] + std::log(sum);
+    }
+    return;
   }
-  Seg ps(p, cols);
-  ps = ps.exp();
-  for (int64_t k = 0; k < ng; ++k) {
-    float* pk = p + k * g;
-    float s = 0;
-    for (int64_t j = 0; j < g; ++j) s += pk[j];
-    const float inv = 1.0f / s;
-    for (int64_t j = 0; j < g; ++j) pk[j] *= inv;
-    if (lse_out) lse_out[k] += std::log(s);
+  for (int64_t k = 0; k < ng; ++k) {   // many groups: one at a time, no scratch needed
+    const float m = xs.col(k).maxCoeff();
+    ps.col(k) = (xs.col(k).array() - m).exp().matrix();
+    const float sum = ps.col(k).sum();
+    ps.col(k) *= 1.0f / sum;
+    if (lse_out) lse_out[k] = m + std::log(sum);
   }
 }
 
@@ -110,20 +150,22 @@ void SoftmaxBackward(Tape& t, Node& n) {
   const int64_t g = n.i[0], cols = y.cols(), ng = cols / g;
   bool first;
   Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  if (g == 8 || g == 16) {
+    for (int64_t r = 0; r < y.rows(); ++r) {
+      if (g == 8) SoftmaxBackRowFixed<8>(y.row(r), dy.row(r), dx.row(r), ng, first);
+      if (g == 16) SoftmaxBackRowFixed<16>(y.row(r), dy.row(r), dx.row(r), ng, first);
+    }
+    return;
+  }
   for (int64_t r = 0; r < y.rows(); ++r) {
-    const float* yr = y.row(r);
-    const float* dyr = dy.row(r);
-    float* dxr = dx.row(r);
+    CGroupView ys(y.row(r), g, ng), ds(dy.row(r), g, ng);
+    GroupView xs(dx.row(r), g, ng);
     for (int64_t k = 0; k < ng; ++k) {
-      const float* ys = yr + k * g;
-      const float* ds = dyr + k * g;
-      float* xs = dxr + k * g;
-      float s = 0;
-      for (int64_t j = 0; j < g; ++j) s += ys[j] * ds[j];
+      const float s = ys.col(k).dot(ds.col(k));
       if (first) {
-        for (int64_t j = 0; j < g; ++j) xs[j] = ys[j] * (ds[j] - s);
+        xs.col(k).array() = ys.col(k).array() * (ds.col(k).array() - s);
       } else {
-        for (int64_t j = 0; j < g; ++j) xs[j] += ys[j] * (ds[j] - s);
+        xs.col(k).array() += ys.col(k).array() * (ds.col(k).array() - s);
       }
     }
   }
