@@ -1,7 +1,7 @@
 // Conv2d (no padding) as im2col + GEMM over chunks of samples, and the DrQ shift augment.
-// Patch matrix of one sample: row p is the patch at output pixel p (P = OH*OW), columns
-// c*k*k + ky*k + kx, matching PyTorch's weight [O, C, k, k] flattened. Products run per
-// sample in the output's [O, P] layout, so no transposes are needed.
+// Patch matrix of one sample: [C*k*k, P] (P = OH*OW), row c*k*k + ky*k + kx matching
+// PyTorch's weight [O, C, k, k] flattened. Products run per sample in the output's [O, P]
+// layout: y = W cols, dW += dy cols^T, dcols = W^T dy; no transposes are materialised.
 // Chunks are split over the pool in static blocks; each worker owns its scratch (patches,
 // products, partial weight gradients), and partial gradients are summed in worker order,
 // so results depend on the thread count only.
@@ -48,37 +48,39 @@ int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
 namespace {
 int64_t ChunkSamples(const Geom& g, int64_t batch) { return ConvChunkSamples(g.p() * g.ckk(), batch); }
 
-// K > 0: kernel size known at compile time (the inner copies unroll); K = 0: any size.
-template <int K>
-void Im2ColK(const Geom& g, const float* x, float* cols) {
-  const int k = K > 0 ? K : g.k;
-  for (int oy = 0; oy < g.oh; ++oy) {
-    for (int ox = 0; ox < g.ow; ++ox) {
-      float* dst = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
-      for (int c = 0; c < g.c; ++c) {
-        const float* src = x + (int64_t{c} * g.h + oy * g.s) * g.w + ox * g.s;
-        for (int ky = 0; ky < k; ++ky) {
-          const float* row = src + int64_t{ky} * g.w;
-          for (int kx = 0; kx < k; ++kx) dst[kx] = row[kx];
-          dst += k;
+// Patch matrix in the [C*k*k, P] layout: row (c, ky, kx) holds input plane c sampled at
+// (oy*s + ky, ox*s + kx) for all output pixels, so each row is OH runs of OW values (long
+// inner loops; stride 1 is a plain copy).
+template <int S>
+void Im2ColS(const Geom& g, const float* x, float* cols) {
+  const int s = S > 0 ? S : g.s;
+  const int64_t P = g.p();
+  for (int c = 0; c < g.c; ++c) {
+    for (int ky = 0; ky < g.k; ++ky) {
+      for (int kx = 0; kx < g.k; ++kx) {
+        float* dst = cols + ((int64_t{c} * g.k + ky) * g.k + kx) * P;
+        for (int oy = 0; oy < g.oh; ++oy) {
+          const float* src = x + (int64_t{c} * g.h + oy * s + ky) * g.w + kx;
+          float* d = dst + int64_t{oy} * g.ow;
+          for (int ox = 0; ox < g.ow; ++ox) d[ox] = src[ox * s];
         }
       }
     }
   }
 }
 
-template <int K>
-void Col2ImAddK(const Geom& g, const float* cols, float* dx) {
-  const int k = K > 0 ? K : g.k;
-  for (int oy = 0; oy < g.oh; ++oy) {
-    for (int ox = 0; ox < g.ow; ++ox) {
-      const float* src = cols + (int64_t{oy} * g.ow + ox) * g.ckk();
-      for (int c = 0; c < g.c; ++c) {
-        float* dst = dx + (int64_t{c} * g.h + oy * g.s) * g.w + ox * g.s;
-        for (int ky = 0; ky < k; ++ky) {
-          float* row = dst + int64_t{ky} * g.w;
-          for (int kx = 0; kx < k; ++kx) row[kx] += src[kx];
-          src += k;
+template <int S>
+void Col2ImAddS(const Geom& g, const float* cols, float* dx) {
+  const int s = S > 0 ? S : g.s;
+  const int64_t P = g.p();
+  for (int c = 0; c < g.c; ++c) {
+    for (int ky = 0; ky < g.k; ++ky) {
+      for (int kx = 0; kx < g.k; ++kx) {
+        const float* src = cols + ((int64_t{c} * g.k + ky) * g.k + kx) * P;
+        for (int oy = 0; oy < g.oh; ++oy) {
+          float* dst = dx + (int64_t{c} * g.h + oy * s + ky) * g.w + kx;
+          const float* sr = src + int64_t{oy} * g.ow;
+          for (int ox = 0; ox < g.ow; ++ox) dst[ox * s] += sr[ox];
         }
       }
     }
@@ -86,20 +88,18 @@ void Col2ImAddK(const Geom& g, const float* cols, float* dx) {
 }
 
 void Im2Col(const Geom& g, const float* x, float* cols) {
-  switch (g.k) {
-    case 3: return Im2ColK<3>(g, x, cols);
-    case 5: return Im2ColK<5>(g, x, cols);
-    case 7: return Im2ColK<7>(g, x, cols);
-    default: return Im2ColK<0>(g, x, cols);
+  switch (g.s) {
+    case 1: return Im2ColS<1>(g, x, cols);
+    case 2: return Im2ColS<2>(g, x, cols);
+    default: return Im2ColS<0>(g, x, cols);
   }
 }
 
 void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
-  switch (g.k) {
-    case 3: return Col2ImAddK<3>(g, cols, dx);
-    case 5: return Col2ImAddK<5>(g, cols, dx);
-    case 7: return Col2ImAddK<7>(g, cols, dx);
-    default: return Col2ImAddK<0>(g, cols, dx);
+  switch (g.s) {
+    case 1: return Col2ImAddS<1>(g, cols, dx);
+    case 2: return Col2ImAddS<2>(g, cols, dx);
+    default: return Col2ImAddS<0>(g, cols, dx);
   }
 }
 
@@ -143,14 +143,14 @@ void ConvBackward(Tape& t, Node& n) {
   const int64_t per = ChunkSamples(g, batch);
   ConstMatMap wm(w.data(), g.o, CKK);
   // Per sample, in the output's own [O, P] layout (no transposes):
-  //   dW += dY_s cols_s,  db += rowsum(dY_s),  dcols_s = dY_s^T W  -> col2im into dx_s.
+  //   dW += dY_s cols_s^T,  db += rowsum(dY_s),  dcols_s = W^T dY_s  -> col2im into dx_s.
   // With a fused ReLU, dY_s is masked in place (n.grad belongs to this node).
   Tensor& dyw = n.grad;
   auto body = [&](int64_t s0, int64_t ns, int worker) {
     Tensor& cols = Scratch(n, worker, 0);
     Tensor& dcols = Scratch(n, worker, 2);
-    cols.Resize(P, CKK);
-    dcols.Resize(P, CKK);
+    cols.Resize(CKK, P);
+    dcols.Resize(CKK, P);
     for (int64_t s = s0; s < s0 + ns; ++s) {
       MatMap dys(dyw.row(s), g.o, P);
       if (relu) {
@@ -160,10 +160,10 @@ void ConvBackward(Tape& t, Node& n) {
       if (need_b) Scratch(n, worker, 4).map() += dys.rowwise().sum().transpose();
       if (need_w) {
         Im2Col(g, x.row(s), cols.data());
-        Scratch(n, worker, 3).map().noalias() += dys * cols.map();
+        Scratch(n, worker, 3).map().noalias() += dys * cols.map().transpose();
       }
       if (need_x) {
-        dcols.map().noalias() = dys.transpose() * wm;
+        dcols.map().noalias() = wm.transpose() * dys;
         if (first_x) std::memset(dx->row(s), 0, sizeof(float) * dx->cols());
         Col2ImAdd(g, dcols.data(), dx->row(s));
       }
@@ -219,18 +219,18 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
   ConstMatMap wm(wv.data(), g.o, CKK);
-  // Per sample: y_s [O, P] = W cols_s^T (+ b, ReLU), written in place.
+  // Per sample: y_s [O, P] = W cols_s (+ b, ReLU), written in place.
   auto body = [&](int64_t s0, int64_t ns, int worker) {
     Tensor& cols = Scratch(n, worker, 0);
-    cols.Resize(P, CKK);
+    cols.Resize(CKK, P);
     for (int64_t s = s0; s < s0 + ns; ++s) {
       Im2Col(g, xv.row(s), cols.data());
       MatMap ys(n.value.row(s), g.o, P);
       if (bv) {
         ys.colwise() = Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
-        ys.noalias() += wm * cols.map().transpose();
+        ys.noalias() += wm * cols.map();
       } else {
-        ys.noalias() = wm * cols.map().transpose();
+        ys.noalias() = wm * cols.map();
       }
       if (relu) ys = ys.cwiseMax(0.0f);
     }

@@ -1,7 +1,8 @@
 // Optimisation: Adam with parameter groups (PyTorch's torch.optim.Adam, no weight decay,
 // no amsgrad, bias correction per parameter step), global gradient-norm clipping
 // (torch.nn.utils.clip_grad_norm_) and Polyak averaging of a parameter set.
-// Owner: nn. Threading: call from the training thread; Step splits over the global pool.
+// Owner: nn. Threading: call from the training thread (Step is one memory-bound pass per
+// parameter, on the calling thread).
 #pragma once
 
 #include <cstdint>

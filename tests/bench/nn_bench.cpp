@@ -120,7 +120,7 @@ void BM_RawConvGemms(benchmark::State& state) {
   const int b = static_cast<int>(state.range(0));
   TuneAllocator();
   Rng rng(2);
-  // The op's per-sample products: y [O, P] = W cols^T, dW += dy cols, dcols = dy^T W.
+  // The op's per-sample products: y [O, P] = W cols, dW += dy cols^T, dcols = W^T dy.
   struct L {
     Tensor cols, w, y, dcols, dw;
   };
@@ -128,10 +128,10 @@ void BM_RawConvGemms(benchmark::State& state) {
   for (int l = 0; l < 4; ++l) {
     const ConvSpec& s = kStack[l];
     const int64_t p = int64_t{s.oh()} * s.oh(), ckk = int64_t{s.c} * s.k * s.k;
-    ls[l].cols = Tensor(p, ckk);
+    ls[l].cols = Tensor(ckk, p);
     ls[l].w = Tensor(s.o, ckk);
     ls[l].y = Tensor(s.o, p);
-    ls[l].dcols = Tensor(p, ckk);
+    ls[l].dcols = Tensor(ckk, p);
     ls[l].dw = Tensor(s.o, ckk);
     Randomise(ls[l].cols, rng), Randomise(ls[l].w, rng);
   }
@@ -141,9 +141,9 @@ void BM_RawConvGemms(benchmark::State& state) {
     for (int l = 0; l < 4; ++l) {
       L& x = ls[l];
       for (int s0 = 0; s0 < b; ++s0) {
-        x.y.map().noalias() = x.w.map() * x.cols.map().transpose();
-        x.dw.map().noalias() += x.y.map() * x.cols.map();
-        if (l > 0) x.dcols.map().noalias() = x.y.map().transpose() * x.w.map();
+        x.y.map().noalias() = x.w.map() * x.cols.map();
+        x.dw.map().noalias() += x.y.map() * x.cols.map().transpose();
+        if (l > 0) x.dcols.map().noalias() = x.w.map().transpose() * x.y.map();
       }
     }
     benchmark::DoNotOptimize(ls[3].dw.data());
