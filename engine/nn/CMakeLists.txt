@@ -8,3 +8,5 @@ iwm_add_library(nn
           ops_conv.cpp layers.cpp optim.cpp checkpoint.cpp
   DEPS iwm_core Eigen3::Eigen)
 target_compile_definitions(iwm_nn PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=2097152)
+# SIMD pragmas (#pragma omp simd) for fused row reductions; no OpenMP runtime is used.
+target_compile_options(iwm_nn PRIVATE -fopenmp-simd)

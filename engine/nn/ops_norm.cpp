@@ -44,33 +44,59 @@ void LayerNormBackward(Tape& t, Node& n) {
   Tensor* dbeta = need_b ? &t.GradTarget(n.inputs[2], &fb) : nullptr;
   if (dgamma && fg) dgamma->SetZero();
   if (dbeta && fb) dbeta->SetZero();
-  Tensor& xhat = n.aux[2];   // one row of scratch
-  xhat.Resize(1, g);
-  Tensor& gx = n.scratch.empty() ? n.scratch.emplace_back() : n.scratch[0];
-  gx.Resize(1, g);
+  // Two sweeps per group, both in L1: (1) the reductions m1 = sum(gy), m2 = sum(gy * xhat)
+  // with gy = dy * gamma, fused with the dgamma/dbeta accumulation; (2) dx.
+  Tensor& ones = n.aux[2];
+  if (!gamma) {
+    ones.Resize(1, cols);
+    ones.Fill(1.0f);
+  }
+  const float* gam = gamma ? gamma : ones.data();
+  const float inv_g = 1.0f / static_cast<float>(g);
   for (int64_t r = 0; r < x.rows(); ++r) {
     for (int64_t k = 0; k < ng; ++k) {
       const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
-      CSeg xs(x.row(r) + k * g, g);
-      CSeg dys(dy.row(r) + k * g, g);
-      Seg xh(xhat.data(), g);
-      xh = (xs - mean) * rstd;
-      if (dgamma) Seg(dgamma->data() + k * g, g) += dys * xh;
-      if (dbeta) Seg(dbeta->data() + k * g, g) += dys;
-      if (dx) {
-        Seg gxs(gx.data(), g);
-        if (gamma) {
-          gxs = dys * CSeg(gamma + k * g, g);
-        } else {
-          gxs = dys;
+      const float* xr = x.row(r) + k * g;
+      const float* dr = dy.row(r) + k * g;
+      const float* gm = gam + k * g;
+      float m1 = 0.0f, m2 = 0.0f;
+      if (dgamma && dbeta) {
+        float* dgr = dgamma->data() + k * g;
+        float* dbr = dbeta->data() + k * g;
+#pragma omp simd reduction(+ : m1, m2)
+        for (int64_t j = 0; j < g; ++j) {
+          const float xh = (xr[j] - mean) * rstd;
+          const float gy = dr[j] * gm[j];
+          dgr[j] += dr[j] * xh;
+          dbr[j] += dr[j];
+          m1 += gy;
+          m2 += gy * xh;
         }
-        const float m1 = gxs.mean();
-        const float m2 = (gxs * xh).mean();
-        Seg dxs(dx->row(r) + k * g, g);
-        if (first_x) {
-          dxs = rstd * (gxs - m1 - xh * m2);
-        } else {
-          dxs += rstd * (gxs - m1 - xh * m2);
+      } else {
+        if (dgamma) Seg(dgamma->data() + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
+        if (dbeta) Seg(dbeta->data() + k * g, g) += CSeg(dr, g);
+        if (!dx) continue;
+#pragma omp simd reduction(+ : m1, m2)
+        for (int64_t j = 0; j < g; ++j) {
+          const float xh = (xr[j] - mean) * rstd;
+          const float gy = dr[j] * gm[j];
+          m1 += gy;
+          m2 += gy * xh;
+        }
+      }
+      if (!dx) continue;
+      m1 *= inv_g;
+      m2 *= inv_g;
+      float* dxr = dx->row(r) + k * g;
+      if (first_x) {
+#pragma omp simd
+        for (int64_t j = 0; j < g; ++j) {
+          dxr[j] = rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
+        }
+      } else {
+#pragma omp simd
+        for (int64_t j = 0; j < g; ++j) {
+          dxr[j] += rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
         }
       }
     }
