@@ -28,6 +28,27 @@ int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
   return group;
 }
 
+// Splits rows over the pool when an op touches at least this many elements.
+constexpr int64_t kParallelElems = 64 * 1024;
+
+// Runs f(r0, r1, slot) over row blocks: serially (one slot) for small tensors, else one
+// block per pool worker (slot = block index, stable for a thread count). Returns the number
+// of slots used, so callers can reduce per-slot partial sums in a fixed order.
+template <class F>
+int RowBlocks(int64_t rows, int64_t elems, F& f) {
+  const int threads = detail::PoolThreads();
+  if (threads == 1 || elems < kParallelElems || rows < 2 * threads) {
+    f(int64_t{0}, rows, 0);
+    return 1;
+  }
+  auto task = [&](size_t i, int) {
+    f(rows * static_cast<int64_t>(i) / threads, rows * static_cast<int64_t>(i + 1) / threads,
+      static_cast<int>(i));
+  };
+  detail::ParallelTasks(static_cast<size_t>(threads), task);
+  return threads;
+}
+
 // ---- layer norm: aux[0] = mean, aux[1] = rstd, both [rows, groups] ----
 void LayerNormBackward(Tape& t, Node& n) {
   const Tensor& x = In(t, n, 0);
@@ -53,7 +74,21 @@ void LayerNormBackward(Tape& t, Node& n) {
   }
   const float* gam = gamma ? gamma : ones.data();
   const float inv_g = 1.0f / static_cast<float>(g);
-  for (int64_t r = 0; r < x.rows(); ++r) {
+  // With several row blocks, dgamma/dbeta accumulate into per-block partials (scratch rows)
+  // that are summed in block order afterwards: deterministic for a thread count.
+  const int threads = detail::PoolThreads();
+  const bool split = threads > 1 && x.size() >= kParallelElems && x.rows() >= 2 * threads;
+  if (split && (dgamma || dbeta)) {
+    if (static_cast<int>(n.scratch.size()) < threads) n.scratch.resize(threads);
+    for (int i = 0; i < threads; ++i) {
+      n.scratch[i].Resize(2, cols);
+      n.scratch[i].SetZero();
+    }
+  }
+  auto rows_fn = [&](int64_t r0, int64_t r1, int slot) {
+  float* dg_base = dgamma ? (split ? n.scratch[slot].row(0) : dgamma->data()) : nullptr;
+  float* db_base = dbeta ? (split ? n.scratch[slot].row(1) : dbeta->data()) : nullptr;
+  for (int64_t r = r0; r < r1; ++r) {
     for (int64_t k = 0; k < ng; ++k) {
       const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
       const float* xr = x.row(r) + k * g;
@@ -61,8 +96,8 @@ void LayerNormBackward(Tape& t, Node& n) {
       const float* gm = gam + k * g;
       float m1 = 0.0f, m2 = 0.0f;
       if (dgamma && dbeta) {
-        float* dgr = dgamma->data() + k * g;
-        float* dbr = dbeta->data() + k * g;
+        float* dgr = dg_base + k * g;
+        float* dbr = db_base + k * g;
 #pragma omp simd reduction(+ : m1, m2)
         for (int64_t j = 0; j < g; ++j) {
           const float xh = (xr[j] - mean) * rstd;
@@ -73,8 +108,8 @@ void LayerNormBackward(Tape& t, Node& n) {
           m2 += gy * xh;
         }
       } else {
-        if (dgamma) Seg(dgamma->data() + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
-        if (dbeta) Seg(dbeta->data() + k * g, g) += CSeg(dr, g);
+        if (dgamma) Seg(dg_base + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
+        if (dbeta) Seg(db_base + k * g, g) += CSeg(dr, g);
         if (!dx) continue;
 #pragma omp simd reduction(+ : m1, m2)
         for (int64_t j = 0; j < g; ++j) {
@@ -99,6 +134,14 @@ void LayerNormBackward(Tape& t, Node& n) {
           dxr[j] += rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
         }
       }
+    }
+  }
+  };
+  const int slots = RowBlocks(x.rows(), x.size(), rows_fn);
+  if (split && slots > 1) {
+    for (int i = 0; i < slots; ++i) {
+      if (dgamma) dgamma->map() += n.scratch[i].map().row(0);
+      if (dbeta) dbeta->map() += n.scratch[i].map().row(1);
     }
   }
 }
@@ -177,10 +220,13 @@ void SoftmaxBackward(Tape& t, Node& n) {
   bool first;
   Tensor& dx = t.GradTarget(n.inputs[0], &first);
   if (g == 8 || g == 16) {
-    for (int64_t r = 0; r < y.rows(); ++r) {
-      if (g == 8) SoftmaxBackRowFixed<8>(y.row(r), dy.row(r), dx.row(r), ng, first);
-      if (g == 16) SoftmaxBackRowFixed<16>(y.row(r), dy.row(r), dx.row(r), ng, first);
-    }
+    auto rows_fn = [&](int64_t r0, int64_t r1, int) {
+      for (int64_t r = r0; r < r1; ++r) {
+        if (g == 8) SoftmaxBackRowFixed<8>(y.row(r), dy.row(r), dx.row(r), ng, first);
+        if (g == 16) SoftmaxBackRowFixed<16>(y.row(r), dy.row(r), dx.row(r), ng, first);
+      }
+    };
+    RowBlocks(y.rows(), y.size(), rows_fn);
     return;
   }
   for (int64_t r = 0; r < y.rows(); ++r) {
@@ -226,9 +272,10 @@ Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   n.value.Resize(xv.rows(), xv.cols());
   detail::KeepImageShape(xv, n.value);
   if (!log) {
-    for (int64_t r = 0; r < xv.rows(); ++r) {
-      SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
-    }
+    auto rows_fn = [&](int64_t r0, int64_t r1, int) {
+      for (int64_t r = r0; r < r1; ++r) SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
+    };
+    RowBlocks(xv.rows(), xv.size(), rows_fn);
   } else {
     n.aux[0].Resize(xv.rows(), xv.cols());
     n.aux[1].Resize(1, xv.cols() / g);
@@ -321,7 +368,8 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
   n.value.Resize(xv.rows(), xv.cols());
   n.aux[0].Resize(xv.rows(), ng);
   n.aux[1].Resize(xv.rows(), ng);
-  for (int64_t r = 0; r < xv.rows(); ++r) {
+  auto rows_fn = [&](int64_t r0, int64_t r1, int) {
+  for (int64_t r = r0; r < r1; ++r) {
     for (int64_t k = 0; k < ng; ++k) {
       CSeg xs(xv.row(r) + k * g, g);
       const float mean = xs.mean();
@@ -337,6 +385,8 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
       }
     }
   }
+  };
+  RowBlocks(xv.rows(), xv.size(), rows_fn);
   return t.VarOf(n);
 }
 

@@ -215,7 +215,8 @@ BENCHMARK(BM_OnePassReference)->Unit(benchmark::kMicrosecond)->UseRealTime();
 template <bool kLayerNorm>
 void BM_RowOpFwdBwd(benchmark::State& state) {
   TuneAllocator();
-  SetGlobalThreads(1);
+  const int threads = static_cast<int>(state.range(0));
+  SetGlobalThreads(threads);
   Rng rng(5);
   Tensor x(256, 512), seed(256, 512);
   Randomise(x, rng), Randomise(seed, rng);
@@ -239,10 +240,14 @@ void BM_RowOpFwdBwd(benchmark::State& state) {
   // plus the input copy onto the tape (read + write).
   state.counters["GB/s"] = benchmark::Counter(7.0 * 4 * x.size() * state.iterations(),
                                               benchmark::Counter::kIsRate, benchmark::Counter::kIs1000);
-  state.SetLabel(kLayerNorm ? "layer norm 256x512 fwd+bwd" : "SimNorm(8) 256x512 fwd+bwd");
+  state.SetLabel(std::string(kLayerNorm ? "layer norm" : "SimNorm(8)") + " 256x512 fwd+bwd, " +
+                 std::to_string(threads) + " thread(s)");
+  SetGlobalThreads(1);
 }
-BENCHMARK(BM_RowOpFwdBwd<true>)->Name("BM_LayerNormFwdBwd")->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK(BM_RowOpFwdBwd<false>)->Name("BM_SimNormFwdBwd")->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_RowOpFwdBwd<true>)->Name("BM_LayerNormFwdBwd")->Arg(1)->Arg(2)
+    ->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_RowOpFwdBwd<false>)->Name("BM_SimNormFwdBwd")->Arg(1)->Arg(2)
+    ->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace
 }  // namespace iwm::nn
