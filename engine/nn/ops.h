@@ -67,6 +67,10 @@ Var Concat(std::initializer_list<Var> parts);
 Var Concat(const Var* parts, size_t n);
 // Columns [begin, begin + n).
 Var SliceCols(Var x, int64_t begin, int64_t n);
+// Splits the columns into consecutive parts of the given widths (their sum must equal
+// x.cols()), writing one Var per part to out[0..sizes.size()). E.g. (mu, log_std) of the
+// policy head: Var parts[2]; Split(y, {A, A}, parts).
+void Split(Var x, std::initializer_list<int64_t> sizes, Var* out);
 // Same data viewed as rows x cols (row-major order kept; rows*cols must match).
 // [B, K*F] -> [B*K, F] puts member k of sample b in row b*K + k.
 Var Reshape(Var x, int64_t rows, int64_t cols);

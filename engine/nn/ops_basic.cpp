@@ -292,6 +292,22 @@ Var SliceCols(Var x, int64_t begin, int64_t count) {
   return t.VarOf(n);
 }
 
+void Split(Var x, std::initializer_list<int64_t> sizes, Var* out) {
+  TapeOf(x, "split");
+  int64_t total = 0;
+  for (int64_t w : sizes) {
+    IWM_CHECK(w >= 0, "nn.split: negative width ", w);
+    total += w;
+  }
+  IWM_CHECK(total == x.cols(), "nn.split: widths sum to ", total, " (expected ", x.cols(),
+            " columns)");
+  int64_t c0 = 0, k = 0;
+  for (int64_t w : sizes) {
+    out[k++] = SliceCols(x, c0, w);
+    c0 += w;
+  }
+}
+
 Var Reshape(Var x, int64_t rows, int64_t cols) {
   Tape& t = TapeOf(x, "reshape");
   const Tensor& xv = x.value();

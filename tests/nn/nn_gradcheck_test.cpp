@@ -103,6 +103,11 @@ TEST_F(OpsFixture, ShapeAndReductions) {
     Var x = t.Param(a);
     return SliceCols(x, 0, 2) * SliceCols(x, 3, 2);
   });
+  GradCheck("split", {&a}, [&](Tape& t) {
+    Var parts[3];
+    Split(t.Param(a), {2, 1, 2}, parts);
+    return Concat({parts[2] * parts[0], Square(parts[1])});
+  });
   GradCheck("reshape", {&a}, [&](Tape& t) { return Reshape(Square(t.Param(a)), 5, 3); });
   GradCheck("sum", {&a}, [&](Tape& t) { return Sum(Square(t.Param(a))); });
   GradCheck("mean", {&a}, [&](Tape& t) { return Mean(Square(t.Param(a))); });

@@ -75,6 +75,8 @@ TEST(NnTape, ReuseInferenceAndErrors) {
   ExpectError([&] { Add(a, b); }, "nn.add: shapes [2, 4] and [3, 4] differ");
   ExpectError([&] { lin.Forward(b.valid() ? t.Input(Tensor(2, 5)) : b); }, "input has 5 features (expected 4");
   ExpectError([&] { t.Backward(a); }, "loss must be 1 x 1");
+  Var parts[2];
+  ExpectError([&] { Split(a, {1, 2}, parts); }, "nn.split: widths sum to 3 (expected 4 columns)");
   ExpectError([&] { SimNorm(t.Input(Tensor(2, 12)), 8); }, "do not split into groups of 8");
   ExpectError([&] { Conv2dOp(a, t.Input(Tensor(2, 9)), Var{}, 3, 1); }, "not an image batch");
   ExpectError([&] { CheckFinite(Tensor::FromVector(1, 2, {1.0f, NAN}), "nn.input"); },
