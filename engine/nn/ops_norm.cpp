@@ -28,8 +28,9 @@ int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
   return group;
 }
 
-// Splits rows over the pool when an op touches at least this many elements.
-constexpr int64_t kParallelElems = 64 * 1024;
+// Splits rows over the pool when an op touches at least this many elements (a pool wake-up
+// costs tens of microseconds on a loaded machine; 256 x 512 measured no faster on 2 threads).
+constexpr int64_t kParallelElems = 256 * 1024;
 
 // Runs f(r0, r1, slot) over row blocks: serially (one slot) for small tensors, else one
 // block per pool worker (slot = block index, stable for a thread count). Returns the number

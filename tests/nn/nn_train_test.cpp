@@ -110,12 +110,12 @@ TEST(NnTrain, SameSeedAndThreadsIsBitwiseRepeatable) {
 
 TEST(NnTrain, OneAndTwoThreadsAgree) {
   Rng rng(10);
-  Tensor x(300, 96);
+  Tensor x(520, 96);   // 520 x 5*128 layer norms exceed the row-split threshold
   for (int64_t i = 0; i < x.size(); ++i) x.at(i) = rng.NormalF();
   Tensor img = Tensor::Image(12, 1, 40, 40);
   for (int64_t i = 0; i < img.size(); ++i) img.at(i) = rng.NormalF();
   std::vector<std::vector<float>> outs;
-  for (int threads : {1, 2}) {
+  for (int threads : {1, 2, 2}) {
     SetGlobalThreads(threads);
     Rng init(11);
     Ensemble ens(5, {96, {128}, 32, Act::kSimNorm}, init);
@@ -134,6 +134,7 @@ TEST(NnTrain, OneAndTwoThreadsAgree) {
     outs.push_back(all);
   }
   ASSERT_EQ(outs[0].size(), outs[1].size());
+  EXPECT_EQ(outs[1], outs[2]) << "two runs on 2 threads differ";
   double err = 0, scale = 0;
   for (size_t k = 0; k < outs[0].size(); ++k) {
     err = std::max(err, double(std::abs(outs[0][k] - outs[1][k])));
