@@ -29,10 +29,11 @@ Var LinearOp(Var x, Var w, Var b);
 Var GroupedLinear(Var x, Var w, Var b, int64_t groups);
 // 2-D convolution, no padding. x: image batch [B, C*H*W] (Tensor::is_image), w [O, C*k*k]
 // (PyTorch [O, C, k, k]), b [1, O] or none -> y image batch [B, O*OH*OW],
-// OH = (H - k) / stride + 1. im2col + GEMM in chunks of samples, split over the pool.
-// relu: fuse max(0, .) into the output (saves two passes over the activation).
+// OH = (H - k) / stride + 1. Per sample: im2col then GEMM in the output's [O, P] layout;
+// chunks of samples are split over the pool. relu: fuse max(0, .) into the output (saves
+// two passes over the activation).
 Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu = false);
-// Samples per im2col chunk: about kConvChunkFloats floats of patches (fits in L2), >= 1.
+// Samples per pool task: about kConvChunkFloats floats of patches, >= 1.
 constexpr int64_t kConvChunkFloats = 192 * 1024;
 int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch);
 
