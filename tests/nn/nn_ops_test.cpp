@@ -230,6 +230,42 @@ TEST(NnLayers, EnsembleEqualsItsMembers) {
   }
 }
 
+TEST(NnLayers, EnsembleMembersGetIndependentDropoutMasksAndCanBeFrozen) {
+  Rng rng(13);
+  MlpConfig cfg{6, {32}, 4, Act::kNone, 0.5f};
+  Ensemble ens(3, cfg, rng);
+  // Make the members identical, so only their dropout masks can tell them apart.
+  for (auto& L : ens.layers()) {
+    for (Parameter* p : {&L.weight, &L.bias, &L.ln_weight, &L.ln_bias}) {
+      if (p->value.empty()) continue;
+      const int64_t block = p->value.size() / 3;
+      for (int k = 1; k < 3; ++k)
+        std::copy(p->value.data(), p->value.data() + block, p->value.data() + k * block);
+    }
+  }
+  Tensor x(8, 6);
+  for (int64_t i = 0; i < x.size(); ++i) x.at(i) = rng.NormalF();
+  Tape t;
+  Var eval = ens.Forward(t.Input(x));
+  Rng drop(14);
+  Var train = ens.Forward(t.Input(x), Ctx{true, &drop, false});
+  double eval_diff = 0, train_diff = 0;
+  for (int64_t i = 0; i < 8 * 4; ++i) {
+    eval_diff += std::abs(ens.Member(eval, 0).value().at(i) - ens.Member(eval, 1).value().at(i));
+    train_diff += std::abs(ens.Member(train, 0).value().at(i) - ens.Member(train, 1).value().at(i));
+  }
+  EXPECT_LT(eval_diff, 1e-5);
+  EXPECT_GT(train_diff, 0.1);
+  // Frozen through Ctx: input gradients flow, parameter gradients stay zero.
+  ParameterSet ps = ens.Parameters();
+  ps.ZeroGrad();
+  t.Reset();
+  Var in = t.Input(x, true);
+  t.Backward(Sum(ens.Forward(in, Ctx{true, &drop, true})));
+  for (size_t i = 0; i < ps.size(); ++i) EXPECT_EQ(ps[i].grad.flat().norm(), 0.0f) << ps.name(i);
+  EXPECT_GT(t.Grad(in).flat().norm(), 0.0f);
+}
+
 TEST(NnOptim, AdamMatchesTheTorchRule) {
   Parameter p("p", {3}, 1, 3);
   p.value = Tensor::FromVector(1, 3, {1.0f, -2.0f, 0.5f});
