@@ -269,7 +269,9 @@ Json Agent::Info() const {
   Json j;
   j["config"] = cfg_.ToJson();
   j["params"] = wm_->NumLearnable();
-  j["params_target"] = static_cast<int64_t>(wm_->target().values().size());
+  int64_t nt = 0;
+  for (const auto& p : wm_->target().params()) nt += static_cast<int64_t>(p.size);
+  j["params_target"] = nt;
   j["env_steps"] = env_steps_;
   j["updates"] = updates_;
   j["episodes"] = episodes_;

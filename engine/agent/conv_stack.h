@@ -16,8 +16,8 @@ namespace iwm::agent {
 
 struct ConvCache {
   int n = 0;
-  std::vector<float> input;             // n x image_size^2 (the network input)
-  std::vector<std::vector<float>> act;  // act[l]: n x H_l x W_l x C (post-ReLU for l < 3)
+  FloatBuf input;             // n x image_size^2 (the network input)
+  std::vector<FloatBuf> act;  // act[l]: n x H_l x W_l x C (post-ReLU for l < 3)
   Mat out;                              // n x F, after SimNorm
 };
 
@@ -37,8 +37,8 @@ class ConvStack {
 
  private:
   struct Scratch {
-    std::vector<float> col, dcol, tmp, a[4], d[4];
-    std::vector<float> grad;  // per-thread parameter gradient accumulator (all layers)
+    FloatBuf col, dcol, tmp, a[4], d[4];
+    FloatBuf grad;  // per-thread parameter gradient accumulator (all layers)
   };
   void PermuteWeights();
   void Im2Col(const float* in, int cb, int l, float* col) const;
@@ -51,7 +51,7 @@ class ConvStack {
   int ch_ = 32, feat_ = 0, simnorm_ = 8;
   int wid_[4], bid_[4];
   size_t goff_[4], gsize_ = 0;    // offsets of each layer's grads in Scratch::grad
-  std::vector<float> wp_[4];      // weights permuted to [out, kh, kw, in]
+  FloatBuf wp_[4];      // weights permuted to [out, kh, kw, in]
   std::vector<Scratch> scratch_;
   static constexpr int kChunk = 8;
 };

@@ -17,7 +17,7 @@ int ParamStore::Add(const std::string& name, std::vector<int64_t> shape, int gro
   p.shape = std::move(shape);
   p.offset = total_;
   p.group = group;
-  total_ += p.size;
+  total_ += (p.size + 15) / 16 * 16;
   params_.push_back(std::move(p));
   return static_cast<int>(params_.size()) - 1;
 }
@@ -48,7 +48,40 @@ float MishGrad(float x) {
   return t + x * (1.0f - t * t) * sig;
 }
 
+// Mish with one exponential: tanh(softplus(x)) = n / (n + 2), n = e^x (e^x + 2). The
+// exponent is clamped at 20, where n / (n + 2) is 1 in float32 (so mish(x) = x, mish' = 1).
+void MishRows(const Mat& u, Mat* e, Mat* y) {
+  e->resize(u.rows(), u.cols());
+  y->resize(u.rows(), u.cols());
+  e->array() = u.array().min(20.0f).exp();
+  y->array() = e->array() * (e->array() + 2.0f);
+  y->array() = u.array() * y->array() / (y->array() + 2.0f);
+}
+
+void MishGradMul(const Mat& u, const Mat& e, Mat* d) {
+  const int64_t n = u.size();
+  const float* up = u.data();
+  const float* ep = e.data();
+  float* dp = d->data();
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) {
+    const float ex = ep[i];
+    const float nn = ex * (ex + 2.0f);
+    const float t = nn / (nn + 2.0f);
+    const float sig = ex / (1.0f + ex);
+    dp[i] *= t + up[i] * (1.0f - t * t) * sig;
+  }
+}
+
 void SimNormRows(float* x, int64_t n, int g) {
+  if (g == 8) {
+    for (int64_t s = 0; s < n; s += 8) {
+      Eigen::Map<Eigen::Array<float, 8, 1>> v(x + s);
+      v = (v - v.maxCoeff()).exp();
+      v /= v.sum();
+    }
+    return;
+  }
   for (int64_t s = 0; s < n; s += g) {
     float* v = x + s;
     float m = v[0];
@@ -133,7 +166,7 @@ int64_t Mlp::Macs() const {
 const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
   const size_t nl = layers_.size();
   IWM_CHECK(c.a.size() >= nl + 1, "Mlp: cache input not set");
-  if (c.u.size() < nl) { c.u.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
+  if (c.u.size() < nl) { c.u.resize(nl); c.e.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
   const int n = static_cast<int>(c.a[0].rows());
   IWM_CHECK(c.a[0].cols() == layers_[0].in, "Mlp: input has ", c.a[0].cols(),
             " columns (expected ", layers_[0].in, ")");
@@ -151,33 +184,26 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
     Mat& y = c.a[i + 1];
     y.resize(n, l.out);
     c.rstd[i].resize(n);
-    const float* g = store_->Value(id.g);
-    const float* be = store_->Value(id.beta);
-    const bool keep_u = l.act == Act::kMish;
-    if (keep_u) c.u[i].resize(n, l.out);
+    Eigen::Map<const Eigen::RowVectorXf> g(store_->Value(id.g), l.out);
+    Eigen::Map<const Eigen::RowVectorXf> be(store_->Value(id.beta), l.out);
+    const float inv_out = 1.0f / float(l.out);
     for (int r = 0; r < n; ++r) {
-      float* hr = h.row(r).data();
-      double mean = 0.0;
-      for (int j = 0; j < l.out; ++j) mean += hr[j];
-      const float mu = static_cast<float>(mean / l.out);
-      double var = 0.0;
-      for (int j = 0; j < l.out; ++j) { const float d = hr[j] - mu; var += double(d) * d; }
-      const float rs = 1.0f / std::sqrt(static_cast<float>(var / l.out) + 1e-5f);
+      auto hr = h.row(r).array();
+      const float mu = hr.sum() * inv_out;
+      hr -= mu;
+      const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_out + 1e-5f);
       c.rstd[i](r) = rs;
-      float* yr = y.row(r).data();
-      float* ur = keep_u ? c.u[i].row(r).data() : nullptr;
-      for (int j = 0; j < l.out; ++j) {
-        const float xh = (hr[j] - mu) * rs;
-        hr[j] = xh;
-        const float u = xh * g[j] + be[j];
-        if (ur) ur[j] = u;
-        switch (l.act) {
-          case Act::kMish: yr[j] = Mish(u); break;
-          case Act::kReLU: yr[j] = u > 0.0f ? u : 0.0f; break;
-          default: yr[j] = u;
-        }
-      }
-      if (l.act == Act::kSimNorm) SimNormRows(yr, l.out, simnorm_dim_);
+      hr *= rs;
+    }
+    if (l.act == Act::kMish) {
+      Mat& u = c.u[i];
+      u.resize(n, l.out);
+      u.array() = (h.array().rowwise() * g.array()).rowwise() + be.array();
+      MishRows(u, &c.e[i], &y);
+    } else {
+      y.array() = (h.array().rowwise() * g.array()).rowwise() + be.array();
+      if (l.act == Act::kReLU) y = y.cwiseMax(0.0f);
+      if (l.act == Act::kSimNorm) SimNormRows(y.data(), y.size(), simnorm_dim_);
     }
   }
   return c.a[nl];
@@ -197,31 +223,28 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
       const Mat& y = c.a[i + 1];
       const float* g = store_->Value(id.g);
       float* dg = store_->Grad(id.g);
+      (void)dg;
       float* dbe = store_->Grad(id.beta);
+      if (l.act == Act::kMish) {
+        MishGradMul(c.u[i], c.e[i], &d);
+      } else if (l.act == Act::kReLU) {
+        d.array() *= (y.array() > 0.0f).cast<float>();
+      } else if (l.act == Act::kSimNorm) {
+        SimNormBackward(y.data(), d.data(), d.size(), simnorm_dim_);
+      }
+      const Mat& xh = c.xhat[i];
+      if (param_grads) {
+        Eigen::Map<Eigen::RowVectorXf>(dg, l.out) += (d.array() * xh.array()).colwise().sum().matrix();
+        Eigen::Map<Eigen::RowVectorXf>(dbe, l.out) += d.colwise().sum();
+      }
+      d.array().rowwise() *= Eigen::Map<const Eigen::RowVectorXf>(g, l.out).array();
+      const float inv_out = 1.0f / float(l.out);
       for (int r = 0; r < n; ++r) {
-        float* dr = d.row(r).data();
-        if (l.act == Act::kMish) {
-          const float* ur = c.u[i].row(r).data();
-          for (int j = 0; j < l.out; ++j) dr[j] *= MishGrad(ur[j]);
-        } else if (l.act == Act::kReLU) {
-          const float* yr = y.row(r).data();
-          for (int j = 0; j < l.out; ++j) if (yr[j] <= 0.0f) dr[j] = 0.0f;
-        } else if (l.act == Act::kSimNorm) {
-          SimNormBackward(y.row(r).data(), dr, l.out, simnorm_dim_);
-        }
-        const float* xr = c.xhat[i].row(r).data();
-        float m1 = 0.0f, m2 = 0.0f;
-        for (int j = 0; j < l.out; ++j) {
-          if (param_grads) { dg[j] += dr[j] * xr[j]; dbe[j] += dr[j]; }
-          const float dxh = dr[j] * g[j];
-          dr[j] = dxh;
-          m1 += dxh;
-          m2 += dxh * xr[j];
-        }
-        m1 /= l.out;
-        m2 /= l.out;
-        const float rs = c.rstd[i](r);
-        for (int j = 0; j < l.out; ++j) dr[j] = rs * (dr[j] - m1 - xr[j] * m2);
+        auto dr = d.row(r).array();
+        auto xr = xh.row(r).array();
+        const float m1 = dr.sum() * inv_out;
+        const float m2 = (dr * xr).sum() * inv_out;
+        dr = c.rstd[i](r) * (dr - m1 - xr * m2);
       }
     }
     if (i == 0 && use_mask) d.array() *= c.mask.array();

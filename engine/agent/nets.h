@@ -27,11 +27,14 @@ using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor
 using Vec = Eigen::VectorXf;
 using MatMap = Eigen::Map<Mat>;
 using VecMap = Eigen::Map<Vec>;
+// 64-byte aligned storage: Eigen reductions over a Map peel to the first aligned element, so
+// unaligned buffers would make results depend on heap addresses (and break bitwise resume).
+using FloatBuf = std::vector<float, Eigen::aligned_allocator<float>>;
 
 struct ParamInfo {
   std::string name;
   std::vector<int64_t> shape;
-  size_t offset = 0, size = 0;
+  size_t offset = 0, size = 0;   // offset is a multiple of 16 floats (64 bytes)
   int group = 0;   // optimiser parameter group (0: default lr, 1: encoder lr scale)
 };
 
@@ -44,15 +47,15 @@ class ParamStore {
   float* Grad(int i) { return grad_.data() + params_[i].offset; }
   const std::vector<ParamInfo>& params() const { return params_; }
   size_t size() const { return total_; }
-  std::vector<float>& values() { return value_; }
-  std::vector<float>& grads() { return grad_; }
-  const std::vector<float>& values() const { return value_; }
+  FloatBuf& values() { return value_; }
+  FloatBuf& grads() { return grad_; }
+  const FloatBuf& values() const { return value_; }
   void ZeroGrad();
   int Find(const std::string& name) const;  // -1 if absent
 
  private:
   std::vector<ParamInfo> params_;
-  std::vector<float> value_, grad_;
+  FloatBuf value_, grad_;
   size_t total_ = 0;
 };
 
@@ -68,6 +71,7 @@ struct MlpCache {
   static constexpr int kMaxLayers = 6;
   std::vector<Mat> a;      // a[0] input, a[i+1] output of layer i
   std::vector<Mat> u;      // post-LayerNorm pre-activation (Mish layers)
+  std::vector<Mat> e;      // exp(min(u, 20)) (Mish layers)
   std::vector<Mat> xhat;   // normalised linear output
   std::vector<Vec> rstd;   // 1/sqrt(var + eps) per row
   Mat mask;                // dropout mask of layer 0 (scaled keep mask), empty if none
@@ -114,6 +118,8 @@ void SimNormRows(float* x, int64_t n, int group);                  // in place
 void SimNormBackward(const float* y, float* dy, int64_t n, int group);  // dy <- dx
 float Mish(float x);
 float MishGrad(float x);
+void MishRows(const Mat& u, Mat* e, Mat* y);          // y = mish(u), e = exp(min(u, 20))
+void MishGradMul(const Mat& u, const Mat& e, Mat* d);  // d *= mish'(u)
 
 // Fills m (rows x cols) with an inverted-dropout keep mask: 1/(1-p) with probability 1-p.
 void DropoutMask(Rng& rng, float p, Mat* m);

@@ -24,6 +24,7 @@ void Planner::Resize(int n) {
   values_.assign(size_t(n) * S, 0.0f);
   weights_.assign(size_t(n) * S, 0.0f);
   qtmp_.assign(size_t(n) * S, 0.0f);
+  qtmp2_.assign(size_t(n) * S, 0.0f);
   idx_.assign(S, 0);
   eps_.resize(n * S, A);
 }
@@ -40,7 +41,8 @@ void Planner::Rollout(int rows, const int pair[2], const float* eps_final) {
     x.rightCols(A) = acts_[t].topRows(rows);
     rew_c_.Input(rows, L + A) = x;
     const Mat& rl = wm_.reward().Forward(rew_c_);
-    for (int r = 0; r < rows; ++r) values_[r] += disc * DecodeTwoHot(th, rl.row(r).data());
+    DecodeRows(th, rl.data(), rows, qtmp_.data());
+    for (int r = 0; r < rows; ++r) values_[r] += disc * qtmp_[r];
     z_ = wm_.dynamics().Forward(dyn_c_);
     z = &z_;
     disc *= cfg_.discount;
@@ -50,11 +52,9 @@ void Planner::Rollout(int rows, const int pair[2], const float* eps_final) {
   WorldModel::Concat(z_, a_h_, &q_c_.Input(rows, L + A));
   for (int h = 0; h < 2; ++h) {
     const Mat& ql = wm_.q(pair[h]).Forward(q_c_);
-    for (int r = 0; r < rows; ++r) {
-      const float v = DecodeTwoHot(th, ql.row(r).data());
-      qtmp_[r] = h == 0 ? v : 0.5f * (qtmp_[r] + v);
-    }
+    DecodeRows(th, ql.data(), rows, h == 0 ? qtmp_.data() : qtmp2_.data());
   }
+  for (int r = 0; r < rows; ++r) qtmp_[r] = 0.5f * (qtmp_[r] + qtmp2_[r]);
   for (int r = 0; r < rows; ++r) {
     const float g = values_[r] + disc * qtmp_[r];
     values_[r] = std::isnan(g) ? 0.0f : g;

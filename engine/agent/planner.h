@@ -56,7 +56,7 @@ class Planner {
   std::vector<Mat> pi_acts_;              // H of (N*P) x A
   Mat z0_, z_, zp_, a_h_, eps_;
   MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_;
-  std::vector<float> values_, weights_, qtmp_;
+  std::vector<float> values_, weights_, qtmp_, qtmp2_;
   std::vector<int> idx_;
 };
 

@@ -6,7 +6,7 @@
 // (d - depth_min_m) / (depth_max_m - depth_min_m)))), the network input is code/65535 - 0.5,
 // so training and acting see identical inputs. Memory per entry:
 //   2*S*S (depth) + 4*(P + A + 1) + 1 (term) + 16 (episode id and slot index) bytes,
-//   96x96, P=24, A=6: 18,577 bytes, 1M entries = 18.6 GB.
+//   96x96, P=24, A=6: 18,573 bytes, 1M entries = 18.6 GB.
 // Sampling: episodes with at least horizon+1 entries are drawn uniformly with replacement
 // (running episodes included: only their complete windows can be drawn), then a start index
 // uniformly in [0, len - (horizon+1)]. Seeded through the Rng passed in. Not thread-safe.

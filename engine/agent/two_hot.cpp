@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include <Eigen/Dense>
+
 namespace iwm::agent {
 
 void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w) {
@@ -38,6 +40,24 @@ float DecodeTwoHot(const TwoHotSpec& s, const float* l, float* probs, float* y_o
   const float y = ey * inv;
   if (y_out) *y_out = y;
   return Symexp(y);
+}
+
+void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, float* probs,
+                float* ys) {
+  using RM = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const int nb = s.num_bins;
+  Eigen::Map<const RM> L(logits, n, nb);
+  Eigen::RowVectorXf bins(nb);
+  for (int j = 0; j < nb; ++j) bins(j) = s.Bin(j);
+  for (int r = 0; r < n; ++r) {
+    const float m = L.row(r).maxCoeff();
+    Eigen::Array<float, 1, Eigen::Dynamic> e = (L.row(r).array() - m).exp();
+    const float z = e.sum();
+    const float y = (e * bins.array()).sum() / z;
+    if (probs) Eigen::Map<Eigen::RowVectorXf>(probs + size_t(r) * nb, nb) = (e / z).matrix();
+    if (ys) ys[r] = y;
+    out[r] = Symexp(y);
+  }
 }
 
 float SoftCE(const TwoHotSpec& s, const float* l, float x, float scale, float* dl) {

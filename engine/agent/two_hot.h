@@ -28,6 +28,11 @@ void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w);
 float DecodeTwoHot(const TwoHotSpec& s, const float* logits, float* probs = nullptr,
                    float* y_out = nullptr);
 
+// Decodes every row of logits (n x num_bins, row-major) at once (vectorised): out[n];
+// optionally the softmax (probs, n x num_bins row-major) and the symlog values ys[n].
+void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out,
+                float* probs = nullptr, float* ys = nullptr);
+
 // Soft cross-entropy -sum_j p_j log softmax(l)_j against two-hot(x); if dlogits is non-null
 // it receives scale * (softmax(l) - p) (the gradient of scale * loss).
 float SoftCE(const TwoHotSpec& s, const float* logits, float x, float scale, float* dlogits);

@@ -82,7 +82,7 @@ void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* ds
 }
 
 float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
-  std::vector<float>& g = store.grads();
+  FloatBuf& g = store.grads();
   double sq = 0.0;
   for (float x : g) sq += double(x) * x;
   const float norm = static_cast<float>(std::sqrt(sq));
@@ -92,7 +92,7 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
   const float b1 = 0.9f, b2 = 0.999f;
   const float bc1 = 1.0f - static_cast<float>(std::pow(0.9, double(st.step)));
   const float bc2s = std::sqrt(1.0f - static_cast<float>(std::pow(0.999, double(st.step))));
-  std::vector<float>& p = store.values();
+  FloatBuf& p = store.values();
   for (const ParamInfo& info : store.params()) {
     const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
     const float step_size = lr / bc1;
@@ -122,13 +122,13 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   WorldModel::Concat(z_next_, a_td_, &tq_cache_[0].Input(n, L + A));
   const TwoHotSpec th = wm_.two_hot();
   td_y_.resize(n, 1);
-  std::vector<float> qmin(n, 0.0f);
+  std::vector<float>& qmin = qmin_;
+  qmin.resize(n);
+  q_vals_.resize(n);
   for (int h = 0; h < 2; ++h) {
     const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0]);
-    for (int r = 0; r < n; ++r) {
-      const float v = DecodeTwoHot(th, logits.row(r).data());
-      qmin[r] = h == 0 ? v : std::min(qmin[r], v);
-    }
+    DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
+    if (h == 1) for (int r = 0; r < n; ++r) qmin[r] = std::min(qmin[r], q_vals_[r]);
   }
   for (int r = 0; r < n; ++r) {
     const float cont = cfg_.episodic ? 1.0f - b.term[r] : 1.0f;
@@ -229,8 +229,7 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
     q[h].resize(n);
     ys[h].resize(n);
     probs[h].resize(n, NB);
-    for (int r = 0; r < n; ++r)
-      q[h][r] = DecodeTwoHot(th, ql.row(r).data(), probs[h].row(r).data(), &ys[h][r]);
+    DecodeRows(th, ql.data(), n, q[h].data(), probs[h].data(), ys[h].data());
   }
   q_vals_.resize(n);
   for (int r = 0; r < n; ++r) q_vals_[r] = 0.5f * (q[0][r] + q[1][r]);
@@ -290,7 +289,7 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
     }
   wm_.policy().ZeroGrad();
   wm_.pi().Backward(pi_train_, dout_pi_, true, nullptr);
-  if (keep_grads_) last_pi_grad_ = wm_.policy().grads();
+  if (keep_grads_) last_pi_grad_.assign(wm_.policy().grads().begin(), wm_.policy().grads().end());
   s->pi_grad_norm = ClipAndStep(wm_.policy(), pi_adam_, 1e-5f, cfg_.lr);
 }
 
@@ -303,12 +302,12 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
   s.td_target_mean = td_y_.mean();
   wm_.model().ZeroGrad();
   ModelLosses(b, nz, &s);
-  if (keep_grads_) last_model_grad_ = wm_.model().grads();
+  if (keep_grads_) last_model_grad_.assign(wm_.model().grads().begin(), wm_.model().grads().end());
   s.grad_norm = ClipAndStep(wm_.model(), model_adam_, 1e-8f, cfg_.lr * cfg_.enc_lr_scale);
   PolicyStep(nz, &s);
   // Polyak update of the target Q ensemble.
-  std::vector<float>& tv = wm_.target().values();
-  const std::vector<float>& mv = wm_.model().values();
+  FloatBuf& tv = wm_.target().values();
+  const FloatBuf& mv = wm_.model().values();
   const size_t off = wm_.q_offset();
   for (size_t i = 0; i < tv.size(); ++i) tv[i] += cfg_.tau * (mv[off + i] - tv[i]);
   return s;

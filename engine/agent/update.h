@@ -93,7 +93,7 @@ class Updater {
   MlpCache qpi_cache_[2];
   Mat a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
   std::vector<Mat> zs_;   // zs_[t], t = 0..H
-  std::vector<float> q_vals_;
+  std::vector<float> q_vals_, qmin_;
 };
 
 }  // namespace iwm::agent

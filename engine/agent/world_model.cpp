@@ -26,13 +26,10 @@ WorldModel::WorldModel(const AgentConfig& cfg) : cfg_(cfg) {
                {{cfg_.prop_dim, E, true, Act::kMish}, {E, feat_, true, Act::kSimNorm}}, g, 1);
   fuse_.Create(&model_, "encoder.fuse.",
                {{feat_, E, true, Act::kMish}, {E, L, true, Act::kSimNorm}}, g, 1);
-  enc_size_ = 0;
-  for (const auto& p : model_.params()) enc_size_ += p.size;
+  enc_size_ = model_.params().back().offset + model_.params().back().size;
   dyn_.Create(&model_, "dynamics.", Head(L + A, M, L, true, Act::kSimNorm), g);
   rew_.Create(&model_, "reward.", Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
-  size_t before = 0;
-  for (const auto& p : model_.params()) before += p.size;
-  q_offset_ = before;
+  q_offset_ = model_.size();  // next offset (a multiple of 16): the first Q parameter
   q_.resize(cfg_.num_q);
   tq_.resize(cfg_.num_q);
   for (int k = 0; k < cfg_.num_q; ++k) {
@@ -61,7 +58,10 @@ void WorldModel::Init(uint64_t seed) {
 }
 
 int64_t WorldModel::NumLearnable() const {
-  return static_cast<int64_t>(model_.size() + policy_.size());
+  int64_t n = 0;
+  for (const ParamStore* st : {&model_, &policy_})
+    for (const auto& p : st->params()) n += static_cast<int64_t>(p.size);
+  return n;
 }
 
 int64_t WorldModel::EncoderMacs() const {

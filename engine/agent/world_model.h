@@ -38,7 +38,7 @@ class WorldModel {
   TwoHotSpec two_hot() const { return {cfg_.num_bins, cfg_.vmin, cfg_.vmax}; }
   int latent() const { return cfg_.latent_dim; }
   int feat() const { return feat_; }
-  int64_t NumLearnable() const;   // model + policy parameters
+  int64_t NumLearnable() const;   // model + policy parameters (without alignment padding)
   int64_t EncoderMacs() const;    // per observation
 
   // Encoder. depth: n x image_size^2 in network range (already shifted), may be null when

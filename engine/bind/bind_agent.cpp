@@ -1,9 +1,521 @@
-// Lua module iwm.agent (in progress).
+// Lua module iwm.agent: the TD-MPC2 agent. Exports:
+//   iwm.agent.new{preset=, action_dim=, prop_dim=, use_depth=, ...}  an Agent; every key of
+//                                    AgentConfig (docs/agent.md) may be given, unknown keys fail
+//   iwm.agent.load(dir)              an Agent restored from a checkpoint directory (full state)
+//   iwm.agent.config([preset])       the default configuration table (preset "1M" or "5M")
+//   iwm.agent.point_mass{num_envs=, image_size=, episode_steps=, seed=}
+//                                    the built-in point-mass test environment (PointMass)
+//   agent:act(obs [, {eval=}])       actions for n observations (MPPI; random in seed steps)
+//   agent:observe{obs=, action=, reward=, term=, first=, envs=}
+//                                    appends one entry per env to the replay buffer
+//   agent:update(n)                  n gradient steps -> table of mean losses and diagnostics
+//   agent:save(dir)                  writes the complete training state
+//   agent:info()                     table: config, parameter count, counters, buffer, scale
+//   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
+//   agent.model:rollout(z, actions)  {latents = {z_0..z_T}, rewards = {r_0..r_{T-1}}}
+//   agent.model:num_params()         learnable parameter count
+//   agent.planner:plan(z [, {eval=, t0=}])  MPPI actions for latents z (one call for all)
+//   env:observation()                {depth = float32 byte string, prop = n tables}
+//   env:step(actions)                {reward=, done=, first=, finished=, succeeded=}
+// Observations: obs = {depth = D, prop = P}; P is n tables of prop_dim numbers (or one flat
+// table for a single observation); D is n tables of image_size^2 depths in metres, one flat
+// table, or a string of n*image_size^2 little-endian float32 (the fast path).
+#include <cstring>
+#include <memory>
+
+#include "agent/agent.h"
+#include "agent/point_mass_env.h"
 #include "bind/modules.h"
 #include "bind/runtime.h"
+#include "core/error.h"
+
 namespace iwm::bind {
-void OpenAgent(lua_State* L, int iwm_table) {
+namespace {
+
+using agent::Agent;
+using agent::AgentConfig;
+using agent::Mat;
+
+constexpr const char* kAgent = "iwm.agent.Agent";
+constexpr const char* kModel = "iwm.agent.Model";
+constexpr const char* kPlanner = "iwm.agent.Planner";
+constexpr const char* kEnv = "iwm.agent.PointMass";
+
+// Handles to an agent's parts keep the agent alive.
+struct ModelRef { std::shared_ptr<Agent> agent; };
+struct PlannerRef { std::shared_ptr<Agent> agent; };
+
+void PushJson(lua_State* L, const Json& j) {
+  if (j.is_object()) {
+    lua_newtable(L);
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      PushJson(L, it.value());
+      lua_setfield(L, -2, it.key().c_str());
+    }
+  } else if (j.is_array()) {
+    lua_createtable(L, int(j.size()), 0);
+    for (size_t i = 0; i < j.size(); ++i) {
+      PushJson(L, j[i]);
+      lua_rawseti(L, -2, lua_Integer(i + 1));
+    }
+  } else if (j.is_boolean()) {
+    lua_pushboolean(L, j.get<bool>());
+  } else if (j.is_number_integer()) {
+    lua_pushinteger(L, j.get<int64_t>());
+  } else if (j.is_number()) {
+    lua_pushnumber(L, j.get<double>());
+  } else if (j.is_string()) {
+    lua_pushstring(L, j.get<std::string>().c_str());
+  } else {
+    lua_pushnil(L);
+  }
+}
+
+// Reads a rows x cols matrix from a table of tables, a flat table (single row if its length
+// is cols) or a float32 byte string. Returns rows; *single is true for a flat one-row table.
+int ReadRows(lua_State* L, int idx, const char* fname, const char* what, int cols,
+             std::vector<float>* out, bool* single = nullptr, bool allow_nan = false) {
+  idx = lua_absindex(L, idx);
+  if (single) *single = false;
+  if (lua_type(L, idx) == LUA_TSTRING) {
+    size_t len = 0;
+    const char* s = lua_tolstring(L, idx, &len);
+    IWM_CHECK(len > 0 && len % (4 * size_t(cols)) == 0, fname, ": ", what, " string has ", len,
+              " bytes (expected a multiple of 4 x ", cols, ")");
+    out->resize(len / 4);
+    std::memcpy(out->data(), s, len);
+    return int(len / 4 / cols);
+  }
+  IWM_CHECK(lua_type(L, idx) == LUA_TTABLE, fname, ": ", what,
+            " must be a table or a float32 string (got ", TypeName(L, idx), ")");
+  const lua_Integer n = luaL_len(L, idx);
+  IWM_CHECK(n >= 1, fname, ": ", what, " is empty");
+  lua_rawgeti(L, idx, 1);
+  const bool nested = lua_type(L, -1) == LUA_TTABLE;
+  lua_pop(L, 1);
+  out->clear();
+  if (!nested) {
+    const std::vector<double> v = CheckNumberArray(L, idx, fname, what, allow_nan);
+    IWM_CHECK(v.size() % size_t(cols) == 0, fname, ": ", what, " has ", v.size(),
+              " numbers (expected a multiple of ", cols, ")");
+    out->assign(v.begin(), v.end());
+    if (single) *single = int(v.size()) == cols;
+    return int(v.size() / cols);
+  }
+  out->reserve(size_t(n) * cols);
+  for (lua_Integer i = 1; i <= n; ++i) {
+    lua_rawgeti(L, idx, i);
+    const std::string w = std::string(what) + "[" + std::to_string(i) + "]";
+    const std::vector<double> v = CheckNumberArray(L, -1, fname, w.c_str(), allow_nan);
+    IWM_CHECK(int(v.size()) == cols, fname, ": ", w, " has ", v.size(), " numbers (expected ",
+              cols, ")");
+    out->insert(out->end(), v.begin(), v.end());
+    lua_pop(L, 1);
+  }
+  return int(n);
+}
+
+void PushRows(lua_State* L, const float* data, int rows, int cols, bool single) {
+  if (single) {
+    PushNumberArray(L, data, size_t(cols));
+    return;
+  }
+  lua_createtable(L, rows, 0);
+  for (int r = 0; r < rows; ++r) {
+    PushNumberArray(L, data + size_t(r) * cols, size_t(cols));
+    lua_rawseti(L, -2, r + 1);
+  }
+}
+
+struct Obs {
+  std::vector<float> depth, prop;
+  int n = 0;
+  bool single = false;
+};
+
+Obs ReadObs(lua_State* L, int idx, const char* fname, const AgentConfig& cfg) {
+  IWM_CHECK(lua_type(L, idx) == LUA_TTABLE, fname, ": obs must be a table {depth=, prop=} (got ",
+            TypeName(L, idx), ")");
+  Obs o;
+  lua_getfield(L, idx, "prop");
+  IWM_CHECK(!lua_isnil(L, -1), fname, ": obs.prop is missing");
+  o.n = ReadRows(L, -1, fname, "obs.prop", cfg.prop_dim, &o.prop, &o.single);
+  lua_pop(L, 1);
+  lua_getfield(L, idx, "depth");
+  if (cfg.use_depth) {
+    IWM_CHECK(!lua_isnil(L, -1), fname, ": obs.depth is missing (the agent uses depth)");
+    const int S2 = cfg.image_size * cfg.image_size;
+    const int nd = ReadRows(L, -1, fname, "obs.depth", S2, &o.depth, nullptr, true);
+    IWM_CHECK(nd == o.n, fname, ": obs.depth holds ", nd, " images for ", o.n,
+              " prop vectors");
+  }
+  lua_pop(L, 1);
+  for (lua_pushnil(L); lua_next(L, idx); lua_pop(L, 1)) {
+    const char* k = lua_type(L, -2) == LUA_TSTRING ? lua_tostring(L, -2) : "?";
+    IWM_CHECK(!std::strcmp(k, "prop") || !std::strcmp(k, "depth"), fname,
+              ": unknown obs key '", k, "' (expected depth, prop)");
+  }
+  return o;
+}
+
+std::vector<uint8_t> ReadFlags(lua_State* L, int idx, int n, const char* fname,
+                               const char* what) {
+  std::vector<uint8_t> f(n, 0);
+  if (lua_isnil(L, idx)) return f;
+  if (lua_isboolean(L, idx)) {
+    std::fill(f.begin(), f.end(), lua_toboolean(L, idx) ? 1 : 0);
+    return f;
+  }
+  IWM_CHECK(lua_istable(L, idx), fname, ": ", what, " must be a boolean or a table (got ",
+            TypeName(L, idx), ")");
+  IWM_CHECK(luaL_len(L, idx) == n, fname, ": ", what, " has ", luaL_len(L, idx),
+            " entries (expected ", n, ")");
+  for (int i = 0; i < n; ++i) {
+    lua_rawgeti(L, idx, i + 1);
+    f[i] = lua_isnumber(L, -1) ? (lua_tonumber(L, -1) != 0) : lua_toboolean(L, -1);
+    lua_pop(L, 1);
+  }
+  return f;
+}
+
+const std::shared_ptr<Agent>& Self(lua_State* L, const char* fname) {
+  return CheckShared<Agent>(L, 1, kAgent, fname);
+}
+
+// Converts the Lua config table at idx into JSON (numbers, booleans, strings only).
+Json TableToJson(lua_State* L, int idx, const char* fname) {
+  Json j = Json::object();
+  if (lua_isnoneornil(L, idx)) return j;
+  IWM_CHECK(lua_istable(L, idx), fname, ": options must be a table (got ", TypeName(L, idx), ")");
+  for (lua_pushnil(L); lua_next(L, idx); lua_pop(L, 1)) {
+    IWM_CHECK(lua_type(L, -2) == LUA_TSTRING, fname, ": option keys must be strings");
+    const std::string k = lua_tostring(L, -2);
+    switch (lua_type(L, -1)) {
+      case LUA_TBOOLEAN: j[k] = bool(lua_toboolean(L, -1)); break;
+      case LUA_TSTRING: j[k] = std::string(lua_tostring(L, -1)); break;
+      case LUA_TNUMBER:
+        if (lua_isinteger(L, -1)) j[k] = int64_t(lua_tointeger(L, -1));
+        else j[k] = lua_tonumber(L, -1);
+        break;
+      default:
+        Fail(fname, ": option ", k, " has type ", TypeName(L, -1),
+             " (expected number, boolean or string)");
+    }
+  }
+  return j;
+}
+
+IWM_LUA_FN(l_new) {
+  CheckArgCount(L, 0, 1, "iwm.agent.new");
+  const AgentConfig cfg = AgentConfig::FromJson(TableToJson(L, 1, "iwm.agent.new"));
+  PushShared(L, std::make_shared<Agent>(cfg), kAgent);
+  return 1;
+}
+
+IWM_LUA_FN(l_load) {
+  CheckArgCount(L, 1, 1, "iwm.agent.load");
+  const std::string dir = CheckString(L, 1, "iwm.agent.load", "dir");
+  PushShared(L, std::shared_ptr<Agent>(Agent::Load(dir)), kAgent);
+  return 1;
+}
+
+IWM_LUA_FN(l_config) {
+  CheckArgCount(L, 0, 1, "iwm.agent.config");
+  AgentConfig c;
+  if (!lua_isnoneornil(L, 1)) c.ApplyPreset(CheckString(L, 1, "iwm.agent.config", "preset"));
+  PushJson(L, c.ToJson());
+  return 1;
+}
+
+IWM_LUA_FN(l_act) {
+  CheckArgCount(L, 2, 3, "agent:act");
+  auto& a = Self(L, "agent:act");
+  Obs o = ReadObs(L, 2, "agent:act", a->cfg());
+  Options opt(L, 3, "agent:act", true);
+  const bool eval = opt.Boolean("eval").value_or(false);
+  opt.Finish();
+  std::vector<float> act(size_t(o.n) * a->cfg().action_dim);
+  a->Act(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, eval, act.data());
+  PushRows(L, act.data(), o.n, a->cfg().action_dim, o.single);
+  return 1;
+}
+
+IWM_LUA_FN(l_observe) {
+  CheckArgCount(L, 2, 2, "agent:observe");
+  auto& a = Self(L, "agent:observe");
+  const char* fn = "agent:observe";
+  Options opt(L, 2, fn);
+  opt.PushRaw("obs");
+  IWM_CHECK(!lua_isnil(L, -1), fn, ": obs is required");
+  Obs o = ReadObs(L, lua_gettop(L), fn, a->cfg());
+  lua_pop(L, 1);
+  opt.PushRaw("first");
+  const std::vector<uint8_t> first = ReadFlags(L, lua_gettop(L), o.n, fn, "first");
+  lua_pop(L, 1);
+  bool all_first = true;
+  for (uint8_t f : first) all_first = all_first && f;
+  const int A = a->cfg().action_dim;
+  std::vector<float> action(size_t(o.n) * A, 0.0f), reward(o.n, 0.0f), term(o.n, 0.0f);
+  opt.PushRaw("action");
+  if (!lua_isnil(L, -1)) {
+    const int na = ReadRows(L, -1, fn, "action", A, &action);
+    IWM_CHECK(na == o.n, fn, ": action has ", na, " rows (expected ", o.n, ")");
+  } else {
+    IWM_CHECK(all_first, fn, ": action is required unless every entry is first");
+  }
+  lua_pop(L, 1);
+  auto read_vec = [&](const char* key, std::vector<float>* v, bool required) {
+    opt.PushRaw(key);
+    if (lua_isnumber(L, -1) && o.n == 1) {
+      (*v)[0] = float(lua_tonumber(L, -1));
+    } else if (!lua_isnil(L, -1)) {
+      const std::vector<double> d = CheckNumberArray(L, -1, fn, key);
+      IWM_CHECK(int(d.size()) == o.n, fn, ": ", key, " has ", d.size(), " entries (expected ",
+                o.n, ")");
+      v->assign(d.begin(), d.end());
+    } else {
+      IWM_CHECK(!required || all_first, fn, ": ", key, " is required unless every entry is first");
+    }
+    lua_pop(L, 1);
+  };
+  read_vec("reward", &reward, true);
+  read_vec("term", &term, false);
+  std::vector<int> envs;
+  opt.PushRaw("envs");
+  if (!lua_isnil(L, -1)) {
+    const std::vector<double> d = CheckNumberArray(L, -1, fn, "envs");
+    IWM_CHECK(int(d.size()) == o.n, fn, ": envs has ", d.size(), " entries (expected ", o.n, ")");
+    for (double x : d) envs.push_back(int(x) - 1);
+  }
+  lua_pop(L, 1);
+  opt.Finish();
+  a->Observe(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, action.data(),
+             reward.data(), term.data(), first.data(), envs.empty() ? nullptr : envs.data());
+  return 0;
+}
+
+IWM_LUA_FN(l_update) {
+  CheckArgCount(L, 1, 2, "agent:update");
+  auto& a = Self(L, "agent:update");
+  const int64_t n = lua_isnoneornil(L, 2) ? 1 : CheckInteger(L, 2, "agent:update", "n");
+  IWM_CHECK(n >= 0 && n <= 10000000, "agent:update: n must be in [0, 1e7] (got ", n, ")");
+  const agent::UpdateStats s = a->Update(int(n));
   lua_newtable(L);
+  auto set = [&](const char* k, double v) { lua_pushnumber(L, v); lua_setfield(L, -2, k); };
+  set("consistency_loss", s.consistency_loss);
+  set("reward_loss", s.reward_loss);
+  set("value_loss", s.value_loss);
+  set("total_loss", s.total_loss);
+  set("grad_norm", s.grad_norm);
+  set("pi_loss", s.pi_loss);
+  set("pi_grad_norm", s.pi_grad_norm);
+  set("pi_entropy", s.pi_entropy);
+  set("pi_scaled_entropy", s.pi_scaled_entropy);
+  set("pi_scale", s.pi_scale);
+  set("q_mean", s.q_mean);
+  set("td_target_mean", s.td_target_mean);
+  set("updates", double(a->updates()));
+  return 1;
+}
+
+IWM_LUA_FN(l_save) {
+  CheckArgCount(L, 2, 2, "agent:save");
+  Self(L, "agent:save")->Save(CheckString(L, 2, "agent:save", "dir"));
+  return 0;
+}
+
+IWM_LUA_FN(l_info) {
+  CheckArgCount(L, 1, 1, "agent:info");
+  PushJson(L, Self(L, "agent:info")->Info());
+  return 1;
+}
+
+int AgentIndex(lua_State* L) {
+  const char* k = lua_tostring(L, 2);
+  if (k && (!std::strcmp(k, "model") || !std::strcmp(k, "planner"))) {
+    auto& a = CheckShared<Agent>(L, 1, kAgent, "agent.model");
+    if (k[0] == 'm') PushShared(L, std::make_shared<ModelRef>(ModelRef{a}), kModel);
+    else PushShared(L, std::make_shared<PlannerRef>(PlannerRef{a}), kPlanner);
+    return 1;
+  }
+  lua_getfield(L, LUA_REGISTRYINDEX, "iwm.agent.Agent.methods");
+  lua_pushvalue(L, 2);
+  lua_rawget(L, -2);
+  return 1;
+}
+
+// ---- model ----
+IWM_LUA_FN(l_model_encode) {
+  CheckArgCount(L, 2, 2, "agent.model:encode");
+  auto& a = CheckShared<ModelRef>(L, 1, kModel, "agent.model:encode")->agent;
+  Obs o = ReadObs(L, 2, "agent.model:encode", a->cfg());
+  Mat z;
+  a->Encode(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, &z);
+  PushRows(L, z.data(), o.n, int(z.cols()), o.single);
+  return 1;
+}
+
+IWM_LUA_FN(l_model_rollout) {
+  const char* fn = "agent.model:rollout";
+  CheckArgCount(L, 3, 3, fn);
+  auto& a = CheckShared<ModelRef>(L, 1, kModel, fn)->agent;
+  const AgentConfig& c = a->cfg();
+  std::vector<float> zv;
+  bool single = false;
+  const int n = ReadRows(L, 2, fn, "z", c.latent_dim, &zv, &single);
+  IWM_CHECK(lua_istable(L, 3), fn, ": actions must be a table of steps (got ", TypeName(L, 3), ")");
+  const int T = int(luaL_len(L, 3));
+  agent::WorldModel& wm = a->model();
+  Mat z = Eigen::Map<Mat>(zv.data(), n, c.latent_dim);
+  lua_newtable(L);  // result
+  lua_newtable(L);  // latents
+  PushRows(L, z.data(), n, c.latent_dim, single);
+  lua_rawseti(L, -2, 1);
+  lua_newtable(L);  // rewards
+  agent::MlpCache dc, rc;
+  std::vector<float> av, r(n);
+  for (int t = 0; t < T; ++t) {
+    lua_rawgeti(L, 3, t + 1);
+    const std::string w = "actions[" + std::to_string(t + 1) + "]";
+    const int na = ReadRows(L, -1, fn, w.c_str(), c.action_dim, &av);
+    lua_pop(L, 1);
+    IWM_CHECK(na == n, fn, ": ", w, " has ", na, " rows (expected ", n, ")");
+    Mat& x = dc.Input(n, c.latent_dim + c.action_dim);
+    x.leftCols(c.latent_dim) = z;
+    x.rightCols(c.action_dim) = Eigen::Map<Mat>(av.data(), n, c.action_dim);
+    rc.Input(n, c.latent_dim + c.action_dim) = x;
+    const Mat& rl = wm.reward().Forward(rc);
+    agent::DecodeRows(wm.two_hot(), rl.data(), n, r.data());
+    z = wm.dynamics().Forward(dc);
+    if (single) lua_pushnumber(L, r[0]);
+    else PushNumberArray(L, r.data(), size_t(n));
+    lua_rawseti(L, -2, t + 1);
+    PushRows(L, z.data(), n, c.latent_dim, single);
+    lua_rawseti(L, -3, t + 2);
+  }
+  lua_setfield(L, -3, "rewards");
+  lua_setfield(L, -2, "latents");
+  return 1;
+}
+
+IWM_LUA_FN(l_model_num_params) {
+  auto& a = CheckShared<ModelRef>(L, 1, kModel, "agent.model:num_params")->agent;
+  lua_pushinteger(L, a->model().NumLearnable());
+  return 1;
+}
+
+// ---- planner ----
+IWM_LUA_FN(l_planner_plan) {
+  const char* fn = "agent.planner:plan";
+  CheckArgCount(L, 2, 3, fn);
+  auto& a = CheckShared<PlannerRef>(L, 1, kPlanner, fn)->agent;
+  const AgentConfig& c = a->cfg();
+  std::vector<float> zv;
+  bool single = false;
+  const int n = ReadRows(L, 2, fn, "z", c.latent_dim, &zv, &single);
+  Options opt(L, 3, fn, true);
+  const bool eval = opt.Boolean("eval").value_or(false);
+  opt.PushRaw("t0");
+  std::vector<uint8_t> t0 = ReadFlags(L, lua_gettop(L), n, fn, "t0");
+  if (lua_isnil(L, -1)) std::fill(t0.begin(), t0.end(), 1);
+  lua_pop(L, 1);
+  opt.Finish();
+  Mat z = Eigen::Map<Mat>(zv.data(), n, c.latent_dim);
+  std::vector<float> out(size_t(n) * c.action_dim);
+  a->planner().Plan(z, t0.data(), eval, a->act_rng(), out.data());
+  PushRows(L, out.data(), n, c.action_dim, single);
+  return 1;
+}
+
+// ---- point-mass env ----
+IWM_LUA_FN(l_point_mass) {
+  const char* fn = "iwm.agent.point_mass";
+  CheckArgCount(L, 0, 1, fn);
+  agent::PointMassConfig c;
+  Options opt(L, 1, fn, true);
+  c.num_envs = int(opt.Integer("num_envs").value_or(c.num_envs));
+  c.image_size = int(opt.Integer("image_size").value_or(c.image_size));
+  c.episode_steps = int(opt.Integer("episode_steps").value_or(c.episode_steps));
+  c.seed = uint64_t(opt.Integer("seed").value_or(int64_t(c.seed)));
+  opt.Finish();
+  PushShared(L, std::make_shared<agent::PointMassEnv>(c), kEnv);
+  return 1;
+}
+
+void PushEnvObs(lua_State* L, const agent::PointMassEnv& e, const std::vector<float>& depth,
+                const std::vector<float>& prop) {
+  lua_newtable(L);
+  lua_pushlstring(L, reinterpret_cast<const char*>(depth.data()), depth.size() * 4);
+  lua_setfield(L, -2, "depth");
+  PushRows(L, prop.data(), e.num_envs(), agent::PointMassEnv::kPropDim, false);
+  lua_setfield(L, -2, "prop");
+}
+
+IWM_LUA_FN(l_env_observation) {
+  auto& e = CheckShared<agent::PointMassEnv>(L, 1, kEnv, "env:observation");
+  PushEnvObs(L, *e, e->depth(), e->prop());
+  return 1;
+}
+
+IWM_LUA_FN(l_env_step) {
+  CheckArgCount(L, 2, 2, "env:step");
+  auto& e = CheckShared<agent::PointMassEnv>(L, 1, kEnv, "env:step");
+  std::vector<float> a;
+  const int n = ReadRows(L, 2, "env:step", "actions", agent::PointMassEnv::kActionDim, &a);
+  IWM_CHECK(n == e->num_envs(), "env:step: actions has ", n, " rows (expected ", e->num_envs(), ")");
+  e->Step(a.data());
+  lua_newtable(L);
+  PushNumberArray(L, e->reward().data(), e->reward().size());
+  lua_setfield(L, -2, "reward");
+  // The observation that ends each step (the final one for envs that were reset).
+  std::vector<float> depth = e->depth(), prop = e->prop();
+  const int S2 = e->cfg().image_size * e->cfg().image_size;
+  lua_newtable(L);
+  for (int i = 0; i < n; ++i) {
+    lua_pushboolean(L, e->done()[i]);
+    lua_rawseti(L, -2, i + 1);
+    if (e->done()[i]) {
+      std::copy_n(e->final_depth().data() + size_t(i) * S2, S2, depth.data() + size_t(i) * S2);
+      std::copy_n(e->final_prop().data() + i * 4, 4, prop.data() + i * 4);
+    }
+  }
+  lua_setfield(L, -2, "done");
+  PushEnvObs(L, *e, depth, prop);
+  lua_setfield(L, -2, "next_obs");
+  lua_pushinteger(L, e->finished());
+  lua_setfield(L, -2, "finished");
+  lua_pushinteger(L, e->succeeded());
+  lua_setfield(L, -2, "succeeded");
+  return 1;
+}
+
+}  // namespace
+
+void OpenAgent(lua_State* L, int iwm_table) {
+  static const luaL_Reg agent_methods[] = {{"act", l_act},       {"observe", l_observe},
+                                           {"update", l_update}, {"save", l_save},
+                                           {"info", l_info},     {nullptr, nullptr}};
+  static const luaL_Reg agent_meta[] = {{"__index", AgentIndex}, {nullptr, nullptr}};
+  RegisterType<Agent>(L, {kAgent, "Agent", nullptr, agent_meta});
+  lua_newtable(L);
+  luaL_setfuncs(L, agent_methods, 0);
+  lua_setfield(L, LUA_REGISTRYINDEX, "iwm.agent.Agent.methods");
+  static const luaL_Reg model_methods[] = {{"encode", l_model_encode},
+                                           {"rollout", l_model_rollout},
+                                           {"num_params", l_model_num_params},
+                                           {nullptr, nullptr}};
+  RegisterType<ModelRef>(L, {kModel, "Model", model_methods, nullptr});
+  static const luaL_Reg planner_methods[] = {{"plan", l_planner_plan}, {nullptr, nullptr}};
+  RegisterType<PlannerRef>(L, {kPlanner, "Planner", planner_methods, nullptr});
+  static const luaL_Reg env_methods[] = {{"observation", l_env_observation},
+                                         {"step", l_env_step}, {nullptr, nullptr}};
+  RegisterType<agent::PointMassEnv>(L, {kEnv, "PointMass", env_methods, nullptr});
+  static const luaL_Reg fns[] = {{"new", l_new},       {"load", l_load},
+                                 {"config", l_config}, {"point_mass", l_point_mass},
+                                 {nullptr, nullptr}};
+  lua_newtable(L);
+  SetFunctions(L, fns);
   lua_setfield(L, iwm_table, "agent");
 }
+
 }  // namespace iwm::bind

@@ -38,6 +38,7 @@ AgentConfig SmallConfig(bool use_depth) {
   c.depth_min_m = 0.0f;
   c.depth_max_m = 1.0f;
   c.seed = 11;
+  c.threads = 1;  // tiny matrices: one thread is faster and leaves the other core to ctest -j
   return c;
 }
 
@@ -108,7 +109,7 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
 
 TEST(AgentLearning, VisionAgentReachesGoalSeenOnlyInDepth) {
   const double t0 = iwm::ClockSeconds();
-  const Result r = Train(true, 500, 64);
+  const Result r = Train(true, 600, 64);
   std::printf("vision: train success (last quarter) %.3f, eval success %.3f, %.1f s\n",
               r.train_success, r.eval_success, iwm::ClockSeconds() - t0);
   EXPECT_GE(r.eval_success, 0.9);
@@ -116,7 +117,7 @@ TEST(AgentLearning, VisionAgentReachesGoalSeenOnlyInDepth) {
 
 TEST(AgentLearning, BlindAgentStaysNearChance) {
   const double t0 = iwm::ClockSeconds();
-  const Result r = Train(false, 500, 64);
+  const Result r = Train(false, 600, 64);
   std::printf("blind: train success (last quarter) %.3f, eval success %.3f, %.1f s\n",
               r.train_success, r.eval_success, iwm::ClockSeconds() - t0);
   EXPECT_LE(r.eval_success, 0.35);

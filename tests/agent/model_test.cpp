@@ -88,7 +88,7 @@ TEST(AgentModel, GradientsMatchFiniteDifferences) {
   wm.model().ZeroGrad();
   wm.Encode(depth.data(), prop.data(), n, &z, &cache, true);
   wm.EncodeBackward(cache, w);
-  std::vector<float> g = wm.model().grads();
+  std::vector<float> g(wm.model().grads().begin(), wm.model().grads().end());
   auto& vals = wm.model().values();
   int checked = 0;
   for (const auto& p : wm.model().params()) {

@@ -1,0 +1,217 @@
+// Agent: replay buffer (FIFO, windows inside episodes, determinism), planner behaviour and
+// allocation-free steady state, config strictness, and resume continuity (a loaded
+// checkpoint continues bit-for-bit like the uninterrupted run).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <new>
+
+#include "agent/agent.h"
+#include "agent/point_mass_env.h"
+#include "core/atomic_file.h"
+#include "core/error.h"
+
+using namespace iwm;
+using namespace iwm::agent;
+
+// Counts heap allocations made by this thread while armed.
+static std::atomic<int64_t> g_allocs{0};
+static thread_local bool g_armed = false;
+void* operator new(size_t n) {
+  if (g_armed) ++g_allocs;
+  void* p = std::malloc(n ? n : 1);
+  if (!p) throw std::bad_alloc();
+  return p;
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, size_t) noexcept { std::free(p); }
+
+namespace {
+
+AgentConfig Tiny(bool depth = true) {
+  AgentConfig c;
+  c.ApplyPreset("1M");
+  c.action_dim = 2;
+  c.prop_dim = 4;
+  c.use_depth = depth;
+  c.image_size = 40;
+  c.num_channels = 8;
+  c.enc_dim = 32;
+  c.mlp_dim = 32;
+  c.latent_dim = 16;
+  c.batch_size = 16;
+  c.num_samples = 32;
+  c.num_elites = 8;
+  c.num_pi_trajs = 4;
+  c.iterations = 2;
+  c.seed_steps = 40;
+  c.buffer_capacity = 500;
+  c.threads = 1;
+  return c;
+}
+
+struct Runner {
+  PointMassEnv env;
+  explicit Runner(int img) : env([&] { PointMassConfig e; e.num_envs = 3; e.image_size = img;
+                                         e.episode_steps = 10; return e; }()) {}
+  // One vector step: act, step, observe (+ first entries of reset envs); returns actions.
+  std::vector<float> Step(Agent& a, const std::vector<float>* forced = nullptr) {
+    const int n = env.num_envs(), S2 = env.cfg().image_size * env.cfg().image_size;
+    std::vector<float> act(n * 2);
+    if (forced) act = *forced;
+    else a.Act(env.depth().data(), env.prop().data(), n, false, act.data());
+    env.Step(act.data());
+    std::vector<float> d = env.depth(), p = env.prop();
+    for (int e = 0; e < n; ++e)
+      if (env.done()[e]) {
+        std::copy_n(env.final_depth().data() + size_t(e) * S2, S2, d.data() + size_t(e) * S2);
+        std::copy_n(env.final_prop().data() + e * 4, 4, p.data() + e * 4);
+      }
+    std::vector<uint8_t> zeros(n, 0), ones(1, 1);
+    if (!forced) a.Observe(d.data(), p.data(), n, act.data(), env.reward().data(), nullptr, zeros.data());
+    for (int e = 0; e < n; ++e)
+      if (env.done()[e] && !forced)
+        a.Observe(env.depth().data() + size_t(e) * S2, env.prop().data() + e * 4, 1, act.data(),
+                  env.reward().data(), nullptr, ones.data(), &e);
+    return act;
+  }
+  void Begin(Agent& a) {
+    std::vector<uint8_t> ones(env.num_envs(), 1);
+    std::vector<float> z(env.num_envs() * 2, 0.0f);
+    a.Observe(env.depth().data(), env.prop().data(), env.num_envs(), z.data(), z.data(), nullptr,
+              ones.data());
+  }
+};
+
+}  // namespace
+
+TEST(AgentBuffer, FifoWindowsStayInsideEpisodes) {
+  ReplayBuffer buf(50, 8, false, 1, 1);
+  // Two envs interleaved; prop holds (episode id * 100 + t), action holds the env.
+  for (int t = 0; t < 40; ++t)
+    for (int e = 0; e < 2; ++e) {
+      const int ep = t / 8;
+      const float prop = float(ep * 100 + (t % 8) + e * 1000);
+      const float act = float(e);
+      buf.Add(e, t % 8 == 0, nullptr, &prop, &act, float(t), 0.0f);
+    }
+  EXPECT_EQ(buf.size(), 50);
+  EXPECT_EQ(buf.total_added(), 80);
+  Rng rng(3);
+  UpdateBatch b;
+  buf.Sample(64, 3, rng, &b);
+  for (int i = 0; i < 64; ++i) {
+    const float p0 = b.prop[i];
+    for (int t = 1; t <= 3; ++t) {
+      EXPECT_EQ(b.prop[size_t(t) * 64 + i], p0 + t) << "window crosses an episode";
+      EXPECT_EQ(b.action[size_t(t - 1) * 64 + i], p0 >= 1000 ? 1.0f : 0.0f);
+      EXPECT_FALSE(std::isnan(b.reward[size_t(t - 1) * 64 + i]));
+    }
+    // The oldest 30 entries (t < 15) were evicted.
+    EXPECT_GE(std::fmod(p0, 1000.0f), 100.0f * 1) << "sampled an evicted entry";
+  }
+  Rng r1(9), r2(9);
+  UpdateBatch b1, b2;
+  buf.Sample(16, 3, r1, &b1);
+  buf.Sample(16, 3, r2, &b2);
+  EXPECT_EQ(b1.prop, b2.prop);
+  EXPECT_EQ(ReplayBuffer::BytesPerEntry(96, true, 24, 6), 18573u);
+  EXPECT_LT(ReplayBuffer::BytesPerEntry(96, true, 24, 6) * 1000000.0, 20e9);
+}
+
+TEST(AgentConfigTest, StrictKeysAndPresets) {
+  Json j = {{"preset", "1M"}, {"action_dim", 3}};
+  AgentConfig c = AgentConfig::FromJson(j);
+  EXPECT_EQ(c.latent_dim, 128);
+  EXPECT_EQ(c.mlp_dim, 384);
+  EXPECT_EQ(c.num_q, 2);
+  EXPECT_EQ(c.action_dim, 3);
+  EXPECT_THROW(AgentConfig::FromJson({{"laten_dim", 3}}), iwm::Error);
+  EXPECT_THROW(AgentConfig::FromJson({{"preset", "7M"}}), iwm::Error);
+  EXPECT_THROW(AgentConfig::FromJson({{"num_elites", 9999}}), iwm::Error);
+  EXPECT_THROW(AgentConfig::FromJson({{"latent_dim", "big"}}), iwm::Error);
+  const AgentConfig back = AgentConfig::FromJson(c.ToJson());
+  EXPECT_EQ(back.ToJson(), c.ToJson());
+}
+
+TEST(AgentPlanner, ActionsInRangeDeterministicAndAllocationFree) {
+  AgentConfig c = Tiny();
+  c.seed_steps = 0;
+  Agent a(c), b(c);
+  Runner r(c.image_size);
+  const int n = 3;
+  std::vector<float> act(n * 2), act2(n * 2);
+  a.Act(r.env.depth().data(), r.env.prop().data(), n, false, act.data());
+  b.Act(r.env.depth().data(), r.env.prop().data(), n, false, act2.data());
+  EXPECT_EQ(act, act2);
+  for (float x : act) EXPECT_LE(std::fabs(x), 1.0f);
+  // Steady state: a second call with the same N performs no heap allocation.
+  Mat z;
+  a.Encode(r.env.depth().data(), r.env.prop().data(), n, &z);
+  std::vector<uint8_t> t0(n, 0);
+  a.planner().Plan(z, t0.data(), true, a.act_rng(), act.data());
+  g_allocs = 0;
+  g_armed = true;
+  a.planner().Plan(z, t0.data(), true, a.act_rng(), act.data());
+  g_armed = false;
+  EXPECT_EQ(g_allocs.load(), 0) << "planner allocated in steady state";
+  // Bad input: a NaN proprio value is a named error.
+  std::vector<float> bad = r.env.prop();
+  bad[1] = NAN;
+  try {
+    a.Act(r.env.depth().data(), bad.data(), n, false, act.data());
+    FAIL() << "expected an error";
+  } catch (const iwm::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("agent:act: prop[1][2] is not finite"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(AgentCheckpoint, ResumeContinuesBitForBit) {
+  const AgentConfig c = Tiny();
+  const std::string dir = std::string(IWM_TEST_TMP) + "/agent_resume";
+  std::filesystem::remove_all(dir);
+  std::vector<std::vector<float>> history;  // actions of the first run before the save
+  std::vector<std::vector<float>> actions_a, actions_b;
+  std::vector<float> loss_a, loss_b;
+  {
+    Agent a(c);
+    Runner r(c.image_size);
+    r.Begin(a);
+    for (int s = 0; s < 20; ++s) history.push_back(r.Step(a));
+    a.Update(5);
+    a.Save(dir);
+    for (int s = 0; s < 6; ++s) {
+      actions_a.push_back(r.Step(a));
+      loss_a.push_back(a.Update(2).total_loss);
+    }
+  }
+  {
+    auto b = Agent::Load(dir);
+    EXPECT_EQ(b->env_steps(), 60);
+    EXPECT_EQ(b->updates(), 5);
+    Runner r(c.image_size);
+    for (const auto& h : history) r.Step(*b, &h);  // replay the env to the saved state
+    for (int s = 0; s < 6; ++s) {
+      actions_b.push_back(r.Step(*b));
+      loss_b.push_back(b->Update(2).total_loss);
+    }
+  }
+  for (size_t i = 0; i < actions_a.size(); ++i)
+    for (size_t j = 0; j < actions_a[i].size(); ++j)
+      if (actions_a[i][j] != actions_b[i][j])
+        std::printf("diff step %zu [%zu]: %.9g vs %.9g\n", i, j, actions_a[i][j], actions_b[i][j]);
+  EXPECT_EQ(actions_a, actions_b);
+  EXPECT_EQ(loss_a, loss_b);
+  // A corrupt checkpoint is a named error, not a crash.
+  {
+    std::string bytes = ReadFile(dir + "/model.safetensors");
+    bytes.resize(bytes.size() / 2);
+    WriteFileAtomic(dir + "/model.safetensors", bytes);
+    EXPECT_THROW(Agent::Load(dir), iwm::Error);
+    EXPECT_THROW(Agent::Load(dir + "/missing"), iwm::Error);
+  }
+}
