@@ -11,6 +11,7 @@
 //   agent:update(n)                  n gradient steps -> table of mean losses and diagnostics
 //   agent:save(dir)                  writes the complete training state
 //   agent:info()                     table: config, parameter count, counters, buffer, scale
+//   agent:close()                    releases the agent (later use is an error)
 //   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
 //   agent.model:rollout(z, actions)  {latents = {z_0..z_T}, rewards = {r_0..r_{T-1}}}
 //   agent.model:num_params()         learnable parameter count
@@ -499,6 +500,8 @@ void OpenAgent(lua_State* L, int iwm_table) {
   RegisterType<Agent>(L, {kAgent, "Agent", nullptr, agent_meta});
   lua_newtable(L);
   luaL_setfuncs(L, agent_methods, 0);
+  lua_pushcfunction(L, detail::CloseBox<Agent>);
+  lua_setfield(L, -2, "close");
   lua_setfield(L, LUA_REGISTRYINDEX, "iwm.agent.Agent.methods");
   static const luaL_Reg model_methods[] = {{"encode", l_model_encode},
                                            {"rollout", l_model_rollout},
