@@ -83,10 +83,13 @@ void Agent::Encode(const float* depth, const float* prop, int n, Mat* z) {
   wm_->Encode(in, prop, n, z, &enc_, false);
 }
 
-void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out) {
+void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out,
+                const uint8_t* first) {
   CheckObs("agent:act", depth, prop, n);
   const int A = cfg_.action_dim;
   if (static_cast<int>(t0_.size()) < n) t0_.resize(n, 1);
+  if (first)
+    for (int e = 0; e < n; ++e) t0_[e] = t0_[e] || first[e];
   if (!eval && env_steps_ < cfg_.seed_steps) {
     for (int i = 0; i < n * A; ++i) out[i] = static_cast<float>(rng_act_.Uniform(-1.0, 1.0));
   } else {

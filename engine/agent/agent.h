@@ -28,7 +28,10 @@ class Agent {
   explicit Agent(const AgentConfig& cfg);
 
   const AgentConfig& cfg() const { return cfg_; }
-  void Act(const float* depth_m, const float* prop, int n, bool eval, float* actions);
+  // first (optional, n flags): env e starts an episode now (no planner warm start); needed
+  // when acting on episodes that are not observed (evaluation).
+  void Act(const float* depth_m, const float* prop, int n, bool eval, float* actions,
+           const uint8_t* first = nullptr);
   // envs: the env index of each of the n rows (nullptr: rows are envs 0..n-1).
   void Observe(const float* depth_m, const float* prop, int n, const float* action,
                const float* reward, const float* term, const uint8_t* first,

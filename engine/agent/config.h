@@ -29,7 +29,7 @@ struct AgentConfig {
   int num_q = 5;
   int simnorm_dim = 8;
   float dropout = 0.01f;
-  bool dropout_in_eval = false;  // true: paper-era behaviour (dropout always on)
+  bool dropout_in_eval = false;  // true: paper-era behaviour (Q dropout also in TD targets and planning)
   int num_bins = 101;
   float vmin = -10.0f, vmax = 10.0f;
   // ---- training ----

@@ -51,7 +51,12 @@ void Planner::Rollout(int rows, const int pair[2], const float* eps_final) {
   wm_.PolicySample(wm_.pi().Forward(pi_c_), eps_final, &a_h_, nullptr);
   WorldModel::Concat(z_, a_h_, &q_c_.Input(rows, L + A));
   for (int h = 0; h < 2; ++h) {
-    const Mat& ql = wm_.q(pair[h]).Forward(q_c_);
+    const bool use_mask = mask_rng_ != nullptr;
+    if (use_mask) {
+      q_c_.mask.resize(rows, cfg_.mlp_dim);
+      DropoutMask(*mask_rng_, cfg_.dropout, &q_c_.mask);
+    }
+    const Mat& ql = wm_.q(pair[h]).Forward(q_c_, use_mask);
     DecodeRows(th, ql.data(), rows, h == 0 ? qtmp_.data() : qtmp2_.data());
   }
   for (int r = 0; r < rows; ++r) qtmp_[r] = 0.5f * (qtmp_[r] + qtmp2_[r]);
@@ -134,7 +139,9 @@ void Planner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* 
     for (int i = 0; i < rows * A; ++i) eps_.data()[i] = rng.NormalF();
     int pair[2];
     draw_pair(pair);
+    mask_rng_ = cfg_.dropout_in_eval && cfg_.dropout > 0 ? &rng : nullptr;
     Rollout(rows, pair, eps_.data());
+    mask_rng_ = nullptr;
     // Elites and the new mean / std per env.
     for (int e = 0; e < n; ++e) {
       const float* v = values_.data() + size_t(e) * S;

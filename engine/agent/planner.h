@@ -58,6 +58,7 @@ class Planner {
   MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_;
   std::vector<float> values_, weights_, qtmp_, qtmp2_;
   std::vector<int> idx_;
+  Rng* mask_rng_ = nullptr;   // set during Plan when dropout_in_eval
 };
 
 }  // namespace iwm::agent

@@ -43,6 +43,14 @@ void Updater::DrawNoise(Rng& rng, UpdateNoise* nz) const {
     if (p[1] >= p[0]) ++p[1];
   };
   pair(nz->td_pair);
+  for (int h = 0; h < 2; ++h) {
+    if (cfg_.dropout_in_eval && cfg_.dropout > 0) {
+      nz->mask_td[h].resize(H * B, M);
+      DropoutMask(rng, cfg_.dropout, &nz->mask_td[h]);
+    } else {
+      nz->mask_td[h].resize(0, 0);
+    }
+  }
   nz->mask_val.resize(K);
   for (int k = 0; k < K; ++k) {
     if (cfg_.dropout > 0) {
@@ -126,7 +134,9 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   qmin.resize(n);
   q_vals_.resize(n);
   for (int h = 0; h < 2; ++h) {
-    const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0]);
+    const bool use_mask = nz.mask_td[h].size() > 0;
+    if (use_mask) tq_cache_[0].mask = nz.mask_td[h];
+    const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0], use_mask);
     DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
     if (h == 1) for (int r = 0; r < n; ++r) qmin[r] = std::min(qmin[r], q_vals_[r]);
   }

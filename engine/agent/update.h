@@ -34,6 +34,7 @@ struct UpdateNoise {
   std::vector<int32_t> shift;   // (H+1) x B x 2 (sx, sy) in [0, 2*pad]; empty: no shift
   std::vector<float> eps_td;    // H x B x A
   std::array<int, 2> td_pair{0, 1};
+  std::array<Mat, 2> mask_td;   // H*B x M, only with dropout_in_eval (paper-era behaviour)
   std::vector<Mat> mask_val;    // K masks, (H*B) x M (empty matrices: no dropout)
   std::vector<float> eps_pi;    // (H+1) x B x A
   std::array<int, 2> pi_pair{0, 1};

@@ -5,7 +5,8 @@
 //   iwm.agent.config([preset])       the default configuration table (preset "1M" or "5M")
 //   iwm.agent.point_mass{num_envs=, image_size=, episode_steps=, seed=}
 //                                    the built-in point-mass test environment (PointMass)
-//   agent:act(obs [, {eval=}])       actions for n observations (MPPI; random in seed steps)
+//   agent:act(obs [, {eval=, first=}])  actions for n observations (MPPI; random in seed
+//                                    steps); first flags envs starting an unobserved episode
 //   agent:observe{obs=, action=, reward=, term=, first=, envs=}
 //                                    appends one entry per env to the replay buffer
 //   agent:update(n)                  n gradient steps -> table of mean losses and diagnostics
@@ -234,9 +235,14 @@ IWM_LUA_FN(l_act) {
   Obs o = ReadObs(L, 2, "agent:act", a->cfg());
   Options opt(L, 3, "agent:act", true);
   const bool eval = opt.Boolean("eval").value_or(false);
+  opt.PushRaw("first");
+  const bool has_first = !lua_isnil(L, -1);
+  const std::vector<uint8_t> first = ReadFlags(L, lua_gettop(L), o.n, "agent:act", "first");
+  lua_pop(L, 1);
   opt.Finish();
   std::vector<float> act(size_t(o.n) * a->cfg().action_dim);
-  a->Act(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, eval, act.data());
+  a->Act(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, eval, act.data(),
+         has_first ? first.data() : nullptr);
   PushRows(L, act.data(), o.n, a->cfg().action_dim, o.single);
   return 1;
 }

@@ -97,7 +97,7 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
   int efin = 0, esucc = 0;
   while (efin < eval_episodes) {
     agent.Act(use_depth ? eval_env.depth().data() : nullptr, eval_env.prop().data(), n, true,
-              act.data());
+              act.data(), eval_env.first().data());
     eval_env.Step(act.data());
     efin += eval_env.finished();
     esucc += eval_env.succeeded();
@@ -109,7 +109,7 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
 
 TEST(AgentLearning, VisionAgentReachesGoalSeenOnlyInDepth) {
   const double t0 = iwm::ClockSeconds();
-  const Result r = Train(true, 600, 64);
+  const Result r = Train(true, 700, 64);
   std::printf("vision: train success (last quarter) %.3f, eval success %.3f, %.1f s\n",
               r.train_success, r.eval_success, iwm::ClockSeconds() - t0);
   EXPECT_GE(r.eval_success, 0.9);
@@ -117,7 +117,7 @@ TEST(AgentLearning, VisionAgentReachesGoalSeenOnlyInDepth) {
 
 TEST(AgentLearning, BlindAgentStaysNearChance) {
   const double t0 = iwm::ClockSeconds();
-  const Result r = Train(false, 600, 64);
+  const Result r = Train(false, 700, 64);
   std::printf("blind: train success (last quarter) %.3f, eval success %.3f, %.1f s\n",
               r.train_success, r.eval_success, iwm::ClockSeconds() - t0);
   EXPECT_LE(r.eval_success, 0.35);
