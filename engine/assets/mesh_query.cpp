@@ -1,0 +1,347 @@
+#include "assets/mesh_query.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+
+#include "core/error.h"
+
+namespace iwm::assets {
+namespace {
+
+using Eigen::Vector3d;
+constexpr double kInv4Pi = 0.25 / 3.14159265358979323846;
+constexpr double kBeta = 2.0;       // far-field acceptance: distance > kBeta * radius
+constexpr int kLeafSize = 4;
+
+double BoxDist2(const Vector3d& p, const Vector3d& lo, const Vector3d& hi) {
+  double d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double e = std::max({lo[k] - p[k], 0.0, p[k] - hi[k]});
+    d2 += e * e;
+  }
+  return d2;
+}
+
+double SolidAngle(const Vector3d& p, const Vector3d& A, const Vector3d& B, const Vector3d& C) {
+  const Vector3d a = A - p, b = B - p, c = C - p;
+  const double la = a.norm(), lb = b.norm(), lc = c.norm();
+  const double num = a.dot(b.cross(c));
+  const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+  return 2.0 * std::atan2(num, den);
+}
+
+}  // namespace
+
+Vector3d ClosestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
+                           const Vector3d& c, int* feature) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) { *feature = 4; return a; }
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) { *feature = 5; return b; }
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    *feature = 1;
+    const double v = d1 / (d1 - d3);
+    return a + v * ab;
+  }
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) { *feature = 6; return c; }
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    *feature = 3;
+    const double w = d2 / (d2 - d6);
+    return a + w * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    *feature = 2;
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return b + w * (c - b);
+  }
+  const double denom = va + vb + vc;
+  if (!(std::abs(denom) > 0)) {  // degenerate triangle: nearest of its vertices
+    *feature = 4;
+    return a;
+  }
+  *feature = 0;
+  const double v = vb / denom, w = vc / denom;
+  return a + ab * v + ac * w;
+}
+
+MeshQuery::MeshQuery(const TriMesh& mesh) {
+  const int nf = mesh.num_faces(), nv = mesh.num_vertices();
+  IWM_CHECK(nf > 0, "MeshQuery: mesh '", mesh.name, "' has no faces");
+  faces_.resize(static_cast<size_t>(nf) * 3);
+  tri_.resize(nf);
+  face_normal_.resize(nf);
+  auto V = [&](int i) { return Vector3d(mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)); };
+  for (int f = 0; f < nf; ++f) {
+    for (int c = 0; c < 3; ++c) {
+      const int v = mesh.faces(f, c);
+      IWM_CHECK(v >= 0 && v < nv, "MeshQuery: mesh '", mesh.name, "' face ", f, " has vertex index ",
+                v, " (expected 0..", nv - 1, ")");
+      faces_[3 * f + c] = v;
+    }
+    tri_[f] = Tri{V(mesh.faces(f, 0)), V(mesh.faces(f, 1)), V(mesh.faces(f, 2)), f};
+    const Vector3d n = (tri_[f].b - tri_[f].a).cross(tri_[f].c - tri_[f].a);
+    const double len = n.norm();
+    face_normal_[f] = len > 0 ? Vector3d(n / len) : Vector3d::Zero();
+  }
+  lo_ = mesh.vertices.colwise().minCoeff().transpose();
+  hi_ = mesh.vertices.colwise().maxCoeff().transpose();
+
+  // Edge adjacency: an edge is good when exactly two faces use it in opposite directions.
+  std::map<std::pair<int, int>, std::vector<int>> edges;  // value: face*3+edge, sign in direction
+  for (int f = 0; f < nf; ++f)
+    for (int e = 0; e < 3; ++e) {
+      const int a = faces_[3 * f + e], b = faces_[3 * f + (e + 1) % 3];
+      edges[{std::min(a, b), std::max(a, b)}].push_back(a < b ? (3 * f + e + 1) : -(3 * f + e + 1));
+    }
+  std::vector<unsigned char> vertex_bad(nv, 0), vertex_sharp(nv, 0);
+  std::vector<unsigned char> edge_bad(static_cast<size_t>(nf) * 3, 0), edge_sharp(static_cast<size_t>(nf) * 3, 0);
+  const double cos_sharp = std::cos(kSharpDeg * 3.14159265358979323846 / 180.0);
+  edge_normal_.assign(static_cast<size_t>(nf) * 3, Vector3d::Zero());
+  for (const auto& [key, uses] : edges) {
+    bool good = uses.size() == 2 && ((uses[0] > 0) != (uses[1] > 0));
+    Vector3d n = Vector3d::Zero();
+    for (int u : uses) n += face_normal_[(std::abs(u) - 1) / 3];
+    const bool sharp = !good || face_normal_[(std::abs(uses[0]) - 1) / 3].dot(
+                                    face_normal_[(std::abs(uses[1]) - 1) / 3]) < cos_sharp;
+    for (int u : uses) {
+      const int fe = std::abs(u) - 1;
+      edge_normal_[fe] = n;
+      edge_bad[fe] = !good;
+      edge_sharp[fe] = sharp;
+    }
+    if (!good) vertex_bad[key.first] = vertex_bad[key.second] = 1;
+    if (sharp) vertex_sharp[key.first] = vertex_sharp[key.second] = 1;
+  }
+  vertex_normal_.assign(nv, Vector3d::Zero());
+  for (int f = 0; f < nf; ++f)
+    for (int c = 0; c < 3; ++c) {
+      const Vector3d p = V(faces_[3 * f + c]);
+      const Vector3d e1 = V(faces_[3 * f + (c + 1) % 3]) - p, e2 = V(faces_[3 * f + (c + 2) % 3]) - p;
+      const double l1 = e1.norm(), l2 = e2.norm();
+      if (l1 <= 0 || l2 <= 0) continue;
+      const double ang = std::acos(std::clamp(e1.dot(e2) / (l1 * l2), -1.0, 1.0));
+      vertex_normal_[faces_[3 * f + c]] += ang * face_normal_[f];
+    }
+
+  // BVH over triangles.
+  nodes_.reserve(2 * static_cast<size_t>(nf) / kLeafSize + 2);
+  Build(0, nf);
+
+  // Buried or inconsistently oriented faces: winding number does not step from < 0.5 outside
+  // to >= 0.5 inside across the face.
+  std::vector<unsigned char> face_bad(nf, 0);
+  const double eps = 1e-7 + 1e-9 * (hi_ - lo_).norm();
+  for (const Tri& t : tri_) {
+    const Vector3d n = face_normal_[t.face];
+    if (n.squaredNorm() == 0) { face_bad[t.face] = 1; continue; }
+    const Vector3d c = (t.a + t.b + t.c) / 3.0;
+    if (!(WindingNumber(c + eps * n) < 0.5 && WindingNumber(c - eps * n) >= 0.5)) face_bad[t.face] = 1;
+  }
+  for (int f = 0; f < nf; ++f)
+    if (face_bad[f])
+      for (int c = 0; c < 3; ++c) vertex_bad[faces_[3 * f + c]] = 1;
+  face_sharp_.assign(nf, 0);
+  for (int f = 0; f < nf; ++f) {
+    unsigned char bits = 0;
+    for (int e = 0; e < 3; ++e)
+      if (edge_sharp[3 * f + e]) bits |= 1 << (1 + e);
+    for (int c = 0; c < 3; ++c)
+      if (vertex_sharp[faces_[3 * f + c]]) bits |= 1 << (4 + c);
+    face_sharp_[f] = bits;
+  }
+  face_suspect_.assign(nf, 0);
+  for (int f = 0; f < nf; ++f) {
+    unsigned char bits = face_bad[f] ? 1 : 0;
+    for (int e = 0; e < 3; ++e)
+      if (edge_bad[3 * f + e]) bits |= 1 << (1 + e);
+    for (int c = 0; c < 3; ++c)
+      if (vertex_bad[faces_[3 * f + c]]) bits |= 1 << (4 + c);
+    face_suspect_[f] = bits;
+  }
+}
+
+int MeshQuery::Build(int begin, int end) {
+  const int id = static_cast<int>(nodes_.size());
+  nodes_.emplace_back();
+  Node node;
+  node.lo = Vector3d::Constant(1e300);
+  node.hi = Vector3d::Constant(-1e300);
+  Vector3d clo = node.lo, chi = node.hi;
+  node.centroid.setZero();
+  node.normal_area.setZero();
+  double area_sum = 0;
+  for (int i = begin; i < end; ++i) {
+    const Tri& t = tri_[i];
+    for (const Vector3d* v : {&t.a, &t.b, &t.c}) {
+      node.lo = node.lo.cwiseMin(*v);
+      node.hi = node.hi.cwiseMax(*v);
+    }
+    const Vector3d c = (t.a + t.b + t.c) / 3.0;
+    clo = clo.cwiseMin(c);
+    chi = chi.cwiseMax(c);
+    const Vector3d n = 0.5 * (t.b - t.a).cross(t.c - t.a);
+    const double area = n.norm();
+    node.normal_area += n;
+    node.centroid += area * c;
+    area_sum += area;
+  }
+  node.centroid = area_sum > 0 ? Vector3d(node.centroid / area_sum) : Vector3d(0.5 * (node.lo + node.hi));
+  node.radius = 0;
+  for (int i = begin; i < end; ++i)
+    for (const Vector3d* v : {&tri_[i].a, &tri_[i].b, &tri_[i].c})
+      node.radius = std::max(node.radius, (*v - node.centroid).norm());
+  node.begin = begin;
+  node.end = end;
+  if (end - begin > kLeafSize) {
+    int axis = 0;
+    const Vector3d ext = chi - clo;
+    if (ext[1] > ext[axis]) axis = 1;
+    if (ext[2] > ext[axis]) axis = 2;
+    const int mid = (begin + end) / 2;
+    std::nth_element(tri_.begin() + begin, tri_.begin() + mid, tri_.begin() + end,
+                     [axis](const Tri& x, const Tri& y) {
+                       const double cx = x.a[axis] + x.b[axis] + x.c[axis];
+                       const double cy = y.a[axis] + y.b[axis] + y.c[axis];
+                       return cx < cy || (cx == cy && x.face < y.face);
+                     });
+    node.left = Build(begin, mid);
+    node.right = Build(mid, end);
+  }
+  nodes_[id] = node;
+  return id;
+}
+
+MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) const {
+  Closest best;
+  best.dist2 = max_dist2;
+  int stack[128];
+  int sp = 0;
+  stack[sp++] = 0;
+  while (sp > 0) {
+    const Node& n = nodes_[stack[--sp]];
+    if (BoxDist2(p, n.lo, n.hi) >= best.dist2) continue;
+    if (n.left < 0) {
+      for (int i = n.begin; i < n.end; ++i) {
+        const Tri& t = tri_[i];
+        int feature;
+        const Vector3d q = ClosestOnTriangle(p, t.a, t.b, t.c, &feature);
+        const double d2 = (q - p).squaredNorm();
+        if (d2 < best.dist2 || (d2 == best.dist2 && best.face >= 0 && t.face < best.face)) {
+          best.dist2 = d2;
+          best.point = q;
+          best.face = t.face;
+          best.feature = feature;
+        }
+      }
+      continue;
+    }
+    const double dl = BoxDist2(p, nodes_[n.left].lo, nodes_[n.left].hi);
+    const double dr = BoxDist2(p, nodes_[n.right].lo, nodes_[n.right].hi);
+    // Push the farther child first so the nearer one is searched first.
+    if (dl < dr) {
+      if (dr < best.dist2) stack[sp++] = n.right;
+      if (dl < best.dist2) stack[sp++] = n.left;
+    } else {
+      if (dl < best.dist2) stack[sp++] = n.left;
+      if (dr < best.dist2) stack[sp++] = n.right;
+    }
+  }
+  if (best.face < 0) best.dist2 = max_dist2;
+  return best;
+}
+
+double MeshQuery::UnsignedDistance(const Vector3d& p) const { return std::sqrt(ClosestPoint(p).dist2); }
+
+Vector3d MeshQuery::PseudoNormal(const Closest& c) const {
+  if (c.feature == 0) return face_normal_[c.face];
+  if (c.feature <= 3) return edge_normal_[3 * c.face + c.feature - 1];
+  return vertex_normal_[faces_[3 * c.face + c.feature - 4]];
+}
+
+bool MeshQuery::Suspect(const Closest& c) const {
+  const unsigned char bits = face_suspect_[c.face];
+  if (bits & 1) return true;
+  if (c.feature == 0) return false;
+  return (bits >> c.feature) & 1;
+}
+
+MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist) const {
+  double bound = 1e300;
+  if (hint_dist >= 0) bound = hint_dist * hint_dist * (1 + 1e-9) + 1e-30;
+  Closest c = ClosestPoint(p, bound);
+  if (c.face < 0) c = ClosestPoint(p);
+  Signed out;
+  out.face = c.face;
+  out.feature = c.feature;
+  out.d = std::sqrt(c.dist2);
+  if (out.d == 0) return out;
+  bool inside;
+  if (Suspect(c)) {
+    out.suspect = true;
+    inside = WindingNumber(p) >= 0.5;
+  } else {
+    // The pseudo-normal is exact on a clean mesh; real meshes have folds and near-degenerate
+    // fans where it is not, so it is trusted only when the local evidence agrees: for an edge,
+    // both face planes on the same side; for a vertex, a clear angle to its normal.
+    const Vector3d r = p - c.point;
+    const Vector3d pn = PseudoNormal(c);
+    const double s = r.dot(pn);
+    bool fallback = s == 0;
+    if (c.feature >= 1 && c.feature <= 3) {
+      const double s0 = r.dot(face_normal_[c.face]);
+      const double s1 = r.dot(pn - face_normal_[c.face]);  // the other face's normal (manifold edge)
+      fallback |= (s0 < 0) != (s1 < 0);
+    } else if (c.feature >= 4) {
+      fallback |= std::abs(s) < 0.5 * out.d * pn.norm();
+    }
+    if (fallback) {
+      out.suspect = true;
+      inside = WindingNumber(p) >= 0.5;
+    } else {
+      inside = s < 0;
+    }
+  }
+  if (inside) out.d = -out.d;
+  return out;
+}
+
+double MeshQuery::SignedDistance(const Vector3d& p, double hint_dist) const {
+  return SignedClosest(p, hint_dist).d;
+}
+
+double MeshQuery::WindingRec(int id, const Vector3d& p) const {
+  const Node& n = nodes_[id];
+  const Vector3d r = n.centroid - p;
+  const double dist = r.norm();
+  if (dist > kBeta * n.radius) return n.normal_area.dot(r) / (dist * dist * dist) * kInv4Pi;
+  if (n.left < 0) {
+    double w = 0;
+    for (int i = n.begin; i < n.end; ++i) w += SolidAngle(p, tri_[i].a, tri_[i].b, tri_[i].c);
+    return w * kInv4Pi;
+  }
+  return WindingRec(n.left, p) + WindingRec(n.right, p);
+}
+
+double MeshQuery::WindingNumber(const Vector3d& p) const { return WindingRec(0, p); }
+
+double MeshQuery::WindingNumberExact(const Vector3d& p) const {
+  double w = 0;
+  for (const Tri& t : tri_) w += SolidAngle(p, t.a, t.b, t.c);
+  return w * kInv4Pi;
+}
+
+int MeshQuery::num_suspect_faces() const {
+  return static_cast<int>(std::count_if(face_suspect_.begin(), face_suspect_.end(),
+                                        [](unsigned char b) { return b != 0; }));
+}
+
+}  // namespace iwm::assets

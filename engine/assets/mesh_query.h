@@ -1,0 +1,105 @@
+// MeshQuery: exact geometric queries on a triangle mesh through a bounding volume hierarchy:
+// closest point, unsigned and signed distance, and the generalized winding number.
+// Owner: whoever builds it (Sdf, Assembly, tests). Immutable after construction; all const
+// methods are thread-safe. Units: those of the mesh (metres).
+//
+// Sign. For a closed, consistently oriented mesh the sign of the angle-weighted pseudo-normal
+// at the closest feature (Baerentzen & Aanaes 2005) is exact and cheap. Real meshes have
+// open boundaries, non-manifold edges and overlapping pieces, where that rule fails; there
+// the sign comes from the generalized winding number w (Jacobson et al. 2013; inside where
+// w >= 0.5), evaluated hierarchically (Barill et al. 2018: far clusters by their area-weighted
+// normal dipole, near triangles exactly by their solid angle). A face is "suspect" when it
+// touches a boundary or non-manifold edge or an edge whose two faces disagree in orientation,
+// or when w just outside and just inside it does not go from < 0.5 to >= 0.5 (a face buried in
+// another piece); points whose closest feature is suspect take the winding-number sign.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <memory>
+#include <vector>
+
+#include "assets/mesh.h"
+
+namespace iwm::assets {
+
+class MeshQuery {
+ public:
+  explicit MeshQuery(const TriMesh& mesh);
+
+  struct Closest {
+    double dist2 = 0;             // squared distance
+    Eigen::Vector3d point;        // closest point on the mesh
+    int face = -1;                // index into the mesh's faces
+    int feature = 0;              // 0 face interior, 1..3 edge (v0v1, v1v2, v2v0), 4..6 vertex v0..v2
+  };
+  // Closest point within sqrt(max_dist2); face = -1 when nothing is that close.
+  Closest ClosestPoint(const Eigen::Vector3d& p, double max_dist2 = 1e300) const;
+  double UnsignedDistance(const Eigen::Vector3d& p) const;
+  // Negative inside. hint_dist >= 0 is an upper bound on |d| (speeds up the search).
+  double SignedDistance(const Eigen::Vector3d& p, double hint_dist = -1) const;
+  // Signed distance with the closest face and feature (see Closest); suspect is true when the
+  // sign came from the winding number (the closest feature touches a defect).
+  struct Signed {
+    double d = 0;
+    int face = -1;
+    int feature = 0;
+    bool suspect = false;
+  };
+  Signed SignedClosest(const Eigen::Vector3d& p, double hint_dist = -1) const;
+  // True when the sign of points whose closest point lies inside face f may be read from
+  // f's normal (f touches no defect).
+  bool FaceTrusted(int f) const { return face_suspect_[f] == 0; }
+  const Eigen::Vector3d& face_normal(int f) const { return face_normal_[f]; }
+  // True when the feature (as in Closest) is an edge whose faces meet at more than
+  // kSharpDeg, a defective edge, or a vertex on such an edge: the distance field bends
+  // sharply near it.
+  bool FeatureSharp(int face, int feature) const {
+    return feature != 0 && ((face_sharp_[face] >> feature) & 1);
+  }
+  static constexpr double kSharpDeg = 8.0;
+  // Generalized winding number (about 1 inside a closed outward mesh, 0 outside).
+  double WindingNumber(const Eigen::Vector3d& p) const;
+  double WindingNumberExact(const Eigen::Vector3d& p) const;
+  bool Inside(const Eigen::Vector3d& p) const { return WindingNumber(p) >= 0.5; }
+
+  int num_faces() const { return static_cast<int>(tri_.size()); }
+  int num_suspect_faces() const;
+  const Eigen::Vector3d& lo() const { return lo_; }
+  const Eigen::Vector3d& hi() const { return hi_; }
+
+ private:
+  struct Tri {
+    Eigen::Vector3d a, b, c;
+    int face;                     // original face index
+  };
+  struct Node {
+    Eigen::Vector3d lo, hi;       // bounds
+    Eigen::Vector3d centroid;     // area-weighted centre (winding-number dipole)
+    Eigen::Vector3d normal_area;  // sum of area * unit normal
+    double radius;                // max distance from centroid to any vertex below
+    int left = -1, right = -1;    // children (internal) or -1
+    int begin = 0, end = 0;       // triangle range (leaves)
+  };
+  int Build(int begin, int end);
+  double WindingRec(int node, const Eigen::Vector3d& p) const;
+  Eigen::Vector3d PseudoNormal(const Closest& c) const;
+  bool Suspect(const Closest& c) const;
+
+  std::vector<Tri> tri_;          // in BVH order
+  std::vector<Node> nodes_;
+  std::vector<Eigen::Vector3d> face_normal_;     // per original face, unit (area-weighted raw)
+  std::vector<Eigen::Vector3d> vertex_normal_;   // angle-weighted, per vertex
+  std::vector<Eigen::Vector3d> edge_normal_;     // per face x 3 edges
+  std::vector<int> faces_;                       // original faces (3 per face)
+  std::vector<unsigned char> face_sharp_;        // bits 1..3 edges, 4..6 vertices
+  std::vector<unsigned char> face_suspect_;      // per face: bit 0 face, bits 1..3 edges, 4..6 vertices
+  Eigen::Vector3d lo_, hi_;
+};
+
+// Exact closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5).
+// feature as in MeshQuery::Closest.
+Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                  const Eigen::Vector3d& b, const Eigen::Vector3d& c, int* feature);
+
+}  // namespace iwm::assets

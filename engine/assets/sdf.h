@@ -1,0 +1,106 @@
+// Sdf: a sparse signed distance field of a triangle mesh (negative inside), with trilinear
+// value and analytic gradient queries, batched. Owner: assets (built once per mesh, shared
+// read-only as std::shared_ptr<const Sdf>). All const methods are thread-safe.
+// Units: metres; frame: the mesh's own.
+//
+// Layout. A lattice of spacing h (voxel_m) covers the mesh's box plus a margin. It is cut
+// into blocks of 8^3 cells. Blocks that can hold a point within band_m of the surface are
+// "fine": they store their 9^3 lattice values (int16, quantised to well under a micrometre).
+// Every other block is represented by the coarse lattice at the block corners (float), which
+// is exact at those corners and only trilinear between them (far from the surface, where a
+// contact force never looks). Beyond the lattice the value grows with the distance to it.
+// Values at lattice points are exact signed distances (MeshQuery: exact closest point; sign
+// by pseudo-normal, or by generalized winding number near defects). Trilinear interpolation
+// is exact where the closest feature is one flat face, but errs by up to ~h/3 across the
+// kinks and bends of the field near sharp edges. So every fine lattice point also records
+// which triangle is closest to it (an 8-bit index into its block's short triangle list, plus
+// a flag for "closest point inside the face"). A cell whose corners see one smooth piece of
+// surface (faces within 20 degrees, no sharp edge or vertex closest) uses the trilinear value,
+// accurate there to ~h^2/(8 r); a cell near a sharp feature takes the exact distance to the (few) triangles its corners
+// name, which is exact whenever the query's closest triangle is among them. The sign comes
+// from the face normal when the closest point is inside a trusted face, else from the
+// trilinear value (reliable there: see docs/assets.md).
+// Resolution. The voxel is chosen from the gap the field must resolve (the measured clearance
+// of an assembly), not from the box: voxel_m = clamp(gap / 2, min_voxel_m, max_voxel_m).
+// Cache. BuildCached stores the field as safetensors under a key hashing the mesh bytes and
+// the settings; a second run loads instead of rebuilding.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "assets/mesh.h"
+
+namespace iwm::assets {
+
+struct SdfOptions {
+  double voxel_m = 0;          // lattice spacing; 0 = from gap_m (or the box when gap_m is 0)
+  double gap_m = 0;            // smallest gap to resolve (e.g. the assembly's clearance)
+  double band_m = 0.003;       // fine blocks cover at least |d| <= band_m
+  double margin_m = 0.005;     // lattice extends this far beyond the mesh box
+  double min_voxel_m = 0.0001;
+  double max_voxel_m = 0.0004;
+  int threads = 0;             // 0 = the global pool; 1 = build on the calling thread
+
+  double ResolvedVoxel(double longest_side_m) const;
+  std::string Key() const;     // settings part of the cache key
+};
+
+class Sdf {
+ public:
+  static std::shared_ptr<const Sdf> Build(const TriMesh& mesh, const SdfOptions& options = {});
+  // Loads from cache_dir when a file for (mesh, options) exists and is valid; otherwise builds
+  // and writes it (atomically). An empty cache_dir builds without caching.
+  static std::shared_ptr<const Sdf> BuildCached(const TriMesh& mesh, const SdfOptions& options,
+                                                const std::string& cache_dir, bool* loaded = nullptr);
+  static std::shared_ptr<const Sdf> Load(const std::string& path);
+  void Save(const std::string& path) const;
+  // Hex key of (mesh, options): FNV-1a 64 of the vertex and face bytes and the settings.
+  static std::string CacheKey(const TriMesh& mesh, const SdfOptions& options);
+
+  // Batched query: points n x 3 (row-major xyz), values n, gradients n x 3 (may be null).
+  void Query(const double* points, int64_t n, double* values, double* gradients) const;
+  double Value(const Eigen::Vector3d& p) const;
+  double ValueAndGradient(const Eigen::Vector3d& p, Eigen::Vector3d* grad) const;
+
+  double voxel() const { return h_; }
+  double band() const { return band_; }
+  const Eigen::Vector3d& origin() const { return origin_; }
+  Eigen::Vector3d extent() const;             // lattice size in metres
+  int num_blocks() const { return nb_[0] * nb_[1] * nb_[2]; }
+  int num_fine_blocks() const { return num_fine_; }
+  size_t MemoryBytes() const;
+  double build_seconds() const { return build_s_; }
+  const std::string& name() const { return name_; }
+
+  static constexpr int kBlock = 8;            // cells per block edge
+  static constexpr int kBlockPts = kBlock + 1;
+  static constexpr int kBlockVals = kBlockPts * kBlockPts * kBlockPts;
+
+ private:
+  Sdf() = default;
+  double Sample(double x, double y, double z, double* g) const;
+  double Exact(const double* x, int fb, const uint8_t* codes, double trilinear, double* g) const;
+
+  std::string name_;
+  Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
+  double h_ = 0, inv_h_ = 0, band_ = 0, scale_ = 0;  // scale_: metres per int16 step
+  int nb_[3] = {0, 0, 0};                            // blocks per axis
+  int num_fine_ = 0;
+  double build_s_ = 0;
+  std::vector<int32_t> block_;                       // nb0*nb1*nb2: fine block index or -1
+  std::vector<float> coarse_;                        // (nb0+1)(nb1+1)(nb2+1) corner values
+  std::vector<int16_t> fine_;                        // num_fine * kBlockVals
+  std::vector<uint8_t> code_;                        // num_fine * kBlockVals: bit 7 inside-face, 0..6 list index
+  std::vector<int32_t> list_begin_;                  // num_fine + 1: ranges into list_
+  std::vector<int32_t> list_;                        // triangle ids per fine block
+  std::vector<double> tri_;                          // 12 per face: a, b, c, unit normal
+  std::vector<uint8_t> trusted_;                     // per face: normal gives the sign
+  std::vector<uint64_t> exact_;                      // num_fine * 8 words: cell needs the exact path
+  static constexpr uint8_t kOverflow = 0x7f;
+};
+
+}  // namespace iwm::assets

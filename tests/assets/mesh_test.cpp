@@ -1,0 +1,263 @@
+// Mesh I/O, validation (one test per defect class, on meshes built here), mass properties,
+// exact queries and surface sampling.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "assets/mesh_io.h"
+#include "assets/mesh_props.h"
+#include "assets/mesh_query.h"
+#include "assets/mesh_validate.h"
+#include "assets/sampling.h"
+#include "core/error.h"
+#include "test_meshes.h"
+
+namespace iwm::assets {
+namespace {
+
+using testing::Box;
+using testing::Join;
+
+TEST(MeshValidate, CleanBoxHasNoIssues) {
+  TriMesh m = Box(0.02, 0.03, 0.04);
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.clean()) << r.Summary();
+  EXPECT_TRUE(r.watertight());
+  EXPECT_NEAR(r.volume, 0.02 * 0.03 * 0.04, 1e-15);
+}
+
+TEST(MeshValidate, Empty) {
+  TriMesh m;
+  m.name = "nothing.obj";
+  const ValidationReport r = ValidateMesh(m);
+  ASSERT_TRUE(r.Has("empty"));
+  EXPECT_NE(r.errors[0].message.find("nothing.obj"), std::string::npos);
+  EXPECT_THROW(ValidateOrThrow(m), Error);
+}
+
+TEST(MeshValidate, NonFiniteVertex) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.vertices(3, 1) = std::nan("");
+  m.vertices(5, 0) = INFINITY;
+  const ValidationReport r = ValidateMesh(m);
+  ASSERT_TRUE(r.Has("non_finite"));
+  EXPECT_EQ(r.errors[0].count, 2);
+}
+
+TEST(MeshValidate, BadIndex) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.faces(4, 2) = 99;
+  EXPECT_TRUE(ValidateMesh(m).Has("bad_index"));
+}
+
+TEST(MeshValidate, AbsurdSize) {
+  TriMesh big = Box(2.0, 0.1, 0.1);  // a 2 m part: millimetres read as metres?
+  TriMesh tiny = Box(0.0005, 0.0005, 0.0005);
+  EXPECT_TRUE(ValidateMesh(big).Has("absurd_size"));
+  EXPECT_TRUE(ValidateMesh(tiny).Has("absurd_size"));
+}
+
+TEST(MeshValidate, NoEnclosedVolume) {
+  TriMesh m;
+  m.name = "flat";
+  m.vertices.resize(4, 3);
+  m.vertices << 0, 0, 0, 0.01, 0, 0, 0.01, 0.01, 0, 0, 0.01, 0;
+  m.faces.resize(2, 3);
+  m.faces << 0, 1, 2, 0, 2, 3;
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("no_volume")) << r.Summary();
+  EXPECT_TRUE(r.Has("open_boundary"));
+}
+
+TEST(MeshValidate, DuplicateVerticesAreMerged) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  // Give faces 0 and 1 their own copy of vertex 2.
+  m.vertices.conservativeResize(9, 3);
+  m.vertices.row(8) = m.vertices.row(2);
+  m.faces(0, 1) = 8;
+  m.faces(1, 1) = 8;
+  EXPECT_FALSE(CheckMesh(m).watertight() && CheckMesh(m).warnings.empty());
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("duplicate_vertices"));
+  EXPECT_EQ(r.merged_vertices, 1);
+  EXPECT_EQ(m.num_vertices(), 8);
+  EXPECT_TRUE(ValidateMesh(m).clean());
+}
+
+TEST(MeshValidate, DegenerateAndDuplicateFacesAreDropped) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.faces.conservativeResize(14, 3);
+  m.faces.row(12) << 0, 0, 1;           // repeated vertex
+  m.faces.row(13) = m.faces.row(5);     // duplicate
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("degenerate_faces"));
+  EXPECT_TRUE(r.Has("duplicate_faces"));
+  EXPECT_EQ(m.num_faces(), 12);
+  EXPECT_TRUE(ValidateMesh(m).clean());
+}
+
+TEST(MeshValidate, SliverIsRemovedWithoutOpeningTheSurface) {
+  // Split the bottom edge 0-1 at its midpoint w with a zero-area sliver (0, 1, w) glued
+  // to the two front faces: dropping the sliver alone would leave a hole.
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.vertices.conservativeResize(9, 3);
+  m.vertices.row(8) << 0.01, 0, 0;
+  // Front face (y = 0) faces {0,1,4} and {1,5,4} become {0,8,4}, {8,1,5}, {8,5,4}.
+  m.faces.row(4) << 0, 8, 4;
+  m.faces.row(5) << 8, 1, 5;
+  m.faces.conservativeResize(14, 3);
+  m.faces.row(12) << 8, 5, 4;
+  m.faces.row(13) << 0, 1, 8;  // the sliver, against the bottom face {0,2,1}
+  ASSERT_TRUE(CheckMesh(m).watertight());
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("degenerate_faces"));
+  EXPECT_TRUE(r.watertight()) << r.Summary();
+  const ValidationReport again = ValidateMesh(m);
+  EXPECT_TRUE(again.clean()) << again.Summary();
+  EXPECT_NEAR(again.volume, 8e-6, 1e-15);
+}
+
+TEST(MeshValidate, InconsistentOrientationIsFixed) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  std::swap(m.faces(3, 1), m.faces(3, 2));
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("inconsistent_orientation"));
+  EXPECT_EQ(r.flipped_faces, 1);
+  EXPECT_TRUE(ValidateMesh(m).clean());
+}
+
+TEST(MeshValidate, InwardOrientationIsFixed) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.faces.col(1).swap(m.faces.col(2));
+  EXPECT_LT(SignedVolume(m), 0);
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("inward_orientation"));
+  EXPECT_GT(SignedVolume(m), 0);
+  EXPECT_TRUE(ValidateMesh(m).clean());
+}
+
+TEST(MeshValidate, NonManifoldEdge) {
+  // Two boxes sharing the edge x = 0.02, y = 0.02 (welded): four faces on that edge.
+  TriMesh m = Join(Box(0.02, 0.02, 0.02), Box(0.02, 0.02, 0.02, 0.02, 0.02, 0));
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("non_manifold_edges")) << r.Summary();
+  EXPECT_EQ(r.non_manifold_edges, 1);
+  EXPECT_TRUE(r.ok());
+}
+
+TEST(MeshValidate, OpenBoundary) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.faces.conservativeResize(11, 3);  // drop one top triangle
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("open_boundary"));
+  EXPECT_EQ(r.boundary_edges, 3);
+  EXPECT_TRUE(r.ok()) << "an open mesh still encloses volume";
+}
+
+TEST(MeshValidate, SeveralPieces) {
+  TriMesh m = Join(Box(0.01, 0.01, 0.01), Box(0.01, 0.01, 0.01, 0.05, 0, 0));
+  const ValidationReport r = ValidateMesh(m);
+  EXPECT_TRUE(r.Has("several_pieces"));
+  EXPECT_EQ(r.components, 2);
+  EXPECT_NE(r.Summary().find("test box+test box"), std::string::npos);
+}
+
+TEST(MassProperties, BoxMatchesAnalytic) {
+  const double a = 0.02, b = 0.03, c = 0.05, rho = 8000;
+  const MassProperties mp = ComputeMassProperties(Box(a, b, c, 0.1, -0.2, 0.3), rho);
+  const double m = rho * a * b * c;
+  EXPECT_NEAR(mp.mass, m, 1e-12);
+  EXPECT_NEAR(mp.com.x(), 0.1 + a / 2, 1e-12);
+  EXPECT_NEAR(mp.com.y(), -0.2 + b / 2, 1e-12);
+  EXPECT_NEAR(mp.com.z(), 0.3 + c / 2, 1e-12);
+  EXPECT_NEAR(mp.inertia_com(0, 0), m / 12 * (b * b + c * c), 1e-12);
+  EXPECT_NEAR(mp.inertia_com(1, 1), m / 12 * (a * a + c * c), 1e-12);
+  EXPECT_NEAR(mp.inertia_com(2, 2), m / 12 * (a * a + b * b), 1e-12);
+  EXPECT_NEAR(mp.inertia_com(0, 1), 0, 1e-14);
+  EXPECT_NEAR(mp.inertia_com(1, 2), 0, 1e-14);
+  EXPECT_THROW(ComputeMassProperties(Box(a, b, c), -1), Error);
+}
+
+TEST(MeshIo, SaveAndLoadEveryFormat) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/assets_mesh_io";
+  std::filesystem::create_directories(dir);
+  const TriMesh box = Box(0.02, 0.03, 0.04, 0.001, 0.002, 0.003);
+  for (const char* ext : {".obj", ".stl", ".ply"}) {
+    const std::string path = dir + "/box" + ext;
+    SaveMesh(box, path);
+    TriMesh back = LoadMesh(path);
+    EXPECT_EQ(back.num_faces(), 12) << ext;
+    EXPECT_EQ(back.num_vertices(), 8) << ext << " (STL needs welding)";
+    const ValidationReport r = ValidateMesh(back);
+    EXPECT_TRUE(r.clean()) << ext << ": " << r.Summary();
+    EXPECT_NEAR(r.volume, 0.02 * 0.03 * 0.04, 1e-10) << ext;  // assimp keeps float coordinates
+    EXPECT_NEAR(BoundingBox(back).lo.x(), 0.001, 1e-7) << ext;
+  }
+  EXPECT_EQ(LoadMesh(dir + "/box.obj", 1000.0).vertices.maxCoeff() > 40, true);
+  EXPECT_THROW(LoadMesh(dir + "/missing.obj"), Error);
+  EXPECT_THROW(SaveMesh(box, dir + "/box.xyz"), Error);
+  // A corrupt file is an error naming it, not a crash.
+  std::FILE* f = std::fopen((dir + "/bad.ply").c_str(), "w");
+  std::fputs("ply\nformat ascii 1.0\nelement vertex 3\nend_header\n1 2\n", f);
+  std::fclose(f);
+  try {
+    LoadMesh(dir + "/bad.ply");
+    ADD_FAILURE() << "corrupt PLY loaded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.ply"), std::string::npos) << e.what();
+  }
+}
+
+TEST(MeshQuery, DistanceAndWindingOnABox) {
+  const TriMesh box = Box(0.02, 0.02, 0.02);
+  const MeshQuery q(box);
+  EXPECT_NEAR(q.SignedDistance({0.01, 0.01, 0.01}), -0.01, 1e-15);
+  EXPECT_NEAR(q.SignedDistance({0.01, 0.01, 0.025}), 0.005, 1e-15);
+  EXPECT_NEAR(q.SignedDistance({0.023, 0.024, 0.01}), 0.005, 1e-15);  // edge region
+  EXPECT_NEAR(q.SignedDistance({-0.003, -0.004, -0.012}), std::sqrt(9 + 16 + 144) * 1e-3, 1e-15);
+  EXPECT_NEAR(q.WindingNumber({0.01, 0.005, 0.002}), 1.0, 1e-6);
+  EXPECT_NEAR(q.WindingNumber({0.05, 0.005, 0.002}), 0.0, 1e-6);
+  EXPECT_NEAR(q.WindingNumberExact({0.01, 0.005, 0.002}), 1.0, 1e-12);
+}
+
+TEST(MeshQuery, OpenMeshSignFromWindingNumber) {
+  TriMesh m = Box(0.02, 0.02, 0.02);
+  m.faces.conservativeResize(10, 3);  // the whole top (z = 0.02) is missing
+  const MeshQuery q(m);
+  EXPECT_LT(q.SignedDistance({0.01, 0.01, 0.012}), 0);   // inside, below the hole
+  EXPECT_GT(q.SignedDistance({0.01, 0.01, 0.03}), 0);    // above the hole
+  EXPECT_GT(q.SignedDistance({0.03, 0.01, 0.01}), 0);
+  EXPECT_LT(q.SignedDistance({0.01, 0.01, 0.004}), 0);
+}
+
+TEST(Sampling, EvenSeededAndOnTheSurface) {
+  const TriMesh box = Box(0.02, 0.02, 0.02);
+  Rng r1(5), r2(5);
+  const SurfaceSamples a = SampleSurface(box, 600, r1), b = SampleSurface(box, 600, r2);
+  ASSERT_EQ(a.num(), 600);
+  EXPECT_EQ(a.points, b.points);
+  const MeshQuery q(box);
+  double min_gap = 1e9;
+  for (int i = 0; i < a.num(); ++i) {
+    EXPECT_LT(q.UnsignedDistance(a.points.row(i).transpose()), 1e-12);
+    EXPECT_NEAR(a.normals.row(i).norm(), 1.0, 1e-12);
+    for (int j = 0; j < i; ++j) min_gap = std::min(min_gap, (a.points.row(i) - a.points.row(j)).norm());
+  }
+  // 600 points on 2400 mm^2: a hexagonal packing would space them ~2.1 mm. Random sampling
+  // would put a pair within ~0.05 mm; the farthest-point thinning keeps them > 1 mm apart.
+  EXPECT_GT(min_gap, 0.001);
+  EXPECT_THROW(SampleSurface(box, 0, r1), Error);
+}
+
+TEST(Sampling, SharpEdgesOfABox) {
+  const TriMesh box = Box(0.02, 0.02, 0.02);
+  const SurfaceSamples e = SampleSharpEdges(box, 0.002);
+  // 12 edges of 20 mm at 2 mm spacing (10 each), plus 8 corners; face diagonals are flat.
+  EXPECT_EQ(e.num(), 12 * 10 + 8);
+  const MeshQuery q(box);
+  for (int i = 0; i < e.num(); ++i) EXPECT_LT(q.UnsignedDistance(e.points.row(i).transpose()), 1e-12);
+}
+
+}  // namespace
+}  // namespace iwm::assets
