@@ -58,6 +58,13 @@ class MeshQuery {
     return feature != 0 && ((face_sharp_[face] >> feature) & 1);
   }
   static constexpr double kSharpDeg = 8.0;
+  // Angle-weighted pseudo-normal of a feature (0 face, 1..3 edges, 4..6 vertices) of a face.
+  Eigen::Vector3d FeatureNormal(int face, int feature) const {
+    Closest c;
+    c.face = face;
+    c.feature = feature;
+    return PseudoNormal(c);
+  }
   // Generalized winding number (about 1 inside a closed outward mesh, 0 outside).
   double WindingNumber(const Eigen::Vector3d& p) const;
   double WindingNumberExact(const Eigen::Vector3d& p) const;

@@ -19,7 +19,8 @@ namespace iwm::assets {
 namespace {
 
 using Eigen::Vector3d;
-constexpr const char* kFormat = "iwm-sdf-3";
+constexpr const char* kFormat = "iwm-sdf-5";
+constexpr double kCellTolerance = 1e-6;  // trilinear error at a cell centre that sends the cell exact
 
 void For(int threads, size_t n, const std::function<void(size_t)>& fn) {
   if (threads == 1 || n < 2) {
@@ -191,6 +192,27 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             overflow |= (code[at] & 0x7f) == kOverflow;
             exact |= sharp[at] || query.face_normal(face_at[at]).dot(n0) < cos_sharp;
           }
+          if (!exact && !overflow) {
+            // Corners on different faces of a smooth piece: trilinear is close but not exact
+            // (tight fillets). Check at the cell centre and go exact when it errs.
+            bool mixed = false;
+            for (int k = 1; k < 8 && !mixed; ++k) {
+              const int at = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
+              mixed = face_at[at] != face_at[at0] || (code[at] & 0x80) == 0;
+            }
+            if (mixed) {
+              double tri = 0;
+              for (int k = 0; k < 8; ++k) {
+                const int at = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
+                tri += out[at] * s.scale_;
+              }
+              tri *= 0.125;
+              const Vector3d centre =
+                  s.origin_ + h * Vector3d(bi * kBlock + a + 0.5, bj * kBlock + c + 0.5, bk * kBlock + e + 0.5);
+              const double d = query.SignedDistance(centre, std::abs(tri) + h);
+              exact = std::abs(d - tri) > kCellTolerance;
+            }
+          }
           if (exact && !overflow) {
             const int cell = (a * kBlock + c) * kBlock + e;
             bits[cell >> 6] |= uint64_t{1} << (cell & 63);
@@ -202,12 +224,16 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
     s.list_.insert(s.list_.end(), l.begin(), l.end());
     s.list_begin_.push_back(static_cast<int32_t>(s.list_.size()));
   }
-  s.tri_.resize(static_cast<size_t>(mesh.num_faces()) * 12);
+  s.tri_.resize(static_cast<size_t>(mesh.num_faces()) * kTriStride);
   s.trusted_.resize(mesh.num_faces());
   for (int f = 0; f < mesh.num_faces(); ++f) {
+    double* t = &s.tri_[static_cast<size_t>(kTriStride) * f];
     for (int c = 0; c < 3; ++c)
-      for (int k = 0; k < 3; ++k) s.tri_[12 * f + 3 * c + k] = mesh.vertices(mesh.faces(f, c), k);
-    for (int k = 0; k < 3; ++k) s.tri_[12 * f + 9 + k] = query.face_normal(f)[k];
+      for (int k = 0; k < 3; ++k) t[3 * c + k] = mesh.vertices(mesh.faces(f, c), k);
+    for (int feature = 0; feature < 7; ++feature) {  // face, 3 edge and 3 vertex pseudo-normals
+      const Vector3d n = query.FeatureNormal(f, feature);
+      for (int k = 0; k < 3; ++k) t[9 + 3 * feature + k] = n[k];
+    }
     s.trusted_[f] = query.FaceTrusted(f) ? 1 : 0;
   }
   s.build_s_ = ClockSeconds() - t0;
@@ -240,7 +266,7 @@ double Sdf::Exact(const double* x, int fb, const uint8_t* codes, double trilinea
     if (dup) continue;
     seen[ns++] = idx;
     const int f = list[idx];
-    const double* t = &tri_[12 * static_cast<size_t>(f)];
+    const double* t = &tri_[kTriStride * static_cast<size_t>(f)];
     int feature;
     const Vector3d q = ClosestOnTriangle(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
                                          Vector3d(t[6], t[7], t[8]), &feature);
@@ -253,13 +279,19 @@ double Sdf::Exact(const double* x, int fb, const uint8_t* codes, double trilinea
     }
   }
   const double u = std::sqrt(best);
-  const double* t = &tri_[12 * static_cast<size_t>(best_face)];
+  const double* t = &tri_[kTriStride * static_cast<size_t>(best_face)];
   const Vector3d n(t[9], t[10], t[11]);
-  double sign;
-  if (best_feature == 0 && trusted_[best_face]) {
-    sign = (p - best_q).dot(n) < 0 ? -1.0 : 1.0;
-  } else {
-    sign = trilinear < 0 ? -1.0 : 1.0;
+  // Sign from the closest feature's pseudo-normal (exact on a clean mesh), checked as
+  // MeshQuery does; near defects, or when the local evidence disagrees, from the lattice.
+  double sign = trilinear < 0 ? -1.0 : 1.0;
+  if (trusted_[best_face]) {
+    const Vector3d r = p - best_q;
+    const Vector3d pn(t[9 + 3 * best_feature], t[10 + 3 * best_feature], t[11 + 3 * best_feature]);
+    const double sd = r.dot(pn);
+    bool ok = sd != 0;
+    if (best_feature >= 1 && best_feature <= 3) ok &= (r.dot(n) < 0) == (r.dot(pn - n) < 0);
+    else if (best_feature >= 4) ok &= std::abs(sd) >= 0.5 * u * pn.norm();
+    if (ok) sign = sd < 0 ? -1.0 : 1.0;
   }
   if (g) {
     Vector3d dir = u > 1e-12 ? Vector3d((p - best_q) * (sign / u)) : n;
@@ -367,7 +399,7 @@ void Sdf::Save(const std::string& path) const {
   t["list_begin"] = TensorView{DType::kI32, {num_fine_ + 1}, list_begin_.data()};
   t["list"] = TensorView{DType::kI32, {static_cast<int64_t>(list_.size())}, list_.data()};
   const int64_t nf = static_cast<int64_t>(trusted_.size());
-  t["triangles"] = TensorView{DType::kF64, {nf, 12}, tri_.data()};
+  t["triangles"] = TensorView{DType::kF64, {nf, kTriStride}, tri_.data()};
   t["trusted"] = TensorView{DType::kU8, {nf}, trusted_.data()};
   t["exact"] = TensorView{DType::kU64, {num_fine_, 8}, exact_.data()};
   SaveSafetensors(path, t, {{"format", kFormat}, {"name", name_}});
@@ -414,7 +446,7 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   IWM_CHECK(list.dtype == DType::kI32 && list.shape.size() == 1, "assets.sdf: ", path, " tensor 'list' malformed");
   s.list_.assign(static_cast<const int32_t*>(list.data), static_cast<const int32_t*>(list.data) + list.shape[0]);
   const TensorView& tri = file->Get("triangles");
-  IWM_CHECK(tri.dtype == DType::kF64 && tri.shape.size() == 2 && tri.shape[1] == 12, "assets.sdf: ", path,
+  IWM_CHECK(tri.dtype == DType::kF64 && tri.shape.size() == 2 && tri.shape[1] == kTriStride, "assets.sdf: ", path,
             " tensor 'triangles' malformed");
   s.tri_.assign(static_cast<const double*>(tri.data), static_cast<const double*>(tri.data) + NumElements(tri.shape));
   const TensorView& tr = file->Get("trusted", DType::kU8, {tri.shape[0]});

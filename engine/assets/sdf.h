@@ -97,7 +97,8 @@ class Sdf {
   std::vector<uint8_t> code_;                        // num_fine * kBlockVals: bit 7 inside-face, 0..6 list index
   std::vector<int32_t> list_begin_;                  // num_fine + 1: ranges into list_
   std::vector<int32_t> list_;                        // triangle ids per fine block
-  std::vector<double> tri_;                          // 12 per face: a, b, c, unit normal
+  std::vector<double> tri_;                          // kTriStride per face: a, b, c, 7 pseudo-normals
+  static constexpr int kTriStride = 30;
   std::vector<uint8_t> trusted_;                     // per face: normal gives the sign
   std::vector<uint64_t> exact_;                      // num_fine * 8 words: cell needs the exact path
   static constexpr uint8_t kOverflow = 0x7f;

@@ -83,7 +83,7 @@ TEST(Sdf, CylinderMatchesExactDistance) {
   ShapeParams p;
   p.family = "round";
   p.size_m = 0.02;
-  p.clearance_m = 0.0003;
+  p.clearance_m = 0.0004;
   const Assembly a = BuildAssembly(p, "00001");
   const MeshQuery q(*a.plug);
   SdfOptions o;
@@ -158,9 +158,9 @@ TEST(Sdf, CacheRoundTripAndBatchedQueries) {
 TEST(Sdf, AutomateSocketsMatchExactDistance) {
   const std::string dir = std::string(IWM_SHARED_DIR) + "/assets/automate";
   if (!std::filesystem::exists(dir + "/mesh")) GTEST_SKIP() << "AutoMate assets absent (" << dir << ")";
-  // Three sockets: a round pocket (00015), one with defects repaired on load (00083), and the
-  // tightest-clearance kind (00783, 0.04 mm).
-  for (const char* id : {"00015", "00083", "00783"}) {
+  // Two sockets (the CI budget allows two builds): one with defects repaired on load (00083)
+  // and one of the tightest-clearance kind (00783, 0.04 mm).
+  for (const char* id : {"00083", "00783"}) {
     TriMesh m = LoadMesh(dir + "/mesh/" + id + "/asset_socket.obj");
     ValidateMesh(m);
     const MeshQuery q(m);

@@ -1,0 +1,134 @@
+// Benchmarks of the assets layer (Google Benchmark). Run: build/tests/bench/assets_bench
+//   BM_SdfBuildAutomateSocket/<i>  build one AutoMate socket SDF on one thread (voxel from its
+//                                  measured clearance); counters: memory_MB, fine_blocks, voxel_mm
+//   BM_SdfQuery/<n>                batched value+gradient query of n plug surface points near the
+//                                  socket (the contact pattern: plug points in the assembled pose,
+//                                  jittered by +-1 mm); time per point in the counter ns_per_point
+//   BM_SdfQueryRandom              the same over uniformly random points of the socket's box
+//   BM_Generate100                 generate 100 assemblies (no files)
+//   BM_LoadMesh                    load one AutoMate socket OBJ and validate it
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <map>
+
+#include "assets/assembly.h"
+#include "assets/automate.h"
+#include "assets/generator.h"
+#include "assets/mesh_io.h"
+#include "assets/mesh_props.h"
+#include "assets/mesh_validate.h"
+#include "assets/sampling.h"
+#include "assets/sdf.h"
+#include "core/rng.h"
+#include "core/thread_pool.h"
+
+namespace iwm::assets {
+namespace {
+
+const std::string kDir = std::string(IWM_SHARED_DIR) + "/assets/automate";
+const char* kIds[] = {"00015", "00083", "00186", "00319", "00783"};
+
+struct Loaded {
+  TriMesh plug, socket;
+  double clearance;
+};
+
+const Loaded& Get(int i) {
+  static std::map<int, Loaded> cache;
+  auto it = cache.find(i);
+  if (it != cache.end()) return it->second;
+  Loaded l;
+  l.plug = LoadMesh(kDir + "/mesh/" + kIds[i] + "/asset_plug.obj");
+  l.socket = LoadMesh(kDir + "/mesh/" + kIds[i] + "/asset_socket.obj");
+  ValidateMesh(l.plug);
+  ValidateMesh(l.socket);
+  l.clearance = MeasureClearance(l.plug, l.socket);
+  return cache.emplace(i, std::move(l)).first->second;
+}
+
+bool HaveData(benchmark::State& state) {
+  if (std::filesystem::exists(kDir + "/mesh")) return true;
+  state.SkipWithError("AutoMate assets absent");
+  return false;
+}
+
+SdfOptions OptionsFor(const Loaded& l) {
+  SdfOptions o;
+  o.gap_m = std::max(l.clearance, 0.0);
+  if (o.gap_m == 0) o.gap_m = 4 * o.min_voxel_m;
+  o.threads = 1;
+  return o;
+}
+
+void BM_SdfBuildAutomateSocket(benchmark::State& state) {
+  if (!HaveData(state)) return;
+  const Loaded& l = Get(static_cast<int>(state.range(0)));
+  std::shared_ptr<const Sdf> sdf;
+  for (auto _ : state) {
+    sdf = Sdf::Build(l.socket, OptionsFor(l));
+    benchmark::DoNotOptimize(sdf.get());
+  }
+  state.counters["memory_MB"] = sdf->MemoryBytes() / 1e6;
+  state.counters["fine_blocks"] = sdf->num_fine_blocks();
+  state.counters["voxel_mm"] = sdf->voxel() * 1e3;
+  state.counters["clearance_mm"] = l.clearance * 1e3;
+  state.counters["faces"] = l.socket.num_faces();
+  state.SetLabel(kIds[state.range(0)]);
+}
+BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 4)->Unit(benchmark::kSecond)->Iterations(1);
+
+void RunQuery(benchmark::State& state, bool random) {
+  if (!HaveData(state)) return;
+  const Loaded& l = Get(0);
+  static std::shared_ptr<const Sdf> sdf = Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
+  const int n = static_cast<int>(state.range(0));
+  std::vector<double> pts(3 * static_cast<size_t>(n)), val(n), grad(3 * static_cast<size_t>(n));
+  Rng rng(3);
+  if (random) {
+    const Aabb b = BoundingBox(l.socket);
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) pts[3 * i + k] = rng.Uniform(b.lo[k], b.hi[k]);
+  } else {
+    Rng srng(1);
+    const SurfaceSamples s = SampleSurface(l.plug, std::min(n, 2000), srng);
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) pts[3 * i + k] = s.points(i % s.num(), k) + rng.Uniform(-0.001, 0.001);
+  }
+  for (auto _ : state) {
+    sdf->Query(pts.data(), n, val.data(), grad.data());
+    benchmark::DoNotOptimize(val.data());
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+  state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(state.iterations()) * n * 1e-9,
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+void BM_SdfQuery(benchmark::State& state) { RunQuery(state, false); }
+void BM_SdfQueryRandom(benchmark::State& state) { RunQuery(state, true); }
+BENCHMARK(BM_SdfQuery)->Arg(1000)->Arg(16384);
+BENCHMARK(BM_SdfQueryRandom)->Arg(16384);
+
+void BM_Generate100(benchmark::State& state) {
+  SetGlobalThreads(1);
+  for (auto _ : state) {
+    GeneratorOptions o;
+    o.seed = 5;
+    o.count = 100;
+    benchmark::DoNotOptimize(Generate(o, "").size());
+  }
+}
+BENCHMARK(BM_Generate100)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+void BM_LoadMesh(benchmark::State& state) {
+  if (!HaveData(state)) return;
+  for (auto _ : state) {
+    TriMesh m = LoadMesh(kDir + "/mesh/00015/asset_socket.obj");
+    benchmark::DoNotOptimize(ValidateMesh(m).ok());
+  }
+}
+BENCHMARK(BM_LoadMesh)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace iwm::assets
+
+BENCHMARK_MAIN();
