@@ -40,12 +40,12 @@ return {
   },
 
   mounts = {
-    -- Above and behind the fingers: a bracket 7 cm off the hand's +x face, 2 cm below the
-    -- flange, looking past the fingertips at the socket (6 cm below them).
+    -- Above and behind the fingers: a bracket 8 cm out along the hand's +x axis, 4 cm below
+    -- the flange, looking past the fingertips at the socket (6-7 cm below them).
     default = {
       description = "above and behind the fingers; sees the plug tip and the socket",
-      position = {0.07, 0.0, 0.02},
-      look_at = {0.0, 0.0, 0.165},
+      position = {0.08, 0.0, 0.04},
+      look_at = {0.0, 0.0, 0.17},
       up = {0, 0, -1},
     },
     -- Low and close: a better view of the grasped plug, which then hides more of the socket

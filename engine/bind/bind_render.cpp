@@ -914,9 +914,9 @@ IWM_LUA_FN(l_save_grid) {
   const int cell = static_cast<int>(o.Integer("cell").value_or(160));
   const std::string title = o.String("title").value_or("");
   ViewOptions v;
-  v.shade = true;
+  const bool shade_given = o.Has("shade");
   ReadView(L, o, fn, &v);
-  if (!v.camera) v.shade = false;
+  if (!shade_given) v.shade = v.camera != nullptr;  // shaded when a camera is given
   std::vector<render::Image8> images;
   o.PushRaw("images");
   IWM_CHECK(lua_istable(L, -1), fn, ": images must be a list of DepthImage (got ", TypeName(L, -1), ")");

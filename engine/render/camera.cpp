@@ -1,7 +1,10 @@
 #include "render/camera.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include "core/error.h"
 #include "core/thread_pool.h"
@@ -14,6 +17,32 @@ namespace {
 constexpr double kDegToRad = M_PI / 180.0;
 
 std::atomic<uint64_t> next_mesh_id{1};
+
+struct Orientation {
+  bool closed = false;  // every directed edge has exactly one reversed twin
+  double volume = 0;    // signed (positive for outward normals)
+};
+
+Orientation AnalyseOrientation(const assets::TriMesh& m) {
+  Orientation o;
+  const int nf = m.num_faces();
+  if (nf < 4) return o;
+  std::vector<std::pair<int, int>> edges;
+  edges.reserve(static_cast<size_t>(nf) * 3);
+  for (int f = 0; f < nf; ++f) {
+    for (int j = 0; j < 3; ++j) edges.emplace_back(m.faces(f, j), m.faces(f, (j + 1) % 3));
+    const Eigen::Vector3d a = m.vertices.row(m.faces(f, 0)), b = m.vertices.row(m.faces(f, 1)),
+                          c = m.vertices.row(m.faces(f, 2));
+    o.volume += a.dot(b.cross(c)) / 6.0;
+  }
+  std::sort(edges.begin(), edges.end());
+  for (size_t i = 1; i < edges.size(); ++i)
+    if (edges[i] == edges[i - 1]) return o;  // a directed edge used twice: inconsistent
+  for (const auto& [a, b] : edges)
+    if (!std::binary_search(edges.begin(), edges.end(), std::make_pair(b, a))) return o;
+  o.closed = std::abs(o.volume) > 0;
+  return o;
+}
 
 }  // namespace
 
@@ -110,15 +139,29 @@ std::shared_ptr<const RenderMesh> RenderMesh::Make(const assets::TriMesh& mesh,
   out->id_ = next_mesh_id.fetch_add(1);
   out->source_triangles_ = mesh.num_faces();
   out->name_ = label;
-  const bool decimate = max_triangles > 0 && mesh.num_faces() > max_triangles;
-  const assets::TriMesh reduced = decimate ? Decimate(mesh, max_triangles) : assets::TriMesh{};
-  const assets::TriMesh& m = decimate ? reduced : mesh;
+  const assets::TriMesh welded = Weld(mesh);
+  // Orientation is judged on the welded source: clustering may pinch a closed surface,
+  // but it keeps the winding of every face it keeps.
+  const Orientation orient = AnalyseOrientation(welded);
+  out->closed_ = orient.closed;
+  out->flipped_ = orient.closed && orient.volume < 0;
+  const bool decimate = max_triangles > 0 && welded.num_faces() > max_triangles;
+  const assets::TriMesh reduced = decimate ? Decimate(welded, max_triangles) : assets::TriMesh{};
+  const assets::TriMesh& m = decimate ? reduced : welded;
   out->vertices_.resize(static_cast<size_t>(m.num_vertices()) * 3);
   for (int i = 0; i < m.num_vertices(); ++i)
     for (int j = 0; j < 3; ++j) out->vertices_[3 * i + j] = static_cast<float>(m.vertices(i, j));
   out->indices_.resize(static_cast<size_t>(m.num_faces()) * 3);
-  for (int f = 0; f < m.num_faces(); ++f)
-    for (int j = 0; j < 3; ++j) out->indices_[3 * f + j] = static_cast<uint32_t>(m.faces(f, j));
+  for (int f = 0; f < m.num_faces(); ++f) {
+    for (int j = 0; j < 3; ++j) {
+      const int src = out->flipped_ ? 2 - j : j;  // reverse the winding of inward meshes
+      out->indices_[3 * f + j] = static_cast<uint32_t>(m.faces(f, src));
+    }
+  }
+  if (m.num_vertices() > 0) {
+    out->lo_ = m.vertices.colwise().minCoeff().cast<float>().transpose();
+    out->hi_ = m.vertices.colwise().maxCoeff().cast<float>().transpose();
+  }
   return out;
 }
 
@@ -232,14 +275,27 @@ void DepthCamera::RenderView(const Scene& scene, const Pose& X_WC, std::span<flo
   V.topLeftCorner<3, 3>() = X_CW.q.toRotationMatrix();
   V.topRightCorner<3, 1>() = X_CW.p;
   const Eigen::Matrix4d EV = E * V;
-  float mv[16];
-  for (const auto& o : scene.objects()) {
+  // Near objects first, so the depth test rejects the fragments they hide early. The
+  // order is a pure function of scene and pose (ties by index): same bytes every time.
+  thread_local std::vector<std::pair<double, int>> order;
+  order.clear();
+  const auto& objects = scene.objects();
+  for (int i = 0; i < static_cast<int>(objects.size()); ++i) {
+    const auto& o = objects[i];
     if (!o.visible || o.mesh->num_triangles() == 0) continue;
+    const Eigen::Vector3d centre =
+        0.5 * (o.mesh->bbox_lo() + o.mesh->bbox_hi()).cast<double>();
+    order.emplace_back((X_CW * (o.X_WO * centre)).z(), i);
+  }
+  std::sort(order.begin(), order.end());
+  float mv[16];
+  for (const auto& [z, i] : order) {
+    const auto& o = objects[i];
     Eigen::Matrix4d M = Eigen::Matrix4d::Identity();
     M.topLeftCorner<3, 3>() = o.X_WO.q.toRotationMatrix();
     M.topRightCorner<3, 1>() = o.X_WO.p;
     const Eigen::Matrix4d MV = EV * M;  // column-major storage, as GL wants
-    for (int i = 0; i < 16; ++i) mv[i] = static_cast<float>(MV.data()[i]);
+    for (int k = 0; k < 16; ++k) mv[k] = static_cast<float>(MV.data()[k]);
     gl.Draw(o.mesh, mv);
   }
   const uint32_t* depth = gl.End();
@@ -249,15 +305,19 @@ void DepthCamera::RenderView(const Scene& scene, const Pose& X_WC, std::span<flo
   const double nf = n * f, fmn = f - n;
   const double lo = config_.near_m, hi = config_.far_m;
   const float bad = config_.invalid_depth;
-  const size_t np = num_pixels();
-  for (size_t i = 0; i < np; ++i) {
-    const uint32_t v = depth[i] & mask;
-    if (v >= mask) {
-      out[i] = bad;
-      continue;
+  const int W = width(), H = height(), stride = gl.stride();
+  for (int r = 0; r < H; ++r) {
+    const uint32_t* row = depth + static_cast<size_t>(r) * stride;
+    float* dst = out.data() + static_cast<size_t>(r) * W;
+    for (int c = 0; c < W; ++c) {
+      const uint32_t v = row[c] & mask;
+      if (v >= mask) {
+        dst[c] = bad;
+        continue;
+      }
+      const double z = nf / (f - (v * inv_max) * fmn);
+      dst[c] = (z >= lo && z <= hi) ? static_cast<float>(z) : bad;
     }
-    const double z = nf / (f - (v * inv_max) * fmn);
-    out[i] = (z >= lo && z <= hi) ? static_cast<float>(z) : bad;
   }
   if (config_.noise.enabled && noise_rng != nullptr) {
     ApplyNoise(config_.noise, config_.intrinsics, lo, hi, bad, out, *noise_rng);

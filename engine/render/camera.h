@@ -86,10 +86,13 @@ struct CameraConfig {
 Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& look_at,
             const Eigen::Vector3d& up);
 
-// A mesh prepared for rendering: float vertices and uint32 indices, decimated to a
-// triangle budget. Immutable; shared by every Scene that shows it. Each thread's GL
+// A mesh prepared for rendering: float vertices and uint32 indices, welded, decimated to
+// a triangle budget. Immutable; shared by every Scene that shows it. Each thread's GL
 // context uploads it once, on first use (keyed by id()), and frees it after the last
-// owner drops it.
+// owner drops it. Closed, consistently oriented meshes (every edge shared by exactly two
+// faces in opposite directions) are drawn with back faces culled, which roughly halves
+// the fragment work; a closed mesh with inward normals (negative volume) is flipped
+// first. Open or inconsistent meshes are drawn double-sided, so nothing ever vanishes.
 class RenderMesh {
  public:
   // Validates the mesh (finite vertices, indices in range; the error names mesh.name),
@@ -101,6 +104,10 @@ class RenderMesh {
   int num_triangles() const { return static_cast<int>(indices_.size() / 3); }
   int num_vertices() const { return static_cast<int>(vertices_.size() / 3); }
   int source_triangles() const { return source_triangles_; }
+  bool closed() const { return closed_; }    // drawn with back-face culling
+  bool flipped() const { return flipped_; }  // its winding was reversed (inward normals)
+  const Eigen::Vector3f& bbox_lo() const { return lo_; }
+  const Eigen::Vector3f& bbox_hi() const { return hi_; }
   const std::vector<float>& vertices() const { return vertices_; }   // x y z per vertex
   const std::vector<uint32_t>& indices() const { return indices_; }  // 3 per triangle
   const std::string& name() const { return name_; }
@@ -109,6 +116,8 @@ class RenderMesh {
   RenderMesh() = default;
   uint64_t id_ = 0;
   int source_triangles_ = 0;
+  bool closed_ = false, flipped_ = false;
+  Eigen::Vector3f lo_ = Eigen::Vector3f::Zero(), hi_ = Eigen::Vector3f::Zero();
   std::vector<float> vertices_;
   std::vector<uint32_t> indices_;
   std::string name_;

@@ -5,6 +5,7 @@
 #include <GL/gl.h>
 #include <GL/glext.h>
 
+#include <atomic>
 #include <cstdlib>
 #include <map>
 #include <mutex>
@@ -16,10 +17,14 @@
 namespace iwm::render {
 namespace {
 
+// Guards context creation and every OSMesaMakeCurrent (which edits Mesa's global list
+// of framebuffers).
 std::mutex& CreationMutex() {
   static std::mutex mu;
   return mu;
 }
+
+std::atomic<int> next_serial{0};
 
 // The thread's contexts by size. unique_ptrs so CloseThisThread can drop them; destroyed
 // at thread exit (before Mesa's own globals, which live until the library unloads).
@@ -42,22 +47,28 @@ void GlContext::CloseThisThread() {
   tls_contexts.clear();
   tls_current = nullptr;
 }
+// (A destroyed context's framebuffer stays in Mesa's list, unused: Mesa never frees them.)
 
-GlContext::GlContext(int width, int height) : width_(width), height_(height) {
-  std::lock_guard<std::mutex> lock(CreationMutex());
+GlContext::GlContext(int width, int height)
+    : width_(width), height_(height), fb_width_(width + next_serial.fetch_add(1)) {
   // llvmpipe would otherwise start its own rasteriser threads per context; with one
   // context per pool worker they only oversubscribe the cores (native-stack.md 4).
   // A user's own setting wins.
   setenv("LP_NUM_THREADS", "0", 0);
-  OSMesaContext ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  OSMesaContext ctx = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(CreationMutex());
+    ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 0, 0, nullptr);
+  }
   IWM_CHECK(ctx != nullptr,
             "iwm.render: cannot create an OSMesa context (OSMesaCreateContextExt returned "
             "NULL; is libOSMesa from Mesa installed and linked before any libGL?)");
   ctx_ = ctx;
-  colour_.resize(static_cast<size_t>(width) * height * 4);
+  colour_.resize(static_cast<size_t>(fb_width_) * height * 4);
   MakeCurrent();
   const GLubyte* version = glGetString(GL_VERSION);
   if (version == nullptr) {
+    std::lock_guard<std::mutex> lock(CreationMutex());
     OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
     OSMesaDestroyContext(ctx);
     ctx_ = nullptr;
@@ -75,7 +86,11 @@ GlContext::GlContext(int width, int height) : width_(width), height_(height) {
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   glDepthMask(GL_TRUE);
-  glDisable(GL_CULL_FACE);  // robust to meshes with inconsistent winding
+  // Culling is set per mesh (RenderMesh::closed). The projection flips y so that image
+  // row 0 is window row 0, which turns counter-clockwise faces clockwise on screen.
+  glFrontFace(GL_CW);
+  glCullFace(GL_BACK);
+  glDisable(GL_CULL_FACE);
   glDisable(GL_LIGHTING);
   glDisable(GL_DITHER);
   glClearDepth(1.0);
@@ -86,23 +101,24 @@ GlContext::GlContext(int width, int height) : width_(width), height_(height) {
 GlContext::~GlContext() {
   if (ctx_ == nullptr) return;
   OSMesaContext ctx = static_cast<OSMesaContext>(ctx_);
-  if (OSMesaMakeCurrent(ctx, colour_.data(), GL_UNSIGNED_BYTE, width_, height_)) {
+  std::lock_guard<std::mutex> lock(CreationMutex());
+  if (OSMesaMakeCurrent(ctx, colour_.data(), GL_UNSIGNED_BYTE, fb_width_, height_)) {
     for (auto& [id, m] : meshes_) {
       glDeleteBuffers(1, &m.vbo);
       glDeleteBuffers(1, &m.ibo);
     }
   }
   meshes_.clear();
-  OSMesaMakeCurrent(nullptr, nullptr, GL_UNSIGNED_BYTE, 0, 0);
-  if (tls_current == this) tls_current = nullptr;
+  tls_current = nullptr;  // whatever was current, nothing is now
   OSMesaDestroyContext(ctx);
 }
 
 void GlContext::MakeCurrent() {
   if (tls_current == this) return;
+  std::lock_guard<std::mutex> lock(CreationMutex());
   IWM_CHECK(OSMesaMakeCurrent(static_cast<OSMesaContext>(ctx_), colour_.data(), GL_UNSIGNED_BYTE,
-                              width_, height_),
-            "iwm.render: OSMesaMakeCurrent failed for a ", width_, "x", height_, " framebuffer");
+                              fb_width_, height_),
+            "iwm.render: OSMesaMakeCurrent failed for a ", fb_width_, "x", height_, " framebuffer");
   tls_current = this;
 }
 
@@ -140,6 +156,10 @@ void GlContext::Draw(const std::shared_ptr<const RenderMesh>& mesh, const float*
   }
   const GpuMesh& g = it->second;
   if (g.count == 0) return;
+  if (mesh->closed() != cull_) {
+    cull_ = mesh->closed();
+    if (cull_) glEnable(GL_CULL_FACE); else glDisable(GL_CULL_FACE);
+  }
   glLoadMatrixf(modelview);
   glBindBuffer(GL_ARRAY_BUFFER, g.vbo);
   glVertexPointer(3, GL_FLOAT, 0, nullptr);
@@ -152,9 +172,9 @@ const uint32_t* GlContext::End() {
   GLint w = 0, h = 0, bpv = 0;
   void* buf = nullptr;
   const GLboolean ok = OSMesaGetDepthBuffer(static_cast<OSMesaContext>(ctx_), &w, &h, &bpv, &buf);
-  IWM_CHECK(ok && buf != nullptr && w == width_ && h == height_ && bpv == 4,
+  IWM_CHECK(ok && buf != nullptr && w == fb_width_ && h == height_ && bpv == 4,
             "iwm.render: OSMesaGetDepthBuffer gave no 32-bit depth buffer (got ", w, "x", h,
-            ", ", bpv, " bytes per value, expected ", width_, "x", height_, ", 4)");
+            ", ", bpv, " bytes per value, expected ", fb_width_, "x", height_, ", 4)");
   if ((++frames_ & 255) == 0) CollectGarbage();
   return static_cast<const uint32_t*>(buf);
 }
@@ -188,6 +208,10 @@ void GlContext::WarmUp() {
   glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, buf[1]);
   glBufferData(GL_ELEMENT_ARRAY_BUFFER, sizeof(kIdx), kIdx, GL_STATIC_DRAW);
   glDrawElements(GL_TRIANGLES, 3, GL_UNSIGNED_INT, nullptr);
+  glEnable(GL_CULL_FACE);  // the culling setup variant too
+  glDrawElements(GL_TRIANGLES, 3, GL_UNSIGNED_INT, nullptr);
+  glDisable(GL_CULL_FACE);
+  cull_ = false;
   glFinish();
   glDeleteBuffers(2, buf);
 }

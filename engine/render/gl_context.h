@@ -40,9 +40,11 @@ class GlContext {
   void SetProjection(const float* m);
   // Draws a mesh with a column-major model-view matrix; uploads it on first sight.
   void Draw(const std::shared_ptr<const RenderMesh>& mesh, const float* modelview);
-  // Finishes the frame and returns the depth buffer: width*height uint32 values, row 0 is
-  // the first row the projection maps to window y = 0; depth in the low depth_bits() bits.
+  // Finishes the frame and returns the depth buffer: height rows of stride() uint32 values
+  // (the first width() of each row are the image), row 0 is window y = 0; depth in the low
+  // depth_bits() bits.
   const uint32_t* End();
+  int stride() const { return fb_width_; }
   int depth_bits() const { return depth_bits_; }
   uint32_t depth_max() const { return depth_max_; }
   size_t uploaded_meshes() const { return meshes_.size(); }
@@ -61,10 +63,11 @@ class GlContext {
   };
   void* ctx_ = nullptr;  // OSMesaContext
   std::vector<uint8_t> colour_;  // sized once; Mesa writes into it on flush
-  int width_ = 0, height_ = 0;
+  int width_ = 0, height_ = 0, fb_width_ = 0;
   int depth_bits_ = 24;
   uint32_t depth_max_ = 0xFFFFFF;
   uint64_t frames_ = 0;
+  bool cull_ = false;
   std::unordered_map<uint64_t, GpuMesh> meshes_;
 };
 

@@ -113,44 +113,56 @@ assets::TriMesh MakeBlockWithHole(const Eigen::Vector3d& size, double hole_radiu
             segments, ")");
   Builder b;
   const double hx = size.x() / 2, hy = size.y() / 2, top = size.z(), floor = top - hole_depth;
-  std::vector<int> outer(segments), rim(segments), low(segments);
+  // The square outline as a ring: the point on the ray of each segment angle, with the
+  // four corners inserted where they fall between two rays. Sides, bottom and the top
+  // annulus share these vertices, so the block is closed (no T-junctions).
+  std::vector<Eigen::Vector2d> outline;
+  std::vector<int> ray_at(segments + 1);  // outline index of segment i's ray point
+  const double corner_angle[4] = {std::atan2(hy, hx), M_PI - std::atan2(hy, hx),
+                                  M_PI + std::atan2(hy, hx), 2 * M_PI - std::atan2(hy, hx)};
+  int next_corner = 0;
   for (int i = 0; i < segments; ++i) {
     const double a = 2 * M_PI * i / segments;
     const double c = std::cos(a), s = std::sin(a);
-    // The point of the square outline on the ray at angle a.
     const double t = std::min(hx / std::max(std::abs(c), 1e-12), hy / std::max(std::abs(s), 1e-12));
-    outer[i] = b.Vertex({t * c, t * s, top});
-    rim[i] = b.Vertex({hole_radius * c, hole_radius * s, top});
-    low[i] = b.Vertex({hole_radius * c, hole_radius * s, floor});
+    while (next_corner < 4 && corner_angle[next_corner] < a - 1e-12) {
+      const double ca = corner_angle[next_corner++];
+      outline.emplace_back(std::cos(ca) > 0 ? hx : -hx, std::sin(ca) > 0 ? hy : -hy);
+    }
+    if (next_corner < 4 && std::abs(corner_angle[next_corner] - a) <= 1e-12) ++next_corner;
+    ray_at[i] = static_cast<int>(outline.size());
+    outline.emplace_back(t * c, t * s);
   }
-  const int floor_c = b.Vertex({0, 0, floor});
+  while (next_corner < 4) {
+    const double ca = corner_angle[next_corner++];
+    outline.emplace_back(std::cos(ca) > 0 ? hx : -hx, std::sin(ca) > 0 ? hy : -hy);
+  }
+  const int no = static_cast<int>(outline.size());
+  ray_at[segments] = no;  // wraps to index 0
+  std::vector<int> top_ring(no), bottom_ring(no), rim(segments), low(segments);
+  for (int k = 0; k < no; ++k) {
+    top_ring[k] = b.Vertex({outline[k].x(), outline[k].y(), top});
+    bottom_ring[k] = b.Vertex({outline[k].x(), outline[k].y(), 0});
+  }
+  for (int i = 0; i < segments; ++i) {
+    const double a = 2 * M_PI * i / segments;
+    rim[i] = b.Vertex({hole_radius * std::cos(a), hole_radius * std::sin(a), top});
+    low[i] = b.Vertex({hole_radius * std::cos(a), hole_radius * std::sin(a), floor});
+  }
+  const int floor_c = b.Vertex({0, 0, floor}), bottom_c = b.Vertex({0, 0, 0});
   for (int i = 0; i < segments; ++i) {
     const int j = (i + 1) % segments;
-    b.Quad(rim[i], outer[i], outer[j], rim[j]);  // top annulus, normal +z
-    b.Quad(rim[j], low[j], low[i], rim[i]);      // hole wall, normal towards the axis
-    b.Tri(floor_c, low[i], low[j]);              // hole floor, normal +z
+    for (int k = ray_at[i]; k < ray_at[i + 1]; ++k)  // top annulus: fan from the rim point
+      b.Tri(rim[i], top_ring[k % no], top_ring[(k + 1) % no]);
+    b.Tri(rim[i], top_ring[ray_at[i + 1] % no], rim[j]);
+    b.Quad(rim[j], low[j], low[i], rim[i]);  // hole wall, normal towards the axis
+    b.Tri(floor_c, low[i], low[j]);          // hole floor, normal +z
   }
-  // The square outline has its corners on the rays at 45 degrees when hx == hy; add the
-  // true corners so the top annulus covers the whole square.
-  const double corners[4][2] = {{hx, hy}, {-hx, hy}, {-hx, -hy}, {hx, -hy}};
-  for (int q = 0; q < 4; ++q) {
-    const int i0 = q * segments / 4 + 0, k = static_cast<int>(b.v.size());
-    (void)i0;
-    b.Vertex({corners[q][0], corners[q][1], top});
-    // Fan the corner to the outline points of its quadrant that are not on the corner.
-    const int first = q * segments / 4, last = (q + 1) * segments / 4;
-    for (int i = first; i < last; ++i) {
-      const int j = (i + 1) % segments;
-      b.Tri(outer[i], k, outer[j]);
-    }
+  for (int k = 0; k < no; ++k) {
+    const int l = (k + 1) % no;
+    b.Quad(bottom_ring[k], bottom_ring[l], top_ring[l], top_ring[k]);  // sides, outward
+    b.Tri(bottom_c, bottom_ring[l], bottom_ring[k]);                    // bottom, normal -z
   }
-  // Sides and bottom.
-  const Eigen::Vector3d X(size.x(), 0, 0), Y(0, size.y(), 0), Z(0, 0, size.z());
-  b.Patch(Eigen::Vector3d(-hx, -hy, 0), Y, X, 1);   // bottom -z
-  b.Patch(Eigen::Vector3d(hx, -hy, 0), Y, Z, 1);    // +x
-  b.Patch(Eigen::Vector3d(-hx, -hy, 0), Z, Y, 1);   // -x
-  b.Patch(Eigen::Vector3d(-hx, hy, 0), Z, X, 1);    // +y
-  b.Patch(Eigen::Vector3d(-hx, -hy, 0), X, Z, 1);   // -y
   return b.Build("block_with_hole");
 }
 

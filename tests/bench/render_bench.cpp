@@ -22,7 +22,7 @@ namespace {
 CameraConfig Config(int size, bool noise) {
   CameraConfig c;
   c.intrinsics = Intrinsics::FromFov(size, size, kD435DepthHfovDeg, kD435DepthVfovDeg);
-  c.mount = LookAt({0.07, 0.0, 0.02}, {0.0, 0.0, 0.165}, {0, 0, -1});  // scenes/cameras.lua default
+  c.mount = LookAt({0.08, 0.0, 0.04}, {0.0, 0.0, 0.17}, {0, 0, -1});  // scenes/cameras.lua default
   c.noise.enabled = noise;
   return c;
 }

@@ -259,3 +259,47 @@ TEST(RenderMesh, BadMeshesAreNamedErrors) {
 
 }  // namespace
 }  // namespace iwm::render
+
+namespace iwm::render {
+namespace {
+
+TEST(RenderMesh, ClosedMeshesAreCulledAndInwardOnesFlipped) {
+  EXPECT_TRUE(RenderMesh::Make(MakeBox({1, 1, 1}, 3), 0)->closed());
+  EXPECT_TRUE(RenderMesh::Make(MakeCylinder(0.1, 0.2, 17), 0)->closed());
+  EXPECT_TRUE(RenderMesh::Make(MakeBlockWithHole({0.08, 0.06, 0.04}, 0.012, 0.03, 32), 0)->closed());
+  EXPECT_TRUE(RenderMesh::Make(MakeBlockWithHole({0.08, 0.08, 0.04}, 0.012, 0.03, 64), 0)->closed());
+  EXPECT_FALSE(RenderMesh::Make(MakePlane(1, 1), 0)->closed());
+  // An inside-out box renders exactly like the box.
+  assets::TriMesh box = MakeBox({0.2, 0.2, 0.2}, 2), inverted = box;
+  inverted.faces.col(1).swap(inverted.faces.col(2));
+  auto a = RenderMesh::Make(box, 0), b = RenderMesh::Make(inverted, 0);
+  EXPECT_FALSE(a->flipped());
+  EXPECT_TRUE(b->flipped());
+  EXPECT_TRUE(b->closed());
+  const DepthCamera cam(testing::TestConfig());
+  Scene sa, sb;
+  const Pose X(Eigen::Vector3d(0.03, -0.02, 0.5), Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(1, 1, 0).normalized())));
+  sa.Add(a, X, "box");
+  sb.Add(b, X, "inverted");
+  std::vector<float> ia(cam.num_pixels()), ib(cam.num_pixels());
+  cam.RenderFromCamera(sa, Pose(), ia);
+  cam.RenderFromCamera(sb, Pose(), ib);
+  // Same silhouette and depth (the flipped faces start at another vertex, so the
+  // rasteriser's interpolation may differ in the last bits).
+  int valid = 0;
+  for (size_t i = 0; i < ia.size(); ++i) {
+    ASSERT_EQ(ia[i] == 0.0f, ib[i] == 0.0f) << "pixel " << i;
+    EXPECT_NEAR(ia[i], ib[i], 4 * testing::DepthQuantum(cam, ia[i])) << "pixel " << i;
+    valid += ia[i] != 0.0f;
+  }
+  EXPECT_GT(valid, 500);
+  // A culled box shows its near faces: along the ray through the box centre the surface
+  // is nearer than the centre by at least half the box size and at most half its diagonal.
+  const Eigen::Vector3d uv = cam.Project(X.p);
+  const float centre = ia[static_cast<int>(uv.y()) * 96 + static_cast<int>(uv.x())];
+  EXPECT_GE(centre, 0.5 - 0.1 * std::sqrt(3.0) - 1e-4);
+  EXPECT_LE(centre, 0.5 - 0.1 + 1e-4);
+}
+
+}  // namespace
+}  // namespace iwm::render
