@@ -1,5 +1,7 @@
 #include "render/noise.h"
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cmath>
 #include <vector>
 
@@ -30,10 +32,33 @@ void NoiseParams::Validate(const std::string& fname) const {
 
 namespace {
 
-// Back-projected camera-frame point of pixel (r, c) at depth z.
-inline Eigen::Vector3d BackProject(const Intrinsics& k, int r, int c, double z) {
-  return {z * (c + 0.5 - k.cx) / k.fx, z * (r + 0.5 - k.cy) / k.fy, z};
-}
+// Standard normals by Marsaglia's polar method, two per accepted pair: no sin/cos, which
+// made Box-Muller (Rng::Normal) 40% of the noise model's time. Deterministic given rng.
+class PolarNormal {
+ public:
+  explicit PolarNormal(Rng& rng) : rng_(rng) {}
+  double operator()() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    double u, v, s;
+    do {
+      u = 2.0 * rng_.Uniform() - 1.0;
+      v = 2.0 * rng_.Uniform() - 1.0;
+      s = u * u + v * v;
+    } while (s >= 1.0 || s == 0.0);
+    const double m = std::sqrt(-2.0 * std::log(s) / s);
+    spare_ = v * m;
+    has_spare_ = true;
+    return u * m;
+  }
+
+ private:
+  Rng& rng_;
+  bool has_spare_ = false;
+  double spare_ = 0;
+};
 
 }  // namespace
 
@@ -42,76 +67,73 @@ void ApplyNoise(const NoiseParams& p, const Intrinsics& k, double near_m, double
   const int W = k.width, H = k.height;
   IWM_CHECK(img.size() == static_cast<size_t>(W) * H, "iwm.render.noise: image has ",
             img.size(), " pixels (expected ", W, "x", H, ")");
-  thread_local std::vector<float> clean;
+  // Per-thread scratch, sized once: the clean image and the ray slopes of rows and columns.
+  thread_local std::vector<float> clean, ray_x, ray_y;
   clean.assign(img.begin(), img.end());
-  auto valid = [&](int r, int c) {
-    const float z = clean[static_cast<size_t>(r) * W + c];
-    return z != invalid_depth;
-  };
+  ray_x.resize(W);
+  ray_y.resize(H);
+  for (int c = 0; c < W; ++c) ray_x[c] = static_cast<float>((c + 0.5 - k.cx) / k.fx);
+  for (int r = 0; r < H; ++r) ray_y[r] = static_cast<float>((r + 0.5 - k.cy) / k.fy);
+  const float* z0 = clean.data();
+  const float bad = invalid_depth;
+  const float edge_t = static_cast<float>(p.edge_threshold_m);
   const double cos_graze = std::cos(p.grazing_angle_deg * M_PI / 180.0);
+  const float cos2 = static_cast<float>(cos_graze * cos_graze);
   const bool check_edges = p.edge_dropout > 0;
   const bool check_grazing = p.grazing_dropout > 0 && p.grazing_angle_deg < 90;
+  // Camera-frame point of pixel (r, c) with depth z.
+  PolarNormal normal(rng);
+  const double inv_quantum = p.quantum_m > 0 ? 1.0 / p.quantum_m : 0.0;
+  auto point = [&](int r, int c, float z) {
+    return Eigen::Vector3f(z * ray_x[c], z * ray_y[r], z);
+  };
   for (int r = 0; r < H; ++r) {
     for (int c = 0; c < W; ++c) {
       const size_t i = static_cast<size_t>(r) * W + c;
-      const float z = clean[i];
-      if (z == invalid_depth) continue;
+      const float z = z0[i];
+      if (z == bad) continue;
+      const bool has_u = c > 0, has_d = c < W - 1, has_t = r > 0, has_b = r < H - 1;
+      const float zl = has_u ? z0[i - 1] : z, zr = has_d ? z0[i + 1] : z;
+      const float zt = has_t ? z0[i - W] : z, zb = has_b ? z0[i + W] : z;
       // 1. discontinuities (an invalid neighbour counts as one; the image border does not).
       bool edge = false;
       if (check_edges) {
-        const int dr[4] = {-1, 1, 0, 0}, dc[4] = {0, 0, -1, 1};
-        for (int n = 0; n < 4 && !edge; ++n) {
-          const int rr = r + dr[n], cc = c + dc[n];
-          if (rr < 0 || rr >= H || cc < 0 || cc >= W) continue;
-          if (!valid(rr, cc) || std::abs(clean[static_cast<size_t>(rr) * W + cc] - z) >
-                                    p.edge_threshold_m)
-            edge = true;
-        }
+        edge = zl == bad || zr == bad || zt == bad || zb == bad || std::abs(zl - z) > edge_t ||
+               std::abs(zr - z) > edge_t || std::abs(zt - z) > edge_t || std::abs(zb - z) > edge_t;
         if (edge && rng.Uniform() < p.edge_dropout) {
-          img[i] = invalid_depth;
+          img[i] = bad;
           continue;
         }
       }
       // 2. grazing incidence, from the normal of the back-projected neighbours (central
-      //    differences where both sides are valid and continuous, else one-sided).
+      //    differences where both sides are valid, else one-sided).
       if (check_grazing && !edge) {
-        auto side = [&](int rr, int cc, Eigen::Vector3d* q) {
-          if (rr < 0 || rr >= H || cc < 0 || cc >= W || !valid(rr, cc)) return false;
-          const float zn = clean[static_cast<size_t>(rr) * W + cc];
-          *q = BackProject(k, rr, cc, zn);
-          return true;
-        };
-        const Eigen::Vector3d P = BackProject(k, r, c, z);
-        Eigen::Vector3d a, b, du, dv;
-        const bool ok_r = side(r, c + 1, &a), ok_l = side(r, c - 1, &b);
-        const bool have_u = ok_r || ok_l;
-        if (have_u) du = ok_r && ok_l ? Eigen::Vector3d(a - b) : ok_r ? Eigen::Vector3d(a - P)
-                                                                       : Eigen::Vector3d(P - b);
-        const bool ok_d = side(r + 1, c, &a), ok_t = side(r - 1, c, &b);
-        const bool have_v = ok_d || ok_t;
-        if (have_v) dv = ok_d && ok_t ? Eigen::Vector3d(a - b) : ok_d ? Eigen::Vector3d(a - P)
-                                                                       : Eigen::Vector3d(P - b);
-        if (have_u && have_v) {
-          const Eigen::Vector3d nrm = du.cross(dv);
-          const double len = nrm.norm() * P.norm();
-          if (len > 0 && std::abs(nrm.dot(P)) / len < cos_graze &&
-              rng.Uniform() < p.grazing_dropout) {
-            img[i] = invalid_depth;
+        const Eigen::Vector3f P = point(r, c, z);
+        const bool ok_r = has_d && zr != bad, ok_l = has_u && zl != bad;
+        const bool ok_b = has_b && zb != bad, ok_t = has_t && zt != bad;
+        if ((ok_r || ok_l) && (ok_b || ok_t)) {
+          const Eigen::Vector3f a = ok_r ? point(r, c + 1, zr) : P, b = ok_l ? point(r, c - 1, zl) : P;
+          const Eigen::Vector3f d = ok_b ? point(r + 1, c, zb) : P, t = ok_t ? point(r - 1, c, zt) : P;
+          const Eigen::Vector3f nrm = (a - b).cross(d - t);
+          const float dot = nrm.dot(P);
+          const float len2 = nrm.squaredNorm() * P.squaredNorm();
+          if (len2 > 0 && dot * dot < cos2 * len2 && rng.Uniform() < p.grazing_dropout) {
+            img[i] = bad;
             continue;
           }
         }
       }
       // 3. random dropout.
       if (p.random_dropout > 0 && rng.Uniform() < p.random_dropout) {
-        img[i] = invalid_depth;
+        img[i] = bad;
         continue;
       }
       // 4-6. Gaussian, quantisation, range.
       double zn = z;
       const double sigma = p.sigma_abs_m + p.sigma_rel * z;
-      if (sigma > 0) zn += sigma * rng.Normal();
-      if (p.quantum_m > 0) zn = p.quantum_m * std::round(zn / p.quantum_m);
-      img[i] = (zn >= near_m && zn <= far_m) ? static_cast<float>(zn) : invalid_depth;
+      if (sigma > 0) zn += sigma * normal();
+      if (p.quantum_m > 0) zn = p.quantum_m * std::floor(zn * inv_quantum + 0.5);
+      img[i] = (zn >= near_m && zn <= far_m) ? static_cast<float>(zn) : bad;
     }
   }
 }
