@@ -1,7 +1,7 @@
 // Lua module iwm.render: depth cameras, scenes of meshes, depth images and their writers.
 // Exports:
 //   iwm.render.camera{mount=, width=, height=, noise=, near_m=, far_m=, invalid_depth=, seed=,
-//                     scene_file=}   a Camera; mount = "default" | "alt" | "external" (names
+//                     hfov_deg=, vfov_deg=, max_triangles=, scene_file=}   a Camera; mount = "default" | "alt" | "external" (names
 //                                    from scenes/cameras.lua) or a table {position=, look_at=,
 //                                    up=} / {position=, quat_xyzw=}; noise = false | true |
 //                                    {param = value} (overrides of the scene file's noise)
@@ -75,6 +75,7 @@ constexpr const char* kScene = "iwm.render.Scene";
 constexpr const char* kMesh = "iwm.render.Mesh";
 constexpr const char* kImage = "iwm.render.DepthImage";
 constexpr const char* kRecorder = "iwm.render.Recorder";
+constexpr const char* kAssetsMesh = "iwm.assets.Mesh";  // bind_assets.cpp: shared_ptr<const TriMesh>
 constexpr uint64_t kNoiseStream = 0x72656e646572ull;  // "render"
 
 // ---------------------------------------------------------------- poses and vectors
@@ -173,6 +174,10 @@ std::shared_ptr<const RenderMesh> CheckMesh(lua_State* L, int idx, const char* f
                                             int max_triangles, const std::string& name) {
   idx = lua_absindex(L, idx);
   if (IsType(L, idx, kMesh)) return CheckShared<const RenderMesh>(L, idx, kMesh, fname);
+  if (IsType(L, idx, kAssetsMesh)) {
+    const auto& m = CheckShared<const assets::TriMesh>(L, idx, kAssetsMesh, fname);
+    return RenderMesh::Make(*m, max_triangles);
+  }
   if (lua_istable(L, idx)) return MeshFromTable(L, idx, fname, max_triangles, name);
   // Another layer's mesh userdata: it may offer to_render_table() -> {vertices=, faces=}.
   if (lua_isuserdata(L, idx) && luaL_getmetafield(L, idx, "__index") != LUA_TNIL) {
@@ -390,7 +395,10 @@ IWM_LUA_FN(l_camera) {
   c.name = mount_name;
   // Overrides.
   const auto w = o.Integer("width"), h = o.Integer("height");
-  if (w || h) {
+  const auto hfov = o.Number("hfov_deg"), vfov = o.Number("vfov_deg");
+  if (hfov) d.hfov = *hfov;
+  if (vfov) d.vfov = *vfov;
+  if (w || h || hfov || vfov) {
     const int64_t ww = w.value_or(c.intrinsics.width), hh = h.value_or(c.intrinsics.height);
     IWM_CHECK(ww >= 1 && ww <= 4096 && hh >= 1 && hh <= 4096, fn,
               ": width and height must be in 1..4096 (got ", ww, "x", hh, ")");

@@ -131,4 +131,22 @@ T.case("bad input gives named errors", function()
   T.eq(r2, 7)
 end)
 
+T.case("contact sheet script (demo set) and assets meshes", function()
+  local dir = T.tmpdir()
+  local saved = arg
+  arg = {"--set", "demo", "--out", dir .. "/cs.png", "--cols", "3", "--cell", "64"}
+  dofile(iwm.root .. "/scripts/contact_sheet.lua")
+  arg = saved
+  local h = io.open(dir .. "/cs.png", "rb")
+  T.ok(h, "contact sheet written")
+  h:close()
+  if iwm.assets and iwm.assets.mesh then
+    local m = iwm.assets.mesh{vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}},
+                              faces = {{1, 3, 2}, {1, 2, 4}, {2, 3, 4}, {1, 4, 3}}}
+    local s = R.scene()
+    s:add(m, {0, 0, 0}, "tet")
+    T.eq(s:triangles(), 4)
+  end
+end)
+
 T.run()
