@@ -71,7 +71,10 @@ void BM_RenderPool(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * envs * kFrames);
   state.counters["threads"] = threads;
 }
+// Wall-clock rate (what a training loop sees) and rate per process CPU-second (per core,
+// the figure that does not depend on what else runs on the machine).
 BENCHMARK(BM_RenderPool)->Args({2, 1})->Args({2, 2})->Args({1, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderPool)->Args({2, 1})->Args({2, 2})->Args({1, 2})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
 
 void BM_RenderWithNoise(benchmark::State& state) {
   const DemoScene d = MakeInsertionDemoScene({.detail = 2});
