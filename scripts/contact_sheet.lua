@@ -13,20 +13,22 @@
 --                      the largest assembly; relative sizes are comparable); each: the same
 --                      direction, distance fitted to every assembly (default set)
 --     --lift M         plug lift above its inserted pose (default: its disassembly distance + 5 mm)
+--     --max_triangles N  decimate each mesh to N triangles first (default 0: full detail; the
+--                      wrist camera's scenes use 3000, scenes/cameras.lua)
 -- Prints one line per assembly and the PNG path.
 local R = iwm.render
 
 local function parse(argv)
-  local o = {set = "generated", cols = 10, cell = 160, fit = "set"}
+  local o = {set = "generated", cols = 10, cell = 160, fit = "set", max_triangles = 0}
   local i = 1
   while i <= #argv do
     local k, v = argv[i], argv[i + 1]
-    local key = k:match("^%-%-(%w+)$")
+    local key = k:match("^%-%-([%w_]+)$")
     if not key or v == nil then error("contact_sheet: bad argument '" .. tostring(k) .. "' (see the header for usage)", 0) end
     o[key] = v
     i = i + 2
   end
-  for _, k in ipairs({"cols", "cell"}) do
+  for _, k in ipairs({"cols", "cell", "max_triangles"}) do
     o[k] = math.tointeger(tonumber(o[k])) or error("contact_sheet: --" .. k .. " must be an integer", 0)
   end
   if o.lift then o.lift = tonumber(o.lift) or error("contact_sheet: --lift must be a number", 0) end
@@ -127,8 +129,9 @@ local progress = iwm.progress{total = #items, label = "contact sheet"}
 for k, it in ipairs(items) do
   local lift = o.lift or it.lift
   local scene = R.scene()
-  scene:add(it.socket, {0, 0, 0}, "socket")
-  scene:add(it.plug, {0, 0, it.plug_z + lift}, "plug")
+  local budget = {max_triangles = o.max_triangles}
+  scene:add(R.mesh(it.socket, budget), {0, 0, 0}, "socket")
+  scene:add(R.mesh(it.plug, budget), {0, 0, it.plug_z + lift}, "plug")
   local cam = shared_cam
   if o.fit == "each" then
     local c, r = bounds(it, lift)

@@ -126,9 +126,11 @@ class RenderMesh {
 // What one camera sees: meshes at world poses. Objects keep their index for life.
 class Scene {
  public:
-  // Adds a mesh at X_WO; returns its object index. max_triangles < 0: the camera's
-  // default budget is not known here, so callers pass CameraConfig::max_triangles_per_mesh
-  // (or 0 to keep the mesh as is).
+  // Adds a mesh at X_WO (the mesh's own frame O placed in the world); returns its object
+  // index (0-based; Lua shows it 1-based). The mesh is prepared by RenderMesh::Make with
+  // max_triangles: pass the camera's CameraConfig::max_triangles_per_mesh, or 0 to keep the
+  // mesh as is. A mesh shown by many envs should be prepared once and added with the
+  // overload below.
   int Add(const assets::TriMesh& mesh, const Pose& X_WO, const std::string& name,
           int max_triangles);
   // Adds an already prepared mesh (shared between scenes: no second copy, no re-upload).
