@@ -42,11 +42,11 @@ void CheckImage(const DepthImage& img, const char* fname) {
             img.data.size(), " values)");
 }
 
-void WritePng(const cv::Mat& m, const std::string& path, const char* fname) {
+void WritePng(const cv::Mat& m, const std::string& path, const char* fname, int compression) {
   std::vector<uchar> bytes;
   bool ok = false;
   try {
-    ok = cv::imencode(".png", m, bytes, {cv::IMWRITE_PNG_COMPRESSION, 3});
+    ok = cv::imencode(".png", m, bytes, {cv::IMWRITE_PNG_COMPRESSION, compression});
   } catch (const cv::Exception& e) {
     Fail(fname, ": cannot encode PNG for '", path, "' (", e.what(), ")");
   }
@@ -85,7 +85,7 @@ void SaveDepthPng16(const DepthImage& img, const std::string& path) {
       }
     }
   }
-  WritePng(d16, path, "iwm.render.save_depth_png");
+  WritePng(d16, path, "iwm.render.save_depth_png", 3);  // fast: episodes write many
 }
 
 DepthImage LoadDepthPng16(const std::string& path, float invalid_depth) {
@@ -253,7 +253,7 @@ void SavePng(const Image8& img, const std::string& path) {
   IWM_CHECK(img.width > 0 && img.height > 0 &&
                 img.data.size() == static_cast<size_t>(img.width) * img.height * img.channels,
             "iwm.render: cannot save an empty or inconsistent image to '", path, "'");
-  WritePng(AsMat(img), path, "iwm.render.save_png");
+  WritePng(AsMat(img), path, "iwm.render.save_png", 9);  // pictures for people: small files
 }
 
 }  // namespace iwm::render
