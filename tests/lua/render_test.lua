@@ -149,4 +149,35 @@ T.case("contact sheet script (demo set) and assets meshes", function()
   end
 end)
 
+T.case("decimated AutoMate socket renders like the original", function()
+  local shared = T.shared_dir()
+  if not shared or not iwm.assets then T.skip("needs ../shared/assets/automate and iwm.assets") end
+  local a = iwm.assets.load_automate(shared .. "/assets/automate", {"00004"})[1]
+  local socket = a:socket()
+  local full = R.mesh(socket, {max_triangles = 0})
+  local light = R.mesh(socket, {max_triangles = 3000})
+  T.ok(full:triangles() > 10000, "the socket is heavy: " .. full:triangles())
+  T.ok(light:triangles() <= 3000 and light:triangles() > 1000, "decimated: " .. light:triangles())
+  local info = socket:info()
+  local c = {}
+  for j = 1, 3 do c[j] = 0.5 * (info.bbox_lo[j] + info.bbox_hi[j]) end
+  local cam = R.camera{mount = {position = {c[1] + 0.06, c[2] - 0.06, c[3] + 0.08}, look_at = c,
+                                up = {0, 0, 1}}, far_m = 2}
+  local sa, sb = R.scene(), R.scene()
+  sa:add(full, {0, 0, 0}, "full")
+  sb:add(light, {0, 0, 0}, "light")
+  local ia, ib = cam:render(sa), cam:render(sb)
+  local both, err, differ = 0, 0, 0
+  for r = 1, 96 do
+    for col = 1, 96 do
+      local x, y = ia:at(r, col), ib:at(r, col)
+      if (x == 0) ~= (y == 0) then differ = differ + 1 end
+      if x ~= 0 and y ~= 0 then both = both + 1; err = err + math.abs(x - y) end
+    end
+  end
+  T.ok(both > 1000, "socket covers the image: " .. both)
+  T.ok(err / both < 0.001, "mean depth error under 1 mm: " .. err / both)
+  T.ok(differ < both / 10, "silhouettes agree: " .. differ .. " of " .. both)
+end)
+
 T.run()
