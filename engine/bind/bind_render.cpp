@@ -42,6 +42,7 @@
 //   scene:triangles(), scene:name(i)
 //   img:width(), img:height(), img:at(row, col) (1-based), img:stats() {valid=, min=, max=,
 //   mean=}, img:to_table(), img:bytes() (raw float32 little-endian), #img
+//   mesh:triangles(), mesh:source_triangles(), mesh:name()   (an iwm.render.Mesh)
 //   rec:add(img [, external_img]), rec:frames(), rec:close() -> frame count
 // Poses are {p = {x, y, z}, q = {x, y, z, w}} (q optional), or {x, y, z [, qx, qy, qz, qw]}.
 // Other layers' bindings take a camera with CheckShared<render::DepthCamera>(L, i,
