@@ -72,7 +72,8 @@ std::shared_ptr<DemoSet> GenerateDemos(std::shared_ptr<const SceneConfig> cfg,
   auto out = std::make_shared<DemoSet>();
   out->assembly_id = assembly->id;
   const Rng root(o.seed);
-  Progress progress(o.count, "demos " + assembly->id);
+  std::unique_ptr<Progress> progress;
+  if (o.progress) progress = std::make_unique<Progress>(o.count, "demos " + assembly->id);
   int attempts = 0;
   const int batch = 2 * workers;
   std::vector<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> results(batch);
@@ -88,9 +89,9 @@ std::shared_ptr<DemoSet> GenerateDemos(std::shared_ptr<const SceneConfig> cfg,
       out->paths.push_back(results[i].colwise().reverse());
     }
     attempts += b;
-    if (o.progress) progress.Update(static_cast<int64_t>(out->paths.size()));
+    if (progress) progress->Update(static_cast<int64_t>(out->paths.size()));
   }
-  if (o.progress) progress.Finish();
+  if (progress) progress->Finish();
   IWM_CHECK(!out->paths.empty(), "sim.generate_demos: no successful disassembly for assembly '",
             assembly->id, "' in ", attempts, " attempts");
   out->length = static_cast<int>(out->paths[0].rows());

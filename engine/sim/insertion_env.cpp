@@ -66,14 +66,20 @@ void InsertionEnv::PlaceAt(const Pose& X_GP, int settle_steps) {
   // Start the IK from the reset posture each time, so the result depends only on the target.
   Eigen::Matrix<double, 7, 1> q0;
   for (int i = 0; i < 7; ++i) q0(i) = cfg_->q_reset[i];
+  const Pose X_GS = world_->socket_pose();
+  world_->BeginPlacement();
+  world_->SetSocketPose(X_GS);
   world_->SetArmQ(q0);
   const Pose X_GE = X_GP * asm_->X_plug_hand * world_->X_HE();
   world_->SolveIk(X_GE);
   // Place the plug where the hand actually is (the IK residual is tiny but not zero).
   world_->SetPlugPose(world_->HandPose() * asm_->X_plug_hand.Inverse());
   world_->ZeroVelocities();
-  world_->Commit();
+  // Hold the placed pose; set before Commit so the integrator starts from a force that does
+  // not depend on the previous episode's target.
   const Pose hold = world_->FingertipPose();
+  world_->SetTarget(hold);
+  world_->Commit();
   for (int i = 0; i < settle_steps; ++i) {
     world_->SetTarget(hold);
     world_->Advance(cfg_->control_dt);

@@ -95,6 +95,7 @@ World::World(const SceneConfig& cfg, std::shared_ptr<const RobotSpec> robot,
 
   system_.realizeTopology();
   work_ = system_.getDefaultState();
+  default_ = work_;
   system_.realize(work_, SimTK::Stage::Position);
   const SimTK::Transform X_GH = matter_.getMobilizedBody(hand_).getBodyTransform(work_);
   const SimTK::Transform X_GE = matter_.getMobilizedBody(ee_).getBodyTransform(work_);
@@ -103,6 +104,11 @@ World::World(const SceneConfig& cfg, std::shared_ptr<const RobotSpec> robot,
 }
 
 World::~World() = default;
+
+void World::BeginPlacement() {
+  work_ = default_;
+  running_ = false;
+}
 
 const SimTK::State& World::Current() const {
   if (running_) return integ_->getState();
@@ -136,6 +142,10 @@ void World::ZeroVelocities() {
 }
 
 void World::Commit() {
+  // Every placement starts a fresh run from t = 0 with a fresh integrator (CPodes keeps step
+  // size history across initialize()), so nothing depends on what the env did before.
+  work_.setTime(0.0);
+  integ_ = MakeIntegrator(cfg_, system_);
   system_.realize(work_, SimTK::Stage::Acceleration);
   integ_->initialize(work_);
   running_ = true;

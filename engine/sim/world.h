@@ -28,6 +28,9 @@ class World {
   ~World();
 
   // --- placing (write the state directly, then Commit() restarts the integrator)
+  // Starts a placement from the pristine default state (so a placement never depends on what
+  // ran before; bit-for-bit determinism whatever env ran which episode).
+  void BeginPlacement();
   void SetArmQ(const Vector7d& q);
   void SetPlugPose(const Pose& X_GP);
   void SetSocketPose(const Pose& X_GS) { contact_->SetSocketPose(X_GS); }
@@ -77,6 +80,7 @@ class World {
   SdfContactForce* contact_ = nullptr;  // owned by the force subsystem
   ImpedanceForce* ctrl_ = nullptr;      // owned by the force subsystem
   mutable SimTK::State work_;           // state being placed before Commit()
+  SimTK::State default_;
   std::unique_ptr<SimTK::Integrator> integ_;
   bool running_ = false;
   Pose X_HE_;
