@@ -21,12 +21,17 @@
 //   pool:final_obs()                 observations at the last episode end, per env
 //   pool:divergences()               per-env count of diverged (reset) episodes
 //   pool:env(i)                      the Env i (1-based)
+//   pool:set_camera(cam)             renders every env's wrist depth image (an
+//                                    iwm.render.Camera) at each reset and step; nil removes it
+//   pool:depth()                     all depth images, flat size*(h*w), metres
+//   pool:depth_image(i)              env i's last depth image (an iwm.render.DepthImage)
 //   env:set_reset{disp_min=, disp_max=, xy_noise=, socket_random=}  reset distribution
 //   env:reset_spec()                 the current reset distribution (table)
 //   env:state()                      true poses and counters: {fingertip=, plug=, socket=,
 //                                    goal_plug=, goal_fingertip=, hand= (each {p={3}, q={4}}),
 //                                    q={7}, step=, height=, disassembly_dist=, terms=}
 //   env:set_demos(demos)             demonstrations for this env's imitation term
+//   env:render_camera(cam)           -> DepthImage of this env now (cam:render(env) calls it)
 //   iwm.sim.generate_demos(assembly, n [, {seed=, scene=, max_attempts=, progress=}])
 //                                    -> Demos (AutoMate disassembly paths, reversed)
 //   iwm.sim.load_demos(path)         -> Demos
@@ -46,6 +51,10 @@
 #include "sim/analytic_shapes.h"
 #include "sim/demo_generator.h"
 #include "sim/env_pool.h"
+#ifdef IWM_HAVE_RENDER
+#include "render/camera.h"
+#include "render/image_io.h"
+#endif
 #ifdef IWM_HAVE_ASSETS
 #include "assets/assembly.h"
 #include "sim/asset_adapter.h"
@@ -61,6 +70,10 @@ constexpr const char* kAssembly = "iwm.sim.Assembly";
 constexpr const char* kPool = "iwm.sim.Pool";
 constexpr const char* kEnv = "iwm.sim.Env";
 constexpr const char* kDemos = "iwm.sim.Demos";
+#ifdef IWM_HAVE_RENDER
+constexpr const char* kCamera = "iwm.render.Camera";      // bind_render.cpp's types
+constexpr const char* kDepthImage = "iwm.render.DepthImage";
+#endif
 #ifdef IWM_HAVE_ASSETS
 constexpr const char* kAssetsAssembly = "iwm.assets.Assembly";
 #endif
@@ -663,6 +676,50 @@ IWM_LUA_FN(l_env_set_demos) {
   return 0;
 }
 
+#ifdef IWM_HAVE_RENDER
+IWM_LUA_FN(l_pool_set_camera) {
+  const auto& p = CheckPool(L, "pool:set_camera");
+  if (lua_isnoneornil(L, 2)) {
+    p->SetCamera(nullptr);
+    return 0;
+  }
+  p->SetCamera(CheckShared<render::DepthCamera>(L, 2, kCamera, "pool:set_camera"));
+  return 0;
+}
+
+IWM_LUA_FN(l_pool_depth) {
+  const auto& p = CheckPool(L, "pool:depth");
+  IWM_CHECK(p->camera() != nullptr, "pool:depth: no camera (call pool:set_camera(cam) first)");
+  PushNumberArray(L, p->camera()->depth().data(), p->camera()->depth().size());
+  return 1;
+}
+
+IWM_LUA_FN(l_pool_depth_image) {
+  const auto& p = CheckPool(L, "pool:depth_image");
+  IWM_CHECK(p->camera() != nullptr, "pool:depth_image: no camera (call pool:set_camera(cam) first)");
+  const int64_t i = CheckInteger(L, 2, "pool:depth_image", "index");
+  IWM_CHECK(i >= 1 && i <= p->size(), "pool:depth_image: index out of range (got ", i,
+            ", expected 1..", p->size(), ")");
+  const sim::PoolCamera& c = *p->camera();
+  auto img = std::make_shared<render::DepthImage>(c.width(), c.height(),
+                                                  c.camera().config().invalid_depth);
+  const size_t n = static_cast<size_t>(c.width()) * c.height();
+  std::copy_n(c.depth().data() + (i - 1) * n, n, img->data.data());
+  PushShared(L, img, kDepthImage);
+  return 1;
+}
+
+IWM_LUA_FN(l_env_render_camera) {
+  sim::InsertionEnv& env = CheckEnv(L, "env:render_camera");
+  const auto& cam = CheckShared<render::DepthCamera>(L, 2, kCamera, "env:render_camera");
+  auto img = std::make_shared<render::DepthImage>(cam->width(), cam->height(),
+                                                  cam->config().invalid_depth);
+  sim::RenderEnvView(*cam, env, img->data.data(), nullptr);
+  PushShared(L, img, kDepthImage);
+  return 1;
+}
+#endif
+
 }  // namespace
 
 void OpenSim(lua_State* L, int iwm_table) {
@@ -674,11 +731,19 @@ void OpenSim(lua_State* L, int iwm_table) {
   static const luaL_Reg pool_methods[] = {
       {"size", l_pool_size},   {"reset", l_pool_reset},         {"step", l_pool_step},
       {"step_targets", l_pool_step_targets}, {"obs", l_pool_obs}, {"final_obs", l_pool_final_obs},
-      {"divergences", l_pool_divergences},   {"env", l_pool_env}, {nullptr, nullptr}};
+      {"divergences", l_pool_divergences},   {"env", l_pool_env},
+#ifdef IWM_HAVE_RENDER
+      {"set_camera", l_pool_set_camera},     {"depth", l_pool_depth},
+      {"depth_image", l_pool_depth_image},
+#endif
+      {nullptr, nullptr}};
   static const luaL_Reg env_methods[] = {{"set_reset", l_env_set_reset},
                                          {"reset_spec", l_env_reset_spec},
                                          {"state", l_env_state},
                                          {"set_demos", l_env_set_demos},
+#ifdef IWM_HAVE_RENDER
+                                         {"render_camera", l_env_render_camera},
+#endif
                                          {nullptr, nullptr}};
   RegisterType<SceneBox>(L, {kScene, "sim.Scene", scene_methods, nullptr});
   RegisterType<const sim::ContactAssembly>(L, {kAssembly, "sim.Assembly", asm_methods, nullptr},

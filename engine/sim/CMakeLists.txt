@@ -15,7 +15,7 @@ if(TARGET iwm_render)
 endif()
 iwm_add_library(sim
   SOURCES robot_spec.cpp robot_builder.cpp scene_config.cpp sim_forces.cpp world.cpp
-          insertion_env.cpp demos.cpp env_pool.cpp demo_generator.cpp analytic_shapes.cpp
+          insertion_env.cpp demos.cpp env_pool.cpp demo_generator.cpp analytic_shapes.cpp env_view.cpp
   DEPS ${sim_deps}
   PRIVATE_DEPS SimTKsimbody SimTKmath SimTKcommon urdfdom::urdfdom_model)
 target_compile_definitions(iwm_sim PUBLIC IWM_SOURCE_DIR_SIM="${IWM_SOURCE_DIR}")
@@ -23,3 +23,8 @@ target_compile_definitions(iwm_sim PUBLIC IWM_SOURCE_DIR_SIM="${IWM_SOURCE_DIR}"
 # make ambiguous (g++ 12); the layer compiles as C++17 (its headers are C++17-clean and are
 # included from C++20 code elsewhere).
 set_target_properties(iwm_sim PROPERTIES CXX_STANDARD 17)
+# The camera view includes render/camera.h (std::span) and no Simbody: C++20.
+set_source_files_properties(env_view.cpp PROPERTIES COMPILE_OPTIONS -std=c++20)
+if(TARGET iwm_render)
+  target_compile_definitions(iwm_sim PUBLIC IWM_SIM_HAVE_RENDER)
+endif()

@@ -3,6 +3,9 @@
 #include <cmath>
 
 #include "core/error.h"
+#ifdef IWM_SIM_HAVE_RENDER
+#include "render/primitives.h"
+#endif
 
 namespace iwm::sim {
 namespace {
@@ -125,6 +128,15 @@ std::shared_ptr<ContactAssembly> MakeAnalyticRoundPeg(const RoundPegSpec& s,
                                     m * r * r / 2).asDiagonal();
   a->plug_width = 2 * r;
   a->socket_top = s.socket_height;
+#ifdef IWM_SIM_HAVE_RENDER
+  // Visual meshes for the depth camera, from the render layer's primitives.
+  a->plug_mesh = std::make_shared<const assets::TriMesh>(render::Transformed(
+      render::MakeCylinder(r, s.plug_length, 32), Eigen::Matrix3d::Identity(),
+      Eigen::Vector3d(0, 0, z0)));
+  a->socket_mesh = std::make_shared<const assets::TriMesh>(render::MakeBlockWithHole(
+      Eigen::Vector3d(2 * s.socket_half_width, 2 * s.socket_half_width, s.socket_height),
+      s.hole_radius, s.hole_depth, 48));
+#endif
   a->socket_box_min = Eigen::Vector3d(-s.socket_half_width, -s.socket_half_width, 0);
   a->socket_box_max = Eigen::Vector3d(s.socket_half_width, s.socket_half_width, s.socket_height);
   // Grasp: hand z pointing down, fingertip centre grasp_depth below the plug top; the hand

@@ -18,7 +18,7 @@ void BatchTerms::Resize(int n) {
 EnvPool::EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const RobotSpec> robot,
                  const std::vector<std::shared_ptr<const ContactAssembly>>& assemblies,
                  uint64_t seed)
-    : cfg_(std::move(cfg)) {
+    : cfg_(std::move(cfg)), seed_(seed) {
   IWM_CHECK(!assemblies.empty(), "sim.pool: assemblies must not be empty");
   const int n = static_cast<int>(assemblies.size());
   const Rng root(seed);
@@ -38,6 +38,21 @@ EnvPool::EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const R
 
 EnvPool::~EnvPool() = default;
 
+void EnvPool::SetCamera(std::shared_ptr<const render::DepthCamera> camera) {
+#ifdef IWM_SIM_HAVE_RENDER
+  if (!camera) {
+    camera_.reset();
+    return;
+  }
+  std::vector<const InsertionEnv*> envs;
+  for (const auto& e : envs_) envs.push_back(e.get());
+  camera_ = std::make_unique<PoolCamera>(std::move(camera), envs, seed_);
+  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) { camera_->Render(i, *envs_[i]); });
+#else
+  IWM_CHECK(camera == nullptr, "pool:set_camera: built without the render layer");
+#endif
+}
+
 InsertionEnv& EnvPool::env(int i) {
   IWM_CHECK(i >= 0 && i < size(), "sim.pool: env index out of range (got ", i + 1,
             ", expected 1..", size(), ")");
@@ -48,6 +63,7 @@ void EnvPool::Reset() {
   GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
     envs_[i]->Reset();
     envs_[i]->Observe(&obs_[i * kObsDim]);
+    if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
   });
   terms_.Resize(size());
 }
@@ -84,6 +100,8 @@ void EnvPool::AfterStep(int i) {
   e.Observe(o);
 }
 
+
+
 void EnvPool::Step(const double* actions, size_t count) {
   IWM_CHECK(count == static_cast<size_t>(size()) * kActionDim, "pool:step: actions must have ",
             size() * kActionDim, " values (", size(), " envs x 6) (got ", count, ")");
@@ -97,6 +115,7 @@ void EnvPool::Step(const double* actions, size_t count) {
   GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
     envs_[i]->Step(actions + i * kActionDim);
     AfterStep(static_cast<int>(i));
+    if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
   });
   ++steps_;
 }
@@ -116,6 +135,7 @@ void EnvPool::StepTargets(const double* t, size_t count) {
   GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
     envs_[i]->StepToTarget(targets_[i]);
     AfterStep(static_cast<int>(i));
+    if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
   });
   ++steps_;
 }

@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/env_view.h"
 #include "sim/insertion_env.h"
 
 namespace iwm::sim {
@@ -40,6 +41,11 @@ class EnvPool {
   // controllers that know the true poses (tests, oracles, demos).
   void StepTargets(const double* targets, size_t count);
 
+  // With a camera, every reset and step also renders each env's wrist depth image (in the
+  // same parallel pass) into depth(): size() x (height * width) floats. nullptr removes it.
+  void SetCamera(std::shared_ptr<const render::DepthCamera> camera);
+  const PoolCamera* camera() const { return camera_.get(); }
+
   const std::vector<double>& obs() const { return obs_; }        // size() x 24
   const std::vector<double>& final_obs() const { return final_obs_; }
   const BatchTerms& terms() const { return terms_; }
@@ -56,6 +62,8 @@ class EnvPool {
   std::vector<std::string> reasons_;
   std::vector<int64_t> divergences_;
   std::vector<Pose> targets_;
+  std::unique_ptr<PoolCamera> camera_;
+  uint64_t seed_ = 0;
   int64_t steps_ = 0;
 };
 

@@ -13,6 +13,7 @@
 #include <memory>
 #include <string>
 
+#include "assets/mesh.h"
 #include "core/pose.h"
 
 namespace iwm::sim {
@@ -43,6 +44,9 @@ struct ContactAssembly {
   // cannot touch the socket, so the contact force skips their SDF query.
   Eigen::Vector3d socket_box_min = Eigen::Vector3d::Constant(-1e30);
   Eigen::Vector3d socket_box_max = Eigen::Vector3d::Constant(1e30);
+
+  // Visual meshes for the depth camera (assembly frame; may be null: nothing drawn).
+  std::shared_ptr<const assets::TriMesh> plug_mesh, socket_mesh;
 
   void Check() const;           // throws iwm::Error naming what is missing or wrong
 };

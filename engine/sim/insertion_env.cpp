@@ -33,9 +33,9 @@ double KeypointDistance(const Pose& a, const Pose& b, double scale) {
 InsertionEnv::InsertionEnv(std::shared_ptr<const SceneConfig> cfg,
                            std::shared_ptr<const RobotSpec> robot,
                            std::shared_ptr<const ContactAssembly> assembly, Rng rng)
-    : cfg_(std::move(cfg)), asm_(std::move(assembly)), rng_(rng) {
+    : cfg_(std::move(cfg)), asm_(std::move(assembly)), robot_(std::move(robot)), rng_(rng) {
   cfg_->Validate();
-  world_ = std::make_unique<World>(*cfg_, std::move(robot), asm_);
+  world_ = std::make_unique<World>(*cfg_, robot_, asm_);
   const Eigen::Index n = asm_->plug_points.rows();
   scratch_p_.resize(n, 3);
   scratch_g_.resize(n, 3);
@@ -242,5 +242,7 @@ TruePoses InsertionEnv::Poses() const {
 }
 
 Eigen::Matrix<double, 7, 1> InsertionEnv::ArmQ() const { return world_->ArmQ(); }
+
+Pose InsertionEnv::LinkPose(int link) const { return world_->LinkPose(link); }
 
 }  // namespace iwm::sim

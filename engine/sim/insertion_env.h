@@ -83,6 +83,8 @@ class InsertionEnv {
   World& world() { return *world_; }
   Rng& rng() { return rng_; }
   Eigen::Matrix<double, 7, 1> ArmQ() const;
+  const RobotSpec& robot() const { return *robot_; }
+  Pose LinkPose(int link) const;  // robot link frame in the world (for rendering)
 
   // Places the plug at X_GP (arm by IK, fingertip target held) and settles; used by Reset
   // and the demo generator.
@@ -97,6 +99,7 @@ class InsertionEnv {
 
   std::shared_ptr<const SceneConfig> cfg_;
   std::shared_ptr<const ContactAssembly> asm_;
+  std::shared_ptr<const RobotSpec> robot_;
   std::unique_ptr<World> world_;
   std::shared_ptr<const DemoSet> demos_;
   Rng rng_;

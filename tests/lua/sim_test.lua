@@ -124,4 +124,27 @@ T.case("same seed, same trajectory bit for bit on 1 and 2 threads", function()
   T.ok(flat_equal(a, b), "1 and 2 threads agree")
 end)
 
+T.case("camera: the pool renders each env's wrist depth image; cam:render(env) agrees", function()
+  if not iwm.render then T.skip("built without the render layer") end
+  local cam = iwm.render.camera{mount = "default", noise = false}
+  local peg = iwm.sim.round_peg{}
+  local pool = iwm.sim.pool{assemblies = {peg, peg}, seed = 5}
+  pool:set_camera(cam)
+  pool:reset()
+  local w, h = cam:width(), cam:height()
+  local d = pool:depth()
+  T.eq(#d, 2 * w * h)
+  local img = pool:depth_image(2)
+  local s = img:stats()
+  T.ok(s.valid > 0.5 * w * h, "most pixels see the scene (" .. s.valid .. ")")
+  T.ok(s.min > 0.03 and s.max < 1.0, "depths within the sensor range")
+  local direct = cam:render(pool:env(2))
+  T.eq(direct:to_table(), img:to_table(), "pool image equals a direct render")
+  pool:step({0, 0, -1, 0, 0, 0, 0, 0, -1, 0, 0, 0})
+  T.ok(pool:depth_image(1):stats().mean < s.mean + 0.01, "the view follows the hand")
+  T.fails(function() pool:depth_image(3) end, "index out of range")
+  pool:set_camera(nil)
+  T.fails(function() pool:depth() end, "no camera")
+end)
+
 T.run()

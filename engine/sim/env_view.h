@@ -1,0 +1,50 @@
+// The depth camera's view of insertion envs (render layer): per env a render::Scene with the
+// table, the socket, the plug, and the robot's visual primitives (from its URDF), posed from
+// the simulator, rendered from the camera mounted on the hand (X_WH = the hand pose).
+// - PoolCamera: one camera for a pool; Render(i, env) runs on any worker thread (each thread
+//   has its own OSMesa context, render/camera.h) and writes env i's image into a contiguous
+//   n x (h*w) float buffer. Noise (if the camera has it) comes from a per-env stream split off
+//   the pool seed, so images are deterministic whatever the thread count.
+// - RenderEnvView: one image of one env, now (for env:render_camera / cam:render(env)).
+// This header is C++17-clean (engine/sim compiles as C++17); env_view.cpp includes the render
+// headers and is compiled as C++20. Depth in metres, row-major, row 0 at the top.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/rng.h"
+
+namespace iwm::render {
+class DepthCamera;
+}
+
+namespace iwm::sim {
+
+class InsertionEnv;
+
+class PoolCamera {
+ public:
+  PoolCamera(std::shared_ptr<const render::DepthCamera> camera,
+             const std::vector<const InsertionEnv*>& envs, uint64_t seed);
+  ~PoolCamera();
+  void Render(int i, const InsertionEnv& env);  // thread-safe for distinct i
+  int width() const;
+  int height() const;
+  const std::vector<float>& depth() const { return depth_; }  // n x (h * w)
+  const render::DepthCamera& camera() const { return *camera_; }
+
+ private:
+  struct Views;
+  std::shared_ptr<const render::DepthCamera> camera_;
+  std::unique_ptr<Views> views_;
+  std::vector<float> depth_;
+  std::vector<Rng> rngs_;
+};
+
+// Renders env's current view into out (width * height floats); rng may be null (no noise).
+void RenderEnvView(const render::DepthCamera& camera, const InsertionEnv& env, float* out,
+                   Rng* rng);
+
+}  // namespace iwm::sim
