@@ -301,7 +301,7 @@ std::shared_ptr<const sim::ContactAssembly> CheckAssembly(lua_State* L, int idx,
 #ifdef IWM_HAVE_ASSETS
   if (IsType(L, idx, kAssetsAssembly)) {
     const auto& a = CheckShared<assets::Assembly>(L, idx, kAssetsAssembly, fname);
-    return sim::FromAssetsAssembly(*a, sim::AdapterOptions{});
+    return sim::FromAssetsAssembly(*a, sim::AdapterOptions{});  // builds SDFs if missing
   }
 #endif
   Fail(fname, ": expected an iwm.sim Assembly or an iwm.assets Assembly (got ", TypeName(L, idx),

@@ -7,8 +7,10 @@ if(NOT TARGET SimTKsimbody OR NOT TARGET urdfdom::urdfdom_model)
   return()
 endif()
 set(sim_deps iwm_core)
+set(sim_assets_sources)
 if(TARGET iwm_assets)
   list(APPEND sim_deps iwm_assets)
+  list(APPEND sim_assets_sources asset_adapter.cpp)
 endif()
 if(TARGET iwm_render)
   list(APPEND sim_deps iwm_render)
@@ -16,6 +18,7 @@ endif()
 iwm_add_library(sim
   SOURCES robot_spec.cpp robot_builder.cpp scene_config.cpp sim_forces.cpp world.cpp
           insertion_env.cpp demos.cpp env_pool.cpp demo_generator.cpp analytic_shapes.cpp env_view.cpp
+          ${sim_assets_sources}
   DEPS ${sim_deps}
   PRIVATE_DEPS SimTKsimbody SimTKmath SimTKcommon urdfdom::urdfdom_model)
 target_compile_definitions(iwm_sim PUBLIC IWM_SOURCE_DIR_SIM="${IWM_SOURCE_DIR}")

@@ -1,12 +1,12 @@
 -- timeout: 300
--- The scripted oracle (knows the true socket pose) inserts a round peg of 0.5 mm radial
--- clearance from the hardest reset (plug 1 cm above the separation height, +-2 cm xy noise,
--- socket anywhere in its +-10 cm range) in >= 95% of 20 seeded trials.
+-- The scripted oracle (knows the true socket pose) inserts a round peg of 0.5 mm clearance from
+-- the hardest reset (plug 1 cm above the separation height, +-2 cm xy noise, socket anywhere in
+-- its +-10 cm range) in >= 95% of 20 seeded trials: the assets generator's round peg (mesh
+-- SDFs), and the analytic round peg (exact SDFs, the contact model's reference).
 local T = require("iwm.test")
 local oracle = require("iwm.oracle")
 
-T.case("oracle inserts the 0.5 mm round peg from the hardest reset", function()
-  local peg = iwm.sim.round_peg{clearance = 0.0005}
+local function run_oracle(peg, label)
   local n = 20
   local list = {}
   for i = 1, n do list[i] = peg end
@@ -38,11 +38,23 @@ T.case("oracle inserts the 0.5 mm round peg from the hardest reset", function()
     if success[i] then ok = ok + 1 end
     if depth[i] < 0.002 then inserted = inserted + 1 end
   end
-  print(string.format("oracle: %d/%d AutoMate successes, %d/%d within 2 mm of fully inserted",
-                      ok, n, inserted, n))
+  print(string.format("oracle %s: %d/%d AutoMate successes, %d/%d within 2 mm of fully inserted",
+                      label, ok, n, inserted, n))
   T.ok(ok >= 19, "success in >= 95% of trials")
   T.ok(inserted >= 19, "fully inserted in >= 95% of trials")
   T.eq(pool:divergences(), (function() local z = {} for i = 1, n do z[i] = 0 end return z end)())
+end
+
+T.case("oracle inserts the generated 0.5 mm round peg from the hardest reset", function()
+  if not iwm.assets then T.skip("built without the assets layer") end
+  local list = iwm.assets.generate{seed = 5, count = 1, dir = T.tmpdir(), families = {"round"},
+                                   min_clearance = 0.0005, max_clearance = 0.0005, chamfer = false}
+  T.near(list[1]:info().clearance_m, 0.0005, 1e-5)
+  run_oracle(iwm.sim.assembly(list[1]), "generated round peg")
+end)
+
+T.case("oracle inserts the analytic 0.5 mm round peg from the hardest reset", function()
+  run_oracle(iwm.sim.round_peg{clearance = 0.0005}, "analytic round peg")
 end)
 
 T.run()
