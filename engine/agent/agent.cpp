@@ -83,10 +83,13 @@ void Agent::Encode(const float* depth, const float* prop, int n, Mat* z) {
   wm_->Encode(in, prop, n, z, &enc_, false);
 }
 
-void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out) {
+void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out,
+                const uint8_t* first) {
   CheckObs("agent:act", depth, prop, n);
   const int A = cfg_.action_dim;
   if (static_cast<int>(t0_.size()) < n) t0_.resize(n, 1);
+  if (first)
+    for (int e = 0; e < n; ++e) t0_[e] = t0_[e] || first[e];
   if (!eval && env_steps_ < cfg_.seed_steps) {
     for (int i = 0; i < n * A; ++i) out[i] = static_cast<float>(rng_act_.Uniform(-1.0, 1.0));
   } else {
@@ -269,7 +272,9 @@ Json Agent::Info() const {
   Json j;
   j["config"] = cfg_.ToJson();
   j["params"] = wm_->NumLearnable();
-  j["params_target"] = static_cast<int64_t>(wm_->target().values().size());
+  int64_t nt = 0;
+  for (const auto& p : wm_->target().params()) nt += static_cast<int64_t>(p.size);
+  j["params_target"] = nt;
   j["env_steps"] = env_steps_;
   j["updates"] = updates_;
   j["episodes"] = episodes_;

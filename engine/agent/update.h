@@ -34,6 +34,7 @@ struct UpdateNoise {
   std::vector<int32_t> shift;   // (H+1) x B x 2 (sx, sy) in [0, 2*pad]; empty: no shift
   std::vector<float> eps_td;    // H x B x A
   std::array<int, 2> td_pair{0, 1};
+  std::array<Mat, 2> mask_td;   // H*B x M, only with dropout_in_eval (paper-era behaviour)
   std::vector<Mat> mask_val;    // K masks, (H*B) x M (empty matrices: no dropout)
   std::vector<float> eps_pi;    // (H+1) x B x A
   std::array<int, 2> pi_pair{0, 1};
@@ -93,7 +94,7 @@ class Updater {
   MlpCache qpi_cache_[2];
   Mat a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
   std::vector<Mat> zs_;   // zs_[t], t = 0..H
-  std::vector<float> q_vals_;
+  std::vector<float> q_vals_, qmin_;
 };
 
 }  // namespace iwm::agent

@@ -29,10 +29,11 @@ Var LinearOp(Var x, Var w, Var b);
 Var GroupedLinear(Var x, Var w, Var b, int64_t groups);
 // 2-D convolution, no padding. x: image batch [B, C*H*W] (Tensor::is_image), w [O, C*k*k]
 // (PyTorch [O, C, k, k]), b [1, O] or none -> y image batch [B, O*OH*OW],
-// OH = (H - k) / stride + 1. im2col + GEMM in chunks of samples, split over the pool.
-// relu: fuse max(0, .) into the output (saves two passes over the activation).
+// OH = (H - k) / stride + 1. Per sample: im2col then GEMM in the output's [O, P] layout;
+// chunks of samples are split over the pool. relu: fuse max(0, .) into the output (saves
+// two passes over the activation).
 Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu = false);
-// Samples per im2col chunk: about kConvChunkFloats floats of patches (fits in L2), >= 1.
+// Samples per pool task: about kConvChunkFloats floats of patches, >= 1.
 constexpr int64_t kConvChunkFloats = 192 * 1024;
 int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch);
 
@@ -67,6 +68,10 @@ Var Concat(std::initializer_list<Var> parts);
 Var Concat(const Var* parts, size_t n);
 // Columns [begin, begin + n).
 Var SliceCols(Var x, int64_t begin, int64_t n);
+// Splits the columns into consecutive parts of the given widths (their sum must equal
+// x.cols()), writing one Var per part to out[0..sizes.size()). E.g. (mu, log_std) of the
+// policy head: Var parts[2]; Split(y, {A, A}, parts).
+void Split(Var x, std::initializer_list<int64_t> sizes, Var* out);
 // Same data viewed as rows x cols (row-major order kept; rows*cols must match).
 // [B, K*F] -> [B*K, F] puts member k of sample b in row b*K + k.
 Var Reshape(Var x, int64_t rows, int64_t cols);

@@ -28,6 +28,28 @@ int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
   return group;
 }
 
+// Splits rows over the pool when an op touches at least this many elements (a pool wake-up
+// costs tens of microseconds on a loaded machine; 256 x 512 measured no faster on 2 threads).
+constexpr int64_t kParallelElems = 256 * 1024;
+
+// Runs f(r0, r1, slot) over row blocks: serially (one slot) for small tensors, else one
+// block per pool worker (slot = block index, stable for a thread count). Returns the number
+// of slots used, so callers can reduce per-slot partial sums in a fixed order.
+template <class F>
+int RowBlocks(int64_t rows, int64_t elems, F& f) {
+  const int threads = detail::PoolThreads();
+  if (threads == 1 || elems < kParallelElems || rows < 2 * threads) {
+    f(int64_t{0}, rows, 0);
+    return 1;
+  }
+  auto task = [&](size_t i, int) {
+    f(rows * static_cast<int64_t>(i) / threads, rows * static_cast<int64_t>(i + 1) / threads,
+      static_cast<int>(i));
+  };
+  detail::ParallelTasks(static_cast<size_t>(threads), task);
+  return threads;
+}
+
 // ---- layer norm: aux[0] = mean, aux[1] = rstd, both [rows, groups] ----
 void LayerNormBackward(Tape& t, Node& n) {
   const Tensor& x = In(t, n, 0);
@@ -44,35 +66,83 @@ void LayerNormBackward(Tape& t, Node& n) {
   Tensor* dbeta = need_b ? &t.GradTarget(n.inputs[2], &fb) : nullptr;
   if (dgamma && fg) dgamma->SetZero();
   if (dbeta && fb) dbeta->SetZero();
-  Tensor& xhat = n.aux[2];   // one row of scratch
-  xhat.Resize(1, g);
-  Tensor& gx = n.scratch.empty() ? n.scratch.emplace_back() : n.scratch[0];
-  gx.Resize(1, g);
-  for (int64_t r = 0; r < x.rows(); ++r) {
+  // Two sweeps per group, both in L1: (1) the reductions m1 = sum(gy), m2 = sum(gy * xhat)
+  // with gy = dy * gamma, fused with the dgamma/dbeta accumulation; (2) dx.
+  Tensor& ones = n.aux[2];
+  if (!gamma) {
+    ones.Resize(1, cols);
+    ones.Fill(1.0f);
+  }
+  const float* gam = gamma ? gamma : ones.data();
+  const float inv_g = 1.0f / static_cast<float>(g);
+  // With several row blocks, dgamma/dbeta accumulate into per-block partials (scratch rows)
+  // that are summed in block order afterwards: deterministic for a thread count.
+  const int threads = detail::PoolThreads();
+  const bool split = threads > 1 && x.size() >= kParallelElems && x.rows() >= 2 * threads;
+  if (split && (dgamma || dbeta)) {
+    if (static_cast<int>(n.scratch.size()) < threads) n.scratch.resize(threads);
+    for (int i = 0; i < threads; ++i) {
+      n.scratch[i].Resize(2, cols);
+      n.scratch[i].SetZero();
+    }
+  }
+  auto rows_fn = [&](int64_t r0, int64_t r1, int slot) {
+  float* dg_base = dgamma ? (split ? n.scratch[slot].row(0) : dgamma->data()) : nullptr;
+  float* db_base = dbeta ? (split ? n.scratch[slot].row(1) : dbeta->data()) : nullptr;
+  for (int64_t r = r0; r < r1; ++r) {
     for (int64_t k = 0; k < ng; ++k) {
       const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
-      CSeg xs(x.row(r) + k * g, g);
-      CSeg dys(dy.row(r) + k * g, g);
-      Seg xh(xhat.data(), g);
-      xh = (xs - mean) * rstd;
-      if (dgamma) Seg(dgamma->data() + k * g, g) += dys * xh;
-      if (dbeta) Seg(dbeta->data() + k * g, g) += dys;
-      if (dx) {
-        Seg gxs(gx.data(), g);
-        if (gamma) {
-          gxs = dys * CSeg(gamma + k * g, g);
-        } else {
-          gxs = dys;
+      const float* xr = x.row(r) + k * g;
+      const float* dr = dy.row(r) + k * g;
+      const float* gm = gam + k * g;
+      float m1 = 0.0f, m2 = 0.0f;
+      if (dgamma && dbeta) {
+        float* dgr = dg_base + k * g;
+        float* dbr = db_base + k * g;
+#pragma omp simd reduction(+ : m1, m2)
+        for (int64_t j = 0; j < g; ++j) {
+          const float xh = (xr[j] - mean) * rstd;
+          const float gy = dr[j] * gm[j];
+          dgr[j] += dr[j] * xh;
+          dbr[j] += dr[j];
+          m1 += gy;
+          m2 += gy * xh;
         }
-        const float m1 = gxs.mean();
-        const float m2 = (gxs * xh).mean();
-        Seg dxs(dx->row(r) + k * g, g);
-        if (first_x) {
-          dxs = rstd * (gxs - m1 - xh * m2);
-        } else {
-          dxs += rstd * (gxs - m1 - xh * m2);
+      } else {
+        if (dgamma) Seg(dg_base + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
+        if (dbeta) Seg(db_base + k * g, g) += CSeg(dr, g);
+        if (!dx) continue;
+#pragma omp simd reduction(+ : m1, m2)
+        for (int64_t j = 0; j < g; ++j) {
+          const float xh = (xr[j] - mean) * rstd;
+          const float gy = dr[j] * gm[j];
+          m1 += gy;
+          m2 += gy * xh;
         }
       }
+      if (!dx) continue;
+      m1 *= inv_g;
+      m2 *= inv_g;
+      float* dxr = dx->row(r) + k * g;
+      if (first_x) {
+#pragma omp simd
+        for (int64_t j = 0; j < g; ++j) {
+          dxr[j] = rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
+        }
+      } else {
+#pragma omp simd
+        for (int64_t j = 0; j < g; ++j) {
+          dxr[j] += rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
+        }
+      }
+    }
+  }
+  };
+  const int slots = RowBlocks(x.rows(), x.size(), rows_fn);
+  if (split && slots > 1) {
+    for (int i = 0; i < slots; ++i) {
+      if (dgamma) dgamma->map() += n.scratch[i].map().row(0);
+      if (dbeta) dbeta->map() += n.scratch[i].map().row(1);
     }
   }
 }
@@ -80,27 +150,67 @@ void LayerNormBackward(Tape& t, Node& n) {
 // ---- softmax family: aux[0] = softmax probabilities (log-softmax keeps them too) ----
 // Writes softmax of each group of row x into p; returns nothing. Row-wide exp is one
 // vectorised pass.
-// Softmax of each group of row x into p; if lse_out, also log-sum-exp per group. Plain
-// loops per group (groups are short: SimNorm's are 8 wide) and one vectorised exp per row.
+// A row of `cols` values seen as a g x (cols/g) column-major matrix: column k is group k,
+// so per-group reductions are vectorised column reductions (SimNorm: 64 columns of 8).
+using GroupView = Eigen::Map<Eigen::MatrixXf>;
+using CGroupView = Eigen::Map<const Eigen::MatrixXf>;
+
+// Groups of a compile-time width G (SimNorm's 8): each group is one SIMD packet, so max,
+// exp, sum and scale are single packet operations.
+template <int G>
+void SoftmaxRowFixed(const float* x, float* p, int64_t ng, float* lse_out) {
+  using V = Eigen::Matrix<float, G, 1>;
+  for (int64_t k = 0; k < ng; ++k) {
+    Eigen::Map<const V> xs(x + k * G);
+    Eigen::Map<V> ps(p + k * G);
+    const float m = xs.maxCoeff();
+    ps = (xs.array() - m).exp().matrix();
+    const float sum = ps.sum();
+    ps *= 1.0f / sum;
+    if (lse_out) lse_out[k] = m + std::log(sum);
+  }
+}
+
+template <int G>
+void SoftmaxBackRowFixed(const float* y, const float* dy, float* dx, int64_t ng, bool first) {
+  using V = Eigen::Matrix<float, G, 1>;
+  for (int64_t k = 0; k < ng; ++k) {
+    Eigen::Map<const V> ys(y + k * G), ds(dy + k * G);
+    Eigen::Map<V> xs(dx + k * G);
+    const float s = ys.dot(ds);
+    if (first) {
+      xs.array() = ys.array() * (ds.array() - s);
+    } else {
+      xs.array() += ys.array() * (ds.array() - s);
+    }
+  }
+}
+
+// Softmax of each group of row x into p; if lse_out, also log-sum-exp per group.
 void SoftmaxRow(const float* x, float* p, int64_t cols, int64_t g, float* lse_out) {
   const int64_t ng = cols / g;
-  for (int64_t k = 0; k < ng; ++k) {
-    const float* xs = x + k * g;
-    float* ps = p + k * g;
-    float m = xs[0];
-    for (int64_t j = 1; j < g; ++j) m = xs[j] > m ? xs[j] : m;
-    for (int64_t j = 0; j < g; ++j) ps[j] = xs[j] - m;
-    if (lse_out) lse_out[k] = m;
+  if (g == 8) return SoftmaxRowFixed<8>(x, p, ng, lse_out);
+  if (g == 16) return SoftmaxRowFixed<16>(x, p, ng, lse_out);
+  CGroupView xs(x, g, ng);
+  GroupView ps(p, g, ng);
+  float mx_buf[64];
+  Eigen::Map<Eigen::RowVectorXf> mx(mx_buf, ng <= 64 ? ng : 0);
+  if (ng <= 64) {
+    mx = xs.colwise().maxCoeff();
+    ps = (xs.rowwise() - mx).array().exp().matrix();
+    for (int64_t k = 0; k < ng; ++k) {
+      const float sum = ps.col(k).sum();
+      ps.col(k) *= 1.0f / sum;
+      if (lse_out) lse_out[k] = mx_buf[k] + std::log(sum);
+    }
+    return;
   }
-  Seg ps(p, cols);
-  ps = ps.exp();
-  for (int64_t k = 0; k < ng; ++k) {
-    float* pk = p + k * g;
-    float s = 0;
-    for (int64_t j = 0; j < g; ++j) s += pk[j];
-    const float inv = 1.0f / s;
-    for (int64_t j = 0; j < g; ++j) pk[j] *= inv;
-    if (lse_out) lse_out[k] += std::log(s);
+  for (int64_t k = 0; k < ng; ++k) {   // many groups: one at a time, no scratch needed
+    const float m = xs.col(k).maxCoeff();
+    ps.col(k) = (xs.col(k).array() - m).exp().matrix();
+    const float sum = ps.col(k).sum();
+    ps.col(k) *= 1.0f / sum;
+    if (lse_out) lse_out[k] = m + std::log(sum);
   }
 }
 
@@ -110,20 +220,25 @@ void SoftmaxBackward(Tape& t, Node& n) {
   const int64_t g = n.i[0], cols = y.cols(), ng = cols / g;
   bool first;
   Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  if (g == 8 || g == 16) {
+    auto rows_fn = [&](int64_t r0, int64_t r1, int) {
+      for (int64_t r = r0; r < r1; ++r) {
+        if (g == 8) SoftmaxBackRowFixed<8>(y.row(r), dy.row(r), dx.row(r), ng, first);
+        if (g == 16) SoftmaxBackRowFixed<16>(y.row(r), dy.row(r), dx.row(r), ng, first);
+      }
+    };
+    RowBlocks(y.rows(), y.size(), rows_fn);
+    return;
+  }
   for (int64_t r = 0; r < y.rows(); ++r) {
-    const float* yr = y.row(r);
-    const float* dyr = dy.row(r);
-    float* dxr = dx.row(r);
+    CGroupView ys(y.row(r), g, ng), ds(dy.row(r), g, ng);
+    GroupView xs(dx.row(r), g, ng);
     for (int64_t k = 0; k < ng; ++k) {
-      const float* ys = yr + k * g;
-      const float* ds = dyr + k * g;
-      float* xs = dxr + k * g;
-      float s = 0;
-      for (int64_t j = 0; j < g; ++j) s += ys[j] * ds[j];
+      const float s = ys.col(k).dot(ds.col(k));
       if (first) {
-        for (int64_t j = 0; j < g; ++j) xs[j] = ys[j] * (ds[j] - s);
+        xs.col(k).array() = ys.col(k).array() * (ds.col(k).array() - s);
       } else {
-        for (int64_t j = 0; j < g; ++j) xs[j] += ys[j] * (ds[j] - s);
+        xs.col(k).array() += ys.col(k).array() * (ds.col(k).array() - s);
       }
     }
   }
@@ -158,9 +273,10 @@ Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   n.value.Resize(xv.rows(), xv.cols());
   detail::KeepImageShape(xv, n.value);
   if (!log) {
-    for (int64_t r = 0; r < xv.rows(); ++r) {
-      SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
-    }
+    auto rows_fn = [&](int64_t r0, int64_t r1, int) {
+      for (int64_t r = r0; r < r1; ++r) SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
+    };
+    RowBlocks(xv.rows(), xv.size(), rows_fn);
   } else {
     n.aux[0].Resize(xv.rows(), xv.cols());
     n.aux[1].Resize(1, xv.cols() / g);
@@ -253,7 +369,8 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
   n.value.Resize(xv.rows(), xv.cols());
   n.aux[0].Resize(xv.rows(), ng);
   n.aux[1].Resize(xv.rows(), ng);
-  for (int64_t r = 0; r < xv.rows(); ++r) {
+  auto rows_fn = [&](int64_t r0, int64_t r1, int) {
+  for (int64_t r = r0; r < r1; ++r) {
     for (int64_t k = 0; k < ng; ++k) {
       CSeg xs(xv.row(r) + k * g, g);
       const float mean = xs.mean();
@@ -269,6 +386,8 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
       }
     }
   }
+  };
+  RowBlocks(xv.rows(), xv.size(), rows_fn);
   return t.VarOf(n);
 }
 

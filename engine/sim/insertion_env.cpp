@@ -33,9 +33,9 @@ double KeypointDistance(const Pose& a, const Pose& b, double scale) {
 InsertionEnv::InsertionEnv(std::shared_ptr<const SceneConfig> cfg,
                            std::shared_ptr<const RobotSpec> robot,
                            std::shared_ptr<const ContactAssembly> assembly, Rng rng)
-    : cfg_(std::move(cfg)), asm_(std::move(assembly)), rng_(rng) {
+    : cfg_(std::move(cfg)), asm_(std::move(assembly)), robot_(std::move(robot)), rng_(rng) {
   cfg_->Validate();
-  world_ = std::make_unique<World>(*cfg_, std::move(robot), asm_);
+  world_ = std::make_unique<World>(*cfg_, robot_, asm_);
   const Eigen::Index n = asm_->plug_points.rows();
   scratch_p_.resize(n, 3);
   scratch_g_.resize(n, 3);
@@ -66,14 +66,20 @@ void InsertionEnv::PlaceAt(const Pose& X_GP, int settle_steps) {
   // Start the IK from the reset posture each time, so the result depends only on the target.
   Eigen::Matrix<double, 7, 1> q0;
   for (int i = 0; i < 7; ++i) q0(i) = cfg_->q_reset[i];
+  const Pose X_GS = world_->socket_pose();
+  world_->BeginPlacement();
+  world_->SetSocketPose(X_GS);
   world_->SetArmQ(q0);
   const Pose X_GE = X_GP * asm_->X_plug_hand * world_->X_HE();
   world_->SolveIk(X_GE);
   // Place the plug where the hand actually is (the IK residual is tiny but not zero).
   world_->SetPlugPose(world_->HandPose() * asm_->X_plug_hand.Inverse());
   world_->ZeroVelocities();
-  world_->Commit();
+  // Hold the placed pose; set before Commit so the integrator starts from a force that does
+  // not depend on the previous episode's target.
   const Pose hold = world_->FingertipPose();
+  world_->SetTarget(hold);
+  world_->Commit();
   for (int i = 0; i < settle_steps; ++i) {
     world_->SetTarget(hold);
     world_->Advance(cfg_->control_dt);
@@ -236,5 +242,7 @@ TruePoses InsertionEnv::Poses() const {
 }
 
 Eigen::Matrix<double, 7, 1> InsertionEnv::ArmQ() const { return world_->ArmQ(); }
+
+Pose InsertionEnv::LinkPose(int link) const { return world_->LinkPose(link); }
 
 }  // namespace iwm::sim

@@ -22,7 +22,7 @@ namespace {
 CameraConfig Config(int size, bool noise) {
   CameraConfig c;
   c.intrinsics = Intrinsics::FromFov(size, size, kD435DepthHfovDeg, kD435DepthVfovDeg);
-  c.mount = LookAt({0.07, 0.0, 0.02}, {0.0, 0.0, 0.165}, {0, 0, -1});  // scenes/cameras.lua default
+  c.mount = LookAt({0.08, 0.0, 0.04}, {0.0, 0.0, 0.17}, {0, 0, -1});  // scenes/cameras.lua default
   c.noise.enabled = noise;
   return c;
 }
@@ -71,7 +71,10 @@ void BM_RenderPool(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * envs * kFrames);
   state.counters["threads"] = threads;
 }
+// Wall-clock rate (what a training loop sees) and rate per process CPU-second (per core,
+// the figure that does not depend on what else runs on the machine).
 BENCHMARK(BM_RenderPool)->Args({2, 1})->Args({2, 2})->Args({1, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderPool)->Args({2, 1})->Args({2, 2})->Args({1, 2})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
 
 void BM_RenderWithNoise(benchmark::State& state) {
   const DemoScene d = MakeInsertionDemoScene({.detail = 2});
