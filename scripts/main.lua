@@ -1,26 +1,11 @@
--- The main job on its embedded default. Until the training recipes exist this exercises
--- what the engine has: the modules that are built, the worker pool, safetensors and the
--- progress line, and it reports what each built module offers.
---   iwm scripts/main.lua
-local T0 = iwm.clock()
-print(string.format("InsertionWM %s, %d worker threads, root %s", iwm.version, iwm.threads(),
-                    iwm.root))
-print("modules built: core" .. (#iwm.modules > 0 and (", " .. table.concat(iwm.modules, ", ")) or ""))
-
-
--- Safetensors round trip of a small tensor set, written atomically.
-local dir = os.getenv("TMPDIR") or "/tmp"
-local path = dir .. "/iwm_main_check.safetensors"
-local n = 1000
-local data = {}
-for i = 1, n do data[i] = math.sin(i) end
-iwm.save_tensors(path, {x = {dtype = "F32", shape = {n}, data = data}}, {job = "main"})
-local t, meta = iwm.load_tensors(path)
-assert(#t.x.data == n and meta.job == "main")
-os.remove(path)
-print("safetensors round trip: ok")
-
-local p = iwm.progress{total = 50, label = "demo"}
-for _ = 1, 50 do p:advance() end
-p:finish()
-print(string.format("done in %.2f s", iwm.clock() - T0))
+-- The main job on its embedded default: a short specialist run on a generated assembly
+-- (the first of our default set, generated on first use), ending in a success-rate report.
+-- Flags are passed to scripts/specialist.lua (try --help).
+--   iwm scripts/main.lua [flags]
+print(string.format("InsertionWM %s, %d worker threads, modules: core %s", iwm.version,
+                    iwm.threads(), table.concat(iwm.modules, " ")))
+for _, m in ipairs({"assets", "sim", "render", "agent"}) do
+  if not iwm[m] then error("scripts/main.lua: this build lacks the " .. m .. " module") end
+end
+local chunk = assert(loadfile(iwm.root .. "/scripts/specialist.lua"))
+chunk(table.unpack(arg))

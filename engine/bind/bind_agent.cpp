@@ -21,7 +21,8 @@
 //   env:step(actions)                {reward=, done=, first=, finished=, succeeded=}
 // Observations: obs = {depth = D, prop = P}; P is n tables of prop_dim numbers (or one flat
 // table for a single observation); D is n tables of image_size^2 depths in metres, one flat
-// table, or a string of n*image_size^2 little-endian float32 (the fast path).
+// table, an iwm.Array (pool:depth(), the fast path) or a string of n*image_size^2
+// little-endian float32.
 #include <cstring>
 #include <memory>
 
@@ -79,6 +80,13 @@ int ReadRows(lua_State* L, int idx, const char* fname, const char* what, int col
              std::vector<float>* out, bool* single = nullptr, bool allow_nan = false) {
   idx = lua_absindex(L, idx);
   if (single) *single = false;
+  if (IsArray(L, idx)) {  // an iwm.Array (e.g. pool:depth()): no Lua-table round trip
+    const auto arr = ToArray(L, idx, fname, what, allow_nan);
+    IWM_CHECK(arr->size() > 0 && arr->size() % cols == 0, fname, ": ", what, " has ",
+              arr->size(), " numbers (expected a multiple of ", cols, ")");
+    out->assign(arr->data.begin(), arr->data.end());
+    return int(arr->size() / cols);
+  }
   if (lua_type(L, idx) == LUA_TSTRING) {
     size_t len = 0;
     const char* s = lua_tolstring(L, idx, &len);

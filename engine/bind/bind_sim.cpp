@@ -23,7 +23,7 @@
 //   pool:env(i)                      the Env i (1-based)
 //   pool:set_camera(cam)             renders every env's wrist depth image (an
 //                                    iwm.render.Camera) at each reset and step; nil removes it
-//   pool:depth()                     all depth images, flat size*(h*w), metres
+//   pool:depth()                     all depth images: an iwm.Array {size, h*w}, metres
 //   pool:depth_image(i)              env i's last depth image (an iwm.render.DepthImage)
 //   env:set_reset{disp_min=, disp_max=, xy_noise=, socket_random=}  reset distribution
 //   env:reset_spec()                 the current reset distribution (table)
@@ -690,7 +690,11 @@ IWM_LUA_FN(l_pool_set_camera) {
 IWM_LUA_FN(l_pool_depth) {
   const auto& p = CheckPool(L, "pool:depth");
   IWM_CHECK(p->camera() != nullptr, "pool:depth: no camera (call pool:set_camera(cam) first)");
-  PushNumberArray(L, p->camera()->depth().data(), p->camera()->depth().size());
+  const auto& d = p->camera()->depth();
+  auto arr = std::make_shared<FloatArray>();
+  arr->shape = {p->size(), static_cast<int64_t>(d.size()) / std::max<int64_t>(p->size(), 1)};
+  arr->data.assign(d.begin(), d.end());
+  PushArray(L, std::move(arr));
   return 1;
 }
 

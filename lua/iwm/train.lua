@@ -1,0 +1,277 @@
+-- Online training of a TD-MPC2 agent on a pool of insertion envs, and its evaluation.
+-- Lua owns the loop (what runs when); every inner loop is C++: pool:step (physics, camera,
+-- terms, all envs in parallel), agent:act (one MPPI call for all envs), agent:update.
+--   local train = require("iwm.train")
+--   train.pool{assemblies=, envs_per_assembly=, scene=, seed=, camera=, noise=}
+--                       -> pool, layout {ids = {...}, env_ids = {id of env i}, camera=}
+--                       assemblies: iwm.assets Assemblies (or iwm.sim ones); camera: a mount
+--                       name ("default", "alt") or false for the blind ablation
+--   train.observe(pool, layout)   the agent's observation {prop=, depth=} of the whole pool
+--   train.run{pool=, layout=, agent=, steps=, reward=, curriculum=, utd=, seed_updates=,
+--             out=, checkpoint_every=, eval_every=, eval_episodes=, log_every=}
+--                       trains for `steps` env steps (all envs together) and returns a
+--                       summary; writes out/episodes.csv, out/checkpoint (full state, atomic)
+--   train.evaluate{pool=, layout=, agent=, episodes=}
+--                       success per assembly over `episodes` episodes each, from the hardest
+--                       reset (the full initial-state distribution), planner in eval mode
+--   train.report(summary, eval, out)   writes out/report.json, out/success.svg, and prints
+--                       the success-rate table
+local curriculum_lib = require("iwm.curriculum")
+local reward_lib = require("iwm.reward")
+local plot = require("iwm.plot")
+
+local train = {}
+
+local function sim_assembly(a)
+  if iwm.assets and type(a) == "userdata" and tostring(a):find("iwm.assets") then
+    return iwm.sim.assembly(a), a:info()
+  end
+  return a, (a.info and a:info()) or {}
+end
+
+function train.pool(o)
+  iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any",
+                        seed = "integer?", camera = "any", noise = "boolean?"}, "train.pool")
+  local per = o.envs_per_assembly or 1
+  local list, env_ids, ids, dists = {}, {}, {}, {}
+  for k, a in ipairs(o.assemblies) do
+    local sa, info = sim_assembly(a)
+    local id = info.id or string.format("%05d", k)
+    ids[#ids + 1] = id
+    dists[id] = info.disassembly_dist_m or info.disassembly_distance_m or info.disassembly_dist
+    for _ = 1, per do
+      list[#list + 1] = sa
+      env_ids[#env_ids + 1] = id
+    end
+  end
+  local pool = iwm.sim.pool{assemblies = list, scene = o.scene, seed = o.seed or iwm.seed()}
+  local layout = {ids = ids, env_ids = env_ids, camera = nil, disassembly = dists}
+  if o.camera ~= false then
+    local cam = iwm.render.camera{mount = o.camera or "default", noise = o.noise or false}
+    pool:set_camera(cam)
+    layout.camera = cam
+  end
+  for i = 1, pool:size() do
+    local spec = pool:env(i):reset_spec()
+    layout.disassembly[env_ids[i]] = layout.disassembly[env_ids[i]] or spec.hardest
+  end
+  return pool, layout
+end
+
+function train.observe(pool, layout, prop)
+  return {prop = prop or pool:obs(), depth = layout.camera and pool:depth() or nil}
+end
+
+local function fill(n, v)
+  local t = {}
+  for i = 1, n do t[i] = v end
+  return t
+end
+
+-- Sets each env's reset distribution from its assembly's curriculum.
+local function apply_curricula(pool, layout, curricula)
+  for i = 1, pool:size() do
+    local c = curricula[layout.env_ids[i]]
+    if c then pool:env(i):set_reset(c:reset_range()) end
+  end
+end
+
+function train.run(o)
+  iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", steps = "integer",
+                        reward = "function?", curriculum = "table?", utd = "number?",
+                        seed_updates = "integer?", out = "string?", checkpoint_every = "integer?",
+                        log_every = "integer?", start_step = "integer?", on_episode = "function?"},
+                    "train.run")
+  local pool, layout, agent = o.pool, o.layout, o.agent
+  local n = pool:size()
+  local reward = o.reward or reward_lib.composite{}
+  local curricula = o.curriculum or {}
+  local utd = o.utd or 0.25
+  local updates_per_step = math.max(1, math.floor(utd * n + 0.5))
+  local seed_steps = agent:info().config.seed_steps
+  local out = o.out
+  if out then os.execute("mkdir -p '" .. out .. "'") end
+  apply_curricula(pool, layout, curricula)
+
+  local prop = pool:reset()
+  agent:observe{obs = train.observe(pool, layout, prop), first = fill(n, true)}
+  local step = o.start_step or 0
+  local prev_r, ep_return, ep_len, ep_success = fill(n, 0), fill(n, 0), fill(n, 0), fill(n, false)
+  local episodes, rows = 0, {}
+  local successes_recent = {}
+  local last_losses = {}
+  local seeded = step > seed_steps
+  local p = iwm.progress{total = o.steps, label = "train"}
+  while step < o.steps do
+    local obs = train.observe(pool, layout, prop)
+    local actions = agent:act(obs)
+    local next_prop, terms = pool:step(actions)
+    local rewards, first = {}, fill(n, false)
+    for i = 1, n do
+      local r = reward(terms, i, prev_r[i])
+      prev_r[i] = r
+      rewards[i] = r
+      ep_return[i] = ep_return[i] + r
+      ep_len[i] = ep_len[i] + 1
+      ep_success[i] = ep_success[i] or (terms.success_any[i] == true or terms.success_any[i] == 1)
+    end
+    step = step + n
+    -- Envs that ended were reset by the pool: their new observation starts an episode.
+    -- The last transition of an ended episode is not stored (the pool keeps no final image).
+    local live, live_obs_idx = {}, {}
+    local any_done = false
+    for i = 1, n do
+      local done = terms.done[i] == true or terms.done[i] == 1
+      if done then
+        any_done = true
+        first[i] = true
+        episodes = episodes + 1
+        local id = layout.env_ids[i]
+        local cur = curricula[id]
+        local moved = cur and cur:record(ep_success[i]) or false
+        rows[#rows + 1] = {episodes, step, i, id, ep_success[i] and 1 or 0, ep_return[i], ep_len[i],
+                           cur and cur:level() or 1, terms.reason and terms.reason[i] or ""}
+        successes_recent[#successes_recent + 1] = ep_success[i] and 1 or 0
+        if #successes_recent > 50 then table.remove(successes_recent, 1) end
+        if o.on_episode then o.on_episode(i, id, ep_success[i], ep_return[i]) end
+        if moved then pool:env(i):set_reset(cur:reset_range()) end
+        ep_return[i], ep_len[i], ep_success[i], prev_r[i] = 0, 0, false, 0
+      end
+      live[i] = not done
+    end
+    agent:observe{obs = train.observe(pool, layout, next_prop), action = actions, reward = rewards,
+                  term = fill(n, 0), first = first}
+    if any_done then
+      -- Stored rows of ended envs hold their new first observation (first = true): the
+      -- action and reward of those rows are ignored by the buffer.
+    end
+    if step > seed_steps then
+      local k = updates_per_step
+      if not seeded then
+        k = o.seed_updates or math.min(seed_steps, 200)
+        seeded = true
+      end
+      last_losses = agent:update(k)
+    end
+    prop = next_prop
+    local sr = 0
+    for _, s in ipairs(successes_recent) do sr = sr + s end
+    sr = #successes_recent > 0 and sr / #successes_recent or 0
+    p:update(math.min(step, o.steps), string.format("episodes %d  success(last 50) %.2f", episodes, sr))
+    if out and o.checkpoint_every and step % o.checkpoint_every < n then
+      train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula})
+    end
+  end
+  p:finish()
+  if out then
+    plot.write_csv(out .. "/episodes.csv",
+                   {"episode", "env_step", "env", "assembly", "success", "return", "length",
+                    "curriculum_level", "end_reason"}, rows)
+  end
+  return {steps = step, episodes = episodes, rows = rows, losses = last_losses,
+          curricula = curricula}
+end
+
+-- Checkpoint: the agent's complete state plus the Lua side (step, curricula), both atomic.
+function train.checkpoint(dir, agent, state)
+  agent:save(dir)
+  local cur = {}
+  for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
+  iwm.json.write(dir .. "/train_state.json", {step = state.step, curricula = cur})
+end
+
+function train.resume(dir)
+  local agent = iwm.agent.load(dir)
+  local st = iwm.json.read(dir .. "/train_state.json")
+  local cur = {}
+  for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
+  return agent, st.step, cur
+end
+
+function train.evaluate(o)
+  iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata",
+                        episodes = "integer?"}, "train.evaluate")
+  local pool, layout, agent = o.pool, o.layout, o.agent
+  local n = pool:size()
+  local want = o.episodes or 10
+  -- Hardest reset: the full initial-state distribution.
+  for i = 1, n do
+    local spec = pool:env(i):reset_spec()
+    pool:env(i):set_reset{disp_min = spec.hardest, disp_max = spec.hardest}
+  end
+  local prop = pool:reset()
+  local per = {}
+  for _, id in ipairs(layout.ids) do per[id] = {episodes = 0, successes = 0} end
+  local ep_success, first = fill(n, false), fill(n, true)
+  local remaining = 0
+  for _, id in ipairs(layout.ids) do remaining = remaining + want end
+  local p = iwm.progress{total = remaining, label = "evaluate"}
+  local done_count = 0
+  while done_count < remaining do
+    local actions = agent:act(train.observe(pool, layout, prop), {eval = true, first = first})
+    local next_prop, terms = pool:step(actions)
+    first = fill(n, false)
+    for i = 1, n do
+      local id = layout.env_ids[i]
+      ep_success[i] = ep_success[i] or (terms.success_any[i] == true or terms.success_any[i] == 1)
+      if terms.done[i] == true or terms.done[i] == 1 then
+        first[i] = true
+        local r = per[id]
+        if r.episodes < want then
+          r.episodes = r.episodes + 1
+          if ep_success[i] then r.successes = r.successes + 1 end
+          done_count = done_count + 1
+          p:update(done_count)
+        end
+        ep_success[i] = false
+      end
+    end
+    prop = next_prop
+  end
+  p:finish()
+  local total_s, total_e = 0, 0
+  for _, r in pairs(per) do
+    r.rate = r.successes / math.max(r.episodes, 1)
+    total_s, total_e = total_s + r.successes, total_e + r.episodes
+  end
+  return {per_assembly = per, success_rate = total_s / math.max(total_e, 1), episodes = total_e}
+end
+
+function train.report(summary, eval, out, meta)
+  local ids = {}
+  for id in pairs(eval.per_assembly) do ids[#ids + 1] = id end
+  table.sort(ids)
+  print(string.format("\n%-10s %9s %9s %8s", "assembly", "episodes", "successes", "rate"))
+  local labels, values, csv = {}, {}, {}
+  for _, id in ipairs(ids) do
+    local r = eval.per_assembly[id]
+    print(string.format("%-10s %9d %9d %7.1f%%", id, r.episodes, r.successes, 100 * r.rate))
+    labels[#labels + 1] = id; values[#values + 1] = r.rate
+    csv[#csv + 1] = {id, r.episodes, r.successes, r.rate}
+  end
+  print(string.format("%-10s %9d %9s %7.1f%%", "all", eval.episodes, "", 100 * eval.success_rate))
+  if out then
+    plot.write_csv(out .. "/success.csv", {"assembly", "episodes", "successes", "rate"}, csv)
+    plot.bars{path = out .. "/success.svg", title = "evaluation success rate (hardest reset)",
+              ylabel = "success rate", labels = labels, values = values, ymin = 0, ymax = 1}
+    if summary and #summary.rows > 0 then
+      local x, y, acc = {}, {}, {}
+      for k, row in ipairs(summary.rows) do
+        acc[#acc + 1] = row[5]
+        if #acc > 20 then table.remove(acc, 1) end
+        local s = 0
+        for _, v in ipairs(acc) do s = s + v end
+        x[k] = row[2]; y[k] = s / #acc
+      end
+      plot.lines{path = out .. "/training.svg", title = "training success (curriculum resets, last 20 episodes)",
+                 xlabel = "env steps", ylabel = "success", ymin = 0, ymax = 1,
+                 series = {{name = "success", x = x, y = y}}}
+    end
+    iwm.json.write(out .. "/report.json", {meta = meta or {}, evaluation = eval,
+                                           training = summary and {steps = summary.steps,
+                                                                   episodes = summary.episodes} or nil})
+    print("report: " .. out .. "/report.json, " .. out .. "/success.svg")
+  end
+end
+
+return train
