@@ -69,11 +69,11 @@ void GradCheck(const std::string& what, const std::vector<Parameter*>& params,
   EXPECT_GT(checked, 0) << what;
 }
 
-struct OpsFixture : ::testing::Test {
+struct NnGradCheck : ::testing::Test {
   Rng rng{static_cast<uint64_t>(::testing::UnitTest::GetInstance()->random_seed()) + 12345};
 };
 
-TEST_F(OpsFixture, Elementwise) {
+TEST_F(NnGradCheck, Elementwise) {
   Parameter a = MakeParam("a", 3, 5, rng), b = MakeParam("b", 3, 5, rng);
   Parameter row = MakeParam("row", 1, 5, rng), pos = MakeParam("pos", 3, 5, rng, true);
   GradCheck("add", {&a, &b}, [&](Tape& t) { return t.Param(a) + t.Param(b); });
@@ -95,7 +95,7 @@ TEST_F(OpsFixture, Elementwise) {
   GradCheck("mish", {&a}, [&](Tape& t) { return Mish(Scale(t.Param(a), 3.0f)); });
 }
 
-TEST_F(OpsFixture, ShapeAndReductions) {
+TEST_F(NnGradCheck, ShapeAndReductions) {
   Parameter a = MakeParam("a", 3, 5, rng), b = MakeParam("b", 3, 2, rng);
   GradCheck("concat", {&a, &b}, [&](Tape& t) { return Concat({t.Param(a), t.Param(b), t.Param(a)}); });
   GradCheck("slice", {&a}, [&](Tape& t) { return SliceCols(t.Param(a), 1, 3); });
@@ -115,7 +115,7 @@ TEST_F(OpsFixture, ShapeAndReductions) {
   GradCheck("mean_rows", {&a}, [&](Tape& t) { return MeanRows(Square(t.Param(a))); });
 }
 
-TEST_F(OpsFixture, StopGradientBlocksThePath) {
+TEST_F(NnGradCheck, StopGradientBlocksThePath) {
   Parameter a = MakeParam("a", 2, 3, rng);
   Tape t;
   Var y = Sum(StopGradient(t.Param(a)) * t.Param(a));
@@ -124,7 +124,7 @@ TEST_F(OpsFixture, StopGradientBlocksThePath) {
   for (int64_t i = 0; i < a.value.size(); ++i) EXPECT_FLOAT_EQ(a.grad.at(i), a.value.at(i));
 }
 
-TEST_F(OpsFixture, Products) {
+TEST_F(NnGradCheck, Products) {
   Parameter x = MakeParam("x", 4, 6, rng), w = MakeParam("w", 5, 6, rng);
   Parameter bias = MakeParam("b", 1, 5, rng);
   GradCheck("linear", {&x, &w, &bias},
@@ -148,7 +148,7 @@ TEST_F(OpsFixture, Products) {
   }
 }
 
-TEST_F(OpsFixture, NormsSoftmaxLosses) {
+TEST_F(NnGradCheck, NormsSoftmaxLosses) {
   Parameter x = MakeParam("x", 3, 16, rng), g = MakeParam("g", 1, 16, rng);
   Parameter b = MakeParam("b", 1, 16, rng), y = MakeParam("y", 3, 16, rng);
   GradCheck("layer_norm", {&x, &g, &b},
@@ -187,7 +187,7 @@ void Perturb(Module& m, Rng& rng) {
   for (size_t i = 0; i < s.size(); ++i) FillAway(s[i].value, rng, 0.05f, 0.6f);
 }
 
-TEST_F(OpsFixture, Layers) {
+TEST_F(NnGradCheck, Layers) {
   Tensor in(3, 6);
   FillAway(in, rng);
   Linear lin(6, 4, rng);
@@ -225,7 +225,7 @@ TEST_F(OpsFixture, Layers) {
   GradCheck("Conv2d", All(conv), [&](Tape& t) { return Tanh(conv.Forward(t.Input(img))); });
 }
 
-TEST_F(OpsFixture, InputGradientsThroughFrozenParameters) {
+TEST_F(NnGradCheck, InputGradientsThroughFrozenParameters) {
   // The policy-loss pattern: gradient into the action input through a frozen Q.
   Mlp qnet({6, {8}, 3, Act::kNone}, rng);
   Perturb(qnet, rng);
