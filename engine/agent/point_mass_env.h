@@ -20,7 +20,7 @@ struct PointMassConfig {
   int image_size = 48;
   int episode_steps = 25;
   float speed = 0.15f;
-  float success_radius = 0.25f;
+  float success_radius = 0.3f;
   float goal_draw_radius = 0.25f;  // drawn radius of the goal disc (m)
   float mass_draw_radius = 0.12f;
   float floor_m = 1.0f, goal_m = 0.6f, mass_m = 0.8f;

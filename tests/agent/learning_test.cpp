@@ -87,7 +87,7 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
     if (s * n >= vector_steps * n * 3 / 4) { fin += env.finished(); succ += env.succeeded(); }
     if (agent.env_steps() >= cfg.seed_steps) {
       if (!seeded) { agent.Update(cfg.seed_steps / 2); seeded = true; }
-      else agent.Update(n / 2);
+      else agent.Update(n * 3 / 4);
     }
   }
   // Evaluation: fresh episodes, eval mode.
@@ -109,7 +109,7 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
 
 TEST(AgentLearning, VisionAgentReachesGoalSeenOnlyInDepth) {
   const double t0 = iwm::ClockSeconds();
-  const Result r = Train(true, 700, 64);
+  const Result r = Train(true, 900, 64);
   std::printf("vision: train success (last quarter) %.3f, eval success %.3f, %.1f s\n",
               r.train_success, r.eval_success, iwm::ClockSeconds() - t0);
   EXPECT_GE(r.eval_success, 0.9);
@@ -117,7 +117,7 @@ TEST(AgentLearning, VisionAgentReachesGoalSeenOnlyInDepth) {
 
 TEST(AgentLearning, BlindAgentStaysNearChance) {
   const double t0 = iwm::ClockSeconds();
-  const Result r = Train(false, 700, 64);
+  const Result r = Train(false, 900, 64);
   std::printf("blind: train success (last quarter) %.3f, eval success %.3f, %.1f s\n",
               r.train_success, r.eval_success, iwm::ClockSeconds() - t0);
   EXPECT_LE(r.eval_success, 0.35);
