@@ -19,7 +19,7 @@ namespace iwm::assets {
 namespace {
 
 using Eigen::Vector3d;
-constexpr const char* kFormat = "iwm-sdf-5";
+constexpr const char* kFormat = "iwm-sdf-6";
 constexpr double kCellTolerance = 1e-6;  // trilinear error at a cell centre that sends the cell exact
 
 void For(int threads, size_t n, const std::function<void(size_t)>& fn) {
@@ -49,8 +49,8 @@ double SdfOptions::ResolvedVoxel(double longest_side_m) const {
 
 std::string SdfOptions::Key() const {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%s voxel=%.9g gap=%.9g band=%.9g margin=%.9g min=%.9g max=%.9g", kFormat,
-                voxel_m, gap_m, band_m, margin_m, min_voxel_m, max_voxel_m);
+  std::snprintf(buf, sizeof buf, "%s voxel=%.9g gap=%.9g band=%.9g margin=%.9g min=%.9g max=%.9g mem=%.9g", kFormat,
+                voxel_m, gap_m, band_m, margin_m, min_voxel_m, max_voxel_m, max_memory_mb);
   return buf;
 }
 
@@ -75,64 +75,76 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
   s.name_ = mesh.name;
   const MeshQuery query(mesh);
   const Aabb box = BoundingBox(mesh);
-  const double h = opt.ResolvedVoxel(box.size().maxCoeff());
+  double h = opt.ResolvedVoxel(box.size().maxCoeff());
   IWM_CHECK(std::isfinite(h) && h > 0, "assets.sdf: voxel must be > 0 (got ", h, ")");
   const Vector3d lo = box.lo - Vector3d::Constant(opt.margin_m);
   const Vector3d ext = box.size() + Vector3d::Constant(2 * opt.margin_m);
-  const double bs = kBlock * h;
-  for (int k = 0; k < 3; ++k) s.nb_[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / bs)));
-  const double cells = double(s.nb_[0]) * s.nb_[1] * s.nb_[2] * kBlockVals;
-  IWM_CHECK(cells < 4e9, "assets.sdf: lattice too large for '", mesh.name, "' (voxel ", h, " m)");
-  for (int k = 0; k < 3; ++k) s.origin_[k] = lo[k] - 0.5 * (s.nb_[k] * bs - ext[k]);
-  s.h_ = h;
-  s.inv_h_ = 1.0 / h;
-  s.band_ = opt.band_m;
   const int threads = opt.threads;
-  const double half_diag = 0.5 * std::sqrt(3.0) * bs;
-
-  // Coarse lattice at block corners.
-  const int c0 = s.nb_[0] + 1, c1 = s.nb_[1] + 1, c2 = s.nb_[2] + 1;
-  s.coarse_.assign(static_cast<size_t>(c0) * c1 * c2, 0.f);
-  std::vector<double> coarse_d(s.coarse_.size());
-  For(threads, static_cast<size_t>(c0) * c1, [&](size_t ij) {
-    const int i = static_cast<int>(ij / c1), j = static_cast<int>(ij % c1);
-    double prev = -1;
-    Vector3d prev_p;
-    for (int k = 0; k < c2; ++k) {
-      const Vector3d p = s.origin_ + bs * Vector3d(i, j, k);
-      const double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
-      const double d = query.SignedDistance(p, hint);
-      coarse_d[(ij)*c2 + k] = d;
-      prev = std::abs(d);
-      prev_p = p;
-    }
-  });
-  for (size_t i = 0; i < coarse_d.size(); ++i) s.coarse_[i] = static_cast<float>(coarse_d[i]);
-
-  // Fine blocks: every block that may hold a point with |d| <= band. The field is
-  // 1-Lipschitz, so |d| >= |d(centre)| - half_diag inside a block.
-  s.block_.assign(static_cast<size_t>(s.nb_[0]) * s.nb_[1] * s.nb_[2], -1);
-  std::vector<unsigned char> fine_flag(s.block_.size(), 0);
-  For(threads, static_cast<size_t>(s.nb_[0]) * s.nb_[1], [&](size_t ij) {
-    const int i = static_cast<int>(ij / s.nb_[1]), j = static_cast<int>(ij % s.nb_[1]);
-    for (int k = 0; k < s.nb_[2]; ++k) {
-      double m = 1e300;
-      for (int c = 0; c < 8; ++c) {
-        const int ii = i + (c >> 2), jj = j + ((c >> 1) & 1), kk = k + (c & 1);
-        m = std::min(m, std::abs(coarse_d[(static_cast<size_t>(ii) * c1 + jj) * c2 + kk]));
-      }
-      if (m - 2 * half_diag > opt.band_m) continue;  // no corner is near: the centre cannot be
-      const Vector3d centre = s.origin_ + bs * Vector3d(i + 0.5, j + 0.5, k + 0.5);
-      const double dc = std::abs(query.SignedDistance(centre, m + half_diag));
-      fine_flag[(static_cast<size_t>(i) * s.nb_[1] + j) * s.nb_[2] + k] = dc - half_diag <= opt.band_m;
-    }
-  });
+  double bs = 0, half_diag = 0;
+  int c0 = 0, c1 = 0, c2 = 0;
+  std::vector<double> coarse_d;
   std::vector<int> fine_list;
-  for (size_t b = 0; b < fine_flag.size(); ++b)
-    if (fine_flag[b]) {
-      s.block_[b] = static_cast<int32_t>(fine_list.size());
-      fine_list.push_back(static_cast<int>(b));
-    }
+  // The voxel grows (at most 4 times) when the fine blocks would not fit in max_memory_mb.
+  for (int attempt = 0;; ++attempt) {
+    bs = kBlock * h;
+    for (int k = 0; k < 3; ++k) s.nb_[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / bs)));
+    const double cells = double(s.nb_[0]) * s.nb_[1] * s.nb_[2] * kBlockVals;
+    IWM_CHECK(cells < 4e9, "assets.sdf: lattice too large for '", mesh.name, "' (voxel ", h, " m)");
+    for (int k = 0; k < 3; ++k) s.origin_[k] = lo[k] - 0.5 * (s.nb_[k] * bs - ext[k]);
+    s.h_ = h;
+    s.inv_h_ = 1.0 / h;
+    s.band_ = opt.band_m;
+    half_diag = 0.5 * std::sqrt(3.0) * bs;
+
+    // Coarse lattice at block corners.
+    c0 = s.nb_[0] + 1; c1 = s.nb_[1] + 1; c2 = s.nb_[2] + 1;
+    s.coarse_.assign(static_cast<size_t>(c0) * c1 * c2, 0.f);
+    coarse_d.assign(s.coarse_.size(), 0.0);
+    For(threads, static_cast<size_t>(c0) * c1, [&](size_t ij) {
+      const int i = static_cast<int>(ij / c1), j = static_cast<int>(ij % c1);
+      double prev = -1;
+      Vector3d prev_p;
+      for (int k = 0; k < c2; ++k) {
+        const Vector3d p = s.origin_ + bs * Vector3d(i, j, k);
+        const double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
+        const double d = query.SignedDistance(p, hint);
+        coarse_d[(ij)*c2 + k] = d;
+        prev = std::abs(d);
+        prev_p = p;
+      }
+    });
+    for (size_t i = 0; i < coarse_d.size(); ++i) s.coarse_[i] = static_cast<float>(coarse_d[i]);
+
+    // Fine blocks: every block that may hold a point with |d| <= band. The field is
+    // 1-Lipschitz, so |d| >= |d(centre)| - half_diag inside a block.
+    s.block_.assign(static_cast<size_t>(s.nb_[0]) * s.nb_[1] * s.nb_[2], -1);
+    std::vector<unsigned char> fine_flag(s.block_.size(), 0);
+    For(threads, static_cast<size_t>(s.nb_[0]) * s.nb_[1], [&](size_t ij) {
+      const int i = static_cast<int>(ij / s.nb_[1]), j = static_cast<int>(ij % s.nb_[1]);
+      for (int k = 0; k < s.nb_[2]; ++k) {
+        double m = 1e300;
+        for (int c = 0; c < 8; ++c) {
+          const int ii = i + (c >> 2), jj = j + ((c >> 1) & 1), kk = k + (c & 1);
+          m = std::min(m, std::abs(coarse_d[(static_cast<size_t>(ii) * c1 + jj) * c2 + kk]));
+        }
+        if (m - 2 * half_diag > opt.band_m) continue;  // no corner is near: the centre cannot be
+        const Vector3d centre = s.origin_ + bs * Vector3d(i + 0.5, j + 0.5, k + 0.5);
+        const double dc = std::abs(query.SignedDistance(centre, m + half_diag));
+        fine_flag[(static_cast<size_t>(i) * s.nb_[1] + j) * s.nb_[2] + k] = dc - half_diag <= opt.band_m;
+      }
+    });
+    fine_list.clear();
+    for (size_t b = 0; b < fine_flag.size(); ++b)
+      if (fine_flag[b]) {
+        s.block_[b] = static_cast<int32_t>(fine_list.size());
+        fine_list.push_back(static_cast<int>(b));
+      }
+
+    const double estimate_mb = (fine_list.size() * (kBlockVals * 3.1 + 64.0) + s.block_.size() * 4.0 +
+                                s.coarse_.size() * 4.0 + mesh.num_faces() * 241.0) / 1e6;
+    if (opt.max_memory_mb <= 0 || estimate_mb <= opt.max_memory_mb || attempt == 4) break;
+    h *= std::pow(estimate_mb / opt.max_memory_mb, 0.4) * 1.02;
+  }
   s.num_fine_ = static_cast<int>(fine_list.size());
   s.scale_ = (opt.band_m + 3 * half_diag) / 32000.0;
   s.fine_.assign(static_cast<size_t>(s.num_fine_) * kBlockVals, 0);
@@ -219,6 +231,20 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           }
         }
   });
+  // Keep codes only for blocks that have exact cells (the others never read them).
+  {
+    s.code_block_.assign(s.num_fine_, -1);
+    std::vector<uint8_t> packed;
+    for (int fi = 0; fi < s.num_fine_; ++fi) {
+      bool any = false;
+      for (int w = 0; w < 8; ++w) any |= s.exact_[static_cast<size_t>(fi) * 8 + w] != 0;
+      if (!any) continue;
+      s.code_block_[fi] = static_cast<int32_t>(packed.size() / kBlockVals);
+      packed.insert(packed.end(), s.code_.begin() + static_cast<size_t>(fi) * kBlockVals,
+                    s.code_.begin() + static_cast<size_t>(fi + 1) * kBlockVals);
+    }
+    s.code_ = std::move(packed);
+  }
   s.list_begin_.assign(1, 0);
   for (const auto& l : lists) {
     s.list_.insert(s.list_.end(), l.begin(), l.end());
@@ -244,7 +270,7 @@ Eigen::Vector3d Sdf::extent() const { return kBlock * h_ * Vector3d(nb_[0], nb_[
 
 size_t Sdf::MemoryBytes() const {
   return sizeof(Sdf) + block_.size() * sizeof(int32_t) + coarse_.size() * sizeof(float) +
-         fine_.size() * sizeof(int16_t) + code_.size() + list_begin_.size() * 4 + list_.size() * 4 +
+         fine_.size() * sizeof(int16_t) + code_.size() + code_block_.size() * 4 + list_begin_.size() * 4 + list_.size() * 4 +
          tri_.size() * sizeof(double) + trusted_.size() + exact_.size() * 8;
 }
 
@@ -331,11 +357,13 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     v[4] = p[sx]; v[5] = p[sx + 1]; v[6] = p[sx + sy]; v[7] = p[sx + sy + 1];
     for (double& e : v) e *= scale_;
     cell = h_;
-    const uint8_t* q = &code_[static_cast<size_t>(fb) * kBlockVals] + (p - base);
-    cc[0] = q[0]; cc[1] = q[1]; cc[2] = q[sy]; cc[3] = q[sy + 1];
-    cc[4] = q[sx]; cc[5] = q[sx + 1]; cc[6] = q[sx + sy]; cc[7] = q[sx + sy + 1];
     const int cell = (li * kBlock + lj) * kBlock + lk;
-    if ((exact_[static_cast<size_t>(fb) * 8 + (cell >> 6)] >> (cell & 63)) & 1) codes = cc;
+    if ((exact_[static_cast<size_t>(fb) * 8 + (cell >> 6)] >> (cell & 63)) & 1) {
+      const uint8_t* q = &code_[static_cast<size_t>(code_block_[fb]) * kBlockVals] + (p - base);
+      cc[0] = q[0]; cc[1] = q[1]; cc[2] = q[sy]; cc[3] = q[sy + 1];
+      cc[4] = q[sx]; cc[5] = q[sx + 1]; cc[6] = q[sx + sy]; cc[7] = q[sx + sy + 1];
+      codes = cc;
+    }
   } else {
     const int c1 = nb_[1] + 1, c2 = nb_[2] + 1;
     const float* p = &coarse_[(static_cast<size_t>(bi) * c1 + bj) * c2 + bk];
@@ -395,7 +423,9 @@ void Sdf::Save(const std::string& path) const {
   t["block"] = TensorView{DType::kI32, {nb_[0], nb_[1], nb_[2]}, block_.data()};
   t["coarse"] = TensorView{DType::kF32, {nb_[0] + 1, nb_[1] + 1, nb_[2] + 1}, coarse_.data()};
   t["fine"] = TensorView{DType::kI16, {num_fine_, kBlockPts, kBlockPts, kBlockPts}, fine_.data()};
-  t["code"] = TensorView{DType::kU8, {num_fine_, kBlockPts, kBlockPts, kBlockPts}, code_.data()};
+  const int64_t ncode = static_cast<int64_t>(code_.size() / kBlockVals);
+  t["code"] = TensorView{DType::kU8, {ncode, kBlockPts, kBlockPts, kBlockPts}, code_.data()};
+  t["code_block"] = TensorView{DType::kI32, {num_fine_}, code_block_.data()};
   t["list_begin"] = TensorView{DType::kI32, {num_fine_ + 1}, list_begin_.data()};
   t["list"] = TensorView{DType::kI32, {static_cast<int64_t>(list_.size())}, list_.data()};
   const int64_t nf = static_cast<int64_t>(trusted_.size());
@@ -438,8 +468,20 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
                  static_cast<const int16_t*>(fine.data) + NumElements(fine.shape));
   for (int32_t b : s.block_)
     IWM_CHECK(b >= -1 && b < s.num_fine_, "assets.sdf: ", path, " has a block index out of range (", b, ")");
-  const TensorView& code = file->Get("code", DType::kU8, fine.shape);
+  const TensorView& code = file->Get("code");
+  IWM_CHECK(code.dtype == DType::kU8 && code.shape.size() == 4 && code.shape[1] == kBlockPts, "assets.sdf: ", path,
+            " tensor 'code' malformed");
   s.code_.assign(static_cast<const uint8_t*>(code.data), static_cast<const uint8_t*>(code.data) + NumElements(code.shape));
+  const TensorView& cb = file->Get("code_block", DType::kI32, {s.num_fine_});
+  s.code_block_.assign(static_cast<const int32_t*>(cb.data), static_cast<const int32_t*>(cb.data) + s.num_fine_);
+  for (int32_t c : s.code_block_)
+    IWM_CHECK(c >= -1 && c < code.shape[0], "assets.sdf: ", path, " code block index out of range (", c, ")");
+  const TensorView& ex0 = file->Get("exact", DType::kU64, {s.num_fine_, 8});
+  for (int i = 0; i < s.num_fine_; ++i) {
+    bool any = false;
+    for (int w = 0; w < 8; ++w) any |= static_cast<const uint64_t*>(ex0.data)[8 * i + w] != 0;
+    IWM_CHECK(!any || s.code_block_[i] >= 0, "assets.sdf: ", path, " block ", i, " has exact cells but no codes");
+  }
   const TensorView& lb = file->Get("list_begin", DType::kI32, {s.num_fine_ + 1});
   s.list_begin_.assign(static_cast<const int32_t*>(lb.data), static_cast<const int32_t*>(lb.data) + s.num_fine_ + 1);
   const TensorView& list = file->Get("list");

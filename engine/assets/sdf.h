@@ -21,7 +21,10 @@
 // from the face normal when the closest point is inside a trusted face, else from the
 // trilinear value (reliable there: see docs/assets.md).
 // Resolution. The voxel is chosen from the gap the field must resolve (the measured clearance
-// of an assembly), not from the box: voxel_m = clamp(gap / 2, min_voxel_m, max_voxel_m).
+// of an assembly), not from the box: voxel_m = clamp(gap / 2, min_voxel_m, max_voxel_m), i.e.
+// 0.2-0.4 mm. Finer is not needed for small gaps: the field is exact on flat faces and in the
+// exact cells at any voxel; the voxel bounds the size of surface detail that can hide between
+// lattice points (the residual error, docs/assets.md).
 // Cache. BuildCached stores the field as safetensors under a key hashing the mesh bytes and
 // the settings; a second run loads instead of rebuilding.
 #pragma once
@@ -39,10 +42,11 @@ namespace iwm::assets {
 struct SdfOptions {
   double voxel_m = 0;          // lattice spacing; 0 = from gap_m (or the box when gap_m is 0)
   double gap_m = 0;            // smallest gap to resolve (e.g. the assembly's clearance)
-  double band_m = 0.003;       // fine blocks cover at least |d| <= band_m
+  double band_m = 0.002;       // fine blocks cover at least |d| <= band_m
   double margin_m = 0.005;     // lattice extends this far beyond the mesh box
-  double min_voxel_m = 0.0001;
+  double min_voxel_m = 0.0002;
   double max_voxel_m = 0.0004;
+  double max_memory_mb = 32;   // the voxel grows until the field fits (0 = no limit)
   int threads = 0;             // 0 = the global pool; 1 = build on the calling thread
 
   double ResolvedVoxel(double longest_side_m) const;
@@ -94,7 +98,8 @@ class Sdf {
   std::vector<int32_t> block_;                       // nb0*nb1*nb2: fine block index or -1
   std::vector<float> coarse_;                        // (nb0+1)(nb1+1)(nb2+1) corner values
   std::vector<int16_t> fine_;                        // num_fine * kBlockVals
-  std::vector<uint8_t> code_;                        // num_fine * kBlockVals: bit 7 inside-face, 0..6 list index
+  std::vector<uint8_t> code_;                        // kBlockVals per block with exact cells: bit 7 inside-face, 0..6 list index
+  std::vector<int32_t> code_block_;                  // num_fine: index into code_ blocks, -1 if no exact cell
   std::vector<int32_t> list_begin_;                  // num_fine + 1: ranges into list_
   std::vector<int32_t> list_;                        // triangle ids per fine block
   std::vector<double> tri_;                          // kTriStride per face: a, b, c, 7 pseudo-normals
