@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <list>
 
 #include "core/error.h"
@@ -217,9 +215,6 @@ std::vector<Tri> Triangulate(const Polygon& outer, const std::vector<Polygon>& h
       double scale = 0;
       for (int i : L) scale = std::max({scale, std::abs(pts[i].x), std::abs(pts[i].y)});
       if (std::abs(area2) <= 1e-12 * scale * scale) break;
-    }
-    if (!clipped && std::getenv("IWM_DEBUG_TRI")) {
-      for (int i : L) std::fprintf(stderr, "  %d (%.9g, %.9g)\n", i, pts[i].x, pts[i].y);
     }
     IWM_CHECK(clipped && ++guard < 1000000, "assets.generate: polygon triangulation failed (", L.size(),
               " vertices left; self-intersecting outline?)");
