@@ -400,8 +400,39 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
   return val;
 }
 
+const void* Sdf::BlockEntry(const double* p) const {
+  int b[3];
+  for (int k = 0; k < 3; ++k) {
+    const double u = (p[k] - origin_[k]) * inv_h_;
+    const int c = u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1);
+    b[k] = c >> 3;
+  }
+  return &block_[(b[0] * nb_[1] + b[1]) * nb_[2] + b[2]];
+}
+
 void Sdf::Query(const double* points, int64_t n, double* values, double* gradients) const {
+  // Software pipelining: the block index of point i + 16 and the values of point i + 8 are
+  // requested ahead, so the memory latency of scattered points overlaps with the arithmetic.
+  // Only large batches gain (measured: random 16k points 240 vs 275-360 ns; a 1k batch that
+  // stays in cache loses 5-15 ns to the extra address arithmetic).
+  const bool prefetch = n >= 4096;
+  const int64_t kFar = prefetch ? 16 : n, kNear = prefetch ? 8 : n;
   for (int64_t i = 0; i < n; ++i) {
+    if (i + kFar < n) __builtin_prefetch(BlockEntry(points + 3 * (i + kFar)));
+    if (i + kNear < n) {
+      const int32_t fb = *static_cast<const int32_t*>(BlockEntry(points + 3 * (i + kNear)));
+      if (fb >= 0) {
+        const double* q = points + 3 * (i + kNear);
+        int l[3];
+        for (int k = 0; k < 3; ++k) {
+          const double u = (q[k] - origin_[k]) * inv_h_;
+          l[k] = (u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1)) & 7;
+        }
+        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] + (l[0] * kBlockPts + l[1]) * kBlockPts + l[2];
+        __builtin_prefetch(cell);
+        __builtin_prefetch(cell + kBlockPts * kBlockPts);
+      }
+    }
     const double* p = points + 3 * i;
     values[i] = Sample(p[0], p[1], p[2], gradients ? gradients + 3 * i : nullptr);
   }

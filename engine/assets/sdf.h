@@ -87,6 +87,7 @@ class Sdf {
  private:
   Sdf() = default;
   double Sample(double x, double y, double z, double* g) const;
+  const void* BlockEntry(const double* p) const;   // &block_[block of p] (clamped), for prefetch
   double Exact(const double* x, int fb, const uint8_t* codes, double trilinear, double* g) const;
 
   std::string name_;
