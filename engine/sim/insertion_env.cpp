@@ -40,6 +40,7 @@ InsertionEnv::InsertionEnv(std::shared_ptr<const SceneConfig> cfg,
   scratch_p_.resize(n, 3);
   scratch_g_.resize(n, 3);
   scratch_d_.resize(n);
+  near_p_.resize(n, 3);
 }
 
 InsertionEnv::~InsertionEnv() = default;
@@ -188,8 +189,24 @@ void InsertionEnv::ComputeTerms() {
   // Plug points in the socket frame = the goal plug frame (plug and socket share the
   // assembled frame), so one transform serves both SDF queries.
   world_->PointsInSocket(X_GP, &scratch_p_);
-  asm_->socket_sdf->Query(scratch_p_, &scratch_d_, &scratch_g_);
-  terms_.max_penetration = std::max(0.0, -scratch_d_.minCoeff());
+  // Penetration: only points inside the socket's box can be inside the socket (broad phase).
+  const Eigen::Vector3d lo = asm_->socket_box_min, hi = asm_->socket_box_max;
+  Eigen::Index m = 0;
+  for (Eigen::Index i = 0; i < scratch_p_.rows(); ++i) {
+    const auto r = scratch_p_.row(i);
+    if (r(0) >= lo.x() && r(0) <= hi.x() && r(1) >= lo.y() && r(1) <= hi.y() && r(2) >= lo.z() &&
+        r(2) <= hi.z())
+      near_p_.row(m++) = r;
+  }
+  terms_.max_penetration = 0;
+  if (m > 0) {
+    near_p_.conservativeResize(m, 3);
+    near_d_.resize(m);
+    near_g_.resize(m, 3);
+    asm_->socket_sdf->Query(near_p_, &near_d_, &near_g_);
+    terms_.max_penetration = std::max(0.0, -near_d_.minCoeff());
+    near_p_.conservativeResize(scratch_p_.rows(), 3);
+  }
   asm_->plug_sdf->Query(scratch_p_, &scratch_d_, &scratch_g_);
   terms_.sdf_dist = scratch_d_.cwiseMax(0.0).mean();
   terms_.keypoint_dist = KeypointDistance(X_GP, goal, cfg_->keypoint_scale);

@@ -108,8 +108,8 @@ class InsertionEnv {
   ImitationWindow window_;
   int steps_ = 0;
   double disp_ = 0;
-  Points3 scratch_p_, scratch_g_;
-  Eigen::VectorXd scratch_d_;
+  Points3 scratch_p_, scratch_g_, near_p_, near_g_;
+  Eigen::VectorXd scratch_d_, near_d_;
 };
 
 }  // namespace iwm::sim

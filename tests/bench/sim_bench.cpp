@@ -9,8 +9,12 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <map>
 
+#include "assets/automate.h"
+#include "assets/generator.h"
 #include "core/thread_pool.h"
+#include "sim/asset_adapter.h"
 #include "sim/analytic_shapes.h"
 #include "sim/env_pool.h"
 #include "sim/insertion_env.h"
@@ -79,6 +83,72 @@ void BM_EnvStep(benchmark::State& state) {
 }
 BENCHMARK(BM_EnvStep)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
+// Assemblies from the assets layer: 0 = generated round peg (0.5 mm), 1 = AutoMate 00015,
+// 2 = AutoMate 00296 (skipped when ../shared is absent).
+std::shared_ptr<const ContactAssembly> AssetAssembly(int which) {
+  static std::map<int, std::shared_ptr<const ContactAssembly>> cache;
+  auto it = cache.find(which);
+  if (it != cache.end()) return it->second;
+  std::shared_ptr<const ContactAssembly> out;
+  if (which == 0) {
+    assets::ShapeParams p;
+    p.family = "round";
+    p.clearance_m = 0.0005;
+    assets::Assembly a = assets::BuildAssembly(p, "00001");
+    out = FromAssetsAssembly(a, AdapterOptions{});
+  } else {
+    const std::string dir = std::string(IWM_SHARED_DIR) + "/assets/automate";
+    assets::AutomateOptions o;
+    o.ids = {which == 1 ? "00015" : "00296"};
+    try {
+      std::vector<assets::Assembly> list = assets::LoadAutomate(dir, o);
+      out = FromAssetsAssembly(list.at(0), AdapterOptions{});
+    } catch (const std::exception&) {
+      out = nullptr;
+    }
+  }
+  return cache[which] = out;
+}
+
+void BM_EnvStepAssembly(benchmark::State& state) {
+  auto a = AssetAssembly(static_cast<int>(state.range(0)));
+  if (!a) {
+    state.SkipWithError("AutoMate assemblies not found under ../shared");
+    return;
+  }
+  state.SetLabel(a->id + " (" + std::to_string(a->plug_points.rows()) + " points)");
+  const bool terms = state.range(1) != 0;
+  InsertionEnv env(std::make_shared<SceneConfig>(), Panda(), a, Rng(1));
+  env.Reset();
+  double act[6];
+  int k = 0;
+  for (auto _ : state) {
+    OracleAction(env, act);
+    if (terms) {
+      if (env.Step(act).done != Done::kNone) {
+        state.PauseTiming();
+        env.Reset();
+        state.ResumeTiming();
+      }
+    } else {
+      Pose target = env.Poses().fingertip;
+      target.p += 0.01 * Eigen::Vector3d(act[0], act[1], act[2]);
+      env.world().SetTarget(target);
+      env.world().Advance(1.0 / 60);
+      if (++k == 128) {
+        state.PauseTiming();
+        env.Reset();
+        k = 0;
+        state.ResumeTiming();
+      }
+    }
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_EnvStepAssembly)
+    ->Args({0, 0})->Args({0, 1})->Args({1, 0})->Args({1, 1})->Args({2, 0})->Args({2, 1})
+    ->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
 void BM_EnvPhysics(benchmark::State& state) {
   InsertionEnv env(std::make_shared<SceneConfig>(), Panda(), Peg(), Rng(1));
   env.Reset();
@@ -120,7 +190,9 @@ void BM_Pool(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
   SetGlobalThreads(threads);
-  std::vector<std::shared_ptr<const ContactAssembly>> list(n, Peg());
+  std::vector<std::shared_ptr<const ContactAssembly>> list(
+      n, state.range(2) == 0 ? Peg() : AssetAssembly(0));
+  state.SetLabel(list[0]->id);
   EnvPool pool(std::make_shared<SceneConfig>(), Panda(), list, 7);
   pool.Reset();
   std::vector<double> actions(static_cast<size_t>(n) * 6);
@@ -131,7 +203,8 @@ void BM_Pool(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
 }
 BENCHMARK(BM_Pool)
-    ->Args({2, 1})->Args({2, 2})->Args({8, 1})->Args({8, 2})->Args({32, 2})
+    ->Args({2, 1, 0})->Args({2, 2, 0})->Args({8, 1, 0})->Args({8, 2, 0})->Args({32, 2, 0})
+    ->Args({2, 1, 1})->Args({2, 2, 1})->Args({8, 1, 1})->Args({8, 2, 1})->Args({32, 2, 1})
     ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
 
 }  // namespace
