@@ -124,6 +124,29 @@ T.case("same seed, same trajectory bit for bit on 1 and 2 threads", function()
   T.ok(flat_equal(a, b), "1 and 2 threads agree")
 end)
 
+T.case("demos: generate, save, load, and feed the imitation term", function()
+  local peg = iwm.sim.round_peg{}
+  local demos = iwm.sim.generate_demos(peg, 2, {seed = 4, progress = false})
+  T.eq(demos:count(), 2)
+  T.eq(demos:length(), 181)
+  local path = T.tmpdir() .. "/demos.safetensors"
+  demos:save(path)
+  local back = iwm.sim.load_demos(path)
+  T.eq(back:path(2), demos:path(2))
+  local p = back:path(1)
+  T.near(p[#p], 0, 0.002, "assembly order ends at the inserted pose")
+  local pool = iwm.sim.pool{assemblies = {peg}, seed = 1, demos = back}
+  pool:reset()
+  local _, terms = pool:step({0, 0, -1, 0, 0, 0})
+  T.ok(terms.imitation[1] > 0, "imitation term with demos")
+  local plain = iwm.sim.pool{assemblies = {peg}, seed = 1}
+  plain:reset()
+  local _, t2 = plain:step({0, 0, -1, 0, 0, 0})
+  T.eq(t2.imitation[1], 0)
+  T.fails(function() iwm.sim.generate_demos(peg, 0) end, "n must be in 1..100000")
+  T.fails(function() iwm.sim.load_demos("/nonexistent.safetensors") end, "nonexistent")
+end)
+
 T.case("camera: the pool renders each env's wrist depth image; cam:render(env) agrees", function()
   if not iwm.render then T.skip("built without the render layer") end
   local cam = iwm.render.camera{mount = "default", noise = false}
