@@ -258,7 +258,7 @@ std::shared_ptr<SceneBox> MakeScene(lua_State* L, int first) {
   return box;
 }
 
-std::shared_ptr<SceneBox> DefaultScene(lua_State* L) {
+std::shared_ptr<SceneBox> DefaultScene(lua_State*) {
   auto box = std::make_shared<SceneBox>();
   box->cfg = std::make_shared<SceneConfig>();
   box->cfg->urdf = ResolvePath(box->cfg->urdf);

@@ -17,6 +17,9 @@
 using namespace iwm;
 using namespace iwm::agent;
 
+// Replacing operator new with malloc and delete with free is the point here; GCC 12 warns
+// about the pairing when it inlines them.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
 // Counts heap allocations made by this thread while armed.
 static std::atomic<int64_t> g_allocs{0};
 static thread_local bool g_armed = false;
