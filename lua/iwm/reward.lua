@@ -9,8 +9,8 @@
 --   local reward = require("iwm.reward")
 --   reward.composite{distance=, imitation=, success=, floor_m=, p0_m=, pmax_m=}
 --                               -> fn(terms, i, prev) returning the reward of env i and
---                               whether the step was filtered (terms: per-env arrays
---                               distance, penetration, imitation, success)
+--                               whether the step was filtered (terms: pool:step's per-env
+--                               arrays sdf_dist, max_penetration, imitation, success)
 --   reward.penetration_scale(p, p0)   1 - tanh(p / p0)
 local reward = {}
 
@@ -33,9 +33,9 @@ function reward.composite(o)
     error("reward.composite: floor_m and p0_m must be > 0, pmax_m >= 0", 2)
   end
   return function(terms, i, prev)
-    local p = terms.penetration and terms.penetration[i] or 0
+    local p = terms.max_penetration and terms.max_penetration[i] or 0
     if p > pmax then return prev or 0, true end
-    local d = terms.distance[i]
+    local d = terms.sdf_dist[i]
     if d ~= d then error("reward: distance of env " .. i .. " is NaN", 2) end
     local r = w_dist * -math.log(math.max(d, floor))
     if terms.imitation then r = r + w_imit * terms.imitation[i] end

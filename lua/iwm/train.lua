@@ -30,8 +30,8 @@ local function sim_assembly(a)
 end
 
 function train.pool(o)
-  iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any",
-                        seed = "integer?", camera = "any", noise = "boolean?"}, "train.pool")
+  iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any?",
+                        seed = "integer?", camera = "any?", noise = "boolean?"}, "train.pool")
   local per = o.envs_per_assembly or 1
   local list, env_ids, ids, dists = {}, {}, {}, {}
   for k, a in ipairs(o.assemblies) do

@@ -49,7 +49,7 @@ end)
 
 T.case("composite reward", function()
   local r = reward.composite{distance = 1, imitation = 1, success = 10}
-  local terms = {distance = {0.01, 0.001, 0.001, 0.001}, penetration = {0, 0, 0.0005, 0.002},
+  local terms = {sdf_dist = {0.01, 0.001, 0.001, 0.001}, max_penetration = {0, 0, 0.0005, 0.002},
                  imitation = {0.5, 0.5, 0.5, 0.5}, success = {0, 1, 0, 0}}
   local r1 = r(terms, 1)
   T.near(r1, -math.log(0.01) + 0.5, 1e-12)
@@ -62,7 +62,7 @@ T.case("composite reward", function()
   T.ok(r2 > r1, "closer is better")
   T.near(reward.penetration_scale(0, 0.001), 1, 0)
   T.fails(function() reward.composite{distanse = 1} end, "unknown option 'distanse'")
-  T.fails(function() r({distance = {0 / 0}}, 1) end, "NaN")
+  T.fails(function() r({sdf_dist = {0 / 0}}, 1) end, "NaN")
 end)
 
 T.run()
