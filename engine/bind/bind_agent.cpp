@@ -48,31 +48,6 @@ constexpr const char* kEnv = "iwm.agent.PointMass";
 struct ModelRef { std::shared_ptr<Agent> agent; };
 struct PlannerRef { std::shared_ptr<Agent> agent; };
 
-void PushJson(lua_State* L, const Json& j) {
-  if (j.is_object()) {
-    lua_newtable(L);
-    for (auto it = j.begin(); it != j.end(); ++it) {
-      PushJson(L, it.value());
-      lua_setfield(L, -2, it.key().c_str());
-    }
-  } else if (j.is_array()) {
-    lua_createtable(L, int(j.size()), 0);
-    for (size_t i = 0; i < j.size(); ++i) {
-      PushJson(L, j[i]);
-      lua_rawseti(L, -2, lua_Integer(i + 1));
-    }
-  } else if (j.is_boolean()) {
-    lua_pushboolean(L, j.get<bool>());
-  } else if (j.is_number_integer()) {
-    lua_pushinteger(L, j.get<int64_t>());
-  } else if (j.is_number()) {
-    lua_pushnumber(L, j.get<double>());
-  } else if (j.is_string()) {
-    lua_pushstring(L, j.get<std::string>().c_str());
-  } else {
-    lua_pushnil(L);
-  }
-}
 
 // Reads a rows x cols matrix from a table of tables, a flat table (single row if its length
 // is cols) or a float32 byte string. Returns rows; *single is true for a flat one-row table.

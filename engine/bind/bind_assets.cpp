@@ -52,32 +52,6 @@ constexpr const char* kMesh = "iwm.assets.Mesh";
 constexpr const char* kSdf = "iwm.assets.Sdf";
 constexpr const char* kAssembly = "iwm.assets.Assembly";
 
-void PushJson(lua_State* L, const Json& j) {
-  if (j.is_null()) {
-    lua_pushnil(L);
-  } else if (j.is_boolean()) {
-    lua_pushboolean(L, j.get<bool>());
-  } else if (j.is_number_integer()) {
-    lua_pushinteger(L, j.get<int64_t>());
-  } else if (j.is_number()) {
-    lua_pushnumber(L, j.get<double>());
-  } else if (j.is_string()) {
-    lua_pushstring(L, j.get<std::string>().c_str());
-  } else if (j.is_array()) {
-    lua_createtable(L, static_cast<int>(j.size()), 0);
-    int i = 1;
-    for (const Json& e : j) {
-      PushJson(L, e);
-      lua_rawseti(L, -2, i++);
-    }
-  } else {
-    lua_createtable(L, 0, static_cast<int>(j.size()));
-    for (auto it = j.begin(); it != j.end(); ++it) {
-      PushJson(L, it.value());
-      lua_setfield(L, -2, it.key().c_str());
-    }
-  }
-}
 
 void PushVec3(lua_State* L, const Eigen::Vector3d& v) {
   lua_createtable(L, 3, 0);

@@ -544,39 +544,6 @@ Json ToJson(lua_State* L, int idx, int depth, const std::string& where) {
   }
 }
 
-void PushJson(lua_State* L, const Json& j) {
-  luaL_checkstack(L, 4, "json nesting");
-  switch (j.type()) {
-    case Json::value_t::null: lua_pushvalue(L, lua_upvalueindex(1)); return;
-    case Json::value_t::boolean: lua_pushboolean(L, j.get<bool>()); return;
-    case Json::value_t::number_integer: lua_pushinteger(L, j.get<int64_t>()); return;
-    case Json::value_t::number_unsigned:
-      lua_pushinteger(L, static_cast<lua_Integer>(j.get<uint64_t>()));
-      return;
-    case Json::value_t::number_float: lua_pushnumber(L, j.get<double>()); return;
-    case Json::value_t::string: lua_pushstring(L, j.get_ref<const std::string&>().c_str()); return;
-    case Json::value_t::array: {
-      lua_createtable(L, static_cast<int>(j.size()), 0);
-      lua_Integer i = 1;
-      for (const auto& e : j) {
-        PushJson(L, e);
-        lua_rawseti(L, -2, i++);
-      }
-      return;
-    }
-    case Json::value_t::object: {
-      lua_createtable(L, 0, static_cast<int>(j.size()));
-      for (auto it = j.begin(); it != j.end(); ++it) {
-        if (it->is_null()) continue;
-        PushJson(L, *it);
-        lua_setfield(L, -2, it.key().c_str());
-      }
-      return;
-    }
-    default: lua_pushnil(L); return;
-  }
-}
-
 int Indent(lua_State* L, int idx, const char* fn) {
   if (lua_isnoneornil(L, idx)) return -1;
   const int64_t k = CheckInteger(L, idx, fn, "indent");
@@ -602,14 +569,14 @@ Json ParseJson(const std::string& text, const std::string& what) {
 
 IWM_LUA_FN(l_json_decode) {
   CheckArgCount(L, 1, 1, "iwm.json.decode");
-  PushJson(L, ParseJson(CheckString(L, 1, "iwm.json.decode", "text"), "text"));
+  PushJson(L, ParseJson(CheckString(L, 1, "iwm.json.decode", "text"), "text"), lua_upvalueindex(1));
   return 1;
 }
 
 IWM_LUA_FN(l_json_read) {
   CheckArgCount(L, 1, 1, "iwm.json.read");
   const std::string path = CheckString(L, 1, "iwm.json.read", "path");
-  PushJson(L, ParseJson(ReadFile(path), "'" + path + "'"));
+  PushJson(L, ParseJson(ReadFile(path), "'" + path + "'"), lua_upvalueindex(1));
   return 1;
 }
 

@@ -267,4 +267,42 @@ std::shared_ptr<FloatArray> ToArray(lua_State* L, int idx, const char* fname, co
   return a;
 }
 
+void PushJson(lua_State* L, const Json& j, int null_idx) {
+  luaL_checkstack(L, 4, "json nesting");
+  switch (j.type()) {
+    case Json::value_t::null:
+      if (null_idx != 0)
+        lua_pushvalue(L, null_idx);
+      else
+        lua_pushnil(L);
+      return;
+    case Json::value_t::boolean: lua_pushboolean(L, j.get<bool>()); return;
+    case Json::value_t::number_integer: lua_pushinteger(L, j.get<int64_t>()); return;
+    case Json::value_t::number_unsigned:
+      lua_pushinteger(L, static_cast<lua_Integer>(j.get<uint64_t>()));
+      return;
+    case Json::value_t::number_float: lua_pushnumber(L, j.get<double>()); return;
+    case Json::value_t::string: lua_pushstring(L, j.get_ref<const std::string&>().c_str()); return;
+    case Json::value_t::array: {
+      lua_createtable(L, static_cast<int>(j.size()), 0);
+      lua_Integer i = 1;
+      for (const auto& e : j) {
+        PushJson(L, e, null_idx);
+        lua_rawseti(L, -2, i++);
+      }
+      return;
+    }
+    case Json::value_t::object: {
+      lua_createtable(L, 0, static_cast<int>(j.size()));
+      for (auto it = j.begin(); it != j.end(); ++it) {
+        if (it->is_null()) continue;
+        PushJson(L, *it, null_idx);
+        lua_setfield(L, -2, it.key().c_str());
+      }
+      return;
+    }
+    default: lua_pushnil(L); return;
+  }
+}
+
 }  // namespace iwm::bind

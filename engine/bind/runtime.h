@@ -20,6 +20,7 @@
 
 #include "core/array.h"
 #include "core/error.h"
+#include "core/json.h"
 
 namespace iwm::bind {
 
@@ -125,6 +126,10 @@ void PushArray(lua_State* L, std::shared_ptr<FloatArray> a);
 std::shared_ptr<FloatArray> ToArray(lua_State* L, int idx, const char* fname, const char* what,
                                     bool allow_nonfinite = false);
 bool IsArray(lua_State* L, int idx);
+
+// Pushes a JSON value as Lua: objects -> tables (null members left out), arrays -> arrays,
+// null -> nil, or the value at null_idx (e.g. iwm.json.null) when null_idx != 0.
+void PushJson(lua_State* L, const Json& j, int null_idx = 0);
 
 // Sets field `name` of the table on top of the stack to a C function.
 void SetFunctions(lua_State* L, const luaL_Reg* fns);
