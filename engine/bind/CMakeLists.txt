@@ -1,6 +1,6 @@
 # bind: the only layer that includes Lua headers. A module's binding is compiled when its
 # layer exists, and announced to modules.cpp by IWM_HAVE_<LAYER>.
-set(bind_sources runtime.cpp modules.cpp bind_core.cpp)
+set(bind_sources runtime.cpp modules.cpp bind_core.cpp bind_array.cpp)
 set(bind_deps iwm_core PkgConfig::LUA)
 set(bind_defs IWM_VERSION="${PROJECT_VERSION}")
 foreach(layer nn agent assets render sim)
