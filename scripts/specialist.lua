@@ -13,12 +13,13 @@ local train = require("iwm.train")
 local o = cli.parse(arg or {...}, {
   assembly = {"", "assembly id (default: the first id of the set)"},
   automate = {"", "AutoMate directory (default: our generated set)"},
-  steps = {4000, "environment steps (all envs together)"},
-  envs = {8, "parallel envs"},
+  steps = {2000, "environment steps (all envs together; a specialist that inserts needs ~1e5+)"},
+  envs = {4, "parallel envs"},
   preset = {"1M", "model size: 1M or 5M"},
   camera = {"default", "camera mount: default, alt, or none (blind)"},
   curriculum = {"adaptive", "adaptive, inverse or none"},
-  eval_episodes = {20, "evaluation episodes"},
+  eval_episodes = {8, "evaluation episodes"},
+  seed_updates = {100, "gradient updates once the seed steps are collected"},
   utd = {0.25, "gradient updates per env step"},
   seed = {1, "seed"},
   out = {"out/specialist", "output directory"},
@@ -56,6 +57,7 @@ end
 local summary = train.run{pool = pool, layout = layout, agent = agent, steps = math.floor(o.steps),
                           start_step = start_step, reward = reward.composite{},
                           curriculum = curricula, utd = o.utd, out = o.out,
+                          seed_updates = math.floor(o.seed_updates),
                           checkpoint_every = 2000}
 train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula})
 local eval = train.evaluate{pool = pool, layout = layout, agent = agent,
