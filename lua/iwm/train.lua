@@ -177,12 +177,12 @@ function train.checkpoint(dir, agent, state)
   agent:save(dir)
   local cur = {}
   for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
-  iwm.json.write(dir .. "/train_state.json", {step = state.step, curricula = cur})
+  iwm.json.write(dir .. "/lua_state.json", {step = state.step, curricula = cur})
 end
 
 function train.resume(dir)
   local agent = iwm.agent.load(dir)
-  local st = iwm.json.read(dir .. "/train_state.json")
+  local st = iwm.json.read(dir .. "/lua_state.json")
   local cur = {}
   for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
   return agent, st.step, cur
