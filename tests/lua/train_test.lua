@@ -1,0 +1,61 @@
+-- timeout: 300
+-- The training recipe end to end at toy size: pool -> agent -> curriculum -> checkpoint ->
+-- resume -> evaluation -> report files. (Learning itself is proven by the agent's
+-- learning test; this checks the loop's bookkeeping.)
+local T = require("iwm.test")
+local train = require("iwm.train")
+local curriculum = require("iwm.curriculum")
+
+local function tiny_agent()
+  return iwm.agent.new{preset = "1M", use_depth = false, mlp_dim = 64, latent_dim = 32,
+                       enc_dim = 32, num_samples = 32, num_elites = 8, num_pi_trajs = 4,
+                       iterations = 2, batch_size = 16, seed_steps = 64,
+                       buffer_capacity = 4096, seed = 3}
+end
+
+T.case("train, checkpoint, resume, evaluate, report", function()
+  if not (iwm.sim and iwm.agent) then T.skip("built without sim or agent") end
+  local peg = iwm.sim.round_peg{clearance = 0.0005}
+  local pool, layout = train.pool{assemblies = {peg}, envs_per_assembly = 2, seed = 7,
+                                  camera = false}
+  T.eq(#layout.env_ids, 2)
+  local id = layout.ids[1]
+  T.ok(layout.disassembly[id] and layout.disassembly[id] > 0, "disassembly distance known")
+  local agent = tiny_agent()
+  local cur = {[id] = curriculum.new{disassembly_m = layout.disassembly[id], min_episodes = 2}}
+  local out = T.tmpdir()
+  local ended = 0
+  local summary = train.run{pool = pool, layout = layout, agent = agent, steps = 320,
+                            curriculum = cur, utd = 0.5, seed_updates = 5, out = out,
+                            on_episode = function() ended = ended + 1 end}
+  T.eq(summary.steps, 320)
+  T.eq(summary.episodes, 2, "two envs each finished one 128-step episode")
+  T.eq(ended, 2)
+  T.eq(cur[id].total_episodes, 2, "the curriculum saw both episodes")
+  local info = agent:info()
+  T.eq(info.env_steps, 320 - summary.episodes,
+       "every step is a transition except the rows that start the new episodes")
+  T.ok(info.updates >= 5, "updates ran after the seed steps")
+  local csv = iwm.read_file(out .. "/episodes.csv")
+  T.ok(csv:find("^episode,env_step"), "episodes.csv header")
+
+  train.checkpoint(out .. "/ckpt", agent, {step = summary.steps, curricula = cur})
+  local agent2, step2, cur2 = train.resume(out .. "/ckpt")
+  T.eq(step2, 320)
+  T.eq(cur2[id]:level(), cur[id]:level())
+  T.eq(agent2:info().updates, info.updates)
+
+  local eval = train.evaluate{pool = pool, layout = layout, agent = agent2, episodes = 2}
+  T.eq(eval.episodes, 2)
+  T.eq(eval.per_assembly[id].episodes, 2)
+  T.ok(eval.success_rate >= 0 and eval.success_rate <= 1)
+  train.report(summary, eval, out, {test = true})
+  local rep = iwm.json.read(out .. "/report.json")
+  T.eq(rep.evaluation.episodes, 2)
+  T.ok(iwm.read_file(out .. "/success.svg"):find("<svg"))
+  T.ok(iwm.read_file(out .. "/training.svg"):find("<polyline"))
+  T.fails(function() train.run{pool = pool, layout = layout, agent = agent, steps = 10, stpes = 1} end,
+          "unknown option 'stpes'")
+end)
+
+T.run()
