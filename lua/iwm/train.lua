@@ -118,12 +118,11 @@ function train.run(o)
     step = step + n
     -- Envs that ended were reset by the pool: their new observation starts an episode.
     -- The last transition of an ended episode is not stored (the pool keeps no final image).
-    local live, live_obs_idx = {}, {}
-    local any_done = false
+    -- Rows of ended envs hold their new first observation (first = true); the buffer
+    -- ignores the action and reward of such rows.
     for i = 1, n do
       local done = terms.done[i] == true or terms.done[i] == 1
       if done then
-        any_done = true
         first[i] = true
         episodes = episodes + 1
         local id = layout.env_ids[i]
@@ -137,14 +136,9 @@ function train.run(o)
         if moved then pool:env(i):set_reset(cur:reset_range()) end
         ep_return[i], ep_len[i], ep_success[i], prev_r[i] = 0, 0, false, 0
       end
-      live[i] = not done
     end
     agent:observe{obs = train.observe(pool, layout, next_prop), action = actions, reward = rewards,
                   term = fill(n, 0), first = first}
-    if any_done then
-      -- Stored rows of ended envs hold their new first observation (first = true): the
-      -- action and reward of those rows are ignored by the buffer.
-    end
     if step > seed_steps then
       local k = updates_per_step
       if not seeded then
