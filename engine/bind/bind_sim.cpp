@@ -632,15 +632,12 @@ IWM_LUA_FN(l_env_reset_spec) {
   return 1;
 }
 
+// Sets field `name` of the table on top of the stack to the pose, quaternion with w >= 0.
 void PushPose(lua_State* L, const Pose& X, const char* name) {
-  lua_createtable(L, 0, 2);
-  PushNumberArray(L, X.p.data(), 3);
-  lua_setfield(L, -2, "p");
-  Eigen::Quaterniond q = X.q.normalized();
-  if (q.w() < 0) q.coeffs() = -q.coeffs();
-  const double qa[4] = {q.x(), q.y(), q.z(), q.w()};
-  PushNumberArray(L, qa, 4);
-  lua_setfield(L, -2, "q");
+  Pose c = X;
+  c.q = X.q.normalized();
+  if (c.q.w() < 0) c.q.coeffs() = -c.q.coeffs();
+  bind::PushPose(L, c);
   lua_setfield(L, -2, name);
 }
 

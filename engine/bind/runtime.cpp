@@ -305,4 +305,14 @@ void PushJson(lua_State* L, const Json& j, int null_idx) {
   }
 }
 
+
+void PushPose(lua_State* L, const Pose& X) {
+  lua_createtable(L, 0, 2);
+  PushNumberArray(L, X.p.data(), 3);
+  lua_setfield(L, -2, "p");
+  const double q[4] = {X.q.x(), X.q.y(), X.q.z(), X.q.w()};
+  PushNumberArray(L, q, 4);
+  lua_setfield(L, -2, "q");
+}
+
 }  // namespace iwm::bind

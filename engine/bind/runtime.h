@@ -21,6 +21,7 @@
 #include "core/array.h"
 #include "core/error.h"
 #include "core/json.h"
+#include "core/pose.h"
 
 namespace iwm::bind {
 
@@ -130,6 +131,9 @@ bool IsArray(lua_State* L, int idx);
 // Pushes a JSON value as Lua: objects -> tables (null members left out), arrays -> arrays,
 // null -> nil, or the value at null_idx (e.g. iwm.json.null) when null_idx != 0.
 void PushJson(lua_State* L, const Json& j, int null_idx = 0);
+
+// Pushes {p = {x, y, z}, q = {x, y, z, w}} for a pose (quaternion as stored).
+void PushPose(lua_State* L, const Pose& X);
 
 // Sets field `name` of the table on top of the stack to a C function.
 void SetFunctions(lua_State* L, const luaL_Reg* fns);

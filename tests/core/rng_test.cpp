@@ -26,14 +26,13 @@ TEST(Rng, DifferentSeedsAndStreamsDiffer) {
   EXPECT_NE(Draw(Rng(42, 0), 10), Draw(Rng(42, 1), 10));
 }
 
-// Known first value, so a change of algorithm (and so of every stored experiment) shows.
+// Pinned values, so a change of algorithm (and so of every stored experiment and checkpoint
+// RNG state) fails here instead of passing silently.
 TEST(Rng, StableAcrossBuilds) {
-  Rng a(1), b(1);
-  const uint64_t first = a.NextU64();
-  EXPECT_EQ(first, b.NextU64());
-  Rng c(1);
-  c.NextU64();
-  EXPECT_EQ(c.NextU64(), a.NextU64());
+  Rng a(1);
+  EXPECT_EQ(a.NextU64(), 0x2b6e140e62ded0ffull);
+  EXPECT_EQ(a.NextU64(), 0x1d65b7a5a19ad9faull);
+  EXPECT_EQ(Rng(1).Split(7).NextU64(), 0x7076e27d66f9bcbfull);
 }
 
 TEST(Rng, SplitIsDeterministicAndDoesNotAdvanceParent) {
