@@ -2,15 +2,19 @@
 -- Lua owns the loop (what runs when); every inner loop is C++: pool:step (physics, camera,
 -- terms, all envs in parallel), agent:act (one MPPI call for all envs), agent:update.
 --   local train = require("iwm.train")
---   train.pool{assemblies=, envs_per_assembly=, scene=, seed=, camera=, noise=}
+--   train.pool{assemblies=, envs_per_assembly=, scene=, seed=, camera=, noise=, demos=}
 --                       -> pool, layout {ids = {...}, env_ids = {id of env i}, camera=}
 --                       assemblies: iwm.assets Assemblies (or iwm.sim ones); camera: a mount
---                       name ("default", "alt") or false for the blind ablation
+--                       name ("default", "alt") or false for the blind ablation; demos: a
+--                       table id -> Demos for the imitation term (recipe.demos makes them)
 --   train.observe(pool, layout)   the agent's observation {prop=, depth=} of the whole pool
 --   train.run{pool=, layout=, agent=, steps=, reward=, curriculum=, utd=, seed_updates=,
---             out=, checkpoint_every=, eval_every=, eval_episodes=, log_every=}
+--             out=, checkpoint_every=, eval_every=, on_eval=, policy=, learn=, label=}
 --                       trains for `steps` env steps (all envs together) and returns a
---                       summary; writes out/episodes.csv, out/checkpoint (full state, atomic)
+--                       summary; writes out/episodes.csv, out/checkpoint (full state, atomic).
+--                       on_eval(step) runs every eval_every steps (e.g. an evaluation on a
+--                       pool of its own); policy(obs) -> actions replaces agent:act (scripted
+--                       experts); learn=false stores transitions without updating
 --   train.evaluate{pool=, layout=, agent=, episodes=}
 --                       success per assembly over `episodes` episodes each, from the hardest
 --                       reset (the full initial-state distribution), planner in eval mode
@@ -31,9 +35,10 @@ end
 
 function train.pool(o)
   iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any?",
-                        seed = "integer?", camera = "any?", noise = "boolean?"}, "train.pool")
+                        seed = "integer?", camera = "any?", noise = "boolean?", demos = "table?"},
+                    "train.pool")
   local per = o.envs_per_assembly or 1
-  local list, env_ids, ids, dists = {}, {}, {}, {}
+  local list, env_ids, ids, dists, demos = {}, {}, {}, {}, {}
   for k, a in ipairs(o.assemblies) do
     local sa, info = sim_assembly(a)
     local id = info.id or string.format("%05d", k)
@@ -42,9 +47,11 @@ function train.pool(o)
     for _ = 1, per do
       list[#list + 1] = sa
       env_ids[#env_ids + 1] = id
+      if o.demos and o.demos[id] then demos[#list] = o.demos[id] end
     end
   end
   local pool = iwm.sim.pool{assemblies = list, scene = o.scene, seed = o.seed or iwm.seed()}
+  for i, d in pairs(demos) do pool:env(i):set_demos(d) end
   local layout = {ids = ids, env_ids = env_ids, camera = nil, disassembly = dists}
   if o.camera ~= false then
     local cam = iwm.render.camera{mount = o.camera or "default", noise = o.noise or false}
@@ -80,7 +87,9 @@ function train.run(o)
   iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", steps = "integer",
                         reward = "function?", curriculum = "table?", utd = "number?",
                         seed_updates = "integer?", out = "string?", checkpoint_every = "integer?",
-                        log_every = "integer?", start_step = "integer?", on_episode = "function?"},
+                        log_every = "integer?", start_step = "integer?", on_episode = "function?",
+                        eval_every = "integer?", on_eval = "function?", policy = "function?",
+                        learn = "boolean?", label = "string?"},
                     "train.run")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
@@ -101,10 +110,18 @@ function train.run(o)
   local successes_recent = {}
   local last_losses = {}
   local seeded = step > seed_steps
-  local p = iwm.progress{total = o.steps, label = "train"}
+  local learn = o.learn ~= false
+  local after_eval = nil
+  local p = iwm.progress{total = o.steps, label = o.label or "train"}
   while step < o.steps do
     local obs = train.observe(pool, layout, prop)
-    local actions = agent:act(obs)
+    local actions
+    if o.policy then
+      actions = o.policy(obs)
+    else
+      actions = agent:act(obs, after_eval and {first = after_eval} or nil)
+      after_eval = nil
+    end
     local next_prop, terms = pool:step(actions)
     local rewards, first = {}, fill(n, false)
     for i = 1, n do
@@ -139,7 +156,7 @@ function train.run(o)
     end
     agent:observe{obs = train.observe(pool, layout, next_prop), action = actions, reward = rewards,
                   term = fill(n, 0), first = first}
-    if step > seed_steps then
+    if learn and step > seed_steps then
       local k = updates_per_step
       if not seeded then
         k = o.seed_updates or math.min(seed_steps, 200)
@@ -154,6 +171,11 @@ function train.run(o)
     p:update(math.min(step, o.steps), string.format("episodes %d  success(last 50) %.2f", episodes, sr))
     if out and o.checkpoint_every and step % o.checkpoint_every < n then
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula})
+    end
+    if o.on_eval and o.eval_every and step % o.eval_every < n then
+      o.on_eval(step)
+      -- The evaluation acted on the planner's warm starts: start fresh ones.
+      after_eval = fill(n, true)
     end
   end
   p:finish()

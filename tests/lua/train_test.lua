@@ -10,7 +10,7 @@ local function tiny_agent()
   return iwm.agent.new{preset = "1M", use_depth = false, mlp_dim = 64, latent_dim = 32,
                        enc_dim = 32, num_samples = 32, num_elites = 8, num_pi_trajs = 4,
                        iterations = 2, batch_size = 16, seed_steps = 64,
-                       buffer_capacity = 4096, seed = 3}
+                       buffer_capacity = 4096, seed = 3, threads = 1}
 end
 
 T.case("train, checkpoint, resume, evaluate, report", function()

@@ -1,0 +1,325 @@
+-- The pieces the shipped recipes (scripts/specialist, generalist, finetune, evaluate,
+-- ablations) share: choosing assemblies and splits, making an agent, demonstrations for the
+-- imitation term, scripted expert rollouts, and the specialist / generalist runs themselves
+-- as functions (the ablations script calls them once per variant).
+--   local recipe = require("iwm.recipe")
+--   recipe.table_flag(s, name)     a Lua table literal from a command-line flag ("{mlp_dim=64}")
+--   recipe.list_flag(s)            "a,b,c" -> {"a", "b", "c"} ("" -> {})
+--   recipe.assemblies{automate=, ids=, split=, count=}
+--                                  iwm.assets Assemblies: from an AutoMate directory or our
+--                                  generated default set; ids: a list (wins over split);
+--                                  split: "train" (all but the last 10 ids), "test" (the last
+--                                  10) or "all"; count: the first `count` of them (ascending
+--                                  ids, as the paper selects subsets). Returns the list and
+--                                  {train=, test=, all=} id lists of the whole set
+--   recipe.agent{preset=, camera=, seed=, steps=, overrides=}
+--                                  a new agent: TD-MPC2's discount heuristic from the scene's
+--                                  episode length, buffer sized to the run, depth iff camera
+--   recipe.demos(assemblies, {n=, seed=, cache=})
+--                                  id -> Demos (AutoMate disassembly paths, reversed), made
+--                                  once and cached as safetensors under `cache`
+--   recipe.expert_rollouts{pool=, layout=, agent=, episodes=, reward=, expert=}
+--                                  feeds `episodes` scripted-expert episodes per env into the
+--                                  agent's replay buffer (the paper's "expert demonstrations"
+--                                  ablation; our expert is iwm.oracle, which sees the true
+--                                  socket pose, where the paper used trained specialists)
+--   recipe.flags(extra)            the command-line flags every training recipe takes, plus extra
+--   recipe.options(o, assemblies)  recipe.run's options from parsed flags
+--   recipe.run(o)                  one training run and its evaluations (see the comment there)
+--   recipe.report(result, out, meta)   success tables on stdout, report.json, CSV and SVG files
+local curriculum = require("iwm.curriculum")
+local oracle = require("iwm.oracle")
+local plot = require("iwm.plot")
+local reward_lib = require("iwm.reward")
+local train = require("iwm.train")
+
+local recipe = {}
+
+function recipe.table_flag(s, name)
+  if s == nil or s == "" then return {} end
+  local chunk, err = load("return " .. s, "=--" .. name, "t", {})
+  if not chunk then
+    error(string.format("--%s: expected a Lua table such as {mlp_dim=64} (%s)", name, err), 0)
+  end
+  local ok, v = pcall(chunk)
+  if not ok or type(v) ~= "table" then
+    error(string.format("--%s: expected a Lua table such as {mlp_dim=64} (got %s)", name,
+                        ok and type(v) or tostring(v)), 0)
+  end
+  return v
+end
+
+function recipe.list_flag(s)
+  local out = {}
+  for item in tostring(s or ""):gmatch("[^,%s]+") do out[#out + 1] = item end
+  return out
+end
+
+function recipe.assemblies(o)
+  iwm.check_options(o, {automate = "string?", ids = "table?", split = "string?", count = "integer?"},
+                    "recipe.assemblies")
+  local all
+  if o.automate and o.automate ~= "" then
+    all = iwm.assets.automate_ids(o.automate)
+  else
+    local set = iwm.assets.default_set()   -- generated on first use
+    all = {}
+    for i, a in ipairs(set) do all[i] = a:info().id end
+  end
+  if #all == 0 then error("recipe.assemblies: the assembly set is empty", 2) end
+  table.sort(all)
+  local tr, te = iwm.assets.split(all)
+  local splits = {train = tr, test = te, all = all}
+  local want
+  if o.ids and #o.ids > 0 then
+    want = o.ids
+  else
+    local split = o.split or "train"
+    want = splits[split]
+    if not want then
+      error(string.format("recipe.assemblies: unknown split '%s' (expected train, test or all)", split), 2)
+    end
+  end
+  if o.count and o.count > 0 and o.count < #want then
+    local cut = {}
+    for i = 1, o.count do cut[i] = want[i] end
+    want = cut
+  end
+  local known = {}
+  for _, id in ipairs(all) do known[id] = true end
+  for _, id in ipairs(want) do
+    if not known[id] then
+      error(string.format("recipe.assemblies: no assembly '%s' in the set (ids %s .. %s)", id, all[1],
+                          all[#all]), 2)
+    end
+  end
+  local list
+  if o.automate and o.automate ~= "" then
+    list = iwm.assets.load_automate(o.automate, want)
+  else
+    list = iwm.assets.default_set(want)
+  end
+  return list, splits
+end
+
+function recipe.agent(o)
+  iwm.check_options(o, {preset = "string?", camera = "any?", seed = "integer?", steps = "integer?",
+                        overrides = "table?"}, "recipe.agent")
+  local f = iwm.sim.scene():get().timing.episode_steps / 5
+  local cfg = {preset = o.preset or "1M", use_depth = o.camera ~= false and o.camera ~= "none",
+               seed = o.seed or 1, discount = math.max(0.95, math.min(0.995, (f - 1) / f)),
+               buffer_capacity = (o.steps or 100000) + 4096}
+  for k, v in pairs(o.overrides or {}) do cfg[k] = v end
+  return iwm.agent.new(cfg)
+end
+
+function recipe.demos(assemblies, o)
+  o = o or {}
+  iwm.check_options(o, {n = "integer?", seed = "integer?", cache = "string?", progress = "boolean?"},
+                    "recipe.demos")
+  local n = o.n or 100
+  local out = {}
+  if n <= 0 then return out end
+  local cache = o.cache
+  if cache then os.execute("mkdir -p '" .. cache .. "'") end
+  for _, a in ipairs(assemblies) do
+    local info = a:info()
+    local path = cache and string.format("%s/%s-%s-n%d-s%d.safetensors", cache, info.source or "set",
+                                         info.id, n, o.seed or 1)
+    local demos
+    if path then
+      local ok, d = pcall(iwm.sim.load_demos, path)
+      if ok then demos = d end
+    end
+    if not demos then
+      demos = iwm.sim.generate_demos(iwm.sim.assembly(a), n, {seed = o.seed or 1,
+                                                              progress = o.progress ~= false})
+      if path then demos:save(path) end
+    end
+    if demos:count() > 0 then
+      out[info.id] = demos
+    else
+      iwm.log.warn(string.format("recipe.demos: no disassembly path of %s succeeded in %d attempts; "
+                                    .. "its imitation term stays 0", info.id, demos:attempts()))
+    end
+  end
+  return out
+end
+
+function recipe.expert_rollouts(o)
+  iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", episodes = "integer",
+                        reward = "function?", expert = "function?"}, "recipe.expert_rollouts")
+  local pool = o.pool
+  local expert = o.expert or function() return oracle.actions(pool) end
+  -- The expert starts from the full (hardest) initial-state distribution.
+  local hardest = {}
+  for _, id in ipairs(o.layout.ids) do
+    hardest[id] = curriculum.new{kind = "none", disassembly_m = o.layout.disassembly[id]}
+  end
+  local steps = o.episodes * iwm.sim.scene():get().timing.episode_steps * pool:size()
+  local summary = train.run{pool = pool, layout = o.layout, agent = o.agent, steps = steps,
+                            reward = o.reward, curriculum = hardest, policy = expert, learn = false,
+                            label = "expert"}
+  local successes = 0
+  for _, row in ipairs(summary.rows) do successes = successes + row[5] end
+  return {episodes = summary.episodes, successes = successes}
+end
+
+-- One curriculum per assembly id.
+local function make_curricula(ids, layout, kind)
+  local cur = {}
+  for _, id in ipairs(ids) do
+    cur[id] = curriculum.new{kind = kind, disassembly_m = layout.disassembly[id]}
+  end
+  return cur
+end
+
+-- A training run (specialist or generalist) and its evaluation, shared by both recipes.
+--   o: assemblies (iwm.assets list), eval_sets ({name = assemblies list}, evaluated after
+--   training; the training set is "train"), envs_per_assembly, steps, preset, camera ("default",
+--   "alt" or "none"), curriculum kind, demos (n per assembly, 0 = none; cache dir),
+--   expert_episodes (per env), eval_episodes, utd, seed_updates, seed, out, resume,
+--   overrides (agent table), checkpoint_every, from (a checkpoint to start from: finetuning)
+--   -> {summary=, evals = {name -> eval}, agent=}
+function recipe.run(o)
+  local t0 = iwm.clock()
+  local camera = o.camera ~= "none" and o.camera or false
+  local agent, start_step, curricula
+  if o.resume and o.resume ~= "" then
+    agent, start_step, curricula = train.resume(o.resume)
+    print(string.format("resumed from %s at step %d", o.resume, start_step))
+  elseif o.from and o.from ~= "" then
+    agent = iwm.agent.load(o.from)
+    local want_depth = camera ~= false
+    if agent:info().config.use_depth ~= want_depth then
+      error(string.format("%s: the checkpoint %s depth, but --camera is %s", o.script or "recipe",
+                          agent:info().config.use_depth and "uses" or "has no", o.camera), 0)
+    end
+    print(string.format("starting from %s (%d updates)", o.from, agent:info().updates))
+  else
+    agent = recipe.agent{preset = o.preset, camera = camera, seed = o.seed, steps = o.steps,
+                         overrides = o.overrides}
+  end
+  local demos = recipe.demos(o.assemblies, {n = o.demos or 0, seed = o.seed, cache = o.demo_cache})
+  local pool, layout = train.pool{assemblies = o.assemblies, envs_per_assembly = o.envs_per_assembly,
+                                  seed = o.seed, camera = camera, demos = demos}
+  curricula = curricula or make_curricula(layout.ids, layout, o.curriculum or "adaptive")
+  if (o.expert_episodes or 0) > 0 and not (o.resume and o.resume ~= "") then
+    local r = recipe.expert_rollouts{pool = pool, layout = layout, agent = agent,
+                                     episodes = o.expert_episodes}
+    print(string.format("expert rollouts: %d episodes, %d successful", r.episodes, r.successes))
+  end
+  local eval_fn
+  local curve = {}
+  if (o.eval_every or 0) > 0 then
+    local epool, elayout = train.pool{assemblies = o.assemblies, envs_per_assembly = 1,
+                                      seed = o.seed + 7919, camera = camera, demos = demos}
+    eval_fn = function(step)
+      local e = train.evaluate{pool = epool, layout = elayout, agent = agent,
+                               episodes = o.curve_episodes or o.eval_episodes}
+      curve[#curve + 1] = {step = step, success_rate = e.success_rate}
+      print(string.format("  step %d: evaluation success %.3f", step, e.success_rate))
+    end
+  end
+  local summary = train.run{pool = pool, layout = layout, agent = agent, steps = o.steps,
+                            start_step = start_step, reward = reward_lib.composite{},
+                            curriculum = curricula, utd = o.utd, out = o.out,
+                            seed_updates = o.seed_updates, checkpoint_every = o.checkpoint_every,
+                            eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn}
+  if o.out then train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula}) end
+  local evals = {}
+  for _, name in ipairs(o.eval_order or {"train"}) do
+    local list = name == "train" and o.assemblies or o.eval_sets[name]
+    if list and #list > 0 then
+      local epool, elayout = pool, layout
+      if list ~= o.assemblies then
+        epool, elayout = train.pool{assemblies = list, envs_per_assembly = 1, seed = o.seed + 104729,
+                                    camera = camera, demos = nil}
+      end
+      print(string.format("evaluating on %s (%d assemblies, %d episodes each)", name, #list, o.eval_episodes))
+      evals[name] = train.evaluate{pool = epool, layout = elayout, agent = agent, episodes = o.eval_episodes}
+    end
+  end
+  summary.curve = curve
+  summary.seconds = iwm.clock() - t0
+  return {summary = summary, evals = evals, agent = agent, eval_order = o.eval_order or {"train"}}
+end
+
+function recipe.flags(extra)
+  local f = {
+    automate = {"", "AutoMate directory (default: our generated set)"},
+    steps = {2000, "environment steps (all envs together)"},
+    preset = {"1M", "model size: 1M or 5M (the paper's)"},
+    camera = {"default", "camera mount: default, alt, or none (the blind ablation)"},
+    curriculum = {"adaptive", "adaptive, inverse or none"},
+    demos = {100, "disassembly demonstrations per assembly for the imitation term (AutoMate's 100; 0: none)"},
+    demo_cache = {"out/demos", "where demonstrations are cached"},
+    expert_episodes = {0, "scripted-expert episodes per env stored before training (ablation)"},
+    eval_episodes = {8, "evaluation episodes per assembly (hardest reset)"},
+    eval_every = {0, "evaluate every N env steps during training (0: only at the end)"},
+    seed_updates = {100, "gradient updates once the seed steps are collected"},
+    utd = {0.25, "gradient updates per env step"},
+    seed = {1, "seed"},
+    agent = {"", "agent overrides as a Lua table, e.g. {mlp_dim=64, num_samples=128}"},
+    checkpoint_every = {2000, "env steps between checkpoints"},
+    resume = {"", "checkpoint directory to continue from"},
+  }
+  for k, v in pairs(extra or {}) do f[k] = v end
+  return f
+end
+
+function recipe.options(o, assemblies)
+  local r = {}
+  for k, v in pairs(o) do r[k] = v end
+  r.assemblies = assemblies
+  r.steps = math.floor(o.steps)
+  r.seed = math.floor(o.seed)
+  r.demos = math.floor(o.demos)
+  r.expert_episodes = math.floor(o.expert_episodes)
+  r.eval_episodes = math.floor(o.eval_episodes)
+  r.eval_every = math.floor(o.eval_every)
+  r.seed_updates = math.floor(o.seed_updates)
+  r.checkpoint_every = math.floor(o.checkpoint_every)
+  r.overrides = recipe.table_flag(o.agent, "agent")
+  r.eval_sets = {}
+  return r
+end
+
+local function print_header(o, what)
+  print(string.format("%s: %d assemblies (%s .. %s), %d envs, %d steps, preset %s, camera %s, curriculum %s",
+                      what, #o.assemblies, o.assemblies[1]:info().id, o.assemblies[#o.assemblies]:info().id,
+                      #o.assemblies * (o.envs_per_assembly or 1), o.steps, o.preset, o.camera,
+                      o.curriculum))
+end
+recipe.print_header = print_header
+
+function recipe.report(res, out, meta)
+  local names = {}
+  for _, name in ipairs(res.eval_order) do
+    if res.evals[name] then names[#names + 1] = name end
+  end
+  if #names == 1 then
+    train.report(res.summary, res.evals[names[1]], out, meta)
+  else
+    local top = {meta = meta or {}, training = {steps = res.summary.steps, episodes = res.summary.episodes}}
+    for _, name in ipairs(names) do
+      print("\n" .. (name == "train" and "seen (train)" or name == "test" and "unseen (test, zero-shot)" or name) .. ":")
+      train.report(name == "train" and res.summary or nil, res.evals[name], out and (out .. "/" .. name), meta)
+      top[name] = {success_rate = res.evals[name].success_rate, episodes = res.evals[name].episodes}
+    end
+    if out then iwm.json.write(out .. "/report.json", top) end
+  end
+  if out and res.summary.curve and #res.summary.curve > 0 then
+    local x, y, rows = {}, {}, {}
+    for i, c in ipairs(res.summary.curve) do
+      x[i], y[i] = c.step, c.success_rate
+      rows[i] = {c.step, c.success_rate}
+    end
+    plot.write_csv(out .. "/curve.csv", {"env_step", "success_rate"}, rows)
+    plot.lines{path = out .. "/curve.svg", title = "evaluation success during training (hardest reset)",
+               xlabel = "env steps", ylabel = "success rate", ymin = 0, ymax = 1,
+               series = {{name = (meta and meta.label) or "success", x = x, y = y}}}
+  end
+end
+
+return recipe

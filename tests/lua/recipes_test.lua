@@ -1,0 +1,135 @@
+-- timeout: 600
+-- The shipped recipes end to end at toy size: generalist (seen + zero-shot test split),
+-- finetune from its checkpoint with an evaluation curve, evaluate, ablations (blind and the
+-- scripted-expert variant), and their bad-input errors. Learning itself is proven by the
+-- agent's learning test; this checks the recipes' wiring and files.
+local T = require("iwm.test")
+local recipe = require("iwm.recipe")
+local train = require("iwm.train")
+
+if not (iwm.sim and iwm.agent and iwm.assets) then
+  T.case("recipes", function() T.skip("built without sim, agent or assets") end)
+  return T.run()
+end
+
+local TINY = "{mlp_dim=64, latent_dim=32, enc_dim=32, num_samples=32, num_elites=8, num_pi_trajs=4," ..
+             " iterations=2, batch_size=16, seed_steps=64, threads=1}"
+local root = T.tmpdir()
+local demo_cache = root .. "/demos"
+
+local function script(name, args)
+  local chunk = assert(loadfile(iwm.root .. "/scripts/" .. name .. ".lua"))
+  local saved = arg
+  arg = args
+  local ok, res = pcall(chunk, table.unpack(args))
+  arg = saved
+  if not ok then error(res, 0) end
+  return res
+end
+
+local function shell(args)
+  local cmd = string.format("'%s' %s 2>&1", arg[-1], args)
+  local f = io.popen(cmd)
+  local out = f:read("a")
+  local _, _, code = f:close()
+  return code, out
+end
+
+T.case("assembly selection and splits", function()
+  local set, splits = recipe.assemblies{split = "train", count = 3}
+  T.eq(#set, 3)
+  T.eq(set[1]:info().id, splits.train[1], "subsets are the first ids in ascending order")
+  T.eq(#splits.test, 10, "the test split is the last 10 ids")
+  T.eq(splits.test[10], splits.all[#splits.all])
+  local test = recipe.assemblies{split = "test", count = 2}
+  T.eq(test[1]:info().id, splits.test[1])
+  T.fails(function() recipe.assemblies{ids = {"99999"}} end, "no assembly '99999'")
+  T.fails(function() recipe.assemblies{split = "val"} end, "unknown split 'val'")
+  T.eq(#recipe.list_flag("00001, 00002,00003"), 3)
+  T.eq(recipe.table_flag("{mlp_dim=64}", "agent").mlp_dim, 64)
+  T.fails(function() recipe.table_flag("{", "agent") end, "%-%-agent: expected a Lua table")
+  T.fails(function() recipe.table_flag("42", "agent") end, "got number")
+end)
+
+T.case("scripted expert rollouts fill the replay buffer", function()
+  local set = recipe.assemblies{split = "train", count = 1}
+  local pool, layout = train.pool{assemblies = set, envs_per_assembly = 2, seed = 5, camera = false}
+  local agent = recipe.agent{camera = false, seed = 2, steps = 1000,
+                             overrides = recipe.table_flag(TINY, "agent")}
+  local r = recipe.expert_rollouts{pool = pool, layout = layout, agent = agent, episodes = 2}
+  T.eq(r.episodes, 4)
+  T.ok(r.successes >= 3, "the oracle inserts the generated assembly (got " .. r.successes .. "/4)")
+  local steps = iwm.sim.scene():get().timing.episode_steps
+  -- 2 envs x 2 episodes x steps rows; the 2 x 2 rows at episode ends hold the next episode's
+  -- first observation (the pool keeps no final image), so they are not transitions.
+  T.eq(agent:info().env_steps, 4 * steps - 4,
+       "every expert step is a stored transition except the rows that start new episodes")
+  T.eq(agent:info().updates, 0, "expert rollouts do not train")
+end)
+
+local gen_out = root .. "/generalist"
+T.case("generalist: seen and zero-shot evaluation, demos, checkpoint", function()
+  local res = script("generalist", {"--steps", "256", "--count", "2", "--test-count", "1",
+                                    "--eval-episodes", "1", "--camera", "none", "--agent", TINY,
+                                    "--seed-updates", "5", "--demos", "2", "--demo-cache", demo_cache,
+                                    "--out", gen_out})
+  T.eq(res.summary.steps, 256)
+  T.eq(res.evals.train.episodes, 2, "one episode per seen assembly")
+  T.eq(res.evals.test.episodes, 1, "one episode on the held-out assembly")
+  local rep = iwm.json.read(gen_out .. "/report.json")
+  T.eq(#rep.meta.train_ids, 2)
+  T.eq(rep.meta.test_ids[1], res.evals.test.per_assembly and next(res.evals.test.per_assembly))
+  T.ok(rep.train.success_rate >= 0 and rep.test.success_rate >= 0)
+  T.ok(iwm.read_file(gen_out .. "/train/success.svg"):find("<svg"))
+  T.ok(iwm.read_file(gen_out .. "/test/success.csv"):find("^assembly,episodes"))
+  T.ok(iwm.agent.load(gen_out .. "/checkpoint"):info().updates > 0)
+  -- The demonstrations were cached: a second request loads them.
+  local set = recipe.assemblies{split = "train", count = 1}
+  local t0 = iwm.clock()
+  local d = recipe.demos(set, {n = 2, seed = 1, cache = demo_cache})
+  T.ok(iwm.clock() - t0 < 1.0, "cached demos load quickly")
+  T.eq(d[set[1]:info().id]:count(), 2)
+end)
+
+T.case("finetune from the generalist, with an evaluation curve", function()
+  local out = root .. "/finetune"
+  local before = iwm.agent.load(gen_out .. "/checkpoint"):info().updates
+  script("finetune", {"--from", gen_out .. "/checkpoint", "--camera", "none", "--ids", "00091",
+                      "--steps", "256", "--envs", "2", "--eval-episodes", "1", "--demos", "0", "--out", out})
+  local csv = iwm.read_file(out .. "/00091/curve.csv")
+  local rows = 0
+  for _ in csv:gmatch("\n%d") do rows = rows + 1 end
+  T.eq(rows, 4, "evaluated every steps/4 env steps")
+  T.ok(iwm.agent.load(out .. "/00091/checkpoint"):info().updates > before, "finetuning trained")
+  T.ok(iwm.read_file(out .. "/curves.svg"):find("<polyline"))
+  local code, msg = shell(string.format("'%s/scripts/finetune.lua' --from '%s/checkpoint' --ids 00091 --steps 8 --out '%s/x'",
+                                        iwm.root, gen_out, root))
+  T.ok(code ~= 0 and msg:find("has no depth"), "a blind checkpoint with a camera is refused: " .. msg)
+end)
+
+T.case("evaluate a checkpoint on a split", function()
+  local out = root .. "/evaluate"
+  local eval = script("evaluate", {"--checkpoint", gen_out .. "/checkpoint", "--camera", "none",
+                                   "--split", "test", "--count", "2", "--episodes", "1", "--out", out})
+  T.eq(eval.episodes, 2)
+  T.eq(iwm.json.read(out .. "/report.json").evaluation.episodes, 2)
+  local code, msg = shell(string.format("'%s/scripts/evaluate.lua'", iwm.root))
+  T.eq(code, 2)
+  T.ok(msg:find("%-%-checkpoint is required"), msg)
+end)
+
+T.case("ablations: variants side by side", function()
+  local out = root .. "/ablations"
+  script("ablations", {"--steps", "128", "--envs", "2", "--eval-episodes", "1", "--agent", TINY,
+                       "--seed-updates", "5", "--variants", "blind,expert", "--expert-rollouts", "2", "--demos", "0",
+                       "--out", out})
+  local rep = iwm.json.read(out .. "/ablations.json")
+  T.ok(rep.results.blind and rep.results.expert, "both variants reported")
+  T.ok(iwm.read_file(out .. "/ablations.csv"):find("\nexpert,"))
+  T.ok(iwm.read_file(out .. "/ablations.svg"):find("<svg"))
+  local code, msg = shell(string.format("'%s/scripts/ablations.lua' --variants default,colour", iwm.root))
+  T.eq(code, 2)
+  T.ok(msg:find("unknown variant 'colour'"), msg)
+end)
+
+T.run()
