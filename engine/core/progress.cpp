@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 
 #include "core/error.h"
 #include "core/log.h"
@@ -25,6 +26,12 @@ Progress::Progress(int64_t total, std::string label, bool force_tty)
     : total_(total), label_(std::move(label)), start_s_(ClockSeconds()),
       tty_(force_tty || isatty(STDERR_FILENO)) {
   IWM_CHECK(total >= 0, "iwm.progress: total must be >= 0 (got ", total, ")");
+  if (const char* env = std::getenv("IWM_PROGRESS_SECONDS")) {
+    char* end = nullptr;
+    const double v = std::strtod(env, &end);
+    if (end != env && v >= 0) log_every_s_ = v;
+  }
+  last_draw_s_ = start_s_;
 }
 
 Progress::~Progress() {
@@ -53,8 +60,15 @@ std::string Progress::Line() const {
 void Progress::Update(int64_t done, const std::string& status) {
   done_ = done;
   if (!status.empty()) status_ = status;
-  if (!tty_ || finished_) return;
+  if (finished_) return;
   const double now = ClockSeconds();
+  if (!tty_) {
+    if (log_every_s_ <= 0 || now - last_draw_s_ < log_every_s_ || done_ >= total_) return;
+    last_draw_s_ = now;
+    std::fprintf(stderr, "%s\n", Line().c_str());
+    std::fflush(stderr);
+    return;
+  }
   if (now - last_draw_s_ < 0.1 && done_ < total_) return;
   last_draw_s_ = now;
   std::fprintf(stderr, "\r\033[K%s", Line().c_str());

@@ -1,6 +1,7 @@
 // Progress: a terminal progress line "label  123/1000  12.3%  45.6/s  ETA 0:19".
-// On a terminal the line is redrawn in place at most 10 times a second; when stderr is
-// not a terminal it stays quiet and Finish() prints one summary line. Main thread only.
+// On a terminal the line is redrawn in place at most 10 times a second. When stderr is not a
+// terminal (a log file, CI) it prints the line as a log line every 30 s (IWM_PROGRESS_SECONDS
+// overrides; 0 = quiet until the end) and Finish() prints the summary line. Main thread only.
 #pragma once
 
 #include <cstdint>
@@ -26,7 +27,7 @@ class Progress {
  private:
   int64_t total_, done_ = 0;
   std::string label_, status_;
-  double start_s_, last_draw_s_ = -1.0;
+  double start_s_, last_draw_s_ = -1.0, log_every_s_ = 30.0;
   bool tty_, finished_ = false;
 };
 

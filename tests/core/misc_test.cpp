@@ -1,6 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <thread>
 
 #include "core/error.h"
 #include "core/json.h"
@@ -48,6 +52,26 @@ TEST(Progress, LineHasCountRateAndEta) {
   EXPECT_EQ(FormatDuration(3725), "1:02:05");
   EXPECT_EQ(FormatDuration(65), "1:05");
   EXPECT_THROW(Progress(-1, "x"), Error);
+}
+
+TEST(Progress, LogsALineNowAndThenWhenNotATerminal) {
+  ::setenv("IWM_PROGRESS_SECONDS", "0.05", 1);
+  testing::internal::CaptureStderr();
+  {
+    Progress p(100, "evaluate", false);
+    p.Update(10);                          // too soon after the start: quiet
+    std::this_thread::sleep_for(std::chrono::milliseconds(80));
+    p.Update(20, "ok");                    // the interval has passed: one log line
+    p.Update(30);                          // too soon again
+    p.Finish();
+  }
+  const std::string out = testing::internal::GetCapturedStderr();
+  ::unsetenv("IWM_PROGRESS_SECONDS");
+  EXPECT_EQ(out.find('\r'), std::string::npos) << "no terminal control in a log: " << out;
+  EXPECT_NE(out.find("evaluate  20/100"), std::string::npos) << out;
+  EXPECT_EQ(out.find("10/100"), std::string::npos) << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 2) << "the interval line and the summary: " << out;
+  EXPECT_LT(out.find("20/100"), out.find("30/100")) << "the summary comes last: " << out;
 }
 
 TEST(Json, FileRoundTripAndErrors) {
