@@ -18,13 +18,17 @@
 //                                    diverged, reason)
 //   pool:step_targets(targets)       absolute fingertip targets, flat size*7 (p, quat xyzw)
 //   pool:obs()                       the last observations (flat size*24)
-//   pool:final_obs()                 observations at the last episode end, per env
+//   pool:final_obs([envs])           each env's observation at its last episode end (before
+//                                    the auto-reset; zeros after a divergence), flat; envs:
+//                                    a list of 1-based indices (default all)
 //   pool:divergences()               per-env count of diverged (reset) episodes
 //   pool:env(i)                      the Env i (1-based)
 //   pool:set_camera(cam)             renders every env's wrist depth image (an
 //                                    iwm.render.Camera) at each reset and step; nil removes it
 //   pool:depth()                     all depth images: an iwm.Array {size, h*w}, metres
 //   pool:depth_image(i)              env i's last depth image (an iwm.render.DepthImage)
+//   pool:final_depth([envs])         the depth images at each env's last episode end: an
+//                                    iwm.Array {#envs, h*w} (invalid depth after a divergence)
 //   env:set_reset{disp_min=, disp_max=, xy_noise=, socket_random=}  reset distribution
 //   env:reset_spec()                 the current reset distribution (table)
 //   env:state()                      true poses and counters: {fingertip=, plug=, socket=,
@@ -568,9 +572,32 @@ IWM_LUA_FN(l_pool_obs) {
   return 1;
 }
 
+// Optional env list at idx (1-based indices) -> 0-based; nil: every env.
+std::vector<int> ReadEnvList(lua_State* L, int idx, int size, const char* fn) {
+  std::vector<int> out;
+  if (lua_isnoneornil(L, idx)) {
+    for (int i = 0; i < size; ++i) out.push_back(i);
+    return out;
+  }
+  const std::vector<double> v = CheckNumberArray(L, idx, fn, "envs");
+  for (double x : v) {
+    IWM_CHECK(x == std::floor(x) && x >= 1 && x <= size, fn, ": env index out of range (got ", x,
+              ", expected an integer in 1..", size, ")");
+    out.push_back(static_cast<int>(x) - 1);
+  }
+  return out;
+}
+
 IWM_LUA_FN(l_pool_final_obs) {
+  CheckArgCount(L, 1, 2, "pool:final_obs");
   const auto& p = CheckPool(L, "pool:final_obs");
-  PushNumberArray(L, p->final_obs().data(), p->final_obs().size());
+  const std::vector<int> envs = ReadEnvList(L, 2, p->size(), "pool:final_obs");
+  std::vector<double> rows;
+  rows.reserve(envs.size() * sim::kObsDim);
+  for (int i : envs)
+    rows.insert(rows.end(), p->final_obs().begin() + size_t(i) * sim::kObsDim,
+                p->final_obs().begin() + size_t(i + 1) * sim::kObsDim);
+  PushNumberArray(L, rows.data(), rows.size());
   return 1;
 }
 
@@ -695,6 +722,22 @@ IWM_LUA_FN(l_pool_depth) {
   return 1;
 }
 
+IWM_LUA_FN(l_pool_final_depth) {
+  CheckArgCount(L, 1, 2, "pool:final_depth");
+  const auto& p = CheckPool(L, "pool:final_depth");
+  IWM_CHECK(p->camera() != nullptr, "pool:final_depth: no camera (call pool:set_camera(cam) first)");
+  const std::vector<int> envs = ReadEnvList(L, 2, p->size(), "pool:final_depth");
+  const auto& d = p->camera()->final_depth();
+  const size_t px = d.size() / std::max<size_t>(p->size(), 1);
+  auto arr = std::make_shared<FloatArray>();
+  arr->shape = {static_cast<int64_t>(envs.size()), static_cast<int64_t>(px)};
+  arr->data.resize(envs.size() * px);
+  for (size_t k = 0; k < envs.size(); ++k)
+    std::copy_n(d.data() + size_t(envs[k]) * px, px, arr->data.data() + k * px);
+  PushArray(L, std::move(arr));
+  return 1;
+}
+
 IWM_LUA_FN(l_pool_depth_image) {
   const auto& p = CheckPool(L, "pool:depth_image");
   IWM_CHECK(p->camera() != nullptr, "pool:depth_image: no camera (call pool:set_camera(cam) first)");
@@ -735,7 +778,7 @@ void OpenSim(lua_State* L, int iwm_table) {
       {"divergences", l_pool_divergences},   {"env", l_pool_env},
 #ifdef IWM_HAVE_RENDER
       {"set_camera", l_pool_set_camera},     {"depth", l_pool_depth},
-      {"depth_image", l_pool_depth_image},
+      {"depth_image", l_pool_depth_image},   {"final_depth", l_pool_final_depth},
 #endif
       {nullptr, nullptr}};
   static const luaL_Reg env_methods[] = {{"set_reset", l_env_set_reset},

@@ -1,5 +1,7 @@
 #include "sim/env_pool.h"
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 
@@ -7,6 +9,28 @@
 #include "core/thread_pool.h"
 
 namespace iwm::sim {
+namespace {
+
+// Runs fn(i) for every env on the thread pool with dynamic assignment: each worker takes the
+// next env index until none is left. Env steps cost very different amounts (free space vs
+// contact, integrator Jacobian refreshes), so the thread pool's static halves leave a thread
+// idle (tests/bench/sim_bench BM_PoolBalance: 1.62x vs 1.78x bound for 8 envs on 2 threads).
+// Envs share no state and each writes only its own slots, so results do not depend on which
+// thread ran which env.
+template <typename Fn>
+void ForEachEnv(size_t n, const Fn& fn) {
+  const size_t workers = std::min<size_t>(n, static_cast<size_t>(GlobalThreads()));
+  if (workers <= 1) {
+    for (size_t i = 0; i < n; ++i) fn(i);
+    return;
+  }
+  std::atomic<size_t> next{0};
+  GlobalPool().ParallelFor(workers, [&](size_t, int) {
+    for (size_t i = next.fetch_add(1); i < n; i = next.fetch_add(1)) fn(i);
+  });
+}
+
+}  // namespace
 
 void BatchTerms::Resize(int n) {
   for (auto* v : {&sdf_dist, &max_penetration, &imitation, &keypoint_dist, &height})
@@ -60,7 +84,7 @@ InsertionEnv& EnvPool::env(int i) {
 }
 
 void EnvPool::Reset() {
-  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
+  ForEachEnv(envs_.size(), [&](size_t i) {
     envs_[i]->Reset();
     envs_[i]->Observe(&obs_[i * kObsDim]);
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
@@ -88,19 +112,20 @@ void EnvPool::AfterStep(int i) {
     return;
   }
   reasons_[i] = t.reason;
-  if (t.done == Done::kDiverged) {
+  const bool diverged = t.done == Done::kDiverged;
+  if (diverged) {
     ++divergences_[i];
     std::fill(o, o + kObsDim, 0.0);
-    std::memcpy(&final_obs_[static_cast<size_t>(i) * kObsDim], o, kObsDim * sizeof(double));
   } else {
     e.Observe(o);
-    std::memcpy(&final_obs_[static_cast<size_t>(i) * kObsDim], o, kObsDim * sizeof(double));
   }
+  std::memcpy(&final_obs_[static_cast<size_t>(i) * kObsDim], o, kObsDim * sizeof(double));
+  // The ended episode's last image, before the reset replaces the scene (the step's image,
+  // rendered after this, is the new episode's first).
+  if (camera_) camera_->RenderFinal(i, e, !diverged);
   e.Reset();
   e.Observe(o);
 }
-
-
 
 void EnvPool::Step(const double* actions, size_t count) {
   IWM_CHECK(count == static_cast<size_t>(size()) * kActionDim, "pool:step: actions must have ",
@@ -112,7 +137,7 @@ void EnvPool::Step(const double* actions, size_t count) {
     IWM_CHECK(a >= -1.0 && a <= 1.0, "pool:step: action ", k % kActionDim + 1, " of env ",
               k / kActionDim + 1, " is out of range (got ", a, ", expected [-1, 1])");
   }
-  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
+  ForEachEnv(envs_.size(), [&](size_t i) {
     envs_[i]->Step(actions + i * kActionDim);
     AfterStep(static_cast<int>(i));
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
@@ -132,7 +157,7 @@ void EnvPool::StepTargets(const double* t, size_t count) {
     IWM_CHECK(q.norm() > 1e-6, "pool:step_targets: quaternion of env ", i + 1, " is zero");
     targets_[i] = Pose(Eigen::Vector3d(x[0], x[1], x[2]), q);
   }
-  GlobalPool().ParallelFor(envs_.size(), [&](size_t i, int) {
+  ForEachEnv(envs_.size(), [&](size_t i) {
     envs_[i]->StepToTarget(targets_[i]);
     AfterStep(static_cast<int>(i));
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);

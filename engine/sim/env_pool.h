@@ -4,7 +4,8 @@
 // Rng(seed).Split(i), and envs never share state, so results are bit-for-bit the same for any
 // thread count. An env whose episode ends (time limit, or divergence: NaN, runaway speed,
 // penetration over the bound, integrator failure) is reset at once; its last observation is
-// kept in final_obs and the reason in reasons(). Owner: Lua (via bind) or a test; call from one
+// kept in final_obs (and, with a camera, its last depth image in camera()->final_depth();
+// both zero / invalid depth for a diverged state) and the reason in reasons(). Owner: Lua (via bind) or a test; call from one
 // thread. Units SI; the observation layout is InsertionEnv::Observe's (24 values).
 #pragma once
 

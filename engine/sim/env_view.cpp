@@ -1,6 +1,7 @@
 // Compiled as C++20 (render/camera.h uses std::span); no Simbody here.
 #include "sim/env_view.h"
 
+#include <algorithm>
 #include <map>
 
 #ifndef IWM_SIM_HAVE_RENDER
@@ -13,6 +14,7 @@ PoolCamera::PoolCamera(std::shared_ptr<const render::DepthCamera>,
 }
 PoolCamera::~PoolCamera() = default;
 void PoolCamera::Render(int, const InsertionEnv&) {}
+void PoolCamera::RenderFinal(int, const InsertionEnv&, bool) {}
 int PoolCamera::width() const { return 0; }
 int PoolCamera::height() const { return 0; }
 void RenderEnvView(const render::DepthCamera&, const InsertionEnv&, float*, Rng*) {
@@ -122,6 +124,7 @@ PoolCamera::PoolCamera(std::shared_ptr<const render::DepthCamera> camera,
   const int budget = camera_->config().max_triangles_per_mesh;
   for (const InsertionEnv* e : envs) views_->views.push_back(MakeView(views_->cache, *e, budget));
   depth_.assign(envs.size() * camera_->num_pixels(), camera_->config().invalid_depth);
+  final_depth_ = depth_;
   const Rng root(seed);
   for (size_t i = 0; i < envs.size(); ++i) rngs_.push_back(root.Split(i).Split(0xCA3E7A));
 }
@@ -137,6 +140,18 @@ void PoolCamera::Render(int i, const InsertionEnv& env) {
   Rng* rng = camera_->config().noise.enabled ? &rngs_[i] : nullptr;
   camera_->Render(v.scene, env.Poses().hand, depth_.data() + static_cast<size_t>(i) * camera_->num_pixels(),
                   rng);
+}
+
+void PoolCamera::RenderFinal(int i, const InsertionEnv& env, bool valid) {
+  float* out = final_depth_.data() + static_cast<size_t>(i) * camera_->num_pixels();
+  if (!valid) {
+    std::fill(out, out + camera_->num_pixels(), camera_->config().invalid_depth);
+    return;
+  }
+  View& v = views_->views[i];
+  UpdateView(v, env);
+  Rng* rng = camera_->config().noise.enabled ? &rngs_[i] : nullptr;
+  camera_->Render(v.scene, env.Poses().hand, out, rng);
 }
 
 void RenderEnvView(const render::DepthCamera& camera, const InsertionEnv& env, float* out,

@@ -30,16 +30,20 @@ class PoolCamera {
              const std::vector<const InsertionEnv*>& envs, uint64_t seed);
   ~PoolCamera();
   void Render(int i, const InsertionEnv& env);  // thread-safe for distinct i
+  // Env i's image at the end of an episode (before its auto-reset) into final_depth(); with
+  // valid = false (a diverged state) the image is filled with the camera's invalid depth.
+  void RenderFinal(int i, const InsertionEnv& env, bool valid);
   int width() const;
   int height() const;
-  const std::vector<float>& depth() const { return depth_; }  // n x (h * w)
+  const std::vector<float>& depth() const { return depth_; }              // n x (h * w)
+  const std::vector<float>& final_depth() const { return final_depth_; }  // n x (h * w)
   const render::DepthCamera& camera() const { return *camera_; }
 
  private:
   struct Views;
   std::shared_ptr<const render::DepthCamera> camera_;
   std::unique_ptr<Views> views_;
-  std::vector<float> depth_;
+  std::vector<float> depth_, final_depth_;
   std::vector<Rng> rngs_;
 };
 

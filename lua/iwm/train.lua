@@ -116,13 +116,15 @@ function train.run(o)
       ep_success[i] = ep_success[i] or (terms.success_any[i] == true or terms.success_any[i] == 1)
     end
     step = step + n
-    -- Envs that ended were reset by the pool: their new observation starts an episode.
-    -- The last transition of an ended episode is not stored (the pool keeps no final image).
-    -- Rows of ended envs hold their new first observation (first = true); the buffer
-    -- ignores the action and reward of such rows.
+    -- Envs that ended were reset by the pool: their last transition ends at the final
+    -- observation the pool kept before the reset (pool:final_obs / final_depth) and is stored
+    -- first; then their row in the batch holds the new first observation (first = true; the
+    -- buffer ignores the action and reward of such rows).
+    local ended = {}
     for i = 1, n do
       local done = terms.done[i] == true or terms.done[i] == 1
       if done then
+        ended[#ended + 1] = i
         first[i] = true
         episodes = episodes + 1
         local id = layout.env_ids[i]
@@ -136,6 +138,17 @@ function train.run(o)
         if moved then pool:env(i):set_reset(cur:reset_range()) end
         ep_return[i], ep_len[i], ep_success[i], prev_r[i] = 0, 0, false, 0
       end
+    end
+    if #ended > 0 then
+      local fa, fr = {}, {}
+      for k, i in ipairs(ended) do
+        fa[k] = type(actions[1]) == "table" and actions[i] or table.move(actions, 6 * i - 5, 6 * i, 1, {})
+        fr[k] = rewards[i]
+      end
+      agent:observe{obs = {prop = pool:final_obs(ended),
+                           depth = layout.camera and pool:final_depth(ended) or nil},
+                    action = fa, reward = fr, term = fill(#ended, 0), first = fill(#ended, false),
+                    envs = ended}
     end
     agent:observe{obs = train.observe(pool, layout, next_prop), action = actions, reward = rewards,
                   term = fill(n, 0), first = first}

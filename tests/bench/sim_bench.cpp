@@ -1,12 +1,16 @@
 // Control steps per second of the insertion env (60 Hz control, CPodes, SDF contact):
 //   BM_EnvPhysics   one env, physics only (World::Advance with a fixed target)
 //   BM_EnvStep      one env, physics + observation + reward terms (InsertionEnv::Step)
-//   BM_Pool/N/T     a pool of N envs on T threads (items = env control steps)
+//   BM_Pool/N/T/A   a pool of N envs on T threads, whole episodes (items = env control steps)
+//   BM_PoolBalance  load-independent bounds of the 2-thread speedup (per-step thread CPU times)
 //   BM_ContactForce one evaluation of the SDF contact force (all plug points)
 // On the analytic round peg (exact SDF) and, when built with assets, on generated and AutoMate
 // assemblies. The oracle action keeps the plug in contact for most of the episode, which is the
 // expensive case. Counters: integrator steps and contact evaluations per control step.
 #include <benchmark/benchmark.h>
+
+#include <sys/resource.h>
+#include <time.h>
 
 #include <cmath>
 #include <map>
@@ -186,6 +190,10 @@ void BM_ContactForceQuery(benchmark::State& state) {
 }
 BENCHMARK(BM_ContactForceQuery);
 
+// One iteration = one whole episode of the pool (reset + 128 oracle steps), so every
+// configuration simulates the same phases (free space, contact, resting). Wall time (items =
+// env control steps / s) and process CPU time: CPU per item equal on 1 and 2 threads means the
+// threads add no work (no contention); the wall-time ratio is then what the free cores give.
 void BM_Pool(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
@@ -194,18 +202,84 @@ void BM_Pool(benchmark::State& state) {
       n, state.range(2) == 0 ? Peg() : AssetAssembly(0));
   state.SetLabel(list[0]->id);
   EnvPool pool(std::make_shared<SceneConfig>(), Panda(), list, 7);
-  pool.Reset();
   std::vector<double> actions(static_cast<size_t>(n) * 6);
+  rusage r0;
+  getrusage(RUSAGE_SELF, &r0);
   for (auto _ : state) {
-    for (int i = 0; i < n; ++i) OracleAction(pool.env(i), &actions[i * 6]);
-    pool.Step(actions.data(), actions.size());
+    pool.Reset();
+    for (int step = 0; step < 128; ++step) {
+      for (int i = 0; i < n; ++i) OracleAction(pool.env(i), &actions[i * 6]);
+      pool.Step(actions.data(), actions.size());
+    }
   }
-  state.SetItemsProcessed(state.iterations() * n);
+  rusage r1;
+  getrusage(RUSAGE_SELF, &r1);
+  // Voluntary context switches per pool step: the thread pool's own hand-over costs about one
+  // per worker; a contended global lock (Simbody, OSMesa, malloc) would add many more.
+  state.counters["vcsw/step"] =
+      double(r1.ru_nvcsw - r0.ru_nvcsw) / double(state.iterations() * 128);
+  state.SetItemsProcessed(state.iterations() * n * 128);
 }
 BENCHMARK(BM_Pool)
-    ->Args({2, 1, 0})->Args({2, 2, 0})->Args({8, 1, 0})->Args({8, 2, 0})->Args({32, 2, 0})
-    ->Args({2, 1, 1})->Args({2, 2, 1})->Args({8, 1, 1})->Args({8, 2, 1})->Args({32, 2, 1})
-    ->Unit(benchmark::kMillisecond)->MinTime(3.0)->UseRealTime();
+    ->Args({2, 1, 0})->Args({2, 2, 0})->Args({8, 1, 0})->Args({8, 2, 0})->Args({32, 1, 0})
+    ->Args({32, 2, 0})
+    ->Args({2, 1, 1})->Args({2, 2, 1})->Args({8, 1, 1})->Args({8, 2, 1})->Args({32, 1, 1})
+    ->Args({32, 2, 1})
+    ->Unit(benchmark::kMillisecond)->MinTime(1.0)->UseRealTime()->MeasureProcessCPUTime();
+
+// How well N envs split over 2 threads, independent of the machine's load: every env step of
+// a pool (oracle actions, auto-reset included) is timed on its own with the thread's CPU clock
+// (one thread), then the per-step makespans of the schedules are computed: the thread pool's
+// static contiguous halves, and greedy dynamic assignment (each env to the first free thread).
+// Counters: speedup bounds serial / makespan (2.0 = perfect), over whole episodes.
+double ThreadSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+void BM_PoolBalance(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  SetGlobalThreads(1);
+  std::vector<std::shared_ptr<const ContactAssembly>> list(
+      n, state.range(1) == 0 ? Peg() : AssetAssembly(0));
+  state.SetLabel(list[0]->id);
+  EnvPool pool(std::make_shared<SceneConfig>(), Panda(), list, 7);
+  double serial = 0, static2 = 0, dynamic2 = 0, reset_share = 0;
+  std::vector<double> c(n);
+  for (auto _ : state) {
+    pool.Reset();
+    for (int step = 0; step < 128; ++step) {
+      for (int i = 0; i < n; ++i) {
+        InsertionEnv& e = pool.env(i);
+        double a[6];
+        OracleAction(e, a);
+        const double t0 = ThreadSeconds();
+        if (e.Step(a).done != Done::kNone) {
+          const double t1 = ThreadSeconds();
+          e.Reset();
+          reset_share += ThreadSeconds() - t1;
+        }
+        c[i] = ThreadSeconds() - t0;
+      }
+      double total = 0, lo = 0, busy[2] = {0, 0};
+      for (int i = 0; i < n; ++i) {
+        total += c[i];
+        if (i < n / 2) lo += c[i];
+        busy[busy[1] < busy[0] ? 1 : 0] += c[i];
+      }
+      serial += total;
+      static2 += std::max(lo, total - lo);
+      dynamic2 += std::max(busy[0], busy[1]);
+    }
+  }
+  state.SetItemsProcessed(state.iterations() * n * 128);
+  state.counters["speedup_static"] = serial / static2;
+  state.counters["speedup_dynamic"] = serial / dynamic2;
+  state.counters["reset_share"] = reset_share / serial;
+}
+BENCHMARK(BM_PoolBalance)->Args({2, 0})->Args({8, 0})->Args({32, 0})->Args({2, 1})->Args({8, 1})
+    ->Iterations(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace iwm::sim

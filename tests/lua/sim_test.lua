@@ -170,4 +170,40 @@ T.case("camera: the pool renders each env's wrist depth image; cam:render(env) a
   T.fails(function() pool:depth() end, "no camera")
 end)
 
+T.case("an ended episode's final observation and depth image are kept past the auto-reset", function()
+  if not iwm.render then T.skip("built without the render layer") end
+  local cam = iwm.render.camera{mount = "default", noise = false}
+  local peg = iwm.sim.round_peg{}
+  -- Two pools with the same seed and actions: a ends after 3 steps, b runs on. b's state after
+  -- step 3 is a's final state.
+  local a = iwm.sim.pool{assemblies = {peg, peg}, seed = 9,
+                         scene = iwm.sim.scene({timing = {episode_steps = 3}})}
+  local b = iwm.sim.pool{assemblies = {peg, peg}, seed = 9,
+                         scene = iwm.sim.scene({timing = {episode_steps = 5}})}
+  a:set_camera(cam)
+  b:set_camera(cam)
+  a:reset()
+  b:reset()
+  local act = {0, 0, -1, 0.3, 0, 0, 0.5, 0, -0.5, 0, 0, -0.2}
+  local terms, obs_b
+  for _ = 1, 3 do
+    _, terms = a:step(act)
+    obs_b = b:step(act)
+  end
+  T.eq(terms.done, {true, true})
+  T.eq(a:final_obs(), obs_b, "final observations equal the still running twin's")
+  local fo2 = a:final_obs({2})
+  T.eq(#fo2, 24)
+  for k = 1, 24 do T.eq(fo2[k], obs_b[24 + k]) end
+  local fd, db = a:final_depth(), b:depth()
+  T.eq(fd:shape(), {2, cam:width() * cam:height()})
+  T.eq(fd:totable(), db:totable(), "final images equal the twin's current images")
+  local fd2 = a:final_depth({2})
+  T.eq(fd2:shape(), {1, cam:width() * cam:height()})
+  T.eq(a:depth_image(1):to_table(), cam:render(a:env(1)):to_table(),
+       "the current image is the new episode's")
+  T.fails(function() a:final_obs({3}) end, "env index out of range")
+  T.fails(function() a:final_depth({0}) end, "env index out of range")
+end)
+
 T.run()

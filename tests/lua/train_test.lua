@@ -33,8 +33,8 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   T.eq(ended, 2)
   T.eq(cur[id].total_episodes, 2, "the curriculum saw both episodes")
   local info = agent:info()
-  T.eq(info.env_steps, 320 - summary.episodes,
-       "every step is a transition except the rows that start the new episodes")
+  T.eq(info.env_steps, 320,
+       "every step is a transition, the last of each episode included (to its final observation)")
   T.ok(info.updates >= 5, "updates ran after the seed steps")
   local csv = iwm.read_file(out .. "/episodes.csv")
   T.ok(csv:find("^episode,env_step"), "episodes.csv header")
