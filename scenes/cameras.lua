@@ -40,12 +40,15 @@ return {
   },
 
   mounts = {
-    -- Above and behind the fingers: a bracket 8 cm out along the hand's +x axis, 4 cm below
-    -- the flange, looking past the fingertips at the socket (6-7 cm below them).
+    -- Beside and behind the fingers, as a D435 on a wrist bracket: 10 cm out along the
+    -- hand's +x axis, 7 cm below the flange, looking past the fingertips at the socket
+    -- (10 cm below the flange axis point it aims at). The plug and the socket fill the
+    -- middle of the image and the fingers only its top edge. (Until 2026-12-14 the mount was
+    -- (0.08, 0, 0.04) looking at (0, 0, 0.17): the finger boxes then filled the top third.)
     default = {
-      description = "above and behind the fingers; sees the plug tip and the socket",
-      position = {0.08, 0.0, 0.04},
-      look_at = {0.0, 0.0, 0.17},
+      description = "beside and behind the fingers; sees the plug and the socket, fingers at the top edge",
+      position = {0.10, 0.0, 0.07},
+      look_at = {0.0, 0.0, 0.20},
       up = {0, 0, -1},
     },
     -- Low and close: a better view of the grasped plug, which then hides more of the socket

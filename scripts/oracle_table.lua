@@ -2,7 +2,9 @@
 -- assembly from the hardest reset, N seeded trials each (one pool of N envs per assembly).
 --   build/iwm scripts/oracle_table.lua [--dir D] [--work W] [--out O] [--trials 20]
 --                                      [--seed 2024] [--ids 00004,00007] [--report]
---                                      [--reverse]
+--                                      [--reverse] [--descend 0.006]
+-- --descend sets the oracle's push per step (m, default lua/iwm/oracle.lua's 0.006), for
+-- diagnosing failures; the table in docs/sim.md is made with the default.
 -- Resumable: each assembly's result is written atomically to <work>/<id>.json as soon as it is
 -- done, and assemblies with a result file are skipped, so a killed run continues where it
 -- stopped; a second process with --reverse on the same work directory shares the work from
@@ -25,9 +27,11 @@ do
     else
       local key = k:match("^%-%-(%w+)$")
       if not key or arg[i + 1] == nil or
-         not ({dir = 1, work = 1, out = 1, trials = 1, seed = 1, ids = 1, doc = 1})[key] then
+         not ({dir = 1, work = 1, out = 1, trials = 1, seed = 1, ids = 1, doc = 1,
+               descend = 1})[key] then
         error("oracle_table: bad argument '" .. tostring(k) ..
-              "' (expected --dir, --work, --out, --doc, --trials, --seed, --ids or --report)")
+              "' (expected --dir, --work, --out, --doc, --trials, --seed, --ids, --descend, " ..
+              "--reverse or --report)")
       end
       opts[key] = arg[i + 1]
       i = i + 2
@@ -36,6 +40,9 @@ do
   opts.trials, opts.seed = math.tointeger(tonumber(opts.trials)), math.tointeger(tonumber(opts.seed))
   assert(opts.trials and opts.trials >= 1, "oracle_table: --trials must be a positive integer")
   assert(opts.seed, "oracle_table: --seed must be an integer")
+  if opts.descend then
+    opts.oracle = {descend = assert(tonumber(opts.descend), "oracle_table: --descend must be a number (m)")}
+  end
   if not opts.dir then
     opts.dir = (os.getenv("IWM_SHARED_DIR") or "../shared") .. "/assets/automate"
   end
@@ -127,7 +134,7 @@ local function run_assembly(id)
     steps_run = step
     local states = {}
     for i = 1, n do states[i] = pool:env(i):state() end
-    local _, terms = pool:step(oracle.actions(pool))
+    local _, terms = pool:step(oracle.actions(pool, opts.descend and {descend = opts.oracle.descend}))
     for i = 1, n do
       if not ended[i] then
         local t, st = trials[i], states[i]
