@@ -60,10 +60,9 @@ T.case("scripted expert rollouts fill the replay buffer", function()
   T.eq(r.episodes, 4)
   T.ok(r.successes >= 3, "the oracle inserts the generated assembly (got " .. r.successes .. "/4)")
   local steps = iwm.sim.scene():get().timing.episode_steps
-  -- 2 envs x 2 episodes x steps rows; the 2 x 2 rows at episode ends hold the next episode's
-  -- first observation (the pool keeps no final image), so they are not transitions.
-  T.eq(agent:info().env_steps, 4 * steps - 4,
-       "every expert step is a stored transition except the rows that start new episodes")
+  -- 2 envs x 2 episodes x steps transitions, the last of each episode ending at the final
+  -- observation the pool kept before its reset.
+  T.eq(agent:info().env_steps, 4 * steps, "every expert step is a stored transition")
   T.eq(agent:info().updates, 0, "expert rollouts do not train")
 end)
 
