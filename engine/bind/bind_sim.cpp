@@ -1,5 +1,5 @@
-// Lua module iwm.sim: environments, their pool and cameras, and demonstrations (the scene and
-// the assemblies are in bind_sim_scene.cpp). Exports:
+// Lua module iwm.sim: environments, their pool and cameras, demonstrations. Exports:
+// (the scene and the assemblies: bind_sim_scene.cpp)
 //   iwm.sim.pool{assemblies=, scene=, seed=, demos=}   a Pool of #assemblies envs (demos: a
 //                                    Demos or a list of them, one per env)
 //   pool:size()                      number of envs

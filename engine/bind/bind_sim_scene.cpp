@@ -1,6 +1,7 @@
-// Lua module iwm.sim, what is simulated: the scene (every number of the insertion scene, from
-// AutoMate's defaults, a scene file or a table; the schema below names each value once) and
-// the assemblies (analytic, or built from iwm.assets). Exports:
+// Lua module iwm.sim, what is simulated: the scene and the assemblies. Exports:
+// (the scene holds every number of the insertion scene, from AutoMate's defaults, a scene
+// file or a table; the schema below names each value once; assemblies are analytic or built
+// from iwm.assets)
 //   iwm.sim.scene([file | table] [, overrides])  a Scene: AutoMate's defaults, overridden by a
 //                                    scene file (a Lua chunk returning a table, see
 //                                    scenes/automate.lua) or table, then by overrides
