@@ -2,9 +2,10 @@
 -- assembly from the hardest reset, N seeded trials each (one pool of N envs per assembly).
 --   build/iwm scripts/oracle_table.lua [--dir D] [--work W] [--out O] [--trials 20]
 --                                      [--seed 2024] [--ids 00004,00007] [--report]
---                                      [--reverse] [--descend 0.006]
--- --descend sets the oracle's push per step (m, default lua/iwm/oracle.lua's 0.006), for
--- diagnosing failures; the table in docs/sim.md is made with the default.
+--                                      [--reverse] [--descend 0.006] [--align fingertip]
+-- --descend (the oracle's push per step, m) and --align (fingertip | plug) override the
+-- oracle's defaults (lua/iwm/oracle.lua), for diagnosing failures; the table in docs/sim.md
+-- is made with the defaults.
 -- Resumable: each assembly's result is written atomically to <work>/<id>.json as soon as it is
 -- done, and assemblies with a result file are skipped, so a killed run continues where it
 -- stopped; a second process with --reverse on the same work directory shares the work from
@@ -28,9 +29,9 @@ do
       local key = k:match("^%-%-(%w+)$")
       if not key or arg[i + 1] == nil or
          not ({dir = 1, work = 1, out = 1, trials = 1, seed = 1, ids = 1, doc = 1,
-               descend = 1})[key] then
+               descend = 1, align = 1})[key] then
         error("oracle_table: bad argument '" .. tostring(k) ..
-              "' (expected --dir, --work, --out, --doc, --trials, --seed, --ids, --descend, " ..
+              "' (expected --dir, --work, --out, --doc, --trials, --seed, --ids, --descend, --align, " ..
               "--reverse or --report)")
       end
       opts[key] = arg[i + 1]
@@ -40,8 +41,10 @@ do
   opts.trials, opts.seed = math.tointeger(tonumber(opts.trials)), math.tointeger(tonumber(opts.seed))
   assert(opts.trials and opts.trials >= 1, "oracle_table: --trials must be a positive integer")
   assert(opts.seed, "oracle_table: --seed must be an integer")
-  if opts.descend then
-    opts.oracle = {descend = assert(tonumber(opts.descend), "oracle_table: --descend must be a number (m)")}
+  if opts.descend or opts.align then
+    opts.oracle = {descend = opts.descend and assert(tonumber(opts.descend),
+                                                     "oracle_table: --descend must be a number (m)"),
+                   align = opts.align}
   end
   if not opts.dir then
     opts.dir = (os.getenv("IWM_SHARED_DIR") or "../shared") .. "/assets/automate"
@@ -134,7 +137,8 @@ local function run_assembly(id)
     steps_run = step
     local states = {}
     for i = 1, n do states[i] = pool:env(i):state() end
-    local _, terms = pool:step(oracle.actions(pool, opts.descend and {descend = opts.oracle.descend}))
+    local _, terms = pool:step(oracle.actions(pool, opts.oracle and {descend = opts.oracle.descend,
+                                                                  align = opts.oracle.align}))
     for i = 1, n do
       if not ended[i] then
         local t, st = trials[i], states[i]

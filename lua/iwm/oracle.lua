@@ -4,6 +4,7 @@
 --   local oracle = require("iwm.oracle")
 --   local a = oracle.action(env:state(), {pos_scale = 0.01, rot_scale = 0.01})  -- 6 numbers
 --   local actions = oracle.actions(pool)       -- flat #envs * 6, for pool:step
+-- Options (M.defaults): pos_scale, rot_scale, align_tol, hover, descend, align.
 local M = {}
 
 local function qmul(a, b)  -- (x, y, z, w)
@@ -35,12 +36,19 @@ M.defaults = {
   align_tol = 0.0007,     -- m: lateral error below which the plug may descend
   hover = 0.004,          -- m above the separation height while aligning
   descend = 0.006,        -- m per step while descending (a compliant push)
+  align = "fingertip",    -- what is aligned over the hole: "fingertip" (its goal pose) or
+                          -- "plug" (the plug's own axis: also corrects a slip in the grasp)
 }
 
 function M.action(s, opts)
   local o = setmetatable(opts or {}, {__index = M.defaults})
   local tip, goal = s.fingertip, s.goal_fingertip
   local e = {goal.p[1] - tip.p[1], goal.p[2] - tip.p[2], goal.p[3] - tip.p[3]}
+  if o.align == "plug" then
+    e[1], e[2] = s.goal_plug.p[1] - s.plug.p[1], s.goal_plug.p[2] - s.plug.p[2]
+  else
+    assert(o.align == "fingertip", "oracle: align must be 'fingertip' or 'plug' (got " .. tostring(o.align) .. ")")
+  end
   local lateral = math.sqrt(e[1] ^ 2 + e[2] ^ 2)
   local dd, h = s.disassembly_dist, s.height
   local dz

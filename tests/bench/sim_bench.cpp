@@ -12,6 +12,7 @@
 #include <sys/resource.h>
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -245,8 +246,9 @@ void BM_PoolBalance(benchmark::State& state) {
       n, state.range(1) == 0 ? Peg() : AssetAssembly(0));
   state.SetLabel(list[0]->id);
   EnvPool pool(std::make_shared<SceneConfig>(), Panda(), list, 7);
-  double serial = 0, static2 = 0, dynamic2 = 0, reset_share = 0;
-  std::vector<double> c(n);
+  double serial = 0, static2 = 0, dynamic2 = 0, lpt2 = 0, reset_share = 0;
+  std::vector<double> c(n), prev(n, 0.0);
+  std::vector<int> order(n);
   for (auto _ : state) {
     pool.Reset();
     for (int step = 0; step < 128; ++step) {
@@ -271,11 +273,19 @@ void BM_PoolBalance(benchmark::State& state) {
       serial += total;
       static2 += std::max(lo, total - lo);
       dynamic2 += std::max(busy[0], busy[1]);
+      // Longest first by the previous step's cost (a predictor: the real costs are unknown).
+      for (int i = 0; i < n; ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return prev[a] > prev[b]; });
+      double lb[2] = {0, 0};
+      for (int i : order) lb[lb[1] < lb[0] ? 1 : 0] += c[i];
+      lpt2 += std::max(lb[0], lb[1]);
+      prev = c;
     }
   }
   state.SetItemsProcessed(state.iterations() * n * 128);
   state.counters["speedup_static"] = serial / static2;
   state.counters["speedup_dynamic"] = serial / dynamic2;
+  state.counters["speedup_lpt"] = serial / lpt2;
   state.counters["reset_share"] = reset_share / serial;
 }
 BENCHMARK(BM_PoolBalance)->Args({2, 0})->Args({8, 0})->Args({32, 0})->Args({2, 1})->Args({8, 1})
