@@ -259,6 +259,28 @@ MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) 
   return best;
 }
 
+void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* out) const {
+  const double r2 = radius * radius;
+  int stack[128];
+  int sp = 0;
+  stack[sp++] = 0;
+  while (sp > 0) {
+    const Node& n = nodes_[stack[--sp]];
+    if (BoxDist2(p, n.lo, n.hi) > r2) continue;
+    if (n.left < 0) {
+      for (int i = n.begin; i < n.end; ++i) {
+        const Tri& t = tri_[i];
+        int feature;
+        const Vector3d q = ClosestOnTriangle(p, t.a, t.b, t.c, &feature);
+        if ((q - p).squaredNorm() <= r2) out->push_back(t.face);
+      }
+      continue;
+    }
+    stack[sp++] = n.left;
+    stack[sp++] = n.right;
+  }
+}
+
 double MeshQuery::UnsignedDistance(const Vector3d& p) const { return std::sqrt(ClosestPoint(p).dist2); }
 
 Vector3d MeshQuery::PseudoNormal(const Closest& c) const {

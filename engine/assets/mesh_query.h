@@ -36,6 +36,9 @@ class MeshQuery {
   // Closest point within sqrt(max_dist2); face = -1 when nothing is that close.
   Closest ClosestPoint(const Eigen::Vector3d& p, double max_dist2 = 1e300) const;
   double UnsignedDistance(const Eigen::Vector3d& p) const;
+  // Appends to out every face whose exact distance to p is <= radius (each face once, in BVH
+  // order). Used to build conservative candidate lists (Sdf).
+  void FacesWithin(const Eigen::Vector3d& p, double radius, std::vector<int>* out) const;
   // Negative inside. hint_dist >= 0 is an upper bound on |d| (speeds up the search).
   double SignedDistance(const Eigen::Vector3d& p, double hint_dist = -1) const;
   // Signed distance with the closest face and feature (see Closest); suspect is true when the
@@ -50,6 +53,10 @@ class MeshQuery {
   // True when the sign of points whose closest point lies inside face f may be read from
   // f's normal (f touches no defect).
   bool FaceTrusted(int f) const { return face_suspect_[f] == 0; }
+  // Why a face is suspect: bit 0 the face itself, bits 1..3 its edges, 4..6 its vertices (as
+  // Closest::feature). The sign of a point closest to feature k may be read from the
+  // pseudo-normal when neither bit 0 nor bit k is set.
+  unsigned char SuspectBits(int f) const { return face_suspect_[f]; }
   const Eigen::Vector3d& face_normal(int f) const { return face_normal_[f]; }
   // True when the feature (as in Closest) is an edge whose faces meet at more than
   // kSharpDeg, a defective edge, or a vertex on such an edge: the distance field bends

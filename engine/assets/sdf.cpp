@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <type_traits>
 
 #include "assets/mesh_props.h"
 #include "assets/mesh_query.h"
@@ -19,8 +20,11 @@ namespace iwm::assets {
 namespace {
 
 using Eigen::Vector3d;
-constexpr const char* kFormat = "iwm-sdf-6";
-constexpr double kCellTolerance = 1e-6;  // trilinear error at a cell centre that sends the cell exact
+constexpr const char* kFormat = "iwm-sdf-7";
+// A cell whose trilinear interpolant errs by more than this (bounded analytically, or measured
+// at 7 points against the exact distance) takes the exact path. 6 um keeps the measured maximum
+// over dense random samples of all 90 AutoMate sockets under 0.02 mm (docs/assets.md).
+constexpr double kCellTolerance = 6e-6;
 
 void For(int threads, size_t n, const std::function<void(size_t)>& fn) {
   if (threads == 1 || n < 2) {
@@ -140,7 +144,9 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
         fine_list.push_back(static_cast<int>(b));
       }
 
-    const double estimate_mb = (fine_list.size() * (kBlockVals * 3.1 + 64.0) + s.block_.size() * 4.0 +
+    // Per fine block: values, exact-cell bits, bases, and exact-cell lists (measured on the
+    // AutoMate sockets: 300-600 bytes per block; 800 allowed).
+    const double estimate_mb = (fine_list.size() * (kBlockVals * 2.0 + 64.0 + 12.0 + 800.0) + s.block_.size() * 4.0 +
                                 s.coarse_.size() * 4.0 + mesh.num_faces() * 241.0) / 1e6;
     if (opt.max_memory_mb <= 0 || estimate_mb <= opt.max_memory_mb || attempt == 4) break;
     h *= std::pow(estimate_mb / opt.max_memory_mb, 0.4) * 1.02;
@@ -148,19 +154,33 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
   s.num_fine_ = static_cast<int>(fine_list.size());
   s.scale_ = (opt.band_m + 3 * half_diag) / 32000.0;
   s.fine_.assign(static_cast<size_t>(s.num_fine_) * kBlockVals, 0);
-  s.code_.assign(static_cast<size_t>(s.num_fine_) * kBlockVals, 0);
-  std::vector<std::vector<int32_t>> lists(fine_list.size());
   s.exact_.assign(static_cast<size_t>(s.num_fine_) * 8, 0);
-  const double cos_sharp = std::cos(MeshQuery::kSharpDeg * 3.14159265358979323846 / 180.0);
+  // Per block: the table of faces its exact cells name, and per exact cell (in cell order) its
+  // candidate list as indices into that table. Merged into flat arrays afterwards.
+  struct BlockLists {
+    std::vector<int32_t> table;
+    std::vector<uint32_t> cell_len;
+    std::vector<uint16_t> idx;
+  };
+  std::vector<BlockLists> lists(fine_list.size());
   const double inv_scale = 1.0 / s.scale_;
+  const double cell_r = 0.5 * std::sqrt(3.0) * h;  // half diagonal of a cell
+  std::vector<Vector3d> tri_a(mesh.num_faces()), tri_b(mesh.num_faces()), tri_c(mesh.num_faces());
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    tri_a[f] = mesh.vertices.row(mesh.faces(f, 0)).transpose();
+    tri_b[f] = mesh.vertices.row(mesh.faces(f, 1)).transpose();
+    tri_c[f] = mesh.vertices.row(mesh.faces(f, 2)).transpose();
+  }
   For(threads, fine_list.size(), [&](size_t fi) {
     const int b = fine_list[fi];
     const int bi = b / (s.nb_[1] * s.nb_[2]), bj = (b / s.nb_[2]) % s.nb_[1], bk = b % s.nb_[2];
     int16_t* out = &s.fine_[fi * kBlockVals];
-    uint8_t* code = &s.code_[fi * kBlockVals];
-    std::vector<int32_t>& list = lists[fi];
-    std::vector<unsigned char> sharp(kBlockVals);
-    std::vector<int> face_at(kBlockVals);
+    BlockLists& bl = lists[fi];
+    std::vector<double> dv(kBlockVals);
+    std::vector<unsigned char> interior(kBlockVals), feature_at(kBlockVals);
+    std::vector<int> face_at(kBlockVals), ball, sel;
+    std::vector<std::pair<double, int>> ranked;
+    std::vector<double> dd;
     double prev = -1;
     Vector3d prev_p;
     for (int a = 0; a < kBlockPts; ++a)
@@ -174,81 +194,155 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           const double d = sc.d;
           prev = std::abs(d);
           prev_p = p;
-          const double qv = std::clamp(std::round(d * inv_scale), -32767.0, 32767.0);
           const int at = (a * kBlockPts + c) * kBlockPts + e;
-          out[at] = static_cast<int16_t>(qv);
-          uint8_t cc = kOverflow;
-          auto it = std::find(list.begin(), list.end(), sc.face);
-          if (it != list.end()) {
-            cc = static_cast<uint8_t>(it - list.begin());
-          } else if (list.size() < kOverflow) {
-            cc = static_cast<uint8_t>(list.size());
-            list.push_back(sc.face);
-          }
-          if (cc != kOverflow && sc.feature == 0) cc |= 0x80;
-          code[at] = cc;
-          sharp[at] = query.FeatureSharp(sc.face, sc.feature) || cc == kOverflow;
+          out[at] = static_cast<int16_t>(std::clamp(std::round(d * inv_scale), -32767.0, 32767.0));
+          dv[at] = out[at] * s.scale_;
+          interior[at] = sc.feature == 0;
+          feature_at[at] = static_cast<unsigned char>(sc.feature);
           face_at[at] = sc.face;
         }
       }
-    // Cells near a sharp feature, or whose corners see faces bent by more than kSharpDeg.
     uint64_t* bits = &s.exact_[fi * 8];
     for (int a = 0; a < kBlock; ++a)
       for (int c = 0; c < kBlock; ++c)
         for (int e = 0; e < kBlock; ++e) {
           const int at0 = (a * kBlockPts + c) * kBlockPts + e;
-          bool exact = false, overflow = false;
+          int at[8];
+          for (int k = 0; k < 8; ++k) at[k] = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
+          // A cell near a sharp or defective feature, or whose corners see faces bent by more
+          // than kSharpDeg, is exact. One whose corners all see the inside of one face is
+          // trilinear (the field is linear there). The rest ("mixed": several faces of a
+          // smooth piece, or a smooth edge) are measured.
+          bool mixed = false, feature_seen = false, same_feature = !interior[at0];
           const Vector3d n0 = query.face_normal(face_at[at0]);
+          double dmin = 1e300, cos_min = 1;
           for (int k = 0; k < 8; ++k) {
-            const int at = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
-            overflow |= (code[at] & 0x7f) == kOverflow;
-            exact |= sharp[at] || query.face_normal(face_at[at]).dot(n0) < cos_sharp;
+            mixed |= face_at[at[k]] != face_at[at0] || !interior[at[k]];
+            feature_seen |= !interior[at[k]];
+            same_feature &= face_at[at[k]] == face_at[at0] && feature_at[at[k]] == feature_at[at0];
+            cos_min = std::min(cos_min, query.face_normal(face_at[at[k]]).dot(n0));
+            dmin = std::min(dmin, std::abs(dv[at[k]]));
           }
-          if (!exact && !overflow) {
-            // Corners on different faces of a smooth piece: trilinear is close but not exact
-            // (tight fillets). Check at the cell centre and go exact when it errs.
-            bool mixed = false;
-            for (int k = 1; k < 8 && !mixed; ++k) {
-              const int at = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
-              mixed = face_at[at] != face_at[at0] || (code[at] & 0x80) == 0;
-            }
-            if (mixed) {
-              double tri = 0;
-              for (int k = 0; k < 8; ++k) {
-                const int at = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
-                tri += out[at] * s.scale_;
+          // All corners see the inside of one face: the field is linear in the cell.
+          if (!mixed) continue;
+          // Cells that hold no point within the band need no accuracy.
+          if (dmin - cell_r > opt.band_m) continue;
+          // Corners see the insides of faces bent by at most theta (and no edge or vertex):
+          // the field is a lower envelope of planes whose gradients differ by <= theta, and the
+          // trilinear interpolant errs by at most theta h sqrt(3) / 4.
+          const double theta = 2 * std::acos(std::clamp(cos_min, -1.0, 1.0));
+          if (!feature_seen && theta * h * 0.45 <= kCellTolerance) continue;
+          // All corners see one edge (or vertex) from afar: the field is the distance to a line
+          // (point), smooth with Hessian trace 1/rho (2/rho), rho >= dmin - cell_r, and the
+          // trilinear interpolant errs by at most h^2 trace / 8.
+          if (same_feature) {
+            const double rho = dmin - cell_r;
+            const double trace = (feature_at[at0] >= 4 ? 2.0 : 1.0) / std::max(rho, 1e-12);
+            if (rho > 0 && h * h * trace / 8 <= kCellTolerance) continue;
+          }
+          // Every face that can be closest to some point x of the cell: d(x) <= |d(centre)| +
+          // cell_r, and the closest face to x lies within d(x) + cell_r of the centre.
+          const Vector3d centre =
+              s.origin_ + h * Vector3d(bi * kBlock + a + 0.5, bj * kBlock + c + 0.5, bk * kBlock + e + 0.5);
+          const double dc =
+              std::sqrt(query.ClosestPoint(centre, std::pow(dmin + cell_r, 2) * (1 + 1e-9) + 1e-30).dist2);
+          ball.clear();
+          query.FacesWithin(centre, dc + 2 * cell_r + 1e-12, &ball);
+          if (ball.empty()) ball.push_back(face_at[at0]);
+          // Sorted by distance to the centre, so a search from x (|x - centre| <= delta) stops
+          // at the first face with dist(centre) - delta >= the best found.
+          ranked.clear();
+          for (int f : ball) {
+            int feature;
+            ranked.emplace_back((ClosestOnTriangle(centre, tri_a[f], tri_b[f], tri_c[f], &feature) - centre).norm(), f);
+          }
+          std::sort(ranked.begin(), ranked.end());
+          auto nearest = [&](const Vector3d& x, int* arg) {
+            const double delta = (x - centre).norm() * (1 + 1e-12);
+            double best = 1e300;
+            for (const auto& [dist_c, f] : ranked) {
+              if (dist_c - delta > 0 && (dist_c - delta) * (dist_c - delta) >= best) break;
+              int feature;
+              const double d2 = (ClosestOnTriangle(x, tri_a[f], tri_b[f], tri_c[f], &feature) - x).squaredNorm();
+              if (d2 < best) {
+                best = d2;
+                *arg = f;
               }
-              tri *= 0.125;
-              const Vector3d centre =
-                  s.origin_ + h * Vector3d(bi * kBlock + a + 0.5, bj * kBlock + c + 0.5, bk * kBlock + e + 0.5);
-              const double d = query.SignedDistance(centre, std::abs(tri) + h);
-              exact = std::abs(d - tri) > kCellTolerance;
             }
+            return std::sqrt(best);
+          };
+          // Corners on faces bent by more than 25 degrees near the surface: a kink crosses the
+          // cell. Otherwise the interpolation error is measured at the centre, the 6 face
+          // centres and 8 points near the corners (where a kink can clip the cell), against the
+          // exact distance to the candidates.
+          bool exact = theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r < 0.0005;
+          for (int m = 0; m < 15 && !exact; ++m) {
+            double fr[3];
+            if (m < 7) {
+              static constexpr int kFace[7][3] = {{1, 1, 1}, {0, 1, 1}, {2, 1, 1}, {1, 0, 1}, {1, 2, 1}, {1, 1, 0}, {1, 1, 2}};
+              for (int k = 0; k < 3; ++k) fr[k] = 0.5 * kFace[m][k];
+            } else {
+              for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
+            }
+            double v = 0;
+            for (int k = 0; k < 8; ++k)
+              v += dv[at[k]] * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) *
+                   ((k & 1) ? fr[2] : 1 - fr[2]);
+            int arg;
+            exact = std::abs(std::abs(v) - nearest(centre + h * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5), &arg)) >
+                    kCellTolerance;
           }
-          if (exact && !overflow) {
-            const int cell = (a * kBlock + c) * kBlock + e;
-            bits[cell >> 6] |= uint64_t{1} << (cell & 63);
+          if (!exact) continue;
+          const int cell = (a * kBlock + c) * kBlock + e;
+          bits[cell >> 6] |= uint64_t{1} << (cell & 63);
+          // The cell's list: the faces closest to the points of a 4^3 grid over the cell (of
+          // the candidates above), and those within h/16 of closest at one of them (they can win
+          // between grid points), so that the list is short; plus the corners' own faces.
+          sel.clear();
+          for (int k = 0; k < 8; ++k) sel.push_back(face_at[at[k]]);
+          const double tie = h / 16;
+          dd.resize(ranked.size());
+          for (int m = 0; m < 64; ++m) {
+            const Vector3d x = centre + h * (Vector3d(m >> 4, (m >> 2) & 3, m & 3) / 3.0 - Vector3d::Constant(0.5));
+            const double delta = (x - centre).norm() * (1 + 1e-12);
+            double best = 1e300;
+            size_t used = 0;
+            for (; used < ranked.size(); ++used) {
+              if (ranked[used].first - delta > best + tie) break;
+              int feature;
+              const int f = ranked[used].second;
+              dd[used] = (ClosestOnTriangle(x, tri_a[f], tri_b[f], tri_c[f], &feature) - x).norm();
+              best = std::min(best, dd[used]);
+            }
+            for (size_t j = 0; j < used; ++j)
+              if (dd[j] <= best + tie) sel.push_back(ranked[j].second);
           }
+          std::sort(sel.begin(), sel.end());
+          sel.erase(std::unique(sel.begin(), sel.end()), sel.end());
+          for (int f : sel) {
+            auto it = std::find(bl.table.begin(), bl.table.end(), f);
+            if (it == bl.table.end()) {
+              IWM_CHECK(bl.table.size() < 65535, "assets.sdf: too many faces near one block of '", mesh.name, "'");
+              bl.table.push_back(f);
+              it = bl.table.end() - 1;
+            }
+            bl.idx.push_back(static_cast<uint16_t>(it - bl.table.begin()));
+          }
+          bl.cell_len.push_back(static_cast<uint32_t>(sel.size()));
         }
   });
-  // Keep codes only for blocks that have exact cells (the others never read them).
-  {
-    s.code_block_.assign(s.num_fine_, -1);
-    std::vector<uint8_t> packed;
-    for (int fi = 0; fi < s.num_fine_; ++fi) {
-      bool any = false;
-      for (int w = 0; w < 8; ++w) any |= s.exact_[static_cast<size_t>(fi) * 8 + w] != 0;
-      if (!any) continue;
-      s.code_block_[fi] = static_cast<int32_t>(packed.size() / kBlockVals);
-      packed.insert(packed.end(), s.code_.begin() + static_cast<size_t>(fi) * kBlockVals,
-                    s.code_.begin() + static_cast<size_t>(fi + 1) * kBlockVals);
-    }
-    s.code_ = std::move(packed);
-  }
   s.list_begin_.assign(1, 0);
-  for (const auto& l : lists) {
-    s.list_.insert(s.list_.end(), l.begin(), l.end());
+  s.xbase_.assign(s.num_fine_, 0);
+  s.xoff_.assign(1, 0);
+  s.xidx_.clear();
+  for (int fi = 0; fi < s.num_fine_; ++fi) {
+    BlockLists& l = lists[fi];
+    s.xbase_[fi] = static_cast<int32_t>(s.xoff_.size() - 1);
+    s.list_.insert(s.list_.end(), l.table.begin(), l.table.end());
     s.list_begin_.push_back(static_cast<int32_t>(s.list_.size()));
+    for (uint32_t n : l.cell_len) s.xoff_.push_back(s.xoff_.back() + n);
+    s.xidx_.insert(s.xidx_.end(), l.idx.begin(), l.idx.end());
+    l = BlockLists{};
   }
   s.tri_.resize(static_cast<size_t>(mesh.num_faces()) * kTriStride);
   s.trusted_.resize(mesh.num_faces());
@@ -260,9 +354,18 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
       const Vector3d n = query.FeatureNormal(f, feature);
       for (int k = 0; k < 3; ++k) t[9 + 3 * feature + k] = n[k];
     }
-    s.trusted_[f] = query.FaceTrusted(f) ? 1 : 0;
+    s.trusted_[f] = query.SuspectBits(f);
   }
   s.build_s_ = ClockSeconds() - t0;
+  // The estimate above can undershoot (exact-cell lists vary): rebuild coarser if over the cap.
+  const double cap = opt.max_memory_mb * 1e6;
+  if (opt.max_memory_mb > 0 && static_cast<double>(s.MemoryBytes()) > cap && h < 4 * opt.max_voxel_m) {
+    SdfOptions coarser = opt;
+    coarser.voxel_m = h * std::pow(s.MemoryBytes() / cap, 0.5) * 1.02;
+    auto again = std::const_pointer_cast<Sdf>(Build(mesh, coarser));
+    again->build_s_ += s.build_s_;
+    return again;
+  }
   return sdf;
 }
 
@@ -270,33 +373,35 @@ Eigen::Vector3d Sdf::extent() const { return kBlock * h_ * Vector3d(nb_[0], nb_[
 
 size_t Sdf::MemoryBytes() const {
   return sizeof(Sdf) + block_.size() * sizeof(int32_t) + coarse_.size() * sizeof(float) +
-         fine_.size() * sizeof(int16_t) + code_.size() + code_block_.size() * 4 + list_begin_.size() * 4 + list_.size() * 4 +
+         fine_.size() * sizeof(int16_t) + xbase_.size() * 4 + xoff_.size() * 4 + xidx_.size() * 2 +
+         list_begin_.size() * 4 + list_.size() * 4 +
          tri_.size() * sizeof(double) + trusted_.size() + exact_.size() * 8;
 }
 
-double Sdf::Exact(const double* x, int fb, const uint8_t* codes, double trilinear, double* g) const {
-  const int32_t* list = &list_[list_begin_[fb]];
-  uint8_t seen[8];
-  int ns = 0;
+double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
+                  double* g) const {
+  // Rank of the cell among its block's exact cells.
+  const uint64_t* w = &exact_[static_cast<size_t>(fb) * 8];
+  int rank = xbase_[fb];
+  for (int k = 0; k < (cell >> 6); ++k) rank += __builtin_popcountll(w[k]);
+  rank += __builtin_popcountll(w[cell >> 6] & ((uint64_t{1} << (cell & 63)) - 1));
+  const int32_t* table = &list_[list_begin_[fb]];
+  const uint16_t* idx = &xidx_[xoff_[rank]];
+  const int n = static_cast<int>(xoff_[rank + 1] - xoff_[rank]);
   double best = 1e300;
   int best_face = -1, best_feature = 0;
   Vector3d best_q;
   const Vector3d p(x[0], x[1], x[2]);
-  for (int k = 0; k < 8; ++k) {
-    const uint8_t idx = codes[k] & 0x7f;
-    if (idx == kOverflow) {
-      return trilinear;  // gradient already set by the caller
-    }
-    bool dup = false;
-    for (int j = 0; j < ns; ++j) dup |= seen[j] == idx;
-    if (dup) continue;
-    seen[ns++] = idx;
-    const int f = list[idx];
+  constexpr int kKeep = 64;
+  double d2s[kKeep];
+  for (int k = 0; k < n; ++k) {
+    const int f = table[idx[k]];
     const double* t = &tri_[kTriStride * static_cast<size_t>(f)];
     int feature;
     const Vector3d q = ClosestOnTriangle(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
                                          Vector3d(t[6], t[7], t[8]), &feature);
     const double d2 = (q - p).squaredNorm();
+    if (k < kKeep) d2s[k] = d2;
     if (d2 < best) {
       best = d2;
       best_face = f;
@@ -304,23 +409,64 @@ double Sdf::Exact(const double* x, int fb, const uint8_t* codes, double trilinea
       best_q = q;
     }
   }
+  if (best_face < 0) return trilinear;
   const double u = std::sqrt(best);
   const double* t = &tri_[kTriStride * static_cast<size_t>(best_face)];
-  const Vector3d n(t[9], t[10], t[11]);
+  const Vector3d n0(t[9], t[10], t[11]);
   // Sign from the closest feature's pseudo-normal (exact on a clean mesh), checked as
-  // MeshQuery does; near defects, or when the local evidence disagrees, from the lattice.
+  // MeshQuery does. Near defects: from a corner whose (exact) distance ball holds the point,
+  // since the sign cannot change inside it; else from the lattice.
   double sign = trilinear < 0 ? -1.0 : 1.0;
-  if (trusted_[best_face]) {
-    const Vector3d r = p - best_q;
-    const Vector3d pn(t[9 + 3 * best_feature], t[10 + 3 * best_feature], t[11 + 3 * best_feature]);
-    const double sd = r.dot(pn);
-    bool ok = sd != 0;
-    if (best_feature >= 1 && best_feature <= 3) ok &= (r.dot(n) < 0) == (r.dot(pn - n) < 0);
-    else if (best_feature >= 4) ok &= std::abs(sd) >= 0.5 * u * pn.norm();
-    if (ok) sign = sd < 0 ? -1.0 : 1.0;
+  // Every face tied for closest (coincident sheets, touching pieces) must agree.
+  bool known = false;
+  const double tie2 = best * (1 + 1e-9) + 1e-24;
+  for (int k = 0; k < n; ++k) {
+    if (k < kKeep && d2s[k] > tie2) continue;
+    const int f = table[idx[k]];
+    int feature = best_feature;
+    Vector3d q = best_q;
+    const double* tf = &tri_[kTriStride * static_cast<size_t>(f)];
+    if (f != best_face) {
+      q = ClosestOnTriangle(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
+                            &feature);
+      if ((q - p).squaredNorm() > tie2) continue;
+    }
+    const uint8_t suspect = trusted_[f];
+    bool ok = !(suspect & 1) && (feature == 0 || !((suspect >> feature) & 1));
+    double s_f = 0;
+    if (ok) {
+      const Vector3d r = p - q;
+      const Vector3d nf(tf[9], tf[10], tf[11]);
+      const Vector3d pn(tf[9 + 3 * feature], tf[10 + 3 * feature], tf[11 + 3 * feature]);
+      const double sd = r.dot(pn);
+      ok = sd != 0;
+      if (feature >= 1 && feature <= 3) ok &= (r.dot(nf) < 0) == (r.dot(pn - nf) < 0);
+      else if (feature >= 4) ok &= std::abs(sd) >= 0.5 * u * pn.norm();
+      s_f = sd < 0 ? -1.0 : 1.0;
+    }
+    if (!ok || (known && s_f != sign)) {
+      known = false;
+      break;
+    }
+    sign = s_f;
+    known = true;
+  }
+  if (!known) sign = trilinear < 0 ? -1.0 : 1.0;
+  if (!known) {
+    // The corner whose distance ball holds the point with the widest margin (on a clean mesh
+    // all such corners agree; where pieces overlap or sheets coincide they may not).
+    double margin = 0;
+    for (int k = 0; k < 8; ++k) {
+      const Vector3d off((((k >> 2) & 1) - frac[0]) * h_, (((k >> 1) & 1) - frac[1]) * h_, ((k & 1) - frac[2]) * h_);
+      const double m = std::abs(corner[k]) - off.norm();
+      if (m > margin) {
+        margin = m;
+        sign = corner[k] < 0 ? -1.0 : 1.0;
+      }
+    }
   }
   if (g) {
-    Vector3d dir = u > 1e-12 ? Vector3d((p - best_q) * (sign / u)) : n;
+    Vector3d dir = u > 1e-12 ? Vector3d((p - best_q) * (sign / u)) : n0;
     g[0] = dir[0]; g[1] = dir[1]; g[2] = dir[2];
   }
   return sign * u;
@@ -345,9 +491,8 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
   const int bi = ci[0] >> 3, bj = ci[1] >> 3, bk = ci[2] >> 3;
   const int32_t fb = block_[(bi * nb_[1] + bj) * nb_[2] + bk];
   double v[8];
-  double cell;
-  const uint8_t* codes = nullptr;
-  uint8_t cc[8];
+  double cell_size;
+  int exact_cell = -1;
   if (fb >= 0) {
     const int16_t* base = &fine_[static_cast<size_t>(fb) * kBlockVals];
     const int li = ci[0] & 7, lj = ci[1] & 7, lk = ci[2] & 7;
@@ -356,14 +501,9 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     v[0] = p[0]; v[1] = p[1]; v[2] = p[sy]; v[3] = p[sy + 1];
     v[4] = p[sx]; v[5] = p[sx + 1]; v[6] = p[sx + sy]; v[7] = p[sx + sy + 1];
     for (double& e : v) e *= scale_;
-    cell = h_;
+    cell_size = h_;
     const int cell = (li * kBlock + lj) * kBlock + lk;
-    if ((exact_[static_cast<size_t>(fb) * 8 + (cell >> 6)] >> (cell & 63)) & 1) {
-      const uint8_t* q = &code_[static_cast<size_t>(code_block_[fb]) * kBlockVals] + (p - base);
-      cc[0] = q[0]; cc[1] = q[1]; cc[2] = q[sy]; cc[3] = q[sy + 1];
-      cc[4] = q[sx]; cc[5] = q[sx + 1]; cc[6] = q[sx + sy]; cc[7] = q[sx + sy + 1];
-      codes = cc;
-    }
+    if ((exact_[static_cast<size_t>(fb) * 8 + (cell >> 6)] >> (cell & 63)) & 1) exact_cell = cell;
   } else {
     const int c1 = nb_[1] + 1, c2 = nb_[2] + 1;
     const float* p = &coarse_[(static_cast<size_t>(bi) * c1 + bj) * c2 + bk];
@@ -371,7 +511,7 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     v[0] = p[0]; v[1] = p[1]; v[2] = p[sy]; v[3] = p[sy + 1];
     v[4] = p[sx]; v[5] = p[sx + 1]; v[6] = p[sx + sy]; v[7] = p[sx + sy + 1];
     for (int k = 0; k < 3; ++k) f[k] = (cu[k] - (ci[k] & ~7)) / kBlock;
-    cell = kBlock * h_;
+    cell_size = kBlock * h_;
   }
   // v index bits: x (4), y (2), z (1).
   const double fx = f[0], fy = f[1], fz = f[2];
@@ -381,15 +521,15 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
   const double x0 = y00 * gy + y01 * fy, x1 = y10 * gy + y11 * fy;
   double val = x0 * gx + x1 * fx;
   if (g) {
-    const double inv = 1.0 / cell;
+    const double inv = 1.0 / cell_size;
     g[0] = (x1 - x0) * inv;
     g[1] = ((y01 - y00) * gx + (y11 - y10) * fx) * inv;
     const double z00 = v[1] - v[0], z01 = v[3] - v[2], z10 = v[5] - v[4], z11 = v[7] - v[6];
     g[2] = ((z00 * gy + z01 * fy) * gx + (z10 * gy + z11 * fy) * fx) * inv;
   }
-  if (codes && !outside) {
-    const double x[3] = {x_in, y_in, z_in};
-    return Exact(x, fb, codes, val, g);
+  if (exact_cell >= 0 && !outside) {
+    const double xs[3] = {x_in, y_in, z_in};
+    return Exact(xs, fb, exact_cell, v, f, val, g);
   }
   if (outside) {
     const double o = std::sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2]);
@@ -438,6 +578,24 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
   }
 }
 
+int64_t Sdf::CountExact(const double* points, int64_t n) const {
+  int64_t count = 0;
+  for (int64_t i = 0; i < n; ++i) {
+    int c[3];
+    bool inside = true;
+    for (int k = 0; k < 3; ++k) {
+      const double u = (points[3 * i + k] - origin_[k]) * inv_h_;
+      inside &= u >= 0 && u < nb_[k] * kBlock;
+      c[k] = u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1);
+    }
+    const int32_t fb = block_[((c[0] >> 3) * nb_[1] + (c[1] >> 3)) * nb_[2] + (c[2] >> 3)];
+    if (!inside || fb < 0) continue;
+    const int cell = ((c[0] & 7) * kBlock + (c[1] & 7)) * kBlock + (c[2] & 7);
+    count += (exact_[static_cast<size_t>(fb) * 8 + (cell >> 6)] >> (cell & 63)) & 1;
+  }
+  return count;
+}
+
 double Sdf::Value(const Vector3d& p) const { return Sample(p[0], p[1], p[2], nullptr); }
 
 double Sdf::ValueAndGradient(const Vector3d& p, Vector3d* grad) const {
@@ -454,14 +612,14 @@ void Sdf::Save(const std::string& path) const {
   t["block"] = TensorView{DType::kI32, {nb_[0], nb_[1], nb_[2]}, block_.data()};
   t["coarse"] = TensorView{DType::kF32, {nb_[0] + 1, nb_[1] + 1, nb_[2] + 1}, coarse_.data()};
   t["fine"] = TensorView{DType::kI16, {num_fine_, kBlockPts, kBlockPts, kBlockPts}, fine_.data()};
-  const int64_t ncode = static_cast<int64_t>(code_.size() / kBlockVals);
-  t["code"] = TensorView{DType::kU8, {ncode, kBlockPts, kBlockPts, kBlockPts}, code_.data()};
-  t["code_block"] = TensorView{DType::kI32, {num_fine_}, code_block_.data()};
+  t["xbase"] = TensorView{DType::kI32, {num_fine_}, xbase_.data()};
+  t["xoff"] = TensorView{DType::kU32, {static_cast<int64_t>(xoff_.size())}, xoff_.data()};
+  t["xidx"] = TensorView{DType::kU16, {static_cast<int64_t>(xidx_.size())}, xidx_.data()};
   t["list_begin"] = TensorView{DType::kI32, {num_fine_ + 1}, list_begin_.data()};
   t["list"] = TensorView{DType::kI32, {static_cast<int64_t>(list_.size())}, list_.data()};
   const int64_t nf = static_cast<int64_t>(trusted_.size());
   t["triangles"] = TensorView{DType::kF64, {nf, kTriStride}, tri_.data()};
-  t["trusted"] = TensorView{DType::kU8, {nf}, trusted_.data()};
+  t["suspect"] = TensorView{DType::kU8, {nf}, trusted_.data()};
   t["exact"] = TensorView{DType::kU64, {num_fine_, 8}, exact_.data()};
   SaveSafetensors(path, t, {{"format", kFormat}, {"name", name_}});
 }
@@ -469,8 +627,8 @@ void Sdf::Save(const std::string& path) const {
 std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   auto file = SafetensorsFile::Open(path);
   const auto md = file->metadata();
-  IWM_CHECK(md.count("format") && md.at("format") == kFormat, "assets.sdf: ", path,
-            " is not an SDF file of format ", kFormat);
+  IWM_CHECK(md.count("format") && md.at("format") == kFormat, "assets.sdf: ", path, " is not an SDF file of format ",
+            kFormat, " (got ", md.count("format") ? md.at("format") : std::string("none"), ")");
   auto sdf = std::shared_ptr<Sdf>(new Sdf());
   Sdf& s = *sdf;
   const double* meta = static_cast<const double*>(file->Get("meta", DType::kF64, {8}).data);
@@ -481,57 +639,66 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   s.scale_ = meta[5];
   s.build_s_ = meta[6];
   s.name_ = md.count("name") ? md.at("name") : path;
-  IWM_CHECK(s.h_ > 0 && s.scale_ > 0, "assets.sdf: ", path, " has a bad voxel or scale");
-  const TensorView& block = file->Get("block");
-  IWM_CHECK(block.dtype == DType::kI32 && block.shape.size() == 3, "assets.sdf: ", path, " tensor 'block' malformed");
+  IWM_CHECK(std::isfinite(s.h_) && s.h_ > 0 && std::isfinite(s.scale_) && s.scale_ > 0 && s.origin_.allFinite(),
+            "assets.sdf: ", path, " has a bad voxel, scale or origin");
+  auto copy = [&](const char* name, DType dt, auto* vec, std::vector<int64_t> shape = {}) -> const TensorView& {
+    const TensorView& t = shape.empty() ? file->Get(name) : file->Get(name, dt, shape);
+    IWM_CHECK(t.dtype == dt, "assets.sdf: ", path, " tensor '", name, "' has dtype ", DTypeName(t.dtype),
+              " (expected ", DTypeName(dt), ")");
+    using T = typename std::remove_pointer_t<decltype(vec)>::value_type;
+    vec->assign(static_cast<const T*>(t.data), static_cast<const T*>(t.data) + NumElements(t.shape));
+    return t;
+  };
+  const TensorView& block = copy("block", DType::kI32, &s.block_);
+  IWM_CHECK(block.shape.size() == 3, "assets.sdf: ", path, " tensor 'block' has shape ", ShapeString(block.shape));
   for (int k = 0; k < 3; ++k) s.nb_[k] = static_cast<int>(block.shape[k]);
-  s.block_.assign(static_cast<const int32_t*>(block.data),
-                  static_cast<const int32_t*>(block.data) + NumElements(block.shape));
-  const TensorView& coarse = file->Get("coarse", DType::kF32, {s.nb_[0] + 1, s.nb_[1] + 1, s.nb_[2] + 1});
-  s.coarse_.assign(static_cast<const float*>(coarse.data),
-                   static_cast<const float*>(coarse.data) + NumElements(coarse.shape));
-  const TensorView& fine = file->Get("fine");
-  IWM_CHECK(fine.dtype == DType::kI16 && fine.shape.size() == 4, "assets.sdf: ", path, " tensor 'fine' malformed");
-  s.num_fine_ = static_cast<int>(fine.shape[0]);
-  IWM_CHECK(fine.shape[1] == kBlockPts && fine.shape[2] == kBlockPts && fine.shape[3] == kBlockPts,
+  copy("coarse", DType::kF32, &s.coarse_, {s.nb_[0] + 1, s.nb_[1] + 1, s.nb_[2] + 1});
+  for (float v : s.coarse_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite coarse value");
+  const TensorView& fine = copy("fine", DType::kI16, &s.fine_);
+  IWM_CHECK(fine.shape.size() == 4 && fine.shape[1] == kBlockPts && fine.shape[2] == kBlockPts &&
+                fine.shape[3] == kBlockPts,
             "assets.sdf: ", path, " tensor 'fine' has shape ", ShapeString(fine.shape));
-  s.fine_.assign(static_cast<const int16_t*>(fine.data),
-                 static_cast<const int16_t*>(fine.data) + NumElements(fine.shape));
+  s.num_fine_ = static_cast<int>(fine.shape[0]);
   for (int32_t b : s.block_)
     IWM_CHECK(b >= -1 && b < s.num_fine_, "assets.sdf: ", path, " has a block index out of range (", b, ")");
-  const TensorView& code = file->Get("code");
-  IWM_CHECK(code.dtype == DType::kU8 && code.shape.size() == 4 && code.shape[1] == kBlockPts, "assets.sdf: ", path,
-            " tensor 'code' malformed");
-  s.code_.assign(static_cast<const uint8_t*>(code.data), static_cast<const uint8_t*>(code.data) + NumElements(code.shape));
-  const TensorView& cb = file->Get("code_block", DType::kI32, {s.num_fine_});
-  s.code_block_.assign(static_cast<const int32_t*>(cb.data), static_cast<const int32_t*>(cb.data) + s.num_fine_);
-  for (int32_t c : s.code_block_)
-    IWM_CHECK(c >= -1 && c < code.shape[0], "assets.sdf: ", path, " code block index out of range (", c, ")");
-  const TensorView& ex0 = file->Get("exact", DType::kU64, {s.num_fine_, 8});
+  copy("exact", DType::kU64, &s.exact_, {s.num_fine_, 8});
+  copy("xbase", DType::kI32, &s.xbase_, {s.num_fine_});
+  const TensorView& xoff = copy("xoff", DType::kU32, &s.xoff_);
+  IWM_CHECK(xoff.shape.size() == 1 && !s.xoff_.empty() && s.xoff_[0] == 0, "assets.sdf: ", path,
+            " tensor 'xoff' malformed");
+  const TensorView& xidx = copy("xidx", DType::kU16, &s.xidx_);
+  IWM_CHECK(xidx.shape.size() == 1, "assets.sdf: ", path, " tensor 'xidx' malformed");
+  copy("list_begin", DType::kI32, &s.list_begin_, {s.num_fine_ + 1});
+  const TensorView& list = copy("list", DType::kI32, &s.list_);
+  IWM_CHECK(list.shape.size() == 1, "assets.sdf: ", path, " tensor 'list' malformed");
+  const TensorView& tri = copy("triangles", DType::kF64, &s.tri_);
+  IWM_CHECK(tri.shape.size() == 2 && tri.shape[1] == kTriStride, "assets.sdf: ", path,
+            " tensor 'triangles' has shape ", ShapeString(tri.shape));
+  copy("suspect", DType::kU8, &s.trusted_, {tri.shape[0]});
+  // Cross-checks: every index the query follows stays in range.
+  for (size_t i = 1; i < s.xoff_.size(); ++i)
+    IWM_CHECK(s.xoff_[i] >= s.xoff_[i - 1] && s.xoff_[i] <= s.xidx_.size(), "assets.sdf: ", path,
+              " has a malformed exact-cell list");
+  IWM_CHECK(s.list_begin_[0] == 0, "assets.sdf: ", path, " has a malformed face table");
+  int64_t rank = 0;
   for (int i = 0; i < s.num_fine_; ++i) {
-    bool any = false;
-    for (int w = 0; w < 8; ++w) any |= static_cast<const uint64_t*>(ex0.data)[8 * i + w] != 0;
-    IWM_CHECK(!any || s.code_block_[i] >= 0, "assets.sdf: ", path, " block ", i, " has exact cells but no codes");
+    IWM_CHECK(s.list_begin_[i] <= s.list_begin_[i + 1] && s.list_begin_[i + 1] <= static_cast<int32_t>(s.list_.size()),
+              "assets.sdf: ", path, " has a malformed face table");
+    IWM_CHECK(s.xbase_[i] == rank, "assets.sdf: ", path, " block ", i, " has a bad exact-cell base");
+    int count = 0;
+    for (int w = 0; w < 8; ++w) count += __builtin_popcountll(s.exact_[8 * static_cast<size_t>(i) + w]);
+    IWM_CHECK(rank + count < static_cast<int64_t>(s.xoff_.size()), "assets.sdf: ", path,
+              " has more exact cells than lists");
+    const int table = s.list_begin_[i + 1] - s.list_begin_[i];
+    for (uint32_t j = s.xoff_[rank]; j < s.xoff_[rank + count]; ++j)
+      IWM_CHECK(s.xidx_[j] < table, "assets.sdf: ", path, " block ", i, " names a face outside its table");
+    rank += count;
   }
-  const TensorView& lb = file->Get("list_begin", DType::kI32, {s.num_fine_ + 1});
-  s.list_begin_.assign(static_cast<const int32_t*>(lb.data), static_cast<const int32_t*>(lb.data) + s.num_fine_ + 1);
-  const TensorView& list = file->Get("list");
-  IWM_CHECK(list.dtype == DType::kI32 && list.shape.size() == 1, "assets.sdf: ", path, " tensor 'list' malformed");
-  s.list_.assign(static_cast<const int32_t*>(list.data), static_cast<const int32_t*>(list.data) + list.shape[0]);
-  const TensorView& tri = file->Get("triangles");
-  IWM_CHECK(tri.dtype == DType::kF64 && tri.shape.size() == 2 && tri.shape[1] == kTriStride, "assets.sdf: ", path,
-            " tensor 'triangles' malformed");
-  s.tri_.assign(static_cast<const double*>(tri.data), static_cast<const double*>(tri.data) + NumElements(tri.shape));
-  const TensorView& tr = file->Get("trusted", DType::kU8, {tri.shape[0]});
-  s.trusted_.assign(static_cast<const uint8_t*>(tr.data), static_cast<const uint8_t*>(tr.data) + tri.shape[0]);
-  const TensorView& ex = file->Get("exact", DType::kU64, {s.num_fine_, 8});
-  s.exact_.assign(static_cast<const uint64_t*>(ex.data), static_cast<const uint64_t*>(ex.data) + 8 * s.num_fine_);
-  for (int i = 0; i < s.num_fine_; ++i)
-    IWM_CHECK(s.list_begin_[i] >= 0 && s.list_begin_[i] <= s.list_begin_[i + 1] &&
-                  s.list_begin_[i + 1] <= static_cast<int32_t>(s.list_.size()),
-              "assets.sdf: ", path, " has a malformed triangle list");
+  IWM_CHECK(rank + 1 == static_cast<int64_t>(s.xoff_.size()), "assets.sdf: ", path,
+            " has ", s.xoff_.size() - 1, " exact-cell lists for ", rank, " exact cells");
   for (int32_t f : s.list_)
     IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f, " out of range");
+  for (double v : s.tri_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");
   return sdf;
 }
 

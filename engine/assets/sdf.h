@@ -10,21 +10,23 @@
 // is exact at those corners and only trilinear between them (far from the surface, where a
 // contact force never looks). Beyond the lattice the value grows with the distance to it.
 // Values at lattice points are exact signed distances (MeshQuery: exact closest point; sign
-// by pseudo-normal, or by generalized winding number near defects). Trilinear interpolation
-// is exact where the closest feature is one flat face, but errs by up to ~h/3 across the
-// kinks and bends of the field near sharp edges. So every fine lattice point also records
-// which triangle is closest to it (an 8-bit index into its block's short triangle list, plus
-// a flag for "closest point inside the face"). A cell whose corners see one smooth piece of
-// surface (faces within 20 degrees, no sharp edge or vertex closest) uses the trilinear value,
-// accurate there to ~h^2/(8 r); a cell near a sharp feature takes the exact distance to the (few) triangles its corners
-// name, which is exact whenever the query's closest triangle is among them. The sign comes
-// from the face normal when the closest point is inside a trusted face, else from the
-// trilinear value (reliable there: see docs/assets.md).
+// by pseudo-normal, or by generalized winding number near defects).
+// Accuracy. Trilinear interpolation is exact where one face is closest to all of a cell, but
+// errs by up to ~h/3 across the kinks and bends of the field near edges, and misses faces
+// smaller than a cell. Each fine cell is classified at build time: trilinear when its error is
+// bounded (corners on one face; faces bent by a small angle; one edge seen from afar) or
+// measured (at 15 points, against the exact distance to every face that can be closest
+// anywhere in the cell) below kCellTolerance = 6 um; otherwise "exact": the cell stores a short
+// list of faces (those closest to a 4^3 grid over the cell, or within h/16 of closest there,
+// chosen from that conservative candidate set) and a query there returns the exact distance to
+// them, signed by the closest feature's pseudo-normal when every tied face agrees, else (near
+// defects, coincident sheets) by the corner whose distance ball holds the point.
 // Resolution. The voxel is chosen from the gap the field must resolve (the measured clearance
 // of an assembly), not from the box: voxel_m = clamp(gap / 2, min_voxel_m, max_voxel_m), i.e.
-// 0.2-0.4 mm. Finer is not needed for small gaps: the field is exact on flat faces and in the
-// exact cells at any voxel; the voxel bounds the size of surface detail that can hide between
-// lattice points (the residual error, docs/assets.md).
+// 0.2-0.4 mm, grown if the field would exceed max_memory_mb. Finer is not needed for small
+// gaps: the classification above bounds the error, not the voxel (a finer voxel moves work
+// from exact to trilinear cells). Measured: <= 0.01 mm at 0.2-0.3 mm voxels; at 0.4 mm the
+// 15-point measurement is too sparse on some sockets (docs/assets.md).
 // Cache. BuildCached stores the field as safetensors under a key hashing the mesh bytes and
 // the settings; a second run loads instead of rebuilding.
 #pragma once
@@ -68,6 +70,8 @@ class Sdf {
   // Batched query: points n x 3 (row-major xyz), values n, gradients n x 3 (may be null).
   void Query(const double* points, int64_t n, double* values, double* gradients) const;
   double Value(const Eigen::Vector3d& p) const;
+  // How many of the points fall in exact cells (a diagnostic for the query cost).
+  int64_t CountExact(const double* points, int64_t n) const;
   double ValueAndGradient(const Eigen::Vector3d& p, Eigen::Vector3d* grad) const;
 
   double voxel() const { return h_; }
@@ -76,6 +80,7 @@ class Sdf {
   Eigen::Vector3d extent() const;             // lattice size in metres
   int num_blocks() const { return nb_[0] * nb_[1] * nb_[2]; }
   int num_fine_blocks() const { return num_fine_; }
+  int num_exact_cells() const { return static_cast<int>(xoff_.size()) - 1; }
   size_t MemoryBytes() const;
   double build_seconds() const { return build_s_; }
   const std::string& name() const { return name_; }
@@ -88,7 +93,8 @@ class Sdf {
   Sdf() = default;
   double Sample(double x, double y, double z, double* g) const;
   const void* BlockEntry(const double* p) const;   // &block_[block of p] (clamped), for prefetch
-  double Exact(const double* x, int fb, const uint8_t* codes, double trilinear, double* g) const;
+  double Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
+               double* g) const;
 
   std::string name_;
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
@@ -99,15 +105,15 @@ class Sdf {
   std::vector<int32_t> block_;                       // nb0*nb1*nb2: fine block index or -1
   std::vector<float> coarse_;                        // (nb0+1)(nb1+1)(nb2+1) corner values
   std::vector<int16_t> fine_;                        // num_fine * kBlockVals
-  std::vector<uint8_t> code_;                        // kBlockVals per block with exact cells: bit 7 inside-face, 0..6 list index
-  std::vector<int32_t> code_block_;                  // num_fine: index into code_ blocks, -1 if no exact cell
   std::vector<int32_t> list_begin_;                  // num_fine + 1: ranges into list_
-  std::vector<int32_t> list_;                        // triangle ids per fine block
+  std::vector<int32_t> xbase_;                       // num_fine: index of the block's first exact cell
+  std::vector<uint32_t> xoff_;                       // exact cells + 1: ranges into xidx_
+  std::vector<uint16_t> xidx_;                       // per exact cell: candidate faces (index into its block's list_)
+  std::vector<int32_t> list_;                        // per fine block: the faces its exact cells name
   std::vector<double> tri_;                          // kTriStride per face: a, b, c, 7 pseudo-normals
   static constexpr int kTriStride = 30;
-  std::vector<uint8_t> trusted_;                     // per face: normal gives the sign
+  std::vector<uint8_t> trusted_;                     // per face: MeshQuery::SuspectBits (0: the normal gives the sign)
   std::vector<uint64_t> exact_;                      // num_fine * 8 words: cell needs the exact path
-  static constexpr uint8_t kOverflow = 0x7f;
 };
 
 }  // namespace iwm::assets

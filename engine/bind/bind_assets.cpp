@@ -10,7 +10,7 @@
 //   iwm.assets.default_set_dir()              where the default set lives
 //   iwm.assets.families()                     generator family names
 //   iwm.assets.split(ids)                     train, test (sorted; test = the last 10)
-//   iwm.assets.sdf(mesh [, {voxel=, gap=, band=, cache=}])   Sdf of a mesh (cache: a directory)
+//   iwm.assets.sdf(mesh [, {voxel=, gap=, band=, cache=, threads=}])   Sdf of a mesh (cache: a directory; threads=1: one core)
 //   iwm.assets.measure_clearance(plug, socket)    minimum gap (m) above the seat, negative if overlapping
 //   mesh:validate()                           report {ok, clean, watertight, errors={{code,message,count}}, warnings=...}
 //   mesh:repaired()                           repaired copy, report
@@ -20,7 +20,8 @@
 //   mesh:sample(n [, {seed=, edge_spacing=, edge_angle=}])  points {{x,y,z}...}, normals {{...}...}
 //   mesh:vertices() / mesh:faces()            tables (faces 1-based)
 //   sdf:query(points)                         values, gradients; points {{x,y,z},...} or flat {x,y,z,...}
-//   sdf:info()                                {voxel, band, blocks, fine_blocks, memory_bytes, build_s, origin, extent}
+//   sdf:info()                                {voxel, band, blocks, fine_blocks, exact_cells, memory_bytes, build_s, origin, extent}
+//   sdf:check(mesh [, {points=, edge_points=, band=, seed=}])   error against exact distances to mesh: {max_error, p99_error, wrong_sign_far, ...}
 //   assembly:info()                           table: id, source, family, grasp, distances, clearance, meshes
 //   assembly:plug() / assembly:socket()       Mesh
 //   assembly:build_sdfs([{voxel=, gap=, band=, cache=}])   builds (or loads cached) plug and socket SDFs
@@ -38,6 +39,7 @@
 #include "assets/mesh_validate.h"
 #include "assets/sampling.h"
 #include "assets/sdf.h"
+#include "assets/sdf_check.h"
 #include "bind/modules.h"
 #include "bind/runtime.h"
 #include "core/rng.h"
@@ -137,7 +139,9 @@ assets::SdfOptions ReadSdfOptions(lua_State* L, int idx, const char* fname, std:
   if (auto v = o.Number("gap")) s.gap_m = *v;
   if (auto v = o.Number("band")) s.band_m = *v;
   if (auto v = o.String("cache")) *cache = *v;
+  if (auto v = o.Integer("threads")) s.threads = static_cast<int>(*v);
   o.Finish();
+  IWM_CHECK(s.threads >= 0, fname, ": threads must be >= 0 (got ", s.threads, ")");
   IWM_CHECK(s.voxel_m >= 0 && s.voxel_m < 0.01, fname, ": voxel must be in [0, 0.01) m (got ", s.voxel_m, ")");
   IWM_CHECK(s.gap_m >= 0 && s.gap_m < 0.01, fname, ": gap must be in [0, 0.01) m (got ", s.gap_m, ")");
   IWM_CHECK(s.band_m > 0 && s.band_m < 0.05, fname, ": band must be in (0, 0.05) m (got ", s.band_m, ")");
@@ -459,6 +463,7 @@ IWM_LUA_FN(l_sdf_info) {
                    {"band", s->band()},
                    {"blocks", s->num_blocks()},
                    {"fine_blocks", s->num_fine_blocks()},
+                   {"exact_cells", s->num_exact_cells()},
                    {"memory_bytes", s->MemoryBytes()},
                    {"build_s", s->build_seconds()},
                    {"origin", {o.x(), o.y(), o.z()}},
@@ -524,7 +529,37 @@ const luaL_Reg kMeshMethods[] = {{"validate", l_mesh_validate}, {"repaired", l_m
                                  {"mass_properties", l_mesh_mass}, {"sample", l_mesh_sample},
                                  {"vertices", l_mesh_vertices}, {"faces", l_mesh_faces},
                                  {nullptr, nullptr}};
-const luaL_Reg kSdfMethods[] = {{"query", l_sdf_query}, {"info", l_sdf_info}, {nullptr, nullptr}};
+IWM_LUA_FN(l_sdf_check) {
+  constexpr const char* fn = "sdf:check";
+  CheckArgCount(L, 2, 3, fn);
+  const auto& s = CheckShared<const Sdf>(L, 1, kSdf, fn);
+  const auto& m = CheckShared<const TriMesh>(L, 2, kMesh, fn);
+  assets::SdfCheckOptions c;
+  {
+    Options o(L, 3, fn, true);
+    if (auto v = o.Integer("points")) c.random_points = static_cast<int>(*v);
+    if (auto v = o.Integer("edge_points")) c.edge_points = static_cast<int>(*v);
+    if (auto v = o.Number("band")) c.band_m = *v;
+    if (auto v = o.Integer("seed")) c.seed = static_cast<uint64_t>(*v);
+    o.Finish();
+  }
+  IWM_CHECK(c.random_points >= 0 && c.edge_points >= 0 && c.random_points + c.edge_points <= 10000000, fn,
+            ": points and edge_points must be in [0, 1e7] (got ", c.random_points, ", ", c.edge_points, ")");
+  const assets::SdfCheckReport r = assets::CheckSdf(*m, *s, c);
+  PushJson(L, Json{{"points", r.points},
+                   {"edge_points", r.edge_points},
+                   {"max_error", r.max_error},
+                   {"p99_error", r.p99_error},
+                   {"mean_error", r.mean_error},
+                   {"worst_point", {r.worst_point.x(), r.worst_point.y(), r.worst_point.z()}},
+                   {"worst_exact", r.worst_exact},
+                   {"wrong_sign", r.wrong_sign},
+                   {"wrong_sign_far", r.wrong_sign_far},
+                   {"max_gradient_error", r.max_gradient_error}});
+  return 1;
+}
+
+const luaL_Reg kSdfMethods[] = {{"query", l_sdf_query}, {"info", l_sdf_info}, {"check", l_sdf_check}, {nullptr, nullptr}};
 const luaL_Reg kAsmMethods[] = {{"info", l_asm_info},           {"plug", l_asm_plug},
                                 {"socket", l_asm_socket},       {"build_sdfs", l_asm_build_sdfs},
                                 {"socket_sdf", l_asm_socket_sdf}, {"plug_sdf", l_asm_plug_sdf},

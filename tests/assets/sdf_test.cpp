@@ -13,9 +13,12 @@
 #include "assets/mesh_query.h"
 #include "assets/mesh_validate.h"
 #include "assets/sdf.h"
+#include "assets/sdf_check.h"
+#include "assets/sampling.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/rng.h"
+#include "core/safetensors.h"
 #include "core/thread_pool.h"
 #include "test_meshes.h"
 
@@ -35,16 +38,26 @@ struct ErrorStats {
   int n = 0, wrong_sign_far = 0;
 };
 
-// Points uniformly in the box grown by 3 mm whose exact |d| <= 2 mm.
-template <class Exact>
-ErrorStats Compare(const Sdf& sdf, const Aabb& box, Exact exact, int n, uint64_t seed) {
+// Points near the surface of a box [lo, hi] whose exact |d| <= 2 mm: half uniform in the box
+// grown by 3 mm, half concentrated around its 12 edges and 8 corners (offset 2 mm * u^3).
+ErrorStats CompareBox(const Sdf& sdf, const Vector3d& lo, const Vector3d& hi, int n, uint64_t seed) {
   Rng rng(seed);
   std::vector<double> err;
   ErrorStats s;
   while (static_cast<int>(err.size()) < n) {
     Vector3d p;
-    for (int k = 0; k < 3; ++k) p[k] = rng.Uniform(box.lo[k] - 0.003, box.hi[k] + 0.003);
-    const double d = exact(p);
+    if (err.size() % 2 == 0) {
+      for (int k = 0; k < 3; ++k) p[k] = rng.Uniform(lo[k] - 0.003, hi[k] + 0.003);
+    } else {
+      // A point on an edge (two coordinates at a bound, one free) or a corner, then an offset.
+      const int free_axis = static_cast<int>(rng.Below(4));  // 3 = corner
+      for (int k = 0; k < 3; ++k)
+        p[k] = k == free_axis ? rng.Uniform(lo[k], hi[k]) : (rng.Below(2) ? hi[k] : lo[k]);
+      Vector3d dir(rng.Normal(), rng.Normal(), rng.Normal());
+      const double u = rng.Uniform();
+      p += 0.002 * u * u * u * dir.normalized();
+    }
+    const double d = BoxSdf(p, lo, hi);
     if (std::abs(d) > 0.002) continue;
     const double v = sdf.Value(p);
     err.push_back(std::abs(v - d));
@@ -59,14 +72,25 @@ ErrorStats Compare(const Sdf& sdf, const Aabb& box, Exact exact, int n, uint64_t
 
 TEST(Sdf, BoxMatchesAnalyticDistance) {
   const TriMesh box = testing::Box(0.03, 0.02, 0.025, -0.01, 0.0, 0.002);
-  SdfOptions o;
-  o.gap_m = 0.0004;  // the voxel follows the gap: 0.2 mm
-  auto sdf = Sdf::Build(box, o);
-  EXPECT_NEAR(sdf->voxel(), 0.0002, 1e-12);
   const Aabb b = BoundingBox(box);
-  const ErrorStats s = Compare(*sdf, b, [&](const Vector3d& p) { return BoxSdf(p, b.lo, b.hi); }, 20000, 1);
-  EXPECT_LE(s.max, 2e-5) << "max |error| within 2 mm of the surface (m)";
-  EXPECT_EQ(s.wrong_sign_far, 0);
+  for (double gap : {0.0004, 0.0008}) {  // voxel 0.2 and 0.4 mm
+    SdfOptions o;
+    o.gap_m = gap;
+    auto sdf = Sdf::Build(box, o);
+    EXPECT_NEAR(sdf->voxel(), gap / 2, 1e-12);
+    const ErrorStats s = CompareBox(*sdf, b.lo, b.hi, 40000, 1);
+    EXPECT_LE(s.max, 2e-5) << "max |error| within 2 mm of the surface (m), voxel " << sdf->voxel();
+    EXPECT_EQ(s.wrong_sign_far, 0);
+    // The library's own checker agrees (exact distances from MeshQuery).
+    const SdfCheckReport r = CheckSdf(box, *sdf, {.random_points = 5000, .edge_points = 5000, .seed = 2});
+    EXPECT_LE(r.max_error, 2e-5);
+    EXPECT_EQ(r.wrong_sign_far, 0);
+    EXPECT_GT(r.edge_points, 4000);
+    EXPECT_LE(r.max_gradient_error, 0.15);
+  }
+  SdfOptions o;
+  o.gap_m = 0.0004;
+  auto sdf = Sdf::Build(box, o);
   // Gradient: unit and along the face normal in a face region.
   Vector3d g;
   const double v = sdf->ValueAndGradient({0.005, 0.01, 0.0285}, &g);
@@ -74,6 +98,11 @@ TEST(Sdf, BoxMatchesAnalyticDistance) {
   // Values are stored as int16 steps of ~0.15 um, so the gradient is good to ~1e-3.
   EXPECT_NEAR(g.z(), 1.0, 2e-3);
   EXPECT_NEAR(g.norm(), 1.0, 2e-3);
+  // Beside an edge, outside both faces: the gradient points away from the edge.
+  const double ve = sdf->ValueAndGradient({0.0205, 0.01, 0.0275}, &g);
+  EXPECT_NEAR(ve, std::sqrt(2.0) * 0.0005, 2e-5);
+  EXPECT_NEAR(g.x(), std::sqrt(0.5), 0.02);
+  EXPECT_NEAR(g.z(), std::sqrt(0.5), 0.02);
   // Far outside the lattice the value keeps growing.
   EXPECT_NEAR(sdf->Value({0.005, 0.01, 0.1}), 0.1 - 0.027, 2e-4);
 }
@@ -85,19 +114,23 @@ TEST(Sdf, CylinderMatchesExactDistance) {
   p.size_m = 0.02;
   p.clearance_m = 0.0004;
   const Assembly a = BuildAssembly(p, "00001");
-  const MeshQuery q(*a.plug);
   SdfOptions o;
   o.gap_m = p.clearance_m;
   auto sdf = Sdf::Build(*a.plug, o);
-  const ErrorStats s = Compare(*sdf, BoundingBox(*a.plug), [&](const Vector3d& x) { return q.SignedDistance(x); },
-                               20000, 2);
-  EXPECT_LE(s.max, 2e-5);
-  EXPECT_EQ(s.wrong_sign_far, 0);
+  const SdfCheckReport r = CheckSdf(*a.plug, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 2});
+  EXPECT_LE(r.max_error, 2e-5);
+  EXPECT_EQ(r.wrong_sign_far, 0);
+  EXPECT_GT(r.edge_points, 9000);
   // Against the analytic cylinder: the 48-gon's apothem is the radius, so on a face normal the
   // field is the cylinder's (between faces the polygon lies up to r (1/cos(pi/48) - 1) = 21 um
   // outside the circle).
   EXPECT_NEAR(sdf->Value({0.0085, 0.0, p.floor_m + 0.01}), -0.0015, 2e-5);
   EXPECT_NEAR(sdf->Value({0.0110, 0.0, p.floor_m + 0.01}), 0.0010, 2e-5);
+  // And the socket around it (a pocket 0.4 mm wider: concave edges and the entry rim).
+  auto socket = Sdf::Build(*a.socket, o);
+  const SdfCheckReport rs = CheckSdf(*a.socket, *socket, {.random_points = 20000, .edge_points = 10000, .seed = 3});
+  EXPECT_LE(rs.max_error, 2e-5);
+  EXPECT_EQ(rs.wrong_sign_far, 0);
 }
 
 TEST(Sdf, SignRightOnAnOpenMesh) {
@@ -153,27 +186,49 @@ TEST(Sdf, CacheRoundTripAndBatchedQueries) {
   auto c = Sdf::BuildCached(box, SdfOptions{.voxel_m = 0.0004}, dir, &loaded);
   EXPECT_FALSE(loaded);
   EXPECT_THROW(Sdf::Load(dir + "/none.safetensors"), Error);
+  // Each rejected file is named in the error; a file of an older format is not misread.
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    const std::string path = e.path().string();
+    WriteFileAtomic(path, "garbage");
+    try {
+      Sdf::Load(path);
+      ADD_FAILURE() << "garbage accepted";
+    } catch (const Error& err) {
+      EXPECT_NE(std::string(err.what()).find(path), std::string::npos) << err.what();
+    }
+  }
+  const std::string old_path = dir + "/old_format.safetensors";
+  const double meta[8] = {0, 0, 0, 0.0004, 0.002, 1e-7, 0, 1};
+  SaveSafetensors(old_path, {{"meta", TensorView{DType::kF64, {8}, meta}}}, {{"format", "iwm-sdf-6"}});
+  try {
+    Sdf::Load(old_path);
+    ADD_FAILURE() << "old format accepted";
+  } catch (const Error& err) {
+    EXPECT_NE(std::string(err.what()).find("iwm-sdf-6"), std::string::npos) << err.what();
+  }
 }
 
 TEST(Sdf, AutomateSocketsMatchExactDistance) {
   const std::string dir = std::string(IWM_SHARED_DIR) + "/assets/automate";
   if (!std::filesystem::exists(dir + "/mesh")) GTEST_SKIP() << "AutoMate assets absent (" << dir << ")";
-  // Two sockets (the CI budget allows two builds): one with defects repaired on load (00083)
-  // and one of the tightest-clearance kind (00783, 0.04 mm).
-  for (const char* id : {"00083", "00783"}) {
+  // Three sockets fit the CI budget (scripts/sdf_accuracy.lua checks all 90): one with defects
+  // repaired on load (00083), the tightest-clearance kind with the largest box (00783, memory
+  // cap), and the densest mesh (00015, 10,624 faces).
+  for (const char* id : {"00083", "00783", "00015"}) {
     TriMesh m = LoadMesh(dir + "/mesh/" + id + "/asset_socket.obj");
     ValidateMesh(m);
-    const MeshQuery q(m);
     SdfOptions o;
     o.gap_m = 0.0004;  // the median AutoMate gap: voxel 0.2 mm
     auto sdf = Sdf::BuildCached(m, o, std::string(IWM_TEST_TMP) + "/assets_sdf_automate");
-    const ErrorStats s =
-        Compare(*sdf, BoundingBox(m), [&](const Vector3d& x) { return q.SignedDistance(x); }, 5000, 4);
-    EXPECT_LE(s.p99, 2e-5) << id;
-    EXPECT_EQ(s.wrong_sign_far, 0) << id;
-    RecordProperty(std::string("max_error_um_") + id, static_cast<int>(s.max * 1e6));
-    std::printf("%s: voxel %.2f mm, p99 %.4f mm, max %.4f mm, %.1f MB\n", id, sdf->voxel() * 1e3, s.p99 * 1e3,
-                s.max * 1e3, sdf->MemoryBytes() / 1e6);
+    const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 4});
+    EXPECT_LE(r.max_error, 2e-5) << id << " worst at (" << r.worst_point.transpose() << "), exact " << r.worst_exact;
+    EXPECT_EQ(r.wrong_sign_far, 0) << id;
+    EXPECT_GT(r.edge_points, 5000) << id;
+    EXPECT_LE(sdf->MemoryBytes(), 32e6) << id;
+    RecordProperty(std::string("max_error_um_") + id, static_cast<int>(r.max_error * 1e6));
+    std::printf("%s: voxel %.3f mm, %d points (%d near edges), p99 %.4f mm, max %.4f mm, %.1f MB\n", id,
+                sdf->voxel() * 1e3, r.points, r.edge_points, r.p99_error * 1e3, r.max_error * 1e3,
+                sdf->MemoryBytes() / 1e6);
   }
 }
 

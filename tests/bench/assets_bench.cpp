@@ -5,6 +5,11 @@
 //                                  socket (the contact pattern: plug points in the assembled pose,
 //                                  jittered by +-1 mm); time per point in the counter ns_per_point
 //   BM_SdfQueryRandom              the same over uniformly random points of the socket's box
+//   BM_SdfQueryContact/<id>/<n>    the simulator's pattern: n plug surface points (evenly spread,
+//                                  plus sharp-edge points, in the sampler's order) in the plug's
+//                                  pose, which moves along an insertion path (lift 0-3 mm, 0.05
+//                                  mm and a small tilt per call); one call per "step"; counters
+//                                  ns_per_point and exact_share (points answered by exact cells)
 //   BM_Generate100                 generate 100 assemblies (no files)
 //   BM_LoadMesh                    load one AutoMate socket OBJ and validate it
 #include <benchmark/benchmark.h>
@@ -107,6 +112,52 @@ void BM_SdfQuery(benchmark::State& state) { RunQuery(state, false); }
 void BM_SdfQueryRandom(benchmark::State& state) { RunQuery(state, true); }
 BENCHMARK(BM_SdfQuery)->Arg(1000)->Arg(16384);
 BENCHMARK(BM_SdfQueryRandom)->Arg(16384);
+
+void BM_SdfQueryContact(benchmark::State& state) {
+  if (!HaveData(state)) return;
+  const int which = static_cast<int>(state.range(0));
+  const Loaded& l = Get(which);
+  static std::map<int, std::shared_ptr<const Sdf>> sdfs;
+  if (!sdfs.count(which)) sdfs[which] = Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
+  const Sdf& sdf = *sdfs[which];
+  const int n = static_cast<int>(state.range(1));
+  Rng srng(1);
+  const SurfaceSamples s = Concat(SampleSurface(l.plug, std::max(1, n * 3 / 4), srng), SampleSharpEdges(l.plug, 0.002));
+  const int m = std::min(n, s.num());
+  std::vector<double> body(3 * static_cast<size_t>(m)), val(m), grad(body.size());
+  for (int i = 0; i < m; ++i)
+    for (int k = 0; k < 3; ++k) body[3 * i + k] = s.points(i, k);
+  // 64 poses along the path, transformed up front (the transform is the simulator's cost).
+  constexpr int kPoses = 64;
+  std::vector<std::vector<double>> posed(kPoses, std::vector<double>(body.size()));
+  int64_t exact_points = 0;
+  for (int step = 0; step < kPoses; ++step) {
+    // The plug in the socket frame: lifted by z (0-3 mm), tilted by a about x (up to 0.1 deg).
+    const double z = 0.0015 * (1 + std::cos(step * 2 * 3.14159265358979 / kPoses)), a = 0.002 * std::sin(step * 0.1);
+    const double ca = std::cos(a), sa = std::sin(a);
+    for (int i = 0; i < m; ++i) {
+      const double* b = &body[3 * i];
+      double* q = &posed[step][3 * i];
+      q[0] = b[0];
+      q[1] = ca * b[1] - sa * b[2];
+      q[2] = sa * b[1] + ca * b[2] + z;
+    }
+    exact_points += sdf.CountExact(posed[step].data(), m);
+  }
+  int step = 0;
+  for (auto _ : state) {
+    sdf.Query(posed[step].data(), m, val.data(), grad.data());
+    benchmark::DoNotOptimize(val.data());
+    step = (step + 1) % kPoses;
+  }
+  state.SetItemsProcessed(state.iterations() * m);
+  state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(state.iterations()) * m * 1e-9,
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["exact_share"] = static_cast<double>(exact_points) / (static_cast<double>(kPoses) * m);
+  state.counters["points"] = m;
+  state.SetLabel(kIds[which]);
+}
+BENCHMARK(BM_SdfQueryContact)->ArgsProduct({{0, 4}, {500, 2000}});
 
 void BM_Generate100(benchmark::State& state) {
   SetGlobalThreads(1);
