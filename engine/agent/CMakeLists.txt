@@ -2,6 +2,6 @@
 # OpenMP drives Eigen's parallel GEMM and the conv chunk loops (thread count set per call).
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 iwm_add_library(agent
-  SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp world_model.cpp
+  SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp conv_direct.cpp world_model.cpp
           update.cpp replay_buffer.cpp planner.cpp agent.cpp point_mass_env.cpp
   DEPS iwm_core OpenMP::OpenMP_CXX)

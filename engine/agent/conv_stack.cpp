@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "agent/conv_direct.h"
 #include "core/rng.h"
 
 namespace iwm::agent {
@@ -62,8 +63,26 @@ void ConvStack::PermuteWeights() {
         for (int y = 0; y < k; ++y)
           for (int x = 0; x < k; ++x)
             wp_[l][((size_t(o) * k + y) * k + x) * ci + c] = w[((size_t(o) * ci + c) * k + y) * k + x];
+    // [ky][kx][ci][co] for the direct forward kernel.
+    wt_[l].resize(wp_[l].size());
+    const size_t kk = size_t(k) * k * ci;
+    for (int o = 0; o < ch_; ++o)
+      for (size_t j = 0; j < kk; ++j) wt_[l][j * ch_ + o] = wp_[l][size_t(o) * kk + j];
   }
 }
+
+ConvGeom ConvStack::Geom(int l) const {
+  ConvGeom g;
+  g.k = kK[l];
+  g.s = kS[l];
+  g.ci = cin_[l];
+  g.hi = size_[l];
+  g.ho = size_[l + 1];
+  g.co = ch_;
+  return g;
+}
+
+bool ConvStack::direct() const { return direct_ && DirectConvSupported(ch_); }
 
 ConvStack::Scratch& ConvStack::ThreadScratch(int t) { return scratch_[t]; }
 
@@ -77,7 +96,11 @@ void ConvStack::Im2Col(const float* in, int cb, int l, float* col) const {
         float* dst = col + (size_t(b) * ho * ho + size_t(oy) * ho + ox) * row;
         for (int ky = 0; ky < k; ++ky) {
           const float* src = img + (size_t(oy * s + ky) * hi + ox * s) * ci;
-          std::memcpy(dst + ky * k * ci, src, sizeof(float) * k * ci);
+          if (k * ci >= 16) {
+            std::memcpy(dst + ky * k * ci, src, sizeof(float) * k * ci);
+          } else {  // layer 0 (one channel): a call per 7 floats costs more than the copy
+            for (int j = 0; j < k * ci; ++j) dst[ky * k * ci + j] = src[j];
+          }
         }
       }
   }
@@ -119,6 +142,30 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
     Scratch& sc = scratch_[omp_get_thread_num()];
     const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
     const float* in = x + size_t(b0) * size_[0] * size_[0];
+    if (direct()) {
+      // Image by image through all four layers (the activations of one image stay in cache).
+      for (int b = 0; b < cb; ++b) {
+        const float* src = in + size_t(b) * size_[0] * size_[0];
+        for (int l = 0; l < 4; ++l) {
+          const size_t osz = size_t(size_[l + 1]) * size_[l + 1] * ch_;
+          float* o;
+          if (cache) {
+            o = cache->act[l].data() + size_t(b0 + b) * osz;
+          } else {
+            sc.a[l].resize(osz);
+            o = sc.a[l].data();
+          }
+          DirectConvForward(Geom(l), src, wt_[l].data(), store_->Value(bid_[l]), l < 3, o);
+          src = o;
+        }
+        const float* fs = src;
+        float* dst = out->row(b0 + b).data();
+        for (int p = 0; p < s4; ++p)
+          for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = fs[size_t(p) * ch_ + c];
+        SimNormRows(dst, feat_, simnorm_);
+      }
+      continue;
+    }
     for (int l = 0; l < 4; ++l) {
       const int k = kK[l], ho = size_[l + 1];
       const int rows = cb * ho * ho, kk = k * k * cin_[l];
@@ -178,19 +225,33 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
       Eigen::Map<Mat> D(sc.d[l].data(), rows, ch_);
       const float* in = l == 0 ? cache.input.data() + size_t(b0) * hi * hi
                                : cache.act[l - 1].data() + size_t(b0) * hi * hi * ch_;
-      sc.col.resize(size_t(kChunk) * ho * ho * kk);
-      Im2Col(in, cb, l, sc.col.data());
-      CMat C(sc.col.data(), rows, kk);
-      Eigen::Map<Mat> dW(sc.grad.data() + goff_[l], ch_, kk);
-      dW.noalias() += D.transpose() * C;
+      if (direct()) {
+        const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
+        for (int b = 0; b < cb; ++b)
+          DirectConvWeightGrad(Geom(l), in + b * isz, sc.d[l].data() + b * osz,
+                               sc.grad.data() + goff_[l]);
+      } else {
+        sc.col.resize(size_t(kChunk) * ho * ho * kk);
+        Im2Col(in, cb, l, sc.col.data());
+        CMat C(sc.col.data(), rows, kk);
+        Eigen::Map<Mat> dW(sc.grad.data() + goff_[l], ch_, kk);
+        dW.noalias() += D.transpose() * C;
+      }
       VecMap db(sc.grad.data() + goff_[l] + size_t(ch_) * kk, ch_);
       db += D.colwise().sum().transpose();
       if (l == 0) break;
-      sc.dcol.resize(sc.col.size());
-      Eigen::Map<Mat> DC(sc.dcol.data(), rows, kk);
-      DC.noalias() = D * CMat(wp_[l].data(), ch_, kk);
-      sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
-      Col2Im(sc.dcol.data(), cb, l, sc.d[l - 1].data());
+      if (direct()) {
+        sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
+        for (int b = 0; b < cb; ++b)
+          DirectConvBackwardData(Geom(l), sc.d[l].data() + size_t(b) * ho * ho * ch_,
+                                 wp_[l].data(), sc.d[l - 1].data() + size_t(b) * hi * hi * ch_);
+      } else {
+        sc.dcol.resize(size_t(kChunk) * ho * ho * kk);
+        Eigen::Map<Mat> DC(sc.dcol.data(), rows, kk);
+        DC.noalias() = D * CMat(wp_[l].data(), ch_, kk);
+        sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
+        Col2Im(sc.dcol.data(), cb, l, sc.d[l - 1].data());
+      }
       float* dd = sc.d[l - 1].data();
       for (size_t i = 0; i < size_t(cb) * hi * hi * ch_; ++i)
         if (in[i] <= 0.0f) dd[i] = 0.0f;

@@ -10,6 +10,7 @@
 
 #include <vector>
 
+#include "agent/conv_direct.h"
 #include "agent/nets.h"
 
 namespace iwm::agent {
@@ -34,6 +35,10 @@ class ConvStack {
   void Forward(const float* x, int n, Mat* out, ConvCache* cache);
   // dy: n x F gradient of the output; accumulates the parameter gradients.
   void Backward(ConvCache& cache, const Mat& dy);
+  // Direct kernels (conv_direct.h) when channels % 16 == 0; false forces im2col + GEMM
+  // (for tests comparing the two).
+  void set_direct(bool d) { direct_ = d; }
+  bool direct() const;
 
  private:
   struct Scratch {
@@ -44,6 +49,7 @@ class ConvStack {
   void Im2Col(const float* in, int cb, int l, float* col) const;
   void Col2Im(const float* col, int cb, int l, float* din) const;
   Scratch& ThreadScratch(int t);
+  ConvGeom Geom(int l) const;
 
   ParamStore* store_ = nullptr;
   int size_[5] = {0, 0, 0, 0, 0};  // spatial size of the input of layer l (size_[4] output)
@@ -52,6 +58,8 @@ class ConvStack {
   int wid_[4], bid_[4];
   size_t goff_[4], gsize_ = 0;    // offsets of each layer's grads in Scratch::grad
   FloatBuf wp_[4];      // weights permuted to [out, kh, kw, in]
+  FloatBuf wt_[4];      // weights permuted to [kh, kw, in, out] (direct forward)
+  bool direct_ = true;
   std::vector<Scratch> scratch_;
   static constexpr int kChunk = 8;
 };

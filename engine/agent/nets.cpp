@@ -187,6 +187,14 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
     Eigen::Map<const Eigen::RowVectorXf> g(store_->Value(id.g), l.out);
     Eigen::Map<const Eigen::RowVectorXf> be(store_->Value(id.beta), l.out);
     const float inv_out = 1.0f / float(l.out);
+    const bool mish = l.act == Act::kMish;
+    if (mish) {
+      c.u[i].resize(n, l.out);
+      c.e[i].resize(n, l.out);
+    }
+    // LayerNorm, affine and activation row by row (rows are independent, so splitting them
+    // over threads does not change any result).
+#pragma omp parallel for schedule(static) if (n >= 64)
     for (int r = 0; r < n; ++r) {
       auto hr = h.row(r).array();
       const float mu = hr.sum() * inv_out;
@@ -194,16 +202,19 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
       const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_out + 1e-5f);
       c.rstd[i](r) = rs;
       hr *= rs;
-    }
-    if (l.act == Act::kMish) {
-      Mat& u = c.u[i];
-      u.resize(n, l.out);
-      u.array() = (h.array().rowwise() * g.array()).rowwise() + be.array();
-      MishRows(u, &c.e[i], &y);
-    } else {
-      y.array() = (h.array().rowwise() * g.array()).rowwise() + be.array();
-      if (l.act == Act::kReLU) y = y.cwiseMax(0.0f);
-      if (l.act == Act::kSimNorm) SimNormRows(y.data(), y.size(), simnorm_dim_);
+      auto yr = y.row(r).array();
+      if (mish) {
+        auto ur = c.u[i].row(r).array();
+        auto er = c.e[i].row(r).array();
+        ur = hr * g.array() + be.array();
+        er = ur.min(20.0f).exp();
+        yr = er * (er + 2.0f);
+        yr = ur * yr / (yr + 2.0f);
+      } else {
+        yr = hr * g.array() + be.array();
+        if (l.act == Act::kReLU) yr = yr.max(0.0f);
+        if (l.act == Act::kSimNorm) SimNormRows(y.row(r).data(), l.out, simnorm_dim_);
+      }
     }
   }
   return c.a[nl];
@@ -237,10 +248,12 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
         Eigen::Map<Eigen::RowVectorXf>(dg, l.out) += (d.array() * xh.array()).colwise().sum().matrix();
         Eigen::Map<Eigen::RowVectorXf>(dbe, l.out) += d.colwise().sum();
       }
-      d.array().rowwise() *= Eigen::Map<const Eigen::RowVectorXf>(g, l.out).array();
       const float inv_out = 1.0f / float(l.out);
+      const auto ga = Eigen::Map<const Eigen::RowVectorXf>(g, l.out).array();
+#pragma omp parallel for schedule(static) if (n >= 64)
       for (int r = 0; r < n; ++r) {
         auto dr = d.row(r).array();
+        dr *= ga;
         auto xr = xh.row(r).array();
         const float m1 = dr.sum() * inv_out;
         const float m2 = (dr * xr).sum() * inv_out;

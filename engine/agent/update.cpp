@@ -91,24 +91,40 @@ void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* ds
 
 float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
   FloatBuf& g = store.grads();
+  // Squared norm in fixed parts summed in order: the same result for any thread count.
+  constexpr int kParts = 64;
+  const size_t total = g.size();
+  double part[kParts];
+#pragma omp parallel for schedule(static)
+  for (int q = 0; q < kParts; ++q) {
+    double acc = 0.0;
+    for (size_t i = total * q / kParts; i < total * (q + 1) / kParts; ++i)
+      acc += double(g[i]) * g[i];
+    part[q] = acc;
+  }
   double sq = 0.0;
-  for (float x : g) sq += double(x) * x;
+  for (int q = 0; q < kParts; ++q) sq += part[q];
   const float norm = static_cast<float>(std::sqrt(sq));
   const float coef = std::min(1.0f, cfg_.grad_clip_norm / (norm + 1e-6f));
-  for (float& x : g) x *= coef;
   st.step += 1;
   const float b1 = 0.9f, b2 = 0.999f;
   const float bc1 = 1.0f - static_cast<float>(std::pow(0.9, double(st.step)));
   const float bc2s = std::sqrt(1.0f - static_cast<float>(std::pow(0.999, double(st.step))));
   FloatBuf& p = store.values();
+  float* m = st.m.data();
+  float* v = st.v.data();
   for (const ParamInfo& info : store.params()) {
     const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
     const float step_size = lr / bc1;
-    for (size_t i = info.offset; i < info.offset + info.size; ++i) {
-      st.m[i] = st.m[i] * b1 + (1.0f - b1) * g[i];
-      st.v[i] = st.v[i] * b2 + (1.0f - b2) * g[i] * g[i];
-      const float denom = std::sqrt(st.v[i]) / bc2s + eps;
-      p[i] -= step_size * (st.m[i] / denom);
+    const int64_t lo = int64_t(info.offset), hi = int64_t(info.offset + info.size);
+#pragma omp parallel for schedule(static) if (hi - lo >= 32768)
+    for (int64_t i = lo; i < hi; ++i) {
+      const float gi = g[i] * coef;
+      g[i] = gi;
+      m[i] = m[i] * b1 + (1.0f - b1) * gi;
+      v[i] = v[i] * b2 + (1.0f - b2) * gi * gi;
+      const float denom = std::sqrt(v[i]) / bc2s + eps;
+      p[i] -= step_size * (m[i] / denom);
     }
   }
   return norm;

@@ -107,3 +107,45 @@ TEST(AgentModel, GradientsMatchFiniteDifferences) {
   }
   EXPECT_GT(checked, 30);
 }
+
+// The direct NHWC kernels (channels % 16 == 0) against the im2col + GEMM path: forward
+// features and every conv parameter gradient, for 16 and 32 channels.
+TEST(AgentModel, DirectConvMatchesIm2colGemm) {
+  for (int ch : {16, 32}) {
+    AgentConfig c;
+    c.image_size = 48;
+    c.num_channels = ch;
+    WorldModel wm(c);
+    wm.Init(7);
+    ConvStack& conv = wm.depth();
+    ASSERT_TRUE(conv.direct());
+    iwm::Rng rng(9);
+    const int n = 11, S2 = 48 * 48;
+    std::vector<float> x(n * S2);
+    for (auto& v : x) v = rng.UniformF() - 0.5f;
+    Mat dy(n, conv.out_dim());
+    for (int i = 0; i < dy.size(); ++i) dy.data()[i] = rng.NormalF();
+    auto run = [&](bool direct, Mat* out, std::vector<float>* grad) {
+      conv.set_direct(direct);
+      ConvCache cache;
+      wm.model().ZeroGrad();
+      conv.Forward(x.data(), n, out, &cache);
+      conv.Backward(cache, dy);
+      grad->assign(wm.model().grads().begin(), wm.model().grads().begin() + wm.encoder_size());
+    };
+    Mat o1, o2;
+    std::vector<float> g1, g2;
+    run(true, &o1, &g1);
+    run(false, &o2, &g2);
+    EXPECT_LE((o1 - o2).cwiseAbs().maxCoeff(), 1e-6f * std::max(1.0f, o2.cwiseAbs().maxCoeff()));
+    for (const auto& p : wm.model().params()) {
+      if (p.name.rfind("encoder.depth.", 0) != 0) continue;
+      float gmax = 0, diff = 0;
+      for (size_t i = p.offset; i < p.offset + p.size; ++i) {
+        gmax = std::max(gmax, std::fabs(g2[i]));
+        diff = std::max(diff, std::fabs(g1[i] - g2[i]));
+      }
+      EXPECT_LE(diff, 1e-5f * gmax) << p.name << " channels " << ch;
+    }
+  }
+}

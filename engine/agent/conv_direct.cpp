@@ -1,0 +1,245 @@
+#include "agent/conv_direct.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "core/error.h"
+
+namespace iwm::agent {
+
+namespace {
+
+typedef float v16 __attribute__((vector_size(64)));
+
+inline v16 Load(const float* p) {
+  v16 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
+inline void Store(float* p, v16 v) { std::memcpy(p, &v, sizeof(v)); }
+
+#ifdef __AVX512F__
+constexpr bool kWide = true;   // 32 registers of 16 floats
+#else
+constexpr bool kWide = false;  // 16 registers of 8 floats: a v16 takes two
+#endif
+
+// Pixels per register block for V vectors of 16 channels.
+template <int V>
+constexpr int BlockPixels() {
+  if (kWide) return V == 1 ? 8 : V == 2 ? 6 : 3;
+  return V == 1 ? 4 : V == 2 ? 3 : 1;
+}
+
+// P consecutive output pixels (oy, ox0 .. ox0+P-1) of one image.
+template <int V, int P>
+inline void ForwardBlock(const ConvGeom& g, const float* in, int oy, int ox0, const float* wt,
+                         const float* bias, bool relu, float* out) {
+  constexpr int CO = 16 * V;
+  v16 acc[P][V];
+#pragma GCC unroll 8
+  for (int p = 0; p < P; ++p)
+#pragma GCC unroll 4
+    for (int v = 0; v < V; ++v) acc[p][v] = Load(bias + 16 * v);
+  const int kci = g.k * g.ci;
+  const size_t row = size_t(g.hi) * g.ci, pix = size_t(g.s) * g.ci;
+  const float* base = in + (size_t(oy) * g.s * g.hi + size_t(ox0) * g.s) * g.ci;
+  for (int ky = 0; ky < g.k; ++ky) {
+    const float* src = base + ky * row;
+    const float* w = wt + size_t(ky) * kci * CO;
+    for (int j = 0; j < kci; ++j) {
+      v16 wv[V];
+#pragma GCC unroll 4
+      for (int v = 0; v < V; ++v) wv[v] = Load(w + size_t(j) * CO + 16 * v);
+#pragma GCC unroll 8
+      for (int p = 0; p < P; ++p) {
+        const float x = src[p * pix + j];
+#pragma GCC unroll 4
+        for (int v = 0; v < V; ++v) acc[p][v] += x * wv[v];
+      }
+    }
+  }
+  float* o = out + (size_t(oy) * g.ho + ox0) * CO;
+  const v16 zero = {};
+#pragma GCC unroll 8
+  for (int p = 0; p < P; ++p)
+#pragma GCC unroll 4
+    for (int v = 0; v < V; ++v) {
+      v16 r = acc[p][v];
+      if (relu) r = r > zero ? r : zero;
+      Store(o + p * CO + 16 * v, r);
+    }
+}
+
+template <int V>
+void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const float* bias,
+                  bool relu, float* out) {
+  constexpr int P = BlockPixels<V>();
+  for (int oy = 0; oy < g.ho; ++oy) {
+    if (g.ho < P) {
+      for (int ox = 0; ox < g.ho; ++ox) ForwardBlock<V, 1>(g, in, oy, ox, wt, bias, relu, out);
+      continue;
+    }
+    // Full blocks; the last one is shifted left to end at the row's end (it recomputes a
+    // few pixels with the same arithmetic instead of running a slow one-pixel tail).
+    for (int ox = 0; ox < g.ho; ox += P)
+      ForwardBlock<V, P>(g, in, oy, std::min(ox, g.ho - P), wt, bias, relu, out);
+  }
+}
+
+// Input gradient of P consecutive output pixels (oy, ox0 ..) for kernel row ky and 2 x 16
+// inputs starting at j: the sums over c stay in registers (acc[p][b]), then each pixel's
+// part is added to din in pixel order (their input windows overlap when s < k).
+template <int CO, int P>
+inline void BackwardDataBlock(const ConvGeom& g, const float* dout, const float* wp, int oy,
+                              int ox0, int ky, int j, int nb, float* din) {
+  const int kci = g.k * g.ci;
+  const size_t row = size_t(g.hi) * g.ci, wstride = size_t(g.k) * kci;
+  v16 acc[P][2];
+#pragma GCC unroll 8
+  for (int p = 0; p < P; ++p) acc[p][0] = acc[p][1] = v16{};
+  const float* d = dout + (size_t(oy) * g.ho + ox0) * CO;
+  const float* w = wp + size_t(ky) * kci + j;
+  for (int c = 0; c < CO; ++c) {
+    const v16 w0 = Load(w + size_t(c) * wstride);
+    const v16 w1 = nb > 1 ? Load(w + size_t(c) * wstride + 16) : v16{};
+#pragma GCC unroll 8
+    for (int p = 0; p < P; ++p) {
+      const float dv = d[p * CO + c];
+      acc[p][0] += dv * w0;
+      acc[p][1] += dv * w1;
+    }
+  }
+  float* base = din + (size_t(oy) * g.s + ky) * row + size_t(ox0) * g.s * g.ci + j;
+  for (int p = 0; p < P; ++p) {
+    float* dst = base + size_t(p) * g.s * g.ci;
+    Store(dst, Load(dst) + acc[p][0]);
+    if (nb > 1) Store(dst + 16, Load(dst + 16) + acc[p][1]);
+  }
+}
+
+template <int CO>
+void BackwardImage(const ConvGeom& g, const float* dout, const float* wp, float* din) {
+  constexpr int P = kWide ? 4 : 2;
+  const int kci = g.k * g.ci;
+  std::memset(din, 0, sizeof(float) * size_t(g.hi) * g.hi * g.ci);
+  for (int oy = 0; oy < g.ho; ++oy)
+    for (int ox = 0; ox < g.ho; ox += P) {
+      const bool full = ox + P <= g.ho;
+      for (int ky = 0; ky < g.k; ++ky)
+        for (int j = 0; j < kci; j += 32) {
+          const int nb = j + 32 <= kci ? 2 : 1;
+          if (full) {
+            BackwardDataBlock<CO, P>(g, dout, wp, oy, ox, ky, j, nb, din);
+          } else {
+            for (int x = ox; x < g.ho; ++x)
+              BackwardDataBlock<CO, 1>(g, dout, wp, oy, x, ky, j, nb, din);
+          }
+        }
+    }
+}
+
+// Weight gradient, layers with ci % 16 == 0: dW[c][ky][j] += sum_p d_p[c] in_p[row(ky) + j]
+// for 8 output channels x 2 x 16 inputs held in registers over all pixels of the image.
+template <int CO>
+void WeightGradImage(const ConvGeom& g, const float* in, const float* dout, float* dw) {
+  const int kci = g.k * g.ci;
+  const size_t row = size_t(g.hi) * g.ci, pix = size_t(g.s) * g.ci, wstride = size_t(g.k) * kci;
+  const int np = g.ho * g.ho;
+  for (int ky = 0; ky < g.k; ++ky)
+    for (int j = 0; j < kci; j += 32) {
+      const bool two = j + 32 <= kci;
+      for (int c0 = 0; c0 < CO; c0 += 8) {
+        v16 acc[8][2];
+#pragma GCC unroll 8
+        for (int c = 0; c < 8; ++c) acc[c][0] = acc[c][1] = v16{};
+        for (int p = 0; p < np; ++p) {
+          const int oy = p / g.ho, ox = p % g.ho;
+          const float* src = in + (size_t(oy) * g.s + ky) * row + size_t(ox) * pix + j;
+          const v16 x0 = Load(src);
+          const v16 x1 = two ? Load(src + 16) : v16{};
+          const float* d = dout + size_t(p) * CO + c0;
+#pragma GCC unroll 8
+          for (int c = 0; c < 8; ++c) {
+            acc[c][0] += d[c] * x0;
+            acc[c][1] += d[c] * x1;
+          }
+        }
+        for (int c = 0; c < 8; ++c) {
+          float* dst = dw + size_t(c0 + c) * wstride + size_t(ky) * kci + j;
+          Store(dst, Load(dst) + acc[c][0]);
+          if (two) Store(dst + 16, Load(dst + 16) + acc[c][1]);
+        }
+      }
+    }
+}
+
+// Weight gradient of a one-channel first layer: per kernel row, k x CO sums in registers.
+template <int CO, int K>
+void WeightGradImage1(const ConvGeom& g, const float* in, const float* dout, float* dw) {
+  constexpr int V = CO / 16;
+  const int np = g.ho * g.ho;
+  for (int ky = 0; ky < K; ++ky) {
+    v16 acc[K][V];
+#pragma GCC unroll 8
+    for (int kx = 0; kx < K; ++kx)
+      for (int v = 0; v < V; ++v) acc[kx][v] = v16{};
+    for (int p = 0; p < np; ++p) {
+      const int oy = p / g.ho, ox = p % g.ho;
+      const float* src = in + (size_t(oy) * g.s + ky) * g.hi + size_t(ox) * g.s;
+      v16 d[V];
+      for (int v = 0; v < V; ++v) d[v] = Load(dout + size_t(p) * CO + 16 * v);
+#pragma GCC unroll 8
+      for (int kx = 0; kx < K; ++kx)
+        for (int v = 0; v < V; ++v) acc[kx][v] += src[kx] * d[v];
+    }
+    // dw layout [co][ky][kx] (ci = 1): scatter the channel vectors.
+    for (int kx = 0; kx < K; ++kx)
+      for (int v = 0; v < V; ++v)
+        for (int c = 0; c < 16; ++c) dw[size_t(16 * v + c) * K * K + ky * K + kx] += acc[kx][v][c];
+  }
+}
+
+}  // namespace
+
+bool DirectConvSupported(int co) { return co == 16 || co == 32 || co == 64; }
+
+void DirectConvForward(const ConvGeom& g, const float* in, const float* wt, const float* bias,
+                       bool relu, float* out) {
+  switch (g.co) {
+    case 16: ForwardImage<1>(g, in, wt, bias, relu, out); break;
+    case 32: ForwardImage<2>(g, in, wt, bias, relu, out); break;
+    case 64: ForwardImage<4>(g, in, wt, bias, relu, out); break;
+    default: break;
+  }
+}
+
+void DirectConvWeightGrad(const ConvGeom& g, const float* in, const float* dout, float* dw) {
+  if (g.ci == 1) {
+    IWM_CHECK(g.k == 7, "DirectConvWeightGrad: first layer kernel ", g.k, " (expected 7)");
+    switch (g.co) {
+      case 16: WeightGradImage1<16, 7>(g, in, dout, dw); break;
+      case 32: WeightGradImage1<32, 7>(g, in, dout, dw); break;
+      case 64: WeightGradImage1<64, 7>(g, in, dout, dw); break;
+      default: break;
+    }
+    return;
+  }
+  switch (g.co) {
+    case 16: WeightGradImage<16>(g, in, dout, dw); break;
+    case 32: WeightGradImage<32>(g, in, dout, dw); break;
+    case 64: WeightGradImage<64>(g, in, dout, dw); break;
+    default: break;
+  }
+}
+
+void DirectConvBackwardData(const ConvGeom& g, const float* dout, const float* wp, float* din) {
+  switch (g.co) {
+    case 16: BackwardImage<16>(g, dout, wp, din); break;
+    case 32: BackwardImage<32>(g, dout, wp, din); break;
+    case 64: BackwardImage<64>(g, dout, wp, din); break;
+    default: break;
+  }
+}
+
+}  // namespace iwm::agent
