@@ -121,6 +121,15 @@ void Agent::Observe(const float* depth, const float* prop, int n, const float* a
                 "] is not finite (got ", action[e * A + j], ")");
     IWM_CHECK(std::isfinite(reward[e]), "agent:observe: reward[", e + 1,
               "] is not finite (got ", reward[e], ")");
+    if (term) {
+      IWM_CHECK(term[e] == 0.0f || term[e] == 1.0f, "agent:observe: term[", e + 1,
+                "] must be 0 or 1 (got ", term[e], ")");
+      // tdmpc2.md 6: a terminating environment needs the episodic model (termination head,
+      // gamma (1 - term) targets, planner masking); otherwise the flag would be ignored.
+      IWM_CHECK(term[e] == 0.0f || cfg_.episodic, "agent:observe: term[", e + 1,
+                "] = 1 (terminated) but the agent was built with episodic = false (got a "
+                "terminal transition, expected none; create the agent with episodic = true)");
+    }
   }
   int max_env = n - 1;
   if (envs)
@@ -161,6 +170,7 @@ UpdateStats Agent::Update(int n) {
     mean.consistency_loss += w * s.consistency_loss;
     mean.reward_loss += w * s.reward_loss;
     mean.value_loss += w * s.value_loss;
+    mean.termination_loss += w * s.termination_loss;
     mean.total_loss += w * s.total_loss;
     mean.grad_norm += w * s.grad_norm;
     mean.pi_loss += w * s.pi_loss;

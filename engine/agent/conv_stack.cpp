@@ -53,6 +53,10 @@ int64_t ConvStack::Macs() const {
   return m;
 }
 
+int64_t ConvStack::LayerMacs(int l) const {
+  return int64_t(size_[l + 1]) * size_[l + 1] * ch_ * cin_[l] * kK[l] * kK[l];
+}
+
 void ConvStack::PermuteWeights() {
   for (int l = 0; l < 4; ++l) {
     const int k = kK[l], ci = cin_[l];

@@ -29,6 +29,7 @@ class ConvStack {
   void Init(Rng& rng);  // PyTorch default: U(+-1/sqrt(fan_in)) for weight and bias
   int out_dim() const { return feat_; }
   int64_t Macs() const;       // per image
+  int64_t LayerMacs(int l) const;
 
   // x: n images of image_size^2 floats (network input range). Writes out (n x F).
   // With cache non-null the activations are kept for Backward.

@@ -163,12 +163,22 @@ int64_t Mlp::Macs() const {
   return m;
 }
 
-const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
+Mat& Mlp::Layer0Output(MlpCache& c, int n) const {
+  const size_t nl = layers_.size();
+  if (c.a.size() < MlpCache::kMaxLayers + 1) c.a.resize(MlpCache::kMaxLayers + 1);
+  if (c.u.size() < nl) { c.u.resize(nl); c.e.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
+  Mat& h = layers_[0].ln ? c.xhat[0] : c.a[1];
+  h.resize(n, layers_[0].out);
+  return h;
+}
+
+const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
   const size_t nl = layers_.size();
   IWM_CHECK(c.a.size() >= nl + 1, "Mlp: cache input not set");
   if (c.u.size() < nl) { c.u.resize(nl); c.e.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
-  const int n = static_cast<int>(c.a[0].rows());
-  IWM_CHECK(c.a[0].cols() == layers_[0].in, "Mlp: input has ", c.a[0].cols(),
+  const int n = static_cast<int>(layer0_done ? (layers_[0].ln ? c.xhat[0] : c.a[1]).rows()
+                                             : c.a[0].rows());
+  IWM_CHECK(layer0_done || c.a[0].cols() == layers_[0].in, "Mlp: input has ", c.a[0].cols(),
             " columns (expected ", layers_[0].in, ")");
   for (size_t i = 0; i < nl; ++i) {
     const LayerSpec& l = layers_[i];
@@ -176,9 +186,11 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask) const {
     MatMap W(store_->Value(id.w), l.out, l.in);
     VecMap b(store_->Value(id.b), l.out);
     Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
-    h.resize(n, l.out);
-    h.noalias() = c.a[i] * W.transpose();
-    h.rowwise() += b.transpose();
+    if (!(i == 0 && layer0_done)) {
+      h.resize(n, l.out);
+      h.noalias() = c.a[i] * W.transpose();
+      h.rowwise() += b.transpose();
+    }
     if (i == 0 && use_mask) h.array() *= c.mask.array();
     if (!l.ln) continue;
     Mat& y = c.a[i + 1];

@@ -91,7 +91,10 @@ class Mlp {
 
   // Forward from cache.a[0]. If use_mask, cache.mask (n x out0) multiplies layer 0's
   // linear output (dropout). Returns the output (cache.a[layers]).
-  const Mat& Forward(MlpCache& c, bool use_mask = false) const;
+  // With layer0_done the caller has already written layer 0's linear output (W x + b,
+  // n x out0) into Layer0Output(c, n); cache.a[0] is then not read.
+  const Mat& Forward(MlpCache& c, bool use_mask = false, bool layer0_done = false) const;
+  Mat& Layer0Output(MlpCache& c, int n) const;
   // Backward of dy (n x out). Accumulates parameter gradients if param_grads; writes the
   // input gradient into *dx if non-null.
   void Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false);

@@ -25,26 +25,60 @@ void Planner::Resize(int n) {
   weights_.assign(size_t(n) * S, 0.0f);
   qtmp_.assign(size_t(n) * S, 0.0f);
   qtmp2_.assign(size_t(n) * S, 0.0f);
+  alive_.assign(size_t(n) * S, 1.0f);
   idx_.assign(S, 0);
   eps_.resize(n * S, A);
 }
 
-void Planner::Rollout(int rows, const int pair[2], const float* eps_final) {
+// Layer 0 of a [z, a] head at t = 0, where the S samples of an env share z: W_z z + b once
+// per env, plus W_a a per sample (saves (S - 1) L M multiply-adds per env and head).
+void Planner::SharedFirstLayer(const Mlp& m, MlpCache& c, const Mat& z_env, int rows) {
+  const int L = cfg_.latent_dim, A = cfg_.action_dim, S = cfg_.num_samples;
+  const int out = m.first_out();
+  MatMap W(m.store()->Value(m.ids()[0].w), out, L + A);
+  VecMap b(m.store()->Value(m.ids()[0].b), out);
+  hz_.resize(z_env.rows(), out);
+  hz_.noalias() = z_env * W.leftCols(L).transpose();
+  hz_.rowwise() += b.transpose();
+  Mat& h = m.Layer0Output(c, rows);
+  h.noalias() = acts_[0].topRows(rows) * W.rightCols(A).transpose();
+  for (int r = 0; r < rows; ++r) h.row(r) += hz_.row(r / S);
+}
+
+void Planner::Rollout(const Mat& z_env, int rows, const int pair[2], const float* eps_final) {
   const int H = cfg_.horizon, L = cfg_.latent_dim, A = cfg_.action_dim;
   const TwoHotSpec th = wm_.two_hot();
   std::fill(values_.begin(), values_.begin() + rows, 0.0f);
+  // Episodic: alive_[r] drops to 0 once T(z_{t+1}) says terminated (logit > 0, i.e.
+  // sigmoid > 0.5); later rewards and the terminal value are masked (tdmpc2.md 5.4b).
+  const bool episodic = wm_.has_termination();
+  if (episodic) std::fill(alive_.begin(), alive_.begin() + rows, 1.0f);
   float disc = 1.0f;
-  const Mat* z = &z0_;
   for (int t = 0; t < H; ++t) {
-    Mat& x = dyn_c_.Input(rows, L + A);
-    x.leftCols(L) = *z;
-    x.rightCols(A) = acts_[t].topRows(rows);
-    rew_c_.Input(rows, L + A) = x;
-    const Mat& rl = wm_.reward().Forward(rew_c_);
+    const bool first = t == 0;
+    if (first) {
+      SharedFirstLayer(wm_.dynamics(), dyn_c_, z_env, rows);
+      SharedFirstLayer(wm_.reward(), rew_c_, z_env, rows);
+    } else {
+      Mat& x = dyn_c_.Input(rows, L + A);
+      x.leftCols(L) = z_;
+      x.rightCols(A) = acts_[t].topRows(rows);
+      rew_c_.Input(rows, L + A) = x;
+    }
+    const Mat& rl = wm_.reward().Forward(rew_c_, false, first);
     DecodeRows(th, rl.data(), rows, qtmp_.data());
-    for (int r = 0; r < rows; ++r) values_[r] += disc * qtmp_[r];
-    z_ = wm_.dynamics().Forward(dyn_c_);
-    z = &z_;
+    if (episodic) {
+      for (int r = 0; r < rows; ++r) values_[r] += disc * alive_[r] * qtmp_[r];
+    } else {
+      for (int r = 0; r < rows; ++r) values_[r] += disc * qtmp_[r];
+    }
+    z_ = wm_.dynamics().Forward(dyn_c_, false, first);
+    if (episodic) {
+      term_c_.Input(rows, L) = z_;
+      const Mat& tl = wm_.termination().Forward(term_c_);
+      for (int r = 0; r < rows; ++r)
+        if (tl(r, 0) > 0.0f) alive_[r] = 0.0f;
+    }
     disc *= cfg_.discount;
   }
   pi_c_.Input(rows, L) = z_;
@@ -61,7 +95,7 @@ void Planner::Rollout(int rows, const int pair[2], const float* eps_final) {
   }
   for (int r = 0; r < rows; ++r) qtmp_[r] = 0.5f * (qtmp_[r] + qtmp2_[r]);
   for (int r = 0; r < rows; ++r) {
-    const float g = values_[r] + disc * qtmp_[r];
+    const float g = values_[r] + disc * (episodic ? alive_[r] : 1.0f) * qtmp_[r];
     values_[r] = std::isnan(g) ? 0.0f : g;
   }
 }
@@ -71,12 +105,9 @@ void Planner::EstimateValues(const Mat& z, const PlanValueInputs& in,
   const int H = cfg_.horizon, A = cfg_.action_dim, S = cfg_.num_samples;
   const int n = static_cast<int>(z.rows()), rows = n * S;
   Resize(n);
-  z0_.resize(rows, z.cols());
-  for (int e = 0; e < n; ++e)
-    for (int s = 0; s < S; ++s) z0_.row(e * S + s) = z.row(e);
   for (int t = 0; t < H; ++t)
     acts_[t] = Eigen::Map<const Mat>(in.actions + size_t(t) * rows * A, rows, A);
-  Rollout(rows, in.pair, in.eps_final);
+  Rollout(z, rows, in.pair, in.eps_final);
   values->assign(values_.begin(), values_.begin() + rows);
 }
 
@@ -118,9 +149,6 @@ void Planner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* 
         for (int j = 0; j < A; ++j) m[t * A + j] = pm[(t + 1) * A + j];
   }
   std::fill(std_.begin(), std_.end(), cfg_.max_std);
-  z0_.resize(rows, L);
-  for (int e = 0; e < n; ++e)
-    for (int s = 0; s < S; ++s) z0_.row(e * S + s) = z.row(e);
   for (int t = 0; t < H; ++t)
     for (int e = 0; e < n; ++e)
       for (int p = 0; p < P; ++p) acts_[t].row(e * S + p) = pi_acts_[t].row(e * P + p);
@@ -140,7 +168,7 @@ void Planner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* 
     int pair[2];
     draw_pair(pair);
     mask_rng_ = cfg_.dropout_in_eval && cfg_.dropout > 0 ? &rng : nullptr;
-    Rollout(rows, pair, eps_.data());
+    Rollout(z, rows, pair, eps_.data());
     mask_rng_ = nullptr;
     // Elites and the new mean / std per env.
     for (int e = 0; e < n; ++e) {
@@ -199,7 +227,11 @@ double Planner::FlopsPerCall(int n) const {
   const double D = double(wm_.dynamics().Macs()), R = double(wm_.reward().Macs());
   const double Q = double(wm_.q(0).Macs()), Pm = double(wm_.pi().Macs());
   const double prior = double(n) * P * (H * Pm + (H - 1) * D);
-  const double iter = double(n) * S * (H * (R + D) + Pm + 2 * Q);
+  const double T = wm_.has_termination() ? double(wm_.termination().Macs()) : 0.0;
+  // t = 0: the z part of the first layer of d and R once per env (SharedFirstLayer).
+  const int L = cfg_.latent_dim, M = wm_.dynamics().first_out(), MR = wm_.reward().first_out();
+  const double shared = double(n) * (S - 1) * L * (double(M) + MR);
+  const double iter = double(n) * S * (H * (R + D + T) + Pm + 2 * Q) - shared;
   return 2.0 * (prior + cfg_.iterations * iter);
 }
 

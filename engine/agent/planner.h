@@ -5,7 +5,8 @@
 // first num_pi_trajs samples of each env and stay fixed across iterations; elites, softmax
 // weights exp(temperature (V - Vmax)), std clamped to [min_std, max_std], warm start of the
 // mean per env (shifted by one step unless the env starts an episode), and the final action
-// drawn from the elite weights (+ std[0] noise unless eval). The 2-of-K Q pair is drawn once
+// drawn from the elite weights (+ std[0] noise unless eval). Episodic models mask rewards
+// and the terminal value after the termination head predicts an end (sigmoid > 0.5). The 2-of-K Q pair is drawn once
 // per iteration and shared by all envs of the call. Planning does not allocate once the
 // buffers for a given N exist. Not thread-safe; uses OpenMP inside.
 #pragma once
@@ -45,7 +46,8 @@ class Planner {
   double FlopsPerCall(int n_env) const;
 
  private:
-  void Rollout(int rows, const int pair[2], const float* eps_final);  // from z0_, acts_
+  void Rollout(const Mat& z_env, int rows, const int pair[2], const float* eps_final);
+  void SharedFirstLayer(const Mlp& m, MlpCache& c, const Mat& z_env, int rows);
 
   WorldModel& wm_;
   AgentConfig cfg_;
@@ -54,9 +56,9 @@ class Planner {
   std::vector<float> mean_, std_;         // N x H x A
   std::vector<Mat> acts_;                 // H of (N*S) x A
   std::vector<Mat> pi_acts_;              // H of (N*P) x A
-  Mat z0_, z_, zp_, a_h_, eps_;
-  MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_;
-  std::vector<float> values_, weights_, qtmp_, qtmp2_;
+  Mat hz_, z_, zp_, a_h_, eps_;
+  MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_, term_c_;
+  std::vector<float> alive_, values_, weights_, qtmp_, qtmp2_;
   std::vector<int> idx_;
   Rng* mask_rng_ = nullptr;   // set during Plan when dropout_in_eval
 };

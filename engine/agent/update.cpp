@@ -188,6 +188,24 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     dcons[t + 1] = diff * (2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H);
   }
   s->consistency_loss = cons;
+  // Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, plain mean over
+  // H x B (no rho); its gradient joins the consistency gradient of z_{t+1}.
+  float term_loss = 0.0f;
+  if (wm_.has_termination()) {
+    const int n = H * B;
+    Mat& tx = term_cache_.Input(n, L);
+    for (int t = 0; t < H; ++t) tx.middleRows(size_t(t) * B, B) = zs_[t + 1];
+    const Mat& lg = wm_.termination().Forward(term_cache_);
+    dterm_.resize(n, 1);
+    for (int r = 0; r < n; ++r) {
+      const float x = lg(r, 0), y = b.term[r];
+      term_loss += (std::max(x, 0.0f) - x * y + std::log1p(std::exp(-std::fabs(x)))) / float(n);
+      dterm_(r, 0) = cfg_.termination_coef * (1.0f / (1.0f + std::exp(-x)) - y) / float(n);
+    }
+    wm_.termination().Backward(term_cache_, dterm_, true, &dx_);
+    for (int t = 0; t < H; ++t) dcons[t + 1] += dx_.middleRows(size_t(t) * B, B);
+  }
+  s->termination_loss = term_loss;
   // Reward and value on z_0..z_{H-1}.
   const int n = H * B;
   Mat& x = rew_cache_.Input(n, L + A);
@@ -225,7 +243,7 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   }
   s->value_loss = val_loss;
   s->total_loss = cfg_.consistency_coef * cons + cfg_.reward_coef * rew_loss +
-                  cfg_.value_coef * val_loss;
+                  cfg_.value_coef * val_loss + cfg_.termination_coef * term_loss;
   // Back through the rollout.
   Mat g = dcons[H];
   for (int t = H - 1; t >= 0; --t) {
@@ -340,15 +358,22 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
 }
 
 double Updater::Flops() const {
+  // Counted as computed: forward MACs, weight gradients (= forward MACs) and input gradients
+  // except where the input is data (conv layer 0, the first layer of h_prop and of pi, whose
+  // input gradients are never formed).
   const int H = cfg_.horizon, B = cfg_.batch_size, K = cfg_.num_q;
   WorldModel& wm = wm_;
+  auto first = [](const Mlp& m) { return double(m.layers()[0].in) * m.layers()[0].out; };
   const double E = double(wm.EncoderMacs()), D = double(wm.dynamics().Macs());
   const double R = double(wm.reward().Macs()), Q = double(wm.q(0).Macs());
   const double P = double(wm.pi().Macs());
-  double macs = double(H) * B * (E + P + 2 * Q);                 // TD targets
-  const double fwd = B * E + double(H) * B * (D + R + K * Q);     // online forward
-  macs += 3.0 * fwd;                                              // + backward (2x)
-  macs += double(H + 1) * B * (3.0 * P + 2.0 * 2.0 * Q);           // policy step
+  const double T = wm.has_termination() ? double(wm.termination().Macs()) : 0.0;
+  const double enc_data = (cfg_.use_depth ? double(wm.depth().LayerMacs(0)) : 0.0) +
+                          first(wm.prop());
+  double macs = double(H) * B * (E + P + 2 * Q);                   // TD targets
+  const double fwd = B * E + double(H) * B * (D + R + K * Q + T);  // online forward
+  macs += 3.0 * fwd - B * enc_data;                                // + weight and input grads
+  macs += double(H + 1) * B * (3.0 * P - first(wm.pi()) + 2.0 * 2.0 * Q);  // policy step
   return 2.0 * macs;
 }
 

@@ -1,7 +1,8 @@
 // Updater: one TD-MPC2 gradient step exactly as tdmpc2.md section 4 (TD targets with the
 // target Q pair minimum, latent rollout with rho weighting, consistency / reward / value
 // losses, global-norm clipping, model Adam with the encoder group at enc_lr_scale, then the
-// policy step through the updated Q (dropout on) with the entropy computed directly as
+// termination BCE when episodic, policy step through the updated Q (dropout on) with the
+// entropy computed directly as
 // -A * gaussian log-prob, the running Q scale, and the Polyak target update).
 // Every random draw of a step is an explicit UpdateNoise, drawn from an Rng by DrawNoise,
 // so a step is a pure function of (state, batch, noise): this is what the golden test
@@ -89,10 +90,10 @@ class Updater {
   std::vector<float> shifted_;
   EncCache enc_target_, enc_online_;
   Mat z_next_;            // H*B x L, sg[enc(o_{t+1})]
-  MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_;
+  MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_;
   std::vector<MlpCache> dyn_cache_, q_cache_;
   MlpCache qpi_cache_[2];
-  Mat a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
+  Mat dterm_, a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
   std::vector<Mat> zs_;   // zs_[t], t = 0..H
   std::vector<float> q_vals_, qmin_;
 };

@@ -1,7 +1,8 @@
 // WorldModel: the TD-MPC2 networks (tdmpc2.md section 2) with our fused encoder
 //   z = h_fuse(h_depth(x) + h_prop(q))   (each ends in SimNorm; sum in the F-dim space)
 // plus dynamics d(z,a), reward R(z,a), a Q ensemble Q_k(z,a) (dropout on the first layer),
-// its Polyak target copy, and the policy prior pi(z) -> (mu, raw log std).
+// its Polyak target copy, the policy prior pi(z) -> (mu, raw log std), and with episodic
+// the termination head T(z) -> logit (tdmpc2.md 2.2).
 // The blind model is the same class with use_depth = false: z = h_fuse(h_prop(q)).
 // Parameters live in three ParamStores: model (encoder [lr group 1], dynamics, reward, Q),
 // policy, target Q; names follow the PyTorch module tree (docs/checkpoint-format.md).
@@ -62,6 +63,9 @@ class WorldModel {
   Mlp& q(int k) { return q_[k]; }
   Mlp& target_q(int k) { return tq_[k]; }
   Mlp& pi() { return pi_; }
+  // Termination head [z] -> 1 logit; exists only when cfg.episodic.
+  bool has_termination() const { return cfg_.episodic; }
+  Mlp& termination() { return term_; }
   // Range of the Q ensemble inside model().values() (mirrors target().values()).
   size_t q_offset() const { return q_offset_; }
   size_t encoder_size() const { return enc_size_; }
@@ -74,7 +78,7 @@ class WorldModel {
   int feat_ = 0;
   ParamStore model_, policy_, target_;
   ConvStack depth_;
-  Mlp prop_, fuse_, dyn_, rew_, pi_;
+  Mlp prop_, fuse_, dyn_, rew_, pi_, term_;
   std::vector<Mlp> q_, tq_;
   size_t q_offset_ = 0, enc_size_ = 0;
 };

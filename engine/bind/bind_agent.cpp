@@ -295,6 +295,7 @@ IWM_LUA_FN(l_update) {
   set("consistency_loss", s.consistency_loss);
   set("reward_loss", s.reward_loss);
   set("value_loss", s.value_loss);
+  if (a->cfg().episodic) set("termination_loss", s.termination_loss);
   set("total_loss", s.total_loss);
   set("grad_norm", s.grad_norm);
   set("pi_loss", s.pi_loss);

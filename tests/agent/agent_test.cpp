@@ -13,6 +13,7 @@
 #include "agent/point_mass_env.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/safetensors.h"
 
 using namespace iwm;
 using namespace iwm::agent;
@@ -217,4 +218,91 @@ TEST(AgentCheckpoint, ResumeContinuesBitForBit) {
     EXPECT_THROW(Agent::Load(dir), iwm::Error);
     EXPECT_THROW(Agent::Load(dir + "/missing"), iwm::Error);
   }
+}
+
+// Episodic termination (tdmpc2.md 6): a terminal flag without episodic = true is a named
+// error; with it, the termination head exists, is trained (BCE reported), is saved under
+// "termination.*" and a loaded agent continues bit-for-bit.
+TEST(AgentEpisodic, TerminationHeadTrainedSavedAndRequired) {
+  AgentConfig c = Tiny();
+  {
+    Agent a(c);
+    Runner r(c.image_size);
+    r.Begin(a);
+    const int n = r.env.num_envs();
+    std::vector<float> d = r.env.depth(), p = r.env.prop(), act(n * 2, 0.1f), rew(n, 0.0f);
+    std::vector<float> term(n, 0.0f);
+    std::vector<uint8_t> zeros(n, 0);
+    term[1] = 1.0f;
+    try {
+      a.Observe(d.data(), p.data(), n, act.data(), rew.data(), term.data(), zeros.data());
+      ADD_FAILURE() << "a terminal transition was accepted without episodic = true";
+    } catch (const iwm::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("episodic = false"), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(a.model().model().Find("termination.0.weight"), -1);
+  }
+  c.episodic = true;
+  const std::string dir = std::string(IWM_TEST_TMP) + "/agent_episodic";
+  std::filesystem::remove_all(dir);
+  std::vector<float> loss_a, loss_b, term_a;
+  std::vector<std::vector<float>> history, acts_a, acts_b;
+  // Episodes end in a termination on the last step, as a terminating task would.
+  auto step = [&](Agent& a, Runner& r, const std::vector<float>* forced) {
+    const int n = r.env.num_envs(), S2 = c.image_size * c.image_size;
+    std::vector<float> act(n * 2);
+    if (forced) act = *forced;
+    else a.Act(r.env.depth().data(), r.env.prop().data(), n, false, act.data());
+    r.env.Step(act.data());
+    std::vector<float> d = r.env.depth(), p = r.env.prop(), term(n, 0.0f);
+    for (int e = 0; e < n; ++e)
+      if (r.env.done()[e]) {
+        std::copy_n(r.env.final_depth().data() + size_t(e) * S2, S2, d.data() + size_t(e) * S2);
+        std::copy_n(r.env.final_prop().data() + e * 4, 4, p.data() + e * 4);
+        term[e] = 1.0f;
+      }
+    std::vector<uint8_t> zeros(n, 0), ones(1, 1);
+    if (!forced) {
+      a.Observe(d.data(), p.data(), n, act.data(), r.env.reward().data(), term.data(),
+                zeros.data());
+      for (int e = 0; e < n; ++e)
+        if (r.env.done()[e])
+          a.Observe(r.env.depth().data() + size_t(e) * S2, r.env.prop().data() + e * 4, 1,
+                    act.data(), r.env.reward().data(), nullptr, ones.data(), &e);
+    }
+    return act;
+  };
+  {
+    Agent a(c);
+    EXPECT_GE(a.model().model().Find("termination.2.weight"), 0);
+    Runner r(c.image_size);
+    r.Begin(a);
+    for (int s = 0; s < 20; ++s) history.push_back(step(a, r, nullptr));
+    const UpdateStats first = a.Update(1);
+    EXPECT_GT(first.termination_loss, 0.0f);
+    UpdateStats last;
+    for (int i = 0; i < 30; ++i) last = a.Update(1);
+    EXPECT_LT(last.termination_loss, first.termination_loss);  // the head learns the flags
+    a.Save(dir);
+    for (int s = 0; s < 4; ++s) {
+      acts_a.push_back(step(a, r, nullptr));
+      loss_a.push_back(a.Update(1).termination_loss);
+    }
+  }
+  {
+    auto b = Agent::Load(dir);
+    EXPECT_TRUE(b->cfg().episodic);
+    Runner r(c.image_size);
+    for (const auto& h : history) step(*b, r, &h);
+    for (int s = 0; s < 4; ++s) {
+      acts_b.push_back(step(*b, r, nullptr));
+      loss_b.push_back(b->Update(1).termination_loss);
+    }
+  }
+  EXPECT_EQ(acts_a, acts_b);
+  EXPECT_EQ(loss_a, loss_b);
+  auto f = iwm::SafetensorsFile::Open(dir + "/model.safetensors");
+  EXPECT_NO_THROW(f->Get("termination.0.ln.weight"));
+  auto s = iwm::SafetensorsFile::Open(dir + "/train_state.safetensors");
+  EXPECT_NO_THROW(s->Get("optim.model.exp_avg.termination.2.weight"));
 }

@@ -46,14 +46,14 @@ double Compare(const std::string& name, const float* a, const std::vector<float>
   return rel;
 }
 
-AgentConfig FixtureConfig(const SafetensorsFile& f) {
-  Json j = Json::parse(f.metadata().at("config"));
+AgentConfig FixtureConfig(const SafetensorsFile& f, const std::string& pre) {
+  Json j = Json::parse(f.metadata().at(pre + "config"));
   return AgentConfig::FromJson(j);
 }
 
-void LoadParams(const SafetensorsFile& f, ParamStore& st) {
+void LoadParams(const SafetensorsFile& f, ParamStore& st, const std::string& pre) {
   for (const auto& p : st.params()) {
-    const std::vector<float> v = F32(f, "init." + p.name);
+    const std::vector<float> v = F32(f, pre + "init." + p.name);
     ASSERT_EQ(v.size(), p.size) << p.name;
     std::memcpy(st.values().data() + p.offset, v.data(), v.size() * 4);
   }
@@ -61,49 +61,52 @@ void LoadParams(const SafetensorsFile& f, ParamStore& st) {
 
 }  // namespace
 
-TEST(AgentGolden, OneUpdateMatchesPyTorch) {
+// pre: "" for the default model, "ep." for the episodic one (termination head).
+void CheckOneUpdate(const std::string& pre) {
   auto f = SafetensorsFile::Open(kFixture);
-  const AgentConfig cfg = FixtureConfig(*f);
+  const AgentConfig cfg = FixtureConfig(*f, pre);
   WorldModel wm(cfg);
-  LoadParams(*f, wm.model());
-  LoadParams(*f, wm.policy());
-  LoadParams(*f, wm.target());
+  ASSERT_EQ(wm.has_termination(), pre == "ep.");
+  LoadParams(*f, wm.model(), pre);
+  LoadParams(*f, wm.policy(), pre);
+  LoadParams(*f, wm.target(), pre);
   Updater up(wm);
   up.set_keep_grads(true);
   const int H = cfg.horizon, B = cfg.batch_size, K = cfg.num_q, M = cfg.mlp_dim;
   UpdateBatch b;
-  b.depth = F32(*f, "batch.depth");
-  b.prop = F32(*f, "batch.prop");
-  b.action = F32(*f, "batch.action");
-  b.reward = F32(*f, "batch.reward");
-  b.term.assign(H * B, 0.0f);
+  b.depth = F32(*f, pre + "batch.depth");
+  b.prop = F32(*f, pre + "batch.prop");
+  b.action = F32(*f, pre + "batch.action");
+  b.reward = F32(*f, pre + "batch.reward");
+  b.term = F32(*f, pre + "batch.term");
   UpdateNoise nz;
-  nz.shift = I32(*f, "noise.shift");
-  nz.eps_td = F32(*f, "noise.eps_td");
-  auto tp = I32(*f, "noise.td_pair");
+  nz.shift = I32(*f, pre + "noise.shift");
+  nz.eps_td = F32(*f, pre + "noise.eps_td");
+  auto tp = I32(*f, pre + "noise.td_pair");
   nz.td_pair = {tp[0], tp[1]};
-  auto mv = F32(*f, "noise.mask_val");
+  auto mv = F32(*f, pre + "noise.mask_val");
   nz.mask_val.resize(K);
   for (int k = 0; k < K; ++k) {
     nz.mask_val[k].resize(H * B, M);
     std::memcpy(nz.mask_val[k].data(), mv.data() + size_t(k) * H * B * M, 4 * H * B * M);
   }
-  nz.eps_pi = F32(*f, "noise.eps_pi");
-  auto pp = I32(*f, "noise.pi_pair");
+  nz.eps_pi = F32(*f, pre + "noise.eps_pi");
+  auto pp = I32(*f, pre + "noise.pi_pair");
   nz.pi_pair = {pp[0], pp[1]};
-  auto mp = F32(*f, "noise.mask_pi");
+  auto mp = F32(*f, pre + "noise.mask_pi");
   for (int h = 0; h < 2; ++h) {
     nz.mask_pi[h].resize((H + 1) * B, M);
     std::memcpy(nz.mask_pi[h].data(), mp.data() + size_t(h) * (H + 1) * B * M,
                 4 * (H + 1) * B * M);
   }
   const UpdateStats s = up.Step(b, nz);
-  const Json st = Json::parse(f->metadata().at("stats"));
+  const Json st = Json::parse(f->metadata().at(pre + "stats"));
   auto rel = [](double a, double e) { return std::fabs(a - e) / std::max(std::fabs(e), 1e-6); };
   EXPECT_LE(rel(s.consistency_loss, st["consistency_loss"]), 1e-4);
   EXPECT_LE(rel(s.reward_loss, st["reward_loss"]), 1e-4);
   EXPECT_LE(rel(s.value_loss, st["value_loss"]), 1e-4);
   EXPECT_LE(rel(s.total_loss, st["total_loss"]), 1e-4);
+  EXPECT_LE(rel(s.termination_loss, st["termination_loss"]), 1e-4);
   EXPECT_LE(rel(s.grad_norm, st["grad_norm"]), 1e-4);
   EXPECT_LE(rel(s.pi_loss, st["pi_loss"]), 1e-4);
   EXPECT_LE(rel(s.pi_grad_norm, st["pi_grad_norm"]), 1e-4);
@@ -113,36 +116,42 @@ TEST(AgentGolden, OneUpdateMatchesPyTorch) {
   for (const auto& p : wm.model().params()) {
     worst_grad = std::max(worst_grad, Compare("grad." + p.name,
                                               up.last_model_grad().data() + p.offset,
-                                              F32(*f, "grad." + p.name)));
+                                              F32(*f, pre + "grad." + p.name)));
     ++tensors;
   }
   for (const auto& p : wm.policy().params()) {
     worst_grad = std::max(worst_grad, Compare("grad." + p.name, up.last_pi_grad().data() + p.offset,
-                                              F32(*f, "grad." + p.name)));
+                                              F32(*f, pre + "grad." + p.name)));
     ++tensors;
   }
   for (ParamStore* store : {&wm.model(), &wm.policy(), &wm.target()})
     for (const auto& p : store->params()) {
       worst_after = std::max(worst_after, Compare("after." + p.name,
                                                   store->values().data() + p.offset,
-                                                  F32(*f, "after." + p.name)));
+                                                  F32(*f, pre + "after." + p.name)));
     }
-  std::printf("golden update: %d gradient tensors, worst relative error %.2e (grads), %.2e (params)\n",
-              tensors, worst_grad, worst_after);
+  std::printf("golden update%s: %d gradient tensors, worst relative error %.2e (grads), %.2e (params)\n",
+              pre.empty() ? "" : " (episodic)", tensors, worst_grad, worst_after);
 }
 
-TEST(AgentGolden, PlannerValuesMatchPyTorch) {
+
+TEST(AgentGolden, OneUpdateMatchesPyTorch) { CheckOneUpdate(""); }
+
+// Episodic: termination head, BCE loss, gamma (1 - term) TD targets.
+TEST(AgentGolden, EpisodicUpdateMatchesPyTorch) { CheckOneUpdate("ep."); }
+
+void CheckPlannerValues(const std::string& pre) {
   auto f = SafetensorsFile::Open(kFixture);
-  const AgentConfig cfg = FixtureConfig(*f);
+  const AgentConfig cfg = FixtureConfig(*f, pre);
   WorldModel wm(cfg);
-  LoadParams(*f, wm.model());
-  LoadParams(*f, wm.policy());
-  LoadParams(*f, wm.target());
+  LoadParams(*f, wm.model(), pre);
+  LoadParams(*f, wm.policy(), pre);
+  LoadParams(*f, wm.target(), pre);
   Planner planner(wm);
-  const std::vector<float> z = F32(*f, "plan.z");
+  const std::vector<float> z = F32(*f, pre + "plan.z");
   Mat zm = Eigen::Map<const Mat>(z.data(), 2, cfg.latent_dim);
-  const std::vector<float> acts = F32(*f, "plan.actions"), eps = F32(*f, "plan.eps");
-  const auto pair = I32(*f, "plan.pair");
+  const std::vector<float> acts = F32(*f, pre + "plan.actions"), eps = F32(*f, pre + "plan.eps");
+  const auto pair = I32(*f, pre + "plan.pair");
   PlanValueInputs in;
   in.actions = acts.data();
   in.eps_final = eps.data();
@@ -151,6 +160,13 @@ TEST(AgentGolden, PlannerValuesMatchPyTorch) {
   std::vector<float> values;
   planner.EstimateValues(zm, in, &values);
   ASSERT_EQ(values.size(), size_t(2 * cfg.num_samples));
-  const double worst = Compare("plan.values", values.data(), F32(*f, "plan.values"));
-  std::printf("golden planner values: worst relative error %.2e\n", worst);
+  const double worst = Compare("plan.values", values.data(), F32(*f, pre + "plan.values"));
+  std::printf("golden planner values%s: worst relative error %.2e\n",
+              pre.empty() ? "" : " (episodic)", worst);
 }
+
+TEST(AgentGolden, PlannerValuesMatchPyTorch) { CheckPlannerValues(""); }
+
+// Episodic: rewards and the terminal value masked after a predicted termination (the
+// fixture has 31% of the samples alive at the end, so both branches are exercised).
+TEST(AgentGolden, EpisodicPlannerValuesMatchPyTorch) { CheckPlannerValues("ep."); }
