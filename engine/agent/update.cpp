@@ -172,7 +172,6 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     depth = shifted_.data();
   }
   wm_.Encode(depth, b.prop.data(), B, &zs_[0], &enc_online_, true);
-  Mat act;
   for (int t = 0; t < H; ++t) {
     Mat& x = dyn_cache_[t].Input(B, L + A);
     x.leftCols(L) = zs_[t];
@@ -180,12 +179,14 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     zs_[t + 1] = wm_.dynamics().Forward(dyn_cache_[t]);
   }
   // Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2.
-  std::vector<Mat> dcons(H + 1);
+  std::vector<Mat>& dcons = dcons_;  // member: sized once, no per-step allocation
+  dcons.resize(H + 1);
   float cons = 0.0f, rho_t = 1.0f;
   for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
-    const Mat diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
+    Mat& diff = dcons[t + 1];
+    diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
     cons += rho_t * diff.squaredNorm() / float(B * L) / H;
-    dcons[t + 1] = diff * (2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H);
+    diff *= 2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H;
   }
   s->consistency_loss = cons;
   // Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, plain mean over
@@ -245,7 +246,8 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   s->total_loss = cfg_.consistency_coef * cons + cfg_.reward_coef * rew_loss +
                   cfg_.value_coef * val_loss + cfg_.termination_coef * term_loss;
   // Back through the rollout.
-  Mat g = dcons[H];
+  Mat& g = g_;
+  g = dcons[H];
   for (int t = H - 1; t >= 0; --t) {
     wm_.dynamics().Backward(dyn_cache_[t], g, true, &dx_);
     g = dx_.leftCols(L) + dx_sum_.block(size_t(t) * B, 0, B, L);
@@ -262,8 +264,9 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
   const Mat& out = wm_.pi().Forward(pi_train_);
   wm_.PolicySample(out, nz.eps_pi.data(), &a_pi_, &ls_pi_);
   const TwoHotSpec th = wm_.two_hot();
-  std::vector<float> q[2], ys[2];
-  std::vector<Mat> probs(2);
+  std::vector<float>* q = pq_;
+  std::vector<float>* ys = pys_;
+  Mat* probs = pprobs_;
   for (int h = 0; h < 2; ++h) {
     MlpCache& c = qpi_cache_[h];
     WorldModel::Concat(z, a_pi_, &c.Input(n, L + A));
@@ -281,8 +284,10 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
   const float S = scale_.value();
   // J = sum_t rho^t / (H+1) * mean_b -(alpha * Hs + q / S), Hs = -A * gaussian log-prob.
   float J = 0.0f, ent = 0.0f, sent = 0.0f, qmean = 0.0f;
-  Mat da = Mat::Zero(n, A);
-  Mat dls = Mat::Zero(n, A);
+  Mat& da = da_;
+  Mat& dls = dls_;
+  da.setZero(n, A);
+  dls.setZero(n, A);
   for (int r = 0; r < n; ++r) {
     const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
     float lg = 0.0f, corr = 0.0f;

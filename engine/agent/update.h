@@ -95,6 +95,9 @@ class Updater {
   MlpCache qpi_cache_[2];
   Mat dterm_, a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
   std::vector<Mat> zs_;   // zs_[t], t = 0..H
+  std::vector<Mat> dcons_;
+  Mat g_, da_, dls_, pprobs_[2];
+  std::vector<float> pq_[2], pys_[2];
   std::vector<float> q_vals_, qmin_;
 };
 

@@ -88,10 +88,9 @@ void WorldModel::Encode(const float* depth, const float* prop, int n, Mat* z, En
 }
 
 void WorldModel::EncodeBackward(EncCache& c, const Mat& dz) {
-  Mat ds;
-  fuse_.Backward(c.fuse, dz, true, &ds);
-  prop_.Backward(c.prop, ds, true, nullptr);
-  if (cfg_.use_depth) depth_.Backward(c.conv, ds);
+  fuse_.Backward(c.fuse, dz, true, &c.ds);
+  prop_.Backward(c.prop, c.ds, true, nullptr);
+  if (cfg_.use_depth) depth_.Backward(c.conv, c.ds);
 }
 
 void WorldModel::PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log_std) const {

@@ -24,6 +24,7 @@ struct EncCache {
   ConvCache conv;
   Mat depth_feat;
   MlpCache prop, fuse;
+  Mat ds;  // backward scratch: gradient at the fused sum
 };
 
 class WorldModel {
