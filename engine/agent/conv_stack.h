@@ -1,9 +1,10 @@
 // ConvStack: h_depth, the TD-MPC2 image encoder on one depth channel:
 //   Conv(1->C,k7,s2) ReLU Conv(C->C,k5,s2) ReLU Conv(C->C,k3,s2) ReLU Conv(C->C,k3,s1)
 //   -> flatten in PyTorch's (C, H, W) order -> SimNorm.
-// Convolutions run as im2col + GEMM on chunks of images, in parallel over chunks (OpenMP,
-// static schedule, so results depend only on the thread count). Activations are NHWC
-// internally. Weights use PyTorch's layout [out, in, kh, kw] (named "<prefix>conv<i>.weight").
+// With channels % 16 == 0 the convolutions run as direct NHWC kernels (conv_direct.h),
+// otherwise as im2col + GEMM; either way on chunks of images, in parallel over chunks
+// (OpenMP, static schedule, so results depend only on the thread count). Activations are
+// NHWC internally. Weights use PyTorch's layout [out, in, kh, kw] (named "<prefix>conv<i>.weight").
 // The training forward keeps the activations in a ConvCache for the backward; inference keeps
 // only per-thread chunk scratch. Buffers are sized once per shape and reused.
 #pragma once
