@@ -91,24 +91,40 @@ void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* ds
 
 float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
   FloatBuf& g = store.grads();
+  // Squared norm in fixed parts summed in order: the same result for any thread count.
+  constexpr int kParts = 64;
+  const size_t total = g.size();
+  double part[kParts];
+#pragma omp parallel for schedule(static)
+  for (int q = 0; q < kParts; ++q) {
+    double acc = 0.0;
+    for (size_t i = total * q / kParts; i < total * (q + 1) / kParts; ++i)
+      acc += double(g[i]) * g[i];
+    part[q] = acc;
+  }
   double sq = 0.0;
-  for (float x : g) sq += double(x) * x;
+  for (int q = 0; q < kParts; ++q) sq += part[q];
   const float norm = static_cast<float>(std::sqrt(sq));
   const float coef = std::min(1.0f, cfg_.grad_clip_norm / (norm + 1e-6f));
-  for (float& x : g) x *= coef;
   st.step += 1;
   const float b1 = 0.9f, b2 = 0.999f;
   const float bc1 = 1.0f - static_cast<float>(std::pow(0.9, double(st.step)));
   const float bc2s = std::sqrt(1.0f - static_cast<float>(std::pow(0.999, double(st.step))));
   FloatBuf& p = store.values();
+  float* m = st.m.data();
+  float* v = st.v.data();
   for (const ParamInfo& info : store.params()) {
     const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
     const float step_size = lr / bc1;
-    for (size_t i = info.offset; i < info.offset + info.size; ++i) {
-      st.m[i] = st.m[i] * b1 + (1.0f - b1) * g[i];
-      st.v[i] = st.v[i] * b2 + (1.0f - b2) * g[i] * g[i];
-      const float denom = std::sqrt(st.v[i]) / bc2s + eps;
-      p[i] -= step_size * (st.m[i] / denom);
+    const int64_t lo = int64_t(info.offset), hi = int64_t(info.offset + info.size);
+#pragma omp parallel for schedule(static) if (hi - lo >= 32768)
+    for (int64_t i = lo; i < hi; ++i) {
+      const float gi = g[i] * coef;
+      g[i] = gi;
+      m[i] = m[i] * b1 + (1.0f - b1) * gi;
+      v[i] = v[i] * b2 + (1.0f - b2) * gi * gi;
+      const float denom = std::sqrt(v[i]) / bc2s + eps;
+      p[i] -= step_size * (m[i] / denom);
     }
   }
   return norm;
@@ -156,7 +172,6 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     depth = shifted_.data();
   }
   wm_.Encode(depth, b.prop.data(), B, &zs_[0], &enc_online_, true);
-  Mat act;
   for (int t = 0; t < H; ++t) {
     Mat& x = dyn_cache_[t].Input(B, L + A);
     x.leftCols(L) = zs_[t];
@@ -164,14 +179,34 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     zs_[t + 1] = wm_.dynamics().Forward(dyn_cache_[t]);
   }
   // Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2.
-  std::vector<Mat> dcons(H + 1);
+  std::vector<Mat>& dcons = dcons_;  // member: sized once, no per-step allocation
+  dcons.resize(H + 1);
   float cons = 0.0f, rho_t = 1.0f;
   for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
-    const Mat diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
+    Mat& diff = dcons[t + 1];
+    diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
     cons += rho_t * diff.squaredNorm() / float(B * L) / H;
-    dcons[t + 1] = diff * (2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H);
+    diff *= 2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H;
   }
   s->consistency_loss = cons;
+  // Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, plain mean over
+  // H x B (no rho); its gradient joins the consistency gradient of z_{t+1}.
+  float term_loss = 0.0f;
+  if (wm_.has_termination()) {
+    const int n = H * B;
+    Mat& tx = term_cache_.Input(n, L);
+    for (int t = 0; t < H; ++t) tx.middleRows(size_t(t) * B, B) = zs_[t + 1];
+    const Mat& lg = wm_.termination().Forward(term_cache_);
+    dterm_.resize(n, 1);
+    for (int r = 0; r < n; ++r) {
+      const float x = lg(r, 0), y = b.term[r];
+      term_loss += (std::max(x, 0.0f) - x * y + std::log1p(std::exp(-std::fabs(x)))) / float(n);
+      dterm_(r, 0) = cfg_.termination_coef * (1.0f / (1.0f + std::exp(-x)) - y) / float(n);
+    }
+    wm_.termination().Backward(term_cache_, dterm_, true, &dx_);
+    for (int t = 0; t < H; ++t) dcons[t + 1] += dx_.middleRows(size_t(t) * B, B);
+  }
+  s->termination_loss = term_loss;
   // Reward and value on z_0..z_{H-1}.
   const int n = H * B;
   Mat& x = rew_cache_.Input(n, L + A);
@@ -209,9 +244,10 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   }
   s->value_loss = val_loss;
   s->total_loss = cfg_.consistency_coef * cons + cfg_.reward_coef * rew_loss +
-                  cfg_.value_coef * val_loss;
+                  cfg_.value_coef * val_loss + cfg_.termination_coef * term_loss;
   // Back through the rollout.
-  Mat g = dcons[H];
+  Mat& g = g_;
+  g = dcons[H];
   for (int t = H - 1; t >= 0; --t) {
     wm_.dynamics().Backward(dyn_cache_[t], g, true, &dx_);
     g = dx_.leftCols(L) + dx_sum_.block(size_t(t) * B, 0, B, L);
@@ -228,8 +264,9 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
   const Mat& out = wm_.pi().Forward(pi_train_);
   wm_.PolicySample(out, nz.eps_pi.data(), &a_pi_, &ls_pi_);
   const TwoHotSpec th = wm_.two_hot();
-  std::vector<float> q[2], ys[2];
-  std::vector<Mat> probs(2);
+  std::vector<float>* q = pq_;
+  std::vector<float>* ys = pys_;
+  Mat* probs = pprobs_;
   for (int h = 0; h < 2; ++h) {
     MlpCache& c = qpi_cache_[h];
     WorldModel::Concat(z, a_pi_, &c.Input(n, L + A));
@@ -247,8 +284,10 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
   const float S = scale_.value();
   // J = sum_t rho^t / (H+1) * mean_b -(alpha * Hs + q / S), Hs = -A * gaussian log-prob.
   float J = 0.0f, ent = 0.0f, sent = 0.0f, qmean = 0.0f;
-  Mat da = Mat::Zero(n, A);
-  Mat dls = Mat::Zero(n, A);
+  Mat& da = da_;
+  Mat& dls = dls_;
+  da.setZero(n, A);
+  dls.setZero(n, A);
   for (int r = 0; r < n; ++r) {
     const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
     float lg = 0.0f, corr = 0.0f;
@@ -324,15 +363,22 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
 }
 
 double Updater::Flops() const {
+  // Counted as computed: forward MACs, weight gradients (= forward MACs) and input gradients
+  // except where the input is data (conv layer 0, the first layer of h_prop and of pi, whose
+  // input gradients are never formed).
   const int H = cfg_.horizon, B = cfg_.batch_size, K = cfg_.num_q;
   WorldModel& wm = wm_;
+  auto first = [](const Mlp& m) { return double(m.layers()[0].in) * m.layers()[0].out; };
   const double E = double(wm.EncoderMacs()), D = double(wm.dynamics().Macs());
   const double R = double(wm.reward().Macs()), Q = double(wm.q(0).Macs());
   const double P = double(wm.pi().Macs());
-  double macs = double(H) * B * (E + P + 2 * Q);                 // TD targets
-  const double fwd = B * E + double(H) * B * (D + R + K * Q);     // online forward
-  macs += 3.0 * fwd;                                              // + backward (2x)
-  macs += double(H + 1) * B * (3.0 * P + 2.0 * 2.0 * Q);           // policy step
+  const double T = wm.has_termination() ? double(wm.termination().Macs()) : 0.0;
+  const double enc_data = (cfg_.use_depth ? double(wm.depth().LayerMacs(0)) : 0.0) +
+                          first(wm.prop());
+  double macs = double(H) * B * (E + P + 2 * Q);                   // TD targets
+  const double fwd = B * E + double(H) * B * (D + R + K * Q + T);  // online forward
+  macs += 3.0 * fwd - B * enc_data;                                // + weight and input grads
+  macs += double(H + 1) * B * (3.0 * P - first(wm.pi()) + 2.0 * 2.0 * Q);  // policy step
   return 2.0 * macs;
 }
 
