@@ -202,7 +202,17 @@ void WeightGradImage1(const ConvGeom& g, const float* in, const float* dout, flo
 
 }  // namespace
 
-bool DirectConvSupported(int co) { return co == 16 || co == 32 || co == 64; }
+// Only with AVX-512: compiled for AVX2, the 16-float vectors go through memory (GCC warns
+// -Wpsabi) and a 5M encoder update measured 30x slower than im2col + GEMM (Encode256:
+// 5051 ms vs 169 ms, x86-64-v3 build, 2026-12-14), so such builds keep im2col + GEMM.
+bool DirectConvSupported(int co) {
+#if defined(__AVX512F__)
+  return co == 16 || co == 32 || co == 64;
+#else
+  (void)co;
+  return false;
+#endif
+}
 
 void DirectConvForward(const ConvGeom& g, const float* in, const float* wt, const float* bias,
                        bool relu, float* out) {

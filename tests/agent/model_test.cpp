@@ -118,6 +118,7 @@ TEST(AgentModel, DirectConvMatchesIm2colGemm) {
     WorldModel wm(c);
     wm.Init(7);
     ConvStack& conv = wm.depth();
+    if (!DirectConvSupported(ch)) GTEST_SKIP() << "the direct conv kernels need AVX-512; this build uses im2col + GEMM";
     ASSERT_TRUE(conv.direct());
     iwm::Rng rng(9);
     const int n = 11, S2 = 48 * 48;
