@@ -14,6 +14,7 @@ return {
     accuracy = 1e-3,
     max_step = 2e-3,           -- always capped: no tunnelling (native-stack.md 10.3)
     restart = false,           -- restart at every target change (2.5x the force evaluations)
+    max_steps_per_control = 5000,  -- stall guard: more step attempts end the episode (diverged)
   },
   robot = {
     urdf = "models/franka_panda/panda.urdf",

@@ -29,6 +29,8 @@ void SceneConfig::Validate() const {
             integrator, "')");
   Positive(accuracy, "accuracy");
   Positive(max_step, "max_step");
+  IWM_CHECK(max_steps_per_control >= 1, "sim.scene: integrator.max_steps_per_control must be >= 1 (got ",
+            max_steps_per_control, ")");
   IWM_CHECK(max_step <= 0.005, "sim.scene: max_step must be <= 0.005 s so contact cannot ",
             "tunnel (got ", max_step, ")");
   for (int i = 0; i < 6; ++i) {

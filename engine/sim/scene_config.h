@@ -22,6 +22,9 @@ struct SceneConfig {
   double accuracy = 1e-3;
   double max_step = 2e-3;             // always capped (native-stack.md 10.3)
   bool integrator_restart = false;    // restart the integrator at every target change
+  // Stall guard: more integrator step attempts than this in one control step end the episode
+  // as diverged ("integrator stalled"); a normal control step takes 10-20.
+  int max_steps_per_control = 5000;
   // robot
   std::string urdf = "models/franka_panda/panda.urdf";  // relative to the source tree
   std::string ee_link = "panda_fingertip_centered";

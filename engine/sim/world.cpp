@@ -196,11 +196,16 @@ void World::Advance(double dt) {
   // error controlled; docs/sim.md compares them.
   if (cfg_.integrator_restart) integ_->reinitialize(SimTK::Stage::Dynamics, false);
   try {
-    int guard = 0;
-    // The first stepTo after (re)initialise returns at once (native-stack.md 10.2).
+    // The first stepTo after (re)initialise returns at once (native-stack.md 10.2). A stiff
+    // contact state can make CPodes take thousands of tiny steps (seen on AutoMate 00319, whose
+    // meshes overlap): bound the attempts per control step so a pool never hangs.
+    const int attempts0 = integ_->getNumStepsAttempted();
     while (integ_->getTime() < t_end - 1e-12) {
       integ_->stepTo(t_end);
-      IWM_CHECK(++guard < 100000, "sim: integrator made no progress at t = ", integ_->getTime());
+      const int attempts = integ_->getNumStepsAttempted() - attempts0;
+      IWM_CHECK(attempts <= cfg_.max_steps_per_control, "sim: integrator stalled at t = ",
+                integ_->getTime(), " (", attempts, " step attempts in one control step, limit ",
+                cfg_.max_steps_per_control, ")");
     }
   } catch (const iwm::Error&) {
     throw;

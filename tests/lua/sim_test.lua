@@ -31,6 +31,30 @@ T.case("scene file loads with AutoMate defaults and rejects unknown keys", funct
           "urdf: cannot read '/nonexistent.urdf'")
 end)
 
+T.case("a stalled integrator ends the episode with a reason, the pool goes on", function()
+  -- No settle steps, so the reset itself does not integrate; then a limit of 2 step attempts
+  -- per control step (a normal one takes 10-20) makes every step a stall.
+  local scene = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {max_steps_per_control = 2}})
+  local peg = iwm.sim.round_peg{clearance = 0.0005}
+  local pool = iwm.sim.pool{assemblies = {peg}, scene = scene, seed = 3}
+  pool:reset()
+  local _, terms = pool:step({0, 0, 0, 0, 0, 0})
+  T.eq(terms.done, {true})
+  T.eq(terms.diverged, {true})
+  T.ok(terms.reason[1]:find("integrator stalled"), "reason names the stall: " .. tostring(terms.reason[1]))
+  T.eq(pool:divergences()[1], 1)
+  local obs = pool:step({0, 0, 0, 0, 0, 0})
+  T.eq(#obs, 24, "the pool keeps stepping after the stall")
+  T.eq(pool:divergences()[1], 2)
+  T.fails(function() iwm.sim.scene({integrator = {max_steps_per_control = 0}}) end,
+          "max_steps_per_control must be >= 1")
+  -- The default guard leaves normal steps alone.
+  local ok_pool = iwm.sim.pool{assemblies = {peg}, seed = 3}
+  ok_pool:reset()
+  local _, t2 = ok_pool:step({0, 0, 0, 0, 0, 0})
+  T.eq(t2.diverged, {false})
+end)
+
 T.case("pool steps, returns arrays and terms, resets on time limit", function()
   local scene = iwm.sim.scene({timing = {episode_steps = 5}})
   local peg = iwm.sim.round_peg{clearance = 0.0005}
