@@ -124,8 +124,11 @@ function recipe.demos(assemblies, o)
   if cache then os.execute("mkdir -p '" .. cache .. "'") end
   for _, a in ipairs(assemblies) do
     local info = a:info()
-    local path = cache and string.format("%s/%s-%s-n%d-s%d.safetensors", cache, info.source or "set",
-                                         info.id, n, o.seed or 1)
+    -- Keyed by the set's folder too: our generated set's folder names its generator version,
+    -- so demonstrations of an older geometry are never reused.
+    local set_tag = (info.source or "set") .. "-" .. ((info.dir or ""):match("([^/]+)/*$") or "")
+    local path = cache and string.format("%s/%s-%s-n%d-s%d.safetensors", cache, set_tag, info.id, n,
+                                         o.seed or 1)
     local demos
     if path then
       local ok, d = pcall(iwm.sim.load_demos, path)
