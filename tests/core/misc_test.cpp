@@ -55,12 +55,12 @@ TEST(Progress, LineHasCountRateAndEta) {
 }
 
 TEST(Progress, LogsALineNowAndThenWhenNotATerminal) {
-  ::setenv("IWM_PROGRESS_SECONDS", "0.05", 1);
+  ::setenv("IWM_PROGRESS_SECONDS", "0.5", 1);  // wide enough for a loaded host
   testing::internal::CaptureStderr();
   {
     Progress p(100, "evaluate", false);
     p.Update(10);                          // too soon after the start: quiet
-    std::this_thread::sleep_for(std::chrono::milliseconds(80));
+    std::this_thread::sleep_for(std::chrono::milliseconds(700));
     p.Update(20, "ok");                    // the interval has passed: one log line
     p.Update(30);                          // too soon again
     p.Finish();
