@@ -24,12 +24,7 @@ if o.checkpoint == "" then
   os.exit(2)
 end
 iwm.set_seed(math.floor(o.seed))
-local agent = iwm.agent.load(o.checkpoint)
-local uses_depth = agent:info().config.use_depth
-if uses_depth ~= (o.camera ~= "none") then
-  error(string.format("evaluate.lua: the checkpoint %s depth images but --camera is %s",
-                      uses_depth and "takes" or "takes no", o.camera), 0)
-end
+local agent = recipe.load_agent(o.checkpoint, o.camera, "evaluate.lua")
 local ids = recipe.list_flag(o.ids)
 local set = recipe.assemblies{automate = o.automate, ids = #ids > 0 and ids or nil, split = o.split,
                               count = math.floor(o.count)}

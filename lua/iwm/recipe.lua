@@ -15,6 +15,8 @@
 --   recipe.agent{preset=, camera=, seed=, steps=, overrides=}
 --                                  a new agent: TD-MPC2's discount heuristic from the scene's
 --                                  episode length, buffer sized to the run, depth iff camera
+--   recipe.load_agent(dir, camera, who)   a checkpoint whose depth input matches the camera
+--                                  flag (named error otherwise; recipe.check_camera(agent, ...))
 --   recipe.demos(assemblies, {n=, seed=, cache=})
 --                                  id -> Demos (AutoMate disassembly paths, reversed), made
 --                                  once and cached as safetensors under `cache`
@@ -113,6 +115,20 @@ function recipe.agent(o)
   return iwm.agent.new(cfg)
 end
 
+-- The agent's depth input must match the camera flag ("none" = blind).
+function recipe.check_camera(agent, dir, camera, who)
+  local uses = agent:info().config.use_depth
+  if uses ~= (camera ~= "none" and camera ~= false) then
+    error(string.format("%s: the checkpoint %s %s depth, but --camera is %s", who or "recipe", dir,
+                        uses and "uses" or "has no", tostring(camera)), 0)
+  end
+  return agent
+end
+
+function recipe.load_agent(dir, camera, who)
+  return recipe.check_camera(iwm.agent.load(dir), dir, camera, who)
+end
+
 function recipe.demos(assemblies, o)
   o = o or {}
   iwm.check_options(o, {n = "integer?", seed = "integer?", cache = "string?", progress = "boolean?"},
@@ -190,14 +206,10 @@ function recipe.run(o)
   local agent, start_step, curricula
   if o.resume and o.resume ~= "" then
     agent, start_step, curricula = train.resume(o.resume)
+    recipe.check_camera(agent, o.resume, o.camera, o.script)
     print(string.format("resumed from %s at step %d", o.resume, start_step))
   elseif o.from and o.from ~= "" then
-    agent = iwm.agent.load(o.from)
-    local want_depth = camera ~= false
-    if agent:info().config.use_depth ~= want_depth then
-      error(string.format("%s: the checkpoint %s depth, but --camera is %s", o.script or "recipe",
-                          agent:info().config.use_depth and "uses" or "has no", o.camera), 0)
-    end
+    agent = recipe.load_agent(o.from, o.camera, o.script)
     print(string.format("starting from %s (%d updates)", o.from, agent:info().updates))
   else
     agent = recipe.agent{preset = o.preset, camera = camera, seed = o.seed, steps = o.steps,
