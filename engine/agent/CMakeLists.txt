@@ -1,10 +1,12 @@
 # agent: the TD-MPC2 world model, update, MPPI planner, replay buffer and checkpoints.
-# OpenMP drives Eigen's parallel GEMM and the conv chunk loops (thread count set per call).
-find_package(OpenMP REQUIRED COMPONENTS CXX)
+# Threads: core's ThreadPool only (agent/parallel.h); products go through nn::Gemm. No OpenMP,
+# so Eigen runs single-threaded inside the agent.
 iwm_add_library(agent
   SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp conv_direct.cpp world_model.cpp
-          update.cpp replay_buffer.cpp planner.cpp agent.cpp point_mass_env.cpp
-  DEPS iwm_core OpenMP::OpenMP_CXX)
+          update.cpp replay_buffer.cpp planner.cpp agent.cpp point_mass_env.cpp parallel.cpp
+  DEPS iwm_core iwm_nn)
 # The 16-float vector kernels warn about the ABI of vector returns when built without
 # AVX-512 (they are not used then: DirectConvSupported is false).
+# SIMD pragmas only (#pragma omp simd); no OpenMP runtime.
+target_compile_options(iwm_agent PRIVATE -fopenmp-simd)
 set_source_files_properties(conv_direct.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)

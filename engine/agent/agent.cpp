@@ -1,10 +1,9 @@
 #include "agent/agent.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 
+#include "agent/parallel.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/json.h"
@@ -15,12 +14,6 @@ namespace iwm::agent {
 
 namespace {
 constexpr int kFormatVersion = 1;
-
-struct ThreadScope {
-  explicit ThreadScope(int n) : old(omp_get_max_threads()) { omp_set_num_threads(n); }
-  ~ThreadScope() { omp_set_num_threads(old); }
-  int old;
-};
 
 Json RngJson(const Rng& r) { return r.StateString(); }
 }  // namespace

@@ -37,7 +37,7 @@ inline void ForwardBlock(const ConvGeom& g, const float* in, int oy, int ox0, co
                          const float* bias, bool relu, float* out) {
   constexpr int CO = 16 * V;
   v16 acc[P][V];
-#pragma GCC unroll 8
+#pragma GCC unroll 16
   for (int p = 0; p < P; ++p)
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) acc[p][v] = Load(bias + 16 * v);
@@ -51,7 +51,7 @@ inline void ForwardBlock(const ConvGeom& g, const float* in, int oy, int ox0, co
       v16 wv[V];
 #pragma GCC unroll 4
       for (int v = 0; v < V; ++v) wv[v] = Load(w + size_t(j) * CO + 16 * v);
-#pragma GCC unroll 8
+#pragma GCC unroll 16
       for (int p = 0; p < P; ++p) {
         const float x = src[p * pix + j];
 #pragma GCC unroll 4
@@ -61,7 +61,7 @@ inline void ForwardBlock(const ConvGeom& g, const float* in, int oy, int ox0, co
   }
   float* o = out + (size_t(oy) * g.ho + ox0) * CO;
   const v16 zero = {};
-#pragma GCC unroll 8
+#pragma GCC unroll 16
   for (int p = 0; p < P; ++p)
 #pragma GCC unroll 4
     for (int v = 0; v < V; ++v) {
@@ -71,10 +71,9 @@ inline void ForwardBlock(const ConvGeom& g, const float* in, int oy, int ox0, co
     }
 }
 
-template <int V>
-void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const float* bias,
-                  bool relu, float* out) {
-  constexpr int P = BlockPixels<V>();
+template <int V, int P>
+void ForwardRows(const ConvGeom& g, const float* in, const float* wt, const float* bias,
+                 bool relu, float* out) {
   for (int oy = 0; oy < g.ho; ++oy) {
     if (g.ho < P) {
       for (int ox = 0; ox < g.ho; ++ox) ForwardBlock<V, 1>(g, in, oy, ox, wt, bias, relu, out);
@@ -84,6 +83,33 @@ void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const flo
     // few pixels with the same arithmetic instead of running a slow one-pixel tail).
     for (int ox = 0; ox < g.ho; ox += P)
       ForwardBlock<V, P>(g, in, oy, std::min(ox, g.ho - P), wt, bias, relu, out);
+  }
+}
+
+template <int V>
+void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const float* bias,
+                  bool relu, float* out) {
+  if constexpr (kWide && V == 2) {
+    // 32 channels: up to 12 pixels x 2 vectors = 24 accumulators. The block width is chosen
+    // per layer to cover a row with the least work (ceil(ho / P) blocks of P + ~2 pixels of
+    // fixed cost each); every pixel gets the same arithmetic whatever P is.
+    constexpr int kP[] = {12, 10, 8, 7, 6};
+    int best = 6;
+    long best_cost = 1L << 30;
+    for (int p : kP) {
+      if (p > g.ho) continue;
+      const long cost = long((g.ho + p - 1) / p) * (p + 2);
+      if (cost < best_cost) { best_cost = cost; best = p; }
+    }
+    switch (best) {
+      case 12: return ForwardRows<V, 12>(g, in, wt, bias, relu, out);
+      case 10: return ForwardRows<V, 10>(g, in, wt, bias, relu, out);
+      case 8: return ForwardRows<V, 8>(g, in, wt, bias, relu, out);
+      case 7: return ForwardRows<V, 7>(g, in, wt, bias, relu, out);
+      default: return ForwardRows<V, 6>(g, in, wt, bias, relu, out);
+    }
+  } else {
+    ForwardRows<V, BlockPixels<V>()>(g, in, wt, bias, relu, out);
   }
 }
 

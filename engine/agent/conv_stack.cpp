@@ -1,11 +1,10 @@
 #include "agent/conv_stack.h"
 
-#include <omp.h>
-
 #include <cmath>
 #include <cstring>
 
 #include "agent/conv_direct.h"
+#include "agent/parallel.h"
 #include "core/rng.h"
 
 namespace iwm::agent {
@@ -13,7 +12,6 @@ namespace iwm::agent {
 namespace {
 constexpr int kK[4] = {7, 5, 3, 3};
 constexpr int kS[4] = {2, 2, 2, 1};
-using CMat = Eigen::Map<const Mat>;
 }  // namespace
 
 void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_size,
@@ -130,7 +128,8 @@ void ConvStack::Col2Im(const float* col, int cb, int l, float* din) const {
 
 void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
   PermuteWeights();
-  const int nt = omp_get_max_threads();
+  const int chunks = (n + kChunk - 1) / kChunk;
+  const int nt = PartsFor(chunks, 1);
   if (static_cast<int>(scratch_.size()) < nt) scratch_.resize(nt);
   out->resize(n, feat_);
   if (cache) {
@@ -139,11 +138,10 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
     cache->act.resize(4);
     for (int l = 0; l < 4; ++l) cache->act[l].resize(size_t(n) * size_[l + 1] * size_[l + 1] * ch_);
   }
-  const int chunks = (n + kChunk - 1) / kChunk;
   const int s4 = size_[4] * size_[4];
-#pragma omp parallel for schedule(static)
-  for (int ck = 0; ck < chunks; ++ck) {
-    Scratch& sc = scratch_[omp_get_thread_num()];
+  ParallelParts(chunks, 1, [&](int part, int64_t c_begin, int64_t c_end) {
+  Scratch& sc = scratch_[part];
+  for (int ck = int(c_begin); ck < int(c_end); ++ck) {
     const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
     const float* in = x + size_t(b0) * size_[0] * size_[0];
     if (direct()) {
@@ -183,9 +181,7 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
         o = sc.a[l].data();
       }
       Eigen::Map<Mat> O(o, rows, ch_);
-      CMat C(sc.col.data(), rows, kk);
-      CMat W(wp_[l].data(), ch_, kk);
-      O.noalias() = C * W.transpose();
+      MatMulABt(rows, ch_, kk, sc.col.data(), kk, wp_[l].data(), kk, 0.0f, o, ch_);
       O.rowwise() += VecMap(store_->Value(bid_[l]), ch_).transpose();
       if (l < 3) O = O.cwiseMax(0.0f);
       in = o;
@@ -199,19 +195,22 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
       SimNormRows(dst, feat_, simnorm_);
     }
   }
+  });
   if (cache) cache->out = *out;
 }
 
 void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
   const int n = cache.n;
-  const int nt = omp_get_max_threads();
+  const int chunks = (n + kChunk - 1) / kChunk;
+  const int nt = PartsFor(chunks, 1);
   if (static_cast<int>(scratch_.size()) < nt) scratch_.resize(nt);
   for (int t = 0; t < nt; ++t) scratch_[t].grad.assign(gsize_, 0.0f);
-  const int chunks = (n + kChunk - 1) / kChunk;
   const int s4 = size_[4] * size_[4];
-#pragma omp parallel for schedule(static)
-  for (int ck = 0; ck < chunks; ++ck) {
-    Scratch& sc = scratch_[omp_get_thread_num()];
+  // Each part accumulates its chunks' weight gradients in its own buffer; the buffers are
+  // summed in part order below (deterministic for a given thread count).
+  ParallelParts(chunks, 1, [&](int part, int64_t c_begin, int64_t c_end) {
+  Scratch& sc = scratch_[part];
+  for (int ck = int(c_begin); ck < int(c_end); ++ck) {
     const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
     // SimNorm backward and NCHW -> NHWC into d[3].
     sc.d[3].resize(size_t(kChunk) * s4 * ch_);
@@ -237,9 +236,8 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
       } else {
         sc.col.resize(size_t(kChunk) * ho * ho * kk);
         Im2Col(in, cb, l, sc.col.data());
-        CMat C(sc.col.data(), rows, kk);
-        Eigen::Map<Mat> dW(sc.grad.data() + goff_[l], ch_, kk);
-        dW.noalias() += D.transpose() * C;
+        MatMulAtB(ch_, kk, rows, sc.d[l].data(), ch_, sc.col.data(), kk, 1.0f,
+                  sc.grad.data() + goff_[l], kk);
       }
       VecMap db(sc.grad.data() + goff_[l] + size_t(ch_) * kk, ch_);
       db += D.colwise().sum().transpose();
@@ -251,8 +249,7 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
                                  wp_[l].data(), sc.d[l - 1].data() + size_t(b) * hi * hi * ch_);
       } else {
         sc.dcol.resize(size_t(kChunk) * ho * ho * kk);
-        Eigen::Map<Mat> DC(sc.dcol.data(), rows, kk);
-        DC.noalias() = D * CMat(wp_[l].data(), ch_, kk);
+        MatMulAB(rows, kk, ch_, sc.d[l].data(), ch_, wp_[l].data(), kk, 0.0f, sc.dcol.data(), kk);
         sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
         Col2Im(sc.dcol.data(), cb, l, sc.d[l - 1].data());
       }
@@ -261,6 +258,7 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
         if (in[i] <= 0.0f) dd[i] = 0.0f;
     }
   }
+  });
   // Sum the per-thread accumulators in thread order and un-permute into the store.
   for (int l = 0; l < 4; ++l) {
     const int k = kK[l], ci = cin_[l], kk = k * k * ci;

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "agent/parallel.h"
 #include "core/error.h"
 #include "core/rng.h"
 
@@ -188,7 +189,7 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
     if (!(i == 0 && layer0_done)) {
       h.resize(n, l.out);
-      h.noalias() = c.a[i] * W.transpose();
+      MatMulABt(n, l.out, l.in, c.a[i].data(), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
       h.rowwise() += b.transpose();
     }
     if (i == 0 && use_mask) h.array() *= c.mask.array();
@@ -206,8 +207,8 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     }
     // LayerNorm, affine and activation row by row (rows are independent, so splitting them
     // over threads does not change any result).
-#pragma omp parallel for schedule(static) if (n >= 64)
-    for (int r = 0; r < n; ++r) {
+    ParallelParts(n, 32, [&](int, int64_t r0, int64_t r1) {
+    for (int64_t r = r0; r < r1; ++r) {
       auto hr = h.row(r).array();
       const float mu = hr.sum() * inv_out;
       hr -= mu;
@@ -228,6 +229,7 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
         if (l.act == Act::kSimNorm) SimNormRows(y.row(r).data(), l.out, simnorm_dim_);
       }
     }
+    });
   }
   return c.a[nl];
 }
@@ -262,31 +264,32 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
       }
       const float inv_out = 1.0f / float(l.out);
       const auto ga = Eigen::Map<const Eigen::RowVectorXf>(g, l.out).array();
-#pragma omp parallel for schedule(static) if (n >= 64)
-      for (int r = 0; r < n; ++r) {
-        auto dr = d.row(r).array();
-        dr *= ga;
-        auto xr = xh.row(r).array();
-        const float m1 = dr.sum() * inv_out;
-        const float m2 = (dr * xr).sum() * inv_out;
-        dr = c.rstd[i](r) * (dr - m1 - xr * m2);
-      }
+      ParallelParts(n, 32, [&](int, int64_t r0, int64_t r1) {
+        for (int64_t r = r0; r < r1; ++r) {
+          auto dr = d.row(r).array();
+          dr *= ga;
+          auto xr = xh.row(r).array();
+          const float m1 = dr.sum() * inv_out;
+          const float m2 = (dr * xr).sum() * inv_out;
+          dr = c.rstd[i](r) * (dr - m1 - xr * m2);
+        }
+      });
     }
     if (i == 0 && use_mask) d.array() *= c.mask.array();
     MatMap W(store_->Value(id.w), l.out, l.in);
     if (param_grads) {
       MatMap dW(store_->Grad(id.w), l.out, l.in);
       VecMap db(store_->Grad(id.b), l.out);
-      dW.noalias() += d.transpose() * c.a[i];
+      MatMulAtB(l.out, l.in, n, d.data(), l.out, c.a[i].data(), l.in, 1.0f, dW.data(), l.in);
       db += d.colwise().sum().transpose();
     }
     if (i > 0) {
       nxt->resize(n, l.in);
-      nxt->noalias() = d * W;
+      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, nxt->data(), l.in);
       std::swap(cur, nxt);
     } else if (dx) {
       dx->resize(n, l.in);
-      dx->noalias() = d * W;
+      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, dx->data(), l.in);
     }
   }
 }

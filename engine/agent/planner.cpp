@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "agent/parallel.h"
 #include "core/error.h"
 #include "core/rng.h"
 
@@ -38,10 +39,10 @@ void Planner::SharedFirstLayer(const Mlp& m, MlpCache& c, const Mat& z_env, int 
   MatMap W(m.store()->Value(m.ids()[0].w), out, L + A);
   VecMap b(m.store()->Value(m.ids()[0].b), out);
   hz_.resize(z_env.rows(), out);
-  hz_.noalias() = z_env * W.leftCols(L).transpose();
+  MatMulABt(int(z_env.rows()), out, L, z_env.data(), L, W.data(), L + A, 0.0f, hz_.data(), out);
   hz_.rowwise() += b.transpose();
   Mat& h = m.Layer0Output(c, rows);
-  h.noalias() = acts_[0].topRows(rows) * W.rightCols(A).transpose();
+  MatMulABt(rows, out, A, acts_[0].data(), A, W.data() + L, L + A, 0.0f, h.data(), out);
   for (int r = 0; r < rows; ++r) h.row(r) += hz_.row(r / S);
 }
 

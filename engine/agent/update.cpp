@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "agent/parallel.h"
 #include "core/error.h"
 #include "core/rng.h"
 
@@ -95,13 +96,14 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
   constexpr int kParts = 64;
   const size_t total = g.size();
   double part[kParts];
-#pragma omp parallel for schedule(static)
-  for (int q = 0; q < kParts; ++q) {
-    double acc = 0.0;
-    for (size_t i = total * q / kParts; i < total * (q + 1) / kParts; ++i)
-      acc += double(g[i]) * g[i];
-    part[q] = acc;
-  }
+  ParallelParts(kParts, 8, [&](int, int64_t q0, int64_t q1) {
+    for (int64_t q = q0; q < q1; ++q) {
+      double acc = 0.0;
+      for (size_t i = total * q / kParts; i < total * (q + 1) / kParts; ++i)
+        acc += double(g[i]) * g[i];
+      part[q] = acc;
+    }
+  });
   double sq = 0.0;
   for (int q = 0; q < kParts; ++q) sq += part[q];
   const float norm = static_cast<float>(std::sqrt(sq));
@@ -113,20 +115,26 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
   FloatBuf& p = store.values();
   float* m = st.m.data();
   float* v = st.v.data();
-  for (const ParamInfo& info : store.params()) {
-    const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
-    const float step_size = lr / bc1;
-    const int64_t lo = int64_t(info.offset), hi = int64_t(info.offset + info.size);
-#pragma omp parallel for schedule(static) if (hi - lo >= 32768)
-    for (int64_t i = lo; i < hi; ++i) {
-      const float gi = g[i] * coef;
-      g[i] = gi;
-      m[i] = m[i] * b1 + (1.0f - b1) * gi;
-      v[i] = v[i] * b2 + (1.0f - b2) * gi * gi;
-      const float denom = std::sqrt(v[i]) / bc2s + eps;
-      p[i] -= step_size * (m[i] / denom);
+  // One parallel pass over the whole store (elementwise, so any split gives the same bits);
+  // each part walks the parameters overlapping its range for their learning rates.
+  const auto& params = store.params();
+  ParallelParts(int64_t(total), 65536, [&](int, int64_t e0, int64_t e1) {
+    for (const ParamInfo& info : params) {
+      const int64_t lo = std::max(e0, int64_t(info.offset));
+      const int64_t hi = std::min(e1, int64_t(info.offset + info.size));
+      if (lo >= hi) continue;
+      const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
+      const float step_size = lr / bc1;
+      for (int64_t i = lo; i < hi; ++i) {
+        const float gi = g[i] * coef;
+        g[i] = gi;
+        m[i] = m[i] * b1 + (1.0f - b1) * gi;
+        v[i] = v[i] * b2 + (1.0f - b2) * gi * gi;
+        const float denom = std::sqrt(v[i]) / bc2s + eps;
+        p[i] -= step_size * (m[i] / denom);
+      }
     }
-  }
+  });
   return norm;
 }
 

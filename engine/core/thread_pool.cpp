@@ -1,5 +1,6 @@
 #include "core/thread_pool.h"
 
+#include <chrono>
 #include <cstdlib>
 #include <memory>
 
@@ -9,7 +10,23 @@ namespace iwm {
 
 namespace {
 thread_local bool tl_inside_pool = false;
+
+// Polls done() for up to us microseconds; true if it became true.
+template <class Done>
+bool SpinUntil(int us, Done done) {
+  if (us <= 0) return false;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::microseconds(us);
+  for (;;) {
+    for (int i = 0; i < 64; ++i) {
+      if (done()) return true;
+#if defined(__x86_64__) || defined(__i386__)
+      __builtin_ia32_pause();
+#endif
+    }
+    if (std::chrono::steady_clock::now() >= end) return done();
+  }
 }
+}  // namespace
 
 ThreadPool::ThreadPool(int num_threads) : num_threads_(num_threads) {
   IWM_CHECK(num_threads >= 1 && num_threads <= 256,
@@ -44,6 +61,9 @@ void ThreadPool::RunBlock(int worker) {
 void ThreadPool::WorkerLoop(int worker) {
   uint64_t seen = 0;
   for (;;) {
+    SpinUntil(spin_us_.load(std::memory_order_relaxed), [&] {
+      return generation_.load(std::memory_order_acquire) != seen;
+    });
     {
       std::unique_lock<std::mutex> lock(mu_);
       start_cv_.wait(lock, [&] { return stop_ || generation_ != seen; });
@@ -84,6 +104,8 @@ void ThreadPool::ParallelFor(size_t n, const std::function<void(size_t, int)>& f
   }
   start_cv_.notify_all();
   RunBlock(0);
+  SpinUntil(spin_us_.load(std::memory_order_relaxed),
+            [&] { return pending_.load(std::memory_order_acquire) == 0; });
   {
     std::unique_lock<std::mutex> lock(mu_);
     done_cv_.wait(lock, [&] { return pending_ == 0; });

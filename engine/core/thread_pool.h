@@ -5,8 +5,13 @@
 // The calling thread takes part as worker 0. Exceptions from fn are rethrown in the
 // caller (the first one). Calls from inside a running ParallelFor run serially.
 // The process-wide pool has IWM_THREADS threads (default: hardware concurrency).
+// SetSpinMicros(us) (default 0) lets idle workers and the waiting caller poll for up to us
+// microseconds before sleeping on the condition variable: a hand-off then costs well under
+// a microsecond instead of a futex wake-up (tens of microseconds on a busy VM), and the
+// bounded spin cannot starve a neighbour the way an unbounded OpenMP spin does.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <exception>
@@ -32,6 +37,10 @@ class ThreadPool {
   // Runs fn(worker) once on every worker (for per-thread setup such as GL contexts).
   void RunOnEachWorker(const std::function<void(int worker)>& fn);
 
+  // Poll for up to us microseconds before sleeping (0: sleep at once, the default).
+  void SetSpinMicros(int us) { spin_us_.store(us < 0 ? 0 : us, std::memory_order_relaxed); }
+  int spin_micros() const { return spin_us_.load(std::memory_order_relaxed); }
+
  private:
   void WorkerLoop(int worker);
   void RunBlock(int worker);
@@ -42,8 +51,9 @@ class ThreadPool {
   std::condition_variable start_cv_, done_cv_;
   const std::function<void(size_t, int)>* job_ = nullptr;
   size_t job_n_ = 0;
-  uint64_t generation_ = 0;
-  int pending_ = 0;
+  std::atomic<uint64_t> generation_{0};  // written under mu_, polled while spinning
+  std::atomic<int> pending_{0};
+  std::atomic<int> spin_us_{0};
   bool stop_ = false;
   bool running_ = false;
   std::exception_ptr error_;

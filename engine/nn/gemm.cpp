@@ -7,10 +7,9 @@
 #include "core/error.h"
 #include "core/thread_pool.h"
 
+#include <Eigen/Core>
 #ifdef __AVX512F__
 #include <immintrin.h>
-#else
-#include <Eigen/Core>
 #endif
 
 namespace iwm::nn {
@@ -253,18 +252,25 @@ void Run(const Job& g, int nt) {
   }
   // Split the dimension whose packing each thread would otherwise repeat: splitting rows
   // repeats B's packing (n k), splitting columns repeats A's (m k).
-  const bool split_rows = tiles_n < 2 * nt || (g.m > g.n && tiles_m >= 2 * nt);
-  GlobalPool().ParallelFor(size_t(nt), [&](size_t t, int) {
-    if (split_rows) {
-      const int b = int(tiles_m * t / nt), e = int(tiles_m * (t + 1) / nt);
+  struct Split {
+    const Job* g;
+    int nt, tiles_m, tiles_n;
+    bool rows;
+  } sp{&g, nt, tiles_m, tiles_n, tiles_n < 2 * nt || (g.m > g.n && tiles_m >= 2 * nt)};
+  // One captured pointer, so the std::function stays inline (no allocation per product).
+  GlobalPool().ParallelFor(size_t(nt), [s = &sp](size_t t, int) {
+    const Job& g = *s->g;
+    if (s->rows) {
+      const int b = int(s->tiles_m * t / s->nt), e = int(s->tiles_m * (t + 1) / s->nt);
       GemmBlock(g, b * kMR, std::min(g.m, e * kMR), 0, g.n);
     } else {
-      const int b = int(tiles_n * t / nt), e = int(tiles_n * (t + 1) / nt);
+      const int b = int(s->tiles_n * t / s->nt), e = int(s->tiles_n * (t + 1) / s->nt);
       GemmBlock(g, 0, g.m, b * kNR, std::min(g.n, e * kNR));
     }
   });
 }
-#else
+#endif
+
 using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using CMap = Eigen::Map<const RowMat, 0, Eigen::OuterStride<>>;
 using MMap = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
@@ -292,21 +298,29 @@ void EigenRows(const Job& g, int i0, int i1) {
   }
 }
 
-void Run(const Job& g, int nt) {
+void RunEigen(const Job& g, int nt) {
   if (nt <= 1) {
     EigenRows(g, 0, g.m);
     return;
   }
-  GlobalPool().ParallelFor(size_t(nt), [&](size_t t, int) {
-    EigenRows(g, int(g.m * t / nt), int(g.m * (t + 1) / nt));
+  struct Split {
+    const Job* g;
+    int nt;
+  } sp{&g, nt};
+  GlobalPool().ParallelFor(size_t(nt), [s = &sp](size_t t, int) {
+    EigenRows(*s->g, int(s->g->m * t / s->nt), int(s->g->m * (t + 1) / s->nt));
   });
 }
-#endif
 }  // namespace
 
 bool GemmNative() {
 #ifdef __AVX512F__
-  return true;
+  // IWM_GEMM_EIGEN=1 forces the Eigen path (for comparisons and for bisecting numerics).
+  static const bool forced = [] {
+    const char* e = std::getenv("IWM_GEMM_EIGEN");
+    return e != nullptr && e[0] == '1';
+  }();
+  return !forced;
 #else
   return false;
 #endif
@@ -329,7 +343,11 @@ void Gemm(Op op_a, Op op_b, int m, int n, int k, float alpha, const float* a, in
     ScaleC(g);
     return;
   }
-  Run(g, GemmThreadsFor(m, n, k, threads));
+  const int nt = GemmThreadsFor(m, n, k, threads);
+#ifdef __AVX512F__
+  if (GemmNative()) return Run(g, nt);
+#endif
+  RunEigen(g, nt);
 }
 
 }  // namespace iwm::nn

@@ -1,16 +1,20 @@
 // Agent benchmarks (Google Benchmark). Counters: GFLOP/s from counted linear/conv FLOPs
 // (Updater::Flops, Planner::FlopsPerCall, WorldModel::EncoderMacs), minor page faults per
-// iteration. Shapes: batch 256, horizon 3, MPPI 512 samples x 6 iterations, 24 policy
+// iteration; BM_Gemm is the raw rate of nn::Gemm (the kernel the agent uses). Shapes: batch 256, horizon 3, MPPI 512 samples x 6 iterations, 24 policy
 // trajectories, 96x96 depth + 24-D proprio, 6-D action.
 //   build/tests/bench/agent_bench --benchmark_filter=Update
 #include <benchmark/benchmark.h>
-#include <omp.h>
 #include <sys/resource.h>
 
+#include <atomic>
 #include <memory>
+#include <thread>
 
 #include "agent/agent.h"
+#include "agent/parallel.h"
 #include "core/log.h"
+#include "nn/gemm.h"
+#include "../agent/small_config.h"
 
 using namespace iwm;
 using namespace iwm::agent;
@@ -59,7 +63,7 @@ void BM_Update(benchmark::State& st, const char* preset, bool depth) {
   FillBatch(c, &b);
   UpdateNoise nz;
   Rng rng(2);
-  omp_set_num_threads(threads);
+  ThreadScope ts(threads);
   up.DrawNoise(rng, &nz);
   up.Step(b, nz);  // warm: buffers sized
   const long f0 = MinorFaults();
@@ -98,7 +102,7 @@ void BM_Encode256(benchmark::State& st) {
   const AgentConfig c = Config("5M", true, threads);
   WorldModel wm(c);
   wm.Init(1);
-  omp_set_num_threads(threads);
+  ThreadScope ts(threads);
   std::vector<float> d(256 * 96 * 96, 0.1f), p(256 * 24, 0.2f);
   Mat z;
   EncCache cache;
@@ -111,19 +115,81 @@ void BM_Encode256(benchmark::State& st) {
 void BM_Gemm(benchmark::State& st) {
   TuneAllocator();
   const int threads = int(st.range(0)), m = int(st.range(1)), k = 512, n = 512;
-  omp_set_num_threads(threads);
   Mat a = Mat::Random(m, k), b = Mat::Random(n, k), c(m, n);
-  c.noalias() = a * b.transpose();
+  auto run = [&] {
+    nn::Gemm(nn::Op::kN, nn::Op::kT, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c.data(), n,
+             threads);
+  };
+  run();
   for (auto _ : st) {
-    c.noalias() = a * b.transpose();
+    run();
     benchmark::DoNotOptimize(c.data());
   }
   st.counters["GFLOP/s"] = benchmark::Counter(2.0 * m * k * n * 1e-9,
                                               benchmark::Counter::kIsIterationInvariantRate);
 }
 
+// A small agent (the learning test's size: latent 64, mlp 128, 16 channels, 48x48 depth,
+// 96 samples x 3 iterations, batch 64, 8 envs) acting and updating while `busy` threads of
+// this process spin at the same priority on the same 2 cores: the threading must degrade
+// gracefully (an OpenMP barrier whose partner is descheduled spins for the whole slice).
+AgentConfig SmallConfig(int threads) {
+  AgentConfig c = SmallLearningConfig(true);
+  c.seed_steps = 0;
+  c.buffer_capacity = 2000;
+  c.threads = threads;
+  return c;
+}
+
+struct Spinners {
+  explicit Spinners(int n) {
+    for (int i = 0; i < n; ++i)
+      th.emplace_back([this] {
+        volatile uint64_t x = 0;
+        while (!stop.load(std::memory_order_relaxed)) x = x + 1;
+      });
+  }
+  ~Spinners() {
+    stop = true;
+    for (auto& t : th) t.join();
+  }
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> th;
+};
+
+// args: threads, busy spinner threads, 0 act / 1 update(8)
+void BM_SmallBusy(benchmark::State& st) {
+  TuneAllocator();
+  const int threads = int(st.range(0)), busy = int(st.range(1));
+  const bool update = st.range(2) != 0;
+  const AgentConfig c = SmallConfig(threads);
+  Agent agent(c);
+  Rng rng(5);
+  const int n = 8, S2 = c.image_size * c.image_size;  // the learning test's 8 envs
+  std::vector<float> d(size_t(n) * S2), p(size_t(n) * c.prop_dim), act(size_t(n) * c.action_dim);
+  std::vector<float> rew(n, 0.0f);
+  std::vector<uint8_t> first(n, 1), later(n, 0);
+  for (auto& v : d) v = rng.UniformF();
+  for (auto& v : p) v = rng.NormalF();
+  agent.Observe(d.data(), p.data(), n, act.data(), rew.data(), nullptr, first.data());
+  for (int s = 0; s < 40; ++s) {  // enough transitions for batch 64 x horizon 3 windows
+    agent.Act(d.data(), p.data(), n, false, act.data());
+    agent.Observe(d.data(), p.data(), n, act.data(), rew.data(), nullptr, later.data());
+  }
+  agent.Update(1);
+  Spinners spin(busy);
+  for (auto _ : st) {
+    if (update) agent.Update(8);
+    else agent.Act(d.data(), p.data(), n, false, act.data());
+  }
+  st.SetLabel(std::string(update ? "update(8)" : "act(8 envs)") + ", " + std::to_string(busy) +
+              " busy thread(s)");
+}
+
 }  // namespace
 
+BENCHMARK(BM_SmallBusy)->ArgsProduct({{1, 2}, {0, 1, 2}, {0, 1}})->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_Gemm)->ArgsProduct({{1, 2}, {256, 1024}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Encode256)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK_CAPTURE(BM_Update, 1M_blind, "1M", false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();

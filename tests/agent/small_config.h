@@ -1,0 +1,39 @@
+// The learning test's small agent (latent 64, mlp 128, 16 conv channels, 48x48 depth of the
+// point-mass problem, 96 samples x 3 iterations, batch 64, one thread), shared with the
+// agent benchmark's busy-neighbour case so both measure the same model.
+#pragma once
+
+#include "agent/config.h"
+#include "agent/point_mass_env.h"
+
+namespace iwm::agent {
+
+inline AgentConfig SmallLearningConfig(bool use_depth) {
+  AgentConfig c;
+  c.ApplyPreset("1M");
+  c.action_dim = PointMassEnv::kActionDim;
+  c.prop_dim = PointMassEnv::kPropDim;
+  c.use_depth = use_depth;
+  c.image_size = 48;
+  c.num_channels = 16;
+  c.enc_dim = 64;
+  c.mlp_dim = 128;
+  c.latent_dim = 64;
+  c.num_q = 2;
+  c.batch_size = 64;
+  c.horizon = 3;
+  c.num_samples = 96;
+  c.num_elites = 16;
+  c.num_pi_trajs = 8;
+  c.iterations = 3;
+  c.discount = 0.9f;
+  c.seed_steps = 400;
+  c.buffer_capacity = 20000;
+  c.depth_min_m = 0.0f;
+  c.depth_max_m = 1.0f;
+  c.seed = 12;
+  c.threads = 1;  // tiny matrices: one thread is faster and leaves the other core to ctest -j
+  return c;
+}
+
+}  // namespace iwm::agent
