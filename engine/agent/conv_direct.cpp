@@ -144,25 +144,29 @@ inline void BackwardDataBlock(const ConvGeom& g, const float* dout, const float*
   }
 }
 
+// Pixels [ox, ox + P) of output row oy, all kernel rows and input blocks.
+template <int CO, int P>
+inline void BackwardPixels(const ConvGeom& g, const float* dout, const float* wp, int oy, int ox,
+                           float* din) {
+  const int kci = g.k * g.ci;
+  for (int ky = 0; ky < g.k; ++ky)
+    for (int j = 0; j < kci; j += 32)
+      BackwardDataBlock<CO, P>(g, dout, wp, oy, ox, ky, j, j + 32 <= kci ? 2 : 1, din);
+}
+
+// Each din element receives its pixels' parts in (oy, ox) order; blocks of 8, then 4, then
+// single pixels (the block width is fixed by ho, so results do not depend on anything else).
 template <int CO>
 void BackwardImage(const ConvGeom& g, const float* dout, const float* wp, float* din) {
-  constexpr int P = kWide ? 4 : 2;
-  const int kci = g.k * g.ci;
+  constexpr int P = kWide ? 8 : 2;  // 8 pixels x 2 vectors: 16 accumulators
+  constexpr int Q = kWide ? 4 : 1;  // tail blocks
   std::memset(din, 0, sizeof(float) * size_t(g.hi) * g.hi * g.ci);
-  for (int oy = 0; oy < g.ho; ++oy)
-    for (int ox = 0; ox < g.ho; ox += P) {
-      const bool full = ox + P <= g.ho;
-      for (int ky = 0; ky < g.k; ++ky)
-        for (int j = 0; j < kci; j += 32) {
-          const int nb = j + 32 <= kci ? 2 : 1;
-          if (full) {
-            BackwardDataBlock<CO, P>(g, dout, wp, oy, ox, ky, j, nb, din);
-          } else {
-            for (int x = ox; x < g.ho; ++x)
-              BackwardDataBlock<CO, 1>(g, dout, wp, oy, x, ky, j, nb, din);
-          }
-        }
-    }
+  for (int oy = 0; oy < g.ho; ++oy) {
+    int ox = 0;
+    for (; ox + P <= g.ho; ox += P) BackwardPixels<CO, P>(g, dout, wp, oy, ox, din);
+    for (; ox + Q <= g.ho; ox += Q) BackwardPixels<CO, Q>(g, dout, wp, oy, ox, din);
+    for (; ox < g.ho; ++ox) BackwardPixels<CO, 1>(g, dout, wp, oy, ox, din);
+  }
 }
 
 // Weight gradient, layers with ci % 16 == 0: dW[c][ky][j] += sum_p d_p[c] in_p[row(ky) + j]

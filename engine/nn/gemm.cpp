@@ -55,10 +55,9 @@ void ScaleC(const Job& g) {
 #ifdef __AVX512F__
 constexpr int kMR = 14;   // rows per microkernel tile
 constexpr int kNR = 32;   // columns per tile (two zmm)
-#ifndef IWM_GEMM_KC
-#define IWM_GEMM_KC 512
-#endif
-constexpr int kKC = IWM_GEMM_KC;  // largest K block
+// Largest K block. 256, 384 and 512 measured within noise of each other at the agent's
+// shapes (1 thread, 2026-12-15); 512 keeps K <= 512 products in one pass over C.
+constexpr int kKC = 512;
 constexpr int kMC = kMR * 12;
 constexpr int kNC = 512;
 
