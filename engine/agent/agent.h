@@ -10,7 +10,8 @@
 //    a loaded agent continues bit-for-bit as the uninterrupted one (same thread count).
 // Observations: depth in metres (n x S*S, row-major, NaN = no return = depth_max_m), prop
 // n x prop_dim. Depth is quantised to 16-bit codes (replay_buffer.h) before the network
-// sees it, in acting as in training. Not thread-safe; calls use OpenMP internally.
+// sees it, in acting as in training. Not thread-safe; calls split their work over core's
+// ThreadPool (agent/parallel.h, `threads` of the config).
 #pragma once
 
 #include <memory>

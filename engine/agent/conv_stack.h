@@ -3,7 +3,7 @@
 //   -> flatten in PyTorch's (C, H, W) order -> SimNorm.
 // With channels % 16 == 0 the convolutions run as direct NHWC kernels (conv_direct.h),
 // otherwise as im2col + GEMM; either way on chunks of images, in parallel over chunks
-// (OpenMP, static schedule, so results depend only on the thread count). Activations are
+// (core's ThreadPool, static parts, so results depend only on the thread count). Activations are
 // NHWC internally. Weights use PyTorch's layout [out, in, kh, kw] (named "<prefix>conv<i>.weight").
 // The training forward keeps the activations in a ConvCache for the backward; inference keeps
 // only per-thread chunk scratch. Buffers are sized once per shape and reused.

@@ -9,7 +9,8 @@
 //  - MlpCache: the activations of one forward call, reused across calls of the same shape
 //    (Eigen resize is a no-op for an unchanged shape, so steady-state calls do not allocate).
 // Matrices are row-major batch x features, float32. Threading: a forward/backward call may
-// use Eigen's OpenMP GEMM; distinct caches may be used from distinct threads.
+// split its products (nn::Gemm) and row passes over core's ThreadPool (agent/parallel.h);
+// distinct caches may be used from distinct threads.
 #pragma once
 
 #include <Eigen/Dense>

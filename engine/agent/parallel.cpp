@@ -1,7 +1,9 @@
 #include "agent/parallel.h"
 
 #include <algorithm>
+#include <cstdlib>
 
+#include "core/error.h"
 #include "core/thread_pool.h"
 #include "nn/gemm.h"
 
@@ -13,7 +15,19 @@ thread_local bool tl_in_part = false;
 // Inside an agent call the pool's hand-offs poll this long before sleeping: the agent makes
 // thousands of short parallel calls per update, and a futex wake-up costs ~70 us on a busy
 // 2-vCPU VM (measured), against a few microseconds of work per row block.
-constexpr int kSpinMicros = 100;
+// IWM_SPIN_US (environment, 0..10000) overrides the 100 us, e.g. 0 to never poll.
+int SpinMicros() {
+  static const int us = [] {
+    const char* e = std::getenv("IWM_SPIN_US");
+    if (e == nullptr) return 100;
+    char* end = nullptr;
+    const long v = std::strtol(e, &end, 10);
+    IWM_CHECK(end != e && *end == '\0' && v >= 0 && v <= 10000,
+              "IWM_SPIN_US: not a poll time in microseconds (got '", e, "', expected 0..10000)");
+    return int(v);
+  }();
+  return us;
+}
 }  // namespace
 
 int AgentThreads() { return tl_threads > 0 ? tl_threads : GlobalThreads(); }
@@ -21,7 +35,7 @@ int AgentThreads() { return tl_threads > 0 ? tl_threads : GlobalThreads(); }
 ThreadScope::ThreadScope(int threads)
     : old_(tl_threads), old_spin_(GlobalPool().spin_micros()) {
   tl_threads = std::max(1, threads);
-  if (tl_threads > 1) GlobalPool().SetSpinMicros(kSpinMicros);
+  if (tl_threads > 1) GlobalPool().SetSpinMicros(SpinMicros());
 }
 ThreadScope::~ThreadScope() {
   tl_threads = old_;

@@ -1,6 +1,7 @@
 // The agent's threading: every parallel loop and matrix product of the agent runs on core's
-// GlobalPool() (condition-variable hand-off, no spinning), never on OpenMP, so a busy
-// neighbour process costs the agent only its fair share of the cores.
+// GlobalPool() (condition-variable hand-off after a bounded poll), never on OpenMP, so a busy
+// neighbour cannot make it spin away whole time slices as OpenMP barriers did (two threads
+// beside a busy one still wait for a parked worker: agent_bench's SmallBusy measures it).
 //  - ThreadScope sets how many threads the agent's work started from the calling thread may
 //    use (Agent sets it from AgentConfig::threads for each call); without a scope it is
 //    GlobalThreads(). With more than one thread it also makes the pool poll briefly before

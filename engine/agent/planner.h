@@ -8,7 +8,7 @@
 // drawn from the elite weights (+ std[0] noise unless eval). Episodic models mask rewards
 // and the terminal value after the termination head predicts an end (sigmoid > 0.5). The 2-of-K Q pair is drawn once
 // per iteration and shared by all envs of the call. Planning does not allocate once the
-// buffers for a given N exist. Not thread-safe; uses OpenMP inside.
+// buffers for a given N exist. Not thread-safe; splits its work over core's ThreadPool.
 #pragma once
 
 #include <vector>

@@ -7,7 +7,7 @@
 // Parameters live in three ParamStores: model (encoder [lr group 1], dynamics, reward, Q),
 // policy, target Q; names follow the PyTorch module tree (docs/checkpoint-format.md).
 // Inference helpers below use caller-owned caches (no allocation once shapes are warm).
-// Not thread-safe: one caller at a time (calls use OpenMP internally).
+// Not thread-safe: one caller at a time (calls split work over core's ThreadPool).
 #pragma once
 
 #include <array>

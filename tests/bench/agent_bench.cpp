@@ -1,7 +1,8 @@
 // Agent benchmarks (Google Benchmark). Counters: GFLOP/s from counted linear/conv FLOPs
 // (Updater::Flops, Planner::FlopsPerCall, WorldModel::EncoderMacs), minor page faults per
-// iteration; BM_Gemm is the raw rate of nn::Gemm (the kernel the agent uses). Shapes: batch 256, horizon 3, MPPI 512 samples x 6 iterations, 24 policy
-// trajectories, 96x96 depth + 24-D proprio, 6-D action.
+// iteration; BM_Gemm is the raw rate of nn::Gemm (the kernel the agent uses). Shapes: batch
+// 256, horizon 3, MPPI 512 samples x 6 iterations, 24 policy trajectories, 96x96 depth +
+// 24-D proprio, 6-D action. BM_SmallBusy: a small agent beside spinning threads.
 //   build/tests/bench/agent_bench --benchmark_filter=Update
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
@@ -115,6 +116,7 @@ void BM_Encode256(benchmark::State& st) {
 void BM_Gemm(benchmark::State& st) {
   TuneAllocator();
   const int threads = int(st.range(0)), m = int(st.range(1)), k = 512, n = 512;
+  ThreadScope ts(threads);  // the pool polls before sleeping, as in agent calls
   Mat a = Mat::Random(m, k), b = Mat::Random(n, k), c(m, n);
   auto run = [&] {
     nn::Gemm(nn::Op::kN, nn::Op::kT, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c.data(), n,
@@ -133,6 +135,7 @@ void BM_Gemm(benchmark::State& st) {
 // 96 samples x 3 iterations, batch 64, 8 envs) acting and updating while `busy` threads of
 // this process spin at the same priority on the same 2 cores: the threading must degrade
 // gracefully (an OpenMP barrier whose partner is descheduled spins for the whole slice).
+// docs/performance.md (agent) has the figures.
 AgentConfig SmallConfig(int threads) {
   AgentConfig c = SmallLearningConfig(true);
   c.seed_steps = 0;
