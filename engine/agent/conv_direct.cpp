@@ -72,8 +72,8 @@ inline void ForwardBlock(const ConvGeom& g, const float* in, int oy, int ox0, co
 }
 
 template <int V, int P>
-void ForwardRows(const ConvGeom& g, const float* in, const float* wt, const float* bias,
-                 bool relu, float* out) {
+void ForwardRows(const ConvGeom& g, const float* in, const float* wt, const float* bias, bool relu,
+                 float* out) {
   for (int oy = 0; oy < g.ho; ++oy) {
     if (g.ho < P) {
       for (int ox = 0; ox < g.ho; ++ox) ForwardBlock<V, 1>(g, in, oy, ox, wt, bias, relu, out);
@@ -87,8 +87,8 @@ void ForwardRows(const ConvGeom& g, const float* in, const float* wt, const floa
 }
 
 template <int V>
-void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const float* bias,
-                  bool relu, float* out) {
+void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const float* bias, bool relu,
+                  float* out) {
   if constexpr (kWide && V == 2) {
     // 32 channels: up to 12 pixels x 2 vectors = 24 accumulators. The block width is chosen
     // per layer to cover a row with the least work (ceil(ho / P) blocks of P + ~2 pixels of
@@ -99,14 +99,22 @@ void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const flo
     for (int p : kP) {
       if (p > g.ho) continue;
       const long cost = long((g.ho + p - 1) / p) * (p + 2);
-      if (cost < best_cost) { best_cost = cost; best = p; }
+      if (cost < best_cost) {
+        best_cost = cost;
+        best = p;
+      }
     }
     switch (best) {
-      case 12: return ForwardRows<V, 12>(g, in, wt, bias, relu, out);
-      case 10: return ForwardRows<V, 10>(g, in, wt, bias, relu, out);
-      case 8: return ForwardRows<V, 8>(g, in, wt, bias, relu, out);
-      case 7: return ForwardRows<V, 7>(g, in, wt, bias, relu, out);
-      default: return ForwardRows<V, 6>(g, in, wt, bias, relu, out);
+      case 12:
+        return ForwardRows<V, 12>(g, in, wt, bias, relu, out);
+      case 10:
+        return ForwardRows<V, 10>(g, in, wt, bias, relu, out);
+      case 8:
+        return ForwardRows<V, 8>(g, in, wt, bias, relu, out);
+      case 7:
+        return ForwardRows<V, 7>(g, in, wt, bias, relu, out);
+      default:
+        return ForwardRows<V, 6>(g, in, wt, bias, relu, out);
     }
   } else {
     ForwardRows<V, BlockPixels<V>()>(g, in, wt, bias, relu, out);

@@ -140,61 +140,61 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
   }
   const int s4 = size_[4] * size_[4];
   ParallelParts(chunks, 1, [&](int part, int64_t c_begin, int64_t c_end) {
-  Scratch& sc = scratch_[part];
-  for (int ck = int(c_begin); ck < int(c_end); ++ck) {
-    const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
-    const float* in = x + size_t(b0) * size_[0] * size_[0];
-    if (direct()) {
-      // Image by image through all four layers (the activations of one image stay in cache).
-      for (int b = 0; b < cb; ++b) {
-        const float* src = in + size_t(b) * size_[0] * size_[0];
-        for (int l = 0; l < 4; ++l) {
-          const size_t osz = size_t(size_[l + 1]) * size_[l + 1] * ch_;
-          float* o;
-          if (cache) {
-            o = cache->act[l].data() + size_t(b0 + b) * osz;
-          } else {
-            sc.a[l].resize(osz);
-            o = sc.a[l].data();
+    Scratch& sc = scratch_[part];
+    for (int ck = int(c_begin); ck < int(c_end); ++ck) {
+      const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
+      const float* in = x + size_t(b0) * size_[0] * size_[0];
+      if (direct()) {
+        // Image by image through all four layers (the activations of one image stay in cache).
+        for (int b = 0; b < cb; ++b) {
+          const float* src = in + size_t(b) * size_[0] * size_[0];
+          for (int l = 0; l < 4; ++l) {
+            const size_t osz = size_t(size_[l + 1]) * size_[l + 1] * ch_;
+            float* o;
+            if (cache) {
+              o = cache->act[l].data() + size_t(b0 + b) * osz;
+            } else {
+              sc.a[l].resize(osz);
+              o = sc.a[l].data();
+            }
+            DirectConvForward(Geom(l), src, wt_[l].data(), store_->Value(bid_[l]), l < 3, o);
+            src = o;
           }
-          DirectConvForward(Geom(l), src, wt_[l].data(), store_->Value(bid_[l]), l < 3, o);
-          src = o;
+          const float* fs = src;
+          float* dst = out->row(b0 + b).data();
+          for (int p = 0; p < s4; ++p)
+            for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = fs[size_t(p) * ch_ + c];
+          SimNormRows(dst, feat_, simnorm_);
         }
-        const float* fs = src;
+        continue;
+      }
+      for (int l = 0; l < 4; ++l) {
+        const int k = kK[l], ho = size_[l + 1];
+        const int rows = cb * ho * ho, kk = k * k * cin_[l];
+        sc.col.resize(size_t(kChunk) * ho * ho * kk);
+        Im2Col(in, cb, l, sc.col.data());
+        float* o;
+        if (cache) {
+          o = cache->act[l].data() + size_t(b0) * ho * ho * ch_;
+        } else {
+          sc.a[l].resize(size_t(kChunk) * ho * ho * ch_);
+          o = sc.a[l].data();
+        }
+        Eigen::Map<Mat> O(o, rows, ch_);
+        MatMulABt(rows, ch_, kk, sc.col.data(), kk, wp_[l].data(), kk, 0.0f, o, ch_);
+        O.rowwise() += VecMap(store_->Value(bid_[l]), ch_).transpose();
+        if (l < 3) O = O.cwiseMax(0.0f);
+        in = o;
+      }
+      // NHWC -> NCHW flatten, then SimNorm.
+      for (int b = 0; b < cb; ++b) {
+        const float* src = in + size_t(b) * s4 * ch_;
         float* dst = out->row(b0 + b).data();
         for (int p = 0; p < s4; ++p)
-          for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = fs[size_t(p) * ch_ + c];
+          for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = src[size_t(p) * ch_ + c];
         SimNormRows(dst, feat_, simnorm_);
       }
-      continue;
     }
-    for (int l = 0; l < 4; ++l) {
-      const int k = kK[l], ho = size_[l + 1];
-      const int rows = cb * ho * ho, kk = k * k * cin_[l];
-      sc.col.resize(size_t(kChunk) * ho * ho * kk);
-      Im2Col(in, cb, l, sc.col.data());
-      float* o;
-      if (cache) {
-        o = cache->act[l].data() + size_t(b0) * ho * ho * ch_;
-      } else {
-        sc.a[l].resize(size_t(kChunk) * ho * ho * ch_);
-        o = sc.a[l].data();
-      }
-      Eigen::Map<Mat> O(o, rows, ch_);
-      MatMulABt(rows, ch_, kk, sc.col.data(), kk, wp_[l].data(), kk, 0.0f, o, ch_);
-      O.rowwise() += VecMap(store_->Value(bid_[l]), ch_).transpose();
-      if (l < 3) O = O.cwiseMax(0.0f);
-      in = o;
-    }
-    // NHWC -> NCHW flatten, then SimNorm.
-    for (int b = 0; b < cb; ++b) {
-      const float* src = in + size_t(b) * s4 * ch_;
-      float* dst = out->row(b0 + b).data();
-      for (int p = 0; p < s4; ++p)
-        for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = src[size_t(p) * ch_ + c];
-      SimNormRows(dst, feat_, simnorm_);
-    }
-  }
   });
   if (cache) cache->out = *out;
 }
@@ -209,55 +209,55 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
   // Each part accumulates its chunks' weight gradients in its own buffer; the buffers are
   // summed in part order below (deterministic for a given thread count).
   ParallelParts(chunks, 1, [&](int part, int64_t c_begin, int64_t c_end) {
-  Scratch& sc = scratch_[part];
-  for (int ck = int(c_begin); ck < int(c_end); ++ck) {
-    const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
-    // SimNorm backward and NCHW -> NHWC into d[3].
-    sc.d[3].resize(size_t(kChunk) * s4 * ch_);
-    sc.tmp.resize(feat_);
-    for (int b = 0; b < cb; ++b) {
-      std::memcpy(sc.tmp.data(), dy_in.row(b0 + b).data(), sizeof(float) * feat_);
-      SimNormBackward(cache.out.row(b0 + b).data(), sc.tmp.data(), feat_, simnorm_);
-      float* dst = sc.d[3].data() + size_t(b) * s4 * ch_;
-      for (int p = 0; p < s4; ++p)
-        for (int c = 0; c < ch_; ++c) dst[size_t(p) * ch_ + c] = sc.tmp[size_t(c) * s4 + p];
-    }
-    for (int l = 3; l >= 0; --l) {
-      const int k = kK[l], ho = size_[l + 1], hi = size_[l];
-      const int rows = cb * ho * ho, kk = k * k * cin_[l];
-      Eigen::Map<Mat> D(sc.d[l].data(), rows, ch_);
-      const float* in = l == 0 ? cache.input.data() + size_t(b0) * hi * hi
-                               : cache.act[l - 1].data() + size_t(b0) * hi * hi * ch_;
-      if (direct()) {
-        const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
-        for (int b = 0; b < cb; ++b)
-          DirectConvWeightGrad(Geom(l), in + b * isz, sc.d[l].data() + b * osz,
-                               sc.grad.data() + goff_[l]);
-      } else {
-        sc.col.resize(size_t(kChunk) * ho * ho * kk);
-        Im2Col(in, cb, l, sc.col.data());
-        MatMulAtB(ch_, kk, rows, sc.d[l].data(), ch_, sc.col.data(), kk, 1.0f,
-                  sc.grad.data() + goff_[l], kk);
+    Scratch& sc = scratch_[part];
+    for (int ck = int(c_begin); ck < int(c_end); ++ck) {
+      const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
+      // SimNorm backward and NCHW -> NHWC into d[3].
+      sc.d[3].resize(size_t(kChunk) * s4 * ch_);
+      sc.tmp.resize(feat_);
+      for (int b = 0; b < cb; ++b) {
+        std::memcpy(sc.tmp.data(), dy_in.row(b0 + b).data(), sizeof(float) * feat_);
+        SimNormBackward(cache.out.row(b0 + b).data(), sc.tmp.data(), feat_, simnorm_);
+        float* dst = sc.d[3].data() + size_t(b) * s4 * ch_;
+        for (int p = 0; p < s4; ++p)
+          for (int c = 0; c < ch_; ++c) dst[size_t(p) * ch_ + c] = sc.tmp[size_t(c) * s4 + p];
       }
-      VecMap db(sc.grad.data() + goff_[l] + size_t(ch_) * kk, ch_);
-      db += D.colwise().sum().transpose();
-      if (l == 0) break;
-      if (direct()) {
-        sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
-        for (int b = 0; b < cb; ++b)
-          DirectConvBackwardData(Geom(l), sc.d[l].data() + size_t(b) * ho * ho * ch_,
-                                 wp_[l].data(), sc.d[l - 1].data() + size_t(b) * hi * hi * ch_);
-      } else {
-        sc.dcol.resize(size_t(kChunk) * ho * ho * kk);
-        MatMulAB(rows, kk, ch_, sc.d[l].data(), ch_, wp_[l].data(), kk, 0.0f, sc.dcol.data(), kk);
-        sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
-        Col2Im(sc.dcol.data(), cb, l, sc.d[l - 1].data());
+      for (int l = 3; l >= 0; --l) {
+        const int k = kK[l], ho = size_[l + 1], hi = size_[l];
+        const int rows = cb * ho * ho, kk = k * k * cin_[l];
+        Eigen::Map<Mat> D(sc.d[l].data(), rows, ch_);
+        const float* in = l == 0 ? cache.input.data() + size_t(b0) * hi * hi
+                                 : cache.act[l - 1].data() + size_t(b0) * hi * hi * ch_;
+        if (direct()) {
+          const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
+          for (int b = 0; b < cb; ++b)
+            DirectConvWeightGrad(Geom(l), in + b * isz, sc.d[l].data() + b * osz,
+                                 sc.grad.data() + goff_[l]);
+        } else {
+          sc.col.resize(size_t(kChunk) * ho * ho * kk);
+          Im2Col(in, cb, l, sc.col.data());
+          MatMulAtB(ch_, kk, rows, sc.d[l].data(), ch_, sc.col.data(), kk, 1.0f,
+                    sc.grad.data() + goff_[l], kk);
+        }
+        VecMap db(sc.grad.data() + goff_[l] + size_t(ch_) * kk, ch_);
+        db += D.colwise().sum().transpose();
+        if (l == 0) break;
+        if (direct()) {
+          sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
+          for (int b = 0; b < cb; ++b)
+            DirectConvBackwardData(Geom(l), sc.d[l].data() + size_t(b) * ho * ho * ch_,
+                                   wp_[l].data(), sc.d[l - 1].data() + size_t(b) * hi * hi * ch_);
+        } else {
+          sc.dcol.resize(size_t(kChunk) * ho * ho * kk);
+          MatMulAB(rows, kk, ch_, sc.d[l].data(), ch_, wp_[l].data(), kk, 0.0f, sc.dcol.data(), kk);
+          sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
+          Col2Im(sc.dcol.data(), cb, l, sc.d[l - 1].data());
+        }
+        float* dd = sc.d[l - 1].data();
+        for (size_t i = 0; i < size_t(cb) * hi * hi * ch_; ++i)
+          if (in[i] <= 0.0f) dd[i] = 0.0f;
       }
-      float* dd = sc.d[l - 1].data();
-      for (size_t i = 0; i < size_t(cb) * hi * hi * ch_; ++i)
-        if (in[i] <= 0.0f) dd[i] = 0.0f;
     }
-  }
   });
   // Sum the per-thread accumulators in thread order and un-permute into the store.
   for (int l = 0; l < 4; ++l) {

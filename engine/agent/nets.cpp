@@ -208,27 +208,27 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     // LayerNorm, affine and activation row by row (rows are independent, so splitting them
     // over threads does not change any result).
     ParallelParts(n, 32, [&](int, int64_t r0, int64_t r1) {
-    for (int64_t r = r0; r < r1; ++r) {
-      auto hr = h.row(r).array();
-      const float mu = hr.sum() * inv_out;
-      hr -= mu;
-      const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_out + 1e-5f);
-      c.rstd[i](r) = rs;
-      hr *= rs;
-      auto yr = y.row(r).array();
-      if (mish) {
-        auto ur = c.u[i].row(r).array();
-        auto er = c.e[i].row(r).array();
-        ur = hr * g.array() + be.array();
-        er = ur.min(20.0f).exp();
-        yr = er * (er + 2.0f);
-        yr = ur * yr / (yr + 2.0f);
-      } else {
-        yr = hr * g.array() + be.array();
-        if (l.act == Act::kReLU) yr = yr.max(0.0f);
-        if (l.act == Act::kSimNorm) SimNormRows(y.row(r).data(), l.out, simnorm_dim_);
+      for (int64_t r = r0; r < r1; ++r) {
+        auto hr = h.row(r).array();
+        const float mu = hr.sum() * inv_out;
+        hr -= mu;
+        const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_out + 1e-5f);
+        c.rstd[i](r) = rs;
+        hr *= rs;
+        auto yr = y.row(r).array();
+        if (mish) {
+          auto ur = c.u[i].row(r).array();
+          auto er = c.e[i].row(r).array();
+          ur = hr * g.array() + be.array();
+          er = ur.min(20.0f).exp();
+          yr = er * (er + 2.0f);
+          yr = ur * yr / (yr + 2.0f);
+        } else {
+          yr = hr * g.array() + be.array();
+          if (l.act == Act::kReLU) yr = yr.max(0.0f);
+          if (l.act == Act::kSimNorm) SimNormRows(y.row(r).data(), l.out, simnorm_dim_);
+        }
       }
-    }
     });
   }
   return c.a[nl];

@@ -32,8 +32,7 @@ int SpinMicros() {
 
 int AgentThreads() { return tl_threads > 0 ? tl_threads : GlobalThreads(); }
 
-ThreadScope::ThreadScope(int threads)
-    : old_(tl_threads), old_spin_(GlobalPool().spin_micros()) {
+ThreadScope::ThreadScope(int threads) : old_(tl_threads), old_spin_(GlobalPool().spin_micros()) {
   tl_threads = std::max(1, threads);
   if (tl_threads > 1) GlobalPool().SetSpinMicros(SpinMicros());
 }

@@ -61,9 +61,8 @@ void ThreadPool::RunBlock(int worker) {
 void ThreadPool::WorkerLoop(int worker) {
   uint64_t seen = 0;
   for (;;) {
-    SpinUntil(spin_us_.load(std::memory_order_relaxed), [&] {
-      return generation_.load(std::memory_order_acquire) != seen;
-    });
+    SpinUntil(spin_us_.load(std::memory_order_relaxed),
+              [&] { return generation_.load(std::memory_order_acquire) != seen; });
     {
       std::unique_lock<std::mutex> lock(mu_);
       start_cv_.wait(lock, [&] { return stop_ || generation_ != seen; });

@@ -1,13 +1,12 @@
 #include "nn/gemm.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
 
 #include "core/error.h"
 #include "core/thread_pool.h"
-
-#include <Eigen/Core>
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
@@ -34,10 +33,10 @@ void CheckArgs(const Job& g) {
   IWM_CHECK(g.m >= 0 && g.n >= 0 && g.k >= 0, "nn.gemm: negative size (got m=", g.m, " n=", g.n,
             " k=", g.k, ")");
   const int a_cols = g.op_a == Op::kN ? g.k : g.m, b_cols = g.op_b == Op::kN ? g.n : g.k;
-  IWM_CHECK(g.lda >= std::max(1, a_cols) && g.ldb >= std::max(1, b_cols) &&
-                g.ldc >= std::max(1, g.n),
-            "nn.gemm: leading dimension too small (got lda=", g.lda, " ldb=", g.ldb, " ldc=",
-            g.ldc, ", expected >= ", a_cols, ", ", b_cols, ", ", g.n, ")");
+  IWM_CHECK(
+      g.lda >= std::max(1, a_cols) && g.ldb >= std::max(1, b_cols) && g.ldc >= std::max(1, g.n),
+      "nn.gemm: leading dimension too small (got lda=", g.lda, " ldb=", g.ldb, " ldc=", g.ldc,
+      ", expected >= ", a_cols, ", ", b_cols, ", ", g.n, ")");
 }
 
 // C = beta * C (k == 0: the product is empty).
@@ -53,8 +52,8 @@ void ScaleC(const Job& g) {
 }
 
 #ifdef __AVX512F__
-constexpr int kMR = 14;   // rows per microkernel tile
-constexpr int kNR = 32;   // columns per tile (two zmm)
+constexpr int kMR = 14;  // rows per microkernel tile
+constexpr int kNR = 32;  // columns per tile (two zmm)
 // Largest K block. 256, 384 and 512 measured within noise of each other at the agent's
 // shapes (1 thread, 2026-12-15); 512 keeps K <= 512 products in one pass over C.
 constexpr int kKC = 512;
@@ -200,10 +199,16 @@ void Kernel(int kc, const float* __restrict a, const float* __restrict b, float*
     float* cr = c + size_t(r) * ldc;
     __m512 x0 = c0[r], x1 = c1[r];
     if (beta == 0.0f) {
-      if (alpha != 1.0f) { x0 = _mm512_mul_ps(va, x0); x1 = _mm512_mul_ps(va, x1); }
+      if (alpha != 1.0f) {
+        x0 = _mm512_mul_ps(va, x0);
+        x1 = _mm512_mul_ps(va, x1);
+      }
     } else {
       __m512 o0 = _mm512_maskz_loadu_ps(m0, cr), o1 = _mm512_maskz_loadu_ps(m1, cr + 16);
-      if (beta != 1.0f) { o0 = _mm512_mul_ps(vb, o0); o1 = _mm512_mul_ps(vb, o1); }
+      if (beta != 1.0f) {
+        o0 = _mm512_mul_ps(vb, o0);
+        o1 = _mm512_mul_ps(vb, o1);
+      }
       x0 = _mm512_fmadd_ps(va, x0, o0);
       x1 = _mm512_fmadd_ps(va, x1, o1);
     }
@@ -235,8 +240,8 @@ void GemmBlock(const Job& g, int i_begin, int i_end, int j_begin, int j_end) {
           const float* bpan = bp + size_t(jr / kNR) * kc * kNR;
           for (int ir = 0; ir < mc; ir += kMR)
             Kernel(kc, ap + size_t(ir / kMR) * kc * kMR, bpan,
-                   g.c + size_t(ic + ir) * g.ldc + jc + jr, g.ldc, std::min(kMR, mc - ir), m0,
-                   m1, g.alpha, beta);
+                   g.c + size_t(ic + ir) * g.ldc + jc + jr, g.ldc, std::min(kMR, mc - ir), m0, m1,
+                   g.alpha, beta);
         }
       }
     }
@@ -288,12 +293,16 @@ void EigenRows(const Job& g, int i0, int i1) {
   CMap B(g.b, b_rows, b_cols, Eigen::OuterStride<>(g.ldb));
   if (g.op_a == Op::kN) {
     CMap A(g.a + size_t(i0) * g.lda, rows, g.k, Eigen::OuterStride<>(g.lda));
-    if (g.op_b == Op::kN) C.noalias() += g.alpha * (A * B);
-    else C.noalias() += g.alpha * (A * B.transpose());
+    if (g.op_b == Op::kN)
+      C.noalias() += g.alpha * (A * B);
+    else
+      C.noalias() += g.alpha * (A * B.transpose());
   } else {
     CMap A(g.a + i0, g.k, rows, Eigen::OuterStride<>(g.lda));
-    if (g.op_b == Op::kN) C.noalias() += g.alpha * (A.transpose() * B);
-    else C.noalias() += g.alpha * (A.transpose() * B.transpose());
+    if (g.op_b == Op::kN)
+      C.noalias() += g.alpha * (A.transpose() * B);
+    else
+      C.noalias() += g.alpha * (A.transpose() * B.transpose());
   }
 }
 

@@ -1,13 +1,14 @@
 // agent/parallel.h: ParallelParts covers [0, n) once in contiguous static parts, nests
 // serially, keeps the scope's thread count, and ThreadScope turns the pool's polling on for
 // its duration only; the pool still propagates exceptions with polling on.
+#include "agent/parallel.h"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <stdexcept>
 #include <vector>
 
-#include "agent/parallel.h"
 #include "core/thread_pool.h"
 
 using namespace iwm::agent;

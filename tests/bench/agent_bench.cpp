@@ -11,11 +11,11 @@
 #include <memory>
 #include <thread>
 
+#include "../agent/small_config.h"
 #include "agent/agent.h"
 #include "agent/parallel.h"
 #include "core/log.h"
 #include "nn/gemm.h"
-#include "../agent/small_config.h"
 
 using namespace iwm;
 using namespace iwm::agent;
@@ -182,8 +182,10 @@ void BM_SmallBusy(benchmark::State& st) {
   agent.Update(1);
   Spinners spin(busy);
   for (auto _ : st) {
-    if (update) agent.Update(8);
-    else agent.Act(d.data(), p.data(), n, false, act.data());
+    if (update)
+      agent.Update(8);
+    else
+      agent.Act(d.data(), p.data(), n, false, act.data());
   }
   st.SetLabel(std::string(update ? "update(8)" : "act(8 envs)") + ", " + std::to_string(busy) +
               " busy thread(s)");
@@ -191,7 +193,9 @@ void BM_SmallBusy(benchmark::State& st) {
 
 }  // namespace
 
-BENCHMARK(BM_SmallBusy)->ArgsProduct({{1, 2}, {0, 1, 2}, {0, 1}})->Unit(benchmark::kMillisecond)
+BENCHMARK(BM_SmallBusy)
+    ->ArgsProduct({{1, 2}, {0, 1, 2}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_Gemm)->ArgsProduct({{1, 2}, {256, 1024}})->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Encode256)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -40,9 +40,20 @@ void BM_Gemm(benchmark::State& st) {
   Eigen::setNbThreads(threads);
   M a, b, c;
   int cm = m, cn = kN, ck = k;
-  if (kind == 0) { a = Random(m, k); b = Random(kN, k); }
-  if (kind == 1) { a = Random(m, k); b = Random(k, kN); }
-  if (kind == 2) { a = Random(m, k); b = Random(m, kN); cm = k; ck = m; }
+  if (kind == 0) {
+    a = Random(m, k);
+    b = Random(kN, k);
+  }
+  if (kind == 1) {
+    a = Random(m, k);
+    b = Random(k, kN);
+  }
+  if (kind == 2) {
+    a = Random(m, k);
+    b = Random(m, kN);
+    cm = k;
+    ck = m;
+  }
   c = M::Zero(cm, cn);
   auto run = [&] {
     if (eigen) {
@@ -50,9 +61,15 @@ void BM_Gemm(benchmark::State& st) {
       if (kind == 1) c.noalias() = a * b;
       if (kind == 2) c.noalias() += a.transpose() * b;
     } else {
-      if (kind == 0) iwm::nn::Gemm(Op::kN, Op::kT, m, kN, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c.data(), kN, threads);
-      if (kind == 1) iwm::nn::Gemm(Op::kN, Op::kN, m, kN, k, 1.0f, a.data(), k, b.data(), kN, 0.0f, c.data(), kN, threads);
-      if (kind == 2) iwm::nn::Gemm(Op::kT, Op::kN, k, kN, m, 1.0f, a.data(), k, b.data(), kN, 1.0f, c.data(), kN, threads);
+      if (kind == 0)
+        iwm::nn::Gemm(Op::kN, Op::kT, m, kN, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c.data(), kN,
+                      threads);
+      if (kind == 1)
+        iwm::nn::Gemm(Op::kN, Op::kN, m, kN, k, 1.0f, a.data(), k, b.data(), kN, 0.0f, c.data(), kN,
+                      threads);
+      if (kind == 2)
+        iwm::nn::Gemm(Op::kT, Op::kN, k, kN, m, 1.0f, a.data(), k, b.data(), kN, 1.0f, c.data(), kN,
+                      threads);
     }
   };
   run();  // warm: packing buffers and Eigen's blocks
@@ -60,8 +77,10 @@ void BM_Gemm(benchmark::State& st) {
     run();
     benchmark::DoNotOptimize(c.data());
   }
-  st.counters["GFLOP/s"] = benchmark::Counter(2.0 * cm * cn * ck, benchmark::Counter::kIsIterationInvariantRate);
-  st.SetLabel(std::string(eigen ? "Eigen " : "iwm ") + kKind[kind] + (iwm::nn::GemmNative() ? "" : " (Eigen fallback)"));
+  st.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * cm * cn * ck, benchmark::Counter::kIsIterationInvariantRate);
+  st.SetLabel(std::string(eigen ? "Eigen " : "iwm ") + kKind[kind] +
+              (iwm::nn::GemmNative() ? "" : " (Eigen fallback)"));
 }
 
 void Shapes(benchmark::internal::Benchmark* b) {
@@ -73,7 +92,10 @@ void Shapes(benchmark::internal::Benchmark* b) {
           for (int e : {0, 1}) b->Args({m, k, t, kind, e});
       }
 }
-BENCHMARK(BM_Gemm)->Apply(Shapes)->ArgNames({"m", "k", "thr", "kind", "eigen"})->UseRealTime()
+BENCHMARK(BM_Gemm)
+    ->Apply(Shapes)
+    ->ArgNames({"m", "k", "thr", "kind", "eigen"})
+    ->UseRealTime()
     ->Unit(benchmark::kMicrosecond);
 }  // namespace
 BENCHMARK_MAIN();

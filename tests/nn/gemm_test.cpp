@@ -1,6 +1,8 @@
 // nn::Gemm against a double-precision reference: every transpose combination, odd sizes,
 // alpha/beta, leading dimensions larger than the rows, beta = 0 over NaN, k = 0, and (with
 // the AVX-512 kernel) results bitwise independent of the thread count.
+#include "nn/gemm.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,7 +12,6 @@
 
 #include "core/rng.h"
 #include "core/thread_pool.h"
-#include "nn/gemm.h"
 
 using iwm::nn::Gemm;
 using iwm::nn::Op;
@@ -51,8 +52,8 @@ Data Make(const Case& t, uint64_t seed) {
 double MaxRelError(const Case& t, int threads) {
   Data d = Make(t, 7 + t.m * 31 + t.n * 17 + t.k);
   const std::vector<float> c0 = d.c;
-  Gemm(t.oa, t.ob, t.m, t.n, t.k, t.alpha, d.a.data(), d.lda, d.b.data(), d.ldb, t.beta,
-       d.c.data(), d.ldc, threads);
+  Gemm(t.oa, t.ob, t.m, t.n, t.k, t.alpha, d.a.data(), d.lda, d.b.data(), d.ldb, t.beta, d.c.data(),
+       d.ldc, threads);
   double worst = 0.0;
   for (int i = 0; i < t.m; ++i) {
     for (int j = 0; j < t.n; ++j) {
@@ -151,10 +152,10 @@ TEST_F(GemmTest, BitwiseIndependentOfThreadCount) {
         for (int n : {512, 70}) {
           const Case t{oa, ob, m, n, 518, 1.0f, 0.5f, 3};
           Data d1 = Make(t, 99), d2 = Make(t, 99);
-          Gemm(oa, ob, m, n, 518, 1.0f, d1.a.data(), d1.lda, d1.b.data(), d1.ldb, 0.5f,
-               d1.c.data(), d1.ldc, 1);
-          Gemm(oa, ob, m, n, 518, 1.0f, d2.a.data(), d2.lda, d2.b.data(), d2.ldb, 0.5f,
-               d2.c.data(), d2.ldc, 2);
+          Gemm(oa, ob, m, n, 518, 1.0f, d1.a.data(), d1.lda, d1.b.data(), d1.ldb, 0.5f, d1.c.data(),
+               d1.ldc, 1);
+          Gemm(oa, ob, m, n, 518, 1.0f, d2.a.data(), d2.lda, d2.b.data(), d2.ldb, 0.5f, d2.c.data(),
+               d2.ldc, 2);
           ASSERT_EQ(0, std::memcmp(d1.c.data(), d2.c.data(), d1.c.size() * sizeof(float)))
               << Name(oa) << Name(ob) << " m=" << m << " n=" << n;
         }
