@@ -36,7 +36,7 @@ for k, id in ipairs(ids) do
   local info = a:info()
   local socket = a:socket()
   local gap = math.max(info.clearance_m, 0)
-  if gap == 0 then gap = 0.0008 end  -- as assembly:build_sdfs: touching or overlapping -> finest voxel
+  if gap == 0 then gap = 0.0008 end  -- as assembly:build_sdfs (4 x min voxel): touching or overlapping -> 0.4 mm voxel
   local t0 = os.clock()
   local sdf = iwm.assets.sdf(socket, {gap = gap, threads = 1})
   local build_s = os.clock() - t0

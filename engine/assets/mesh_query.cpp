@@ -32,6 +32,65 @@ double SolidAngle(const Vector3d& p, const Vector3d& A, const Vector3d& B, const
   return 2.0 * std::atan2(num, den);
 }
 
+
+// Does segment pq cross triangle abc (touching within tol counts)? Coplanar segments do not
+// (the coplanar case is tested separately).
+bool SegmentHitsTriangle(const Vector3d& p, const Vector3d& q, const Vector3d& a, const Vector3d& b,
+                         const Vector3d& c, double tol) {
+  const Vector3d n = (b - a).cross(c - a);
+  const double len = n.norm();
+  if (!(len > 0)) return false;
+  const Vector3d u = n / len;
+  const double dp = u.dot(p - a), dq = u.dot(q - a);
+  if ((dp > tol && dq > tol) || (dp < -tol && dq < -tol)) return false;
+  if (std::abs(dp) <= tol && std::abs(dq) <= tol) return false;
+  const double t = std::abs(dp - dq) > 0 ? std::clamp(dp / (dp - dq), 0.0, 1.0) : 0.0;
+  const Vector3d x = p + t * (q - p);
+  // Inside (within tol of) the triangle: x on the inner side of each edge.
+  const Vector3d* v[3] = {&a, &b, &c};
+  for (int e = 0; e < 3; ++e) {
+    const Vector3d& s0 = *v[e];
+    const Vector3d& s1 = *v[(e + 1) % 3];
+    const Vector3d edge = s1 - s0;
+    const Vector3d inward = u.cross(edge).normalized();
+    if (inward.dot(x - s0) < -tol) return false;
+  }
+  return true;
+}
+
+// Do two coplanar triangles overlap in more than a tol-wide sliver (separating axes in their
+// plane, normal u)?
+bool CoplanarOverlap(const Vector3d* t1, const Vector3d* t2, const Vector3d& u, double tol) {
+  for (const Vector3d* t : {t1, t2})
+    for (int e = 0; e < 3; ++e) {
+      const Vector3d axis = u.cross(t[(e + 1) % 3] - t[e]).normalized();
+      double lo1 = 1e300, hi1 = -1e300, lo2 = 1e300, hi2 = -1e300;
+      for (int k = 0; k < 3; ++k) {
+        lo1 = std::min(lo1, axis.dot(t1[k])); hi1 = std::max(hi1, axis.dot(t1[k]));
+        lo2 = std::min(lo2, axis.dot(t2[k])); hi2 = std::max(hi2, axis.dot(t2[k]));
+      }
+      if (std::min(hi1, hi2) - std::max(lo1, lo2) <= tol) return false;
+    }
+  return true;
+}
+
+// Two faces that share no vertex intersect, touch, or overlap (coincident sheets).
+bool FacesMeet(const Vector3d* t1, const Vector3d* t2, double tol) {
+  const Vector3d n1 = (t1[1] - t1[0]).cross(t1[2] - t1[0]);
+  const Vector3d n2 = (t2[1] - t2[0]).cross(t2[2] - t2[0]);
+  const double l1 = n1.norm(), l2 = n2.norm();
+  if (!(l1 > 0) || !(l2 > 0)) return false;
+  const Vector3d u1 = n1 / l1;
+  bool coplanar = true;
+  for (int k = 0; k < 3; ++k) coplanar &= std::abs(u1.dot(t2[k] - t1[0])) <= tol;
+  if (coplanar) return CoplanarOverlap(t1, t2, u1, tol);
+  for (int e = 0; e < 3; ++e) {
+    if (SegmentHitsTriangle(t1[e], t1[(e + 1) % 3], t2[0], t2[1], t2[2], tol)) return true;
+    if (SegmentHitsTriangle(t2[e], t2[(e + 1) % 3], t1[0], t1[1], t1[2], tol)) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 Vector3d ClosestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
@@ -108,6 +167,14 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
   edge_normal_.assign(static_cast<size_t>(nf) * 3, Vector3d::Zero());
   for (const auto& [key, uses] : edges) {
     bool good = uses.size() == 2 && ((uses[0] > 0) != (uses[1] > 0));
+    int net = 0;
+    for (int u : uses) net += u > 0 ? 1 : -1;
+    balanced_ &= net == 0;
+    // A knife edge (faces folded back by more than ~100 degrees): the pseudo-normal is short and
+    // the two face planes disagree right beside it, so the sign there comes from the winding
+    // number.
+    if (good && face_normal_[(std::abs(uses[0]) - 1) / 3].dot(face_normal_[(std::abs(uses[1]) - 1) / 3]) < -0.2)
+      good = false;
     Vector3d n = Vector3d::Zero();
     for (int u : uses) n += face_normal_[(std::abs(u) - 1) / 3];
     const bool sharp = !good || face_normal_[(std::abs(uses[0]) - 1) / 3].dot(
@@ -145,6 +212,39 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
     if (n.squaredNorm() == 0) { face_bad[t.face] = 1; continue; }
     const Vector3d c = (t.a + t.b + t.c) / 3.0;
     if (!(WindingNumber(c + eps * n) < 0.5 && WindingNumber(c - eps * n) >= 0.5)) face_bad[t.face] = 1;
+  }
+  // Faces that cross, touch or coincide with a face they share no vertex with (overlapping
+  // pieces, coincident sheets, self-intersections): the pseudo-normal of either may point the
+  // wrong way near the contact.
+  {
+    const double tol = 1e-7 + 1e-8 * (hi_ - lo_).norm();
+    std::vector<int> stack;
+    for (const Tri& t : tri_) {
+      const Vector3d t1[3] = {t.a, t.b, t.c};
+      const Vector3d lo = t.a.cwiseMin(t.b).cwiseMin(t.c) - Vector3d::Constant(tol);
+      const Vector3d hi = t.a.cwiseMax(t.b).cwiseMax(t.c) + Vector3d::Constant(tol);
+      stack.assign(1, 0);
+      while (!stack.empty()) {
+        const Node& n = nodes_[stack.back()];
+        stack.pop_back();
+        if ((n.lo.array() > hi.array()).any() || (n.hi.array() < lo.array()).any()) continue;
+        if (n.left >= 0) {
+          stack.push_back(n.left);
+          stack.push_back(n.right);
+          continue;
+        }
+        for (int i = n.begin; i < n.end; ++i) {
+          const Tri& o = tri_[i];
+          if (o.face <= t.face) continue;
+          bool shared = false;
+          for (int x = 0; x < 3; ++x)
+            for (int y = 0; y < 3; ++y) shared |= faces_[3 * t.face + x] == faces_[3 * o.face + y];
+          if (shared) continue;
+          const Vector3d t2[3] = {o.a, o.b, o.c};
+          if (FacesMeet(t1, t2, tol)) face_bad[t.face] = face_bad[o.face] = 1;
+        }
+      }
+    }
   }
   for (int f = 0; f < nf; ++f)
     if (face_bad[f])

@@ -9,9 +9,12 @@
 // the sign comes from the generalized winding number w (Jacobson et al. 2013; inside where
 // w >= 0.5), evaluated hierarchically (Barill et al. 2018: far clusters by their area-weighted
 // normal dipole, near triangles exactly by their solid angle). A face is "suspect" when it
-// touches a boundary or non-manifold edge or an edge whose two faces disagree in orientation,
-// or when w just outside and just inside it does not go from < 0.5 to >= 0.5 (a face buried in
-// another piece); points whose closest feature is suspect take the winding-number sign.
+// touches a boundary or non-manifold edge, an edge whose two faces disagree in orientation or
+// fold back by more than ~100 degrees (a knife edge), when it crosses, touches or overlaps a
+// face it shares no vertex with (overlapping pieces, coincident sheets; found through the
+// BVH), or when w just outside and just inside it does not go from < 0.5 to >= 0.5 (a face
+// buried in another piece); points whose closest feature is suspect take the winding-number
+// sign.
 #pragma once
 
 #include <Eigen/Core>
@@ -77,6 +80,11 @@ class MeshQuery {
   double WindingNumberExact(const Eigen::Vector3d& p) const;
   bool Inside(const Eigen::Vector3d& p) const { return WindingNumber(p) >= 0.5; }
 
+  // True when every edge is used as often in one direction as in the other (closed, possibly
+  // overlapping or non-manifold): then w is integer-valued and changes only across faces, so
+  // the sign is constant inside any ball free of the surface. Open boundaries make w vary
+  // smoothly (the 0.5 level spans the hole).
+  bool balanced() const { return balanced_; }
   int num_faces() const { return static_cast<int>(tri_.size()); }
   int num_suspect_faces() const;
   const Eigen::Vector3d& lo() const { return lo_; }
@@ -109,6 +117,7 @@ class MeshQuery {
   std::vector<unsigned char> face_sharp_;        // bits 1..3 edges, 4..6 vertices
   std::vector<unsigned char> face_suspect_;      // per face: bit 0 face, bits 1..3 edges, 4..6 vertices
   Eigen::Vector3d lo_, hi_;
+  bool balanced_ = true;
 };
 
 // Exact closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5).

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -24,6 +25,34 @@ using Eigen::Vector3d;
 // at 7 points against the exact distance) takes the exact path. 6 um keeps the measured maximum
 // over dense random samples of all 90 AutoMate sockets under 0.02 mm (docs/assets.md).
 constexpr double kCellTolerance = 6e-6;
+// A face within a cell that no corner sees, at more than this angle to all the faces they see,
+// makes the cell exact (cos 20 degrees).
+constexpr double kCosSeen = 0.9397;
+
+// Reference points of a winding cell (in voxels from its centre): the centre, or one of the
+// points halfway to the corners when a face passes through the centre.
+constexpr int kWindingRefs = 9;
+Vector3d WindingRef(int r) {
+  if (r == 0) return Vector3d::Zero();
+  return 0.25 * Vector3d(((r - 1) & 4) ? 1 : -1, ((r - 1) & 2) ? 1 : -1, ((r - 1) & 1) ? 1 : -1);
+}
+
+// Signed crossing of segment a -> b with triangle t (a, b, c as 9 doubles): +1 entering it from
+// its front (the side its normal points to), -1 leaving, 0 when they do not meet.
+double SegmentCrossing(const Vector3d& a, const Vector3d& b, const double* t) {
+  const Vector3d v0(t[0], t[1], t[2]), e1 = Vector3d(t[3], t[4], t[5]) - v0, e2 = Vector3d(t[6], t[7], t[8]) - v0;
+  const Vector3d n = e1.cross(e2);
+  const double sa = n.dot(a - v0), sb = n.dot(b - v0);
+  if ((sa > 0) == (sb > 0) || sa == sb) return 0;
+  const Vector3d x = a + (sa / (sa - sb)) * (b - a) - v0;
+  // Barycentric coordinates of x (in the plane).
+  const double d00 = e1.dot(e1), d01 = e1.dot(e2), d11 = e2.dot(e2), d20 = x.dot(e1), d21 = x.dot(e2);
+  const double den = d00 * d11 - d01 * d01;
+  if (!(den > 0)) return 0;
+  const double v = (d11 * d20 - d01 * d21) / den, w = (d00 * d21 - d01 * d20) / den;
+  if (v < 0 || w < 0 || v + w > 1) return 0;
+  return sa > 0 ? 1.0 : -1.0;
+}
 
 void For(int threads, size_t n, const std::function<void(size_t)>& fn) {
   if (threads == 1 || n < 2) {
@@ -60,7 +89,28 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
   int c0 = 0, c1 = 0, c2 = 0;
   std::vector<double> coarse_d;
   std::vector<int> fine_list;
-  // The voxel grows (at most 4 times) when the fine blocks would not fit in max_memory_mb.
+  // Per block: the table of faces its exact cells name, and per exact cell (in cell order) its
+  // candidate list as indices into that table. Merged into flat arrays afterwards.
+  struct BlockLists {
+    std::vector<int32_t> table;
+    std::vector<uint32_t> cell_len;
+    std::vector<uint16_t> idx;
+    std::vector<int32_t> wcell;   // winding cells: rank among the block's exact cells
+    std::vector<uint8_t> wref;    // reference point (WindingRef)
+    std::vector<float> wval;      // winding number there
+  };
+  std::vector<BlockLists> lists;
+  std::vector<Vector3d> tri_a(mesh.num_faces()), tri_b(mesh.num_faces()), tri_c(mesh.num_faces());
+  for (int f = 0; f < mesh.num_faces(); ++f) {
+    tri_a[f] = mesh.vertices.row(mesh.faces(f, 0)).transpose();
+    tri_b[f] = mesh.vertices.row(mesh.faces(f, 1)).transpose();
+    tri_c[f] = mesh.vertices.row(mesh.faces(f, 2)).transpose();
+  }
+  // Pass: choose the voxel, then build. The voxel grows when the field would not fit in
+  // max_memory_mb: first (at most 4 times) by a rough estimate from the fine-block count, then
+  // (at most 3 times) by the exact-cell lists measured on a sample of 1 in `stride` blocks,
+  // whose results are kept when the voxel stands.
+  for (int pass = 0;; ++pass) {
   for (int attempt = 0;; ++attempt) {
     bs = kBlock * h;
     for (int k = 0; k < 3; ++k) s.nb_[k] = std::max(1, static_cast<int>(std::ceil(ext[k] / bs)));
@@ -127,34 +177,37 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
   s.scale_ = (opt.band_m + 3 * half_diag) / 32000.0;
   s.fine_.assign(static_cast<size_t>(s.num_fine_) * kBlockVals, 0);
   s.exact_.assign(static_cast<size_t>(s.num_fine_) * 8, 0);
-  // Per block: the table of faces its exact cells name, and per exact cell (in cell order) its
-  // candidate list as indices into that table. Merged into flat arrays afterwards.
-  struct BlockLists {
-    std::vector<int32_t> table;
-    std::vector<uint32_t> cell_len;
-    std::vector<uint16_t> idx;
-  };
-  std::vector<BlockLists> lists(fine_list.size());
+  lists.assign(fine_list.size(), BlockLists{});
   const double inv_scale = 1.0 / s.scale_;
+  const bool balanced = query.balanced();
   const double cell_r = 0.5 * std::sqrt(3.0) * h;  // half diagonal of a cell
-  std::vector<Vector3d> tri_a(mesh.num_faces()), tri_b(mesh.num_faces()), tri_c(mesh.num_faces());
-  for (int f = 0; f < mesh.num_faces(); ++f) {
-    tri_a[f] = mesh.vertices.row(mesh.faces(f, 0)).transpose();
-    tri_b[f] = mesh.vertices.row(mesh.faces(f, 1)).transpose();
-    tri_c[f] = mesh.vertices.row(mesh.faces(f, 2)).transpose();
-  }
-  For(threads, fine_list.size(), [&](size_t fi) {
+  const double t_blocks = ClockSeconds();
+  if (std::getenv("IWM_SDF_TRACE")) std::fprintf(stderr, "sdf trace: lattice %.2f s, voxel %.4g, %zu fine blocks\n", t_blocks - t0, h, fine_list.size());
+  const size_t nfine = fine_list.size();
+  const size_t stride = std::max<size_t>(1, nfine / 256);
+  std::vector<unsigned char> done(nfine, 0);
+  auto process = [&](size_t fi) {
     const int b = fine_list[fi];
     const int bi = b / (s.nb_[1] * s.nb_[2]), bj = (b / s.nb_[2]) % s.nb_[1], bk = b % s.nb_[2];
     int16_t* out = &s.fine_[fi * kBlockVals];
     BlockLists& bl = lists[fi];
     std::vector<double> dv(kBlockVals);
-    std::vector<unsigned char> interior(kBlockVals), feature_at(kBlockVals);
+    std::vector<unsigned char> interior(kBlockVals), feature_at(kBlockVals), suspect_at(kBlockVals);
     std::vector<int> face_at(kBlockVals), ball, sel;
     std::vector<std::pair<double, int>> ranked;
     std::vector<double> dd;
-    double prev = -1;
+    double prev = -1, prev_sign = 1;
     Vector3d prev_p;
+    // Per-thread marks (generation counters never repeat, so no reset is needed between cells,
+    // blocks or builds): a face already in the cell's list; its index in the block's table.
+    thread_local std::vector<uint64_t> stamp;
+    thread_local std::vector<std::pair<uint64_t, int>> table_pos;
+    thread_local uint64_t generation = 0;
+    if (stamp.size() < static_cast<size_t>(mesh.num_faces())) {
+      stamp.assign(mesh.num_faces(), 0);
+      table_pos.assign(mesh.num_faces(), {0, 0});
+    }
+    const uint64_t block_gen = ++generation;
     for (int a = 0; a < kBlockPts; ++a)
       for (int c = 0; c < kBlockPts; ++c) {
         // Serpentine order keeps consecutive points adjacent, so the hint stays tight.
@@ -162,7 +215,20 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           const int e = (c & 1) ? kBlockPts - 1 - e0 : e0;
           const Vector3d p = s.origin_ + h * Vector3d(bi * kBlock + a, bj * kBlock + c, bk * kBlock + e);
           const double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
-          const MeshQuery::Signed sc = query.SignedClosest(p, hint);
+          // Inside the previous point's distance ball the sign cannot change: only the unsigned
+          // distance is needed (no winding number even near defects).
+          MeshQuery::Signed sc;
+          if (balanced && prev > 0 && prev > (p - prev_p).norm() * (1 + 1e-9)) {
+            const MeshQuery::Closest cl = query.ClosestPoint(p, hint * hint * (1 + 1e-9) + 1e-30);
+            sc.d = std::sqrt(cl.dist2) * (prev_sign < 0 ? -1.0 : 1.0);
+            sc.face = cl.face;
+            sc.feature = cl.feature;
+            const unsigned bits = query.SuspectBits(cl.face);
+            sc.suspect = (bits & 1) || (cl.feature != 0 && ((bits >> cl.feature) & 1));
+          } else {
+            sc = query.SignedClosest(p, hint);
+          }
+          prev_sign = sc.d;
           const double d = sc.d;
           prev = std::abs(d);
           prev_p = p;
@@ -172,6 +238,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           interior[at] = sc.feature == 0;
           feature_at[at] = static_cast<unsigned char>(sc.feature);
           face_at[at] = sc.face;
+          suspect_at[at] = sc.suspect;
         }
       }
     uint64_t* bits = &s.exact_[fi * 8];
@@ -185,7 +252,9 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           // than kSharpDeg, is exact. One whose corners all see the inside of one face is
           // trilinear (the field is linear there). The rest ("mixed": several faces of a
           // smooth piece, or a smooth edge) are measured.
-          bool mixed = false, feature_seen = false, same_feature = !interior[at0];
+          // A corner whose sign came from the winding number (a defect is near) makes the cell
+          // exact, with the winding-number sign (below).
+          bool mixed = false, feature_seen = false, same_feature = !interior[at0], defect = false;
           const Vector3d n0 = query.face_normal(face_at[at0]);
           double dmin = 1e300, cos_min = 1;
           for (int k = 0; k < 8; ++k) {
@@ -194,28 +263,47 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             same_feature &= face_at[at[k]] == face_at[at0] && feature_at[at[k]] == feature_at[at0];
             cos_min = std::min(cos_min, query.face_normal(face_at[at[k]]).dot(n0));
             dmin = std::min(dmin, std::abs(dv[at[k]]));
+            defect |= suspect_at[at[k]] != 0;
           }
           // All corners see the inside of one face: the field is linear in the cell.
-          if (!mixed) continue;
+          // Where no corner is within cell_r of the surface, no surface crosses the cell and its
+          // sign is every corner's: the defect does not matter.
+          defect &= dmin <= cell_r;
+          if (!mixed && !defect) continue;
           // Cells that hold no point within the band need no accuracy.
           if (dmin - cell_r > opt.band_m) continue;
           // Corners see the insides of faces bent by at most theta (and no edge or vertex):
           // the field is a lower envelope of planes whose gradients differ by <= theta, and the
           // trilinear interpolant errs by at most theta h sqrt(3) / 4.
           const double theta = 2 * std::acos(std::clamp(cos_min, -1.0, 1.0));
-          if (!feature_seen && theta * h * 0.45 <= kCellTolerance) continue;
+          // The bounds below hold only when the corners' faces are all that is near: a face
+          // meeting the cell's sphere that no corner sees and that turns away from all they see
+          // (a thin wall or slot inside the cell) voids them.
+          const Vector3d centre =
+              s.origin_ + h * Vector3d(bi * kBlock + a + 0.5, bj * kBlock + c + 0.5, bk * kBlock + e + 0.5);
+          auto intruder = [&]() {
+            ball.clear();
+            query.FacesWithin(centre, cell_r, &ball);
+            for (int f : ball) {
+              bool parallel = false;
+              for (int k = 0; k < 8 && !parallel; ++k)
+                parallel = face_at[at[k]] == f || query.face_normal(face_at[at[k]]).dot(query.face_normal(f)) >= kCosSeen;
+              if (!parallel) return true;
+            }
+            return false;
+          };
+          const bool bounded = !defect && !intruder();
+          if (bounded && !feature_seen && theta * h * 0.45 <= kCellTolerance) continue;
           // All corners see one edge (or vertex) from afar: the field is the distance to a line
           // (point), smooth with Hessian trace 1/rho (2/rho), rho >= dmin - cell_r, and the
           // trilinear interpolant errs by at most h^2 trace / 8.
-          if (same_feature) {
+          if (same_feature && bounded) {
             const double rho = dmin - cell_r;
             const double trace = (feature_at[at0] >= 4 ? 2.0 : 1.0) / std::max(rho, 1e-12);
             if (rho > 0 && h * h * trace / 8 <= kCellTolerance) continue;
           }
           // Every face that can be closest to some point x of the cell: d(x) <= |d(centre)| +
           // cell_r, and the closest face to x lies within d(x) + cell_r of the centre.
-          const Vector3d centre =
-              s.origin_ + h * Vector3d(bi * kBlock + a + 0.5, bj * kBlock + c + 0.5, bk * kBlock + e + 0.5);
           const double dc =
               std::sqrt(query.ClosestPoint(centre, std::pow(dmin + cell_r, 2) * (1 + 1e-9) + 1e-30).dist2);
           ball.clear();
@@ -247,7 +335,17 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           // cell. Otherwise the interpolation error is measured at the centre, the 6 face
           // centres and 8 points near the corners (where a kink can clip the cell), against the
           // exact distance to the candidates.
-          bool exact = theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r < 0.0005;
+          // Does the trilinear value at fractional position fr miss the exact distance?
+          auto off_by = [&](const double* fr) {
+            double v = 0;
+            for (int k = 0; k < 8; ++k)
+              v += dv[at[k]] * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) *
+                   ((k & 1) ? fr[2] : 1 - fr[2]);
+            int arg;
+            return std::abs(std::abs(v) - nearest(centre + h * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5), &arg)) >
+                   kCellTolerance;
+          };
+          bool exact = defect || (theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r < 0.0005);
           for (int m = 0; m < 15 && !exact; ++m) {
             double fr[3];
             if (m < 7) {
@@ -256,13 +354,31 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             } else {
               for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
             }
-            double v = 0;
-            for (int k = 0; k < 8; ++k)
-              v += dv[at[k]] * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) *
-                   ((k & 1) ? fr[2] : 1 - fr[2]);
-            int arg;
-            exact = std::abs(std::abs(v) - nearest(centre + h * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5), &arg)) >
-                    kCellTolerance;
+            exact = off_by(fr);
+          }
+          // Faces no corner sees can still be closest inside the cell (small faces, thin walls:
+          // at 0.4 mm voxels the 15 points above miss some): measured again where each of the
+          // nearest such faces comes closest to the cell.
+          for (size_t j = 0, extra = 0; j < ranked.size() && extra < 12 && !exact; ++j) {
+            const int f = ranked[j].second;
+            bool seen = false, parallel = false;
+            for (int k = 0; k < 8; ++k) {
+              seen |= face_at[at[k]] == f;
+              parallel |= query.face_normal(face_at[at[k]]).dot(query.face_normal(f)) >= kCosSeen;
+            }
+            if (seen) continue;
+            // A face that meets the cell's sphere and turns away from every face the corners
+            // see (a thin wall, a sliver) bends the field inside the cell: exact.
+            if (!parallel && ranked[j].first <= cell_r) {
+              exact = true;
+              break;
+            }
+            ++extra;
+            int feature;
+            const Vector3d q = ClosestOnTriangle(centre, tri_a[f], tri_b[f], tri_c[f], &feature);
+            double fr[3];
+            for (int k = 0; k < 3; ++k) fr[k] = std::clamp((q[k] - centre[k]) / h + 0.5, 0.02, 0.98);
+            exact = off_by(fr);
           }
           if (!exact) continue;
           const int cell = (a * kBlock + c) * kBlock + e;
@@ -271,7 +387,14 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           // the candidates above), and those within h/16 of closest at one of them (they can win
           // between grid points), so that the list is short; plus the corners' own faces.
           sel.clear();
-          for (int k = 0; k < 8; ++k) sel.push_back(face_at[at[k]]);
+          const uint64_t stamp_id = ++generation;
+          auto add = [&](int f) {
+            if (stamp[f] != stamp_id) {
+              stamp[f] = stamp_id;
+              sel.push_back(f);
+            }
+          };
+          for (int k = 0; k < 8; ++k) add(face_at[at[k]]);
           const double tie = h / 16;
           dd.resize(ranked.size());
           for (int m = 0; m < 64; ++m) {
@@ -287,31 +410,86 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
               best = std::min(best, dd[used]);
             }
             for (size_t j = 0; j < used; ++j)
-              if (dd[j] <= best + tie) sel.push_back(ranked[j].second);
+              if (dd[j] <= best + tie) add(ranked[j].second);
+          }
+          // Near a defect the sign comes from the winding number: its value at a reference point
+          // of the cell plus the signed crossings of the segment from there to the query point
+          // with the faces that meet the cell (all of them join the list).
+          // (Elsewhere the corner whose distance ball holds the point gives the sign, and some
+          // corner's does when no surface crosses the cell.)
+          bool winding = defect;
+          if (dmin <= cell_r)
+            for (int f : sel) winding |= query.SuspectBits(f) != 0;
+          if (winding) {
+            for (const auto& [dist_c, f] : ranked)
+              if (dist_c <= cell_r * (1 + 1e-9) + 1e-15) add(f);
+            int best_ref = 0;
+            double best_clear = -1;
+            for (int r = 0; r < kWindingRefs && best_clear < 0.05 * h; ++r) {
+              int arg;
+              const double clear = nearest(centre + h * WindingRef(r), &arg);
+              if (clear > best_clear * 1.5) {  // prefer the centre unless another point is clearly freer
+                best_clear = clear;
+                best_ref = r;
+              }
+            }
+            bl.wcell.push_back(static_cast<int32_t>(bl.cell_len.size()));
+            bl.wref.push_back(static_cast<uint8_t>(best_ref));
+            bl.wval.push_back(static_cast<float>(query.WindingNumber(centre + h * WindingRef(best_ref))));
           }
           std::sort(sel.begin(), sel.end());
-          sel.erase(std::unique(sel.begin(), sel.end()), sel.end());
           for (int f : sel) {
-            auto it = std::find(bl.table.begin(), bl.table.end(), f);
-            if (it == bl.table.end()) {
+            if (table_pos[f].first != block_gen) {
               IWM_CHECK(bl.table.size() < 65535, "assets.sdf: too many faces near one block of '", mesh.name, "'");
+              table_pos[f] = {block_gen, static_cast<int>(bl.table.size())};
               bl.table.push_back(f);
-              it = bl.table.end() - 1;
             }
-            bl.idx.push_back(static_cast<uint16_t>(it - bl.table.begin()));
+            bl.idx.push_back(static_cast<uint16_t>(table_pos[f].second));
           }
           bl.cell_len.push_back(static_cast<uint32_t>(sel.size()));
         }
+  };
+  if (opt.max_memory_mb > 0 && pass < 3) {
+    const size_t ns = (nfine + stride - 1) / stride;
+    For(threads, ns, [&](size_t i) { process(i * stride); });
+    double bytes = 0;
+    for (size_t i = 0; i < ns; ++i) {
+      const BlockLists& l = lists[i * stride];
+      bytes += l.table.size() * 4.0 + l.cell_len.size() * 4.0 + l.idx.size() * 2.0 + l.wcell.size() * 9.0;
+      done[i * stride] = 1;
+    }
+    const double est = (nfine * (kBlockVals * 2.0 + 64 + 8 + bytes / std::max<size_t>(ns, 1)) + s.block_.size() * 4.0 +
+                        s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1)) / 1e6;
+    if (std::getenv("IWM_SDF_TRACE"))
+      std::fprintf(stderr, "sdf trace: pass %d voxel %.4g sample %zu blocks: estimate %.1f MB\n", pass, h, ns, est);
+    if (est > opt.max_memory_mb * 0.99) {
+      // Measured: memory goes as about h^-1.6 (fine blocks as h^-2, exact cells per block grow).
+      h *= std::pow(est / (0.99 * opt.max_memory_mb), 0.65) * 1.01;
+      continue;
+    }
+  }
+  For(threads, nfine, [&](size_t fi) {
+    if (!done[fi]) process(fi);
   });
+  break;
+  }  // pass
   s.list_begin_.assign(1, 0);
   s.xbase_.assign(s.num_fine_, 0);
   s.xoff_.assign(1, 0);
   s.xidx_.clear();
+  s.wcell_.clear();
+  s.wref_.clear();
+  s.wval_.clear();
   for (int fi = 0; fi < s.num_fine_; ++fi) {
     BlockLists& l = lists[fi];
     s.xbase_[fi] = static_cast<int32_t>(s.xoff_.size() - 1);
     s.list_.insert(s.list_.end(), l.table.begin(), l.table.end());
     s.list_begin_.push_back(static_cast<int32_t>(s.list_.size()));
+    for (size_t j = 0; j < l.wcell.size(); ++j) {
+      s.wcell_.push_back(s.xbase_[fi] + l.wcell[j]);
+      s.wref_.push_back(l.wref[j]);
+      s.wval_.push_back(l.wval[j]);
+    }
     for (uint32_t n : l.cell_len) s.xoff_.push_back(s.xoff_.back() + n);
     s.xidx_.insert(s.xidx_.end(), l.idx.begin(), l.idx.end());
     l = BlockLists{};
@@ -329,6 +507,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
     s.trusted_[f] = query.SuspectBits(f);
   }
   s.build_s_ = ClockSeconds() - t0;
+  if (std::getenv("IWM_SDF_TRACE")) std::fprintf(stderr, "sdf trace: built in %.2f s, %.1f MB\n", s.build_s_, s.MemoryBytes() / 1e6);
   // The estimate above can undershoot (exact-cell lists vary): rebuild coarser if over the cap.
   const double cap = opt.max_memory_mb * 1e6;
   if (opt.max_memory_mb > 0 && static_cast<double>(s.MemoryBytes()) > cap && h < 4 * opt.max_voxel_m) {
@@ -347,7 +526,8 @@ size_t Sdf::MemoryBytes() const {
   return sizeof(Sdf) + block_.size() * sizeof(int32_t) + coarse_.size() * sizeof(float) +
          fine_.size() * sizeof(int16_t) + xbase_.size() * 4 + xoff_.size() * 4 + xidx_.size() * 2 +
          list_begin_.size() * 4 + list_.size() * 4 +
-         tri_.size() * sizeof(double) + trusted_.size() + exact_.size() * 8;
+         tri_.size() * sizeof(double) + trusted_.size() + exact_.size() * 8 + wcell_.size() * 4 + wref_.size() +
+         wval_.size() * 4;
 }
 
 double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
@@ -424,6 +604,20 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     known = true;
   }
   if (!known) sign = trilinear < 0 ? -1.0 : 1.0;
+  // A winding cell: w(p) = w(reference) + the signed crossings of the segment reference -> p
+  // (entering a face from its front adds 1); inside where w >= 0.5.
+  const auto wit = known ? wcell_.end() : std::lower_bound(wcell_.begin(), wcell_.end(), rank);
+  if (wit != wcell_.end() && *wit == rank) {
+    const size_t j = static_cast<size_t>(wit - wcell_.begin());
+    const Vector3d ref = p + h_ * (Vector3d(0.5 - frac[0], 0.5 - frac[1], 0.5 - frac[2]) + WindingRef(wref_[j]));
+    double wn = wval_[j];
+    for (int k = 0; k < n; ++k) {
+      const double* tf = &tri_[kTriStride * static_cast<size_t>(table[idx[k]])];
+      wn += SegmentCrossing(ref, p, tf);
+    }
+    sign = wn >= 0.5 ? -1.0 : 1.0;
+    known = true;
+  }
   if (!known) {
     // The corner whose distance ball holds the point with the widest margin (on a clean mesh
     // all such corners agree; where pieces overlap or sheets coincide they may not).

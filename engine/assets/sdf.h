@@ -14,19 +14,27 @@
 // Accuracy. Trilinear interpolation is exact where one face is closest to all of a cell, but
 // errs by up to ~h/3 across the kinks and bends of the field near edges, and misses faces
 // smaller than a cell. Each fine cell is classified at build time: trilinear when its error is
-// bounded (corners on one face; faces bent by a small angle; one edge seen from afar) or
-// measured (at 15 points, against the exact distance to every face that can be closest
-// anywhere in the cell) below kCellTolerance = 6 um; otherwise "exact": the cell stores a short
-// list of faces (those closest to a 4^3 grid over the cell, or within h/16 of closest there,
-// chosen from that conservative candidate set) and a query there returns the exact distance to
-// them, signed by the closest feature's pseudo-normal when every tied face agrees, else (near
-// defects, coincident sheets) by the corner whose distance ball holds the point.
+// bounded (corners on one face; faces bent by a small angle; one edge seen from afar; and in
+// both bounded cases no face inside the cell that no corner sees and that turns away from all
+// they see, as a thin wall or slot does) or measured (at 15 points plus where each of the 12
+// nearest faces no corner sees comes closest, against the exact distance to every face that can
+// be closest anywhere in the cell) below kCellTolerance = 6 um; otherwise "exact": the cell
+// stores a short list of faces (those closest to a 4^3 grid over the cell, or within h/16 of
+// closest there, chosen from that conservative candidate set) and a query there returns the
+// exact distance to them.
+// Sign in exact cells: the closest feature's pseudo-normal when every tied face agrees and none
+// touches a defect. Near defects (MeshQuery's suspect faces: open or non-manifold edges, knife
+// edges, buried faces, faces crossing or coinciding with others) the cell is a "winding cell":
+// it stores the generalized winding number w at a reference point, and a query adds the signed
+// crossings of the segment from there with the faces that meet the cell (exact where the mesh
+// is closed, overlapping pieces and coincident sheets included; inside where w >= 0.5).
+// Elsewhere the corner whose exact distance ball holds the point gives the sign.
 // Resolution. The voxel is chosen from the gap the field must resolve (the measured clearance
 // of an assembly), not from the box: voxel_m = clamp(gap / 2, min_voxel_m, max_voxel_m), i.e.
-// 0.2-0.4 mm, grown if the field would exceed max_memory_mb. Finer is not needed for small
+// 0.2-0.4 mm, grown if the field would exceed max_memory_mb (the exact-cell lists are measured
+// on a sample of blocks first, so the field is built once). Finer is not needed for small
 // gaps: the classification above bounds the error, not the voxel (a finer voxel moves work
-// from exact to trilinear cells). Measured: <= 0.01 mm at 0.2-0.3 mm voxels; at 0.4 mm the
-// 15-point measurement is too sparse on some sockets (docs/assets.md).
+// from exact to trilinear cells). Measured on all 90 AutoMate sockets: docs/assets.md.
 // Cache. BuildCached stores the field as safetensors under a key hashing the mesh bytes and
 // the settings; a second run loads instead of rebuilding.
 #pragma once
@@ -114,6 +122,9 @@ class Sdf {
   static constexpr int kTriStride = 30;
   std::vector<uint8_t> trusted_;                     // per face: MeshQuery::SuspectBits (0: the normal gives the sign)
   std::vector<uint64_t> exact_;                      // num_fine * 8 words: cell needs the exact path
+  std::vector<int32_t> wcell_;                       // winding cells (sorted exact-cell ranks): sign by winding number
+  std::vector<uint8_t> wref_;                        // per winding cell: its reference point
+  std::vector<float> wval_;                          // per winding cell: winding number at the reference
 };
 
 }  // namespace iwm::assets

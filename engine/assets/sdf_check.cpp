@@ -25,7 +25,12 @@ SdfCheckReport CheckSdf(const TriMesh& mesh, const Sdf& sdf, const SdfCheckOptio
   std::vector<unsigned char> is_edge;
   auto add_round = [&](const std::vector<Eigen::Vector3d>& cand, bool edge, int want) {
     std::vector<double> d(cand.size());
-    GlobalPool().ParallelFor(cand.size(), [&](size_t i, int) { d[i] = query.SignedDistance(cand[i]); });
+    // The reference sign is the generalized winding number's (inside where w >= 0.5) at every
+    // point, not the pseudo-normal rule the field itself uses where the mesh is clean.
+    GlobalPool().ParallelFor(cand.size(), [&](size_t i, int) {
+      const double u = query.UnsignedDistance(cand[i]);
+      d[i] = u <= o.band_m && query.WindingNumber(cand[i]) >= 0.5 ? -u : u;
+    });
     int kept = 0;
     for (size_t i = 0; i < cand.size() && kept < want; ++i)
       if (std::abs(d[i]) <= o.band_m) {

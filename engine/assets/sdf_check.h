@@ -1,5 +1,5 @@
 // SdfCheck: measures a signed distance field against the exact signed point-to-mesh distance
-// (MeshQuery), on seeded random points within a band of the surface and on points concentrated
+// (MeshQuery: exact closest point, sign from the generalized winding number everywhere), on seeded random points within a band of the surface and on points concentrated
 // around sharp edges and corners (where trilinear fields err most). Used by the tests, by
 // scripts/sdf_accuracy.lua (all AutoMate sockets) and by sdf:check in Lua.
 // Owner: assets. Free function; thread-safe (uses the global pool for the exact distances).

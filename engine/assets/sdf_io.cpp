@@ -1,5 +1,5 @@
 // Sdf's file side: the options key, the cache key (a hash of the mesh and the options), the
-// safetensors format (iwm-sdf-7, every index checked on load) and BuildCached. The field
+// safetensors format (iwm-sdf-8, every index checked on load) and BuildCached. The field
 // itself (build, queries) is in sdf.cpp.
 #include "assets/sdf.h"
 
@@ -24,7 +24,7 @@ namespace iwm::assets {
 namespace {
 
 using Eigen::Vector3d;
-constexpr const char* kFormat = "iwm-sdf-7";
+constexpr const char* kFormat = "iwm-sdf-8";
 
 uint64_t Fnv(uint64_t h, const void* data, size_t n) {
   const auto* p = static_cast<const unsigned char*>(data);
@@ -71,6 +71,10 @@ void Sdf::Save(const std::string& path) const {
   t["triangles"] = TensorView{DType::kF64, {nf, kTriStride}, tri_.data()};
   t["suspect"] = TensorView{DType::kU8, {nf}, trusted_.data()};
   t["exact"] = TensorView{DType::kU64, {num_fine_, 8}, exact_.data()};
+  const int64_t nw = static_cast<int64_t>(wcell_.size());
+  t["wcell"] = TensorView{DType::kI32, {nw}, wcell_.data()};
+  t["wref"] = TensorView{DType::kU8, {nw}, wref_.data()};
+  t["wval"] = TensorView{DType::kF32, {nw}, wval_.data()};
   SaveSafetensors(path, t, {{"format", kFormat}, {"name", name_}});
 }
 
@@ -146,6 +150,14 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   }
   IWM_CHECK(rank + 1 == static_cast<int64_t>(s.xoff_.size()), "assets.sdf: ", path,
             " has ", s.xoff_.size() - 1, " exact-cell lists for ", rank, " exact cells");
+  const TensorView& wcell = copy("wcell", DType::kI32, &s.wcell_);
+  IWM_CHECK(wcell.shape.size() == 1, "assets.sdf: ", path, " tensor 'wcell' malformed");
+  copy("wref", DType::kU8, &s.wref_, {wcell.shape[0]});
+  copy("wval", DType::kF32, &s.wval_, {wcell.shape[0]});
+  for (size_t j = 0; j < s.wcell_.size(); ++j)
+    IWM_CHECK(s.wcell_[j] >= 0 && s.wcell_[j] < rank && (j == 0 || s.wcell_[j] > s.wcell_[j - 1]) &&
+                  s.wref_[j] < 9 && std::isfinite(s.wval_[j]),
+              "assets.sdf: ", path, " has a malformed winding-cell table (entry ", j, ")");
   for (int32_t f : s.list_)
     IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f, " out of range");
   for (double v : s.tri_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");

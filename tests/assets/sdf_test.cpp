@@ -154,6 +154,60 @@ TEST(Sdf, SignRightOnAnOpenMesh) {
   EXPECT_EQ(wrong, 0);
 }
 
+TEST(Sdf, SignRightWhereFacesOverlapOrCoincide) {
+  // Three boxes joined without merging: A and B overlap (B's faces cross A's and lie inside it),
+  // C sits on A (A's top and C's bottom coincide with opposite normals), and A's and B's
+  // bottoms coincide with the same normal. The solid is their union; pseudo-normals of the
+  // buried and coincident faces point the wrong way, so the sign must come from the winding
+  // number there.
+  const TriMesh a = testing::Box(0.02, 0.02, 0.02);
+  const TriMesh b = testing::Box(0.02, 0.02, 0.02, 0.01, 0.005, 0.0);
+  const TriMesh c = testing::Box(0.02, 0.02, 0.02, 0.0, 0.0, 0.02);
+  const TriMesh m = testing::Join(testing::Join(a, b), c);
+  auto in_box = [](const Vector3d& p, const Vector3d& lo) {
+    return (p.array() > lo.array()).all() && (p.array() < lo.array() + 0.02).all();
+  };
+  auto inside = [&](const Vector3d& p) {
+    return in_box(p, {0, 0, 0}) || in_box(p, {0.01, 0.005, 0}) || in_box(p, {0, 0, 0.02});
+  };
+  const MeshQuery q(m);
+  EXPECT_GT(q.num_suspect_faces(), 0);
+  for (double gap : {0.0004, 0.0008}) {
+    SdfOptions o;
+    o.gap_m = gap;
+    auto sdf = Sdf::Build(m, o);
+    Rng rng(11);
+    int checked = 0, wrong = 0, wrong_near = 0;
+    std::vector<double> pts;
+    while (checked < 20000) {
+      // Half the points near the buried and coincident faces (x in 8..22 mm or z near 20 mm).
+      Vector3d p(rng.Uniform(-0.002, 0.032), rng.Uniform(-0.002, 0.027), rng.Uniform(-0.002, 0.042));
+      if (checked % 2) {
+        if (rng.Below(2)) p.x() = rng.Uniform(0.008, 0.022);
+        else p.z() = rng.Uniform(0.018, 0.022);
+      }
+      const double u = q.UnsignedDistance(p);
+      if (u > 0.002) continue;
+      ++checked;
+      const bool wrong_sign = (sdf->Value(p) < 0) != inside(p);
+      if (wrong_sign && u > sdf->voxel()) ++wrong;
+      if (wrong_sign && u > 1e-5) ++wrong_near;
+      pts.insert(pts.end(), p.data(), p.data() + 3);
+    }
+    EXPECT_EQ(wrong, 0) << "wrong sign farther than one voxel, voxel " << sdf->voxel();
+    EXPECT_EQ(wrong_near, 0) << "wrong sign farther than 10 um, voxel " << sdf->voxel();
+    // Just above and below the coincident sheet (inside A or C) and beside a buried face.
+    EXPECT_LT(sdf->Value({0.005, 0.01, 0.0201}), 0);
+    EXPECT_LT(sdf->Value({0.005, 0.01, 0.0199}), 0);
+    EXPECT_NEAR(sdf->Value({0.005, 0.01, 0.0203}), -0.0003, 2e-5);
+    EXPECT_LT(sdf->Value({0.0102, 0.012, 0.01}), 0);  // beside B's buried face x = 10 mm
+    EXPECT_LT(sdf->Value({0.0198, 0.012, 0.01}), 0);  // beside A's buried face x = 20 mm
+    const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 5});
+    EXPECT_LE(r.max_error, 2e-5) << "worst at (" << r.worst_point.transpose() << "), exact " << r.worst_exact;
+    EXPECT_EQ(r.wrong_sign_far, 0);
+  }
+}
+
 TEST(Sdf, CacheRoundTripAndBatchedQueries) {
   const std::string dir = std::string(IWM_TEST_TMP) + "/assets_sdf_cache";
   std::filesystem::remove_all(dir);
@@ -211,14 +265,19 @@ TEST(Sdf, CacheRoundTripAndBatchedQueries) {
 TEST(Sdf, AutomateSocketsMatchExactDistance) {
   const std::string dir = std::string(IWM_SHARED_DIR) + "/assets/automate";
   if (!std::filesystem::exists(dir + "/mesh")) GTEST_SKIP() << "AutoMate assets absent (" << dir << ")";
-  // Three sockets fit the CI budget (scripts/sdf_accuracy.lua checks all 90): one with defects
+  // Five sockets fit the CI budget (scripts/sdf_accuracy.lua checks all 90): one with defects
   // repaired on load (00083), the tightest-clearance kind with the largest box (00783, memory
-  // cap), and the densest mesh (00015, 10,624 faces).
-  for (const char* id : {"00083", "00783", "00015"}) {
+  // cap), the densest mesh (00015, 10,624 faces), and two below.
+  // Two former failures at the 0.4 mm voxel of wide or interpenetrating assemblies: 00615
+  // (overlapping pieces and coincident faces: the sign was wrong 0.5 mm from the surface) and
+  // 00014 (a thin slot inside trilinear cells: 0.077 mm error).
+  const std::pair<const char*, double> cases[] = {
+      {"00083", 0.0004}, {"00783", 0.0004}, {"00015", 0.0004}, {"00615", 0.0008}, {"00014", 0.0008}};
+  for (const auto& [id, gap] : cases) {
     TriMesh m = LoadMesh(dir + "/mesh/" + id + "/asset_socket.obj");
     ValidateMesh(m);
     SdfOptions o;
-    o.gap_m = 0.0004;  // the median AutoMate gap: voxel 0.2 mm
+    o.gap_m = gap;  // 0.4 mm: the median AutoMate gap (voxel 0.2 mm); 0.8 mm: voxel 0.4 mm
     auto sdf = Sdf::BuildCached(m, o, std::string(IWM_TEST_TMP) + "/assets_sdf_automate");
     const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 4});
     EXPECT_LE(r.max_error, 2e-5) << id << " worst at (" << r.worst_point.transpose() << "), exact " << r.worst_exact;
