@@ -9,6 +9,80 @@
 -- sharp edges and corners (sdf:check). Writes <out_dir>/sdf_accuracy.csv (one row per socket)
 -- and sdf_accuracy.json (summary); out_dir defaults to docs/figures. Exits non-zero when a
 -- socket misses the targets (|error| <= 0.02 mm, no far sign error, <= 32 MB).
+--   build/iwm scripts/sdf_accuracy.lua merge out_dir part1.csv part2.csv ...
+-- merges the tables of split runs into out_dir/sdf_accuracy.csv (sorted by id) with its summary
+-- and the plots sdf_accuracy_error.svg (max error per socket against the 0.02 mm target) and
+-- sdf_accuracy_build.svg (build time per socket against the 10 s goal). A full run (no range)
+-- writes the plots too.
+local plot = require("iwm.plot")
+local HEADER = "id,faces,clearance_mm,voxel_mm,build_s_one_core,memory_mb,fine_blocks,exact_cells,points,edge_points," ..
+               "max_error_mm,p99_error_mm,wrong_sign_far,max_gradient_error"
+
+local function write_atomic(path, text)
+  local f = assert(io.open(path .. ".tmp", "w"))
+  f:write(text)
+  f:close()
+  assert(os.rename(path .. ".tmp", path))
+end
+
+local function q(t, x) return t[math.max(1, math.ceil(x * #t))] end
+
+-- rows: CSV lines without the header. Writes the table, its summary and the plots.
+local function finish(out_dir, rows, name)
+  table.sort(rows)
+  write_atomic(out_dir .. "/" .. name .. ".csv", HEADER .. "\n" .. table.concat(rows, "\n") .. "\n")
+  local ids, errs, builds, mems, failures = {}, {}, {}, {}, {}
+  local worst, worst_id, fast, within = 0, nil, 0, 0
+  for _, line in ipairs(rows) do
+    local c = {}
+    for v in line:gmatch("[^,]+") do c[#c + 1] = v end
+    local e, b, m, far = tonumber(c[11]), tonumber(c[5]), tonumber(c[6]), tonumber(c[13])
+    ids[#ids + 1], errs[#errs + 1], builds[#builds + 1], mems[#mems + 1] = c[1], e, b, m
+    if e > worst then worst, worst_id = e, c[1] end
+    if b <= 10 then fast = fast + 1 end
+    if e <= 0.02 then within = within + 1 end
+    if e > 0.02 or far > 0 or m > 32 then failures[#failures + 1] = c[1] end
+  end
+  plot.bars{path = out_dir .. "/" .. name .. "_error.svg", labels = ids, values = errs, ymin = 0,
+            ymax = math.max(0.025, worst * 1.05),
+            title = string.format("SDF max |error| within 2 mm per AutoMate socket (%d sockets, target 0.02 mm)", #ids),
+            ylabel = "max |error| (mm)", xlabel = "socket (sorted by id)"}
+  plot.bars{path = out_dir .. "/" .. name .. "_build.svg", labels = ids, values = builds, ymin = 0,
+            title = string.format("SDF build time per AutoMate socket, one core (%d of %d <= 10 s)", fast, #ids),
+            ylabel = "CPU seconds", xlabel = "socket (sorted by id)", color = "#ff7f0e"}
+  local sb, sm, se = {}, {}, {}
+  for i = 1, #builds do sb[i], sm[i], se[i] = builds[i], mems[i], errs[i] end
+  table.sort(sb); table.sort(sm); table.sort(se)
+  local summary = {sockets = #ids, worst_id = worst_id, worst_max_error_mm = worst, max_error_mm_median = q(se, 0.5),
+                   within_target = within, build_s_median = q(sb, 0.5), build_s_max = sb[#sb], build_within_10s = fast,
+                   memory_mb_median = q(sm, 0.5), memory_mb_max = sm[#sm], failures = failures}
+  write_atomic(out_dir .. "/" .. name .. ".json", iwm.json.encode(summary, 2) .. "\n")
+  print(string.format("sdf_accuracy: %d sockets, worst max error %.4f mm (%s), %d within 0.02 mm, build %.1f s median / " ..
+    "%.1f s max (%d <= 10 s), memory %.1f MB median / %.1f MB max, %d failing", #ids, worst, tostring(worst_id), within,
+    q(sb, 0.5), sb[#sb], fast, q(sm, 0.5), sm[#sm], #failures))
+  if #failures > 0 then print("failing: " .. table.concat(failures, " ")) end
+  return #failures
+end
+
+if arg[1] == "merge" then
+  local out_dir = assert(arg[2], "sdf_accuracy merge: out_dir expected")
+  local rows = {}
+  for i = 3, #arg do
+    local f = assert(io.open(arg[i]), "sdf_accuracy merge: cannot read " .. arg[i])
+    local first = true
+    for line in f:lines() do
+      if first then
+        assert(line == HEADER, "sdf_accuracy merge: " .. arg[i] .. " has another header")
+        first = false
+      elseif line ~= "" then
+        rows[#rows + 1] = line
+      end
+    end
+    f:close()
+  end
+  os.exit(finish(out_dir, rows, "sdf_accuracy") > 0 and 1 or 0)
+end
+
 local out_dir = arg[1] or "docs/figures"
 local dir = arg[2]
 if not dir or dir == "" then dir = (os.getenv("IWM_SHARED_DIR") or "../shared") .. "/assets/automate" end
@@ -26,10 +100,7 @@ end
 if #ids == 0 then ids = iwm.assets.automate_ids(dir) end
 os.execute("mkdir -p '" .. out_dir .. "'")
 
-local csv = {"id,faces,clearance_mm,voxel_mm,build_s_one_core,memory_mb,fine_blocks,exact_cells,points,edge_points," ..
-             "max_error_mm,p99_error_mm,wrong_sign_far,max_gradient_error"}
-local worst = {max_error = 0}
-local failures, builds, mems = {}, {}, {}
+local csv = {HEADER}
 local p = iwm.progress{total = #ids, label = "sdf_accuracy"}
 for k, id in ipairs(ids) do
   local a = iwm.assets.load_automate(dir, {id})[1]
@@ -43,12 +114,9 @@ for k, id in ipairs(ids) do
   local si = sdf:info()
   local r = sdf:check(socket, {points = 20000, edge_points = 10000, seed = 7})
   local mb = si.memory_bytes / 1e6
-  builds[#builds + 1], mems[#mems + 1] = build_s, mb
   csv[#csv + 1] = string.format("%s,%d,%.4f,%.4f,%.2f,%.2f,%d,%d,%d,%d,%.5f,%.5f,%d,%.4f", id, socket:info().faces,
     info.clearance_m * 1e3, si.voxel * 1e3, build_s, mb, si.fine_blocks, si.exact_cells, r.points, r.edge_points,
     r.max_error * 1e3, r.p99_error * 1e3, r.wrong_sign_far, r.max_gradient_error)
-  if r.max_error > worst.max_error then worst = {id = id, max_error = r.max_error, point = r.worst_point} end
-  if r.max_error > 2e-5 or r.wrong_sign_far > 0 or mb > 32 then failures[#failures + 1] = id end
   -- Rows so far, so a long run leaves its results even if stopped.
   local part = assert(io.open(out_dir .. "/sdf_accuracy" .. suffix .. ".partial.csv", "w"))
   part:write(table.concat(csv, "\n"), "\n")
@@ -57,24 +125,6 @@ for k, id in ipairs(ids) do
 end
 os.remove(out_dir .. "/sdf_accuracy" .. suffix .. ".partial.csv")
 p:finish()
-local function write_atomic(path, text)
-  local f = assert(io.open(path .. ".tmp", "w"))
-  f:write(text)
-  f:close()
-  assert(os.rename(path .. ".tmp", path))
-end
-write_atomic(out_dir .. "/sdf_accuracy" .. suffix .. ".csv", table.concat(csv, "\n") .. "\n")
-table.sort(builds)
-table.sort(mems)
-local function q(t, x) return t[math.max(1, math.ceil(x * #t))] end
-local summary = {sockets = #ids, worst_id = worst.id, worst_max_error_mm = worst.max_error * 1e3,
-                 build_s_median = q(builds, 0.5), build_s_max = builds[#builds],
-                 memory_mb_median = q(mems, 0.5), memory_mb_max = mems[#mems], failures = failures}
-write_atomic(out_dir .. "/sdf_accuracy" .. suffix .. ".json", iwm.json.encode(summary, 2) .. "\n")
-print(string.format("sdf_accuracy: %d sockets, worst max error %.4f mm (%s), build %.1f s median / %.1f s max, " ..
-  "memory %.1f MB median / %.1f MB max, %d failing", #ids, worst.max_error * 1e3, tostring(worst.id),
-  q(builds, 0.5), builds[#builds], q(mems, 0.5), mems[#mems], #failures))
-if #failures > 0 then
-  print("failing: " .. table.concat(failures, " "))
-  os.exit(1)
-end
+local rows = {}
+for i = 2, #csv do rows[#rows + 1] = csv[i] end
+if finish(out_dir, rows, "sdf_accuracy" .. suffix) > 0 then os.exit(1) end

@@ -390,10 +390,9 @@ Vector3d MeshQuery::PseudoNormal(const Closest& c) const {
 }
 
 bool MeshQuery::Suspect(const Closest& c) const {
-  const unsigned char bits = face_suspect_[c.face];
-  if (bits & 1) return true;
-  if (c.feature == 0) return false;
-  return (bits >> c.feature) & 1;
+  // Any defect bit: next to an open or non-manifold edge w can disagree with the normal even
+  // at points closest to the inside of a face touching it.
+  return face_suspect_[c.face] != 0;
 }
 
 MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist) const {

@@ -57,8 +57,9 @@ class MeshQuery {
   // f's normal (f touches no defect).
   bool FaceTrusted(int f) const { return face_suspect_[f] == 0; }
   // Why a face is suspect: bit 0 the face itself, bits 1..3 its edges, 4..6 its vertices (as
-  // Closest::feature). The sign of a point closest to feature k may be read from the
-  // pseudo-normal when neither bit 0 nor bit k is set.
+  // Closest::feature). The sign of a point closest to any feature of the face is read from
+  // the pseudo-normal only when no bit is set (beside an open edge w can disagree with the
+  // normal even inside the face); otherwise it comes from the winding number.
   unsigned char SuspectBits(int f) const { return face_suspect_[f]; }
   const Eigen::Vector3d& face_normal(int f) const { return face_normal_[f]; }
   // True when the feature (as in Closest) is an edge whose faces meet at more than

@@ -224,7 +224,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             sc.face = cl.face;
             sc.feature = cl.feature;
             const unsigned bits = query.SuspectBits(cl.face);
-            sc.suspect = (bits & 1) || (cl.feature != 0 && ((bits >> cl.feature) & 1));
+            sc.suspect = bits != 0;
           } else {
             sc = query.SignedClosest(p, hint);
           }
@@ -268,6 +268,9 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           // All corners see the inside of one face: the field is linear in the cell.
           // Where no corner is within cell_r of the surface, no surface crosses the cell and its
           // sign is every corner's: the defect does not matter.
+          // (The bounds below still need every corner's faces to be clean: between a buried
+          // face and the one it duplicates the field is a tent, not an envelope of planes.)
+          const bool any_suspect = defect;
           defect &= dmin <= cell_r;
           if (!mixed && !defect) continue;
           // Cells that hold no point within the band need no accuracy.
@@ -292,7 +295,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             }
             return false;
           };
-          const bool bounded = !defect && !intruder();
+          const bool bounded = !any_suspect && !intruder();
           if (bounded && !feature_seen && theta * h * 0.45 <= kCellTolerance) continue;
           // All corners see one edge (or vertex) from afar: the field is the distance to a line
           // (point), smooth with Hessian trace 1/rho (2/rho), rho >= dmin - cell_r, and the
@@ -571,42 +574,10 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
   double sign = trilinear < 0 ? -1.0 : 1.0;
   // Every face tied for closest (coincident sheets, touching pieces) must agree.
   bool known = false;
-  const double tie2 = best * (1 + 1e-9) + 1e-24;
-  for (int k = 0; k < n; ++k) {
-    if (k < kKeep && d2s[k] > tie2) continue;
-    const int f = table[idx[k]];
-    int feature = best_feature;
-    Vector3d q = best_q;
-    const double* tf = &tri_[kTriStride * static_cast<size_t>(f)];
-    if (f != best_face) {
-      q = ClosestOnTriangle(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
-                            &feature);
-      if ((q - p).squaredNorm() > tie2) continue;
-    }
-    const uint8_t suspect = trusted_[f];
-    bool ok = !(suspect & 1) && (feature == 0 || !((suspect >> feature) & 1));
-    double s_f = 0;
-    if (ok) {
-      const Vector3d r = p - q;
-      const Vector3d nf(tf[9], tf[10], tf[11]);
-      const Vector3d pn(tf[9 + 3 * feature], tf[10 + 3 * feature], tf[11 + 3 * feature]);
-      const double sd = r.dot(pn);
-      ok = sd != 0;
-      if (feature >= 1 && feature <= 3) ok &= (r.dot(nf) < 0) == (r.dot(pn - nf) < 0);
-      else if (feature >= 4) ok &= std::abs(sd) >= 0.5 * u * pn.norm();
-      s_f = sd < 0 ? -1.0 : 1.0;
-    }
-    if (!ok || (known && s_f != sign)) {
-      known = false;
-      break;
-    }
-    sign = s_f;
-    known = true;
-  }
-  if (!known) sign = trilinear < 0 ? -1.0 : 1.0;
   // A winding cell: w(p) = w(reference) + the signed crossings of the segment reference -> p
-  // (entering a face from its front adds 1); inside where w >= 0.5.
-  const auto wit = known ? wcell_.end() : std::lower_bound(wcell_.begin(), wcell_.end(), rank);
+  // (entering a face from its front adds 1); inside where w >= 0.5. It overrides the
+  // pseudo-normal, which near a defect can disagree with w even inside a trusted face.
+  const auto wit = wcell_.empty() ? wcell_.end() : std::lower_bound(wcell_.begin(), wcell_.end(), rank);
   if (wit != wcell_.end() && *wit == rank) {
     const size_t j = static_cast<size_t>(wit - wcell_.begin());
     const Vector3d ref = p + h_ * (Vector3d(0.5 - frac[0], 0.5 - frac[1], 0.5 - frac[2]) + WindingRef(wref_[j]));
@@ -618,6 +589,41 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     sign = wn >= 0.5 ? -1.0 : 1.0;
     known = true;
   }
+  const double tie2 = best * (1 + 1e-9) + 1e-24;
+  bool tied_ok = !known, tied_seen = false;
+  for (int k = 0; k < n && tied_ok; ++k) {
+    if (k < kKeep && d2s[k] > tie2) continue;
+    const int f = table[idx[k]];
+    int feature = best_feature;
+    Vector3d q = best_q;
+    const double* tf = &tri_[kTriStride * static_cast<size_t>(f)];
+    if (f != best_face) {
+      q = ClosestOnTriangle(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
+                            &feature);
+      if ((q - p).squaredNorm() > tie2) continue;
+    }
+    const uint8_t suspect = trusted_[f];
+    bool ok = suspect == 0;  // a face touching a defect anywhere: w may not follow its normal
+    double s_f = 0;
+    if (ok) {
+      const Vector3d r = p - q;
+      const Vector3d nf(tf[9], tf[10], tf[11]);
+      const Vector3d pn(tf[9 + 3 * feature], tf[10 + 3 * feature], tf[11 + 3 * feature]);
+      const double sd = r.dot(pn);
+      ok = sd != 0;
+      if (feature >= 1 && feature <= 3) ok &= (r.dot(nf) < 0) == (r.dot(pn - nf) < 0);
+      else if (feature >= 4) ok &= std::abs(sd) >= 0.5 * u * pn.norm();
+      s_f = sd < 0 ? -1.0 : 1.0;
+    }
+    if (!ok || (tied_seen && s_f != sign)) {
+      tied_ok = false;
+      break;
+    }
+    sign = s_f;
+    tied_seen = true;
+  }
+  if (!known && tied_ok && tied_seen) known = true;
+  if (!known) sign = trilinear < 0 ? -1.0 : 1.0;
   if (!known) {
     // The corner whose distance ball holds the point with the widest margin (on a clean mesh
     // all such corners agree; where pieces overlap or sheets coincide they may not).

@@ -194,6 +194,16 @@ TEST(Sdf, SignRightWhereFacesOverlapOrCoincide) {
       if (wrong_sign && u > 1e-5) ++wrong_near;
       pts.insert(pts.end(), p.data(), p.data() + 3);
     }
+    // The winding cells survive the cache: a loaded field answers identically.
+    const std::string path = std::string(IWM_TEST_TMP) + "/assets_sdf_overlap.safetensors";
+    MakeDirs(IWM_TEST_TMP);
+    sdf->Save(path);
+    auto loaded = Sdf::Load(path);
+    const int64_t np = static_cast<int64_t>(pts.size() / 3);
+    std::vector<double> va(np), vb(np);
+    sdf->Query(pts.data(), np, va.data(), nullptr);
+    loaded->Query(pts.data(), np, vb.data(), nullptr);
+    EXPECT_EQ(va, vb);
     EXPECT_EQ(wrong, 0) << "wrong sign farther than one voxel, voxel " << sdf->voxel();
     EXPECT_EQ(wrong_near, 0) << "wrong sign farther than 10 um, voxel " << sdf->voxel();
     // Just above and below the coincident sheet (inside A or C) and beside a buried face.

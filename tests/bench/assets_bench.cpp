@@ -1,6 +1,7 @@
 // Benchmarks of the assets layer (Google Benchmark). Run: build/tests/bench/assets_bench
 //   BM_SdfBuildAutomateSocket/<i>  build one AutoMate socket SDF on one thread (voxel from its
-//                                  measured clearance); counters: memory_MB, fine_blocks, voxel_mm
+//                                  measured clearance); counters: memory_MB, fine_blocks, voxel_mm;
+//                                  i = 0..5: 00015 00083 00186 00319 00783 00004 (the slowest)
 //   BM_SdfQuery/<n>                batched value+gradient query of n plug surface points near the
 //                                  socket (the contact pattern: plug points in the assembled pose,
 //                                  jittered by +-1 mm); time per point in the counter ns_per_point
@@ -32,7 +33,7 @@ namespace iwm::assets {
 namespace {
 
 const std::string kDir = std::string(IWM_SHARED_DIR) + "/assets/automate";
-const char* kIds[] = {"00015", "00083", "00186", "00319", "00783"};
+const char* kIds[] = {"00015", "00083", "00186", "00319", "00783", "00004"};
 
 struct Loaded {
   TriMesh plug, socket;
@@ -81,7 +82,7 @@ void BM_SdfBuildAutomateSocket(benchmark::State& state) {
   state.counters["faces"] = l.socket.num_faces();
   state.SetLabel(kIds[state.range(0)]);
 }
-BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 4)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 5)->Unit(benchmark::kSecond)->Iterations(1);
 
 void RunQuery(benchmark::State& state, bool random) {
   if (!HaveData(state)) return;
