@@ -460,6 +460,12 @@ double MeshQuery::WindingNumberExact(const Vector3d& p) const {
   return w * kInv4Pi;
 }
 
+size_t MeshQuery::MemoryBytes() const {
+  return sizeof(*this) + tri_.capacity() * sizeof(Tri) + nodes_.capacity() * sizeof(Node) +
+         (face_normal_.capacity() + vertex_normal_.capacity() + edge_normal_.capacity()) * sizeof(Eigen::Vector3d) +
+         faces_.capacity() * sizeof(int) + face_sharp_.capacity() + face_suspect_.capacity();
+}
+
 int MeshQuery::num_suspect_faces() const {
   return static_cast<int>(std::count_if(face_suspect_.begin(), face_suspect_.end(),
                                         [](unsigned char b) { return b != 0; }));

@@ -87,6 +87,7 @@ class MeshQuery {
   // smoothly (the 0.5 level spans the hole).
   bool balanced() const { return balanced_; }
   int num_faces() const { return static_cast<int>(tri_.size()); }
+  size_t MemoryBytes() const;
   int num_suspect_faces() const;
   const Eigen::Vector3d& lo() const { return lo_; }
   const Eigen::Vector3d& hi() const { return hi_; }

@@ -78,7 +78,8 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
   auto sdf = std::shared_ptr<Sdf>(new Sdf());
   Sdf& s = *sdf;
   s.name_ = mesh.name;
-  const MeshQuery query(mesh);
+  const auto query_ptr = std::make_shared<const MeshQuery>(mesh);
+  const MeshQuery& query = *query_ptr;
   const Aabb box = BoundingBox(mesh);
   double h = opt.ResolvedVoxel(box.size().maxCoeff());
   IWM_CHECK(std::isfinite(h) && h > 0, "assets.sdf: voxel must be > 0 (got ", h, ")");
@@ -271,7 +272,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           // (The bounds below still need every corner's faces to be clean: between a buried
           // face and the one it duplicates the field is a tent, not an envelope of planes.)
           const bool any_suspect = defect;
-          defect &= dmin <= cell_r;
+          if (balanced) defect &= dmin <= cell_r;  // (open meshes: w changes off the surface too)
           if (!mixed && !defect) continue;
           // Cells that hold no point within the band need no accuracy.
           if (dmin - cell_r > opt.band_m) continue;
@@ -421,7 +422,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           // (Elsewhere the corner whose distance ball holds the point gives the sign, and some
           // corner's does when no surface crosses the cell.)
           bool winding = defect;
-          if (dmin <= cell_r)
+          if (dmin <= cell_r || !balanced)
             for (int f : sel) winding |= query.SuspectBits(f) != 0;
           if (winding) {
             for (const auto& [dist_c, f] : ranked)
@@ -438,7 +439,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             }
             bl.wcell.push_back(static_cast<int32_t>(bl.cell_len.size()));
             bl.wref.push_back(static_cast<uint8_t>(best_ref));
-            bl.wval.push_back(static_cast<float>(query.WindingNumber(centre + h * WindingRef(best_ref))));
+            bl.wval.push_back(balanced ? static_cast<float>(query.WindingNumber(centre + h * WindingRef(best_ref))) : 0.f);
           }
           std::sort(sel.begin(), sel.end());
           for (int f : sel) {
@@ -462,7 +463,8 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
       done[i * stride] = 1;
     }
     const double est = (nfine * (kBlockVals * 2.0 + 64 + 8 + bytes / std::max<size_t>(ns, 1)) + s.block_.size() * 4.0 +
-                        s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1)) / 1e6;
+                        s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1) +
+                        (balanced ? 0.0 : static_cast<double>(query.MemoryBytes()))) / 1e6;
     if (std::getenv("IWM_SDF_TRACE"))
       std::fprintf(stderr, "sdf trace: pass %d voxel %.4g sample %zu blocks: estimate %.1f MB\n", pass, h, ns, est);
     if (est > opt.max_memory_mb * 0.99) {
@@ -509,6 +511,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
     }
     s.trusted_[f] = query.SuspectBits(f);
   }
+  if (!query.balanced()) s.open_winding_ = query_ptr;
   s.build_s_ = ClockSeconds() - t0;
   if (std::getenv("IWM_SDF_TRACE")) std::fprintf(stderr, "sdf trace: built in %.2f s, %.1f MB\n", s.build_s_, s.MemoryBytes() / 1e6);
   // The estimate above can undershoot (exact-cell lists vary): rebuild coarser if over the cap.
@@ -530,7 +533,7 @@ size_t Sdf::MemoryBytes() const {
          fine_.size() * sizeof(int16_t) + xbase_.size() * 4 + xoff_.size() * 4 + xidx_.size() * 2 +
          list_begin_.size() * 4 + list_.size() * 4 +
          tri_.size() * sizeof(double) + trusted_.size() + exact_.size() * 8 + wcell_.size() * 4 + wref_.size() +
-         wval_.size() * 4;
+         wval_.size() * 4 + (open_winding_ ? open_winding_->MemoryBytes() : 0);
 }
 
 double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
@@ -582,9 +585,13 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     const size_t j = static_cast<size_t>(wit - wcell_.begin());
     const Vector3d ref = p + h_ * (Vector3d(0.5 - frac[0], 0.5 - frac[1], 0.5 - frac[2]) + WindingRef(wref_[j]));
     double wn = wval_[j];
-    for (int k = 0; k < n; ++k) {
-      const double* tf = &tri_[kTriStride * static_cast<size_t>(table[idx[k]])];
-      wn += SegmentCrossing(ref, p, tf);
+    if (open_winding_) {
+      wn = open_winding_->WindingNumber(p);  // open boundaries: w is not piecewise constant
+    } else {
+      for (int k = 0; k < n; ++k) {
+        const double* tf = &tri_[kTriStride * static_cast<size_t>(table[idx[k]])];
+        wn += SegmentCrossing(ref, p, tf);
+      }
     }
     sign = wn >= 0.5 ? -1.0 : 1.0;
     known = true;

@@ -27,7 +27,9 @@
 // edges, buried faces, faces crossing or coinciding with others) the cell is a "winding cell":
 // it stores the generalized winding number w at a reference point, and a query adds the signed
 // crossings of the segment from there with the faces that meet the cell (exact where the mesh
-// is closed, overlapping pieces and coincident sheets included; inside where w >= 0.5).
+// is closed, overlapping pieces and coincident sheets included; inside where w >= 0.5). On a
+// mesh with open boundaries w also varies smoothly, so there every exact cell with a suspect
+// corner or face is a winding cell and evaluates w per query (the field keeps the BVH).
 // Elsewhere the corner whose exact distance ball holds the point gives the sign.
 // Resolution. The voxel is chosen from the gap the field must resolve (the measured clearance
 // of an assembly), not from the box: voxel_m = clamp(gap / 2, min_voxel_m, max_voxel_m), i.e.
@@ -48,6 +50,8 @@
 #include "assets/mesh.h"
 
 namespace iwm::assets {
+
+class MeshQuery;
 
 struct SdfOptions {
   double voxel_m = 0;          // lattice spacing; 0 = from gap_m (or the box when gap_m is 0)
@@ -125,6 +129,9 @@ class Sdf {
   std::vector<int32_t> wcell_;                       // winding cells (sorted exact-cell ranks): sign by winding number
   std::vector<uint8_t> wref_;                        // per winding cell: its reference point
   std::vector<float> wval_;                          // per winding cell: winding number at the reference
+  // Meshes with open boundaries only: w varies smoothly off the surface, so winding cells
+  // evaluate it per query (hierarchically, a few microseconds) from this BVH.
+  std::shared_ptr<const MeshQuery> open_winding_;
 };
 
 }  // namespace iwm::assets

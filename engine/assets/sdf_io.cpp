@@ -1,5 +1,5 @@
 // Sdf's file side: the options key, the cache key (a hash of the mesh and the options), the
-// safetensors format (iwm-sdf-8, every index checked on load) and BuildCached. The field
+// safetensors format (iwm-sdf-9, every index checked on load) and BuildCached. The field
 // itself (build, queries) is in sdf.cpp.
 #include "assets/sdf.h"
 
@@ -24,7 +24,7 @@ namespace iwm::assets {
 namespace {
 
 using Eigen::Vector3d;
-constexpr const char* kFormat = "iwm-sdf-8";
+constexpr const char* kFormat = "iwm-sdf-9";
 
 uint64_t Fnv(uint64_t h, const void* data, size_t n) {
   const auto* p = static_cast<const unsigned char*>(data);
@@ -75,6 +75,8 @@ void Sdf::Save(const std::string& path) const {
   t["wcell"] = TensorView{DType::kI32, {nw}, wcell_.data()};
   t["wref"] = TensorView{DType::kU8, {nw}, wref_.data()};
   t["wval"] = TensorView{DType::kF32, {nw}, wval_.data()};
+  const uint8_t open = open_winding_ ? 1 : 0;
+  t["open"] = TensorView{DType::kU8, {1}, &open};
   SaveSafetensors(path, t, {{"format", kFormat}, {"name", name_}});
 }
 
@@ -158,6 +160,23 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
     IWM_CHECK(s.wcell_[j] >= 0 && s.wcell_[j] < rank && (j == 0 || s.wcell_[j] > s.wcell_[j - 1]) &&
                   s.wref_[j] < 9 && std::isfinite(s.wval_[j]),
               "assets.sdf: ", path, " has a malformed winding-cell table (entry ", j, ")");
+  const uint8_t open = *static_cast<const uint8_t*>(file->Get("open", DType::kU8, {1}).data);
+  IWM_CHECK(open <= 1, "assets.sdf: ", path, " tensor 'open' must be 0 or 1 (got ", int(open), ")");
+  if (open) {
+    // The winding-number BVH of a mesh with open boundaries, rebuilt from the stored triangles
+    // (same triangles in the same order: the same hierarchy and the same values).
+    TriMesh m;
+    m.name = s.name_;
+    const int64_t nf = tri.shape[0];
+    m.vertices.resize(3 * nf, 3);
+    m.faces.resize(nf, 3);
+    for (int64_t f = 0; f < nf; ++f)
+      for (int c = 0; c < 3; ++c) {
+        for (int k = 0; k < 3; ++k) m.vertices(3 * f + c, k) = s.tri_[kTriStride * f + 3 * c + k];
+        m.faces(f, c) = static_cast<int>(3 * f + c);
+      }
+    s.open_winding_ = std::make_shared<const MeshQuery>(m);
+  }
   for (int32_t f : s.list_)
     IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f, " out of range");
   for (double v : s.tri_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");

@@ -152,6 +152,21 @@ TEST(Sdf, SignRightOnAnOpenMesh) {
     if (std::abs(BoxSdf(p, lo, hi)) > o.voxel_m && (d < 0) != inside_box) ++wrong;
   }
   EXPECT_EQ(wrong, 0);
+  // An open mesh's field keeps its winding-number hierarchy (rebuilt on load): the loaded field
+  // answers identically, and it agrees in sign with the exact winding number near the lid.
+  const std::string path = std::string(IWM_TEST_TMP) + "/assets_sdf_open.safetensors";
+  MakeDirs(IWM_TEST_TMP);
+  sdf->Save(path);
+  auto loaded = Sdf::Load(path);
+  std::vector<double> pts;
+  for (int i = 0; i < 4000; ++i)
+    for (int k = 0; k < 3; ++k) pts.push_back(k == 2 ? rng.Uniform(0.018, 0.022) : rng.Uniform(-0.002, 0.022));
+  std::vector<double> va(4000), vb(4000);
+  sdf->Query(pts.data(), 4000, va.data(), nullptr);
+  loaded->Query(pts.data(), 4000, vb.data(), nullptr);
+  EXPECT_EQ(va, vb);
+  const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 6});
+  EXPECT_EQ(r.wrong_sign_far, 0);
 }
 
 TEST(Sdf, SignRightWhereFacesOverlapOrCoincide) {
