@@ -92,7 +92,9 @@ void BuildSdfs(Assembly& a, const SdfOptions& base, const std::string& cache_dir
   SdfOptions o = base;
   if (o.voxel_m <= 0 && o.gap_m <= 0 && std::isfinite(a.clearance_m))
     o.gap_m = std::max(a.clearance_m, 0.0);
-  if (o.gap_m == 0 && o.voxel_m <= 0) o.gap_m = o.min_voxel_m * 4;  // interpenetrating or touching: finest
+  // Interpenetrating or touching: there is no gap to resolve, so the voxel is 2 x min_voxel_m
+  // (gap 4 x min_voxel_m, clamped to max_voxel_m: 0.4 mm with the defaults).
+  if (o.gap_m == 0 && o.voxel_m <= 0) o.gap_m = o.min_voxel_m * 4;
   a.socket_sdf = Sdf::BuildCached(*a.socket, o, cache_dir);
   a.plug_sdf = Sdf::BuildCached(*a.plug, o, cache_dir);
 }
