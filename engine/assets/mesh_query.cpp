@@ -360,6 +360,13 @@ MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) 
 }
 
 void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* out) const {
+  thread_local std::vector<std::pair<double, int>> found;
+  found.clear();
+  FacesWithinDist2(p, radius, &found);
+  for (const auto& [d2, f] : found) out->push_back(f);
+}
+
+void MeshQuery::FacesWithinDist2(const Vector3d& p, double radius, std::vector<std::pair<double, int>>* out) const {
   const double r2 = radius * radius;
   int stack[128];
   int sp = 0;
@@ -372,7 +379,8 @@ void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* 
         const Tri& t = tri_[i];
         int feature;
         const Vector3d q = ClosestOnTriangle(p, t.a, t.b, t.c, &feature);
-        if ((q - p).squaredNorm() <= r2) out->push_back(t.face);
+        const double d2 = (q - p).squaredNorm();
+        if (d2 <= r2) out->emplace_back(d2, t.face);
       }
       continue;
     }

@@ -42,6 +42,8 @@ class MeshQuery {
   // Appends to out every face whose exact distance to p is <= radius (each face once, in BVH
   // order). Used to build conservative candidate lists (Sdf).
   void FacesWithin(const Eigen::Vector3d& p, double radius, std::vector<int>* out) const;
+  // As FacesWithin, with each face's squared distance to p: (dist2, face) pairs.
+  void FacesWithinDist2(const Eigen::Vector3d& p, double radius, std::vector<std::pair<double, int>>* out) const;
   // Negative inside. hint_dist >= 0 is an upper bound on |d| (speeds up the search).
   double SignedDistance(const Eigen::Vector3d& p, double hint_dist = -1) const;
   // Signed distance with the closest face and feature (see Closest); suspect is true when the

@@ -54,6 +54,50 @@ double SegmentCrossing(const Vector3d& a, const Vector3d& b, const double* t) {
   return sa > 0 ? 1.0 : -1.0;
 }
 
+// Squared distances from n points (xs, ys, zs) to triangle abc: the arithmetic of
+// ClosestOnTriangle (the same regions, tested in the same order, and the same expressions),
+// branch-free so that the compiler runs it across SIMD lanes.
+void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
+                        const Vector3d& b, const Vector3d& c, double* out) {
+  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
+  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
+  const double cbx = cx - bx, cby = cy - by, cbz = cz - bz;
+  for (int i = 0; i < n; ++i) {
+    const double px = xs[i], py = ys[i], pz = zs[i];
+    const double apx = px - ax, apy = py - ay, apz = pz - az;
+    const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
+    const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
+    const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
+    const double vc = d1 * d4 - d3 * d2;
+    const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
+    const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
+    const double vb = d5 * d2 - d1 * d6;
+    const double va = d3 * d6 - d5 * d4;
+    const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    const double denom = va + vb + vc;
+    const double v_in = vb / denom, w_in = vc / denom;
+    // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
+    const bool degenerate = !(std::abs(denom) > 0);
+    double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
+    double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
+    double qz = degenerate ? az : az + abz * v_in + acz * w_in;
+    const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
+    qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
+    const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
+    qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
+    const bool r_c = d6 >= 0 && d5 <= d6;
+    qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
+    const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
+    qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
+    const bool r_b = d3 >= 0 && d4 <= d3;
+    qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
+    const bool r_a = d1 <= 0 && d2 <= 0;
+    qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
+    const double dx = qx - px, dy = qy - py, dz = qz - pz;
+    out[i] = dx * dx + dy * dy + dz * dz;
+  }
+}
+
 void For(int threads, size_t n, const std::function<void(size_t)>& fn) {
   if (threads == 1 || n < 2) {
     for (size_t i = 0; i < n; ++i) fn(i);
@@ -195,9 +239,10 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
     std::vector<double> dv(kBlockVals);
     std::vector<unsigned char> interior(kBlockVals), feature_at(kBlockVals), suspect_at(kBlockVals);
     std::vector<int> face_at(kBlockVals), ball, sel;
-    std::vector<std::pair<double, int>> ranked;
+    std::vector<std::pair<double, int>> ranked, near2;
     std::vector<double> dd;
     double prev = -1, prev_sign = 1;
+    int prev_face = -1;
     Vector3d prev_p;
     // Per-thread marks (generation counters never repeat, so no reset is needed between cells,
     // blocks or builds): a face already in the cell's list; its index in the block's table.
@@ -215,7 +260,14 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
         for (int e0 = 0; e0 < kBlockPts; ++e0) {
           const int e = (c & 1) ? kBlockPts - 1 - e0 : e0;
           const Vector3d p = s.origin_ + h * Vector3d(bi * kBlock + a, bj * kBlock + c, bk * kBlock + e);
-          const double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
+          double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
+          // The previous point's closest face bounds the distance more tightly (the search
+          // then visits fewer leaves; the bound only prunes, so the result is the same).
+          if (prev_face >= 0) {
+            int feature;
+            const double df = (ClosestOnTriangle(p, tri_a[prev_face], tri_b[prev_face], tri_c[prev_face], &feature) - p).norm();
+            hint = std::min(hint, df);
+          }
           // Inside the previous point's distance ball the sign cannot change: only the unsigned
           // distance is needed (no winding number even near defects).
           MeshQuery::Signed sc;
@@ -230,6 +282,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             sc = query.SignedClosest(p, hint);
           }
           prev_sign = sc.d;
+          prev_face = sc.face;
           const double d = sc.d;
           prev = std::abs(d);
           prev_p = p;
@@ -308,15 +361,22 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
           }
           // Every face that can be closest to some point x of the cell: d(x) <= |d(centre)| +
           // cell_r, and the closest face to x lies within d(x) + cell_r of the centre.
-          const double dc =
-              std::sqrt(query.ClosestPoint(centre, std::pow(dmin + cell_r, 2) * (1 + 1e-9) + 1e-30).dist2);
-          ball.clear();
-          query.FacesWithin(centre, dc + 2 * cell_r + 1e-12, &ball);
-          if (ball.empty()) ball.push_back(face_at[at0]);
+          // (One search gathers the faces within the largest radius this can need, with their
+          // distances: the closest distance dc and the ball follow from it.)
+          const double dc_bound2 = std::pow(dmin + cell_r, 2) * (1 + 1e-9) + 1e-30;
+          near2.clear();
+          query.FacesWithinDist2(centre, (std::sqrt(dc_bound2) + 2 * cell_r + 1e-12) * (1 + 1e-9), &near2);
+          double dc2 = dc_bound2;
+          for (const auto& [d2, f] : near2) dc2 = std::min(dc2, d2);
+          const double dc = std::sqrt(dc2);
+          const double r_ball = dc + 2 * cell_r + 1e-12, r_ball2 = r_ball * r_ball;
           // Sorted by distance to the centre, so a search from x (|x - centre| <= delta) stops
           // at the first face with dist(centre) - delta >= the best found.
           ranked.clear();
-          for (int f : ball) {
+          for (const auto& [d2, f] : near2)
+            if (d2 <= r_ball2) ranked.emplace_back(std::sqrt(d2), f);
+          if (ranked.empty()) {
+            const int f = face_at[at0];
             int feature;
             ranked.emplace_back((ClosestOnTriangle(centre, tri_a[f], tri_b[f], tri_c[f], &feature) - centre).norm(), f);
           }
@@ -350,15 +410,43 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
                    kCellTolerance;
           };
           bool exact = defect || (theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r < 0.0005);
-          for (int m = 0; m < 15 && !exact; ++m) {
-            double fr[3];
-            if (m < 7) {
-              static constexpr int kFace[7][3] = {{1, 1, 1}, {0, 1, 1}, {2, 1, 1}, {1, 0, 1}, {1, 2, 1}, {1, 1, 0}, {1, 1, 2}};
-              for (int k = 0; k < 3; ++k) fr[k] = 0.5 * kFace[m][k];
-            } else {
-              for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
+          if (!exact) {
+            // The 15 points at once (SIMD lanes, as nearest() scans for each): exact when any misses.
+            constexpr int kPts = 15;
+            double px[kPts], py[kPts], pz[kPts], pdelta[kPts], pbest[kPts], p2[kPts], pv[kPts];
+            bool pact[kPts];
+            for (int m = 0; m < kPts; ++m) {
+              double fr[3];
+              if (m < 7) {
+                static constexpr int kFace[7][3] = {{1, 1, 1}, {0, 1, 1}, {2, 1, 1}, {1, 0, 1}, {1, 2, 1}, {1, 1, 0}, {1, 1, 2}};
+                for (int k = 0; k < 3; ++k) fr[k] = 0.5 * kFace[m][k];
+              } else {
+                for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
+              }
+              double v = 0;
+              for (int k = 0; k < 8; ++k)
+                v += dv[at[k]] * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) *
+                     ((k & 1) ? fr[2] : 1 - fr[2]);
+              pv[m] = v;
+              const Vector3d x = centre + h * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
+              px[m] = x[0]; py[m] = x[1]; pz[m] = x[2];
+              pdelta[m] = (x - centre).norm() * (1 + 1e-12);
+              pbest[m] = 1e300;
+              pact[m] = true;
             }
-            exact = off_by(fr);
+            for (const auto& [dist_c, f] : ranked) {
+              bool any = false;
+              for (int m = 0; m < kPts; ++m)
+                if (pact[m]) {
+                  if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
+                  else any = true;
+                }
+              if (!any) break;
+              TriangleDist2Lanes(px, py, pz, kPts, tri_a[f], tri_b[f], tri_c[f], p2);
+              for (int m = 0; m < kPts; ++m)
+                if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
+            }
+            for (int m = 0; m < kPts && !exact; ++m) exact = std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance;
           }
           // Faces no corner sees can still be closest inside the cell (small faces, thin walls:
           // at 0.4 mm voxels the 15 points above miss some): measured again where each of the
@@ -399,22 +487,54 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
             }
           };
           for (int k = 0; k < 8; ++k) add(face_at[at[k]]);
+          // All 64 points at once, face by face (SIMD lanes); each point scans the ranked faces
+          // until the next cannot come within `tie` of its best, as a point-by-point scan would.
           const double tie = h / 16;
-          dd.resize(ranked.size());
+          const size_t nr = ranked.size();
+          dd.resize(64 * nr);
+          // gused: how many ranked faces a point scanned (-1 while it still scans); gfinal: its
+          // best distance then.
+          double gx[64], gy[64], gz[64], gdelta[64], gbest[64], gfinal[64], g2[64];
+          int64_t gused[64];
           for (int m = 0; m < 64; ++m) {
             const Vector3d x = centre + h * (Vector3d(m >> 4, (m >> 2) & 3, m & 3) / 3.0 - Vector3d::Constant(0.5));
-            const double delta = (x - centre).norm() * (1 + 1e-12);
-            double best = 1e300;
-            size_t used = 0;
-            for (; used < ranked.size(); ++used) {
-              if (ranked[used].first - delta > best + tie) break;
-              int feature;
-              const int f = ranked[used].second;
-              dd[used] = (ClosestOnTriangle(x, tri_a[f], tri_b[f], tri_c[f], &feature) - x).norm();
-              best = std::min(best, dd[used]);
+            gx[m] = x[0]; gy[m] = x[1]; gz[m] = x[2];
+            gdelta[m] = (x - centre).norm() * (1 + 1e-12);
+            gbest[m] = 1e300;
+            gfinal[m] = 1e300;
+            gused[m] = -1;
+          }
+          size_t scanned = 0;
+          for (; scanned < nr; ++scanned) {
+            const double rj = ranked[scanned].first;
+            int64_t active = 0;
+            for (int m = 0; m < 64; ++m) {
+              const bool act = gused[m] < 0;
+              const bool stop = act && rj - gdelta[m] > gbest[m] + tie;
+              gused[m] = stop ? static_cast<int64_t>(scanned) : gused[m];
+              gfinal[m] = stop ? gbest[m] : gfinal[m];
+              active += act && !stop;
             }
-            for (size_t j = 0; j < used; ++j)
-              if (dd[j] <= best + tie) add(ranked[j].second);
+            if (active == 0) break;
+            const int f = ranked[scanned].second;
+            TriangleDist2Lanes(gx, gy, gz, 64, tri_a[f], tri_b[f], tri_c[f], g2);
+            double* row = &dd[scanned * 64];
+            // (Eigen's packet sqrt: correctly rounded as std::sqrt, without its errno branch.)
+            Eigen::Map<Eigen::Array<double, 64, 1>> row_map(row);
+            row_map = Eigen::Map<const Eigen::Array<double, 64, 1>>(g2).sqrt();
+            for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
+          }
+          for (int m = 0; m < 64; ++m)
+            if (gused[m] < 0) {
+              gused[m] = static_cast<int64_t>(scanned);
+              gfinal[m] = gbest[m];
+            }
+          // A face joins when it comes within `tie` of the best at some point that scanned it.
+          for (size_t j = 0; j < scanned; ++j) {
+            const double* row = &dd[j * 64];
+            int64_t hit = 0;
+            for (int m = 0; m < 64; ++m) hit += (static_cast<int64_t>(j) < gused[m]) & (row[m] <= gfinal[m] + tie);
+            if (hit) add(ranked[j].second);
           }
           // Near a defect the sign comes from the winding number: its value at a reference point
           // of the cell plus the signed crossings of the segment from there to the query point
