@@ -62,13 +62,19 @@ void ParallelParts(int64_t n, int64_t min_items, PartFn fn) {
   // One captured pointer: std::function keeps it inline (no allocation per call).
   GlobalPool().ParallelFor(size_t(parts), [c = &ctx](size_t p, int) {
     // Work started inside a part stays on that part's thread (and keeps the scope's count).
-    const bool was = tl_in_part;
-    const int old_threads = tl_threads;
+    // Restored by a guard, so a part that throws (the pool rethrows in the caller) does not
+    // leave the calling thread marked as inside a part (its later calls would run serially).
+    struct Restore {
+      bool was = tl_in_part;
+      int old_threads = tl_threads;
+      ~Restore() {
+        tl_in_part = was;
+        tl_threads = old_threads;
+      }
+    } restore;
     tl_in_part = true;
     tl_threads = c->threads;
     c->fn(int(p), c->n * int64_t(p) / c->parts, c->n * int64_t(p + 1) / c->parts);
-    tl_in_part = was;
-    tl_threads = old_threads;
   });
 }
 

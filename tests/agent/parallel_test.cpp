@@ -70,4 +70,12 @@ TEST(AgentParallel, ExceptionsPropagateWithPolling) {
   ParallelParts(100, 1, [&](int part, int64_t b, int64_t e) { v[part] = int(e - b); });
   for (int x : v) sum += x;
   EXPECT_EQ(sum, 100);
+  // A throw from part 0 (the calling thread) must not leave the caller marked as inside a
+  // part: its later calls would silently run on one thread.
+  EXPECT_THROW(ParallelParts(100, 1,
+                             [&](int part, int64_t, int64_t) {
+                               if (part == 0) throw std::runtime_error("part 0");
+                             }),
+               std::runtime_error);
+  EXPECT_EQ(PartsFor(100, 1), 2);
 }
