@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 
@@ -170,6 +171,10 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
     int net = 0;
     for (int u : uses) net += u > 0 ? 1 : -1;
     balanced_ &= net == 0;
+    if (net != 0) {
+      const Vector3d a = V(key.first), b = V(key.second);
+      boundary_.push_back(BoundaryEdge{a, b, std::abs(net) * (b - a).norm()});
+    }
     // A knife edge (faces folded back by more than ~100 degrees): the pseudo-normal is short and
     // the two face planes disagree right beside it, so the sign there comes from the winding
     // number.
@@ -202,6 +207,9 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
   // BVH over triangles.
   nodes_.reserve(2 * static_cast<size_t>(nf) / kLeafSize + 2);
   Build(0, nf);
+  boundary_.shrink_to_fit();
+  if (!boundary_.empty()) BuildBoundary(0, static_cast<int>(boundary_.size()));
+  bnodes_.shrink_to_fit();
 
   // Buried or inconsistently oriented faces: winding number does not step from < 0.5 outside
   // to >= 0.5 inside across the face.
@@ -320,43 +328,79 @@ int MeshQuery::Build(int begin, int end) {
   return id;
 }
 
-MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) const {
-  Closest best;
-  best.dist2 = max_dist2;
+// The BVH walk that ClosestPoint and FacesWithinDist2 share. The visitor says which boxes to
+// open (Open(box_dist2): the squared distance from p to the box), takes every triangle of an
+// opened leaf with its closest point (Take), and orders the walk: kNearestFirst visits the
+// nearer child first and prunes a child at push time by its box distance (as a
+// closest-point search does); otherwise left then right are pushed (the right child is
+// visited first) and pruned when popped.
+template <class Visitor>
+void MeshQuery::Walk(const Vector3d& p, Visitor& v) const {
   int stack[128];
   int sp = 0;
   stack[sp++] = 0;
   while (sp > 0) {
     const Node& n = nodes_[stack[--sp]];
-    if (BoxDist2(p, n.lo, n.hi) >= best.dist2) continue;
+    if (!v.Open(BoxDist2(p, n.lo, n.hi))) continue;
     if (n.left < 0) {
       for (int i = n.begin; i < n.end; ++i) {
         const Tri& t = tri_[i];
         int feature;
         const Vector3d q = ClosestOnTriangle(p, t.a, t.b, t.c, &feature);
-        const double d2 = (q - p).squaredNorm();
-        if (d2 < best.dist2 || (d2 == best.dist2 && best.face >= 0 && t.face < best.face)) {
-          best.dist2 = d2;
-          best.point = q;
-          best.face = t.face;
-          best.feature = feature;
-        }
+        v.Take(t.face, q, (q - p).squaredNorm(), feature);
       }
       continue;
     }
-    const double dl = BoxDist2(p, nodes_[n.left].lo, nodes_[n.left].hi);
-    const double dr = BoxDist2(p, nodes_[n.right].lo, nodes_[n.right].hi);
-    // Push the farther child first so the nearer one is searched first.
-    if (dl < dr) {
-      if (dr < best.dist2) stack[sp++] = n.right;
-      if (dl < best.dist2) stack[sp++] = n.left;
+    if constexpr (Visitor::kNearestFirst) {
+      const double dl = BoxDist2(p, nodes_[n.left].lo, nodes_[n.left].hi);
+      const double dr = BoxDist2(p, nodes_[n.right].lo, nodes_[n.right].hi);
+      // Push the farther child first so the nearer one is searched first.
+      if (dl < dr) {
+        if (v.Open(dr)) stack[sp++] = n.right;
+        if (v.Open(dl)) stack[sp++] = n.left;
+      } else {
+        if (v.Open(dl)) stack[sp++] = n.left;
+        if (v.Open(dr)) stack[sp++] = n.right;
+      }
     } else {
-      if (dl < best.dist2) stack[sp++] = n.left;
-      if (dr < best.dist2) stack[sp++] = n.right;
+      stack[sp++] = n.left;
+      stack[sp++] = n.right;
     }
   }
-  if (best.face < 0) best.dist2 = max_dist2;
-  return best;
+}
+
+namespace {
+struct NearestVisitor {  // ClosestPoint
+  static constexpr bool kNearestFirst = true;
+  MeshQuery::Closest best;
+  bool Open(double box_d2) const { return box_d2 < best.dist2; }
+  void Take(int face, const Vector3d& q, double d2, int feature) {
+    if (d2 < best.dist2 || (d2 == best.dist2 && best.face >= 0 && face < best.face)) {
+      best.dist2 = d2;
+      best.point = q;
+      best.face = face;
+      best.feature = feature;
+    }
+  }
+};
+
+struct WithinVisitor {  // FacesWithinDist2
+  static constexpr bool kNearestFirst = false;
+  double r2;
+  std::vector<std::pair<double, int>>* out;
+  bool Open(double box_d2) const { return box_d2 <= r2; }
+  void Take(int face, const Vector3d&, double d2, int) {
+    if (d2 <= r2) out->emplace_back(d2, face);
+  }
+};
+}  // namespace
+
+MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) const {
+  NearestVisitor v;
+  v.best.dist2 = max_dist2;
+  Walk(p, v);
+  if (v.best.face < 0) v.best.dist2 = max_dist2;
+  return v.best;
 }
 
 void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* out) const {
@@ -367,26 +411,72 @@ void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* 
 }
 
 void MeshQuery::FacesWithinDist2(const Vector3d& p, double radius, std::vector<std::pair<double, int>>* out) const {
-  const double r2 = radius * radius;
+  WithinVisitor v{radius * radius, out};
+  Walk(p, v);
+}
+
+int MeshQuery::BuildBoundary(int begin, int end) {
+  const int id = static_cast<int>(bnodes_.size());
+  bnodes_.emplace_back();
+  BoundaryNode node;
+  node.lo = Vector3d::Constant(1e300);
+  node.hi = Vector3d::Constant(-1e300);
+  node.weight = 0;
+  for (int i = begin; i < end; ++i) {
+    const BoundaryEdge& e = boundary_[i];
+    node.lo = node.lo.cwiseMin(e.a).cwiseMin(e.b);
+    node.hi = node.hi.cwiseMax(e.a).cwiseMax(e.b);
+    node.weight += e.weight;
+  }
+  node.begin = begin;
+  node.end = end;
+  if (end - begin > kLeafSize) {
+    int axis = 0;
+    const Vector3d ext = node.hi - node.lo;
+    if (ext[1] > ext[axis]) axis = 1;
+    if (ext[2] > ext[axis]) axis = 2;
+    const int mid = (begin + end) / 2;
+    std::nth_element(boundary_.begin() + begin, boundary_.begin() + mid, boundary_.begin() + end,
+                     [axis](const BoundaryEdge& x, const BoundaryEdge& y) { return x.a[axis] + x.b[axis] < y.a[axis] + y.b[axis]; });
+    node.left = BuildBoundary(begin, mid);
+    node.right = BuildBoundary(mid, end);
+  }
+  bnodes_[id] = node;
+  return id;
+}
+
+double MeshQuery::WindingGradientBound(const Vector3d& p, double r, double limit) const {
+  if (boundary_.empty()) return 0;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  // |grad w(x)| <= 1/(4 pi) sum over boundary edges of |net| * length / dist(x, edge)^2, and
+  // dist(x, edge) >= dist(p, edge's box) - r for x in the ball.
+  double sum = 0;
+  const double cap = limit * 4 * 3.14159265358979323846;
   int stack[128];
   int sp = 0;
   stack[sp++] = 0;
   while (sp > 0) {
-    const Node& n = nodes_[stack[--sp]];
-    if (BoxDist2(p, n.lo, n.hi) > r2) continue;
+    const BoundaryNode& n = bnodes_[stack[--sp]];
+    const double d = std::sqrt(BoxDist2(p, n.lo, n.hi)) - r;
     if (n.left < 0) {
       for (int i = n.begin; i < n.end; ++i) {
-        const Tri& t = tri_[i];
-        int feature;
-        const Vector3d q = ClosestOnTriangle(p, t.a, t.b, t.c, &feature);
-        const double d2 = (q - p).squaredNorm();
-        if (d2 <= r2) out->emplace_back(d2, t.face);
+        const BoundaryEdge& e = boundary_[i];
+        const Vector3d ab = e.b - e.a;
+        const double len2 = ab.squaredNorm();
+        const double t = len2 > 0 ? std::clamp((p - e.a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+        const double de = (e.a + t * ab - p).norm() - r;
+        if (!(de > 0)) return kInf;
+        sum += e.weight / (de * de);
       }
-      continue;
+    } else if (d > 0 && d >= 2 * (n.hi - n.lo).norm()) {
+      sum += n.weight / (d * d);
+    } else {
+      stack[sp++] = n.left;
+      stack[sp++] = n.right;
     }
-    stack[sp++] = n.left;
-    stack[sp++] = n.right;
+    if (sum > cap) return kInf;
   }
+  return sum / (4 * 3.14159265358979323846);
 }
 
 double MeshQuery::UnsignedDistance(const Vector3d& p) const { return std::sqrt(ClosestPoint(p).dist2); }
@@ -403,7 +493,7 @@ bool MeshQuery::Suspect(const Closest& c) const {
   return face_suspect_[c.face] != 0;
 }
 
-MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist) const {
+MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist, int known_side) const {
   double bound = 1e300;
   if (hint_dist >= 0) bound = hint_dist * hint_dist * (1 + 1e-9) + 1e-30;
   Closest c = ClosestPoint(p, bound);
@@ -413,10 +503,15 @@ MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist) 
   out.feature = c.feature;
   out.d = std::sqrt(c.dist2);
   if (out.d == 0) return out;
+  auto winding = [&]() {
+    if (known_side != 0) return known_side > 0;
+    out.w = WindingNumber(p);
+    return out.w >= 0.5;
+  };
   bool inside;
   if (Suspect(c)) {
     out.suspect = true;
-    inside = WindingNumber(p) >= 0.5;
+    inside = winding();
   } else {
     // The pseudo-normal is exact on a clean mesh; real meshes have folds and near-degenerate
     // fans where it is not, so it is trusted only when the local evidence agrees: for an edge,
@@ -434,7 +529,7 @@ MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist) 
     }
     if (fallback) {
       out.suspect = true;
-      inside = WindingNumber(p) >= 0.5;
+      inside = winding();
     } else {
       inside = s < 0;
     }
@@ -471,7 +566,8 @@ double MeshQuery::WindingNumberExact(const Vector3d& p) const {
 size_t MeshQuery::MemoryBytes() const {
   return sizeof(*this) + tri_.capacity() * sizeof(Tri) + nodes_.capacity() * sizeof(Node) +
          (face_normal_.capacity() + vertex_normal_.capacity() + edge_normal_.capacity()) * sizeof(Eigen::Vector3d) +
-         faces_.capacity() * sizeof(int) + face_sharp_.capacity() + face_suspect_.capacity();
+         faces_.capacity() * sizeof(int) + face_sharp_.capacity() + face_suspect_.capacity() +
+         boundary_.capacity() * sizeof(BoundaryEdge) + bnodes_.capacity() * sizeof(BoundaryNode);
 }
 
 int MeshQuery::num_suspect_faces() const {

@@ -19,6 +19,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -53,8 +54,17 @@ class MeshQuery {
     int face = -1;
     int feature = 0;
     bool suspect = false;
+    double w = std::numeric_limits<double>::quiet_NaN();  // the winding number when it was evaluated
   };
-  Signed SignedClosest(const Eigen::Vector3d& p, double hint_dist = -1) const;
+  // known_side: +1 (-1) when the caller knows that w(p) >= 0.5 (< 0.5) with a margin that covers
+  // the hierarchical approximation; then that side is taken where w would be evaluated.
+  Signed SignedClosest(const Eigen::Vector3d& p, double hint_dist = -1, int known_side = 0) const;
+  // An upper bound on |grad w| over the ball of radius r around p, which must hold no point of
+  // the surface: by the Biot-Savart form of the solid angle's gradient only the boundary (edges
+  // used unequally often in the two directions) contributes, 1/(4 pi) * |net| * length /
+  // distance^2 per edge. 0 on balanced meshes; infinity when a boundary edge is within r of p
+  // or the bound exceeds limit.
+  double WindingGradientBound(const Eigen::Vector3d& p, double r, double limit = 1e300) const;
   // True when the sign of points whose closest point lies inside face f may be read from
   // f's normal (f touches no defect).
   bool FaceTrusted(int f) const { return face_suspect_[f] == 0; }
@@ -108,11 +118,25 @@ class MeshQuery {
     int begin = 0, end = 0;       // triangle range (leaves)
   };
   int Build(int begin, int end);
+  int BuildBoundary(int begin, int end);
+  template <class Visitor>
+  void Walk(const Eigen::Vector3d& p, Visitor& v) const;  // the BVH walk of ClosestPoint / FacesWithinDist2
   double WindingRec(int node, const Eigen::Vector3d& p) const;
   Eigen::Vector3d PseudoNormal(const Closest& c) const;
   bool Suspect(const Closest& c) const;
 
   std::vector<Tri> tri_;          // in BVH order
+  struct BoundaryEdge {
+    Eigen::Vector3d a, b;
+    double weight;                // |net uses| * length
+  };
+  struct BoundaryNode {
+    Eigen::Vector3d lo, hi;
+    double weight;                // sum below
+    int left = -1, right = -1, begin = 0, end = 0;
+  };
+  std::vector<BoundaryEdge> boundary_;  // unbalanced edges, in hierarchy order
+  std::vector<BoundaryNode> bnodes_;
   std::vector<Node> nodes_;
   std::vector<Eigen::Vector3d> face_normal_;     // per original face, unit (area-weighted raw)
   std::vector<Eigen::Vector3d> vertex_normal_;   // angle-weighted, per vertex

@@ -2,6 +2,8 @@
 //   BM_SdfBuildAutomateSocket/<i>  build one AutoMate socket SDF on one thread (voxel from its
 //                                  measured clearance); counters: memory_MB, fine_blocks, voxel_mm;
 //                                  i = 0..5: 00015 00083 00186 00319 00783 00004 (the slowest)
+//   BM_SdfBuildSlowSocket/<i>      the same for the 8 sockets that took over 10 s (00471 00004
+//                                  00320 00074 00681 00301 00192 00030)
 //   BM_SdfQuery/<n>                batched value+gradient query of n plug surface points near the
 //                                  socket (the contact pattern: plug points in the assembled pose,
 //                                  jittered by +-1 mm); time per point in the counter ns_per_point
@@ -83,6 +85,38 @@ void BM_SdfBuildAutomateSocket(benchmark::State& state) {
   state.SetLabel(kIds[state.range(0)]);
 }
 BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 5)->Unit(benchmark::kSecond)->Iterations(1);
+
+// The sockets that took over 10 s on one core (session 3's full run), built as above;
+// i = 0..7: 00471 (open mesh) 00004 00320 00074 00681 00301 00192 00030. Each is loaded and its
+// clearance measured on first use (outside the timed loop).
+const char* kSlowIds[] = {"00471", "00004", "00320", "00074", "00681", "00301", "00192", "00030"};
+
+void BM_SdfBuildSlowSocket(benchmark::State& state) {
+  if (!HaveData(state)) return;
+  static std::map<int, Loaded> cache;
+  const int i = static_cast<int>(state.range(0));
+  if (!cache.count(i)) {
+    Loaded l;
+    l.plug = LoadMesh(kDir + "/mesh/" + kSlowIds[i] + "/asset_plug.obj");
+    l.socket = LoadMesh(kDir + "/mesh/" + kSlowIds[i] + "/asset_socket.obj");
+    ValidateMesh(l.plug);
+    ValidateMesh(l.socket);
+    l.clearance = MeasureClearance(l.plug, l.socket);
+    cache.emplace(i, std::move(l));
+  }
+  const Loaded& l = cache.at(i);
+  std::shared_ptr<const Sdf> sdf;
+  for (auto _ : state) {
+    sdf = Sdf::Build(l.socket, OptionsFor(l));
+    benchmark::DoNotOptimize(sdf.get());
+  }
+  state.counters["memory_MB"] = sdf->MemoryBytes() / 1e6;
+  state.counters["fine_blocks"] = sdf->num_fine_blocks();
+  state.counters["voxel_mm"] = sdf->voxel() * 1e3;
+  state.counters["faces"] = l.socket.num_faces();
+  state.SetLabel(kSlowIds[i]);
+}
+BENCHMARK(BM_SdfBuildSlowSocket)->DenseRange(0, 7)->Unit(benchmark::kSecond)->Iterations(1);
 
 void RunQuery(benchmark::State& state, bool random) {
   if (!HaveData(state)) return;

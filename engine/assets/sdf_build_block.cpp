@@ -1,0 +1,522 @@
+// One fine block of Sdf::Build (see sdf_build.h): its lattice values, the class of each cell
+// (trilinear or exact) and the face lists of its exact cells. The steps, in order:
+// SampleLattice (9^3 exact signed distances, serpentine, with the sign carried inside the
+// previous point's distance ball), then per cell Classify (bounds, candidate faces, measured
+// interpolation error), and for exact cells ListFaces (the 4^3 grid rule) and WindingCell.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "assets/sdf_build.h"
+#include "assets/sdf_internal.h"
+#include "core/error.h"
+
+namespace iwm::assets::sdf_build {
+namespace {
+
+using Eigen::Vector3d;
+using sdf_internal::kWindingRefs;
+using sdf_internal::WindingRef;
+constexpr int kBlock = Sdf::kBlock, kBlockPts = Sdf::kBlockPts, kBlockVals = Sdf::kBlockVals;
+// A cell whose trilinear interpolant errs by more than this (bounded analytically, or measured
+// at 7 points against the exact distance) takes the exact path. 6 um keeps the measured maximum
+// over dense random samples of all 90 AutoMate sockets under 0.02 mm (docs/assets.md).
+constexpr double kCellTolerance = 6e-6;
+// A face within a cell that no corner sees, at more than this angle to all the faces they see,
+// makes the cell exact (cos 20 degrees).
+constexpr double kCosSeen = 0.9397;
+// Open meshes: a lattice point takes the side of the last evaluated winding number when the
+// bound on how far w moved since leaves it farther than this from 0.5 (more than the
+// hierarchical evaluation's error).
+constexpr double kWindingMargin = 0.2;
+
+// Squared distances from n points (xs, ys, zs) to triangle abc: the arithmetic of
+// ClosestOnTriangle (the same regions, tested in the same order, and the same expressions),
+// branch-free so that the compiler runs it across SIMD lanes.
+// Cloned for AVX-512 (chosen at load time, so the default x86-64-v3 build uses 8 lanes where
+// the machine has them; both clones contract the same products into fused multiply-adds, so
+// they round alike: fields compared bit for bit).
+__attribute__((target_clones("avx512f", "default")))
+void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
+                        const Vector3d& b, const Vector3d& c, double* out) {
+  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
+  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
+  const double cbx = cx - bx, cby = cy - by, cbz = cz - bz;
+  for (int i = 0; i < n; ++i) {
+    const double px = xs[i], py = ys[i], pz = zs[i];
+    const double apx = px - ax, apy = py - ay, apz = pz - az;
+    const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
+    const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
+    const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
+    const double vc = d1 * d4 - d3 * d2;
+    const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
+    const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
+    const double vb = d5 * d2 - d1 * d6;
+    const double va = d3 * d6 - d5 * d4;
+    const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    const double denom = va + vb + vc;
+    const double v_in = vb / denom, w_in = vc / denom;
+    // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
+    const bool degenerate = !(std::abs(denom) > 0);
+    double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
+    double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
+    double qz = degenerate ? az : az + abz * v_in + acz * w_in;
+    const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
+    qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
+    const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
+    qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
+    const bool r_c = d6 >= 0 && d5 <= d6;
+    qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
+    const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
+    qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
+    const bool r_b = d3 >= 0 && d4 <= d3;
+    qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
+    const bool r_a = d1 <= 0 && d2 <= 0;
+    qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
+    const double dx = qx - px, dy = qy - py, dz = qz - pz;
+    out[i] = dx * dx + dy * dy + dz * dz;
+  }
+}
+
+// Value v of corner k (bit 2: x, bit 1: y, bit 0: z) times its trilinear weight at fractional
+// position fr (multiplied in this order).
+double Weighted(double v, int k, const double* fr) {
+  return v * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) * ((k & 1) ? fr[2] : 1 - fr[2]);
+}
+
+// The work on one block; its members are the block's samples and the current cell.
+class BlockBuilder {
+ public:
+  BlockBuilder(const PreparedMesh& pm, const Lattice& lat, int block, double scale, double band, BlockOut out)
+      : pm_(pm), q_(*pm.query), lat_(lat), scale_(scale), inv_scale_(1.0 / scale), band_(band), out_(out), h_(lat.h),
+        cell_r_(0.5 * std::sqrt(3.0) * lat.h), balanced_(q_.balanced()) {
+    bi_ = block / (lat.nb[1] * lat.nb[2]);
+    bj_ = (block / lat.nb[2]) % lat.nb[1];
+    bk_ = block % lat.nb[2];
+  }
+
+  void Run() {
+    SampleLattice();
+    // Per-thread marks (generation counters never repeat, so no reset is needed between cells,
+    // blocks or builds): a face already in the cell's list; its index in the block's table.
+    if (stamp_.size() < static_cast<size_t>(q_.num_faces())) {
+      stamp_.assign(q_.num_faces(), 0);
+      table_pos_.assign(q_.num_faces(), {0, 0});
+    }
+    block_gen_ = ++generation_;
+    for (int a = 0; a < kBlock; ++a)
+      for (int c = 0; c < kBlock; ++c)
+        for (int e = 0; e < kBlock; ++e) {
+          SetCell(a, c, e);
+          if (!Classify()) continue;
+          const int cell = (a * kBlock + c) * kBlock + e;
+          out_.exact_bits[cell >> 6] |= uint64_t{1} << (cell & 63);
+          ListFaces();
+          WindingCell();
+          StoreList();
+        }
+  }
+
+ private:
+  void SampleLattice();
+  void SetCell(int a, int c, int e);
+  bool Classify();
+  double Nearest(const Vector3d& x) const;
+  bool OffBy(const double* fr) const;
+  bool Intruder();
+  bool MeasuredOff();
+  bool UnseenFacesOff();
+  void ListFaces();
+  void WindingCell();
+  void StoreList();
+  void Add(int f) {
+    if (stamp_[f] != stamp_id_) {
+      stamp_[f] = stamp_id_;
+      sel_.push_back(f);
+    }
+  }
+  void Dist2(int f, const double* xs, const double* ys, const double* zs, int n, double* out) const {
+    TriangleDist2Lanes(xs, ys, zs, n, pm_.a[f], pm_.b[f], pm_.c[f], out);
+  }
+  double DistTo(int f, const Vector3d& x) const {
+    int feature;
+    return (ClosestOnTriangle(x, pm_.a[f], pm_.b[f], pm_.c[f], &feature) - x).norm();
+  }
+
+  const PreparedMesh& pm_;
+  const MeshQuery& q_;
+  const Lattice& lat_;
+  const double scale_, inv_scale_, band_;
+  const BlockOut out_;
+  const double h_, cell_r_;
+  const bool balanced_;
+  int bi_ = 0, bj_ = 0, bk_ = 0;
+  uint64_t block_gen_ = 0;
+  // The block's lattice points: the quantised value in metres, the closest face and feature,
+  // whether the sign came from the winding number.
+  double dv_[kBlockVals];
+  int face_at_[kBlockVals];
+  unsigned char interior_[kBlockVals], feature_at_[kBlockVals], suspect_at_[kBlockVals];
+  // The current cell: its corners' lattice indices, centre, nearest corner distance, whether a
+  // corner's sign came from the winding number, the candidate faces by distance to the centre.
+  int at_[8];
+  Vector3d centre_;
+  double dmin_ = 0;
+  bool defect_ = false;
+  std::vector<int> ball_, sel_;
+  std::vector<std::pair<double, int>> ranked_, near2_;
+  std::vector<double> dd_;
+  uint64_t stamp_id_ = 0;
+  static thread_local std::vector<uint64_t> stamp_;
+  static thread_local std::vector<std::pair<uint64_t, int>> table_pos_;
+  static thread_local uint64_t generation_;
+};
+
+thread_local std::vector<uint64_t> BlockBuilder::stamp_;
+thread_local std::vector<std::pair<uint64_t, int>> BlockBuilder::table_pos_;
+thread_local uint64_t BlockBuilder::generation_ = 0;
+
+void BlockBuilder::SampleLattice() {
+  double prev = -1, prev_sign = 1;
+  double w_ref = std::numeric_limits<double>::quiet_NaN(), w_slack = 0;  // open meshes: last w, its bound
+  int prev_face = -1;
+  Vector3d prev_p;
+  for (int a = 0; a < kBlockPts; ++a)
+    for (int c = 0; c < kBlockPts; ++c) {
+      // Serpentine order keeps consecutive points adjacent, so the hint stays tight.
+      for (int e0 = 0; e0 < kBlockPts; ++e0) {
+        const int e = (c & 1) ? kBlockPts - 1 - e0 : e0;
+        const Vector3d p = lat_.origin + h_ * Vector3d(bi_ * kBlock + a, bj_ * kBlock + c, bk_ * kBlock + e);
+        double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
+        // The previous point's closest face bounds the distance more tightly (the search
+        // then visits fewer leaves; the bound only prunes, so the result is the same).
+        if (prev_face >= 0) hint = std::min(hint, DistTo(prev_face, p));
+        // Inside the previous point's distance ball the sign cannot change: only the unsigned
+        // distance is needed (no winding number even near defects).
+        MeshQuery::Signed sc;
+        if (balanced_ && prev > 0 && prev > (p - prev_p).norm() * (1 + 1e-9)) {
+          const MeshQuery::Closest cl = q_.ClosestPoint(p, hint * hint * (1 + 1e-9) + 1e-30);
+          sc.d = std::sqrt(cl.dist2) * (prev_sign < 0 ? -1.0 : 1.0);
+          sc.face = cl.face;
+          sc.feature = cl.feature;
+          sc.suspect = q_.SuspectBits(cl.face) != 0;
+        } else if (!balanced_) {
+          // Open boundaries: w varies, but by at most the step times WindingGradientBound
+          // inside the previous point's (surface-free) ball; the side of the last evaluated w
+          // is carried while that bound keeps it clear of 0.5.
+          const double step = (p - prev_p).norm();
+          int side = 0;
+          if (std::isfinite(w_ref) && prev > step * (1 + 1e-9)) {
+            const double room = std::abs(w_ref - 0.5) - kWindingMargin - w_slack;
+            w_slack += step * q_.WindingGradientBound(p, step, std::max(room, 0.0) / step);
+            if (std::abs(w_ref - 0.5) - kWindingMargin - w_slack > 0) side = w_ref >= 0.5 ? 1 : -1;
+          } else {
+            w_ref = std::numeric_limits<double>::quiet_NaN();
+          }
+          sc = q_.SignedClosest(p, hint, side);
+          if (std::isfinite(sc.w)) {
+            w_ref = sc.w;
+            w_slack = 0;
+          }
+        } else {
+          sc = q_.SignedClosest(p, hint);
+        }
+        prev_sign = sc.d;
+        prev_face = sc.face;
+        const double d = sc.d;
+        prev = std::abs(d);
+        prev_p = p;
+        const int at = (a * kBlockPts + c) * kBlockPts + e;
+        out_.values[at] = static_cast<int16_t>(std::clamp(std::round(d * inv_scale_), -32767.0, 32767.0));
+        dv_[at] = out_.values[at] * scale_;
+        interior_[at] = sc.feature == 0;
+        feature_at_[at] = static_cast<unsigned char>(sc.feature);
+        face_at_[at] = sc.face;
+        suspect_at_[at] = sc.suspect;
+      }
+    }
+}
+
+void BlockBuilder::SetCell(int a, int c, int e) {
+  const int at0 = (a * kBlockPts + c) * kBlockPts + e;
+  for (int k = 0; k < 8; ++k) at_[k] = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
+  centre_ = lat_.origin + h_ * Vector3d(bi_ * kBlock + a + 0.5, bj_ * kBlock + c + 0.5, bk_ * kBlock + e + 0.5);
+}
+
+// The exact distance from x (|x - centre| <= delta) to the candidates, scanned by distance to
+// the centre until the next cannot beat the best.
+double BlockBuilder::Nearest(const Vector3d& x) const {
+  const double delta = (x - centre_).norm() * (1 + 1e-12);
+  double best = 1e300;
+  for (const auto& [dist_c, f] : ranked_) {
+    if (dist_c - delta > 0 && (dist_c - delta) * (dist_c - delta) >= best) break;
+    int feature;
+    const double d2 = (ClosestOnTriangle(x, pm_.a[f], pm_.b[f], pm_.c[f], &feature) - x).squaredNorm();
+    best = std::min(best, d2);
+  }
+  return std::sqrt(best);
+}
+
+// Does the trilinear value at fractional position fr miss the exact distance?
+bool BlockBuilder::OffBy(const double* fr) const {
+  double v = 0;
+  for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
+  return std::abs(std::abs(v) - Nearest(centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5))) >
+         kCellTolerance;
+}
+
+// A face meeting the cell's sphere that no corner sees and that turns away from all they see
+// (a thin wall or slot inside the cell) voids the analytic bounds.
+bool BlockBuilder::Intruder() {
+  ball_.clear();
+  q_.FacesWithin(centre_, cell_r_, &ball_);
+  for (int f : ball_) {
+    bool parallel = false;
+    for (int k = 0; k < 8 && !parallel; ++k)
+      parallel = face_at_[at_[k]] == f || q_.face_normal(face_at_[at_[k]]).dot(q_.face_normal(f)) >= kCosSeen;
+    if (!parallel) return true;
+  }
+  return false;
+}
+
+// The interpolation error measured at the centre, the 6 face centres and 8 points near the
+// corners (where a kink can clip the cell), all 15 at once across SIMD lanes (as Nearest scans
+// for each): true when any misses.
+bool BlockBuilder::MeasuredOff() {
+  constexpr int kPts = 15;
+  double px[kPts], py[kPts], pz[kPts], pdelta[kPts], pbest[kPts], p2[kPts], pv[kPts];
+  bool pact[kPts];
+  for (int m = 0; m < kPts; ++m) {
+    double fr[3];
+    if (m < 7) {
+      static constexpr int kFace[7][3] = {{1, 1, 1}, {0, 1, 1}, {2, 1, 1}, {1, 0, 1}, {1, 2, 1}, {1, 1, 0}, {1, 1, 2}};
+      for (int k = 0; k < 3; ++k) fr[k] = 0.5 * kFace[m][k];
+    } else {
+      for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
+    }
+    double v = 0;
+    for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
+    pv[m] = v;
+    const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
+    px[m] = x[0]; py[m] = x[1]; pz[m] = x[2];
+    pdelta[m] = (x - centre_).norm() * (1 + 1e-12);
+    pbest[m] = 1e300;
+    pact[m] = true;
+  }
+  for (const auto& [dist_c, f] : ranked_) {
+    bool any = false;
+    for (int m = 0; m < kPts; ++m)
+      if (pact[m]) {
+        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
+        else any = true;
+      }
+    if (!any) break;
+    Dist2(f, px, py, pz, kPts, p2);
+    for (int m = 0; m < kPts; ++m)
+      if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
+  }
+  for (int m = 0; m < kPts; ++m)
+    if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
+  return false;
+}
+
+// Faces no corner sees can still be closest inside the cell (small faces, thin walls: at
+// 0.4 mm voxels the 15 points miss some): measured again where each of the 12 nearest such
+// faces comes closest to the cell. True when the cell must be exact.
+bool BlockBuilder::UnseenFacesOff() {
+  for (size_t j = 0, extra = 0; j < ranked_.size() && extra < 12; ++j) {
+    const int f = ranked_[j].second;
+    bool seen = false, parallel = false;
+    for (int k = 0; k < 8; ++k) {
+      seen |= face_at_[at_[k]] == f;
+      parallel |= q_.face_normal(face_at_[at_[k]]).dot(q_.face_normal(f)) >= kCosSeen;
+    }
+    if (seen) continue;
+    // A face that meets the cell's sphere and turns away from every face the corners see (a
+    // thin wall, a sliver) bends the field inside the cell: exact.
+    if (!parallel && ranked_[j].first <= cell_r_) return true;
+    ++extra;
+    int feature;
+    const Vector3d q = ClosestOnTriangle(centre_, pm_.a[f], pm_.b[f], pm_.c[f], &feature);
+    double fr[3];
+    for (int k = 0; k < 3; ++k) fr[k] = std::clamp((q[k] - centre_[k]) / h_ + 0.5, 0.02, 0.98);
+    if (OffBy(fr)) return true;
+  }
+  return false;
+}
+
+// True when the cell must be exact. Leaves the candidate faces in ranked_ (exact cells only).
+bool BlockBuilder::Classify() {
+  // A cell near a sharp or defective feature, or whose corners see faces bent by more than
+  // kSharpDeg, is exact. One whose corners all see the inside of one face is trilinear (the
+  // field is linear there). The rest ("mixed": several faces of a smooth piece, or a smooth
+  // edge) are measured. A corner whose sign came from the winding number (a defect is near)
+  // makes the cell exact, with the winding-number sign (WindingCell).
+  const int at0 = at_[0];
+  bool mixed = false, feature_seen = false, same_feature = !interior_[at0], defect = false;
+  const Vector3d n0 = q_.face_normal(face_at_[at0]);
+  double dmin = 1e300, cos_min = 1;
+  for (int k = 0; k < 8; ++k) {
+    mixed |= face_at_[at_[k]] != face_at_[at0] || !interior_[at_[k]];
+    feature_seen |= !interior_[at_[k]];
+    same_feature &= face_at_[at_[k]] == face_at_[at0] && feature_at_[at_[k]] == feature_at_[at0];
+    cos_min = std::min(cos_min, q_.face_normal(face_at_[at_[k]]).dot(n0));
+    dmin = std::min(dmin, std::abs(dv_[at_[k]]));
+    defect |= suspect_at_[at_[k]] != 0;
+  }
+  // All corners see the inside of one face: the field is linear in the cell. Where no corner
+  // is within cell_r of the surface, no surface crosses the cell and its sign is every
+  // corner's: the defect does not matter. (The bounds below still need every corner's faces to
+  // be clean: between a buried face and the one it duplicates the field is a tent, not an
+  // envelope of planes.)
+  const bool any_suspect = defect;
+  if (balanced_) defect &= dmin <= cell_r_;  // (open meshes: w changes off the surface too)
+  dmin_ = dmin;
+  defect_ = defect;
+  if (!mixed && !defect) return false;
+  // Cells that hold no point within the band need no accuracy.
+  if (dmin - cell_r_ > band_) return false;
+  // Corners see the insides of faces bent by at most theta (and no edge or vertex): the field
+  // is a lower envelope of planes whose gradients differ by <= theta, and the trilinear
+  // interpolant errs by at most theta h sqrt(3) / 4 - when the corners' faces are all that is
+  // near (no Intruder).
+  const double theta = 2 * std::acos(std::clamp(cos_min, -1.0, 1.0));
+  const bool bounded = !any_suspect && !Intruder();
+  if (bounded && !feature_seen && theta * h_ * 0.45 <= kCellTolerance) return false;
+  // All corners see one edge (or vertex) from afar: the field is the distance to a line
+  // (point), smooth with Hessian trace 1/rho (2/rho), rho >= dmin - cell_r, and the trilinear
+  // interpolant errs by at most h^2 trace / 8.
+  if (same_feature && bounded) {
+    const double rho = dmin - cell_r_;
+    const double trace = (feature_at_[at0] >= 4 ? 2.0 : 1.0) / std::max(rho, 1e-12);
+    if (rho > 0 && h_ * h_ * trace / 8 <= kCellTolerance) return false;
+  }
+  // Every face that can be closest to some point x of the cell: d(x) <= |d(centre)| + cell_r,
+  // and the closest face to x lies within d(x) + cell_r of the centre. (One search gathers the
+  // faces within the largest radius this can need, with their distances: the closest distance
+  // dc and the ball follow from it.)
+  const double dc_bound2 = std::pow(dmin + cell_r_, 2) * (1 + 1e-9) + 1e-30;
+  near2_.clear();
+  q_.FacesWithinDist2(centre_, (std::sqrt(dc_bound2) + 2 * cell_r_ + 1e-12) * (1 + 1e-9), &near2_);
+  double dc2 = dc_bound2;
+  for (const auto& [d2, f] : near2_) dc2 = std::min(dc2, d2);
+  const double dc = std::sqrt(dc2);
+  const double r_ball = dc + 2 * cell_r_ + 1e-12, r_ball2 = r_ball * r_ball;
+  // Sorted by distance to the centre, so a search from x (|x - centre| <= delta) stops at the
+  // first face with dist(centre) - delta >= the best found.
+  ranked_.clear();
+  for (const auto& [d2, f] : near2_)
+    if (d2 <= r_ball2) ranked_.emplace_back(std::sqrt(d2), f);
+  if (ranked_.empty()) ranked_.emplace_back(DistTo(face_at_[at0], centre_), face_at_[at0]);
+  std::sort(ranked_.begin(), ranked_.end());
+  // Corners on faces bent by more than 25 degrees near the surface: a kink crosses the cell.
+  // Otherwise the interpolation error is measured.
+  if (defect || (theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r_ < 0.0005)) return true;
+  return MeasuredOff() || UnseenFacesOff();
+}
+
+// The exact cell's list: the faces closest to the points of a 4^3 grid over the cell (of the
+// candidates), and those within h/16 of closest at one of them (they can win between grid
+// points), so that the list is short; plus the corners' own faces.
+void BlockBuilder::ListFaces() {
+  sel_.clear();
+  stamp_id_ = ++generation_;
+  for (int k = 0; k < 8; ++k) Add(face_at_[at_[k]]);
+  // All 64 points at once, face by face (SIMD lanes); each point scans the ranked faces until
+  // the next cannot come within `tie` of its best, as a point-by-point scan would.
+  const double tie = h_ / 16;
+  const size_t nr = ranked_.size();
+  dd_.resize(64 * nr);
+  // gused: how many ranked faces a point scanned (-1 while it still scans); gfinal: its best
+  // distance then.
+  double gx[64], gy[64], gz[64], gdelta[64], gbest[64], gfinal[64], g2[64];
+  int64_t gused[64];
+  for (int m = 0; m < 64; ++m) {
+    const Vector3d x = centre_ + h_ * (Vector3d(m >> 4, (m >> 2) & 3, m & 3) / 3.0 - Vector3d::Constant(0.5));
+    gx[m] = x[0]; gy[m] = x[1]; gz[m] = x[2];
+    gdelta[m] = (x - centre_).norm() * (1 + 1e-12);
+    gbest[m] = 1e300;
+    gfinal[m] = 1e300;
+    gused[m] = -1;
+  }
+  size_t scanned = 0;
+  for (; scanned < nr; ++scanned) {
+    const double rj = ranked_[scanned].first;
+    int64_t active = 0;
+    for (int m = 0; m < 64; ++m) {
+      const bool act = gused[m] < 0;
+      const bool stop = act && rj - gdelta[m] > gbest[m] + tie;
+      gused[m] = stop ? static_cast<int64_t>(scanned) : gused[m];
+      gfinal[m] = stop ? gbest[m] : gfinal[m];
+      active += act && !stop;
+    }
+    if (active == 0) break;
+    Dist2(ranked_[scanned].second, gx, gy, gz, 64, g2);
+    double* row = &dd_[scanned * 64];
+    // (Eigen's packet sqrt: correctly rounded as std::sqrt, without its errno branch.)
+    Eigen::Map<Eigen::Array<double, 64, 1>> row_map(row);
+    row_map = Eigen::Map<const Eigen::Array<double, 64, 1>>(g2).sqrt();
+    for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
+  }
+  for (int m = 0; m < 64; ++m)
+    if (gused[m] < 0) {
+      gused[m] = static_cast<int64_t>(scanned);
+      gfinal[m] = gbest[m];
+    }
+  // A face joins when it comes within `tie` of the best at some point that scanned it.
+  for (size_t j = 0; j < scanned; ++j) {
+    const double* row = &dd_[j * 64];
+    int64_t hit = 0;
+    for (int m = 0; m < 64; ++m) hit += (static_cast<int64_t>(j) < gused[m]) & (row[m] <= gfinal[m] + tie);
+    if (hit) Add(ranked_[j].second);
+  }
+}
+
+// Near a defect the sign comes from the winding number: its value at a reference point of the
+// cell plus the signed crossings of the segment from there to the query point with the faces
+// that meet the cell (all of them join the list). (Elsewhere the corner whose distance ball
+// holds the point gives the sign, and some corner's does when no surface crosses the cell.)
+void BlockBuilder::WindingCell() {
+  bool winding = defect_;
+  if (dmin_ <= cell_r_ || !balanced_)
+    for (int f : sel_) winding |= q_.SuspectBits(f) != 0;
+  if (!winding) return;
+  for (const auto& [dist_c, f] : ranked_)
+    if (dist_c <= cell_r_ * (1 + 1e-9) + 1e-15) Add(f);
+  int best_ref = 0;
+  double best_clear = -1;
+  for (int r = 0; r < kWindingRefs && best_clear < 0.05 * h_; ++r) {
+    const double clear = Nearest(centre_ + h_ * WindingRef(r));
+    if (clear > best_clear * 1.5) {  // prefer the centre unless another point is clearly freer
+      best_clear = clear;
+      best_ref = r;
+    }
+  }
+  BlockLists& bl = *out_.lists;
+  bl.wcell.push_back(static_cast<int32_t>(bl.cell_len.size()));
+  bl.wref.push_back(static_cast<uint8_t>(best_ref));
+  bl.wval.push_back(balanced_ ? static_cast<float>(q_.WindingNumber(centre_ + h_ * WindingRef(best_ref))) : 0.f);
+}
+
+// Appends the cell's list (sorted faces, as indices into the block's table).
+void BlockBuilder::StoreList() {
+  BlockLists& bl = *out_.lists;
+  std::sort(sel_.begin(), sel_.end());
+  for (int f : sel_) {
+    if (table_pos_[f].first != block_gen_) {
+      IWM_CHECK(bl.table.size() < 65535, "assets.sdf: too many faces near one block of '", pm_.mesh->name, "'");
+      table_pos_[f] = {block_gen_, static_cast<int>(bl.table.size())};
+      bl.table.push_back(f);
+    }
+    bl.idx.push_back(static_cast<uint16_t>(table_pos_[f].second));
+  }
+  bl.cell_len.push_back(static_cast<uint32_t>(sel_.size()));
+}
+
+}  // namespace
+
+void BuildFineBlock(const PreparedMesh& pm, const Lattice& lat, int block, double scale, double band, BlockOut out) {
+  BlockBuilder(pm, lat, block, scale, band, out).Run();
+}
+
+}  // namespace iwm::assets::sdf_build
