@@ -78,6 +78,40 @@ void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, in
   }
 }
 
+// ListFaces' per-face steps over the 64 grid points, cloned as TriangleDist2Lanes is.
+// Which points stop scanning before face `scanned` (at distance rj from the centre): those
+// whose best cannot be come within `tie` of any more; returns how many still scan.
+__attribute__((target_clones("avx512f", "default")))
+int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, const double* gbest, double* gfinal,
+                  int64_t* gused) {
+  int64_t active = 0;
+  for (int m = 0; m < 64; ++m) {
+    const bool act = gused[m] < 0;
+    const bool stop = act && rj - gdelta[m] > gbest[m] + tie;
+    gused[m] = stop ? static_cast<int64_t>(scanned) : gused[m];
+    gfinal[m] = stop ? gbest[m] : gfinal[m];
+    active += act && !stop;
+  }
+  return active;
+}
+
+// row = sqrt(g2) (Eigen's packet sqrt: correctly rounded as std::sqrt, without its errno
+// branch); gbest = min(gbest, row).
+__attribute__((target_clones("avx512f", "default")))
+void SqrtMin64(const double* g2, double* row, double* gbest) {
+  Eigen::Map<Eigen::Array<double, 64, 1>> row_map(row);
+  row_map = Eigen::Map<const Eigen::Array<double, 64, 1>>(g2).sqrt();
+  for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
+}
+
+// How many points that scanned face j (j < gused) have it within `tie` of their best.
+__attribute__((target_clones("avx512f", "default")))
+int64_t TieHits(const double* row, int64_t j, const int64_t* gused, const double* gfinal, double tie) {
+  int64_t hit = 0;
+  for (int m = 0; m < 64; ++m) hit += (j < gused[m]) & (row[m] <= gfinal[m] + tie);
+  return hit;
+}
+
 // Value v of corner k (bit 2: x, bit 1: y, bit 0: z) times its trilinear weight at fractional
 // position fr (multiplied in this order).
 double Weighted(double v, int k, const double* fr) {
@@ -441,22 +475,9 @@ void BlockBuilder::ListFaces() {
   }
   size_t scanned = 0;
   for (; scanned < nr; ++scanned) {
-    const double rj = ranked_[scanned].first;
-    int64_t active = 0;
-    for (int m = 0; m < 64; ++m) {
-      const bool act = gused[m] < 0;
-      const bool stop = act && rj - gdelta[m] > gbest[m] + tie;
-      gused[m] = stop ? static_cast<int64_t>(scanned) : gused[m];
-      gfinal[m] = stop ? gbest[m] : gfinal[m];
-      active += act && !stop;
-    }
-    if (active == 0) break;
+    if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
     Dist2(ranked_[scanned].second, gx, gy, gz, 64, g2);
-    double* row = &dd_[scanned * 64];
-    // (Eigen's packet sqrt: correctly rounded as std::sqrt, without its errno branch.)
-    Eigen::Map<Eigen::Array<double, 64, 1>> row_map(row);
-    row_map = Eigen::Map<const Eigen::Array<double, 64, 1>>(g2).sqrt();
-    for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
+    SqrtMin64(g2, &dd_[scanned * 64], gbest);
   }
   for (int m = 0; m < 64; ++m)
     if (gused[m] < 0) {
@@ -464,12 +485,8 @@ void BlockBuilder::ListFaces() {
       gfinal[m] = gbest[m];
     }
   // A face joins when it comes within `tie` of the best at some point that scanned it.
-  for (size_t j = 0; j < scanned; ++j) {
-    const double* row = &dd_[j * 64];
-    int64_t hit = 0;
-    for (int m = 0; m < 64; ++m) hit += (static_cast<int64_t>(j) < gused[m]) & (row[m] <= gfinal[m] + tie);
-    if (hit) Add(ranked_[j].second);
-  }
+  for (size_t j = 0; j < scanned; ++j)
+    if (TieHits(&dd_[j * 64], static_cast<int64_t>(j), gused, gfinal, tie)) Add(ranked_[j].second);
 }
 
 // Near a defect the sign comes from the winding number: its value at a reference point of the

@@ -169,6 +169,47 @@ TEST(Sdf, SignRightOnAnOpenMesh) {
   EXPECT_EQ(r.wrong_sign_far, 0);
 }
 
+// The bound the build uses to carry the winding side along the lattice of an open mesh: over
+// a ball free of the surface, w changes by no more than the ball's radius times the bound;
+// checked against finite differences of the exact winding number, and 0 on a closed box.
+TEST(Sdf, WindingGradientBoundHoldsOnAnOpenMesh) {
+  const TriMesh closed = testing::Box(0.02, 0.02, 0.02);
+  EXPECT_EQ(MeshQuery(closed).WindingGradientBound(Vector3d(0.03, 0.01, 0.01), 0.001), 0.0);
+  TriMesh m = closed;
+  m.faces.conservativeResize(10, 3);  // no top
+  const MeshQuery q(m);
+  Rng rng(11);
+  int checked = 0;
+  double tightest = 1e300;
+  for (int i = 0; i < 3000; ++i) {
+    const Vector3d p(rng.Uniform(-0.01, 0.03), rng.Uniform(-0.01, 0.03), rng.Uniform(-0.01, 0.03));
+    const double clear = std::sqrt(q.ClosestPoint(p).dist2);
+    const double r = 0.5 * clear;
+    const double bound = q.WindingGradientBound(p, r);
+    ASSERT_TRUE(bound >= 0) << "at " << p.transpose();
+    for (int k = 0; k < 4; ++k) {
+      Vector3d dir(rng.Normal(), rng.Normal(), rng.Normal());
+      const Vector3d x = p + r * dir.normalized();
+      const double dw = std::abs(q.WindingNumberExact(x) - q.WindingNumberExact(p));
+      ASSERT_LE(dw, r * bound * (1 + 1e-9) + 1e-12) << "at " << p.transpose() << " to " << x.transpose();
+      if (dw > 1e-3) tightest = std::min(tightest, r * bound / dw);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 12000);
+  EXPECT_LT(tightest, 50.0);  // the bound is not vacuous somewhere
+  // Where w is known, SignedClosest takes the given side instead of evaluating it (beside a
+  // side wall, whose faces touch the open top, w decides the sign).
+  const Vector3d beside(0.021, 0.01, 0.019);
+  const MeshQuery::Signed evaluated = q.SignedClosest(beside);
+  ASSERT_TRUE(std::isfinite(evaluated.w));
+  EXPECT_GT(evaluated.d, 0.0);
+  EXPECT_GT(q.SignedClosest(beside, -1, -1).d, 0.0);
+  const MeshQuery::Signed forced = q.SignedClosest(beside, -1, 1);
+  EXPECT_NEAR(forced.d, -evaluated.d, 1e-15);
+  EXPECT_FALSE(std::isfinite(forced.w));
+}
+
 TEST(Sdf, SignRightWhereFacesOverlapOrCoincide) {
   // Three boxes joined without merging: A and B overlap (B's faces cross A's and lie inside it),
   // C sits on A (A's top and C's bottom coincide with opposite normals), and A's and B's
