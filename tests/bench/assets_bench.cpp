@@ -4,6 +4,8 @@
 //                                  i = 0..5: 00015 00083 00186 00319 00783 00004 (the slowest)
 //   BM_SdfBuildSlowSocket/<i>      the same for the 8 sockets that took over 10 s (00471 00004
 //                                  00320 00074 00681 00301 00192 00030)
+//   BM_MeshQueryWalk/<0|1>         MeshQuery::ClosestPoint (0) or FacesWithinDist2 within 1.5 mm (1)
+//                                  of 20,000 points near socket 00015
 //   BM_SdfQuery/<n>                batched value+gradient query of n plug surface points near the
 //                                  socket (the contact pattern: plug points in the assembled pose,
 //                                  jittered by +-1 mm); time per point in the counter ns_per_point
@@ -25,6 +27,7 @@
 #include "assets/generator.h"
 #include "assets/mesh_io.h"
 #include "assets/mesh_props.h"
+#include "assets/mesh_query.h"
 #include "assets/mesh_validate.h"
 #include "assets/sampling.h"
 #include "assets/sdf.h"
@@ -117,6 +120,36 @@ void BM_SdfBuildSlowSocket(benchmark::State& state) {
   state.SetLabel(kSlowIds[i]);
 }
 BENCHMARK(BM_SdfBuildSlowSocket)->DenseRange(0, 7)->Unit(benchmark::kSecond)->Iterations(1);
+
+// The BVH walk the build leans on (MeshQuery::Walk): 20,000 points near socket 00015 (its
+// vertices jittered by up to 1 mm); arg 0: unbounded ClosestPoint, 1: FacesWithinDist2 (1.5 mm).
+void BM_MeshQueryWalk(benchmark::State& state) {
+  if (!HaveData(state)) return;
+  const Loaded& l = Get(0);
+  static const MeshQuery q(l.socket);
+  Rng rng(5);
+  std::vector<Eigen::Vector3d> pts;
+  for (int i = 0; i < 20000; ++i) {
+    const int v = i % l.socket.num_vertices();
+    pts.emplace_back(l.socket.vertices(v, 0) + rng.Uniform(-0.001, 0.001), l.socket.vertices(v, 1) + rng.Uniform(-0.001, 0.001),
+                     l.socket.vertices(v, 2) + rng.Uniform(-0.001, 0.001));
+  }
+  std::vector<std::pair<double, int>> found;
+  double sum = 0;
+  for (auto _ : state)
+    for (const auto& p : pts) {
+      if (state.range(0) == 0) {
+        sum += q.ClosestPoint(p).dist2;
+      } else {
+        found.clear();
+        q.FacesWithinDist2(p, 0.0015, &found);
+        sum += static_cast<double>(found.size());
+      }
+    }
+  benchmark::DoNotOptimize(sum);
+  state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(pts.size()));
+}
+BENCHMARK(BM_MeshQueryWalk)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 void RunQuery(benchmark::State& state, bool random) {
   if (!HaveData(state)) return;
