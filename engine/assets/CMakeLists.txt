@@ -6,6 +6,7 @@ foreach(f assembly.cpp assembly_io.cpp automate.cpp yaml_lite.cpp polygon.cpp ge
     list(APPEND assets_sources ${f})
   endif()
 endforeach()
+list(APPEND assets_sources sdf_build_block.cpp)  # Sdf::Build's per-block steps (sdf_build.h)
 iwm_add_library(assets SOURCES ${assets_sources} DEPS iwm_core PRIVATE_DEPS assimp::assimp urdfdom::urdfdom_model)
 # Generated geometry must be the same bytes on every machine: no fused multiply-add
 # contraction (its rounding differs between -march levels) in the files that make it.
