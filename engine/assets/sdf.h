@@ -80,7 +80,13 @@ class Sdf {
   static std::string CacheKey(const TriMesh& mesh, const SdfOptions& options);
 
   // Batched query: points n x 3 (row-major xyz), values n, gradients n x 3 (may be null).
+  // Eight points at a time across SIMD lanes; bit-identical to Value / ValueAndGradient point
+  // by point (a NaN coordinate gives NaN). One thread.
   void Query(const double* points, int64_t n, double* values, double* gradients) const;
+  // The same split over the global thread pool (threads: 0 = all of it, else at most that
+  // many) in static blocks of at least 4096 points; identical results. Inside a running
+  // ParallelFor (a simulator stepping environments in parallel) it runs on the calling thread.
+  void QueryParallel(const double* points, int64_t n, double* values, double* gradients, int threads = 0) const;
   double Value(const Eigen::Vector3d& p) const;
   // How many of the points fall in exact cells (a diagnostic for the query cost).
   int64_t CountExact(const double* points, int64_t n) const;
@@ -105,6 +111,8 @@ class Sdf {
   Sdf() = default;
   double Sample(double x, double y, double z, double* g) const;
   const void* BlockEntry(const double* p) const;   // &block_[block of p] (clamped), for prefetch
+  // Lattice cell along an axis of n cells of coordinate u (in voxels), clamped; NaN gives 0.
+  static int ClampCell(double u, int n) { return u > 0 ? (u < n - 1 ? static_cast<int>(u) : n - 1) : 0; }
   double Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
                double* g) const;
 

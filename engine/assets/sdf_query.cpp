@@ -1,5 +1,6 @@
-// The SDF's queries: trilinear samples, exact cells (candidate faces, winding cells), batched
-// Query, and the small accessors. The build is in sdf.cpp, files in sdf_io.cpp.
+// The SDF's queries: trilinear samples, exact cells (candidate faces, winding cells) and
+// the small accessors. The batched Query is in sdf_query_batch.cpp, the build in sdf.cpp, files
+// in sdf_io.cpp.
 #include "assets/sdf.h"
 
 #include <algorithm>
@@ -143,6 +144,10 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
 
 double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
   const double x = x_in, y = y_in, z = z_in;
+  if (std::isnan(x) || std::isnan(y) || std::isnan(z)) {  // no cell to look up: NaN out
+    if (g) g[0] = g[1] = g[2] = std::nan("");
+    return std::nan("");
+  }
   const double u[3] = {(x - origin_[0]) * inv_h_, (y - origin_[1]) * inv_h_, (z - origin_[2]) * inv_h_};
   double cu[3], out[3];
   int ci[3];
@@ -213,38 +218,9 @@ const void* Sdf::BlockEntry(const double* p) const {
   int b[3];
   for (int k = 0; k < 3; ++k) {
     const double u = (p[k] - origin_[k]) * inv_h_;
-    const int c = u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1);
-    b[k] = c >> 3;
+    b[k] = ClampCell(u, nb_[k] * kBlock) >> 3;
   }
   return &block_[(b[0] * nb_[1] + b[1]) * nb_[2] + b[2]];
-}
-
-void Sdf::Query(const double* points, int64_t n, double* values, double* gradients) const {
-  // Software pipelining: the block index of point i + 16 and the values of point i + 8 are
-  // requested ahead, so the memory latency of scattered points overlaps with the arithmetic.
-  // Only large batches gain (measured: random 16k points 240 vs 275-360 ns; a 1k batch that
-  // stays in cache loses 5-15 ns to the extra address arithmetic).
-  const bool prefetch = n >= 4096;
-  const int64_t kFar = prefetch ? 16 : n, kNear = prefetch ? 8 : n;
-  for (int64_t i = 0; i < n; ++i) {
-    if (i + kFar < n) __builtin_prefetch(BlockEntry(points + 3 * (i + kFar)));
-    if (i + kNear < n) {
-      const int32_t fb = *static_cast<const int32_t*>(BlockEntry(points + 3 * (i + kNear)));
-      if (fb >= 0) {
-        const double* q = points + 3 * (i + kNear);
-        int l[3];
-        for (int k = 0; k < 3; ++k) {
-          const double u = (q[k] - origin_[k]) * inv_h_;
-          l[k] = (u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1)) & 7;
-        }
-        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] + (l[0] * kBlockPts + l[1]) * kBlockPts + l[2];
-        __builtin_prefetch(cell);
-        __builtin_prefetch(cell + kBlockPts * kBlockPts);
-      }
-    }
-    const double* p = points + 3 * i;
-    values[i] = Sample(p[0], p[1], p[2], gradients ? gradients + 3 * i : nullptr);
-  }
 }
 
 int64_t Sdf::CountExact(const double* points, int64_t n) const {
@@ -255,7 +231,7 @@ int64_t Sdf::CountExact(const double* points, int64_t n) const {
     for (int k = 0; k < 3; ++k) {
       const double u = (points[3 * i + k] - origin_[k]) * inv_h_;
       inside &= u >= 0 && u < nb_[k] * kBlock;
-      c[k] = u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1);
+      c[k] = ClampCell(u, nb_[k] * kBlock);
     }
     const int32_t fb = block_[((c[0] >> 3) * nb_[1] + (c[1] >> 3)) * nb_[2] + (c[2] >> 3)];
     if (!inside || fb < 0) continue;

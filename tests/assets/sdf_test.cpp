@@ -5,7 +5,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <limits>
 
 #include "assets/generator.h"
 #include "assets/mesh_io.h"
@@ -313,6 +315,77 @@ TEST(Sdf, AutomateSocketsMatchExactDistance) {
     std::printf("%s: voxel %.3f mm, %d points (%d near edges), p99 %.4f mm, max %.4f mm, %.1f MB\n", id,
                 sdf->voxel() * 1e3, r.points, r.edge_points, r.p99_error * 1e3, r.max_error * 1e3,
                 sdf->MemoryBytes() / 1e6);
+  }
+}
+
+// The batched query (eight points across SIMD lanes, exact cells answered in stages) returns
+// the very bits of the scalar path (Value, ValueAndGradient) for every point: trilinear fine
+// and coarse cells, exact cells, winding cells (overlapping and coincident faces), an open
+// mesh whose winding cells evaluate w per query, points beyond the lattice, non-finite
+// coordinates, every batch length around the lane width and the prefetching threshold, and
+// calls without gradients.
+TEST(Sdf, BatchedQueryBitIdenticalToScalar) {
+  auto same = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b)); };
+  TriMesh open_box = testing::Box(0.02, 0.02, 0.02);
+  open_box.faces.conservativeResize(10, 3);
+  const TriMesh overlap = testing::Join(testing::Join(testing::Box(0.02, 0.02, 0.02), testing::Box(0.02, 0.02, 0.02, 0.01, 0.005, 0.0)),
+                                        testing::Box(0.02, 0.02, 0.02, 0.0, 0.0, 0.02));
+  GeneratorOptions gen;
+  gen.seed = 3;
+  gen.count = 12;
+  const TriMesh socket = *BuildAssembly(DrawParams(gen, 5), "00006").socket;
+  struct Case {
+    const char* name;
+    const TriMesh* mesh;
+    SdfOptions options;
+  };
+  const Case cases[] = {{"open box", &open_box, SdfOptions{.voxel_m = 0.0005}},
+                        {"overlapping boxes", &overlap, SdfOptions{.gap_m = 0.0008}},
+                        {"generated socket", &socket, SdfOptions{.gap_m = 0.0006}}};
+  for (const Case& c : cases) {
+    auto sdf = Sdf::Build(*c.mesh, c.options);
+    const Vector3d lo = sdf->origin(), hi = sdf->origin() + sdf->extent();
+    Rng rng(21);
+    std::vector<double> pts;
+    // Near the surface (many exact and winding cells), anywhere in the lattice, and beyond it.
+    Rng srng(4);
+    const SurfaceSamples ss = Concat(SampleSurface(*c.mesh, 6000, srng), SampleSharpEdges(*c.mesh, 0.0003));
+    for (int i = 0; i < ss.num(); ++i)
+      for (int k = 0; k < 3; ++k) pts.push_back(ss.points(i, k) + rng.Uniform(-0.0006, 0.0006));
+    for (int i = 0; i < 6000; ++i)
+      for (int k = 0; k < 3; ++k) pts.push_back(rng.Uniform(lo[k] - 0.004, hi[k] + 0.004));
+    const double inf = std::numeric_limits<double>::infinity(), nan = std::nan("");
+    const double odd[][3] = {{nan, 0.01, 0.01}, {0.01, 0.01, inf}, {-inf, 0.0, 0.0}, {0.01, nan, nan}};
+    for (const auto& o : odd) pts.insert(pts.end(), o, o + 3);
+    const int64_t n = static_cast<int64_t>(pts.size() / 3);
+    EXPECT_GT(sdf->CountExact(pts.data(), n), n / 20) << c.name;
+    std::vector<double> ref(n), ref_g(3 * n);
+    for (int64_t i = 0; i < n; ++i) {
+      Vector3d g;
+      ref[i] = sdf->ValueAndGradient({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}, &g);
+      for (int k = 0; k < 3; ++k) ref_g[3 * i + k] = g[k];
+      ASSERT_TRUE(same(ref[i], sdf->Value({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}))) << c.name << " point " << i;
+    }
+    for (int k = 0; k < 4; ++k) EXPECT_TRUE(std::isnan(ref[n - 4 + k]) == (k != 1 && k != 2)) << c.name;
+    // Whole batch, with and without gradients, then batches of every length 1..40 and around
+    // 4096 (the prefetching threshold) at shifting offsets.
+    std::vector<std::pair<int64_t, int64_t>> batches = {{0, n}};
+    for (int64_t len = 1, at = 0; len <= 40; at += len, ++len) batches.push_back({at, len});
+    for (int64_t len : {4095, 4096, 4097, 4103}) batches.push_back({n - len - 3, len});
+    int64_t bad = 0;
+    for (const auto& [at, len] : batches) {
+      std::vector<double> v(len), g(3 * len), v_only(len);
+      sdf->Query(pts.data() + 3 * at, len, v.data(), g.data());
+      sdf->Query(pts.data() + 3 * at, len, v_only.data(), nullptr);
+      for (int64_t i = 0; i < len; ++i) {
+        bool ok = same(v[i], ref[at + i]) && same(v_only[i], ref[at + i]);
+        for (int k = 0; k < 3; ++k) ok &= same(g[3 * i + k], ref_g[3 * (at + i) + k]);
+        if (!ok && bad++ < 5)
+          ADD_FAILURE() << c.name << ": point " << at + i << " (" << pts[3 * (at + i)] << ", " << pts[3 * (at + i) + 1]
+                        << ", " << pts[3 * (at + i) + 2] << ") batched " << v[i] << " scalar " << ref[at + i];
+      }
+    }
+    EXPECT_EQ(bad, 0) << c.name;
   }
 }
 

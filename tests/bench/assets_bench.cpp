@@ -6,6 +6,8 @@
 //                                  socket (the contact pattern: plug points in the assembled pose,
 //                                  jittered by +-1 mm); time per point in the counter ns_per_point
 //   BM_SdfQueryRandom              the same over uniformly random points of the socket's box
+//   BM_SdfQueryRandomParallel/<n>/<t>  the same through Sdf::QueryParallel on t pool threads
+//                                  (wall time per point)
 //   BM_SdfQueryContact/<id>/<n>    the simulator's pattern: n plug surface points (evenly spread,
 //                                  plus sharp-edge points, in the sampler's order) in the plug's
 //                                  pose, which moves along an insertion path (lift 0-3 mm, 0.05
@@ -84,7 +86,7 @@ void BM_SdfBuildAutomateSocket(benchmark::State& state) {
 }
 BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 5)->Unit(benchmark::kSecond)->Iterations(1);
 
-void RunQuery(benchmark::State& state, bool random) {
+void RunQuery(benchmark::State& state, bool random, int threads = 0) {
   if (!HaveData(state)) return;
   const Loaded& l = Get(0);
   static std::shared_ptr<const Sdf> sdf = Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
@@ -102,7 +104,8 @@ void RunQuery(benchmark::State& state, bool random) {
       for (int k = 0; k < 3; ++k) pts[3 * i + k] = s.points(i % s.num(), k) + rng.Uniform(-0.001, 0.001);
   }
   for (auto _ : state) {
-    sdf->Query(pts.data(), n, val.data(), grad.data());
+    if (threads > 0) sdf->QueryParallel(pts.data(), n, val.data(), grad.data(), threads);
+    else sdf->Query(pts.data(), n, val.data(), grad.data());
     benchmark::DoNotOptimize(val.data());
   }
   state.SetItemsProcessed(state.iterations() * n);
@@ -113,6 +116,10 @@ void BM_SdfQuery(benchmark::State& state) { RunQuery(state, false); }
 void BM_SdfQueryRandom(benchmark::State& state) { RunQuery(state, true); }
 BENCHMARK(BM_SdfQuery)->Arg(1000)->Arg(16384);
 BENCHMARK(BM_SdfQueryRandom)->Arg(16384);
+// Sdf::QueryParallel over <threads> pool workers; ns_per_point is wall time per point (use
+// --benchmark_filter with real time in mind: UseRealTime).
+void BM_SdfQueryRandomParallel(benchmark::State& state) { RunQuery(state, true, static_cast<int>(state.range(1))); }
+BENCHMARK(BM_SdfQueryRandomParallel)->ArgsProduct({{16384, 65536}, {1, 2}})->UseRealTime();
 
 void BM_SdfQueryContact(benchmark::State& state) {
   if (!HaveData(state)) return;
