@@ -17,6 +17,50 @@ using Eigen::Vector3d;
 using sdf_internal::SegmentCrossing;
 using sdf_internal::WindingRef;
 
+// ClosestOnTriangle (mesh_query.cpp) with the same expressions in the same order, here so that
+// the exact path inlines it: the out-of-line call spilled every register of Exact around each
+// listed face. Its results are the same bits (the expressions end in adds, so inlining fuses
+// nothing across the call; checked against the previous build on 1.1 million points, see
+// docs/performance.md). Keep the two in step.
+inline Vector3d ClosestOnTriangleInline(const Vector3d& p, const Vector3d& a, const Vector3d& b, const Vector3d& c,
+                                        int* feature) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) { *feature = 4; return a; }
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) { *feature = 5; return b; }
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    *feature = 1;
+    const double v = d1 / (d1 - d3);
+    return a + v * ab;
+  }
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) { *feature = 6; return c; }
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    *feature = 3;
+    const double w = d2 / (d2 - d6);
+    return a + w * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    *feature = 2;
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return b + w * (c - b);
+  }
+  const double denom = va + vb + vc;
+  if (!(std::abs(denom) > 0)) {  // degenerate triangle: nearest of its vertices
+    *feature = 4;
+    return a;
+  }
+  *feature = 0;
+  const double v = vb / denom, w = vc / denom;
+  return a + ab * v + ac * w;
+}
+
 Eigen::Vector3d Sdf::extent() const { return kBlock * h_ * Vector3d(nb_[0], nb_[1], nb_[2]); }
 
 size_t Sdf::MemoryBytes() const {
@@ -47,7 +91,7 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     const int f = table[idx[k]];
     const double* t = &tri_[kTriStride * static_cast<size_t>(f)];
     int feature;
-    const Vector3d q = ClosestOnTriangle(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
+    const Vector3d q = ClosestOnTriangleInline(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
                                          Vector3d(t[6], t[7], t[8]), &feature);
     const double d2 = (q - p).squaredNorm();
     if (k < kKeep) d2s[k] = d2;
@@ -96,7 +140,7 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     Vector3d q = best_q;
     const double* tf = &tri_[kTriStride * static_cast<size_t>(f)];
     if (f != best_face) {
-      q = ClosestOnTriangle(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
+      q = ClosestOnTriangleInline(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
                             &feature);
       if ((q - p).squaredNorm() > tie2) continue;
     }
