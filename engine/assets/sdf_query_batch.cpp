@@ -1,4 +1,5 @@
-// The SDF's batched query (Sdf::Query): eight points at a time across SIMD lanes. Every value
+// The SDF's batched query (Sdf::Query): eight points at a time across SIMD lanes (AVX-512
+// builds; the portable build keeps a scalar loop, see below). Every value
 // and gradient is bit-identical to the scalar Sample (Value, ValueAndGradient): the lanes run
 // the same expressions in the same order (so the compiler contracts them into the same fused
 // multiply-adds), and what is not the same for all lanes (the block table, the corner loads,
@@ -16,6 +17,8 @@
 #pragma GCC diagnostic ignored "-Wpsabi"
 
 namespace iwm::assets {
+
+#if defined(__AVX512F__) && defined(__AVX512DQ__)
 namespace {
 
 constexpr int kW = 8;  // lanes: one AVX-512 register of doubles, two AVX2 registers
@@ -38,7 +41,8 @@ inline VL SplatL(int64_t d) {
   return r;
 }
 
-// Hardware gathers (AVX-512 with -march=native on this machine's Zen cores, AVX2 otherwise).
+// Hardware gathers (AVX-512, -march=native on the project's Zen cores; the AVX2 variants are
+// kept for an AVX-512F build without the 512-bit gathers' companions, and for reference).
 // The lanes' 64-bit indices count elements of base.
 inline VD GatherF64(const double* base, const VL& idx) {
 #if defined(__AVX512F__)
@@ -307,6 +311,34 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
     values[i] = Sample(p[0], p[1], p[2], gradients ? gradients + 3 * i : nullptr);
   }
 }
+
+#else
+// Without AVX-512 (the portable x86-64-v3 build) the lanes lose: AVX2 has no conversions
+// between 64-bit integers and doubles nor 64-bit multiplies, and its gathers are slow on the
+// project's Zen cores (measured: the lanes ran the contact benchmark at 2x the scalar time).
+// So this build keeps the scalar loop, with the block entry of point i + 16 and the cell of
+// point i + 8 requested ahead for large batches.
+void Sdf::Query(const double* points, int64_t n, double* values, double* gradients) const {
+  const bool prefetch = n >= 4096;
+  const int64_t kFar = prefetch ? 16 : n, kNear = prefetch ? 8 : n;
+  for (int64_t i = 0; i < n; ++i) {
+    if (i + kFar < n) __builtin_prefetch(BlockEntry(points + 3 * (i + kFar)));
+    if (i + kNear < n) {
+      const double* q = points + 3 * (i + kNear);
+      const int32_t fb = *static_cast<const int32_t*>(BlockEntry(q));
+      if (fb >= 0) {
+        int l[3];
+        for (int k = 0; k < 3; ++k) l[k] = ClampCell((q[k] - origin_[k]) * inv_h_, nb_[k] * kBlock) & 7;
+        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] + (l[0] * kBlockPts + l[1]) * kBlockPts + l[2];
+        __builtin_prefetch(cell);
+        __builtin_prefetch(cell + kBlockPts * kBlockPts);
+      }
+    }
+    const double* p = points + 3 * i;
+    values[i] = Sample(p[0], p[1], p[2], gradients ? gradients + 3 * i : nullptr);
+  }
+}
+#endif
 
 void Sdf::QueryParallel(const double* points, int64_t n, double* values, double* gradients, int threads) const {
   constexpr int64_t kMinBlock = 4096;
