@@ -80,8 +80,9 @@ class Sdf {
   static std::string CacheKey(const TriMesh& mesh, const SdfOptions& options);
 
   // Batched query: points n x 3 (row-major xyz), values n, gradients n x 3 (may be null).
-  // Eight points at a time across SIMD lanes; bit-identical to Value / ValueAndGradient point
-  // by point (a NaN coordinate gives NaN). One thread.
+  // AVX-512 builds run eight points at a time across SIMD lanes, the portable build a scalar
+  // loop; both are bit-identical to Value / ValueAndGradient point by point (a NaN coordinate
+  // gives NaN). One thread.
   void Query(const double* points, int64_t n, double* values, double* gradients) const;
   // The same split over the global thread pool (threads: 0 = all of it, else at most that
   // many) in static blocks of at least 4096 points; identical results. Inside a running
