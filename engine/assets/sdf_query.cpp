@@ -1,5 +1,6 @@
-// The SDF's queries: trilinear samples, exact cells (candidate faces, winding cells), batched
-// Query, and the small accessors. The build is in sdf.cpp, files in sdf_io.cpp.
+// The SDF's queries: trilinear samples, exact cells (candidate faces, winding cells) and
+// the small accessors. The batched Query is in sdf_query_batch.cpp, the build in sdf.cpp, files
+// in sdf_io.cpp.
 #include "assets/sdf.h"
 
 #include <algorithm>
@@ -15,6 +16,50 @@ namespace iwm::assets {
 using Eigen::Vector3d;
 using sdf_internal::SegmentCrossing;
 using sdf_internal::WindingRef;
+
+// ClosestOnTriangle (mesh_query.cpp) with the same expressions in the same order, here so that
+// the exact path inlines it: the out-of-line call spilled every register of Exact around each
+// listed face. Its results are the same bits (the expressions end in adds, so inlining fuses
+// nothing across the call; checked against the previous build on 1.1 million points, see
+// docs/performance.md). Keep the two in step.
+inline Vector3d ClosestOnTriangleInline(const Vector3d& p, const Vector3d& a, const Vector3d& b, const Vector3d& c,
+                                        int* feature) {
+  const Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) { *feature = 4; return a; }
+  const Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) { *feature = 5; return b; }
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    *feature = 1;
+    const double v = d1 / (d1 - d3);
+    return a + v * ab;
+  }
+  const Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) { *feature = 6; return c; }
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    *feature = 3;
+    const double w = d2 / (d2 - d6);
+    return a + w * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    *feature = 2;
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return b + w * (c - b);
+  }
+  const double denom = va + vb + vc;
+  if (!(std::abs(denom) > 0)) {  // degenerate triangle: nearest of its vertices
+    *feature = 4;
+    return a;
+  }
+  *feature = 0;
+  const double v = vb / denom, w = vc / denom;
+  return a + ab * v + ac * w;
+}
 
 Eigen::Vector3d Sdf::extent() const { return kBlock * h_ * Vector3d(nb_[0], nb_[1], nb_[2]); }
 
@@ -46,7 +91,7 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     const int f = table[idx[k]];
     const double* t = &tri_[kTriStride * static_cast<size_t>(f)];
     int feature;
-    const Vector3d q = ClosestOnTriangle(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
+    const Vector3d q = ClosestOnTriangleInline(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
                                          Vector3d(t[6], t[7], t[8]), &feature);
     const double d2 = (q - p).squaredNorm();
     if (k < kKeep) d2s[k] = d2;
@@ -95,7 +140,7 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     Vector3d q = best_q;
     const double* tf = &tri_[kTriStride * static_cast<size_t>(f)];
     if (f != best_face) {
-      q = ClosestOnTriangle(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
+      q = ClosestOnTriangleInline(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
                             &feature);
       if ((q - p).squaredNorm() > tie2) continue;
     }
@@ -143,6 +188,10 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
 
 double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
   const double x = x_in, y = y_in, z = z_in;
+  if (std::isnan(x) || std::isnan(y) || std::isnan(z)) {  // no cell to look up: NaN out
+    if (g) g[0] = g[1] = g[2] = std::nan("");
+    return std::nan("");
+  }
   const double u[3] = {(x - origin_[0]) * inv_h_, (y - origin_[1]) * inv_h_, (z - origin_[2]) * inv_h_};
   double cu[3], out[3];
   int ci[3];
@@ -213,38 +262,9 @@ const void* Sdf::BlockEntry(const double* p) const {
   int b[3];
   for (int k = 0; k < 3; ++k) {
     const double u = (p[k] - origin_[k]) * inv_h_;
-    const int c = u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1);
-    b[k] = c >> 3;
+    b[k] = ClampCell(u, nb_[k] * kBlock) >> 3;
   }
   return &block_[(b[0] * nb_[1] + b[1]) * nb_[2] + b[2]];
-}
-
-void Sdf::Query(const double* points, int64_t n, double* values, double* gradients) const {
-  // Software pipelining: the block index of point i + 16 and the values of point i + 8 are
-  // requested ahead, so the memory latency of scattered points overlaps with the arithmetic.
-  // Only large batches gain (measured: random 16k points 240 vs 275-360 ns; a 1k batch that
-  // stays in cache loses 5-15 ns to the extra address arithmetic).
-  const bool prefetch = n >= 4096;
-  const int64_t kFar = prefetch ? 16 : n, kNear = prefetch ? 8 : n;
-  for (int64_t i = 0; i < n; ++i) {
-    if (i + kFar < n) __builtin_prefetch(BlockEntry(points + 3 * (i + kFar)));
-    if (i + kNear < n) {
-      const int32_t fb = *static_cast<const int32_t*>(BlockEntry(points + 3 * (i + kNear)));
-      if (fb >= 0) {
-        const double* q = points + 3 * (i + kNear);
-        int l[3];
-        for (int k = 0; k < 3; ++k) {
-          const double u = (q[k] - origin_[k]) * inv_h_;
-          l[k] = (u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1)) & 7;
-        }
-        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] + (l[0] * kBlockPts + l[1]) * kBlockPts + l[2];
-        __builtin_prefetch(cell);
-        __builtin_prefetch(cell + kBlockPts * kBlockPts);
-      }
-    }
-    const double* p = points + 3 * i;
-    values[i] = Sample(p[0], p[1], p[2], gradients ? gradients + 3 * i : nullptr);
-  }
 }
 
 int64_t Sdf::CountExact(const double* points, int64_t n) const {
@@ -255,7 +275,7 @@ int64_t Sdf::CountExact(const double* points, int64_t n) const {
     for (int k = 0; k < 3; ++k) {
       const double u = (points[3 * i + k] - origin_[k]) * inv_h_;
       inside &= u >= 0 && u < nb_[k] * kBlock;
-      c[k] = u <= 0 ? 0 : std::min(static_cast<int>(u), nb_[k] * kBlock - 1);
+      c[k] = ClampCell(u, nb_[k] * kBlock);
     }
     const int32_t fb = block_[((c[0] >> 3) * nb_[1] + (c[1] >> 3)) * nb_[2] + (c[2] >> 3)];
     if (!inside || fb < 0) continue;
