@@ -2,11 +2,14 @@
 # Threads: core's ThreadPool only (agent/parallel.h); products go through nn::Gemm. No OpenMP,
 # so Eigen runs single-threaded inside the agent.
 iwm_add_library(agent
-  SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp conv_direct.cpp world_model.cpp
+  SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp conv_direct.cpp conv_winograd.cpp
+          world_model.cpp
           update.cpp replay_buffer.cpp planner.cpp agent.cpp point_mass_env.cpp parallel.cpp
   DEPS iwm_core iwm_nn)
 # The 16-float vector kernels warn about the ABI of vector returns when built without
 # AVX-512 (they are not used then: DirectConvSupported is false).
 # SIMD pragmas only (#pragma omp simd); no OpenMP runtime.
 target_compile_options(iwm_agent PRIVATE -fopenmp-simd)
-set_source_files_properties(conv_direct.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+set_source_files_properties(conv_direct.cpp conv_winograd.cpp PROPERTIES COMPILE_OPTIONS -Wno-psabi)
+# errno is never read; without it the Adam pass's square roots vectorize.
+set_source_files_properties(update.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

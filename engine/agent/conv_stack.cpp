@@ -70,6 +70,10 @@ void ConvStack::PermuteWeights() {
     const size_t kk = size_t(k) * k * ci;
     for (int o = 0; o < ch_; ++o)
       for (size_t j = 0; j < kk; ++j) wt_[l][j * ch_ + o] = wp_[l][size_t(o) * kk + j];
+    if (Winograd(l)) {
+      wu_[l].resize(WinogradWeightSize(Geom(l)));
+      WinogradTransformWeights(Geom(l), w, wu_[l].data());
+    }
   }
 }
 
@@ -85,6 +89,8 @@ ConvGeom ConvStack::Geom(int l) const {
 }
 
 bool ConvStack::direct() const { return direct_ && DirectConvSupported(ch_); }
+
+bool ConvStack::Winograd(int l) const { return winograd_ && direct() && WinogradSupported(Geom(l)); }
 
 ConvStack::Scratch& ConvStack::ThreadScratch(int t) { return scratch_[t]; }
 
@@ -157,7 +163,13 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
               sc.a[l].resize(osz);
               o = sc.a[l].data();
             }
-            DirectConvForward(Geom(l), src, wt_[l].data(), store_->Value(bid_[l]), l < 3, o);
+            if (Winograd(l)) {
+              sc.wino.resize(WinogradScratchSize(Geom(l)));
+              WinogradForward(Geom(l), src, wu_[l].data(), store_->Value(bid_[l]), l < 3,
+                              sc.wino.data(), o);
+            } else {
+              DirectConvForward(Geom(l), src, wt_[l].data(), store_->Value(bid_[l]), l < 3, o);
+            }
             src = o;
           }
           const float* fs = src;
@@ -205,11 +217,18 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
   const int nt = PartsFor(chunks, 1);
   if (static_cast<int>(scratch_.size()) < nt) scratch_.resize(nt);
   for (int t = 0; t < nt; ++t) scratch_[t].grad.assign(gsize_, 0.0f);
+  for (int l = 1; l < 4; ++l)
+    if (Winograd(l)) {
+      wub_[l].resize(WinogradBackwardWeightSize(Geom(l)));
+      WinogradTransformBackwardWeights(Geom(l), store_->Value(wid_[l]), wub_[l].data());
+    }
   const int s4 = size_[4] * size_[4];
   // Each part accumulates its chunks' weight gradients in its own buffer; the buffers are
   // summed in part order below (deterministic for a given thread count).
   ParallelParts(chunks, 1, [&](int part, int64_t c_begin, int64_t c_end) {
     Scratch& sc = scratch_[part];
+    for (int l = 0; l < 4; ++l)
+      if (Winograd(l)) sc.wmw.assign(WinogradGradAccSize(Geom(l)), 0.0f);
     for (int ck = int(c_begin); ck < int(c_end); ++ck) {
       const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
       // SimNorm backward and NCHW -> NHWC into d[3].
@@ -228,7 +247,13 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
         Eigen::Map<Mat> D(sc.d[l].data(), rows, ch_);
         const float* in = l == 0 ? cache.input.data() + size_t(b0) * hi * hi
                                  : cache.act[l - 1].data() + size_t(b0) * hi * hi * ch_;
-        if (direct()) {
+        if (Winograd(l)) {
+          const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
+          sc.wino.resize(std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l))));
+          for (int b = 0; b < cb; ++b)
+            WinogradWeightGradAccumulate(Geom(l), in + b * isz, sc.d[l].data() + b * osz,
+                                         sc.wino.data(), sc.wmw.data());
+        } else if (direct()) {
           const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
           for (int b = 0; b < cb; ++b)
             DirectConvWeightGrad(Geom(l), in + b * isz, sc.d[l].data() + b * osz,
@@ -242,7 +267,14 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
         VecMap db(sc.grad.data() + goff_[l] + size_t(ch_) * kk, ch_);
         db += D.colwise().sum().transpose();
         if (l == 0) break;
-        if (direct()) {
+        if (Winograd(l)) {
+          sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
+          sc.wino.resize(std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l))));
+          for (int b = 0; b < cb; ++b)
+            WinogradBackwardData(Geom(l), sc.d[l].data() + size_t(b) * ho * ho * ch_,
+                                 wub_[l].data(), sc.wino.data(),
+                                 sc.d[l - 1].data() + size_t(b) * hi * hi * ch_);
+        } else if (direct()) {
           sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
           for (int b = 0; b < cb; ++b)
             DirectConvBackwardData(Geom(l), sc.d[l].data() + size_t(b) * ho * ho * ch_,
@@ -258,6 +290,8 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
           if (in[i] <= 0.0f) dd[i] = 0.0f;
       }
     }
+    for (int l = 0; l < 4; ++l)
+      if (Winograd(l)) WinogradWeightGradFinish(Geom(l), sc.wmw.data(), sc.grad.data() + goff_[l]);
   });
   // Sum the per-thread accumulators in thread order and un-permute into the store.
   for (int l = 0; l < 4; ++l) {

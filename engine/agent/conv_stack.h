@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "agent/conv_direct.h"
+#include "agent/conv_winograd.h"
 #include "agent/nets.h"
 
 namespace iwm::agent {
@@ -41,11 +42,16 @@ class ConvStack {
   // (for tests comparing the two).
   void set_direct(bool d) { direct_ = d; }
   bool direct() const;
+  // Winograd forward, weight and input gradients (conv_winograd.h) for the k5 s2 layer on the
+  // direct path; false keeps the direct kernels (for tests comparing the two).
+  void set_winograd(bool w) { winograd_ = w; }
 
  private:
   struct Scratch {
     FloatBuf col, dcol, tmp, a[4], d[4];
     FloatBuf grad;  // per-thread parameter gradient accumulator (all layers)
+    FloatBuf wino;  // Winograd transformed input and products of one image
+    FloatBuf wmw;   // Winograd weight-gradient accumulator (transform domain)
   };
   void PermuteWeights();
   void Im2Col(const float* in, int cb, int l, float* col) const;
@@ -61,7 +67,10 @@ class ConvStack {
   size_t goff_[4], gsize_ = 0;    // offsets of each layer's grads in Scratch::grad
   FloatBuf wp_[4];      // weights permuted to [out, kh, kw, in]
   FloatBuf wt_[4];      // weights permuted to [kh, kw, in, out] (direct forward)
-  bool direct_ = true;
+  FloatBuf wu_[4];      // Winograd transformed weights (layers where WinogradSupported)
+  FloatBuf wub_[4];     // the same for the input gradient (flipped phase kernels)
+  bool direct_ = true, winograd_ = true;
+  bool Winograd(int l) const;
   std::vector<Scratch> scratch_;
   static constexpr int kChunk = 8;
 };

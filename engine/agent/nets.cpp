@@ -1,5 +1,6 @@
 #include "agent/nets.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "agent/parallel.h"
@@ -102,11 +103,27 @@ void SimNormBackward(const float* y, float* dy, int64_t n, int g) {
   }
 }
 
+// Bernoulli(p) drops drawn as the gaps between them: the number of kept entries before the
+// next drop is geometric, G = floor(log(U) / log(1 - p)) with U uniform in (0, 1], since
+// P(G >= g) = P(U <= (1 - p)^g) = (1 - p)^g. The same distribution as one uniform per entry,
+// with about p n draws instead of n (3M masks entries per 5M update: 2.8% of its time).
 void DropoutMask(Rng& rng, float p, Mat* m) {
   const float keep = 1.0f / (1.0f - p);
   float* d = m->data();
   const int64_t n = m->size();
-  for (int64_t i = 0; i < n; ++i) d[i] = rng.UniformF() < p ? 0.0f : keep;
+  std::fill(d, d + n, keep);
+  if (p <= 0.0f) return;
+  if (p >= 1.0f) {
+    std::fill(d, d + n, 0.0f);
+    return;
+  }
+  const double inv_log_keep = 1.0 / std::log1p(-double(p));
+  for (int64_t i = 0;; ++i) {
+    const double gap = std::floor(std::log(1.0 - rng.Uniform()) * inv_log_keep);
+    if (gap >= double(n - i)) break;
+    i += int64_t(gap);
+    d[i] = 0.0f;
+  }
 }
 
 // ---------------- Mlp ----------------

@@ -75,19 +75,27 @@ void Updater::DrawNoise(Rng& rng, UpdateNoise* nz) const {
 
 void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const {
   const int S = cfg_.image_size, pad = cfg_.shift_pad;
-  for (int i = 0; i < n; ++i) {
-    const float* in = src + size_t(i) * S * S;
-    float* out = dst + size_t(i) * S * S;
-    if (!shift) {
-      std::copy(in, in + size_t(S) * S, out);
-      continue;
+  // Images in parallel (each is a pure copy, so the split does not matter). A shifted row is
+  // the clamped edge value, a contiguous run of the source row, and the other edge value.
+  ParallelParts(n, 16, [&](int, int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
+      const float* in = src + size_t(i) * S * S;
+      float* out = dst + size_t(i) * S * S;
+      if (!shift) {
+        std::copy(in, in + size_t(S) * S, out);
+        continue;
+      }
+      const int dx = shift[2 * i] - pad, sy = shift[2 * i + 1];
+      const int x0 = std::clamp(-dx, 0, S), x1 = std::clamp(S - dx, x0, S);  // [x0, x1): inside
+      for (int y = 0; y < S; ++y) {
+        const float* row = in + size_t(std::clamp(y + sy - pad, 0, S - 1)) * S;
+        float* o = out + size_t(y) * S;
+        std::fill(o, o + x0, row[0]);
+        std::copy(row + x0 + dx, row + x1 + dx, o + x0);
+        std::fill(o + x1, o + S, row[S - 1]);
+      }
     }
-    const int sx = shift[2 * i], sy = shift[2 * i + 1];
-    for (int y = 0; y < S; ++y) {
-      const int yy = std::clamp(y + sy - pad, 0, S - 1);
-      for (int x = 0; x < S; ++x) out[y * S + x] = in[yy * S + std::clamp(x + sx - pad, 0, S - 1)];
-    }
-  }
+  });
 }
 
 float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
@@ -98,9 +106,17 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
   double part[kParts];
   ParallelParts(kParts, 8, [&](int, int64_t q0, int64_t q1) {
     for (int64_t q = q0; q < q1; ++q) {
+      // Eight interleaved sums (lane i % 8 from the part's start), added in lane order:
+      // a fixed order that vectorizes.
+      const float* gp = g.data();
+      const size_t e0 = total * q / kParts, e1 = total * (q + 1) / kParts;
+      double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+      size_t i = e0;
+      for (; i + 8 <= e1; i += 8)
+        for (int j = 0; j < 8; ++j) lane[j] += double(gp[i + j]) * gp[i + j];
+      for (int j = 0; i < e1; ++i, ++j) lane[j] += double(gp[i]) * gp[i];
       double acc = 0.0;
-      for (size_t i = total * q / kParts; i < total * (q + 1) / kParts; ++i)
-        acc += double(g[i]) * g[i];
+      for (int j = 0; j < 8; ++j) acc += lane[j];
       part[q] = acc;
     }
   });
@@ -112,11 +128,15 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
   const float b1 = 0.9f, b2 = 0.999f;
   const float bc1 = 1.0f - static_cast<float>(std::pow(0.9, double(st.step)));
   const float bc2s = std::sqrt(1.0f - static_cast<float>(std::pow(0.999, double(st.step))));
-  FloatBuf& p = store.values();
-  float* m = st.m.data();
-  float* v = st.v.data();
+  float* __restrict p = store.values().data();
+  float* __restrict m = st.m.data();
+  float* __restrict v = st.v.data();
+  const float* __restrict gr = g.data();
   // One parallel pass over the whole store (elementwise, so any split gives the same bits);
-  // each part walks the parameters overlapping its range for their learning rates.
+  // each part walks the parameters overlapping its range for their learning rates. The
+  // clipped gradient is not stored back (the grads keep their pre-clip values until the
+  // next ZeroGrad): one memory stream less. update.cpp builds with -fno-math-errno, so the
+  // square roots vectorize.
   const auto& params = store.params();
   ParallelParts(int64_t(total), 65536, [&](int, int64_t e0, int64_t e1) {
     for (const ParamInfo& info : params) {
@@ -125,13 +145,15 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
       if (lo >= hi) continue;
       const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
       const float step_size = lr / bc1;
+#pragma omp simd
       for (int64_t i = lo; i < hi; ++i) {
-        const float gi = g[i] * coef;
-        g[i] = gi;
-        m[i] = m[i] * b1 + (1.0f - b1) * gi;
-        v[i] = v[i] * b2 + (1.0f - b2) * gi * gi;
-        const float denom = std::sqrt(v[i]) / bc2s + eps;
-        p[i] -= step_size * (m[i] / denom);
+        const float gi = gr[i] * coef;
+        const float mi = m[i] * b1 + (1.0f - b1) * gi;
+        const float vi = v[i] * b2 + (1.0f - b2) * gi * gi;
+        m[i] = mi;
+        v[i] = vi;
+        const float denom = std::sqrt(vi) / bc2s + eps;
+        p[i] -= step_size * (mi / denom);
       }
     }
   });

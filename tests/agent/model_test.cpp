@@ -128,6 +128,7 @@ TEST(AgentModel, DirectConvMatchesIm2colGemm) {
     for (int i = 0; i < dy.size(); ++i) dy.data()[i] = rng.NormalF();
     auto run = [&](bool direct, Mat* out, std::vector<float>* grad) {
       conv.set_direct(direct);
+      conv.set_winograd(false);  // the Winograd layer is compared on its own below
       ConvCache cache;
       wm.model().ZeroGrad();
       conv.Forward(x.data(), n, out, &cache);
@@ -149,4 +150,82 @@ TEST(AgentModel, DirectConvMatchesIm2colGemm) {
       EXPECT_LE(diff, 1e-5f * gmax) << p.name << " channels " << ch;
     }
   }
+}
+
+// The Winograd forward of the k5 s2 layer against the direct kernel on random inputs and
+// weights: sizes where the 3x3 output tiles cover the output exactly (45 -> 21) and where the
+// last tiles stick out (25 -> 11, 30 -> 13), for 16, 32 and 64 channels; ReLU on and off;
+// the weight gradient accumulated over two images; the input gradient.
+TEST(AgentModel, WinogradConvMatchesDirect) {
+  for (int co : {16, 32, 64})
+    for (int hi : {45, 25, 30}) {
+      ConvGeom g;
+      g.k = 5;
+      g.s = 2;
+      g.ci = co;
+      g.co = co;
+      g.hi = hi;
+      g.ho = (hi - 5) / 2 + 1;
+      if (!WinogradSupported(g)) GTEST_SKIP() << "the Winograd conv needs AVX-512";
+      iwm::Rng rng(uint64_t(31 * co + hi));
+      std::vector<float> in(size_t(hi) * hi * g.ci), w(size_t(co) * g.ci * 25), bias(co);
+      for (auto& v : in) v = rng.UniformF();  // post-ReLU activations are >= 0
+      for (auto& v : w) v = 0.1f * (rng.UniformF() - 0.5f);
+      for (auto& v : bias) v = 0.1f * (rng.UniformF() - 0.5f);
+      // Direct kernel layout [ky][kx][ci][co].
+      std::vector<float> wt(w.size());
+      for (int o = 0; o < co; ++o)
+        for (int c = 0; c < g.ci; ++c)
+          for (int k = 0; k < 25; ++k) wt[(size_t(k) * g.ci + c) * co + o] = w[(size_t(o) * g.ci + c) * 25 + k];
+      std::vector<float> u(WinogradWeightSize(g)), scratch(WinogradScratchSize(g));
+      WinogradTransformWeights(g, w.data(), u.data());
+      for (bool relu : {false, true}) {
+        std::vector<float> o1(size_t(g.ho) * g.ho * co, -7.0f), o2(o1.size(), -9.0f);
+        DirectConvForward(g, in.data(), wt.data(), bias.data(), relu, o1.data());
+        WinogradForward(g, in.data(), u.data(), bias.data(), relu, scratch.data(), o2.data());
+        float omax = 0, diff = 0;
+        for (size_t i = 0; i < o1.size(); ++i) {
+          omax = std::max(omax, std::fabs(o1[i]));
+          diff = std::max(diff, std::fabs(o1[i] - o2[i]));
+        }
+        EXPECT_GT(omax, 0.1f);
+        EXPECT_LE(diff, 1e-5f * omax) << "co " << co << " hi " << hi << " relu " << relu;
+      }
+      // Weight gradient accumulated over two images (dout of either sign).
+      std::vector<float> in2(in.size()), dout(size_t(2) * g.ho * g.ho * co);
+      for (auto& v : in2) v = rng.UniformF();
+      for (auto& v : dout) v = rng.UniformF() - 0.5f;
+      std::vector<float> dw1(w.size(), 0.0f), dw2(w.size(), 0.0f), mw(WinogradGradAccSize(g), 0.0f);
+      const size_t osz = size_t(g.ho) * g.ho * co;
+      for (int i = 0; i < 2; ++i) {
+        const float* x = i == 0 ? in.data() : in2.data();
+        DirectConvWeightGrad(g, x, dout.data() + i * osz, dw1.data());
+        WinogradWeightGradAccumulate(g, x, dout.data() + i * osz, scratch.data(), mw.data());
+      }
+      WinogradWeightGradFinish(g, mw.data(), dw2.data());
+      float gmax = 0, gdiff = 0;
+      for (size_t i = 0; i < dw1.size(); ++i) {
+        gmax = std::max(gmax, std::fabs(dw1[i]));
+        gdiff = std::max(gdiff, std::fabs(dw1[i] - dw2[i]));
+      }
+      EXPECT_GT(gmax, 0.1f);
+      EXPECT_LE(gdiff, 1e-5f * gmax) << "weight gradient, co " << co << " hi " << hi;
+      // Input gradient (the direct kernel wants [co][ky][kx][ci]).
+      std::vector<float> wp(w.size()), ub(WinogradBackwardWeightSize(g));
+      std::vector<float> bscratch(WinogradBackwardScratchSize(g));
+      for (int o = 0; o < co; ++o)
+        for (int c = 0; c < g.ci; ++c)
+          for (int k = 0; k < 25; ++k) wp[(size_t(o) * 25 + k) * g.ci + c] = w[(size_t(o) * g.ci + c) * 25 + k];
+      WinogradTransformBackwardWeights(g, w.data(), ub.data());
+      std::vector<float> din1(in.size(), -3.0f), din2(in.size(), -5.0f);
+      DirectConvBackwardData(g, dout.data(), wp.data(), din1.data());
+      WinogradBackwardData(g, dout.data(), ub.data(), bscratch.data(), din2.data());
+      float dmax = 0, ddiff = 0;
+      for (size_t i = 0; i < din1.size(); ++i) {
+        dmax = std::max(dmax, std::fabs(din1[i]));
+        ddiff = std::max(ddiff, std::fabs(din1[i] - din2[i]));
+      }
+      EXPECT_GT(dmax, 0.01f);
+      EXPECT_LE(ddiff, 1e-5f * dmax) << "input gradient, co " << co << " hi " << hi;
+    }
 }
