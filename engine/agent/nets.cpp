@@ -29,7 +29,12 @@ void ParamStore::Allocate() {
   grad_.assign(total_, 0.0f);
 }
 
-void ParamStore::ZeroGrad() { std::fill(grad_.begin(), grad_.end(), 0.0f); }
+void ParamStore::ZeroGrad() {
+  float* g = grad_.data();
+  ParallelParts(int64_t(grad_.size()), 65536, [&](int, int64_t i0, int64_t i1) {
+    std::fill(g + i0, g + i1, 0.0f);
+  });
+}
 
 int ParamStore::Find(const std::string& name) const {
   for (size_t i = 0; i < params_.size(); ++i)

@@ -388,7 +388,14 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
   FloatBuf& tv = wm_.target().values();
   const FloatBuf& mv = wm_.model().values();
   const size_t off = wm_.q_offset();
-  for (size_t i = 0; i < tv.size(); ++i) tv[i] += cfg_.tau * (mv[off + i] - tv[i]);
+  // Elementwise, so the parallel split does not change any bit.
+  const float tau = cfg_.tau;
+  ParallelParts(int64_t(tv.size()), 65536, [&](int, int64_t i0, int64_t i1) {
+    float* __restrict t = tv.data();
+    const float* __restrict mm = mv.data() + off;
+#pragma omp simd
+    for (int64_t i = i0; i < i1; ++i) t[i] += tau * (mm[i] - t[i]);
+  });
   return s;
 }
 
