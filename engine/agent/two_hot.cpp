@@ -1,5 +1,7 @@
 #include "agent/two_hot.h"
 
+#include "agent/parallel.h"
+
 #include <algorithm>
 
 #include <Eigen/Dense>
@@ -49,15 +51,18 @@ void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, flo
   Eigen::Map<const RM> L(logits, n, nb);
   Eigen::RowVectorXf bins(nb);
   for (int j = 0; j < nb; ++j) bins(j) = s.Bin(j);
-  for (int r = 0; r < n; ++r) {
-    const float m = L.row(r).maxCoeff();
-    Eigen::Array<float, 1, Eigen::Dynamic> e = (L.row(r).array() - m).exp();
-    const float z = e.sum();
-    const float y = (e * bins.array()).sum() / z;
-    if (probs) Eigen::Map<Eigen::RowVectorXf>(probs + size_t(r) * nb, nb) = (e / z).matrix();
-    if (ys) ys[r] = y;
-    out[r] = Symexp(y);
-  }
+  // Rows are independent: splitting them over threads changes no result.
+  ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
+    for (int64_t r = r0; r < r1; ++r) {
+      const float m = L.row(r).maxCoeff();
+      Eigen::Array<float, 1, Eigen::Dynamic> e = (L.row(r).array() - m).exp();
+      const float z = e.sum();
+      const float y = (e * bins.array()).sum() / z;
+      if (probs) Eigen::Map<Eigen::RowVectorXf>(probs + size_t(r) * nb, nb) = (e / z).matrix();
+      if (ys) ys[r] = y;
+      out[r] = Symexp(y);
+    }
+  });
 }
 
 float SoftCE(const TwoHotSpec& s, const float* l, float x, float scale, float* dl) {

@@ -249,11 +249,16 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   const Mat& rl = wm_.reward().Forward(rew_cache_);
   dlog_.resize(n, NB);
   float rew_loss = 0.0f;
-  for (int r = 0; r < n; ++r) {
-    const float w = std::pow(cfg_.rho, float(r / B));
-    rew_loss += w * SoftCE(th, rl.row(r).data(), b.reward[r], cfg_.reward_coef * w / float(n),
-                           dlog_.row(r).data()) / float(n);
-  }
+  // Row losses in parallel (rows are independent), summed in row order as before.
+  row_loss_.resize(n);
+  ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
+    for (int64_t r = r0; r < r1; ++r) {
+      const float w = std::pow(cfg_.rho, float(r / B));
+      row_loss_[r] = w * SoftCE(th, rl.row(r).data(), b.reward[r],
+                                cfg_.reward_coef * w / float(n), dlog_.row(r).data());
+    }
+  });
+  for (int r = 0; r < n; ++r) rew_loss += row_loss_[r] / float(n);
   s->reward_loss = rew_loss;
   wm_.reward().Backward(rew_cache_, dlog_, true, &dx_sum_);
   float val_loss = 0.0f;
@@ -263,12 +268,14 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
     if (use_mask) qc.mask = nz.mask_val[k];
     const Mat& ql = wm_.q(k).Forward(qc, use_mask);
-    for (int r = 0; r < n; ++r) {
-      const float w = std::pow(cfg_.rho, float(r / B));
-      val_loss += w * SoftCE(th, ql.row(r).data(), td_y_(r, 0),
-                             cfg_.value_coef * w / float(n * K), dlog_.row(r).data()) /
-                  float(n * K);
-    }
+    ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
+      for (int64_t r = r0; r < r1; ++r) {
+        const float w = std::pow(cfg_.rho, float(r / B));
+        row_loss_[r] = w * SoftCE(th, ql.row(r).data(), td_y_(r, 0),
+                                  cfg_.value_coef * w / float(n * K), dlog_.row(r).data());
+      }
+    });
+    for (int r = 0; r < n; ++r) val_loss += row_loss_[r] / float(n * K);
     wm_.q(k).Backward(qc, dlog_, true, &dx_, use_mask);
     dx_sum_ += dx_;
   }

@@ -98,7 +98,7 @@ class Updater {
   std::vector<Mat> dcons_;
   Mat g_, da_, dls_, pprobs_[2];
   std::vector<float> pq_[2], pys_[2];
-  std::vector<float> q_vals_, qmin_;
+  std::vector<float> q_vals_, qmin_, row_loss_;
 };
 
 }  // namespace iwm::agent
