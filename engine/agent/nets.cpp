@@ -70,14 +70,17 @@ void MishGradMul(const Mat& u, const Mat& e, Mat* d) {
   const float* up = u.data();
   const float* ep = e.data();
   float* dp = d->data();
+  // Elementwise: any split over threads gives the same bits.
+  ParallelParts(n, 16384, [&](int, int64_t i0, int64_t i1) {
 #pragma omp simd
-  for (int64_t i = 0; i < n; ++i) {
-    const float ex = ep[i];
-    const float nn = ex * (ex + 2.0f);
-    const float t = nn / (nn + 2.0f);
-    const float sig = ex / (1.0f + ex);
-    dp[i] *= t + up[i] * (1.0f - t * t) * sig;
-  }
+    for (int64_t i = i0; i < i1; ++i) {
+      const float ex = ep[i];
+      const float nn = ex * (ex + 2.0f);
+      const float t = nn / (nn + 2.0f);
+      const float sig = ex / (1.0f + ex);
+      dp[i] *= t + up[i] * (1.0f - t * t) * sig;
+    }
+  });
 }
 
 void SimNormRows(float* x, int64_t n, int g) {
@@ -209,13 +212,17 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     MatMap W(store_->Value(id.w), l.out, l.in);
     VecMap b(store_->Value(id.b), l.out);
     Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
-    if (!(i == 0 && layer0_done)) {
+    const bool add_bias = !(i == 0 && layer0_done);
+    const bool mask = i == 0 && use_mask;
+    if (add_bias) {
       h.resize(n, l.out);
       MatMulABt(n, l.out, l.in, c.a[i].data(), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
-      h.rowwise() += b.transpose();
     }
-    if (i == 0 && use_mask) h.array() *= c.mask.array();
-    if (!l.ln) continue;
+    if (!l.ln) {
+      if (add_bias) h.rowwise() += b.transpose();
+      if (mask) h.array() *= c.mask.array();
+      continue;
+    }
     Mat& y = c.a[i + 1];
     y.resize(n, l.out);
     c.rstd[i].resize(n);
@@ -232,6 +239,10 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     ParallelParts(n, 32, [&](int, int64_t r0, int64_t r1) {
       for (int64_t r = r0; r < r1; ++r) {
         auto hr = h.row(r).array();
+        // Bias and dropout mask in the same pass (the same float operations as separate
+        // passes over the whole matrix).
+        if (add_bias) hr += b.transpose().array();
+        if (mask) hr *= c.mask.row(r).array();
         const float mu = hr.sum() * inv_out;
         hr -= mu;
         const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_out + 1e-5f);
