@@ -267,7 +267,8 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
   return c.a[nl];
 }
 
-void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask) {
+void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask,
+                   int dx_col0) {
   const int nl = static_cast<int>(layers_.size());
   const int n = static_cast<int>(c.a[0].rows());
   Mat* cur = &c.d0;
@@ -321,8 +322,10 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
       MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, nxt->data(), l.in);
       std::swap(cur, nxt);
     } else if (dx) {
-      dx->resize(n, l.in);
-      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, dx->data(), l.in);
+      IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "Mlp: dx_col0 ", dx_col0, " (expected 0..", l.in - 1, ")");
+      const int cols = l.in - dx_col0;
+      dx->resize(n, cols);
+      MatMulAB(n, cols, l.out, d.data(), l.out, W.data() + dx_col0, l.in, 0.0f, dx->data(), cols);
     }
   }
 }

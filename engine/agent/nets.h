@@ -98,7 +98,10 @@ class Mlp {
   Mat& Layer0Output(MlpCache& c, int n) const;
   // Backward of dy (n x out). Accumulates parameter gradients if param_grads; writes the
   // input gradient into *dx if non-null.
-  void Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false);
+  // With dx_col0 > 0 only the input-gradient columns [dx_col0, in) are formed (dx is
+  // n x (in - dx_col0)); each is the same product as in the full dx.
+  void Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false,
+                int dx_col0 = 0);
 
   int in_dim() const { return layers_.front().in; }
   int out_dim() const { return layers_.back().out; }

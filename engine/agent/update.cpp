@@ -357,8 +357,9 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
         dlog_(r, j) = dq * probs[h](r, j) * (th.Bin(j) - ys[h][r]);
     }
     const bool use_mask = nz.mask_pi[h].size() > 0;
-    wm_.q(nz.pi_pair[h]).Backward(qpi_cache_[h], dlog_, false, &dx_, use_mask);
-    da += dx_.rightCols(A);
+    // Only the action columns of the input gradient are needed (z is sg[.] here).
+    wm_.q(nz.pi_pair[h]).Backward(qpi_cache_[h], dlog_, false, &dxa_, use_mask, L);
+    da += dxa_;
   }
   // Back through a = tanh(mu + sigma * eps), log sigma = lo + span/2 (tanh(x) + 1).
   dout_pi_.resize(n, 2 * A);
@@ -422,7 +423,10 @@ double Updater::Flops() const {
   double macs = double(H) * B * (E + P + 2 * Q);                   // TD targets
   const double fwd = B * E + double(H) * B * (D + R + K * Q + T);  // online forward
   macs += 3.0 * fwd - B * enc_data;                                // + weight and input grads
-  macs += double(H + 1) * B * (3.0 * P - first(wm.pi()) + 2.0 * 2.0 * Q);  // policy step
+  // Policy step: pi forward + backward, two Q heads forward and input gradients, where only
+  // the action columns of the first layer's input gradient are formed.
+  const double q_first_z = double(cfg_.latent_dim) * wm.q(0).layers()[0].out;
+  macs += double(H + 1) * B * (3.0 * P - first(wm.pi()) + 2.0 * (2.0 * Q - q_first_z));
   return 2.0 * macs;
 }
 

@@ -93,6 +93,7 @@ class Updater {
   MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_;
   std::vector<MlpCache> dyn_cache_, q_cache_;
   MlpCache qpi_cache_[2];
+  Mat dxa_;               // policy step: action columns of the Q input gradient
   Mat dterm_, a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
   std::vector<Mat> zs_;   // zs_[t], t = 0..H
   std::vector<Mat> dcons_;
