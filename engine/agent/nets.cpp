@@ -1,5 +1,6 @@
 #include "agent/nets.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "agent/parallel.h"
@@ -28,7 +29,12 @@ void ParamStore::Allocate() {
   grad_.assign(total_, 0.0f);
 }
 
-void ParamStore::ZeroGrad() { std::fill(grad_.begin(), grad_.end(), 0.0f); }
+void ParamStore::ZeroGrad() {
+  float* g = grad_.data();
+  ParallelParts(int64_t(grad_.size()), 65536, [&](int, int64_t i0, int64_t i1) {
+    std::fill(g + i0, g + i1, 0.0f);
+  });
+}
 
 int ParamStore::Find(const std::string& name) const {
   for (size_t i = 0; i < params_.size(); ++i)
@@ -64,14 +70,17 @@ void MishGradMul(const Mat& u, const Mat& e, Mat* d) {
   const float* up = u.data();
   const float* ep = e.data();
   float* dp = d->data();
+  // Elementwise: any split over threads gives the same bits.
+  ParallelParts(n, 16384, [&](int, int64_t i0, int64_t i1) {
 #pragma omp simd
-  for (int64_t i = 0; i < n; ++i) {
-    const float ex = ep[i];
-    const float nn = ex * (ex + 2.0f);
-    const float t = nn / (nn + 2.0f);
-    const float sig = ex / (1.0f + ex);
-    dp[i] *= t + up[i] * (1.0f - t * t) * sig;
-  }
+    for (int64_t i = i0; i < i1; ++i) {
+      const float ex = ep[i];
+      const float nn = ex * (ex + 2.0f);
+      const float t = nn / (nn + 2.0f);
+      const float sig = ex / (1.0f + ex);
+      dp[i] *= t + up[i] * (1.0f - t * t) * sig;
+    }
+  });
 }
 
 void SimNormRows(float* x, int64_t n, int g) {
@@ -102,11 +111,27 @@ void SimNormBackward(const float* y, float* dy, int64_t n, int g) {
   }
 }
 
+// Bernoulli(p) drops drawn as the gaps between them: the number of kept entries before the
+// next drop is geometric, G = floor(log(U) / log(1 - p)) with U uniform in (0, 1], since
+// P(G >= g) = P(U <= (1 - p)^g) = (1 - p)^g. The same distribution as one uniform per entry,
+// with about p n draws instead of n (3M masks entries per 5M update: 2.8% of its time).
 void DropoutMask(Rng& rng, float p, Mat* m) {
   const float keep = 1.0f / (1.0f - p);
   float* d = m->data();
   const int64_t n = m->size();
-  for (int64_t i = 0; i < n; ++i) d[i] = rng.UniformF() < p ? 0.0f : keep;
+  std::fill(d, d + n, keep);
+  if (p <= 0.0f) return;
+  if (p >= 1.0f) {
+    std::fill(d, d + n, 0.0f);
+    return;
+  }
+  const double inv_log_keep = 1.0 / std::log1p(-double(p));
+  for (int64_t i = 0;; ++i) {
+    const double gap = std::floor(std::log(1.0 - rng.Uniform()) * inv_log_keep);
+    if (gap >= double(n - i)) break;
+    i += int64_t(gap);
+    d[i] = 0.0f;
+  }
 }
 
 // ---------------- Mlp ----------------
@@ -187,13 +212,17 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     MatMap W(store_->Value(id.w), l.out, l.in);
     VecMap b(store_->Value(id.b), l.out);
     Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
-    if (!(i == 0 && layer0_done)) {
+    const bool add_bias = !(i == 0 && layer0_done);
+    const bool mask = i == 0 && use_mask;
+    if (add_bias) {
       h.resize(n, l.out);
       MatMulABt(n, l.out, l.in, c.a[i].data(), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
-      h.rowwise() += b.transpose();
     }
-    if (i == 0 && use_mask) h.array() *= c.mask.array();
-    if (!l.ln) continue;
+    if (!l.ln) {
+      if (add_bias) h.rowwise() += b.transpose();
+      if (mask) h.array() *= c.mask.array();
+      continue;
+    }
     Mat& y = c.a[i + 1];
     y.resize(n, l.out);
     c.rstd[i].resize(n);
@@ -210,6 +239,10 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
     ParallelParts(n, 32, [&](int, int64_t r0, int64_t r1) {
       for (int64_t r = r0; r < r1; ++r) {
         auto hr = h.row(r).array();
+        // Bias and dropout mask in the same pass (the same float operations as separate
+        // passes over the whole matrix).
+        if (add_bias) hr += b.transpose().array();
+        if (mask) hr *= c.mask.row(r).array();
         const float mu = hr.sum() * inv_out;
         hr -= mu;
         const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_out + 1e-5f);
@@ -234,7 +267,8 @@ const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
   return c.a[nl];
 }
 
-void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask) {
+void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask,
+                   int dx_col0) {
   const int nl = static_cast<int>(layers_.size());
   const int n = static_cast<int>(c.a[0].rows());
   Mat* cur = &c.d0;
@@ -288,8 +322,10 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
       MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, nxt->data(), l.in);
       std::swap(cur, nxt);
     } else if (dx) {
-      dx->resize(n, l.in);
-      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, dx->data(), l.in);
+      IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "Mlp: dx_col0 ", dx_col0, " (expected 0..", l.in - 1, ")");
+      const int cols = l.in - dx_col0;
+      dx->resize(n, cols);
+      MatMulAB(n, cols, l.out, d.data(), l.out, W.data() + dx_col0, l.in, 0.0f, dx->data(), cols);
     }
   }
 }
