@@ -3,20 +3,16 @@
 #include <algorithm>
 #include <cstring>
 
+#include "agent/simd16.h"
 #include "core/error.h"
 
 namespace iwm::agent {
 
 namespace {
 
-typedef float v16 __attribute__((vector_size(64)));
-
-inline v16 Load(const float* p) {
-  v16 v;
-  std::memcpy(&v, p, sizeof(v));
-  return v;
-}
-inline void Store(float* p, v16 v) { std::memcpy(p, &v, sizeof(v)); }
+using simd::v16;
+using simd::Load;
+using simd::Store;
 
 #ifdef __AVX512F__
 constexpr bool kWide = true;   // 32 registers of 16 floats

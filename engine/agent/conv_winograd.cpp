@@ -3,18 +3,15 @@
 #include <algorithm>
 #include <cstring>
 
+#include "agent/simd16.h"
+
 namespace iwm::agent {
 
 namespace {
 
-typedef float v16 __attribute__((vector_size(64)));
-
-inline v16 Load(const float* p) {
-  v16 v;
-  std::memcpy(&v, p, sizeof(v));
-  return v;
-}
-inline void Store(float* p, v16 v) { std::memcpy(p, &v, sizeof(v)); }
+using simd::v16;
+using simd::Load;
+using simd::Store;
 
 constexpr int kTile = 3;   // outputs per tile side
 constexpr int kAlpha = 5;  // input tile side (kTile + 3 - 1)

@@ -96,41 +96,7 @@ bool FacesMeet(const Vector3d* t1, const Vector3d* t2, double tol) {
 
 Vector3d ClosestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
                            const Vector3d& c, int* feature) {
-  const Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) { *feature = 4; return a; }
-  const Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) { *feature = 5; return b; }
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    *feature = 1;
-    const double v = d1 / (d1 - d3);
-    return a + v * ab;
-  }
-  const Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) { *feature = 6; return c; }
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    *feature = 3;
-    const double w = d2 / (d2 - d6);
-    return a + w * ac;
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    *feature = 2;
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return b + w * (c - b);
-  }
-  const double denom = va + vb + vc;
-  if (!(std::abs(denom) > 0)) {  // degenerate triangle: nearest of its vertices
-    *feature = 4;
-    return a;
-  }
-  *feature = 0;
-  const double v = vb / denom, w = vc / denom;
-  return a + ab * v + ac * w;
+  return ClosestOnTriangleInline(p, a, b, c, feature);
 }
 
 MeshQuery::MeshQuery(const TriMesh& mesh) {
