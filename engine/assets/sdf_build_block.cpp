@@ -95,12 +95,13 @@ int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, c
   return active;
 }
 
-// row = sqrt(g2) (Eigen's packet sqrt: correctly rounded as std::sqrt, without its errno
-// branch); gbest = min(gbest, row).
+// row = sqrt(g2); gbest = min(gbest, row). std::sqrt, vectorized because this file builds with
+// -fno-math-errno (CMakeLists.txt): vsqrtpd, correctly rounded in every build. Not Eigen's
+// packet sqrt: with AVX-512 enabled at compile time (IWM_NATIVE) and EIGEN_FAST_MATH (its
+// default) that is rsqrt14 plus two Newton steps, not always the correctly rounded value.
 __attribute__((target_clones("avx512f", "default")))
 void SqrtMin64(const double* g2, double* row, double* gbest) {
-  Eigen::Map<Eigen::Array<double, 64, 1>> row_map(row);
-  row_map = Eigen::Map<const Eigen::Array<double, 64, 1>>(g2).sqrt();
+  for (int m = 0; m < 64; ++m) row[m] = std::sqrt(g2[m]);
   for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
 }
 
