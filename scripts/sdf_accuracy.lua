@@ -18,19 +18,12 @@ local plot = require("iwm.plot")
 local HEADER = "id,faces,clearance_mm,voxel_mm,build_s_one_core,memory_mb,fine_blocks,exact_cells,points,edge_points," ..
                "max_error_mm,p99_error_mm,wrong_sign_far,max_gradient_error"
 
-local function write_atomic(path, text)
-  local f = assert(io.open(path .. ".tmp", "w"))
-  f:write(text)
-  f:close()
-  assert(os.rename(path .. ".tmp", path))
-end
-
 local function q(t, x) return t[math.max(1, math.ceil(x * #t))] end
 
 -- rows: CSV lines without the header. Writes the table, its summary and the plots.
 local function finish(out_dir, rows, name)
   table.sort(rows)
-  write_atomic(out_dir .. "/" .. name .. ".csv", HEADER .. "\n" .. table.concat(rows, "\n") .. "\n")
+  iwm.write_file(out_dir .. "/" .. name .. ".csv", HEADER .. "\n" .. table.concat(rows, "\n") .. "\n")
   local ids, errs, builds, mems, failures = {}, {}, {}, {}, {}
   local worst, worst_id, fast, within = 0, nil, 0, 0
   for _, line in ipairs(rows) do
@@ -56,7 +49,7 @@ local function finish(out_dir, rows, name)
   local summary = {sockets = #ids, worst_id = worst_id, worst_max_error_mm = worst, max_error_mm_median = q(se, 0.5),
                    within_target = within, build_s_median = q(sb, 0.5), build_s_max = sb[#sb], build_within_10s = fast,
                    memory_mb_median = q(sm, 0.5), memory_mb_max = sm[#sm], failures = failures}
-  write_atomic(out_dir .. "/" .. name .. ".json", iwm.json.encode(summary, 2) .. "\n")
+  iwm.write_file(out_dir .. "/" .. name .. ".json", iwm.json.encode(summary, 2) .. "\n")
   print(string.format("sdf_accuracy: %d sockets, worst max error %.4f mm (%s), %d within 0.02 mm, build %.1f s median / " ..
     "%.1f s max (%d <= 10 s), memory %.1f MB median / %.1f MB max, %d failing", #ids, worst, tostring(worst_id), within,
     q(sb, 0.5), sb[#sb], fast, q(sm, 0.5), sm[#sm], #failures))

@@ -228,7 +228,11 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
   ParallelParts(chunks, 1, [&](int part, int64_t c_begin, int64_t c_end) {
     Scratch& sc = scratch_[part];
     for (int l = 0; l < 4; ++l)
-      if (Winograd(l)) sc.wmw.assign(WinogradGradAccSize(Geom(l)), 0.0f);
+      if (Winograd(l)) {
+        sc.wmw[l].assign(WinogradGradAccSize(Geom(l)), 0.0f);
+        const size_t need = std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l)));
+        sc.wino.resize(std::max(sc.wino.size(), need));
+      }
     for (int ck = int(c_begin); ck < int(c_end); ++ck) {
       const int b0 = ck * kChunk, cb = std::min(kChunk, n - b0);
       // SimNorm backward and NCHW -> NHWC into d[3].
@@ -249,10 +253,9 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
                                  : cache.act[l - 1].data() + size_t(b0) * hi * hi * ch_;
         if (Winograd(l)) {
           const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
-          sc.wino.resize(std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l))));
           for (int b = 0; b < cb; ++b)
             WinogradWeightGradAccumulate(Geom(l), in + b * isz, sc.d[l].data() + b * osz,
-                                         sc.wino.data(), sc.wmw.data());
+                                         sc.wino.data(), sc.wmw[l].data());
         } else if (direct()) {
           const size_t isz = size_t(hi) * hi * cin_[l], osz = size_t(ho) * ho * ch_;
           for (int b = 0; b < cb; ++b)
@@ -269,7 +272,6 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
         if (l == 0) break;
         if (Winograd(l)) {
           sc.d[l - 1].resize(size_t(kChunk) * hi * hi * ch_);
-          sc.wino.resize(std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l))));
           for (int b = 0; b < cb; ++b)
             WinogradBackwardData(Geom(l), sc.d[l].data() + size_t(b) * ho * ho * ch_,
                                  wub_[l].data(), sc.wino.data(),
@@ -291,7 +293,7 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
       }
     }
     for (int l = 0; l < 4; ++l)
-      if (Winograd(l)) WinogradWeightGradFinish(Geom(l), sc.wmw.data(), sc.grad.data() + goff_[l]);
+      if (Winograd(l)) WinogradWeightGradFinish(Geom(l), sc.wmw[l].data(), sc.grad.data() + goff_[l]);
   });
   // Sum the per-thread accumulators in thread order and un-permute into the store.
   for (int l = 0; l < 4; ++l) {

@@ -51,7 +51,7 @@ class ConvStack {
     FloatBuf col, dcol, tmp, a[4], d[4];
     FloatBuf grad;  // per-thread parameter gradient accumulator (all layers)
     FloatBuf wino;  // Winograd transformed input and products of one image
-    FloatBuf wmw;   // Winograd weight-gradient accumulator (transform domain)
+    FloatBuf wmw[4];  // per Winograd layer: weight-gradient accumulator (transform domain)
   };
   void PermuteWeights();
   void Im2Col(const float* in, int cb, int l, float* col) const;

@@ -25,6 +25,16 @@ constexpr double kG[kAlpha][3] = {{0.5, 0.0, 0.0},
                                   {1.0 / 6.0, 1.0 / 3.0, 2.0 / 3.0},
                                   {0.0, 0.0, 1.0}};
 
+// G k3 G^T of one 3x3 (phase) kernel, in double: out[x * 5 + y] is transform point (x, y).
+void TransformKernel(const double k3[3][3], double* out) {
+  double t1[kAlpha][3];  // G k3
+  for (int x = 0; x < kAlpha; ++x)
+    for (int b = 0; b < 3; ++b) t1[x][b] = kG[x][0] * k3[0][b] + kG[x][1] * k3[1][b] + kG[x][2] * k3[2][b];
+  for (int x = 0; x < kAlpha; ++x)
+    for (int y = 0; y < kAlpha; ++y)
+      out[x * kAlpha + y] = t1[x][0] * kG[y][0] + t1[x][1] * kG[y][1] + t1[x][2] * kG[y][2];
+}
+
 // t = B^T x (B^T = [2 -1 -2 1 0; 0 2 1 -1 0; 0 -2 3 -1 0; 0 -1 0 1 0; 0 2 -1 -2 1]).
 inline void InputT(v16 x0, v16 x1, v16 x2, v16 x3, v16 x4, v16* t0, v16* t1, v16* t2, v16* t3,
                    v16* t4) {
@@ -62,57 +72,57 @@ void TransformInput(const ConvGeom& g, const Dims& dm, const float* in, int t0, 
   const int ci = g.ci, hi = g.hi;
   const size_t pt_stride = size_t(nt) * dm.kk;
   for (int t = 0; t < nt; ++t) {
-      const int ty = (t0 + t) / dm.t1, tx = (t0 + t) % dm.t1;
-      for (int pq = 0; pq < 4; ++pq) {
-        const int p = pq >> 1, q = pq & 1;
-        // Input rows/columns 2 (3 t + i) + p of this phase; past the image they are zero.
-        int rows[kAlpha], cols[kAlpha];
-        for (int i = 0; i < kAlpha; ++i) {
-          rows[i] = 2 * (kTile * ty + i) + p;
-          cols[i] = 2 * (kTile * tx + i) + q;
+    const int ty = (t0 + t) / dm.t1, tx = (t0 + t) % dm.t1;
+    for (int pq = 0; pq < 4; ++pq) {
+      const int p = pq >> 1, q = pq & 1;
+      // Input rows/columns 2 (3 t + i) + p of this phase; past the image they are zero.
+      int rows[kAlpha], cols[kAlpha];
+      for (int i = 0; i < kAlpha; ++i) {
+        rows[i] = 2 * (kTile * ty + i) + p;
+        cols[i] = 2 * (kTile * tx + i) + q;
+      }
+      const bool inside = rows[kAlpha - 1] < hi && cols[kAlpha - 1] < hi;
+      for (int c0 = 0; c0 < ci; c0 += 16) {
+        // Rows rs and columns cs apart: the image itself, or at its edge a zero-padded copy.
+        const float* base;
+        size_t rs, cs;
+        alignas(64) float patch[kAlpha][kAlpha][16];
+        if (inside) {
+          base = in + (size_t(rows[0]) * hi + cols[0]) * ci + c0;
+          rs = size_t(2) * hi * ci;
+          cs = size_t(2) * ci;
+        } else {
+          for (int i = 0; i < kAlpha; ++i)
+            for (int j = 0; j < kAlpha; ++j) {
+              if (rows[i] < hi && cols[j] < hi)
+                std::memcpy(patch[i][j], in + (size_t(rows[i]) * hi + cols[j]) * ci + c0,
+                            sizeof(patch[i][j]));
+              else
+                std::memset(patch[i][j], 0, sizeof(patch[i][j]));
+            }
+          base = &patch[0][0][0];
+          rs = kAlpha * 16;
+          cs = 16;
         }
-        const bool inside = rows[kAlpha - 1] < hi && cols[kAlpha - 1] < hi;
-        for (int c0 = 0; c0 < ci; c0 += 16) {
-          // Rows rs and columns cs apart: the image itself, or at its edge a zero-padded copy.
-          const float* base;
-          size_t rs, cs;
-          alignas(64) float patch[kAlpha][kAlpha][16];
-          if (inside) {
-            base = in + (size_t(rows[0]) * hi + cols[0]) * ci + c0;
-            rs = size_t(2) * hi * ci;
-            cs = size_t(2) * ci;
-          } else {
-            for (int i = 0; i < kAlpha; ++i)
-              for (int j = 0; j < kAlpha; ++j) {
-                if (rows[i] < hi && cols[j] < hi)
-                  std::memcpy(patch[i][j], in + (size_t(rows[i]) * hi + cols[j]) * ci + c0,
-                              sizeof(patch[i][j]));
-                else
-                  std::memset(patch[i][j], 0, sizeof(patch[i][j]));
-              }
-            base = &patch[0][0][0];
-            rs = kAlpha * 16;
-            cs = 16;
-          }
-          v16 tm[kAlpha][kAlpha];
+        v16 tm[kAlpha][kAlpha];
 #pragma GCC unroll 5
-          for (int j = 0; j < kAlpha; ++j) {
-            const float* col = base + j * cs;
-            InputT(Load(col), Load(col + rs), Load(col + 2 * rs), Load(col + 3 * rs),
-                   Load(col + 4 * rs), &tm[0][j], &tm[1][j], &tm[2][j], &tm[3][j], &tm[4][j]);
-          }
-          float* dst = vbuf + size_t(t) * dm.kk + pq * ci + c0;
+        for (int j = 0; j < kAlpha; ++j) {
+          const float* col = base + j * cs;
+          InputT(Load(col), Load(col + rs), Load(col + 2 * rs), Load(col + 3 * rs),
+                 Load(col + 4 * rs), &tm[0][j], &tm[1][j], &tm[2][j], &tm[3][j], &tm[4][j]);
+        }
+        float* dst = vbuf + size_t(t) * dm.kk + pq * ci + c0;
 #pragma GCC unroll 5
-          for (int i = 0; i < kAlpha; ++i) {
-            v16 v[kAlpha];
-            InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3],
-                   &v[4]);
+        for (int i = 0; i < kAlpha; ++i) {
+          v16 v[kAlpha];
+          InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3],
+                 &v[4]);
 #pragma GCC unroll 5
-            for (int j = 0; j < kAlpha; ++j) Store(dst + (i * kAlpha + j) * pt_stride, v[j]);
-          }
+          for (int j = 0; j < kAlpha; ++j) Store(dst + (i * kAlpha + j) * pt_stride, v[j]);
         }
       }
     }
+  }
 }
 
 // M[t0 .. t0+P) (16 NV columns) = V rows (kk, row stride lda) x U (kk x 16 NV, row stride
@@ -176,31 +186,31 @@ void TransformOutput(const ConvGeom& g, const Dims& dm, const float* mbuf, int t
   const size_t pt_stride = size_t(nt) * co;
   const v16 zero = {};
   for (int t = 0; t < nt; ++t) {
-      const int ty = (t0 + t) / dm.t1, tx = (t0 + t) % dm.t1;
-      for (int c0 = 0; c0 < co; c0 += 16) {
-        const float* src = mbuf + size_t(t) * co + c0;
-        v16 s[kTile][kAlpha];
-        for (int j = 0; j < kAlpha; ++j) {
-          v16 x[kAlpha];
-          for (int i = 0; i < kAlpha; ++i) x[i] = Load(src + (i * kAlpha + j) * pt_stride);
-          OutputT(x[0], x[1], x[2], x[3], x[4], &s[0][j], &s[1][j], &s[2][j]);
-        }
-        const v16 b = Load(bias + c0);
-        for (int i = 0; i < kTile; ++i) {
-          const int oy = kTile * ty + i;
-          if (oy >= g.ho) break;
-          v16 y[kTile];
-          OutputT(s[i][0], s[i][1], s[i][2], s[i][3], s[i][4], &y[0], &y[1], &y[2]);
-          for (int j = 0; j < kTile; ++j) {
-            const int ox = kTile * tx + j;
-            if (ox >= g.ho) break;
-            v16 r = y[j] + b;
-            if (relu) r = r > zero ? r : zero;
-            Store(out + (size_t(oy) * g.ho + ox) * co + c0, r);
-          }
+    const int ty = (t0 + t) / dm.t1, tx = (t0 + t) % dm.t1;
+    for (int c0 = 0; c0 < co; c0 += 16) {
+      const float* src = mbuf + size_t(t) * co + c0;
+      v16 s[kTile][kAlpha];
+      for (int j = 0; j < kAlpha; ++j) {
+        v16 x[kAlpha];
+        for (int i = 0; i < kAlpha; ++i) x[i] = Load(src + (i * kAlpha + j) * pt_stride);
+        OutputT(x[0], x[1], x[2], x[3], x[4], &s[0][j], &s[1][j], &s[2][j]);
+      }
+      const v16 b = Load(bias + c0);
+      for (int i = 0; i < kTile; ++i) {
+        const int oy = kTile * ty + i;
+        if (oy >= g.ho) break;
+        v16 y[kTile];
+        OutputT(s[i][0], s[i][1], s[i][2], s[i][3], s[i][4], &y[0], &y[1], &y[2]);
+        for (int j = 0; j < kTile; ++j) {
+          const int ox = kTile * tx + j;
+          if (ox >= g.ho) break;
+          v16 r = y[j] + b;
+          if (relu) r = r > zero ? r : zero;
+          Store(out + (size_t(oy) * g.ho + ox) * co + c0, r);
         }
       }
     }
+  }
 }
 
 // Gd[pt][t][co] = G dY_t G^T for the 3x3 output-gradient tiles of one image (zero past ho).
@@ -308,15 +318,9 @@ void WinogradTransformWeights(const ConvGeom& g, const float* w, float* u) {
             const int ky = 2 * a + p, kx = 2 * b + q;
             k3[a][b] = ky < 5 && kx < 5 ? double(wk[ky * 5 + kx]) : 0.0;
           }
-        double t1[kAlpha][3];  // G k3
-        for (int x = 0; x < kAlpha; ++x)
-          for (int b = 0; b < 3; ++b)
-            t1[x][b] = kG[x][0] * k3[0][b] + kG[x][1] * k3[1][b] + kG[x][2] * k3[2][b];
-        for (int x = 0; x < kAlpha; ++x)
-          for (int y = 0; y < kAlpha; ++y) {
-            const double v = t1[x][0] * kG[y][0] + t1[x][1] * kG[y][1] + t1[x][2] * kG[y][2];
-            u[(size_t(x * kAlpha + y) * kk + pq * ci + c) * co + o] = float(v);
-          }
+        double t[kPts];
+        TransformKernel(k3, t);
+        for (int pt = 0; pt < kPts; ++pt) u[(size_t(pt) * kk + pq * ci + c) * co + o] = float(t[pt]);
       }
 }
 
@@ -347,10 +351,6 @@ void WinogradForward(const ConvGeom& g, const float* in, const float* u, const f
     TransformOutput(g, dm, mbuf, t0, nt, bias, relu, out);
   }
 }
-
-}  // namespace iwm::agent
-
-namespace iwm::agent {
 
 void WinogradWeightGradAccumulate(const ConvGeom& g, const float* in, const float* dout,
                                   float* scratch, float* mw) {
@@ -399,9 +399,6 @@ void WinogradWeightGradFinish(const ConvGeom& g, const float* mw, float* dw) {
 
 size_t WinogradGradAccSize(const ConvGeom& g) { return WinogradWeightSize(g); }
 
-}  // namespace iwm::agent
-
-namespace iwm::agent {
 namespace {
 
 // ---- input gradient ----
@@ -503,15 +500,9 @@ void WinogradTransformBackwardWeights(const ConvGeom& g, const float* w, float* 
             const int ky = 2 * (2 - a) + p, kx = 2 * (2 - b) + q;
             k3[a][b] = ky < 5 && kx < 5 ? double(wk[ky * 5 + kx]) : 0.0;
           }
-        double t1[kAlpha][3];
-        for (int x = 0; x < kAlpha; ++x)
-          for (int b = 0; b < 3; ++b)
-            t1[x][b] = kG[x][0] * k3[0][b] + kG[x][1] * k3[1][b] + kG[x][2] * k3[2][b];
-        for (int x = 0; x < kAlpha; ++x)
-          for (int y = 0; y < kAlpha; ++y) {
-            const double v = t1[x][0] * kG[y][0] + t1[x][1] * kG[y][1] + t1[x][2] * kG[y][2];
-            ub[(size_t(x * kAlpha + y) * co + o) * nn + pq * ci + c] = float(v);
-          }
+        double t[kPts];
+        TransformKernel(k3, t);
+        for (int pt = 0; pt < kPts; ++pt) ub[(size_t(pt) * co + o) * nn + pq * ci + c] = float(t[pt]);
       }
     }
 }

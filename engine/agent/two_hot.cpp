@@ -1,10 +1,9 @@
 #include "agent/two_hot.h"
 
-#include "agent/parallel.h"
-
+#include <Eigen/Dense>
 #include <algorithm>
 
-#include <Eigen/Dense>
+#include "agent/parallel.h"
 
 namespace iwm::agent {
 

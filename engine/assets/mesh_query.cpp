@@ -13,6 +13,7 @@ namespace {
 
 using Eigen::Vector3d;
 constexpr double kInv4Pi = 0.25 / 3.14159265358979323846;
+constexpr double kFourPi = 4 * 3.14159265358979323846;
 constexpr double kBeta = 2.0;       // far-field acceptance: distance > kBeta * radius
 constexpr int kLeafSize = 4;
 
@@ -32,7 +33,6 @@ double SolidAngle(const Vector3d& p, const Vector3d& A, const Vector3d& B, const
   const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
   return 2.0 * std::atan2(num, den);
 }
-
 
 // Does segment pq cross triangle abc (touching within tol counts)? Coplanar segments do not
 // (the coplanar case is tested separately).
@@ -417,7 +417,7 @@ double MeshQuery::WindingGradientBound(const Vector3d& p, double r, double limit
   // |grad w(x)| <= 1/(4 pi) sum over boundary edges of |net| * length / dist(x, edge)^2, and
   // dist(x, edge) >= dist(p, edge's box) - r for x in the ball.
   double sum = 0;
-  const double cap = limit * 4 * 3.14159265358979323846;
+  const double cap = limit * kFourPi;
   int stack[128];
   int sp = 0;
   stack[sp++] = 0;
@@ -442,7 +442,7 @@ double MeshQuery::WindingGradientBound(const Vector3d& p, double r, double limit
     }
     if (sum > cap) return kInf;
   }
-  return sum / (4 * 3.14159265358979323846);
+  return sum / kFourPi;
 }
 
 double MeshQuery::UnsignedDistance(const Vector3d& p) const { return std::sqrt(ClosestPoint(p).dist2); }

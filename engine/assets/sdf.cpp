@@ -215,7 +215,7 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
       // Per fine block: values, exact-cell bits, bases, and exact-cell lists (measured on the
       // AutoMate sockets: 300-600 bytes per block; 800 allowed).
       const double estimate_mb = (fine_list.size() * (kBlockVals * 2.0 + 64.0 + 12.0 + 800.0) + lat.num_blocks() * 4.0 +
-                                  s.coarse_.size() * 4.0 + mesh.num_faces() * 241.0) / 1e6;
+                                  s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1)) / 1e6;
       if (opt.max_memory_mb <= 0 || estimate_mb <= opt.max_memory_mb || attempt == 4) break;
       h *= std::pow(estimate_mb / opt.max_memory_mb, 0.4) * 1.02;
     }

@@ -114,6 +114,7 @@ class Sdf {
   const void* BlockEntry(const double* p) const;   // &block_[block of p] (clamped), for prefetch
   // Lattice cell along an axis of n cells of coordinate u (in voxels), clamped; NaN gives 0.
   static int ClampCell(double u, int n) { return u > 0 ? (u < n - 1 ? static_cast<int>(u) : n - 1) : 0; }
+  int ExactRank(int fb, int cell) const;  // the cell's index among the field's exact cells
   double Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
                double* g) const;
 

@@ -1,4 +1,4 @@
-// Pieces of the SDF shared by its build (sdf.cpp) and its queries (sdf_query.cpp): the
+// Pieces of the SDF shared by its build (sdf_build_block.cpp) and its queries (sdf_query.cpp): the
 // reference points of winding cells and the signed segment-triangle crossing they count.
 #pragma once
 

@@ -1,14 +1,16 @@
 // Sdf's file side: the options key, the cache key (a hash of the mesh and the options), the
-// safetensors format (iwm-sdf-9, every index checked on load) and BuildCached. The field
-// itself (build, queries) is in sdf.cpp.
+// safetensors format (iwm-sdf-9, every index checked on load) and BuildCached. The build is
+// in sdf.cpp and sdf_build_block.cpp, the queries in sdf_query.cpp and sdf_query_batch.cpp.
 #include "assets/sdf.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <type_traits>
 
 #include "assets/mesh_props.h"
@@ -160,26 +162,34 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
     IWM_CHECK(s.wcell_[j] >= 0 && s.wcell_[j] < rank && (j == 0 || s.wcell_[j] > s.wcell_[j - 1]) &&
                   s.wref_[j] < 9 && std::isfinite(s.wval_[j]),
               "assets.sdf: ", path, " has a malformed winding-cell table (entry ", j, ")");
+  for (int32_t f : s.list_)
+    IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f, " out of range");
+  for (double v : s.tri_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");
   const uint8_t open = *static_cast<const uint8_t*>(file->Get("open", DType::kU8, {1}).data);
   IWM_CHECK(open <= 1, "assets.sdf: ", path, " tensor 'open' must be 0 or 1 (got ", int(open), ")");
   if (open) {
     // The winding-number BVH of a mesh with open boundaries, rebuilt from the stored triangles
-    // (same triangles in the same order: the same hierarchy and the same values).
+    // (same triangles in the same order: the same hierarchy and the same values). Corners at
+    // the same position become one vertex again, so the query sees the built mesh's edges
+    // (unwelded, every edge would be a boundary edge: 00471 loaded 28.5 MB, built 25.4 MB).
     TriMesh m;
     m.name = s.name_;
     const int64_t nf = tri.shape[0];
-    m.vertices.resize(3 * nf, 3);
+    std::map<std::array<double, 3>, int> index;
+    std::vector<std::array<double, 3>> verts;
     m.faces.resize(nf, 3);
     for (int64_t f = 0; f < nf; ++f)
       for (int c = 0; c < 3; ++c) {
-        for (int k = 0; k < 3; ++k) m.vertices(3 * f + c, k) = s.tri_[kTriStride * f + 3 * c + k];
-        m.faces(f, c) = static_cast<int>(3 * f + c);
+        const double* x = &s.tri_[kTriStride * f + 3 * c];
+        const auto [it, added] = index.try_emplace({x[0], x[1], x[2]}, static_cast<int>(verts.size()));
+        if (added) verts.push_back(it->first);
+        m.faces(f, c) = it->second;
       }
+    m.vertices.resize(static_cast<Eigen::Index>(verts.size()), 3);
+    for (size_t v = 0; v < verts.size(); ++v)
+      for (int k = 0; k < 3; ++k) m.vertices(static_cast<Eigen::Index>(v), k) = verts[v][k];
     s.open_winding_ = std::make_shared<const MeshQuery>(m);
   }
-  for (int32_t f : s.list_)
-    IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f, " out of range");
-  for (double v : s.tri_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");
   return sdf;
 }
 

@@ -30,13 +30,16 @@ size_t Sdf::MemoryBytes() const {
          wval_.size() * 4 + (open_winding_ ? open_winding_->MemoryBytes() : 0);
 }
 
-double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
-                  double* g) const {
-  // Rank of the cell among its block's exact cells.
+int Sdf::ExactRank(int fb, int cell) const {
   const uint64_t* w = &exact_[static_cast<size_t>(fb) * 8];
   int rank = xbase_[fb];
   for (int k = 0; k < (cell >> 6); ++k) rank += __builtin_popcountll(w[k]);
-  rank += __builtin_popcountll(w[cell >> 6] & ((uint64_t{1} << (cell & 63)) - 1));
+  return rank + __builtin_popcountll(w[cell >> 6] & ((uint64_t{1} << (cell & 63)) - 1));
+}
+
+double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
+                  double* g) const {
+  const int rank = ExactRank(fb, cell);
   const int32_t* table = &list_[list_begin_[fb]];
   const uint16_t* idx = &xidx_[xoff_[rank]];
   const int n = static_cast<int>(xoff_[rank + 1] - xoff_[rank]);
@@ -124,8 +127,8 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     tied_seen = true;
   }
   if (!known && tied_ok && tied_seen) known = true;
-  if (!known) sign = trilinear < 0 ? -1.0 : 1.0;
   if (!known) {
+    sign = trilinear < 0 ? -1.0 : 1.0;
     // The corner whose distance ball holds the point with the widest margin (on a clean mesh
     // all such corners agree; where pieces overlap or sheets coincide they may not).
     double margin = 0;

@@ -6,8 +6,6 @@
 // the exact cells, points beyond the lattice) runs per lane with Sample's own code.
 // Threading: const, no shared scratch (all buffers are on the stack).
 #include <algorithm>
-#include <cmath>
-#include <cstring>
 #include <immintrin.h>
 
 #include "assets/sdf.h"
@@ -21,14 +19,9 @@ namespace iwm::assets {
 #if defined(__AVX512F__) && defined(__AVX512DQ__)
 namespace {
 
-constexpr int kW = 8;  // lanes: one AVX-512 register of doubles, two AVX2 registers
+constexpr int kW = 8;  // lanes: one AVX-512 register of doubles
 typedef double VD __attribute__((vector_size(8 * kW)));
 typedef int64_t VL __attribute__((vector_size(8 * kW)));
-
-#ifndef IWM_SDF_GATHERS
-#define IWM_SDF_GATHERS 1
-#endif
-constexpr bool kUseGathers = IWM_SDF_GATHERS;
 
 inline VD Splat(double d) {
   VD r;
@@ -41,73 +34,20 @@ inline VL SplatL(int64_t d) {
   return r;
 }
 
-// Hardware gathers (AVX-512, -march=native on the project's Zen cores; the AVX2 variants are
-// kept for an AVX-512F build without the 512-bit gathers' companions, and for reference).
-// The lanes' 64-bit indices count elements of base.
+// Hardware gathers; the lanes' 64-bit indices count elements of base.
 inline VD GatherF64(const double* base, const VL& idx) {
-#if defined(__AVX512F__)
   return (VD)_mm512_i64gather_pd((__m512i)idx, base, 8);
-#else
-  __m256i ia, ib;
-  std::memcpy(&ia, &idx, 32);
-  std::memcpy(&ib, reinterpret_cast<const char*>(&idx) + 32, 32);
-  const __m256d a = _mm256_i64gather_pd(base, ia, 8), b = _mm256_i64gather_pd(base, ib, 8);
-  VD r;
-  std::memcpy(&r, &a, 32);
-  std::memcpy(reinterpret_cast<char*>(&r) + 32, &b, 32);
-  return r;
-#endif
 }
 inline VL GatherI32(const int32_t* base, const VL& idx) {
-#if defined(__AVX512F__)
   return (VL)_mm512_cvtepi32_epi64(_mm512_i64gather_epi32((__m512i)idx, base, 4));
-#else
-  __m256i ia, ib;
-  std::memcpy(&ia, &idx, 32);
-  std::memcpy(&ib, reinterpret_cast<const char*>(&idx) + 32, 32);
-  const __m256i a = _mm256_cvtepi32_epi64(_mm256_i64gather_epi32(base, ia, 4));
-  const __m256i b = _mm256_cvtepi32_epi64(_mm256_i64gather_epi32(base, ib, 4));
-  VL r;
-  std::memcpy(&r, &a, 32);
-  std::memcpy(reinterpret_cast<char*>(&r) + 32, &b, 32);
-  return r;
-#endif
 }
-inline VD Sqrt(const VD& x) {
-#if defined(__AVX512F__)
-  return (VD)_mm512_sqrt_pd((__m512d)x);
-#else
-  __m256d a, b;
-  std::memcpy(&a, &x, 32);
-  std::memcpy(&b, reinterpret_cast<const char*>(&x) + 32, 32);
-  a = _mm256_sqrt_pd(a);
-  b = _mm256_sqrt_pd(b);
-  VD r;
-  std::memcpy(&r, &a, 32);
-  std::memcpy(reinterpret_cast<char*>(&r) + 32, &b, 32);
-  return r;
-#endif
-}
+inline VD Sqrt(const VD& x) { return (VD)_mm512_sqrt_pd((__m512d)x); }
 // The int16 pairs base[idx], base[idx + 1] of the lanes, as doubles (exact).
 inline void GatherPairs(const int16_t* base, const VL& idx, VD* first, VD* second) {
   const int* b = reinterpret_cast<const int*>(base);
-#if defined(__AVX512F__)
   const __m256i w = _mm512_i64gather_epi32((__m512i)idx, b, 2);
   *first = (VD)_mm512_cvtepi32_pd(_mm256_srai_epi32(_mm256_slli_epi32(w, 16), 16));
   *second = (VD)_mm512_cvtepi32_pd(_mm256_srai_epi32(w, 16));
-#else
-  __m256i ia, ib;
-  std::memcpy(&ia, &idx, 32);
-  std::memcpy(&ib, reinterpret_cast<const char*>(&idx) + 32, 32);
-  const __m128i wa = _mm256_i64gather_epi32(b, ia, 2), wb = _mm256_i64gather_epi32(b, ib, 2);
-  const __m256d f0 = _mm256_cvtepi32_pd(_mm_srai_epi32(_mm_slli_epi32(wa, 16), 16));
-  const __m256d f1 = _mm256_cvtepi32_pd(_mm_srai_epi32(_mm_slli_epi32(wb, 16), 16));
-  const __m256d s0 = _mm256_cvtepi32_pd(_mm_srai_epi32(wa, 16)), s1 = _mm256_cvtepi32_pd(_mm_srai_epi32(wb, 16));
-  std::memcpy(first, &f0, 32);
-  std::memcpy(reinterpret_cast<char*>(first) + 32, &f1, 32);
-  std::memcpy(second, &s0, 32);
-  std::memcpy(reinterpret_cast<char*>(second) + 32, &s1, 32);
-#endif
 }
 
 }  // namespace
@@ -149,12 +89,8 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
   auto finish = [&] {
     for (int j = 0; j < num_pending; ++j) {
       Pending& e = pending[j];
-      const uint64_t* w = &exact_[static_cast<size_t>(e.fb) * 8];
-      int rank = xbase_[e.fb];
-      for (int k = 0; k < (e.cell >> 6); ++k) rank += __builtin_popcountll(w[k]);
-      rank += __builtin_popcountll(w[e.cell >> 6] & ((uint64_t{1} << (e.cell & 63)) - 1));
-      e.rank = rank;
-      __builtin_prefetch(&xoff_[rank]);
+      e.rank = ExactRank(e.fb, e.cell);
+      __builtin_prefetch(&xoff_[e.rank]);
       __builtin_prefetch(&list_begin_[e.fb]);
     }
     for (int j = 0; j < num_pending; ++j) __builtin_prefetch(&xidx_[xoff_[pending[j].rank]]);
@@ -241,25 +177,25 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
     const VL fine = fbv >= SplatL(0);
     bool all_fine = true;
     for (int l = 0; l < kW; ++l) all_fine &= fine[l] != 0;
-    if (kUseGathers && all_fine) {
+    if (all_fine) {
       const VL base = fbv * kBlockVals + lcell;
       GatherPairs(fine_.data(), base, &v[0], &v[1]);
       GatherPairs(fine_.data(), base + sy, &v[2], &v[3]);
       GatherPairs(fine_.data(), base + sx, &v[4], &v[5]);
       GatherPairs(fine_.data(), base + (sx + sy), &v[6], &v[7]);
     } else {
-     for (int l = 0; l < kW; ++l) {
-      const int32_t fb = static_cast<int32_t>(fbv[l]);
-      if (fb >= 0) {
-        const int16_t* p = &fine_[static_cast<size_t>(fb) * kBlockVals] + lcell[l];
-        v[0][l] = p[0]; v[1][l] = p[1]; v[2][l] = p[sy]; v[3][l] = p[sy + 1];
-        v[4][l] = p[sx]; v[5][l] = p[sx + 1]; v[6][l] = p[sx + sy]; v[7][l] = p[sx + sy + 1];
-      } else {
-        const float* p = &coarse_[cidx[l]];
-        v[0][l] = p[0]; v[1][l] = p[1]; v[2][l] = p[csy]; v[3][l] = p[csy + 1];
-        v[4][l] = p[csx]; v[5][l] = p[csx + 1]; v[6][l] = p[csx + csy]; v[7][l] = p[csx + csy + 1];
+      for (int l = 0; l < kW; ++l) {
+        const int32_t fb = static_cast<int32_t>(fbv[l]);
+        if (fb >= 0) {
+          const int16_t* p = &fine_[static_cast<size_t>(fb) * kBlockVals] + lcell[l];
+          v[0][l] = p[0]; v[1][l] = p[1]; v[2][l] = p[sy]; v[3][l] = p[sy + 1];
+          v[4][l] = p[sx]; v[5][l] = p[sx + 1]; v[6][l] = p[sx + sy]; v[7][l] = p[sx + sy + 1];
+        } else {
+          const float* p = &coarse_[cidx[l]];
+          v[0][l] = p[0]; v[1][l] = p[1]; v[2][l] = p[csy]; v[3][l] = p[csy + 1];
+          v[4][l] = p[csx]; v[5][l] = p[csx + 1]; v[6][l] = p[csx + csy]; v[7][l] = p[csx + csy + 1];
+        }
       }
-     }
     }
     for (int k = 0; k < 8; ++k) v[k] = fine ? v[k] * scale : v[k];
     for (int k = 0; k < 3; ++k) {

@@ -167,6 +167,9 @@ TEST(Sdf, SignRightOnAnOpenMesh) {
   sdf->Query(pts.data(), 4000, va.data(), nullptr);
   loaded->Query(pts.data(), 4000, vb.data(), nullptr);
   EXPECT_EQ(va, vb);
+  // The hierarchy is rebuilt from the stored triangles with their corners welded again, so it
+  // is the built one (not a soup in which every edge is a boundary edge).
+  EXPECT_EQ(loaded->MemoryBytes(), sdf->MemoryBytes());
   const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 6});
   EXPECT_EQ(r.wrong_sign_far, 0);
 }
@@ -427,6 +430,17 @@ TEST(Sdf, BatchedQueryBitIdenticalToScalar) {
       }
     }
     EXPECT_EQ(bad, 0) << c.name;
+    // Split over two threads (n is above twice the 4096-point minimum block): the same bits.
+    std::vector<double> pv(n), pg(3 * n);
+    sdf->QueryParallel(pts.data(), n, pv.data(), pg.data(), 2);
+    int64_t bad_parallel = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      bool ok = same(pv[i], ref[i]);
+      for (int k = 0; k < 3; ++k) ok &= same(pg[3 * i + k], ref_g[3 * i + k]);
+      bad_parallel += !ok;
+    }
+    EXPECT_GE(n, 2 * 4096) << c.name;
+    EXPECT_EQ(bad_parallel, 0) << c.name;
   }
 }
 

@@ -47,18 +47,20 @@ struct Loaded {
   double clearance;
 };
 
-const Loaded& Get(int i) {
-  static std::map<int, Loaded> cache;
-  auto it = cache.find(i);
+// An AutoMate assembly by id, loaded, validated and its clearance measured on first use.
+const Loaded& GetId(const std::string& id) {
+  static std::map<std::string, Loaded> cache;
+  auto it = cache.find(id);
   if (it != cache.end()) return it->second;
   Loaded l;
-  l.plug = LoadMesh(kDir + "/mesh/" + kIds[i] + "/asset_plug.obj");
-  l.socket = LoadMesh(kDir + "/mesh/" + kIds[i] + "/asset_socket.obj");
+  l.plug = LoadMesh(kDir + "/mesh/" + id + "/asset_plug.obj");
+  l.socket = LoadMesh(kDir + "/mesh/" + id + "/asset_socket.obj");
   ValidateMesh(l.plug);
   ValidateMesh(l.socket);
   l.clearance = MeasureClearance(l.plug, l.socket);
-  return cache.emplace(i, std::move(l)).first->second;
+  return cache.emplace(id, std::move(l)).first->second;
 }
+const Loaded& Get(int i) { return GetId(kIds[i]); }
 
 bool HaveData(benchmark::State& state) {
   if (std::filesystem::exists(kDir + "/mesh")) return true;
@@ -74,9 +76,10 @@ SdfOptions OptionsFor(const Loaded& l) {
   return o;
 }
 
-void BM_SdfBuildAutomateSocket(benchmark::State& state) {
+// One socket's field built on one core, with its size counters.
+void RunSocketBuild(benchmark::State& state, const char* id) {
   if (!HaveData(state)) return;
-  const Loaded& l = Get(static_cast<int>(state.range(0)));
+  const Loaded& l = GetId(id);
   std::shared_ptr<const Sdf> sdf;
   for (auto _ : state) {
     sdf = Sdf::Build(l.socket, OptionsFor(l));
@@ -87,40 +90,18 @@ void BM_SdfBuildAutomateSocket(benchmark::State& state) {
   state.counters["voxel_mm"] = sdf->voxel() * 1e3;
   state.counters["clearance_mm"] = l.clearance * 1e3;
   state.counters["faces"] = l.socket.num_faces();
-  state.SetLabel(kIds[state.range(0)]);
+  state.SetLabel(id);
 }
+
+void BM_SdfBuildAutomateSocket(benchmark::State& state) { RunSocketBuild(state, kIds[state.range(0)]); }
 BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 5)->Unit(benchmark::kSecond)->Iterations(1);
 
 // The sockets that took over 10 s on one core (session 3's full run), built as above;
-// i = 0..7: 00471 (open mesh) 00004 00320 00074 00681 00301 00192 00030. Each is loaded and its
-// clearance measured on first use (outside the timed loop).
+// i = 0..7: 00471 (open mesh) 00004 00320 00074 00681 00301 00192 00030 (loaded on first use,
+// outside the timed loop).
 const char* kSlowIds[] = {"00471", "00004", "00320", "00074", "00681", "00301", "00192", "00030"};
 
-void BM_SdfBuildSlowSocket(benchmark::State& state) {
-  if (!HaveData(state)) return;
-  static std::map<int, Loaded> cache;
-  const int i = static_cast<int>(state.range(0));
-  if (!cache.count(i)) {
-    Loaded l;
-    l.plug = LoadMesh(kDir + "/mesh/" + kSlowIds[i] + "/asset_plug.obj");
-    l.socket = LoadMesh(kDir + "/mesh/" + kSlowIds[i] + "/asset_socket.obj");
-    ValidateMesh(l.plug);
-    ValidateMesh(l.socket);
-    l.clearance = MeasureClearance(l.plug, l.socket);
-    cache.emplace(i, std::move(l));
-  }
-  const Loaded& l = cache.at(i);
-  std::shared_ptr<const Sdf> sdf;
-  for (auto _ : state) {
-    sdf = Sdf::Build(l.socket, OptionsFor(l));
-    benchmark::DoNotOptimize(sdf.get());
-  }
-  state.counters["memory_MB"] = sdf->MemoryBytes() / 1e6;
-  state.counters["fine_blocks"] = sdf->num_fine_blocks();
-  state.counters["voxel_mm"] = sdf->voxel() * 1e3;
-  state.counters["faces"] = l.socket.num_faces();
-  state.SetLabel(kSlowIds[i]);
-}
+void BM_SdfBuildSlowSocket(benchmark::State& state) { RunSocketBuild(state, kSlowIds[state.range(0)]); }
 BENCHMARK(BM_SdfBuildSlowSocket)->DenseRange(0, 7)->Unit(benchmark::kSecond)->Iterations(1);
 
 // The BVH walk the build leans on (MeshQuery::Walk): 20,000 points near socket 00015 (its
