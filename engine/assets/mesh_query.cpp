@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -25,6 +26,10 @@ double BoxDist2(const Vector3d& p, const Vector3d& lo, const Vector3d& hi) {
   }
   return d2;
 }
+
+// Whether a box at squared distance box_d2 may hold a face at or below best_d2 (see
+// NearestVisitor::Open).
+inline bool OpensAt(double box_d2, double best_d2) { return box_d2 <= best_d2 * (1 + 1e-9) + 1e-30; }
 
 double SolidAngle(const Vector3d& p, const Vector3d& A, const Vector3d& B, const Vector3d& C) {
   const Vector3d a = A - p, b = B - p, c = C - p;
@@ -92,11 +97,60 @@ bool FacesMeet(const Vector3d* t1, const Vector3d* t2, double tol) {
   return false;
 }
 
+// The body of TriangleDist2Lanes, inlined into the packet walk's clones.
+__attribute__((always_inline)) inline void TriDist2(const double* xs, const double* ys, const double* zs, int n,
+                                                    const Vector3d& a, const Vector3d& b, const Vector3d& c,
+                                                    double* out) {
+  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
+  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
+  const double cbx = cx - bx, cby = cy - by, cbz = cz - bz;
+  for (int i = 0; i < n; ++i) {
+    const double px = xs[i], py = ys[i], pz = zs[i];
+    const double apx = px - ax, apy = py - ay, apz = pz - az;
+    const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
+    const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
+    const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
+    const double vc = d1 * d4 - d3 * d2;
+    const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
+    const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
+    const double vb = d5 * d2 - d1 * d6;
+    const double va = d3 * d6 - d5 * d4;
+    const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    const double denom = va + vb + vc;
+    const double v_in = vb / denom, w_in = vc / denom;
+    // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
+    const bool degenerate = !(std::abs(denom) > 0);
+    double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
+    double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
+    double qz = degenerate ? az : az + abz * v_in + acz * w_in;
+    const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
+    qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
+    const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
+    qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
+    const bool r_c = d6 >= 0 && d5 <= d6;
+    qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
+    const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
+    qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
+    const bool r_b = d3 >= 0 && d4 <= d3;
+    qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
+    const bool r_a = d1 <= 0 && d2 <= 0;
+    qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
+    const double dx = qx - px, dy = qy - py, dz = qz - pz;
+    out[i] = dx * dx + dy * dy + dz * dz;
+  }
+}
+
 }  // namespace
 
 Vector3d ClosestOnTriangle(const Vector3d& p, const Vector3d& a, const Vector3d& b,
                            const Vector3d& c, int* feature) {
   return ClosestOnTriangleInline(p, a, b, c, feature);
+}
+
+__attribute__((target_clones("avx512f", "default")))
+void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
+                        const Vector3d& b, const Vector3d& c, double* out) {
+  TriDist2(xs, ys, zs, n, a, b, c, out);
 }
 
 MeshQuery::MeshQuery(const TriMesh& mesh) {
@@ -173,6 +227,8 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
   // BVH over triangles.
   nodes_.reserve(2 * static_cast<size_t>(nf) / kLeafSize + 2);
   Build(0, nf);
+  face_tri_.resize(nf);
+  for (int i = 0; i < nf; ++i) face_tri_[tri_[i].face] = i;
   boundary_.shrink_to_fit();
   if (!boundary_.empty()) BuildBoundary(0, static_cast<int>(boundary_.size()));
   bnodes_.shrink_to_fit();
@@ -313,7 +369,7 @@ void MeshQuery::Walk(const Vector3d& p, Visitor& v) const {
         const Tri& t = tri_[i];
         int feature;
         const Vector3d q = ClosestOnTriangle(p, t.a, t.b, t.c, &feature);
-        v.Take(t.face, q, (q - p).squaredNorm(), feature);
+        v.Take(t.face, q, SquaredDistance(q, p), feature);
       }
       continue;
     }
@@ -339,7 +395,11 @@ namespace {
 struct NearestVisitor {  // ClosestPoint
   static constexpr bool kNearestFirst = true;
   MeshQuery::Closest best;
-  bool Open(double box_d2) const { return box_d2 < best.dist2; }
+  // A box at the best distance is opened too (with room for rounding: a face on a box's side,
+  // common on CAD meshes, can measure an ulp closer than its box), so that a face at that
+  // distance with a smaller index is always seen: the result is the (distance, face) minimum,
+  // whatever the order of the walk (the packet walk, ClosestPoints, finds the same).
+  bool Open(double box_d2) const { return OpensAt(box_d2, best.dist2); }
   void Take(int face, const Vector3d& q, double d2, int feature) {
     if (d2 < best.dist2 || (d2 == best.dist2 && best.face >= 0 && face < best.face)) {
       best.dist2 = d2;
@@ -354,7 +414,7 @@ struct WithinVisitor {  // FacesWithinDist2
   static constexpr bool kNearestFirst = false;
   double r2;
   std::vector<std::pair<double, int>>* out;
-  bool Open(double box_d2) const { return box_d2 <= r2; }
+  bool Open(double box_d2) const { return OpensAt(box_d2, r2); }  // (rounding: see NearestVisitor)
   void Take(int face, const Vector3d&, double d2, int) {
     if (d2 <= r2) out->emplace_back(d2, face);
   }
@@ -367,6 +427,146 @@ MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) 
   Walk(p, v);
   if (v.best.face < 0) v.best.dist2 = max_dist2;
   return v.best;
+}
+
+void MeshQuery::ClosestPoints(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,
+                              const int* seeds, int num_seeds, Closest* out) const {
+  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::ClosestPoints: ", n, " points (expected 1..", kPacket, ")");
+  ClosestPacket(xs, ys, zs, n, max_dist2, seeds, num_seeds, out);
+}
+
+// The walk of ClosestPoint for 8 lanes at once (lanes past n repeat point 0): a box is opened
+// while any lane may find a face at or below its best there, children are visited nearer
+// (summed over the lanes) first, and every opened leaf's triangles are measured in all lanes
+// (TriDist2, the bits of ClosestOnTriangle). Each lane keeps its (distance, face) minimum, as
+// NearestVisitor does, so each result is ClosestPoint's.
+__attribute__((target_clones("avx512f", "default")))
+void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double* zs0, int n, const double* max_dist2,
+                              const int* seeds, int num_seeds, Closest* out) const {
+  alignas(64) double xs[kPacket], ys[kPacket], zs[kPacket], best[kPacket], d2[kPacket], bl[kPacket], br[kPacket];
+  alignas(64) int64_t bf[kPacket];
+  for (int m = 0; m < kPacket; ++m) {
+    const int src = m < n ? m : 0;
+    xs[m] = xs0[src];
+    ys[m] = ys0[src];
+    zs[m] = zs0[src];
+    best[m] = max_dist2[src];
+    bf[m] = -1;
+  }
+  auto take = [&](int64_t face) {
+    for (int m = 0; m < kPacket; ++m) {
+      const bool t = d2[m] < best[m] || (d2[m] == best[m] && bf[m] >= 0 && face < bf[m]);
+      best[m] = t ? d2[m] : best[m];
+      bf[m] = t ? face : bf[m];
+    }
+  };
+  auto box = [&](const Node& nd, double* o) {
+    for (int m = 0; m < kPacket; ++m) {
+      const double ex = std::max(std::max(nd.lo[0] - xs[m], 0.0), xs[m] - nd.hi[0]);
+      const double ey = std::max(std::max(nd.lo[1] - ys[m], 0.0), ys[m] - nd.hi[1]);
+      const double ez = std::max(std::max(nd.lo[2] - zs[m], 0.0), zs[m] - nd.hi[2]);
+      o[m] = ex * ex + ey * ey + ez * ez;
+    }
+  };
+  auto opens = [&](const double* o) {
+    bool any = false;
+    for (int m = 0; m < kPacket; ++m) any |= OpensAt(o[m], best[m]);
+    return any;
+  };
+  auto sum = [](const double* o) {
+    double s = 0;
+    for (int m = 0; m < kPacket; ++m) s += o[m];
+    return s;
+  };
+  for (int s = 0; s < num_seeds; ++s) {
+    const Tri& t = tri_[face_tri_[seeds[s]]];
+    TriDist2(xs, ys, zs, kPacket, t.a, t.b, t.c, d2);
+    take(t.face);
+  }
+  int stack[128];
+  int sp = 0;
+  stack[sp++] = 0;
+  while (sp > 0) {
+    const Node& nd = nodes_[stack[--sp]];
+    box(nd, bl);
+    if (!opens(bl)) continue;
+    if (nd.left < 0) {
+      for (int i = nd.begin; i < nd.end; ++i) {
+        const Tri& t = tri_[i];
+        TriDist2(xs, ys, zs, kPacket, t.a, t.b, t.c, d2);
+        take(t.face);
+      }
+      continue;
+    }
+    box(nodes_[nd.left], bl);
+    box(nodes_[nd.right], br);
+    const bool ol = opens(bl), orr = opens(br);
+    if (sum(bl) < sum(br)) {
+      if (orr) stack[sp++] = nd.right;
+      if (ol) stack[sp++] = nd.left;
+    } else {
+      if (ol) stack[sp++] = nd.left;
+      if (orr) stack[sp++] = nd.right;
+    }
+  }
+  for (int m = 0; m < n; ++m) {
+    Closest& c = out[m];
+    c = Closest{};
+    c.dist2 = max_dist2[m];
+    if (bf[m] < 0) continue;
+    const Tri& t = tri_[face_tri_[bf[m]]];
+    c.point = ClosestOnTriangle(Vector3d(xs[m], ys[m], zs[m]), t.a, t.b, t.c, &c.feature);
+    c.dist2 = best[m];
+    c.face = static_cast<int>(bf[m]);
+  }
+}
+
+void MeshQuery::FacesWithinDist2s(const double* xs, const double* ys, const double* zs, int n, const double* radius,
+                                  std::vector<std::pair<double, int>>* const* out) const {
+  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::FacesWithinDist2s: ", n, " points (expected 1..", kPacket, ")");
+  WithinPacket(xs, ys, zs, n, radius, out);
+}
+
+// The walk of FacesWithinDist2 for 8 lanes at once (lanes past n take nothing): the same
+// depth-first order, a box opened while any lane's ball may reach it, and each lane's faces
+// appended in the order its own walk would append them.
+__attribute__((target_clones("avx512f", "default")))
+void MeshQuery::WithinPacket(const double* xs0, const double* ys0, const double* zs0, int n, const double* radius,
+                             std::vector<std::pair<double, int>>* const* out) const {
+  alignas(64) double xs[kPacket], ys[kPacket], zs[kPacket], r2[kPacket], d2[kPacket], bd[kPacket];
+  for (int m = 0; m < kPacket; ++m) {
+    const int src = m < n ? m : 0;
+    xs[m] = xs0[src];
+    ys[m] = ys0[src];
+    zs[m] = zs0[src];
+    r2[m] = m < n ? radius[m] * radius[m] : -1.0;
+  }
+  int stack[128];
+  int sp = 0;
+  stack[sp++] = 0;
+  while (sp > 0) {
+    const Node& nd = nodes_[stack[--sp]];
+    bool open = false;
+    for (int m = 0; m < kPacket; ++m) {
+      const double ex = std::max(std::max(nd.lo[0] - xs[m], 0.0), xs[m] - nd.hi[0]);
+      const double ey = std::max(std::max(nd.lo[1] - ys[m], 0.0), ys[m] - nd.hi[1]);
+      const double ez = std::max(std::max(nd.lo[2] - zs[m], 0.0), zs[m] - nd.hi[2]);
+      bd[m] = ex * ex + ey * ey + ez * ez;
+      open |= OpensAt(bd[m], r2[m]);
+    }
+    if (!open) continue;
+    if (nd.left < 0) {
+      for (int i = nd.begin; i < nd.end; ++i) {
+        const Tri& t = tri_[i];
+        TriDist2(xs, ys, zs, kPacket, t.a, t.b, t.c, d2);
+        for (int m = 0; m < n; ++m)
+          if (d2[m] <= r2[m]) out[m]->emplace_back(d2[m], t.face);
+      }
+      continue;
+    }
+    stack[sp++] = nd.left;
+    stack[sp++] = nd.right;
+  }
 }
 
 void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* out) const {
@@ -464,6 +664,11 @@ MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist, 
   if (hint_dist >= 0) bound = hint_dist * hint_dist * (1 + 1e-9) + 1e-30;
   Closest c = ClosestPoint(p, bound);
   if (c.face < 0) c = ClosestPoint(p);
+  return Sign(p, c, known_side);
+}
+
+MeshQuery::Signed MeshQuery::Sign(const Vector3d& p, const Closest& c, int known_side) const {
+  IWM_CHECK(c.face >= 0 && c.face < num_faces(), "MeshQuery::Sign: no closest face (", c.face, ")");
   Signed out;
   out.face = c.face;
   out.feature = c.feature;
@@ -532,7 +737,7 @@ double MeshQuery::WindingNumberExact(const Vector3d& p) const {
 size_t MeshQuery::MemoryBytes() const {
   return sizeof(*this) + tri_.capacity() * sizeof(Tri) + nodes_.capacity() * sizeof(Node) +
          (face_normal_.capacity() + vertex_normal_.capacity() + edge_normal_.capacity()) * sizeof(Eigen::Vector3d) +
-         faces_.capacity() * sizeof(int) + face_sharp_.capacity() + face_suspect_.capacity() +
+         (faces_.capacity() + face_tri_.capacity()) * sizeof(int) + face_sharp_.capacity() + face_suspect_.capacity() +
          boundary_.capacity() * sizeof(BoundaryEdge) + bnodes_.capacity() * sizeof(BoundaryNode);
 }
 

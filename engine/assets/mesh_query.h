@@ -60,6 +60,18 @@ class MeshQuery {
   // known_side: +1 (-1) when the caller knows that w(p) >= 0.5 (< 0.5) with a margin that covers
   // the hierarchical approximation; then that side is taken where w would be evaluated.
   Signed SignedClosest(const Eigen::Vector3d& p, double hint_dist = -1, int known_side = 0) const;
+  // The sign step of SignedClosest alone, for p's closest point c (c.face >= 0).
+  Signed Sign(const Eigen::Vector3d& p, const Closest& c, int known_side = 0) const;
+  // Closest points of n <= kPacket points (xs, ys, zs) in one walk: out[m] is
+  // ClosestPoint(p_m, max_dist2[m]) bit for bit. seeds (original face indices, may be empty)
+  // are measured first; they only tighten the search.
+  static constexpr int kPacket = 8;
+  // FacesWithinDist2 of n <= kPacket points in one walk: out[m] receives what
+  // FacesWithinDist2(p_m, radius[m], out[m]) appends, in the same order.
+  void FacesWithinDist2s(const double* xs, const double* ys, const double* zs, int n, const double* radius,
+                         std::vector<std::pair<double, int>>* const* out) const;
+  void ClosestPoints(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,
+                     const int* seeds, int num_seeds, Closest* out) const;
   // An upper bound on |grad w| over the ball of radius r around p, which must hold no point of
   // the surface: by the Biot-Savart form of the solid angle's gradient only the boundary (edges
   // used unequally often in the two directions) contributes, 1/(4 pi) * |net| * length /
@@ -120,6 +132,10 @@ class MeshQuery {
   };
   int Build(int begin, int end);
   int BuildBoundary(int begin, int end);
+  void ClosestPacket(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,
+                     const int* seeds, int num_seeds, Closest* out) const;
+  void WithinPacket(const double* xs, const double* ys, const double* zs, int n, const double* radius,
+                    std::vector<std::pair<double, int>>* const* out) const;
   template <class Visitor>
   void Walk(const Eigen::Vector3d& p, Visitor& v) const;  // the BVH walk of ClosestPoint / FacesWithinDist2
   double WindingRec(int node, const Eigen::Vector3d& p) const;
@@ -143,6 +159,7 @@ class MeshQuery {
   std::vector<Eigen::Vector3d> vertex_normal_;   // angle-weighted, per vertex
   std::vector<Eigen::Vector3d> edge_normal_;     // per face x 3 edges
   std::vector<int> faces_;                       // original faces (3 per face)
+  std::vector<int> face_tri_;                    // original face -> its index in tri_
   std::vector<unsigned char> face_sharp_;        // bits 1..3 edges, 4..6 vertices
   std::vector<unsigned char> face_suspect_;      // per face: bit 0 face, bits 1..3 edges, 4..6 vertices
   Eigen::Vector3d lo_, hi_;
@@ -152,39 +169,45 @@ class MeshQuery {
 // Exact closest point on triangle abc to p (Ericson, Real-Time Collision Detection 5.1.5).
 // feature as in MeshQuery::Closest. ClosestOnTriangle is the out-of-line call (the SDF build's
 // lists and the BVH walk); ClosestOnTriangleInline the same expressions for hot loops that
-// must keep their registers (the SDF's exact query path): both give the same bits.
+// must keep their registers (the SDF's exact query path): both give the same bits. The
+// arithmetic is written out per coordinate (no Eigen reductions, whose summation order is its
+// own), so that TriangleDist2Lanes, the same expressions across SIMD lanes, rounds alike: the
+// packet walk (MeshQuery::ClosestPoints) and the scalar walk find the same faces.
 Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                                   const Eigen::Vector3d& b, const Eigen::Vector3d& c, int* feature);
 
 inline Eigen::Vector3d ClosestOnTriangleInline(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
                                                const Eigen::Vector3d& b, const Eigen::Vector3d& c,
                                                int* feature) {
-  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
+  const double px = p[0], py = p[1], pz = p[2];
+  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
+  const double apx = px - ax, apy = py - ay, apz = pz - az;
+  const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
   if (d1 <= 0 && d2 <= 0) { *feature = 4; return a; }
-  const Eigen::Vector3d bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
+  const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
   if (d3 >= 0 && d4 <= d3) { *feature = 5; return b; }
   const double vc = d1 * d4 - d3 * d2;
   if (vc <= 0 && d1 >= 0 && d3 <= 0) {
     *feature = 1;
     const double v = d1 / (d1 - d3);
-    return a + v * ab;
+    return Eigen::Vector3d(ax + v * abx, ay + v * aby, az + v * abz);
   }
-  const Eigen::Vector3d cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
+  const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
   if (d6 >= 0 && d5 <= d6) { *feature = 6; return c; }
   const double vb = d5 * d2 - d1 * d6;
   if (vb <= 0 && d2 >= 0 && d6 <= 0) {
     *feature = 3;
     const double w = d2 / (d2 - d6);
-    return a + w * ac;
+    return Eigen::Vector3d(ax + w * acx, ay + w * acy, az + w * acz);
   }
   const double va = d3 * d6 - d5 * d4;
   if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
     *feature = 2;
     const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return b + w * (c - b);
+    return Eigen::Vector3d(bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz));
   }
   const double denom = va + vb + vc;
   if (!(std::abs(denom) > 0)) {  // degenerate triangle: nearest of its vertices
@@ -193,7 +216,20 @@ inline Eigen::Vector3d ClosestOnTriangleInline(const Eigen::Vector3d& p, const E
   }
   *feature = 0;
   const double v = vb / denom, w = vc / denom;
-  return a + ab * v + ac * w;
+  return Eigen::Vector3d(ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w);
+}
+
+// Squared distances from n points (xs, ys, zs) to triangle abc, branch-free across SIMD lanes
+// (cloned for AVX-512, chosen at load time): the regions of ClosestOnTriangle tested in the same
+// order with the same expressions, so each is SquaredDistance(ClosestOnTriangle(p, ...), p) bit
+// for bit.
+void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Eigen::Vector3d& a,
+                        const Eigen::Vector3d& b, const Eigen::Vector3d& c, double* out);
+
+// |q - p|^2, summed as TriangleDist2Lanes sums it.
+inline double SquaredDistance(const Eigen::Vector3d& q, const Eigen::Vector3d& p) {
+  const double dx = q[0] - p[0], dy = q[1] - p[1], dz = q[2] - p[2];
+  return dx * dx + dy * dy + dz * dz;
 }
 
 }  // namespace iwm::assets

@@ -30,54 +30,6 @@ constexpr double kCosSeen = 0.9397;
 // hierarchical evaluation's error).
 constexpr double kWindingMargin = 0.2;
 
-// Squared distances from n points (xs, ys, zs) to triangle abc: the arithmetic of
-// ClosestOnTriangle (the same regions, tested in the same order, and the same expressions),
-// branch-free so that the compiler runs it across SIMD lanes.
-// Cloned for AVX-512 (chosen at load time, so the default x86-64-v3 build uses 8 lanes where
-// the machine has them; both clones contract the same products into fused multiply-adds, so
-// they round alike: fields compared bit for bit).
-__attribute__((target_clones("avx512f", "default")))
-void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
-                        const Vector3d& b, const Vector3d& c, double* out) {
-  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
-  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
-  const double cbx = cx - bx, cby = cy - by, cbz = cz - bz;
-  for (int i = 0; i < n; ++i) {
-    const double px = xs[i], py = ys[i], pz = zs[i];
-    const double apx = px - ax, apy = py - ay, apz = pz - az;
-    const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
-    const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
-    const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
-    const double vc = d1 * d4 - d3 * d2;
-    const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
-    const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
-    const double vb = d5 * d2 - d1 * d6;
-    const double va = d3 * d6 - d5 * d4;
-    const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    const double denom = va + vb + vc;
-    const double v_in = vb / denom, w_in = vc / denom;
-    // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
-    const bool degenerate = !(std::abs(denom) > 0);
-    double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
-    double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
-    double qz = degenerate ? az : az + abz * v_in + acz * w_in;
-    const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
-    qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
-    const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
-    qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
-    const bool r_c = d6 >= 0 && d5 <= d6;
-    qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
-    const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
-    qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
-    const bool r_b = d3 >= 0 && d4 <= d3;
-    qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
-    const bool r_a = d1 <= 0 && d2 <= 0;
-    qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
-    const double dx = qx - px, dy = qy - py, dz = qz - pz;
-    out[i] = dx * dx + dy * dy + dz * dz;
-  }
-}
-
 // ListFaces' per-face steps over the 64 grid points, cloned as TriangleDist2Lanes is.
 // Which points stop scanning before face `scanned` (at distance rj from the centre): those
 // whose best cannot be come within `tie` of any more; returns how many still scan.
@@ -139,12 +91,13 @@ class BlockBuilder {
       table_pos_.assign(q_.num_faces(), {0, 0});
     }
     block_gen_ = ++generation_;
+    SearchCells();
     for (int a = 0; a < kBlock; ++a)
       for (int c = 0; c < kBlock; ++c)
         for (int e = 0; e < kBlock; ++e) {
           SetCell(a, c, e);
           if (!Classify()) continue;
-          const int cell = (a * kBlock + c) * kBlock + e;
+          const int cell = cell_;
           out_.exact_bits[cell >> 6] |= uint64_t{1} << (cell & 63);
           ListFaces();
           WindingCell();
@@ -154,7 +107,21 @@ class BlockBuilder {
 
  private:
   void SampleLattice();
+  Vector3d LatticePoint(int a, int c, int e) const {
+    return lat_.origin + h_ * Vector3d(bi_ * kBlock + a, bj_ * kBlock + c, bk_ * kBlock + e);
+  }
   void SetCell(int a, int c, int e);
+  // The current cell's corners as Classify reads them.
+  struct Corners {
+    bool mixed = false, feature_seen = false, same_feature = false, defect = false, any_suspect = false;
+    double dmin = 1e300, cos_min = 1;
+  };
+  Corners ReadCorners() const;
+  // Whether Classify searches the faces near the cell (not settled by its corners alone), and
+  // the squared bound on the distance from its centre to the surface.
+  bool Searched(const Corners& k) const { return (k.mixed || k.defect) && !(k.dmin - cell_r_ > band_); }
+  double CentreBound2(const Corners& k) const { return std::pow(k.dmin + cell_r_, 2) * (1 + 1e-9) + 1e-30; }
+  void SearchCells();
   bool Classify();
   double Nearest(const Vector3d& x) const;
   bool OffBy(const double* fr) const;
@@ -191,46 +158,78 @@ class BlockBuilder {
   // whether the sign came from the winding number.
   double dv_[kBlockVals];
   int face_at_[kBlockVals];
+  MeshQuery::Closest closest_[kBlockVals];
   unsigned char interior_[kBlockVals], feature_at_[kBlockVals], suspect_at_[kBlockVals];
   // The current cell: its corners' lattice indices, centre, nearest corner distance, whether a
   // corner's sign came from the winding number, the candidate faces by distance to the centre.
-  int at_[8];
+  int at_[8], cell_ = 0;
   Vector3d centre_;
   double dmin_ = 0;
   bool defect_ = false;
-  std::vector<int> ball_, sel_;
-  std::vector<std::pair<double, int>> ranked_, near2_;
+  std::vector<int> sel_;
+  std::vector<std::pair<double, int>> ranked_;
   std::vector<double> dd_;
   uint64_t stamp_id_ = 0;
   static thread_local std::vector<uint64_t> stamp_;
+  // Per cell of the block (cell order) that Classify searches: the faces within the search
+  // radius of its centre with their squared distances (SearchCells).
+  static thread_local std::vector<std::pair<double, int>> near_[kBlock * kBlock * kBlock];
   static thread_local std::vector<std::pair<uint64_t, int>> table_pos_;
   static thread_local uint64_t generation_;
 };
 
 thread_local std::vector<uint64_t> BlockBuilder::stamp_;
+thread_local std::vector<std::pair<double, int>> BlockBuilder::near_[kBlock * kBlock * kBlock];
 thread_local std::vector<std::pair<uint64_t, int>> BlockBuilder::table_pos_;
 thread_local uint64_t BlockBuilder::generation_ = 0;
 
 void BlockBuilder::SampleLattice() {
+  // The closest points first, a 2x2x2 tile of lattice points per walk (MeshQuery::ClosestPoints:
+  // the faces one search per point finds), seeded with the previous tile's faces; the tiles
+  // snake through the block so that the seeds are near. Tiles at the far faces repeat points.
+  static_assert((kBlockPts - 1) % 2 == 0, "tiles start at 0, 2, ..., kBlockPts - 1");
+  int seeds[MeshQuery::kPacket], num_seeds = 0, row = 0;
+  for (int ta = 0; ta < kBlockPts; ta += 2)
+    for (int tc0 = 0; tc0 < kBlockPts; tc0 += 2, ++row) {
+      const int tc = (ta & 2) ? kBlockPts - 1 - tc0 : tc0;
+      for (int te0 = 0; te0 < kBlockPts; te0 += 2) {
+        const int te = (row & 1) ? kBlockPts - 1 - te0 : te0;
+        double xs[MeshQuery::kPacket], ys[MeshQuery::kPacket], zs[MeshQuery::kPacket], unbounded[MeshQuery::kPacket];
+        int at[MeshQuery::kPacket];
+        for (int m = 0; m < MeshQuery::kPacket; ++m) {
+          const int a = std::min(ta + (m >> 2), kBlockPts - 1), c = std::min(tc + ((m >> 1) & 1), kBlockPts - 1),
+                    e = std::min(te + (m & 1), kBlockPts - 1);
+          const Vector3d p = LatticePoint(a, c, e);
+          xs[m] = p[0];
+          ys[m] = p[1];
+          zs[m] = p[2];
+          unbounded[m] = 1e300;
+          at[m] = (a * kBlockPts + c) * kBlockPts + e;
+        }
+        MeshQuery::Closest found[MeshQuery::kPacket];
+        q_.ClosestPoints(xs, ys, zs, MeshQuery::kPacket, unbounded, seeds, num_seeds, found);
+        num_seeds = 0;
+        for (int m = 0; m < MeshQuery::kPacket; ++m) {
+          closest_[at[m]] = found[m];
+          if (std::find(seeds, seeds + num_seeds, found[m].face) == seeds + num_seeds) seeds[num_seeds++] = found[m].face;
+        }
+      }
+    }
+  // Then the signs, point by point in serpentine order (consecutive points adjacent).
   double prev = -1, prev_sign = 1;
   double w_ref = std::numeric_limits<double>::quiet_NaN(), w_slack = 0;  // open meshes: last w, its bound
-  int prev_face = -1;
   Vector3d prev_p;
   for (int a = 0; a < kBlockPts; ++a)
     for (int c = 0; c < kBlockPts; ++c) {
-      // Serpentine order keeps consecutive points adjacent, so the hint stays tight.
       for (int e0 = 0; e0 < kBlockPts; ++e0) {
         const int e = (c & 1) ? kBlockPts - 1 - e0 : e0;
-        const Vector3d p = lat_.origin + h_ * Vector3d(bi_ * kBlock + a, bj_ * kBlock + c, bk_ * kBlock + e);
-        double hint = prev >= 0 ? prev + (p - prev_p).norm() : -1;
-        // The previous point's closest face bounds the distance more tightly (the search
-        // then visits fewer leaves; the bound only prunes, so the result is the same).
-        if (prev_face >= 0) hint = std::min(hint, DistTo(prev_face, p));
+        const Vector3d p = LatticePoint(a, c, e);
+        const int at = (a * kBlockPts + c) * kBlockPts + e;
+        const MeshQuery::Closest& cl = closest_[at];
         // Inside the previous point's distance ball the sign cannot change: only the unsigned
         // distance is needed (no winding number even near defects).
         MeshQuery::Signed sc;
         if (balanced_ && prev > 0 && prev > (p - prev_p).norm() * (1 + 1e-9)) {
-          const MeshQuery::Closest cl = q_.ClosestPoint(p, hint * hint * (1 + 1e-9) + 1e-30);
           sc.d = std::sqrt(cl.dist2) * (prev_sign < 0 ? -1.0 : 1.0);
           sc.face = cl.face;
           sc.feature = cl.feature;
@@ -248,20 +247,18 @@ void BlockBuilder::SampleLattice() {
           } else {
             w_ref = std::numeric_limits<double>::quiet_NaN();
           }
-          sc = q_.SignedClosest(p, hint, side);
+          sc = q_.Sign(p, cl, side);
           if (std::isfinite(sc.w)) {
             w_ref = sc.w;
             w_slack = 0;
           }
         } else {
-          sc = q_.SignedClosest(p, hint);
+          sc = q_.Sign(p, cl);
         }
         prev_sign = sc.d;
-        prev_face = sc.face;
         const double d = sc.d;
         prev = std::abs(d);
         prev_p = p;
-        const int at = (a * kBlockPts + c) * kBlockPts + e;
         out_.values[at] = static_cast<int16_t>(std::clamp(std::round(d * inv_scale_), -32767.0, 32767.0));
         dv_[at] = out_.values[at] * scale_;
         interior_[at] = sc.feature == 0;
@@ -273,6 +270,7 @@ void BlockBuilder::SampleLattice() {
 }
 
 void BlockBuilder::SetCell(int a, int c, int e) {
+  cell_ = (a * kBlock + c) * kBlock + e;
   const int at0 = (a * kBlockPts + c) * kBlockPts + e;
   for (int k = 0; k < 8; ++k) at_[k] = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
   centre_ = lat_.origin + h_ * Vector3d(bi_ * kBlock + a + 0.5, bj_ * kBlock + c + 0.5, bk_ * kBlock + e + 0.5);
@@ -303,9 +301,9 @@ bool BlockBuilder::OffBy(const double* fr) const {
 // A face meeting the cell's sphere that no corner sees and that turns away from all they see
 // (a thin wall or slot inside the cell) voids the analytic bounds.
 bool BlockBuilder::Intruder() {
-  ball_.clear();
-  q_.FacesWithin(centre_, cell_r_, &ball_);
-  for (int f : ball_) {
+  const double r2 = cell_r_ * cell_r_;  // (the faces FacesWithin(centre, cell_r) finds)
+  for (const auto& [d2, f] : near_[cell_]) {
+    if (!(d2 <= r2)) continue;
     bool parallel = false;
     for (int k = 0; k < 8 && !parallel; ++k)
       parallel = face_at_[at_[k]] == f || q_.face_normal(face_at_[at_[k]]).dot(q_.face_normal(f)) >= kCosSeen;
@@ -380,6 +378,62 @@ bool BlockBuilder::UnseenFacesOff() {
   return false;
 }
 
+BlockBuilder::Corners BlockBuilder::ReadCorners() const {
+  const int at0 = at_[0];
+  Corners k;
+  k.same_feature = !interior_[at0];
+  const Vector3d n0 = q_.face_normal(face_at_[at0]);
+  for (int c = 0; c < 8; ++c) {
+    k.mixed |= face_at_[at_[c]] != face_at_[at0] || !interior_[at_[c]];
+    k.feature_seen |= !interior_[at_[c]];
+    k.same_feature &= face_at_[at_[c]] == face_at_[at0] && feature_at_[at_[c]] == feature_at_[at0];
+    k.cos_min = std::min(k.cos_min, q_.face_normal(face_at_[at_[c]]).dot(n0));
+    k.dmin = std::min(k.dmin, std::abs(dv_[at_[c]]));
+    k.defect |= suspect_at_[at_[c]] != 0;
+  }
+  // All corners see the inside of one face: the field is linear in the cell. Where no corner
+  // is within cell_r of the surface, no surface crosses the cell and its sign is every
+  // corner's: the defect does not matter. (The bounds in Classify still need every corner's
+  // faces to be clean: between a buried face and the one it duplicates the field is a tent,
+  // not an envelope of planes.)
+  k.any_suspect = k.defect;
+  if (balanced_) k.defect &= k.dmin <= cell_r_;  // (open meshes: w changes off the surface too)
+  return k;
+}
+
+// The face searches of the cells Classify will search, 8 cells per walk
+// (MeshQuery::FacesWithinDist2s), 2x2x2 tiles of cells at a time: every face that can be
+// closest to some point x of the cell. d(x) <= |d(centre)| + cell_r, and the closest face to x
+// lies within d(x) + cell_r of the centre; one search gathers the faces within the largest
+// radius this can need, with their distances (Classify takes the closest distance and the ball
+// from them, Intruder the faces within cell_r).
+void BlockBuilder::SearchCells() {
+  constexpr int kPacket = MeshQuery::kPacket;
+  double xs[kPacket], ys[kPacket], zs[kPacket], radius[kPacket];
+  std::vector<std::pair<double, int>>* out[kPacket];
+  int pending = 0;
+  auto flush = [&]() {
+    if (pending > 0) q_.FacesWithinDist2s(xs, ys, zs, pending, radius, out);
+    pending = 0;
+  };
+  for (int ta = 0; ta < kBlock; ta += 2)
+    for (int tc = 0; tc < kBlock; tc += 2)
+      for (int te = 0; te < kBlock; te += 2)
+        for (int m = 0; m < 8; ++m) {
+          SetCell(ta + (m >> 2), tc + ((m >> 1) & 1), te + (m & 1));
+          const Corners k = ReadCorners();
+          if (!Searched(k)) continue;
+          near_[cell_].clear();
+          xs[pending] = centre_[0];
+          ys[pending] = centre_[1];
+          zs[pending] = centre_[2];
+          radius[pending] = (std::sqrt(CentreBound2(k)) + 2 * cell_r_ + 1e-12) * (1 + 1e-9);
+          out[pending] = &near_[cell_];
+          if (++pending == kPacket) flush();
+        }
+  flush();
+}
+
 // True when the cell must be exact. Leaves the candidate faces in ranked_ (exact cells only).
 bool BlockBuilder::Classify() {
   // A cell near a sharp or defective feature, or whose corners see faces bent by more than
@@ -387,25 +441,11 @@ bool BlockBuilder::Classify() {
   // field is linear there). The rest ("mixed": several faces of a smooth piece, or a smooth
   // edge) are measured. A corner whose sign came from the winding number (a defect is near)
   // makes the cell exact, with the winding-number sign (WindingCell).
+  const Corners k = ReadCorners();
   const int at0 = at_[0];
-  bool mixed = false, feature_seen = false, same_feature = !interior_[at0], defect = false;
-  const Vector3d n0 = q_.face_normal(face_at_[at0]);
-  double dmin = 1e300, cos_min = 1;
-  for (int k = 0; k < 8; ++k) {
-    mixed |= face_at_[at_[k]] != face_at_[at0] || !interior_[at_[k]];
-    feature_seen |= !interior_[at_[k]];
-    same_feature &= face_at_[at_[k]] == face_at_[at0] && feature_at_[at_[k]] == feature_at_[at0];
-    cos_min = std::min(cos_min, q_.face_normal(face_at_[at_[k]]).dot(n0));
-    dmin = std::min(dmin, std::abs(dv_[at_[k]]));
-    defect |= suspect_at_[at_[k]] != 0;
-  }
-  // All corners see the inside of one face: the field is linear in the cell. Where no corner
-  // is within cell_r of the surface, no surface crosses the cell and its sign is every
-  // corner's: the defect does not matter. (The bounds below still need every corner's faces to
-  // be clean: between a buried face and the one it duplicates the field is a tent, not an
-  // envelope of planes.)
-  const bool any_suspect = defect;
-  if (balanced_) defect &= dmin <= cell_r_;  // (open meshes: w changes off the surface too)
+  const bool mixed = k.mixed, feature_seen = k.feature_seen, same_feature = k.same_feature, defect = k.defect,
+             any_suspect = k.any_suspect;
+  const double dmin = k.dmin, cos_min = k.cos_min;
   dmin_ = dmin;
   defect_ = defect;
   if (!mixed && !defect) return false;
@@ -426,21 +466,18 @@ bool BlockBuilder::Classify() {
     const double trace = (feature_at_[at0] >= 4 ? 2.0 : 1.0) / std::max(rho, 1e-12);
     if (rho > 0 && h_ * h_ * trace / 8 <= kCellTolerance) return false;
   }
-  // Every face that can be closest to some point x of the cell: d(x) <= |d(centre)| + cell_r,
-  // and the closest face to x lies within d(x) + cell_r of the centre. (One search gathers the
-  // faces within the largest radius this can need, with their distances: the closest distance
-  // dc and the ball follow from it.)
-  const double dc_bound2 = std::pow(dmin + cell_r_, 2) * (1 + 1e-9) + 1e-30;
-  near2_.clear();
-  q_.FacesWithinDist2(centre_, (std::sqrt(dc_bound2) + 2 * cell_r_ + 1e-12) * (1 + 1e-9), &near2_);
+  // The faces that can be closest to some point of the cell (SearchCells).
+  IWM_CHECK(Searched(k), "assets.sdf: cell ", cell_, " of a block of '", pm_.mesh->name, "' was not searched");
+  const std::vector<std::pair<double, int>>& near2 = near_[cell_];
+  const double dc_bound2 = CentreBound2(k);
   double dc2 = dc_bound2;
-  for (const auto& [d2, f] : near2_) dc2 = std::min(dc2, d2);
+  for (const auto& [d2, f] : near2) dc2 = std::min(dc2, d2);
   const double dc = std::sqrt(dc2);
   const double r_ball = dc + 2 * cell_r_ + 1e-12, r_ball2 = r_ball * r_ball;
   // Sorted by distance to the centre, so a search from x (|x - centre| <= delta) stops at the
   // first face with dist(centre) - delta >= the best found.
   ranked_.clear();
-  for (const auto& [d2, f] : near2_)
+  for (const auto& [d2, f] : near2)
     if (d2 <= r_ball2) ranked_.emplace_back(std::sqrt(d2), f);
   if (ranked_.empty()) ranked_.emplace_back(DistTo(face_at_[at0], centre_), face_at_[at0]);
   std::sort(ranked_.begin(), ranked_.end());

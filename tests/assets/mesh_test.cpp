@@ -2,8 +2,11 @@
 // exact queries and surface sampling.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <map>
 
 #include "assets/mesh_io.h"
 #include "assets/mesh_props.h"
@@ -11,6 +14,7 @@
 #include "assets/mesh_validate.h"
 #include "assets/sampling.h"
 #include "core/error.h"
+#include "core/rng.h"
 #include "test_meshes.h"
 
 namespace iwm::assets {
@@ -229,6 +233,140 @@ TEST(MeshQuery, OpenMeshSignFromWindingNumber) {
   EXPECT_GT(q.SignedDistance({0.01, 0.01, 0.03}), 0);    // above the hole
   EXPECT_GT(q.SignedDistance({0.03, 0.01, 0.01}), 0);
   EXPECT_LT(q.SignedDistance({0.01, 0.01, 0.004}), 0);
+}
+
+// A box of side s whose sides are n x n grids of squares (two faces each), corners welded,
+// with the vertices off the box's edges moved by up to `jitter` along the side's normal: many
+// faces on the sides of BVH boxes (distance ties) when jitter is 0.
+TriMesh GridBox(int n, double s, double jitter, uint64_t seed) {
+  std::vector<Eigen::Vector3d> verts;
+  std::map<std::array<int, 3>, int> index;
+  Rng rng(seed);
+  auto vertex = [&](std::array<int, 3> g) {
+    auto it = index.find(g);
+    if (it != index.end()) return it->second;
+    Eigen::Vector3d v(g[0] * s / n, g[1] * s / n, g[2] * s / n);
+    int on_edge = 0;
+    for (int k = 0; k < 3; ++k) on_edge += g[k] == 0 || g[k] == n;
+    if (on_edge == 1)
+      for (int k = 0; k < 3; ++k)
+        if (g[k] == 0 || g[k] == n) v[k] += jitter * rng.Uniform(-1, 1);
+    index[g] = static_cast<int>(verts.size());
+    verts.push_back(v);
+    return index[g];
+  };
+  std::vector<std::array<int, 3>> faces;
+  for (int axis = 0; axis < 3; ++axis)
+    for (int side = 0; side <= n; side += n)
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          int q[4];
+          for (int c = 0; c < 4; ++c) {
+            std::array<int, 3> g;
+            g[axis] = side;
+            g[(axis + 1) % 3] = i + (c == 1 || c == 2);
+            g[(axis + 2) % 3] = j + (c >= 2);
+            q[c] = vertex(g);
+          }
+          if (side == 0) std::swap(q[1], q[3]);  // outward on both sides
+          faces.push_back({q[0], q[1], q[2]});
+          faces.push_back({q[0], q[2], q[3]});
+        }
+  TriMesh m;
+  m.name = "grid box";
+  m.vertices.resize(static_cast<int>(verts.size()), 3);
+  for (size_t i = 0; i < verts.size(); ++i) m.vertices.row(static_cast<int>(i)) = verts[i].transpose();
+  m.faces.resize(static_cast<int>(faces.size()), 3);
+  for (size_t f = 0; f < faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) m.faces(static_cast<int>(f), k) = faces[f][k];
+  return m;
+}
+
+// TriangleDist2Lanes gives SquaredDistance(ClosestOnTriangle) bit for bit, and the packet walks
+// (ClosestPoints, FacesWithinDist2s) give what one walk per point gives, bit for bit, including
+// ties between faces (points on the grid of a grid box) and bounded searches that find nothing.
+TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
+  Rng rng(7);
+  {
+    double xs[64], ys[64], zs[64], d2[64];
+    for (int t = 0; t < 3000; ++t) {
+      Eigen::Vector3d a(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+      Eigen::Vector3d b(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+      Eigen::Vector3d c(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+      if (t % 7 == 0) c = a;                // degenerate: a point twice
+      if (t % 11 == 0) c = 0.5 * (a + b);   // degenerate: collinear
+      for (int m = 0; m < 64; ++m) {
+        xs[m] = 2 * rng.Uniform(-1, 1);
+        ys[m] = 2 * rng.Uniform(-1, 1);
+        zs[m] = 2 * rng.Uniform(-1, 1);
+      }
+      const int n = 1 + t % 64;
+      TriangleDist2Lanes(xs, ys, zs, n, a, b, c, d2);
+      for (int m = 0; m < n; ++m) {
+        const Eigen::Vector3d p(xs[m], ys[m], zs[m]);
+        int feature;
+        const double want = SquaredDistance(ClosestOnTriangle(p, a, b, c, &feature), p);
+        ASSERT_EQ(std::memcmp(&want, &d2[m], sizeof(double)), 0) << "triangle " << t << " point " << m << ": " << want
+                                                                  << " vs " << d2[m];
+      }
+    }
+  }
+  for (const double jitter : {0.0, 0.0004}) {
+    const TriMesh mesh = GridBox(6, 0.02, jitter, 3);
+    const MeshQuery q(mesh);
+    int found_none = 0, ties = 0;
+    for (int t = 0; t < 600; ++t) {
+      const int n = 1 + t % MeshQuery::kPacket;
+      double xs[8], ys[8], zs[8], bound[8], radius[8];
+      int seeds[3];
+      for (int m = 0; m < n; ++m) {
+        if (t % 3 == 0) {  // on the grid (points equidistant from several faces)
+          xs[m] = 0.02 / 6 * rng.Below(9) - 0.005;
+          ys[m] = 0.02 / 6 * rng.Below(9) - 0.005;
+          zs[m] = 0.02 / 6 * rng.Below(9) - 0.005;
+        } else {
+          xs[m] = rng.Uniform(-0.01, 0.03);
+          ys[m] = rng.Uniform(-0.01, 0.03);
+          zs[m] = rng.Uniform(-0.01, 0.03);
+        }
+        bound[m] = t % 5 == 1 ? std::pow(rng.Uniform(0, 0.004), 2) : 1e300;
+        radius[m] = rng.Uniform(0, 0.008);
+      }
+      const int num_seeds = t % 4;
+      for (int s = 0; s < num_seeds; ++s) seeds[s] = static_cast<int>(rng.Below(mesh.num_faces()));
+      MeshQuery::Closest got[8];
+      q.ClosestPoints(xs, ys, zs, n, bound, seeds, num_seeds, got);
+      std::vector<std::pair<double, int>> lists[8];
+      std::vector<std::pair<double, int>>* outs[8];
+      for (int m = 0; m < n; ++m) outs[m] = &lists[m];
+      q.FacesWithinDist2s(xs, ys, zs, n, radius, outs);
+      for (int m = 0; m < n; ++m) {
+        const Eigen::Vector3d p(xs[m], ys[m], zs[m]);
+        const MeshQuery::Closest want = q.ClosestPoint(p, bound[m]);
+        ASSERT_EQ(got[m].face, want.face) << "jitter " << jitter << " packet " << t << " point " << m;
+        ASSERT_EQ(std::memcmp(&got[m].dist2, &want.dist2, sizeof(double)), 0);
+        if (want.face < 0) {
+          ++found_none;
+          continue;
+        }
+        ASSERT_EQ(got[m].feature, want.feature);
+        ASSERT_EQ(std::memcmp(got[m].point.data(), want.point.data(), 3 * sizeof(double)), 0);
+        std::vector<std::pair<double, int>> within;
+        q.FacesWithinDist2(p, radius[m], &within);
+        ASSERT_EQ(lists[m], within) << "jitter " << jitter << " packet " << t << " point " << m;
+        std::vector<std::pair<double, int>> near;
+        q.FacesWithinDist2(p, std::sqrt(want.dist2) * (1 + 1e-12), &near);
+        ties += near.size() > 1 && near[0].first == near[1].first;
+      }
+    }
+    EXPECT_GT(found_none, 10);  // the bounded searches were exercised
+    if (jitter == 0) EXPECT_GT(ties, 50);
+  }
+  const MeshQuery q(Box(0.02, 0.02, 0.02));
+  double x[9] = {}, bound[9] = {};
+  MeshQuery::Closest out[9];
+  EXPECT_THROW(q.ClosestPoints(x, x, x, 0, bound, nullptr, 0, out), Error);
+  EXPECT_THROW(q.ClosestPoints(x, x, x, 9, bound, nullptr, 0, out), Error);
 }
 
 TEST(Sampling, EvenSeededAndOnTheSurface) {
