@@ -10,4 +10,4 @@ iwm_add_library(assets SOURCES ${assets_sources} DEPS iwm_core PRIVATE_DEPS assi
 # Generated geometry must be the same bytes on every machine: no fused multiply-add
 # contraction (its rounding differs between -march levels) in the files that make it.
 set_source_files_properties(polygon.cpp generator.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
-set_source_files_properties(sdf_build_block.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)  # vectorized std::sqrt (SqrtMin64)
+set_source_files_properties(sdf_build_block.cpp mesh_query.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)  # vectorized std::sqrt (SqrtMin64, WindingLanes)

@@ -237,11 +237,28 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
   // to >= 0.5 inside across the face.
   std::vector<unsigned char> face_bad(nf, 0);
   const double eps = 1e-7 + 1e-9 * (hi_ - lo_).norm();
-  for (const Tri& t : tri_) {
-    const Vector3d n = face_normal_[t.face];
-    if (n.squaredNorm() == 0) { face_bad[t.face] = 1; continue; }
-    const Vector3d c = (t.a + t.b + t.c) / 3.0;
-    if (!(WindingNumber(c + eps * n) < 0.5 && WindingNumber(c - eps * n) >= 0.5)) face_bad[t.face] = 1;
+  {
+    // Four faces (eight points) per WindingNumbers call.
+    double xs[kPacket], ys[kPacket], zs[kPacket], w[kPacket];
+    int pending[kPacket / 2], np = 0;
+    auto flush = [&]() {
+      if (np == 0) return;
+      WindingNumbers(xs, ys, zs, 2 * np, w);
+      for (int k = 0; k < np; ++k)
+        if (!(w[2 * k] < 0.5 && w[2 * k + 1] >= 0.5)) face_bad[pending[k]] = 1;
+      np = 0;
+    };
+    for (const Tri& t : tri_) {
+      const Vector3d n = face_normal_[t.face];
+      if (n.squaredNorm() == 0) { face_bad[t.face] = 1; continue; }
+      const Vector3d c = (t.a + t.b + t.c) / 3.0;
+      const Vector3d out = c + eps * n, in = c - eps * n;
+      xs[2 * np] = out[0]; ys[2 * np] = out[1]; zs[2 * np] = out[2];
+      xs[2 * np + 1] = in[0]; ys[2 * np + 1] = in[1]; zs[2 * np + 1] = in[2];
+      pending[np++] = t.face;
+      if (np == kPacket / 2) flush();
+    }
+    flush();
   }
   // Faces that cross, touch or coincide with a face they share no vertex with (overlapping
   // pieces, coincident sheets, self-intersections): the pseudo-normal of either may point the
@@ -460,14 +477,16 @@ void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double
       bf[m] = t ? face : bf[m];
     }
   };
-  auto box = [&](const Node& nd, double* o) {
+  auto BoxLanes = [&](const Vector3d& lo, const Vector3d& hi, double* o) {
     for (int m = 0; m < kPacket; ++m) {
-      const double ex = std::max(std::max(nd.lo[0] - xs[m], 0.0), xs[m] - nd.hi[0]);
-      const double ey = std::max(std::max(nd.lo[1] - ys[m], 0.0), ys[m] - nd.hi[1]);
-      const double ez = std::max(std::max(nd.lo[2] - zs[m], 0.0), zs[m] - nd.hi[2]);
+      const double ex = std::max(std::max(lo[0] - xs[m], 0.0), xs[m] - hi[0]);
+      const double ey = std::max(std::max(lo[1] - ys[m], 0.0), ys[m] - hi[1]);
+      const double ez = std::max(std::max(lo[2] - zs[m], 0.0), zs[m] - hi[2]);
       o[m] = ex * ex + ey * ey + ez * ez;
     }
+    return o;
   };
+  auto box = [&](const Node& nd, double* o) { BoxLanes(nd.lo, nd.hi, o); };
   auto opens = [&](const double* o) {
     bool any = false;
     for (int m = 0; m < kPacket; ++m) any |= OpensAt(o[m], best[m]);
@@ -493,6 +512,9 @@ void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double
     if (nd.left < 0) {
       for (int i = nd.begin; i < nd.end; ++i) {
         const Tri& t = tri_[i];
+        // The triangle's own box first: no lane can reach it, no lane can take it.
+        const Vector3d lo = t.a.cwiseMin(t.b).cwiseMin(t.c), hi = t.a.cwiseMax(t.b).cwiseMax(t.c);
+        if (!opens(BoxLanes(lo, hi, bl))) continue;
         TriDist2(xs, ys, zs, kPacket, t.a, t.b, t.c, d2);
         take(t.face);
       }
@@ -667,42 +689,49 @@ MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist, 
   return Sign(p, c, known_side);
 }
 
-MeshQuery::Signed MeshQuery::Sign(const Vector3d& p, const Closest& c, int known_side) const {
+// The pseudo-normal's side of p (closest point c, d > 0): +1 inside, -1 outside, 0 when the
+// sign must come from the winding number (a defect, or local evidence that disagrees).
+int MeshQuery::NormalSide(const Vector3d& p, const Closest& c, double d) const {
+  if (Suspect(c)) return 0;
+  // The pseudo-normal is exact on a clean mesh; real meshes have folds and near-degenerate
+  // fans where it is not, so it is trusted only when the local evidence agrees: for an edge,
+  // both face planes on the same side; for a vertex, a clear angle to its normal.
+  const Vector3d r = p - c.point;
+  const Vector3d pn = PseudoNormal(c);
+  const double s = r.dot(pn);
+  bool fallback = s == 0;
+  if (c.feature >= 1 && c.feature <= 3) {
+    const double s0 = r.dot(face_normal_[c.face]);
+    const double s1 = r.dot(pn - face_normal_[c.face]);  // the other face's normal (manifold edge)
+    fallback |= (s0 < 0) != (s1 < 0);
+  } else if (c.feature >= 4) {
+    fallback |= std::abs(s) < 0.5 * d * pn.norm();
+  }
+  if (fallback) return 0;
+  return s < 0 ? 1 : -1;
+}
+
+bool MeshQuery::SignNeedsWinding(const Vector3d& p, const Closest& c) const {
+  const double d = std::sqrt(c.dist2);
+  return d != 0 && NormalSide(p, c, d) == 0;
+}
+
+MeshQuery::Signed MeshQuery::Sign(const Vector3d& p, const Closest& c, int known_side, double w) const {
   IWM_CHECK(c.face >= 0 && c.face < num_faces(), "MeshQuery::Sign: no closest face (", c.face, ")");
   Signed out;
   out.face = c.face;
   out.feature = c.feature;
   out.d = std::sqrt(c.dist2);
   if (out.d == 0) return out;
-  auto winding = [&]() {
-    if (known_side != 0) return known_side > 0;
-    out.w = WindingNumber(p);
-    return out.w >= 0.5;
-  };
-  bool inside;
-  if (Suspect(c)) {
+  const int side = NormalSide(p, c, out.d);
+  bool inside = side > 0;
+  if (side == 0) {
     out.suspect = true;
-    inside = winding();
-  } else {
-    // The pseudo-normal is exact on a clean mesh; real meshes have folds and near-degenerate
-    // fans where it is not, so it is trusted only when the local evidence agrees: for an edge,
-    // both face planes on the same side; for a vertex, a clear angle to its normal.
-    const Vector3d r = p - c.point;
-    const Vector3d pn = PseudoNormal(c);
-    const double s = r.dot(pn);
-    bool fallback = s == 0;
-    if (c.feature >= 1 && c.feature <= 3) {
-      const double s0 = r.dot(face_normal_[c.face]);
-      const double s1 = r.dot(pn - face_normal_[c.face]);  // the other face's normal (manifold edge)
-      fallback |= (s0 < 0) != (s1 < 0);
-    } else if (c.feature >= 4) {
-      fallback |= std::abs(s) < 0.5 * out.d * pn.norm();
-    }
-    if (fallback) {
-      out.suspect = true;
-      inside = winding();
+    if (known_side != 0) {
+      inside = known_side > 0;
     } else {
-      inside = s < 0;
+      out.w = std::isnan(w) ? WindingNumber(p) : w;
+      inside = out.w >= 0.5;
     }
   }
   if (inside) out.d = -out.d;
@@ -713,20 +742,68 @@ double MeshQuery::SignedDistance(const Vector3d& p, double hint_dist) const {
   return SignedClosest(p, hint_dist).d;
 }
 
-double MeshQuery::WindingRec(int id, const Vector3d& p) const {
-  const Node& n = nodes_[id];
-  const Vector3d r = n.centroid - p;
-  const double dist = r.norm();
-  if (dist > kBeta * n.radius) return n.normal_area.dot(r) / (dist * dist * dist) * kInv4Pi;
-  if (n.left < 0) {
-    double w = 0;
-    for (int i = n.begin; i < n.end; ++i) w += SolidAngle(p, tri_[i].a, tri_[i].b, tri_[i].c);
-    return w * kInv4Pi;
-  }
-  return WindingRec(n.left, p) + WindingRec(n.right, p);
+// The far-field (dipole) term of a node at p, and whether p is far enough for it (dist > kBeta
+// * radius); written out per coordinate so that WindingLanes computes the same bits.
+inline bool FarField(const Eigen::Vector3d& centroid, const Eigen::Vector3d& normal_area, double radius, double px,
+                     double py, double pz, double* value) {
+  const double rx = centroid[0] - px, ry = centroid[1] - py, rz = centroid[2] - pz;
+  const double dist = std::sqrt(rx * rx + ry * ry + rz * rz);
+  *value = (normal_area[0] * rx + normal_area[1] * ry + normal_area[2] * rz) / (dist * dist * dist) * kInv4Pi;
+  return dist > kBeta * radius;
 }
 
-double MeshQuery::WindingNumber(const Vector3d& p) const { return WindingRec(0, p); }
+// The winding number of the lanes in `lanes` (bit m: point m) at once, hierarchically: a node
+// whose centroid is far (> kBeta * radius) contributes its dipole, a near leaf its triangles'
+// solid angles, a near inner node its children's sum. WindingNumber is one lane of this, so
+// the two give the same bits.
+void MeshQuery::WindingLanes(int id, const double* xs, const double* ys, const double* zs, unsigned lanes,
+                             double* out) const {
+  const Node& n = nodes_[id];
+  double far[kPacket];
+  bool is_far[kPacket];
+  for (int m = 0; m < kPacket; ++m)  // all lanes (vectorized), then the active ones taken
+    is_far[m] = FarField(n.centroid, n.normal_area, n.radius, xs[m], ys[m], zs[m], &far[m]);
+  unsigned near = 0;
+  for (int m = 0; m < kPacket; ++m) {
+    if (!((lanes >> m) & 1)) continue;
+    if (is_far[m]) out[m] = far[m];
+    else near |= 1u << m;
+  }
+  if (near == 0) return;
+  if (n.left < 0) {
+    for (int m = 0; m < kPacket; ++m) {
+      if (!((near >> m) & 1)) continue;
+      const Vector3d p(xs[m], ys[m], zs[m]);
+      double w = 0;
+      for (int i = n.begin; i < n.end; ++i) w += SolidAngle(p, tri_[i].a, tri_[i].b, tri_[i].c);
+      out[m] = w * kInv4Pi;
+    }
+    return;
+  }
+  double l[kPacket], r[kPacket];
+  WindingLanes(n.left, xs, ys, zs, near, l);
+  WindingLanes(n.right, xs, ys, zs, near, r);
+  for (int m = 0; m < kPacket; ++m)
+    if ((near >> m) & 1) out[m] = l[m] + r[m];
+}
+
+void MeshQuery::WindingNumbers(const double* xs, const double* ys, const double* zs, int n, double* out) const {
+  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::WindingNumbers: ", n, " points (expected 1..", kPacket, ")");
+  double x[kPacket], y[kPacket], z[kPacket], w[kPacket];
+  for (int m = 0; m < kPacket; ++m) {  // lanes past n repeat point 0 (and are not kept)
+    x[m] = xs[m < n ? m : 0];
+    y[m] = ys[m < n ? m : 0];
+    z[m] = zs[m < n ? m : 0];
+  }
+  WindingLanes(0, x, y, z, (1u << n) - 1, w);
+  for (int m = 0; m < n; ++m) out[m] = w[m];
+}
+
+double MeshQuery::WindingNumber(const Vector3d& p) const {
+  double w;
+  WindingNumbers(&p[0], &p[1], &p[2], 1, &w);
+  return w;
+}
 
 double MeshQuery::WindingNumberExact(const Vector3d& p) const {
   double w = 0;

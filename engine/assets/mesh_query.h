@@ -60,8 +60,12 @@ class MeshQuery {
   // known_side: +1 (-1) when the caller knows that w(p) >= 0.5 (< 0.5) with a margin that covers
   // the hierarchical approximation; then that side is taken where w would be evaluated.
   Signed SignedClosest(const Eigen::Vector3d& p, double hint_dist = -1, int known_side = 0) const;
-  // The sign step of SignedClosest alone, for p's closest point c (c.face >= 0).
-  Signed Sign(const Eigen::Vector3d& p, const Closest& c, int known_side = 0) const;
+  // The sign step of SignedClosest alone, for p's closest point c (c.face >= 0). w, when not
+  // NaN, is WindingNumber(p), evaluated beforehand (WindingNumbers).
+  Signed Sign(const Eigen::Vector3d& p, const Closest& c, int known_side = 0,
+              double w = std::numeric_limits<double>::quiet_NaN()) const;
+  // Whether Sign(p, c) (no known side) evaluates the winding number.
+  bool SignNeedsWinding(const Eigen::Vector3d& p, const Closest& c) const;
   // Closest points of n <= kPacket points (xs, ys, zs) in one walk: out[m] is
   // ClosestPoint(p_m, max_dist2[m]) bit for bit. seeds (original face indices, may be empty)
   // are measured first; they only tighten the search.
@@ -103,6 +107,9 @@ class MeshQuery {
   }
   // Generalized winding number (about 1 inside a closed outward mesh, 0 outside).
   double WindingNumber(const Eigen::Vector3d& p) const;
+  // WindingNumber of n <= kPacket points at once (one walk of the hierarchy; WindingNumber is
+  // its one-point case, so the bits are the same).
+  void WindingNumbers(const double* xs, const double* ys, const double* zs, int n, double* out) const;
   double WindingNumberExact(const Eigen::Vector3d& p) const;
   bool Inside(const Eigen::Vector3d& p) const { return WindingNumber(p) >= 0.5; }
 
@@ -138,7 +145,8 @@ class MeshQuery {
                     std::vector<std::pair<double, int>>* const* out) const;
   template <class Visitor>
   void Walk(const Eigen::Vector3d& p, Visitor& v) const;  // the BVH walk of ClosestPoint / FacesWithinDist2
-  double WindingRec(int node, const Eigen::Vector3d& p) const;
+  void WindingLanes(int node, const double* xs, const double* ys, const double* zs, unsigned lanes, double* out) const;
+  int NormalSide(const Eigen::Vector3d& p, const Closest& c, double d) const;
   Eigen::Vector3d PseudoNormal(const Closest& c) const;
   bool Suspect(const Closest& c) const;
 

@@ -65,6 +65,21 @@ int64_t TieHits(const double* row, int64_t j, const int64_t* gused, const double
   return hit;
 }
 
+// The winding numbers of pts, MeshQuery::kPacket per walk.
+void WindingNumbersOf(const MeshQuery& q, const std::vector<Vector3d>& pts, std::vector<double>* w) {
+  w->resize(pts.size());
+  for (size_t i = 0; i < pts.size(); i += MeshQuery::kPacket) {
+    const int n = static_cast<int>(std::min<size_t>(MeshQuery::kPacket, pts.size() - i));
+    double xs[MeshQuery::kPacket], ys[MeshQuery::kPacket], zs[MeshQuery::kPacket];
+    for (int m = 0; m < n; ++m) {
+      xs[m] = pts[i + m][0];
+      ys[m] = pts[i + m][1];
+      zs[m] = pts[i + m][2];
+    }
+    q.WindingNumbers(xs, ys, zs, n, &(*w)[i]);
+  }
+}
+
 // Value v of corner k (bit 2: x, bit 1: y, bit 0: z) times its trilinear weight at fractional
 // position fr (multiplied in this order).
 double Weighted(double v, int k, const double* fr) {
@@ -103,6 +118,7 @@ class BlockBuilder {
           WindingCell();
           StoreList();
         }
+    FinishWinding();
   }
 
  private:
@@ -130,6 +146,7 @@ class BlockBuilder {
   bool UnseenFacesOff();
   void ListFaces();
   void WindingCell();
+  void FinishWinding();
   void StoreList();
   void Add(int f) {
     if (stamp_[f] != stamp_id_) {
@@ -159,6 +176,7 @@ class BlockBuilder {
   double dv_[kBlockVals];
   int face_at_[kBlockVals];
   MeshQuery::Closest closest_[kBlockVals];
+  double w_at_[kBlockVals];  // closed meshes: the winding number where the sign needs it
   unsigned char interior_[kBlockVals], feature_at_[kBlockVals], suspect_at_[kBlockVals];
   // The current cell: its corners' lattice indices, centre, nearest corner distance, whether a
   // corner's sign came from the winding number, the candidate faces by distance to the centre.
@@ -171,6 +189,10 @@ class BlockBuilder {
   std::vector<double> dd_;
   uint64_t stamp_id_ = 0;
   static thread_local std::vector<uint64_t> stamp_;
+  // Winding numbers evaluated in batches: the points, where the results go, the results.
+  static thread_local std::vector<Vector3d> wpts_, cell_wpts_;
+  static thread_local std::vector<int> wslot_, cell_wslot_;
+  static thread_local std::vector<double> wres_;
   // Per cell of the block (cell order) that Classify searches: the faces within the search
   // radius of its centre with their squared distances (SearchCells).
   static thread_local std::vector<std::pair<double, int>> near_[kBlock * kBlock * kBlock];
@@ -179,6 +201,9 @@ class BlockBuilder {
 };
 
 thread_local std::vector<uint64_t> BlockBuilder::stamp_;
+thread_local std::vector<Vector3d> BlockBuilder::wpts_, BlockBuilder::cell_wpts_;
+thread_local std::vector<int> BlockBuilder::wslot_, BlockBuilder::cell_wslot_;
+thread_local std::vector<double> BlockBuilder::wres_;
 thread_local std::vector<std::pair<double, int>> BlockBuilder::near_[kBlock * kBlock * kBlock];
 thread_local std::vector<std::pair<uint64_t, int>> BlockBuilder::table_pos_;
 thread_local uint64_t BlockBuilder::generation_ = 0;
@@ -215,7 +240,33 @@ void BlockBuilder::SampleLattice() {
         }
       }
     }
-  // Then the signs, point by point in serpentine order (consecutive points adjacent).
+  // Then the signs, point by point in serpentine order (consecutive points adjacent). On a
+  // closed mesh, which points take the winding number's sign is known from the distances alone
+  // (those outside the previous point's ball whose closest feature's normal is not trusted):
+  // their winding numbers are evaluated first, 8 per walk.
+  std::fill(w_at_, w_at_ + kBlockVals, std::numeric_limits<double>::quiet_NaN());
+  if (balanced_) {
+    wpts_.clear();
+    wslot_.clear();
+    double prev = -1;
+    Vector3d prev_p;
+    for (int a = 0; a < kBlockPts; ++a)
+      for (int c = 0; c < kBlockPts; ++c)
+        for (int e0 = 0; e0 < kBlockPts; ++e0) {
+          const int e = (c & 1) ? kBlockPts - 1 - e0 : e0;
+          const Vector3d p = LatticePoint(a, c, e);
+          const int at = (a * kBlockPts + c) * kBlockPts + e;
+          const bool carried = prev > 0 && prev > (p - prev_p).norm() * (1 + 1e-9);
+          if (!carried && q_.SignNeedsWinding(p, closest_[at])) {
+            wpts_.push_back(p);
+            wslot_.push_back(at);
+          }
+          prev = std::sqrt(closest_[at].dist2);
+          prev_p = p;
+        }
+    WindingNumbersOf(q_, wpts_, &wres_);
+    for (size_t i = 0; i < wslot_.size(); ++i) w_at_[wslot_[i]] = wres_[i];
+  }
   double prev = -1, prev_sign = 1;
   double w_ref = std::numeric_limits<double>::quiet_NaN(), w_slack = 0;  // open meshes: last w, its bound
   Vector3d prev_p;
@@ -253,7 +304,7 @@ void BlockBuilder::SampleLattice() {
             w_slack = 0;
           }
         } else {
-          sc = q_.Sign(p, cl);
+          sc = q_.Sign(p, cl, 0, w_at_[at]);  // (w_at_ is set wherever Sign needs it)
         }
         prev_sign = sc.d;
         const double d = sc.d;
@@ -550,7 +601,19 @@ void BlockBuilder::WindingCell() {
   BlockLists& bl = *out_.lists;
   bl.wcell.push_back(static_cast<int32_t>(bl.cell_len.size()));
   bl.wref.push_back(static_cast<uint8_t>(best_ref));
-  bl.wval.push_back(balanced_ ? static_cast<float>(q_.WindingNumber(centre_ + h_ * WindingRef(best_ref))) : 0.f);
+  bl.wval.push_back(0.f);
+  if (balanced_) {  // evaluated with the block's other cells' (FinishWinding)
+    cell_wpts_.push_back(centre_ + h_ * WindingRef(best_ref));
+    cell_wslot_.push_back(static_cast<int>(bl.wval.size() - 1));
+  }
+}
+
+// The winding numbers of the block's winding cells (closed meshes), 8 per walk.
+void BlockBuilder::FinishWinding() {
+  WindingNumbersOf(q_, cell_wpts_, &wres_);
+  for (size_t i = 0; i < cell_wslot_.size(); ++i) out_.lists->wval[cell_wslot_[i]] = static_cast<float>(wres_[i]);
+  cell_wpts_.clear();
+  cell_wslot_.clear();
 }
 
 // Appends the cell's list (sorted faces, as indices into the block's table).

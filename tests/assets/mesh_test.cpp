@@ -283,7 +283,7 @@ TriMesh GridBox(int n, double s, double jitter, uint64_t seed) {
 }
 
 // TriangleDist2Lanes gives SquaredDistance(ClosestOnTriangle) bit for bit, and the packet walks
-// (ClosestPoints, FacesWithinDist2s) give what one walk per point gives, bit for bit, including
+// (ClosestPoints, FacesWithinDist2s, WindingNumbers) give what one walk per point gives, bit for bit, including
 // ties between faces (points on the grid of a grid box) and bounded searches that find nothing.
 TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
   Rng rng(7);
@@ -354,6 +354,16 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
         std::vector<std::pair<double, int>> within;
         q.FacesWithinDist2(p, radius[m], &within);
         ASSERT_EQ(lists[m], within) << "jitter " << jitter << " packet " << t << " point " << m;
+        if (m == 0) {  // WindingNumbers, bit for bit (lanes past n are not written)
+          double w[8];
+          w[n - 1 < 7 ? n : 7] = -7;
+          q.WindingNumbers(xs, ys, zs, n, w);
+          for (int k = 0; k < n; ++k) {
+            const double want_w = q.WindingNumber(Eigen::Vector3d(xs[k], ys[k], zs[k]));
+            ASSERT_EQ(std::memcmp(&w[k], &want_w, sizeof(double)), 0) << "winding, packet " << t << " point " << k;
+          }
+          if (n < 8) EXPECT_EQ(w[n], -7);
+        }
         std::vector<std::pair<double, int>> near;
         q.FacesWithinDist2(p, std::sqrt(want.dist2) * (1 + 1e-12), &near);
         ties += near.size() > 1 && near[0].first == near[1].first;
@@ -362,11 +372,31 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
     EXPECT_GT(found_none, 10);  // the bounded searches were exercised
     if (jitter == 0) EXPECT_GT(ties, 50);
   }
+  {  // an open mesh: w varies smoothly
+    TriMesh open = GridBox(4, 0.02, 0.0, 5);
+    open.faces.conservativeResize(open.num_faces() - 8, 3);
+    const MeshQuery q(open);
+    ASSERT_FALSE(q.balanced());
+    for (int t = 0; t < 50; ++t) {
+      double xs[8], ys[8], zs[8], w[8];
+      for (int m = 0; m < 8; ++m) {
+        xs[m] = rng.Uniform(-0.01, 0.03);
+        ys[m] = rng.Uniform(-0.01, 0.03);
+        zs[m] = rng.Uniform(-0.01, 0.03);
+      }
+      q.WindingNumbers(xs, ys, zs, 8, w);
+      for (int m = 0; m < 8; ++m) {
+        const double want_w = q.WindingNumber(Eigen::Vector3d(xs[m], ys[m], zs[m]));
+        ASSERT_EQ(std::memcmp(&w[m], &want_w, sizeof(double)), 0) << "open mesh winding, point " << m;
+      }
+    }
+  }
   const MeshQuery q(Box(0.02, 0.02, 0.02));
   double x[9] = {}, bound[9] = {};
   MeshQuery::Closest out[9];
   EXPECT_THROW(q.ClosestPoints(x, x, x, 0, bound, nullptr, 0, out), Error);
   EXPECT_THROW(q.ClosestPoints(x, x, x, 9, bound, nullptr, 0, out), Error);
+  EXPECT_THROW(q.WindingNumbers(x, x, x, 9, bound), Error);
 }
 
 TEST(Sampling, EvenSeededAndOnTheSurface) {
