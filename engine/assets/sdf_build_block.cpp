@@ -30,52 +30,69 @@ constexpr double kCosSeen = 0.9397;
 // hierarchical evaluation's error).
 constexpr double kWindingMargin = 0.2;
 
-// Squared distances from n points (xs, ys, zs) to triangle abc: the arithmetic of
-// ClosestOnTriangle (the same regions, tested in the same order, and the same expressions),
-// branch-free so that the compiler runs it across SIMD lanes.
+// Triangle abc as the distance kernel reads it: corners and edges.
+struct Tri {
+  double ax, ay, az, bx, by, bz, cx, cy, cz, abx, aby, abz, acx, acy, acz, cbx, cby, cbz;
+};
+inline Tri MakeTri(const Vector3d& a, const Vector3d& b, const Vector3d& c) {
+  Tri t;
+  t.ax = a[0]; t.ay = a[1]; t.az = a[2]; t.bx = b[0]; t.by = b[1]; t.bz = b[2]; t.cx = c[0]; t.cy = c[1]; t.cz = c[2];
+  t.abx = t.bx - t.ax; t.aby = t.by - t.ay; t.abz = t.bz - t.az;
+  t.acx = t.cx - t.ax; t.acy = t.cy - t.ay; t.acz = t.cz - t.az;
+  t.cbx = t.cx - t.bx; t.cby = t.cy - t.by; t.cbz = t.cz - t.bz;
+  return t;
+}
+
+// The squared distance from (px, py, pz) to t: the arithmetic of ClosestOnTriangle (the same
+// regions, tested in the same order, and the same expressions), branch-free so that the
+// compiler runs it across SIMD lanes. Every caller inlines it (the same expressions, so the
+// same fused multiply-adds: one result however it is called).
+__attribute__((always_inline)) inline double Dist2At(const Tri& t, double px, double py, double pz) {
+  const double ax = t.ax, ay = t.ay, az = t.az, bx = t.bx, by = t.by, bz = t.bz, cx = t.cx, cy = t.cy, cz = t.cz;
+  const double abx = t.abx, aby = t.aby, abz = t.abz, acx = t.acx, acy = t.acy, acz = t.acz;
+  const double cbx = t.cbx, cby = t.cby, cbz = t.cbz;
+  const double apx = px - ax, apy = py - ay, apz = pz - az;
+  const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
+  const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
+  const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
+  const double vc = d1 * d4 - d3 * d2;
+  const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
+  const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
+  const double vb = d5 * d2 - d1 * d6;
+  const double va = d3 * d6 - d5 * d4;
+  const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+  const double denom = va + vb + vc;
+  const double v_in = vb / denom, w_in = vc / denom;
+  // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
+  const bool degenerate = !(std::abs(denom) > 0);
+  double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
+  double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
+  double qz = degenerate ? az : az + abz * v_in + acz * w_in;
+  const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
+  qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
+  const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
+  qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
+  const bool r_c = d6 >= 0 && d5 <= d6;
+  qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
+  const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
+  qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
+  const bool r_b = d3 >= 0 && d4 <= d3;
+  qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
+  const bool r_a = d1 <= 0 && d2 <= 0;
+  qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
+  const double dx = qx - px, dy = qy - py, dz = qz - pz;
+  return dx * dx + dy * dy + dz * dz;
+}
+
+// Squared distances from n points (xs, ys, zs) to triangle abc (Dist2At across SIMD lanes).
 // Cloned for AVX-512 (chosen at load time, so the default x86-64-v3 build uses 8 lanes where
 // the machine has them; both clones contract the same products into fused multiply-adds, so
 // they round alike: fields compared bit for bit).
 __attribute__((target_clones("avx512f", "default")))
 void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
                         const Vector3d& b, const Vector3d& c, double* out) {
-  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
-  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
-  const double cbx = cx - bx, cby = cy - by, cbz = cz - bz;
-  for (int i = 0; i < n; ++i) {
-    const double px = xs[i], py = ys[i], pz = zs[i];
-    const double apx = px - ax, apy = py - ay, apz = pz - az;
-    const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
-    const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
-    const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
-    const double vc = d1 * d4 - d3 * d2;
-    const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
-    const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
-    const double vb = d5 * d2 - d1 * d6;
-    const double va = d3 * d6 - d5 * d4;
-    const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    const double denom = va + vb + vc;
-    const double v_in = vb / denom, w_in = vc / denom;
-    // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
-    const bool degenerate = !(std::abs(denom) > 0);
-    double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
-    double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
-    double qz = degenerate ? az : az + abz * v_in + acz * w_in;
-    const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
-    qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
-    const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
-    qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
-    const bool r_c = d6 >= 0 && d5 <= d6;
-    qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
-    const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
-    qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
-    const bool r_b = d3 >= 0 && d4 <= d3;
-    qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
-    const bool r_a = d1 <= 0 && d2 <= 0;
-    qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
-    const double dx = qx - px, dy = qy - py, dz = qz - pz;
-    out[i] = dx * dx + dy * dy + dz * dz;
-  }
+  const Tri t = MakeTri(a, b, c);
+  for (int i = 0; i < n; ++i) out[i] = Dist2At(t, xs[i], ys[i], zs[i]);
 }
 
 // ListFaces' per-face steps over the 64 grid points, cloned as TriangleDist2Lanes is.
@@ -95,14 +112,51 @@ int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, c
   return active;
 }
 
-// row = sqrt(g2); gbest = min(gbest, row). std::sqrt, vectorized because this file builds with
-// -fno-math-errno (CMakeLists.txt): vsqrtpd, correctly rounded in every build. Not Eigen's
-// packet sqrt: with AVX-512 enabled at compile time (IWM_NATIVE) and EIGEN_FAST_MATH (its
-// default) that is rsqrt14 plus two Newton steps, not always the correctly rounded value.
+// ListFaces' work on one face (abc) at the 64 grid points, octant-major (8 octants of 2x2x2
+// points, one 8-lane vector each). An octant is evaluated only when some point of it still
+// scans (gused < 0) and, with `bound`, the face's distance at the octant's centre (o*) minus
+// its radius orad (a lower bound at its points: the distance is 1-Lipschitz; orad holds a
+// margin for rounding) is within that point's gbest + tie: otherwise the face can neither
+// lower a point's best nor come within `tie` of it. (A NaN bound keeps the octant: a face with
+// coincident corners is NaN at some points, not at others.) Evaluated: row = sqrt(d2), gbest =
+// min(gbest, row); skipped: row = +infinity. std::sqrt is vectorized because this file builds
+// with -fno-math-errno (CMakeLists.txt): vsqrtpd, correctly rounded in every build (not Eigen's
+// packet sqrt: with AVX-512 enabled at compile time (IWM_NATIVE) and EIGEN_FAST_MATH, its
+// default, that is rsqrt14 plus two Newton steps). Returns the evaluated octants' bits.
 __attribute__((target_clones("avx512f", "default")))
-void SqrtMin64(const double* g2, double* row, double* gbest) {
-  for (int m = 0; m < 64; ++m) row[m] = std::sqrt(g2[m]);
-  for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
+unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const int64_t* gused, const double* ox,
+                     const double* oy, const double* oz, const double* orad, bool bound, double tie, const Vector3d& a,
+                     const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
+  const Tri t = MakeTri(a, b, c);
+  // Only a well-shaped triangle's computed distance is its distance to within rounding (a
+  // degenerate one, e.g. three corners on a line, takes corner a where the interior would be:
+  // not 1-Lipschitz): bound only when the sine of every angle exceeds 1e-3 (|ab x ac| is each
+  // sine times the two sides around it).
+  const double nx = t.aby * t.acz - t.abz * t.acy, ny = t.abz * t.acx - t.abx * t.acz, nz = t.abx * t.acy - t.aby * t.acx;
+  const double ab2 = t.abx * t.abx + t.aby * t.aby + t.abz * t.abz, ac2 = t.acx * t.acx + t.acy * t.acy + t.acz * t.acz;
+  const double cb2 = t.cbx * t.cbx + t.cby * t.cby + t.cbz * t.cbz;
+  bound = bound && nx * nx + ny * ny + nz * nz > 1e-6 * std::max({ab2 * ac2, ab2 * cb2, ac2 * cb2});
+  double lb[8];
+  for (int o = 0; o < 8; ++o)
+    lb[o] = bound ? std::sqrt(Dist2At(t, ox[o], oy[o], oz[o])) * (1 - 1e-9) - orad[o]
+                  : -std::numeric_limits<double>::infinity();
+  unsigned mask = 0;
+  for (int o = 0; o < 8; ++o) {
+    bool keep = false;
+    for (int l = 0; l < 8; ++l) keep |= (gused[8 * o + l] < 0) & !(lb[o] > gbest[8 * o + l] + tie);
+    mask |= unsigned{keep} << o;
+  }
+  for (int o = 0; o < 8; ++o) {
+    double* r = row + 8 * o;
+    double* g = gbest + 8 * o;
+    if (mask >> o & 1) {
+      for (int l = 0; l < 8; ++l) r[l] = std::sqrt(Dist2At(t, gx[8 * o + l], gy[8 * o + l], gz[8 * o + l]));
+      for (int l = 0; l < 8; ++l) g[l] = std::min(g[l], r[l]);
+    } else {
+      for (int l = 0; l < 8; ++l) r[l] = std::numeric_limits<double>::infinity();
+    }
+  }
+  return mask;
 }
 
 // How many points that scanned face j (j < gused) have it within `tie` of their best.
@@ -111,6 +165,16 @@ int64_t TieHits(const double* row, int64_t j, const int64_t* gused, const double
   int64_t hit = 0;
   for (int m = 0; m < 64; ++m) hit += (j < gused[m]) & (row[m] <= gfinal[m] + tie);
   return hit;
+}
+
+// Lanes n..lanes-1 copy point 0 and never scan (so the kernel runs whole vectors).
+void PadLanes(int n, int lanes, double* px, double* py, double* pz, double* pdelta, double* pbest, bool* pact) {
+  for (int m = n; m < lanes; ++m) {
+    px[m] = px[0]; py[m] = py[0]; pz[m] = pz[0];
+    pdelta[m] = pdelta[0];
+    pbest[m] = 1e300;
+    pact[m] = false;
+  }
 }
 
 // Value v of corner k (bit 2: x, bit 1: y, bit 0: z) times its trilinear weight at fractional
@@ -157,7 +221,9 @@ class BlockBuilder {
   void SetCell(int a, int c, int e);
   bool Classify();
   double Nearest(const Vector3d& x) const;
-  bool OffBy(const double* fr) const;
+  static constexpr int kMaxLanes = 16;
+  void NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact, int n,
+                    double* pbest) const;
   bool Intruder();
   bool MeasuredOff();
   bool UnseenFacesOff();
@@ -292,12 +358,24 @@ double BlockBuilder::Nearest(const Vector3d& x) const {
   return std::sqrt(best);
 }
 
-// Does the trilinear value at fractional position fr miss the exact distance?
-bool BlockBuilder::OffBy(const double* fr) const {
-  double v = 0;
-  for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
-  return std::abs(std::abs(v) - Nearest(centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5))) >
-         kCellTolerance;
+// Nearest's scan for n points at once across SIMD lanes (n a multiple of 8, so that the kernel
+// runs full vectors; points not active from the start pad): the squared distance pbest from
+// each active point to the candidates, scanned until the next cannot beat its best.
+void BlockBuilder::NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact,
+                                int n, double* pbest) const {
+  double p2[kMaxLanes];
+  for (const auto& [dist_c, f] : ranked_) {
+    bool any = false;
+    for (int m = 0; m < n; ++m)
+      if (pact[m]) {
+        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
+        else any = true;
+      }
+    if (!any) break;
+    Dist2(f, px, py, pz, n, p2);
+    for (int m = 0; m < n; ++m)
+      if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
+  }
 }
 
 // A face meeting the cell's sphere that no corner sees and that turns away from all they see
@@ -315,12 +393,12 @@ bool BlockBuilder::Intruder() {
 }
 
 // The interpolation error measured at the centre, the 6 face centres and 8 points near the
-// corners (where a kink can clip the cell), all 15 at once across SIMD lanes (as Nearest scans
-// for each): true when any misses.
+// corners (where a kink can clip the cell), all 15 at once across SIMD lanes (NearestLanes; a
+// 16th lane pads): true when any misses.
 bool BlockBuilder::MeasuredOff() {
-  constexpr int kPts = 15;
-  double px[kPts], py[kPts], pz[kPts], pdelta[kPts], pbest[kPts], p2[kPts], pv[kPts];
-  bool pact[kPts];
+  constexpr int kPts = 15, kLanes = 16;
+  double px[kLanes], py[kLanes], pz[kLanes], pdelta[kLanes], pbest[kLanes], pv[kLanes];
+  bool pact[kLanes];
   for (int m = 0; m < kPts; ++m) {
     double fr[3];
     if (m < 7) {
@@ -338,18 +416,8 @@ bool BlockBuilder::MeasuredOff() {
     pbest[m] = 1e300;
     pact[m] = true;
   }
-  for (const auto& [dist_c, f] : ranked_) {
-    bool any = false;
-    for (int m = 0; m < kPts; ++m)
-      if (pact[m]) {
-        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
-        else any = true;
-      }
-    if (!any) break;
-    Dist2(f, px, py, pz, kPts, p2);
-    for (int m = 0; m < kPts; ++m)
-      if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
-  }
+  PadLanes(kPts, kLanes, px, py, pz, pdelta, pbest, pact);
+  NearestLanes(px, py, pz, pdelta, pact, kLanes, pbest);
   for (int m = 0; m < kPts; ++m)
     if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
   return false;
@@ -357,9 +425,14 @@ bool BlockBuilder::MeasuredOff() {
 
 // Faces no corner sees can still be closest inside the cell (small faces, thin walls: at
 // 0.4 mm voxels the 15 points miss some): measured again where each of the 12 nearest such
-// faces comes closest to the cell. True when the cell must be exact.
+// faces comes closest to the cell, all at once (NearestLanes). True when the cell must be
+// exact (whichever condition holds first: the answer is their "or").
 bool BlockBuilder::UnseenFacesOff() {
-  for (size_t j = 0, extra = 0; j < ranked_.size() && extra < 12; ++j) {
+  constexpr int kPts = 12, kLanes = 16;
+  double px[kLanes], py[kLanes], pz[kLanes], pdelta[kLanes], pbest[kLanes], pv[kLanes];
+  bool pact[kLanes];
+  int n = 0;
+  for (size_t j = 0; j < ranked_.size() && n < kPts; ++j) {
     const int f = ranked_[j].second;
     bool seen = false, parallel = false;
     for (int k = 0; k < 8; ++k) {
@@ -370,13 +443,26 @@ bool BlockBuilder::UnseenFacesOff() {
     // A face that meets the cell's sphere and turns away from every face the corners see (a
     // thin wall, a sliver) bends the field inside the cell: exact.
     if (!parallel && ranked_[j].first <= cell_r_) return true;
-    ++extra;
     int feature;
     const Vector3d q = ClosestOnTriangle(centre_, pm_.a[f], pm_.b[f], pm_.c[f], &feature);
     double fr[3];
     for (int k = 0; k < 3; ++k) fr[k] = std::clamp((q[k] - centre_[k]) / h_ + 0.5, 0.02, 0.98);
-    if (OffBy(fr)) return true;
+    double v = 0;
+    for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
+    pv[n] = v;
+    const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
+    px[n] = x[0]; py[n] = x[1]; pz[n] = x[2];
+    pdelta[n] = (x - centre_).norm() * (1 + 1e-12);
+    pbest[n] = 1e300;
+    pact[n] = true;
+    ++n;
   }
+  if (n == 0) return false;
+  const int lanes = n <= 8 ? 8 : kLanes;
+  PadLanes(n, lanes, px, py, pz, pdelta, pbest, pact);
+  NearestLanes(px, py, pz, pdelta, pact, lanes, pbest);
+  for (int m = 0; m < n; ++m)
+    if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
   return false;
 }
 
@@ -462,23 +548,38 @@ void BlockBuilder::ListFaces() {
   const double tie = h_ / 16;
   const size_t nr = ranked_.size();
   dd_.resize(64 * nr);
-  // gused: how many ranked faces a point scanned (-1 while it still scans); gfinal: its best
-  // distance then.
-  double gx[64], gy[64], gz[64], gdelta[64], gbest[64], gfinal[64], g2[64];
+  // The points octant-major (point m: octant m >> 3, corner m & 7 of it; the order does not
+  // change the result). gused: how many ranked faces a point scanned (-1 while it still
+  // scans); gfinal: its best distance then.
+  double gx[64], gy[64], gz[64], gdelta[64], gbest[64], gfinal[64];
   int64_t gused[64];
+  double ox[8], oy[8], oz[8], orad[8];
   for (int m = 0; m < 64; ++m) {
-    const Vector3d x = centre_ + h_ * (Vector3d(m >> 4, (m >> 2) & 3, m & 3) / 3.0 - Vector3d::Constant(0.5));
+    const int o = m >> 3, l = m & 7;
+    const Vector3d x = centre_ + h_ * (Vector3d(2 * (o >> 2) + (l >> 2), 2 * ((o >> 1) & 1) + ((l >> 1) & 1),
+                                                2 * (o & 1) + (l & 1)) / 3.0 - Vector3d::Constant(0.5));
     gx[m] = x[0]; gy[m] = x[1]; gz[m] = x[2];
     gdelta[m] = (x - centre_).norm() * (1 + 1e-12);
     gbest[m] = 1e300;
     gfinal[m] = 1e300;
     gused[m] = -1;
   }
+  // Octant centres and radius (h sqrt(3) / 6): the distance to a face at an octant's point is
+  // at least its distance at the centre minus the radius (1-Lipschitz); the radius holds a
+  // margin for rounding (far above it, far below tie: it hardly costs a skip).
+  const double orad1 = h_ * (std::sqrt(3.0) / 6) * (1 + 1e-9) + 1e-9;
+  for (int o = 0; o < 8; ++o) {
+    const Vector3d c = centre_ + h_ * (Vector3d(2 * (o >> 2) + 0.5, 2 * ((o >> 1) & 1) + 0.5, 2 * (o & 1) + 0.5) / 3.0 -
+                                       Vector3d::Constant(0.5));
+    ox[o] = c[0]; oy[o] = c[1]; oz[o] = c[2];
+    orad[o] = orad1;
+  }
   size_t scanned = 0;
   for (; scanned < nr; ++scanned) {
     if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
-    Dist2(ranked_[scanned].second, gx, gy, gz, 64, g2);
-    SqrtMin64(g2, &dd_[scanned * 64], gbest);
+    const int f = ranked_[scanned].second;
+    FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f],
+                                      pm_.c[f], &dd_[scanned * 64], gbest);
   }
   for (int m = 0; m < 64; ++m)
     if (gused[m] < 0) {
