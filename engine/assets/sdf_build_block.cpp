@@ -5,6 +5,7 @@
 // interpolation error), and for exact cells ListFaces (the 4^3 grid rule) and WindingCell.
 #include <algorithm>
 #include <cmath>
+#include <immintrin.h>
 #include <limits>
 
 #include "assets/sdf_build.h"
@@ -112,6 +113,21 @@ int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, c
   return active;
 }
 
+// Only a well-shaped triangle's computed distance is its distance to within rounding (a
+// degenerate one, e.g. three corners on a line, takes corner a where the interior would be: not
+// 1-Lipschitz), so ListFaces bounds only those whose every angle has a sine above 1e-3
+// (|ab x ac| is each sine times the two sides around it). n: the unit normal.
+inline bool WellShaped(const Tri& t, double* n) {
+  const double nx = t.aby * t.acz - t.abz * t.acy, ny = t.abz * t.acx - t.abx * t.acz, nz = t.abx * t.acy - t.aby * t.acx;
+  const double ab2 = t.abx * t.abx + t.aby * t.aby + t.abz * t.abz, ac2 = t.acx * t.acx + t.acy * t.acy + t.acz * t.acz;
+  const double cb2 = t.cbx * t.cbx + t.cby * t.cby + t.cbz * t.cbz;
+  const double n2 = nx * nx + ny * ny + nz * nz;
+  if (!(n2 > 1e-6 * std::max({ab2 * ac2, ab2 * cb2, ac2 * cb2}))) return false;
+  const double inv = 1 / std::sqrt(n2);
+  n[0] = nx * inv; n[1] = ny * inv; n[2] = nz * inv;
+  return true;
+}
+
 // ListFaces' work on one face (abc) at the 64 grid points, octant-major (8 octants of 2x2x2
 // points, one 8-lane vector each). An octant is evaluated only when some point of it still
 // scans (gused < 0) and, with `bound`, the face's distance at the octant's centre (o*) minus
@@ -128,14 +144,8 @@ unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const
                      const double* oy, const double* oz, const double* orad, bool bound, double tie, const Vector3d& a,
                      const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
   const Tri t = MakeTri(a, b, c);
-  // Only a well-shaped triangle's computed distance is its distance to within rounding (a
-  // degenerate one, e.g. three corners on a line, takes corner a where the interior would be:
-  // not 1-Lipschitz): bound only when the sine of every angle exceeds 1e-3 (|ab x ac| is each
-  // sine times the two sides around it).
-  const double nx = t.aby * t.acz - t.abz * t.acy, ny = t.abz * t.acx - t.abx * t.acz, nz = t.abx * t.acy - t.aby * t.acx;
-  const double ab2 = t.abx * t.abx + t.aby * t.aby + t.abz * t.abz, ac2 = t.acx * t.acx + t.acy * t.acy + t.acz * t.acz;
-  const double cb2 = t.cbx * t.cbx + t.cby * t.cby + t.cbz * t.cbz;
-  bound = bound && nx * nx + ny * ny + nz * nz > 1e-6 * std::max({ab2 * ac2, ab2 * cb2, ac2 * cb2});
+  double n[3];
+  bound = bound && WellShaped(t, n);
   double lb[8];
   for (int o = 0; o < 8; ++o)
     lb[o] = bound ? std::sqrt(Dist2At(t, ox[o], oy[o], oz[o])) * (1 - 1e-9) - orad[o]
@@ -157,6 +167,64 @@ unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const
     }
   }
   return mask;
+}
+
+// FaceOctants' work where the machine has AVX-512, point by point: a point is evaluated when
+// it still scans and (with `bound`) the face's lower bound there, the larger of the distances
+// to its plane and to its bounding box (less a margin for rounding), is within gbest + tie.
+// The evaluated points are packed into whole vectors (compress), run through the same kernel
+// (Dist2At, lane for lane the same arithmetic) and unpacked into the row (expand; +infinity for
+// the others).
+__attribute__((target("avx512f")))
+void FacePointsAvx512(const double* gx, const double* gy, const double* gz, const int64_t* gused, bool bound,
+                      double tie, const Vector3d& a, const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
+  const Tri t = MakeTri(a, b, c);
+  double n[3];
+  bound = bound && WellShaped(t, n);
+  alignas(64) double px[72], py[72], pz[72], pr[72];
+  __mmask8 keep[8];
+  const __m512d vtie = _mm512_set1_pd(tie), zero = _mm512_setzero_pd();
+  const __m512d lox = _mm512_set1_pd(std::min({t.ax, t.bx, t.cx})), hix = _mm512_set1_pd(std::max({t.ax, t.bx, t.cx}));
+  const __m512d loy = _mm512_set1_pd(std::min({t.ay, t.by, t.cy})), hiy = _mm512_set1_pd(std::max({t.ay, t.by, t.cy}));
+  const __m512d loz = _mm512_set1_pd(std::min({t.az, t.bz, t.cz})), hiz = _mm512_set1_pd(std::max({t.az, t.bz, t.cz}));
+  const __m512d vax = _mm512_set1_pd(t.ax), vay = _mm512_set1_pd(t.ay), vaz = _mm512_set1_pd(t.az);
+  const __m512d nx = _mm512_set1_pd(bound ? n[0] : 0), ny = _mm512_set1_pd(bound ? n[1] : 0),
+                nz = _mm512_set1_pd(bound ? n[2] : 0);
+  const __m512d shrink = _mm512_set1_pd(1 - 1e-9), margin = _mm512_set1_pd(1e-9);
+  const __m512d sign = _mm512_castsi512_pd(_mm512_set1_epi64(0x7fffffffffffffffLL));
+  int np = 0;
+  for (int o = 0; o < 8; ++o) {
+    const __m512d x = _mm512_loadu_pd(gx + 8 * o), y = _mm512_loadu_pd(gy + 8 * o), z = _mm512_loadu_pd(gz + 8 * o);
+    __mmask8 k = _mm512_cmplt_epi64_mask(_mm512_loadu_si512(gused + 8 * o), _mm512_setzero_si512());
+    if (bound) {
+      const __m512d ex = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(lox, x), _mm512_sub_pd(x, hix)), zero);
+      const __m512d ey = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loy, y), _mm512_sub_pd(y, hiy)), zero);
+      const __m512d ez = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loz, z), _mm512_sub_pd(z, hiz)), zero);
+      const __m512d box = _mm512_sqrt_pd(
+          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ex, ex), _mm512_mul_pd(ey, ey)), _mm512_mul_pd(ez, ez)));
+      const __m512d pl = _mm512_and_pd(
+          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(nx, _mm512_sub_pd(x, vax)), _mm512_mul_pd(ny, _mm512_sub_pd(y, vay))),
+                        _mm512_mul_pd(nz, _mm512_sub_pd(z, vaz))),
+          sign);
+      const __m512d lb = _mm512_sub_pd(_mm512_mul_pd(_mm512_max_pd(box, pl), shrink), margin);
+      const __m512d thr = _mm512_add_pd(_mm512_loadu_pd(gbest + 8 * o), vtie);
+      k = _mm512_mask_cmp_pd_mask(k, lb, thr, _CMP_NGT_UQ);  // keeps a NaN bound
+    }
+    keep[o] = k;
+    _mm512_storeu_pd(px + np, _mm512_maskz_compress_pd(k, x));
+    _mm512_storeu_pd(py + np, _mm512_maskz_compress_pd(k, y));
+    _mm512_storeu_pd(pz + np, _mm512_maskz_compress_pd(k, z));
+    np += __builtin_popcount(k);
+  }
+  for (int i = 0; i < np; i += 8)
+    for (int l = 0; l < 8; ++l) pr[i + l] = std::sqrt(Dist2At(t, px[i + l], py[i + l], pz[i + l]));
+  const __m512d inf = _mm512_set1_pd(std::numeric_limits<double>::infinity());
+  for (int o = 0, at = 0; o < 8; ++o) {
+    const __m512d r = _mm512_mask_expand_pd(inf, keep[o], _mm512_loadu_pd(pr + at));
+    _mm512_storeu_pd(row + 8 * o, r);
+    _mm512_storeu_pd(gbest + 8 * o, _mm512_min_pd(r, _mm512_loadu_pd(gbest + 8 * o)));  // std::min(gbest, r)
+    at += __builtin_popcount(keep[o]);
+  }
 }
 
 // How many points that scanned face j (j < gused) have it within `tie` of their best.
@@ -574,12 +642,19 @@ void BlockBuilder::ListFaces() {
     ox[o] = c[0]; oy[o] = c[1]; oz[o] = c[2];
     orad[o] = orad1;
   }
+  static const bool kAvx512 = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") != 0;
+  }();
   size_t scanned = 0;
   for (; scanned < nr; ++scanned) {
     if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
     const int f = ranked_[scanned].second;
-    FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f],
-                                      pm_.c[f], &dd_[scanned * 64], gbest);
+    if (kAvx512)
+      FacePointsAvx512(gx, gy, gz, gused, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f], &dd_[scanned * 64], gbest);
+    else
+      FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f],
+                  &dd_[scanned * 64], gbest);
   }
   for (int m = 0; m < 64; ++m)
     if (gused[m] < 0) {
