@@ -97,47 +97,12 @@ bool FacesMeet(const Vector3d* t1, const Vector3d* t2, double tol) {
   return false;
 }
 
-// The body of TriangleDist2Lanes, inlined into the packet walk's clones.
+// TriangleDist2Lanes' loop, inlined into the packet walks' clones.
 __attribute__((always_inline)) inline void TriDist2(const double* xs, const double* ys, const double* zs, int n,
                                                     const Vector3d& a, const Vector3d& b, const Vector3d& c,
                                                     double* out) {
-  const double ax = a[0], ay = a[1], az = a[2], bx = b[0], by = b[1], bz = b[2], cx = c[0], cy = c[1], cz = c[2];
-  const double abx = bx - ax, aby = by - ay, abz = bz - az, acx = cx - ax, acy = cy - ay, acz = cz - az;
-  const double cbx = cx - bx, cby = cy - by, cbz = cz - bz;
-  for (int i = 0; i < n; ++i) {
-    const double px = xs[i], py = ys[i], pz = zs[i];
-    const double apx = px - ax, apy = py - ay, apz = pz - az;
-    const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
-    const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
-    const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
-    const double vc = d1 * d4 - d3 * d2;
-    const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
-    const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
-    const double vb = d5 * d2 - d1 * d6;
-    const double va = d3 * d6 - d5 * d4;
-    const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    const double denom = va + vb + vc;
-    const double v_in = vb / denom, w_in = vc / denom;
-    // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
-    const bool degenerate = !(std::abs(denom) > 0);
-    double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
-    double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
-    double qz = degenerate ? az : az + abz * v_in + acz * w_in;
-    const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
-    qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
-    const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
-    qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
-    const bool r_c = d6 >= 0 && d5 <= d6;
-    qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
-    const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
-    qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
-    const bool r_b = d3 >= 0 && d4 <= d3;
-    qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
-    const bool r_a = d1 <= 0 && d2 <= 0;
-    qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
-    const double dx = qx - px, dy = qy - py, dz = qz - pz;
-    out[i] = dx * dx + dy * dy + dz * dz;
-  }
+  const TriangleEdges t = MakeTriangleEdges(a, b, c);
+  for (int i = 0; i < n; ++i) out[i] = TriangleDist2At(t, xs[i], ys[i], zs[i]);
 }
 
 }  // namespace

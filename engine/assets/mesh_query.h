@@ -227,6 +227,60 @@ inline Eigen::Vector3d ClosestOnTriangleInline(const Eigen::Vector3d& p, const E
   return Eigen::Vector3d(ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w);
 }
 
+// Triangle abc as the branch-free distance kernel reads it: corners and edges.
+struct TriangleEdges {
+  double ax, ay, az, bx, by, bz, cx, cy, cz, abx, aby, abz, acx, acy, acz, cbx, cby, cbz;
+};
+inline TriangleEdges MakeTriangleEdges(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+  TriangleEdges t;
+  t.ax = a[0]; t.ay = a[1]; t.az = a[2]; t.bx = b[0]; t.by = b[1]; t.bz = b[2]; t.cx = c[0]; t.cy = c[1]; t.cz = c[2];
+  t.abx = t.bx - t.ax; t.aby = t.by - t.ay; t.abz = t.bz - t.az;
+  t.acx = t.cx - t.ax; t.acy = t.cy - t.ay; t.acz = t.cz - t.az;
+  t.cbx = t.cx - t.bx; t.cby = t.cy - t.by; t.cbz = t.cz - t.bz;
+  return t;
+}
+
+// The squared distance from (px, py, pz) to t: the regions of ClosestOnTriangle tested in the
+// same order with the same expressions, branch-free so that the compiler runs it across SIMD
+// lanes; SquaredDistance(ClosestOnTriangle(p, ...), p) bit for bit. Always inlined (the same
+// expressions, so the same fused multiply-adds wherever it is called).
+__attribute__((always_inline)) inline double TriangleDist2At(const TriangleEdges& t, double px, double py, double pz) {
+  const double ax = t.ax, ay = t.ay, az = t.az, bx = t.bx, by = t.by, bz = t.bz, cx = t.cx, cy = t.cy, cz = t.cz;
+  const double abx = t.abx, aby = t.aby, abz = t.abz, acx = t.acx, acy = t.acy, acz = t.acz;
+  const double cbx = t.cbx, cby = t.cby, cbz = t.cbz;
+  const double apx = px - ax, apy = py - ay, apz = pz - az;
+  const double d1 = abx * apx + aby * apy + abz * apz, d2 = acx * apx + acy * apy + acz * apz;
+  const double bpx = px - bx, bpy = py - by, bpz = pz - bz;
+  const double d3 = abx * bpx + aby * bpy + abz * bpz, d4 = acx * bpx + acy * bpy + acz * bpz;
+  const double vc = d1 * d4 - d3 * d2;
+  const double cpx = px - cx, cpy = py - cy, cpz = pz - cz;
+  const double d5 = abx * cpx + aby * cpy + abz * cpz, d6 = acx * cpx + acy * cpy + acz * cpz;
+  const double vb = d5 * d2 - d1 * d6;
+  const double va = d3 * d6 - d5 * d4;
+  const double v_ab = d1 / (d1 - d3), w_ac = d2 / (d2 - d6), w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+  const double denom = va + vb + vc;
+  const double v_in = vb / denom, w_in = vc / denom;
+  // Interior (or a degenerate triangle: a), then the regions in reverse priority order.
+  const bool degenerate = !(std::abs(denom) > 0);
+  double qx = degenerate ? ax : ax + abx * v_in + acx * w_in;
+  double qy = degenerate ? ay : ay + aby * v_in + acy * w_in;
+  double qz = degenerate ? az : az + abz * v_in + acz * w_in;
+  const bool r_bc = va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0;
+  qx = r_bc ? bx + w_bc * cbx : qx; qy = r_bc ? by + w_bc * cby : qy; qz = r_bc ? bz + w_bc * cbz : qz;
+  const bool r_ac = vb <= 0 && d2 >= 0 && d6 <= 0;
+  qx = r_ac ? ax + w_ac * acx : qx; qy = r_ac ? ay + w_ac * acy : qy; qz = r_ac ? az + w_ac * acz : qz;
+  const bool r_c = d6 >= 0 && d5 <= d6;
+  qx = r_c ? cx : qx; qy = r_c ? cy : qy; qz = r_c ? cz : qz;
+  const bool r_ab = vc <= 0 && d1 >= 0 && d3 <= 0;
+  qx = r_ab ? ax + v_ab * abx : qx; qy = r_ab ? ay + v_ab * aby : qy; qz = r_ab ? az + v_ab * abz : qz;
+  const bool r_b = d3 >= 0 && d4 <= d3;
+  qx = r_b ? bx : qx; qy = r_b ? by : qy; qz = r_b ? bz : qz;
+  const bool r_a = d1 <= 0 && d2 <= 0;
+  qx = r_a ? ax : qx; qy = r_a ? ay : qy; qz = r_a ? az : qz;
+  const double dx = qx - px, dy = qy - py, dz = qz - pz;
+  return dx * dx + dy * dy + dz * dz;
+}
+
 // Squared distances from n points (xs, ys, zs) to triangle abc, branch-free across SIMD lanes
 // (cloned for AVX-512, chosen at load time): the regions of ClosestOnTriangle tested in the same
 // order with the same expressions, so each is SquaredDistance(ClosestOnTriangle(p, ...), p) bit

@@ -5,6 +5,7 @@
 // interpolation error), and for exact cells ListFaces (the 4^3 grid rule) and WindingCell.
 #include <algorithm>
 #include <cmath>
+#include <immintrin.h>
 #include <limits>
 
 #include "assets/sdf_build.h"
@@ -47,14 +48,118 @@ int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, c
   return active;
 }
 
-// row = sqrt(g2); gbest = min(gbest, row). std::sqrt, vectorized because this file builds with
-// -fno-math-errno (CMakeLists.txt): vsqrtpd, correctly rounded in every build. Not Eigen's
-// packet sqrt: with AVX-512 enabled at compile time (IWM_NATIVE) and EIGEN_FAST_MATH (its
-// default) that is rsqrt14 plus two Newton steps, not always the correctly rounded value.
+// Only a well-shaped triangle's computed distance is its distance to within rounding (a
+// degenerate one, e.g. three corners on a line, takes corner a where the interior would be: not
+// 1-Lipschitz), so ListFaces bounds only those whose every angle has a sine above 1e-3
+// (|ab x ac| is each sine times the two sides around it). n: the unit normal.
+inline bool WellShaped(const TriangleEdges& t, double* n) {
+  const double nx = t.aby * t.acz - t.abz * t.acy, ny = t.abz * t.acx - t.abx * t.acz, nz = t.abx * t.acy - t.aby * t.acx;
+  const double ab2 = t.abx * t.abx + t.aby * t.aby + t.abz * t.abz, ac2 = t.acx * t.acx + t.acy * t.acy + t.acz * t.acz;
+  const double cb2 = t.cbx * t.cbx + t.cby * t.cby + t.cbz * t.cbz;
+  const double n2 = nx * nx + ny * ny + nz * nz;
+  if (!(n2 > 1e-6 * std::max({ab2 * ac2, ab2 * cb2, ac2 * cb2}))) return false;
+  const double inv = 1 / std::sqrt(n2);
+  n[0] = nx * inv; n[1] = ny * inv; n[2] = nz * inv;
+  return true;
+}
+
+// ListFaces' work on one face (abc) at the 64 grid points, octant-major (8 octants of 2x2x2
+// points, one 8-lane vector each). An octant is evaluated only when some point of it still
+// scans (gused < 0) and, with `bound`, the face's distance at the octant's centre (o*) minus
+// its radius orad (a lower bound at its points: the distance is 1-Lipschitz; orad holds a
+// margin for rounding) is within that point's gbest + tie: otherwise the face can neither
+// lower a point's best nor come within `tie` of it. (A NaN bound keeps the octant: a face with
+// coincident corners is NaN at some points, not at others.) Evaluated: row = sqrt(d2), gbest =
+// min(gbest, row); skipped: row = +infinity. std::sqrt is vectorized because this file builds
+// with -fno-math-errno (CMakeLists.txt): vsqrtpd, correctly rounded in every build (not Eigen's
+// packet sqrt: with AVX-512 enabled at compile time (IWM_NATIVE) and EIGEN_FAST_MATH, its
+// default, that is rsqrt14 plus two Newton steps). Returns the evaluated octants' bits.
 __attribute__((target_clones("avx512f", "default")))
-void SqrtMin64(const double* g2, double* row, double* gbest) {
-  for (int m = 0; m < 64; ++m) row[m] = std::sqrt(g2[m]);
-  for (int m = 0; m < 64; ++m) gbest[m] = std::min(gbest[m], row[m]);
+unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const int64_t* gused, const double* ox,
+                     const double* oy, const double* oz, const double* orad, bool bound, double tie, const Vector3d& a,
+                     const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
+  const TriangleEdges t = MakeTriangleEdges(a, b, c);
+  double n[3];
+  bound = bound && WellShaped(t, n);
+  double lb[8];
+  for (int o = 0; o < 8; ++o)
+    lb[o] = bound ? std::sqrt(TriangleDist2At(t, ox[o], oy[o], oz[o])) * (1 - 1e-9) - orad[o]
+                  : -std::numeric_limits<double>::infinity();
+  unsigned mask = 0;
+  for (int o = 0; o < 8; ++o) {
+    bool keep = false;
+    for (int l = 0; l < 8; ++l) keep |= (gused[8 * o + l] < 0) & !(lb[o] > gbest[8 * o + l] + tie);
+    mask |= unsigned{keep} << o;
+  }
+  for (int o = 0; o < 8; ++o) {
+    double* r = row + 8 * o;
+    double* g = gbest + 8 * o;
+    if (mask >> o & 1) {
+      for (int l = 0; l < 8; ++l) r[l] = std::sqrt(TriangleDist2At(t, gx[8 * o + l], gy[8 * o + l], gz[8 * o + l]));
+      for (int l = 0; l < 8; ++l) g[l] = std::min(g[l], r[l]);
+    } else {
+      for (int l = 0; l < 8; ++l) r[l] = std::numeric_limits<double>::infinity();
+    }
+  }
+  return mask;
+}
+
+// FaceOctants' work where the machine has AVX-512, point by point: a point is evaluated when
+// it still scans and (with `bound`) the face's lower bound there, the larger of the distances
+// to its plane and to its bounding box (less a margin for rounding), is within gbest + tie.
+// The evaluated points are packed into whole vectors (compress), run through the same kernel
+// (Dist2At, lane for lane the same arithmetic) and unpacked into the row (expand; +infinity for
+// the others).
+__attribute__((target("avx512f")))
+void FacePointsAvx512(const double* gx, const double* gy, const double* gz, const int64_t* gused, bool bound,
+                      double tie, const Vector3d& a, const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
+  const TriangleEdges t = MakeTriangleEdges(a, b, c);
+  double n[3];
+  bound = bound && WellShaped(t, n);
+  alignas(64) double px[72], py[72], pz[72], pr[72];
+  __mmask8 keep[8];
+  const __m512d vtie = _mm512_set1_pd(tie), zero = _mm512_setzero_pd();
+  const __m512d lox = _mm512_set1_pd(std::min({t.ax, t.bx, t.cx})), hix = _mm512_set1_pd(std::max({t.ax, t.bx, t.cx}));
+  const __m512d loy = _mm512_set1_pd(std::min({t.ay, t.by, t.cy})), hiy = _mm512_set1_pd(std::max({t.ay, t.by, t.cy}));
+  const __m512d loz = _mm512_set1_pd(std::min({t.az, t.bz, t.cz})), hiz = _mm512_set1_pd(std::max({t.az, t.bz, t.cz}));
+  const __m512d vax = _mm512_set1_pd(t.ax), vay = _mm512_set1_pd(t.ay), vaz = _mm512_set1_pd(t.az);
+  const __m512d nx = _mm512_set1_pd(bound ? n[0] : 0), ny = _mm512_set1_pd(bound ? n[1] : 0),
+                nz = _mm512_set1_pd(bound ? n[2] : 0);
+  const __m512d shrink = _mm512_set1_pd(1 - 1e-9), margin = _mm512_set1_pd(1e-9);
+  const __m512d sign = _mm512_castsi512_pd(_mm512_set1_epi64(0x7fffffffffffffffLL));
+  int np = 0;
+  for (int o = 0; o < 8; ++o) {
+    const __m512d x = _mm512_loadu_pd(gx + 8 * o), y = _mm512_loadu_pd(gy + 8 * o), z = _mm512_loadu_pd(gz + 8 * o);
+    __mmask8 k = _mm512_cmplt_epi64_mask(_mm512_loadu_si512(gused + 8 * o), _mm512_setzero_si512());
+    if (bound) {
+      const __m512d ex = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(lox, x), _mm512_sub_pd(x, hix)), zero);
+      const __m512d ey = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loy, y), _mm512_sub_pd(y, hiy)), zero);
+      const __m512d ez = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loz, z), _mm512_sub_pd(z, hiz)), zero);
+      const __m512d box = _mm512_sqrt_pd(
+          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ex, ex), _mm512_mul_pd(ey, ey)), _mm512_mul_pd(ez, ez)));
+      const __m512d pl = _mm512_and_pd(
+          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(nx, _mm512_sub_pd(x, vax)), _mm512_mul_pd(ny, _mm512_sub_pd(y, vay))),
+                        _mm512_mul_pd(nz, _mm512_sub_pd(z, vaz))),
+          sign);
+      const __m512d lb = _mm512_sub_pd(_mm512_mul_pd(_mm512_max_pd(box, pl), shrink), margin);
+      const __m512d thr = _mm512_add_pd(_mm512_loadu_pd(gbest + 8 * o), vtie);
+      k = _mm512_mask_cmp_pd_mask(k, lb, thr, _CMP_NGT_UQ);  // keeps a NaN bound
+    }
+    keep[o] = k;
+    _mm512_storeu_pd(px + np, _mm512_maskz_compress_pd(k, x));
+    _mm512_storeu_pd(py + np, _mm512_maskz_compress_pd(k, y));
+    _mm512_storeu_pd(pz + np, _mm512_maskz_compress_pd(k, z));
+    np += __builtin_popcount(k);
+  }
+  for (int i = 0; i < np; i += 8)
+    for (int l = 0; l < 8; ++l) pr[i + l] = std::sqrt(TriangleDist2At(t, px[i + l], py[i + l], pz[i + l]));
+  const __m512d inf = _mm512_set1_pd(std::numeric_limits<double>::infinity());
+  for (int o = 0, at = 0; o < 8; ++o) {
+    const __m512d r = _mm512_mask_expand_pd(inf, keep[o], _mm512_loadu_pd(pr + at));
+    _mm512_storeu_pd(row + 8 * o, r);
+    _mm512_storeu_pd(gbest + 8 * o, _mm512_min_pd(r, _mm512_loadu_pd(gbest + 8 * o)));  // std::min(gbest, r)
+    at += __builtin_popcount(keep[o]);
+  }
 }
 
 // How many points that scanned face j (j < gused) have it within `tie` of their best.
@@ -77,6 +182,16 @@ void WindingNumbersOf(const MeshQuery& q, const std::vector<Vector3d>& pts, std:
       zs[m] = pts[i + m][2];
     }
     q.WindingNumbers(xs, ys, zs, n, &(*w)[i]);
+  }
+}
+
+// Lanes n..lanes-1 copy point 0 and never scan (so the kernel runs whole vectors).
+void PadLanes(int n, int lanes, double* px, double* py, double* pz, double* pdelta, double* pbest, bool* pact) {
+  for (int m = n; m < lanes; ++m) {
+    px[m] = px[0]; py[m] = py[0]; pz[m] = pz[0];
+    pdelta[m] = pdelta[0];
+    pbest[m] = 1e300;
+    pact[m] = false;
   }
 }
 
@@ -140,7 +255,9 @@ class BlockBuilder {
   void SearchCells();
   bool Classify();
   double Nearest(const Vector3d& x) const;
-  bool OffBy(const double* fr) const;
+  static constexpr int kMaxLanes = 16;
+  void NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact, int n,
+                    double* pbest) const;
   bool Intruder();
   bool MeasuredOff();
   bool UnseenFacesOff();
@@ -341,12 +458,24 @@ double BlockBuilder::Nearest(const Vector3d& x) const {
   return std::sqrt(best);
 }
 
-// Does the trilinear value at fractional position fr miss the exact distance?
-bool BlockBuilder::OffBy(const double* fr) const {
-  double v = 0;
-  for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
-  return std::abs(std::abs(v) - Nearest(centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5))) >
-         kCellTolerance;
+// Nearest's scan for n points at once across SIMD lanes (n a multiple of 8, so that the kernel
+// runs full vectors; points not active from the start pad): the squared distance pbest from
+// each active point to the candidates, scanned until the next cannot beat its best.
+void BlockBuilder::NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact,
+                                int n, double* pbest) const {
+  double p2[kMaxLanes];
+  for (const auto& [dist_c, f] : ranked_) {
+    bool any = false;
+    for (int m = 0; m < n; ++m)
+      if (pact[m]) {
+        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
+        else any = true;
+      }
+    if (!any) break;
+    Dist2(f, px, py, pz, n, p2);
+    for (int m = 0; m < n; ++m)
+      if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
+  }
 }
 
 // A face meeting the cell's sphere that no corner sees and that turns away from all they see
@@ -364,12 +493,12 @@ bool BlockBuilder::Intruder() {
 }
 
 // The interpolation error measured at the centre, the 6 face centres and 8 points near the
-// corners (where a kink can clip the cell), all 15 at once across SIMD lanes (as Nearest scans
-// for each): true when any misses.
+// corners (where a kink can clip the cell), all 15 at once across SIMD lanes (NearestLanes; a
+// 16th lane pads): true when any misses.
 bool BlockBuilder::MeasuredOff() {
-  constexpr int kPts = 15;
-  double px[kPts], py[kPts], pz[kPts], pdelta[kPts], pbest[kPts], p2[kPts], pv[kPts];
-  bool pact[kPts];
+  constexpr int kPts = 15, kLanes = 16;
+  double px[kLanes], py[kLanes], pz[kLanes], pdelta[kLanes], pbest[kLanes], pv[kLanes];
+  bool pact[kLanes];
   for (int m = 0; m < kPts; ++m) {
     double fr[3];
     if (m < 7) {
@@ -387,18 +516,8 @@ bool BlockBuilder::MeasuredOff() {
     pbest[m] = 1e300;
     pact[m] = true;
   }
-  for (const auto& [dist_c, f] : ranked_) {
-    bool any = false;
-    for (int m = 0; m < kPts; ++m)
-      if (pact[m]) {
-        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
-        else any = true;
-      }
-    if (!any) break;
-    Dist2(f, px, py, pz, kPts, p2);
-    for (int m = 0; m < kPts; ++m)
-      if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
-  }
+  PadLanes(kPts, kLanes, px, py, pz, pdelta, pbest, pact);
+  NearestLanes(px, py, pz, pdelta, pact, kLanes, pbest);
   for (int m = 0; m < kPts; ++m)
     if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
   return false;
@@ -406,9 +525,14 @@ bool BlockBuilder::MeasuredOff() {
 
 // Faces no corner sees can still be closest inside the cell (small faces, thin walls: at
 // 0.4 mm voxels the 15 points miss some): measured again where each of the 12 nearest such
-// faces comes closest to the cell. True when the cell must be exact.
+// faces comes closest to the cell, all at once (NearestLanes). True when the cell must be
+// exact (whichever condition holds first: the answer is their "or").
 bool BlockBuilder::UnseenFacesOff() {
-  for (size_t j = 0, extra = 0; j < ranked_.size() && extra < 12; ++j) {
+  constexpr int kPts = 12, kLanes = 16;
+  double px[kLanes], py[kLanes], pz[kLanes], pdelta[kLanes], pbest[kLanes], pv[kLanes];
+  bool pact[kLanes];
+  int n = 0;
+  for (size_t j = 0; j < ranked_.size() && n < kPts; ++j) {
     const int f = ranked_[j].second;
     bool seen = false, parallel = false;
     for (int k = 0; k < 8; ++k) {
@@ -419,13 +543,26 @@ bool BlockBuilder::UnseenFacesOff() {
     // A face that meets the cell's sphere and turns away from every face the corners see (a
     // thin wall, a sliver) bends the field inside the cell: exact.
     if (!parallel && ranked_[j].first <= cell_r_) return true;
-    ++extra;
     int feature;
     const Vector3d q = ClosestOnTriangle(centre_, pm_.a[f], pm_.b[f], pm_.c[f], &feature);
     double fr[3];
     for (int k = 0; k < 3; ++k) fr[k] = std::clamp((q[k] - centre_[k]) / h_ + 0.5, 0.02, 0.98);
-    if (OffBy(fr)) return true;
+    double v = 0;
+    for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
+    pv[n] = v;
+    const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
+    px[n] = x[0]; py[n] = x[1]; pz[n] = x[2];
+    pdelta[n] = (x - centre_).norm() * (1 + 1e-12);
+    pbest[n] = 1e300;
+    pact[n] = true;
+    ++n;
   }
+  if (n == 0) return false;
+  const int lanes = n <= 8 ? 8 : kLanes;
+  PadLanes(n, lanes, px, py, pz, pdelta, pbest, pact);
+  NearestLanes(px, py, pz, pdelta, pact, lanes, pbest);
+  for (int m = 0; m < n; ++m)
+    if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
   return false;
 }
 
@@ -550,23 +687,45 @@ void BlockBuilder::ListFaces() {
   const double tie = h_ / 16;
   const size_t nr = ranked_.size();
   dd_.resize(64 * nr);
-  // gused: how many ranked faces a point scanned (-1 while it still scans); gfinal: its best
-  // distance then.
-  double gx[64], gy[64], gz[64], gdelta[64], gbest[64], gfinal[64], g2[64];
+  // The points octant-major (point m: octant m >> 3, corner m & 7 of it; the order does not
+  // change the result). gused: how many ranked faces a point scanned (-1 while it still
+  // scans); gfinal: its best distance then.
+  double gx[64], gy[64], gz[64], gdelta[64], gbest[64], gfinal[64];
   int64_t gused[64];
+  double ox[8], oy[8], oz[8], orad[8];
   for (int m = 0; m < 64; ++m) {
-    const Vector3d x = centre_ + h_ * (Vector3d(m >> 4, (m >> 2) & 3, m & 3) / 3.0 - Vector3d::Constant(0.5));
+    const int o = m >> 3, l = m & 7;
+    const Vector3d x = centre_ + h_ * (Vector3d(2 * (o >> 2) + (l >> 2), 2 * ((o >> 1) & 1) + ((l >> 1) & 1),
+                                                2 * (o & 1) + (l & 1)) / 3.0 - Vector3d::Constant(0.5));
     gx[m] = x[0]; gy[m] = x[1]; gz[m] = x[2];
     gdelta[m] = (x - centre_).norm() * (1 + 1e-12);
     gbest[m] = 1e300;
     gfinal[m] = 1e300;
     gused[m] = -1;
   }
+  // Octant centres and radius (h sqrt(3) / 6): the distance to a face at an octant's point is
+  // at least its distance at the centre minus the radius (1-Lipschitz); the radius holds a
+  // margin for rounding (far above it, far below tie: it hardly costs a skip).
+  const double orad1 = h_ * (std::sqrt(3.0) / 6) * (1 + 1e-9) + 1e-9;
+  for (int o = 0; o < 8; ++o) {
+    const Vector3d c = centre_ + h_ * (Vector3d(2 * (o >> 2) + 0.5, 2 * ((o >> 1) & 1) + 0.5, 2 * (o & 1) + 0.5) / 3.0 -
+                                       Vector3d::Constant(0.5));
+    ox[o] = c[0]; oy[o] = c[1]; oz[o] = c[2];
+    orad[o] = orad1;
+  }
+  static const bool kAvx512 = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") != 0;
+  }();
   size_t scanned = 0;
   for (; scanned < nr; ++scanned) {
     if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
-    Dist2(ranked_[scanned].second, gx, gy, gz, 64, g2);
-    SqrtMin64(g2, &dd_[scanned * 64], gbest);
+    const int f = ranked_[scanned].second;
+    if (kAvx512)
+      FacePointsAvx512(gx, gy, gz, gused, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f], &dd_[scanned * 64], gbest);
+    else
+      FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f],
+                  &dd_[scanned * 64], gbest);
   }
   for (int m = 0; m < 64; ++m)
     if (gused[m] < 0) {
