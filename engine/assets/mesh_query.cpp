@@ -31,12 +31,47 @@ double BoxDist2(const Vector3d& p, const Vector3d& lo, const Vector3d& hi) {
 // NearestVisitor::Open).
 inline bool OpensAt(double box_d2, double best_d2) { return box_d2 <= best_d2 * (1 + 1e-9) + 1e-30; }
 
-double SolidAngle(const Vector3d& p, const Vector3d& A, const Vector3d& B, const Vector3d& C) {
-  const Vector3d a = A - p, b = B - p, c = C - p;
-  const double la = a.norm(), lb = b.norm(), lc = c.norm();
-  const double num = a.dot(b.cross(c));
-  const double den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
-  return 2.0 * std::atan2(num, den);
+// atan2(y, x), branch-free so that it runs across SIMD lanes (libm's does not), within a few
+// ulp: |t| = min/max of |x|, |y| is reduced to |u| <= tan(pi/16) around tan(k pi/8), k = 0..2,
+// and atan(u) summed from its series to u^25 (the next term is below 1e-20). Signs and zeros
+// as std::atan2 (atan2(+-0, -x) = +-pi) except atan2(+-0, -0), +-0 here. (Written so that GCC
+// vectorizes it: std::signbit keeps the lane loop scalar.)
+inline double Atan2Lanes(double y, double x) {
+  constexpr double kPi = 3.14159265358979323846;
+  constexpr double kTan1 = 0.19891236737965800691;  // tan(pi/16)
+  constexpr double kTan2 = 0.41421356237309504880;  // tan(pi/8)
+  constexpr double kTan3 = 0.66817863791929891999;  // tan(3 pi/16)
+  const double ax = std::abs(x), ay = std::abs(y);
+  const bool swap = ay > ax;
+  const double hi = swap ? ay : ax, lo = swap ? ax : ay;
+  const double t = lo / (hi > 0 ? hi : 1.0);  // (0 / 0 is 0; the division runs in every lane)
+  const bool k1 = t > kTan1 && t <= kTan3, k2 = t > kTan3;
+  const double c = k2 ? 1.0 : (k1 ? kTan2 : 0.0);
+  const double base = k2 ? 0.25 * kPi : (k1 ? 0.125 * kPi : 0.0);
+  const double u = (t - c) / (1 + t * c), z = u * u;
+  // Horner in z: the sum over k = 0..12 of (-1)^k z^k / (2k + 1) (spelled out: a loop here
+  // keeps the caller's lane loop from vectorizing).
+  const double poly =
+      1.0 + z * (-1.0 / 3 + z * (1.0 / 5 + z * (-1.0 / 7 + z * (1.0 / 9 + z * (-1.0 / 11 + z * (1.0 / 13 + z * (
+      -1.0 / 15 + z * (1.0 / 17 + z * (-1.0 / 19 + z * (1.0 / 21 + z * (-1.0 / 23 + z * (1.0 / 25))))))))))));
+  double r = base + u * poly;
+  r = swap ? 0.5 * kPi - r : r;
+  r = x < 0 ? kPi - r : r;
+  return std::copysign(r, y);
+}
+
+// The signed solid angle of triangle ABC seen from p (Van Oosterom and Strackee), written out
+// per coordinate for SIMD lanes.
+inline double SolidAngle(double px, double py, double pz, const TriangleEdges& t) {
+  const double ax = t.ax - px, ay = t.ay - py, az = t.az - pz;
+  const double bx = t.bx - px, by = t.by - py, bz = t.bz - pz;
+  const double cx = t.cx - px, cy = t.cy - py, cz = t.cz - pz;
+  const double la = std::sqrt(ax * ax + ay * ay + az * az), lb = std::sqrt(bx * bx + by * by + bz * bz),
+               lc = std::sqrt(cx * cx + cy * cy + cz * cz);
+  const double num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx);
+  const double ab = ax * bx + ay * by + az * bz, bc = bx * cx + by * cy + bz * cz, ca = cx * ax + cy * ay + cz * az;
+  const double den = la * lb * lc + ab * lc + bc * la + ca * lb;
+  return 2.0 * Atan2Lanes(num, den);
 }
 
 // Does segment pq cross triangle abc (touching within tol counts)? Coplanar segments do not
@@ -736,13 +771,17 @@ void MeshQuery::WindingLanes(int id, const double* xs, const double* ys, const d
   }
   if (near == 0) return;
   if (n.left < 0) {
-    for (int m = 0; m < kPacket; ++m) {
-      if (!((near >> m) & 1)) continue;
-      const Vector3d p(xs[m], ys[m], zs[m]);
-      double w = 0;
-      for (int i = n.begin; i < n.end; ++i) w += SolidAngle(p, tri_[i].a, tri_[i].b, tri_[i].c);
-      out[m] = w * kInv4Pi;
+    double w[kPacket] = {};
+    double px[kPacket], py[kPacket], pz[kPacket];
+    std::copy(xs, xs + kPacket, px);
+    std::copy(ys, ys + kPacket, py);
+    std::copy(zs, zs + kPacket, pz);
+    for (int i = n.begin; i < n.end; ++i) {
+      const TriangleEdges t = MakeTriangleEdges(tri_[i].a, tri_[i].b, tri_[i].c);
+      for (int m = 0; m < kPacket; ++m) w[m] += SolidAngle(px[m], py[m], pz[m], t);
     }
+    for (int m = 0; m < kPacket; ++m)
+      if ((near >> m) & 1) out[m] = w[m] * kInv4Pi;
     return;
   }
   double l[kPacket], r[kPacket];
@@ -772,7 +811,7 @@ double MeshQuery::WindingNumber(const Vector3d& p) const {
 
 double MeshQuery::WindingNumberExact(const Vector3d& p) const {
   double w = 0;
-  for (const Tri& t : tri_) w += SolidAngle(p, t.a, t.b, t.c);
+  for (const Tri& t : tri_) w += SolidAngle(p[0], p[1], p[2], MakeTriangleEdges(t.a, t.b, t.c));
   return w * kInv4Pi;
 }
 
