@@ -169,29 +169,64 @@ unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const
   return mask;
 }
 
+// What FacePointsAvx512 bounds a face with (its point-independent part): whether it is
+// well-shaped (WellShaped), its bounding box, unit normal and the in-plane outward unit normals
+// of its edges ab, bc, ca: a point's distance to the plane and to the edge line it lies farthest
+// outside (in the plane) bound its distance, d^2 >= plane^2 + outside^2.
+struct FaceBound {
+  bool ok = false;
+  double lo[3], hi[3], n[3], m[3][3];
+};
+FaceBound MakeFaceBound(const Tri& t) {
+  FaceBound fb;
+  fb.ok = WellShaped(t, fb.n);
+  if (!fb.ok) return fb;
+  fb.lo[0] = std::min({t.ax, t.bx, t.cx}); fb.hi[0] = std::max({t.ax, t.bx, t.cx});
+  fb.lo[1] = std::min({t.ay, t.by, t.cy}); fb.hi[1] = std::max({t.ay, t.by, t.cy});
+  fb.lo[2] = std::min({t.az, t.bz, t.cz}); fb.hi[2] = std::max({t.az, t.bz, t.cz});
+  const double* n = fb.n;
+  const double e[3][3] = {{t.abx, t.aby, t.abz}, {t.cbx, t.cby, t.cbz}, {-t.acx, -t.acy, -t.acz}};
+  const double opp[3][3] = {{t.acx, t.acy, t.acz}, {t.ax - t.bx, t.ay - t.by, t.az - t.bz}, {t.bx - t.cx, t.by - t.cy, t.bz - t.cz}};
+  for (int k = 0; k < 3; ++k) {
+    const double v[3] = {e[k][1] * n[2] - e[k][2] * n[1], e[k][2] * n[0] - e[k][0] * n[2], e[k][0] * n[1] - e[k][1] * n[0]};
+    const double len = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    const double sgn = v[0] * opp[k][0] + v[1] * opp[k][1] + v[2] * opp[k][2] > 0 ? -1.0 : 1.0;  // outward
+    for (int i = 0; i < 3; ++i) fb.m[k][i] = sgn * v[i] / len;
+  }
+  return fb;
+}
+
 // FaceOctants' work where the machine has AVX-512, point by point: a point is evaluated when
-// it still scans and (with `bound`) the face's lower bound there, the larger of the distances
-// to its plane and to its bounding box (less a margin for rounding), is within gbest + tie.
+// it still scans and (given a well-shaped face's bound fb) the face's lower bound there (the
+// larger of the distance to its bounding box and sqrt(plane^2 + outside^2); less a margin for
+// rounding) is within gbest + tie.
 // The evaluated points are packed into whole vectors (compress), run through the same kernel
 // (Dist2At, lane for lane the same arithmetic) and unpacked into the row (expand; +infinity for
 // the others).
 __attribute__((target("avx512f")))
-void FacePointsAvx512(const double* gx, const double* gy, const double* gz, const int64_t* gused, bool bound,
+void FacePointsAvx512(const double* gx, const double* gy, const double* gz, const int64_t* gused, const FaceBound* fb,
                       double tie, const Vector3d& a, const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
   const Tri t = MakeTri(a, b, c);
-  double n[3];
-  bound = bound && WellShaped(t, n);
+  const bool bound = fb != nullptr && fb->ok;
   alignas(64) double px[72], py[72], pz[72], pr[72];
   __mmask8 keep[8];
   const __m512d vtie = _mm512_set1_pd(tie), zero = _mm512_setzero_pd();
-  const __m512d lox = _mm512_set1_pd(std::min({t.ax, t.bx, t.cx})), hix = _mm512_set1_pd(std::max({t.ax, t.bx, t.cx}));
-  const __m512d loy = _mm512_set1_pd(std::min({t.ay, t.by, t.cy})), hiy = _mm512_set1_pd(std::max({t.ay, t.by, t.cy}));
-  const __m512d loz = _mm512_set1_pd(std::min({t.az, t.bz, t.cz})), hiz = _mm512_set1_pd(std::max({t.az, t.bz, t.cz}));
+  __m512d lox, loy, loz, hix, hiy, hiz, nx, ny, nz, m0x, m0y, m0z, m1x, m1y, m1z, m2x, m2y, m2z;
+  if (bound) {
+    const FaceBound& B = *fb;
+    lox = _mm512_set1_pd(B.lo[0]); loy = _mm512_set1_pd(B.lo[1]); loz = _mm512_set1_pd(B.lo[2]);
+    hix = _mm512_set1_pd(B.hi[0]); hiy = _mm512_set1_pd(B.hi[1]); hiz = _mm512_set1_pd(B.hi[2]);
+    nx = _mm512_set1_pd(B.n[0]); ny = _mm512_set1_pd(B.n[1]); nz = _mm512_set1_pd(B.n[2]);
+    m0x = _mm512_set1_pd(B.m[0][0]); m0y = _mm512_set1_pd(B.m[0][1]); m0z = _mm512_set1_pd(B.m[0][2]);
+    m1x = _mm512_set1_pd(B.m[1][0]); m1y = _mm512_set1_pd(B.m[1][1]); m1z = _mm512_set1_pd(B.m[1][2]);
+    m2x = _mm512_set1_pd(B.m[2][0]); m2y = _mm512_set1_pd(B.m[2][1]); m2z = _mm512_set1_pd(B.m[2][2]);
+  } else {
+    lox = loy = loz = hix = hiy = hiz = nx = ny = nz = m0x = m0y = m0z = m1x = m1y = m1z = m2x = m2y = m2z = zero;
+  }
   const __m512d vax = _mm512_set1_pd(t.ax), vay = _mm512_set1_pd(t.ay), vaz = _mm512_set1_pd(t.az);
-  const __m512d nx = _mm512_set1_pd(bound ? n[0] : 0), ny = _mm512_set1_pd(bound ? n[1] : 0),
-                nz = _mm512_set1_pd(bound ? n[2] : 0);
+  const __m512d vbx = _mm512_set1_pd(t.bx), vby = _mm512_set1_pd(t.by), vbz = _mm512_set1_pd(t.bz);
+  const __m512d vcx = _mm512_set1_pd(t.cx), vcy = _mm512_set1_pd(t.cy), vcz = _mm512_set1_pd(t.cz);
   const __m512d shrink = _mm512_set1_pd(1 - 1e-9), margin = _mm512_set1_pd(1e-9);
-  const __m512d sign = _mm512_castsi512_pd(_mm512_set1_epi64(0x7fffffffffffffffLL));
   int np = 0;
   for (int o = 0; o < 8; ++o) {
     const __m512d x = _mm512_loadu_pd(gx + 8 * o), y = _mm512_loadu_pd(gy + 8 * o), z = _mm512_loadu_pd(gz + 8 * o);
@@ -200,15 +235,20 @@ void FacePointsAvx512(const double* gx, const double* gy, const double* gz, cons
       const __m512d ex = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(lox, x), _mm512_sub_pd(x, hix)), zero);
       const __m512d ey = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loy, y), _mm512_sub_pd(y, hiy)), zero);
       const __m512d ez = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loz, z), _mm512_sub_pd(z, hiz)), zero);
-      const __m512d box = _mm512_sqrt_pd(
-          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(ex, ex), _mm512_mul_pd(ey, ey)), _mm512_mul_pd(ez, ez)));
-      const __m512d pl = _mm512_and_pd(
-          _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(nx, _mm512_sub_pd(x, vax)), _mm512_mul_pd(ny, _mm512_sub_pd(y, vay))),
-                        _mm512_mul_pd(nz, _mm512_sub_pd(z, vaz))),
-          sign);
-      const __m512d lb = _mm512_sub_pd(_mm512_mul_pd(_mm512_max_pd(box, pl), shrink), margin);
-      const __m512d thr = _mm512_add_pd(_mm512_loadu_pd(gbest + 8 * o), vtie);
-      k = _mm512_mask_cmp_pd_mask(k, lb, thr, _CMP_NGT_UQ);  // keeps a NaN bound
+      const __m512d box2 = _mm512_fmadd_pd(ez, ez, _mm512_fmadd_pd(ey, ey, _mm512_mul_pd(ex, ex)));
+      const __m512d ax = _mm512_sub_pd(x, vax), ay = _mm512_sub_pd(y, vay), az = _mm512_sub_pd(z, vaz);
+      const __m512d pl = _mm512_fmadd_pd(nz, az, _mm512_fmadd_pd(ny, ay, _mm512_mul_pd(nx, ax)));
+      const __m512d o0 = _mm512_fmadd_pd(m0z, az, _mm512_fmadd_pd(m0y, ay, _mm512_mul_pd(m0x, ax)));
+      const __m512d o1 = _mm512_fmadd_pd(m1z, _mm512_sub_pd(z, vbz),
+                                         _mm512_fmadd_pd(m1y, _mm512_sub_pd(y, vby), _mm512_mul_pd(m1x, _mm512_sub_pd(x, vbx))));
+      const __m512d o2 = _mm512_fmadd_pd(m2z, _mm512_sub_pd(z, vcz),
+                                         _mm512_fmadd_pd(m2y, _mm512_sub_pd(y, vcy), _mm512_mul_pd(m2x, _mm512_sub_pd(x, vcx))));
+      const __m512d out = _mm512_max_pd(_mm512_max_pd(o0, o1), _mm512_max_pd(o2, zero));
+      const __m512d prism2 = _mm512_fmadd_pd(out, out, _mm512_mul_pd(pl, pl));
+      // Squared: lb^2 (1 - 1e-9) > (gbest + tie + 1e-9)^2 skips.
+      const __m512d lb2 = _mm512_mul_pd(_mm512_max_pd(box2, prism2), shrink);
+      const __m512d thr = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(gbest + 8 * o), vtie), margin);
+      k = _mm512_mask_cmp_pd_mask(k, lb2, _mm512_mul_pd(thr, thr), _CMP_NGT_UQ);  // keeps a NaN bound
     }
     keep[o] = k;
     _mm512_storeu_pd(px + np, _mm512_maskz_compress_pd(k, x));
@@ -269,6 +309,7 @@ class BlockBuilder {
     if (stamp_.size() < static_cast<size_t>(q_.num_faces())) {
       stamp_.assign(q_.num_faces(), 0);
       table_pos_.assign(q_.num_faces(), {0, 0});
+      bound_pos_.assign(q_.num_faces(), {0, 0});
     }
     block_gen_ = ++generation_;
     for (int a = 0; a < kBlock; ++a)
@@ -304,6 +345,15 @@ class BlockBuilder {
       sel_.push_back(f);
     }
   }
+  // The face's bound (FaceBound), made once per block.
+  const FaceBound& BoundOf(int f) {
+    std::pair<uint64_t, int>& at = bound_pos_[f];
+    if (at.first != block_gen_) {
+      at = {block_gen_, static_cast<int>(bounds_.size())};
+      bounds_.push_back(MakeFaceBound(MakeTri(pm_.a[f], pm_.b[f], pm_.c[f])));
+    }
+    return bounds_[at.second];
+  }
   void Dist2(int f, const double* xs, const double* ys, const double* zs, int n, double* out) const {
     TriangleDist2Lanes(xs, ys, zs, n, pm_.a[f], pm_.b[f], pm_.c[f], out);
   }
@@ -338,11 +388,14 @@ class BlockBuilder {
   uint64_t stamp_id_ = 0;
   static thread_local std::vector<uint64_t> stamp_;
   static thread_local std::vector<std::pair<uint64_t, int>> table_pos_;
+  static thread_local std::vector<std::pair<uint64_t, int>> bound_pos_;  // a face's slot in bounds_
+  std::vector<FaceBound> bounds_;
   static thread_local uint64_t generation_;
 };
 
 thread_local std::vector<uint64_t> BlockBuilder::stamp_;
 thread_local std::vector<std::pair<uint64_t, int>> BlockBuilder::table_pos_;
+thread_local std::vector<std::pair<uint64_t, int>> BlockBuilder::bound_pos_;
 thread_local uint64_t BlockBuilder::generation_ = 0;
 
 void BlockBuilder::SampleLattice() {
@@ -651,7 +704,8 @@ void BlockBuilder::ListFaces() {
     if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
     const int f = ranked_[scanned].second;
     if (kAvx512)
-      FacePointsAvx512(gx, gy, gz, gused, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f], &dd_[scanned * 64], gbest);
+      FacePointsAvx512(gx, gy, gz, gused, scanned > 0 ? &BoundOf(f) : nullptr, tie, pm_.a[f], pm_.b[f], pm_.c[f],
+                       &dd_[scanned * 64], gbest);
     else
       FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f],
                   &dd_[scanned * 64], gbest);
