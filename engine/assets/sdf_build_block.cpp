@@ -178,7 +178,7 @@ struct FaceBound {
   double lo[3], hi[3], n[3], m[3][3];
 };
 FaceBound MakeFaceBound(const Tri& t) {
-  FaceBound fb;
+  FaceBound fb{};
   fb.ok = WellShaped(t, fb.n);
   if (!fb.ok) return fb;
   fb.lo[0] = std::min({t.ax, t.bx, t.cx}); fb.hi[0] = std::max({t.ax, t.bx, t.cx});
@@ -196,6 +196,46 @@ FaceBound MakeFaceBound(const Tri& t) {
   return fb;
 }
 
+// A FaceBound in AVX-512 registers: Below(x, y, z, r) gives the lanes where the face's lower
+// bound (the larger of the distance to its box and sqrt(plane^2 + outside^2), less a margin for
+// rounding: lb^2 (1 - 1e-9) against (r + 1e-9)^2) is not above r, i.e. where the face may come
+// within r (a NaN bound counts as within).
+struct BoundLanes {
+  __m512d lox, loy, loz, hix, hiy, hiz, nx, ny, nz, m0x, m0y, m0z, m1x, m1y, m1z, m2x, m2y, m2z;
+  __m512d ax, ay, az, bx, by, bz, cx, cy, cz;
+  __attribute__((target("avx512f"))) BoundLanes(const FaceBound& fb, const Tri& t) {
+    lox = _mm512_set1_pd(fb.lo[0]); loy = _mm512_set1_pd(fb.lo[1]); loz = _mm512_set1_pd(fb.lo[2]);
+    hix = _mm512_set1_pd(fb.hi[0]); hiy = _mm512_set1_pd(fb.hi[1]); hiz = _mm512_set1_pd(fb.hi[2]);
+    nx = _mm512_set1_pd(fb.n[0]); ny = _mm512_set1_pd(fb.n[1]); nz = _mm512_set1_pd(fb.n[2]);
+    m0x = _mm512_set1_pd(fb.m[0][0]); m0y = _mm512_set1_pd(fb.m[0][1]); m0z = _mm512_set1_pd(fb.m[0][2]);
+    m1x = _mm512_set1_pd(fb.m[1][0]); m1y = _mm512_set1_pd(fb.m[1][1]); m1z = _mm512_set1_pd(fb.m[1][2]);
+    m2x = _mm512_set1_pd(fb.m[2][0]); m2y = _mm512_set1_pd(fb.m[2][1]); m2z = _mm512_set1_pd(fb.m[2][2]);
+    ax = _mm512_set1_pd(t.ax); ay = _mm512_set1_pd(t.ay); az = _mm512_set1_pd(t.az);
+    bx = _mm512_set1_pd(t.bx); by = _mm512_set1_pd(t.by); bz = _mm512_set1_pd(t.bz);
+    cx = _mm512_set1_pd(t.cx); cy = _mm512_set1_pd(t.cy); cz = _mm512_set1_pd(t.cz);
+  }
+  __attribute__((target("avx512f"), always_inline)) inline __mmask8 Below(__mmask8 k, __m512d x, __m512d y, __m512d z,
+                                                                          __m512d r) const {
+    const __m512d zero = _mm512_setzero_pd();
+    const __m512d ex = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(lox, x), _mm512_sub_pd(x, hix)), zero);
+    const __m512d ey = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loy, y), _mm512_sub_pd(y, hiy)), zero);
+    const __m512d ez = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loz, z), _mm512_sub_pd(z, hiz)), zero);
+    const __m512d box2 = _mm512_fmadd_pd(ez, ez, _mm512_fmadd_pd(ey, ey, _mm512_mul_pd(ex, ex)));
+    const __m512d pax = _mm512_sub_pd(x, ax), pay = _mm512_sub_pd(y, ay), paz = _mm512_sub_pd(z, az);
+    const __m512d pl = _mm512_fmadd_pd(nz, paz, _mm512_fmadd_pd(ny, pay, _mm512_mul_pd(nx, pax)));
+    const __m512d o0 = _mm512_fmadd_pd(m0z, paz, _mm512_fmadd_pd(m0y, pay, _mm512_mul_pd(m0x, pax)));
+    const __m512d o1 = _mm512_fmadd_pd(m1z, _mm512_sub_pd(z, bz),
+                                       _mm512_fmadd_pd(m1y, _mm512_sub_pd(y, by), _mm512_mul_pd(m1x, _mm512_sub_pd(x, bx))));
+    const __m512d o2 = _mm512_fmadd_pd(m2z, _mm512_sub_pd(z, cz),
+                                       _mm512_fmadd_pd(m2y, _mm512_sub_pd(y, cy), _mm512_mul_pd(m2x, _mm512_sub_pd(x, cx))));
+    const __m512d out = _mm512_max_pd(_mm512_max_pd(o0, o1), _mm512_max_pd(o2, zero));
+    const __m512d prism2 = _mm512_fmadd_pd(out, out, _mm512_mul_pd(pl, pl));
+    const __m512d lb2 = _mm512_mul_pd(_mm512_max_pd(box2, prism2), _mm512_set1_pd(1 - 1e-9));
+    const __m512d rm = _mm512_add_pd(r, _mm512_set1_pd(1e-9));
+    return _mm512_mask_cmp_pd_mask(k, lb2, _mm512_mul_pd(rm, rm), _CMP_NGT_UQ);
+  }
+};
+
 // FaceOctants' work where the machine has AVX-512, point by point: a point is evaluated when
 // it still scans and (given a well-shaped face's bound fb) the face's lower bound there (the
 // larger of the distance to its bounding box and sqrt(plane^2 + outside^2); less a margin for
@@ -208,48 +248,15 @@ void FacePointsAvx512(const double* gx, const double* gy, const double* gz, cons
                       double tie, const Vector3d& a, const Vector3d& b, const Vector3d& c, double* row, double* gbest) {
   const Tri t = MakeTri(a, b, c);
   const bool bound = fb != nullptr && fb->ok;
+  const BoundLanes bl = bound ? BoundLanes(*fb, t) : BoundLanes(FaceBound{}, t);
   alignas(64) double px[72], py[72], pz[72], pr[72];
   __mmask8 keep[8];
-  const __m512d vtie = _mm512_set1_pd(tie), zero = _mm512_setzero_pd();
-  __m512d lox, loy, loz, hix, hiy, hiz, nx, ny, nz, m0x, m0y, m0z, m1x, m1y, m1z, m2x, m2y, m2z;
-  if (bound) {
-    const FaceBound& B = *fb;
-    lox = _mm512_set1_pd(B.lo[0]); loy = _mm512_set1_pd(B.lo[1]); loz = _mm512_set1_pd(B.lo[2]);
-    hix = _mm512_set1_pd(B.hi[0]); hiy = _mm512_set1_pd(B.hi[1]); hiz = _mm512_set1_pd(B.hi[2]);
-    nx = _mm512_set1_pd(B.n[0]); ny = _mm512_set1_pd(B.n[1]); nz = _mm512_set1_pd(B.n[2]);
-    m0x = _mm512_set1_pd(B.m[0][0]); m0y = _mm512_set1_pd(B.m[0][1]); m0z = _mm512_set1_pd(B.m[0][2]);
-    m1x = _mm512_set1_pd(B.m[1][0]); m1y = _mm512_set1_pd(B.m[1][1]); m1z = _mm512_set1_pd(B.m[1][2]);
-    m2x = _mm512_set1_pd(B.m[2][0]); m2y = _mm512_set1_pd(B.m[2][1]); m2z = _mm512_set1_pd(B.m[2][2]);
-  } else {
-    lox = loy = loz = hix = hiy = hiz = nx = ny = nz = m0x = m0y = m0z = m1x = m1y = m1z = m2x = m2y = m2z = zero;
-  }
-  const __m512d vax = _mm512_set1_pd(t.ax), vay = _mm512_set1_pd(t.ay), vaz = _mm512_set1_pd(t.az);
-  const __m512d vbx = _mm512_set1_pd(t.bx), vby = _mm512_set1_pd(t.by), vbz = _mm512_set1_pd(t.bz);
-  const __m512d vcx = _mm512_set1_pd(t.cx), vcy = _mm512_set1_pd(t.cy), vcz = _mm512_set1_pd(t.cz);
-  const __m512d shrink = _mm512_set1_pd(1 - 1e-9), margin = _mm512_set1_pd(1e-9);
+  const __m512d vtie = _mm512_set1_pd(tie);
   int np = 0;
   for (int o = 0; o < 8; ++o) {
     const __m512d x = _mm512_loadu_pd(gx + 8 * o), y = _mm512_loadu_pd(gy + 8 * o), z = _mm512_loadu_pd(gz + 8 * o);
     __mmask8 k = _mm512_cmplt_epi64_mask(_mm512_loadu_si512(gused + 8 * o), _mm512_setzero_si512());
-    if (bound) {
-      const __m512d ex = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(lox, x), _mm512_sub_pd(x, hix)), zero);
-      const __m512d ey = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loy, y), _mm512_sub_pd(y, hiy)), zero);
-      const __m512d ez = _mm512_max_pd(_mm512_max_pd(_mm512_sub_pd(loz, z), _mm512_sub_pd(z, hiz)), zero);
-      const __m512d box2 = _mm512_fmadd_pd(ez, ez, _mm512_fmadd_pd(ey, ey, _mm512_mul_pd(ex, ex)));
-      const __m512d ax = _mm512_sub_pd(x, vax), ay = _mm512_sub_pd(y, vay), az = _mm512_sub_pd(z, vaz);
-      const __m512d pl = _mm512_fmadd_pd(nz, az, _mm512_fmadd_pd(ny, ay, _mm512_mul_pd(nx, ax)));
-      const __m512d o0 = _mm512_fmadd_pd(m0z, az, _mm512_fmadd_pd(m0y, ay, _mm512_mul_pd(m0x, ax)));
-      const __m512d o1 = _mm512_fmadd_pd(m1z, _mm512_sub_pd(z, vbz),
-                                         _mm512_fmadd_pd(m1y, _mm512_sub_pd(y, vby), _mm512_mul_pd(m1x, _mm512_sub_pd(x, vbx))));
-      const __m512d o2 = _mm512_fmadd_pd(m2z, _mm512_sub_pd(z, vcz),
-                                         _mm512_fmadd_pd(m2y, _mm512_sub_pd(y, vcy), _mm512_mul_pd(m2x, _mm512_sub_pd(x, vcx))));
-      const __m512d out = _mm512_max_pd(_mm512_max_pd(o0, o1), _mm512_max_pd(o2, zero));
-      const __m512d prism2 = _mm512_fmadd_pd(out, out, _mm512_mul_pd(pl, pl));
-      // Squared: lb^2 (1 - 1e-9) > (gbest + tie + 1e-9)^2 skips.
-      const __m512d lb2 = _mm512_mul_pd(_mm512_max_pd(box2, prism2), shrink);
-      const __m512d thr = _mm512_add_pd(_mm512_add_pd(_mm512_loadu_pd(gbest + 8 * o), vtie), margin);
-      k = _mm512_mask_cmp_pd_mask(k, lb2, _mm512_mul_pd(thr, thr), _CMP_NGT_UQ);  // keeps a NaN bound
-    }
+    if (bound) k = bl.Below(k, x, y, z, _mm512_add_pd(_mm512_loadu_pd(gbest + 8 * o), vtie));
     keep[o] = k;
     _mm512_storeu_pd(px + np, _mm512_maskz_compress_pd(k, x));
     _mm512_storeu_pd(py + np, _mm512_maskz_compress_pd(k, y));
@@ -264,6 +271,32 @@ void FacePointsAvx512(const double* gx, const double* gy, const double* gz, cons
     _mm512_storeu_pd(row + 8 * o, r);
     _mm512_storeu_pd(gbest + 8 * o, _mm512_min_pd(r, _mm512_loadu_pd(gbest + 8 * o)));  // std::min(gbest, r)
     at += __builtin_popcount(keep[o]);
+  }
+}
+
+// NearestLanes' step on one face where the machine has AVX-512: for each vector of 8 points
+// (n a multiple of 8) holding an active point the face's bound does not put beyond its best
+// (sqrt(pbest)), the squared distances through the same kernel, and pbest lowered where
+// active. A point the bound excludes could not have lowered its best.
+__attribute__((target("avx512f")))
+void NearestStepAvx512(const double* px, const double* py, const double* pz, const bool* pact, int n, const FaceBound& fb,
+                       const Vector3d& a, const Vector3d& b, const Vector3d& c, double* pbest) {
+  const Tri t = MakeTri(a, b, c);
+  const bool bound = fb.ok;
+  const BoundLanes bl(fb, t);
+  for (int v = 0; v < n; v += 8) {
+    __mmask8 k = 0;
+    for (int l = 0; l < 8; ++l) k |= static_cast<__mmask8>(pact[v + l]) << l;
+    if (k == 0) continue;
+    if (bound) {
+      k = bl.Below(k, _mm512_loadu_pd(px + v), _mm512_loadu_pd(py + v), _mm512_loadu_pd(pz + v),
+                   _mm512_sqrt_pd(_mm512_loadu_pd(pbest + v)));
+      if (k == 0) continue;
+    }
+    double p2[8];
+    for (int l = 0; l < 8; ++l) p2[l] = Dist2At(t, px[v + l], py[v + l], pz[v + l]);
+    for (int l = 0; l < 8; ++l)
+      if (pact[v + l] && p2[l] < pbest[v + l]) pbest[v + l] = p2[l];
   }
 }
 
@@ -283,6 +316,15 @@ void PadLanes(int n, int lanes, double* px, double* py, double* pz, double* pdel
     pbest[m] = 1e300;
     pact[m] = false;
   }
+}
+
+// Whether this machine runs the AVX-512 paths (FacePointsAvx512, NearestStepAvx512).
+bool HasAvx512() {
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") != 0;
+  }();
+  return has;
 }
 
 // Value v of corner k (bit 2: x, bit 1: y, bit 0: z) times its trilinear weight at fractional
@@ -332,7 +374,7 @@ class BlockBuilder {
   double Nearest(const Vector3d& x) const;
   static constexpr int kMaxLanes = 16;
   void NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact, int n,
-                    double* pbest) const;
+                    double* pbest);
   bool Intruder();
   bool MeasuredOff();
   bool UnseenFacesOff();
@@ -483,7 +525,7 @@ double BlockBuilder::Nearest(const Vector3d& x) const {
 // runs full vectors; points not active from the start pad): the squared distance pbest from
 // each active point to the candidates, scanned until the next cannot beat its best.
 void BlockBuilder::NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact,
-                                int n, double* pbest) const {
+                                int n, double* pbest) {
   double p2[kMaxLanes];
   for (const auto& [dist_c, f] : ranked_) {
     bool any = false;
@@ -493,6 +535,10 @@ void BlockBuilder::NearestLanes(const double* px, const double* py, const double
         else any = true;
       }
     if (!any) break;
+    if (HasAvx512()) {
+      NearestStepAvx512(px, py, pz, pact, n, BoundOf(f), pm_.a[f], pm_.b[f], pm_.c[f], pbest);
+      continue;
+    }
     Dist2(f, px, py, pz, n, p2);
     for (int m = 0; m < n; ++m)
       if (pact[m] && p2[m] < pbest[m]) pbest[m] = p2[m];
@@ -695,15 +741,11 @@ void BlockBuilder::ListFaces() {
     ox[o] = c[0]; oy[o] = c[1]; oz[o] = c[2];
     orad[o] = orad1;
   }
-  static const bool kAvx512 = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx512f") != 0;
-  }();
   size_t scanned = 0;
   for (; scanned < nr; ++scanned) {
     if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
     const int f = ranked_[scanned].second;
-    if (kAvx512)
+    if (HasAvx512())
       FacePointsAvx512(gx, gy, gz, gused, scanned > 0 ? &BoundOf(f) : nullptr, tie, pm_.a[f], pm_.b[f], pm_.c[f],
                        &dd_[scanned * 64], gbest);
     else
