@@ -449,6 +449,9 @@ MeshQuery::Closest MeshQuery::ClosestPoint(const Vector3d& p, double max_dist2) 
 void MeshQuery::ClosestPoints(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,
                               const int* seeds, int num_seeds, Closest* out) const {
   IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::ClosestPoints: ", n, " points (expected 1..", kPacket, ")");
+  for (int s = 0; s < num_seeds; ++s)
+    IWM_CHECK(seeds[s] >= 0 && seeds[s] < num_faces(), "MeshQuery::ClosestPoints: seed face ", seeds[s],
+              " (expected 0..", num_faces() - 1, ")");
   ClosestPacket(xs, ys, zs, n, max_dist2, seeds, num_seeds, out);
 }
 

@@ -66,16 +66,17 @@ class MeshQuery {
               double w = std::numeric_limits<double>::quiet_NaN()) const;
   // Whether Sign(p, c) (no known side) evaluates the winding number.
   bool SignNeedsWinding(const Eigen::Vector3d& p, const Closest& c) const;
-  // Closest points of n <= kPacket points (xs, ys, zs) in one walk: out[m] is
-  // ClosestPoint(p_m, max_dist2[m]) bit for bit. seeds (original face indices, may be empty)
-  // are measured first; they only tighten the search.
+  // Packet queries: up to kPacket points (xs, ys, zs) in one walk of the hierarchy, each
+  // answered bit for bit as its one-point query would be (the walks open a box while any point
+  // may need it; the SDF build's lattice and cells come in such groups of neighbours).
   static constexpr int kPacket = 8;
-  // FacesWithinDist2 of n <= kPacket points in one walk: out[m] receives what
-  // FacesWithinDist2(p_m, radius[m], out[m]) appends, in the same order.
-  void FacesWithinDist2s(const double* xs, const double* ys, const double* zs, int n, const double* radius,
-                         std::vector<std::pair<double, int>>* const* out) const;
+  // out[m] is ClosestPoint(p_m, max_dist2[m]). seeds (original face indices, may be empty) are
+  // measured first; they only tighten the search.
   void ClosestPoints(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,
                      const int* seeds, int num_seeds, Closest* out) const;
+  // out[m] receives what FacesWithinDist2(p_m, radius[m], out[m]) appends, in the same order.
+  void FacesWithinDist2s(const double* xs, const double* ys, const double* zs, int n, const double* radius,
+                         std::vector<std::pair<double, int>>* const* out) const;
   // An upper bound on |grad w| over the ball of radius r around p, which must hold no point of
   // the surface: by the Biot-Savart form of the solid angle's gradient only the boundary (edges
   // used unequally often in the two directions) contributes, 1/(4 pi) * |net| * length /

@@ -397,6 +397,8 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
   EXPECT_THROW(q.ClosestPoints(x, x, x, 0, bound, nullptr, 0, out), Error);
   EXPECT_THROW(q.ClosestPoints(x, x, x, 9, bound, nullptr, 0, out), Error);
   EXPECT_THROW(q.WindingNumbers(x, x, x, 9, bound), Error);
+  const int bad_seed = 12;
+  EXPECT_THROW(q.ClosestPoints(x, x, x, 1, bound, &bad_seed, 1, out), Error);
 }
 
 TEST(Sampling, EvenSeededAndOnTheSurface) {
