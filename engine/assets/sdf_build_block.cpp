@@ -269,7 +269,8 @@ void FacePointsAvx512(const double* gx, const double* gy, const double* gz, cons
   for (int o = 0, at = 0; o < 8; ++o) {
     const __m512d r = _mm512_mask_expand_pd(inf, keep[o], _mm512_loadu_pd(pr + at));
     _mm512_storeu_pd(row + 8 * o, r);
-    _mm512_storeu_pd(gbest + 8 * o, _mm512_min_pd(r, _mm512_loadu_pd(gbest + 8 * o)));  // std::min(gbest, r)
+    const __m512d g = _mm512_loadu_pd(gbest + 8 * o);
+    _mm512_storeu_pd(gbest + 8 * o, _mm512_mask_blend_pd(_mm512_cmp_pd_mask(r, g, _CMP_LT_OQ), g, r));  // std::min(g, r)
     at += __builtin_popcount(keep[o]);
   }
 }
