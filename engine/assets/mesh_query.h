@@ -70,6 +70,9 @@ class MeshQuery {
   // answered bit for bit as its one-point query would be (the walks open a box while any point
   // may need it; the SDF build's lattice and cells come in such groups of neighbours).
   static constexpr int kPacket = 8;
+  // The walks' box test: may a box at squared distance box_d2 hold a face at or below best_d2?
+  // With room for rounding (a face on a box's side can measure an ulp closer than its box).
+  static bool OpensAt(double box_d2, double best_d2) { return box_d2 <= best_d2 * (1 + 1e-9) + 1e-30; }
   // out[m] is ClosestPoint(p_m, max_dist2[m]). seeds (original face indices, may be empty) are
   // measured first; they only tighten the search.
   void ClosestPoints(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,

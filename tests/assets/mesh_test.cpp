@@ -356,13 +356,15 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
         ASSERT_EQ(lists[m], within) << "jitter " << jitter << " packet " << t << " point " << m;
         if (m == 0) {  // WindingNumbers, bit for bit (lanes past n are not written)
           double w[8];
-          w[n - 1 < 7 ? n : 7] = -7;
+          if (n < 8) w[n] = -7;
           q.WindingNumbers(xs, ys, zs, n, w);
           for (int k = 0; k < n; ++k) {
             const double want_w = q.WindingNumber(Eigen::Vector3d(xs[k], ys[k], zs[k]));
             ASSERT_EQ(std::memcmp(&w[k], &want_w, sizeof(double)), 0) << "winding, packet " << t << " point " << k;
           }
-          if (n < 8) EXPECT_EQ(w[n], -7);
+          if (n < 8) {
+            EXPECT_EQ(w[n], -7);
+          }
         }
         std::vector<std::pair<double, int>> near;
         q.FacesWithinDist2(p, std::sqrt(want.dist2) * (1 + 1e-12), &near);
@@ -370,7 +372,9 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
       }
     }
     EXPECT_GT(found_none, 10);  // the bounded searches were exercised
-    if (jitter == 0) EXPECT_GT(ties, 50);
+    if (jitter == 0) {
+      EXPECT_GT(ties, 50);
+    }
   }
   {  // an open mesh: w varies smoothly
     TriMesh open = GridBox(4, 0.02, 0.0, 5);
