@@ -1,7 +1,8 @@
 // The steps of Sdf::Build (sdf.cpp), internal to the assets layer: the mesh prepared once, the
 // lattice layout, and the per-block work (sdf_build_block.cpp) that fills a fine block's
 // values, classifies its cells and lists the faces of its exact cells.
-// Owner: Sdf::Build. Each step is a pure function of its inputs; BuildFineBlock is safe to run
+// Owner: Sdf::Build. Each step is a pure function of its inputs; BuildFineBlock (BlockBuilder,
+// sdf_build_block.h) is safe to run
 // for different blocks on different threads (it uses per-thread scratch marks).
 // Units: metres, the mesh's frame.
 #pragma once
