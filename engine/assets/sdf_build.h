@@ -2,8 +2,8 @@
 // lattice layout, and the per-block work (sdf_build_block.cpp) that fills a fine block's
 // values, classifies its cells and lists the faces of its exact cells.
 // Owner: Sdf::Build. Each step is a pure function of its inputs; BuildFineBlock (BlockBuilder,
-// sdf_build_block.h) is safe to run
-// for different blocks on different threads (it uses per-thread scratch marks).
+// sdf_build_block.h) is safe to run for different blocks on different threads (it uses
+// per-thread scratch marks).
 // Units: metres, the mesh's frame.
 #pragma once
 
