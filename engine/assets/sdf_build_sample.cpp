@@ -7,43 +7,72 @@
 #include <limits>
 
 #include "assets/sdf_build_block.h"
+#include "core/error.h"
 
 namespace iwm::assets::sdf_build {
 
 using Eigen::Vector3d;
 
-void BlockBuilder::SampleLattice() {
-  // The closest points first, a 2x2x2 tile of lattice points per walk (MeshQuery::ClosestPoints:
-  // the faces one search per point finds), seeded with the previous tile's faces; the tiles
-  // snake through the block so that the seeds are near. Tiles at the far faces repeat points.
-  static_assert((kBlockPts - 1) % 2 == 0, "tiles start at 0, 2, ..., kBlockPts - 1");
-  int seeds[MeshQuery::kPacket], num_seeds = 0, row = 0;
-  for (int ta = 0; ta < kBlockPts; ta += 2)
-    for (int tc0 = 0; tc0 < kBlockPts; tc0 += 2, ++row) {
-      const int tc = (ta & 2) ? kBlockPts - 1 - tc0 : tc0;
-      for (int te0 = 0; te0 < kBlockPts; te0 += 2) {
-        const int te = (row & 1) ? kBlockPts - 1 - te0 : te0;
-        double xs[MeshQuery::kPacket], ys[MeshQuery::kPacket], zs[MeshQuery::kPacket], unbounded[MeshQuery::kPacket];
-        int at[MeshQuery::kPacket];
-        for (int m = 0; m < MeshQuery::kPacket; ++m) {
-          const int a = std::min(ta + (m >> 2), kBlockPts - 1), c = std::min(tc + ((m >> 1) & 1), kBlockPts - 1),
-                    e = std::min(te + (m & 1), kBlockPts - 1);
-          const Vector3d p = LatticePoint(a, c, e);
-          xs[m] = p[0];
-          ys[m] = p[1];
-          zs[m] = p[2];
-          unbounded[m] = 1e300;
-          at[m] = (a * kBlockPts + c) * kBlockPts + e;
-        }
-        MeshQuery::Closest found[MeshQuery::kPacket];
-        q_.ClosestPoints(xs, ys, zs, MeshQuery::kPacket, unbounded, seeds, num_seeds, found);
-        num_seeds = 0;
-        for (int m = 0; m < MeshQuery::kPacket; ++m) {
-          closest_[at[m]] = found[m];
-          if (std::find(seeds, seeds + num_seeds, found[m].face) == seeds + num_seeds) seeds[num_seeds++] = found[m].face;
+namespace {
+
+// The order in which SampleLattice walks the 9^3 lattice points, 8 at a time: the 64 whole
+// 2x2x2 tiles of points 0..7 (snaking, so that consecutive tiles are neighbours), then the
+// points on the far faces (index 8 on an axis) in strips two points wide: 92 walks, none of
+// them repeating a point (tiles over all 9^3 would take 125, a quarter of their lanes repeats).
+struct LatticeOrder {
+  int at[Sdf::kBlockVals];
+  LatticeOrder() {
+    constexpr int n = Sdf::kBlockPts, last = n - 1;
+    static_assert(last % 2 == 0, "the far face is what the 2x2x2 tiles leave");
+    int k = 0, row = 0;
+    auto add = [&](int a, int c, int e) { at[k++] = (a * n + c) * n + e; };
+    for (int ta = 0; ta < last; ta += 2)
+      for (int tc0 = 0; tc0 < last; tc0 += 2, ++row) {
+        const int tc = (ta & 2) ? last - 2 - tc0 : tc0;
+        for (int te0 = 0; te0 < last; te0 += 2) {
+          const int te = (row & 1) ? last - 2 - te0 : te0;
+          for (int m = 0; m < 8; ++m) add(ta + (m >> 2), tc + ((m >> 1) & 1), te + (m & 1));
         }
       }
+    for (int c = 0; c < n; c += 2)  // a = last, all c and e
+      for (int e = 0; e < n; ++e)
+        for (int dc = 0; dc < 2 && c + dc < n; ++dc) add(last, c + dc, e);
+    for (int a = 0; a < last; a += 2)  // c = last, a < last
+      for (int e = 0; e < n; ++e)
+        for (int da = 0; da < 2; ++da) add(a + da, last, e);
+    for (int a = 0; a < last; a += 2)  // e = last, a and c < last
+      for (int c = 0; c < last; ++c)
+        for (int da = 0; da < 2; ++da) add(a + da, c, last);
+    IWM_CHECK(k == Sdf::kBlockVals, "assets.sdf: the lattice order covers ", k, " of ", Sdf::kBlockVals, " points");
+  }
+};
+
+}  // namespace
+
+void BlockBuilder::SampleLattice() {
+  // The closest points first, 8 lattice points per walk (MeshQuery::ClosestPoints: the faces
+  // one search per point finds) in LatticeOrder, seeded with the previous walk's faces.
+  static const LatticeOrder order;
+  int seeds[MeshQuery::kPacket], num_seeds = 0;
+  for (int k0 = 0; k0 < kBlockVals; k0 += MeshQuery::kPacket) {
+    const int n = std::min(MeshQuery::kPacket, kBlockVals - k0);
+    double xs[MeshQuery::kPacket], ys[MeshQuery::kPacket], zs[MeshQuery::kPacket], unbounded[MeshQuery::kPacket];
+    for (int m = 0; m < n; ++m) {
+      const int at = order.at[k0 + m];
+      const Vector3d p = LatticePoint(at / (kBlockPts * kBlockPts), (at / kBlockPts) % kBlockPts, at % kBlockPts);
+      xs[m] = p[0];
+      ys[m] = p[1];
+      zs[m] = p[2];
+      unbounded[m] = 1e300;
     }
+    MeshQuery::Closest found[MeshQuery::kPacket];
+    q_.ClosestPoints(xs, ys, zs, n, unbounded, seeds, num_seeds, found);
+    num_seeds = 0;
+    for (int m = 0; m < n; ++m) {
+      closest_[order.at[k0 + m]] = found[m];
+      if (std::find(seeds, seeds + num_seeds, found[m].face) == seeds + num_seeds) seeds[num_seeds++] = found[m].face;
+    }
+  }
   // Then the signs, point by point in serpentine order (consecutive points adjacent). On a
   // closed mesh, which points take the winding number's sign is known from the distances alone
   // (those outside the previous point's ball whose closest feature's normal is not trusted):
