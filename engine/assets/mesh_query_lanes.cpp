@@ -67,6 +67,17 @@ __attribute__((always_inline)) inline void TriDist2(const double* xs, const doub
   for (int i = 0; i < n; ++i) out[i] = TriangleDist2At(t, xs[i], ys[i], zs[i]);
 }
 
+// Squared distances from the kPacket points (xs, ys, zs) to the box [lo, hi] (0 inside).
+inline void BoxDist2Lanes(const double* xs, const double* ys, const double* zs, const Vector3d& lo, const Vector3d& hi,
+                          double* out) {
+  for (int m = 0; m < MeshQuery::kPacket; ++m) {
+    const double ex = std::max(std::max(lo[0] - xs[m], 0.0), xs[m] - hi[0]);
+    const double ey = std::max(std::max(lo[1] - ys[m], 0.0), ys[m] - hi[1]);
+    const double ez = std::max(std::max(lo[2] - zs[m], 0.0), zs[m] - hi[2]);
+    out[m] = ex * ex + ey * ey + ez * ez;
+  }
+}
+
 }  // namespace
 
 __attribute__((target_clones("avx512f", "default")))
@@ -109,16 +120,7 @@ void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double
       bf[m] = t ? face : bf[m];
     }
   };
-  auto BoxLanes = [&](const Vector3d& lo, const Vector3d& hi, double* o) {
-    for (int m = 0; m < kPacket; ++m) {
-      const double ex = std::max(std::max(lo[0] - xs[m], 0.0), xs[m] - hi[0]);
-      const double ey = std::max(std::max(lo[1] - ys[m], 0.0), ys[m] - hi[1]);
-      const double ez = std::max(std::max(lo[2] - zs[m], 0.0), zs[m] - hi[2]);
-      o[m] = ex * ex + ey * ey + ez * ez;
-    }
-    return o;
-  };
-  auto box = [&](const Node& nd, double* o) { BoxLanes(nd.lo, nd.hi, o); };
+  auto box = [&](const Node& nd, double* o) { BoxDist2Lanes(xs, ys, zs, nd.lo, nd.hi, o); };
   auto opens = [&](const double* o) {
     bool any = false;
     for (int m = 0; m < kPacket; ++m) any |= OpensAt(o[m], best[m]);
@@ -146,7 +148,8 @@ void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double
         const Tri& t = tri_[i];
         // The triangle's own box first: no lane can reach it, no lane can take it.
         const Vector3d lo = t.a.cwiseMin(t.b).cwiseMin(t.c), hi = t.a.cwiseMax(t.b).cwiseMax(t.c);
-        if (!opens(BoxLanes(lo, hi, bl))) continue;
+        BoxDist2Lanes(xs, ys, zs, lo, hi, bl);
+        if (!opens(bl)) continue;
         TriDist2(xs, ys, zs, kPacket, t.a, t.b, t.c, d2);
         take(t.face);
       }
@@ -200,14 +203,9 @@ void MeshQuery::WithinPacket(const double* xs0, const double* ys0, const double*
   stack[sp++] = 0;
   while (sp > 0) {
     const Node& nd = nodes_[stack[--sp]];
+    BoxDist2Lanes(xs, ys, zs, nd.lo, nd.hi, bd);
     bool open = false;
-    for (int m = 0; m < kPacket; ++m) {
-      const double ex = std::max(std::max(nd.lo[0] - xs[m], 0.0), xs[m] - nd.hi[0]);
-      const double ey = std::max(std::max(nd.lo[1] - ys[m], 0.0), ys[m] - nd.hi[1]);
-      const double ez = std::max(std::max(nd.lo[2] - zs[m], 0.0), zs[m] - nd.hi[2]);
-      bd[m] = ex * ex + ey * ey + ez * ez;
-      open |= OpensAt(bd[m], r2[m]);
-    }
+    for (int m = 0; m < kPacket; ++m) open |= OpensAt(bd[m], r2[m]);
     if (!open) continue;
     if (nd.left < 0) {
       for (int i = nd.begin; i < nd.end; ++i) {

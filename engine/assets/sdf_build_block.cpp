@@ -101,13 +101,34 @@ bool BlockBuilder::Intruder() {
   return false;
 }
 
+// Probe m at fractional position fr of the cell: the trilinear value there and the point.
+void BlockBuilder::SetProbe(int m, const double* fr, Probes* pr) const {
+  double v = 0;
+  for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
+  pr->v[m] = v;
+  const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
+  pr->x[m] = x[0]; pr->y[m] = x[1]; pr->z[m] = x[2];
+  pr->delta[m] = (x - centre_).norm() * (1 + 1e-12);
+  pr->best[m] = 1e300;
+  pr->act[m] = true;
+}
+
+// Whether the trilinear value misses the exact distance at any of the n probes (measured in
+// `lanes` lanes, the rest padded).
+bool BlockBuilder::ProbesOff(int n, int lanes, Probes* pr) {
+  PadLanes(n, lanes, pr->x, pr->y, pr->z, pr->delta, pr->best, pr->act);
+  NearestLanes(pr->x, pr->y, pr->z, pr->delta, pr->act, lanes, pr->best);
+  for (int m = 0; m < n; ++m)
+    if (std::abs(std::abs(pr->v[m]) - std::sqrt(pr->best[m])) > kCellTolerance) return true;
+  return false;
+}
+
 // The interpolation error measured at the centre, the 6 face centres and 8 points near the
 // corners (where a kink can clip the cell), all 15 at once across SIMD lanes (NearestLanes; a
 // 16th lane pads): true when any misses.
 bool BlockBuilder::MeasuredOff() {
-  constexpr int kPts = 15, kLanes = 16;
-  double px[kLanes], py[kLanes], pz[kLanes], pdelta[kLanes], pbest[kLanes], pv[kLanes];
-  bool pact[kLanes];
+  constexpr int kPts = 15;
+  Probes pr;
   for (int m = 0; m < kPts; ++m) {
     double fr[3];
     if (m < 7) {
@@ -116,20 +137,9 @@ bool BlockBuilder::MeasuredOff() {
     } else {
       for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
     }
-    double v = 0;
-    for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
-    pv[m] = v;
-    const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
-    px[m] = x[0]; py[m] = x[1]; pz[m] = x[2];
-    pdelta[m] = (x - centre_).norm() * (1 + 1e-12);
-    pbest[m] = 1e300;
-    pact[m] = true;
+    SetProbe(m, fr, &pr);
   }
-  PadLanes(kPts, kLanes, px, py, pz, pdelta, pbest, pact);
-  NearestLanes(px, py, pz, pdelta, pact, kLanes, pbest);
-  for (int m = 0; m < kPts; ++m)
-    if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
-  return false;
+  return ProbesOff(kPts, Probes::kLanes, &pr);
 }
 
 // Faces no corner sees can still be closest inside the cell (small faces, thin walls: at
@@ -137,9 +147,8 @@ bool BlockBuilder::MeasuredOff() {
 // faces comes closest to the cell, all at once (NearestLanes). True when the cell must be
 // exact (whichever condition holds first: the answer is their "or").
 bool BlockBuilder::UnseenFacesOff() {
-  constexpr int kPts = 12, kLanes = 16;
-  double px[kLanes], py[kLanes], pz[kLanes], pdelta[kLanes], pbest[kLanes], pv[kLanes];
-  bool pact[kLanes];
+  constexpr int kPts = 12;
+  Probes pr;
   int n = 0;
   for (size_t j = 0; j < ranked_.size() && n < kPts; ++j) {
     const int f = ranked_[j].second;
@@ -156,23 +165,10 @@ bool BlockBuilder::UnseenFacesOff() {
     const Vector3d q = ClosestOnTriangle(centre_, pm_.a[f], pm_.b[f], pm_.c[f], &feature);
     double fr[3];
     for (int k = 0; k < 3; ++k) fr[k] = std::clamp((q[k] - centre_[k]) / h_ + 0.5, 0.02, 0.98);
-    double v = 0;
-    for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
-    pv[n] = v;
-    const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
-    px[n] = x[0]; py[n] = x[1]; pz[n] = x[2];
-    pdelta[n] = (x - centre_).norm() * (1 + 1e-12);
-    pbest[n] = 1e300;
-    pact[n] = true;
-    ++n;
+    SetProbe(n++, fr, &pr);
   }
   if (n == 0) return false;
-  const int lanes = n <= 8 ? 8 : kLanes;
-  PadLanes(n, lanes, px, py, pz, pdelta, pbest, pact);
-  NearestLanes(px, py, pz, pdelta, pact, lanes, pbest);
-  for (int m = 0; m < n; ++m)
-    if (std::abs(std::abs(pv[m]) - std::sqrt(pbest[m])) > kCellTolerance) return true;
-  return false;
+  return ProbesOff(n, n <= 8 ? 8 : Probes::kLanes, &pr);
 }
 
 // True when the cell must be exact. Leaves the candidate faces in ranked_ (exact cells only).
@@ -182,7 +178,7 @@ bool BlockBuilder::Classify() {
   // field is linear there). The rest ("mixed": several faces of a smooth piece, or a smooth
   // edge) are measured. A corner whose sign came from the winding number (a defect is near)
   // makes the cell exact, with the winding-number sign (WindingCell).
-  const Corners k = ReadCorners();
+  const Corners& k = corners_[cell_];  // (read by SearchCells)
   const int at0 = at_[0];
   const bool mixed = k.mixed, feature_seen = k.feature_seen, same_feature = k.same_feature, defect = k.defect,
              any_suspect = k.any_suspect;

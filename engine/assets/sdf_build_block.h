@@ -88,6 +88,7 @@ class BlockBuilder {
     double dmin = 1e300, cos_min = 1;
   };
   Corners ReadCorners() const;
+  Corners corners_[kBlock * kBlock * kBlock];  // per cell (cell order), read once by SearchCells
   // Whether Classify searches the faces near the cell (not settled by its corners alone), and
   // the squared bound on the distance from its centre to the surface.
   bool Searched(const Corners& k) const { return (k.mixed || k.defect) && !(k.dmin - cell_r_ > band_); }
@@ -99,6 +100,15 @@ class BlockBuilder {
   void NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact, int n,
                     double* pbest);
   bool Intruder();
+  // Points where MeasuredOff and UnseenFacesOff measure the interpolation error: the trilinear
+  // value and, for NearestLanes, the point, its distance from the centre, best and activity.
+  struct Probes {
+    static constexpr int kLanes = 16;
+    double x[kLanes], y[kLanes], z[kLanes], delta[kLanes], best[kLanes], v[kLanes];
+    bool act[kLanes];
+  };
+  void SetProbe(int m, const double* fr, Probes* pr) const;
+  bool ProbesOff(int n, int lanes, Probes* pr);
   bool MeasuredOff();
   bool UnseenFacesOff();
   void ListFaces();

@@ -176,7 +176,8 @@ BlockBuilder::Corners BlockBuilder::ReadCorners() const {
   return k;
 }
 
-// The face searches of the cells Classify will search, 8 cells per walk
+// Every cell's corners (corners_, for Classify), then the face searches of the cells Classify
+// will search, 8 cells per walk
 // (MeshQuery::FacesWithinDist2s), 2x2x2 tiles of cells at a time: every face that can be
 // closest to some point x of the cell. d(x) <= |d(centre)| + cell_r, and the closest face to x
 // lies within d(x) + cell_r of the centre; one search gathers the faces within the largest
@@ -196,7 +197,7 @@ void BlockBuilder::SearchCells() {
       for (int te = 0; te < kBlock; te += 2)
         for (int m = 0; m < 8; ++m) {
           SetCell(ta + (m >> 2), tc + ((m >> 1) & 1), te + (m & 1));
-          const Corners k = ReadCorners();
+          const Corners& k = corners_[cell_] = ReadCorners();
           if (!Searched(k)) continue;
           near_[cell_].clear();
           xs[pending] = centre_[0];
