@@ -63,6 +63,10 @@ return {
     friction_v_eps = 0.01,      -- m/s regularisation of Coulomb friction
   },
   noise = { socket_pos = 0.002, socket_rot = 0.0873 },  -- per step, uniform (+-2 mm, +-5 deg)
+  -- The fingertip orientation in the observation: "relative" to its nominal inserted
+  -- orientation (continuous: near identity all through the task), or "world" (AutoMate's
+  -- world quaternion with w >= 0, which flips sign at the downward pose the task lives in).
+  observation = { rotation = "relative" },
   success = { keypoint_scale = 1.0, keypoint_thresh = 0.02, height_fraction = 1.0 },
   engage = { keypoint_thresh = 0.04, height_fraction = 1.0 },
   imitation = { window = 10, gamma = 0.01 },

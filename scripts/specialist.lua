@@ -8,6 +8,7 @@
 local cli = require("iwm.cli")
 local recipe = require("iwm.recipe")
 
+local argv = {"scripts/specialist.lua", table.unpack(arg or {...})}
 local o = cli.parse(arg or {...}, recipe.flags{
   assembly = {"", "assembly id (default: the first id of the set)"},
   envs = {4, "parallel envs"},
@@ -20,10 +21,9 @@ local set = recipe.assemblies{automate = o.automate, ids = o.assembly ~= "" and 
 local r = recipe.options(o, set)
 r.envs_per_assembly = math.floor(o.envs)
 r.script = "specialist"
+r.argv = argv
+r.label = "specialist " .. set[1]:info().id
 recipe.print_header(r, "specialist")
 local res = recipe.run(r)
-recipe.report(res, o.out, {script = "specialist", assembly = set[1]:info().id, preset = o.preset,
-                           camera = o.camera, curriculum = o.curriculum, steps = res.summary.steps,
-                           seed = o.seed, demos = r.demos, expert_episodes = r.expert_episodes,
-                           seconds = res.summary.seconds})
+recipe.report(res, o.out, recipe.run_meta(r, res, {script = "specialist", assembly = set[1]:info().id}))
 return res

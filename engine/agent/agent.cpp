@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 
 #include "agent/parallel.h"
 #include "core/atomic_file.h"
@@ -16,6 +17,15 @@ namespace {
 constexpr int kFormatVersion = 1;
 
 Json RngJson(const Rng& r) { return r.StateString(); }
+
+// One depth pixel (metres) -> its 16-bit code. Invalid depth means one thing end to end:
+// the camera writes 0 where it has no measurement (as a RealSense D435 does: out of range,
+// dropped by the noise model, no surface), and a NaN may also arrive; both read as "no
+// return", i.e. depth_max_m (code 65535), never as the nearest depth.
+uint16_t DepthCode(float d, float lo, float inv) {
+  const float v = (d > 0.0f) ? std::clamp((d - lo) * inv, 0.0f, 1.0f) : 1.0f;  // NaN: false
+  return static_cast<uint16_t>(std::lround(v * 65535.0f));
+}
 }  // namespace
 
 Agent::Agent(const AgentConfig& cfg)
@@ -27,6 +37,52 @@ Agent::Agent(const AgentConfig& cfg)
   planner_ = std::make_unique<Planner>(*wm_);
   buffer_ = std::make_unique<ReplayBuffer>(cfg_.buffer_capacity, cfg_.image_size,
                                            cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
+  prop_mean_.assign(cfg_.prop_dim, 0.0);
+  prop_m2_.assign(cfg_.prop_dim, 0.0);
+}
+
+void Agent::AddPropStats(const float* prop, int n) {
+  if (!cfg_.obs_norm) return;
+  const int P = cfg_.prop_dim;
+  for (int e = 0; e < n; ++e) {
+    ++prop_n_;
+    const double inv = 1.0 / double(prop_n_);
+    for (int j = 0; j < P; ++j) {
+      const double x = prop[size_t(e) * P + j];
+      const double d = x - prop_mean_[j];
+      prop_mean_[j] += d * inv;
+      prop_m2_[j] += d * (x - prop_mean_[j]);
+    }
+  }
+}
+
+std::vector<double> Agent::prop_std() const {
+  std::vector<double> sd(cfg_.prop_dim, 0.0);
+  if (prop_n_ > 1)
+    for (int j = 0; j < cfg_.prop_dim; ++j) sd[j] = std::sqrt(prop_m2_[j] / double(prop_n_));
+  return sd;
+}
+
+void Agent::NormalizeRows(float* prop, int rows) const {
+  if (!cfg_.obs_norm || prop_n_ == 0) return;
+  const int P = cfg_.prop_dim;
+  const std::vector<double> sd = prop_std();
+  float mean[256], inv[256];
+  IWM_CHECK(P <= 256, "iwm.agent: obs_norm supports prop_dim <= 256 (got ", P, ")");
+  for (int j = 0; j < P; ++j) {
+    mean[j] = float(prop_mean_[j]);
+    inv[j] = float(1.0 / (sd[j] + 1e-4));
+  }
+  const float c = cfg_.obs_norm_clip;
+  for (int r = 0; r < rows; ++r) {
+    float* x = prop + size_t(r) * P;
+    for (int j = 0; j < P; ++j) x[j] = std::clamp((x[j] - mean[j]) * inv[j], -c, c);
+  }
+}
+
+void Agent::PropToInput(const float* prop, int n, float* input) const {
+  std::copy(prop, prop + size_t(n) * cfg_.prop_dim, input);
+  NormalizeRows(input, n);
 }
 
 int Agent::Threads() const { return cfg_.threads > 0 ? cfg_.threads : GlobalThreads(); }
@@ -35,8 +91,7 @@ void Agent::DepthToCodes(const float* d, int n, uint16_t* codes) const {
   const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
   const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
   for (size_t i = 0; i < m; ++i) {
-    const float v = std::isnan(d[i]) ? 1.0f : std::clamp((d[i] - lo) * inv, 0.0f, 1.0f);
-    codes[i] = static_cast<uint16_t>(std::lround(v * 65535.0f));
+    codes[i] = DepthCode(d[i], lo, inv);
   }
 }
 
@@ -44,9 +99,7 @@ void Agent::DepthToInput(const float* d, int n, float* input) const {
   const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
   const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
   for (size_t i = 0; i < m; ++i) {
-    const float v = std::isnan(d[i]) ? 1.0f : std::clamp((d[i] - lo) * inv, 0.0f, 1.0f);
-    const uint16_t c = static_cast<uint16_t>(std::lround(v * 65535.0f));
-    input[i] = float(c) * (1.0f / 65535.0f) - 0.5f;
+    input[i] = float(DepthCode(d[i], lo, inv)) * (1.0f / 65535.0f) - 0.5f;
   }
 }
 
@@ -72,6 +125,11 @@ void Agent::Encode(const float* depth, const float* prop, int n, Mat* z) {
     input_.resize(size_t(n) * cfg_.image_size * cfg_.image_size);
     DepthToInput(depth, n, input_.data());
     in = input_.data();
+  }
+  if (cfg_.obs_norm) {
+    prop_in_.resize(size_t(n) * cfg_.prop_dim);
+    PropToInput(prop, n, prop_in_.data());
+    prop = prop_in_.data();
   }
   wm_->Encode(in, prop, n, z, &enc_, false);
 }
@@ -104,7 +162,7 @@ void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* 
 
 void Agent::Observe(const float* depth, const float* prop, int n, const float* action,
                     const float* reward, const float* term, const uint8_t* first,
-                    const int* envs) {
+                    const int* envs, bool prior) {
   CheckObs("agent:observe", depth, prop, n);
   const int A = cfg_.action_dim, S2 = cfg_.image_size * cfg_.image_size;
   for (int e = 0; e < n; ++e) {
@@ -123,6 +181,25 @@ void Agent::Observe(const float* depth, const float* prop, int n, const float* a
                 "] = 1 (terminated) but the agent was built with episodic = false (got a "
                 "terminal transition, expected none; create the agent with episodic = true)");
     }
+  }
+  if (prior) {
+    if (!prior_)
+      prior_ = std::make_unique<ReplayBuffer>(cfg_.prior_capacity, cfg_.image_size,
+                                              cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
+    if (cfg_.use_depth) {
+      codes_.resize(size_t(n) * S2);
+      DepthToCodes(depth, n, codes_.data());
+    }
+    for (int e = 0; e < n; ++e) {
+      const int env = envs ? envs[e] : e;
+      IWM_CHECK(env >= 0 && env < 65536, "agent:observe: env index ", env + 1,
+                " out of range (expected 1..65536)");
+      prior_->Add(env, first[e] != 0, cfg_.use_depth ? codes_.data() + size_t(e) * S2 : nullptr,
+                  prop + size_t(e) * cfg_.prop_dim, action + size_t(e) * A, reward[e],
+                  term ? term[e] : 0.0f);
+    }
+    AddPropStats(prop, n);
+    return;
   }
   int max_env = n - 1;
   if (envs)
@@ -148,14 +225,24 @@ void Agent::Observe(const float* depth, const float* prop, int n, const float* a
       ++env_steps_;
     }
   }
+  AddPropStats(prop, n);
 }
 
 UpdateStats Agent::Update(int n) {
   IWM_CHECK(n >= 0, "agent:update: number of steps must be >= 0 (got ", n, ")");
   ThreadScope ts(Threads());
   UpdateStats mean;
+  const int B = cfg_.batch_size, H = cfg_.horizon;
+  const bool use_prior = prior_ && cfg_.prior_ratio > 0 && prior_->CanSample(H);
+  const bool use_online = buffer_->CanSample(H);
+  IWM_CHECK(use_online || use_prior || n == 0, "agent:update: the replay buffer holds no "
+            "episode with ", H + 1, " entries yet (observe more steps first)");
+  const int from_prior = !use_prior ? 0 : !use_online ? B
+                         : std::clamp(int(std::lround(cfg_.prior_ratio * B)), 0, B);
   for (int i = 0; i < n; ++i) {
-    buffer_->Sample(cfg_.batch_size, cfg_.horizon, rng_update_, &batch_);
+    if (from_prior < B) buffer_->Sample(B, H, rng_update_, &batch_, 0, B - from_prior);
+    if (from_prior > 0) prior_->Sample(B, H, rng_update_, &batch_, B - from_prior, from_prior);
+    NormalizeRows(batch_.prop.data(), (H + 1) * B);
     updater_->DrawNoise(rng_update_, &noise_);
     const UpdateStats s = updater_->Step(batch_, noise_);
     ++updates_;
@@ -178,15 +265,53 @@ UpdateStats Agent::Update(int n) {
 }
 
 // ---------------- checkpoints ----------------
-void Agent::Save(const std::string& dir) const {
+Json Agent::PropStatsJson() const {
+  return {{"count", prop_n_}, {"mean", prop_mean_}, {"m2", prop_m2_}};
+}
+
+void Agent::RestorePropStats(const Json& j, const std::string& where) {
+  if (!j.contains("obs_stats")) return;  // checkpoints from before obs_norm
+  const Json& o = j.at("obs_stats");
+  prop_n_ = o.at("count").get<int64_t>();
+  prop_mean_ = o.at("mean").get<std::vector<double>>();
+  prop_m2_ = o.at("m2").get<std::vector<double>>();
+  IWM_CHECK(prop_n_ >= 0 && int(prop_mean_.size()) == cfg_.prop_dim &&
+                int(prop_m2_.size()) == cfg_.prop_dim,
+            "iwm.agent.load: ", where, " obs_stats must hold count >= 0 and ", cfg_.prop_dim,
+            " means and m2 values");
+  for (int j2 = 0; j2 < cfg_.prop_dim; ++j2)
+    IWM_CHECK(std::isfinite(prop_mean_[j2]) && std::isfinite(prop_m2_[j2]) && prop_m2_[j2] >= 0,
+              "iwm.agent.load: ", where, " obs_stats entry ", j2 + 1,
+              " is not finite or has a negative m2");
+}
+
+void Agent::Save(const std::string& dir, bool training_state) const {
   MakeDirs(dir);
   Agent& self = const_cast<Agent&>(*this);
   TensorMap weights;
-  for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()})
+  for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()}) {
+    if (!training_state && st == &self.wm_->target()) continue;  // a copy of Q: rebuilt on load
     for (const auto& p : st->params())
       weights[p.name] = {DType::kF32, p.shape, st->values().data() + p.offset};
+  }
   SaveSafetensors(dir + "/model.safetensors", weights,
                   {{"format", "insertionwm.tdmpc2"}, {"version", std::to_string(kFormatVersion)}});
+  Json j;
+  j["format"] = "insertionwm.tdmpc2";
+  j["version"] = kFormatVersion;
+  j["config"] = cfg_.ToJson();
+  j["env_steps"] = env_steps_;
+  j["updates"] = updates_;
+  j["episodes"] = episodes_;
+  j["running_scale"] = self.updater_->scale().value();
+  j["obs_stats"] = PropStatsJson();
+  if (!training_state) {
+    std::error_code ec;
+    std::filesystem::remove(dir + "/train_state.safetensors", ec);  // no stale training state
+    j["training_state"] = false;
+    WriteJsonFile(dir + "/agent.json", j);
+    return;
+  }
   TensorMap state;
   auto add_adam = [&](const char* tag, ParamStore& st, AdamState& a) {
     for (const auto& p : st.params()) {
@@ -203,17 +328,9 @@ void Agent::Save(const std::string& dir) const {
     state["planner.mean"] = {DType::kF32,
                              {int64_t(self.planner_->num_envs()), cfg_.horizon, cfg_.action_dim},
                              means.data()};
-  std::vector<std::vector<int64_t>> owned;
-  buffer_->AppendTensors(&state, &owned);
+  buffer_->AppendTensors(&state);
+  if (prior_) prior_->AppendTensors(&state, "prior");
   SaveSafetensors(dir + "/train_state.safetensors", state);
-  Json j;
-  j["format"] = "insertionwm.tdmpc2";
-  j["version"] = kFormatVersion;
-  j["config"] = cfg_.ToJson();
-  j["env_steps"] = env_steps_;
-  j["updates"] = updates_;
-  j["episodes"] = episodes_;
-  j["running_scale"] = self.updater_->scale().value();
   j["optim_model_step"] = self.updater_->model_adam().step;
   j["optim_pi_step"] = self.updater_->pi_adam().step;
   j["rng_act"] = RngJson(rng_act_);
@@ -221,6 +338,7 @@ void Agent::Save(const std::string& dir) const {
   j["t0"] = t0_;
   j["planner_envs"] = self.planner_->num_envs();
   j["buffer"] = buffer_->StateJson();
+  if (prior_) j["prior_buffer"] = prior_->StateJson();
   WriteJsonFile(dir + "/agent.json", j);
 }
 
@@ -232,13 +350,29 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
             j.value("version", 0), " (expected ", kFormatVersion, ")");
   auto agent = std::make_unique<Agent>(AgentConfig::FromJson(j.at("config")));
   Agent& a = *agent;
+  const bool training = j.value("training_state", true);
   auto w = SafetensorsFile::Open(dir + "/model.safetensors");
-  auto s = SafetensorsFile::Open(dir + "/train_state.safetensors");
-  for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()})
+  for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()}) {
+    if (!training && st == &a.wm_->target()) continue;
     for (const auto& p : st->params()) {
       const TensorView& v = w->Get(p.name, DType::kF32, p.shape);
       std::memcpy(st->values().data() + p.offset, v.data, v.nbytes());
     }
+  }
+  a.RestorePropStats(j, dir + "/agent.json");
+  if (!training) {
+    // Weights only: the target Q starts as a copy of Q (as at initialisation), the
+    // optimisers from zero moments, the buffers empty; the counters say what was trained.
+    ParamStore& m = a.wm_->model();
+    std::copy(m.values().begin() + a.wm_->q_offset(), m.values().end(),
+              a.wm_->target().values().begin());
+    a.updater_->scale().set_value(j.at("running_scale"));
+    a.env_steps_ = j.at("env_steps");
+    a.updates_ = j.at("updates");
+    a.episodes_ = j.at("episodes");
+    return agent;
+  }
+  auto s = SafetensorsFile::Open(dir + "/train_state.safetensors");
   auto load_adam = [&](const char* tag, ParamStore& st, AdamState& ad) {
     for (const auto& p : st.params()) {
       const TensorView& m = s->Get(std::string("optim.") + tag + ".exp_avg." + p.name,
@@ -262,6 +396,12 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
     std::memcpy(a.planner_->means().data(), m.data, m.nbytes());
   }
   a.buffer_->Restore(*s, j.at("buffer"));
+  if (j.contains("prior_buffer")) {
+    a.prior_ = std::make_unique<ReplayBuffer>(a.cfg_.prior_capacity, a.cfg_.image_size,
+                                              a.cfg_.use_depth, a.cfg_.prop_dim,
+                                              a.cfg_.action_dim);
+    a.prior_->Restore(*s, j.at("prior_buffer"), "prior");
+  }
   a.env_steps_ = j.at("env_steps");
   a.updates_ = j.at("updates");
   a.episodes_ = j.at("episodes");
@@ -282,6 +422,10 @@ Json Agent::Info() const {
   j["updates"] = updates_;
   j["episodes"] = episodes_;
   j["buffer_size"] = buffer_->size();
+  j["prior_size"] = prior_ ? prior_->size() : 0;
+  j["prior_episodes"] = prior_ ? prior_->num_episodes() : 0;
+  j["plan_std"] = planner_->last_std();
+  if (cfg_.obs_norm) j["obs_stats"] = {{"count", prop_n_}, {"mean", prop_mean_}, {"std", prop_std()}};
   j["buffer_episodes"] = buffer_->num_episodes();
   j["buffer_bytes_per_entry"] = ReplayBuffer::BytesPerEntry(cfg_.image_size, cfg_.use_depth,
                                                             cfg_.prop_dim, cfg_.action_dim);

@@ -4,11 +4,19 @@
 //  - Act(obs, eval): seed-step uniform random actions while env_steps < seed_steps (unless
 //    eval), else MPPI for all N envs in one planner call (or the policy prior if mpc=false).
 //  - Observe(obs, action, reward, term, first): appends one entry per env to the buffer;
-//    first[e] starts an episode of env e (its action/reward are ignored).
+//    first[e] starts an episode of env e (its action/reward are ignored). With prior =
+//    true the entries go to the prior-data buffer (expert rollouts, demonstrations: RLPD's
+//    symmetric sampling, config prior_ratio) and count no env steps.
 //  - Update(n): n gradient steps on sampled windows; returns the mean statistics.
 //  - Save(dir) / Load(dir): the complete training state (docs/checkpoint-format.md);
 //    a loaded agent continues bit-for-bit as the uninterrupted one (same thread count).
-// Observations: depth in metres (n x S*S, row-major, NaN = no return = depth_max_m), prop
+//    Save(dir, false) writes the weights and config only (a shipped policy: no optimiser,
+//    buffers or target copy); Load of such a directory gives an agent that acts and can
+//    train on from fresh optimiser moments.
+//  - obs_norm: the proprioception is standardised by running statistics of every observed
+//    entry (online and prior), kept in the checkpoint.
+// Observations: depth in metres (n x S*S, row-major; 0 = the camera's invalid value, as a
+// D435 writes it, and NaN both mean no return and read as depth_max_m), prop
 // n x prop_dim. Depth is quantised to 16-bit codes (replay_buffer.h) before the network
 // sees it, in acting as in training. Not thread-safe; calls split their work over core's
 // ThreadPool (agent/parallel.h, `threads` of the config).
@@ -36,19 +44,20 @@ class Agent {
   // envs: the env index of each of the n rows (nullptr: rows are envs 0..n-1).
   void Observe(const float* depth_m, const float* prop, int n, const float* action,
                const float* reward, const float* term, const uint8_t* first,
-               const int* envs = nullptr);
+               const int* envs = nullptr, bool prior = false);
   UpdateStats Update(int n);
 
   // Latents of n observations (no augmentation).
   void Encode(const float* depth_m, const float* prop, int n, Mat* z);
 
-  void Save(const std::string& dir) const;
+  void Save(const std::string& dir, bool training_state = true) const;
   static std::unique_ptr<Agent> Load(const std::string& dir);
   Json Info() const;
 
   WorldModel& model() { return *wm_; }
   Planner& planner() { return *planner_; }
   ReplayBuffer& buffer() { return *buffer_; }
+  ReplayBuffer* prior_buffer() { return prior_.get(); }  // nullptr until prior data arrives
   Updater& updater() { return *updater_; }
   Rng& act_rng() { return rng_act_; }
   int64_t env_steps() const { return env_steps_; }
@@ -58,21 +67,34 @@ class Agent {
   // Depth (metres) -> 16-bit codes -> network input; exposed for tests and the buffer.
   void DepthToCodes(const float* depth_m, int n, uint16_t* codes) const;
   void DepthToInput(const float* depth_m, int n, float* input) const;
+  // The network's proprioception input (obs_norm: standardised; else a copy), n x prop_dim.
+  void PropToInput(const float* prop, int n, float* input) const;
+  // Running statistics of the proprioception (obs_norm): entries seen, mean and std.
+  int64_t prop_count() const { return prop_n_; }
+  std::vector<double> prop_mean() const { return prop_mean_; }
+  std::vector<double> prop_std() const;
 
  private:
   void CheckObs(const char* fname, const float* depth_m, const float* prop, int n) const;
+  void AddPropStats(const float* prop, int n);
+  Json PropStatsJson() const;
+  void RestorePropStats(const Json& j, const std::string& where);
+  void NormalizeRows(float* prop, int rows) const;
 
   AgentConfig cfg_;
   std::unique_ptr<WorldModel> wm_;
   std::unique_ptr<Updater> updater_;
   std::unique_ptr<Planner> planner_;
   std::unique_ptr<ReplayBuffer> buffer_;
+  std::unique_ptr<ReplayBuffer> prior_;
+  int64_t prop_n_ = 0;                       // obs_norm statistics (Welford)
+  std::vector<double> prop_mean_, prop_m2_;
   Rng rng_act_, rng_update_;
   int64_t env_steps_ = 0, updates_ = 0, episodes_ = 0;
   std::vector<uint8_t> t0_;          // per env: the next Act starts an episode
   // scratch
   std::vector<uint16_t> codes_;
-  std::vector<float> input_;
+  std::vector<float> input_, prop_in_;
   EncCache enc_;
   Mat z_;
   MlpCache pi_c_;

@@ -16,7 +16,8 @@ template <class F>
 void ForEachField(AgentConfig& c, F&& f) {
   f("action_dim", c.action_dim); f("prop_dim", c.prop_dim); f("use_depth", c.use_depth);
   f("image_size", c.image_size); f("depth_min_m", c.depth_min_m);
-  f("depth_max_m", c.depth_max_m); f("shift_pad", c.shift_pad); f("preset", c.preset);
+  f("depth_max_m", c.depth_max_m); f("shift_pad", c.shift_pad); f("obs_norm", c.obs_norm);
+  f("obs_norm_clip", c.obs_norm_clip); f("preset", c.preset);
   f("num_channels", c.num_channels); f("enc_dim", c.enc_dim); f("mlp_dim", c.mlp_dim);
   f("latent_dim", c.latent_dim); f("num_q", c.num_q); f("simnorm_dim", c.simnorm_dim);
   f("dropout", c.dropout); f("dropout_in_eval", c.dropout_in_eval);
@@ -27,7 +28,8 @@ void ForEachField(AgentConfig& c, F&& f) {
   f("value_coef", c.value_coef); f("termination_coef", c.termination_coef);
   f("entropy_coef", c.entropy_coef); f("log_std_min", c.log_std_min);
   f("log_std_max", c.log_std_max); f("discount", c.discount); f("episodic", c.episodic);
-  f("buffer_capacity", c.buffer_capacity); f("seed_steps", c.seed_steps); f("mpc", c.mpc);
+  f("buffer_capacity", c.buffer_capacity); f("seed_steps", c.seed_steps);
+  f("prior_ratio", c.prior_ratio); f("prior_capacity", c.prior_capacity); f("mpc", c.mpc);
   f("iterations", c.iterations); f("num_samples", c.num_samples);
   f("num_elites", c.num_elites); f("num_pi_trajs", c.num_pi_trajs); f("min_std", c.min_std);
   f("max_std", c.max_std); f("temperature", c.temperature); f("seed", c.seed);
@@ -80,6 +82,9 @@ void AgentConfig::Validate() const {
   need(lr > 0, "lr", "must be > 0");
   need(discount > 0 && discount <= 1, "discount", "must be in (0, 1]");
   need(buffer_capacity >= horizon + 1, "buffer_capacity", "must be >= horizon + 1");
+  need(obs_norm_clip > 0, "obs_norm_clip", "must be > 0");
+  need(prior_ratio >= 0 && prior_ratio <= 1, "prior_ratio", "must be in [0, 1]");
+  need(prior_capacity >= horizon + 1, "prior_capacity", "must be >= horizon + 1");
   need(num_samples >= 2 && num_elites >= 1 && num_elites <= num_samples, "num_elites",
        "must be in [1, num_samples]");
   need(num_pi_trajs >= 0 && num_pi_trajs < num_samples, "num_pi_trajs",

@@ -20,6 +20,11 @@ struct AgentConfig {
   float depth_min_m = 0.0f;    // depth is clipped to [min, max] and mapped linearly
   float depth_max_m = 1.0f;    //   to [-0.5, 0.5] (network input), see docs/agent.md
   int shift_pad = 3;           // DrQ shift augmentation in training (0 disables)
+  // Proprioception standardised by running statistics of every observed entry (AutoMate's
+  // PPO normalises its observations this way; TD-MPC2 feeds raw states): the network sees
+  // clip((q - mean) / (std + 1e-4), +-obs_norm_clip). Off in the paper's presets.
+  bool obs_norm = false;
+  float obs_norm_clip = 10.0f;
   // ---- architecture ----
   std::string preset = "5M";
   int num_channels = 32;
@@ -48,6 +53,12 @@ struct AgentConfig {
   bool episodic = false;
   int64_t buffer_capacity = 1000000;  // transitions
   int64_t seed_steps = 1000;          // random actions while step <= seed_steps
+  // Prior data (RLPD's symmetric sampling): transitions observed with prior = true (expert
+  // rollouts, demonstrations) live in a buffer of their own, never evicted by online data;
+  // while it can be sampled, each batch takes round(prior_ratio * batch_size) windows from it
+  // and the rest from the online buffer (all of them while the online one cannot be sampled).
+  float prior_ratio = 0.5f;
+  int64_t prior_capacity = 200000;    // entries (pages are touched only when written)
   // ---- planning ----
   bool mpc = true;
   int iterations = 6;

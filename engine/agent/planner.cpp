@@ -221,6 +221,10 @@ void Planner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* 
     }
   }
   std::copy(mean_.begin(), mean_.end(), prev_mean_.begin());
+  double sd_sum = 0.0;
+  for (int e = 0; e < n; ++e)
+    for (int j = 0; j < A; ++j) sd_sum += std_[size_t(e) * H * A + j];
+  last_std_ = float(sd_sum / double(n * A));
 }
 
 double Planner::FlopsPerCall(int n) const {

@@ -41,6 +41,9 @@ class Planner {
 
   // Warm-start means, per env H x A (for checkpoints).
   std::vector<float>& means() { return prev_mean_; }
+  // Mean over envs and action dims of the first step's std after the last call's final
+  // iteration (0 before any call): how wide the planner still searches.
+  float last_std() const { return last_std_; }
   int num_envs() const { return n_env_; }
   void Resize(int n_env);
   double FlopsPerCall(int n_env) const;
@@ -53,6 +56,7 @@ class Planner {
   AgentConfig cfg_;
   int n_env_ = 0;
   std::vector<float> prev_mean_;          // N x H x A
+  float last_std_ = 0.0f;
   std::vector<float> mean_, std_;         // N x H x A
   std::vector<Mat> acts_;                 // H of (N*S) x A
   std::vector<Mat> pi_acts_;              // H of (N*P) x A

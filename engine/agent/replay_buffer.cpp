@@ -88,7 +88,7 @@ bool ReplayBuffer::CanSample(int horizon) const {
   return false;
 }
 
-void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b) {
+void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b, int row0, int rows) {
   eligible_.clear();
   for (size_t i = 0; i < episodes_.size(); ++i)
     if (int64_t(episodes_[i].slots.size()) >= H + 1) eligible_.push_back(int64_t(i));
@@ -100,7 +100,10 @@ void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b) {
   b->reward.resize(size_t(H) * B);
   b->term.resize(size_t(H) * B);
   const float inv = 1.0f / 65535.0f;
-  for (int i = 0; i < B; ++i) {
+  if (rows < 0) rows = B - row0;
+  IWM_CHECK(row0 >= 0 && row0 + rows <= B, "ReplayBuffer::Sample: rows [", row0, ", ",
+            row0 + rows, ") outside a batch of ", B);
+  for (int i = row0; i < row0 + rows; ++i) {
     const Episode& e = episodes_[eligible_[rng.Below(eligible_.size())]];
     const int64_t start = int64_t(rng.Below(e.slots.size() - H));
     for (int t = 0; t <= H; ++t) {
@@ -122,14 +125,14 @@ void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b) {
   }
 }
 
-void ReplayBuffer::AppendTensors(TensorMap* t, std::vector<std::vector<int64_t>>*) const {
+void ReplayBuffer::AppendTensors(TensorMap* t, const std::string& prefix) const {
   const int64_t n = size_;
-  if (use_depth_) (*t)["buffer.depth"] = {DType::kU16, {n, S2_}, depth_.data()};
-  (*t)["buffer.prop"] = {DType::kF32, {n, P_}, prop_.data()};
-  (*t)["buffer.action"] = {DType::kF32, {n, A_}, action_.data()};
-  (*t)["buffer.reward"] = {DType::kF32, {n}, reward_.data()};
-  (*t)["buffer.term"] = {DType::kU8, {n}, term_.data()};
-  (*t)["buffer.slot_episode"] = {DType::kI64, {n}, slot_episode_.data()};
+  if (use_depth_) (*t)[prefix + ".depth"] = {DType::kU16, {n, S2_}, depth_.data()};
+  (*t)[prefix + ".prop"] = {DType::kF32, {n, P_}, prop_.data()};
+  (*t)[prefix + ".action"] = {DType::kF32, {n, A_}, action_.data()};
+  (*t)[prefix + ".reward"] = {DType::kF32, {n}, reward_.data()};
+  (*t)[prefix + ".term"] = {DType::kU8, {n}, term_.data()};
+  (*t)[prefix + ".slot_episode"] = {DType::kI64, {n}, slot_episode_.data()};
 }
 
 Json ReplayBuffer::StateJson() const {
@@ -151,23 +154,23 @@ Json ReplayBuffer::StateJson() const {
   return j;
 }
 
-void ReplayBuffer::Restore(const SafetensorsFile& f, const Json& j) {
+void ReplayBuffer::Restore(const SafetensorsFile& f, const Json& j, const std::string& prefix) {
   IWM_CHECK(j.at("capacity").get<int64_t>() == capacity_, "iwm.agent.load: buffer capacity ",
             j.at("capacity").get<int64_t>(), " differs from the config's ", capacity_);
   auto copy = [&](const char* name, DType dt, std::vector<int64_t> shape, void* dst) {
-    const TensorView& v = f.Get(name, dt, shape);
+    const TensorView& v = f.Get(prefix + "." + name, dt, shape);
     std::memcpy(dst, v.data, v.nbytes());
   };
   size_ = j.at("size");
   IWM_CHECK(size_ >= 0 && size_ <= capacity_, "iwm.agent.load: buffer size ", size_,
             " out of range (capacity ", capacity_, ")");
   const int64_t n = size_;
-  if (use_depth_) copy("buffer.depth", DType::kU16, {n, S2_}, depth_.data());
-  copy("buffer.prop", DType::kF32, {n, P_}, prop_.data());
-  copy("buffer.action", DType::kF32, {n, A_}, action_.data());
-  copy("buffer.reward", DType::kF32, {n}, reward_.data());
-  copy("buffer.term", DType::kU8, {n}, term_.data());
-  copy("buffer.slot_episode", DType::kI64, {n}, slot_episode_.data());
+  if (use_depth_) copy("depth", DType::kU16, {n, S2_}, depth_.data());
+  copy("prop", DType::kF32, {n, P_}, prop_.data());
+  copy("action", DType::kF32, {n, A_}, action_.data());
+  copy("reward", DType::kF32, {n}, reward_.data());
+  copy("term", DType::kU8, {n}, term_.data());
+  copy("slot_episode", DType::kI64, {n}, slot_episode_.data());
   head_ = j.at("head");
   total_added_ = j.at("total_added");
   next_episode_id_ = j.at("next_episode_id");

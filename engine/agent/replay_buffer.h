@@ -49,9 +49,12 @@ class ReplayBuffer {
   void Add(int env, bool first, const uint16_t* depth_code, const float* prop,
            const float* action, float reward, float term);
 
-  // Samples B windows of H+1 entries into batch (time-major, depth as network input).
-  // Throws if no episode has H+1 entries yet.
-  void Sample(int batch_size, int horizon, Rng& rng, UpdateBatch* batch);
+  // Samples windows of H+1 entries into batch (time-major, depth as network input): the
+  // batch holds batch_size windows, of which this call fills rows [row0, row0 + rows)
+  // (rows < 0: all of them), so two buffers can share one batch. Throws if no episode has
+  // H+1 entries yet.
+  void Sample(int batch_size, int horizon, Rng& rng, UpdateBatch* batch, int row0 = 0,
+              int rows = -1);
   bool CanSample(int horizon) const;
 
   int64_t size() const { return size_; }
@@ -60,11 +63,11 @@ class ReplayBuffer {
   int64_t total_added() const { return total_added_; }
   static size_t BytesPerEntry(int image_size, bool use_depth, int prop_dim, int action_dim);
 
-  // Checkpoint support: tensors (views into this buffer, valid while it lives) and a JSON
-  // record of the episode table.
-  void AppendTensors(TensorMap* t, std::vector<std::vector<int64_t>>* owned) const;
+  // Checkpoint support: tensors named <prefix>.depth, <prefix>.prop, ... (views into this
+  // buffer, valid while it lives) and a JSON record of the episode table.
+  void AppendTensors(TensorMap* t, const std::string& prefix = "buffer") const;
   Json StateJson() const;
-  void Restore(const SafetensorsFile& f, const Json& state);
+  void Restore(const SafetensorsFile& f, const Json& state, const std::string& prefix = "buffer");
 
  private:
   struct Episode {

@@ -7,10 +7,12 @@
 //                                    the built-in point-mass test environment (PointMass)
 //   agent:act(obs [, {eval=, first=}])  actions for n observations (MPPI; random in seed
 //                                    steps); first flags envs starting an unobserved episode
-//   agent:observe{obs=, action=, reward=, term=, first=, envs=}
-//                                    appends one entry per env to the replay buffer
+//   agent:observe{obs=, action=, reward=, term=, first=, envs=, prior=}
+//                                    appends one entry per env to the replay buffer (prior =
+//                                    true: to the prior-data buffer, RLPD-style; no env steps)
 //   agent:update(n)                  n gradient steps -> table of mean losses and diagnostics
-//   agent:save(dir)                  writes the complete training state
+//   agent:save(dir [, {training_state=}])  writes the complete training state (training_state
+//                                    = false: weights and config only, a shipped policy)
 //   agent:info()                     table: config, parameter count, counters, buffer, scale
 //   agent:close()                    releases the agent (later use is an error)
 //   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
@@ -278,9 +280,11 @@ IWM_LUA_FN(l_observe) {
     for (double x : d) envs.push_back(int(x) - 1);
   }
   lua_pop(L, 1);
+  const bool prior = opt.Boolean("prior").value_or(false);
   opt.Finish();
   a->Observe(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, action.data(),
-             reward.data(), term.data(), first.data(), envs.empty() ? nullptr : envs.data());
+             reward.data(), term.data(), first.data(), envs.empty() ? nullptr : envs.data(),
+             prior);
   return 0;
 }
 
@@ -310,8 +314,13 @@ IWM_LUA_FN(l_update) {
 }
 
 IWM_LUA_FN(l_save) {
-  CheckArgCount(L, 2, 2, "agent:save");
-  Self(L, "agent:save")->Save(CheckString(L, 2, "agent:save", "dir"));
+  CheckArgCount(L, 2, 3, "agent:save");
+  auto& a = Self(L, "agent:save");
+  const std::string dir = CheckString(L, 2, "agent:save", "dir");
+  Options opt(L, 3, "agent:save", true);
+  const bool training = opt.Boolean("training_state").value_or(true);
+  opt.Finish();
+  a->Save(dir, training);
   return 0;
 }
 

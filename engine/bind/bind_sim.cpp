@@ -15,6 +15,8 @@
 //                                    the auto-reset; zeros after a divergence), flat; envs:
 //                                    a list of 1-based indices (default all)
 //   pool:divergences()               per-env count of diverged (reset) episodes
+//   pool:timings()                   {physics_s=, render_s=}: seconds spent stepping and
+//                                    rendering, summed over envs (worker-thread time)
 //   pool:env(i)                      the Env i (1-based)
 //   pool:set_camera(cam)             renders every env's wrist depth image (an
 //                                    iwm.render.Camera) at each reset and step; nil removes it
@@ -336,6 +338,16 @@ IWM_LUA_FN(l_pool_divergences) {
   return 1;
 }
 
+IWM_LUA_FN(l_pool_timings) {
+  const auto t = CheckPool(L, "pool:timings")->timings();
+  lua_createtable(L, 0, 2);
+  lua_pushnumber(L, t.physics_s);
+  lua_setfield(L, -2, "physics_s");
+  lua_pushnumber(L, t.render_s);
+  lua_setfield(L, -2, "render_s");
+  return 1;
+}
+
 IWM_LUA_FN(l_pool_env) {
   const auto& p = CheckPool(L, "pool:env");
   const int64_t i = CheckInteger(L, 2, "pool:env", "index");
@@ -499,6 +511,7 @@ void OpenSim(lua_State* L, int iwm_table) {
       {"size", l_pool_size},   {"reset", l_pool_reset},         {"step", l_pool_step},
       {"step_targets", l_pool_step_targets}, {"obs", l_pool_obs}, {"final_obs", l_pool_final_obs},
       {"divergences", l_pool_divergences},   {"env", l_pool_env},
+      {"timings", l_pool_timings},
 #ifdef IWM_HAVE_RENDER
       {"set_camera", l_pool_set_camera},     {"depth", l_pool_depth},
       {"depth_image", l_pool_depth_image},   {"final_depth", l_pool_final_depth},

@@ -79,6 +79,7 @@ std::vector<Section> Schema(SceneConfig& c) {
                    F{"table_friction", F::kNum, &c.table_friction},
                    F{"friction_v_eps", F::kNum, &c.friction_v_eps}}},
       {"noise", {F{"socket_pos", F::kNum, &c.obs_pos_noise}, F{"socket_rot", F::kNum, &c.obs_rot_noise}}},
+      {"observation", {F{"rotation", F::kStr, &c.obs_rotation}}},
       {"success", {F{"keypoint_scale", F::kNum, &c.keypoint_scale},
                    F{"keypoint_thresh", F::kNum, &c.success_keypoint_thresh},
                    F{"height_fraction", F::kNum, &c.success_height_fraction}}},

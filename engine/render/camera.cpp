@@ -93,8 +93,11 @@ void CameraConfig::Validate() const {
   IWM_CHECK(std::isfinite(near_m) && std::isfinite(far_m) && near_m > 0 && far_m > near_m,
             "iwm.render.camera: range must satisfy 0 < near < far (got near=", near_m,
             ", far=", far_m, ")");
-  IWM_CHECK(std::isfinite(invalid_depth),
-            "iwm.render.camera: invalid_depth must be finite (got ", invalid_depth, ")");
+  // The agent reads depth <= 0 (and NaN) as invalid (agent.h): any other value would look
+  // like a real surface to it.
+  IWM_CHECK(std::isfinite(invalid_depth) && invalid_depth <= 0,
+            "iwm.render.camera: invalid_depth must be 0 (a D435's value) or negative, which the "
+            "agent reads as no return (got ", invalid_depth, ")");
   IWM_CHECK(mount.p.allFinite() && mount.q.coeffs().allFinite(),
             "iwm.render.camera: mount pose must be finite");
   IWM_CHECK(max_triangles_per_mesh == 0 || max_triangles_per_mesh >= 4,

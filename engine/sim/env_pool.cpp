@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 
@@ -10,6 +11,11 @@
 
 namespace iwm::sim {
 namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
 
 // Runs fn(i) for every env on the thread pool with dynamic assignment: each worker takes the
 // next env index until none is left. Env steps cost very different amounts (free space vs
@@ -57,6 +63,8 @@ EnvPool::EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const R
   terms_.Resize(n);
   reasons_.assign(n, "");
   divergences_.assign(n, 0);
+  physics_s_.assign(n, 0.0);
+  render_s_.assign(n, 0.0);
   targets_.resize(n);
 }
 
@@ -75,6 +83,13 @@ void EnvPool::SetCamera(std::shared_ptr<const render::DepthCamera> camera) {
 #else
   IWM_CHECK(camera == nullptr, "pool:set_camera: built without the render layer");
 #endif
+}
+
+EnvPool::Timings EnvPool::timings() const {
+  Timings t;
+  for (double v : physics_s_) t.physics_s += v;
+  for (double v : render_s_) t.render_s += v;
+  return t;
 }
 
 InsertionEnv& EnvPool::env(int i) {
@@ -138,9 +153,13 @@ void EnvPool::Step(const double* actions, size_t count) {
               k / kActionDim + 1, " is out of range (got ", a, ", expected [-1, 1])");
   }
   ForEachEnv(envs_.size(), [&](size_t i) {
+    const auto t0 = Clock::now();
     envs_[i]->Step(actions + i * kActionDim);
     AfterStep(static_cast<int>(i));
+    const auto t1 = Clock::now();
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
+    physics_s_[i] += Seconds(t0, t1);
+    render_s_[i] += Seconds(t1, Clock::now());
   });
   ++steps_;
 }
@@ -158,9 +177,13 @@ void EnvPool::StepTargets(const double* t, size_t count) {
     targets_[i] = Pose(Eigen::Vector3d(x[0], x[1], x[2]), q);
   }
   ForEachEnv(envs_.size(), [&](size_t i) {
+    const auto t0 = Clock::now();
     envs_[i]->StepToTarget(targets_[i]);
     AfterStep(static_cast<int>(i));
+    const auto t1 = Clock::now();
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
+    physics_s_[i] += Seconds(t0, t1);
+    render_s_[i] += Seconds(t1, Clock::now());
   });
   ++steps_;
 }

@@ -53,6 +53,13 @@ class EnvPool {
   const std::vector<std::string>& reasons() const { return reasons_; }  // last end reason
   const std::vector<int64_t>& divergences() const { return divergences_; }
   int64_t steps() const { return steps_; }
+  // Time spent in step and step_targets, summed over envs (seconds of worker-thread wall
+  // time, so with several threads the sum exceeds the elapsed time): physics (integration,
+  // terms, observations, resets) and rendering.
+  struct Timings {
+    double physics_s = 0, render_s = 0;
+  };
+  Timings timings() const;
 
  private:
   void AfterStep(int i);
@@ -62,6 +69,7 @@ class EnvPool {
   BatchTerms terms_;
   std::vector<std::string> reasons_;
   std::vector<int64_t> divergences_;
+  std::vector<double> physics_s_, render_s_;  // per env (each written by one worker)
   std::vector<Pose> targets_;
   std::unique_ptr<PoolCamera> camera_;
   uint64_t seed_ = 0;

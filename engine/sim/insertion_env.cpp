@@ -230,7 +230,14 @@ void InsertionEnv::Observe(double* o) {
   for (int i = 0; i < 7; ++i) o[i] = q(i);
   const Pose ee = world_->FingertipPose();
   for (int i = 0; i < 3; ++i) o[7 + i] = ee.p(i);
-  PutQuat(ee.q, o + 10);
+  if (cfg_->obs_rotation == "relative") {
+    // Relative to the nominal inserted orientation (socket upright): near identity in the
+    // whole task, so the w >= 0 canonicalisation is continuous here.
+    const Eigen::Quaterniond ref = (asm_->X_plug_hand * world_->X_HE()).q;
+    PutQuat(ref.conjugate() * ee.q, o + 10);
+  } else {
+    PutQuat(ee.q, o + 10);
+  }
   // Socket pose with per-step uniform noise (AM-IGE apply_obs_noise).
   const Pose& S = world_->socket_pose();
   Pose noisy;

@@ -71,6 +71,9 @@ void SceneConfig::Validate() const {
   Positive(friction_v_eps, "friction_v_eps");
   NonNegative(obs_pos_noise, "obs_pos_noise");
   NonNegative(obs_rot_noise, "obs_rot_noise");
+  IWM_CHECK(obs_rotation == "relative" || obs_rotation == "world",
+            "sim.scene: observation.rotation must be 'relative' or 'world' (got '", obs_rotation,
+            "')");
   Positive(keypoint_scale, "keypoint_scale");
   Positive(success_keypoint_thresh, "success_keypoint_thresh");
   Positive(success_height_fraction, "success_height_fraction");

@@ -71,6 +71,12 @@ struct SceneConfig {
   // observation noise, resampled every step (AM-IGE apply_obs_noise)
   double obs_pos_noise = 0.002;        // +- m per axis
   double obs_rot_noise = 0.0873;       // +- rad per Euler angle (5 deg)
+  // How the fingertip orientation is observed: "relative" (default): the quaternion of the
+  // fingertip relative to its nominal inserted orientation (upright socket, the assembly's
+  // grasp), near identity all through the task, so w stays near 1 and the sign
+  // canonicalisation w >= 0 never flips; "world": the world-frame quaternion with w >= 0
+  // (AutoMate's; a gripper pointing down has w ~ 0 and the observation flips sign there).
+  std::string obs_rotation = "relative";
   // success / engagement (AM-IGE check_plug_inserted_in_socket)
   double keypoint_scale = 1.0;         // m, 4 keypoints along the plug z
   double success_keypoint_thresh = 0.02;

@@ -1,10 +1,15 @@
 -- SVG plots and CSV tables for results people can open: no dependency, atomic writes.
 --   local plot = require("iwm.plot")
 --   plot.lines{path=, title=, xlabel=, ylabel=, series={{name=, x={...}, y={...}}, ...},
---              ymin=, ymax=, width=, height=}      a line chart (one polyline per series)
+--              ymin=, ymax=, ylog=, width=, height=}   a line chart (one polyline per series;
+--                                                 a series with lo= and hi= tables gets a shaded
+--                                                 band, e.g. a 95% interval; ylog: log10 axis,
+--                                                 values <= 0 are skipped)
 --   plot.bars{path=, title=, ylabel=, labels={...}, values={...}, ymin=, ymax=}
 --   plot.histogram{path=, title=, xlabel=, values={...}, bins=}
 --   plot.write_csv(path, header, rows)            header = {"a","b"}, rows = {{1,2},...}
+--   plot.read_csv(path)                           -> {header = {...}, rows = {{a = "1", ...}, ...}}
+--                                                 (cells as strings; quoted cells allowed)
 local plot = {}
 
 local PALETTE = {"#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
@@ -96,21 +101,49 @@ end
 function plot.lines(o)
   iwm.check_options(o, {path = "string", title = "string?", xlabel = "string?", ylabel = "string?",
                         series = "table", xmin = "number?", xmax = "number?", ymin = "number?",
-                        ymax = "number?", width = "number?", height = "number?"}, "plot.lines")
+                        ymax = "number?", ylog = "boolean?", width = "number?", height = "number?"},
+                    "plot.lines")
+  -- ylog: plot log10(y); non-positive values are left out.
+  local function ty(v)
+    if not o.ylog then return v end
+    if v == nil or v ~= v or v <= 0 then return 0 / 0 end
+    return math.log(v, 10)
+  end
   local xs, ys = {}, {}
   for i, s in ipairs(o.series) do
     assert(type(s.x) == "table" and type(s.y) == "table" and #s.x == #s.y,
            "plot.lines: series " .. i .. " needs x and y tables of equal length")
-    for k = 1, #s.x do xs[#xs + 1] = s.x[k]; ys[#ys + 1] = s.y[k] end
+    assert((s.lo == nil) == (s.hi == nil) and (s.lo == nil or (#s.lo == #s.x and #s.hi == #s.x)),
+           "plot.lines: series " .. i .. " needs both lo and hi, as long as x")
+    for k = 1, #s.x do
+      xs[#xs + 1] = s.x[k]; ys[#ys + 1] = ty(s.y[k])
+      if s.lo then ys[#ys + 1] = ty(s.lo[k]); ys[#ys + 1] = ty(s.hi[k]) end
+    end
   end
   local xlo, xhi = range(xs, o.xmin, o.xmax)
-  local ylo, yhi = range(ys, o.ymin, o.ymax)
-  local svg, X, Y, box = frame(o, xlo, xhi, ylo, yhi)
+  local ylo, yhi = range(ys, o.ymin and ty(o.ymin), o.ymax and ty(o.ymax))
+  local svg, X, Y, box = frame(o.ylog and setmetatable({ylabel = (o.ylabel or "") .. " (log10)"},
+                                                       {__index = o}) or o, xlo, xhi, ylo, yhi)
   for i, s in ipairs(o.series) do
     local color = s.color or PALETTE[(i - 1) % #PALETTE + 1]
+    if s.lo then
+      local up, down = {}, {}
+      for k = 1, #s.x do
+        local a, b = ty(s.lo[k]), ty(s.hi[k])
+        if a == a and b == b then
+          up[#up + 1] = string.format("%.1f,%.1f", X(s.x[k]), Y(b))
+          table.insert(down, 1, string.format("%.1f,%.1f", X(s.x[k]), Y(a)))
+        end
+      end
+      if #up > 0 then
+        svg[#svg + 1] = string.format('<polygon fill="%s" fill-opacity="0.18" stroke="none" points="%s %s"/>',
+                                      color, table.concat(up, " "), table.concat(down, " "))
+      end
+    end
     local pts = {}
     for k = 1, #s.x do
-      if s.y[k] == s.y[k] then pts[#pts + 1] = string.format("%.1f,%.1f", X(s.x[k]), Y(s.y[k])) end
+      local v = ty(s.y[k])
+      if v == v then pts[#pts + 1] = string.format("%.1f,%.1f", X(s.x[k]), Y(v)) end
     end
     svg[#svg + 1] = string.format('<polyline fill="none" stroke="%s" stroke-width="2" points="%s"/>',
                                   color, table.concat(pts, " "))
@@ -192,6 +225,53 @@ function plot.write_csv(path, header, rows)
   end
   iwm.write_file(path, table.concat(out, "\n") .. "\n")
   return path
+end
+
+-- One CSV line -> cells (RFC 4180 quoting: "a,b" and doubled quotes).
+local function split_csv_line(line)
+  local cells, i, n = {}, 1, #line
+  while i <= n + 1 do
+    if line:sub(i, i) == '"' then
+      local buf, j = {}, i + 1
+      while true do
+        local c = line:sub(j, j)
+        if c == "" then error("unterminated quoted cell", 0) end
+        if c == '"' then
+          if line:sub(j + 1, j + 1) == '"' then buf[#buf + 1] = '"'; j = j + 2
+          else j = j + 1; break end
+        else buf[#buf + 1] = c; j = j + 1 end
+      end
+      cells[#cells + 1] = table.concat(buf)
+      i = j + 1
+    else
+      local j = line:find(",", i, true) or (n + 1)
+      cells[#cells + 1] = line:sub(i, j - 1)
+      i = j + 1
+    end
+  end
+  return cells
+end
+
+function plot.read_csv(path)
+  assert(type(path) == "string", "plot.read_csv: path must be a string")
+  local text = iwm.read_file(path)
+  local header, rows, lineno = nil, {}, 0
+  for line in text:gmatch("([^\n]*)\n?") do
+    lineno = lineno + 1
+    if line ~= "" then
+      local ok, cells = pcall(split_csv_line, line)
+      if not ok then error(string.format("plot.read_csv: %s line %d: %s", path, lineno, cells), 2) end
+      if not header then
+        header = cells
+      else
+        local r = {}
+        for k, h in ipairs(header) do r[h] = cells[k] end
+        rows[#rows + 1] = r
+      end
+    end
+  end
+  if not header then error("plot.read_csv: " .. path .. " has no header line", 2) end
+  return {header = header, rows = rows}
 end
 
 return plot

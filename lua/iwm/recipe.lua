@@ -31,8 +31,8 @@
 --   recipe.report(result, out, meta)   success tables on stdout, report.json, CSV and SVG files
 local curriculum = require("iwm.curriculum")
 local oracle = require("iwm.oracle")
-local plot = require("iwm.plot")
 local reward_lib = require("iwm.reward")
+local runlog = require("iwm.runlog")
 local train = require("iwm.train")
 
 local recipe = {}
@@ -167,7 +167,8 @@ end
 
 function recipe.expert_rollouts(o)
   iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", episodes = "integer",
-                        reward = "function?", expert = "function?"}, "recipe.expert_rollouts")
+                        reward = "function?", expert = "function?", prior = "boolean?"},
+                    "recipe.expert_rollouts")
   local pool = o.pool
   local expert = o.expert or function() return oracle.actions(pool) end
   -- The expert starts from the full (hardest) initial-state distribution.
@@ -178,7 +179,7 @@ function recipe.expert_rollouts(o)
   local steps = o.episodes * iwm.sim.scene():get().timing.episode_steps * pool:size()
   local summary = train.run{pool = pool, layout = o.layout, agent = o.agent, steps = steps,
                             reward = o.reward, curriculum = hardest, policy = expert, learn = false,
-                            label = "expert"}
+                            label = "expert", prior = o.prior}
   local successes = 0
   for _, row in ipairs(summary.rows) do successes = successes + row[5] end
   return {episodes = summary.episodes, successes = successes}
@@ -193,21 +194,35 @@ local function make_curricula(ids, layout, kind)
   return cur
 end
 
+-- The machine's load averages (1, 5, 15 min) from /proc/loadavg, or nil elsewhere.
+function recipe.load_average()
+  local f = io.open("/proc/loadavg", "r")
+  if not f then return nil end
+  local a, b, c = f:read("l"):match("^(%S+) (%S+) (%S+)")
+  f:close()
+  return {tonumber(a), tonumber(b), tonumber(c)}
+end
+
 -- A training run (specialist or generalist) and its evaluation, shared by both recipes.
 --   o: assemblies (iwm.assets list), eval_sets ({name = assemblies list}, evaluated after
 --   training; the training set is "train"), envs_per_assembly, steps, preset, camera ("default",
---   "alt" or "none"), curriculum kind, demos (n per assembly, 0 = none; cache dir),
---   expert_episodes (per env), eval_episodes, utd, seed_updates, seed, out, resume,
---   overrides (agent table), checkpoint_every, from (a checkpoint to start from: finetuning)
+--   "alt" or "none"), noise (depth sensor noise), curriculum kind, demos (n per assembly, 0 =
+--   none; cache dir), expert_episodes (per env) and expert_buffer ("prior": the agent's
+--   prior-data buffer, sampled RLPD-style; "online": the replay buffer), pretrain (gradient
+--   updates on the prior data before online training), eval_episodes, eval_envs (parallel
+--   envs of an evaluation), eval_every / curve_episodes (the learning curve), log_every, utd,
+--   seed_updates, seed, out, resume, overrides (agent table), checkpoint_every, from (a
+--   checkpoint to start from: finetuning)
 --   -> {summary=, evals = {name -> eval}, agent=}
 function recipe.run(o)
   local t0 = iwm.clock()
   local camera = o.camera ~= "none" and o.camera or false
-  local agent, start_step, curricula
+  local agent, start_step, curricula, wall0
   if o.resume and o.resume ~= "" then
-    agent, start_step, curricula = train.resume(o.resume)
+    agent, start_step, curricula, wall0 = train.resume(o.resume)
     recipe.check_camera(agent, o.resume, o.camera, o.script)
-    print(string.format("resumed from %s at step %d", o.resume, start_step))
+    print(string.format("resumed from %s at step %d (%.1f min of wall-clock so far)", o.resume,
+                        start_step, wall0 / 60))
   elseif o.from and o.from ~= "" then
     agent = recipe.load_agent(o.from, o.camera, o.script)
     print(string.format("starting from %s (%d updates)", o.from, agent:info().updates))
@@ -215,48 +230,69 @@ function recipe.run(o)
     agent = recipe.agent{preset = o.preset, camera = camera, seed = o.seed, steps = o.steps,
                          overrides = o.overrides}
   end
+  local image_size = agent:info().config.image_size
+  local log = o.out and runlog.new{dir = o.out, resume_step = start_step, label = o.label or o.script}
   local demos = recipe.demos(o.assemblies, {n = o.demos or 0, seed = o.seed, cache = o.demo_cache})
   local pool, layout = train.pool{assemblies = o.assemblies, envs_per_assembly = o.envs_per_assembly,
-                                  seed = o.seed, camera = camera, demos = demos}
+                                  seed = o.seed, camera = camera, image_size = image_size,
+                                  noise = o.noise, demos = demos}
   curricula = curricula or make_curricula(layout.ids, layout, o.curriculum or "adaptive")
   if (o.expert_episodes or 0) > 0 and not (o.resume and o.resume ~= "") then
     local r = recipe.expert_rollouts{pool = pool, layout = layout, agent = agent,
-                                     episodes = o.expert_episodes}
-    print(string.format("expert rollouts: %d episodes, %d successful", r.episodes, r.successes))
+                                     episodes = o.expert_episodes,
+                                     prior = (o.expert_buffer or "prior") == "prior"}
+    print(string.format("expert rollouts: %d episodes, %d successful, into the %s buffer", r.episodes,
+                        r.successes, o.expert_buffer or "prior"))
+    if (o.pretrain or 0) > 0 then
+      local tp = iwm.clock()
+      local st = agent:update(o.pretrain)
+      print(string.format("pretrained on them: %d updates in %.0f s (consistency %.3g, value %.3g)",
+                          o.pretrain, iwm.clock() - tp, st.consistency_loss, st.value_loss))
+    end
+  end
+  -- Evaluations run their episodes on parallel envs (one planner call for all of them).
+  local per_eval = math.max(1, math.floor((o.eval_envs or 10) / #o.assemblies))
+  local function eval_pool(list, seed)
+    return train.pool{assemblies = list, envs_per_assembly = per_eval, seed = seed, camera = camera,
+                      image_size = image_size, noise = o.noise, demos = list == o.assemblies and demos or nil}
   end
   local eval_fn
   local curve = {}
   if (o.eval_every or 0) > 0 then
-    local epool, elayout = train.pool{assemblies = o.assemblies, envs_per_assembly = 1,
-                                      seed = o.seed + 7919, camera = camera, demos = demos}
-    eval_fn = function(step)
+    local epool, elayout = eval_pool(o.assemblies, o.seed + 7919)
+    eval_fn = function(step, wall_s)
       local e = train.evaluate{pool = epool, layout = elayout, agent = agent,
                                episodes = o.curve_episodes or o.eval_episodes}
-      curve[#curve + 1] = {step = step, success_rate = e.success_rate}
-      print(string.format("  step %d: evaluation success %.3f", step, e.success_rate))
+      curve[#curve + 1] = {step = step, wall_s = wall_s, success_rate = e.success_rate}
+      local lo, hi = runlog.wilson(math.floor(e.success_rate * e.episodes + 0.5), e.episodes)
+      print(string.format("  step %d: evaluation success %.3f (%d episodes, 95%% CI %.2f-%.2f)", step,
+                          e.success_rate, e.episodes, lo, hi))
+      return e
     end
   end
   local summary = train.run{pool = pool, layout = layout, agent = agent, steps = o.steps,
                             start_step = start_step, reward = reward_lib.composite{},
-                            curriculum = curricula, utd = o.utd, out = o.out,
+                            curriculum = curricula, utd = o.utd, out = o.out, log = log,
+                            log_every = o.log_every, wall_offset = wall0,
                             seed_updates = o.seed_updates, checkpoint_every = o.checkpoint_every,
                             eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn}
-  if o.out then train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula}) end
+  if o.out then
+    train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula,
+                                                      wall_s = summary.wall_s})
+  end
   local evals = {}
   for _, name in ipairs(o.eval_order or {"train"}) do
     local list = name == "train" and o.assemblies or o.eval_sets[name]
     if list and #list > 0 then
-      local epool, elayout = pool, layout
-      if list ~= o.assemblies then
-        epool, elayout = train.pool{assemblies = list, envs_per_assembly = 1, seed = o.seed + 104729,
-                                    camera = camera, demos = nil}
-      end
+      local epool, elayout = eval_pool(list, o.seed + 104729)
       print(string.format("evaluating on %s (%d assemblies, %d episodes each)", name, #list, o.eval_episodes))
+      local te = iwm.clock()
       evals[name] = train.evaluate{pool = epool, layout = elayout, agent = agent, episodes = o.eval_episodes}
+      evals[name].seconds = iwm.clock() - te
     end
   end
-  summary.curve = curve
   summary.seconds = iwm.clock() - t0
+  summary.curve = curve
   return {summary = summary, evals = evals, agent = agent, eval_order = o.eval_order or {"train"}}
 end
 
@@ -266,12 +302,18 @@ function recipe.flags(extra)
     steps = {2000, "environment steps (all envs together)"},
     preset = {"1M", "model size: 1M or 5M (the paper's)"},
     camera = {"default", "camera mount: default, alt, or none (the blind ablation)"},
+    noise = {false, "depth sensor noise (D435-like: relative Gaussian, edge and grazing dropout)"},
     curriculum = {"adaptive", "adaptive, inverse or none"},
     demos = {100, "disassembly demonstrations per assembly for the imitation term (AutoMate's 100; 0: none)"},
     demo_cache = {"out/demos", "where demonstrations are cached"},
-    expert_episodes = {0, "scripted-expert episodes per env stored before training (ablation)"},
-    eval_episodes = {8, "evaluation episodes per assembly (hardest reset)"},
+    expert_episodes = {0, "scripted-expert episodes per env stored before training"},
+    expert_buffer = {"prior", "where expert episodes go: prior (own buffer, RLPD-style sampling) or online"},
+    pretrain = {0, "gradient updates on the expert episodes before online training"},
+    eval_episodes = {8, "evaluation episodes per assembly at the end (hardest reset)"},
+    eval_envs = {10, "parallel envs in an evaluation (divided among the assemblies)"},
     eval_every = {0, "evaluate every N env steps during training (0: only at the end)"},
+    curve_episodes = {20, "episodes per assembly of each evaluation during training"},
+    log_every = {1000, "env steps between diagnostics rows (train.csv)"},
     seed_updates = {100, "gradient updates once the seed steps are collected"},
     utd = {0.25, "gradient updates per env step"},
     seed = {1, "seed"},
@@ -291,13 +333,38 @@ function recipe.options(o, assemblies)
   r.seed = math.floor(o.seed)
   r.demos = math.floor(o.demos)
   r.expert_episodes = math.floor(o.expert_episodes)
+  if o.expert_buffer ~= "prior" and o.expert_buffer ~= "online" then
+    error("--expert-buffer: expected prior or online (got '" .. tostring(o.expert_buffer) .. "')", 0)
+  end
+  r.pretrain = math.floor(o.pretrain)
   r.eval_episodes = math.floor(o.eval_episodes)
+  r.eval_envs = math.floor(o.eval_envs)
   r.eval_every = math.floor(o.eval_every)
+  r.curve_episodes = math.floor(o.curve_episodes)
+  r.log_every = math.floor(o.log_every)
   r.seed_updates = math.floor(o.seed_updates)
   r.checkpoint_every = math.floor(o.checkpoint_every)
   r.overrides = recipe.table_flag(o.agent, "agent")
   r.eval_sets = {}
+  r.load_start = recipe.load_average()
   return r
+end
+
+-- What a result needs beside it: the command, seed, env steps, wall-clock (the whole run
+-- across --resume sittings, and this sitting's training and evaluation), threads and the
+-- machine's load (1/5/15-minute averages at the start and the end).
+function recipe.run_meta(o, res, extra)
+  local m = {command = "iwm " .. table.concat(o.argv or {}, " "), seed = o.seed, preset = o.preset,
+             camera = o.camera, curriculum = o.curriculum, env_steps = res.summary.steps,
+             episodes = res.summary.episodes, wall_s = res.summary.wall_s,
+             sitting_s = res.summary.seconds, threads = iwm.threads(),
+             agent_threads = res.agent:info().threads, load_start = o.load_start,
+             load_end = recipe.load_average(), demos = o.demos, expert_episodes = o.expert_episodes,
+             expert_buffer = o.expert_buffer, pretrain = o.pretrain, utd = o.utd,
+             agent = res.agent:info().config}
+  for name, e in pairs(res.evals) do m["eval_" .. name .. "_s"] = e.seconds end
+  for k, v in pairs(extra or {}) do m[k] = v end
+  return m
 end
 
 local function print_header(o, what)
@@ -323,17 +390,6 @@ function recipe.report(res, out, meta)
       top[name] = {success_rate = res.evals[name].success_rate, episodes = res.evals[name].episodes}
     end
     if out then iwm.json.write(out .. "/report.json", top) end
-  end
-  if out and res.summary.curve and #res.summary.curve > 0 then
-    local x, y, rows = {}, {}, {}
-    for i, c in ipairs(res.summary.curve) do
-      x[i], y[i] = c.step, c.success_rate
-      rows[i] = {c.step, c.success_rate}
-    end
-    plot.write_csv(out .. "/curve.csv", {"env_step", "success_rate"}, rows)
-    plot.lines{path = out .. "/curve.svg", title = "evaluation success during training (hardest reset)",
-               xlabel = "env steps", ylabel = "success rate", ymin = 0, ymax = 1,
-               series = {{name = (meta and meta.label) or "success", x = x, y = y}}}
   end
 end
 

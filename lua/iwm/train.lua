@@ -2,19 +2,27 @@
 -- Lua owns the loop (what runs when); every inner loop is C++: pool:step (physics, camera,
 -- terms, all envs in parallel), agent:act (one MPPI call for all envs), agent:update.
 --   local train = require("iwm.train")
---   train.pool{assemblies=, envs_per_assembly=, scene=, seed=, camera=, noise=, demos=}
+--   train.pool{assemblies=, envs_per_assembly=, scene=, seed=, camera=, image_size=, noise=,
+--              demos=}
 --                       -> pool, layout {ids = {...}, env_ids = {id of env i}, camera=}
 --                       assemblies: iwm.assets Assemblies (or iwm.sim ones); camera: a mount
---                       name ("default", "alt") or false for the blind ablation; demos: a
---                       table id -> Demos for the imitation term (recipe.demos makes them)
+--                       name ("default", "alt") or false for the blind ablation; image_size:
+--                       the square depth image (the agent's image_size; default the camera
+--                       file's); demos: a table id -> Demos for the imitation term
 --   train.observe(pool, layout)   the agent's observation {prop=, depth=} of the whole pool
 --   train.run{pool=, layout=, agent=, steps=, reward=, curriculum=, utd=, seed_updates=,
---             out=, checkpoint_every=, eval_every=, on_eval=, policy=, learn=, label=}
+--             out=, checkpoint_every=, eval_every=, on_eval=, policy=, learn=, label=,
+--             prior=, log=, log_every=, wall_offset=}
 --                       trains for `steps` env steps (all envs together) and returns a
---                       summary; writes out/episodes.csv, out/checkpoint (full state, atomic).
---                       on_eval(step) runs every eval_every steps (e.g. an evaluation on a
---                       pool of its own); policy(obs) -> actions replaces agent:act (scripted
---                       experts); learn=false stores transitions without updating
+--                       summary; writes out/checkpoint (full state, atomic). log: an
+--                       iwm.runlog that gets every episode, a diagnostics row every
+--                       log_every env steps (losses, Q, gradient norms, planner std, the
+--                       time split plan / update / physics / render / Lua / eval) and each
+--                       evaluation, and writes its CSV and SVG files as the run goes.
+--                       on_eval(step, wall_s) runs every eval_every steps and may return
+--                       train.evaluate's table (logged); policy(obs) -> actions replaces
+--                       agent:act (scripted experts); learn=false stores transitions without
+--                       updating; prior=true stores them in the agent's prior-data buffer
 --   train.evaluate{pool=, layout=, agent=, episodes=}
 --                       success per assembly over `episodes` episodes each, from the hardest
 --                       reset (the full initial-state distribution), planner in eval mode
@@ -35,7 +43,8 @@ end
 
 function train.pool(o)
   iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any?",
-                        seed = "integer?", camera = "any?", noise = "boolean?", demos = "table?"},
+                        seed = "integer?", camera = "any?", noise = "boolean?", demos = "table?",
+                        image_size = "integer?"},
                     "train.pool")
   local per = o.envs_per_assembly or 1
   local list, env_ids, ids, dists, demos = {}, {}, {}, {}, {}
@@ -54,7 +63,8 @@ function train.pool(o)
   for i, d in pairs(demos) do pool:env(i):set_demos(d) end
   local layout = {ids = ids, env_ids = env_ids, camera = nil, disassembly = dists}
   if o.camera ~= false then
-    local cam = iwm.render.camera{mount = o.camera or "default", noise = o.noise or false}
+    local cam = iwm.render.camera{mount = o.camera or "default", noise = o.noise or false,
+                                  width = o.image_size, height = o.image_size}
     pool:set_camera(cam)
     layout.camera = cam
   end
@@ -83,13 +93,30 @@ local function apply_curricula(pool, layout, curricula)
   end
 end
 
+-- Mean of the numeric fields of a list of update-statistics tables.
+local function mean_stats(list)
+  local out, n = {}, #list
+  if n == 0 then return out end
+  for _, st in ipairs(list) do
+    for k, v in pairs(st) do out[k] = (out[k] or 0) + v / n end
+  end
+  return out
+end
+
+local function mean_level(curricula)
+  local s, n = 0, 0
+  for _, c in pairs(curricula) do s, n = s + c:level(), n + 1 end
+  return n > 0 and s / n or 0 / 0
+end
+
 function train.run(o)
   iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", steps = "integer",
                         reward = "function?", curriculum = "table?", utd = "number?",
                         seed_updates = "integer?", out = "string?", checkpoint_every = "integer?",
                         log_every = "integer?", start_step = "integer?", on_episode = "function?",
                         eval_every = "integer?", on_eval = "function?", policy = "function?",
-                        learn = "boolean?", label = "string?"},
+                        learn = "boolean?", label = "string?", prior = "boolean?", log = "table?",
+                        wall_offset = "number?"},
                     "train.run")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
@@ -99,11 +126,14 @@ function train.run(o)
   local updates_per_step = math.max(1, math.floor(utd * n + 0.5))
   local seed_steps = agent:info().config.seed_steps
   local out = o.out
+  local log = o.log
+  local log_every = o.log_every or 1000
+  local prior = o.prior or nil
   if out then os.execute("mkdir -p '" .. out .. "'") end
   apply_curricula(pool, layout, curricula)
 
   local prop = pool:reset()
-  agent:observe{obs = train.observe(pool, layout, prop), first = fill(n, true)}
+  agent:observe{obs = train.observe(pool, layout, prop), first = fill(n, true), prior = prior}
   local step = o.start_step or 0
   local prev_r, ep_return, ep_len, ep_success = fill(n, 0), fill(n, 0), fill(n, 0), fill(n, false)
   local episodes, rows = 0, {}
@@ -112,17 +142,64 @@ function train.run(o)
   local seeded = step > seed_steps
   local learn = o.learn ~= false
   local after_eval = nil
+  local last_eval = nil
+  -- Time split (seconds) of the current log interval, and its update statistics.
+  local clock = iwm.clock
+  local t_start = clock()
+  local wall0 = o.wall_offset or 0
+  local acc = {plan = 0, update = 0, pool = 0, eval = 0}
+  local interval_t0, interval_step = t_start, step
+  local timings0 = pool:timings()
+  local stats = {}
+  local function recent_rate()
+    local sr = 0
+    for _, v in ipairs(successes_recent) do sr = sr + v end
+    return #successes_recent > 0 and sr / #successes_recent or 0
+  end
+  local function log_row()
+    local now = clock()
+    local dn = math.max(step - interval_step, 1)
+    local tm = pool:timings()
+    local phys, rend = tm.physics_s - timings0.physics_s, tm.render_s - timings0.render_s
+    -- The pool's worker time split in the proportion measured, scaled to its wall time.
+    local pool_share = (phys + rend) > 0 and acc.pool / (phys + rend) or 0
+    local interval = now - interval_t0
+    local m = mean_stats(stats)
+    local info = agent:info()
+    local row = {env_step = step, wall_s = wall0 + now - t_start, episodes = episodes,
+                 train_success = recent_rate(), curriculum_level = mean_level(curricula),
+                 updates = info.updates, plan_std = info.plan_std,
+                 plan_s = acc.plan / dn, update_s = acc.update / dn, physics_s = phys * pool_share / dn,
+                 render_s = rend * pool_share / dn, eval_s = acc.eval / dn,
+                 lua_s = math.max(0, interval - acc.plan - acc.update - acc.pool - acc.eval) / dn,
+                 steps_per_s = dn / math.max(interval - acc.eval, 1e-9)}
+    for _, k in ipairs({"consistency_loss", "reward_loss", "value_loss", "termination_loss", "pi_loss",
+                        "pi_entropy", "pi_scaled_entropy", "q_mean", "td_target_mean", "pi_scale",
+                        "grad_norm", "pi_grad_norm"}) do
+      row[k] = m[k]
+    end
+    if log then
+      log:train(row)
+      log:flush()
+    end
+    acc = {plan = 0, update = 0, pool = 0, eval = 0}
+    interval_t0, interval_step, timings0, stats = now, step, tm, {}
+  end
   local p = iwm.progress{total = o.steps, label = o.label or "train"}
   while step < o.steps do
     local obs = train.observe(pool, layout, prop)
     local actions
+    local t0 = clock()
     if o.policy then
       actions = o.policy(obs)
     else
       actions = agent:act(obs, after_eval and {first = after_eval} or nil)
       after_eval = nil
     end
+    local t1 = clock()
     local next_prop, terms = pool:step(actions)
+    local t2 = clock()
+    acc.plan, acc.pool = acc.plan + (t1 - t0), acc.pool + (t2 - t1)
     local rewards, first = {}, fill(n, false)
     for i = 1, n do
       local r = reward(terms, i, prev_r[i])
@@ -146,9 +223,15 @@ function train.run(o)
         episodes = episodes + 1
         local id = layout.env_ids[i]
         local cur = curricula[id]
+        local level = cur and cur:level() or 1
         local moved = cur and cur:record(ep_success[i]) or false
         rows[#rows + 1] = {episodes, step, i, id, ep_success[i] and 1 or 0, ep_return[i], ep_len[i],
-                           cur and cur:level() or 1, terms.reason and terms.reason[i] or ""}
+                           level, terms.reason and terms.reason[i] or ""}
+        if log then
+          log:episode{env_step = step, env = i, assembly = id, success = ep_success[i],
+                      ret = ep_return[i], length = ep_len[i], level = level,
+                      reason = terms.reason and terms.reason[i] or ""}
+        end
         successes_recent[#successes_recent + 1] = ep_success[i] and 1 or 0
         if #successes_recent > 50 then table.remove(successes_recent, 1) end
         if o.on_episode then o.on_episode(i, id, ep_success[i], ep_return[i]) end
@@ -165,40 +248,59 @@ function train.run(o)
       agent:observe{obs = {prop = pool:final_obs(ended),
                            depth = layout.camera and pool:final_depth(ended) or nil},
                     action = fa, reward = fr, term = fill(#ended, 0), first = fill(#ended, false),
-                    envs = ended}
+                    envs = ended, prior = prior}
     end
     agent:observe{obs = train.observe(pool, layout, next_prop), action = actions, reward = rewards,
-                  term = fill(n, 0), first = first}
+                  term = fill(n, 0), first = first, prior = prior}
     if learn and step > seed_steps then
       local k = updates_per_step
       if not seeded then
         k = o.seed_updates or math.min(seed_steps, 200)
         seeded = true
       end
+      local t3 = clock()
       last_losses = agent:update(k)
+      acc.update = acc.update + (clock() - t3)
+      stats[#stats + 1] = last_losses
     end
     prop = next_prop
-    local sr = 0
-    for _, s in ipairs(successes_recent) do sr = sr + s end
-    sr = #successes_recent > 0 and sr / #successes_recent or 0
-    p:update(math.min(step, o.steps), string.format("episodes %d  success(last 50) %.2f", episodes, sr))
+    local lvl = mean_level(curricula)
+    p:update(math.min(step, o.steps), string.format("episodes %d  success(last 50) %.2f%s%s", episodes,
+                                                    recent_rate(),
+                                                    lvl == lvl and string.format("  level %.2f", lvl) or "",
+                                                    last_eval and string.format("  eval %.2f", last_eval) or ""))
+    if log and step % log_every < n then log_row() end
     if out and o.checkpoint_every and step % o.checkpoint_every < n then
-      train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula})
+      train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
+                                                      wall_s = wall0 + clock() - t_start})
     end
     if o.on_eval and o.eval_every and step % o.eval_every < n then
-      o.on_eval(step)
+      local te = clock()
+      local e = o.on_eval(step, wall0 + te - t_start)
+      acc.eval = acc.eval + (clock() - te)
+      if type(e) == "table" and e.success_rate then
+        last_eval = e.success_rate
+        if log then
+          log:eval{env_step = step, wall_s = wall0 + te - t_start, episodes = e.episodes,
+                   successes = math.floor(e.success_rate * e.episodes + 0.5)}
+          log:flush()
+        end
+      end
       -- The evaluation acted on the planner's warm starts: start fresh ones.
       after_eval = fill(n, true)
     end
   end
   p:finish()
-  if out then
+  if log then
+    if step ~= interval_step then log_row() end
+    log:flush()
+  elseif out then
     plot.write_csv(out .. "/episodes.csv",
                    {"episode", "env_step", "env", "assembly", "success", "return", "length",
                     "curriculum_level", "end_reason"}, rows)
   end
   return {steps = step, episodes = episodes, rows = rows, losses = last_losses,
-          curricula = curricula}
+          curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval}
 end
 
 -- Checkpoint: the agent's complete state plus the Lua side (step, curricula), both atomic.
@@ -206,15 +308,16 @@ function train.checkpoint(dir, agent, state)
   agent:save(dir)
   local cur = {}
   for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
-  iwm.json.write(dir .. "/lua_state.json", {step = state.step, curricula = cur})
+  iwm.json.write(dir .. "/lua_state.json", {step = state.step, curricula = cur, wall_s = state.wall_s})
 end
 
+-- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint
 function train.resume(dir)
   local agent = iwm.agent.load(dir)
   local st = iwm.json.read(dir .. "/lua_state.json")
   local cur = {}
   for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
-  return agent, st.step, cur
+  return agent, st.step, cur, st.wall_s or 0
 end
 
 function train.evaluate(o)
@@ -283,19 +386,6 @@ function train.report(summary, eval, out, meta)
     plot.write_csv(out .. "/success.csv", {"assembly", "episodes", "successes", "rate"}, csv)
     plot.bars{path = out .. "/success.svg", title = "evaluation success rate (hardest reset)",
               ylabel = "success rate", labels = labels, values = values, ymin = 0, ymax = 1}
-    if summary and #summary.rows > 0 then
-      local x, y, acc = {}, {}, {}
-      for k, row in ipairs(summary.rows) do
-        acc[#acc + 1] = row[5]
-        if #acc > 20 then table.remove(acc, 1) end
-        local s = 0
-        for _, v in ipairs(acc) do s = s + v end
-        x[k] = row[2]; y[k] = s / #acc
-      end
-      plot.lines{path = out .. "/training.svg", title = "training success (curriculum resets, last 20 episodes)",
-                 xlabel = "env steps", ylabel = "success", ymin = 0, ymax = 1,
-                 series = {{name = "success", x = x, y = y}}}
-    end
     iwm.json.write(out .. "/report.json", {meta = meta or {}, evaluation = eval,
                                            training = summary and {steps = summary.steps,
                                                                    episodes = summary.episodes} or nil})

@@ -95,7 +95,7 @@ T.case("finetune from the generalist, with an evaluation curve", function()
   local before = iwm.agent.load(gen_out .. "/checkpoint"):info().updates
   script("finetune", {"--from", gen_out .. "/checkpoint", "--camera", "none", "--ids", "00091",
                       "--steps", "256", "--envs", "2", "--eval-episodes", "1", "--demos", "0", "--out", out})
-  local csv = iwm.read_file(out .. "/00091/curve.csv")
+  local csv = iwm.read_file(out .. "/00091/eval.csv")
   local rows = 0
   for _ in csv:gmatch("\n%d") do rows = rows + 1 end
   T.eq(rows, 4, "evaluated every steps/4 env steps")

@@ -85,6 +85,40 @@ T.case("pool steps, returns arrays and terms, resets on time limit", function()
   T.near(qn, 1, 1e-9)
 end)
 
+T.case("the fingertip orientation is observed continuously (no sign flip at the task's pose)", function()
+  -- A gripper pointing down has a world quaternion with w ~ 0: canonicalised to w >= 0 it
+  -- reads (-1, 0, 0, 0.000) at one step and (+1, 0, 0, 0.001) the next. The default
+  -- observation is relative to the nominal inserted orientation: w near 1, no jumps.
+  local peg = iwm.sim.round_peg{clearance = 0.0005}
+  local function quats(scene)
+    local pool = iwm.sim.pool{assemblies = {peg, peg, peg, peg}, scene = scene, seed = 7}
+    local out = {pool:reset()}
+    local a = {}
+    for i = 1, 24 do a[i] = (i % 6 >= 4 or i % 6 == 0) and 0.7 * math.sin(i) or 0.3 * math.cos(i) end
+    for _ = 1, 20 do out[#out + 1] = pool:step(a) end
+    return out
+  end
+  local function worst(obs_list)
+    local jump, wmin = 0, 1
+    for t = 2, #obs_list do
+      for e = 0, 3 do
+        local d = 0
+        for k = 11, 14 do d = d + (obs_list[t][e * 24 + k] - obs_list[t - 1][e * 24 + k]) ^ 2 end
+        jump = math.max(jump, math.sqrt(d))
+        wmin = math.min(wmin, obs_list[t][e * 24 + 14])
+      end
+    end
+    return jump, wmin
+  end
+  local jump, wmin = worst(quats(nil))
+  T.ok(jump < 0.05, "relative quaternion moves by at most 0.05 per step (got " .. jump .. ")")
+  T.ok(wmin > 0.95, "relative quaternion stays near identity (w >= 0.95, got " .. wmin .. ")")
+  local wjump = worst(quats(iwm.sim.scene({observation = {rotation = "world"}})))
+  T.ok(wjump > 1, "the world quaternion does flip sign here (jump " .. wjump .. ")")
+  T.fails(function() iwm.sim.scene({observation = {rotation = "euler"}}) end,
+          "observation.rotation must be 'relative' or 'world'")
+end)
+
 T.case("set_reset controls the displacement; the hardest is the default", function()
   local peg = iwm.sim.round_peg{clearance = 0.0005, hole_depth = 0.02}
   local pool = iwm.sim.pool{assemblies = {peg}, seed = 1}

@@ -5,6 +5,7 @@
 local T = require("iwm.test")
 local train = require("iwm.train")
 local curriculum = require("iwm.curriculum")
+local runlog = require("iwm.runlog")
 
 local function tiny_agent()
   return iwm.agent.new{preset = "1M", use_depth = false, mlp_dim = 64, latent_dim = 32,
@@ -25,8 +26,15 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   local cur = {[id] = curriculum.new{disassembly_m = layout.disassembly[id], min_episodes = 2}}
   local out = T.tmpdir()
   local ended = 0
+  local log = runlog.new{dir = out, label = "toy"}
+  local evals = 0
   local summary = train.run{pool = pool, layout = layout, agent = agent, steps = 320,
-                            curriculum = cur, utd = 0.5, seed_updates = 5, out = out,
+                            curriculum = cur, utd = 0.5, seed_updates = 5, out = out, log = log,
+                            log_every = 64, eval_every = 160,
+                            on_eval = function(step)
+                              evals = evals + 1
+                              return {success_rate = 0.5, episodes = 4}
+                            end,
                             on_episode = function() ended = ended + 1 end}
   T.eq(summary.steps, 320)
   T.eq(summary.episodes, 2, "two envs each finished one 128-step episode")
@@ -38,6 +46,27 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   T.ok(info.updates >= 5, "updates ran after the seed steps")
   local csv = iwm.read_file(out .. "/episodes.csv")
   T.ok(csv:find("^episode,env_step"), "episodes.csv header")
+  -- The run's logs: a diagnostics row every 64 env steps (the last one at the end), the
+  -- evaluations with their intervals, and the plots.
+  local plot = require("iwm.plot")
+  local tr = plot.read_csv(out .. "/train.csv").rows
+  T.eq(#tr, 5, "rows at 64, 128, 192, 256, 320 env steps")
+  T.eq(tonumber(tr[5].env_step), 320)
+  T.ok(tonumber(tr[5].updates) >= 5 and tonumber(tr[5].value_loss) > 0, "losses logged after updates")
+  T.ok(tonumber(tr[5].plan_s) > 0 and tonumber(tr[5].physics_s) > 0, "time split logged")
+  local ev = plot.read_csv(out .. "/eval.csv").rows
+  T.eq(evals, 2)
+  T.eq(#ev, 2)
+  T.eq(tonumber(ev[1].successes), 2)
+  T.ok(tonumber(ev[1].ci_lo) < 0.5 and tonumber(ev[1].ci_hi) > 0.5, "Wilson interval around 0.5")
+  for _, f in ipairs({"curve.svg", "curve_wall.svg", "training.svg", "losses.svg", "values.svg", "time.svg"}) do
+    T.ok(iwm.read_file(out .. "/" .. f):find("<svg"), f)
+  end
+  -- A resumed run's log drops what came after its checkpoint.
+  local again = runlog.new{dir = out, resume_step = 200}
+  T.eq(#again.trains, 3)
+  T.eq(#again.evals, 1)
+  T.ok(again:wall_offset() > 0)
 
   train.checkpoint(out .. "/ckpt", agent, {step = summary.steps, curricula = cur})
   local agent2, step2, cur2 = train.resume(out .. "/ckpt")
@@ -53,7 +82,6 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   local rep = iwm.json.read(out .. "/report.json")
   T.eq(rep.evaluation.episodes, 2)
   T.ok(iwm.read_file(out .. "/success.svg"):find("<svg"))
-  T.ok(iwm.read_file(out .. "/training.svg"):find("<polyline"))
   T.fails(function() train.run{pool = pool, layout = layout, agent = agent, steps = 10, stpes = 1} end,
           "unknown option 'stpes'")
 end)
