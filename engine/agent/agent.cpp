@@ -85,6 +85,34 @@ void Agent::PropToInput(const float* prop, int n, float* input) const {
   NormalizeRows(input, n);
 }
 
+void Agent::Reconfigure(const Json& changes) {
+  static const char* kPlanner[] = {"mpc", "eval_mpc", "iterations", "num_samples", "num_elites",
+                                   "num_pi_trajs", "temperature", "min_std", "max_std"};
+  static const char* kOther[] = {"bc_coef", "prior_ratio", "lr", "entropy_coef", "seed_steps",
+                                 "threads"};
+  IWM_CHECK(changes.is_object(), "agent:configure: expected a table of options (got ",
+            changes.type_name(), ")");
+  auto listed = [](const auto& keys, const std::string& k) {
+    return std::find(std::begin(keys), std::end(keys), k) != std::end(keys);
+  };
+  bool planner = false;
+  for (auto it = changes.begin(); it != changes.end(); ++it) {
+    const bool p = listed(kPlanner, it.key());
+    planner = planner || p;
+    IWM_CHECK(p || listed(kOther, it.key()), "agent:configure: option '", it.key(),
+              "' cannot change on a live agent "
+              "(expected one of mpc, eval_mpc, iterations, num_samples, num_elites, num_pi_trajs, "
+              "temperature, min_std, max_std, bc_coef, prior_ratio, lr, entropy_coef, seed_steps, "
+              "threads)");
+  }
+  Json j = cfg_.ToJson();
+  for (auto it = changes.begin(); it != changes.end(); ++it) j[it.key()] = it.value();
+  const AgentConfig next = AgentConfig::FromJson(j);  // types and ranges checked here
+  cfg_ = next;
+  updater_->set_config(cfg_);
+  if (planner) planner_ = std::make_unique<Planner>(*wm_, cfg_);
+}
+
 int Agent::Threads() const { return cfg_.threads > 0 ? cfg_.threads : GlobalThreads(); }
 
 void Agent::DepthToCodes(const float* d, int n, uint16_t* codes) const {
@@ -146,7 +174,7 @@ void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* 
   } else {
     Encode(depth, prop, n, &z_);
     ThreadScope ts(Threads());
-    if (cfg_.mpc) {
+    if (eval ? cfg_.eval_mpc : cfg_.mpc) {
       planner_->Plan(z_, t0_.data(), eval, rng_act_, out);
     } else {
       pi_c_.Input(n, cfg_.latent_dim) = z_;
@@ -242,6 +270,7 @@ UpdateStats Agent::Update(int n) {
   for (int i = 0; i < n; ++i) {
     if (from_prior < B) buffer_->Sample(B, H, rng_update_, &batch_, 0, B - from_prior);
     if (from_prior > 0) prior_->Sample(B, H, rng_update_, &batch_, B - from_prior, from_prior);
+    batch_.prior_rows = from_prior;
     NormalizeRows(batch_.prop.data(), (H + 1) * B);
     updater_->DrawNoise(rng_update_, &noise_);
     const UpdateStats s = updater_->Step(batch_, noise_);
@@ -259,6 +288,7 @@ UpdateStats Agent::Update(int n) {
     mean.pi_scaled_entropy += w * s.pi_scaled_entropy;
     mean.q_mean += w * s.q_mean;
     mean.td_target_mean += w * s.td_target_mean;
+    mean.bc_loss += w * s.bc_loss;
     mean.pi_scale = s.pi_scale;
   }
   return mean;

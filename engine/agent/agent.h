@@ -2,7 +2,8 @@
 // Adam optimisers, running Q scale), the planner (warm-start means per env), the replay
 // buffer, two RNG streams (acting, updating) and the counters.
 //  - Act(obs, eval): seed-step uniform random actions while env_steps < seed_steps (unless
-//    eval), else MPPI for all N envs in one planner call (or the policy prior if mpc=false).
+//    eval), else MPPI for all N envs in one planner call (or the policy prior if mpc=false;
+//    in evaluation eval_mpc decides).
 //  - Observe(obs, action, reward, term, first): appends one entry per env to the buffer;
 //    first[e] starts an episode of env e (its action/reward are ignored). With prior =
 //    true the entries go to the prior-data buffer (expert rollouts, demonstrations: RLPD's
@@ -37,6 +38,11 @@ class Agent {
   explicit Agent(const AgentConfig& cfg);
 
   const AgentConfig& cfg() const { return cfg_; }
+  // Changes knobs of a live agent (for a loaded checkpoint or a schedule): the planner's
+  // (mpc, eval_mpc, iterations, num_samples, num_elites, num_pi_trajs, temperature, min_std,
+  // max_std: the warm starts restart) and bc_coef, prior_ratio, lr, entropy_coef, seed_steps,
+  // threads. Any other key is an error naming it (shapes cannot change).
+  void Reconfigure(const Json& changes);
   // first (optional, n flags): env e starts an episode now (no planner warm start); needed
   // when acting on episodes that are not observed (evaluation).
   void Act(const float* depth_m, const float* prop, int n, bool eval, float* actions,

@@ -29,7 +29,8 @@ void ForEachField(AgentConfig& c, F&& f) {
   f("entropy_coef", c.entropy_coef); f("log_std_min", c.log_std_min);
   f("log_std_max", c.log_std_max); f("discount", c.discount); f("episodic", c.episodic);
   f("buffer_capacity", c.buffer_capacity); f("seed_steps", c.seed_steps);
-  f("prior_ratio", c.prior_ratio); f("prior_capacity", c.prior_capacity); f("mpc", c.mpc);
+  f("prior_ratio", c.prior_ratio); f("prior_capacity", c.prior_capacity);
+  f("bc_coef", c.bc_coef); f("bc_encoder", c.bc_encoder); f("mpc", c.mpc); f("eval_mpc", c.eval_mpc);
   f("iterations", c.iterations); f("num_samples", c.num_samples);
   f("num_elites", c.num_elites); f("num_pi_trajs", c.num_pi_trajs); f("min_std", c.min_std);
   f("max_std", c.max_std); f("temperature", c.temperature); f("seed", c.seed);
@@ -84,6 +85,7 @@ void AgentConfig::Validate() const {
   need(buffer_capacity >= horizon + 1, "buffer_capacity", "must be >= horizon + 1");
   need(obs_norm_clip > 0, "obs_norm_clip", "must be > 0");
   need(prior_ratio >= 0 && prior_ratio <= 1, "prior_ratio", "must be in [0, 1]");
+  need(bc_coef >= 0, "bc_coef", "must be >= 0");
   need(prior_capacity >= horizon + 1, "prior_capacity", "must be >= horizon + 1");
   need(num_samples >= 2 && num_elites >= 1 && num_elites <= num_samples, "num_elites",
        "must be in [1, num_samples]");

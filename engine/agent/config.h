@@ -59,8 +59,13 @@ struct AgentConfig {
   // and the rest from the online buffer (all of them while the online one cannot be sampled).
   float prior_ratio = 0.5f;
   int64_t prior_capacity = 200000;    // entries (pages are touched only when written)
+  // Behaviour cloning of the prior data's actions in the policy step (TD3+BC / MoDem style):
+  // bc_coef x squared error of tanh(mu) on the prior rows of each batch. 0: off (TD-MPC2).
+  float bc_coef = 0.0f;
+  bool bc_encoder = true;      // the BC term also trains the encoder (MoDem), not only pi
   // ---- planning ----
-  bool mpc = true;
+  bool mpc = true;             // plan with MPPI while training (false: the policy prior's sample)
+  bool eval_mpc = true;        // ... and in evaluation (false: the policy prior's mean action)
   int iterations = 6;
   int num_samples = 512;
   int num_elites = 64;

@@ -11,6 +11,7 @@
 namespace iwm::agent {
 
 Planner::Planner(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()) {}
+Planner::Planner(WorldModel& wm, const AgentConfig& cfg) : wm_(wm), cfg_(cfg) {}
 
 void Planner::Resize(int n) {
   if (n == n_env_) return;

@@ -31,6 +31,9 @@ struct PlanValueInputs {
 class Planner {
  public:
   explicit Planner(WorldModel& wm);
+  // With planning knobs (samples, iterations, ...) other than the model's configuration;
+  // the shapes (horizon, action and latent sizes) must be the model's.
+  Planner(WorldModel& wm, const AgentConfig& cfg);
 
   // z: N x L latents; t0[e] != 0 starts an episode for env e (no warm start).
   // Writes N x A actions into out.

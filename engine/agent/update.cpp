@@ -290,10 +290,31 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     g = dx_.leftCols(L) + dx_sum_.block(size_t(t) * B, 0, B, L);
     if (t >= 1) g += dcons[t];
   }
+  // Behaviour cloning through the encoder (bc_encoder, MoDem's pretraining objective): the
+  // BC loss of the prior rows at t = 0, pi(enc(o_0)) against a_0, also shapes the latent,
+  // so z keeps what the expert acts on. Only dz is formed here; the policy's own parameters
+  // get the same term in PolicyStep.
+  const int pr = std::min(b.prior_rows, B);
+  if (cfg_.bc_coef > 0 && cfg_.bc_encoder && pr > 0) {
+    Mat& zin = bc_cache_.Input(pr, L);
+    zin = zs_[0].bottomRows(pr);
+    const Mat& out = wm_.pi().Forward(bc_cache_);
+    dbc_.setZero(pr, 2 * A);
+    const float w = cfg_.bc_coef / float((H + 1) * B);
+    for (int r = 0; r < pr; ++r) {
+      const float* act = b.action.data() + size_t(B - pr + r) * A;
+      for (int j = 0; j < A; ++j) {
+        const float m = std::tanh(out(r, j));
+        dbc_(r, j) = w * 2.0f * (m - act[j]) * (1.0f - m * m);
+      }
+    }
+    wm_.pi().Backward(bc_cache_, dbc_, false, &dx_);
+    g.bottomRows(pr) += dx_;
+  }
   wm_.EncodeBackward(enc_online_, g);
 }
 
-void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
+void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
   const int n = (H + 1) * B, NB = cfg_.num_bins;
   Mat& z = pi_train_.Input(n, L);
@@ -374,6 +395,26 @@ void Updater::PolicyStep(const UpdateNoise& nz, UpdateStats* s) {
       dout_pi_(r, j) = du;
       dout_pi_(r, A + j) = dl * 0.5f * span * (1.0f - tx * tx);
     }
+  // Behaviour cloning on the prior-data rows that have an action (t < H): bc_coef x the
+  // squared error of the mean action tanh(mu) to the stored action, weighted like J
+  // (rho^t / ((H+1) B)), so the policy prior starts from the expert where it has data.
+  const int pr = std::min(b.prior_rows, B);
+  if (cfg_.bc_coef > 0 && pr > 0) {
+    float bc = 0.0f;
+    for (int t = 0; t < H; ++t)
+      for (int i = B - pr; i < B; ++i) {
+        const int r = t * B + i;
+        const float w = std::pow(cfg_.rho, float(t)) / float((H + 1) * B);
+        const float* act = b.action.data() + (size_t(t) * B + i) * A;
+        for (int j = 0; j < A; ++j) {
+          const float m = std::tanh(out(r, j));
+          const float e = m - act[j];
+          bc += e * e / float(H * pr * A);
+          dout_pi_(r, j) += cfg_.bc_coef * w * 2.0f * e * (1.0f - m * m);
+        }
+      }
+    s->bc_loss = bc;
+  }
   wm_.policy().ZeroGrad();
   wm_.pi().Backward(pi_train_, dout_pi_, true, nullptr);
   if (keep_grads_) last_pi_grad_.assign(wm_.policy().grads().begin(), wm_.policy().grads().end());
@@ -391,7 +432,7 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
   ModelLosses(b, nz, &s);
   if (keep_grads_) last_model_grad_.assign(wm_.model().grads().begin(), wm_.model().grads().end());
   s.grad_norm = ClipAndStep(wm_.model(), model_adam_, 1e-8f, cfg_.lr * cfg_.enc_lr_scale);
-  PolicyStep(nz, &s);
+  PolicyStep(b, nz, &s);
   // Polyak update of the target Q ensemble.
   FloatBuf& tv = wm_.target().values();
   const FloatBuf& mv = wm_.model().values();

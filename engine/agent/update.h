@@ -29,6 +29,9 @@ struct UpdateBatch {
   std::vector<float> action;  // H x B x A
   std::vector<float> reward;  // H x B
   std::vector<float> term;    // H x B (0/1; used only when episodic)
+  // The last prior_rows windows of every time slice come from the prior-data buffer (expert
+  // rollouts): the policy step adds the behaviour-cloning term (bc_coef) on those rows.
+  int prior_rows = 0;
 };
 
 struct UpdateNoise {
@@ -46,6 +49,7 @@ struct UpdateStats {
   float consistency_loss = 0, reward_loss = 0, value_loss = 0, termination_loss = 0;
   float total_loss = 0, grad_norm = 0, pi_loss = 0, pi_grad_norm = 0;
   float pi_entropy = 0, pi_scaled_entropy = 0, pi_scale = 0, q_mean = 0, td_target_mean = 0;
+  float bc_loss = 0;  // mean squared error of tanh(mu) to the prior data's actions (bc rows)
 };
 
 struct AdamState {
@@ -62,6 +66,8 @@ class Updater {
   // One gradient step.
   UpdateStats Step(const UpdateBatch& batch, const UpdateNoise& noise);
 
+  // Replaces the training knobs that need no new buffers (Agent::Reconfigure checks which).
+  void set_config(const AgentConfig& cfg) { cfg_ = cfg; }
   AdamState& model_adam() { return model_adam_; }
   AdamState& pi_adam() { return pi_adam_; }
   RunningScale& scale() { return scale_; }
@@ -78,7 +84,7 @@ class Updater {
   float ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1);
   void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
   void ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
-  void PolicyStep(const UpdateNoise& nz, UpdateStats* s);
+  void PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
 
   WorldModel& wm_;
   AgentConfig cfg_;
@@ -90,7 +96,8 @@ class Updater {
   std::vector<float> shifted_;
   EncCache enc_target_, enc_online_;
   Mat z_next_;            // H*B x L, sg[enc(o_{t+1})]
-  MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_;
+  MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_, bc_cache_;
+  Mat dbc_;
   std::vector<MlpCache> dyn_cache_, q_cache_;
   MlpCache qpi_cache_[2];
   Mat dxa_;               // policy step: action columns of the Q input gradient

@@ -14,6 +14,9 @@
 //   agent:save(dir [, {training_state=}])  writes the complete training state (training_state
 //                                    = false: weights and config only, a shipped policy)
 //   agent:info()                     table: config, parameter count, counters, buffer, scale
+//   agent:configure{mpc=, eval_mpc=, num_samples=, iterations=, ..., bc_coef=, lr=, threads=}
+//                                    changes the planner's and other shape-free knobs of a live
+//                                    agent (kept in its checkpoints); other keys are errors
 //   agent:close()                    releases the agent (later use is an error)
 //   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
 //   agent.model:rollout(z, actions)  {latents = {z_0..z_T}, rewards = {r_0..r_{T-1}}}
@@ -309,6 +312,7 @@ IWM_LUA_FN(l_update) {
   set("pi_scale", s.pi_scale);
   set("q_mean", s.q_mean);
   set("td_target_mean", s.td_target_mean);
+  if (a->cfg().bc_coef > 0) set("bc_loss", s.bc_loss);
   set("updates", double(a->updates()));
   return 1;
 }
@@ -321,6 +325,14 @@ IWM_LUA_FN(l_save) {
   const bool training = opt.Boolean("training_state").value_or(true);
   opt.Finish();
   a->Save(dir, training);
+  return 0;
+}
+
+IWM_LUA_FN(l_configure) {
+  CheckArgCount(L, 2, 2, "agent:configure");
+  auto& a = Self(L, "agent:configure");
+  luaL_checktype(L, 2, LUA_TTABLE);
+  a->Reconfigure(TableToJson(L, 2, "agent:configure"));
   return 0;
 }
 
@@ -494,7 +506,8 @@ IWM_LUA_FN(l_env_step) {
 void OpenAgent(lua_State* L, int iwm_table) {
   static const luaL_Reg agent_methods[] = {{"act", l_act},       {"observe", l_observe},
                                            {"update", l_update}, {"save", l_save},
-                                           {"info", l_info},     {nullptr, nullptr}};
+                                           {"info", l_info},     {"configure", l_configure},
+                                           {nullptr, nullptr}};
   static const luaL_Reg agent_meta[] = {{"__index", AgentIndex}, {nullptr, nullptr}};
   RegisterType<Agent>(L, {kAgent, "Agent", nullptr, agent_meta});
   lua_newtable(L);

@@ -4,6 +4,8 @@
 --   local oracle = require("iwm.oracle")
 --   local a = oracle.action(env:state(), {pos_scale = 0.01, rot_scale = 0.01})  -- 6 numbers
 --   local actions = oracle.actions(pool)       -- flat #envs * 6, for pool:step
+--   oracle.observed_action(obs, nominal_q)     -- the same strategy from the agent's noisy
+--   oracle.observed_actions(pool)              -- observation only (a clonable expert)
 -- Options (M.defaults): pos_scale, rot_scale, align_tol, hover, descend, align.
 local M = {}
 
@@ -66,6 +68,48 @@ function M.actions(pool, opts)
   local out = {}
   for i = 1, pool:size() do
     local a = M.action(pool:env(i):state(), opts)
+    for k = 1, 6 do out[#out + 1] = a[k] end
+  end
+  return out
+end
+
+-- Rotates vector v by unit quaternion q (x, y, z, w).
+local function qrot(q, v)
+  local p = qmul(qmul(q, {v[1], v[2], v[3], 0}), qconj(q))
+  return {p[1], p[2], p[3]}
+end
+
+M.observed_defaults = {
+  pos_scale = 0.01, rot_scale = 0.01,
+  align_tol = 0.002,      -- m: noisy lateral error below which the plug descends
+  descend = 0.006,        -- m per step while descending
+}
+
+-- The same strategy from what the agent observes (a 24-value observation with the scene's
+-- default "relative" rotation): the noisy goal - fingertip offset (obs 22..24) and the
+-- fingertip's rotation relative to its nominal orientation (obs 11..14). nominal_q is that
+-- nominal orientation (x, y, z, w): a constant of the assembly's grasp, not a measurement.
+-- Its actions are a function of the observation, so a policy can clone them exactly.
+function M.observed_action(obs, nominal_q, opts)
+  local o = setmetatable(opts or {}, {__index = M.observed_defaults})
+  local g = {obs[22], obs[23], obs[24]}
+  local lateral = math.sqrt(g[1] ^ 2 + g[2] ^ 2)
+  local dz = lateral > o.align_tol and 0 or math.max(g[3], -o.descend)
+  -- World-frame rotation taking the fingertip back to nominal: nominal * rel^-1 * nominal^-1.
+  local rel = {obs[11], obs[12], obs[13], obs[14]}
+  local back = axis_angle(qconj(rel))
+  local r = qrot(nominal_q, back)
+  return {clip(g[1] / o.pos_scale), clip(g[2] / o.pos_scale), clip(dz / o.pos_scale),
+          clip(r[1] / o.rot_scale), clip(r[2] / o.rot_scale), clip(r[3] / o.rot_scale)}
+end
+
+-- observed_action for every env of a pool, from its last observations (pool:obs()).
+function M.observed_actions(pool, opts)
+  local obs = pool:obs()
+  local out = {}
+  for i = 1, pool:size() do
+    local row = table.move(obs, 24 * (i - 1) + 1, 24 * i, 1, {})
+    local a = M.observed_action(row, pool:env(i):state().goal_fingertip.q, opts)
     for k = 1, 6 do out[#out + 1] = a[k] end
   end
   return out

@@ -165,6 +165,14 @@ function recipe.demos(assemblies, o)
   return out
 end
 
+-- The scripted experts: name -> function(pool) returning a policy(obs) -> actions.
+--   oracle: iwm.oracle, which sees the true poses; observed: the same strategy computed from
+--   the agent's own noisy observation (so a policy can clone it exactly)
+recipe.experts = {
+  oracle = function(pool) return function() return oracle.actions(pool) end end,
+  observed = function(pool) return function() return oracle.observed_actions(pool) end end,
+}
+
 function recipe.expert_rollouts(o)
   iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", episodes = "integer",
                         reward = "function?", expert = "function?", prior = "boolean?"},
@@ -238,11 +246,13 @@ function recipe.run(o)
                                   noise = o.noise, demos = demos}
   curricula = curricula or make_curricula(layout.ids, layout, o.curriculum or "adaptive")
   if (o.expert_episodes or 0) > 0 and not (o.resume and o.resume ~= "") then
+    local kind = o.expert or "oracle"
     local r = recipe.expert_rollouts{pool = pool, layout = layout, agent = agent,
                                      episodes = o.expert_episodes,
-                                     prior = (o.expert_buffer or "prior") == "prior"}
-    print(string.format("expert rollouts: %d episodes, %d successful, into the %s buffer", r.episodes,
-                        r.successes, o.expert_buffer or "prior"))
+                                     prior = (o.expert_buffer or "prior") == "prior",
+                                     expert = recipe.experts[kind](pool)}
+    print(string.format("expert rollouts (%s): %d episodes, %d successful, into the %s buffer", kind,
+                        r.episodes, r.successes, o.expert_buffer or "prior"))
     if (o.pretrain or 0) > 0 then
       local tp = iwm.clock()
       local st = agent:update(o.pretrain)
@@ -308,6 +318,7 @@ function recipe.flags(extra)
     demo_cache = {"out/demos", "where demonstrations are cached"},
     expert_episodes = {0, "scripted-expert episodes per env stored before training"},
     expert_buffer = {"prior", "where expert episodes go: prior (own buffer, RLPD-style sampling) or online"},
+    expert = {"oracle", "the scripted expert: oracle (true poses) or observed (the agent's noisy observation)"},
     pretrain = {0, "gradient updates on the expert episodes before online training"},
     eval_episodes = {8, "evaluation episodes per assembly at the end (hardest reset)"},
     eval_envs = {10, "parallel envs in an evaluation (divided among the assemblies)"},
@@ -335,6 +346,9 @@ function recipe.options(o, assemblies)
   r.expert_episodes = math.floor(o.expert_episodes)
   if o.expert_buffer ~= "prior" and o.expert_buffer ~= "online" then
     error("--expert-buffer: expected prior or online (got '" .. tostring(o.expert_buffer) .. "')", 0)
+  end
+  if not recipe.experts[o.expert] then
+    error("--expert: expected oracle or observed (got '" .. tostring(o.expert) .. "')", 0)
   end
   r.pretrain = math.floor(o.pretrain)
   r.eval_episodes = math.floor(o.eval_episodes)

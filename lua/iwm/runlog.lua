@@ -26,7 +26,7 @@ runlog.EPISODE_COLUMNS = {"episode", "env_step", "env", "assembly", "success", "
 runlog.TRAIN_COLUMNS = {
   "env_step", "wall_s", "episodes", "train_success", "curriculum_level", "updates",
   "consistency_loss", "reward_loss", "value_loss", "termination_loss", "pi_loss", "pi_entropy",
-  "pi_scaled_entropy", "q_mean", "td_target_mean", "pi_scale", "grad_norm", "pi_grad_norm",
+  "pi_scaled_entropy", "q_mean", "td_target_mean", "pi_scale", "bc_loss", "grad_norm", "pi_grad_norm",
   "plan_std", "plan_s", "update_s", "physics_s", "render_s", "lua_s", "eval_s", "steps_per_s",
 }
 runlog.EVAL_COLUMNS = {"env_step", "wall_s", "episodes", "successes", "success_rate", "ci_lo", "ci_hi"}

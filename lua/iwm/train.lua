@@ -175,7 +175,7 @@ function train.run(o)
                  steps_per_s = dn / math.max(interval - acc.eval, 1e-9)}
     for _, k in ipairs({"consistency_loss", "reward_loss", "value_loss", "termination_loss", "pi_loss",
                         "pi_entropy", "pi_scaled_entropy", "q_mean", "td_target_mean", "pi_scale",
-                        "grad_norm", "pi_grad_norm"}) do
+                        "bc_loss", "grad_norm", "pi_grad_norm"}) do
       row[k] = m[k]
     end
     if log then
@@ -185,6 +185,24 @@ function train.run(o)
     acc = {plan = 0, update = 0, pool = 0, eval = 0}
     interval_t0, interval_step, timings0, stats = now, step, tm, {}
   end
+  -- One evaluation, logged: every eval_every env steps, and at step 0 of a fresh run (the
+  -- untrained agent, after any pretraining on prior data).
+  local function evaluate_now()
+    local te = clock()
+    local e = o.on_eval(step, wall0 + te - t_start)
+    acc.eval = acc.eval + (clock() - te)
+    if type(e) == "table" and e.success_rate then
+      last_eval = e.success_rate
+      if log then
+        log:eval{env_step = step, wall_s = wall0 + te - t_start, episodes = e.episodes,
+                 successes = math.floor(e.success_rate * e.episodes + 0.5)}
+        log:flush()
+      end
+    end
+    -- The evaluation acted on the planner's warm starts: start fresh ones.
+    after_eval = fill(n, true)
+  end
+  if o.on_eval and o.eval_every and step == 0 then evaluate_now() end
   local p = iwm.progress{total = o.steps, label = o.label or "train"}
   while step < o.steps do
     local obs = train.observe(pool, layout, prop)
@@ -274,21 +292,7 @@ function train.run(o)
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
                                                       wall_s = wall0 + clock() - t_start})
     end
-    if o.on_eval and o.eval_every and step % o.eval_every < n then
-      local te = clock()
-      local e = o.on_eval(step, wall0 + te - t_start)
-      acc.eval = acc.eval + (clock() - te)
-      if type(e) == "table" and e.success_rate then
-        last_eval = e.success_rate
-        if log then
-          log:eval{env_step = step, wall_s = wall0 + te - t_start, episodes = e.episodes,
-                   successes = math.floor(e.success_rate * e.episodes + 0.5)}
-          log:flush()
-        end
-      end
-      -- The evaluation acted on the planner's warm starts: start fresh ones.
-      after_eval = fill(n, true)
-    end
+    if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
   p:finish()
   if log then

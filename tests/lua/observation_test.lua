@@ -152,6 +152,37 @@ T.case("prior data: its own buffer, counted apart, sampled beside online data, r
   T.fails(function() iwm.agent.new(tiny{prior_ratio = 1.5}) end, "prior_ratio must be in")
 end)
 
+T.case("bc_coef: the policy prior clones the prior data's actions", function()
+  -- Prior data whose action is always a_star: with behaviour cloning the policy's mean action
+  -- moves to it; without, nothing pulls it there.
+  local a_star = {0.6, -0.4, 0.2, 0.0, -0.7, 0.3}
+  local function train_on(bc)
+    local rng = make_rng(11)
+    local ag = iwm.agent.new(tiny{bc_coef = bc, mpc = false, eval_mpc = false, batch_size = 16})
+    for _ = 1, 4 do
+      ag:observe{obs = {prop = {(function() local r = {} for k = 1, 24 do r[k] = rng:normal() end return r end)()}},
+                 first = {true}, prior = true}
+      for _ = 1, 30 do
+        local o = {}
+        for k = 1, 24 do o[k] = rng:normal() end
+        ag:observe{obs = {prop = {o}}, action = {a_star}, reward = {rng:normal()}, prior = true}
+      end
+    end
+    local s = ag:update(300)
+    local probe = {}
+    for k = 1, 24 do probe[k] = rng:normal() end
+    local act = ag:act({prop = probe}, {eval = true})
+    local worst = 0
+    for k = 1, 6 do worst = math.max(worst, math.abs(act[k] - a_star[k])) end
+    return worst, s
+  end
+  local with, s = train_on(1.0)
+  T.ok(with < 0.1, "cloned within 0.1 (worst " .. with .. ")")
+  T.ok(s.bc_loss ~= nil and s.bc_loss < 0.02, "bc_loss reported and small")
+  local without = train_on(0)
+  T.ok(without > 0.3, "no cloning without bc_coef (worst " .. without .. ")")
+end)
+
 T.case("weights-only checkpoints: small, load and act like the original", function()
   local rng = make_rng(2)
   local a = iwm.agent.new(tiny{obs_norm = true, mpc = false})

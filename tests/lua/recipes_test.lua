@@ -98,7 +98,7 @@ T.case("finetune from the generalist, with an evaluation curve", function()
   local csv = iwm.read_file(out .. "/00091/eval.csv")
   local rows = 0
   for _ in csv:gmatch("\n%d") do rows = rows + 1 end
-  T.eq(rows, 4, "evaluated every steps/4 env steps")
+  T.eq(rows, 5, "evaluated at the start and every steps/4 env steps")
   T.ok(iwm.agent.load(out .. "/00091/checkpoint"):info().updates > before, "finetuning trained")
   T.ok(iwm.read_file(out .. "/curves.svg"):find("<polyline"))
   local code, msg = shell(string.format("'%s/scripts/finetune.lua' --from '%s/checkpoint' --ids 00091 --steps 8 --out '%s/x'",

@@ -55,8 +55,8 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   T.ok(tonumber(tr[5].updates) >= 5 and tonumber(tr[5].value_loss) > 0, "losses logged after updates")
   T.ok(tonumber(tr[5].plan_s) > 0 and tonumber(tr[5].physics_s) > 0, "time split logged")
   local ev = plot.read_csv(out .. "/eval.csv").rows
-  T.eq(evals, 2)
-  T.eq(#ev, 2)
+  T.eq(evals, 3, "at step 0 (the untrained agent), 160 and 320")
+  T.eq(#ev, 3)
   T.eq(tonumber(ev[1].successes), 2)
   T.ok(tonumber(ev[1].ci_lo) < 0.5 and tonumber(ev[1].ci_hi) > 0.5, "Wilson interval around 0.5")
   for _, f in ipairs({"curve.svg", "curve_wall.svg", "training.svg", "losses.svg", "values.svg", "time.svg"}) do
@@ -65,7 +65,7 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   -- A resumed run's log drops what came after its checkpoint.
   local again = runlog.new{dir = out, resume_step = 200}
   T.eq(#again.trains, 3)
-  T.eq(#again.evals, 1)
+  T.eq(#again.evals, 2)
   T.ok(again:wall_offset() > 0)
 
   train.checkpoint(out .. "/ckpt", agent, {step = summary.steps, curricula = cur})
