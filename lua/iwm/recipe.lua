@@ -256,8 +256,13 @@ function recipe.run(o)
     if (o.pretrain or 0) > 0 then
       local tp = iwm.clock()
       local st = agent:update(o.pretrain)
-      print(string.format("pretrained on them: %d updates in %.0f s (consistency %.3g, value %.3g)",
-                          o.pretrain, iwm.clock() - tp, st.consistency_loss, st.value_loss))
+      print(string.format("pretrained on them: %d updates in %.0f s (consistency %.3g, value %.3g%s)",
+                          o.pretrain, iwm.clock() - tp, st.consistency_loss, st.value_loss,
+                          st.bc_loss and string.format(", bc %.3g", st.bc_loss) or ""))
+      -- A pretrained agent acts from its first step: no random seed phase (MoDem seeds
+      -- with the demonstrations instead), and its seed updates are the pretraining.
+      agent:configure{seed_steps = 0}
+      o.seed_updates = 0
     end
   end
   -- Evaluations run their episodes on parallel envs (one planner call for all of them).

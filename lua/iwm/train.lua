@@ -276,10 +276,12 @@ function train.run(o)
         k = o.seed_updates or math.min(seed_steps, 200)
         seeded = true
       end
-      local t3 = clock()
-      last_losses = agent:update(k)
-      acc.update = acc.update + (clock() - t3)
-      stats[#stats + 1] = last_losses
+      if k > 0 then
+        local t3 = clock()
+        last_losses = agent:update(k)
+        acc.update = acc.update + (clock() - t3)
+        stats[#stats + 1] = last_losses
+      end
     end
     prop = next_prop
     local lvl = mean_level(curricula)
