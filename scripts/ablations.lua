@@ -1,8 +1,9 @@
 -- The paper's ablations, each a full training run from the same seed, compared on the
 -- success rate from the hardest reset: blind (no camera), the alternative wrist-camera
--- mount, no curriculum, the inverse curriculum, and expert demonstrations (scripted-expert
--- rollouts stored in the replay buffer before training; the paper used 100 rollouts of
--- trained specialists per assembly, our expert is iwm.oracle, which sees the true socket pose).
+-- mount, no curriculum, the inverse curriculum, and expert demonstrations: "expert" stores
+-- --expert-rollouts scripted-expert rollouts per assembly (the paper: 100 rollouts of trained
+-- specialists; ours: --expert, iwm.oracle's strategy) and "no_expert" none at all (pure
+-- online RL; the default recipe stores 4 per env and pretrains on them).
 --   iwm scripts/ablations.lua                                  specialist on a generated assembly
 --   iwm scripts/ablations.lua --mode generalist --count 10 --variants default,blind
 -- Writes out/<variant>/... for each run and out/ablations.{csv,json,svg}.
@@ -17,8 +18,10 @@ local VARIANTS = {
   no_curriculum = {curriculum = "none"},
   inverse_curriculum = {curriculum = "inverse"},
   expert = {expert = true},
+  no_expert = {no_expert = true},
 }
-local ORDER = {"default", "blind", "alt_camera", "no_curriculum", "inverse_curriculum", "expert"}
+local ORDER = {"default", "blind", "alt_camera", "no_curriculum", "inverse_curriculum", "expert",
+               "no_expert"}
 
 local o = cli.parse(arg or {...}, recipe.flags{
   mode = {"specialist", "specialist (one assembly) or generalist (many, one env each)"},
@@ -62,6 +65,7 @@ for _, name in ipairs(variants) do
   r.camera = v.camera or o.camera
   r.curriculum = v.curriculum or o.curriculum
   if v.expert then r.expert_episodes = math.max(1, math.ceil(o.expert_rollouts / per_env)) end
+  if v.no_expert then r.expert_episodes, r.pretrain = 0, 0 end
   r.envs_per_assembly = per_env
   r.out = o.out .. "/" .. name
   r.script = "ablations"

@@ -6,7 +6,8 @@
 -- A group of several runs: mean over runs and the t interval of that mean (runs are taken at
 -- the points where all of them were evaluated, the steps of the shortest); a single run: its
 -- own points with their Wilson intervals. Writes OUT.csv (group, x, mean, lo, hi, runs),
--- OUT.svg (env steps) and OUT_wall.svg (minutes of wall-clock).
+-- OUT.svg (env steps), OUT_wall.svg (minutes of wall-clock) and OUT_thresholds.csv (the env
+-- steps and minutes at which each group's mean first reached each --thresholds rate).
 local cli = require("iwm.cli")
 local plot = require("iwm.plot")
 
@@ -14,6 +15,7 @@ local o = cli.parse(arg or {...}, {
   groups = {"", "NAME=dir,dir,...;NAME=dir,... (run folders holding eval.csv)"},
   out = {"out/curves", "output path without extension"},
   title = {"evaluation success (hardest reset)", "plot title"},
+  thresholds = {"0.5,0.8,0.9", "success rates whose first crossing is tabulated (OUT_thresholds.csv)"},
 }, "usage: iwm scripts/curves.lua --groups 'name=dir1,dir2;other=dir3' [flags]")
 
 -- Two-sided 95% Student t quantiles by degrees of freedom (df > 30: the normal's).
@@ -66,7 +68,9 @@ if o.groups == "" then
   io.stderr:write("curves.lua: --groups is required\n")
   os.exit(2)
 end
-local series_s, series_w, rows = {}, {}, {}
+local thresholds = {}
+for t in o.thresholds:gmatch("[^,%s]+") do thresholds[#thresholds + 1] = tonumber(t) end
+local series_s, series_w, rows, trows = {}, {}, {}, {}
 for spec in o.groups:gmatch("[^;]+") do
   local name, dirs = spec:match("^%s*([^=]+)=(.+)$")
   if not name then
@@ -85,6 +89,18 @@ for spec in o.groups:gmatch("[^;]+") do
     rows[#rows + 1] = {name, p.step, p.wall, p.mean, p.lo, p.hi, p.runs}
   end
   series_s[#series_s + 1], series_w[#series_w + 1] = s, w
+  -- First evaluation at or above each threshold (of the group's mean curve).
+  local cross = {name}
+  for _, th in ipairs(thresholds) do
+    local hit
+    for _, p in ipairs(agg) do
+      if p.mean >= th - 1e-9 then hit = p; break end
+    end
+    cross[#cross + 1] = hit and math.floor(hit.step + 0.5) or ""
+    cross[#cross + 1] = hit and string.format("%.1f", hit.wall) or ""
+  end
+  cross[#cross + 1] = agg[#agg].mean
+  trows[#trows + 1] = cross
   print(string.format("%-16s %d runs, %d points, last %.3f [%.3f, %.3f] at %d env steps, %.1f min",
                       name, #runs, #agg, agg[#agg].mean, agg[#agg].lo, agg[#agg].hi,
                       math.floor(agg[#agg].step), agg[#agg].wall))
@@ -92,6 +108,22 @@ end
 local dir = o.out:match("^(.*)/[^/]*$")
 if dir then os.execute("mkdir -p '" .. dir .. "'") end
 plot.write_csv(o.out .. ".csv", {"group", "env_step", "wall_min", "mean", "ci_lo", "ci_hi", "runs"}, rows)
+local theader = {"group"}
+for _, th in ipairs(thresholds) do
+  theader[#theader + 1] = string.format("steps_to_%g", th)
+  theader[#theader + 1] = string.format("minutes_to_%g", th)
+end
+theader[#theader + 1] = "last"
+plot.write_csv(o.out .. "_thresholds.csv", theader, trows)
+print(table.concat(theader, "  "))
+for _, r in ipairs(trows) do
+  local cells = {}
+  for k, v in ipairs(r) do
+    cells[k] = math.type(v) == "integer" and tostring(v) or type(v) == "number" and string.format("%.3g", v)
+               or tostring(v)
+  end
+  print(table.concat(cells, "  "))
+end
 plot.lines{path = o.out .. ".svg", title = o.title, xlabel = "env steps", ylabel = "success rate",
            ymin = 0, ymax = 1, series = series_s}
 plot.lines{path = o.out .. "_wall.svg", title = o.title, xlabel = "wall-clock (minutes)",

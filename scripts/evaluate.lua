@@ -1,21 +1,29 @@
 -- Evaluation protocol: a checkpoint's success rate from the hardest reset (the full
--- initial-state distribution), planner in eval mode, per assembly of a split.
+-- initial-state distribution), acting in eval mode, per assembly of a split.
+--   iwm scripts/evaluate.lua --checkpoint models/specialist-00001 --ids 00001 --episodes 20
 --   iwm scripts/evaluate.lua --checkpoint out/generalist/checkpoint --split test --episodes 100
---   iwm scripts/evaluate.lua --checkpoint out/specialist/checkpoint --ids 00001
--- Writes out/{report.json, success.csv, success.svg}.
+--   iwm scripts/evaluate.lua --checkpoint out/specialist/checkpoint --ids 00001 --video ep.avi
+-- The camera mount and image size come from the checkpoint (its recipe.json, or its config:
+-- a depth agent uses the default mount) unless --camera is given. A shipped policy (weights
+-- and config only) and a full training checkpoint both load.
+-- Writes out/{report.json, success.csv, success.svg} (and the video if asked).
 local cli = require("iwm.cli")
 local recipe = require("iwm.recipe")
 local train = require("iwm.train")
 
 local o = cli.parse(arg or {...}, {
-  checkpoint = {"", "agent checkpoint directory (required)"},
+  checkpoint = {"", "agent checkpoint or shipped policy directory (required)"},
   automate = {"", "AutoMate directory (default: our generated set)"},
   split = {"test", "train, test (the last 10 ids) or all"},
   ids = {"", "comma-separated ids (instead of --split)"},
   count = {0, "only the first N ids of the split"},
   episodes = {100, "episodes per assembly (the paper: 100)"},
-  envs_per_assembly = {1, "parallel envs per assembly"},
-  camera = {"default", "camera mount the agent was trained with: default, alt, or none"},
+  envs_per_assembly = {10, "parallel envs per assembly (one planner call for all)"},
+  camera = {"", "camera mount: default, alt or none (default: what the checkpoint was trained with)"},
+  noise = {false, "depth sensor noise"},
+  scene = {"", "scene file (default: the checkpoint's, else AutoMate's values)"},
+  agent = {"", "planner overrides for the loaded agent, e.g. {eval_mpc=true, num_samples=128}"},
+  video = {"", "also write a video of one episode (wrist depth beside the external view) here"},
   seed = {1, "seed of the evaluation scenes"},
   out = {"out/evaluate", "output directory"},
 }, "usage: iwm scripts/evaluate.lua --checkpoint DIR [flags]")
@@ -24,15 +32,37 @@ if o.checkpoint == "" then
   os.exit(2)
 end
 iwm.set_seed(math.floor(o.seed))
-local agent = recipe.load_agent(o.checkpoint, o.camera, "evaluate.lua")
+local agent = iwm.agent.load(o.checkpoint)
+local meta = recipe.checkpoint_meta(o.checkpoint, agent)
+local camera = o.camera ~= "" and o.camera or meta.camera or "default"
+recipe.check_camera(agent, o.checkpoint, camera, "evaluate.lua")
+local overrides = recipe.table_flag(o.agent, "agent")
+if next(overrides) then agent:configure(overrides) end
+local scene_file = o.scene ~= "" and o.scene or meta.scene_file
+local scene = recipe.scene(scene_file)
+local noise = o.noise or meta.noise == true
 local ids = recipe.list_flag(o.ids)
 local set = recipe.assemblies{automate = o.automate, ids = #ids > 0 and ids or nil, split = o.split,
                               count = math.floor(o.count)}
+local image_size = agent:info().config.image_size
 local pool, layout = train.pool{assemblies = set, envs_per_assembly = math.floor(o.envs_per_assembly),
-                                seed = math.floor(o.seed), camera = o.camera ~= "none" and o.camera or false}
-print(string.format("evaluate: %s on %d assemblies, %d episodes each", o.checkpoint, #set, o.episodes))
+                                seed = math.floor(o.seed), camera = camera ~= "none" and camera or false,
+                                image_size = image_size, noise = noise, scene = scene}
+print(string.format("evaluate: %s (%d updates, camera %s, %dx%d depth) on %d assemblies, %d episodes each",
+                    o.checkpoint, agent:info().updates, camera, image_size, image_size, #set, o.episodes))
 local t0 = iwm.clock()
 local eval = train.evaluate{pool = pool, layout = layout, agent = agent, episodes = math.floor(o.episodes)}
+local seconds = iwm.clock() - t0
+local video
+if o.video ~= "" then
+  video = recipe.record_episode{agent = agent, assembly = set[1], path = o.video, camera = camera,
+                                image_size = image_size, seed = math.floor(o.seed) + 1, scene = scene,
+                                noise = noise}
+  print(string.format("video: %s (%d frames, %s)", o.video, video.frames,
+                      video.success and "inserted" or "not inserted"))
+end
 train.report(nil, eval, o.out, {script = "evaluate", checkpoint = o.checkpoint, split = o.split,
-                                episodes = o.episodes, seed = o.seed, seconds = iwm.clock() - t0})
+                                episodes = o.episodes, seed = o.seed, seconds = seconds,
+                                camera = camera, load = recipe.load_average(),
+                                video = video and {path = o.video, success = video.success} or nil})
 return eval

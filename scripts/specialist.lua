@@ -1,7 +1,9 @@
 -- A specialist: one world model trained online on one assembly (all envs hold it, each with
 -- its own randomised scene), with the assembly's curriculum, then evaluated from the hardest
 -- reset. Ends with a success-rate report (table on stdout; report.json, success.csv,
--- success.svg, training.svg, episodes.csv and a full checkpoint in --out).
+-- success.svg, and as the run goes train.csv, eval.csv, episodes.csv and their SVG curves,
+-- and a full checkpoint in --out; --export writes the shipped form: weights, config and
+-- recipe.json).
 --   iwm scripts/specialist.lua                      generated assembly, short default run
 --   iwm scripts/specialist.lua --automate ../shared/assets/automate --assembly 00015
 --   iwm scripts/specialist.lua --resume out/specialist/checkpoint
@@ -13,6 +15,7 @@ local o = cli.parse(arg or {...}, recipe.flags{
   assembly = {"", "assembly id (default: the first id of the set)"},
   envs = {4, "parallel envs"},
   out = {"out/specialist", "output directory"},
+  export = {"", "also write the trained policy here (weights, config, recipe.json; no buffers)"},
 }, "usage: iwm scripts/specialist.lua [flags]")
 
 iwm.set_seed(math.floor(o.seed))
@@ -25,5 +28,17 @@ r.argv = argv
 r.label = "specialist " .. set[1]:info().id
 recipe.print_header(r, "specialist")
 local res = recipe.run(r)
-recipe.report(res, o.out, recipe.run_meta(r, res, {script = "specialist", assembly = set[1]:info().id}))
+local info = set[1]:info()
+local meta = recipe.run_meta(r, res, {script = "specialist", assembly = info.id})
+recipe.report(res, o.out, meta)
+if o.export ~= "" then
+  local e = res.evals.train
+  recipe.export(o.export, res.agent, {
+    assembly = info.id, source = info.source, camera = o.camera, noise = o.noise,
+    scene_file = o.scene ~= "" and o.scene or nil, command = meta.command, seed = o.seed,
+    env_steps = meta.env_steps, wall_s = meta.wall_s, load_start = meta.load_start,
+    load_end = meta.load_end,
+    evaluation = e and {episodes = e.episodes, success_rate = e.success_rate} or nil})
+  print("exported: " .. o.export)
+end
 return res

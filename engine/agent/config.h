@@ -81,7 +81,8 @@ struct AgentConfig {
   int ConvOutSize(int layer) const;
   float BinSize() const { return (vmax - vmin) / static_cast<float>(num_bins - 1); }
 
-  // Applies a preset's sizes ("1M" or "5M"); throws on an unknown name.
+  // Applies a preset ("1M" and "5M": TD-MPC2's sizes, everything else TD-MPC2's defaults;
+  // "cpu": the measured CPU training preset of docs/results.md); throws on an unknown name.
   void ApplyPreset(const std::string& name);
   // Checks ranges; throws iwm::Error naming the key.
   void Validate() const;

@@ -2,7 +2,7 @@
 //   iwm.agent.new{preset=, action_dim=, prop_dim=, use_depth=, ...}  an Agent; every key of
 //                                    AgentConfig (docs/agent.md) may be given, unknown keys fail
 //   iwm.agent.load(dir)              an Agent restored from a checkpoint directory (full state)
-//   iwm.agent.config([preset])       the default configuration table (preset "1M" or "5M")
+//   iwm.agent.config([preset])       the default configuration table (preset "1M", "5M" or "cpu")
 //   iwm.agent.point_mass{num_envs=, image_size=, episode_steps=, seed=}
 //                                    the built-in point-mass test environment (PointMass)
 //   agent:act(obs [, {eval=, first=}])  actions for n observations (MPPI; random in seed

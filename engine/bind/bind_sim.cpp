@@ -31,6 +31,9 @@
 //                                    q={7}, step=, height=, disassembly_dist=, terms=}
 //   env:set_demos(demos)             demonstrations for this env's imitation term
 //   env:render_camera(cam)           -> DepthImage of this env now (cam:render(env) calls it)
+//   env:render_external(cam)         -> DepthImage from cam's mount read as a pose in the
+//                                    socket frame (the "external" view: a fixed camera that
+//                                    follows the socket, for videos)
 //   iwm.sim.generate_demos(assembly, n [, {seed=, scene=, max_attempts=, progress=}])
 //                                    -> Demos (AutoMate disassembly paths, reversed)
 //   iwm.sim.load_demos(path)         -> Demos
@@ -490,6 +493,16 @@ IWM_LUA_FN(l_pool_depth_image) {
   return 1;
 }
 
+IWM_LUA_FN(l_env_render_external) {
+  sim::InsertionEnv& env = CheckEnv(L, "env:render_external");
+  const auto& cam = CheckShared<render::DepthCamera>(L, 2, kCamera, "env:render_external");
+  auto img = std::make_shared<render::DepthImage>(cam->width(), cam->height(),
+                                                  cam->config().invalid_depth);
+  sim::RenderEnvExternal(*cam, env, img->data.data());
+  PushShared(L, img, kDepthImage);
+  return 1;
+}
+
 IWM_LUA_FN(l_env_render_camera) {
   sim::InsertionEnv& env = CheckEnv(L, "env:render_camera");
   const auto& cam = CheckShared<render::DepthCamera>(L, 2, kCamera, "env:render_camera");
@@ -523,6 +536,7 @@ void OpenSim(lua_State* L, int iwm_table) {
                                          {"set_demos", l_env_set_demos},
 #ifdef IWM_HAVE_RENDER
                                          {"render_camera", l_env_render_camera},
+                                         {"render_external", l_env_render_external},
 #endif
                                          {nullptr, nullptr}};
   RegisterType<const sim::DemoSet>(L, {kDemos, "sim.Demos", demo_methods, nullptr});

@@ -20,6 +20,9 @@ int PoolCamera::height() const { return 0; }
 void RenderEnvView(const render::DepthCamera&, const InsertionEnv&, float*, Rng*) {
   Fail("env:render_camera: built without the render layer");
 }
+void RenderEnvExternal(const render::DepthCamera&, const InsertionEnv&, float*) {
+  Fail("env:render_external: built without the render layer");
+}
 }  // namespace iwm::sim
 #else
 
@@ -160,6 +163,14 @@ void RenderEnvView(const render::DepthCamera& camera, const InsertionEnv& env, f
   View v = MakeView(cache, env, camera.config().max_triangles_per_mesh);
   UpdateView(v, env);
   camera.Render(v.scene, env.Poses().hand, out, rng);
+}
+
+void RenderEnvExternal(const render::DepthCamera& camera, const InsertionEnv& env, float* out) {
+  MeshCache cache;
+  View v = MakeView(cache, env, camera.config().max_triangles_per_mesh);
+  UpdateView(v, env);
+  const Pose X_WC = env.Poses().socket * camera.config().mount;
+  camera.RenderFromCamera(v.scene, X_WC, std::span<float>(out, camera.num_pixels()), nullptr);
 }
 
 }  // namespace iwm::sim

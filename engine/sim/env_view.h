@@ -48,6 +48,10 @@ class PoolCamera {
 };
 
 // Renders env's current view into out (width * height floats); rng may be null (no noise).
+// A fixed view of the scene: the camera's mount read as its pose in the socket frame (as the
+// "external" view of scenes/cameras.lua is written: socket base at the origin), so it follows
+// the socket wherever the reset put it, never the hand (for videos and figures).
+void RenderEnvExternal(const render::DepthCamera& camera, const InsertionEnv& env, float* out);
 void RenderEnvView(const render::DepthCamera& camera, const InsertionEnv& env, float* out,
                    Rng* rng);
 

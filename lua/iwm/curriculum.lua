@@ -4,10 +4,13 @@
 -- displacement d ~ U[c, B] above the inserted pose (c = 0 is the easiest, c = B the full,
 -- hardest distribution). After a batch of finished episodes of its assembly it moves c by
 -- the success rate S: S > up_threshold -> c += B * up_step; S < down_threshold ->
--- c -= B * down_step; clamped to [0, B].
+-- c -= B * down_step; clamped to [0, B]. AutoMate's rule stops there, so an agent that
+-- keeps S between the thresholds never sees harder resets (in our runs: level 0.2 for
+-- 10,000 env steps at S = 0.6-0.8); here `patience` batches in a row between them move c
+-- up by half a step (patience = 0: AutoMate's rule exactly).
 --   local curriculum = require("iwm.curriculum")
 --   curriculum.new{kind=, disassembly_m=, margin_m=, up_threshold=, down_threshold=,
---                  up_step=, down_step=, min_episodes=}
+--                  up_step=, down_step=, min_episodes=, patience=}
 --                               kind: "adaptive" (start easy, the default), "inverse" (start
 --                               at the hardest setting, same rule), "none" (always hardest),
 --                               "fixed" (c stays where `start` puts it)
@@ -26,7 +29,8 @@ local KINDS = {adaptive = true, inverse = true, none = true, fixed = true}
 function curriculum.new(o)
   iwm.check_options(o, {kind = "string?", disassembly_m = "number", margin_m = "number?",
                         up_threshold = "number?", down_threshold = "number?", up_step = "number?",
-                        down_step = "number?", min_episodes = "integer?", start = "number?"},
+                        down_step = "number?", min_episodes = "integer?", start = "number?",
+                        patience = "integer?"},
                     "curriculum.new")
   local kind = o.kind or "adaptive"
   if not KINDS[kind] then
@@ -44,7 +48,8 @@ function curriculum.new(o)
     up_step = o.up_step or 0.1,
     down_step = o.down_step or 0.05,
     min_episodes = o.min_episodes or 10,
-    successes = 0, episodes = 0, total_episodes = 0, moves = 0,
+    patience = o.patience or 3,
+    successes = 0, episodes = 0, total_episodes = 0, moves = 0, stalled = 0,
   }, Curriculum)
   if self.down_threshold > self.up_threshold then
     error("curriculum.new: down_threshold must be <= up_threshold", 2)
@@ -79,8 +84,16 @@ function Curriculum:record(success)
   local old = self.c
   if rate > self.up_threshold then
     self.c = math.min(self.upper, self.c + self.up_step * self.upper)
+    self.stalled = 0
   elseif rate < self.down_threshold then
     self.c = math.max(0, self.c - self.down_step * self.upper)
+    self.stalled = 0
+  else
+    self.stalled = (self.stalled or 0) + 1
+    if (self.patience or 0) > 0 and self.stalled >= self.patience then
+      self.c = math.min(self.upper, self.c + 0.5 * self.up_step * self.upper)
+      self.stalled = 0
+    end
   end
   if self.c ~= old then self.moves = self.moves + 1 end
   return self.c ~= old

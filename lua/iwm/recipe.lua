@@ -104,11 +104,17 @@ function recipe.assemblies(o)
   return list, splits
 end
 
+-- The scene of a run: a scene file (--scene), else AutoMate's defaults.
+function recipe.scene(file)
+  if file and file ~= "" then return iwm.sim.scene(file) end
+  return iwm.sim.scene()
+end
+
 function recipe.agent(o)
   iwm.check_options(o, {preset = "string?", camera = "any?", seed = "integer?", steps = "integer?",
-                        overrides = "table?"}, "recipe.agent")
-  local f = iwm.sim.scene():get().timing.episode_steps / 5
-  local cfg = {preset = o.preset or "1M", use_depth = o.camera ~= false and o.camera ~= "none",
+                        overrides = "table?", scene = "userdata?"}, "recipe.agent")
+  local f = (o.scene or iwm.sim.scene()):get().timing.episode_steps / 5
+  local cfg = {preset = o.preset or "cpu", use_depth = o.camera ~= false and o.camera ~= "none",
                seed = o.seed or 1, discount = math.max(0.95, math.min(0.995, (f - 1) / f)),
                buffer_capacity = (o.steps or 100000) + 4096}
   for k, v in pairs(o.overrides or {}) do cfg[k] = v end
@@ -175,7 +181,8 @@ recipe.experts = {
 
 function recipe.expert_rollouts(o)
   iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata", episodes = "integer",
-                        reward = "function?", expert = "function?", prior = "boolean?"},
+                        reward = "function?", expert = "function?", prior = "boolean?",
+                        scene = "userdata?"},
                     "recipe.expert_rollouts")
   local pool = o.pool
   local expert = o.expert or function() return oracle.actions(pool) end
@@ -184,7 +191,7 @@ function recipe.expert_rollouts(o)
   for _, id in ipairs(o.layout.ids) do
     hardest[id] = curriculum.new{kind = "none", disassembly_m = o.layout.disassembly[id]}
   end
-  local steps = o.episodes * iwm.sim.scene():get().timing.episode_steps * pool:size()
+  local steps = o.episodes * (o.scene or iwm.sim.scene()):get().timing.episode_steps * pool:size()
   local summary = train.run{pool = pool, layout = o.layout, agent = o.agent, steps = steps,
                             reward = o.reward, curriculum = hardest, policy = expert, learn = false,
                             label = "expert", prior = o.prior}
@@ -225,6 +232,7 @@ end
 function recipe.run(o)
   local t0 = iwm.clock()
   local camera = o.camera ~= "none" and o.camera or false
+  local scene = recipe.scene(o.scene)
   local agent, start_step, curricula, wall0
   if o.resume and o.resume ~= "" then
     agent, start_step, curricula, wall0 = train.resume(o.resume)
@@ -236,21 +244,21 @@ function recipe.run(o)
     print(string.format("starting from %s (%d updates)", o.from, agent:info().updates))
   else
     agent = recipe.agent{preset = o.preset, camera = camera, seed = o.seed, steps = o.steps,
-                         overrides = o.overrides}
+                         overrides = o.overrides, scene = scene}
   end
   local image_size = agent:info().config.image_size
   local log = o.out and runlog.new{dir = o.out, resume_step = start_step, label = o.label or o.script}
   local demos = recipe.demos(o.assemblies, {n = o.demos or 0, seed = o.seed, cache = o.demo_cache})
   local pool, layout = train.pool{assemblies = o.assemblies, envs_per_assembly = o.envs_per_assembly,
                                   seed = o.seed, camera = camera, image_size = image_size,
-                                  noise = o.noise, demos = demos}
+                                  noise = o.noise, demos = demos, scene = scene}
   curricula = curricula or make_curricula(layout.ids, layout, o.curriculum or "adaptive")
   if (o.expert_episodes or 0) > 0 and not (o.resume and o.resume ~= "") then
     local kind = o.expert or "oracle"
     local r = recipe.expert_rollouts{pool = pool, layout = layout, agent = agent,
                                      episodes = o.expert_episodes,
                                      prior = (o.expert_buffer or "prior") == "prior",
-                                     expert = recipe.experts[kind](pool)}
+                                     expert = recipe.experts[kind](pool), scene = scene}
     print(string.format("expert rollouts (%s): %d episodes, %d successful, into the %s buffer", kind,
                         r.episodes, r.successes, o.expert_buffer or "prior"))
     if (o.pretrain or 0) > 0 then
@@ -269,7 +277,8 @@ function recipe.run(o)
   local per_eval = math.max(1, math.floor((o.eval_envs or 10) / #o.assemblies))
   local function eval_pool(list, seed)
     return train.pool{assemblies = list, envs_per_assembly = per_eval, seed = seed, camera = camera,
-                      image_size = image_size, noise = o.noise, demos = list == o.assemblies and demos or nil}
+                      image_size = image_size, noise = o.noise, scene = scene,
+                      demos = list == o.assemblies and demos or nil}
   end
   local eval_fn
   local curve = {}
@@ -288,7 +297,9 @@ function recipe.run(o)
   local summary = train.run{pool = pool, layout = layout, agent = agent, steps = o.steps,
                             start_step = start_step, reward = reward_lib.composite{},
                             curriculum = curricula, utd = o.utd, out = o.out, log = log,
-                            log_every = o.log_every, wall_offset = wall0,
+                            -- Wall-clock counts from process start (demonstrations, expert
+                            -- rollouts and pretraining included), plus earlier sittings.
+                            log_every = o.log_every, wall_offset = (wall0 or 0) + iwm.clock(),
                             seed_updates = o.seed_updates, checkpoint_every = o.checkpoint_every,
                             eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn}
   if o.out then
@@ -314,18 +325,19 @@ end
 function recipe.flags(extra)
   local f = {
     automate = {"", "AutoMate directory (default: our generated set)"},
+    scene = {"", "scene file (a Lua table as scenes/automate.lua; default: AutoMate's values)"},
     steps = {2000, "environment steps (all envs together)"},
-    preset = {"1M", "model size: 1M or 5M (the paper's)"},
+    preset = {"cpu", "agent preset: cpu (measured CPU training preset), 1M or 5M (TD-MPC2's, the paper's)"},
     camera = {"default", "camera mount: default, alt, or none (the blind ablation)"},
     noise = {false, "depth sensor noise (D435-like: relative Gaussian, edge and grazing dropout)"},
     curriculum = {"adaptive", "adaptive, inverse or none"},
     demos = {100, "disassembly demonstrations per assembly for the imitation term (AutoMate's 100; 0: none)"},
     demo_cache = {"out/demos", "where demonstrations are cached"},
-    expert_episodes = {0, "scripted-expert episodes per env stored before training"},
+    expert_episodes = {4, "scripted-expert episodes per env stored before training (0: none)"},
     expert_buffer = {"prior", "where expert episodes go: prior (own buffer, RLPD-style sampling) or online"},
-    expert = {"oracle", "the scripted expert: oracle (true poses) or observed (the agent's noisy observation)"},
-    pretrain = {0, "gradient updates on the expert episodes before online training"},
-    eval_episodes = {8, "evaluation episodes per assembly at the end (hardest reset)"},
+    expert = {"observed", "the scripted expert: observed (acts on the agent's noisy observation) or oracle (true poses)"},
+    pretrain = {500, "gradient updates on the expert episodes before online training"},
+    eval_episodes = {20, "evaluation episodes per assembly at the end (hardest reset)"},
     eval_envs = {10, "parallel envs in an evaluation (divided among the assemblies)"},
     eval_every = {0, "evaluate every N env steps during training (0: only at the end)"},
     curve_episodes = {20, "episodes per assembly of each evaluation during training"},
@@ -384,6 +396,66 @@ function recipe.run_meta(o, res, extra)
   for name, e in pairs(res.evals) do m["eval_" .. name .. "_s"] = e.seconds end
   for k, v in pairs(extra or {}) do m[k] = v end
   return m
+end
+
+-- A shipped policy: the agent's weights and config (no optimiser, buffers or target copy) and
+-- recipe.json, which says how it was trained and what it expects (camera mount, image size,
+-- depth noise, scene file, assembly), so evaluate.lua needs only the directory.
+function recipe.export(dir, agent, meta)
+  agent:save(dir, {training_state = false})
+  local cfg = agent:info().config
+  local m = {format = "insertionwm.specialist", camera = cfg.use_depth and (meta.camera or "default") or "none",
+             image_size = cfg.image_size}
+  for k, v in pairs(meta or {}) do if m[k] == nil then m[k] = v end end
+  iwm.json.write(dir .. "/recipe.json", m, 2)
+  return dir
+end
+
+-- What a checkpoint or exported policy expects: its recipe.json if it has one, else what the
+-- agent's config implies (depth -> the default mount).
+function recipe.checkpoint_meta(dir, agent)
+  local ok, m = pcall(iwm.json.read, dir .. "/recipe.json")
+  if ok and type(m) == "table" then return m end
+  local cfg = agent:info().config
+  return {camera = cfg.use_depth and "default" or "none", image_size = cfg.image_size}
+end
+
+-- Runs one evaluation episode (hardest reset) of agent on assembly `a` and writes a video of
+-- it: the wrist depth image beside the external view that follows the socket.
+--   o: agent=, assembly= (iwm.assets or iwm.sim), path=, camera= (mount or "none"),
+--   image_size=, seed=, scene=, noise=, fps=  -> {success=, steps=, frames=}
+function recipe.record_episode(o)
+  iwm.check_options(o, {agent = "userdata", assembly = "userdata", path = "string", camera = "string?",
+                        image_size = "integer?", seed = "integer?", scene = "userdata?",
+                        noise = "boolean?", fps = "number?"}, "recipe.record_episode")
+  local camera = (o.camera and o.camera ~= "none") and o.camera or false
+  local pool, layout = train.pool{assemblies = {o.assembly}, envs_per_assembly = 1, seed = o.seed or 1,
+                                  camera = camera, image_size = o.image_size, noise = o.noise,
+                                  scene = o.scene}
+  local env = pool:env(1)
+  local spec = env:reset_spec()
+  env:set_reset{disp_min = spec.hardest, disp_max = spec.hardest}
+  local prop = pool:reset()
+  local wrist = layout.camera or iwm.render.camera{mount = "default"}
+  local ext = iwm.render.camera{mount = "external"}
+  local rec = iwm.render.recorder{path = o.path, fps = o.fps or 30, min = 0.03, max = 0.30,
+                                  external_camera = ext}
+  local success, steps, first = false, 0, true
+  rec:add(layout.camera and pool:depth_image(1) or wrist:render(env), env:render_external(ext))
+  while true do
+    local a = o.agent:act(train.observe(pool, layout, prop), {eval = true, first = {first}})
+    first = false
+    local done_env = false
+    -- Record the last frame of the episode before the pool's auto-reset replaces the scene.
+    local next_prop, terms = pool:step(a)
+    steps = steps + 1
+    success = success or terms.success_any[1] == true
+    done_env = terms.done[1] == true
+    if done_env then break end
+    rec:add(layout.camera and pool:depth_image(1) or wrist:render(env), env:render_external(ext))
+    prop = next_prop
+  end
+  return {success = success, steps = steps, frames = rec:close()}
 end
 
 local function print_header(o, what)

@@ -18,6 +18,25 @@ T.case("adaptive curriculum climbs with success and falls with failure", functio
   T.eq(c.last_rate, 0.6)
 end)
 
+T.case("a curriculum between its thresholds moves up after `patience` batches", function()
+  -- AutoMate's rule leaves c where it is while 0.5 <= S <= 0.8: at a steady 70 % it would
+  -- never reach harder resets. With patience = 3 it moves up half a step every 3 batches.
+  local c = curriculum.new{disassembly_m = 0.02, min_episodes = 10}
+  for _ = 1, 3 do
+    for i = 1, 10 do c:record(i <= 7) end
+  end
+  T.near(c:level(), 0.05, 1e-9, "half an up-step after 3 batches at 70 %")
+  for _ = 1, 9 do
+    for i = 1, 10 do c:record(i <= 7) end
+  end
+  T.near(c:level(), 0.20, 1e-9, "and on, while it stays in the band")
+  local automate = curriculum.new{disassembly_m = 0.02, min_episodes = 10, patience = 0}
+  for _ = 1, 12 do
+    for i = 1, 10 do automate:record(i <= 7) end
+  end
+  T.near(automate:level(), 0, 1e-12, "patience = 0 is AutoMate's rule: it never moves")
+end)
+
 T.case("kinds", function()
   local inv = curriculum.new{kind = "inverse", disassembly_m = 0.01, min_episodes = 2}
   T.near(inv:level(), 1, 1e-12)
