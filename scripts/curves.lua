@@ -16,12 +16,26 @@ local o = cli.parse(arg or {...}, {
   out = {"out/curves", "output path without extension"},
   title = {"evaluation success (hardest reset)", "plot title"},
   thresholds = {"0.5,0.8,0.9", "success rates whose first crossing is tabulated (OUT_thresholds.csv)"},
+  markdown = {false, "also print the thresholds table as Markdown, with each group's speed (train.csv)"},
 }, "usage: iwm scripts/curves.lua --groups 'name=dir1,dir2;other=dir3' [flags]")
 
 -- Two-sided 95% Student t quantiles by degrees of freedom (df > 30: the normal's).
 local T95 = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
              2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
              2.060, 2.056, 2.052, 2.048, 2.045, 2.042}
+
+-- Mean env steps per second and update seconds per env step over a run's train.csv rows.
+local function run_speed(dir)
+  local ok, t = pcall(plot.read_csv, dir .. "/train.csv")
+  if not ok then return nil end
+  local n, sps, upd = 0, 0, 0
+  for _, r in ipairs(t.rows) do
+    local a, b = tonumber(r.steps_per_s), tonumber(r.update_s)
+    if a and b and b > 0 then n, sps, upd = n + 1, sps + a, upd + b end
+  end
+  if n == 0 then return nil end
+  return sps / n, upd / n
+end
 
 local function read_run(dir)
   local path = dir .. "/eval.csv"
@@ -78,7 +92,12 @@ for spec in o.groups:gmatch("[^;]+") do
     os.exit(2)
   end
   local runs = {}
-  for dir in dirs:gmatch("[^,]+") do runs[#runs + 1] = read_run(dir) end
+  local sps, upd, ns = 0, 0, 0
+  for dir in dirs:gmatch("[^,]+") do
+    runs[#runs + 1] = read_run(dir)
+    local a, b = run_speed(dir)
+    if a then sps, upd, ns = sps + a, upd + b, ns + 1 end
+  end
   local agg = aggregate(runs)
   local label = #runs > 1 and string.format("%s (mean of %d, 95%% CI)", name, #runs) or name
   local s = {name = label, x = {}, y = {}, lo = {}, hi = {}}
@@ -100,6 +119,10 @@ for spec in o.groups:gmatch("[^;]+") do
     cross[#cross + 1] = hit and string.format("%.1f", hit.wall) or ""
   end
   cross[#cross + 1] = agg[#agg].mean
+  cross.speed = ns > 0 and sps / ns or nil
+  cross.update = ns > 0 and upd / ns or nil
+  cross.runs = #runs
+  cross.last_step = math.floor(agg[#agg].step + 0.5)
   trows[#trows + 1] = cross
   print(string.format("%-16s %d runs, %d points, last %.3f [%.3f, %.3f] at %d env steps, %.1f min",
                       name, #runs, #agg, agg[#agg].mean, agg[#agg].lo, agg[#agg].hi,
@@ -128,4 +151,26 @@ plot.lines{path = o.out .. ".svg", title = o.title, xlabel = "env steps", ylabel
            ymin = 0, ymax = 1, series = series_s}
 plot.lines{path = o.out .. "_wall.svg", title = o.title, xlabel = "wall-clock (minutes)",
            ylabel = "success rate", ymin = 0, ymax = 1, series = series_w}
+if o.markdown then
+  local head = {"| run | runs |"}
+  local rule = {"|---|---|"}
+  for _, th in ipairs(thresholds) do
+    head[#head + 1] = string.format(" env steps (min) to %g%% |", 100 * th)
+    rule[#rule + 1] = "---|"
+  end
+  head[#head + 1] = " last point | env steps/s | update s per env step |"
+  rule[#rule + 1] = "---|---|---|"
+  print(table.concat(head) .. "\n" .. table.concat(rule))
+  for _, r in ipairs(trows) do
+    local cells = {"| " .. r[1] .. " | " .. r.runs .. " |"}
+    for k = 1, #thresholds do
+      local st, mn = r[2 * k], r[2 * k + 1]
+      cells[#cells + 1] = st == "" and " - |" or string.format(" %s (%s) |", st, mn)
+    end
+    cells[#cells + 1] = string.format(" %.2f at %d | %s | %s |", r[#thresholds * 2 + 2], r.last_step,
+                                      r.speed and string.format("%.1f", r.speed) or "-",
+                                      r.update and string.format("%.3f", r.update) or "-")
+    print(table.concat(cells))
+  end
+end
 print("curves: " .. o.out .. ".svg, " .. o.out .. "_wall.svg, " .. o.out .. ".csv")

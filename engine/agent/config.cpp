@@ -56,10 +56,11 @@ void AgentConfig::ApplyPreset(const std::string& name) {
     enc_dim = 256; mlp_dim = 512; latent_dim = 512; num_q = 5;
   } else if (name == "cpu") {
     // The CPU training preset, chosen by measurement (docs/results.md): TD-MPC2's 1M sizes on
-    // a 64 x 64 depth image, standardised proprioception, behaviour cloning of prior data
-    // through the encoder, and the policy prior acting (no MPPI) in training and evaluation.
+    // the paper's 96 x 96 depth image, standardised proprioception, behaviour cloning of prior
+    // data through the encoder, and the policy prior acting (no MPPI) in training and
+    // evaluation.
     enc_dim = 256; mlp_dim = 384; latent_dim = 128; num_q = 2;
-    image_size = 64; obs_norm = true; bc_coef = 1.0f; bc_encoder = true;
+    obs_norm = true; bc_coef = 1.0f; bc_encoder = true;
     mpc = false; eval_mpc = false;
   } else {
     Fail("iwm.agent: unknown preset (got '", name, "', expected '1M', '5M' or 'cpu')");

@@ -71,7 +71,7 @@ T.case("generalist: seen and zero-shot evaluation, demos, checkpoint", function(
   local res = script("generalist", {"--steps", "256", "--count", "2", "--test-count", "1",
                                     "--eval-episodes", "1", "--camera", "none", "--agent", TINY,
                                     "--seed-updates", "5", "--demos", "2", "--demo-cache", demo_cache,
-                                    "--out", gen_out})
+                                    "--expert-episodes", "1", "--pretrain", "5", "--out", gen_out})
   T.eq(res.summary.steps, 256)
   T.eq(res.evals.train.episodes, 2, "one episode per seen assembly")
   T.eq(res.evals.test.episodes, 1, "one episode on the held-out assembly")
@@ -94,7 +94,8 @@ T.case("finetune from the generalist, with an evaluation curve", function()
   local out = root .. "/finetune"
   local before = iwm.agent.load(gen_out .. "/checkpoint"):info().updates
   script("finetune", {"--from", gen_out .. "/checkpoint", "--camera", "none", "--ids", "00091",
-                      "--steps", "256", "--envs", "2", "--eval-episodes", "1", "--demos", "0", "--out", out})
+                      "--steps", "256", "--envs", "2", "--eval-episodes", "1", "--demos", "0",
+                      "--expert-episodes", "1", "--pretrain", "5", "--out", out})
   local csv = iwm.read_file(out .. "/00091/eval.csv")
   local rows = 0
   for _ in csv:gmatch("\n%d") do rows = rows + 1 end
@@ -121,7 +122,7 @@ T.case("ablations: variants side by side", function()
   local out = root .. "/ablations"
   script("ablations", {"--steps", "128", "--envs", "2", "--eval-episodes", "1", "--agent", TINY,
                        "--seed-updates", "5", "--variants", "blind,expert", "--expert-rollouts", "2", "--demos", "0",
-                       "--out", out})
+                       "--pretrain", "5", "--out", out})
   local rep = iwm.json.read(out .. "/ablations.json")
   T.ok(rep.results.blind and rep.results.expert, "both variants reported")
   T.ok(iwm.read_file(out .. "/ablations.csv"):find("\nexpert,"))
