@@ -36,9 +36,15 @@ while i <= #args do
   i = i + 1
 end
 
+-- Runs another shipped script with its own arguments (scripts read the global `arg`).
 local function run(script, argv)
   local chunk = assert(loadfile(iwm.root .. "/scripts/" .. script))
-  return chunk(table.unpack(argv))
+  local saved = arg
+  arg = argv
+  local res = table.pack(pcall(chunk, table.unpack(argv)))
+  arg = saved
+  if not res[1] then error(res[2], 0) end
+  return table.unpack(res, 2, res.n)
 end
 
 local model = iwm.root .. "/models/specialist-00001"
