@@ -38,4 +38,23 @@ T.case("imitation + world model: 16 expert episodes and 300 updates insert from 
   T.ok(untrained.success_rate <= 0.1, "untrained agent does not (" .. untrained.success_rate .. ")")
 end)
 
+T.case("the shipped specialist (models/specialist-00001) inserts from the hardest reset", function()
+  if not (iwm.sim and iwm.agent and iwm.assets and iwm.render) then
+    T.skip("built without sim, agent, assets or render")
+  end
+  -- The Done-when check of docs/results.md, in the suite: any change to the simulator, the
+  -- renderer or the agent that breaks the shipped policy fails here.
+  local dir = iwm.root .. "/models/specialist-00001"
+  local agent = iwm.agent.load(dir)
+  local meta = recipe.checkpoint_meta(dir, agent)
+  T.eq(meta.camera, "default")
+  T.eq(meta.image_size, agent:info().config.image_size)
+  local set = iwm.assets.default_set({"00001"})
+  local pool, layout = train.pool{assemblies = set, envs_per_assembly = 10, seed = 1,
+                                  camera = meta.camera, image_size = meta.image_size}
+  local e = train.evaluate{pool = pool, layout = layout, agent = agent, episodes = 20}
+  print(string.format("shipped specialist: %d/%d", math.floor(e.success_rate * e.episodes + 0.5), e.episodes))
+  T.ok(e.success_rate >= 0.8, "at least 16 of 20 (got " .. e.success_rate .. ")")
+end)
+
 T.run()

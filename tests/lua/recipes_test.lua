@@ -118,6 +118,31 @@ T.case("evaluate a checkpoint on a split", function()
   T.ok(msg:find("%-%-checkpoint is required"), msg)
 end)
 
+T.case("specialist --export, evaluate the exported policy, curves over runs", function()
+  local out, exp = root .. "/spec", root .. "/exported"
+  script("specialist", {"--steps", "256", "--envs", "2", "--camera", "none", "--agent", TINY,
+                        "--eval-episodes", "2", "--eval-every", "128", "--curve-episodes", "2",
+                        "--demos", "0", "--expert-episodes", "1", "--pretrain", "5",
+                        "--out", out, "--export", exp})
+  local meta = iwm.json.read(exp .. "/recipe.json")
+  T.eq(meta.camera, "none")
+  T.eq(meta.env_steps, 256)
+  T.ok(meta.command:find("specialist.lua") and meta.evaluation.episodes == 2, "how it was trained")
+  T.ok(io.open(exp .. "/train_state.safetensors") == nil, "weights and config only")
+  -- evaluate.lua takes the camera from recipe.json: no --camera needed for a blind policy.
+  local eval = script("evaluate", {"--checkpoint", exp, "--ids", "00001", "--episodes", "2",
+                                   "--envs-per-assembly", "2", "--out", root .. "/evexp"})
+  T.eq(eval.episodes, 2)
+  local rows = require("iwm.plot").read_csv(out .. "/eval.csv").rows
+  T.eq(#rows, 3, "curve points at 0, 128 and 256 env steps")
+  script("curves", {"--groups", "a=" .. out .. ";b=" .. out .. "," .. out, "--out", root .. "/curves"})
+  local c = require("iwm.plot").read_csv(root .. "/curves.csv").rows
+  T.eq(#c, 6, "3 points per group")
+  T.eq(tonumber(c[4].runs), 2)
+  T.ok(iwm.read_file(root .. "/curves_wall.svg"):find("<polygon"), "the 95% band is drawn")
+  T.ok(iwm.read_file(root .. "/curves_thresholds.csv"):find("^group,steps_to_0.5"))
+end)
+
 T.case("ablations: variants side by side", function()
   local out = root .. "/ablations"
   script("ablations", {"--steps", "128", "--envs", "2", "--eval-episodes", "1", "--agent", TINY,
