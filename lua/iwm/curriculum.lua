@@ -18,8 +18,18 @@
 --   cur:record(success)         adds one finished episode (boolean); moves c when
 --                               min_episodes have been recorded since the last move
 --   cur:level()                 c / B in [0, 1]
---   cur:state()                 a plain table for checkpoints; curriculum.from_state(t)
+--   cur:state()                 a plain table for checkpoints (with its kind); from_state
+--                               turns it back into a curriculum
 --   curriculum.set(ids, opts)   one curriculum per assembly id: returns a table id -> cur
+-- Curricula are plug-ins: any table with reset_range, record, level and state methods whose
+-- state() carries `kind` resumes from a checkpoint once its kind is registered (train.resume
+-- calls curriculum.from_state). lua/iwm/curriculum_weighted.lua is an example.
+--   curriculum.register(kind, from_state)  from_state(t) -> a curriculum from its state();
+--                               a kind is registered once (the built-in four are)
+--   curriculum.from_state(t)    the curriculum of a state table, by the registered from_state
+--                               of t.kind; an unregistered kind is an error naming it
+--   curriculum.kinds()          the registered kinds, sorted
+--   curriculum.check(cur [, fname])  cur, or an error naming fname if a method is missing
 local curriculum = {}
 local Curriculum = {}
 Curriculum.__index = Curriculum
@@ -105,14 +115,67 @@ function Curriculum:state()
   return t
 end
 
+-- ---- the registry of kinds ----
+local registry = {}
+local METHODS = {"reset_range", "record", "level", "state"}
+
+function curriculum.check(cur, fname)
+  fname = fname or "curriculum.check"
+  if type(cur) ~= "table" then
+    error(string.format("%s: a curriculum must be a table (got %s)", fname, type(cur)), 2)
+  end
+  for _, m in ipairs(METHODS) do
+    if type(cur[m]) ~= "function" then
+      error(string.format("%s: a curriculum needs a %s method (got %s)", fname, m, type(cur[m])), 2)
+    end
+  end
+  return cur
+end
+
+function curriculum.register(kind, from_state)
+  if type(kind) ~= "string" or not kind:match("^[%a_][%w_]*$") then
+    error(string.format("curriculum.register: kind must be a name (got %s)", tostring(kind)), 2)
+  end
+  if type(from_state) ~= "function" then
+    error(string.format("curriculum.register: from_state must be a function (got %s)",
+                        type(from_state)), 2)
+  end
+  if registry[kind] and registry[kind] ~= from_state then
+    error(string.format("curriculum.register: kind '%s' is already registered", kind), 2)
+  end
+  registry[kind] = from_state
+end
+
+function curriculum.kinds()
+  local out = {}
+  for k in pairs(registry) do out[#out + 1] = k end
+  table.sort(out)
+  return out
+end
+
 function curriculum.from_state(t)
-  if type(t) ~= "table" or type(t.c) ~= "number" or type(t.upper) ~= "number" or not KINDS[t.kind] then
-    error("curriculum.from_state: not a curriculum state table", 2)
+  if type(t) ~= "table" or type(t.kind) ~= "string" then
+    error("curriculum.from_state: not a curriculum state table (expected a table with a kind)", 2)
+  end
+  local from_state = registry[t.kind]
+  if not from_state then
+    error(string.format("curriculum.from_state: no curriculum kind '%s' is registered (registered: %s;"
+                        .. " curriculum.register(kind, from_state) adds one)", t.kind,
+                        table.concat(curriculum.kinds(), ", ")), 2)
+  end
+  return curriculum.check(from_state(t), "curriculum.from_state")
+end
+
+-- The built-in kinds: one rule, four starting points.
+local function builtin_from_state(t)
+  if type(t.c) ~= "number" or type(t.upper) ~= "number" or not KINDS[t.kind] then
+    error("curriculum.from_state: not a curriculum state table", 3)
   end
   local self = setmetatable({}, Curriculum)
   for k, v in pairs(t) do self[k] = v end
   return self
 end
+for kind in pairs(KINDS) do curriculum.register(kind, builtin_from_state) end
 
 function curriculum.set(ids, opts)
   local out = {}
