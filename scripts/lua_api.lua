@@ -1,70 +1,26 @@
 -- Generates the reference part of docs/lua-api.md from the export lists at the top of
--- engine/bind/bind_*.cpp and lua/iwm/*.lua, and checks it against the running `iwm`
--- module, so the document cannot drift from the code.
+-- engine/bind/bind_*.cpp and lua/iwm/*.lua (parsed by lua/iwm/api.lua), and checks it
+-- against the running `iwm` module, so the document cannot drift from the code.
 --   iwm scripts/lua_api.lua            rewrite docs/lua-api.md between the markers
 --   iwm scripts/lua_api.lua --check    fail if the file is stale, if a function of the
---                                      live iwm table is undocumented, or if a documented
---                                      function does not exist
+--                                      live iwm table is undocumented, if a documented
+--                                      function does not exist, or if a documented option
+--                                      table and the keys its binding accepts differ
 local root = iwm.root
 local doc_path = root .. "/docs/lua-api.md"
 local BEGIN, END = "<!-- generated:begin -->", "<!-- generated:end -->"
+
+local api = require("iwm.api")
 
 local function read(path)
   local f = assert(io.open(path, "r"), "lua_api: cannot open " .. path)
   local s = f:read("a"); f:close(); return s
 end
 
-local function list(dir, pattern)
-  local out = {}
-  local p = io.popen("ls '" .. dir .. "' 2>/dev/null")
-  for name in p:lines() do if name:match(pattern) then out[#out + 1] = name end end
-  p:close()
-  table.sort(out)
-  return out
-end
-
--- Entries of one file's leading comment block: {sig=, text=}.
-local function parse(path, prefix, lua_module)
-  local entries, title = {}, nil
-  for line in read(path):gmatch("[^\n]*") do
-    local body = line:match("^" .. prefix .. "(.*)$")
-    if not body then break end
-    if not title then title = body:gsub("^%s+", "") end
-    local indent, item = body:match("^(%s%s+)(%S.*)$")
-    if item then
-      local continuation = #indent > 5
-      local head = item:match("^(iwm%.[%w_%.%/]+%b())") or item:match("^(iwm%.[%w_%.%/]+%b{})")
-                   or item:match("^(iwm%.[%w_%.%/]+)") or item:match("^([%w_]+:[%w_]+%b())")
-      if not head and lua_module then
-        head = item:match("^([%w_]+%.[%w_]+%b())") or item:match("^([%w_]+%.[%w_]+%b{})")
-      end
-      if head and not continuation and (item:sub(1, 4) == "iwm." or item:match("^[%w_]+:") or lua_module) then
-        local rest = item:sub(#head + 1):gsub("^%s+", "")
-        entries[#entries + 1] = {sig = head, text = rest}
-      elseif #entries > 0 then
-        local e = entries[#entries]
-        e.text = (e.text == "" and "" or e.text .. " ") .. item
-      end
-    end
-  end
-  return title, entries
-end
-
-local function sources()
-  local files = {}
-  for _, f in ipairs(list(root .. "/engine/bind", "^bind_.*%.cpp$")) do
-    files[#files + 1] = {path = "engine/bind/" .. f, prefix = "//"}
-  end
-  for _, f in ipairs(list(root .. "/lua/iwm", "%.lua$")) do
-    files[#files + 1] = {path = "lua/iwm/" .. f, prefix = "%-%-", lua_module = f ~= "prelude.lua"}
-  end
-  return files
-end
-
 local function generate()
-  local out, names = {}, {}
-  for _, src in ipairs(sources()) do
-    local title, entries = parse(root .. "/" .. src.path, src.prefix, src.lua_module)
+  local out, names, tables = {}, {}, {}
+  for _, src in ipairs(api.sources(root)) do
+    local title, entries = src.title, src.entries
     if #entries > 0 then
       out[#out + 1] = "### `" .. src.path .. "`\n"
       out[#out + 1] = (title or "") .. "\n"
@@ -72,6 +28,13 @@ local function generate()
       for _, e in ipairs(entries) do
         local text = e.text:gsub("|", "\\|")
         out[#out + 1] = string.format("| `%s` | %s |", e.sig:gsub("|", "\\|"), text)
+        if not src.lua_module then
+          -- A name documented twice (iwm.nn.tensor(rows), iwm.nn.tensor{rows=, ...}): the
+          -- entry with the options table counts.
+          for _, n in ipairs(e.names) do
+            if not (tables[n] and tables[n].keys) then tables[n] = {keys = e.keys, path = src.path} end
+          end
+        end
         local name = not src.lua_module and e.sig:match("^(iwm[%w_%.%/]*)")
         if name then
           local base, alts = name:match("^(.*%.)([%w_%/]+)$")
@@ -81,7 +44,58 @@ local function generate()
       out[#out + 1] = ""
     end
   end
-  return table.concat(out, "\n"), names
+  return table.concat(out, "\n"), names, tables
+end
+
+local function sorted_keys(set)
+  local out = {}
+  for k in pairs(set) do if k ~= "..." then out[#out + 1] = k end end
+  table.sort(out)
+  return out
+end
+
+-- Each documented option table against the keys its binding declares (OptionKeys in
+-- engine/bind, listed by iwm._option_keys()): a key documented but not accepted, or
+-- accepted but not documented, is a problem. A table ending in "..." documents only some
+-- keys (the rest are named elsewhere): its keys must be accepted, if the binding declares
+-- them. A declared function documented without an option table is a problem too.
+local function option_problems(tables)
+  local problems, declared = {}, iwm._option_keys()
+  for name, doc in pairs(tables) do
+    local accepted = declared[name]
+    if doc.keys and accepted then
+      local set = {}
+      for _, k in ipairs(accepted) do set[k] = true end
+      for _, k in ipairs(sorted_keys(doc.keys)) do
+        if not set[k] then
+          problems[#problems + 1] = string.format("%s: option '%s' is documented (%s) but not accepted",
+                                                  name, k, doc.path)
+        end
+      end
+      if not doc.keys["..."] then
+        for _, k in ipairs(accepted) do
+          if not doc.keys[k] then
+            problems[#problems + 1] = string.format("%s: option '%s' is accepted but not documented (%s)",
+                                                    name, k, doc.path)
+          end
+        end
+      end
+    elseif doc.keys and not doc.keys["..."] then
+      problems[#problems + 1] = string.format("%s: documents options {%s} but its binding declares no OptionKeys",
+                                              name, table.concat(sorted_keys(doc.keys), ", "))
+    end
+  end
+  for name, keys in pairs(declared) do
+    local doc = tables[name]
+    if not doc then
+      problems[#problems + 1] = string.format("%s: takes options {%s} but is not documented", name,
+                                              table.concat(keys, ", "))
+    elseif not doc.keys then
+      problems[#problems + 1] = string.format("%s: takes options {%s} but its documented signature shows none",
+                                              name, table.concat(keys, ", "))
+    end
+  end
+  return problems
 end
 
 -- Every function reachable from the live iwm table, by dotted name.
@@ -101,7 +115,7 @@ local function live_functions()
   return found
 end
 
-local generated, documented = generate()
+local generated, documented, option_tables = generate()
 local text = read(doc_path)
 local b, e = text:find(BEGIN, 1, true), text:find(END, 1, true)
 assert(b and e, "lua_api: " .. doc_path .. " lacks the generated markers")
@@ -121,6 +135,7 @@ if arg[1] == "--check" then
       problems[#problems + 1] = "documented but missing: " .. name
     end
   end
+  for _, p in ipairs(option_problems(option_tables)) do problems[#problems + 1] = p end
   table.sort(problems)
   if #problems > 0 then
     for _, p in ipairs(problems) do print(p) end

@@ -23,7 +23,8 @@
 //   agent.model:num_params()         learnable parameter count
 //   agent.planner:plan(z [, {eval=, t0=}])  MPPI actions for latents z (one call for all)
 //   env:observation()                {depth = float32 byte string, prop = n tables}
-//   env:step(actions)                {reward=, done=, first=, finished=, succeeded=}
+//   env:step(actions)                {reward=, done=, next_obs=, finished=, succeeded=}:
+//                                    next_obs ends each step (the final one where done)
 // Observations: obs = {depth = D, prop = P}; P is n tables of prop_dim numbers (or one flat
 // table for a single observation); D is n tables of image_size^2 depths in metres, one flat
 // table, an iwm.Array (pool:depth(), the fast path) or a string of n*image_size^2
@@ -217,11 +218,12 @@ IWM_LUA_FN(l_config) {
   return 1;
 }
 
+const OptionKeys kActKeys{"agent:act", {"eval", "first"}};
 IWM_LUA_FN(l_act) {
   CheckArgCount(L, 2, 3, "agent:act");
   auto& a = Self(L, "agent:act");
   Obs o = ReadObs(L, 2, "agent:act", a->cfg());
-  Options opt(L, 3, "agent:act", true);
+  Options opt(L, 3, kActKeys, true);
   const bool eval = opt.Boolean("eval").value_or(false);
   opt.PushRaw("first");
   const bool has_first = !lua_isnil(L, -1);
@@ -235,11 +237,13 @@ IWM_LUA_FN(l_act) {
   return 1;
 }
 
+const OptionKeys kObserveKeys{"agent:observe",
+    {"obs", "first", "action", "reward", "term", "envs", "prior"}};
 IWM_LUA_FN(l_observe) {
   CheckArgCount(L, 2, 2, "agent:observe");
   auto& a = Self(L, "agent:observe");
   const char* fn = "agent:observe";
-  Options opt(L, 2, fn);
+  Options opt(L, 2, fn, kObserveKeys);
   opt.PushRaw("obs");
   IWM_CHECK(!lua_isnil(L, -1), fn, ": obs is required");
   Obs o = ReadObs(L, lua_gettop(L), fn, a->cfg());
@@ -317,11 +321,12 @@ IWM_LUA_FN(l_update) {
   return 1;
 }
 
+const OptionKeys kSaveKeys{"agent:save", {"training_state"}};
 IWM_LUA_FN(l_save) {
   CheckArgCount(L, 2, 3, "agent:save");
   auto& a = Self(L, "agent:save");
   const std::string dir = CheckString(L, 2, "agent:save", "dir");
-  Options opt(L, 3, "agent:save", true);
+  Options opt(L, 3, kSaveKeys, true);
   const bool training = opt.Boolean("training_state").value_or(true);
   opt.Finish();
   a->Save(dir, training);
@@ -417,6 +422,7 @@ IWM_LUA_FN(l_model_num_params) {
 }
 
 // ---- planner ----
+const OptionKeys kPlanKeys{"agent.planner:plan", {"eval", "t0"}};
 IWM_LUA_FN(l_planner_plan) {
   const char* fn = "agent.planner:plan";
   CheckArgCount(L, 2, 3, fn);
@@ -425,7 +431,7 @@ IWM_LUA_FN(l_planner_plan) {
   std::vector<float> zv;
   bool single = false;
   const int n = ReadRows(L, 2, fn, "z", c.latent_dim, &zv, &single);
-  Options opt(L, 3, fn, true);
+  Options opt(L, 3, fn, kPlanKeys, true);
   const bool eval = opt.Boolean("eval").value_or(false);
   opt.PushRaw("t0");
   std::vector<uint8_t> t0 = ReadFlags(L, lua_gettop(L), n, fn, "t0");
@@ -440,11 +446,13 @@ IWM_LUA_FN(l_planner_plan) {
 }
 
 // ---- point-mass env ----
+const OptionKeys kPointMassKeys{"iwm.agent.point_mass",
+    {"num_envs", "image_size", "episode_steps", "seed"}};
 IWM_LUA_FN(l_point_mass) {
   const char* fn = "iwm.agent.point_mass";
   CheckArgCount(L, 0, 1, fn);
   agent::PointMassConfig c;
-  Options opt(L, 1, fn, true);
+  Options opt(L, 1, fn, kPointMassKeys, true);
   c.num_envs = int(opt.Integer("num_envs").value_or(c.num_envs));
   c.image_size = int(opt.Integer("image_size").value_or(c.image_size));
   c.episode_steps = int(opt.Integer("episode_steps").value_or(c.episode_steps));

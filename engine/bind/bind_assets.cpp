@@ -24,7 +24,8 @@
 //   sdf:check(mesh [, {points=, edge_points=, band=, seed=}])   error against exact distances to mesh: {max_error, p99_error, wrong_sign_far, ...}
 //   assembly:info()                           table: id, source, family, grasp, distances, clearance, meshes
 //   assembly:plug() / assembly:socket()       Mesh
-//   assembly:build_sdfs([{voxel=, gap=, band=, cache=}])   builds (or loads cached) plug and socket SDFs
+//   assembly:build_sdfs([{voxel=, gap=, band=, cache=, threads=}])   builds (or loads cached)
+//                                    plug and socket SDFs (options as for iwm.assets.sdf)
 //   assembly:socket_sdf() / assembly:plug_sdf()   Sdf (after build_sdfs)
 //   assembly:measure()                        recomputes clearance and geometric disassembly distance
 #include <cmath>
@@ -132,8 +133,15 @@ void PushReport(lua_State* L, const assets::ValidationReport& r) {
   lua_setfield(L, -2, "summary");
 }
 
-assets::SdfOptions ReadSdfOptions(lua_State* L, int idx, const char* fname, std::string* cache) {
-  Options o(L, idx, fname, true);
+// iwm.assets.sdf and assembly:build_sdfs read the same options.
+const OptionKeys kSdfKeys{"iwm.assets.sdf", {"voxel", "gap", "band", "cache", "threads"}};
+const OptionKeys kBuildSdfsKeys{"assembly:build_sdfs",
+                                {"voxel", "gap", "band", "cache", "threads"}};
+
+assets::SdfOptions ReadSdfOptions(lua_State* L, int idx, const OptionKeys& keys,
+                                  std::string* cache) {
+  const char* fname = keys.fname;
+  Options o(L, idx, fname, keys, true);
   assets::SdfOptions s;
   if (auto v = o.Number("voxel")) s.voxel_m = *v;
   if (auto v = o.Number("gap")) s.gap_m = *v;
@@ -150,16 +158,17 @@ assets::SdfOptions ReadSdfOptions(lua_State* L, int idx, const char* fname, std:
 
 // ---- module functions ----
 IWM_LUA_FN(l_load_mesh) {
-  CheckArgCount(L, 1, 2, "assets.load_mesh");
-  const std::string path = CheckString(L, 1, "assets.load_mesh", "path");
-  const double scale = lua_isnoneornil(L, 2) ? 1.0 : CheckNumber(L, 2, "assets.load_mesh", "scale");
+  CheckArgCount(L, 1, 2, "iwm.assets.load_mesh");
+  const std::string path = CheckString(L, 1, "iwm.assets.load_mesh", "path");
+  const double scale = lua_isnoneornil(L, 2) ? 1.0 : CheckNumber(L, 2, "iwm.assets.load_mesh", "scale");
   PushMesh(L, std::make_shared<const TriMesh>(assets::LoadMesh(path, scale)));
   return 1;
 }
 
+const OptionKeys kMeshKeys{"iwm.assets.mesh", {"vertices", "faces", "name"}};
 IWM_LUA_FN(l_mesh) {
-  constexpr const char* fn = "assets.mesh";
-  Options o(L, 1, fn);
+  constexpr const char* fn = "iwm.assets.mesh";
+  Options o(L, 1, fn, kMeshKeys);
   TriMesh m;
   m.name = o.String("name").value_or("lua mesh");
   o.PushRaw("vertices");
@@ -196,25 +205,27 @@ IWM_LUA_FN(l_mesh) {
 }
 
 IWM_LUA_FN(l_load_automate) {
-  CheckArgCount(L, 1, 2, "assets.load_automate");
+  CheckArgCount(L, 1, 2, "iwm.assets.load_automate");
   assets::AutomateOptions o;
-  const std::string dir = CheckString(L, 1, "assets.load_automate", "dir");
-  o.ids = CheckIds(L, 2, "assets.load_automate");
+  const std::string dir = CheckString(L, 1, "iwm.assets.load_automate", "dir");
+  o.ids = CheckIds(L, 2, "iwm.assets.load_automate");
   PushAssemblies(L, assets::LoadAutomate(dir, o));
   return 1;
 }
 
 IWM_LUA_FN(l_automate_ids) {
-  CheckArgCount(L, 1, 1, "assets.automate_ids");
-  const auto ids = assets::ListAutomateIds(CheckString(L, 1, "assets.automate_ids", "dir"));
+  CheckArgCount(L, 1, 1, "iwm.assets.automate_ids");
+  const auto ids = assets::ListAutomateIds(CheckString(L, 1, "iwm.assets.automate_ids", "dir"));
   PushJson(L, Json(ids));
   return 1;
 }
 
+const OptionKeys kGenerateKeys{"iwm.assets.generate",
+    {"seed", "count", "dir", "first_id", "families", "min_clearance", "max_clearance", "min_size", "max_size", "chamfer"}};
 IWM_LUA_FN(l_generate) {
-  constexpr const char* fn = "assets.generate";
+  constexpr const char* fn = "iwm.assets.generate";
   CheckArgCount(L, 0, 1, fn);
-  Options o(L, 1, fn, true);
+  Options o(L, 1, fn, kGenerateKeys, true);
   assets::GeneratorOptions g;
   if (auto v = o.Integer("seed")) {
     IWM_CHECK(*v >= 0, fn, ": seed must be >= 0 (got ", *v, ")");
@@ -250,15 +261,15 @@ IWM_LUA_FN(l_generate) {
 }
 
 IWM_LUA_FN(l_load) {
-  CheckArgCount(L, 1, 2, "assets.load");
-  const std::string dir = CheckString(L, 1, "assets.load", "dir");
-  PushAssemblies(L, assets::LoadAssemblies(dir, CheckIds(L, 2, "assets.load")));
+  CheckArgCount(L, 1, 2, "iwm.assets.load");
+  const std::string dir = CheckString(L, 1, "iwm.assets.load", "dir");
+  PushAssemblies(L, assets::LoadAssemblies(dir, CheckIds(L, 2, "iwm.assets.load")));
   return 1;
 }
 
 IWM_LUA_FN(l_default_set) {
-  CheckArgCount(L, 0, 1, "assets.default_set");
-  PushAssemblies(L, assets::LoadDefaultSet("", CheckIds(L, 1, "assets.default_set")));
+  CheckArgCount(L, 0, 1, "iwm.assets.default_set");
+  PushAssemblies(L, assets::LoadDefaultSet("", CheckIds(L, 1, "iwm.assets.default_set")));
   return 1;
 }
 
@@ -273,26 +284,26 @@ IWM_LUA_FN(l_families) {
 }
 
 IWM_LUA_FN(l_split) {
-  CheckArgCount(L, 1, 1, "assets.split");
-  const auto s = assets::SplitIds(CheckIds(L, 1, "assets.split"));
+  CheckArgCount(L, 1, 1, "iwm.assets.split");
+  const auto s = assets::SplitIds(CheckIds(L, 1, "iwm.assets.split"));
   PushJson(L, Json(s.train));
   PushJson(L, Json(s.test));
   return 2;
 }
 
 IWM_LUA_FN(l_sdf) {
-  CheckArgCount(L, 1, 2, "assets.sdf");
-  const auto& m = CheckShared<const TriMesh>(L, 1, kMesh, "assets.sdf");
+  CheckArgCount(L, 1, 2, "iwm.assets.sdf");
+  const auto& m = CheckShared<const TriMesh>(L, 1, kMesh, "iwm.assets.sdf");
   std::string cache;
-  const assets::SdfOptions o = ReadSdfOptions(L, 2, "assets.sdf", &cache);
+  const assets::SdfOptions o = ReadSdfOptions(L, 2, kSdfKeys, &cache);
   PushShared(L, Sdf::BuildCached(*m, o, cache), kSdf);
   return 1;
 }
 
 IWM_LUA_FN(l_measure_clearance) {
-  CheckArgCount(L, 2, 2, "assets.measure_clearance");
-  const auto& p = CheckShared<const TriMesh>(L, 1, kMesh, "assets.measure_clearance");
-  const auto& s = CheckShared<const TriMesh>(L, 2, kMesh, "assets.measure_clearance");
+  CheckArgCount(L, 2, 2, "iwm.assets.measure_clearance");
+  const auto& p = CheckShared<const TriMesh>(L, 1, kMesh, "iwm.assets.measure_clearance");
+  const auto& s = CheckShared<const TriMesh>(L, 2, kMesh, "iwm.assets.measure_clearance");
   lua_pushnumber(L, assets::MeasureClearance(*p, *s));
   return 1;
 }
@@ -355,13 +366,14 @@ IWM_LUA_FN(l_mesh_mass) {
   return 1;
 }
 
+const OptionKeys kSampleKeys{"mesh:sample", {"seed", "edge_spacing", "edge_angle"}};
 IWM_LUA_FN(l_mesh_sample) {
   constexpr const char* fn = "mesh:sample";
   CheckArgCount(L, 2, 3, fn);
   const auto& m = CheckShared<const TriMesh>(L, 1, kMesh, fn);
   const int64_t n = CheckInteger(L, 2, fn, "count");
   IWM_CHECK(n >= 1 && n <= 1000000, fn, ": count must be 1..1000000 (got ", n, ")");
-  Options o(L, 3, fn, true);
+  Options o(L, 3, fn, kSampleKeys, true);
   const uint64_t seed = static_cast<uint64_t>(o.Integer("seed").value_or(1));
   const double spacing = o.Number("edge_spacing").value_or(0);
   const double angle = o.Number("edge_angle").value_or(30);
@@ -490,7 +502,7 @@ IWM_LUA_FN(l_asm_build_sdfs) {
   CheckArgCount(L, 1, 2, "assembly:build_sdfs");
   const auto& a = CheckShared<Assembly>(L, 1, kAssembly, "assembly:build_sdfs");
   std::string cache = assets::DefaultCacheDir() + "/sdf";
-  const assets::SdfOptions o = ReadSdfOptions(L, 2, "assembly:build_sdfs", &cache);
+  const assets::SdfOptions o = ReadSdfOptions(L, 2, kBuildSdfsKeys, &cache);
   assets::BuildSdfs(*a, o, cache);
   return 0;
 }
@@ -529,6 +541,8 @@ const luaL_Reg kMeshMethods[] = {{"validate", l_mesh_validate}, {"repaired", l_m
                                  {"mass_properties", l_mesh_mass}, {"sample", l_mesh_sample},
                                  {"vertices", l_mesh_vertices}, {"faces", l_mesh_faces},
                                  {nullptr, nullptr}};
+
+const OptionKeys kCheckKeys{"sdf:check", {"points", "edge_points", "band", "seed"}};
 IWM_LUA_FN(l_sdf_check) {
   constexpr const char* fn = "sdf:check";
   CheckArgCount(L, 2, 3, fn);
@@ -536,7 +550,7 @@ IWM_LUA_FN(l_sdf_check) {
   const auto& m = CheckShared<const TriMesh>(L, 2, kMesh, fn);
   assets::SdfCheckOptions c;
   {
-    Options o(L, 3, fn, true);
+    Options o(L, 3, fn, kCheckKeys, true);
     if (auto v = o.Integer("points")) c.random_points = static_cast<int>(*v);
     if (auto v = o.Integer("edge_points")) c.edge_points = static_cast<int>(*v);
     if (auto v = o.Number("band")) c.band_m = *v;

@@ -7,8 +7,9 @@
 //   iwm.clock()                      seconds since start (monotonic)
 //   iwm.log.debug/info/warn/error(...) log a line to stderr (arguments tostring'ed, joined)
 //   iwm.log.set_level(name)          debug | info | warn | error | off
-//   iwm.progress{total=, label=}     a progress line with count, rate and ETA on a terminal;
-//                                    quiet otherwise, then one summary line at the end
+//   iwm.progress{total=, label=, force_tty=}  a progress line with count, rate and ETA on a
+//                                    terminal (or always, with force_tty = true); quiet
+//                                    otherwise, then one summary line at the end
 //   Progress:update(n [, status])    sets the count (and a status text)
 //   Progress:advance([k [, status]]) adds k (default 1)
 //   Progress:finish()                prints the final line and returns it
@@ -109,9 +110,11 @@ IWM_LUA_FN(l_log_set_level) {
 }
 
 // ---- progress ----
+const OptionKeys kProgressKeys{"iwm.progress", {"total", "label", "force_tty"}};
+
 IWM_LUA_FN(l_progress) {
   CheckArgCount(L, 1, 1, "iwm.progress");
-  Options o(L, 1, "iwm.progress");
+  Options o(L, 1, kProgressKeys);
   const int64_t total = *o.Integer("total", true);
   const std::string label = o.String("label").value_or("progress");
   const bool tty = o.Boolean("force_tty").value_or(false);
@@ -455,6 +458,7 @@ const luaL_Reg kLogFns[] = {{"debug", l_log_debug}, {"info", l_log_info},
 void OpenCore(lua_State* L, int iwm_table) {
   RegisterType<Progress>(L, {kProgress, "Progress", kProgressMethods, nullptr});
   OpenArray(L, iwm_table);
+  OpenApiDoc(L, iwm_table);
   lua_pushvalue(L, iwm_table);
   SetFunctions(L, kCoreFns);
   lua_pushstring(L, IWM_VERSION);

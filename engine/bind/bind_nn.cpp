@@ -95,6 +95,7 @@ Tensor TensorFromRows(lua_State* L, int idx, const char* fn) {
   return t;
 }
 
+const OptionKeys kTensorKeys{"iwm.nn.tensor", {"rows", "cols", "data", "image"}};
 IWM_LUA_FN(l_tensor) {
   const char* fn = "iwm.nn.tensor";
   CheckArgCount(L, 1, 1, fn);
@@ -106,7 +107,7 @@ IWM_LUA_FN(l_tensor) {
     PushTensor(L, TensorFromRows(L, 1, fn));
     return 1;
   }
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kTensorKeys);
   const int64_t rows = *o.Integer("rows", true), cols = *o.Integer("cols", true);
   auto data = o.NumberArray("data");
   auto image = o.NumberArray("image");
@@ -289,21 +290,22 @@ int Unary(lua_State* L, const char* fn) {
   PushVar(L, tape, F(v));
   return 1;
 }
-#define IWM_NN_UNARY(lname, cfn) \
-  IWM_LUA_FN(lname) { return Unary<cfn>(L, "Var:" #cfn); }
-IWM_NN_UNARY(l_relu, nn::Relu)
-IWM_NN_UNARY(l_tanh, nn::Tanh)
-IWM_NN_UNARY(l_sigmoid, nn::Sigmoid)
-IWM_NN_UNARY(l_exp, nn::Exp)
-IWM_NN_UNARY(l_log, nn::Log)
-IWM_NN_UNARY(l_softplus, nn::Softplus)
-IWM_NN_UNARY(l_mish, nn::Mish)
-IWM_NN_UNARY(l_square, nn::Square)
-IWM_NN_UNARY(l_sum, nn::Sum)
-IWM_NN_UNARY(l_mean, nn::Mean)
-IWM_NN_UNARY(l_sum_rows, nn::SumRows)
-IWM_NN_UNARY(l_mean_rows, nn::MeanRows)
-IWM_NN_UNARY(l_stop_gradient, nn::StopGradient)
+// Errors name the Lua method (Var:relu), never the C++ op.
+#define IWM_NN_UNARY(name, cfn) \
+  IWM_LUA_FN(l_##name) { return Unary<cfn>(L, "Var:" #name); }
+IWM_NN_UNARY(relu, nn::Relu)
+IWM_NN_UNARY(tanh, nn::Tanh)
+IWM_NN_UNARY(sigmoid, nn::Sigmoid)
+IWM_NN_UNARY(exp, nn::Exp)
+IWM_NN_UNARY(log, nn::Log)
+IWM_NN_UNARY(softplus, nn::Softplus)
+IWM_NN_UNARY(mish, nn::Mish)
+IWM_NN_UNARY(square, nn::Square)
+IWM_NN_UNARY(sum, nn::Sum)
+IWM_NN_UNARY(mean, nn::Mean)
+IWM_NN_UNARY(sum_rows, nn::SumRows)
+IWM_NN_UNARY(mean_rows, nn::MeanRows)
+IWM_NN_UNARY(stop_gradient, nn::StopGradient)
 
 int64_t OptGroup(lua_State* L, int idx, const char* fn, int64_t dflt) {
   return lua_isnoneornil(L, idx) ? dflt : CheckInteger(L, idx, fn, "group");

@@ -11,7 +11,8 @@
 //   iwm.nn.adam{params=, lr=, beta1=, beta2=, eps=, clip=}  Adam over a module or a list of
 //                                    modules; clip = global grad-norm limit (default none)
 //   opt:step() -> grad norm          clip (if set), update, and zero the gradients
-//   opt:zero_grad(), opt:set_lr(lr), opt:lr(), opt:steps()
+//   opt:zero_grad(), opt:set_lr(lr), opt:lr(), opt:steps()  zero the gradients; set or read
+//                                    the learning rate; the number of steps taken
 #include <cmath>
 #include <memory>
 #include <string>
@@ -64,10 +65,11 @@ int64_t Positive(Options& o, const char* key, const char* fn) {
   return v;
 }
 
+const OptionKeys kLinearKeys{"iwm.nn.linear", {"input", "output", "init", "bias", "seed"}};
 IWM_LUA_FN(l_linear) {
   const char* fn = "iwm.nn.linear";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kLinearKeys);
   const int64_t in = Positive(o, "input", fn), out = Positive(o, "output", fn);
   const std::string init = o.String("init").value_or("normal");
   const bool bias = o.Boolean("bias").value_or(true);
@@ -97,10 +99,12 @@ nn::MlpConfig ReadMlp(Options& o, const char* fn) {
   return c;
 }
 
+const OptionKeys kMlpKeys{"iwm.nn.mlp",
+    {"input", "hidden", "output", "act", "dropout", "zero_init", "seed"}};
 IWM_LUA_FN(l_mlp) {
   const char* fn = "iwm.nn.mlp";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kMlpKeys);
   nn::MlpConfig c = ReadMlp(o, fn);
   const uint64_t seed = SeedOf(o);
   o.Finish();
@@ -109,10 +113,12 @@ IWM_LUA_FN(l_mlp) {
   return 1;
 }
 
+const OptionKeys kEnsembleKeys{"iwm.nn.ensemble",
+    {"members", "input", "hidden", "output", "act", "dropout", "zero_init", "seed"}};
 IWM_LUA_FN(l_ensemble) {
   const char* fn = "iwm.nn.ensemble";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kEnsembleKeys);
   const int64_t k = Positive(o, "members", fn);
   nn::MlpConfig c = ReadMlp(o, fn);
   const uint64_t seed = SeedOf(o);
@@ -122,10 +128,12 @@ IWM_LUA_FN(l_ensemble) {
   return 1;
 }
 
+const OptionKeys kConv2dKeys{"iwm.nn.conv2d",
+    {"in_channels", "out_channels", "kernel", "stride", "act", "seed"}};
 IWM_LUA_FN(l_conv2d) {
   const char* fn = "iwm.nn.conv2d";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kConv2dKeys);
   const int64_t ci = Positive(o, "in_channels", fn), co = Positive(o, "out_channels", fn);
   const int64_t k = Positive(o, "kernel", fn);
   const int64_t s = o.Integer("stride").value_or(1);
@@ -143,6 +151,7 @@ const std::shared_ptr<LModule>& CheckModule(lua_State* L, int idx, const char* f
   return CheckShared<LModule>(L, idx, kModule, fn);
 }
 
+const OptionKeys kForwardKeys{"m:forward", {"train", "frozen"}};
 IWM_LUA_FN(l_module_forward) {
   const char* fn = "Module:forward";
   CheckArgCount(L, 2, 3, fn);
@@ -151,7 +160,7 @@ IWM_LUA_FN(l_module_forward) {
   Var x = CheckVar(L, 2, fn, &tape);
   nn::Ctx ctx;
   if (!lua_isnoneornil(L, 3)) {
-    Options o(L, 3, fn);
+    Options o(L, 3, "m:forward", kForwardKeys);
     ctx.train = o.Boolean("train").value_or(false);
     ctx.frozen = o.Boolean("frozen").value_or(false);
     o.Finish();
@@ -215,10 +224,11 @@ IWM_LUA_FN(l_module_tostring) {
 }
 
 // ---- Adam ----
+const OptionKeys kAdamKeys{"iwm.nn.adam", {"params", "lr", "beta1", "beta2", "eps", "clip"}};
 IWM_LUA_FN(l_adam) {
   const char* fn = "iwm.nn.adam";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kAdamKeys);
   o.PushRaw("params");
   const int pidx = lua_gettop(L);
   auto box = std::make_shared<LAdam>();

@@ -1,12 +1,12 @@
 // Lua module iwm.render: depth cameras, scenes of meshes, depth images and their writers.
 // Exports:
 //   iwm.render.camera{mount=, width=, height=, noise=, near_m=, far_m=, invalid_depth=, seed=,
-//                     hfov_deg=, vfov_deg=, max_triangles=, scene_file=}   a Camera; mount = "default" | "alt" | "external" (names
+//                     hfov_deg=, vfov_deg=, max_triangles=, scene_file=}
+//                                    a Camera; mount = "default" | "alt" | "external" (names
 //                                    from scenes/cameras.lua) or a table {position=, look_at=,
 //                                    up=} / {position=, quat_xyzw=}; noise = false | true |
 //                                    {param = value} (overrides of the scene file's noise)
 //   iwm.render.mounts([scene_file])  sorted list of the mount names in scenes/cameras.lua
-//                                    an MJPG/AVI episode Recorder
 //   iwm.render.warm_up([width, height])  creates and warms the GL context of every worker
 //   cam:render(scene [, hand_pose])  -> DepthImage seen from the mount on a hand at hand_pose
 //                                    (identity if absent; for "external", the world pose).
@@ -16,7 +16,8 @@
 //   cam:intrinsics()                 {width=, height=, fx=, fy=, cx=, cy=, hfov_deg=, vfov_deg=}
 //   cam:info()                       {mount=, near_m=, far_m=, invalid_depth=, noise=, mount_pose=}
 //   cam:project(p)                   u, v, z of a camera-frame point (pixel units)
-//   cam:width(), cam:height(), cam:seed(n)  (re)seeds the camera's noise stream
+//   cam:width(), cam:height()        the image size in pixels
+//   cam:seed(n)                      (re)seeds the camera's noise stream
 // Poses are {p = {x, y, z}, q = {x, y, z, w}} (q optional), or {x, y, z [, qx, qy, qz, qw]}.
 // Other layers' bindings take a camera with CheckShared<render::DepthCamera>(L, i,
 // "iwm.render.Camera", fname).
@@ -208,10 +209,12 @@ Rng NextNoiseRng(lua_State* L, int cam_idx) {
   return Rng(st->seed, kNoiseStream).Split(st->frame++);
 }
 
+const OptionKeys kCameraKeys{"iwm.render.camera",
+    {"mount", "width", "height", "noise", "near_m", "far_m", "invalid_depth", "seed", "hfov_deg", "vfov_deg", "max_triangles", "scene_file"}};
 IWM_LUA_FN(l_camera) {
   const char* fn = "iwm.render.camera";
   CheckArgCount(L, 0, 1, fn);
-  Options o(L, 1, fn, true);
+  Options o(L, 1, fn, kCameraKeys, true);
   const auto scene_file = o.String("scene_file");
   const std::string path = PushSceneFile(L, scene_file);
   const int file = lua_gettop(L);

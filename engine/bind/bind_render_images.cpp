@@ -6,12 +6,20 @@
 //   iwm.render.save_color_png(img, path [, {min=, max=, shade=, camera=, scale=}])
 //                                    8-bit colour-mapped PNG (Turbo, near red, invalid black);
 //                                    shade = true draws shaded surfaces (needs camera=)
-//   iwm.render.save_grid{images=, path=, labels=, cols=, cell=, title=, camera=, min=, max=}
-//                                    a contact sheet: shaded images in a labelled grid
-//   iwm.render.recorder{path=, fps=, scale=, min=, max=, quality=, camera=, external_camera=}
-//   img:width(), img:height(), img:at(row, col) (1-based), img:stats() {valid=, min=, max=,
-//   mean=}, img:to_table(), img:bytes() (raw float32 little-endian), #img
-//   rec:add(img [, external_img]), rec:frames(), rec:close() -> frame count
+//   iwm.render.save_grid{images=, path=, labels=, cols=, cell=, title=, camera=, shade=, min=,
+//                        max=, scale=}  a contact sheet: the images in a labelled grid,
+//                                    shaded when camera= is given (unless shade = false)
+//   iwm.render.recorder{path=, fps=, scale=, min=, max=, shade=, quality=, camera=,
+//                       external_camera=}
+//                                    an MJPG/AVI episode Recorder (colour-mapped depth; shaded
+//                                    with camera=; the external view beside it when given)
+//   img:width(), img:height()        the image size in pixels (#img: width * height)
+//   img:at(row, col)                 one depth in metres (1-based)
+//   img:stats()                      {valid=, min=, max=, mean=} over the valid pixels
+//   img:to_table(), img:bytes()      row-major depths as a table, or raw float32 little-endian
+//   rec:add(img [, external_img])    appends one frame
+//   rec:frames()                     frames written so far
+//   rec:close()                      finishes the file -> frame count
 #include <algorithm>
 #include <cstring>
 #include <memory>
@@ -163,12 +171,14 @@ render::Image8 View(const DepthImage& img, const ViewOptions& v) {
   return render::Upscale(out, v.scale);
 }
 
+const OptionKeys kColorPngKeys{"iwm.render.save_color_png",
+    {"min", "max", "shade", "camera", "scale"}};
 IWM_LUA_FN(l_save_color_png) {
   const char* fn = "iwm.render.save_color_png";
   CheckArgCount(L, 2, 3, fn);
   const DepthImage& img = CheckImage(L, 1, fn);
   const std::string path = CheckString(L, 2, fn, "path");
-  Options o(L, 3, fn, true);
+  Options o(L, 3, fn, kColorPngKeys, true);
   ViewOptions v;
   ReadView(L, o, fn, &v);
   o.Finish();
@@ -176,10 +186,12 @@ IWM_LUA_FN(l_save_color_png) {
   return 0;
 }
 
+const OptionKeys kGridKeys{"iwm.render.save_grid",
+    {"images", "path", "labels", "cols", "cell", "title", "shade", "scale", "camera", "min", "max"}};
 IWM_LUA_FN(l_save_grid) {
   const char* fn = "iwm.render.save_grid";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kGridKeys);
   const std::string path = *o.String("path", true);
   const int cols = static_cast<int>(o.Integer("cols").value_or(10));
   const int cell = static_cast<int>(o.Integer("cell").value_or(160));
@@ -224,10 +236,12 @@ struct LuaRecorder {
   std::shared_ptr<DepthCamera> camera_keep, external_keep;  // keep shade cameras alive
 };
 
+const OptionKeys kRecorderKeys{"iwm.render.recorder",
+    {"path", "fps", "scale", "min", "max", "shade", "quality", "camera", "external_camera"}};
 IWM_LUA_FN(l_recorder) {
   const char* fn = "iwm.render.recorder";
   CheckArgCount(L, 1, 1, fn);
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kRecorderKeys);
   auto r = std::make_shared<LuaRecorder>();
   const std::string path = *o.String("path", true);
   const double fps = o.Number("fps").value_or(60.0);

@@ -11,9 +11,11 @@
 //                                    (table, socket, plug, fingers, hand; objects 1..6 in that order)
 //   iwm.render.look_at(eye, target, up)  pose {p=, q=} of a camera at eye looking at target
 //   scene:add(mesh [, pose [, name]]) -> object index (1-based); mesh as for iwm.render.mesh
-//   scene:set_pose(i, pose), scene:pose(i), scene:set_visible(i, bool), scene:size(),
-//   scene:triangles(), scene:name(i)
-//   mesh:triangles(), mesh:source_triangles(), mesh:name()   (an iwm.render.Mesh)
+//   scene:set_pose(i, pose), scene:pose(i)  object i's pose (1-based)
+//   scene:set_visible(i, bool)       hides or shows object i
+//   scene:size(), scene:triangles(), scene:name(i)  object count, triangle count, i's name
+//   mesh:triangles(), mesh:source_triangles(), mesh:name()  an iwm.render.Mesh's triangle
+//                                    counts (drawn, before decimation) and name
 #include <cmath>
 #include <string>
 #include <vector>
@@ -172,10 +174,11 @@ IWM_LUA_FN(l_scene_name) {
   return 1;
 }
 
+const OptionKeys kMeshKeys{"iwm.render.mesh", {"max_triangles", "name"}};
 IWM_LUA_FN(l_mesh) {
   const char* fn = "iwm.render.mesh";
   CheckArgCount(L, 1, 2, fn);
-  Options o(L, 2, fn, true);
+  Options o(L, 2, fn, kMeshKeys, true);
   const int budget = static_cast<int>(o.Integer("max_triangles").value_or(kDefaultBudget));
   IWM_CHECK(budget == 0 || budget >= 4, fn, ": max_triangles must be 0 (no limit) or >= 4 (got ",
             budget, ")");
@@ -217,9 +220,10 @@ int PrimitiveSubdiv(Options& o, int def) {
   return static_cast<int>(o.Integer("subdivisions").value_or(def));
 }
 
+const OptionKeys kBoxKeys{"iwm.render.box", {"size", "subdivisions"}};
 IWM_LUA_FN(l_box) {
   const char* fn = "iwm.render.box";
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kBoxKeys);
   const Eigen::Vector3d size = Vec3(*o.NumberArray("size", true), "iwm.render.box: size");
   const int n = PrimitiveSubdiv(o, 1);
   o.Finish();
@@ -227,9 +231,10 @@ IWM_LUA_FN(l_box) {
   return 1;
 }
 
+const OptionKeys kPlaneKeys{"iwm.render.plane", {"size", "subdivisions"}};
 IWM_LUA_FN(l_plane) {
   const char* fn = "iwm.render.plane";
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kPlaneKeys);
   const auto size = *o.NumberArray("size", true);
   IWM_CHECK(size.size() == 2, fn, ": size must be {x, y} (got ", size.size(), " numbers)");
   const int n = PrimitiveSubdiv(o, 1);
@@ -238,9 +243,10 @@ IWM_LUA_FN(l_plane) {
   return 1;
 }
 
+const OptionKeys kCylinderKeys{"iwm.render.cylinder", {"radius", "height", "segments"}};
 IWM_LUA_FN(l_cylinder) {
   const char* fn = "iwm.render.cylinder";
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kCylinderKeys);
   const double r = *o.Number("radius", true), h = *o.Number("height", true);
   const int seg = static_cast<int>(o.Integer("segments").value_or(32));
   o.Finish();
@@ -248,9 +254,11 @@ IWM_LUA_FN(l_cylinder) {
   return 1;
 }
 
+const OptionKeys kBlockKeys{"iwm.render.block_with_hole",
+    {"size", "hole_radius", "hole_depth", "segments"}};
 IWM_LUA_FN(l_block_with_hole) {
   const char* fn = "iwm.render.block_with_hole";
-  Options o(L, 1, fn);
+  Options o(L, 1, fn, kBlockKeys);
   const Eigen::Vector3d size = Vec3(*o.NumberArray("size", true), "iwm.render.block_with_hole: size");
   const double r = *o.Number("hole_radius", true), d = *o.Number("hole_depth", true);
   const int seg = static_cast<int>(o.Integer("segments").value_or(48));
@@ -259,10 +267,11 @@ IWM_LUA_FN(l_block_with_hole) {
   return 1;
 }
 
+const OptionKeys kDemoSceneKeys{"iwm.render.demo_scene", {"detail", "plug_gap_m"}};
 IWM_LUA_FN(l_demo_scene) {
   const char* fn = "iwm.render.demo_scene";
   CheckArgCount(L, 0, 1, fn);
-  Options o(L, 1, fn, true);
+  Options o(L, 1, fn, kDemoSceneKeys, true);
   render::DemoSceneOptions d;
   if (auto v = o.Integer("detail")) d.detail = static_cast<int>(*v);
   if (auto v = o.Number("plug_gap_m")) d.plug_gap_m = *v;

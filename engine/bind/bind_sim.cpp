@@ -28,7 +28,8 @@
 //   env:reset_spec()                 the current reset distribution (table)
 //   env:state()                      true poses and counters: {fingertip=, plug=, socket=,
 //                                    goal_plug=, goal_fingertip=, hand= (each {p={3}, q={4}}),
-//                                    q={7}, step=, height=, disassembly_dist=, terms=}
+//                                    q={7}, step=, height=, disassembly_dist=, initial_disp=,
+//                                    assembly=}
 //   env:set_demos(demos)             demonstrations for this env's imitation term
 //   env:render_camera(cam)           -> DepthImage of this env now (cam:render(env) calls it)
 //   env:render_external(cam)         -> DepthImage from cam's mount read as a pose in the
@@ -38,7 +39,8 @@
 //                                    -> Demos (AutoMate disassembly paths, reversed)
 //   iwm.sim.load_demos(path)         -> Demos
 //   demos:save(path)                 writes safetensors (disassembly order)
-//   demos:count(), demos:length(), demos:attempts(), demos:path(i) -> flat T*3
+//   demos:count(), demos:length(), demos:attempts()  paths, steps per path, attempts made
+//   demos:path(i)                    path i -> flat T*3
 //   iwm.sim.obs_dim, iwm.sim.action_dim   24 and 6
 #include <cmath>
 #include <cstring>
@@ -81,12 +83,14 @@ struct EnvRef {
   int index;
 };
 
+const OptionKeys kGenerateDemosKeys{"iwm.sim.generate_demos",
+    {"seed", "scene", "max_attempts", "progress"}};
 IWM_LUA_FN(l_generate_demos) {
   CheckArgCount(L, 2, 3, "iwm.sim.generate_demos");
   auto a = CheckAssembly(L, 1, "iwm.sim.generate_demos");
   const int64_t n = CheckInteger(L, 2, "iwm.sim.generate_demos", "n");
   IWM_CHECK(n >= 1 && n <= 100000, "iwm.sim.generate_demos: n must be in 1..100000 (got ", n, ")");
-  Options o(L, 3, "iwm.sim.generate_demos", true);
+  Options o(L, 3, kGenerateDemosKeys, true);
   sim::DemoOptions d;
   d.count = static_cast<int>(n);
   d.seed = static_cast<uint64_t>(o.Integer("seed").value_or(static_cast<int64_t>(GlobalSeed())));
@@ -141,8 +145,9 @@ IWM_LUA_FN(l_demos_path) {
 }
 
 // ---- pool ----
+const OptionKeys kPoolKeys{"iwm.sim.pool", {"assemblies", "scene", "seed", "demos"}};
 IWM_LUA_FN(l_pool) {
-  Options o(L, 1, "iwm.sim.pool");
+  Options o(L, 1, kPoolKeys);
   std::vector<std::shared_ptr<const sim::ContactAssembly>> assemblies;
   o.PushRaw("assemblies");
   IWM_CHECK(lua_type(L, -1) == LUA_TTABLE, "iwm.sim.pool: option 'assemblies' must be a list of ",
@@ -365,9 +370,11 @@ sim::InsertionEnv& CheckEnv(lua_State* L, const char* fname) {
   return e->pool->env(e->index);
 }
 
+const OptionKeys kSetResetKeys{"env:set_reset",
+    {"disp_min", "disp_max", "xy_noise", "socket_random"}};
 IWM_LUA_FN(l_env_set_reset) {
   sim::InsertionEnv& env = CheckEnv(L, "env:set_reset");
-  Options o(L, 2, "env:set_reset");
+  Options o(L, 2, kSetResetKeys);
   sim::ResetSpec r = env.reset_spec();
   if (auto v = o.Number("disp_min")) r.disp_min = *v;
   if (auto v = o.Number("disp_max")) r.disp_max = *v;

@@ -7,7 +7,8 @@
 //                                    scenes/automate.lua) or table, then by overrides
 //   scene:get()                      the full scene as a nested table (every value)
 //   iwm.sim.round_peg{hole_radius=, clearance=, hole_depth=, socket_height=, plug_length=,
-//                     point_pitch=, id=}   an analytic round-peg Assembly (exact SDFs)
+//                     point_pitch=, grasp_depth=, id=}   an analytic round-peg Assembly
+//                                    (exact SDFs)
 //   iwm.sim.assembly(assets_assembly [, {points=, edge_spacing=}])  the simulator's view of an
 //                                    iwm.assets Assembly (plug samples, SDFs, mass, grasp)
 //   assembly:info()                  {id=, points=, disassembly_dist=, plug_mass=, plug_width=}
@@ -225,8 +226,11 @@ IWM_LUA_FN(l_scene_get) {
   return 1;
 }
 
+const OptionKeys kRoundPegKeys{"iwm.sim.round_peg",
+    {"hole_radius", "clearance", "hole_depth", "socket_height", "plug_length", "point_pitch",
+     "grasp_depth", "id"}};
 IWM_LUA_FN(l_round_peg) {
-  Options o(L, 1, "iwm.sim.round_peg", true);
+  Options o(L, 1, kRoundPegKeys, true);
   sim::RoundPegSpec s;
   if (auto v = o.Number("hole_radius")) s.hole_radius = *v;
   if (auto v = o.Number("clearance")) s.clearance = *v;
@@ -260,10 +264,11 @@ std::shared_ptr<const sim::ContactAssembly> CheckAssembly(lua_State* L, int idx,
 namespace {
 
 #ifdef IWM_HAVE_ASSETS
+const OptionKeys kAssemblyKeys{"iwm.sim.assembly", {"points", "edge_spacing"}};
 IWM_LUA_FN(l_assembly) {
   CheckArgCount(L, 1, 2, "iwm.sim.assembly");
   const auto& a = CheckShared<assets::Assembly>(L, 1, kAssetsAssembly, "iwm.sim.assembly");
-  Options o(L, 2, "iwm.sim.assembly", true);
+  Options o(L, 2, kAssemblyKeys, true);
   sim::AdapterOptions opt;
   if (auto v = o.Integer("points")) opt.surface_points = static_cast<int>(*v);
   if (auto v = o.Number("edge_spacing")) opt.edge_spacing = *v;

@@ -16,6 +16,7 @@ std::vector<std::string> BuiltModules();
 // Per-module openers; each adds its functions to the table at iwm_table.
 void OpenCore(lua_State* L, int iwm_table);
 void OpenArray(lua_State* L, int iwm_table);  // called by OpenCore
+void OpenApiDoc(lua_State* L, int iwm_table);  // called by OpenCore (api_doc.cpp)
 #ifdef IWM_HAVE_NN
 void OpenNn(lua_State* L, int iwm_table);
 #endif

@@ -92,6 +92,26 @@ std::vector<double> CheckNumberArray(lua_State* L, int idx, const char* fname, c
   return out;
 }
 
+namespace {
+std::vector<const OptionKeys*>& OptionKeysRegistry() {
+  static std::vector<const OptionKeys*> registry;
+  return registry;
+}
+}  // namespace
+
+OptionKeys::OptionKeys(const char* fname_in, std::initializer_list<const char*> keys_in)
+    : fname(fname_in), keys(keys_in.begin(), keys_in.end()) {
+  OptionKeysRegistry().push_back(this);
+}
+
+bool OptionKeys::Has(const std::string& key) const {
+  for (const auto& k : keys)
+    if (k == key) return true;
+  return false;
+}
+
+const std::vector<const OptionKeys*>& DeclaredOptionKeys() { return OptionKeysRegistry(); }
+
 Options::Options(lua_State* L, int idx, const char* fname, bool optional)
     : L_(L), idx_(lua_absindex(L, idx)), fname_(fname) {
   const int t = lua_type(L, idx_);
@@ -100,7 +120,18 @@ Options::Options(lua_State* L, int idx, const char* fname, bool optional)
     Fail(fname, ": options must be a table (got ", TypeName(L, idx_), ")");
 }
 
+Options::Options(lua_State* L, int idx, const OptionKeys& keys, bool optional)
+    : Options(L, idx, keys.fname, keys, optional) {}
+
+Options::Options(lua_State* L, int idx, const char* fname, const OptionKeys& keys, bool optional)
+    : Options(L, idx, fname, optional) {
+  keys_ = &keys;
+}
+
 bool Options::Has(const char* key) {
+  if (keys_ && !keys_->Has(key))
+    Fail(fname_, ": internal error: the binding asks for option '", key,
+         "', which its OptionKeys do not declare");
   if (!present_) return false;
   lua_getfield(L_, idx_, key);
   const bool has = !lua_isnil(L_, -1);
@@ -109,6 +140,9 @@ bool Options::Has(const char* key) {
 }
 
 int Options::PushField(const char* key, int want_type, const char* type_name, bool required) {
+  if (keys_ && !keys_->Has(key))
+    Fail(fname_, ": internal error: the binding reads option '", key,
+         "', which its OptionKeys do not declare");
   read_.insert(key);
   if (!present_) {
     if (required) Fail(fname_, ": missing required option '", key, "'");
@@ -190,10 +224,15 @@ void Options::Finish() {
       Fail(fname_, ": options must have string keys only");
     }
     const std::string key = lua_tostring(L_, -1);
-    if (!read_.count(key)) {
+    if (keys_ ? !keys_->Has(key) : !read_.count(key)) {
       lua_pop(L_, 1);
       std::string known;
-      for (const auto& k : read_) known += (known.empty() ? "" : ", ") + k;
+      if (keys_) {
+        std::set<std::string> sorted(keys_->keys.begin(), keys_->keys.end());
+        for (const auto& k : sorted) known += (known.empty() ? "" : ", ") + k;
+      } else {
+        for (const auto& k : read_) known += (known.empty() ? "" : ", ") + k;
+      }
       Fail(fname_, ": unknown option '", key, "' (expected one of: ", known, ")");
     }
   }

@@ -12,6 +12,7 @@
 #include <lua.hpp>
 
 #include <cmath>
+#include <initializer_list>
 #include <memory>
 #include <optional>
 #include <set>
@@ -91,11 +92,30 @@ std::vector<double> CheckNumberArray(lua_State* L, int idx, const char* fname, c
 void CheckArgCount(lua_State* L, int min, int max, const char* fname);
 const char* TypeName(lua_State* L, int idx);
 
+// The keys one Lua function's options table accepts, declared once beside its binding as a
+// namespace-scope constant (registered at start-up):
+//   const OptionKeys kPoolKeys{"iwm.sim.pool", {"assemblies", "scene", "seed", "demos"}};
+// Options read against it reject other keys naming these, and reading a key it does not
+// declare is an internal error, so the list cannot fall behind the code. iwm._option_keys()
+// returns every declaration; scripts/lua_api.lua --check compares them with the {key=, ...}
+// tables of the export lists, so docs and bindings cannot disagree either.
+struct OptionKeys {
+  OptionKeys(const char* fname, std::initializer_list<const char*> keys);
+  bool Has(const std::string& key) const;
+  const char* fname;
+  std::vector<std::string> keys;
+};
+// Every OptionKeys of the binary, in registration order.
+const std::vector<const OptionKeys*>& DeclaredOptionKeys();
+
 // Strict options table at stack index idx (absolute). Read every key you support, then
-// call Finish(): it fails on any key nobody read.
+// call Finish(): it fails on any key nobody read (with `keys`: on any key not declared).
+// fname names the function in errors; without it, keys.fname does.
 class Options {
  public:
   Options(lua_State* L, int idx, const char* fname, bool optional = false);
+  Options(lua_State* L, int idx, const OptionKeys& keys, bool optional = false);
+  Options(lua_State* L, int idx, const char* fname, const OptionKeys& keys, bool optional = false);
   bool Has(const char* key);
   std::optional<double> Number(const char* key, bool required = false);
   std::optional<int64_t> Integer(const char* key, bool required = false);
@@ -112,6 +132,7 @@ class Options {
   lua_State* L_;
   int idx_;
   const char* fname_;
+  const OptionKeys* keys_ = nullptr;
   bool present_;
   std::set<std::string> read_;
 };
