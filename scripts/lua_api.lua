@@ -1,6 +1,7 @@
 -- Generates the reference part of docs/lua-api.md from the export lists at the top of
--- engine/bind/bind_*.cpp and lua/iwm/*.lua (parsed by lua/iwm/api.lua), and checks it
--- against the running `iwm` module, so the document cannot drift from the code.
+-- engine/bind/bind_*.cpp and lua/iwm/*.lua (parsed by lua/iwm/api.lua, which help() in the
+-- REPL uses too), and checks it against the running `iwm` module, so the document cannot
+-- drift from the code.
 --   iwm scripts/lua_api.lua            rewrite docs/lua-api.md between the markers
 --   iwm scripts/lua_api.lua --check    fail if the file is stale, if a function of the
 --                                      live iwm table is undocumented, if a documented

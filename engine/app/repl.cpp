@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
+#include <vector>
 
 namespace iwm::app {
 namespace {
@@ -22,6 +23,49 @@ void StopHook(lua_State* L, lua_Debug*) {
 void OnSigint(int) {
   if (g_repl_state)
     lua_sethook(g_repl_state, StopHook, LUA_MASKCALL | LUA_MASKRET | LUA_MASKCOUNT, 1);
+}
+
+// Tab completion: the word before the cursor (a dotted or colon name) goes to iwm.complete
+// (lua/iwm/help.lua), which lists globals, table fields and methods of objects. libedit calls
+// this on the main thread while readline() waits, never while a chunk runs.
+std::vector<std::string> g_matches;
+
+char* NextMatch(const char*, int state) {
+  static size_t next = 0;
+  if (state == 0) next = 0;
+  if (next >= g_matches.size()) return nullptr;
+  return strdup(g_matches[next++].c_str());
+}
+
+char** Complete(const char* text, int, int) {
+  rl_attempted_completion_over = 1;  // never fall back to file names
+  g_matches.clear();
+  lua_State* L = g_repl_state;
+  if (L == nullptr) return nullptr;
+  const int top = lua_gettop(L);
+  lua_getglobal(L, "iwm");
+  if (lua_istable(L, -1)) {
+    lua_getfield(L, -1, "complete");
+    lua_pushstring(L, text);
+    if (lua_pcall(L, 1, 1, 0) == LUA_OK && lua_istable(L, -1)) {
+      const lua_Integer n = static_cast<lua_Integer>(lua_rawlen(L, -1));
+      for (lua_Integer i = 1; i <= n; ++i) {
+        lua_rawgeti(L, -1, i);
+        if (const char* s = lua_tostring(L, -1)) g_matches.emplace_back(s);
+        lua_pop(L, 1);
+      }
+    }
+  }
+  lua_settop(L, top);
+  if (g_matches.empty()) return nullptr;
+  return rl_completion_matches(text, NextMatch);
+}
+
+void SetUpCompletion() {
+  // Dots and colons stay inside a word, so "iwm.sim.po" and "pool:st" complete whole.
+  rl_basic_word_break_characters = " \t\n\"\\'`@$><=;|&{(,)+-*/%^~#[]}";
+  rl_completion_append_character = '\0';
+  rl_attempted_completion_function = Complete;
 }
 
 bool ReadLine(bool interactive, const char* prompt, std::string& out) {
@@ -115,6 +159,7 @@ int RunRepl(Host& host, bool interactive) {
     std::printf("InsertionWM %s (Lua 5.4). Expressions print their value; Ctrl-D exits.\n",
                 lua_tostring(L, -1));
     lua_pop(L, 2);
+    SetUpCompletion();
     using_history();
     stifle_history(1000);
     if (!hist.empty()) read_history(hist.c_str());

@@ -3,7 +3,8 @@
 // prompts). Like lua.c: a line is first tried as "return <line>" so expressions print
 // their values ("=expr" too); a chunk that ends in <eof> reads more lines with ">> ";
 // errors print with a traceback and the session goes on; Ctrl-D (end of input) exits.
-// Ctrl-C interrupts a running chunk. Main thread only.
+// Ctrl-C interrupts a running chunk. Tab completes globals, table fields and object methods
+// through iwm.complete (lua/iwm/help.lua). Main thread only.
 #pragma once
 
 #include <string>

@@ -1,3 +1,7 @@
+// iwm._api_sources(): the leading comment blocks (export lists) of engine/bind/bind_*.cpp and
+// lua/iwm/*.lua as they were when this binary was built, {{path, text}, ...}. The text is
+// written into api_doc.inc by embed_api.cmake at build time, from the files the document
+// docs/lua-api.md is generated from; lua/iwm/api.lua parses it for help() in the REPL.
 // iwm._option_keys(): {fname = {key, ...}} of every OptionKeys declared by the bindings
 // (runtime.h), sorted, for scripts/lua_api.lua --check.
 #include <algorithm>
@@ -9,6 +13,29 @@
 
 namespace iwm::bind {
 namespace {
+
+struct ApiSource {
+  const char* path;
+  const char* text;
+};
+
+const ApiSource kApiSources[] = {
+#include "api_doc.inc"
+};
+
+int l_api_sources(lua_State* L) {
+  const int n = static_cast<int>(sizeof(kApiSources) / sizeof(kApiSources[0]));
+  lua_createtable(L, n, 0);
+  for (int i = 0; i < n; ++i) {
+    lua_createtable(L, 2, 0);
+    lua_pushstring(L, kApiSources[i].path);
+    lua_rawseti(L, -2, 1);
+    lua_pushstring(L, kApiSources[i].text);
+    lua_rawseti(L, -2, 2);
+    lua_rawseti(L, -2, i + 1);
+  }
+  return 1;
+}
 
 int l_option_keys(lua_State* L) {
   lua_newtable(L);
@@ -28,6 +55,8 @@ int l_option_keys(lua_State* L) {
 }  // namespace
 
 void OpenApiDoc(lua_State* L, int iwm_table) {
+  lua_pushcfunction(L, l_api_sources);
+  lua_setfield(L, iwm_table, "_api_sources");
   lua_pushcfunction(L, l_option_keys);
   lua_setfield(L, iwm_table, "_option_keys");
 }

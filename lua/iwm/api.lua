@@ -1,6 +1,9 @@
--- The export lists at the top of engine/bind/bind_*.cpp and lua/iwm/*.lua, parsed: the
--- source of docs/lua-api.md (scripts/lua_api.lua), with each entry's names and documented
--- option keys, which the generator's --check compares with the bindings.
+-- The export lists at the top of engine/bind/bind_*.cpp and lua/iwm/*.lua, parsed: the one
+-- source of docs/lua-api.md (scripts/lua_api.lua) and of the REPL's help() (iwm.help), so the
+-- two cannot say different things. The binary carries the comment blocks it was built from
+-- (engine/bind/embed_api.cmake writes them into iwm._api_sources() at build time), so help()
+-- works from a fresh build or an installed tree with no source files at hand; the generator
+-- reads the files themselves, since it is what checks them.
 --   local api = require("iwm.api")
 --   api.parse(text, prefix, lua_module) -> title, entries {sig=, text=, name=, names=, keys=}
 --                               one file's leading comment block; name: the callable part of
@@ -8,12 +11,13 @@
 --                               all of them when one line documents several; keys:
 --                               the documented option keys of an option table in sig, a set,
 --                               with keys["..."] when the list ends in "..."
---   api.sources(root)           -> {{path=, text=, lua_module=, title=, entries=}, ...}: the
---                               files under root
+--   api.sources([root])         -> {{path=, text=, lua_module=, title=, entries=}, ...}: the
+--                               files under root (read now), or without root the text
+--                               embedded in the binary
 local api = {}
 
 -- Files that add functions to the iwm table itself rather than to a module of their own.
-local IWM_PARTS = {["lua/iwm/prelude.lua"] = true}
+local IWM_PARTS = {["lua/iwm/prelude.lua"] = true, ["lua/iwm/help.lua"] = true}
 
 -- The documented keys of the last {k=, ...} table in a signature, or nil.
 local function option_keys(sig)
@@ -127,11 +131,16 @@ end
 
 function api.sources(root)
   local out = {}
-  for _, f in ipairs(list(root .. "/engine/bind", "^bind_.*%.cpp$")) do
-    out[#out + 1] = source("engine/bind/" .. f, read(root .. "/engine/bind/" .. f))
-  end
-  for _, f in ipairs(list(root .. "/lua/iwm", "%.lua$")) do
-    out[#out + 1] = source("lua/iwm/" .. f, read(root .. "/lua/iwm/" .. f))
+  if root then
+    for _, f in ipairs(list(root .. "/engine/bind", "^bind_.*%.cpp$")) do
+      out[#out + 1] = source("engine/bind/" .. f, read(root .. "/engine/bind/" .. f))
+    end
+    for _, f in ipairs(list(root .. "/lua/iwm", "%.lua$")) do
+      out[#out + 1] = source("lua/iwm/" .. f, read(root .. "/lua/iwm/" .. f))
+    end
+  else
+    for _, s in ipairs(iwm._api_sources()) do out[#out + 1] = source(s[1], s[2]) end
+    table.sort(out, function(a, b) return a.path < b.path end)
   end
   return out
 end

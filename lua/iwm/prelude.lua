@@ -82,4 +82,7 @@ function iwm.check_options(opts, spec, fname)
   return opts
 end
 
+-- help(), iwm.help_text and iwm.complete (the REPL's Tab) live in lua/iwm/help.lua.
+require("iwm.help")
+
 return iwm

@@ -136,6 +136,46 @@ TEST(Repl, InteractiveSessionThroughPty) {
   EXPECT_EQ(t.Wait(), 0);
 }
 
+TEST(Repl, TabCompletesNamesAndHelpPrintsSignatures) {
+  // Tab goes through libedit's completion hook to iwm.complete: a unique match is completed
+  // in the line, so the expression evaluates the completed name (nil if it was not).
+  const bool have_sim = Shell(std::string(IWM_EXE) + " -e 'print(iwm.sim ~= nil)'").out.find(
+                            "true") != std::string::npos;
+  Pty t;
+  ASSERT_TRUE(t.Expect("> ")) << t.pending();
+  t.Send("type(iwm.prog");
+  t.Send("\t");
+  t.Send(")\n");
+  ASSERT_TRUE(t.Expect("\"function\"")) << "Tab did not complete iwm.progress: " << t.pending();
+  ASSERT_TRUE(t.Expect("> "));
+  t.Send("P = iwm.progress{total = 3}\n");
+  ASSERT_TRUE(t.Expect("> "));
+  t.Send("P:lin");  // a method, through the userdata's metatable: P:line()
+  t.Send("\t");
+  t.Send("()\n");
+  ASSERT_TRUE(t.Expect("0/3")) << "Tab did not complete P:line: " << t.pending();
+  ASSERT_TRUE(t.Expect("> "));
+  if (have_sim) {
+    t.Send("iwm.sim.po");
+    t.Send("\t");
+    t.Send(" == iwm.sim.pool\n");
+    ASSERT_TRUE(t.Expect("true")) << "Tab did not complete iwm.sim.pool: " << t.pending();
+    ASSERT_TRUE(t.Expect("> "));
+    t.Send("help(iwm.sim.pool)\n");
+    ASSERT_TRUE(t.Expect("iwm.sim.pool{assemblies=, scene=, seed=, demos=}")) << t.pending();
+    ASSERT_TRUE(t.Expect("> "));
+  }
+  t.Send("help \"iwm.progress\"\n");
+  ASSERT_TRUE(t.Expect("iwm.progress{total=, label=, force_tty=}")) << t.pending();
+  ASSERT_TRUE(t.Expect("> "));
+  t.Send("help()\n");
+  ASSERT_TRUE(t.Expect("iwm.train")) << "help() lists the modules: " << t.pending();
+  ASSERT_TRUE(t.Expect("> "));
+  t.Send("\x04");
+  t.ResendEofWhileWaiting();
+  EXPECT_EQ(t.Wait(), 0);
+}
+
 TEST(Repl, PipedInput) {
   const Result r = Shell(std::string("printf 'x = 1\\nx + 1\\nfunction g()\\n return 7\\nend\\n"
                                    "g()\\nerror(\"boom\")\\nprint(\"after\")\\n' | ") + IWM_EXE);
