@@ -200,6 +200,22 @@ function recipe.expert_rollouts(o)
   return {episodes = summary.episodes, successes = successes}
 end
 
+-- A resumed run must train the assemblies its checkpoint trained (its curricula are per id):
+-- the flags that choose them (--automate, --assembly, --ids, --generated) are not stored.
+function recipe.check_resumed_ids(curricula, ids, path)
+  local have, want = {}, {}
+  for id in pairs(curricula) do have[#have + 1] = id end
+  for _, id in ipairs(ids) do want[#want + 1] = id end
+  table.sort(have); table.sort(want)
+  local a, b = table.concat(have, ","), table.concat(want, ",")
+  if a ~= b then
+    local function short(s) return #s > 60 and s:sub(1, 57) .. "..." or s end
+    error(string.format("--resume %s: the checkpoint trained assemblies {%s}, this run's flags "
+                        .. "give {%s}; pass the flags that chose them (--automate, --assembly, "
+                        .. "--ids) again", path, short(a), short(b)), 0)
+  end
+end
+
 -- One curriculum per assembly id.
 local function make_curricula(ids, layout, kind)
   local cur = {}
@@ -252,6 +268,7 @@ function recipe.run(o)
   local pool, layout = train.pool{assemblies = o.assemblies, envs_per_assembly = o.envs_per_assembly,
                                   seed = o.seed, camera = camera, image_size = image_size,
                                   noise = o.noise, demos = demos, scene = scene}
+  if curricula then recipe.check_resumed_ids(curricula, layout.ids, o.resume) end
   curricula = curricula or make_curricula(layout.ids, layout, o.curriculum or "adaptive")
   if (o.expert_episodes or 0) > 0 and not (o.resume and o.resume ~= "") then
     local kind = o.expert or "oracle"

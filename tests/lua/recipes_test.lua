@@ -90,6 +90,15 @@ T.case("generalist: seen and zero-shot evaluation, demos, checkpoint", function(
   T.eq(d[set[1]:info().id]:count(), 2)
 end)
 
+T.case("a resume with other assemblies than its checkpoint's is a named error", function()
+  T.fails(function()
+    script("specialist", {"--resume", gen_out .. "/checkpoint", "--camera", "none", "--steps", "512",
+                          "--eval-episodes", "1", "--out", root .. "/wrong_resume"})
+  end, "the checkpoint trained assemblies {.*}, this run's flags give {00001}")
+  T.fails(function() recipe.check_resumed_ids({a = {}, b = {}}, {"a"}, "x") end, "{a,b}.*{a}")
+  recipe.check_resumed_ids({b = {}, a = {}}, {"a", "b"}, "x")
+end)
+
 T.case("finetune from the generalist, with an evaluation curve", function()
   local out = root .. "/finetune"
   local before = iwm.agent.load(gen_out .. "/checkpoint"):info().updates
