@@ -43,6 +43,7 @@ find_package(urdfdom CONFIG)                                   # no version: it 
 find_package(assimp CONFIG)                                    # assets
 find_package(OpenCV 4.6 COMPONENTS core imgproc imgcodecs videoio)  # render (PNG, video)
 pkg_check_modules(OSMESA IMPORTED_TARGET osmesa)               # render; never link -lGL
+find_package(MPI COMPONENTS C)                                 # dist (Open MPI's C API)
 
 set(IWM_SOURCE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 set(IWM_SHARED_DIR ${CMAKE_CURRENT_SOURCE_DIR}/../shared)
@@ -102,7 +103,7 @@ endif()
 
 # Layers in dependency order. A layer folder that does not exist yet is skipped, so the
 # tree builds at every stage; bind registers only the modules that are built.
-set(IWM_LAYERS core nn agent assets render sim bind app)
+set(IWM_LAYERS core dist nn agent assets render sim bind app)
 foreach(layer ${IWM_LAYERS})
   if(EXISTS ${IWM_SOURCE_DIR}/engine/${layer}/CMakeLists.txt)
     add_subdirectory(engine/${layer})

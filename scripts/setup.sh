@@ -20,6 +20,7 @@ packages=(
   liblua5.4-dev libeigen3-dev libsimbody-dev libopencv-dev liburdfdom-dev libassimp-dev
   libosmesa6-dev libedit-dev nlohmann-json3-dev
   libgtest-dev googletest libbenchmark-dev
+  libopenmpi-dev openmpi-bin  # dist: ranks over MPI (mpirun; tests run 2-rank jobs)
   libmujoco-dev  # benchmark only: tests/bench/sim_mujoco_bench (4 packages, ~2 MB)
 )
 

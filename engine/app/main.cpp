@@ -8,6 +8,7 @@
 
 #include "app/host.h"
 #include "app/repl.h"
+#include "bind/modules.h"
 #include "core/log.h"
 
 namespace {
@@ -22,7 +23,8 @@ void Usage(FILE* out) {
                "  iwm -i                 enter the REPL after -e / the script\n"
                "  iwm --version          print the version\n"
                "  iwm --help             this text\n"
-               "environment: IWM_THREADS (worker threads), IWM_LOG_LEVEL, IWM_ROOT\n");
+               "environment: IWM_THREADS (worker threads), IWM_LOG_LEVEL, IWM_ROOT\n"
+               "under mpirun (or srun --mpi=pmix) each process is one rank: iwm.dist\n");
 }
 
 }  // namespace
@@ -73,12 +75,14 @@ int main(int argc, char** argv) {
   host.SetArgs(argv[0], script.empty() ? std::string(argv[0]) : script, script_args);
   for (const auto& e : exprs) {
     if (!host.RunString(e, "=(command line)")) {
+      iwm::bind::AbortRanksOnError(1, host.error());
       std::fprintf(stderr, "iwm: %s\n", host.error().c_str());
       return 1;
     }
   }
   if (!script.empty()) {
     if (!host.RunFile(script, script_args)) {
+      iwm::bind::AbortRanksOnError(1, host.error());
       std::fprintf(stderr, "iwm: %s\n", host.error().c_str());
       return 1;
     }

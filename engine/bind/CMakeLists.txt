@@ -3,7 +3,7 @@
 set(bind_sources runtime.cpp modules.cpp bind_core.cpp bind_array.cpp)
 set(bind_deps iwm_core PkgConfig::LUA)
 set(bind_defs IWM_VERSION="${PROJECT_VERSION}")
-foreach(layer nn agent assets render sim)
+foreach(layer dist nn agent assets render sim)
   if(TARGET iwm_${layer})
     # A large binding may be split into bind_<layer>_<part>.cpp files.
     file(GLOB parts RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} CONFIGURE_DEPENDS bind_${layer}_*.cpp)

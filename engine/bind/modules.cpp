@@ -2,8 +2,15 @@
 
 namespace iwm::bind {
 
+#ifndef IWM_HAVE_DIST
+void AbortRanksOnError(int, const std::string&) {}  // built without MPI: always one rank
+#endif
+
 std::vector<std::string> BuiltModules() {
   std::vector<std::string> m;
+#ifdef IWM_HAVE_DIST
+  m.push_back("dist");
+#endif
 #ifdef IWM_HAVE_NN
   m.push_back("nn");
 #endif
@@ -26,6 +33,9 @@ void OpenModules(lua_State* L) {
   lua_newtable(L);
   const int t = lua_gettop(L);
   OpenCore(L, t);
+#ifdef IWM_HAVE_DIST
+  OpenDist(L, t);
+#endif
 #ifdef IWM_HAVE_NN
   OpenNn(L, t);
 #endif

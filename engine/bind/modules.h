@@ -16,6 +16,14 @@ std::vector<std::string> BuiltModules();
 // Per-module openers; each adds its functions to the table at iwm_table.
 void OpenCore(lua_State* L, int iwm_table);
 void OpenArray(lua_State* L, int iwm_table);  // called by OpenCore
+#ifdef IWM_HAVE_DIST
+void OpenDist(lua_State* L, int iwm_table);   // after OpenCore (uses iwm.json)
+#endif
+
+// For the executable's error exits: when this process is one rank of several, prints the
+// message and ends the whole job with `code` (MPI_Abort), so that no other rank is left
+// waiting for this one in a collective; with one rank it returns and the caller exits.
+void AbortRanksOnError(int code, const std::string& message);
 #ifdef IWM_HAVE_NN
 void OpenNn(lua_State* L, int iwm_table);
 #endif

@@ -1,0 +1,149 @@
+// dist collectives against serial sums computed locally: every rank can compute what every
+// other rank holds (the data are a function of rank and index), so each rank checks the
+// reduced result against its own serial sum. Run as a single rank (no launcher: every
+// collective is the identity) and under `mpirun -np 2` (tests/dist/CMakeLists.txt). Uses
+// EXPECT only around collectives, so a failing rank still joins every later collective.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "core/error.h"
+#include "dist/dist.h"
+
+namespace iwm::dist {
+namespace {
+
+// Exactly representable in float32 and summed exactly for any rank count here.
+float Value(int rank, size_t i) { return static_cast<float>((rank + 1) * 0.5 + (i % 1000)); }
+
+template <class T>
+std::vector<T> Filled(int rank, size_t n) {
+  std::vector<T> v(n);
+  for (size_t i = 0; i < n; ++i) v[i] = static_cast<T>(Value(rank, i));
+  return v;
+}
+
+template <class T>
+std::vector<T> SerialSum(size_t n) {
+  std::vector<T> s(n, T(0));
+  for (int r = 0; r < Size(); ++r)
+    for (size_t i = 0; i < n; ++i) s[i] += static_cast<T>(Value(r, i));
+  return s;
+}
+
+class BucketGuard {
+ public:
+  explicit BucketGuard(size_t bytes) : saved_(BucketBytes()) { SetBucketBytes(bytes); }
+  ~BucketGuard() { SetBucketBytes(saved_); }
+
+ private:
+  size_t saved_;
+};
+
+TEST(Dist, RankAndSizeMatchTheLauncher) {
+  EXPECT_GE(Rank(), 0);
+  EXPECT_LT(Rank(), Size());
+  if (const char* n = std::getenv("OMPI_COMM_WORLD_SIZE")) {
+    EXPECT_EQ(Size(), std::atoi(n));
+    EXPECT_EQ(Rank(), std::atoi(std::getenv("OMPI_COMM_WORLD_RANK")));
+    EXPECT_TRUE(Active());
+  } else if (std::getenv("PMIX_RANK") == nullptr && std::getenv("PMI_RANK") == nullptr) {
+    EXPECT_EQ(Size(), 1);
+    EXPECT_FALSE(Active()) << "a process not started by a launcher never touches MPI";
+  }
+  Barrier();
+}
+
+TEST(Dist, AllreduceSumFloat32OverManyBuckets) {
+  BucketGuard small(1024);  // 256 floats a bucket: 40 buckets and a partial one
+  const size_t n = 256 * 40 + 17;
+  auto v = Filled<float>(Rank(), n);
+  Allreduce(v.data(), n, ReduceOp::kSum);
+  EXPECT_EQ(v, SerialSum<float>(n));
+}
+
+TEST(Dist, AllreduceMeanFloat64) {
+  BucketGuard small(800);
+  const size_t n = 1000 + 3;
+  auto v = Filled<double>(Rank(), n);
+  Allreduce(v.data(), n, ReduceOp::kMean);
+  auto want = SerialSum<double>(n);
+  for (auto& w : want) w /= Size();
+  EXPECT_EQ(v, want);
+}
+
+TEST(Dist, AllreduceLargerThanTheDefaultBucket) {
+  ASSERT_EQ(BucketBytes(), size_t{4} << 20);
+  const size_t n = (size_t{10} << 20) / sizeof(float) + 5;  // 10 MiB: three buckets
+  auto v = Filled<float>(Rank(), n);
+  Allreduce(v.data(), n, ReduceOp::kMean);
+  const auto sum = SerialSum<float>(n);
+  size_t wrong = 0;
+  for (size_t i = 0; i < n; ++i) wrong += v[i] != sum[i] / static_cast<float>(Size());
+  EXPECT_EQ(wrong, 0u);
+}
+
+TEST(Dist, BroadcastBytesAndBlobs) {
+  const int root = Size() - 1;
+  BucketGuard small(64);
+  std::vector<char> bytes(1000, static_cast<char>('a' + Rank()));
+  Broadcast(bytes.data(), bytes.size(), root);
+  EXPECT_EQ(std::string(bytes.begin(), bytes.end()), std::string(1000, 'a' + root));
+  const std::string mine = Rank() == root ? std::string(5000, 'z') : std::string("short");
+  EXPECT_EQ(BroadcastBlob(mine, root), std::string(5000, 'z'));
+}
+
+TEST(Dist, GatherBlobsOfDifferentLengthsInRankOrder) {
+  const std::string mine(static_cast<size_t>(Rank()) * 3 + 1, static_cast<char>('a' + Rank()));
+  const auto all = Gather(mine, 0);
+  if (Rank() == 0) {
+    ASSERT_EQ(static_cast<int>(all.size()), Size());
+    for (int r = 0; r < Size(); ++r)
+      EXPECT_EQ(all[r], std::string(static_cast<size_t>(r) * 3 + 1, 'a' + r));
+  } else {
+    EXPECT_TRUE(all.empty());
+  }
+  Gather("", Size() - 1);  // empty blobs are fine
+}
+
+TEST(Dist, BadArgumentsFailOnEveryRankBeforeAnyMessage) {
+  double x = 1;
+  try {
+    Broadcast(&x, sizeof x, Size());
+    ADD_FAILURE() << "root out of range accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("iwm.dist.broadcast: root must be a rank (got "),
+              std::string::npos) << e.what();
+  }
+  EXPECT_THROW(Gather("x", -1), Error);
+  EXPECT_THROW(SetBucketBytes(8), Error);
+  try {
+    ParseReduceOp("max", "iwm.dist.allreduce");
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(), "iwm.dist.allreduce: unknown reduction 'max' (expected sum or mean)");
+  }
+  // Lengths that differ between ranks fail on every rank alike.
+  if (Size() > 1) {
+    EXPECT_THROW(CheckSame(Rank(), "iwm.dist.allreduce", "the array size"), Error);
+  }
+  EXPECT_NO_THROW(CheckSame(7, "iwm.dist.allreduce", "the array size"));
+  Barrier();
+}
+
+}  // namespace
+}  // namespace iwm::dist
+
+int main(int argc, char** argv) {
+  iwm::dist::Init();
+  ::testing::InitGoogleTest(&argc, argv);
+  const int failed = RUN_ALL_TESTS();
+  // Every rank's verdict: the job fails if any rank failed.
+  double any = failed;
+  iwm::dist::Allreduce(&any, 1, iwm::dist::ReduceOp::kSum);
+  if (iwm::dist::Rank() == 0 && any != 0 && failed == 0)
+    std::fprintf(stderr, "dist_test: another rank failed\n");
+  return any != 0 ? 1 : 0;
+}

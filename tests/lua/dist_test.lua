@@ -1,0 +1,88 @@
+-- timeout: 60
+-- iwm.dist: ranks and collectives, checked against sums each rank computes itself (every
+-- rank's data are a function of its rank). ctest runs it as one rank (every collective is
+-- the identity) and as a 2-rank job (tests/dist/CMakeLists.txt: lua.dist_test_mpi2).
+local T = require("iwm.test")
+
+if not iwm.dist then
+  T.case("dist", function() T.skip("built without MPI (libopenmpi-dev)") end)
+  return T.run()
+end
+local d = iwm.dist
+local rank, size = d.rank(), d.size()
+
+local function serial_sum(n, f)
+  local s = {}
+  for i = 1, n do
+    s[i] = 0
+    for r = 0, size - 1 do s[i] = s[i] + f(r, i) end
+  end
+  return s
+end
+
+T.case("rank and size", function()
+  T.ok(rank >= 0 and rank < size, rank .. " of " .. size)
+  if not os.getenv("OMPI_COMM_WORLD_SIZE") and not os.getenv("PMIX_RANK") then
+    T.eq(size, 1, "a plain iwm is one rank")
+    T.eq(d.describe(), "single rank (no MPI)")
+  else
+    T.ok(d.describe():find("rank " .. rank .. " of " .. size, 1, true), d.describe())
+  end
+  d.barrier()
+end)
+
+T.case("allreduce of tables (float64) and Arrays (float32), sum and mean", function()
+  local f = function(r, i) return (r + 1) * 0.25 + i end
+  local t = {}
+  for i = 1, 1000 do t[i] = f(rank, i) end
+  T.ok(d.allreduce(t) == t, "in place")
+  T.eq(t, serial_sum(1000, f))
+  local a = iwm.array(serial_sum(6, function() return 0 end), {2, 3})
+  for i = 1, 6 do a[i] = f(rank, i) end
+  d.allreduce(a, "mean")
+  local want = serial_sum(6, f)
+  for i = 1, 6 do T.eq(a[i], want[i] / size) end
+  T.eq(a:shape(), {2, 3})
+end)
+
+T.case("broadcast and gather of Arrays and plain values", function()
+  local root = size - 1
+  local v = d.broadcast(rank == root and {name = "cfg", n = 3, list = {1, 2.5, "x"}, ok = true} or nil,
+                        root)
+  T.eq(v, {name = "cfg", n = 3, list = {1, 2.5, "x"}, ok = true})
+  T.eq(d.broadcast(rank == 0 and 0.1 or 7, 0), 0.1, "numbers round-trip exactly")
+  local a = d.broadcast(iwm.array({rank, rank + 1, rank + 2}, {1, 3}), 0)
+  T.eq(a:totable(), {0, 1, 2})
+  T.eq(a:shape(), {1, 3})
+  local g = d.gather({rank = rank, sq = rank * rank}, 0)
+  local ga = d.gather(iwm.array({rank}), root)
+  if rank == 0 then
+    T.eq(#g, size)
+    for r = 0, size - 1 do T.eq(g[r + 1], {rank = r, sq = r * r}) end
+  else
+    T.eq(g, nil, "only root receives")
+  end
+  if rank == root then
+    for r = 0, size - 1 do T.eq(ga[r + 1]:totable(), {r}) end
+  end
+end)
+
+T.case("bad input is a named error on every rank", function()
+  T.fails(function() d.allreduce({1, 2}, "max") end, "iwm.dist.allreduce: unknown reduction 'max'")
+  T.fails(function() d.allreduce("x") end, "iwm.dist.allreduce: values must be an iwm.Array")
+  T.fails(function() d.allreduce({1, 0 / 0}) end, "iwm.dist.allreduce")
+  T.fails(function() d.broadcast(1, size) end, "iwm.dist.broadcast: root must be a rank %(got " .. size)
+  T.fails(function() d.gather(1, -1) end, "iwm.dist.gather: root must be a rank")
+  T.fails(function() d.gather(1) end, "iwm.dist.gather: wrong number of arguments")
+  if size > 1 then
+    local t = {}
+    for i = 1, rank + 1 do t[i] = i end
+    T.fails(function() d.allreduce(t) end, "the table length differs between ranks")
+  end
+  -- A value that cannot be sent fails on every rank (the others are told, not left waiting).
+  T.fails(function() d.broadcast(rank == 0 and print or nil, 0) end, "iwm.json.encode")
+  T.fails(function() d.gather(rank == size - 1 and print or 1, 0) end, "iwm%.dist%.gather: ")
+  d.barrier()
+end)
+
+T.run()
