@@ -6,8 +6,13 @@
 -- The camera mount and image size come from the checkpoint (its recipe.json, or its config:
 -- a depth agent uses the default mount) unless --camera is given. A shipped policy (weights
 -- and config only) and a full training checkpoint both load.
--- Writes out/{report.json, success.csv, success.svg} (and the video if asked).
+-- Writes out/{report.json, success.csv, success.svg, episodes.csv} (and the video if asked).
+-- Under mpirun the episodes are split over the ranks (lua/iwm/evaluation.lua: each episode
+-- seeded by its assembly and episode index, so episodes.csv is the same for any number of
+-- ranks); rank 0 gathers them and alone prints and writes:
+--   mpirun -np 4 build/iwm scripts/evaluate.lua --checkpoint models/specialist-00001 --ids 00001
 local cli = require("iwm.cli")
+local evaluation = require("iwm.evaluation")
 local recipe = require("iwm.recipe")
 local train = require("iwm.train")
 
@@ -45,14 +50,19 @@ local ids = recipe.list_flag(o.ids)
 local set = recipe.assemblies{automate = o.automate, ids = #ids > 0 and ids or nil, split = o.split,
                               count = math.floor(o.count)}
 local image_size = agent:info().config.image_size
-local pool, layout = train.pool{assemblies = set, envs_per_assembly = math.floor(o.envs_per_assembly),
-                                seed = math.floor(o.seed), camera = camera ~= "none" and camera or false,
-                                image_size = image_size, noise = noise, scene = scene}
-print(string.format("evaluate: %s (%d updates, camera %s, %dx%d depth) on %d assemblies, %d episodes each",
-                    o.checkpoint, agent:info().updates, camera, image_size, image_size, #set, o.episodes))
+local rank, ranks = iwm.dist and iwm.dist.rank() or 0, iwm.dist and iwm.dist.size() or 1
+if rank == 0 then
+  print(string.format("evaluate: %s (%d updates, camera %s, %dx%d depth) on %d assemblies, %d episodes each%s",
+                      o.checkpoint, agent:info().updates, camera, image_size, image_size, #set, o.episodes,
+                      ranks > 1 and string.format(" (%d ranks)", ranks) or ""))
+end
 local t0 = iwm.clock()
-local eval = train.evaluate{pool = pool, layout = layout, agent = agent, episodes = math.floor(o.episodes)}
+local eval = evaluation.run{agent = agent, assemblies = set, episodes = math.floor(o.episodes),
+                            envs_per_assembly = math.floor(o.envs_per_assembly), seed = math.floor(o.seed),
+                            camera = camera ~= "none" and camera or false, image_size = image_size,
+                            noise = noise, scene = scene}
 local seconds = iwm.clock() - t0
+if rank ~= 0 then return eval end
 local video
 if o.video ~= "" then
   video = recipe.record_episode{agent = agent, assembly = set[1], path = o.video, camera = camera,
@@ -61,8 +71,12 @@ if o.video ~= "" then
   print(string.format("video: %s (%d frames, %s)", o.video, video.frames,
                       video.success and "inserted" or "not inserted"))
 end
-train.report(nil, eval, o.out, {script = "evaluate", checkpoint = o.checkpoint, split = o.split,
-                                episodes = o.episodes, seed = o.seed, seconds = seconds,
-                                camera = camera, load = recipe.load_average(),
-                                video = video and {path = o.video, success = video.success} or nil})
+local summary = {per_assembly = eval.per_assembly, success_rate = eval.success_rate,
+                 episodes = eval.episodes}
+train.report(nil, summary, o.out, {script = "evaluate", checkpoint = o.checkpoint, split = o.split,
+                                   episodes = o.episodes, seed = o.seed, seconds = seconds,
+                                   ranks = ranks, camera = camera, load = recipe.load_average(),
+                                   video = video and {path = o.video, success = video.success} or nil})
+evaluation.write_episodes(o.out .. "/episodes.csv", eval.rows)
+print("episodes: " .. o.out .. "/episodes.csv")
 return eval

@@ -17,6 +17,9 @@
 //   agent:configure{mpc=, eval_mpc=, num_samples=, iterations=, ..., bc_coef=, lr=, threads=}
 //                                    changes the planner's and other shape-free knobs of a live
 //                                    agent (kept in its checkpoints); other keys are errors
+//   agent:set_act_seed(seed [, stream])  restarts the acting RNG stream (planner samples)
+//                                    at Rng(seed, stream): evaluation seeds each batch of
+//                                    episodes by its own indices (lua/iwm/evaluation.lua)
 //   agent:close()                    releases the agent (later use is an error)
 //   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
 //   agent.model:rollout(z, actions)  {latents = {z_0..z_T}, rewards = {r_0..r_{T-1}}}
@@ -336,6 +339,18 @@ IWM_LUA_FN(l_configure) {
   return 0;
 }
 
+IWM_LUA_FN(l_set_act_seed) {
+  const char* fn = "agent:set_act_seed";
+  CheckArgCount(L, 2, 3, fn);
+  auto& a = Self(L, fn);
+  const int64_t seed = CheckInteger(L, 2, fn, "seed");
+  const int64_t stream = lua_isnoneornil(L, 3) ? 0 : CheckInteger(L, 3, fn, "stream");
+  IWM_CHECK(seed >= 0 && stream >= 0, fn, ": seed and stream must be >= 0 (got ", seed, ", ",
+            stream, ")");
+  a->act_rng() = Rng(static_cast<uint64_t>(seed), static_cast<uint64_t>(stream));
+  return 0;
+}
+
 IWM_LUA_FN(l_info) {
   CheckArgCount(L, 1, 1, "agent:info");
   PushJson(L, Self(L, "agent:info")->Info());
@@ -507,6 +522,7 @@ void OpenAgent(lua_State* L, int iwm_table) {
   static const luaL_Reg agent_methods[] = {{"act", l_act},       {"observe", l_observe},
                                            {"update", l_update}, {"save", l_save},
                                            {"info", l_info},     {"configure", l_configure},
+                                           {"set_act_seed", l_set_act_seed},
                                            {nullptr, nullptr}};
   static const luaL_Reg agent_meta[] = {{"__index", AgentIndex}, {nullptr, nullptr}};
   RegisterType<Agent>(L, {kAgent, "Agent", nullptr, agent_meta});

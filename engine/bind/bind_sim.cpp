@@ -26,6 +26,9 @@
 //                                    iwm.Array {#envs, h*w} (invalid depth after a divergence)
 //   env:set_reset{disp_min=, disp_max=, xy_noise=, socket_random=}  reset distribution
 //   env:reset_spec()                 the current reset distribution (table)
+//   env:set_seed(seed [, stream])    restarts the env's random stream (resets, observation
+//                                    noise) at Rng(seed, stream): an episode seeded by its
+//                                    own indices is the same whichever pool runs it
 //   env:state()                      true poses and counters: {fingertip=, plug=, socket=,
 //                                    goal_plug=, goal_fingertip=, hand= (each {p={3}, q={4}}),
 //                                    q={7}, step=, height=, disassembly_dist=, terms=}
@@ -380,6 +383,18 @@ IWM_LUA_FN(l_env_set_reset) {
   return 0;
 }
 
+IWM_LUA_FN(l_env_set_seed) {
+  const char* fn = "env:set_seed";
+  CheckArgCount(L, 2, 3, fn);
+  sim::InsertionEnv& env = CheckEnv(L, fn);
+  const int64_t seed = CheckInteger(L, 2, fn, "seed");
+  const int64_t stream = lua_isnoneornil(L, 3) ? 0 : CheckInteger(L, 3, fn, "stream");
+  IWM_CHECK(seed >= 0 && stream >= 0, fn, ": seed and stream must be >= 0 (got ", seed, ", ",
+            stream, ")");
+  env.rng() = Rng(static_cast<uint64_t>(seed), static_cast<uint64_t>(stream));
+  return 0;
+}
+
 IWM_LUA_FN(l_env_reset_spec) {
   sim::InsertionEnv& env = CheckEnv(L, "env:reset_spec");
   const sim::ResetSpec& r = env.reset_spec();
@@ -532,6 +547,7 @@ void OpenSim(lua_State* L, int iwm_table) {
       {nullptr, nullptr}};
   static const luaL_Reg env_methods[] = {{"set_reset", l_env_set_reset},
                                          {"reset_spec", l_env_reset_spec},
+                                         {"set_seed", l_env_set_seed},
                                          {"state", l_env_state},
                                          {"set_demos", l_env_set_demos},
 #ifdef IWM_HAVE_RENDER

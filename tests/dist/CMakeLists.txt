@@ -40,3 +40,13 @@ if(TARGET iwm)
   iwm_add_mpi_test(lua.dist_test_mpi2 2 TIMEOUT 90
     COMMAND $<TARGET_FILE:iwm> ${IWM_SOURCE_DIR}/tests/lua/dist_test.lua)
 endif()
+
+# Sharded evaluation of the shipped specialist: the same episodes.csv on 1 and 2 ranks.
+if(TARGET iwm)
+  add_test(NAME dist_evaluate_shards
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/evaluate_shards.sh $<TARGET_FILE:iwm>
+                   ${CMAKE_BINARY_DIR}/test_tmp/evaluate_shards
+           WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  set_tests_properties(dist_evaluate_shards PROPERTIES TIMEOUT 240 SKIP_RETURN_CODE 77
+    LABELS "dist;mpi" ENVIRONMENT "IWM_MPI_TIMEOUT_S=200;IWM_THREADS=1")
+endif()
