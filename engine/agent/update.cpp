@@ -100,6 +100,7 @@ void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* ds
 
 float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
   FloatBuf& g = store.grads();
+  if (reducer_ != nullptr) reducer_->Reduce(g.data(), g.size());  // data-parallel mean
   // Squared norm in fixed parts summed in order: the same result for any thread count.
   constexpr int kParts = 64;
   const size_t total = g.size();

@@ -13,6 +13,7 @@
 #include <array>
 #include <vector>
 
+#include "agent/grad_reducer.h"
 #include "agent/running_scale.h"
 #include "agent/world_model.h"
 
@@ -75,6 +76,9 @@ class Updater {
   const std::vector<float>& last_model_grad() const { return last_model_grad_; }
   const std::vector<float>& last_pi_grad() const { return last_pi_grad_; }
   void set_keep_grads(bool k) { keep_grads_ = k; }
+  // Data parallelism: gradients pass through reducer (not owned; nullptr: none) between the
+  // backward pass and clipping + Adam, for the model and for the policy.
+  void set_reducer(GradientReducer* reducer) { reducer_ = reducer; }
 
   // FLOPs (2 x MACs) of one step with this config (linear and conv layers).
   double Flops() const;
@@ -91,6 +95,7 @@ class Updater {
   AdamState model_adam_, pi_adam_;
   RunningScale scale_;
   bool keep_grads_ = false;
+  GradientReducer* reducer_ = nullptr;
   std::vector<float> last_model_grad_, last_pi_grad_;
   // scratch
   std::vector<float> shifted_;

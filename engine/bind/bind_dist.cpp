@@ -14,6 +14,14 @@
 //   iwm.dist.gather(value, root)     at root, the list of every rank's value (entry r+1 is
 //                                    rank r's; Arrays or plain values as for broadcast);
 //                                    nil on the other ranks
+//   iwm.dist.data_parallel(agent [, {check_every=}])  makes agent one data-parallel copy:
+//                                    rank 0's weights go to every rank now, and each
+//                                    agent:update averages the gradients of all ranks
+//                                    (allreduce mean) before clipping and Adam; every
+//                                    check_every updates (default 100; 0: never) the weight
+//                                    hashes are compared and a difference is an error
+//   iwm.dist.weights_hash(agent)     64-bit FNV-1a hash of the agent's weights (model,
+//                                    policy, target), as an integer
 // Every rank calls the collectives in the same order. Under mpirun a non-zero os.exit, or
 // a script that ends in an error, ends the whole job (MPI_Abort) instead of leaving the
 // other ranks waiting for this one.
@@ -24,6 +32,12 @@
 #include "core/array.h"
 #include "core/error.h"
 #include "dist/dist.h"
+#ifdef IWM_HAVE_AGENT
+#include <map>
+
+#include "agent/agent.h"
+#include "agent/grad_reducer.h"
+#endif
 
 namespace iwm::bind {
 namespace {
@@ -186,11 +200,91 @@ IWM_LUA_FN(l_os_exit) {
   return 0;
 }
 
+#ifdef IWM_HAVE_AGENT
+constexpr const char* kAgentType = "iwm.agent.Agent";  // bind_agent.cpp's type
+
+uint64_t WeightsHash(agent::WorldModel& wm) {
+  uint64_t h = 1469598103934665603ull;
+  for (agent::ParamStore* s : {&wm.model(), &wm.policy(), &wm.target()}) {
+    const float* v = s->values().data();
+    for (size_t i = 0; i < s->size(); ++i) {
+      uint32_t w;
+      std::memcpy(&w, v + i, sizeof w);
+      h = (h ^ w) * 1099511628211ull;
+    }
+  }
+  return h;
+}
+
+void CheckWeights(agent::Agent& a, int64_t update) {
+  const uint64_t h = WeightsHash(a.model());
+  dist::CheckSame(static_cast<int64_t>(h), "agent:update",
+                  ("the weight hash before update " + std::to_string(update) +
+                   " (data-parallel copies drifted apart)").c_str());
+}
+
+// Averages the gradients over the ranks; checks the weights every check_every updates (at
+// the model store's reduction, i.e. before that update changes anything).
+class DistReducer : public agent::GradientReducer {
+ public:
+  DistReducer(agent::Agent* a, int64_t check_every) : agent_(a), check_every_(check_every) {}
+  void Reduce(float* grad, size_t n) override {
+    if (grad == agent_->model().model().grads().data()) {
+      if (check_every_ > 0 && updates_ % check_every_ == 0) CheckWeights(*agent_, updates_);
+      ++updates_;
+    }
+    dist::Allreduce(grad, n, dist::ReduceOp::kMean);
+  }
+
+ private:
+  agent::Agent* agent_;
+  int64_t check_every_;
+  int64_t updates_ = 0;
+};
+
+// The reducers of connected agents (an Updater holds a plain pointer to its reducer).
+std::map<const agent::Agent*, std::unique_ptr<DistReducer>>& Reducers() {
+  static std::map<const agent::Agent*, std::unique_ptr<DistReducer>> m;
+  return m;
+}
+
+IWM_LUA_FN(l_data_parallel) {
+  const char* fn = "iwm.dist.data_parallel";
+  CheckArgCount(L, 1, 2, fn);
+  auto& a = CheckShared<agent::Agent>(L, 1, kAgentType, fn);
+  Options o(L, 2, fn, true);
+  const int64_t every = o.Integer("check_every").value_or(100);
+  o.Finish();
+  IWM_CHECK(every >= 0, fn, ": check_every must be >= 0 (got ", every, ")");
+  dist::CheckSame(every, fn, "check_every");
+  for (agent::ParamStore* s : {&a->model().model(), &a->model().policy(), &a->model().target()}) {
+    dist::CheckSame(static_cast<int64_t>(s->size()), fn, "the parameter count");
+    dist::Broadcast(s->values().data(), s->size() * sizeof(float), 0);
+  }
+  auto r = std::make_unique<DistReducer>(a.get(), every);
+  a->updater().set_reducer(r.get());
+  Reducers()[a.get()] = std::move(r);
+  return 0;
+}
+
+IWM_LUA_FN(l_weights_hash) {
+  const char* fn = "iwm.dist.weights_hash";
+  CheckArgCount(L, 1, 1, fn);
+  auto& a = CheckShared<agent::Agent>(L, 1, kAgentType, fn);
+  lua_pushinteger(L, static_cast<lua_Integer>(WeightsHash(a->model())));
+  return 1;
+}
+#endif
+
 const luaL_Reg kDistFns[] = {{"rank", l_rank},
                              {"size", l_size},
                              {"describe", l_describe},
                              {"barrier", l_barrier},
                              {"allreduce", l_allreduce},
+#ifdef IWM_HAVE_AGENT
+                             {"data_parallel", l_data_parallel},
+                             {"weights_hash", l_weights_hash},
+#endif
                              {nullptr, nullptr}};
 const luaL_Reg kCodecFns[] = {{"broadcast", l_broadcast}, {"gather", l_gather}, {nullptr, nullptr}};
 

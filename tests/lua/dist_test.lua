@@ -85,4 +85,42 @@ T.case("bad input is a named error on every rank", function()
   d.barrier()
 end)
 
+T.case("data-parallel updates keep the weights identical on every rank", function()
+  if not iwm.agent then T.skip("built without the agent") end
+  local function agent()
+    return iwm.agent.new{preset = "1M", action_dim = 2, prop_dim = 4, use_depth = false,
+                         mlp_dim = 32, latent_dim = 16, enc_dim = 32, batch_size = 8,
+                         seed_steps = 4, buffer_capacity = 200, threads = 1, seed = 5}
+  end
+  -- Each rank's own experience (seeded by its rank): without the allreduce the copies part.
+  local function feed(a)
+    math.randomseed(100 + rank)
+    local function obs() return {prop = {{math.random(), math.random(), math.random(), math.random()}}} end
+    a:observe{obs = obs(), first = {true}}
+    for _ = 1, 30 do
+      a:observe{obs = obs(), action = {{2 * math.random() - 1, 2 * math.random() - 1}},
+                reward = {math.random()}}
+    end
+  end
+  local a = agent()
+  T.fails(function() d.data_parallel(a, {check_evry = 1}) end, "unknown option 'check_evry'")
+  d.data_parallel(a, {check_every = 1})
+  feed(a)
+  local h0 = d.weights_hash(a)
+  a:update(3)
+  local h = d.weights_hash(a)
+  T.ok(h ~= h0, "the updates changed the weights")
+  local all = d.gather(h, 0)
+  if rank == 0 then
+    for r = 1, size do T.eq(all[r], h, "rank " .. (r - 1) .. "'s weights") end
+  end
+  -- The same run without data parallelism: each rank learns from its own data only.
+  local b = agent()
+  feed(b)
+  b:update(3)
+  local hb = d.gather(d.weights_hash(b), 0)
+  if rank == 0 and size > 1 then T.ok(hb[1] ~= hb[2], "independent copies drift apart") end
+  if size == 1 then T.eq(hb[1], h, "one rank: the reduction is the identity") end
+end)
+
 T.run()
