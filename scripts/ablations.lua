@@ -10,6 +10,7 @@
 local cli = require("iwm.cli")
 local plot = require("iwm.plot")
 local recipe = require("iwm.recipe")
+local train = require("iwm.train")
 
 local VARIANTS = {
   default = {},
@@ -79,6 +80,8 @@ for _, name in ipairs(variants) do
   recipe.report(res, r.out, {script = "ablations", variant = name, mode = o.mode, seed = o.seed,
                              steps = res.summary.steps, camera = r.camera, curriculum = r.curriculum,
                              expert_episodes = r.expert_episodes})
+  -- Under mpirun only rank 0 evaluates and reports (recipe.run); the others go on.
+  if train.rank() ~= 0 then goto next_run end
   local seen = res.evals.train.success_rate
   local unseen = res.evals.test and res.evals.test.success_rate or nil
   rows[#rows + 1] = {name, seen, unseen or "", res.summary.steps, res.summary.seconds}
@@ -86,8 +89,10 @@ for _, name in ipairs(variants) do
   labels[#labels + 1] = name
   seen_vals[#seen_vals + 1] = seen
   unseen_vals[#unseen_vals + 1] = unseen or 0
+  ::next_run::
 end
 
+if train.rank() ~= 0 then return end
 print(string.format("\n%-20s %10s %10s", "variant", "seen", test and "unseen" or ""))
 for _, row in ipairs(rows) do
   print(string.format("%-20s %9.1f%% %10s", row[1], 100 * row[2],

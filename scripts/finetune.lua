@@ -8,6 +8,7 @@
 local cli = require("iwm.cli")
 local plot = require("iwm.plot")
 local recipe = require("iwm.recipe")
+local train = require("iwm.train")
 
 local o = cli.parse(arg or {...}, recipe.flags{
   from = {"", "checkpoint to start from (\"\": train from scratch, the baseline)"},
@@ -31,11 +32,15 @@ for _, asm in ipairs(set) do
   local res = recipe.run(r)
   recipe.report(res, r.out, {script = "finetune", assembly = id, from = o.from, steps = res.summary.steps,
                              seed = o.seed, label = o.from ~= "" and "finetuned" or "scratch"})
+  -- Under mpirun only rank 0 evaluates and reports (recipe.run); the others go on.
+  if train.rank() ~= 0 then goto next_run end
   local x, y = {}, {}
   for i, c in ipairs(res.summary.curve) do x[i], y[i] = c.step, c.success_rate end
   series[#series + 1] = {name = id, x = x, y = y}
   table_rows[#table_rows + 1] = {id, res.evals.train.success_rate}
+  ::next_run::
 end
+if train.rank() ~= 0 then return end
 plot.write_csv(o.out .. "/final.csv", {"assembly", "success_rate"}, table_rows)
 plot.lines{path = o.out .. "/curves.svg", title = (o.from ~= "" and "finetuned from " .. o.from or "from scratch"),
            xlabel = "env steps", ylabel = "success rate", ymin = 0, ymax = 1, series = series}

@@ -9,6 +9,7 @@
 --   iwm scripts/specialist.lua --resume out/specialist/checkpoint
 local cli = require("iwm.cli")
 local recipe = require("iwm.recipe")
+local train = require("iwm.train")
 
 local argv = {"scripts/specialist.lua", table.unpack(arg or {...})}
 local o = cli.parse(arg or {...}, recipe.flags{
@@ -31,7 +32,7 @@ local res = recipe.run(r)
 local info = set[1]:info()
 local meta = recipe.run_meta(r, res, {script = "specialist", assembly = info.id})
 recipe.report(res, o.out, meta)
-if o.export ~= "" then
+if o.export ~= "" and train.rank() == 0 then
   local e = res.evals.train
   recipe.export(o.export, res.agent, {
     assembly = info.id, source = info.source, camera = o.camera, noise = o.noise,

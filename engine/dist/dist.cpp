@@ -174,7 +174,7 @@ void SetBucketBytes(size_t bytes) {
 
 void Abort(int code, const std::string& message) {
   std::fprintf(stderr, "iwm: rank %d of %d: %s\n", g_rank, g_size, message.c_str());
-  std::fflush(stderr);
+  std::fflush(nullptr);
   if (g_active && g_size > 1) MPI_Abort(MPI_COMM_WORLD, code == 0 ? 1 : code);
   std::exit(code);
 }
@@ -182,6 +182,9 @@ void Abort(int code, const std::string& message) {
 void Finalize() {
   if (!g_active) return;
   g_active = false;
+  // Output still buffered after MPI_Finalize may never reach mpirun (stdout is a pipe there,
+  // fully buffered, and exit flushes it only after the atexit handlers): flush it first.
+  std::fflush(nullptr);
   int finalized = 0;
   MPI_Finalized(&finalized);
   if (!finalized) MPI_Finalize();

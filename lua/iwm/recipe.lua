@@ -27,8 +27,10 @@
 --                                  socket pose, where the paper used trained specialists)
 --   recipe.flags(extra)            the command-line flags every training recipe takes, plus extra
 --   recipe.options(o, assemblies)  recipe.run's options from parsed flags
---   recipe.run(o)                  one training run and its evaluations (see the comment there)
+--   recipe.run(o)                  one training run and its evaluations (see the comment there);
+--                                  under mpirun a data-parallel run (docs/distributed.md)
 --   recipe.report(result, out, meta)   success tables on stdout, report.json, CSV and SVG files
+--                                  (rank 0 only)
 local curriculum = require("iwm.curriculum")
 local oracle = require("iwm.oracle")
 local reward_lib = require("iwm.reward")
@@ -229,8 +231,17 @@ end
 --   seed_updates, seed, out, resume, overrides (agent table), checkpoint_every, from (a
 --   checkpoint to start from: finetuning)
 --   -> {summary=, evals = {name -> eval}, agent=}
+-- Under mpirun with N > 1 ranks the run is data-parallel: every rank builds the same agent
+-- (rank 0's weights are broadcast), runs its own pool (a specialist's envs seeded per rank, a
+-- generalist's assemblies divided among the ranks, which must divide their count), its own
+-- replay buffer, curricula and planning (acting stream seeded per rank), and each update
+-- averages the ranks' gradients (iwm.dist.data_parallel, weight hashes compared every 100
+-- updates). Rank 0 alone logs, evaluates and reports; every rank checkpoints (rank r > 0 into
+-- <dir>.rank<r>, see train.checkpoint) and resumes from its own. With one rank nothing of this
+-- applies and a run is the same, bit for bit, as without MPI.
 function recipe.run(o)
   local t0 = iwm.clock()
+  local rank, ranks = train.rank()
   local camera = o.camera ~= "none" and o.camera or false
   local scene = recipe.scene(o.scene)
   local agent, start_step, curricula, wall0
@@ -245,12 +256,28 @@ function recipe.run(o)
   else
     agent = recipe.agent{preset = o.preset, camera = camera, seed = o.seed, steps = o.steps,
                          overrides = o.overrides, scene = scene}
+    -- Each rank explores on its own stream (a resumed one continues its saved stream).
+    if ranks > 1 then agent:set_act_seed(o.seed, 1 + rank) end
   end
+  if ranks > 1 then iwm.dist.data_parallel(agent, {check_every = 100}) end
   local image_size = agent:info().config.image_size
-  local log = o.out and runlog.new{dir = o.out, resume_step = start_step, label = o.label or o.script}
+  local log = o.out and rank == 0 and runlog.new{dir = o.out, resume_step = start_step,
+                                                  label = o.label or o.script} or nil
+  local assemblies = o.assemblies
+  if ranks > 1 and #assemblies > 1 then
+    if #assemblies % ranks ~= 0 then
+      error(string.format("recipe.run: %d assemblies cannot be divided among %d ranks (every rank " ..
+                          "needs a pool of the same size)", #assemblies, ranks), 2)
+    end
+    assemblies = {}
+    for k, a in ipairs(o.assemblies) do
+      if (k - 1) % ranks == rank then assemblies[#assemblies + 1] = a end
+    end
+  end
   local demos = recipe.demos(o.assemblies, {n = o.demos or 0, seed = o.seed, cache = o.demo_cache})
-  local pool, layout = train.pool{assemblies = o.assemblies, envs_per_assembly = o.envs_per_assembly,
-                                  seed = o.seed, camera = camera, image_size = image_size,
+  local pool, layout = train.pool{assemblies = assemblies, envs_per_assembly = o.envs_per_assembly,
+                                  seed = o.seed + (ranks > 1 and 7919 * rank or 0), camera = camera,
+                                  image_size = image_size,
                                   noise = o.noise, demos = demos, scene = scene}
   curricula = curricula or make_curricula(layout.ids, layout, o.curriculum or "adaptive")
   if (o.expert_episodes or 0) > 0 and not (o.resume and o.resume ~= "") then
@@ -282,7 +309,7 @@ function recipe.run(o)
   end
   local eval_fn
   local curve = {}
-  if (o.eval_every or 0) > 0 then
+  if (o.eval_every or 0) > 0 and rank == 0 then
     local epool, elayout = eval_pool(o.assemblies, o.seed + 7919)
     eval_fn = function(step, wall_s)
       local e = train.evaluate{pool = epool, layout = elayout, agent = agent,
@@ -307,7 +334,8 @@ function recipe.run(o)
                                                       wall_s = summary.wall_s})
   end
   local evals = {}
-  for _, name in ipairs(o.eval_order or {"train"}) do
+  -- Rank 0 evaluates and reports; the other ranks are done.
+  for _, name in ipairs(rank == 0 and (o.eval_order or {"train"}) or {}) do
     local list = name == "train" and o.assemblies or o.eval_sets[name]
     if list and #list > 0 then
       local epool, elayout = eval_pool(list, o.seed + 104729)
@@ -467,6 +495,7 @@ end
 recipe.print_header = print_header
 
 function recipe.report(res, out, meta)
+  if train.rank() ~= 0 then return end
   local names = {}
   for _, name in ipairs(res.eval_order) do
     if res.evals[name] then names[#names + 1] = name end

@@ -28,11 +28,26 @@
 --                       reset (the full initial-state distribution), planner in eval mode
 --   train.report(summary, eval, out)   writes out/report.json, out/success.svg, and prints
 --                       the success-rate table
+--   train.rank()        -> this process's rank and the number of ranks (0, 1 without mpirun)
+--   train.checkpoint(dir, agent, state) / train.resume(dir)   rank r > 0 of a multi-rank run
+--                       writes and reads <dir>.rank<r> (its own buffer, RNG streams and
+--                       curricula); rank 0 and a single rank use dir itself
 local curriculum_lib = require("iwm.curriculum")
 local reward_lib = require("iwm.reward")
 local plot = require("iwm.plot")
 
 local train = {}
+
+function train.rank()
+  if iwm.dist then return iwm.dist.rank(), iwm.dist.size() end
+  return 0, 1
+end
+
+-- The checkpoint directory of this rank: dir for rank 0, dir.rank<r> for the others.
+local function rank_dir(dir)
+  local rank = train.rank()
+  return rank == 0 and dir or string.format("%s.rank%d", dir, rank)
+end
 
 local function sim_assembly(a)
   if iwm.assets and type(a) == "userdata" and tostring(a):find("iwm.assets") then
@@ -300,7 +315,7 @@ function train.run(o)
   if log then
     if step ~= interval_step then log_row() end
     log:flush()
-  elseif out then
+  elseif out and train.rank() == 0 then
     plot.write_csv(out .. "/episodes.csv",
                    {"episode", "env_step", "env", "assembly", "success", "return", "length",
                     "curriculum_level", "end_reason"}, rows)
@@ -311,6 +326,7 @@ end
 
 -- Checkpoint: the agent's complete state plus the Lua side (step, curricula), both atomic.
 function train.checkpoint(dir, agent, state)
+  dir = rank_dir(dir)
   agent:save(dir)
   local cur = {}
   for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
@@ -319,6 +335,7 @@ end
 
 -- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint
 function train.resume(dir)
+  dir = rank_dir(dir)
   local agent = iwm.agent.load(dir)
   local st = iwm.json.read(dir .. "/lua_state.json")
   local cur = {}

@@ -41,12 +41,28 @@ if(TARGET iwm)
     COMMAND $<TARGET_FILE:iwm> ${IWM_SOURCE_DIR}/tests/lua/dist_test.lua)
 endif()
 
-# Sharded evaluation of the shipped specialist: the same episodes.csv on 1 and 2 ranks.
-if(TARGET iwm)
-  add_test(NAME dist_evaluate_shards
-           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/evaluate_shards.sh $<TARGET_FILE:iwm>
-                   ${CMAKE_BINARY_DIR}/test_tmp/evaluate_shards
+# iwm_add_dist_script_test(<name> <script.sh> <timeout s>): a test script of this folder run
+# as `script.sh IWM OUT` (it starts its own MPI jobs through mpi_run.sh; 77 skips).
+function(iwm_add_dist_script_test name script timeout)
+  add_test(NAME ${name}
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/${script} $<TARGET_FILE:iwm>
+                   ${CMAKE_BINARY_DIR}/test_tmp/${name}
            WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
-  set_tests_properties(dist_evaluate_shards PROPERTIES TIMEOUT 240 SKIP_RETURN_CODE 77
-    LABELS "dist;mpi" ENVIRONMENT "IWM_MPI_TIMEOUT_S=200;IWM_THREADS=1")
+  math(EXPR job_timeout "${timeout} / 2")
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${timeout} SKIP_RETURN_CODE 77
+    LABELS "dist;mpi" ENVIRONMENT "IWM_MPI_TIMEOUT_S=${job_timeout};IWM_THREADS=1")
+endfunction()
+
+if(TARGET iwm)
+  # Sharded evaluation of the shipped specialist: the same episodes.csv on 1 and 2 ranks.
+  iwm_add_dist_script_test(dist_evaluate_shards evaluate_shards.sh 240)
+  # Data-parallel training: a 2-rank specialist trains, checkpoints and resumes.
+  iwm_add_dist_script_test(dist_specialist_ranks specialist_ranks.sh 400)
+  # Every rank's pool must be the same size: a generalist whose assemblies do not divide
+  # among the ranks is refused with a named error (and the job ends).
+  iwm_add_mpi_test(dist_mpi2_generalist_indivisible 2 TIMEOUT 120
+    FAILS "3 assemblies cannot be divided among 2 ranks"
+    COMMAND $<TARGET_FILE:iwm> ${IWM_SOURCE_DIR}/scripts/generalist.lua --count 3 --steps 8
+            --camera none --demos 0 --expert-episodes 0
+            --out ${CMAKE_BINARY_DIR}/test_tmp/generalist_indivisible)
 endif()
