@@ -386,24 +386,17 @@ IWM_LUA_FN(l_json_encode) {
   return 1;
 }
 
-Json ParseJson(const std::string& text, const std::string& what) {
-  try {
-    return Json::parse(text);
-  } catch (const std::exception& e) {
-    Fail("iwm.json: ", what, " is not valid JSON (", e.what(), ")");
-  }
-}
-
 IWM_LUA_FN(l_json_decode) {
   CheckArgCount(L, 1, 1, "iwm.json.decode");
-  PushJson(L, ParseJson(CheckString(L, 1, "iwm.json.decode", "text"), "text"), lua_upvalueindex(1));
+  PushJson(L, ParseJson(CheckString(L, 1, "iwm.json.decode", "text"), "iwm.json.decode", "text"),
+           lua_upvalueindex(1));
   return 1;
 }
 
 IWM_LUA_FN(l_json_read) {
   CheckArgCount(L, 1, 1, "iwm.json.read");
   const std::string path = CheckString(L, 1, "iwm.json.read", "path");
-  PushJson(L, ParseJson(ReadFile(path), "'" + path + "'"), lua_upvalueindex(1));
+  PushJson(L, ParseJson(ReadFile(path), "iwm.json.read", "'" + path + "'"), lua_upvalueindex(1));
   return 1;
 }
 

@@ -1,6 +1,7 @@
 #include "core/atomic_file.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -22,7 +23,30 @@ std::string ParentDir(const std::string& path) {
   auto p = std::filesystem::path(path).parent_path();
   return p.empty() ? std::string(".") : p.string();
 }
+
+// Removes "<path>.tmp.<pid>.<n>" siblings whose process is gone.
+void RemoveStaleTemporaries(const std::string& path, const std::string& dir) {
+  const std::string prefix = std::filesystem::path(path).filename().string() + ".tmp.";
+  std::error_code ec;
+  for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string rest = name.substr(prefix.size());
+    const size_t dot = rest.find('.');
+    if (dot == 0 || dot == std::string::npos || dot > 9 ||
+        rest.find_first_not_of("0123456789.") != std::string::npos)
+      continue;
+    const long pid = std::stol(rest.substr(0, dot));
+    std::error_code rm;
+    if (!ProcessAlive(pid)) std::filesystem::remove(it->path(), rm);
+  }
+}
 }  // namespace
+
+bool ProcessAlive(long pid) {
+  if (pid <= 0) return false;
+  return ::kill(pid_t(pid), 0) == 0 || errno == EPERM;
+}
 
 void SetAtomicWriteFailAfterForTest(int64_t bytes) { g_fail_after = bytes; }
 
@@ -39,6 +63,7 @@ void WriteFileAtomicWith(
   IWM_CHECK(!path.empty(), "write: empty path");
   const std::string dir = ParentDir(path);
   MakeDirs(dir);
+  RemoveStaleTemporaries(path, dir);
   const std::string tmp =
       path + ".tmp." + std::to_string(getpid()) + "." + std::to_string(g_counter++);
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);

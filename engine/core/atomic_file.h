@@ -12,7 +12,8 @@
 
 namespace iwm {
 
-// Writes bytes atomically. Creates missing parent directories.
+// Writes bytes atomically. Creates missing parent directories. Temporaries of <path> left
+// by processes that are gone (a kill mid-write) are removed first.
 void WriteFileAtomic(const std::string& path, std::string_view bytes);
 
 // Streams into a temporary file through `write(fd-like callback)`, then renames.
@@ -24,6 +25,9 @@ void WriteFileAtomicWith(const std::string& path,
 // Test hook: when set, WriteFileAtomic* throws after writing this many bytes of the
 // temporary file (simulates a crash mid-write). -1 disables.
 void SetAtomicWriteFailAfterForTest(int64_t bytes);
+
+// True if a process with this id exists (kill(pid, 0)); the owner test for temporaries.
+bool ProcessAlive(long pid);
 
 std::string ReadFile(const std::string& path);
 bool FileExists(const std::string& path);

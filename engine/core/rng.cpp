@@ -88,6 +88,13 @@ uint64_t Rng::Below(uint64_t n) {
 Rng::State Rng::GetState() const { return {seed_, stream_, s_, has_spare_, spare_}; }
 
 void Rng::SetState(const State& st) {
+  // xoshiro256** maps the all-zero state to itself: such a generator returns 0 forever and
+  // every rejection loop over it (Below, Normal) never ends.
+  IWM_CHECK(st.s[0] | st.s[1] | st.s[2] | st.s[3],
+            "Rng state: the four xoshiro words are all zero (got a degenerate state, expected "
+            "at least one non-zero word)");
+  IWM_CHECK(!st.has_spare || std::isfinite(st.spare),
+            "Rng state: the cached normal is not finite (got ", st.spare, ")");
   seed_ = st.seed;
   stream_ = st.stream;
   s_ = st.s;
@@ -112,7 +119,8 @@ Rng Rng::FromStateString(const std::string& text) {
   int spare_flag = 0;
   const int n = std::sscanf(text.c_str(), "%16lx:%16lx:%16lx:%16lx:%16lx:%16lx:%d:%16lx", &w[0],
                             &w[1], &w[2], &w[3], &w[4], &w[5], &spare_flag, &w[6]);
-  IWM_CHECK(n == 8, "Rng state: malformed state string (got '", text,
+  IWM_CHECK(n == 8 && (spare_flag == 0 || spare_flag == 1),
+            "Rng state: malformed state string (got '", text,
             "', expected 8 ':'-separated hex fields)");
   Rng r;
   State st{w[0], w[1], {w[2], w[3], w[4], w[5]}, spare_flag != 0, 0.0};

@@ -12,6 +12,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "core/json.h"
 
 namespace iwm {
 
@@ -174,12 +175,7 @@ void SafetensorsFile::Parse(const uint8_t* base, size_t size) {
   IWM_CHECK(n <= size - 8, ctx, ": truncated header (header length ", n, ", but only ",
             size - 8, " bytes follow)");
   const char* hbeg = reinterpret_cast<const char*>(base + 8);
-  nlohmann::json h;
-  try {
-    h = nlohmann::json::parse(hbeg, hbeg + n);
-  } catch (const std::exception& e) {
-    Fail(ctx, ": header is not valid JSON (", e.what(), ")");
-  }
+  const nlohmann::json h = ParseJson(std::string(hbeg, n), ctx, "header");
   IWM_CHECK(h.is_object(), ctx, ": header is not a JSON object");
   const uint8_t* data = base + 8 + n;
   const uint64_t data_size = size - 8 - n;

@@ -1,6 +1,7 @@
 iwm_add_test(core_rng_test rng_test.cpp LIBS iwm_core)
 iwm_add_test(core_thread_pool_test thread_pool_test.cpp LIBS iwm_core)
 iwm_add_test(core_atomic_file_test atomic_file_test.cpp LIBS iwm_core)
+iwm_add_test(core_dir_commit_test dir_commit_test.cpp LIBS iwm_core)
 iwm_add_test(core_safetensors_test safetensors_test.cpp LIBS iwm_core)
 iwm_add_test(core_misc_test misc_test.cpp LIBS iwm_core)
 

@@ -174,4 +174,16 @@ T.case("inspect", function()
   T.ok(iwm.inspect(cyc):find("cycle"))
 end)
 
+-- Issue 18.7: 100,000 levels of nesting crashed iwm.json.decode and iwm.json.read.
+T.case("json nesting is bounded before parsing", function()
+  local dir = T.tmpdir()
+  local deep = string.rep("[", 100000) .. string.rep("]", 100000)
+  T.fails(function() iwm.json.decode(deep) end,
+          "iwm.json.decode: text nests arrays and objects too deeply %(expected at most 512 levels%)")
+  iwm.write_file(dir .. "/deep.json", string.rep('{"a":', 100000) .. "1" .. string.rep("}", 100000))
+  T.fails(function() iwm.json.read(dir .. "/deep.json") end, "iwm.json.read: '.*deep.json' nests")
+  T.eq(#iwm.json.decode(string.rep("[", 500) .. "1" .. string.rep("]", 500)), 1, "500 levels are fine")
+  T.eq(iwm.json.decode('["[[[[", "{{{"]'), {"[[[[", "{{{"}, "brackets in strings do not count")
+end)
+
 T.run()
