@@ -4,7 +4,8 @@
 iwm_add_library(agent
   SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp conv_direct.cpp conv_winograd.cpp
           world_model.cpp
-          update.cpp replay_buffer.cpp planner.cpp agent.cpp point_mass_env.cpp parallel.cpp
+          update.cpp replay_buffer.cpp planner.cpp agent.cpp agent_checkpoint.cpp point_mass_env.cpp
+          parallel.cpp
   DEPS iwm_core iwm_nn)
 # The 16-float vector kernels warn about the ABI of vector returns when built without
 # AVX-512 (they are not used then: DirectConvSupported is false).

@@ -2,22 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
 
 #include "agent/parallel.h"
-#include "core/atomic_file.h"
 #include "core/error.h"
-#include "core/json.h"
-#include "core/safetensors.h"
 #include "core/thread_pool.h"
 
 namespace iwm::agent {
 
 namespace {
-constexpr int kFormatVersion = 1;
-
-Json RngJson(const Rng& r) { return r.StateString(); }
-
 // One depth pixel (metres) -> its 16-bit code. Invalid depth means one thing end to end:
 // the camera writes 0 where it has no measurement (as a RealSense D435 does: out of range,
 // dropped by the noise model, no surface), and a NaN may also arrive; both read as "no
@@ -292,153 +284,6 @@ UpdateStats Agent::Update(int n) {
     mean.pi_scale = s.pi_scale;
   }
   return mean;
-}
-
-// ---------------- checkpoints ----------------
-Json Agent::PropStatsJson() const {
-  return {{"count", prop_n_}, {"mean", prop_mean_}, {"m2", prop_m2_}};
-}
-
-void Agent::RestorePropStats(const Json& j, const std::string& where) {
-  if (!j.contains("obs_stats")) return;  // checkpoints from before obs_norm
-  const Json& o = j.at("obs_stats");
-  prop_n_ = o.at("count").get<int64_t>();
-  prop_mean_ = o.at("mean").get<std::vector<double>>();
-  prop_m2_ = o.at("m2").get<std::vector<double>>();
-  IWM_CHECK(prop_n_ >= 0 && int(prop_mean_.size()) == cfg_.prop_dim &&
-                int(prop_m2_.size()) == cfg_.prop_dim,
-            "iwm.agent.load: ", where, " obs_stats must hold count >= 0 and ", cfg_.prop_dim,
-            " means and m2 values");
-  for (int j2 = 0; j2 < cfg_.prop_dim; ++j2)
-    IWM_CHECK(std::isfinite(prop_mean_[j2]) && std::isfinite(prop_m2_[j2]) && prop_m2_[j2] >= 0,
-              "iwm.agent.load: ", where, " obs_stats entry ", j2 + 1,
-              " is not finite or has a negative m2");
-}
-
-void Agent::Save(const std::string& dir, bool training_state) const {
-  MakeDirs(dir);
-  Agent& self = const_cast<Agent&>(*this);
-  TensorMap weights;
-  for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()}) {
-    if (!training_state && st == &self.wm_->target()) continue;  // a copy of Q: rebuilt on load
-    for (const auto& p : st->params())
-      weights[p.name] = {DType::kF32, p.shape, st->values().data() + p.offset};
-  }
-  SaveSafetensors(dir + "/model.safetensors", weights,
-                  {{"format", "insertionwm.tdmpc2"}, {"version", std::to_string(kFormatVersion)}});
-  Json j;
-  j["format"] = "insertionwm.tdmpc2";
-  j["version"] = kFormatVersion;
-  j["config"] = cfg_.ToJson();
-  j["env_steps"] = env_steps_;
-  j["updates"] = updates_;
-  j["episodes"] = episodes_;
-  j["running_scale"] = self.updater_->scale().value();
-  j["obs_stats"] = PropStatsJson();
-  if (!training_state) {
-    std::error_code ec;
-    std::filesystem::remove(dir + "/train_state.safetensors", ec);  // no stale training state
-    j["training_state"] = false;
-    WriteJsonFile(dir + "/agent.json", j);
-    return;
-  }
-  TensorMap state;
-  auto add_adam = [&](const char* tag, ParamStore& st, AdamState& a) {
-    for (const auto& p : st.params()) {
-      state[std::string("optim.") + tag + ".exp_avg." + p.name] = {DType::kF32, p.shape,
-                                                                   a.m.data() + p.offset};
-      state[std::string("optim.") + tag + ".exp_avg_sq." + p.name] = {DType::kF32, p.shape,
-                                                                      a.v.data() + p.offset};
-    }
-  };
-  add_adam("model", self.wm_->model(), self.updater_->model_adam());
-  add_adam("pi", self.wm_->policy(), self.updater_->pi_adam());
-  std::vector<float>& means = self.planner_->means();
-  if (!means.empty())
-    state["planner.mean"] = {DType::kF32,
-                             {int64_t(self.planner_->num_envs()), cfg_.horizon, cfg_.action_dim},
-                             means.data()};
-  buffer_->AppendTensors(&state);
-  if (prior_) prior_->AppendTensors(&state, "prior");
-  SaveSafetensors(dir + "/train_state.safetensors", state);
-  j["optim_model_step"] = self.updater_->model_adam().step;
-  j["optim_pi_step"] = self.updater_->pi_adam().step;
-  j["rng_act"] = RngJson(rng_act_);
-  j["rng_update"] = RngJson(rng_update_);
-  j["t0"] = t0_;
-  j["planner_envs"] = self.planner_->num_envs();
-  j["buffer"] = buffer_->StateJson();
-  if (prior_) j["prior_buffer"] = prior_->StateJson();
-  WriteJsonFile(dir + "/agent.json", j);
-}
-
-std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
-  const Json j = ReadJsonFile(dir + "/agent.json");
-  IWM_CHECK(j.value("format", "") == "insertionwm.tdmpc2", "iwm.agent.load: ", dir,
-            "/agent.json is not an InsertionWM agent checkpoint");
-  IWM_CHECK(j.value("version", 0) == kFormatVersion, "iwm.agent.load: checkpoint version ",
-            j.value("version", 0), " (expected ", kFormatVersion, ")");
-  auto agent = std::make_unique<Agent>(AgentConfig::FromJson(j.at("config")));
-  Agent& a = *agent;
-  const bool training = j.value("training_state", true);
-  auto w = SafetensorsFile::Open(dir + "/model.safetensors");
-  for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()}) {
-    if (!training && st == &a.wm_->target()) continue;
-    for (const auto& p : st->params()) {
-      const TensorView& v = w->Get(p.name, DType::kF32, p.shape);
-      std::memcpy(st->values().data() + p.offset, v.data, v.nbytes());
-    }
-  }
-  a.RestorePropStats(j, dir + "/agent.json");
-  if (!training) {
-    // Weights only: the target Q starts as a copy of Q (as at initialisation), the
-    // optimisers from zero moments, the buffers empty; the counters say what was trained.
-    ParamStore& m = a.wm_->model();
-    std::copy(m.values().begin() + a.wm_->q_offset(), m.values().end(),
-              a.wm_->target().values().begin());
-    a.updater_->scale().set_value(j.at("running_scale"));
-    a.env_steps_ = j.at("env_steps");
-    a.updates_ = j.at("updates");
-    a.episodes_ = j.at("episodes");
-    return agent;
-  }
-  auto s = SafetensorsFile::Open(dir + "/train_state.safetensors");
-  auto load_adam = [&](const char* tag, ParamStore& st, AdamState& ad) {
-    for (const auto& p : st.params()) {
-      const TensorView& m = s->Get(std::string("optim.") + tag + ".exp_avg." + p.name,
-                                   DType::kF32, p.shape);
-      std::memcpy(ad.m.data() + p.offset, m.data, m.nbytes());
-      const TensorView& v = s->Get(std::string("optim.") + tag + ".exp_avg_sq." + p.name,
-                                   DType::kF32, p.shape);
-      std::memcpy(ad.v.data() + p.offset, v.data, v.nbytes());
-    }
-  };
-  load_adam("model", a.wm_->model(), a.updater_->model_adam());
-  load_adam("pi", a.wm_->policy(), a.updater_->pi_adam());
-  a.updater_->model_adam().step = j.at("optim_model_step");
-  a.updater_->pi_adam().step = j.at("optim_pi_step");
-  a.updater_->scale().set_value(j.at("running_scale"));
-  const int penv = j.at("planner_envs");
-  if (penv > 0) {
-    a.planner_->Resize(penv);
-    const TensorView& m =
-        s->Get("planner.mean", DType::kF32, {penv, a.cfg_.horizon, a.cfg_.action_dim});
-    std::memcpy(a.planner_->means().data(), m.data, m.nbytes());
-  }
-  a.buffer_->Restore(*s, j.at("buffer"));
-  if (j.contains("prior_buffer")) {
-    a.prior_ = std::make_unique<ReplayBuffer>(a.cfg_.prior_capacity, a.cfg_.image_size,
-                                              a.cfg_.use_depth, a.cfg_.prop_dim,
-                                              a.cfg_.action_dim);
-    a.prior_->Restore(*s, j.at("prior_buffer"), "prior");
-  }
-  a.env_steps_ = j.at("env_steps");
-  a.updates_ = j.at("updates");
-  a.episodes_ = j.at("episodes");
-  a.rng_act_ = Rng::FromStateString(j.at("rng_act"));
-  a.rng_update_ = Rng::FromStateString(j.at("rng_update"));
-  a.t0_ = j.at("t0").get<std::vector<uint8_t>>();
-  return agent;
 }
 
 Json Agent::Info() const {

@@ -9,11 +9,11 @@
 //    true the entries go to the prior-data buffer (expert rollouts, demonstrations: RLPD's
 //    symmetric sampling, config prior_ratio) and count no env steps.
 //  - Update(n): n gradient steps on sampled windows; returns the mean statistics.
-//  - Save(dir) / Load(dir): the complete training state (docs/checkpoint-format.md);
-//    a loaded agent continues bit-for-bit as the uninterrupted one (same thread count).
-//    Save(dir, false) writes the weights and config only (a shipped policy: no optimiser,
-//    buffers or target copy); Load of such a directory gives an agent that acts and can
-//    train on from fresh optimiser moments.
+//  - Save(dir) / Load(dir): the complete training state (docs/checkpoint-format.md), the
+//    folder replaced as a whole and every value validated on load; a loaded agent continues
+//    bit-for-bit as the uninterrupted one (same thread count). Save(dir, false) writes the weights
+//    and config only (a shipped policy: no optimiser, buffers or target copy); Load of such a
+//    directory gives an agent that acts and can train on from fresh optimiser moments.
 //  - obs_norm: the proprioception is standardised by running statistics of every observed
 //    entry (online and prior), kept in the checkpoint.
 // Observations: depth in metres (n x S*S, row-major; 0 = the camera's invalid value, as a
@@ -23,6 +23,7 @@
 // ThreadPool (agent/parallel.h, `threads` of the config).
 #pragma once
 
+#include <map>
 #include <memory>
 #include <string>
 
@@ -56,7 +57,10 @@ class Agent {
   // Latents of n observations (no augmentation).
   void Encode(const float* depth_m, const float* prop, int n, Mat* z);
 
-  void Save(const std::string& dir, bool training_state = true) const;
+  // Save replaces dir as a whole (core/dir_commit.h); files: more files written into the
+  // same commit, name -> bytes (train.checkpoint's lua_state.json).
+  void Save(const std::string& dir, bool training_state = true,
+            const std::map<std::string, std::string>& files = {}) const;
   static std::unique_ptr<Agent> Load(const std::string& dir);
   Json Info() const;
 
@@ -83,8 +87,11 @@ class Agent {
  private:
   void CheckObs(const char* fname, const float* depth_m, const float* prop, int n) const;
   void AddPropStats(const float* prop, int n);
+  // Checkpoints (agent_checkpoint.cpp).
+  void WriteCheckpoint(const std::string& dir, bool training_state) const;
+  void RestoreTrainState(const std::string& path, const JsonFields& f);
   Json PropStatsJson() const;
-  void RestorePropStats(const Json& j, const std::string& where);
+  void RestorePropStats(const JsonFields& f);
   void NormalizeRows(float* prop, int rows) const;
 
   AgentConfig cfg_;

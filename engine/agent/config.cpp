@@ -1,5 +1,6 @@
 #include "agent/config.h"
 
+#include <cmath>
 #include <functional>
 #include <map>
 
@@ -72,37 +73,53 @@ void AgentConfig::Validate() const {
   auto need = [](bool ok, const char* key, const std::string& what) {
     IWM_CHECK(ok, "iwm.agent: option ", key, " ", what);
   };
-  need(action_dim >= 1 && action_dim <= 64, "action_dim", "must be in [1, 64]");
-  need(prop_dim >= 1, "prop_dim", "must be >= 1");
+  // Upper bounds keep every size product inside int and size_t and every allocation
+  // sensible; they are far above TD-MPC2's largest configurations.
+  auto in = [&](int64_t v, int64_t lo, int64_t hi, const char* key) {
+    need(v >= lo && v <= hi, key,
+         "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (got " +
+             std::to_string(v) + ")");
+  };
+  in(action_dim, 1, 64, "action_dim");
+  in(prop_dim, 1, 256, "prop_dim");
+  in(image_size, 1, 1024, "image_size");
   need(!use_depth || ConvOutSize(3) >= 1, "image_size",
        "is too small for the conv stack (expected >= 35)");
-  need(depth_max_m > depth_min_m, "depth_max_m", "must exceed depth_min_m");
+  need(std::isfinite(depth_min_m) && std::isfinite(depth_max_m) && depth_max_m > depth_min_m,
+       "depth_max_m", "must exceed depth_min_m (both finite)");
   need(shift_pad >= 0 && shift_pad < image_size, "shift_pad", "must be in [0, image_size)");
-  need(num_channels >= 1, "num_channels", "must be >= 1");
-  need(enc_dim >= 1 && mlp_dim >= 1, "enc_dim/mlp_dim", "must be >= 1");
-  need(simnorm_dim >= 1 && latent_dim % simnorm_dim == 0, "latent_dim",
-       "must be a multiple of simnorm_dim");
+  in(num_channels, 1, 1024, "num_channels");
+  in(enc_dim, 1, 65536, "enc_dim");
+  in(mlp_dim, 1, 65536, "mlp_dim");
+  in(simnorm_dim, 1, 4096, "simnorm_dim");
+  in(latent_dim, simnorm_dim, 65536, "latent_dim");
+  need(latent_dim % simnorm_dim == 0, "latent_dim", "must be a multiple of simnorm_dim");
   need(!use_depth || DepthFeatureDim() % simnorm_dim == 0, "num_channels",
        "x conv output area must be a multiple of simnorm_dim");
-  need(num_q >= 2, "num_q", "must be >= 2");
+  in(num_q, 2, 64, "num_q");
   need(dropout >= 0 && dropout < 1, "dropout", "must be in [0, 1)");
-  need(num_bins >= 2 && vmax > vmin, "num_bins", "must be >= 2 with vmax > vmin");
-  need(batch_size >= 1 && horizon >= 1, "batch_size/horizon", "must be >= 1");
-  need(lr > 0, "lr", "must be > 0");
+  in(num_bins, 2, 65536, "num_bins");
+  need(std::isfinite(vmin) && std::isfinite(vmax) && vmax > vmin, "vmax",
+       "must exceed vmin (both finite)");
+  in(batch_size, 1, 65536, "batch_size");
+  in(horizon, 1, 1000, "horizon");
+  need(lr > 0 && std::isfinite(lr), "lr", "must be > 0");
   need(discount > 0 && discount <= 1, "discount", "must be in (0, 1]");
-  need(buffer_capacity >= horizon + 1, "buffer_capacity", "must be >= horizon + 1");
+  in(buffer_capacity, horizon + 1, int64_t(1) << 32, "buffer_capacity");
   need(obs_norm_clip > 0, "obs_norm_clip", "must be > 0");
   need(prior_ratio >= 0 && prior_ratio <= 1, "prior_ratio", "must be in [0, 1]");
-  need(bc_coef >= 0, "bc_coef", "must be >= 0");
-  need(prior_capacity >= horizon + 1, "prior_capacity", "must be >= horizon + 1");
-  need(num_samples >= 2 && num_elites >= 1 && num_elites <= num_samples, "num_elites",
-       "must be in [1, num_samples]");
+  need(bc_coef >= 0 && std::isfinite(bc_coef), "bc_coef", "must be >= 0");
+  in(prior_capacity, horizon + 1, int64_t(1) << 32, "prior_capacity");
+  in(seed_steps, 0, int64_t(1) << 53, "seed_steps");
+  in(num_samples, 2, 1 << 20, "num_samples");
+  need(num_elites >= 1 && num_elites <= num_samples, "num_elites", "must be in [1, num_samples]");
   need(num_pi_trajs >= 0 && num_pi_trajs < num_samples, "num_pi_trajs",
        "must be in [0, num_samples)");
-  need(iterations >= 1, "iterations", "must be >= 1");
-  need(min_std > 0 && max_std >= min_std, "min_std", "must be > 0 and <= max_std");
-  need(temperature > 0, "temperature", "must be > 0");
-  need(threads >= 0, "threads", "must be >= 0");
+  in(iterations, 1, 1000, "iterations");
+  need(min_std > 0 && max_std >= min_std && std::isfinite(max_std), "min_std",
+       "must be > 0 and <= max_std");
+  need(temperature > 0 && std::isfinite(temperature), "temperature", "must be > 0");
+  in(threads, 0, 256, "threads");
 }
 
 Json AgentConfig::ToJson() const {

@@ -154,38 +154,76 @@ Json ReplayBuffer::StateJson() const {
   return j;
 }
 
-void ReplayBuffer::Restore(const SafetensorsFile& f, const Json& j, const std::string& prefix) {
-  IWM_CHECK(j.at("capacity").get<int64_t>() == capacity_, "iwm.agent.load: buffer capacity ",
-            j.at("capacity").get<int64_t>(), " differs from the config's ", capacity_);
+void ReplayBuffer::Restore(const SafetensorsFile& f, const JsonFields& j,
+                           const std::string& prefix) {
+  // Every value is checked against the configuration and the ring's invariants before it is
+  // used: head = total_added mod capacity, size = min(total_added, capacity), each listed
+  // slot inside the stored entries, owned by one episode and tagged with its id.
+  const int64_t cap = j.Int("capacity", 1, INT64_MAX);
+  if (cap != capacity_)
+    j.Fail("capacity", "differs from the config (got ", cap, ", expected ", capacity_, ")");
+  const int64_t size = j.Int("size", 0, capacity_);
+  const int64_t total = j.Int("total_added", size, int64_t(1) << 53);
+  if (size != std::min(total, capacity_))
+    j.Fail("size", "disagrees with total_added (got ", size, ", expected ",
+           std::min(total, capacity_), ")");
+  const int64_t head = j.Int("head", 0, capacity_ - 1);
+  if (head != total % capacity_)
+    j.Fail("head", "disagrees with total_added (got ", head, ", expected ", total % capacity_, ")");
+  const int64_t next_id = j.Int("next_episode_id", 0, int64_t(1) << 53);
+  std::vector<int64_t> env_episode = j.IntArray("env_episode", -1, next_id - 1);
+  if (env_episode.size() > 65536) j.Fail("env_episode", "lists more than 65536 envs");
   auto copy = [&](const char* name, DType dt, std::vector<int64_t> shape, void* dst) {
     const TensorView& v = f.Get(prefix + "." + name, dt, shape);
     std::memcpy(dst, v.data, v.nbytes());
   };
-  size_ = j.at("size");
-  IWM_CHECK(size_ >= 0 && size_ <= capacity_, "iwm.agent.load: buffer size ", size_,
-            " out of range (capacity ", capacity_, ")");
-  const int64_t n = size_;
-  if (use_depth_) copy("depth", DType::kU16, {n, S2_}, depth_.data());
-  copy("prop", DType::kF32, {n, P_}, prop_.data());
-  copy("action", DType::kF32, {n, A_}, action_.data());
-  copy("reward", DType::kF32, {n}, reward_.data());
-  copy("term", DType::kU8, {n}, term_.data());
-  copy("slot_episode", DType::kI64, {n}, slot_episode_.data());
-  head_ = j.at("head");
-  total_added_ = j.at("total_added");
-  next_episode_id_ = j.at("next_episode_id");
-  env_episode_ = j.at("env_episode").get<std::vector<int64_t>>();
-  episodes_.clear();
-  for (const auto& e : j.at("episodes")) {
+  if (use_depth_) copy("depth", DType::kU16, {size, S2_}, depth_.data());
+  copy("prop", DType::kF32, {size, P_}, prop_.data());
+  copy("action", DType::kF32, {size, A_}, action_.data());
+  copy("reward", DType::kF32, {size}, reward_.data());
+  copy("term", DType::kU8, {size}, term_.data());
+  copy("slot_episode", DType::kI64, {size}, slot_episode_.data());
+  auto bad_tensor = [&](const char* name, int64_t i, const std::string& what) {
+    Fail(j.who(), ": '", f.path(), "' tensor '", prefix, ".", name, "' entry ", i, " ", what);
+  };
+  for (int64_t i = 0; i < size * P_; ++i)
+    if (!std::isfinite(prop_[i])) bad_tensor("prop", i / P_, "is not finite");
+  for (int64_t i = 0; i < size * A_; ++i)
+    if (std::isinf(action_[i])) bad_tensor("action", i / A_, "is infinite");
+  for (int64_t i = 0; i < size; ++i) {
+    if (std::isinf(reward_[i])) bad_tensor("reward", i, "is infinite");
+    if (term_[i] > 1) bad_tensor("term", i, "is not 0 or 1");
+  }
+  const Json& list = j.At("episodes");
+  if (!list.is_array()) j.Fail("episodes", "must be an array (got ", list.type_name(), ")");
+  std::vector<uint8_t> taken(size_t(size), 0);
+  std::deque<Episode> episodes;
+  for (size_t k = 0; k < list.size(); ++k) {
+    const std::string where = "episodes[" + std::to_string(k + 1) + "]";
+    const JsonFields e(list[k], j.who(), j.file(), j.prefix() + where + ".");
     Episode ep;
-    ep.id = e.at("id");
-    ep.env = e.at("env");
-    for (int64_t s : e.at("slots")) {
-      IWM_CHECK(s >= 0 && s < capacity_, "iwm.agent.load: buffer slot ", s, " out of range");
+    ep.id = e.Int("id", episodes.empty() ? 0 : episodes.back().id + 1, next_id - 1);
+    ep.env = int(e.Int("env", 0, int64_t(env_episode.size()) - 1));
+    for (int64_t s : e.IntArray("slots", 0, size - 1)) {
+      if (taken[s]) e.Fail("slots", "lists slot ", s, " twice or beside another episode");
+      if (slot_episode_[s] != ep.id)
+        e.Fail("slots", "lists slot ", s, " of episode ", slot_episode_[s], " (expected ", ep.id,
+               ")");
+      taken[s] = 1;
       ep.slots.push_back(s);
     }
-    episodes_.push_back(std::move(ep));
+    episodes.push_back(std::move(ep));
   }
+  size_ = size;
+  head_ = head;
+  total_added_ = total;
+  next_episode_id_ = next_id;
+  env_episode_ = std::move(env_episode);
+  episodes_ = std::move(episodes);
+  for (size_t env = 0; env < env_episode_.size(); ++env)
+    if (env_episode_[env] >= 0 && !FindEpisode(env_episode_[env]))
+      j.Fail("env_episode", "names episode ", env_episode_[env], " of env ", env + 1,
+             ", which the episode table does not hold");
 }
 
 }  // namespace iwm::agent

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "agent/update.h"
+#include "core/json.h"
 #include "core/safetensors.h"
 
 namespace iwm::agent {
@@ -67,7 +68,11 @@ class ReplayBuffer {
   // buffer, valid while it lives) and a JSON record of the episode table.
   void AppendTensors(TensorMap* t, const std::string& prefix = "buffer") const;
   Json StateJson() const;
-  void Restore(const SafetensorsFile& f, const Json& state, const std::string& prefix = "buffer");
+  // state: the StateJson record as read from a checkpoint; every value is validated against
+  // the configuration and the ring's invariants (errors name the file and key). After a
+  // throw the buffer is unusable (Agent::Load discards it).
+  void Restore(const SafetensorsFile& f, const JsonFields& state,
+               const std::string& prefix = "buffer");
 
  private:
   struct Episode {

@@ -11,8 +11,10 @@
 //                                    appends one entry per env to the replay buffer (prior =
 //                                    true: to the prior-data buffer, RLPD-style; no env steps)
 //   agent:update(n)                  n gradient steps -> table of mean losses and diagnostics
-//   agent:save(dir [, {training_state=}])  writes the complete training state (training_state
-//                                    = false: weights and config only, a shipped policy)
+//   agent:save(dir [, {training_state=, files=}])  writes the complete training state
+//                                    (training_state = false: weights and config only, a
+//                                    shipped policy); the folder is replaced as a whole, with
+//                                    files (name = text) written into the same commit
 //   agent:info()                     table: config, parameter count, counters, buffer, scale
 //   agent:configure{mpc=, eval_mpc=, num_samples=, iterations=, ..., bc_coef=, lr=, threads=}
 //                                    changes the planner's and other shape-free knobs of a live
@@ -29,6 +31,7 @@
 // table, an iwm.Array (pool:depth(), the fast path) or a string of n*image_size^2
 // little-endian float32.
 #include <cstring>
+#include <map>
 #include <memory>
 
 #include "agent/agent.h"
@@ -323,8 +326,23 @@ IWM_LUA_FN(l_save) {
   const std::string dir = CheckString(L, 2, "agent:save", "dir");
   Options opt(L, 3, "agent:save", true);
   const bool training = opt.Boolean("training_state").value_or(true);
+  std::map<std::string, std::string> files;
+  opt.PushRaw("files");
+  if (!lua_isnil(L, -1)) {
+    IWM_CHECK(lua_istable(L, -1), "agent:save: files must be a table of name = text (got ",
+              TypeName(L, -1), ")");
+    for (lua_pushnil(L); lua_next(L, -2); lua_pop(L, 1)) {
+      IWM_CHECK(lua_type(L, -2) == LUA_TSTRING && lua_type(L, -1) == LUA_TSTRING,
+                "agent:save: files must map file names to strings (got ", TypeName(L, -2), " = ",
+                TypeName(L, -1), ")");
+      size_t n = 0;
+      const char* text = lua_tolstring(L, -1, &n);
+      files[lua_tostring(L, -2)] = std::string(text, n);
+    }
+  }
+  lua_pop(L, 1);
   opt.Finish();
-  a->Save(dir, training);
+  a->Save(dir, training, files);
   return 0;
 }
 

@@ -6,13 +6,18 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
+#include <functional>
+#include <map>
 #include <new>
 
 #include "agent/agent.h"
 #include "agent/point_mass_env.h"
 #include "core/atomic_file.h"
+#include "core/dir_commit.h"
 #include "core/error.h"
+#include "core/json.h"
 #include "core/safetensors.h"
 
 using namespace iwm;
@@ -305,4 +310,157 @@ TEST(AgentEpisodic, TerminationHeadTrainedSavedAndRequired) {
   EXPECT_NO_THROW(f->Get("termination.0.ln.weight"));
   auto s = iwm::SafetensorsFile::Open(dir + "/train_state.safetensors");
   EXPECT_NO_THROW(s->Get("optim.model.exp_avg.termination.2.weight"));
+}
+
+namespace {
+// An agent that has acted, observed and updated; Snapshot is what a checkpoint must hold
+// together: the counters and the weights of one save.
+struct Trained {
+  Agent a{Tiny()};
+  Runner r{Tiny().image_size};
+  Trained() {
+    r.Begin(a);
+    Advance(20);
+  }
+  void Advance(int steps) {
+    for (int s = 0; s < steps; ++s) r.Step(a);
+    a.Update(2);
+  }
+};
+struct Snapshot {
+  int64_t env_steps, updates;
+  FloatBuf weights;
+  explicit Snapshot(Agent& a)
+      : env_steps(a.env_steps()), updates(a.updates()), weights(a.model().model().values()) {}
+  bool operator==(const Snapshot& o) const {
+    return env_steps == o.env_steps && updates == o.updates && weights == o.weights;
+  }
+};
+}  // namespace
+
+// Issue 18.1: a save that fails part way (a kill, a full disk) used to leave the folder
+// replaced file by file: weights of the new save with counters and optimiser of the old.
+TEST(AgentCheckpoint, FailedSaveKeepsThePreviousCheckpointWhole) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/agent_failed_save";
+  std::filesystem::remove_all(dir);
+  Trained t;
+  t.a.Save(dir);
+  const Snapshot saved(t.a);
+  t.Advance(10);
+  ASSERT_FALSE(Snapshot(t.a) == saved);
+  // The write fails once model.safetensors is complete, inside train_state.safetensors.
+  SetAtomicWriteFailAfterForTest(int64_t(std::filesystem::file_size(dir + "/model.safetensors")) +
+                                 64);
+  EXPECT_THROW(t.a.Save(dir), iwm::Error);
+  SetAtomicWriteFailAfterForTest(-1);
+  auto b = Agent::Load(dir);
+  EXPECT_TRUE(Snapshot(*b) == saved)
+      << "loaded a mix: env_steps " << b->env_steps() << " (saved " << saved.env_steps << ")";
+}
+
+// A crash at each step of the folder's commit: the load gets one save whole, old or new.
+TEST(AgentCheckpoint, CrashAtEveryCommitStepLoadsOneSaveWhole) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/agent_crash_commit";
+  std::filesystem::remove_all(dir);
+  Trained t;
+  for (int step = 1; step <= 4; ++step) {
+    t.a.Save(dir);
+    const Snapshot before(t.a);
+    t.Advance(4);
+    const Snapshot after(t.a);
+    SetCommitCrashForTest(step);
+    EXPECT_THROW(t.a.Save(dir, true, {{"lua_state.json", "{}"}}), iwm::Error);
+    SetCommitCrashForTest(0);
+    auto b = Agent::Load(dir);
+    const Snapshot got(*b);
+    EXPECT_TRUE(got == before || got == after) << "step " << step;
+    EXPECT_EQ(FileExists(dir + "/lua_state.json"), got == after);
+  }
+}
+
+// Issue 18.4: values read from agent.json are checked before use (a head of 1e9 crashed,
+// -1 corrupted the heap, an all-zero RNG looped forever, a negative Adam step gave NaN);
+// errors name the file and the key.
+TEST(AgentCheckpoint, CorruptValuesAreNamedErrors) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/agent_corrupt_values";
+  std::filesystem::remove_all(dir);
+  Trained t;
+  t.a.Save(dir);
+  // Without the manifest (as a checkpoint from before manifests), only the checks of the
+  // values stand between a bad file and the agent.
+  std::filesystem::remove(dir + "/manifest.json");
+  const std::string file = dir + "/agent.json";
+  const Json good = ReadJsonFile(file);
+  auto expect = [&](const std::function<void(Json&)>& edit, const std::string& want) {
+    Json j = good;
+    edit(j);
+    WriteJsonFile(file, j);
+    try {
+      Agent::Load(dir);
+      ADD_FAILURE() << "loaded; expected an error with: " << want;
+    } catch (const iwm::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+      EXPECT_EQ(std::string(e.what()).rfind("iwm.agent.load: ", 0), 0u) << e.what();
+    }
+  };
+  const std::string in = "'" + file + "' key '";
+  expect([](Json& j) { j["buffer"]["head"] = 1e9; }, in + "buffer.head' out of range");
+  expect([](Json& j) { j["buffer"]["head"] = -1; }, in + "buffer.head' out of range");
+  expect([](Json& j) { j["buffer"]["size"] = 501; }, in + "buffer.size' out of range");
+  expect([](Json& j) { j["buffer"]["episodes"][0]["slots"][0] = 99999; },
+         in + "buffer.episodes[1].slots[1]' out of range");
+  expect([](Json& j) { j["buffer"]["episodes"][1]["slots"] = j["buffer"]["episodes"][0]["slots"]; },
+         in + "buffer.episodes[2].slots' lists slot");
+  expect([](Json& j) { j["rng_act"] = "1:2:0:0:0:0:0:0"; },
+         in + "rng_act' is not a usable generator state (Rng state: the four xoshiro words are all "
+              "zero");
+  expect([](Json& j) { j["optim_model_step"] = -1; }, in + "optim_model_step' out of range");
+  expect([](Json& j) { j["env_steps"] = 1e300; }, in + "env_steps' must be an integer");
+  expect([](Json& j) { j["env_steps"] = -5; }, in + "env_steps' out of range");
+  expect([](Json& j) { j["env_steps"] = 1.5; }, in + "env_steps' must be an integer");
+  expect([](Json& j) { j["updates"] = "many"; }, in + "updates' must be an integer (got \"many\")");
+  expect([](Json& j) { j["running_scale"] = nullptr; }, in + "running_scale' must be a number");
+  expect([](Json& j) { j.erase("episodes"); }, in + "episodes' is missing");
+  expect([](Json& j) { j["t0"] = {2, 0, 0}; }, in + "t0[1]' out of range");
+  expect([](Json& j) { j["obs_stats"]["m2"][0] = -1.0; },
+         in + "obs_stats.m2' entry 1 out of range");
+  expect([](Json& j) { j["config"]["latent_dim"] = -8; },
+         in + "config' is not a valid configuration (iwm.agent: option latent_dim");
+  expect([](Json& j) { j["version"] = "1"; }, in + "version' must be an integer");
+  WriteJsonFile(file, good);
+  // NaN weights and negative second moments are refused too, naming the tensor.
+  auto poison = [&](const std::string& name, const std::string& tensor, float v) {
+    auto f = SafetensorsFile::Open(dir + "/" + name);
+    std::map<std::string, std::string> bytes;
+    TensorMap map;
+    for (const auto& [k, view] : f->tensors()) {
+      bytes[k].assign(static_cast<const char*>(view.data), view.nbytes());
+      if (k == tensor) std::memcpy(bytes[k].data(), &v, sizeof v);
+      map[k] = {view.dtype, view.shape, bytes[k].data()};
+    }
+    const Metadata meta = f->metadata();
+    f.reset();
+    SaveSafetensors(dir + "/" + name, map, meta);
+  };
+  const std::string w = t.a.model().model().params().front().name;
+  auto expect_tensor = [&](const std::string& name, const std::string& tensor, float v,
+                           const std::string& want) {
+    const std::string keep = ReadFile(dir + "/" + name);
+    poison(name, tensor, v);
+    try {
+      Agent::Load(dir);
+      ADD_FAILURE() << "loaded " << tensor << " = " << v;
+    } catch (const iwm::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("tensor '" + tensor + "' element 0 is " + want),
+                std::string::npos)
+          << e.what();
+    }
+    WriteFileAtomic(dir + "/" + name, keep);
+  };
+  expect_tensor("model.safetensors", w, NAN, "nan");
+  expect_tensor("model.safetensors", w, INFINITY, "inf");
+  expect_tensor("train_state.safetensors", "optim.model.exp_avg_sq." + w, -1.0f, "-1");
+  expect_tensor("train_state.safetensors",
+                "optim.pi.exp_avg." + t.a.model().policy().params().front().name, NAN, "nan");
+  EXPECT_NO_THROW(Agent::Load(dir));
 }

@@ -127,4 +127,44 @@ T.case("bad input gives named errors", function()
   T.fails(function() a:info() end, "closed")
 end)
 
+-- Issue 18.5: latent_dim = -8 crashed, 0 was accepted; every size has a named range.
+T.case("sizes out of range are named errors", function()
+  T.fails(function() iwm.agent.new{use_depth = false, latent_dim = -8} end,
+          "option latent_dim must be in %[8, 65536%] %(got %-8%)")
+  T.fails(function() iwm.agent.new{use_depth = false, latent_dim = 0} end, "option latent_dim must be in")
+  T.fails(function() iwm.agent.new{use_depth = false, image_size = 100000} end, "option image_size must be in")
+  T.fails(function() iwm.agent.new{use_depth = false, mlp_dim = -1} end, "option mlp_dim must be in")
+  T.fails(function() iwm.agent.new{use_depth = false, buffer_capacity = 1e15} end,
+          "option buffer_capacity must be in")
+end)
+
+-- Issue 18.7: agent:save("") wrote into "/"; a save replaces its folder as a whole, so
+-- folders it cannot replace are refused before anything is written.
+T.case("save refuses folders it cannot replace as a whole, keeps a user's files", function()
+  local a = iwm.agent.new(tiny())
+  T.fails(function() a:save("") end, "agent:save: empty folder name")
+  T.fails(function() a:save("/") end, "agent:save: '/' cannot be replaced as a whole")
+  T.fails(function() a:save(".") end, "cannot be replaced as a whole")
+  local dir = T.tmpdir()
+  os.execute("mkdir -p '" .. dir .. "/data'")
+  iwm.write_file(dir .. "/notes.txt", "keep me")
+  T.fails(function() a:save(dir) end, "holds a folder 'data' that is not part of a checkpoint")
+  os.execute("rmdir '" .. dir .. "/data'")
+  a:save(dir, {files = {["extra.json"] = "{}"}})
+  T.eq(iwm.read_file(dir .. "/notes.txt"), "keep me", "a user's file is carried into the new save")
+  T.ok(iwm.read_file(dir .. "/manifest.json"):find("extra.json"), "files are in the same commit")
+  a:save(dir)
+  T.ok(not io.open(dir .. "/extra.json"), "a file of the previous save is not carried")
+  T.fails(function() a:save(dir, {files = {["agent.json"] = "{}"}}) end, "cannot be written beside")
+  T.fails(function() a:save(dir, {files = {["../x"] = "{}"}}) end, "cannot be written beside")
+  T.fails(function() a:save(dir, {files = {x = 1}}) end, "files must map file names to strings")
+  T.fails(function() iwm.agent.load("") end, "iwm.agent.load: empty folder name")
+  T.fails(function() iwm.agent.load(dir .. "/nothing") end, "holds no checkpoint")
+  -- A flipped byte is caught by the manifest before anything is read.
+  local bytes = iwm.read_file(dir .. "/model.safetensors")
+  local i = #bytes - 10
+  iwm.write_file(dir .. "/model.safetensors", bytes:sub(1, i - 1) .. string.char((bytes:byte(i) + 1) % 256) .. bytes:sub(i + 1))
+  T.fails(function() iwm.agent.load(dir) end, "model.safetensors' does not match its manifest hash")
+end)
+
 T.run()

@@ -1,0 +1,220 @@
+// Agent::Save and Agent::Load (docs/checkpoint-format.md). A save is one commit of the whole
+// folder (core/dir_commit.h): the previous checkpoint stays loadable until the new one is
+// complete, and its manifest lets a load refuse a torn or corrupt file. Every value read
+// back is checked against the configuration before use: counters, ranges, RNG states,
+// finiteness of weights, moments and statistics; errors name the file and the key.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "agent/agent.h"
+#include "core/atomic_file.h"
+#include "core/dir_commit.h"
+#include "core/error.h"
+#include "core/json.h"
+#include "core/safetensors.h"
+
+namespace iwm::agent {
+
+namespace {
+constexpr int kFormatVersion = 1;
+constexpr int64_t kMaxCount = int64_t(1) << 53;  // counters stay exact as JSON numbers
+constexpr const char* kLoad = "iwm.agent.load";
+// The agent's files; with lua_state.json (train.checkpoint's), a newer save never carries
+// old copies of them into its folder.
+const std::vector<std::string> kAgentFiles = {"model.safetensors", "train_state.safetensors",
+                                              "agent.json", "manifest.json"};
+
+bool PlainName(const std::string& n) {
+  return !n.empty() && n[0] != '.' && n.find('/') == std::string::npos &&
+         std::find(kAgentFiles.begin(), kAgentFiles.end(), n) == kAgentFiles.end();
+}
+
+// Copies a checkpoint tensor into dst (aligned, ours) and checks every value there.
+void CopyChecked(const SafetensorsFile& f, const std::string& name,
+                 const std::vector<int64_t>& shape, float* dst, bool non_negative = false) {
+  const TensorView& v = f.Get(name, DType::kF32, shape);
+  std::memcpy(dst, v.data, v.nbytes());
+  const size_t n = size_t(NumElements(shape));
+  for (size_t i = 0; i < n; ++i)
+    IWM_CHECK(std::isfinite(dst[i]) && !(non_negative && dst[i] < 0), kLoad, ": '", f.path(),
+              "' tensor '", name, "' element ", i, " is ", dst[i], " (expected a finite",
+              non_negative ? ", non-negative" : "", " value)");
+}
+
+Rng RngFrom(const JsonFields& f, const char* key) {
+  try {
+    return Rng::FromStateString(f.String(key));
+  } catch (const Error& e) {
+    f.Fail(key, "is not a usable generator state (", e.what(), ")");
+  }
+}
+}  // namespace
+
+Json Agent::PropStatsJson() const {
+  return {{"count", prop_n_}, {"mean", prop_mean_}, {"m2", prop_m2_}};
+}
+
+void Agent::RestorePropStats(const JsonFields& f) {
+  if (!f.Has("obs_stats")) return;  // checkpoints from before obs_norm
+  const JsonFields o = f.Object("obs_stats");
+  prop_n_ = o.Int("count", 0, kMaxCount);
+  prop_mean_ = o.NumberArray("mean", -HUGE_VAL, HUGE_VAL);
+  prop_m2_ = o.NumberArray("m2", 0.0, HUGE_VAL);
+  if (int(prop_mean_.size()) != cfg_.prop_dim || int(prop_m2_.size()) != cfg_.prop_dim)
+    o.Fail("mean", "and m2 must hold prop_dim values each (got ", prop_mean_.size(), " and ",
+           prop_m2_.size(), ", expected ", cfg_.prop_dim, ")");
+}
+
+void Agent::Save(const std::string& dir, bool training_state,
+                 const std::map<std::string, std::string>& files) const {
+  for (const auto& kv : files)
+    IWM_CHECK(PlainName(kv.first), "agent:save: files: '", kv.first,
+              "' cannot be written beside the agent's own files (expected a plain file name "
+              "other than "
+              "model.safetensors, train_state.safetensors, agent.json and manifest.json)");
+  CommitOptions o;
+  o.who = "agent:save";
+  o.drop = kAgentFiles;
+  o.drop.push_back("lua_state.json");
+  CommitDirectory(
+      dir,
+      [&](const std::string& tmp) {
+        WriteCheckpoint(tmp, training_state);
+        for (const auto& kv : files) WriteFileAtomic(tmp + "/" + kv.first, kv.second);
+      },
+      o);
+}
+
+void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
+  Agent& self = const_cast<Agent&>(*this);
+  TensorMap weights;
+  for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()}) {
+    if (!training_state && st == &self.wm_->target()) continue;  // a copy of Q: rebuilt on load
+    for (const auto& p : st->params())
+      weights[p.name] = {DType::kF32, p.shape, st->values().data() + p.offset};
+  }
+  SaveSafetensors(dir + "/model.safetensors", weights,
+                  {{"format", "insertionwm.tdmpc2"}, {"version", std::to_string(kFormatVersion)}});
+  Json j;
+  j["format"] = "insertionwm.tdmpc2";
+  j["version"] = kFormatVersion;
+  j["config"] = cfg_.ToJson();
+  j["env_steps"] = env_steps_;
+  j["updates"] = updates_;
+  j["episodes"] = episodes_;
+  j["running_scale"] = self.updater_->scale().value();
+  j["obs_stats"] = PropStatsJson();
+  if (!training_state) {
+    j["training_state"] = false;
+    WriteJsonFile(dir + "/agent.json", j);
+    return;
+  }
+  TensorMap state;
+  auto add_adam = [&](const char* tag, ParamStore& st, AdamState& a) {
+    for (const auto& p : st.params()) {
+      state[std::string("optim.") + tag + ".exp_avg." + p.name] = {DType::kF32, p.shape,
+                                                                   a.m.data() + p.offset};
+      state[std::string("optim.") + tag + ".exp_avg_sq." + p.name] = {DType::kF32, p.shape,
+                                                                      a.v.data() + p.offset};
+    }
+  };
+  add_adam("model", self.wm_->model(), self.updater_->model_adam());
+  add_adam("pi", self.wm_->policy(), self.updater_->pi_adam());
+  std::vector<float>& means = self.planner_->means();
+  if (!means.empty())
+    state["planner.mean"] = {DType::kF32,
+                             {int64_t(self.planner_->num_envs()), cfg_.horizon, cfg_.action_dim},
+                             means.data()};
+  buffer_->AppendTensors(&state);
+  if (prior_) prior_->AppendTensors(&state, "prior");
+  SaveSafetensors(dir + "/train_state.safetensors", state);
+  j["optim_model_step"] = self.updater_->model_adam().step;
+  j["optim_pi_step"] = self.updater_->pi_adam().step;
+  j["rng_act"] = rng_act_.StateString();
+  j["rng_update"] = rng_update_.StateString();
+  j["t0"] = t0_;
+  j["planner_envs"] = self.planner_->num_envs();
+  j["buffer"] = buffer_->StateJson();
+  if (prior_) j["prior_buffer"] = prior_->StateJson();
+  WriteJsonFile(dir + "/agent.json", j);
+}
+
+std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
+  IWM_CHECK(!dir.empty(), kLoad, ": empty folder name (expected a checkpoint folder)");
+  RecoverDirectory(dir);  // an interrupted save: its previous checkpoint comes back
+  const std::string file = dir + "/agent.json";
+  IWM_CHECK(FileExists(file), kLoad, ": '", dir, "' holds no checkpoint (no agent.json)");
+  VerifyManifest(dir, kLoad);
+  const Json j = ReadJsonFile(file);
+  const JsonFields f(j, kLoad, file);
+  IWM_CHECK(f.Has("format") && f.At("format") == "insertionwm.tdmpc2", kLoad, ": '", file,
+            "' is not an InsertionWM agent checkpoint (expected format insertionwm.tdmpc2)");
+  const int64_t version = f.Int("version", 0, INT32_MAX);
+  IWM_CHECK(version == kFormatVersion, kLoad, ": checkpoint version ", version, " (expected ",
+            kFormatVersion, ")");
+  AgentConfig cfg;
+  try {
+    cfg = AgentConfig::FromJson(f.At("config"));
+  } catch (const Error& e) {
+    f.Fail("config", "is not a valid configuration (", e.what(), ")");
+  }
+  auto agent = std::make_unique<Agent>(cfg);
+  Agent& a = *agent;
+  const bool training = f.Has("training_state") ? f.Bool("training_state") : true;
+  auto w = SafetensorsFile::Open(dir + "/model.safetensors");
+  for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()}) {
+    if (!training && st == &a.wm_->target()) continue;
+    for (const auto& p : st->params())
+      CopyChecked(*w, p.name, p.shape, st->values().data() + p.offset);
+  }
+  a.RestorePropStats(f);
+  a.updater_->scale().set_value(float(f.Number("running_scale", 1e-30, 1e30)));
+  a.env_steps_ = f.Int("env_steps", 0, kMaxCount);
+  a.updates_ = f.Int("updates", 0, kMaxCount);
+  a.episodes_ = f.Int("episodes", 0, kMaxCount);
+  if (!training) {
+    // Weights only: the target Q starts as a copy of Q (as at initialisation), the
+    // optimisers from zero moments, the buffers empty; the counters say what was trained.
+    ParamStore& m = a.wm_->model();
+    std::copy(m.values().begin() + a.wm_->q_offset(), m.values().end(),
+              a.wm_->target().values().begin());
+    return agent;
+  }
+  a.RestoreTrainState(dir + "/train_state.safetensors", f);
+  return agent;
+}
+
+void Agent::RestoreTrainState(const std::string& path, const JsonFields& f) {
+  auto s = SafetensorsFile::Open(path);
+  auto load_adam = [&](const char* tag, ParamStore& st, AdamState& ad) {
+    for (const auto& p : st.params()) {
+      const std::string base = std::string("optim.") + tag;
+      CopyChecked(*s, base + ".exp_avg." + p.name, p.shape, ad.m.data() + p.offset);
+      CopyChecked(*s, base + ".exp_avg_sq." + p.name, p.shape, ad.v.data() + p.offset, true);
+    }
+  };
+  load_adam("model", wm_->model(), updater_->model_adam());
+  load_adam("pi", wm_->policy(), updater_->pi_adam());
+  updater_->model_adam().step = f.Int("optim_model_step", 0, kMaxCount);
+  updater_->pi_adam().step = f.Int("optim_pi_step", 0, kMaxCount);
+  const int penv = int(f.Int("planner_envs", 0, 65536));
+  if (penv > 0) {
+    planner_->Resize(penv);
+    CopyChecked(*s, "planner.mean", {penv, cfg_.horizon, cfg_.action_dim},
+                planner_->means().data());
+  }
+  buffer_->Restore(*s, f.Object("buffer"));
+  if (f.Has("prior_buffer")) {
+    prior_ = std::make_unique<ReplayBuffer>(cfg_.prior_capacity, cfg_.image_size, cfg_.use_depth,
+                                            cfg_.prop_dim, cfg_.action_dim);
+    prior_->Restore(*s, f.Object("prior_buffer"), "prior");
+  }
+  rng_act_ = RngFrom(f, "rng_act");
+  rng_update_ = RngFrom(f, "rng_update");
+  const std::vector<int64_t> t0 = f.IntArray("t0", 0, 1);
+  if (t0.size() > 65536) f.Fail("t0", "lists more than 65536 envs (got ", t0.size(), ")");
+  t0_.assign(t0.begin(), t0.end());
+}
+
+}  // namespace iwm::agent
