@@ -129,6 +129,13 @@ function train.run(o)
   local log = o.log
   local log_every = o.log_every or 1000
   local prior = o.prior or nil
+  for _, k in ipairs({"log_every", "eval_every"}) do
+    if o[k] and o[k] < 1 then error(string.format("train.run: %s must be >= 1 (got %d)", k, o[k]), 0) end
+  end
+  -- checkpoint_every = 0: no checkpoints during the run (a caller may still save at the end).
+  if o.checkpoint_every and o.checkpoint_every < 0 then
+    error(string.format("train.run: checkpoint_every must be >= 0 (got %d)", o.checkpoint_every), 0)
+  end
   if out then os.execute("mkdir -p '" .. out .. "'") end
   apply_curricula(pool, layout, curricula)
 
@@ -290,7 +297,7 @@ function train.run(o)
                                                     lvl == lvl and string.format("  level %.2f", lvl) or "",
                                                     last_eval and string.format("  eval %.2f", last_eval) or ""))
     if log and step % log_every < n then log_row() end
-    if out and o.checkpoint_every and step % o.checkpoint_every < n then
+    if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
                                                       wall_s = wall0 + clock() - t_start})
     end
@@ -309,18 +316,40 @@ function train.run(o)
           curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval}
 end
 
--- Checkpoint: the agent's complete state plus the Lua side (step, curricula), both atomic.
+-- Checkpoint: the agent's complete state and the Lua side (step, curricula, wall-clock, and
+-- the agent's counters at the save) in one commit of the folder (agent:save's files): a kill
+-- at any moment leaves the previous checkpoint or this one, whole.
 function train.checkpoint(dir, agent, state)
-  agent:save(dir)
   local cur = {}
   for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
-  iwm.json.write(dir .. "/lua_state.json", {step = state.step, curricula = cur, wall_s = state.wall_s})
+  local info = agent:info()
+  local lua_state = {step = state.step, curricula = cur, wall_s = state.wall_s,
+                     agent_env_steps = info.env_steps, agent_updates = info.updates}
+  agent:save(dir, {files = {["lua_state.json"] = iwm.json.encode(lua_state, 2)}})
 end
 
--- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint
+-- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint. The Lua
+-- state must belong to the agent state beside it (same counters), else a named error.
 function train.resume(dir)
   local agent = iwm.agent.load(dir)
-  local st = iwm.json.read(dir .. "/lua_state.json")
+  local path = dir .. "/lua_state.json"
+  local st = iwm.json.read(path)
+  local function bad(key, what, got)
+    error(string.format("train.resume: '%s' key '%s' %s (got %s)", path, key, what, tostring(got)), 0)
+  end
+  if type(st) ~= "table" then bad("(top)", "must be an object", type(st)) end
+  if math.type(st.step) ~= "integer" or st.step < 0 then bad("step", "must be an integer >= 0", st.step) end
+  if st.wall_s ~= nil and (type(st.wall_s) ~= "number" or st.wall_s ~= st.wall_s or st.wall_s < 0) then
+    bad("wall_s", "must be a number >= 0", st.wall_s)
+  end
+  if st.curricula ~= nil and type(st.curricula) ~= "table" then bad("curricula", "must be an object", st.curricula) end
+  local info = agent:info()
+  if st.agent_env_steps ~= nil and (st.agent_env_steps ~= info.env_steps or st.agent_updates ~= info.updates) then
+    error(string.format("train.resume: '%s' belongs to an agent at %s env steps and %s updates, but "
+                        .. "'%s/agent.json' holds %d and %d (the Lua state and the agent state are "
+                        .. "from different saves)", path, tostring(st.agent_env_steps),
+                        tostring(st.agent_updates), dir, info.env_steps, info.updates), 0)
+  end
   local cur = {}
   for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
   return agent, st.step, cur, st.wall_s or 0

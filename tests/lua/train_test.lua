@@ -86,4 +86,49 @@ T.case("train, checkpoint, resume, evaluate, report", function()
           "unknown option 'stpes'")
 end)
 
+-- Issue 18.1: the Lua state (lua_state.json) is part of the agent's commit, and one that
+-- belongs to another save than agent.json is a named error, not a resume at the wrong step.
+T.case("checkpoint: the Lua state and the agent state come from one save", function()
+  if not iwm.agent then T.skip("built without agent") end
+  local dir = T.tmpdir() .. "/ckpt"
+  local a = tiny_agent()
+  local prop = {}
+  for i = 1, 24 do prop[i] = 0.01 * i end
+  a:observe{obs = {prop = {prop}}, first = {true}}
+  for _ = 1, 6 do a:observe{obs = {prop = {prop}}, action = {{0, 0, 0, 0, 0, 0}}, reward = {0.5}, first = {false}} end
+  train.checkpoint(dir, a, {step = 6, curricula = {}})
+  local b, step = train.resume(dir)
+  T.eq(step, 6)
+  T.eq(b:info().env_steps, 6)
+  T.ok(iwm.read_file(dir .. "/manifest.json"):find("lua_state.json"), "the manifest covers the Lua state")
+  local st = iwm.json.read(dir .. "/lua_state.json")
+  st.agent_env_steps, st.step = 3, 3
+  iwm.json.write(dir .. "/lua_state.json", st)
+  T.fails(function() train.resume(dir) end, "lua_state.json' .*manifest")
+  os.remove(dir .. "/manifest.json")  -- as an older checkpoint: the counters still tell
+  T.fails(function() train.resume(dir) end,
+          "train.resume: '.-lua_state.json' belongs to an agent at 3 env steps and 0 updates, but "
+          .. "'.-agent.json' holds 6 and 0")
+  st.agent_env_steps, st.step = 6, -1
+  iwm.json.write(dir .. "/lua_state.json", st)
+  T.fails(function() train.resume(dir) end, "key 'step' must be an integer >= 0")
+  a:save(dir)
+  T.ok(not io.open(dir .. "/lua_state.json"), "a save without it drops the old Lua state")
+end)
+
+-- Issue 18.7: --checkpoint-every 0 gave a raw Lua arithmetic error.
+T.case("checkpoint_every = 0 means none during the run; bad intervals are named", function()
+  if not iwm.sim then T.skip("built without sim") end
+  local pool, layout = train.pool{assemblies = {iwm.sim.round_peg{}}, camera = false}
+  local out = T.tmpdir()
+  local s = train.run{pool = pool, layout = layout, agent = tiny_agent(), steps = 4, out = out,
+                      checkpoint_every = 0, learn = false}
+  T.eq(s.steps, 4)
+  T.ok(not io.open(out .. "/checkpoint/agent.json"), "no checkpoint written")
+  T.fails(function() train.run{pool = pool, layout = layout, agent = tiny_agent(), steps = 4,
+                               out = out, checkpoint_every = -1} end, "checkpoint_every must be >= 0")
+  T.fails(function() train.run{pool = pool, layout = layout, agent = tiny_agent(), steps = 4,
+                               log_every = 0} end, "log_every must be >= 1")
+end)
+
 T.run()
