@@ -105,6 +105,7 @@ void EnvPool::Reset() {
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
   });
   terms_.Resize(size());
+  was_reset_ = true;
 }
 
 void EnvPool::AfterStep(int i) {
@@ -143,6 +144,7 @@ void EnvPool::AfterStep(int i) {
 }
 
 void EnvPool::Step(const double* actions, size_t count) {
+  IWM_CHECK(was_reset_, "pool:step: the pool was never reset (call pool:reset() first)");
   IWM_CHECK(count == static_cast<size_t>(size()) * kActionDim, "pool:step: actions must have ",
             size() * kActionDim, " values (", size(), " envs x 6) (got ", count, ")");
   for (size_t k = 0; k < count; ++k) {
@@ -165,6 +167,7 @@ void EnvPool::Step(const double* actions, size_t count) {
 }
 
 void EnvPool::StepTargets(const double* t, size_t count) {
+  IWM_CHECK(was_reset_, "pool:step_targets: the pool was never reset (call pool:reset() first)");
   IWM_CHECK(count == static_cast<size_t>(size()) * 7, "pool:step_targets: targets must have ",
             size() * 7, " values (", size(), " envs x 7) (got ", count, ")");
   for (int i = 0; i < size(); ++i) {

@@ -36,6 +36,7 @@ class EnvPool {
   const SceneConfig& config() const { return *cfg_; }
 
   void Reset();  // every env, in parallel
+  // Step and StepTargets before the first Reset are a named error.
   // actions: size() x 6 row-major, each in [-1, 1]; checked before anything moves.
   void Step(const double* actions, size_t count);
   // Absolute fingertip targets (size() x 7: position, quaternion x y z w), for scripted
@@ -74,6 +75,7 @@ class EnvPool {
   std::unique_ptr<PoolCamera> camera_;
   uint64_t seed_ = 0;
   int64_t steps_ = 0;
+  bool was_reset_ = false;
 };
 
 }  // namespace iwm::sim

@@ -141,6 +141,7 @@ const StepTerms& InsertionEnv::Step(const double* a) {
 }
 
 const StepTerms& InsertionEnv::StepToTarget(const Pose& target) {
+  IWM_CHECK(window_.size() > 0, "env: stepped before its first reset (call Reset first)");
   IWM_CHECK(target.p.allFinite() && target.q.coeffs().allFinite(),
             "env: target pose is not finite");
   const bool was_success = terms_.success_any;

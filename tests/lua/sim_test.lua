@@ -264,4 +264,14 @@ T.case("an ended episode's final observation and depth image are kept past the a
   T.fails(function() a:final_depth({0}) end, "env index out of range")
 end)
 
+-- Issue 18.3: stepping a pool that was never reset crashed in ImitationWindow::Push.
+T.case("step and step_targets before the first reset are named errors", function()
+  local pool = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}}
+  T.fails(function() pool:step{0, 0, 0, 0, 0, 0} end, "pool:step: the pool was never reset")
+  T.fails(function() pool:step_targets{0, 0, 0.5, 0, 0, 0, 1} end,
+          "pool:step_targets: the pool was never reset")
+  pool:reset()
+  T.eq(#pool:step{0, 0, 0, 0, 0, 0}, 24)
+end)
+
 T.run()
