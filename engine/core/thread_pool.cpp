@@ -123,9 +123,20 @@ void ThreadPool::RunOnEachWorker(const std::function<void(int)>& fn) {
 }
 
 namespace {
+// Set once the process-wide pool is destroyed at exit. A plain bool (trivially destructible)
+// stays readable to the end, unlike the holder: GCC drops the store that would null a
+// unique_ptr in its own destructor, so a dead slot could still look like a live pool.
+bool g_pool_destroyed = false;
+struct PoolHolder {
+  std::unique_ptr<ThreadPool> pool;
+  ~PoolHolder() {
+    pool.reset();
+    g_pool_destroyed = true;
+  }
+};
 std::unique_ptr<ThreadPool>& PoolSlot() {
-  static std::unique_ptr<ThreadPool> pool;
-  return pool;
+  static PoolHolder holder;
+  return holder.pool;
 }
 int DefaultThreads() {
   if (const char* env = std::getenv("IWM_THREADS")) {
@@ -141,6 +152,7 @@ int DefaultThreads() {
 }  // namespace
 
 ThreadPool& GlobalPool() {
+  IWM_CHECK(!g_pool_destroyed, "thread pool: used after it was destroyed at process exit");
   auto& slot = PoolSlot();
   if (!slot) slot = std::make_unique<ThreadPool>(DefaultThreads());
   return *slot;
@@ -153,6 +165,11 @@ void SetGlobalThreads(int n) {
   if (slot && slot->size() == n) return;
   slot.reset();
   slot = std::make_unique<ThreadPool>(n);
+}
+
+ThreadPool* ExistingGlobalPool() {
+  if (g_pool_destroyed) return nullptr;
+  return PoolSlot().get();
 }
 
 int GlobalThreads() { return GlobalPool().size(); }

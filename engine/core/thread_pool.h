@@ -60,8 +60,12 @@ class ThreadPool {
   std::mutex error_mu_;
 };
 
-// The process-wide pool. Size from IWM_THREADS, or the hardware concurrency.
+// The process-wide pool. Size from IWM_THREADS, or the hardware concurrency. Created on
+// first use; destroyed (its workers joined) by a static destructor at exit.
 ThreadPool& GlobalPool();
+// The process-wide pool if it exists and has not been destroyed yet, else nullptr; never
+// creates one (for exit handlers, which may run before or after the pool's destructor).
+ThreadPool* ExistingGlobalPool();
 // Replaces the process-wide pool with one of n threads (1 <= n <= 256).
 void SetGlobalThreads(int n);
 int GlobalThreads();

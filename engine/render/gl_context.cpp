@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "core/error.h"
+#include "core/thread_pool.h"
 #include "render/camera.h"
 
 namespace iwm::render {
@@ -28,23 +29,54 @@ std::atomic<int> next_serial{0};
 
 // The thread's contexts by size. unique_ptrs so CloseThisThread can drop them; destroyed
 // at thread exit (before Mesa's own globals, which live until the library unloads).
-thread_local std::map<std::pair<int, int>, std::unique_ptr<GlContext>> tls_contexts;
+// tls_gone (trivially destructible, so readable to the end) marks a map whose destructor
+// has run: exit() runs the main thread's thread_local destructors before its atexit
+// handlers.
+thread_local bool tls_gone = false;
+struct ThreadContexts {
+  std::map<std::pair<int, int>, std::unique_ptr<GlContext>> by_size;
+  ~ThreadContexts() {
+    by_size.clear();
+    tls_gone = true;
+  }
+};
+thread_local ThreadContexts tls_contexts;
 thread_local GlContext* tls_current = nullptr;
+
+// At exit, Mesa's own exit handlers (registered while the first context was created:
+// llvmpipe's queues, the GLSL type tables) ran before the static destructors that end the
+// pool's worker threads, whose thread_local contexts then called OSMesaMakeCurrent on a
+// torn-down Mesa and crashed. So every worker releases its contexts first, in its own
+// thread: this handler is registered after the first context exists, hence runs before
+// Mesa's handlers. If the first context was made before the pool existed (a render on the
+// main thread first), the pool's destructor runs before this handler and has already ended
+// its workers, their contexts with them (still before Mesa's handlers): nothing is left to
+// release, and the dead pool must not be touched (it used to hang here, waiting on it).
+void ReleaseContextsAtExit() {
+  try {
+    if (ThreadPool* pool = ExistingGlobalPool())
+      pool->RunOnEachWorker([](int) { GlContext::CloseThisThread(); });
+  } catch (...) {
+  }
+}
 
 }  // namespace
 
 GlContext& GlContext::ForThisThread(int width, int height) {
   IWM_CHECK(width >= 1 && width <= 4096 && height >= 1 && height <= 4096,
             "iwm.render: framebuffer size must be in 1..4096 (got ", width, "x", height, ")");
-  auto& slot = tls_contexts[{width, height}];
+  IWM_CHECK(!tls_gone, "iwm.render: a render after this thread's GL contexts were released");
+  auto& slot = tls_contexts.by_size[{width, height}];
   if (!slot) slot.reset(new GlContext(width, height));
   return *slot;
 }
 
-int GlContext::ThisThreadContexts() { return static_cast<int>(tls_contexts.size()); }
+int GlContext::ThisThreadContexts() {
+  return tls_gone ? 0 : static_cast<int>(tls_contexts.by_size.size());
+}
 
 void GlContext::CloseThisThread() {
-  tls_contexts.clear();
+  if (!tls_gone) tls_contexts.by_size.clear();
   tls_current = nullptr;
 }
 // (A destroyed context's framebuffer stays in Mesa's list, unused: Mesa never frees them.)
@@ -96,6 +128,8 @@ GlContext::GlContext(int width, int height)
   glClearDepth(1.0);
   glEnableClientState(GL_VERTEX_ARRAY);
   WarmUp();
+  static std::once_flag at_exit;
+  std::call_once(at_exit, [] { std::atexit(ReleaseContextsAtExit); });
 }
 
 GlContext::~GlContext() {

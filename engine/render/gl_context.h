@@ -2,7 +2,9 @@
 // outside this folder includes OSMesa or GL headers).
 // Owner: render engineer. Threading: one context per thread, created on first use by
 // ThisThread() and destroyed when the thread ends; it is only ever current in its own
-// thread, so no locking is needed after creation (creation itself is serialised).
+// thread, so no locking is needed after creation (creation itself is serialised). At
+// process exit every thread's contexts are released (each in its thread, through the global
+// pool) before Mesa's own exit handlers run.
 // The context renders depth only (colour writes are masked off) into a 24-bit depth
 // buffer of the requested size; a size change re-binds a buffer of the new size.
 #pragma once

@@ -180,4 +180,39 @@ T.case("decimated AutoMate socket renders like the original", function()
   T.ok(differ < both / 10, "silhouettes agree: " .. differ .. " of " .. both)
 end)
 
+-- Issue 18.2: a pool with a camera plus agent:act segfaulted at process exit in the GL
+-- context clean-up (5 of 5 runs), also after a Lua error. Each run is its own process,
+-- under timeout(1): a render on the main thread before the pool existed made the exit hang
+-- (the pool was gone before the contexts' release ran), which must fail, not block.
+T.case("a process that rendered and planned exits cleanly, also after an error or os.exit", function()
+  if not (iwm.sim and iwm.agent) then T.skip("built without sim or agent") end
+  local script = T.tmpdir() .. "/gl_exit.lua"
+  iwm.write_file(script, [[
+local train = require("iwm.train")
+if arg[1] == "main_first" then
+  local s = iwm.render.scene()
+  s:add(iwm.render.plane{size = {2, 2}}, {0, 0, 0.4}, "plane")
+  assert(iwm.render.camera{mount = {position = {0, 0, 0}, look_at = {0, 0, 1}, up = {0, -1, 0}}}
+         :render(s):stats().valid > 0)
+end
+local pool, layout = train.pool{assemblies = {iwm.sim.round_peg{}}, envs_per_assembly = 2,
+                                camera = "default", image_size = 48}
+local a = iwm.agent.new{preset = "1M", image_size = 48, prop_dim = 24, seed_steps = 0,
+                        num_samples = 16, num_elites = 4, num_pi_trajs = 2, iterations = 1}
+local prop = pool:reset()
+for _ = 1, 2 do prop = pool:step(a:act(train.observe(pool, layout, prop))) end
+if arg[1] == "error" then error("planned failure") end
+if arg[1] == "exit" then os.exit(0) end
+]])
+  for _, mode in ipairs({"ok", "ok", "ok", "exit", "error", "error", "main_first", "main_first"}) do
+    local f = io.popen(string.format("timeout -s KILL 30 '%s' '%s' %s 2>&1", arg[-1], script, mode))
+    local out = f:read("a")
+    local _, how, code = f:close()
+    T.eq(how, "exit", mode .. ": the shell ended by a signal: " .. out)
+    T.ok(code ~= 137, mode .. ": hung at exit (killed after 30 s): " .. out)
+    T.ok(code < 128, mode .. ": ended by signal " .. (code - 128) .. ": " .. out)
+    T.eq(code, mode == "error" and 1 or 0, mode .. ": " .. out)
+  end
+end)
+
 T.run()
