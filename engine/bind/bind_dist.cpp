@@ -248,11 +248,13 @@ std::map<const agent::Agent*, std::unique_ptr<DistReducer>>& Reducers() {
   return m;
 }
 
+const OptionKeys kDataParallelKeys{"iwm.dist.data_parallel", {"check_every"}};
+
 IWM_LUA_FN(l_data_parallel) {
   const char* fn = "iwm.dist.data_parallel";
   CheckArgCount(L, 1, 2, fn);
   auto& a = CheckShared<agent::Agent>(L, 1, kAgentType, fn);
-  Options o(L, 2, fn, true);
+  Options o(L, 2, kDataParallelKeys, true);
   const int64_t every = o.Integer("check_every").value_or(100);
   o.Finish();
   IWM_CHECK(every >= 0, fn, ": check_every must be >= 0 (got ", every, ")");
