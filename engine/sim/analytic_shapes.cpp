@@ -96,6 +96,25 @@ std::shared_ptr<ContactAssembly> MakeAnalyticRoundPeg(const RoundPegSpec& s,
   IWM_CHECK(s.hole_depth > 0 && s.hole_depth < s.socket_height,
             "sim.analytic_peg: hole_depth must be in (0, socket_height)");
   IWM_CHECK(s.point_pitch > 1e-4, "sim.analytic_peg: point_pitch too small");
+  // Bounded before anything is allocated: the hole must fit in the block, and the plug's
+  // sample points (a disc of rings plus rings up the side) must stay a contact-sized set.
+  IWM_CHECK(s.hole_radius > 0 && s.hole_radius < s.socket_half_width,
+            "sim.analytic_peg: hole_radius must be in (0, socket_half_width = ",
+            s.socket_half_width, ") (got ", s.hole_radius, ")");
+  IWM_CHECK(s.socket_half_width <= 0.5 && s.socket_height <= 0.5 && s.plug_length > 0 &&
+                s.plug_length <= 0.5,
+            "sim.analytic_peg: socket_half_width, socket_height and plug_length must be at most "
+            "0.5 m (and plug_length > 0)");
+  {
+    const double rr = s.hole_radius - s.clearance, pitch = s.point_pitch;
+    const double points = M_PI * rr * rr / (pitch * pitch) +
+                          (2 * M_PI * rr / pitch + 1) * (s.plug_length / pitch + 1);
+    constexpr double kMaxPoints = 200000;
+    IWM_CHECK(points <= kMaxPoints, "sim.analytic_peg: about ", static_cast<int64_t>(points),
+              " plug sample points (hole_radius ", s.hole_radius, ", plug_length ",
+              s.plug_length, ", point_pitch ", s.point_pitch, "); at most ",
+              static_cast<int64_t>(kMaxPoints), ": raise point_pitch");
+  }
   auto a = std::make_shared<ContactAssembly>();
   a->id = id;
   const double r = s.hole_radius - s.clearance;

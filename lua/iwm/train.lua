@@ -56,12 +56,20 @@ local function sim_assembly(a)
   return a, (a.info and a:info()) or {}
 end
 
+-- The most envs one pool may hold (all assemblies' envs together).
+train.max_envs = 1024
+
 function train.pool(o)
   iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any?",
                         seed = "integer?", camera = "any?", noise = "boolean?", demos = "table?",
                         image_size = "integer?"},
                     "train.pool")
   local per = o.envs_per_assembly or 1
+  -- Bounded before the list is built (each env is a Simbody system of a few MB).
+  if per < 1 or #o.assemblies < 1 or per * #o.assemblies > train.max_envs then
+    error(string.format("train.pool: envs_per_assembly x #assemblies must be in 1..%d (got %d x %d)",
+                        train.max_envs, per, #o.assemblies), 2)
+  end
   local list, env_ids, ids, dists, demos = {}, {}, {}, {}, {}
   for k, a in ipairs(o.assemblies) do
     local sa, info = sim_assembly(a)

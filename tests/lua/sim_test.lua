@@ -274,4 +274,15 @@ T.case("step and step_targets before the first reset are named errors", function
   T.eq(#pool:step{0, 0, 0, 0, 0, 0}, 24)
 end)
 
+T.case("round_peg sizes are bounded before allocation", function()
+  -- hole_radius = 10 once built 2 GB of sample points in 12 s.
+  local t0 = iwm.clock()
+  T.fails(function() iwm.sim.round_peg{hole_radius = 10} end, "hole_radius must be in %(0, socket_half_width")
+  T.fails(function() iwm.sim.round_peg{hole_radius = 0.019, clearance = 0.0005, point_pitch = 0.00011} end,
+          "plug sample points .* at most 200000")
+  T.fails(function() iwm.sim.round_peg{plug_length = 5} end, "at most 0.5 m")
+  T.ok(iwm.clock() - t0 < 1.0, "the errors come before any allocation")
+  T.ok(iwm.sim.round_peg{hole_radius = 0.019, clearance = 0.0005}, "a wide peg within the block builds")
+end)
+
 T.run()
