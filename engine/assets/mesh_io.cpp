@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -45,6 +46,39 @@ void AppendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& par
   for (unsigned c = 0; c < node->mNumChildren; ++c) AppendNode(scene, node->mChildren[c], m, verts, faces);
 }
 
+// A PLY header's element counts, checked against the file's size before assimp allocates for
+// them (a 169-byte file claiming 1e9 vertices took 3.2 GB): every vertex needs at least 3
+// bytes (three 1-byte properties in binary, "0 0 0" is 6 in ASCII) and every face 4.
+void CheckPlyCounts(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  IWM_CHECK(f != nullptr, "assets.load_mesh: cannot open ", path);
+  std::string head(8192, '\0');
+  head.resize(std::fread(head.data(), 1, head.size(), f));
+  std::fclose(f);
+  const size_t end = head.find("end_header");
+  if (head.rfind("ply", 0) != 0 || end == std::string::npos) return;  // assimp names the error
+  const auto file_size = static_cast<double>(std::filesystem::file_size(path));
+  const double body = file_size - static_cast<double>(end);
+  const bool ascii = head.find("format ascii") != std::string::npos;
+  double need = 0;
+  size_t pos = 0;
+  while ((pos = head.find("element ", pos)) != std::string::npos && pos < end) {
+    char name[64] = {0};
+    double count = 0;
+    if (std::sscanf(head.c_str() + pos, "element %63s %lf", name, &count) == 2) {
+      IWM_CHECK(std::isfinite(count) && count >= 0, "assets.load_mesh: ", path,
+                ": PLY element '", name, "' has count ", count, " (expected >= 0)");
+      const double per = std::strcmp(name, "vertex") == 0 ? (ascii ? 6 : 3)
+                         : std::strcmp(name, "face") == 0 ? (ascii ? 8 : 4) : 0;
+      need += per * count;
+    }
+    pos += 8;
+  }
+  IWM_CHECK(need <= body, "assets.load_mesh: ", path, ": the PLY header's element counts need at "
+            "least ", static_cast<int64_t>(need), " bytes, the file has ",
+            static_cast<int64_t>(body), " after its header (truncated or corrupt)");
+}
+
 }  // namespace
 
 int WeldExactDuplicates(TriMesh& mesh) {
@@ -75,6 +109,7 @@ TriMesh LoadMesh(const std::string& path, double scale) {
   const std::string ext = Extension(path);
   IWM_CHECK(ext == ".obj" || ext == ".stl" || ext == ".ply",
             "assets.load_mesh: unsupported format '", ext, "' for ", path, " (expected .obj, .stl or .ply)");
+  if (ext == ".ply") CheckPlyCounts(path);
   Assimp::Importer importer;
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   const aiScene* scene = importer.ReadFile(

@@ -486,9 +486,15 @@ IWM_LUA_FN(l_point_mass) {
   CheckArgCount(L, 0, 1, fn);
   agent::PointMassConfig c;
   Options opt(L, 1, fn, kPointMassKeys, true);
-  c.num_envs = int(opt.Integer("num_envs").value_or(c.num_envs));
-  c.image_size = int(opt.Integer("image_size").value_or(c.image_size));
-  c.episode_steps = int(opt.Integer("episode_steps").value_or(c.episode_steps));
+  // Bounded before the env allocates its images (image_size = 100000 ran without end).
+  const auto bounded = [&](const char* key, int def, int64_t lo, int64_t hi) {
+    const int64_t v = opt.Integer(key).value_or(def);
+    IWM_CHECK(v >= lo && v <= hi, fn, ": ", key, " must be in ", lo, "..", hi, " (got ", v, ")");
+    return static_cast<int>(v);
+  };
+  c.num_envs = bounded("num_envs", c.num_envs, 1, 1024);
+  c.image_size = bounded("image_size", c.image_size, 1, 512);
+  c.episode_steps = bounded("episode_steps", c.episode_steps, 1, 1000000);
   c.seed = uint64_t(opt.Integer("seed").value_or(int64_t(c.seed)));
   opt.Finish();
   PushShared(L, std::make_shared<agent::PointMassEnv>(c), kEnv);

@@ -211,6 +211,21 @@ TEST(MeshIo, SaveAndLoadEveryFormat) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("bad.ply"), std::string::npos) << e.what();
   }
+  // A small file whose header claims 1e9 vertices is refused before anything is allocated
+  // for them (assimp took 3.2 GB for it).
+  f = std::fopen((dir + "/huge.ply").c_str(), "wb");
+  std::fputs("ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+             "property float y\nproperty float z\nelement face 1\nproperty list uchar int "
+             "vertex_indices\nend_header\n0123456789", f);
+  std::fclose(f);
+  try {
+    LoadMesh(dir + "/huge.ply");
+    ADD_FAILURE() << "a PLY claiming 1e9 vertices in a few bytes loaded";
+  } catch (const Error& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("huge.ply"), std::string::npos) << m;
+    EXPECT_NE(m.find("element counts need at least 3000000004 bytes"), std::string::npos) << m;
+  }
 }
 
 TEST(MeshQuery, DistanceAndWindingOnABox) {

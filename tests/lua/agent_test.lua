@@ -56,6 +56,15 @@ T.case("new, info and strict options", function()
   T.eq(iwm.agent.new{action_dim = 6}.model:num_params(), 6061834)
 end)
 
+T.case("point_mass sizes are bounded before allocation", function()
+  local t0 = iwm.clock()
+  T.fails(function() iwm.agent.point_mass{image_size = 100000} end,
+          "iwm.agent.point_mass: image_size must be in 1..512 %(got 100000%)")
+  T.fails(function() iwm.agent.point_mass{num_envs = 0} end, "num_envs must be in 1..1024")
+  T.fails(function() iwm.agent.point_mass{episode_steps = -1} end, "episode_steps must be in")
+  T.ok(iwm.clock() - t0 < 1.0, "refused at once")
+end)
+
 T.case("act / observe / update loop", function()
   local a = iwm.agent.new(tiny())
   local env = iwm.agent.point_mass{num_envs = 3, image_size = 40, episode_steps = 8}
