@@ -56,8 +56,9 @@ local function sim_assembly(a)
   return a, (a.info and a:info()) or {}
 end
 
--- The most envs one pool may hold (all assemblies' envs together).
-train.max_envs = 1024
+-- The most envs one pool may hold (all assemblies' envs together): iwm.sim.pool's own limit,
+-- checked here before the list of 1e9 entries a wrong --envs asks for is built.
+train.max_envs = 4096
 
 function train.pool(o)
   iwm.check_options(o, {assemblies = "table", envs_per_assembly = "integer?", scene = "any?",

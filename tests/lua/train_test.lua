@@ -135,9 +135,9 @@ T.case("a pool's env count is bounded before anything is built", function()
   local peg = iwm.sim.round_peg{}
   local t0 = iwm.clock()
   T.fails(function() train.pool{assemblies = {peg}, envs_per_assembly = 1000000000, camera = false} end,
-          "envs_per_assembly x #assemblies must be in 1..1024 %(got 1000000000 x 1%)")
+          "envs_per_assembly x #assemblies must be in 1..4096 %(got 1000000000 x 1%)")
   T.fails(function() train.pool{assemblies = {peg}, envs_per_assembly = 0, camera = false} end,
-          "must be in 1..1024")
+          "must be in 1..4096")
   T.fails(function() train.pool{assemblies = {}, camera = false} end, "got 1 x 0")
   T.ok(iwm.clock() - t0 < 1.0, "refused at once")
 end)
