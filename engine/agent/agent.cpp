@@ -33,19 +33,75 @@ Agent::Agent(const AgentConfig& cfg)
   prop_m2_.assign(cfg_.prop_dim, 0.0);
 }
 
-void Agent::AddPropStats(const float* prop, int n) {
-  if (!cfg_.obs_norm) return;
-  const int P = cfg_.prop_dim;
+namespace {
+// Welford: entries x (n rows of P) into (count, mean, m2).
+void AddMoments(const float* x, int n, int P, int64_t* count, std::vector<double>* mean,
+                std::vector<double>* m2) {
   for (int e = 0; e < n; ++e) {
-    ++prop_n_;
-    const double inv = 1.0 / double(prop_n_);
+    ++*count;
+    const double inv = 1.0 / double(*count);
     for (int j = 0; j < P; ++j) {
-      const double x = prop[size_t(e) * P + j];
-      const double d = x - prop_mean_[j];
-      prop_mean_[j] += d * inv;
-      prop_m2_[j] += d * (x - prop_mean_[j]);
+      const double v = x[size_t(e) * P + j];
+      const double d = v - (*mean)[j];
+      (*mean)[j] += d * inv;
+      (*m2)[j] += d * (v - (*mean)[j]);
     }
   }
+}
+}  // namespace
+
+void Agent::AddPropStats(const float* prop, int n) {
+  if (!cfg_.obs_norm) return;
+  AddMoments(prop, n, cfg_.prop_dim, &prop_n_, &prop_mean_, &prop_m2_);
+  if (sync_stats_) AddMoments(prop, n, cfg_.prop_dim, &pending_.n, &pending_.mean, &pending_.m2);
+}
+
+void Agent::SetReducer(GradientReducer* reducer) {
+  updater_->set_reducer(reducer);
+  const bool was = sync_stats_;
+  sync_stats_ = reducer != nullptr;
+  // A loaded data-parallel checkpoint brings its own split (RestorePropStats); otherwise
+  // every copy starts from what it has, and the copies must have the same (a fresh agent
+  // has none).
+  if (sync_stats_ && !was && synced_.mean.empty()) {
+    synced_ = {prop_n_, prop_mean_, prop_m2_};
+    pending_ = {0, std::vector<double>(cfg_.prop_dim, 0.0), std::vector<double>(cfg_.prop_dim, 0.0)};
+  }
+  if (!sync_stats_) synced_ = pending_ = Moments{};
+}
+
+// Every copy's pending entries as sums about the synced mean (the same origin on every
+// copy): count, sum (x - o), sum (x - o)^2; added over the copies and merged into the synced
+// statistics (Chan et al.'s pairwise update). The same arithmetic on the same sums gives
+// the same bits on every copy.
+void Agent::SyncPropStats() {
+  const int P = cfg_.prop_dim;
+  std::vector<double> v(1 + 2 * size_t(P));
+  const double pn = double(pending_.n);
+  v[0] = pn;
+  for (int j = 0; j < P; ++j) {
+    const double d = pending_.mean[j] - synced_.mean[j];
+    v[1 + j] = pn * d;
+    v[1 + P + j] = pending_.m2[j] + pn * d * d;
+  }
+  updater_->reducer()->Sum(v.data(), v.size());
+  const double nb = v[0];
+  if (nb > 0) {
+    const double na = double(synced_.n), n = na + nb;
+    for (int j = 0; j < P; ++j) {
+      const double d = v[1 + j] / nb;  // the pending mean minus the synced one
+      const double m2b = std::max(v[1 + P + j] - nb * d * d, 0.0);
+      synced_.mean[j] += d * nb / n;
+      synced_.m2[j] += m2b + d * d * na * nb / n;
+    }
+    synced_.n += int64_t(nb);
+  }
+  prop_n_ = synced_.n;
+  prop_mean_ = synced_.mean;
+  prop_m2_ = synced_.m2;
+  pending_.n = 0;
+  std::fill(pending_.mean.begin(), pending_.mean.end(), 0.0);
+  std::fill(pending_.m2.begin(), pending_.m2.end(), 0.0);
 }
 
 std::vector<double> Agent::prop_std() const {
@@ -259,6 +315,7 @@ UpdateStats Agent::Update(int n) {
             "episode with ", H + 1, " entries yet (observe more steps first)");
   const int from_prior = !use_prior ? 0 : !use_online ? B
                          : std::clamp(int(std::lround(cfg_.prior_ratio * B)), 0, B);
+  if (sync_stats_ && cfg_.obs_norm && n > 0) SyncPropStats();
   for (int i = 0; i < n; ++i) {
     if (from_prior < B) buffer_->Sample(B, H, rng_update_, &batch_, 0, B - from_prior);
     if (from_prior > 0) prior_->Sample(B, H, rng_update_, &batch_, B - from_prior, from_prior);

@@ -15,7 +15,9 @@
 //    and config only (a shipped policy: no optimiser, buffers or target copy); Load of such a
 //    directory gives an agent that acts and can train on from fresh optimiser moments.
 //  - obs_norm: the proprioception is standardised by running statistics of every observed
-//    entry (online and prior), kept in the checkpoint.
+//    entry (online and prior), kept in the checkpoint. Data-parallel copies (SetReducer)
+//    merge the entries all copies observed since the last update at the start of each
+//    Update, so every copy normalises with the same statistics of all copies' data.
 // Observations: depth in metres (n x S*S, row-major; 0 = the camera's invalid value, as a
 // D435 writes it, and NaN both mean no return and read as depth_max_m), prop
 // n x prop_dim. Depth is quantised to 16-bit codes (replay_buffer.h) before the network
@@ -69,6 +71,10 @@ class Agent {
   ReplayBuffer& buffer() { return *buffer_; }
   ReplayBuffer* prior_buffer() { return prior_.get(); }  // nullptr until prior data arrives
   Updater& updater() { return *updater_; }
+  // Makes this agent one of several data-parallel copies (grad_reducer.h; nullptr: alone
+  // again): each update averages the gradients and the Q scale's batch range through
+  // reducer, and merges the observation statistics (obs_norm) of every copy.
+  void SetReducer(GradientReducer* reducer);
   Rng& act_rng() { return rng_act_; }
   int64_t env_steps() const { return env_steps_; }
   int64_t updates() const { return updates_; }
@@ -93,6 +99,7 @@ class Agent {
   Json PropStatsJson() const;
   void RestorePropStats(const JsonFields& f);
   void NormalizeRows(float* prop, int rows) const;
+  void SyncPropStats();
 
   AgentConfig cfg_;
   std::unique_ptr<WorldModel> wm_;
@@ -102,6 +109,14 @@ class Agent {
   std::unique_ptr<ReplayBuffer> prior_;
   int64_t prop_n_ = 0;                       // obs_norm statistics (Welford)
   std::vector<double> prop_mean_, prop_m2_;
+  // Data-parallel copies: the statistics at the last merge (all copies' data) and this
+  // copy's entries since then; prop_* is their merge, as this copy sees it.
+  struct Moments {
+    int64_t n = 0;
+    std::vector<double> mean, m2;
+  };
+  bool sync_stats_ = false;
+  Moments synced_, pending_;
   Rng rng_act_, rng_update_;
   int64_t env_steps_ = 0, updates_ = 0, episodes_ = 0;
   std::vector<uint8_t> t0_;          // per env: the next Act starts an episode

@@ -52,18 +52,40 @@ Rng RngFrom(const JsonFields& f, const char* key) {
 }  // namespace
 
 Json Agent::PropStatsJson() const {
-  return {{"count", prop_n_}, {"mean", prop_mean_}, {"m2", prop_m2_}};
+  Json j = {{"count", prop_n_}, {"mean", prop_mean_}, {"m2", prop_m2_}};
+  // A data-parallel copy also keeps its split: the merge of all copies at the last update,
+  // and its own entries since (merged at the next update of a resumed run).
+  if (sync_stats_) {
+    j["synced"] = {{"count", synced_.n}, {"mean", synced_.mean}, {"m2", synced_.m2}};
+    j["pending"] = {{"count", pending_.n}, {"mean", pending_.mean}, {"m2", pending_.m2}};
+  }
+  return j;
 }
 
 void Agent::RestorePropStats(const JsonFields& f) {
   if (!f.Has("obs_stats")) return;  // checkpoints from before obs_norm
   const JsonFields o = f.Object("obs_stats");
-  prop_n_ = o.Int("count", 0, kMaxCount);
-  prop_mean_ = o.NumberArray("mean", -HUGE_VAL, HUGE_VAL);
-  prop_m2_ = o.NumberArray("m2", 0.0, HUGE_VAL);
-  if (int(prop_mean_.size()) != cfg_.prop_dim || int(prop_m2_.size()) != cfg_.prop_dim)
-    o.Fail("mean", "and m2 must hold prop_dim values each (got ", prop_mean_.size(), " and ",
-           prop_m2_.size(), ", expected ", cfg_.prop_dim, ")");
+  auto read = [&](const JsonFields& m, Moments* out) {
+    out->n = m.Int("count", 0, kMaxCount);
+    out->mean = m.NumberArray("mean", -HUGE_VAL, HUGE_VAL);
+    out->m2 = m.NumberArray("m2", 0.0, HUGE_VAL);
+    if (int(out->mean.size()) != cfg_.prop_dim || int(out->m2.size()) != cfg_.prop_dim)
+      m.Fail("mean", "and m2 must hold prop_dim values each (got ", out->mean.size(), " and ",
+             out->m2.size(), ", expected ", cfg_.prop_dim, ")");
+  };
+  Moments all;
+  read(o, &all);
+  prop_n_ = all.n;
+  prop_mean_ = std::move(all.mean);
+  prop_m2_ = std::move(all.m2);
+  if (o.Has("synced") != o.Has("pending")) o.Fail("synced", "and pending come together");
+  if (o.Has("synced")) {
+    read(o.Object("synced"), &synced_);
+    read(o.Object("pending"), &pending_);
+    if (synced_.n + pending_.n != prop_n_)
+      o.Fail("count", "must be synced.count + pending.count (got ", prop_n_, ", expected ",
+             synced_.n + pending_.n, ")");
+  }
 }
 
 void Agent::Save(const std::string& dir, bool training_state,

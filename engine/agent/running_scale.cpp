@@ -14,11 +14,10 @@ float RunningScale::Percentile(const std::vector<float>& x, float p) {
   return (1.0f - w) * x[lo] + w * x[hi];
 }
 
-void RunningScale::Update(const float* x, int n) {
+float RunningScale::Range(const float* x, int n) {
   scratch_.assign(x, x + n);
   std::sort(scratch_.begin(), scratch_.end());
-  const float v = std::max(Percentile(scratch_, 95.0f) - Percentile(scratch_, 5.0f), 1.0f);
-  value_ += tau_ * (v - value_);
+  return std::max(Percentile(scratch_, 95.0f) - Percentile(scratch_, 5.0f), 1.0f);
 }
 
 }  // namespace iwm::agent

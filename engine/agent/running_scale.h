@@ -10,8 +10,13 @@ namespace iwm::agent {
 class RunningScale {
  public:
   explicit RunningScale(float tau = 0.01f) : tau_(tau) {}
-  // Updates S from n values (copied and sorted into scratch; no allocation once warm).
-  void Update(const float* x, int n);
+  // Updates S from n values (copied and sorted into scratch; no allocation once warm):
+  // Step(Range(x, n)).
+  void Update(const float* x, int n) { Step(Range(x, n)); }
+  // max(P95 - P5, 1) of n values; Step moves S towards a range (data-parallel copies step
+  // with the mean of their ranges).
+  float Range(const float* x, int n);
+  void Step(float range) { value_ += tau_ * (range - value_); }
   float value() const { return value_; }
   void set_value(float v) { value_ = v; }
   // The percentile (0..100) of sorted values, linear interpolation as torch.quantile.

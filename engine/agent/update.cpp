@@ -339,7 +339,13 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
   }
   q_vals_.resize(n);
   for (int r = 0; r < n; ++r) q_vals_[r] = 0.5f * (q[0][r] + q[1][r]);
-  scale_.Update(q_vals_.data(), B);
+  float range = scale_.Range(q_vals_.data(), B);
+  if (reducer_ != nullptr) {  // data-parallel: every copy steps with the mean range
+    double sum = range;
+    reducer_->Sum(&sum, 1);
+    range = float(sum / reducer_->copies());
+  }
+  scale_.Step(range);
   const float S = scale_.value();
   // J = sum_t rho^t / (H+1) * mean_b -(alpha * Hs + q / S), Hs = -A * gaussian log-prob.
   float J = 0.0f, ent = 0.0f, sent = 0.0f, qmean = 0.0f;

@@ -79,6 +79,7 @@ class Updater {
   // Data parallelism: gradients pass through reducer (not owned; nullptr: none) between the
   // backward pass and clipping + Adam, for the model and for the policy.
   void set_reducer(GradientReducer* reducer) { reducer_ = reducer; }
+  GradientReducer* reducer() const { return reducer_; }
 
   // FLOPs (2 x MACs) of one step with this config (linear and conv layers).
   double Flops() const;

@@ -17,7 +17,9 @@
 //   iwm.dist.data_parallel(agent [, {check_every=}])  makes agent one data-parallel copy:
 //                                    rank 0's weights go to every rank now, and each
 //                                    agent:update averages the gradients of all ranks
-//                                    (allreduce mean) before clipping and Adam; every
+//                                    (allreduce mean) before clipping and Adam, and
+//                                    merges the running Q scale's batch range and the
+//                                    obs_norm statistics of all ranks; every
 //                                    check_every updates (default 100; 0: never) the weight
 //                                    hashes are compared and a difference is an error
 //   iwm.dist.weights_hash(agent)     64-bit FNV-1a hash of the agent's weights (model,
@@ -235,6 +237,8 @@ class DistReducer : public agent::GradientReducer {
     }
     dist::Allreduce(grad, n, dist::ReduceOp::kMean);
   }
+  void Sum(double* v, size_t n) override { dist::Allreduce(v, n, dist::ReduceOp::kSum); }
+  int copies() const override { return dist::Size(); }
 
  private:
   agent::Agent* agent_;
@@ -264,7 +268,7 @@ IWM_LUA_FN(l_data_parallel) {
     dist::Broadcast(s->values().data(), s->size() * sizeof(float), 0);
   }
   auto r = std::make_unique<DistReducer>(a.get(), every);
-  a->updater().set_reducer(r.get());
+  a->SetReducer(r.get());
   Reducers()[a.get()] = std::move(r);
   return 0;
 }

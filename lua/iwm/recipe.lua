@@ -252,7 +252,8 @@ end
 -- generalist's assemblies divided among the ranks, which must divide their count), its own
 -- replay buffer, curricula and planning (acting stream seeded per rank), and each update
 -- averages the ranks' gradients (iwm.dist.data_parallel, weight hashes compared every 100
--- updates). Rank 0 alone logs, evaluates and reports; every rank checkpoints (rank r > 0 into
+-- updates). Rank 0 alone logs (the job's counters: env steps of all ranks, every rank's
+-- episodes), evaluates and reports; every rank checkpoints (rank r > 0 into
 -- <dir>.rank<r>, see train.checkpoint) and resumes from its own. With one rank nothing of this
 -- applies and a run is the same, bit for bit, as without MPI.
 function recipe.run(o)
@@ -277,7 +278,8 @@ function recipe.run(o)
   end
   if ranks > 1 then iwm.dist.data_parallel(agent, {check_every = 100}) end
   local image_size = agent:info().config.image_size
-  local log = o.out and rank == 0 and runlog.new{dir = o.out, resume_step = start_step,
+  -- The logs count the job's env steps (every rank's: train.run).
+  local log = o.out and rank == 0 and runlog.new{dir = o.out, resume_step = start_step and start_step * ranks,
                                                   label = o.label or o.script} or nil
   local assemblies = o.assemblies
   if ranks > 1 and #assemblies > 1 then

@@ -4,6 +4,8 @@
 --   local runlog = require("iwm.runlog")
 --   local log = runlog.new{dir=, resume_step=, label=}
 --   log:episode{env_step=, env=, assembly=, success=, ret=, length=, level=, reason=}
+--   log:order_episodes()  sorts the episode rows by env step and env (rows gathered from
+--                       other ranks), numbering them again
 --   log:train{...}      one diagnostics row (runlog.TRAIN_COLUMNS; missing values are blank)
 --   log:eval{env_step=, wall_s=, episodes=, successes=}   one evaluation point (hardest reset)
 --   log:flush()         writes every CSV and SVG (below)
@@ -83,6 +85,17 @@ function Log:episode(r)
     episode = #self.episodes + 1, env_step = r.env_step, env = r.env, assembly = r.assembly,
     success = r.success and 1 or 0, ["return"] = r.ret, length = r.length,
     curriculum_level = r.level, end_reason = r.reason or ""}
+end
+
+-- Orders the episode rows by env step, then env (rows gathered from other ranks arrive
+-- after rank 0's own of the same interval), and numbers them again.
+function Log:order_episodes()
+  table.sort(self.episodes, function(a, b)
+    local sa, sb = tonumber(a.env_step), tonumber(b.env_step)
+    if sa ~= sb then return sa < sb end
+    return tonumber(a.env) < tonumber(b.env)
+  end)
+  for i, r in ipairs(self.episodes) do r.episode = i end
 end
 
 function Log:train(r) self.trains[#self.trains + 1] = r end

@@ -153,6 +153,13 @@ function train.run(o)
   local log = o.log
   local log_every = o.log_every or 1000
   local prior = o.prior or nil
+  -- Under mpirun with N > 1 ranks every rank runs this loop on its own pool; the logs and
+  -- counters are the job's (reduced at each log row: env steps, episodes, training success
+  -- and env steps/s of all ranks; the other ranks' episode rows gathered to rank 0, env
+  -- = r * pool size + i), and on_eval gets the job's env step. Timing splits are rank 0's.
+  local rank, ranks = train.rank()
+  local remote = {}  -- rank r > 0: episode rows not yet sent to rank 0
+  local episodes0 = log and log:episode_count() or 0  -- logged by earlier sittings
   for _, k in ipairs({"log_every", "eval_every"}) do
     if o[k] and o[k] < 1 then error(string.format("train.run: %s must be >= 1 (got %d)", k, o[k]), 0) end
   end
@@ -187,9 +194,27 @@ function train.run(o)
     for _, v in ipairs(successes_recent) do sr = sr + v end
     return #successes_recent > 0 and sr / #successes_recent or 0
   end
+  -- All ranks call this at the same steps (it reduces over them when N > 1).
   local function log_row()
     local now = clock()
     local dn = math.max(step - interval_step, 1)
+    local job = {episodes = episodes, success_rate = recent_rate(),
+                 steps_per_s = dn / math.max(now - interval_t0 - acc.eval, 1e-9)}
+    if ranks > 1 then
+      local sr = 0
+      for _, v in ipairs(successes_recent) do sr = sr + v end
+      local t = iwm.dist.allreduce({episodes, sr, #successes_recent, job.steps_per_s})
+      job = {episodes = math.floor(t[1] + 0.5), success_rate = t[3] > 0 and t[2] / t[3] or 0,
+             steps_per_s = t[4]}
+      local got = iwm.dist.gather(remote, 0)
+      remote = {}
+      if log then
+        for r = 2, #got do
+          for _, e in ipairs(got[r]) do log:episode(e) end
+        end
+        log:order_episodes()
+      end
+    end
     local tm = pool:timings()
     local phys, rend = tm.physics_s - timings0.physics_s, tm.render_s - timings0.render_s
     -- The pool's worker time split in the proportion measured, scaled to its wall time.
@@ -197,13 +222,14 @@ function train.run(o)
     local interval = now - interval_t0
     local m = mean_stats(stats)
     local info = agent:info()
-    local row = {env_step = step, wall_s = wall0 + now - t_start, episodes = episodes,
-                 train_success = recent_rate(), curriculum_level = mean_level(curricula),
+    local row = {env_step = step * ranks, wall_s = wall0 + now - t_start,
+                 episodes = episodes0 + job.episodes,
+                 train_success = job.success_rate, curriculum_level = mean_level(curricula),
                  updates = info.updates, plan_std = info.plan_std,
                  plan_s = acc.plan / dn, update_s = acc.update / dn, physics_s = phys * pool_share / dn,
                  render_s = rend * pool_share / dn, eval_s = acc.eval / dn,
                  lua_s = math.max(0, interval - acc.plan - acc.update - acc.pool - acc.eval) / dn,
-                 steps_per_s = dn / math.max(interval - acc.eval, 1e-9)}
+                 steps_per_s = job.steps_per_s}
     for _, k in ipairs({"consistency_loss", "reward_loss", "value_loss", "termination_loss", "pi_loss",
                         "pi_entropy", "pi_scaled_entropy", "q_mean", "td_target_mean", "pi_scale",
                         "bc_loss", "grad_norm", "pi_grad_norm"}) do
@@ -220,12 +246,12 @@ function train.run(o)
   -- untrained agent, after any pretraining on prior data).
   local function evaluate_now()
     local te = clock()
-    local e = o.on_eval(step, wall0 + te - t_start)
+    local e = o.on_eval(step * ranks, wall0 + te - t_start)
     acc.eval = acc.eval + (clock() - te)
     if type(e) == "table" and e.success_rate then
       last_eval = e.success_rate
       if log then
-        log:eval{env_step = step, wall_s = wall0 + te - t_start, episodes = e.episodes,
+        log:eval{env_step = step * ranks, wall_s = wall0 + te - t_start, episodes = e.episodes,
                  successes = math.floor(e.success_rate * e.episodes + 0.5)}
         log:flush()
       end
@@ -276,11 +302,10 @@ function train.run(o)
         local moved = cur and cur:record(ep_success[i]) or false
         rows[#rows + 1] = {episodes, step, i, id, ep_success[i] and 1 or 0, ep_return[i], ep_len[i],
                            level, terms.reason and terms.reason[i] or ""}
-        if log then
-          log:episode{env_step = step, env = i, assembly = id, success = ep_success[i],
-                      ret = ep_return[i], length = ep_len[i], level = level,
-                      reason = terms.reason and terms.reason[i] or ""}
-        end
+        local row = {env_step = step * ranks, env = rank * n + i, assembly = id,
+                     success = ep_success[i], ret = ep_return[i], length = ep_len[i],
+                     level = level, reason = terms.reason and terms.reason[i] or ""}
+        if log then log:episode(row) elseif rank > 0 then remote[#remote + 1] = row end
         successes_recent[#successes_recent + 1] = ep_success[i] and 1 or 0
         if #successes_recent > 50 then table.remove(successes_recent, 1) end
         if o.on_episode then o.on_episode(i, id, ep_success[i], ep_return[i]) end
@@ -320,7 +345,7 @@ function train.run(o)
                                                     recent_rate(),
                                                     lvl == lvl and string.format("  level %.2f", lvl) or "",
                                                     last_eval and string.format("  eval %.2f", last_eval) or ""))
-    if log and step % log_every < n then log_row() end
+    if (log or ranks > 1) and step % log_every < n then log_row() end
     if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
                                                       wall_s = wall0 + clock() - t_start})
@@ -328,8 +353,8 @@ function train.run(o)
     if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
   p:finish()
+  if (log or ranks > 1) and step ~= interval_step then log_row() end
   if log then
-    if step ~= interval_step then log_row() end
     log:flush()
   elseif out and train.rank() == 0 then
     plot.write_csv(out .. "/episodes.csv",

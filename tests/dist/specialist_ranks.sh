@@ -12,7 +12,7 @@ rm -rf "$out"
 mkdir -p "$out"
 tiny="{mlp_dim=64, latent_dim=32, enc_dim=32, num_samples=32, num_elites=8, num_pi_trajs=4, iterations=2, batch_size=16, seed_steps=64, threads=1}"
 args=(--envs 2 --camera none --agent "$tiny" --eval-episodes 1 --demos 0 --expert-episodes 0
-      --checkpoint-every 128 --out "$out/run")
+      --checkpoint-every 128 --log-every 128 --out "$out/run")
 same_weights() {
   for f in model.safetensors; do
     if ! cmp "$out/run/checkpoint/$f" "$out/run/checkpoint.rank1/$f"; then
@@ -34,4 +34,19 @@ for r in checkpoint checkpoint.rank1; do
   fi
 done
 [ -f "$out/run/report.json" ] || { echo "specialist_ranks.sh: no report.json"; exit 1; }
+# Rank 0's logs are the job's: env steps of both ranks (384 per rank: 768), episodes of
+# every env of both pools (envs 1-2 rank 0's, 3-4 rank 1's), rows past the checkpoint of
+# the first sitting dropped once on resume (each env step and env at most once).
+last=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) if ($i == "env_step") c = i } NR > 1 { s = $c } END { print s }' "$out/run/train.csv")
+if [ "$last" != "768" ]; then
+  echo "specialist_ranks.sh: train.csv ends at env step '$last' (expected 768, both ranks' steps)"
+  exit 1
+fi
+envs=$(awk -F, 'NR == 1 { for (i = 1; i <= NF; i++) { if ($i == "env") e = i; if ($i == "env_step") t = i } }
+  NR > 1 { n[$e]++; k = $t "/" $e; if (seen[k]++) dup = 1 }
+  END { if (dup) print "duplicate"; else print (n[1] + n[2] > 0) (n[3] + n[4] > 0) }' "$out/run/episodes.csv")
+if [ "$envs" != "11" ]; then
+  echo "specialist_ranks.sh: episodes.csv must hold episodes of both ranks' envs, each once (got '$envs')"
+  exit 1
+fi
 echo "specialist_ranks.sh: 2 ranks trained, checkpointed and resumed with identical weights"

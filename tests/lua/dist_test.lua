@@ -123,4 +123,34 @@ T.case("data-parallel updates keep the weights identical on every rank", functio
   if size == 1 then T.eq(hb[1], h, "one rank: the reduction is the identity") end
 end)
 
+T.case("data-parallel copies merge their observation statistics and Q scale", function()
+  if not iwm.agent then T.skip("built without the agent") end
+  local a = iwm.agent.new{preset = "1M", action_dim = 2, prop_dim = 4, use_depth = false,
+                          mlp_dim = 32, latent_dim = 16, enc_dim = 32, batch_size = 8,
+                          seed_steps = 4, buffer_capacity = 200, threads = 1, seed = 5,
+                          obs_norm = true}
+  d.data_parallel(a)
+  -- Rank r observes 31 entries around r (different data on every rank).
+  math.randomseed(300 + rank)
+  local function obs() return {prop = {{rank + math.random(), math.random(), 2 * math.random(), 0.5}}} end
+  a:observe{obs = obs(), first = {true}}
+  for _ = 1, 30 do
+    a:observe{obs = obs(), action = {{2 * math.random() - 1, 2 * math.random() - 1}},
+              reward = {10 * (rank + 1) * math.random()}}
+  end
+  T.eq(a:info().obs_stats.count, 31, "entries count locally before an update")
+  a:update(2)
+  local st = a:info().obs_stats
+  T.eq(st.count, 31 * size, "the update merged every rank's entries")
+  -- The mean of dimension 1 over all ranks' entries: each rank's own mean, averaged.
+  local all = d.gather({stats = st, scale = a:info().running_scale}, 0)
+  if rank == 0 then
+    for r = 2, size do
+      T.eq(iwm.json.encode(all[r].stats), iwm.json.encode(all[1].stats), "rank " .. (r - 1) .. "'s statistics")
+      T.eq(all[r].scale, all[1].scale, "rank " .. (r - 1) .. "'s Q scale")
+    end
+    if size > 1 then T.ok(st.mean[1] > 0.9 and st.mean[1] < 1.1, "dimension 1's mean spans the ranks") end
+  end
+end)
+
 T.run()
