@@ -45,6 +45,9 @@
 //   demos:count(), demos:length(), demos:attempts()  paths, steps per path, attempts made
 //   demos:path(i)                    path i -> flat T*3
 //   iwm.sim.obs_dim, iwm.sim.action_dim   24 and 6
+//   iwm.sim.terms                    the per-step terms of pool:step, declared once in
+//                                    sim/step_terms.h: a list of {name=, kind= "number" or
+//                                    "flag", doc=} (besides them: reason)
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -210,33 +213,23 @@ const std::shared_ptr<sim::EnvPool>& CheckPool(lua_State* L, const char* fname) 
 void PushTerms(lua_State* L, const sim::EnvPool& p) {
   const sim::BatchTerms& t = p.terms();
   const size_t n = static_cast<size_t>(p.size());
-  lua_createtable(L, 0, 12);
-  auto put = [&](const char* k, const std::vector<double>& v) {
-    PushNumberArray(L, v.data(), n);
-    lua_setfield(L, -2, k);
-  };
-  auto put_b = [&](const char* k, const std::vector<uint8_t>& v) {
+  lua_createtable(L, 0, sim::kNumStepTerms + sim::kNumStepFlags + 1);
+  for (int k = 0; k < sim::kNumStepTerms; ++k) {
+    PushNumberArray(L, t.values[k].data(), n);
+    lua_setfield(L, -2, sim::kStepTerms[k].name);
+  }
+  for (int k = 0; k < sim::kNumStepFlags; ++k) {
     lua_createtable(L, static_cast<int>(n), 0);
     for (size_t i = 0; i < n; ++i) {
-      lua_pushboolean(L, v[i]);
+      lua_pushboolean(L, t.flags[k][i]);
       lua_rawseti(L, -2, static_cast<lua_Integer>(i + 1));
     }
-    lua_setfield(L, -2, k);
-  };
-  put("sdf_dist", t.sdf_dist);
-  put("max_penetration", t.max_penetration);
-  put("imitation", t.imitation);
-  put("keypoint_dist", t.keypoint_dist);
-  put("height", t.height);
-  put_b("success", t.success);
-  put_b("success_any", t.success_any);
-  put_b("engaged", t.engaged);
-  put_b("done", t.done);
-  put_b("time_limit", t.time_limit);
-  put_b("diverged", t.diverged);
+    lua_setfield(L, -2, sim::kStepFlags[k].name);
+  }
+  const std::vector<uint8_t>& done = t.flag("done");
   lua_createtable(L, static_cast<int>(n), 0);
   for (size_t i = 0; i < n; ++i) {
-    lua_pushstring(L, t.done[i] ? p.reasons()[i].c_str() : "");
+    lua_pushstring(L, done[i] ? p.reasons()[i].c_str() : "");
     lua_rawseti(L, -2, static_cast<lua_Integer>(i + 1));
   }
   lua_setfield(L, -2, "reason");
@@ -576,6 +569,22 @@ void OpenSim(lua_State* L, int iwm_table) {
   lua_setfield(L, -2, "obs_dim");
   lua_pushinteger(L, sim::kActionDim);
   lua_setfield(L, -2, "action_dim");
+  // The per-step terms pool:step returns (sim/step_terms.h), in their table's order.
+  lua_createtable(L, sim::kNumStepTerms + sim::kNumStepFlags, 0);
+  int k = 0;
+  auto add = [&](const char* name, const char* kind, const char* doc) {
+    lua_createtable(L, 0, 3);
+    lua_pushstring(L, name);
+    lua_setfield(L, -2, "name");
+    lua_pushstring(L, kind);
+    lua_setfield(L, -2, "kind");
+    lua_pushstring(L, doc);
+    lua_setfield(L, -2, "doc");
+    lua_rawseti(L, -2, ++k);
+  };
+  for (const auto& t : sim::kStepTerms) add(t.name, "number", t.doc);
+  for (const auto& f : sim::kStepFlags) add(f.name, "flag", f.doc);
+  lua_setfield(L, -2, "terms");
   lua_setfield(L, iwm_table, "sim");
 }
 

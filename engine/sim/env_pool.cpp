@@ -39,10 +39,25 @@ void ForEachEnv(size_t n, const Fn& fn) {
 }  // namespace
 
 void BatchTerms::Resize(int n) {
-  for (auto* v : {&sdf_dist, &max_penetration, &imitation, &keypoint_dist, &height})
-    v->assign(n, 0.0);
-  for (auto* v : {&success, &success_any, &engaged, &done, &time_limit, &diverged})
-    v->assign(n, 0);
+  for (auto& v : values) v.assign(n, 0.0);
+  for (auto& v : flags) v.assign(n, 0);
+}
+
+void BatchTerms::Set(int i, const StepTerms& t) {
+  for (int k = 0; k < kNumStepTerms; ++k) values[k][i] = t.*kStepTerms[k].field;
+  for (int k = 0; k < kNumStepFlags; ++k) flags[k][i] = kStepFlags[k].get(t);
+}
+
+const std::vector<double>& BatchTerms::value(std::string_view name) const {
+  for (int k = 0; k < kNumStepTerms; ++k)
+    if (name == kStepTerms[k].name) return values[k];
+  Fail("pool terms: no numeric term '", name, "'");
+}
+
+const std::vector<uint8_t>& BatchTerms::flag(std::string_view name) const {
+  for (int k = 0; k < kNumStepFlags; ++k)
+    if (name == kStepFlags[k].name) return flags[k];
+  Fail("pool terms: no flag '", name, "'");
 }
 
 EnvPool::EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const RobotSpec> robot,
@@ -111,17 +126,7 @@ void EnvPool::Reset() {
 void EnvPool::AfterStep(int i) {
   InsertionEnv& e = *envs_[i];
   const StepTerms& t = e.terms();
-  terms_.sdf_dist[i] = t.sdf_dist;
-  terms_.max_penetration[i] = t.max_penetration;
-  terms_.imitation[i] = t.imitation;
-  terms_.keypoint_dist[i] = t.keypoint_dist;
-  terms_.height[i] = t.height;
-  terms_.success[i] = t.success;
-  terms_.success_any[i] = t.success_any;
-  terms_.engaged[i] = t.engaged;
-  terms_.done[i] = t.done != Done::kNone;
-  terms_.time_limit[i] = t.done == Done::kTimeLimit;
-  terms_.diverged[i] = t.done == Done::kDiverged;
+  terms_.Set(i, t);
   double* o = &obs_[static_cast<size_t>(i) * kObsDim];
   if (t.done == Done::kNone) {
     e.Observe(o);

@@ -19,12 +19,6 @@
 
 namespace iwm::sim {
 
-struct BatchTerms {
-  std::vector<double> sdf_dist, max_penetration, imitation, keypoint_dist, height;
-  std::vector<uint8_t> success, success_any, engaged, done, time_limit, diverged;
-  void Resize(int n);
-};
-
 class EnvPool {
  public:
   EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const RobotSpec> robot,

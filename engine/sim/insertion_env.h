@@ -18,6 +18,7 @@
 #include "sim/geometry.h"
 #include "sim/robot_spec.h"
 #include "sim/scene_config.h"
+#include "sim/step_terms.h"
 
 namespace iwm::sim {
 
@@ -25,23 +26,6 @@ class World;
 
 constexpr int kObsDim = 24;
 constexpr int kActionDim = 6;
-
-// Termination reasons (EnvPool keeps the last reason per env).
-enum class Done : int { kNone = 0, kTimeLimit = 1, kDiverged = 2 };
-
-// Per-step reward terms (no weights: Lua composes them).
-struct StepTerms {
-  double sdf_dist = 0;         // mean distance of plug points to the plug at its goal (m)
-  double max_penetration = 0;  // deepest plug point inside the socket (m, >= 0)
-  double imitation = 0;        // AutoMate imitation term (0 without demos)
-  double keypoint_dist = 0;    // mean keypoint distance to the goal (m)
-  double height = 0;           // plug origin above its goal along the socket z (m)
-  bool success = false;        // AutoMate's test this step
-  bool success_any = false;    // ... at any step of this episode
-  bool engaged = false;
-  Done done = Done::kNone;
-  std::string reason;          // why the episode ended ("" while running)
-};
 
 // How resets are drawn (set per env by the curriculum).
 struct ResetSpec {

@@ -112,11 +112,66 @@ function recipe.scene(file)
   return iwm.sim.scene()
 end
 
+-- The reward of a run (--reward): "" the paper's (reward.composite{}); a table of
+-- reward.composite's weights, "{success=20, imitation=0}"; a Lua function of pool:step's
+-- per-step terms (iwm.sim.terms), "function(terms, i, prev) return -terms.keypoint_dist[i] end",
+-- that returns env i's reward (prev: its reward of the step before); or the path of a Lua
+-- file that returns either. -> fn(terms, i, prev)
+function recipe.reward(spec)
+  if spec == nil or spec == "" then return reward_lib.composite{} end
+  if type(spec) ~= "string" then
+    error("--reward: expected a string (got " .. type(spec) .. ")", 0)
+  end
+  local env = setmetatable({}, {__index = _G})
+  local chunk, err
+  if spec:match("^%s*{") or spec:match("^%s*function") then
+    chunk, err = load("return " .. spec, "=--reward", "t", env)
+  else
+    chunk, err = loadfile(spec, "t", env)
+    if not chunk then err = "cannot load the reward file '" .. spec .. "' (" .. err .. ")" end
+  end
+  if not chunk then error("--reward: " .. err, 0) end
+  local ok, v = pcall(chunk)
+  if not ok then error("--reward: " .. tostring(v), 0) end
+  if type(v) == "table" then
+    local made, fn = pcall(reward_lib.composite, v)
+    if not made then error("--reward: " .. tostring(fn), 0) end
+    return fn
+  end
+  if type(v) ~= "function" then
+    error("--reward: expected a table of weights (distance, imitation, success, floor_m, p0_m, " ..
+          "pmax_m) or a function(terms, i, prev) (got " .. type(v) .. ")", 0)
+  end
+  return function(terms, i, prev)
+    local r = v(terms, i, prev)
+    if math.type(r) == nil or r ~= r or r == math.huge or r == -math.huge then
+      error(string.format("--reward: the function returned %s for env %d (expected a finite number)",
+                          tostring(r), i), 0)
+    end
+    return r
+  end
+end
+
+-- What a resumed run must share with its checkpoint besides the assemblies: the flags that
+-- change what the agent learnt from (saved in lua_state.json's meta).
+local RESUME_FLAGS = {"reward", "scene"}
+
+function recipe.check_resumed_meta(saved, flags, path)
+  for _, k in ipairs(RESUME_FLAGS) do
+    if saved and saved[k] ~= nil and saved[k] ~= (flags[k] or "") then
+      error(string.format("--resume %s: the checkpoint was trained with --%s '%s', this run gives " ..
+                          "'%s'; pass the same --%s", path, k, saved[k], flags[k] or "", k), 0)
+    end
+  end
+end
+
 function recipe.agent(o)
   iwm.check_options(o, {preset = "string?", camera = "any?", seed = "integer?", steps = "integer?",
                         overrides = "table?", scene = "userdata?"}, "recipe.agent")
   local f = (o.scene or iwm.sim.scene()):get().timing.episode_steps / 5
+  -- The observation and action sizes are the env's.
   local cfg = {preset = o.preset or "cpu", use_depth = o.camera ~= false and o.camera ~= "none",
+               prop_dim = iwm.sim.obs_dim, action_dim = iwm.sim.action_dim,
                seed = o.seed or 1, discount = math.max(0.95, math.min(0.995, (f - 1) / f)),
                buffer_capacity = (o.steps or 100000) + 4096}
   for k, v in pairs(o.overrides or {}) do cfg[k] = v end
@@ -261,9 +316,14 @@ function recipe.run(o)
   local rank, ranks = train.rank()
   local camera = o.camera ~= "none" and o.camera or false
   local scene = recipe.scene(o.scene)
+  local reward = recipe.reward(o.reward)
+  local meta = {}
+  for _, k in ipairs(RESUME_FLAGS) do meta[k] = o[k] or "" end
   local agent, start_step, curricula, wall0
   if o.resume and o.resume ~= "" then
-    agent, start_step, curricula, wall0 = train.resume(o.resume)
+    local saved
+    agent, start_step, curricula, wall0, saved = train.resume(o.resume)
+    recipe.check_resumed_meta(saved, meta, o.resume)
     recipe.check_camera(agent, o.resume, o.camera, o.script)
     print(string.format("resumed from %s at step %d (%.1f min of wall-clock so far)", o.resume,
                         start_step, wall0 / 60))
@@ -304,7 +364,8 @@ function recipe.run(o)
     local r = recipe.expert_rollouts{pool = pool, layout = layout, agent = agent,
                                      episodes = o.expert_episodes,
                                      prior = (o.expert_buffer or "prior") == "prior",
-                                     expert = recipe.experts[kind](pool), scene = scene}
+                                     expert = recipe.experts[kind](pool), scene = scene,
+                                     reward = reward}
     print(string.format("expert rollouts (%s): %d episodes, %d successful, into the %s buffer", kind,
                         r.episodes, r.successes, o.expert_buffer or "prior"))
     if (o.pretrain or 0) > 0 then
@@ -341,7 +402,7 @@ function recipe.run(o)
     end
   end
   local summary = train.run{pool = pool, layout = layout, agent = agent, steps = o.steps,
-                            start_step = start_step, reward = reward_lib.composite{},
+                            start_step = start_step, reward = reward, meta = meta,
                             curriculum = curricula, utd = o.utd, out = o.out, log = log,
                             -- Wall-clock counts from process start (demonstrations, expert
                             -- rollouts and pretraining included), plus earlier sittings.
@@ -350,7 +411,7 @@ function recipe.run(o)
                             eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn}
   if o.out then
     train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula,
-                                                      wall_s = summary.wall_s})
+                                                      wall_s = summary.wall_s, meta = meta})
   end
   local evals = {}
   -- Rank 0 evaluates and reports; the other ranks are done.
@@ -373,6 +434,9 @@ function recipe.flags(extra)
   local f = {
     automate = {"", "AutoMate directory (default: our generated set)"},
     scene = {"", "scene file (a Lua table as scenes/automate.lua; default: AutoMate's values)"},
+    reward = {"", "reward: weights {distance=1, imitation=1, success=10, floor_m=, p0_m=, pmax_m=}, " ..
+                  "a Lua function(terms, i, prev) of pool:step's terms, or a file returning either " ..
+                  "(default: the paper's)"},
     steps = {2000, "environment steps (all envs together)"},
     preset = {"cpu", "agent preset: cpu (measured CPU training preset), 1M or 5M (TD-MPC2's, the paper's)"},
     camera = {"default", "camera mount: default, alt, or none (the blind ablation)"},
@@ -439,6 +503,7 @@ function recipe.run_meta(o, res, extra)
              agent_threads = res.agent:info().threads, load_start = o.load_start,
              load_end = recipe.load_average(), demos = o.demos, expert_episodes = o.expert_episodes,
              expert_buffer = o.expert_buffer, pretrain = o.pretrain, utd = o.utd,
+             reward = o.reward ~= "" and o.reward or nil, scene = o.scene ~= "" and o.scene or nil,
              agent = res.agent:info().config}
   for name, e in pairs(res.evals) do m["eval_" .. name .. "_s"] = e.seconds end
   for k, v in pairs(extra or {}) do m[k] = v end

@@ -29,7 +29,10 @@
 --   train.report(summary, eval, out)   writes out/report.json, out/success.svg, and prints
 --                       the success-rate table
 --   train.rank()        -> this process's rank and the number of ranks (0, 1 without mpirun)
---   train.checkpoint(dir, agent, state) / train.resume(dir)   rank r > 0 of a multi-rank run
+--   train.checkpoint(dir, agent, state) / train.resume(dir) -> agent, step, curricula, wall_s,
+--                       meta (state.meta: a table the caller keeps with the checkpoint, e.g.
+--                       the flags a resume must repeat; train.run{meta=} saves it at each
+--                       checkpoint). Rank r > 0 of a multi-rank run
 --                       writes and reads <dir>.rank<r> (its own buffer, RNG streams and
 --                       curricula); rank 0 and a single rank use dir itself
 local curriculum_lib = require("iwm.curriculum")
@@ -140,10 +143,11 @@ function train.run(o)
                         log_every = "integer?", start_step = "integer?", on_episode = "function?",
                         eval_every = "integer?", on_eval = "function?", policy = "function?",
                         learn = "boolean?", label = "string?", prior = "boolean?", log = "table?",
-                        wall_offset = "number?"},
+                        wall_offset = "number?", meta = "table?"},
                     "train.run")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
+  local A = iwm.sim.action_dim
   local reward = o.reward or reward_lib.composite{}
   local curricula = o.curriculum or {}
   local utd = o.utd or 0.25
@@ -316,7 +320,7 @@ function train.run(o)
     if #ended > 0 then
       local fa, fr = {}, {}
       for k, i in ipairs(ended) do
-        fa[k] = type(actions[1]) == "table" and actions[i] or table.move(actions, 6 * i - 5, 6 * i, 1, {})
+        fa[k] = type(actions[1]) == "table" and actions[i] or table.move(actions, A * (i - 1) + 1, A * i, 1, {})
         fr[k] = rewards[i]
       end
       agent:observe{obs = {prop = pool:final_obs(ended),
@@ -348,7 +352,8 @@ function train.run(o)
     if (log or ranks > 1) and step % log_every < n then log_row() end
     if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
-                                                      wall_s = wall0 + clock() - t_start})
+                                                      wall_s = wall0 + clock() - t_start,
+                                                      meta = o.meta})
     end
     if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
@@ -374,7 +379,8 @@ function train.checkpoint(dir, agent, state)
   for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
   local info = agent:info()
   local lua_state = {step = state.step, curricula = cur, wall_s = state.wall_s,
-                     agent_env_steps = info.env_steps, agent_updates = info.updates}
+                     agent_env_steps = info.env_steps, agent_updates = info.updates,
+                     meta = state.meta}
   agent:save(dir, {files = {["lua_state.json"] = iwm.json.encode(lua_state, 2)}})
 end
 
@@ -394,6 +400,7 @@ function train.resume(dir)
     bad("wall_s", "must be a number >= 0", st.wall_s)
   end
   if st.curricula ~= nil and type(st.curricula) ~= "table" then bad("curricula", "must be an object", st.curricula) end
+  if st.meta ~= nil and type(st.meta) ~= "table" then bad("meta", "must be an object", st.meta) end
   local info = agent:info()
   if st.agent_env_steps ~= nil and (st.agent_env_steps ~= info.env_steps or st.agent_updates ~= info.updates) then
     error(string.format("train.resume: '%s' belongs to an agent at %s env steps and %s updates, but "
@@ -403,7 +410,7 @@ function train.resume(dir)
   end
   local cur = {}
   for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
-  return agent, st.step, cur, st.wall_s or 0
+  return agent, st.step, cur, st.wall_s or 0, st.meta
 end
 
 function train.evaluate(o)

@@ -166,4 +166,75 @@ T.case("ablations: variants side by side", function()
   T.ok(msg:find("unknown variant 'colour'"), msg)
 end)
 
+T.case("--reward and --scene change the episode as documented", function()
+  local scene = root .. "/short_scene.lua"
+  iwm.write_file(scene, "return {timing = {episode_steps = 16}}\n")
+  local function run(name, extra)
+    local out = root .. "/" .. name
+    local args = {"--steps", "64", "--envs", "2", "--camera", "none", "--agent", TINY,
+                  "--eval-episodes", "1", "--demos", "0", "--expert-episodes", "0",
+                  "--scene", scene, "--out", out}
+    for _, a in ipairs(extra) do args[#args + 1] = a end
+    script("specialist", args)
+    local rows = {}
+    local lines = {}
+    for line in iwm.read_file(out .. "/episodes.csv"):gmatch("[^\n]+") do lines[#lines + 1] = line end
+    local function fields(line)
+      local f = {}
+      for v in (line .. ","):gmatch("([^,]*),") do f[#f + 1] = v end
+      return f
+    end
+    local head = {}
+    for k, c in ipairs(fields(lines[1])) do head[c] = k end
+    for i = 2, #lines do
+      local f = fields(lines[i])
+      rows[#rows + 1] = {length = tonumber(f[head.length]), ret = tonumber(f[head["return"]])}
+    end
+    return rows, out
+  end
+  -- The scene file's 16-step episodes: 64 env steps on 2 envs are 2 episodes each; a reward
+  -- of 2 per step makes every return twice its length.
+  local rows = run("reward_fn", {"--reward", "function(terms, i, prev) return 2 end"})
+  T.eq(#rows, 4, "4 episodes of 16 steps")
+  for _, r in ipairs(rows) do
+    T.eq(r.length, 16, "the scene file's episode length")
+    T.near(r.ret, 32, 1e-9, "2 per step")
+  end
+  -- Weights: the success bonus alone counts the successful steps, as a function of the
+  -- success term does (same seed, random actions: the same episodes).
+  local counted, out = run("reward_weights", {"--reward", "{distance=0, imitation=0, success=1}"})
+  local by_fn = run("reward_success", {"--reward", "function(terms, i) return terms.success[i] and 1 or 0 end"})
+  T.eq(#counted, #by_fn)
+  for k, r in ipairs(counted) do
+    T.eq(r.ret, by_fn[k].ret, "episode " .. k .. ": the weights and the function agree")
+    T.ok(r.ret >= 0 and r.ret <= r.length and math.floor(r.ret) == r.ret, "a count of steps")
+  end
+  local total = 0
+  for _, r in ipairs(counted) do total = total + r.ret end
+  T.ok(total > 0, "the easiest curriculum start succeeds at some steps")
+  -- The default reward is not constant: -log(distance) > 0 for a plug centimetres away.
+  local paper = run("reward_default", {})
+  T.ok(paper[1].ret > 16, "the paper's reward: " .. paper[1].ret)
+  -- A resume must use the checkpoint's reward and scene.
+  T.fails(function()
+    script("specialist", {"--steps", "96", "--envs", "2", "--camera", "none", "--agent", TINY,
+                          "--eval-episodes", "1", "--demos", "0", "--scene", scene,
+                          "--resume", out .. "/checkpoint", "--out", out})
+  end, "trained with %-%-reward '{distance=0, imitation=0, success=1}', this run gives ''")
+  T.fails(function()
+    script("specialist", {"--steps", "96", "--envs", "2", "--camera", "none", "--agent", TINY,
+                          "--eval-episodes", "1", "--demos", "0",
+                          "--reward", "{distance=0, imitation=0, success=1}",
+                          "--resume", out .. "/checkpoint", "--out", out})
+  end, "trained with %-%-scene")
+  -- Bad rewards are named errors before anything runs, or at the first step.
+  T.fails(function() recipe.reward("{distnce=1}") end, "%-%-reward: .*distnce")
+  T.fails(function() recipe.reward("{") end, "%-%-reward: ")
+  T.fails(function() recipe.reward("42") end, "cannot load the reward file '42'")
+  T.fails(function() recipe.reward("return 1") end, "%-%-reward: ")
+  local bad = recipe.reward("function(terms, i) return 'x' end")
+  T.fails(function() bad({}, 1, 0) end, "returned x for env 1 %(expected a finite number%)")
+  T.fails(function() recipe.reward("function(terms, i) return 0/0 end")({}, 3, 0) end, "for env 3")
+end)
+
 T.run()

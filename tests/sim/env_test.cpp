@@ -3,9 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
+#include <string>
 
 #include "core/error.h"
 #include "sim/analytic_shapes.h"
+#include "sim/env_pool.h"
 #include "sim/insertion_env.h"
 
 namespace iwm::sim {
@@ -50,6 +53,38 @@ TEST(InsertionEnv, TracksTargetInFreeSpace) {
   const Pose x = env.Poses().fingertip;
   EXPECT_LT((x.p - target.p).norm(), 1e-3);
   EXPECT_LT(QuatAngle(x.q, target.q), 0.01);
+}
+
+// The terms table (sim/step_terms.h) is the one declaration: a batch built from it holds,
+// under each name, what the env measured; names are unique; an unknown name is an error.
+TEST(StepTerms, BatchHoldsEveryDeclaredTermByName) {
+  std::set<std::string> names;
+  for (const auto& t : kStepTerms) EXPECT_TRUE(names.insert(t.name).second) << t.name;
+  for (const auto& f : kStepFlags) EXPECT_TRUE(names.insert(f.name).second) << f.name;
+  StepTerms t;
+  t.sdf_dist = 0.1;
+  t.max_penetration = 0.2;
+  t.imitation = 0.3;
+  t.keypoint_dist = 0.4;
+  t.height = 0.5;
+  t.success_any = true;
+  t.done = Done::kDiverged;
+  BatchTerms b;
+  b.Resize(3);
+  b.Set(1, t);
+  EXPECT_EQ(b.value("sdf_dist")[1], 0.1);
+  EXPECT_EQ(b.value("max_penetration")[1], 0.2);
+  EXPECT_EQ(b.value("imitation")[1], 0.3);
+  EXPECT_EQ(b.value("keypoint_dist")[1], 0.4);
+  EXPECT_EQ(b.value("height")[1], 0.5);
+  EXPECT_EQ(b.value("height")[0], 0.0) << "other envs untouched";
+  EXPECT_EQ(b.flag("success")[1], 0);
+  EXPECT_EQ(b.flag("success_any")[1], 1);
+  EXPECT_EQ(b.flag("done")[1], 1);
+  EXPECT_EQ(b.flag("diverged")[1], 1);
+  EXPECT_EQ(b.flag("time_limit")[1], 0);
+  EXPECT_THROW(b.value("sdf_distance"), Error);
+  EXPECT_THROW(b.flag("height"), Error);
 }
 
 }  // namespace
