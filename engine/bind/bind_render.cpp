@@ -33,6 +33,7 @@
 #include "core/rng.h"
 #include "core/thread_pool.h"
 #include "render/camera.h"
+#include "render/camera_spec.h"
 
 namespace iwm::bind {
 namespace render_bind {
@@ -116,26 +117,24 @@ std::string PushSceneFile(lua_State* L, const std::optional<std::string>& path_o
   return path;
 }
 
-void ReadNoise(lua_State* L, int idx, const std::string& fname, render::NoiseParams* p) {
+render::NoiseOverrides ReadNoise(lua_State* L, int idx, const std::string& fname) {
   Options o(L, lua_absindex(L, idx), fname.c_str());
-  auto num = [&](const char* key, double* dst) {
-    if (auto v = o.Number(key)) *dst = *v;
-  };
-  num("sigma_abs_m", &p->sigma_abs_m);
-  num("sigma_rel", &p->sigma_rel);
-  num("edge_threshold_m", &p->edge_threshold_m);
-  num("edge_dropout", &p->edge_dropout);
-  num("grazing_angle_deg", &p->grazing_angle_deg);
-  num("grazing_dropout", &p->grazing_dropout);
-  num("random_dropout", &p->random_dropout);
-  num("quantum_m", &p->quantum_m);
-  if (auto e = o.Boolean("enabled")) p->enabled = *e;
+  render::NoiseOverrides n;
+  n.sigma_abs_m = o.Number("sigma_abs_m");
+  n.sigma_rel = o.Number("sigma_rel");
+  n.edge_threshold_m = o.Number("edge_threshold_m");
+  n.edge_dropout = o.Number("edge_dropout");
+  n.grazing_angle_deg = o.Number("grazing_angle_deg");
+  n.grazing_dropout = o.Number("grazing_dropout");
+  n.random_dropout = o.Number("random_dropout");
+  n.quantum_m = o.Number("quantum_m");
+  n.enabled = o.Boolean("enabled");
   o.Finish();
-  p->Validate(fname);
+  return n;
 }
 
-// A mount table {position=, look_at= [, up=]} or {position=, quat_xyzw=}, plus the optional
-// keys `extra` lets through (the external view's intrinsics).
+// A mount table {position=, look_at= [, up=]} or {position=, quat_xyzw=}; the caller reads
+// any further keys (the external view's intrinsics) before o.Finish().
 Pose ReadMount(Options& o, const std::string& fname) {
   const Eigen::Vector3d pos = Vec3(*o.NumberArray("position", true), fname + ".position");
   o.String("description");
@@ -154,44 +153,66 @@ Pose ReadMount(Options& o, const std::string& fname) {
   return Pose(pos, q.normalized());
 }
 
-struct FileDefaults {
-  double hfov = render::kD435DepthHfovDeg, vfov = render::kD435DepthVfovDeg;
-  std::string fit = "crop";
-  render::CameraConfig config;
-};
-
-// Reads the top level of the scene file at idx (keeps mounts/external for later).
-FileDefaults ReadSceneFile(lua_State* L, int idx, const std::string& path) {
-  FileDefaults d;
-  const std::string fn = path;
-  Options o(L, idx, fn.c_str());
+// Reads the scene file's table at idx into a render::CameraFile (render/camera_spec.h has
+// the rules that use it).
+render::CameraFile ReadSceneFile(lua_State* L, int idx, const std::string& path) {
+  render::CameraFile f;
+  f.path = path;
+  Options o(L, idx, path.c_str());
   o.PushRaw("sensor");
   if (!lua_isnil(L, -1)) {
-    Options s(L, lua_gettop(L), (fn + ": sensor").c_str());
+    Options s(L, lua_gettop(L), (path + ": sensor").c_str());
     s.String("name");
-    if (auto v = s.Number("hfov_deg")) d.hfov = *v;
-    if (auto v = s.Number("vfov_deg")) d.vfov = *v;
-    if (auto v = s.String("fit")) d.fit = *v;
+    if (auto v = s.Number("hfov_deg")) f.hfov_deg = *v;
+    if (auto v = s.Number("vfov_deg")) f.vfov_deg = *v;
+    if (auto v = s.String("fit")) f.fit = *v;
     s.Finish();
   }
   lua_pop(L, 1);
-  const int w = static_cast<int>(o.Integer("width").value_or(96));
-  const int h = static_cast<int>(o.Integer("height").value_or(96));
-  d.config.intrinsics = render::Intrinsics::FromFov(w, h, d.hfov, d.vfov, d.fit);
-  if (auto v = o.Number("near_m")) d.config.near_m = *v;
-  if (auto v = o.Number("far_m")) d.config.far_m = *v;
-  if (auto v = o.Number("invalid_depth")) d.config.invalid_depth = static_cast<float>(*v);
-  if (auto v = o.Integer("max_triangles_per_mesh"))
-    d.config.max_triangles_per_mesh = static_cast<int>(*v);
+  f.width = static_cast<int>(o.Integer("width").value_or(96));
+  f.height = static_cast<int>(o.Integer("height").value_or(96));
+  f.near_m = o.Number("near_m");
+  f.far_m = o.Number("far_m");
+  f.invalid_depth = o.Number("invalid_depth");
+  f.max_triangles_per_mesh = o.Integer("max_triangles_per_mesh");
   o.PushRaw("noise");
-  if (!lua_isnil(L, -1)) ReadNoise(L, -1, fn + ": noise", &d.config.noise);
+  if (!lua_isnil(L, -1)) f.noise = ReadNoise(L, -1, path + ": noise");
   lua_pop(L, 1);
   o.PushRaw("mounts");
+  if (lua_istable(L, -1)) {
+    const int mounts = lua_gettop(L);
+    lua_pushnil(L);
+    while (lua_next(L, mounts) != 0) {
+      if (lua_type(L, -2) == LUA_TSTRING) {
+        const std::string name = lua_tostring(L, -2);
+        const std::string mn = path + ": mounts." + name;
+        IWM_CHECK(lua_istable(L, -1), mn, " must be a table (got ", TypeName(L, -1), ")");
+        Options m(L, lua_gettop(L), mn.c_str());
+        f.mounts[name] = ReadMount(m, mn);
+        m.Finish();
+      }
+      lua_pop(L, 1);
+    }
+  }
   lua_pop(L, 1);
   o.PushRaw("external");
+  if (lua_istable(L, -1)) {
+    const std::string en = path + ": external";
+    Options m(L, lua_gettop(L), en.c_str());
+    render::ExternalView e;
+    e.pose = ReadMount(m, en);
+    e.hfov_deg = m.Number("hfov_deg").value_or(e.hfov_deg);
+    e.vfov_deg = m.Number("vfov_deg").value_or(e.vfov_deg);
+    e.width = static_cast<int>(m.Integer("width").value_or(e.width));
+    e.height = static_cast<int>(m.Integer("height").value_or(e.height));
+    e.near_m = m.Number("near_m");
+    e.far_m = m.Number("far_m");
+    m.Finish();
+    f.external = e;
+  }
   lua_pop(L, 1);
   o.Finish();
-  return d;
+  return f;
 }
 
 // ---------------------------------------------------------------- camera
@@ -217,95 +238,44 @@ IWM_LUA_FN(l_camera) {
   Options o(L, 1, fn, kCameraKeys, true);
   const auto scene_file = o.String("scene_file");
   const std::string path = PushSceneFile(L, scene_file);
-  const int file = lua_gettop(L);
-  FileDefaults d = ReadSceneFile(L, file, path);
-  render::CameraConfig c = d.config;
-  // The mount: a name from the file, or a table.
-  std::string mount_name = "default";
+  const render::CameraFile file = ReadSceneFile(L, lua_gettop(L), path);
+  lua_pop(L, 1);  // scene file table
+  render::CameraRequest r;
   o.PushRaw("mount");
-  const int mount_arg = lua_gettop(L);
-  if (lua_isstring(L, mount_arg)) {
-    mount_name = lua_tostring(L, mount_arg);
-  } else if (!lua_isnil(L, mount_arg) && !lua_istable(L, mount_arg)) {
-    Fail(fn, ": option 'mount' must be a mount name or a table (got ", TypeName(L, mount_arg), ")");
-  }
-  if (lua_istable(L, mount_arg)) {
-    Options m(L, mount_arg, "iwm.render.camera: mount");
-    c.mount = ReadMount(m, "iwm.render.camera: mount");
+  if (lua_isstring(L, -1)) {
+    r.mount = lua_tostring(L, -1);
+  } else if (lua_istable(L, -1)) {
+    Options m(L, lua_gettop(L), "iwm.render.camera: mount");
+    r.pose = ReadMount(m, "iwm.render.camera: mount");
     m.Finish();
-    mount_name = "custom";
-  } else if (mount_name == "external") {
-    lua_getfield(L, file, "external");
-    IWM_CHECK(lua_istable(L, -1), fn, ": '", path, "' has no 'external' view table");
-    const std::string en = path + ": external";
-    Options m(L, lua_gettop(L), en.c_str());
-    c.mount = ReadMount(m, en);
-    const double hf = m.Number("hfov_deg").value_or(40), vf = m.Number("vfov_deg").value_or(30);
-    const int w = static_cast<int>(m.Integer("width").value_or(320));
-    const int h = static_cast<int>(m.Integer("height").value_or(240));
-    d.hfov = hf;
-    d.vfov = vf;
-    c.intrinsics = render::Intrinsics::FromFov(w, h, hf, vf, "crop");
-    d.fit = "crop";
-    if (auto v = m.Number("near_m")) c.near_m = *v;
-    if (auto v = m.Number("far_m")) c.far_m = *v;
-    m.Finish();
-    lua_pop(L, 1);
-  } else {
-    lua_getfield(L, file, "mounts");
-    IWM_CHECK(lua_istable(L, -1), fn, ": '", path, "' has no 'mounts' table");
-    lua_getfield(L, -1, mount_name.c_str());
-    if (!lua_istable(L, -1)) {
-      std::string names;
-      lua_pushnil(L);
-      while (lua_next(L, -3) != 0) {
-        lua_pop(L, 1);
-        if (lua_type(L, -1) == LUA_TSTRING) names += std::string(names.empty() ? "" : ", ") + lua_tostring(L, -1);
-      }
-      Fail(fn, ": unknown mount '", mount_name, "' (expected one of: ", names, ", external)");
-    }
-    const std::string mn = path + ": mounts." + mount_name;
-    Options m(L, lua_gettop(L), mn.c_str());
-    c.mount = ReadMount(m, mn);
-    m.Finish();
-    lua_pop(L, 2);
+  } else if (!lua_isnil(L, -1)) {
+    Fail(fn, ": option 'mount' must be a mount name or a table (got ", TypeName(L, -1), ")");
   }
-  lua_pop(L, 1);  // mount option
-  c.name = mount_name;
-  // Overrides.
-  const auto w = o.Integer("width"), h = o.Integer("height");
-  const auto hfov = o.Number("hfov_deg"), vfov = o.Number("vfov_deg");
-  if (hfov) d.hfov = *hfov;
-  if (vfov) d.vfov = *vfov;
-  if (w || h || hfov || vfov) {
-    const int64_t ww = w.value_or(c.intrinsics.width), hh = h.value_or(c.intrinsics.height);
-    IWM_CHECK(ww >= 1 && ww <= 4096 && hh >= 1 && hh <= 4096, fn,
-              ": width and height must be in 1..4096 (got ", ww, "x", hh, ")");
-    c.intrinsics = render::Intrinsics::FromFov(static_cast<int>(ww), static_cast<int>(hh), d.hfov,
-                                               d.vfov, d.fit);
-  }
-  if (auto v = o.Number("near_m")) c.near_m = *v;
-  if (auto v = o.Number("far_m")) c.far_m = *v;
-  if (auto v = o.Number("invalid_depth")) c.invalid_depth = static_cast<float>(*v);
-  if (auto v = o.Integer("max_triangles")) c.max_triangles_per_mesh = static_cast<int>(*v);
+  lua_pop(L, 1);
+  r.width = o.Integer("width");
+  r.height = o.Integer("height");
+  r.hfov_deg = o.Number("hfov_deg");
+  r.vfov_deg = o.Number("vfov_deg");
+  r.near_m = o.Number("near_m");
+  r.far_m = o.Number("far_m");
+  r.invalid_depth = o.Number("invalid_depth");
+  r.max_triangles = o.Integer("max_triangles");
   o.PushRaw("noise");
   if (lua_isboolean(L, -1)) {
-    c.noise.enabled = lua_toboolean(L, -1);
+    r.noise = lua_toboolean(L, -1) ? render::CameraRequest::Noise::kOn
+                                   : render::CameraRequest::Noise::kOff;
   } else if (lua_istable(L, -1)) {
-    ReadNoise(L, -1, "iwm.render.camera: noise", &c.noise);
-    c.noise.enabled = true;
+    r.noise = render::CameraRequest::Noise::kOverrides;
+    r.noise_overrides = ReadNoise(L, -1, "iwm.render.camera: noise");
   } else if (!lua_isnil(L, -1)) {
     Fail(fn, ": option 'noise' must be a boolean or a table of parameters (got ",
          TypeName(L, -1), ")");
-  } else {
-    c.noise.enabled = false;
   }
   lua_pop(L, 1);
   const int64_t seed = o.Integer("seed").value_or(static_cast<int64_t>(GlobalSeed()));
   IWM_CHECK(seed >= 0, fn, ": seed must be >= 0 (got ", seed, ")");
   o.Finish();
-  lua_pop(L, 1);  // scene file table
-  auto cam = std::make_shared<DepthCamera>(c);
+  auto cam = std::make_shared<DepthCamera>(render::ResolveCamera(file, r, fn));
   PushShared<DepthCamera>(L, cam, kCamera);
   auto* st = static_cast<NoiseState*>(lua_newuserdatauv(L, sizeof(NoiseState), 0));
   *st = NoiseState{static_cast<uint64_t>(seed), 0};

@@ -10,7 +10,7 @@ if(TARGET iwm_assets)
   list(PREPEND render_deps iwm_assets)
 endif()
 iwm_add_library(render
-  SOURCES camera.cpp decimate.cpp demo_scene.cpp gl_context.cpp image_io.cpp noise.cpp primitives.cpp
+  SOURCES camera.cpp camera_spec.cpp decimate.cpp demo_scene.cpp gl_context.cpp image_io.cpp noise.cpp primitives.cpp
           recorder.cpp
   DEPS ${render_deps}
   PRIVATE_DEPS PkgConfig::OSMESA ${OpenCV_LIBS})
