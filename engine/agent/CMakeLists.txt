@@ -1,10 +1,12 @@
-# agent: the TD-MPC2 world model, update, MPPI planner, replay buffer and checkpoints.
+# agent: the TD-MPC2 world model, update, planners (MPPI, CEM, ...), replay buffer and checkpoints.
 # Threads: core's ThreadPool only (agent/parallel.h); products go through nn::Gemm. No OpenMP,
 # so Eigen runs single-threaded inside the agent.
 iwm_add_library(agent
   SOURCES config.cpp two_hot.cpp running_scale.cpp nets.cpp conv_stack.cpp conv_direct.cpp conv_winograd.cpp
           world_model.cpp
-          update.cpp replay_buffer.cpp planner.cpp agent.cpp agent_checkpoint.cpp point_mass_env.cpp
+          update.cpp replay_buffer.cpp agent.cpp agent_checkpoint.cpp point_mass_env.cpp
+          planner.cpp plan_rollout.cpp planner_mppi.cpp planner_cem.cpp planner_random.cpp
+          planner_policy.cpp
           parallel.cpp
   DEPS iwm_core iwm_nn)
 # The 16-float vector kernels warn about the ABI of vector returns when built without

@@ -26,7 +26,8 @@ Agent::Agent(const AgentConfig& cfg)
   wm_ = std::make_unique<WorldModel>(cfg_);
   wm_->Init(cfg_.seed);
   updater_ = std::make_unique<Updater>(*wm_);
-  planner_ = std::make_unique<Planner>(*wm_);
+  planner_ = MakePlanner(cfg_.planner, *wm_, cfg_);
+  policy_ = MakePlanner("policy", *wm_, cfg_);
   buffer_ = std::make_unique<ReplayBuffer>(cfg_.buffer_capacity, cfg_.image_size,
                                            cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
   prop_mean_.assign(cfg_.prop_dim, 0.0);
@@ -79,7 +80,8 @@ void Agent::PropToInput(const float* prop, int n, float* input) const {
 
 void Agent::Reconfigure(const Json& changes) {
   static const char* kPlanner[] = {"mpc", "eval_mpc", "iterations", "num_samples", "num_elites",
-                                   "num_pi_trajs", "temperature", "min_std", "max_std"};
+                                   "num_pi_trajs", "temperature", "min_std", "max_std",
+                                   "planner"};
   static const char* kOther[] = {"bc_coef", "prior_ratio", "lr", "entropy_coef", "seed_steps",
                                  "threads"};
   IWM_CHECK(changes.is_object(), "agent:configure: expected a table of options (got ",
@@ -94,15 +96,15 @@ void Agent::Reconfigure(const Json& changes) {
     IWM_CHECK(p || listed(kOther, it.key()), "agent:configure: option '", it.key(),
               "' cannot change on a live agent "
               "(expected one of mpc, eval_mpc, iterations, num_samples, num_elites, num_pi_trajs, "
-              "temperature, min_std, max_std, bc_coef, prior_ratio, lr, entropy_coef, seed_steps, "
-              "threads)");
+              "temperature, min_std, max_std, planner, bc_coef, prior_ratio, lr, entropy_coef, "
+              "seed_steps, threads)");
   }
   Json j = cfg_.ToJson();
   for (auto it = changes.begin(); it != changes.end(); ++it) j[it.key()] = it.value();
   const AgentConfig next = AgentConfig::FromJson(j);  // types and ranges checked here
   cfg_ = next;
   updater_->set_config(cfg_);
-  if (planner) planner_ = std::make_unique<Planner>(*wm_, cfg_);
+  if (planner) planner_ = MakePlanner(cfg_.planner, *wm_, cfg_);
 }
 
 int Agent::Threads() const { return cfg_.threads > 0 ? cfg_.threads : GlobalThreads(); }
@@ -155,27 +157,19 @@ void Agent::Encode(const float* depth, const float* prop, int n, Mat* z) {
 }
 
 void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out,
-                const uint8_t* first) {
+                const uint8_t* first, Planner* planner) {
   CheckObs("agent:act", depth, prop, n);
   const int A = cfg_.action_dim;
   if (static_cast<int>(t0_.size()) < n) t0_.resize(n, 1);
   if (first)
     for (int e = 0; e < n; ++e) t0_[e] = t0_[e] || first[e];
-  if (!eval && env_steps_ < cfg_.seed_steps) {
+  if (!planner && !eval && env_steps_ < cfg_.seed_steps) {
     for (int i = 0; i < n * A; ++i) out[i] = static_cast<float>(rng_act_.Uniform(-1.0, 1.0));
   } else {
     Encode(depth, prop, n, &z_);
     ThreadScope ts(Threads());
-    if (eval ? cfg_.eval_mpc : cfg_.mpc) {
-      planner_->Plan(z_, t0_.data(), eval, rng_act_, out);
-    } else {
-      pi_c_.Input(n, cfg_.latent_dim) = z_;
-      const Mat& po = wm_->pi().Forward(pi_c_);
-      std::vector<float> eps(size_t(n) * A, 0.0f);
-      if (!eval) for (auto& e : eps) e = rng_act_.NormalF();
-      wm_->PolicySample(po, eps.data(), &a_, nullptr);
-      std::copy(a_.data(), a_.data() + size_t(n) * A, out);
-    }
+    if (!planner) planner = (eval ? cfg_.eval_mpc : cfg_.mpc) ? planner_.get() : policy_.get();
+    planner->Plan(z_, t0_.data(), eval, rng_act_, out);
   }
   std::fill(t0_.begin(), t0_.begin() + n, 0);
 }
@@ -300,6 +294,7 @@ Json Agent::Info() const {
   j["prior_size"] = prior_ ? prior_->size() : 0;
   j["prior_episodes"] = prior_ ? prior_->num_episodes() : 0;
   j["plan_std"] = planner_->last_std();
+  j["planner"] = planner_->name();
   if (cfg_.obs_norm) j["obs_stats"] = {{"count", prop_n_}, {"mean", prop_mean_}, {"std", prop_std()}};
   j["buffer_episodes"] = buffer_->num_episodes();
   j["buffer_bytes_per_entry"] = ReplayBuffer::BytesPerEntry(cfg_.image_size, cfg_.use_depth,

@@ -2,8 +2,10 @@
 // Adam optimisers, running Q scale), the planner (warm-start means per env), the replay
 // buffer, two RNG streams (acting, updating) and the counters.
 //  - Act(obs, eval): seed-step uniform random actions while env_steps < seed_steps (unless
-//    eval), else MPPI for all N envs in one planner call (or the policy prior if mpc=false;
-//    in evaluation eval_mpc decides).
+//    eval), else the configured planner (config planner, default MPPI) for all N envs in one
+//    call (or the policy prior, the "policy" planner, if mpc=false; in evaluation eval_mpc
+//    decides). A planner given to Act (agent:act's Lua planner) plans instead, seed steps
+//    included.
 //  - Observe(obs, action, reward, term, first): appends one entry per env to the buffer;
 //    first[e] starts an episode of env e (its action/reward are ignored). With prior =
 //    true the entries go to the prior-data buffer (expert rollouts, demonstrations: RLPD's
@@ -41,13 +43,14 @@ class Agent {
   const AgentConfig& cfg() const { return cfg_; }
   // Changes knobs of a live agent (for a loaded checkpoint or a schedule): the planner's
   // (mpc, eval_mpc, iterations, num_samples, num_elites, num_pi_trajs, temperature, min_std,
-  // max_std: the warm starts restart) and bc_coef, prior_ratio, lr, entropy_coef, seed_steps,
-  // threads. Any other key is an error naming it (shapes cannot change).
+  // max_std, planner: the warm starts restart) and bc_coef, prior_ratio, lr, entropy_coef,
+  // seed_steps, threads. Any other key is an error naming it (shapes cannot change).
   void Reconfigure(const Json& changes);
   // first (optional, n flags): env e starts an episode now (no planner warm start); needed
   // when acting on episodes that are not observed (evaluation).
+  // planner (optional): plans this call in place of the configured one (seed steps too).
   void Act(const float* depth_m, const float* prop, int n, bool eval, float* actions,
-           const uint8_t* first = nullptr);
+           const uint8_t* first = nullptr, Planner* planner = nullptr);
   // envs: the env index of each of the n rows (nullptr: rows are envs 0..n-1).
   void Observe(const float* depth_m, const float* prop, int n, const float* action,
                const float* reward, const float* term, const uint8_t* first,
@@ -98,6 +101,7 @@ class Agent {
   std::unique_ptr<WorldModel> wm_;
   std::unique_ptr<Updater> updater_;
   std::unique_ptr<Planner> planner_;
+  std::unique_ptr<Planner> policy_;  // acts while mpc / eval_mpc is false
   std::unique_ptr<ReplayBuffer> buffer_;
   std::unique_ptr<ReplayBuffer> prior_;
   int64_t prop_n_ = 0;                       // obs_norm statistics (Welford)
@@ -110,8 +114,6 @@ class Agent {
   std::vector<float> input_, prop_in_;
   EncCache enc_;
   Mat z_;
-  MlpCache pi_c_;
-  Mat a_;
   UpdateBatch batch_;
   UpdateNoise noise_;
 };

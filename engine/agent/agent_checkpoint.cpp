@@ -121,11 +121,12 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
   };
   add_adam("model", self.wm_->model(), self.updater_->model_adam());
   add_adam("pi", self.wm_->policy(), self.updater_->pi_adam());
-  std::vector<float>& means = self.planner_->means();
-  if (!means.empty())
-    state["planner.mean"] = {DType::kF32,
-                             {int64_t(self.planner_->num_envs()), cfg_.horizon, cfg_.action_dim},
-                             means.data()};
+  // The planner's state (warm-start means; none for a stateless planner).
+  std::vector<float>* means = self.planner_->warm_start();
+  const int penv = means && !means->empty() ? self.planner_->num_envs() : 0;
+  if (penv > 0)
+    state["planner.mean"] = {DType::kF32, {int64_t(penv), cfg_.horizon, cfg_.action_dim},
+                             means->data()};
   buffer_->AppendTensors(&state);
   if (prior_) prior_->AppendTensors(&state, "prior");
   SaveSafetensors(dir + "/train_state.safetensors", state);
@@ -134,7 +135,7 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
   j["rng_act"] = rng_act_.StateString();
   j["rng_update"] = rng_update_.StateString();
   j["t0"] = t0_;
-  j["planner_envs"] = self.planner_->num_envs();
+  j["planner_envs"] = penv;
   j["buffer"] = buffer_->StateJson();
   if (prior_) j["prior_buffer"] = prior_->StateJson();
   WriteJsonFile(dir + "/agent.json", j);
@@ -201,8 +202,11 @@ void Agent::RestoreTrainState(const std::string& path, const JsonFields& f) {
   const int penv = int(f.Int("planner_envs", 0, 65536));
   if (penv > 0) {
     planner_->Resize(penv);
-    CopyChecked(*s, "planner.mean", {penv, cfg_.horizon, cfg_.action_dim},
-                planner_->means().data());
+    std::vector<float>* means = planner_->warm_start();
+    if (!means)
+      f.Fail("planner_envs", "is ", penv, " but planner '", cfg_.planner,
+             "' keeps no warm start (expected 0)");
+    CopyChecked(*s, "planner.mean", {penv, cfg_.horizon, cfg_.action_dim}, means->data());
   }
   buffer_->Restore(*s, f.Object("buffer"));
   if (f.Has("prior_buffer")) {

@@ -1,9 +1,11 @@
 #include "agent/config.h"
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <map>
 
+#include "agent/planner.h"
 #include "core/error.h"
 
 namespace iwm::agent {
@@ -34,8 +36,8 @@ void ForEachField(AgentConfig& c, F&& f) {
   f("bc_coef", c.bc_coef); f("bc_encoder", c.bc_encoder); f("mpc", c.mpc); f("eval_mpc", c.eval_mpc);
   f("iterations", c.iterations); f("num_samples", c.num_samples);
   f("num_elites", c.num_elites); f("num_pi_trajs", c.num_pi_trajs); f("min_std", c.min_std);
-  f("max_std", c.max_std); f("temperature", c.temperature); f("seed", c.seed);
-  f("threads", c.threads);
+  f("max_std", c.max_std); f("temperature", c.temperature); f("planner", c.planner);
+  f("seed", c.seed); f("threads", c.threads);
 }
 }  // namespace
 
@@ -120,6 +122,10 @@ void AgentConfig::Validate() const {
        "must be > 0 and <= max_std");
   need(temperature > 0 && std::isfinite(temperature), "temperature", "must be > 0");
   in(threads, 0, 256, "threads");
+  const std::vector<std::string> planners = PlannerNames();
+  need(std::find(planners.begin(), planners.end(), planner) != planners.end(), "planner",
+       "names no registered planner (got '" + planner + "', expected one of " +
+           PlannerNameList() + ")");
 }
 
 Json AgentConfig::ToJson() const {

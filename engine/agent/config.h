@@ -64,7 +64,8 @@ struct AgentConfig {
   float bc_coef = 0.0f;
   bool bc_encoder = true;      // the BC term also trains the encoder (MoDem), not only pi
   // ---- planning ----
-  bool mpc = true;             // plan with MPPI while training (false: the policy prior's sample)
+  bool mpc = true;             // plan with `planner` while training (false: the policy prior's
+                               // sample, i.e. the "policy" planner)
   bool eval_mpc = true;        // ... and in evaluation (false: the policy prior's mean action)
   int iterations = 6;
   int num_samples = 512;
@@ -72,6 +73,9 @@ struct AgentConfig {
   int num_pi_trajs = 24;
   float min_std = 0.05f, max_std = 2.0f;
   float temperature = 0.5f;
+  // The planner acting while mpc (training) / eval_mpc (evaluation) is true: "mppi"
+  // (TD-MPC2), "cem", "random" (random shooting) or "policy" (agent/planner.h).
+  std::string planner = "mppi";
   // ---- misc ----
   uint64_t seed = 1;
   int threads = 0;  // 0: the global thread count

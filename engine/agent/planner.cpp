@@ -1,244 +1,56 @@
 #include "agent/planner.h"
 
 #include <algorithm>
-#include <cmath>
-#include <limits>
 
-#include "agent/parallel.h"
 #include "core/error.h"
-#include "core/rng.h"
 
 namespace iwm::agent {
 
-Planner::Planner(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()) {}
-Planner::Planner(WorldModel& wm, const AgentConfig& cfg) : wm_(wm), cfg_(cfg) {}
+// The registry: one line per planner, its name and the factory its own file defines.
+#define IWM_PLANNERS(X)                   \
+  X("mppi", NewMppiPlanner)               \
+  X("cem", NewCemPlanner)                 \
+  X("random", NewRandomShootingPlanner)   \
+  X("policy", NewPolicyPlanner)
 
-void Planner::Resize(int n) {
-  if (n == n_env_) return;
-  const int H = cfg_.horizon, A = cfg_.action_dim, S = cfg_.num_samples;
-  const int P = cfg_.num_pi_trajs;
-  n_env_ = n;
-  prev_mean_.assign(size_t(n) * H * A, 0.0f);
-  mean_.assign(size_t(n) * H * A, 0.0f);
-  std_.assign(size_t(n) * H * A, 0.0f);
-  acts_.assign(H, Mat(n * S, A));
-  pi_acts_.assign(H, Mat(n * P, A));
-  values_.assign(size_t(n) * S, 0.0f);
-  weights_.assign(size_t(n) * S, 0.0f);
-  qtmp_.assign(size_t(n) * S, 0.0f);
-  qtmp2_.assign(size_t(n) * S, 0.0f);
-  alive_.assign(size_t(n) * S, 1.0f);
-  idx_.assign(S, 0);
-  eps_.resize(n * S, A);
+#define IWM_DECLARE_PLANNER(name, factory) \
+  std::unique_ptr<Planner> factory(WorldModel& wm, const AgentConfig& cfg);
+IWM_PLANNERS(IWM_DECLARE_PLANNER)
+#undef IWM_DECLARE_PLANNER
+
+namespace {
+struct Entry {
+  const char* name;
+  PlannerFactory make;
+};
+#define IWM_PLANNER_ENTRY(name, factory) {name, &factory},
+const Entry kPlanners[] = {IWM_PLANNERS(IWM_PLANNER_ENTRY)};
+#undef IWM_PLANNER_ENTRY
+}  // namespace
+
+std::vector<std::string> PlannerNames() {
+  std::vector<std::string> names;
+  for (const Entry& e : kPlanners) names.emplace_back(e.name);
+  std::sort(names.begin(), names.end());
+  return names;
 }
 
-// Layer 0 of a [z, a] head at t = 0, where the S samples of an env share z: W_z z + b once
-// per env, plus W_a a per sample (saves (S - 1) L M multiply-adds per env and head).
-void Planner::SharedFirstLayer(const Mlp& m, MlpCache& c, const Mat& z_env, int rows) {
-  const int L = cfg_.latent_dim, A = cfg_.action_dim, S = cfg_.num_samples;
-  const int out = m.first_out();
-  MatMap W(m.store()->Value(m.ids()[0].w), out, L + A);
-  VecMap b(m.store()->Value(m.ids()[0].b), out);
-  hz_.resize(z_env.rows(), out);
-  MatMulABt(int(z_env.rows()), out, L, z_env.data(), L, W.data(), L + A, 0.0f, hz_.data(), out);
-  hz_.rowwise() += b.transpose();
-  Mat& h = m.Layer0Output(c, rows);
-  MatMulABt(rows, out, A, acts_[0].data(), A, W.data() + L, L + A, 0.0f, h.data(), out);
-  for (int r = 0; r < rows; ++r) h.row(r) += hz_.row(r / S);
+std::string PlannerNameList() {
+  std::string s;
+  for (const std::string& n : PlannerNames()) s += (s.empty() ? "" : ", ") + n;
+  return s;
 }
 
-void Planner::Rollout(const Mat& z_env, int rows, const int pair[2], const float* eps_final) {
-  const int H = cfg_.horizon, L = cfg_.latent_dim, A = cfg_.action_dim;
-  const TwoHotSpec th = wm_.two_hot();
-  std::fill(values_.begin(), values_.begin() + rows, 0.0f);
-  // Episodic: alive_[r] drops to 0 once T(z_{t+1}) says terminated (logit > 0, i.e.
-  // sigmoid > 0.5); later rewards and the terminal value are masked (tdmpc2.md 5.4b).
-  const bool episodic = wm_.has_termination();
-  if (episodic) std::fill(alive_.begin(), alive_.begin() + rows, 1.0f);
-  float disc = 1.0f;
-  for (int t = 0; t < H; ++t) {
-    const bool first = t == 0;
-    if (first) {
-      SharedFirstLayer(wm_.dynamics(), dyn_c_, z_env, rows);
-      SharedFirstLayer(wm_.reward(), rew_c_, z_env, rows);
-    } else {
-      Mat& x = dyn_c_.Input(rows, L + A);
-      x.leftCols(L) = z_;
-      x.rightCols(A) = acts_[t].topRows(rows);
-      rew_c_.Input(rows, L + A) = x;
-    }
-    const Mat& rl = wm_.reward().Forward(rew_c_, false, first);
-    DecodeRows(th, rl.data(), rows, qtmp_.data());
-    if (episodic) {
-      for (int r = 0; r < rows; ++r) values_[r] += disc * alive_[r] * qtmp_[r];
-    } else {
-      for (int r = 0; r < rows; ++r) values_[r] += disc * qtmp_[r];
-    }
-    z_ = wm_.dynamics().Forward(dyn_c_, false, first);
-    if (episodic) {
-      term_c_.Input(rows, L) = z_;
-      const Mat& tl = wm_.termination().Forward(term_c_);
-      for (int r = 0; r < rows; ++r)
-        if (tl(r, 0) > 0.0f) alive_[r] = 0.0f;
-    }
-    disc *= cfg_.discount;
-  }
-  pi_c_.Input(rows, L) = z_;
-  wm_.PolicySample(wm_.pi().Forward(pi_c_), eps_final, &a_h_, nullptr);
-  WorldModel::Concat(z_, a_h_, &q_c_.Input(rows, L + A));
-  for (int h = 0; h < 2; ++h) {
-    const bool use_mask = mask_rng_ != nullptr;
-    if (use_mask) {
-      q_c_.mask.resize(rows, cfg_.mlp_dim);
-      DropoutMask(*mask_rng_, cfg_.dropout, &q_c_.mask);
-    }
-    const Mat& ql = wm_.q(pair[h]).Forward(q_c_, use_mask);
-    DecodeRows(th, ql.data(), rows, h == 0 ? qtmp_.data() : qtmp2_.data());
-  }
-  for (int r = 0; r < rows; ++r) qtmp_[r] = 0.5f * (qtmp_[r] + qtmp2_[r]);
-  for (int r = 0; r < rows; ++r) {
-    const float g = values_[r] + disc * (episodic ? alive_[r] : 1.0f) * qtmp_[r];
-    values_[r] = std::isnan(g) ? 0.0f : g;
-  }
+void CheckLatents(const Mat& z, int latent_dim) {
+  IWM_CHECK(z.cols() == latent_dim, "agent.planner:plan: latent has ", z.cols(),
+            " columns (expected ", latent_dim, ")");
 }
 
-void Planner::EstimateValues(const Mat& z, const PlanValueInputs& in,
-                             std::vector<float>* values) {
-  const int H = cfg_.horizon, A = cfg_.action_dim, S = cfg_.num_samples;
-  const int n = static_cast<int>(z.rows()), rows = n * S;
-  Resize(n);
-  for (int t = 0; t < H; ++t)
-    acts_[t] = Eigen::Map<const Mat>(in.actions + size_t(t) * rows * A, rows, A);
-  Rollout(z, rows, in.pair, in.eps_final);
-  values->assign(values_.begin(), values_.begin() + rows);
-}
-
-void Planner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* out) {
-  const int H = cfg_.horizon, A = cfg_.action_dim, S = cfg_.num_samples, L = cfg_.latent_dim;
-  const int P = cfg_.num_pi_trajs, E = cfg_.num_elites, K = cfg_.num_q;
-  const int n = static_cast<int>(z.rows()), rows = n * S;
-  IWM_CHECK(z.cols() == L, "agent.planner:plan: latent has ", z.cols(), " columns (expected ",
-            L, ")");
-  Resize(n);
-  auto draw_pair = [&](int pair[2]) {
-    pair[0] = static_cast<int>(rng.Below(K));
-    pair[1] = static_cast<int>(rng.Below(K - 1));
-    if (pair[1] >= pair[0]) ++pair[1];
-  };
-  // 1. Policy-prior trajectories from z (N*P rows).
-  if (P > 0) {
-    zp_.resize(n * P, L);
-    for (int e = 0; e < n; ++e)
-      for (int p = 0; p < P; ++p) zp_.row(e * P + p) = z.row(e);
-    for (int t = 0; t < H; ++t) {
-      prior_pi_c_.Input(n * P, L) = zp_;
-      const Mat& po = wm_.pi().Forward(prior_pi_c_);
-      for (int i = 0; i < n * P * A; ++i) eps_.data()[i] = rng.NormalF();
-      wm_.PolicySample(po, eps_.data(), &pi_acts_[t], nullptr);
-      if (t + 1 < H) {
-        WorldModel::Concat(zp_, pi_acts_[t], &prior_dyn_c_.Input(n * P, L + A));
-        zp_ = wm_.dynamics().Forward(prior_dyn_c_);
-      }
-    }
-  }
-  // 2. Initial mean (warm start) and std.
-  for (int e = 0; e < n; ++e) {
-    float* m = mean_.data() + size_t(e) * H * A;
-    const float* pm = prev_mean_.data() + size_t(e) * H * A;
-    std::fill(m, m + H * A, 0.0f);
-    if (!t0[e])
-      for (int t = 0; t + 1 < H; ++t)
-        for (int j = 0; j < A; ++j) m[t * A + j] = pm[(t + 1) * A + j];
-  }
-  std::fill(std_.begin(), std_.end(), cfg_.max_std);
-  for (int t = 0; t < H; ++t)
-    for (int e = 0; e < n; ++e)
-      for (int p = 0; p < P; ++p) acts_[t].row(e * S + p) = pi_acts_[t].row(e * P + p);
-  // 3. Iterations.
-  for (int it = 0; it < cfg_.iterations; ++it) {
-    for (int t = 0; t < H; ++t)
-      for (int e = 0; e < n; ++e) {
-        const float* m = mean_.data() + (size_t(e) * H + t) * A;
-        const float* sd = std_.data() + (size_t(e) * H + t) * A;
-        for (int s = P; s < S; ++s) {
-          float* a = acts_[t].row(e * S + s).data();
-          for (int j = 0; j < A; ++j)
-            a[j] = std::clamp(m[j] + sd[j] * rng.NormalF(), -1.0f, 1.0f);
-        }
-      }
-    for (int i = 0; i < rows * A; ++i) eps_.data()[i] = rng.NormalF();
-    int pair[2];
-    draw_pair(pair);
-    mask_rng_ = cfg_.dropout_in_eval && cfg_.dropout > 0 ? &rng : nullptr;
-    Rollout(z, rows, pair, eps_.data());
-    mask_rng_ = nullptr;
-    // Elites and the new mean / std per env.
-    for (int e = 0; e < n; ++e) {
-      const float* v = values_.data() + size_t(e) * S;
-      for (int s = 0; s < S; ++s) idx_[s] = s;
-      std::partial_sort(idx_.begin(), idx_.begin() + E, idx_.end(),
-                        [&](int a, int b) { return v[a] > v[b] || (v[a] == v[b] && a < b); });
-      const float vmax = v[idx_[0]];
-      float* w = weights_.data() + size_t(e) * S;
-      float wsum = 0.0f;
-      for (int k = 0; k < E; ++k) {
-        w[k] = std::exp(cfg_.temperature * (v[idx_[k]] - vmax));
-        wsum += w[k];
-      }
-      for (int k = 0; k < E; ++k) w[k] /= (wsum + 1e-9f);
-      for (int t = 0; t < H; ++t) {
-        float* m = mean_.data() + (size_t(e) * H + t) * A;
-        float* sd = std_.data() + (size_t(e) * H + t) * A;
-        for (int j = 0; j < A; ++j) {
-          float mu = 0.0f;
-          for (int k = 0; k < E; ++k) mu += w[k] * acts_[t](e * S + idx_[k], j);
-          float var = 0.0f;
-          for (int k = 0; k < E; ++k) {
-            const float d = acts_[t](e * S + idx_[k], j) - mu;
-            var += w[k] * d * d;
-          }
-          m[j] = mu;
-          sd[j] = std::clamp(std::sqrt(var), cfg_.min_std, cfg_.max_std);
-        }
-      }
-      // Keep the elite order for the final draw (after the last iteration).
-      if (it + 1 == cfg_.iterations) {
-        // Categorical draw over elites (inverse CDF on the normalised weights).
-        const float u = rng.UniformF();
-        float c = 0.0f;
-        int pick = E - 1;
-        for (int k = 0; k < E; ++k) {
-          c += w[k];
-          if (u < c) { pick = k; break; }
-        }
-        const float* a0 = acts_[0].row(e * S + idx_[pick]).data();
-        const float* sd0 = std_.data() + size_t(e) * H * A;
-        for (int j = 0; j < A; ++j) {
-          float a = a0[j];
-          if (!eval) a += sd0[j] * rng.NormalF();
-          out[size_t(e) * A + j] = std::clamp(a, -1.0f, 1.0f);
-        }
-      }
-    }
-  }
-  std::copy(mean_.begin(), mean_.end(), prev_mean_.begin());
-  double sd_sum = 0.0;
-  for (int e = 0; e < n; ++e)
-    for (int j = 0; j < A; ++j) sd_sum += std_[size_t(e) * H * A + j];
-  last_std_ = float(sd_sum / double(n * A));
-}
-
-double Planner::FlopsPerCall(int n) const {
-  const int H = cfg_.horizon, S = cfg_.num_samples, P = cfg_.num_pi_trajs;
-  const double D = double(wm_.dynamics().Macs()), R = double(wm_.reward().Macs());
-  const double Q = double(wm_.q(0).Macs()), Pm = double(wm_.pi().Macs());
-  const double prior = double(n) * P * (H * Pm + (H - 1) * D);
-  const double T = wm_.has_termination() ? double(wm_.termination().Macs()) : 0.0;
-  // t = 0: the z part of the first layer of d and R once per env (SharedFirstLayer).
-  const int L = cfg_.latent_dim, M = wm_.dynamics().first_out(), MR = wm_.reward().first_out();
-  const double shared = double(n) * (S - 1) * L * (double(M) + MR);
-  const double iter = double(n) * S * (H * (R + D + T) + Pm + 2 * Q) - shared;
-  return 2.0 * (prior + cfg_.iterations * iter);
+std::unique_ptr<Planner> MakePlanner(const std::string& name, WorldModel& wm,
+                                     const AgentConfig& cfg) {
+  for (const Entry& e : kPlanners)
+    if (name == e.name) return e.make(wm, cfg);
+  Fail("iwm.agent: unknown planner '", name, "' (expected one of ", PlannerNameList(), ")");
 }
 
 }  // namespace iwm::agent

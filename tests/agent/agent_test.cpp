@@ -19,6 +19,7 @@
 #include "core/error.h"
 #include "core/json.h"
 #include "core/safetensors.h"
+#include "small_config.h"
 
 using namespace iwm;
 using namespace iwm::agent;
@@ -40,27 +41,7 @@ void operator delete(void* p, size_t) noexcept { std::free(p); }
 
 namespace {
 
-AgentConfig Tiny(bool depth = true) {
-  AgentConfig c;
-  c.ApplyPreset("1M");
-  c.action_dim = 2;
-  c.prop_dim = 4;
-  c.use_depth = depth;
-  c.image_size = 40;
-  c.num_channels = 8;
-  c.enc_dim = 32;
-  c.mlp_dim = 32;
-  c.latent_dim = 16;
-  c.batch_size = 16;
-  c.num_samples = 32;
-  c.num_elites = 8;
-  c.num_pi_trajs = 4;
-  c.iterations = 2;
-  c.seed_steps = 40;
-  c.buffer_capacity = 500;
-  c.threads = 1;
-  return c;
-}
+AgentConfig Tiny(bool depth = true) { return TinyAgentConfig(depth); }
 
 struct Runner {
   PointMassEnv env;
@@ -167,6 +148,21 @@ TEST(AgentPlanner, ActionsInRangeDeterministicAndAllocationFree) {
   a.planner().Plan(z, t0.data(), true, a.act_rng(), act.data());
   g_armed = false;
   EXPECT_EQ(g_allocs.load(), 0) << "planner allocated in steady state";
+  // So do the other registered planners, training and evaluation calls alike.
+  for (const std::string& name : PlannerNames()) {
+    AgentConfig pc = c;
+    pc.planner = name;
+    Agent p(pc);
+    for (int eval = 0; eval < 2; ++eval) {
+      p.planner().Plan(z, t0.data(), eval, p.act_rng(), act.data());
+      g_allocs = 0;
+      g_armed = true;
+      p.planner().Plan(z, t0.data(), eval, p.act_rng(), act.data());
+      g_armed = false;
+      EXPECT_EQ(g_allocs.load(), 0) << name << " allocated in steady state";
+      for (float x : act) EXPECT_LE(std::fabs(x), 1.0f) << name;
+    }
+  }
   // Bad input: a NaN proprio value is a named error.
   std::vector<float> bad = r.env.prop();
   bad[1] = NAN;

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstring>
 
-#include "agent/planner.h"
+#include "agent/plan_rollout.h"
 #include "agent/update.h"
 #include "core/json.h"
 #include "core/safetensors.h"
@@ -147,7 +147,7 @@ void CheckPlannerValues(const std::string& pre) {
   LoadParams(*f, wm.model(), pre);
   LoadParams(*f, wm.policy(), pre);
   LoadParams(*f, wm.target(), pre);
-  Planner planner(wm);
+  PlanRollout planner(wm, cfg);
   const std::vector<float> z = F32(*f, pre + "plan.z");
   Mat zm = Eigen::Map<const Mat>(z.data(), 2, cfg.latent_dim);
   const std::vector<float> acts = F32(*f, pre + "plan.actions"), eps = F32(*f, pre + "plan.eps");

@@ -1,6 +1,7 @@
-// The learning test's small agent (latent 64, mlp 128, 16 conv channels, 48x48 depth of the
-// point-mass problem, 96 samples x 3 iterations, batch 64, one thread), shared with the
-// agent benchmark's busy-neighbour case so both measure the same model.
+// Shared test configurations. The learning test's small agent (latent 64, mlp 128, 16 conv
+// channels, 48x48 depth of the point-mass problem, 96 samples x 3 iterations, batch 64, one
+// thread), shared with the agent benchmark's busy-neighbour case so both measure the same
+// model; and the unit tests' tiny agent.
 #pragma once
 
 #include "agent/config.h"
@@ -33,6 +34,30 @@ inline AgentConfig SmallLearningConfig(bool use_depth) {
   c.depth_max_m = 1.0f;
   c.seed = 12;
   c.threads = 1;  // tiny matrices: one thread is faster and leaves the other core to ctest -j
+  return c;
+}
+
+// The unit tests' tiny agent (latent 16, mlp 32, 8 conv channels on 40x40 depth, 32
+// samples x 2 iterations, batch 16, 40 seed steps, one thread): checkpoints, planners.
+inline AgentConfig TinyAgentConfig(bool use_depth = true) {
+  AgentConfig c;
+  c.ApplyPreset("1M");
+  c.action_dim = 2;
+  c.prop_dim = 4;
+  c.use_depth = use_depth;
+  c.image_size = 40;
+  c.num_channels = 8;
+  c.enc_dim = 32;
+  c.mlp_dim = 32;
+  c.latent_dim = 16;
+  c.batch_size = 16;
+  c.num_samples = 32;
+  c.num_elites = 8;
+  c.num_pi_trajs = 4;
+  c.iterations = 2;
+  c.seed_steps = 40;
+  c.buffer_capacity = 500;
+  c.threads = 1;
   return c;
 }
 
