@@ -5,8 +5,12 @@
 //   iwm.agent.config([preset])       the default configuration table (preset "1M", "5M" or "cpu")
 //   iwm.agent.point_mass{num_envs=, image_size=, episode_steps=, seed=}
 //                                    the built-in point-mass test environment (PointMass)
-//   agent:act(obs [, {eval=, first=}])  actions for n observations (MPPI; random in seed
-//                                    steps); first flags envs starting an unobserved episode
+//   agent:act(obs [, {eval=, first=, planner=}])  actions for n observations (the agent's
+//                                    planner, MPPI by default; random in seed steps); first
+//                                    flags envs starting an unobserved episode; planner =
+//                                    function(model, z, info) plans this call in Lua (seed
+//                                    steps too): model is agent.model, z the latents,
+//                                    info = {eval=, t0=}; it returns the actions
 //   agent:observe{obs=, action=, reward=, term=, first=, envs=, prior=}
 //                                    appends one entry per env to the replay buffer (prior =
 //                                    true: to the prior-data buffer, RLPD-style; no env steps)
@@ -16,7 +20,8 @@
 //                                    shipped policy); the folder is replaced as a whole, with
 //                                    files (name = text) written into the same commit
 //   agent:info()                     table: config, parameter count, counters, buffer, scale
-//   agent:configure{mpc=, eval_mpc=, num_samples=, iterations=, ..., bc_coef=, lr=, threads=}
+//   agent:configure{planner=, mpc=, eval_mpc=, num_samples=, iterations=, ..., bc_coef=, lr=,
+//                   threads=}
 //                                    changes the planner's and other shape-free knobs of a live
 //                                    agent (kept in its checkpoints); other keys are errors
 //   agent:set_act_seed(seed [, stream])  restarts the acting RNG stream (planner samples)
@@ -26,7 +31,8 @@
 //   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
 //   agent.model:rollout(z, actions)  {latents = {z_0..z_T}, rewards = {r_0..r_{T-1}}}
 //   agent.model:num_params()         learnable parameter count
-//   agent.planner:plan(z [, {eval=, t0=}])  MPPI actions for latents z (one call for all)
+//   agent.planner:plan(z [, {eval=, t0=}])  the agent's planner's actions for latents z (one
+//                                    call for all)
 //   env:observation()                {depth = float32 byte string, prop = n tables}
 //   env:step(actions)                {reward=, done=, next_obs=, finished=, succeeded=}:
 //                                    next_obs ends each step (the final one where done)
@@ -40,6 +46,7 @@
 
 #include "agent/agent.h"
 #include "agent/point_mass_env.h"
+#include "bind/bind_agent_internal.h"
 #include "bind/modules.h"
 #include "bind/runtime.h"
 #include "core/error.h"
@@ -224,10 +231,10 @@ IWM_LUA_FN(l_config) {
   return 1;
 }
 
-const OptionKeys kActKeys{"agent:act", {"eval", "first"}};
+const OptionKeys kActKeys{"agent:act", {"eval", "first", "planner"}};
 IWM_LUA_FN(l_act) {
   CheckArgCount(L, 2, 3, "agent:act");
-  auto& a = Self(L, "agent:act");
+  const std::shared_ptr<Agent> a = Self(L, "agent:act");  // a copy: a Lua planner may close it
   Obs o = ReadObs(L, 2, "agent:act", a->cfg());
   Options opt(L, 3, kActKeys, true);
   const bool eval = opt.Boolean("eval").value_or(false);
@@ -235,10 +242,19 @@ IWM_LUA_FN(l_act) {
   const bool has_first = !lua_isnil(L, -1);
   const std::vector<uint8_t> first = ReadFlags(L, lua_gettop(L), o.n, "agent:act", "first");
   lua_pop(L, 1);
+  opt.PushRaw("planner");  // stays on the stack for the Lua planner
+  const int fn = lua_gettop(L);
+  IWM_CHECK(lua_isnil(L, fn) || lua_isfunction(L, fn), "agent:act: planner must be a function "
+            "(got ", TypeName(L, fn), "; agent:configure{planner = name} switches the agent's own)");
   opt.Finish();
+  std::unique_ptr<agent::Planner> lua_planner;
+  if (!lua_isnil(L, fn)) {
+    PushShared(L, std::make_shared<ModelRef>(ModelRef{a}), kModel);
+    lua_planner = agent_bind::NewLuaPlanner(L, fn, lua_gettop(L), a->cfg(), o.single);
+  }
   std::vector<float> act(size_t(o.n) * a->cfg().action_dim);
   a->Act(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, eval, act.data(),
-         has_first ? first.data() : nullptr);
+         has_first ? first.data() : nullptr, lua_planner.get());
   PushRows(L, act.data(), o.n, a->cfg().action_dim, o.single);
   return 1;
 }
