@@ -108,6 +108,29 @@ void WorldModel::PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log
   }
 }
 
+WorldModel::Rollout WorldModel::RollOut(const Mat& z0, const std::vector<Mat>& actions) {
+  const int n = static_cast<int>(z0.rows()), L = latent(), A = cfg_.action_dim;
+  IWM_CHECK(z0.cols() == L, "agent.model:rollout: z has ", z0.cols(), " columns (expected ", L, ")");
+  Rollout r;
+  r.latents.push_back(z0);
+  MlpCache dc, rc;
+  for (size_t t = 0; t < actions.size(); ++t) {
+    const Mat& a = actions[t];
+    IWM_CHECK(a.rows() == n && a.cols() == A, "agent.model:rollout: actions[", t + 1, "] is ",
+              a.rows(), " x ", a.cols(), " (expected ", n, " x ", A, ")");
+    Mat& x = dc.Input(n, L + A);
+    x.leftCols(L) = r.latents.back();
+    x.rightCols(A) = a;
+    rc.Input(n, L + A) = x;
+    const Mat& logits = rew_.Forward(rc);
+    std::vector<float> rew(n);
+    DecodeRows(two_hot(), logits.data(), n, rew.data());
+    r.rewards.push_back(std::move(rew));
+    r.latents.push_back(dyn_.Forward(dc));
+  }
+  return r;
+}
+
 void WorldModel::Concat(const Mat& z, const Mat& a, Mat* x) {
   x->resize(z.rows(), z.cols() + a.cols());
   x->leftCols(z.cols()) = z;

@@ -53,6 +53,15 @@ class WorldModel {
   // and (optionally) log sigma.
   void PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log_std) const;
 
+  // Latent rollout for experiments (agent.model:rollout, Lua planners): from z (n x latent)
+  // through actions[t] (n x action_dim each), the latents z_0..z_T and the decoded rewards
+  // r_0..r_{T-1} (n each). Allocates; the planners use their own batched path.
+  struct Rollout {
+    std::vector<Mat> latents;
+    std::vector<std::vector<float>> rewards;
+  };
+  Rollout RollOut(const Mat& z, const std::vector<Mat>& actions);
+
   ParamStore& model() { return model_; }
   ParamStore& policy() { return policy_; }
   ParamStore& target() { return target_; }

@@ -431,36 +431,32 @@ IWM_LUA_FN(l_model_rollout) {
   const int n = ReadRows(L, 2, fn, "z", c.latent_dim, &zv, &single);
   IWM_CHECK(lua_istable(L, 3), fn, ": actions must be a table of steps (got ", TypeName(L, 3), ")");
   const int T = int(luaL_len(L, 3));
-  agent::WorldModel& wm = a->model();
-  Mat z = Eigen::Map<Mat>(zv.data(), n, c.latent_dim);
-  lua_newtable(L);  // result
-  lua_newtable(L);  // latents
-  PushRows(L, z.data(), n, c.latent_dim, single);
-  lua_rawseti(L, -2, 1);
-  lua_newtable(L);  // rewards
-  agent::MlpCache dc, rc;
-  std::vector<float> av, r(n);
+  std::vector<Mat> actions(T);
+  std::vector<float> av;
   for (int t = 0; t < T; ++t) {
     lua_rawgeti(L, 3, t + 1);
     const std::string w = "actions[" + std::to_string(t + 1) + "]";
     const int na = ReadRows(L, -1, fn, w.c_str(), c.action_dim, &av);
     lua_pop(L, 1);
     IWM_CHECK(na == n, fn, ": ", w, " has ", na, " rows (expected ", n, ")");
-    Mat& x = dc.Input(n, c.latent_dim + c.action_dim);
-    x.leftCols(c.latent_dim) = z;
-    x.rightCols(c.action_dim) = Eigen::Map<Mat>(av.data(), n, c.action_dim);
-    rc.Input(n, c.latent_dim + c.action_dim) = x;
-    const Mat& rl = wm.reward().Forward(rc);
-    agent::DecodeRows(wm.two_hot(), rl.data(), n, r.data());
-    z = wm.dynamics().Forward(dc);
-    if (single) lua_pushnumber(L, r[0]);
-    else PushNumberArray(L, r.data(), size_t(n));
-    lua_rawseti(L, -2, t + 1);
-    PushRows(L, z.data(), n, c.latent_dim, single);
-    lua_rawseti(L, -3, t + 2);
+    actions[t] = Eigen::Map<Mat>(av.data(), n, c.action_dim);
   }
-  lua_setfield(L, -3, "rewards");
+  const agent::WorldModel::Rollout r =
+      a->model().RollOut(Eigen::Map<Mat>(zv.data(), n, c.latent_dim), actions);
+  lua_newtable(L);  // result
+  lua_createtable(L, T + 1, 0);
+  for (int t = 0; t <= T; ++t) {
+    PushRows(L, r.latents[t].data(), n, c.latent_dim, single);
+    lua_rawseti(L, -2, t + 1);
+  }
   lua_setfield(L, -2, "latents");
+  lua_createtable(L, T, 0);
+  for (int t = 0; t < T; ++t) {
+    if (single) lua_pushnumber(L, r.rewards[t][0]);
+    else PushNumberArray(L, r.rewards[t].data(), size_t(n));
+    lua_rawseti(L, -2, t + 1);
+  }
+  lua_setfield(L, -2, "rewards");
   return 1;
 }
 

@@ -3,10 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "agent/running_scale.h"
 #include "agent/two_hot.h"
 #include "agent/world_model.h"
+#include "core/error.h"
 #include "core/rng.h"
 
 using namespace iwm::agent;
@@ -228,4 +230,39 @@ TEST(AgentModel, WinogradConvMatchesDirect) {
       EXPECT_GT(dmax, 0.01f);
       EXPECT_LE(ddiff, 1e-5f * dmax) << "input gradient, co " << co << " hi " << hi;
     }
+}
+
+// agent.model:rollout's loop (WorldModel::RollOut): each step is the reward head and the
+// dynamics on [z, a], and a rollout continues as two shorter ones.
+TEST(AgentModel, RollOutComposesDynamicsAndReward) {
+  AgentConfig c;
+  c.ApplyPreset("1M");
+  c.use_depth = false;
+  c.prop_dim = 5;
+  c.action_dim = 2;
+  c.mlp_dim = 32;
+  c.latent_dim = 16;
+  c.enc_dim = 32;
+  WorldModel wm(c);
+  wm.Init(4);
+  iwm::Rng rng(9);
+  Mat z(3, 16), a0(3, 2), a1(3, 2);
+  for (int i = 0; i < z.size(); ++i) z.data()[i] = rng.UniformF();
+  for (int i = 0; i < a0.size(); ++i) a0.data()[i] = 2 * rng.UniformF() - 1;
+  for (int i = 0; i < a1.size(); ++i) a1.data()[i] = 2 * rng.UniformF() - 1;
+  const WorldModel::Rollout two = wm.RollOut(z, {a0, a1});
+  ASSERT_EQ(two.latents.size(), 3u);
+  ASSERT_EQ(two.rewards.size(), 2u);
+  MlpCache dc, rc;
+  WorldModel::Concat(z, a0, &dc.Input(3, 18));
+  rc.Input(3, 18) = dc.Input(3, 18);
+  const Mat z1 = wm.dynamics().Forward(dc);
+  std::vector<float> r0(3);
+  DecodeRows(wm.two_hot(), wm.reward().Forward(rc).data(), 3, r0.data());
+  EXPECT_EQ(two.latents[1], z1);
+  EXPECT_EQ(two.rewards[0], r0);
+  const WorldModel::Rollout rest = wm.RollOut(two.latents[1], {a1});
+  EXPECT_EQ(rest.latents[1], two.latents[2]);
+  EXPECT_EQ(rest.rewards[0], two.rewards[1]);
+  EXPECT_THROW(wm.RollOut(z, {Mat(2, 2)}), iwm::Error);
 }
