@@ -66,7 +66,9 @@ return {
   -- The fingertip orientation in the observation: "relative" to its nominal inserted
   -- orientation (continuous: near identity all through the task), or "world" (AutoMate's
   -- world quaternion with w >= 0, which flips sign at the downward pose the task lives in).
-  observation = { rotation = "relative" },
+  -- socket_filter: "none" gives the policy this step's noisy socket pose (AutoMate's);
+  -- "mean" the running mean of the noisy samples since reset (ours, docs/sim.md).
+  observation = { rotation = "relative", socket_filter = "none" },
   success = { keypoint_scale = 1.0, keypoint_thresh = 0.02, height_fraction = 1.0 },
   engage = { keypoint_thresh = 0.04, height_fraction = 1.0 },
   imitation = { window = 10, gamma = 0.01 },

@@ -27,6 +27,7 @@ local o = cli.parse(arg or {...}, {
   camera = {"", "camera mount: default, alt or none (default: what the checkpoint was trained with)"},
   noise = {false, "depth sensor noise"},
   scene = {"", "scene file (default: the checkpoint's, else AutoMate's values)"},
+  socket_filter = {"", "socket pose filter: none or mean (default: the checkpoint's, else the scene's)"},
   agent = {"", "planner overrides for the loaded agent, e.g. {eval_mpc=true, num_samples=128}"},
   video = {"", "also write a video of one episode (wrist depth beside the external view) here"},
   seed = {1, "seed of the evaluation scenes"},
@@ -44,7 +45,7 @@ recipe.check_camera(agent, o.checkpoint, camera, "evaluate.lua")
 local overrides = recipe.table_flag(o.agent, "agent")
 if next(overrides) then agent:configure(overrides) end
 local scene_file = o.scene ~= "" and o.scene or meta.scene_file
-local scene = recipe.scene(scene_file)
+local scene = recipe.scene(scene_file, o.socket_filter ~= "" and o.socket_filter or meta.socket_filter)
 local noise = o.noise or meta.noise == true
 local ids = recipe.list_flag(o.ids)
 local set = recipe.assemblies{automate = o.automate, ids = #ids > 0 and ids or nil, split = o.split,
@@ -76,6 +77,7 @@ local summary = {per_assembly = eval.per_assembly, success_rate = eval.success_r
 train.report(nil, summary, o.out, {script = "evaluate", checkpoint = o.checkpoint, split = o.split,
                                    episodes = o.episodes, seed = o.seed, seconds = seconds,
                                    ranks = ranks, camera = camera, load = recipe.load_average(),
+                                   socket_filter = scene:get().observation.socket_filter,
                                    video = video and {path = o.video, success = video.success} or nil})
 evaluation.write_episodes(o.out .. "/episodes.csv", eval.rows)
 print("episodes: " .. o.out .. "/episodes.csv")

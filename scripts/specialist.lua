@@ -7,6 +7,7 @@
 --   iwm scripts/specialist.lua                      generated assembly, short default run
 --   iwm scripts/specialist.lua --automate ../shared/assets/automate --assembly 00015
 --   iwm scripts/specialist.lua --resume out/specialist/checkpoint
+--   ... --socket-filter mean          the policy sees the running mean of the noisy socket pose
 local cli = require("iwm.cli")
 local recipe = require("iwm.recipe")
 local train = require("iwm.train")
@@ -36,7 +37,8 @@ if o.export ~= "" and train.rank() == 0 then
   local e = res.evals.train
   recipe.export(o.export, res.agent, {
     assembly = info.id, source = info.source, camera = o.camera, noise = o.noise,
-    scene_file = o.scene ~= "" and o.scene or nil, command = meta.command, seed = o.seed,
+    scene_file = o.scene ~= "" and o.scene or nil, socket_filter = res.observation.socket_filter,
+    command = meta.command, seed = o.seed,
     env_steps = meta.env_steps, wall_s = meta.wall_s, load_start = meta.load_start,
     load_end = meta.load_end,
     evaluation = e and {episodes = e.episodes, success_rate = e.success_rate} or nil})

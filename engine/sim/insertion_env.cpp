@@ -35,6 +35,7 @@ InsertionEnv::InsertionEnv(std::shared_ptr<const SceneConfig> cfg,
                            std::shared_ptr<const ContactAssembly> assembly, Rng rng)
     : cfg_(std::move(cfg)), asm_(std::move(assembly)), robot_(std::move(robot)), rng_(rng) {
   cfg_->Validate();
+  socket_mean_ = cfg_->obs_socket_filter == "mean";
   world_ = std::make_unique<World>(*cfg_, robot_, asm_);
   const Eigen::Index n = asm_->plug_points.rows();
   scratch_p_.resize(n, 3);
@@ -115,6 +116,9 @@ void InsertionEnv::Reset() {
   PlaceAt(X_GP, c.settle_steps);
 
   steps_ = 0;
+  socket_samples_ = 0;
+  socket_p_sum_.setZero();
+  socket_q_sum_.setZero();
   terms_ = StepTerms();
   window_.Reset(c.imitation_window, world_->FingertipPose().p - GoalFingertip().p);
   ComputeTerms();
@@ -247,12 +251,29 @@ void InsertionEnv::Observe(double* o) {
   const double p = rng_.Uniform(-1, 1) * cfg_->obs_rot_noise;
   const double y = rng_.Uniform(-1, 1) * cfg_->obs_rot_noise;
   noisy.q = (S.q * QuatFromRpy(r, p, y)).normalized();
-  for (int i = 0; i < 3; ++i) o[14 + i] = noisy.p(i);
-  PutQuat(noisy.q, o + 17);
-  // Goal: the fingertip position with the plug inserted, from the noisy socket, minus the
+  const Pose seen = ObservedSocket(noisy);
+  for (int i = 0; i < 3; ++i) o[14 + i] = seen.p(i);
+  PutQuat(seen.q, o + 17);
+  // Goal: the fingertip position with the plug inserted, from the observed socket, minus the
   // current fingertip position (AM-IGE's last block).
-  const Eigen::Vector3d goal = (noisy * asm_->X_plug_hand * world_->X_HE()).p;
+  const Eigen::Vector3d goal = (seen * asm_->X_plug_hand * world_->X_HE()).p;
   for (int i = 0; i < 3; ++i) o[21 + i] = goal(i) - ee.p(i);
+}
+
+Pose InsertionEnv::ObservedSocket(const Pose& noisy) {
+  if (!socket_mean_) return noisy;
+  // The socket does not move within an episode, so the mean of the samples converges on it.
+  // q and -q are one rotation: each sample joins the sum on the sum's side, then the
+  // normalised sum is the mean orientation (the chordal L2 mean for samples this close).
+  Eigen::Vector4d q = noisy.q.coeffs();
+  if (socket_samples_ > 0 && q.dot(socket_q_sum_) < 0) q = -q;
+  socket_p_sum_ += noisy.p;
+  socket_q_sum_ += q;
+  ++socket_samples_;
+  Pose mean;
+  mean.p = socket_p_sum_ / socket_samples_;
+  mean.q.coeffs() = socket_q_sum_.normalized();
+  return mean;
 }
 
 TruePoses InsertionEnv::Poses() const {

@@ -73,7 +73,9 @@ class InsertionEnv {
   // Moves the fingertip target to an absolute pose (scripted controllers and demos).
   const StepTerms& StepToTarget(const Pose& X_GE_target);
 
-  void Observe(double* obs24);  // draws the per-step socket noise from the env's rng
+  // Draws the per-step socket noise from the env's rng; with the scene's socket_filter
+  // "mean", obs 15..24 come from the running mean of the noisy samples since reset.
+  void Observe(double* obs24);
   TruePoses Poses() const;
   const StepTerms& terms() const { return terms_; }
   int step_count() const { return steps_; }
@@ -96,6 +98,9 @@ class InsertionEnv {
  private:
   void ComputeTerms();
   void CheckAction(const double* a) const;
+  // The socket pose the policy is given: this step's noisy sample, or (socket_filter "mean")
+  // the mean of all samples since reset, this one included.
+  Pose ObservedSocket(const Pose& noisy);
 
   std::shared_ptr<const SceneConfig> cfg_;
   std::shared_ptr<const ContactAssembly> asm_;
@@ -108,6 +113,11 @@ class InsertionEnv {
   ImitationWindow window_;
   int steps_ = 0;
   double disp_ = 0;
+  // Running sums of the noisy socket samples since reset (socket_filter "mean").
+  bool socket_mean_ = false;
+  int socket_samples_ = 0;
+  Eigen::Vector3d socket_p_sum_ = Eigen::Vector3d::Zero();
+  Eigen::Vector4d socket_q_sum_ = Eigen::Vector4d::Zero();
   Points3 scratch_p_, scratch_g_, near_p_, near_g_;
   Eigen::VectorXd scratch_d_, near_d_;
 };

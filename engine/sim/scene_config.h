@@ -77,6 +77,13 @@ struct SceneConfig {
   // canonicalisation w >= 0 never flips; "world": the world-frame quaternion with w >= 0
   // (AutoMate's; a gripper pointing down has w ~ 0 and the observation flips sign there).
   std::string obs_rotation = "relative";
+  // What the policy is given of the noisy socket pose (obs 15..21, and the goal offset 22..24
+  // derived from it): "none" (default, AutoMate's): this step's sample; "mean": the running
+  // mean of the samples since reset (positions averaged; orientations as the normalised sum
+  // of the sample quaternions, each sign-aligned to the first), as a pose estimator on a
+  // real robot filters a static socket. Ours, not the paper's: with a long plug the +-5 deg
+  // rotation noise moves the observed goal by millimetres every step (docs/sim.md).
+  std::string obs_socket_filter = "none";
   // success / engagement (AM-IGE check_plug_inserted_in_socket)
   double keypoint_scale = 1.0;         // m, 4 keypoints along the plug z
   double success_keypoint_thresh = 0.02;

@@ -106,10 +106,31 @@ function recipe.assemblies(o)
   return list, splits
 end
 
--- The scene of a run: a scene file (--scene), else AutoMate's defaults.
-function recipe.scene(file)
-  if file and file ~= "" then return iwm.sim.scene(file) end
-  return iwm.sim.scene()
+-- The scene of a run: a scene file (--scene), else AutoMate's defaults; socket_filter (the
+-- --socket-filter flag; nil or "": the scene's) overrides its observation.socket_filter.
+function recipe.scene(file, socket_filter)
+  local over = nil
+  if socket_filter and socket_filter ~= "" then over = {observation = {socket_filter = socket_filter}} end
+  if file and file ~= "" then return iwm.sim.scene(file, over) end
+  return iwm.sim.scene(over)
+end
+
+-- A resumed run must observe as its checkpoint's run did: a policy trained on the filtered
+-- socket pose meets another input on the raw one. saved: the observation options the
+-- checkpoint recorded (nil before they were recorded, when socket_filter was always "none");
+-- now: this run's scene:get().observation.
+function recipe.check_resumed_observation(saved, now, path)
+  for _, key in ipairs({"socket_filter", "rotation"}) do
+    local was = (saved or {})[key]
+    if was == nil and key == "socket_filter" then was = "none" end
+    if was ~= nil and was ~= now[key] then
+      error(string.format("--resume %s: the checkpoint was trained with observation.%s = '%s', this "
+                          .. "run's scene gives '%s'; pass the same%s", path, key, tostring(was),
+                          tostring(now[key]), key == "socket_filter"
+                            and string.format(" --socket-filter %s (or --scene)", tostring(was))
+                            or " --scene"), 0)
+    end
+  end
 end
 
 function recipe.agent(o)
@@ -259,11 +280,14 @@ function recipe.run(o)
   local t0 = iwm.clock()
   local rank, ranks = train.rank()
   local camera = o.camera ~= "none" and o.camera or false
-  local scene = recipe.scene(o.scene)
+  local scene = recipe.scene(o.scene, o.socket_filter)
+  local observation = scene:get().observation
   local agent, start_step, curricula, wall0
   if o.resume and o.resume ~= "" then
-    agent, start_step, curricula, wall0 = train.resume(o.resume)
+    local saved_observation
+    agent, start_step, curricula, wall0, saved_observation = train.resume(o.resume)
     recipe.check_camera(agent, o.resume, o.camera, o.script)
+    recipe.check_resumed_observation(saved_observation, observation, o.resume)
     print(string.format("resumed from %s at step %d (%.1f min of wall-clock so far)", o.resume,
                         start_step, wall0 / 60))
   elseif o.from and o.from ~= "" then
@@ -345,10 +369,12 @@ function recipe.run(o)
                             -- rollouts and pretraining included), plus earlier sittings.
                             log_every = o.log_every, wall_offset = (wall0 or 0) + iwm.clock(),
                             seed_updates = o.seed_updates, checkpoint_every = o.checkpoint_every,
-                            eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn}
+                            eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn,
+                            observation = observation}
   if o.out then
     train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula,
-                                                      wall_s = summary.wall_s})
+                                                      wall_s = summary.wall_s,
+                                                      observation = observation})
   end
   local evals = {}
   -- Rank 0 evaluates and reports; the other ranks are done.
@@ -364,7 +390,8 @@ function recipe.run(o)
   end
   summary.seconds = iwm.clock() - t0
   summary.curve = curve
-  return {summary = summary, evals = evals, agent = agent, eval_order = o.eval_order or {"train"}}
+  return {summary = summary, evals = evals, agent = agent, eval_order = o.eval_order or {"train"},
+          observation = observation}
 end
 
 function recipe.flags(extra)
@@ -381,6 +408,7 @@ function recipe.flags(extra)
     expert_episodes = {4, "scripted-expert episodes per env stored before training (0: none)"},
     expert_buffer = {"prior", "where expert episodes go: prior (own buffer, RLPD-style sampling) or online"},
     expert = {"observed", "the scripted expert: observed (acts on the agent's noisy observation) or oracle (true poses)"},
+    socket_filter = {"", "the socket pose the policy sees: none (this step's noisy sample, AutoMate's) or mean (the running mean since reset, ours: docs/sim.md); default: the scene's (none)"},
     pretrain = {500, "gradient updates on the expert episodes before online training"},
     eval_episodes = {20, "evaluation episodes per assembly at the end (hardest reset)"},
     eval_envs = {10, "parallel envs in an evaluation (divided among the assemblies)"},
@@ -412,6 +440,10 @@ function recipe.options(o, assemblies)
   if not recipe.experts[o.expert] then
     error("--expert: expected oracle or observed (got '" .. tostring(o.expert) .. "')", 0)
   end
+  if o.socket_filter ~= nil and o.socket_filter ~= "" and o.socket_filter ~= "none"
+     and o.socket_filter ~= "mean" then
+    error("--socket-filter: expected none or mean (got '" .. tostring(o.socket_filter) .. "')", 0)
+  end
   r.pretrain = math.floor(o.pretrain)
   r.eval_episodes = math.floor(o.eval_episodes)
   r.eval_envs = math.floor(o.eval_envs)
@@ -437,6 +469,7 @@ function recipe.run_meta(o, res, extra)
              agent_threads = res.agent:info().threads, load_start = o.load_start,
              load_end = recipe.load_average(), demos = o.demos, expert_episodes = o.expert_episodes,
              expert_buffer = o.expert_buffer, pretrain = o.pretrain, utd = o.utd,
+             expert = o.expert, socket_filter = res.observation and res.observation.socket_filter,
              agent = res.agent:info().config}
   for name, e in pairs(res.evals) do m["eval_" .. name .. "_s"] = e.seconds end
   for k, v in pairs(extra or {}) do m[k] = v end
@@ -457,12 +490,16 @@ function recipe.export(dir, agent, meta)
 end
 
 -- What a checkpoint or exported policy expects: its recipe.json if it has one, else what the
--- agent's config implies (depth -> the default mount).
+-- agent's config implies (depth -> the default mount) and the socket filter a training
+-- checkpoint's lua_state.json recorded.
 function recipe.checkpoint_meta(dir, agent)
   local ok, m = pcall(iwm.json.read, dir .. "/recipe.json")
   if ok and type(m) == "table" then return m end
   local cfg = agent:info().config
-  return {camera = cfg.use_depth and "default" or "none", image_size = cfg.image_size}
+  local ok_st, st = pcall(iwm.json.read, dir .. "/lua_state.json")
+  local observation = ok_st and type(st) == "table" and type(st.observation) == "table" and st.observation or {}
+  return {camera = cfg.use_depth and "default" or "none", image_size = cfg.image_size,
+          socket_filter = observation.socket_filter}
 end
 
 -- Runs one evaluation episode (hardest reset) of agent on assembly `a` and writes a video of

@@ -12,7 +12,7 @@
 --   train.observe(pool, layout)   the agent's observation {prop=, depth=} of the whole pool
 --   train.run{pool=, layout=, agent=, steps=, reward=, curriculum=, utd=, seed_updates=,
 --             out=, checkpoint_every=, eval_every=, on_eval=, policy=, learn=, label=,
---             prior=, log=, log_every=, wall_offset=}
+--             prior=, log=, log_every=, wall_offset=, observation=}
 --                       trains for `steps` env steps (all envs together) and returns a
 --                       summary; writes out/checkpoint (full state, atomic). log: an
 --                       iwm.runlog that gets every episode, a diagnostics row every
@@ -22,7 +22,8 @@
 --                       on_eval(step, wall_s) runs every eval_every steps and may return
 --                       train.evaluate's table (logged); policy(obs) -> actions replaces
 --                       agent:act (scripted experts); learn=false stores transitions without
---                       updating; prior=true stores them in the agent's prior-data buffer
+--                       updating; prior=true stores them in the agent's prior-data buffer;
+--                       observation: the scene's observation options, kept in checkpoints
 --   train.evaluate{pool=, layout=, agent=, episodes=}
 --                       success per assembly over `episodes` episodes each, from the hardest
 --                       reset (the full initial-state distribution), planner in eval mode
@@ -140,7 +141,7 @@ function train.run(o)
                         log_every = "integer?", start_step = "integer?", on_episode = "function?",
                         eval_every = "integer?", on_eval = "function?", policy = "function?",
                         learn = "boolean?", label = "string?", prior = "boolean?", log = "table?",
-                        wall_offset = "number?"},
+                        wall_offset = "number?", observation = "table?"},
                     "train.run")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
@@ -323,7 +324,8 @@ function train.run(o)
     if log and step % log_every < n then log_row() end
     if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
-                                                      wall_s = wall0 + clock() - t_start})
+                                                      wall_s = wall0 + clock() - t_start,
+                                                      observation = o.observation})
     end
     if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
@@ -349,12 +351,14 @@ function train.checkpoint(dir, agent, state)
   for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
   local info = agent:info()
   local lua_state = {step = state.step, curricula = cur, wall_s = state.wall_s,
-                     agent_env_steps = info.env_steps, agent_updates = info.updates}
+                     agent_env_steps = info.env_steps, agent_updates = info.updates,
+                     observation = state.observation}
   agent:save(dir, {files = {["lua_state.json"] = iwm.json.encode(lua_state, 2)}})
 end
 
--- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint. The Lua
--- state must belong to the agent state beside it (same counters), else a named error.
+-- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint, and the
+-- scene's observation options it was saved with (nil if not recorded). The Lua state must
+-- belong to the agent state beside it (same counters), else a named error.
 function train.resume(dir)
   dir = rank_dir(dir)
   local agent = iwm.agent.load(dir)
@@ -369,6 +373,9 @@ function train.resume(dir)
     bad("wall_s", "must be a number >= 0", st.wall_s)
   end
   if st.curricula ~= nil and type(st.curricula) ~= "table" then bad("curricula", "must be an object", st.curricula) end
+  if st.observation ~= nil and type(st.observation) ~= "table" then
+    bad("observation", "must be an object", st.observation)
+  end
   local info = agent:info()
   if st.agent_env_steps ~= nil and (st.agent_env_steps ~= info.env_steps or st.agent_updates ~= info.updates) then
     error(string.format("train.resume: '%s' belongs to an agent at %s env steps and %s updates, but "
@@ -378,7 +385,7 @@ function train.resume(dir)
   end
   local cur = {}
   for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
-  return agent, st.step, cur, st.wall_s or 0
+  return agent, st.step, cur, st.wall_s or 0, st.observation
 end
 
 function train.evaluate(o)

@@ -97,6 +97,26 @@ T.case("a resume with other assemblies than its checkpoint's is a named error", 
   end, "the checkpoint trained assemblies {.*}, this run's flags give {00001}")
   T.fails(function() recipe.check_resumed_ids({a = {}, b = {}}, {"a"}, "x") end, "{a,b}.*{a}")
   recipe.check_resumed_ids({b = {}, a = {}}, {"a", "b"}, "x")
+  -- The checkpoint records the scene's observation options; another socket filter is caught.
+  T.eq(iwm.json.read(gen_out .. "/checkpoint/lua_state.json").observation.socket_filter, "none")
+  T.fails(function()
+    script("specialist", {"--resume", gen_out .. "/checkpoint", "--camera", "none", "--steps", "512",
+                          "--socket-filter", "mean", "--eval-episodes", "1",
+                          "--out", root .. "/wrong_resume"})
+  end, "trained with observation.socket_filter = 'none', this run's scene gives 'mean'; pass the "
+       .. "same %-%-socket%-filter none")
+  local now = {rotation = "relative", socket_filter = "mean"}
+  T.fails(function() recipe.check_resumed_observation(nil, now, "old") end,
+          "socket_filter = 'none'")  -- checkpoints from before the filter: always none
+  recipe.check_resumed_observation(nil, {rotation = "relative", socket_filter = "none"}, "old")
+  recipe.check_resumed_observation({rotation = "relative", socket_filter = "mean"}, now, "x")
+  T.fails(function() recipe.check_resumed_observation({rotation = "world", socket_filter = "mean"},
+                                                     now, "x") end,
+          "observation.rotation = 'world'")
+  T.fails(function() recipe.options({socket_filter = "median", expert = "observed",
+                                     expert_buffer = "prior", steps = 1, seed = 1, demos = 0,
+                                     expert_episodes = 0}, {}) end,
+          "%-%-socket%-filter: expected none or mean %(got 'median'%)")
 end)
 
 T.case("finetune from the generalist, with an evaluation curve", function()
@@ -132,9 +152,22 @@ T.case("specialist --export, evaluate the exported policy, curves over runs", fu
   script("specialist", {"--steps", "256", "--envs", "2", "--camera", "none", "--agent", TINY,
                         "--eval-episodes", "2", "--eval-every", "128", "--curve-episodes", "2",
                         "--demos", "0", "--expert-episodes", "1", "--pretrain", "5",
-                        "--out", out, "--export", exp})
+                        "--socket-filter", "mean", "--out", out, "--export", exp})
   local meta = iwm.json.read(exp .. "/recipe.json")
   T.eq(meta.camera, "none")
+  T.eq(meta.socket_filter, "mean", "the exported policy names the socket filter it saw")
+  T.eq(iwm.json.read(out .. "/report.json").meta.socket_filter, "mean")
+  -- Resumed without the flag, the run would see the raw socket pose: a named error; with it,
+  -- the resume goes on (to the same step count: only the final evaluation runs).
+  T.fails(function()
+    script("specialist", {"--resume", out .. "/checkpoint", "--camera", "none", "--steps", "256",
+                          "--agent", TINY, "--eval-episodes", "1", "--out", root .. "/spec_resume"})
+  end, "observation.socket_filter = 'mean', this run's scene gives 'none'")
+  local resumed = script("specialist", {"--resume", out .. "/checkpoint", "--camera", "none",
+                                        "--steps", "256", "--agent", TINY, "--eval-episodes", "1",
+                                        "--demos", "0", "--socket-filter", "mean",
+                                        "--out", root .. "/spec_resume"})
+  T.eq(resumed.observation.socket_filter, "mean")
   T.eq(meta.env_steps, 256)
   T.ok(meta.command:find("specialist.lua") and meta.evaluation.episodes == 2, "how it was trained")
   T.ok(io.open(exp .. "/train_state.safetensors") == nil, "weights and config only")
@@ -142,6 +175,8 @@ T.case("specialist --export, evaluate the exported policy, curves over runs", fu
   local eval = script("evaluate", {"--checkpoint", exp, "--ids", "00001", "--episodes", "2",
                                    "--envs-per-assembly", "2", "--out", root .. "/evexp"})
   T.eq(eval.episodes, 2)
+  T.eq(iwm.json.read(root .. "/evexp/report.json").meta.socket_filter, "mean",
+       "evaluate.lua takes the socket filter from recipe.json")
   local rows = require("iwm.plot").read_csv(out .. "/eval.csv").rows
   T.eq(#rows, 3, "curve points at 0, 128 and 256 env steps")
   script("curves", {"--groups", "a=" .. out .. ";b=" .. out .. "," .. out, "--out", root .. "/curves"})

@@ -119,6 +119,44 @@ T.case("the fingertip orientation is observed continuously (no sign flip at the 
           "observation.rotation must be 'relative' or 'world'")
 end)
 
+T.case("socket_filter: none is the per-step noise as before, mean is the scene option", function()
+  T.eq(iwm.sim.scene():get().observation.socket_filter, "none", "AutoMate's behaviour by default")
+  T.eq(iwm.sim.scene("scenes/automate.lua"):get().observation.socket_filter, "none")
+  local mean = iwm.sim.scene({observation = {socket_filter = "mean"}})
+  T.eq(mean:get().observation.socket_filter, "mean")
+  T.fails(function() iwm.sim.scene({observation = {socket_filter = "median"}}) end,
+          "observation.socket_filter must be 'none' or 'mean' %(got 'median'%)")
+  -- The noisy socket pose (obs 15..21) of the first 3 steps, seed 3, as the build before the
+  -- filter existed (commit a0cc479) wrote it: "none" leaves it bit for bit.
+  local before = {
+    {0x1.b1f7b181f1c7p-2, -0x1.c40a2dda3d1b5p-5, 0x1.24ff104b494f5p-3, -0x1.a4638af3d7457p-8,
+     -0x1.3a61d90ad0bd7p-5, -0x1.aae69749c01bbp-6, 0x1.ff703629097fap-1},
+    {0x1.b292f01c03f39p-2, -0x1.c80ec355e1abfp-5, 0x1.259ff56469dd8p-3, -0x1.54878a06c196dp-7,
+     0x1.091d2f1cf34d2p-8, -0x1.d6445f5c43bc3p-7, 0x1.ffea599fa7ecep-1},
+    {0x1.b399f58e75a6ep-2, -0x1.cdcb500ab26b9p-5, 0x1.224c198ab172p-3, 0x1.724bec4ff3aeep-7,
+     -0x1.fef7aa02a3a6ap-6, 0x1.64e1d5ff77f98p-5, 0x1.ff3b5c8af2d26p-1},
+  }
+  local peg = iwm.sim.round_peg{clearance = 0.0005}
+  local function socket_obs(scene)
+    local pool = iwm.sim.pool{assemblies = {peg}, seed = 3, scene = scene}
+    local out = {[0] = table.move(pool:reset(), 15, 21, 1, {})}
+    for t = 1, 3 do
+      local obs = pool:step({0, 0, 0, 0, 0, 0})
+      out[t] = table.move(obs, 15, 21, 1, {})
+    end
+    return out
+  end
+  local none = socket_obs(nil)
+  for t = 1, 3 do T.ok(flat_equal(none[t], before[t]), "step " .. t .. " as before the filter") end
+  local m = socket_obs(mean)
+  T.ok(flat_equal(m[0], none[0]), "the first sample after reset is itself")
+  T.ok(not flat_equal(m[3], before[3]), "mean differs once there are several samples")
+  -- After 3 steps: the mean of the 4 position samples (reset and 3 steps) of the same noise.
+  for k = 1, 3 do
+    T.near(m[3][k], (none[0][k] + before[1][k] + before[2][k] + before[3][k]) / 4, 1e-15)
+  end
+end)
+
 T.case("set_reset controls the displacement; the hardest is the default", function()
   local peg = iwm.sim.round_peg{clearance = 0.0005, hole_depth = 0.02}
   local pool = iwm.sim.pool{assemblies = {peg}, seed = 1}

@@ -1,8 +1,9 @@
 // The insertion env on the analytic round peg: free fall and rest of a plug on the table,
-// impedance tracking in free space, reset geometry, determinism.
+// impedance tracking in free space, reset geometry, determinism, the socket observation filter.
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "core/error.h"
 #include "sim/analytic_shapes.h"
@@ -50,6 +51,129 @@ TEST(InsertionEnv, TracksTargetInFreeSpace) {
   const Pose x = env.Poses().fingertip;
   EXPECT_LT((x.p - target.p).norm(), 1e-3);
   EXPECT_LT(QuatAngle(x.q, target.q), 0.01);
+}
+
+// One episode's observations (after reset and after each of `steps` steps holding the
+// fingertip still) and the true socket pose, with the scene's socket filter set to `filter`.
+struct Episode {
+  std::vector<std::array<double, kObsDim>> obs;
+  Pose socket, goal_fingertip;
+};
+
+Episode Hold(const std::string& filter, int steps, uint64_t seed) {
+  auto cfg = Scene();
+  cfg->obs_socket_filter = filter;
+  cfg->episode_steps = steps + 1;
+  InsertionEnv env(cfg, Panda(), MakeAnalyticRoundPeg(RoundPegSpec{}), Rng(seed));
+  env.Reset();
+  Episode e;
+  e.obs.resize(steps + 1);
+  env.Observe(e.obs[0].data());
+  const Pose hold = env.Poses().fingertip;
+  for (int t = 1; t <= steps; ++t) {
+    env.StepToTarget(hold);
+    env.Observe(e.obs[t].data());
+  }
+  e.socket = env.Poses().socket;
+  e.goal_fingertip = env.Poses().goal_fingertip;
+  return e;
+}
+
+Pose SocketObs(const std::array<double, kObsDim>& o) {
+  return Pose(Eigen::Vector3d(o[14], o[15], o[16]), Eigen::Quaterniond(o[20], o[17], o[18], o[19]));
+}
+
+// Per position axis: the std over steps [from, to] and the mean's error to the true socket.
+struct Spread {
+  Eigen::Vector3d std, mean_error;
+  double worst_angle = 0;  // rad, the largest angle of an observed orientation to the true one
+};
+
+Spread SocketSpread(const Episode& e, int from, int to) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero(), sq = Eigen::Vector3d::Zero();
+  Spread s;
+  const int n = to - from + 1;
+  for (int t = from; t <= to; ++t) {
+    const Pose x = SocketObs(e.obs[t]);
+    sum += x.p;
+    s.worst_angle = std::max(s.worst_angle, QuatAngle(x.q, e.socket.q));
+  }
+  const Eigen::Vector3d mean = sum / n;
+  for (int t = from; t <= to; ++t) sq += (SocketObs(e.obs[t]).p - mean).cwiseAbs2();
+  s.std = (sq / (n - 1)).cwiseSqrt();
+  s.mean_error = mean - e.socket.p;
+  return s;
+}
+
+TEST(InsertionEnv, SocketFilterMeanConvergesOnTheTrueSocket) {
+  const Episode raw = Hold("none", 100, 11), mean = Hold("mean", 100, 11);
+  const Spread r = SocketSpread(raw, 50, 100), m = SocketSpread(mean, 50, 100);
+  for (int k = 0; k < 3; ++k) {
+    // Uniform +-2 mm: std 1.15 mm per step; the mean of 50-100 samples, about 0.15 mm.
+    EXPECT_GT(r.std(k), 0.8e-3) << "axis " << k;
+    EXPECT_LT(m.std(k), r.std(k) / 3) << "axis " << k;
+    EXPECT_LT(std::abs(m.mean_error(k)), 0.5e-3) << "axis " << k;
+    const double last = SocketObs(mean.obs[100]).p(k) - mean.socket.p(k);
+    EXPECT_LT(std::abs(last), 0.5e-3) << "axis " << k << ": the mean after 101 samples";
+  }
+  // +-5 deg per Euler angle: single samples reach several degrees, their mean stays within 2.
+  EXPECT_GT(r.worst_angle, 0.06);
+  EXPECT_LT(m.worst_angle, 0.035);
+  // The goal offset (obs 22..24) comes from the same observed (filtered) socket pose.
+  const Pose X_SE = mean.socket.Inverse() * mean.goal_fingertip;
+  for (int t : {0, 1, 50, 100}) {
+    const Eigen::Vector3d goal = (SocketObs(mean.obs[t]) * X_SE).p;
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(mean.obs[t][21 + k], goal(k) - mean.obs[t][7 + k], 1e-9) << "step " << t;
+  }
+  // The filter changes only what is derived from the socket: the same noise is drawn, so the
+  // arm, fingertip and physics are the same bit for bit.
+  for (int t = 0; t <= 100; ++t) {
+    for (int k = 0; k < 14; ++k) {
+      ASSERT_EQ(raw.obs[t][k], mean.obs[t][k]) << "step " << t;
+    }
+  }
+  // The first sample after a reset is the sample itself (no mean with an earlier episode).
+  for (int k = 14; k < 21; ++k) EXPECT_NEAR(raw.obs[0][k], mean.obs[0][k], 1e-15);
+}
+
+TEST(InsertionEnv, SocketFilterRestartsAtReset) {
+  auto cfg = Scene();
+  cfg->obs_socket_filter = "mean";
+  InsertionEnv env(cfg, Panda(), MakeAnalyticRoundPeg(RoundPegSpec{}), Rng(4));
+  double o[kObsDim];
+  Eigen::Vector3d last_socket(0, 0, 0);
+  for (int episode = 0; episode < 3; ++episode) {
+    env.Reset();
+    const Pose S = env.Poses().socket;
+    // The socket moves by centimetres between resets; a filter carried over would lag it.
+    if (episode > 0) {
+      EXPECT_GT((S.p - last_socket).norm(), 0.005);
+    }
+    last_socket = S.p;
+    const Pose hold = env.Poses().fingertip;
+    for (int t = 0; t < 10; ++t) {
+      if (t > 0) env.StepToTarget(hold);
+      env.Observe(o);
+      for (int k = 0; k < 3; ++k) EXPECT_LE(std::abs(o[14 + k] - S.p(k)), 0.002 + 1e-12);
+    }
+  }
+}
+
+TEST(SceneConfig, SocketFilterIsNoneOrMean) {
+  SceneConfig c;
+  EXPECT_EQ(c.obs_socket_filter, "none");
+  c.obs_socket_filter = "mean";
+  EXPECT_NO_THROW(c.Validate());
+  c.obs_socket_filter = "median";
+  try {
+    c.Validate();
+    ADD_FAILURE() << "median accepted";
+  } catch (const iwm::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("socket_filter must be 'none' or 'mean'"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace
