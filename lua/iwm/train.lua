@@ -12,7 +12,7 @@
 --   train.observe(pool, layout)   the agent's observation {prop=, depth=} of the whole pool
 --   train.run{pool=, layout=, agent=, steps=, reward=, curriculum=, utd=, seed_updates=,
 --             out=, checkpoint_every=, eval_every=, on_eval=, policy=, learn=, label=,
---             prior=, log=, log_every=, wall_offset=}
+--             prior=, log=, log_every=, wall_offset=, meta=, observation=}
 --                       trains for `steps` env steps (all envs together) and returns a
 --                       summary; writes out/checkpoint (full state, atomic). log: an
 --                       iwm.runlog that gets every episode, a diagnostics row every
@@ -22,7 +22,8 @@
 --                       on_eval(step, wall_s) runs every eval_every steps and may return
 --                       train.evaluate's table (logged); policy(obs) -> actions replaces
 --                       agent:act (scripted experts); learn=false stores transitions without
---                       updating; prior=true stores them in the agent's prior-data buffer
+--                       updating; prior=true stores them in the agent's prior-data buffer;
+--                       observation: the scene's observation options, kept in checkpoints
 --   train.evaluate{pool=, layout=, agent=, episodes=}
 --                       success per assembly over `episodes` episodes each, from the hardest
 --                       reset (the full initial-state distribution), planner in eval mode
@@ -30,9 +31,10 @@
 --                       the success-rate table
 --   train.rank()        -> this process's rank and the number of ranks (0, 1 without mpirun)
 --   train.checkpoint(dir, agent, state) / train.resume(dir) -> agent, step, curricula, wall_s,
---                       meta (state.meta: a table the caller keeps with the checkpoint, e.g.
---                       the flags a resume must repeat; train.run{meta=} saves it at each
---                       checkpoint). Rank r > 0 of a multi-rank run
+--                       meta, observation (state.meta: a table the caller keeps with the
+--                       checkpoint, e.g. the flags a resume must repeat; state.observation:
+--                       the scene's observation options; train.run{meta=, observation=}
+--                       saves both at each checkpoint). Rank r > 0 of a multi-rank run
 --                       writes and reads <dir>.rank<r> (its own buffer, RNG streams and
 --                       curricula); rank 0 and a single rank use dir itself
 local curriculum_lib = require("iwm.curriculum")
@@ -143,7 +145,7 @@ function train.run(o)
                         log_every = "integer?", start_step = "integer?", on_episode = "function?",
                         eval_every = "integer?", on_eval = "function?", policy = "function?",
                         learn = "boolean?", label = "string?", prior = "boolean?", log = "table?",
-                        wall_offset = "number?", meta = "table?"},
+                        wall_offset = "number?", meta = "table?", observation = "table?"},
                     "train.run")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
@@ -353,7 +355,7 @@ function train.run(o)
     if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then
       train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
                                                       wall_s = wall0 + clock() - t_start,
-                                                      meta = o.meta})
+                                                      meta = o.meta, observation = o.observation})
     end
     if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
@@ -380,12 +382,13 @@ function train.checkpoint(dir, agent, state)
   local info = agent:info()
   local lua_state = {step = state.step, curricula = cur, wall_s = state.wall_s,
                      agent_env_steps = info.env_steps, agent_updates = info.updates,
-                     meta = state.meta}
+                     meta = state.meta, observation = state.observation}
   agent:save(dir, {files = {["lua_state.json"] = iwm.json.encode(lua_state, 2)}})
 end
 
--- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint. The Lua
--- state must belong to the agent state beside it (same counters), else a named error.
+-- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint, and the
+-- scene's observation options it was saved with (nil if not recorded). The Lua state must
+-- belong to the agent state beside it (same counters), else a named error.
 function train.resume(dir)
   dir = rank_dir(dir)
   local agent = iwm.agent.load(dir)
@@ -401,6 +404,9 @@ function train.resume(dir)
   end
   if st.curricula ~= nil and type(st.curricula) ~= "table" then bad("curricula", "must be an object", st.curricula) end
   if st.meta ~= nil and type(st.meta) ~= "table" then bad("meta", "must be an object", st.meta) end
+  if st.observation ~= nil and type(st.observation) ~= "table" then
+    bad("observation", "must be an object", st.observation)
+  end
   local info = agent:info()
   if st.agent_env_steps ~= nil and (st.agent_env_steps ~= info.env_steps or st.agent_updates ~= info.updates) then
     error(string.format("train.resume: '%s' belongs to an agent at %s env steps and %s updates, but "
@@ -410,7 +416,7 @@ function train.resume(dir)
   end
   local cur = {}
   for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
-  return agent, st.step, cur, st.wall_s or 0, st.meta
+  return agent, st.step, cur, st.wall_s or 0, st.meta, st.observation
 end
 
 function train.evaluate(o)
