@@ -1,6 +1,6 @@
 # assets: meshes, signed distance fields, assemblies, loaders and the procedural generator.
 # Depends on core, assimp (mesh files) and urdfdom (AutoMate URDFs) only (DESIGN.md).
-set(assets_sources mesh_io.cpp mesh_props.cpp mesh_query.cpp mesh_query_lanes.cpp mesh_validate.cpp sampling.cpp sdf.cpp sdf_query.cpp sdf_query_batch.cpp sdf_build_block.cpp sdf_build_sample.cpp sdf_build_lanes.cpp sdf_io.cpp sdf_check.cpp)
+set(assets_sources mesh_io.cpp ply_reader.cpp mesh_props.cpp mesh_query.cpp mesh_query_lanes.cpp mesh_validate.cpp sampling.cpp sdf.cpp sdf_query.cpp sdf_query_batch.cpp sdf_build_block.cpp sdf_build_sample.cpp sdf_build_lanes.cpp sdf_io.cpp sdf_check.cpp)
 foreach(f assembly.cpp assembly_io.cpp automate.cpp yaml_lite.cpp polygon.cpp generator.cpp)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${f})
     list(APPEND assets_sources ${f})

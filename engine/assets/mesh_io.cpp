@@ -7,12 +7,16 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <map>
 
+#include "assets/ply_reader.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
 
@@ -46,37 +50,90 @@ void AppendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& par
   for (unsigned c = 0; c < node->mNumChildren; ++c) AppendNode(scene, node->mChildren[c], m, verts, faces);
 }
 
-// A PLY header's element counts, checked against the file's size before assimp allocates for
-// them (a 169-byte file claiming 1e9 vertices took 3.2 GB): every vertex needs at least 3
-// bytes (three 1-byte properties in binary, "0 0 0" is 6 in ASCII) and every face 4.
-void CheckPlyCounts(const std::string& path) {
+// A binary STL's triangle count, checked against the file's size before assimp reads it:
+// assimp multiplies the count by 50 in 32 bits, so a count of 85899346 in an 88-byte file
+// passes its own size check and it then reads gigabytes past the end. A file that does not
+// open with "solid" is binary and must be exactly 84 + 50 x count bytes.
+void CheckStlCounts(const std::string& path) {
   std::FILE* f = std::fopen(path.c_str(), "rb");
   IWM_CHECK(f != nullptr, "assets.load_mesh: cannot open ", path);
-  std::string head(8192, '\0');
-  head.resize(std::fread(head.data(), 1, head.size(), f));
+  unsigned char head[84] = {0};
+  const size_t got = std::fread(head, 1, sizeof head, f);
   std::fclose(f);
-  const size_t end = head.find("end_header");
-  if (head.rfind("ply", 0) != 0 || end == std::string::npos) return;  // assimp names the error
-  const auto file_size = static_cast<double>(std::filesystem::file_size(path));
-  const double body = file_size - static_cast<double>(end);
-  const bool ascii = head.find("format ascii") != std::string::npos;
-  double need = 0;
-  size_t pos = 0;
-  while ((pos = head.find("element ", pos)) != std::string::npos && pos < end) {
-    char name[64] = {0};
-    double count = 0;
-    if (std::sscanf(head.c_str() + pos, "element %63s %lf", name, &count) == 2) {
-      IWM_CHECK(std::isfinite(count) && count >= 0, "assets.load_mesh: ", path,
-                ": PLY element '", name, "' has count ", count, " (expected >= 0)");
-      const double per = std::strcmp(name, "vertex") == 0 ? (ascii ? 6 : 3)
-                         : std::strcmp(name, "face") == 0 ? (ascii ? 8 : 4) : 0;
-      need += per * count;
+  const uint64_t size = std::filesystem::file_size(path);
+  if (got < sizeof head) return;  // too short for binary: assimp reads it as ASCII or fails
+  const uint32_t count = uint32_t(head[80]) | uint32_t(head[81]) << 8 | uint32_t(head[82]) << 16 |
+                         uint32_t(head[83]) << 24;
+  const uint64_t need = 84 + 50 * uint64_t(count);
+  if (need == size) return;
+  size_t lead = 0;
+  while (lead < 80 && std::isspace(head[lead])) ++lead;
+  const bool ascii = std::memcmp(head + lead, "solid", 5) == 0;
+  const bool assimp_binary = uint32_t(84 + 50 * count) == uint32_t(size);  // its 32-bit test
+  IWM_CHECK(ascii && !assimp_binary, "assets.load_mesh: ", path, ": the binary STL header claims ",
+            count, " triangles, which need ", need, " bytes (got ", size,
+            " bytes; truncated or corrupt)");
+}
+
+// OBJ face indices, checked against the file's vertex count before assimp resolves them,
+// and vertex coordinates checked for NaN and infinity, naming the line. OBJ indices are
+// 1-based, or negative counting back from the last vertex read so far.
+void CheckObjText(const std::string& path) {
+  const std::string text = ReadFile(path);
+  int64_t vertices = 0, max_index = 0;
+  size_t line_no = 0, pos = 0, max_line = 0;
+  while (pos < text.size()) {
+    size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    ++line_no;
+    const char* p = text.c_str() + pos;
+    const char* stop = text.c_str() + end;
+    while (p < stop && (*p == ' ' || *p == '\t')) ++p;
+    if (stop - p >= 2 && p[0] == 'v' && (p[1] == ' ' || p[1] == '\t')) {
+      ++vertices;
+      const char* q = p + 2;
+      for (int c = 0; c < 3; ++c) {
+        char* next = nullptr;
+        const double x = std::strtod(q, &next);
+        if (next == q || next > stop) break;  // fewer numbers: assimp names the defect
+        IWM_CHECK(std::isfinite(x), "assets.load_mesh: ", path, ":", line_no, ": vertex ", vertices,
+                  " has coordinate ", x, " (expected finite numbers)");
+        q = next;
+      }
+    } else if (stop - p >= 2 && p[0] == 'f' && (p[1] == ' ' || p[1] == '\t')) {
+      const char* q = p + 2;
+      while (q < stop) {
+        while (q < stop && (*q == ' ' || *q == '\t' || *q == '\r')) ++q;
+        if (q >= stop) break;
+        char* next = nullptr;
+        errno = 0;
+        const long long idx = std::strtoll(q, &next, 10);
+        if (next == q) break;  // not a number: assimp names the defect
+        IWM_CHECK(errno != ERANGE && idx != 0 && idx >= -vertices,
+                  "assets.load_mesh: ", path, ":", line_no, ": face index ",
+                  std::string(q, std::min<size_t>(size_t(next - q), 32)),
+                  " is out of range (", vertices, " vertices so far; expected 1..", vertices,
+                  " or -", vertices, "..-1)");
+        if (idx > max_index) max_index = idx, max_line = line_no;
+        q = next;
+        while (q < stop && *q != ' ' && *q != '\t') ++q;  // texture and normal indices
+      }
     }
-    pos += 8;
+    pos = end + 1;
   }
-  IWM_CHECK(need <= body, "assets.load_mesh: ", path, ": the PLY header's element counts need at "
-            "least ", static_cast<int64_t>(need), " bytes, the file has ",
-            static_cast<int64_t>(body), " after its header (truncated or corrupt)");
+  IWM_CHECK(max_index <= vertices, "assets.load_mesh: ", path, ":", max_line, ": face index ",
+            max_index, " is out of range (the file has ", vertices, " vertices; expected 1..",
+            vertices, ")");
+}
+
+// Coordinates after assimp (every format): NaN or infinity would weld with any vertex.
+void CheckFinite(const std::string& path, const std::vector<std::array<double, 3>>& verts,
+                 double scale) {
+  for (size_t i = 0; i < verts.size(); ++i)
+    for (int c = 0; c < 3; ++c)
+      IWM_CHECK(std::isfinite(verts[i][c] * scale), "assets.load_mesh: ", path, ": vertex ", i,
+                " is (", verts[i][0], ", ", verts[i][1], ", ", verts[i][2], ") x scale ", scale,
+                " (expected finite coordinates)");
 }
 
 }  // namespace
@@ -109,18 +166,24 @@ TriMesh LoadMesh(const std::string& path, double scale) {
   const std::string ext = Extension(path);
   IWM_CHECK(ext == ".obj" || ext == ".stl" || ext == ".ply",
             "assets.load_mesh: unsupported format '", ext, "' for ", path, " (expected .obj, .stl or .ply)");
-  if (ext == ".ply") CheckPlyCounts(path);
-  Assimp::Importer importer;
-  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-  const aiScene* scene = importer.ReadFile(
-      path, aiProcess_Triangulate | aiProcess_DropNormals | aiProcess_JoinIdenticalVertices |
-                aiProcess_SortByPType);
-  IWM_CHECK(scene != nullptr && scene->mRootNode != nullptr, "assets.load_mesh: cannot read ", path,
-            ": ", importer.GetErrorString());
   std::vector<std::array<double, 3>> verts;
   std::vector<std::array<int, 3>> faces;
-  AppendNode(scene, scene->mRootNode, aiMatrix4x4(), verts, faces);
+  if (ext == ".ply") {
+    ReadPly(path, &verts, &faces);
+  } else {
+    if (ext == ".stl") CheckStlCounts(path);
+    if (ext == ".obj") CheckObjText(path);
+    Assimp::Importer importer;
+    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+    const aiScene* scene = importer.ReadFile(
+        path, aiProcess_Triangulate | aiProcess_DropNormals | aiProcess_JoinIdenticalVertices |
+                  aiProcess_SortByPType);
+    IWM_CHECK(scene != nullptr && scene->mRootNode != nullptr, "assets.load_mesh: cannot read ",
+              path, ": ", importer.GetErrorString());
+    AppendNode(scene, scene->mRootNode, aiMatrix4x4(), verts, faces);
+  }
   IWM_CHECK(!faces.empty(), "assets.load_mesh: ", path, " holds no triangles");
+  CheckFinite(path, verts, scale);
   TriMesh mesh;
   mesh.name = path;
   mesh.vertices.resize(verts.size(), 3);

@@ -1,4 +1,5 @@
-// Mesh files: load and save OBJ, STL and PLY through assimp (the only place assimp is used).
+// Mesh files: load and save OBJ, STL and PLY; assimp reads OBJ and STL and writes STL and PLY
+// (the only place assimp is used), ply_reader.h reads PLY.
 // Owner: assets. Free functions, thread-safe (each call has its own importer).
 // Units: files are read as metres and multiplied by `scale` (URDF meshes in mm use 0.001).
 // Loading triangulates, drops normals and welds vertices that share a position exactly

@@ -13,6 +13,7 @@
 #include "assets/mesh_query.h"
 #include "assets/mesh_validate.h"
 #include "assets/sampling.h"
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/rng.h"
 #include "test_meshes.h"
@@ -212,7 +213,7 @@ TEST(MeshIo, SaveAndLoadEveryFormat) {
     EXPECT_NE(std::string(e.what()).find("bad.ply"), std::string::npos) << e.what();
   }
   // A small file whose header claims 1e9 vertices is refused before anything is allocated
-  // for them (assimp took 3.2 GB for it).
+  // for them (assimp took 3.2 GB for it): 12 bytes per float vertex, 1 per face's count.
   f = std::fopen((dir + "/huge.ply").c_str(), "wb");
   std::fputs("ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
              "property float y\nproperty float z\nelement face 1\nproperty list uchar int "
@@ -224,7 +225,74 @@ TEST(MeshIo, SaveAndLoadEveryFormat) {
   } catch (const Error& e) {
     const std::string m = e.what();
     EXPECT_NE(m.find("huge.ply"), std::string::npos) << m;
-    EXPECT_NE(m.find("element counts need at least 3000000004 bytes"), std::string::npos) << m;
+    EXPECT_NE(m.find("element counts need at least 12000000001 bytes"), std::string::npos) << m;
+  }
+}
+
+// Loads path and returns the iwm::Error message ("" if it loaded).
+std::string LoadError(const std::string& path) {
+  try {
+    LoadMesh(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr) << path;
+  std::fwrite(bytes.data(), 1, bytes.size(), f);
+  std::fclose(f);
+}
+
+TEST(MeshIo, CountsAndCoordinatesCheckedBeforeUse) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/assets_mesh_counts";
+  std::filesystem::create_directories(dir);
+  // Writes name, loads it, expects an error containing needle ("" : expects a load).
+  auto expect = [&](const std::string& name, const std::string& bytes, const std::string& needle) {
+    WriteBytes(dir + "/" + name, bytes);
+    const std::string m = LoadError(dir + "/" + name);
+    if (needle.empty()) EXPECT_EQ(m, "") << name;
+    else EXPECT_NE(m.find(name + needle), std::string::npos) << m;
+  };
+  // A binary STL claiming 85899346 triangles in 88 bytes: 50 x that count is 2^32 + 4, so a
+  // 32-bit size check passes and a reader would run gigabytes past the end.
+  std::string stl(80, 'x');
+  const uint32_t count = 85899346;
+  stl.append(reinterpret_cast<const char*>(&count), 4);
+  stl.append(4, '\0');
+  expect("huge.stl", stl, ": the binary STL header claims 85899346 triangles, which need "
+                          "4294967384 bytes (got 88 bytes");
+  // Truncated: the header claims 12 triangles, the file holds 2.
+  SaveMesh(Box(0.02, 0.02, 0.02), dir + "/box.stl");
+  std::string bytes = ReadFile(dir + "/box.stl");
+  expect("short.stl", bytes.substr(0, 84 + 2 * 50),
+         ": the binary STL header claims 12 triangles, which need 684 bytes (got 184 bytes");
+  // OBJ: indices past the vertex count, past 64 bits, before the first vertex.
+  const std::string verts = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
+  expect("far.obj", verts + "f 1 2 3\nf 1 2 4000000000\n",
+         ":5: face index 4000000000 is out of range (the file has 3 vertices");
+  expect("overflow.obj", verts + "f 1 2 99999999999999999999999\n",
+         ":4: face index 99999999999999999999999 is out of range");
+  expect("back.obj", verts + "f -1 -2 -4\n", ":4: face index -4 is out of range (3 vertices so far");
+  expect("relative.obj", verts + "f -3 -2/1 -1//1\n", "");  // relative indices are valid OBJ
+  // A NaN or infinite vertex is named, not welded into another one.
+  expect("nan.obj", verts + "v nan 0 0\nf 1 2 3\nf 1 2 4\n",
+         ":4: vertex 4 has coordinate nan (expected finite numbers)");
+  expect("inf.obj", verts + "v 0 -inf 0\nf 1 2 3\nf 1 2 4\n", ":4: vertex 4 has coordinate -inf");
+  // Binary STL with a NaN coordinate: named after assimp has read it.
+  const float nan = std::nanf("");
+  std::memcpy(&bytes[84 + 12], &nan, 4);  // triangle 0, first corner, x
+  expect("nan.stl", bytes, ": vertex ");
+  // A finite mesh whose scale overflows double.
+  WriteBytes(dir + "/big.obj", "v 1e300 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\n");
+  try {
+    LoadMesh(dir + "/big.obj", 1e10);
+    ADD_FAILURE() << "coordinates scaled past double's range loaded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("x scale 1e+10 (expected finite coordinates)"),
+              std::string::npos) << e.what();
   }
 }
 
