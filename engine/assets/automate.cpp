@@ -4,6 +4,7 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "assets/mesh_io.h"
@@ -37,7 +38,12 @@ struct MeshRef {
 // Mesh file and scale named by a one-link URDF (collision geometry first, then visual).
 MeshRef MeshFromUrdf(const std::string& urdf_path) {
   console_bridge::setLogLevel(console_bridge::CONSOLE_BRIDGE_LOG_NONE);
-  urdf::ModelInterfaceSharedPtr model = urdf::parseURDFFile(urdf_path);
+  urdf::ModelInterfaceSharedPtr model;
+  try {
+    model = urdf::parseURDFFile(urdf_path);
+  } catch (const std::exception& e) {  // urdfdom throws on some malformed attributes
+    Fail(kFn, ": cannot parse URDF ", urdf_path, " (", e.what(), ")");
+  }
   IWM_CHECK(model != nullptr, kFn, ": cannot parse URDF ", urdf_path);
   for (const auto& [name, link] : model->links_) {
     std::vector<urdf::GeometrySharedPtr> geoms;
@@ -57,6 +63,10 @@ MeshRef MeshFromUrdf(const std::string& urdf_path) {
       MeshRef r;
       r.path = fs::path(file).is_absolute() ? file : (fs::path(urdf_path).parent_path() / file).lexically_normal().string();
       r.scale = Eigen::Vector3d(mesh->scale.x, mesh->scale.y, mesh->scale.z);
+      IWM_CHECK(r.scale.allFinite() && (r.scale.array() != 0).all() &&
+                    (r.scale.array().abs() <= 1e6).all(),
+                kFn, ": URDF ", urdf_path, ": mesh scale is (", r.scale.x(), ", ", r.scale.y(), ", ",
+                r.scale.z(), ") (expected finite, non-zero factors of magnitude at most 1e6)");
       return r;
     }
   }
@@ -144,8 +154,15 @@ std::vector<Assembly> LoadAutomate(const std::string& dir, const AutomateOptions
         const std::string k = a.id + "_" + part;
         if (!e.contains(k)) return;
         const Json& p = e[k];
-        if (p.contains("density") && p["density"].is_number()) *density = p["density"].get<double>();
-        if (p.contains("friction") && p["friction"].is_number()) *friction = p["friction"].get<double>();
+        IWM_CHECK(p.is_object(), kFn, ": ", info_file, " ", k, " must be a mapping (got ", p.dump(), ")");
+        for (auto [name, value] : {std::pair{"density", density}, std::pair{"friction", friction}}) {
+          if (!p.contains(name)) continue;
+          const Json& x = p[name];
+          IWM_CHECK(x.is_number() && std::isfinite(x.get<double>()), kFn, ": ", info_file, " ", k, ".",
+                    name, " is ", x.is_number() ? std::to_string(x.get<double>()) : x.dump(),
+                    " (expected a finite number)");
+          *value = x.get<double>();
+        }
         IWM_CHECK(*density > 0 && *friction >= 0, kFn, ": ", info_file, " ", k, " has density ", *density,
                   " and friction ", *friction, " (expected > 0 and >= 0)");
       };

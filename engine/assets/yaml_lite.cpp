@@ -1,5 +1,7 @@
 #include "assets/yaml_lite.h"
 
+#include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <sstream>
 #include <vector>
@@ -33,6 +35,29 @@ std::string StripComment(const std::string& s) {
   return s;
 }
 
+// YAML 1.2 core-schema number without its sign: digits with an optional fraction and
+// exponent, or a fraction alone (".5"). strtod also takes "inf", "nan" and hex floats.
+bool IsCoreNumber(const std::string& s) {
+  size_t i = 0, digits = 0;
+  auto run = [&] {
+    const size_t start = i;
+    while (i < s.size() && std::isdigit(static_cast<unsigned char>(s[i]))) ++i;
+    return i - start;
+  };
+  digits += run();
+  if (i < s.size() && s[i] == '.') {
+    ++i;
+    digits += run();
+  }
+  if (digits == 0) return false;
+  if (i < s.size() && (s[i] == 'e' || s[i] == 'E')) {
+    ++i;
+    if (i < s.size() && (s[i] == '+' || s[i] == '-')) ++i;
+    if (run() == 0) return false;
+  }
+  return i == s.size();
+}
+
 Json Scalar(const std::string& raw, const std::string& where) {
   const std::string v = Trim(raw);
   if (v.size() >= 2 && (v.front() == '\'' || v.front() == '"')) {
@@ -45,12 +70,17 @@ Json Scalar(const std::string& raw, const std::string& where) {
   if (v.empty() || v == "~" || v == "null") return Json(nullptr);
   if (v == "true") return Json(true);
   if (v == "false") return Json(false);
-  char* end = nullptr;
-  const double d = std::strtod(v.c_str(), &end);
-  if (end && *end == '\0') {
+  // YAML 1.2's core schema spells infinity and NaN .inf, -.inf and .nan (strtod's "inf" and
+  // "nan" are plain strings there); a reader that needs a finite value rejects them by name.
+  const size_t sign = (v[0] == '-' || v[0] == '+') ? 1 : 0;
+  const std::string mag = v.substr(sign);
+  if (mag == ".inf" || mag == ".Inf" || mag == ".INF")
+    return Json(v[0] == '-' ? -HUGE_VAL : HUGE_VAL);
+  if (sign == 0 && (v == ".nan" || v == ".NaN" || v == ".NAN")) return Json(std::nan(""));
+  if (IsCoreNumber(mag)) {
     // Keep ids like 00470 as strings: a leading zero followed by a digit is not a number here.
-    const bool leading_zero = v.size() > 1 && v[0] == '0' && v[1] >= '0' && v[1] <= '9';
-    if (!leading_zero) return Json(d);
+    const bool leading_zero = mag.size() > 1 && mag[0] == '0' && mag[1] >= '0' && mag[1] <= '9';
+    if (!leading_zero) return Json(std::strtod(v.c_str(), nullptr));
   }
   return Json(v);
 }

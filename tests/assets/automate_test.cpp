@@ -4,11 +4,15 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "assets/automate.h"
+#include "assets/mesh_io.h"
 #include "assets/yaml_lite.h"
+#include "core/atomic_file.h"
 #include "core/error.h"
+#include "test_meshes.h"
 
 namespace iwm::assets {
 namespace {
@@ -111,6 +115,69 @@ TEST(YamlLite, ParsesTheAssetInfoShape) {
   EXPECT_THROW(ParseYamlLite("a:\n  - 1\n", "list.yaml"), Error);
   EXPECT_THROW(ParseYamlLite("a: 1\na: 2\n", "dup.yaml"), Error);
   EXPECT_THROW(ParseYamlLite("just text\n", "bad.yaml"), Error);
+}
+
+// YAML 1.2 spells infinity and NaN .inf, -.inf and .nan: parsed as such (they were strings
+// that the asset-info reader skipped without a word); "inf" and "nan" stay strings.
+TEST(YamlLite, CoreSchemaInfinityAndNaN) {
+  const Json j = ParseYamlLite(
+      "a: .inf\nb: -.Inf\nc: +.INF\nd: .nan\ne: inf\nf: nan\ng: 1e3\nh: .5\ni: -2.5E-1\n"
+      "j: 0x1p3\nk: 1.\nl: -.nan\n",
+      "inf.yaml");
+  EXPECT_TRUE(j["a"].is_number() && j["a"].get<double>() == HUGE_VAL);
+  EXPECT_TRUE(j["b"].is_number() && j["b"].get<double>() == -HUGE_VAL);
+  EXPECT_TRUE(j["c"].is_number() && j["c"].get<double>() == HUGE_VAL);
+  EXPECT_TRUE(j["d"].is_number() && std::isnan(j["d"].get<double>()));
+  EXPECT_EQ(j["e"], "inf");
+  EXPECT_EQ(j["f"], "nan");
+  EXPECT_EQ(j["g"].get<double>(), 1000.0);
+  EXPECT_EQ(j["h"].get<double>(), 0.5);
+  EXPECT_EQ(j["i"].get<double>(), -0.25);
+  EXPECT_EQ(j["j"], "0x1p3") << "hex floats are not YAML numbers";
+  EXPECT_EQ(j["k"].get<double>(), 1.0);
+  EXPECT_EQ(j["l"], "-.nan");
+}
+
+// A one-assembly AutoMate folder built here (box meshes), with the given asset-info text.
+std::string MiniAutomate(const std::string& name, const std::string& yaml) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/" + name;
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir + "/mesh/00001");
+  SaveMesh(testing::Box(0.01, 0.01, 0.03), dir + "/mesh/00001/asset_plug.obj");
+  SaveMesh(testing::Box(0.04, 0.04, 0.02), dir + "/mesh/00001/asset_socket.obj");
+  WriteFileAtomic(dir + "/plug_grasps.json", R"({"asset_00001": [0, 0, 0.02, 1, 0, 0, 0]})");
+  WriteFileAtomic(dir + "/disassembly_dist.json", R"({"asset_00001": 0.02})");
+  WriteFileAtomic(dir + "/automate_asset_info.yaml", yaml);
+  return dir;
+}
+
+TEST(AutomateInfo, NonFiniteDensityAndFrictionAreNamedErrors) {
+  AutomateOptions o;
+  o.measure = false;
+  o.progress = false;
+  const std::string ok = "asset_00001:\n  00001_plug:\n    density: 2000\n    friction: 0.25\n";
+  const auto one = LoadAutomate(MiniAutomate("automate_info_ok", ok), o);
+  ASSERT_EQ(one.size(), 1u);
+  EXPECT_EQ(one[0].plug_density, 2000);
+  EXPECT_EQ(one[0].plug_friction, 0.25);
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"    density: .inf\n", "00001_plug.density is inf (expected a finite number)"},
+      {"    friction: .nan\n", "00001_plug.friction is "},
+      {"    density: -.inf\n", "00001_plug.density is -inf (expected a finite number)"},
+      {"    density: heavy\n", "00001_plug.density is \"heavy\" (expected a finite number)"},
+      {"    density: inf\n", "00001_plug.density is \"inf\" (expected a finite number)"},
+  };
+  for (const auto& [line, needle] : bad) {
+    const std::string dir = MiniAutomate("automate_info_bad", "asset_00001:\n  00001_plug:\n" + line);
+    try {
+      LoadAutomate(dir, o);
+      ADD_FAILURE() << "loaded with " << line;
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("automate_asset_info.yaml"), std::string::npos) << m;
+      EXPECT_NE(m.find(needle), std::string::npos) << m;
+    }
+  }
 }
 
 }  // namespace
