@@ -235,11 +235,11 @@ IWM_LUA_FN(l_save_tensors) {
     v.dtype = DTypeFromName(o.String("dtype").value_or("F32"), ctx);
     const auto shape_d = *o.NumberArray("shape", true);
     for (double s : shape_d) {
-      IWM_CHECK(s >= 0 && s == std::floor(s), ctx, ": shape entries must be non-negative integers (got ",
-                s, ")");
+      IWM_CHECK(s >= 0 && s == std::floor(s) && s <= 9007199254740992.0, ctx,
+                ": shape entries must be non-negative integers up to 2^53 (got ", s, ")");
       v.shape.push_back(static_cast<int64_t>(s));
     }
-    const size_t numel = static_cast<size_t>(NumElements(v.shape));
+    const size_t numel = CheckedByteCount(v.dtype, v.shape, ctx) / DTypeSize(v.dtype);
     std::string& bytes = storage[name];
     o.PushRaw("data");
     if (lua_type(L, -1) == LUA_TSTRING) {

@@ -43,9 +43,29 @@ DType DTypeFromName(const std::string& name, const std::string& context) {
 }
 
 int64_t NumElements(const std::vector<int64_t>& shape) {
+  for (int64_t s : shape)
+    if (s == 0) return 0;  // [2^40, 2^40, 0] is empty; multiplying in order would overflow
   int64_t n = 1;
   for (int64_t s : shape) n *= s;
   return n;
+}
+
+uint64_t CheckedByteCount(DType d, const std::vector<int64_t>& shape, const std::string& ctx) {
+  bool zero = false;
+  for (int64_t s : shape) {
+    IWM_CHECK(s >= 0, ctx, ": shape ", ShapeString(shape), " has a negative dimension (expected "
+              "sizes >= 0)");
+    zero = zero || s == 0;
+  }
+  if (zero) return 0;  // a zero dimension makes any product of the others empty
+  unsigned __int128 bytes = DTypeSize(d);
+  for (int64_t s : shape) {
+    bytes *= static_cast<uint64_t>(s);
+    IWM_CHECK(bytes <= kMaxTensorBytes, ctx, ": shape ", ShapeString(shape),
+              " has too many elements (its ", DTypeName(d), " data would pass 2^62 bytes; "
+              "the element count overflows)");
+  }
+  return static_cast<uint64_t>(bytes);
 }
 
 std::string ShapeString(const std::vector<int64_t>& shape) {
@@ -67,9 +87,7 @@ std::pair<std::string, std::vector<const std::pair<const std::string, TensorView
   for (const auto& kv : tensors) {
     IWM_CHECK(!kv.first.empty(), "save_tensors: empty tensor name");
     IWM_CHECK(kv.first != "__metadata__", "save_tensors: '__metadata__' is reserved");
-    for (int64_t s : kv.second.shape)
-      IWM_CHECK(s >= 0, "save_tensors: tensor '", kv.first, "' has a negative dimension (got ",
-                ShapeString(kv.second.shape), ")");
+    CheckedByteCount(kv.second.dtype, kv.second.shape, "save_tensors: tensor '" + kv.first + "'");
     IWM_CHECK(kv.second.data != nullptr || kv.second.nbytes() == 0, "save_tensors: tensor '",
               kv.first, "' has no data");
     order.push_back(&kv);
@@ -201,15 +219,13 @@ void SafetensorsFile::Parse(const uint8_t* base, size_t size) {
               tctx, ": 'data_offsets' must be an array of 2 integers");
     TensorView v;
     v.dtype = DTypeFromName(e["dtype"].get<std::string>(), tctx);
-    __int128 numel = 1;
     for (const auto& s : e["shape"]) {
-      IWM_CHECK(s.is_number_unsigned() || (s.is_number_integer() && s.get<int64_t>() >= 0), tctx,
-                ": shape entries must be non-negative integers (got ", s.dump(), ")");
+      IWM_CHECK((s.is_number_unsigned() && s.get<uint64_t>() <= uint64_t(INT64_MAX)) ||
+                    (s.is_number_integer() && s.get<int64_t>() >= 0),
+                tctx, ": shape entries must be non-negative 64-bit integers (got ", s.dump(), ")");
       v.shape.push_back(s.get<int64_t>());
-      numel *= v.shape.back();
-      IWM_CHECK(numel <= (__int128(1) << 62), tctx, ": shape too large (got ",
-                ShapeString(v.shape), ")");
     }
+    const uint64_t expect = CheckedByteCount(v.dtype, v.shape, tctx);
     const auto& off = e["data_offsets"];
     IWM_CHECK(off[0].is_number_unsigned() && off[1].is_number_unsigned(), tctx,
               ": data_offsets must be non-negative integers (got ", off.dump(), ")");
@@ -217,10 +233,9 @@ void SafetensorsFile::Parse(const uint8_t* base, size_t size) {
     IWM_CHECK(b <= en, tctx, ": data_offsets reversed (got ", off.dump(), ")");
     IWM_CHECK(en <= data_size, tctx, ": data_offsets out of range (got ", off.dump(),
               ", data section is ", data_size, " bytes; file truncated?)");
-    const __int128 expect = numel * static_cast<__int128>(DTypeSize(v.dtype));
-    IWM_CHECK(static_cast<__int128>(en - b) == expect, tctx, ": size does not match dtype x shape (got ",
-              en - b, " bytes, expected ", static_cast<uint64_t>(expect), " for ",
-              DTypeName(v.dtype), " ", ShapeString(v.shape), ")");
+    IWM_CHECK(en - b == expect, tctx, ": size does not match dtype x shape (got ", en - b,
+              " bytes, expected ", expect, " for ", DTypeName(v.dtype), " ",
+              ShapeString(v.shape), ")");
     v.data = data + b;
     ranges.push_back({b, en});
     range_names.push_back(name);

@@ -27,6 +27,11 @@ DType DTypeFromName(const std::string& name, const std::string& context);
 
 int64_t NumElements(const std::vector<int64_t>& shape);
 
+// The bytes of a dtype x shape tensor, computed without overflow: a negative dimension or a
+// size past kMaxTensorBytes is an iwm::Error "<ctx>: ..." naming the shape.
+constexpr uint64_t kMaxTensorBytes = uint64_t(1) << 62;
+uint64_t CheckedByteCount(DType d, const std::vector<int64_t>& shape, const std::string& ctx);
+
 struct TensorView {
   DType dtype = DType::kF32;
   std::vector<int64_t> shape;

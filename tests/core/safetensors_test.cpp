@@ -138,8 +138,37 @@ TEST(Safetensors, RejectsEveryKindOfCorruptHeader) {
                 "gap");
   ExpectCorrupt(h(R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})"), "trailing bytes");
   ExpectCorrupt(h(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0]}})"), "data_offsets");
+  // Shape products past 64 bits and entries past int64 are named, never wrapped: [2^64-1, 0]
+  // read as int64 was [-1, 0], an empty tensor with a negative dimension.
+  ExpectCorrupt(h(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]},
+                      "b":{"dtype":"F32","shape":[18446744073709551615,0],"data_offsets":[12,12]}})"),
+                "tensor 'b': shape entries must be non-negative 64-bit integers");
+  ExpectCorrupt(h(R"({"a":{"dtype":"F64","shape":[4294967296,4294967296,4],"data_offsets":[0,12]}})"),
+                "tensor 'a': shape [4294967296,4294967296,4] has too many elements");
+  ExpectCorrupt(h(R"({"a":{"dtype":"U8","shape":[4611686018427387904,2],"data_offsets":[0,12]}})"),
+                "the element count overflows");
   ExpectCorrupt(h(R"({"__metadata__":{"k":1},"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]}})"),
                 "metadata");
+}
+
+TEST(Safetensors, WriterRefusesShapesWhoseCountOverflows) {
+  // {2^40, 2^40} has 2^80 elements: the int64 product wrapped to 0 and an "empty" tensor of
+  // that shape was written without data.
+  const int64_t big = int64_t(1) << 40;
+  try {
+    EncodeSafetensors({{"w", {DType::kF32, {big, big}, nullptr}}});
+    FAIL() << "a 2^80-element tensor was encoded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("save_tensors: tensor 'w': shape [1099511627776,"
+                                         "1099511627776] has too many elements"),
+              std::string::npos) << e.what();
+  }
+  EXPECT_THROW(SaveSafetensors(Tmp("overflow"), {{"w", {DType::kU8, {big, big, 0}, nullptr}},
+                                                 {"v", {DType::kU8, {big, big}, nullptr}}}),
+               Error);
+  EXPECT_EQ(CheckedByteCount(DType::kF64, {big, big, 0}, "x"), 0u) << "a zero dimension is empty";
+  EXPECT_EQ(CheckedByteCount(DType::kF32, {3, 5}, "x"), 60u);
+  EXPECT_THROW(CheckedByteCount(DType::kF32, {3, -5}, "x"), Error);
 }
 
 TEST(Safetensors, TruncatedFileOnDisk) {

@@ -96,6 +96,11 @@ T.case("save and load tensors", function()
           "data string has 1 bytes")
   T.fails(function() iwm.save_tensors(path, {w = {data = {1}}}) end, "missing required option 'shape'")
   T.fails(function() iwm.save_tensors(path, {w = {shape = {-1}, data = {}}}) end, "non%-negative")
+  -- 2^80 elements: the count wrapped to 0 and an empty tensor of that shape was written
+  T.fails(function() iwm.save_tensors(path, {w = {shape = {2^40, 2^40}, data = {}}}) end,
+          "tensor 'w': shape %[1099511627776,1099511627776%] has too many elements")
+  T.fails(function() iwm.save_tensors(path, {w = {shape = {2^70}, data = {}}}) end,
+          "up to 2%^53 %(got")
   T.fails(function() iwm.save_tensors(path, 5) end, "tensors must be a table")
   T.fails(function() iwm.save_tensors(nil, {}) end, "path must be a string")
   T.fails(function() iwm.load_tensors(dir .. "/missing.safetensors") end, "cannot open")
