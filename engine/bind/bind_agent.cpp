@@ -56,9 +56,16 @@ constexpr const char* kModel = "iwm.agent.Model";
 constexpr const char* kPlanner = "iwm.agent.Planner";
 constexpr const char* kEnv = "iwm.agent.PointMass";
 
-// Handles to an agent's parts keep the agent alive.
-struct ModelRef { std::shared_ptr<Agent> agent; };
-struct PlannerRef { std::shared_ptr<Agent> agent; };
+// Handles to an agent's parts: their Lua user value keeps the agent's userdata alive, and
+// agent:close() ends them too (a named error after, as for the agent itself).
+struct ModelRef { std::weak_ptr<Agent> agent; };
+struct PlannerRef { std::weak_ptr<Agent> agent; };
+std::shared_ptr<Agent> LiveAgent(const std::weak_ptr<Agent>& w, const char* fname) {
+  std::shared_ptr<Agent> a = w.lock();
+  IWM_CHECK(a != nullptr, fname, ": the agent was closed (agent:close(); expected a part of an "
+            "open agent)");
+  return a;
+}
 
 
 // Reads a rows x cols matrix from a table of tables, a flat table (single row if its length
@@ -380,12 +387,14 @@ IWM_LUA_FN(l_info) {
   return 1;
 }
 
-int AgentIndex(lua_State* L) {
+IWM_LUA_FN(AgentIndex) {  // guarded: a closed agent's error must reach Lua as its message
   const char* k = lua_tostring(L, 2);
   if (k && (!std::strcmp(k, "model") || !std::strcmp(k, "planner"))) {
     auto& a = CheckShared<Agent>(L, 1, kAgent, "agent.model");
     if (k[0] == 'm') PushShared(L, std::make_shared<ModelRef>(ModelRef{a}), kModel);
     else PushShared(L, std::make_shared<PlannerRef>(PlannerRef{a}), kPlanner);
+    lua_pushvalue(L, 1);
+    lua_setiuservalue(L, -2, 1);
     return 1;
   }
   lua_getfield(L, LUA_REGISTRYINDEX, "iwm.agent.Agent.methods");
@@ -397,7 +406,8 @@ int AgentIndex(lua_State* L) {
 // ---- model ----
 IWM_LUA_FN(l_model_encode) {
   CheckArgCount(L, 2, 2, "agent.model:encode");
-  auto& a = CheckShared<ModelRef>(L, 1, kModel, "agent.model:encode")->agent;
+  auto a = LiveAgent(CheckShared<ModelRef>(L, 1, kModel, "agent.model:encode")->agent,
+                     "agent.model:encode");
   Obs o = ReadObs(L, 2, "agent.model:encode", a->cfg());
   Mat z;
   a->Encode(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, &z);
@@ -408,7 +418,7 @@ IWM_LUA_FN(l_model_encode) {
 IWM_LUA_FN(l_model_rollout) {
   const char* fn = "agent.model:rollout";
   CheckArgCount(L, 3, 3, fn);
-  auto& a = CheckShared<ModelRef>(L, 1, kModel, fn)->agent;
+  auto a = LiveAgent(CheckShared<ModelRef>(L, 1, kModel, fn)->agent, fn);
   const AgentConfig& c = a->cfg();
   std::vector<float> zv;
   bool single = false;
@@ -449,7 +459,8 @@ IWM_LUA_FN(l_model_rollout) {
 }
 
 IWM_LUA_FN(l_model_num_params) {
-  auto& a = CheckShared<ModelRef>(L, 1, kModel, "agent.model:num_params")->agent;
+  auto a = LiveAgent(CheckShared<ModelRef>(L, 1, kModel, "agent.model:num_params")->agent,
+                     "agent.model:num_params");
   lua_pushinteger(L, a->model().NumLearnable());
   return 1;
 }
@@ -459,7 +470,7 @@ const OptionKeys kPlanKeys{"agent.planner:plan", {"eval", "t0"}};
 IWM_LUA_FN(l_planner_plan) {
   const char* fn = "agent.planner:plan";
   CheckArgCount(L, 2, 3, fn);
-  auto& a = CheckShared<PlannerRef>(L, 1, kPlanner, fn)->agent;
+  auto a = LiveAgent(CheckShared<PlannerRef>(L, 1, kPlanner, fn)->agent, fn);
   const AgentConfig& c = a->cfg();
   std::vector<float> zv;
   bool single = false;

@@ -81,8 +81,11 @@ constexpr const char* kCamera = "iwm.render.Camera";      // bind_render.cpp's t
 constexpr const char* kDepthImage = "iwm.render.DepthImage";
 #endif
 
+// An env view does not own its pool: pool:close() ends it too (a named error after, not a
+// pool kept alive behind the user's back). The view's Lua user value holds the pool's
+// userdata, so the garbage collector keeps an open pool while a view of it lives.
 struct EnvRef {
-  std::shared_ptr<sim::EnvPool> pool;
+  std::weak_ptr<sim::EnvPool> pool;
   int index;
 };
 
@@ -365,12 +368,17 @@ IWM_LUA_FN(l_pool_env) {
   IWM_CHECK(i >= 1 && i <= p->size(), "pool:env: index out of range (got ", i, ", expected 1..",
             p->size(), ")");
   PushShared(L, std::make_shared<EnvRef>(EnvRef{p, static_cast<int>(i - 1)}), kEnv);
+  lua_pushvalue(L, 1);
+  lua_setiuservalue(L, -2, 1);
   return 1;
 }
 
 sim::InsertionEnv& CheckEnv(lua_State* L, const char* fname) {
   const auto& e = CheckShared<EnvRef>(L, 1, kEnv, fname);
-  return e->pool->env(e->index);
+  const std::shared_ptr<sim::EnvPool> pool = e->pool.lock();
+  IWM_CHECK(pool != nullptr, fname, ": the pool of this env was closed (pool:close(); expected "
+            "an env of an open pool)");
+  return pool->env(e->index);
 }
 
 const OptionKeys kSetResetKeys{"env:set_reset",

@@ -9,6 +9,9 @@
 #include "core/safetensors.h"
 
 namespace iwm::sim {
+namespace {
+constexpr int64_t kMaxDemos = 1 << 20, kMaxDemoLength = 1 << 20;  // keeps n x T x 3 in size_t
+}  // namespace
 
 double SoftDtw(const double* a, int n, const double* b, int m, double gamma,
                std::vector<double>* scratch) {
@@ -119,9 +122,17 @@ std::shared_ptr<DemoSet> LoadDemos(const std::string& path) {
   const TensorView& t = f->Get("fingertip_pos");
   IWM_CHECK(t.dtype == DType::kF64 && t.shape.size() == 3 && t.shape[2] == 3, "sim.load_demos: ",
             path, ": fingertip_pos must be F64 N x T x 3 (got ", ShapeString(t.shape), ")");
+  IWM_CHECK(t.shape[0] <= kMaxDemos && t.shape[1] <= kMaxDemoLength, "sim.load_demos: ", path,
+            ": fingertip_pos has shape ", ShapeString(t.shape), " (expected at most ", kMaxDemos,
+            " paths of at most ", kMaxDemoLength, " points)");
   const int n = static_cast<int>(t.shape[0]), T = static_cast<int>(t.shape[1]);
   IWM_CHECK(n > 0 && T > 1, "sim.load_demos: ", path, ": empty demonstrations");
   const double* v = static_cast<const double*>(t.data);
+  const size_t count = static_cast<size_t>(n) * T * 3;
+  for (size_t i = 0; i < count; ++i)
+    IWM_CHECK(std::isfinite(v[i]), "sim.load_demos: ", path, ": fingertip_pos[", i / (3 * T) + 1,
+              "][", i / 3 % T + 1, "][", i % 3 + 1, "] is ", v[i],
+              " (expected finite positions in metres)");
   out->length = T;
   auto it = f->metadata().find("assembly_id");
   if (it != f->metadata().end()) out->assembly_id = it->second;

@@ -23,8 +23,10 @@ class CaptureHandler : public console_bridge::OutputHandler {
       if (!messages.empty()) messages += "; ";
       messages += text;
     }
+    errors = errors || level >= console_bridge::CONSOLE_BRIDGE_LOG_ERROR;
   }
   std::string messages;
+  bool errors = false;  // urdfdom reports some defects (a mass "nan") and goes on with 0
 };
 
 std::mutex g_parse_mu;  // console_bridge's handler is process-global
@@ -36,6 +38,7 @@ Pose ToPose(const urdf::Pose& p) {
 }
 
 bool Finite(const Eigen::Vector3d& v) { return v.allFinite(); }
+constexpr size_t kMaxUrdfLinks = 1024;
 
 ShapeSpec ToShape(const urdf::Visual& v, const std::string& where) {
   ShapeSpec s;
@@ -126,9 +129,14 @@ RobotSpec ParseUrdf(const std::string& xml, const std::string& source) {
     }
     console_bridge::useOutputHandler(previous);
     why = capture.messages;
+    if (capture.errors) model = nullptr;  // its errors are ours, not a model with defaults
   }
   IWM_CHECK(model != nullptr, "urdf: ", source, ": not a valid URDF (",
             why.empty() ? "parser gave no reason" : why, ")");
+  // The tree is walked recursively below: a bound on its size keeps a hostile file's chain of
+  // links from exhausting the stack (a robot arm has tens).
+  IWM_CHECK(model->links_.size() <= kMaxUrdfLinks, "urdf: ", source, ": ", model->links_.size(),
+            " links (expected at most ", kMaxUrdfLinks, ")");
   RobotSpec spec;
   spec.name = model->getName();
   spec.source = source;

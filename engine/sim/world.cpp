@@ -201,7 +201,13 @@ void World::Advance(double dt) {
     // meshes overlap): bound the attempts per control step so a pool never hangs.
     const int attempts0 = integ_->getNumStepsAttempted();
     while (integ_->getTime() < t_end - 1e-12) {
-      integ_->stepTo(t_end);
+      // CPodes' internal step limit (mxstep) is a failed step, not progress: it only printed
+      // "[CPODES ERROR] mxstep steps taken" and the loop went on.
+      const SimTK::Integrator::SuccessfulStepStatus status = integ_->stepTo(t_end);
+      IWM_CHECK(status != SimTK::Integrator::ReachedStepLimit, "sim: integrator reached its "
+                "internal step limit (CPodes mxstep) at t = ", integ_->getTime(), " before ",
+                t_end, " (", integ_->getNumStepsAttempted() - attempts0,
+                " step attempts in this control step)");
       const int attempts = integ_->getNumStepsAttempted() - attempts0;
       IWM_CHECK(attempts <= cfg_.max_steps_per_control, "sim: integrator stalled at t = ",
                 integ_->getTime(), " (", attempts, " step attempts in one control step, limit ",

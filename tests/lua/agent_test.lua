@@ -132,8 +132,20 @@ T.case("bad input gives named errors", function()
   end, "must be finite")
   T.fails(function() a:update(-1) end, "n must be")
   T.fails(function() a:update(1) end, "replay buffer holds no episode")
+  local model, planner = a.model, a.planner
+  T.ok(model:num_params() > 0)
   a:close()
   T.fails(function() a:info() end, "closed")
+  -- Issue 18.7: the model and planner handles kept a closed agent alive and working.
+  T.fails(function() model:num_params() end, "agent.model:num_params: the agent was closed")
+  T.fails(function() model:encode(obs) end, "agent.model:encode: the agent was closed")
+  T.fails(function() planner:plan({{0, 0}}) end, "the agent was closed")
+  T.fails(function() return a.model end, "closed")
+  -- An open agent's parts keep it: the agent's userdata is their user value.
+  local m2 = iwm.agent.new(tiny()).model
+  collectgarbage("collect")
+  collectgarbage("collect")
+  T.ok(m2:num_params() > 0, "the model handle still reaches its agent")
 end)
 
 -- Issue 18.5: latent_dim = -8 crashed, 0 was accepted; every size has a named range.

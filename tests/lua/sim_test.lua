@@ -55,6 +55,19 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
   T.eq(t2.diverged, {false})
 end)
 
+T.case("CPodes' internal step limit (mxstep) is a divergence with its reason", function()
+  -- A 10 us step cap needs 1667 steps per 60 Hz control step: past CPodes' 500 (mxstep), under
+  -- the stall guard's 5000. It printed "[CPODES ERROR] ... mxstep" and counted nothing.
+  local scene = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {max_step = 1e-5}})
+  local pool = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, scene = scene, seed = 3}
+  pool:reset()
+  local _, terms = pool:step({0, 0, 0, 0, 0, 0})
+  T.eq(terms.diverged, {true})
+  T.ok(terms.reason[1]:find("internal step limit %(CPodes mxstep%)"),
+       "reason names the step limit: " .. tostring(terms.reason[1]))
+  T.eq(pool:divergences()[1], 1)
+end)
+
 T.case("pool steps, returns arrays and terms, resets on time limit", function()
   local scene = iwm.sim.scene({timing = {episode_steps = 5}})
   local peg = iwm.sim.round_peg{clearance = 0.0005}
@@ -117,6 +130,26 @@ T.case("the fingertip orientation is observed continuously (no sign flip at the 
   T.ok(wjump > 1, "the world quaternion does flip sign here (jump " .. wjump .. ")")
   T.fails(function() iwm.sim.scene({observation = {rotation = "euler"}}) end,
           "observation.rotation must be 'relative' or 'world'")
+end)
+
+-- Issue 18.7: an env view kept its pool alive, so it still worked after pool:close().
+T.case("an env of a closed pool is a named error; an open pool outlives the collector", function()
+  local pool = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, seed = 1}
+  local env = pool:env(1)
+  pool:reset()
+  T.ok(env:state().step ~= nil)
+  pool:close()
+  T.fails(function() env:state() end, "env:state: the pool of this env was closed")
+  T.fails(function() env:set_reset{disp_min = 0.01, disp_max = 0.01} end,
+          "env:set_reset: the pool of this env was closed")
+  T.fails(function() env:set_seed(1) end, "env:set_seed: the pool of this env was closed")
+  T.fails(function() env:reset_spec() end, "env:reset_spec: the pool of this env was closed")
+  T.fails(function() pool:step({0, 0, 0, 0, 0, 0}) end, "was closed")
+  -- A view alone keeps its (unclosed) pool: the pool's userdata is the view's user value.
+  local orphan = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, seed = 2}:env(1)
+  collectgarbage("collect")
+  collectgarbage("collect")
+  T.ok(orphan:reset_spec().hardest > 0, "the view still reaches its pool")
 end)
 
 T.case("set_reset controls the displacement; the hardest is the default", function()

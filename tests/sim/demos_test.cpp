@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "core/error.h"
 #include "core/thread_pool.h"
 #include "sim/analytic_shapes.h"
 #include "sim/demo_generator.h"
@@ -24,6 +25,35 @@ TEST(SoftDtw, MatchesHandComputedValues) {
   EXPECT_NEAR(same, softmin, 1e-12);
   const double b[6] = {0, 0, 0.1, 1, 0, 0.1};
   EXPECT_GT(SoftDtw(a, 2, b, 2, 0.01, &scratch), same + 0.019);
+}
+
+// Demonstration files holding NaN or infinity are refused on load, naming the element
+// (they loaded and turned every imitation reward into NaN).
+TEST(Demos, NonFinitePathsAreNamedErrors) {
+  DemoSet d;
+  d.assembly_id = "x";
+  d.length = 3;
+  d.attempts = 2;
+  for (int j = 0; j < 2; ++j) {
+    d.paths.emplace_back(3, 3);
+    d.paths.back().setConstant(0.01 * (j + 1));
+  }
+  const std::string path = std::string(IWM_TEST_TMP) + "/sim_demos_nonfinite.safetensors";
+  SaveDemos(d, path);
+  ASSERT_EQ(LoadDemos(path)->paths.size(), 2u);
+  for (double bad : {std::nan(""), HUGE_VAL, -HUGE_VAL}) {
+    d.paths[1](0, 2) = bad;  // stored reversed: disassembly point 3 of path 2, z
+    SaveDemos(d, path);
+    try {
+      LoadDemos(path);
+      ADD_FAILURE() << "a path holding " << bad << " loaded";
+    } catch (const Error& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("sim.load_demos: " + path + ": fingertip_pos[2][3][3] is "),
+                std::string::npos) << m;
+      EXPECT_NE(m.find("(expected finite positions in metres)"), std::string::npos) << m;
+    }
+  }
 }
 
 TEST(Demos, GenerateReverseSaveLoadAndImitate) {
