@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <tuple>
 
 #include "agent/agent.h"
 #include "core/atomic_file.h"
@@ -42,6 +43,17 @@ void CopyChecked(const SafetensorsFile& f, const std::string& name,
               non_negative ? ", non-negative" : "", " value)");
 }
 
+// A save refuses non-finite values (a diverged update): they would be written, and a later
+// load refuses them, so the run's last good checkpoint would be replaced by an unusable one.
+void CheckFiniteForSave(const char* what, const std::vector<ParamInfo>& params, const float* base,
+                        const std::string& dir) {
+  for (const ParamInfo& p : params)
+    for (size_t i = 0; i < p.size; ++i)
+      IWM_CHECK(std::isfinite(base[p.offset + i]), "agent:save: ", what, " '", p.name,
+                "' element ", i, " is ", base[p.offset + i], " (expected finite values; the "
+                "training diverged, so nothing was written to '", dir, "')");
+}
+
 Rng RngFrom(const JsonFields& f, const char* key) {
   try {
     return Rng::FromStateString(f.String(key));
@@ -73,6 +85,24 @@ void Agent::Save(const std::string& dir, bool training_state,
               "' cannot be written beside the agent's own files (expected a plain file name "
               "other than "
               "model.safetensors, train_state.safetensors, agent.json and manifest.json)");
+  Agent& self = const_cast<Agent&>(*this);
+  CheckFiniteForSave("weight", self.wm_->model().params(), self.wm_->model().values().data(), dir);
+  CheckFiniteForSave("policy weight", self.wm_->policy().params(),
+                     self.wm_->policy().values().data(), dir);
+  if (training_state) {
+    CheckFiniteForSave("target weight", self.wm_->target().params(),
+                       self.wm_->target().values().data(), dir);
+    for (auto [tag, st, adam] : {std::tuple{"model", &self.wm_->model(), &self.updater_->model_adam()},
+                                 std::tuple{"pi", &self.wm_->policy(), &self.updater_->pi_adam()}}) {
+      const std::string m = std::string("optimiser ") + tag + " exp_avg of";
+      const std::string v = std::string("optimiser ") + tag + " exp_avg_sq of";
+      CheckFiniteForSave(m.c_str(), st->params(), adam->m.data(), dir);
+      CheckFiniteForSave(v.c_str(), st->params(), adam->v.data(), dir);
+    }
+  }
+  const float scale = self.updater_->scale().value();
+  IWM_CHECK(std::isfinite(scale), "agent:save: the running Q scale is ", scale,
+            " (expected a finite value; nothing was written to '", dir, "')");
   CommitOptions o;
   o.who = "agent:save";
   o.drop = kAgentFiles;

@@ -14,6 +14,7 @@
 
 #include "agent/agent.h"
 #include "agent/point_mass_env.h"
+#include "small_config.h"
 #include "core/atomic_file.h"
 #include "core/dir_commit.h"
 #include "core/error.h"
@@ -40,27 +41,7 @@ void operator delete(void* p, size_t) noexcept { std::free(p); }
 
 namespace {
 
-AgentConfig Tiny(bool depth = true) {
-  AgentConfig c;
-  c.ApplyPreset("1M");
-  c.action_dim = 2;
-  c.prop_dim = 4;
-  c.use_depth = depth;
-  c.image_size = 40;
-  c.num_channels = 8;
-  c.enc_dim = 32;
-  c.mlp_dim = 32;
-  c.latent_dim = 16;
-  c.batch_size = 16;
-  c.num_samples = 32;
-  c.num_elites = 8;
-  c.num_pi_trajs = 4;
-  c.iterations = 2;
-  c.seed_steps = 40;
-  c.buffer_capacity = 500;
-  c.threads = 1;
-  return c;
-}
+AgentConfig Tiny(bool depth = true) { return TinyTestConfig(depth); }
 
 struct Runner {
   PointMassEnv env;
@@ -463,4 +444,47 @@ TEST(AgentCheckpoint, CorruptValuesAreNamedErrors) {
   expect_tensor("train_state.safetensors",
                 "optim.pi.exp_avg." + t.a.model().policy().params().front().name, NAN, "nan");
   EXPECT_NO_THROW(Agent::Load(dir));
+}
+
+// Issue 18.4: a diverged update (NaN weights) was saved, replacing the last good checkpoint
+// with one that no load accepts. Saves refuse non-finite values and leave the folder as it
+// was.
+TEST(AgentCheckpoint, SaveRefusesNonFiniteValues) {
+  const std::string dir = std::string(IWM_TEST_TMP) + "/agent_save_nonfinite";
+  std::filesystem::remove_all(dir);
+  Trained t;
+  t.a.Save(dir);
+  const Snapshot saved(t.a);
+  const std::string good = ReadFile(dir + "/model.safetensors");
+  auto expect = [&](float* slot, float bad, const std::string& want, bool training_state) {
+    const float keep = *slot;
+    *slot = bad;
+    try {
+      t.a.Save(dir, training_state);
+      ADD_FAILURE() << "saved " << bad << "; expected an error with: " << want;
+    } catch (const iwm::Error& e) {
+      const std::string m = e.what();
+      EXPECT_EQ(m.rfind("agent:save: ", 0), 0u) << m;
+      EXPECT_NE(m.find(want), std::string::npos) << m;
+      EXPECT_NE(m.find("nothing was written to '" + dir + "'"), std::string::npos) << m;
+    }
+    *slot = keep;
+    EXPECT_EQ(ReadFile(dir + "/model.safetensors"), good) << "the folder is untouched";
+  };
+  ParamStore& m = t.a.model().model();
+  const ParamInfo& last = m.params().back();
+  expect(m.values().data() + last.offset + 3, NAN, "weight '" + last.name + "' element 3 is nan",
+         true);
+  expect(m.values().data(), INFINITY, "weight '" + m.params().front().name + "' element 0 is inf",
+         false);
+  ParamStore& pi = t.a.model().policy();
+  expect(pi.values().data(), -INFINITY, "policy weight '" + pi.params().front().name +
+         "' element 0 is -inf", false);
+  ParamStore& tq = t.a.model().target();
+  expect(tq.values().data(), NAN, "target weight '" + tq.params().front().name +
+         "' element 0 is nan", true);
+  expect(t.a.updater().model_adam().v.data(), NAN,
+         "optimiser model exp_avg_sq of '" + m.params().front().name + "' element 0 is nan", true);
+  t.a.Save(dir);  // finite again: saves
+  EXPECT_TRUE(Snapshot(*Agent::Load(dir)) == saved);
 }

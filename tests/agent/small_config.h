@@ -36,4 +36,28 @@ inline AgentConfig SmallLearningConfig(bool use_depth) {
   return c;
 }
 
+// The agent tests' tiny agent (2 actions, 4 proprioception values, 40x40 depth when used,
+// buffer of 500), shared by agent_test and the checkpoint fuzz test.
+inline AgentConfig TinyTestConfig(bool use_depth) {
+  AgentConfig c;
+  c.ApplyPreset("1M");
+  c.action_dim = 2;
+  c.prop_dim = 4;
+  c.use_depth = use_depth;
+  c.image_size = 40;
+  c.num_channels = 8;
+  c.enc_dim = 32;
+  c.mlp_dim = 32;
+  c.latent_dim = 16;
+  c.batch_size = 16;
+  c.num_samples = 32;
+  c.num_elites = 8;
+  c.num_pi_trajs = 4;
+  c.iterations = 2;
+  c.seed_steps = 40;
+  c.buffer_capacity = 500;
+  c.threads = 1;
+  return c;
+}
+
 }  // namespace iwm::agent
