@@ -37,6 +37,7 @@ if o.checkpoint == "" then
   os.exit(2)
 end
 iwm.set_seed(math.floor(o.seed))
+recipe.check_out(o.out, "evaluate.lua")
 local agent = iwm.agent.load(o.checkpoint)
 local meta = recipe.checkpoint_meta(o.checkpoint, agent)
 local camera = o.camera ~= "" and o.camera or meta.camera or "default"

@@ -27,6 +27,7 @@
 --                                  socket pose, where the paper used trained specialists)
 --   recipe.flags(extra)            the command-line flags every training recipe takes, plus extra
 --   recipe.options(o, assemblies)  recipe.run's options from parsed flags
+--   recipe.check_out(dir, who)     a named error unless dir can be created and written
 --   recipe.run(o)                  one training run and its evaluations (see the comment there);
 --                                  under mpirun a data-parallel run (docs/distributed.md)
 --   recipe.report(result, out, meta)   success tables on stdout, report.json, CSV and SVG files
@@ -257,6 +258,7 @@ end
 -- applies and a run is the same, bit for bit, as without MPI.
 function recipe.run(o)
   local t0 = iwm.clock()
+  if o.out then recipe.check_out(o.out, o.script) end
   local rank, ranks = train.rank()
   local camera = o.camera ~= "none" and o.camera or false
   local scene = recipe.scene(o.scene)
@@ -424,6 +426,17 @@ function recipe.options(o, assemblies)
   r.eval_sets = {}
   r.load_start = recipe.load_average()
   return r
+end
+
+-- An output folder that cannot be written is a named error before any work: it surfaced only
+-- at the first checkpoint or log flush, minutes into a run.
+function recipe.check_out(dir, who)
+  local probe = dir .. "/.iwm_write_probe"
+  local ok, err = pcall(iwm.write_file, probe, "")
+  if not ok then
+    error(string.format("%s: --out '%s' is not writable (%s)", who or "recipe", dir, tostring(err)), 0)
+  end
+  os.remove(probe)
 end
 
 -- What a result needs beside it: the command, seed, env steps, wall-clock (the whole run

@@ -90,6 +90,19 @@ T.case("generalist: seen and zero-shot evaluation, demos, checkpoint", function(
   T.eq(d[set[1]:info().id]:count(), 2)
 end)
 
+-- Issue 18.7: an unwritable --out failed only at the first checkpoint.
+T.case("an unwritable --out is a named error at the start", function()
+  iwm.write_file(root .. "/a_file", "x")
+  local t0 = iwm.clock()
+  T.fails(function()
+    script("specialist", {"--camera", "none", "--steps", "100000", "--out", root .. "/a_file/run"})
+  end, "specialist: %-%-out '.*/a_file/run' is not writable %(")
+  T.ok(iwm.clock() - t0 < 30, "refused before training")
+  T.fails(function() recipe.check_out(root .. "/a_file/x", "evaluate") end, "evaluate: %-%-out")
+  recipe.check_out(root .. "/fresh/out", "x")
+  T.eq(io.open(root .. "/fresh/out/.iwm_write_probe", "r"), nil, "the probe is removed")
+end)
+
 T.case("a resume with other assemblies than its checkpoint's is a named error", function()
   T.fails(function()
     script("specialist", {"--resume", gen_out .. "/checkpoint", "--camera", "none", "--steps", "512",
