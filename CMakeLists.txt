@@ -19,6 +19,9 @@ endif()
 option(IWM_NATIVE "Compile with -march=native" OFF)
 option(IWM_BUILD_TESTS "Build tests" ON)
 option(IWM_BUILD_BENCH "Build benchmarks (Google Benchmark)" ON)
+# AddressSanitizer + UndefinedBehaviorSanitizer on every target (use a separate build
+# folder, Debug or RelWithDebInfo; docs/architecture.md lists the last sanitizer run).
+option(IWM_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 if(IWM_NATIVE)
   set(IWM_ARCH_FLAGS -march=native)
 else()
@@ -28,6 +31,10 @@ endif()
 # (native-stack.md section 2). Contraction is left to the compiler except where a
 # file asks otherwise (generated geometry must be the same bytes on every machine).
 add_compile_options(-Wall -Wextra -Wno-maybe-uninitialized ${IWM_ARCH_FLAGS})
+if(IWM_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
 
