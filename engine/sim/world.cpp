@@ -29,6 +29,8 @@ RobotBuildOptions BuildOptions(const SceneConfig& cfg, const RobotSpec& robot,
   return o;
 }
 
+constexpr int kInternalStepLimit = 500;  // CPodes' steps per stepTo call (its default mxstep)
+
 std::unique_ptr<SimTK::Integrator> MakeIntegrator(const SceneConfig& cfg,
                                                   SimTK::MultibodySystem& sys) {
   std::unique_ptr<SimTK::Integrator> integ;
@@ -44,6 +46,7 @@ std::unique_ptr<SimTK::Integrator> MakeIntegrator(const SceneConfig& cfg,
          "', expected cpodes, semi_explicit_euler2 or rk_merson)");
   integ->setAccuracy(cfg.accuracy);
   integ->setMaximumStepSize(cfg.max_step);
+  if (cfg.integrator == "cpodes") integ->setInternalStepLimit(kInternalStepLimit);
   integ->setAllowInterpolation(false);  // end each control period exactly on its boundary
   return integ;
 }
@@ -200,14 +203,18 @@ void World::Advance(double dt) {
     // contact state can make CPodes take thousands of tiny steps (seen on AutoMate 00319, whose
     // meshes overlap): bound the attempts per control step so a pool never hangs.
     const int attempts0 = integ_->getNumStepsAttempted();
+    // Steps the interval needs at the step cap: CPodes' internal step limit (mxstep) reached in
+    // an interval that needs far fewer means its error control is crawling (stiff contact):
+    // that only printed "[CPODES ERROR] mxstep steps taken" and the loop went on. A long
+    // interval (a test's Advance(1.5)) simply takes more than the limit, in several calls.
+    const double needed = (t_end - integ_->getTime()) / cfg_.max_step;
     while (integ_->getTime() < t_end - 1e-12) {
-      // CPodes' internal step limit (mxstep) is a failed step, not progress: it only printed
-      // "[CPODES ERROR] mxstep steps taken" and the loop went on.
       const SimTK::Integrator::SuccessfulStepStatus status = integ_->stepTo(t_end);
-      IWM_CHECK(status != SimTK::Integrator::ReachedStepLimit, "sim: integrator reached its "
-                "internal step limit (CPodes mxstep) at t = ", integ_->getTime(), " before ",
-                t_end, " (", integ_->getNumStepsAttempted() - attempts0,
-                " step attempts in this control step)");
+      IWM_CHECK(status != SimTK::Integrator::ReachedStepLimit || needed > kInternalStepLimit / 2,
+                "sim: integrator reached its internal step limit (CPodes mxstep, ",
+                kInternalStepLimit, " steps) at t = ", integ_->getTime(), " before ", t_end,
+                " (", integ_->getNumStepsAttempted() - attempts0, " step attempts where ",
+                std::ceil(needed), " steps of max_step would do)");
       const int attempts = integ_->getNumStepsAttempted() - attempts0;
       IWM_CHECK(attempts <= cfg_.max_steps_per_control, "sim: integrator stalled at t = ",
                 integ_->getTime(), " (", attempts, " step attempts in one control step, limit ",

@@ -56,16 +56,24 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
 end)
 
 T.case("CPodes' internal step limit (mxstep) is a divergence with its reason", function()
-  -- A 10 us step cap needs 1667 steps per 60 Hz control step: past CPodes' 500 (mxstep), under
-  -- the stall guard's 5000. It printed "[CPODES ERROR] ... mxstep" and counted nothing.
-  local scene = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {max_step = 1e-5}})
+  -- An accuracy of 1e-12 makes CPodes crawl (as stiff contact does): 500 steps (mxstep) where
+  -- 9 of max_step would do, under the stall guard's 5000 attempts. It printed "[CPODES ERROR]
+  -- ... mxstep" and counted nothing.
+  local scene = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {accuracy = 1e-12}})
   local pool = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, scene = scene, seed = 3}
   pool:reset()
   local _, terms = pool:step({0, 0, 0, 0, 0, 0})
   T.eq(terms.diverged, {true})
-  T.ok(terms.reason[1]:find("internal step limit %(CPodes mxstep%)"),
+  T.ok(terms.reason[1]:find("internal step limit %(CPodes mxstep, 500 steps%)"),
        "reason names the step limit: " .. tostring(terms.reason[1]))
   T.eq(pool:divergences()[1], 1)
+  -- A 10 us step cap needs 1667 steps per control step: more than the limit by design, in
+  -- several calls, not a divergence.
+  local fine = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {max_step = 1e-5}})
+  local p2 = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, scene = fine, seed = 3}
+  p2:reset()
+  local _, t2 = p2:step({0, 0, 0, 0, 0, 0})
+  T.eq(t2.diverged, {false})
 end)
 
 T.case("pool steps, returns arrays and terms, resets on time limit", function()
