@@ -26,7 +26,9 @@ constexpr const char* kManifestFormat = "insertionwm.manifest";
 int g_crash_step = 0;
 bool g_exchange = true;
 
-uint64_t Rotl(uint64_t x, int r) { return (x << r) | (x >> (64 - r)); }
+// (64 - r) & 63: a shift by 64 (r = 0, lane 0 of Digest) is undefined (UBSan found it); this
+// is the same value, x, that the rotate instruction gave, so digests are unchanged.
+uint64_t Rotl(uint64_t x, int r) { return (x << r) | (x >> ((64 - r) & 63)); }
 uint64_t Load64(const uint8_t* p) {  // little-endian words, whatever the host
   uint64_t v = 0;
   for (int i = 0; i < 8; ++i) v |= uint64_t(p[i]) << (8 * i);

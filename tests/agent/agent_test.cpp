@@ -36,6 +36,12 @@ void* operator new(size_t n) {
   if (!p) throw std::bad_alloc();
   return p;
 }
+// The nothrow form too (std::stable_sort's buffer): AddressSanitizer has its own, and its
+// memory freed by the free() below is an alloc-dealloc mismatch there.
+void* operator new(size_t n, const std::nothrow_t&) noexcept {
+  if (g_armed) ++g_allocs;
+  return std::malloc(n ? n : 1);
+}
 void operator delete(void* p) noexcept { std::free(p); }
 void operator delete(void* p, size_t) noexcept { std::free(p); }
 
