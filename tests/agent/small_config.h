@@ -37,8 +37,9 @@ inline AgentConfig SmallLearningConfig(bool use_depth) {
   return c;
 }
 
-// The unit tests' tiny agent (latent 16, mlp 32, 8 conv channels on 40x40 depth, 32
-// samples x 2 iterations, batch 16, 40 seed steps, one thread): checkpoints, planners.
+// The unit tests' tiny agent (2 actions, 4 proprioception values, latent 16, mlp 32, 8 conv
+// channels on 40x40 depth, 32 samples x 2 iterations, batch 16, 40 seed steps, buffer of
+// 500, one thread): agent_test, planner_test and the checkpoint fuzz test.
 inline AgentConfig TinyAgentConfig(bool use_depth = true) {
   AgentConfig c;
   c.ApplyPreset("1M");
