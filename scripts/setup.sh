@@ -22,6 +22,7 @@ packages=(
   libgtest-dev googletest libbenchmark-dev
   libopenmpi-dev openmpi-bin  # dist: ranks over MPI (mpirun; tests run 2-rank jobs)
   libmujoco-dev  # benchmark only: tests/bench/sim_mujoco_bench (4 packages, ~2 MB)
+  clang-format  # the style gate: ctest style.clang_format (tests/style/format_check.sh)
 )
 
 missing=()

@@ -28,8 +28,8 @@ Agent::Agent(const AgentConfig& cfg)
   updater_ = std::make_unique<Updater>(*wm_);
   planner_ = MakePlanner(cfg_.planner, *wm_, cfg_);
   policy_ = MakePlanner("policy", *wm_, cfg_);
-  buffer_ = std::make_unique<ReplayBuffer>(cfg_.buffer_capacity, cfg_.image_size,
-                                           cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
+  buffer_ = std::make_unique<ReplayBuffer>(cfg_.buffer_capacity, cfg_.image_size, cfg_.use_depth,
+                                           cfg_.prop_dim, cfg_.action_dim);
   prop_mean_.assign(cfg_.prop_dim, 0.0);
   prop_m2_.assign(cfg_.prop_dim, 0.0);
 }
@@ -66,7 +66,8 @@ void Agent::SetReducer(GradientReducer* reducer) {
   // has none).
   if (sync_stats_ && !was && synced_.mean.empty()) {
     synced_ = {prop_n_, prop_mean_, prop_m2_};
-    pending_ = {0, std::vector<double>(cfg_.prop_dim, 0.0), std::vector<double>(cfg_.prop_dim, 0.0)};
+    pending_ = {0, std::vector<double>(cfg_.prop_dim, 0.0),
+                std::vector<double>(cfg_.prop_dim, 0.0)};
   }
   if (!sync_stats_) synced_ = pending_ = Moments{};
 }
@@ -135,11 +136,11 @@ void Agent::PropToInput(const float* prop, int n, float* input) const {
 }
 
 void Agent::Reconfigure(const Json& changes) {
-  static const char* kPlanner[] = {"mpc", "eval_mpc", "iterations", "num_samples", "num_elites",
-                                   "num_pi_trajs", "temperature", "min_std", "max_std",
-                                   "planner"};
-  static const char* kOther[] = {"bc_coef", "prior_ratio", "lr", "entropy_coef", "seed_steps",
-                                 "threads"};
+  static const char* kPlanner[] = {"mpc",        "eval_mpc",     "iterations",  "num_samples",
+                                   "num_elites", "num_pi_trajs", "temperature", "min_std",
+                                   "max_std",    "planner"};
+  static const char* kOther[] = {"bc_coef",      "prior_ratio", "lr",
+                                 "entropy_coef", "seed_steps",  "threads"};
   IWM_CHECK(changes.is_object(), "agent:configure: expected a table of options (got ",
             changes.type_name(), ")");
   auto listed = [](const auto& keys, const std::string& k) {
@@ -231,8 +232,8 @@ void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* 
 }
 
 void Agent::Observe(const float* depth, const float* prop, int n, const float* action,
-                    const float* reward, const float* term, const uint8_t* first,
-                    const int* envs, bool prior) {
+                    const float* reward, const float* term, const uint8_t* first, const int* envs,
+                    bool prior) {
   CheckObs("agent:observe", depth, prop, n);
   const int A = cfg_.action_dim, S2 = cfg_.image_size * cfg_.image_size;
   for (int e = 0; e < n; ++e) {
@@ -240,8 +241,8 @@ void Agent::Observe(const float* depth, const float* prop, int n, const float* a
     for (int j = 0; j < A; ++j)
       IWM_CHECK(std::isfinite(action[e * A + j]), "agent:observe: action[", e + 1, "][", j + 1,
                 "] is not finite (got ", action[e * A + j], ")");
-    IWM_CHECK(std::isfinite(reward[e]), "agent:observe: reward[", e + 1,
-              "] is not finite (got ", reward[e], ")");
+    IWM_CHECK(std::isfinite(reward[e]), "agent:observe: reward[", e + 1, "] is not finite (got ",
+              reward[e], ")");
     if (term) {
       IWM_CHECK(term[e] == 0.0f || term[e] == 1.0f, "agent:observe: term[", e + 1,
                 "] must be 0 or 1 (got ", term[e], ")");
@@ -254,8 +255,8 @@ void Agent::Observe(const float* depth, const float* prop, int n, const float* a
   }
   if (prior) {
     if (!prior_)
-      prior_ = std::make_unique<ReplayBuffer>(cfg_.prior_capacity, cfg_.image_size,
-                                              cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
+      prior_ = std::make_unique<ReplayBuffer>(cfg_.prior_capacity, cfg_.image_size, cfg_.use_depth,
+                                              cfg_.prop_dim, cfg_.action_dim);
     if (cfg_.use_depth) {
       codes_.resize(size_t(n) * S2);
       DepthToCodes(depth, n, codes_.data());
@@ -305,10 +306,13 @@ UpdateStats Agent::Update(int n) {
   const int B = cfg_.batch_size, H = cfg_.horizon;
   const bool use_prior = prior_ && cfg_.prior_ratio > 0 && prior_->CanSample(H);
   const bool use_online = buffer_->CanSample(H);
-  IWM_CHECK(use_online || use_prior || n == 0, "agent:update: the replay buffer holds no "
-            "episode with ", H + 1, " entries yet (observe more steps first)");
-  const int from_prior = !use_prior ? 0 : !use_online ? B
-                         : std::clamp(int(std::lround(cfg_.prior_ratio * B)), 0, B);
+  IWM_CHECK(use_online || use_prior || n == 0,
+            "agent:update: the replay buffer holds no "
+            "episode with ",
+            H + 1, " entries yet (observe more steps first)");
+  const int from_prior = !use_prior    ? 0
+                         : !use_online ? B
+                                       : std::clamp(int(std::lround(cfg_.prior_ratio * B)), 0, B);
   if (sync_stats_ && cfg_.obs_norm && n > 0) SyncPropStats();
   for (int i = 0; i < n; ++i) {
     if (from_prior < B) buffer_->Sample(B, H, rng_update_, &batch_, 0, B - from_prior);
@@ -352,10 +356,11 @@ Json Agent::Info() const {
   j["prior_episodes"] = prior_ ? prior_->num_episodes() : 0;
   j["plan_std"] = planner_->last_std();
   j["planner"] = planner_->name();
-  if (cfg_.obs_norm) j["obs_stats"] = {{"count", prop_n_}, {"mean", prop_mean_}, {"std", prop_std()}};
+  if (cfg_.obs_norm)
+    j["obs_stats"] = {{"count", prop_n_}, {"mean", prop_mean_}, {"std", prop_std()}};
   j["buffer_episodes"] = buffer_->num_episodes();
-  j["buffer_bytes_per_entry"] = ReplayBuffer::BytesPerEntry(cfg_.image_size, cfg_.use_depth,
-                                                            cfg_.prop_dim, cfg_.action_dim);
+  j["buffer_bytes_per_entry"] =
+      ReplayBuffer::BytesPerEntry(cfg_.image_size, cfg_.use_depth, cfg_.prop_dim, cfg_.action_dim);
   j["running_scale"] = updater_->scale().value();
   j["update_flops"] = updater_->Flops();
   j["threads"] = Threads();

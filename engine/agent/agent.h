@@ -111,7 +111,7 @@ class Agent {
   std::unique_ptr<Planner> policy_;  // acts while mpc / eval_mpc is false
   std::unique_ptr<ReplayBuffer> buffer_;
   std::unique_ptr<ReplayBuffer> prior_;
-  int64_t prop_n_ = 0;                       // obs_norm statistics (Welford)
+  int64_t prop_n_ = 0;  // obs_norm statistics (Welford)
   std::vector<double> prop_mean_, prop_m2_;
   // Data-parallel copies: the statistics at the last merge (all copies' data) and this
   // copy's entries since then; prop_* is their merge, as this copy sees it.
@@ -123,7 +123,7 @@ class Agent {
   Moments synced_, pending_;
   Rng rng_act_, rng_update_;
   int64_t env_steps_ = 0, updates_ = 0, episodes_ = 0;
-  std::vector<uint8_t> t0_;          // per env: the next Act starts an episode
+  std::vector<uint8_t> t0_;  // per env: the next Act starts an episode
   // scratch
   std::vector<uint16_t> codes_;
   std::vector<float> input_, prop_in_;

@@ -49,9 +49,11 @@ void CheckFiniteForSave(const char* what, const std::vector<ParamInfo>& params, 
                         const std::string& dir) {
   for (const ParamInfo& p : params)
     for (size_t i = 0; i < p.size; ++i)
-      IWM_CHECK(std::isfinite(base[p.offset + i]), "agent:save: ", what, " '", p.name,
-                "' element ", i, " is ", base[p.offset + i], " (expected finite values; the "
-                "training diverged, so nothing was written to '", dir, "')");
+      IWM_CHECK(std::isfinite(base[p.offset + i]), "agent:save: ", what, " '", p.name, "' element ",
+                i, " is ", base[p.offset + i],
+                " (expected finite values; the "
+                "training diverged, so nothing was written to '",
+                dir, "')");
 }
 
 Rng RngFrom(const JsonFields& f, const char* key) {
@@ -114,8 +116,9 @@ void Agent::Save(const std::string& dir, bool training_state,
   if (training_state) {
     CheckFiniteForSave("target weight", self.wm_->target().params(),
                        self.wm_->target().values().data(), dir);
-    for (auto [tag, st, adam] : {std::tuple{"model", &self.wm_->model(), &self.updater_->model_adam()},
-                                 std::tuple{"pi", &self.wm_->policy(), &self.updater_->pi_adam()}}) {
+    for (auto [tag, st, adam] :
+         {std::tuple{"model", &self.wm_->model(), &self.updater_->model_adam()},
+          std::tuple{"pi", &self.wm_->policy(), &self.updater_->pi_adam()}}) {
       const std::string m = std::string("optimiser ") + tag + " exp_avg of";
       const std::string v = std::string("optimiser ") + tag + " exp_avg_sq of";
       CheckFiniteForSave(m.c_str(), st->params(), adam->m.data(), dir);
@@ -177,8 +180,8 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
   std::vector<float>* means = self.planner_->warm_start();
   const int penv = means && !means->empty() ? self.planner_->num_envs() : 0;
   if (penv > 0)
-    state["planner.mean"] = {DType::kF32, {int64_t(penv), cfg_.horizon, cfg_.action_dim},
-                             means->data()};
+    state["planner.mean"] = {
+        DType::kF32, {int64_t(penv), cfg_.horizon, cfg_.action_dim}, means->data()};
   buffer_->AppendTensors(&state);
   if (prior_) prior_->AppendTensors(&state, "prior");
   SaveSafetensors(dir + "/train_state.safetensors", state);

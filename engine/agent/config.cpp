@@ -17,27 +17,61 @@ constexpr int kStrides[4] = {2, 2, 2, 1};
 // One table of (key -> reader/writer) keeps ToJson and FromJson in step.
 template <class F>
 void ForEachField(AgentConfig& c, F&& f) {
-  f("action_dim", c.action_dim); f("prop_dim", c.prop_dim); f("use_depth", c.use_depth);
-  f("image_size", c.image_size); f("depth_min_m", c.depth_min_m);
-  f("depth_max_m", c.depth_max_m); f("shift_pad", c.shift_pad); f("obs_norm", c.obs_norm);
-  f("obs_norm_clip", c.obs_norm_clip); f("preset", c.preset);
-  f("num_channels", c.num_channels); f("enc_dim", c.enc_dim); f("mlp_dim", c.mlp_dim);
-  f("latent_dim", c.latent_dim); f("num_q", c.num_q); f("simnorm_dim", c.simnorm_dim);
-  f("dropout", c.dropout); f("dropout_in_eval", c.dropout_in_eval);
-  f("num_bins", c.num_bins); f("vmin", c.vmin); f("vmax", c.vmax);
-  f("batch_size", c.batch_size); f("horizon", c.horizon); f("lr", c.lr);
-  f("enc_lr_scale", c.enc_lr_scale); f("grad_clip_norm", c.grad_clip_norm); f("rho", c.rho);
-  f("tau", c.tau); f("consistency_coef", c.consistency_coef); f("reward_coef", c.reward_coef);
-  f("value_coef", c.value_coef); f("termination_coef", c.termination_coef);
-  f("entropy_coef", c.entropy_coef); f("log_std_min", c.log_std_min);
-  f("log_std_max", c.log_std_max); f("discount", c.discount); f("episodic", c.episodic);
-  f("buffer_capacity", c.buffer_capacity); f("seed_steps", c.seed_steps);
-  f("prior_ratio", c.prior_ratio); f("prior_capacity", c.prior_capacity);
-  f("bc_coef", c.bc_coef); f("bc_encoder", c.bc_encoder); f("mpc", c.mpc); f("eval_mpc", c.eval_mpc);
-  f("iterations", c.iterations); f("num_samples", c.num_samples);
-  f("num_elites", c.num_elites); f("num_pi_trajs", c.num_pi_trajs); f("min_std", c.min_std);
-  f("max_std", c.max_std); f("temperature", c.temperature); f("planner", c.planner);
-  f("seed", c.seed); f("threads", c.threads);
+  f("action_dim", c.action_dim);
+  f("prop_dim", c.prop_dim);
+  f("use_depth", c.use_depth);
+  f("image_size", c.image_size);
+  f("depth_min_m", c.depth_min_m);
+  f("depth_max_m", c.depth_max_m);
+  f("shift_pad", c.shift_pad);
+  f("obs_norm", c.obs_norm);
+  f("obs_norm_clip", c.obs_norm_clip);
+  f("preset", c.preset);
+  f("num_channels", c.num_channels);
+  f("enc_dim", c.enc_dim);
+  f("mlp_dim", c.mlp_dim);
+  f("latent_dim", c.latent_dim);
+  f("num_q", c.num_q);
+  f("simnorm_dim", c.simnorm_dim);
+  f("dropout", c.dropout);
+  f("dropout_in_eval", c.dropout_in_eval);
+  f("num_bins", c.num_bins);
+  f("vmin", c.vmin);
+  f("vmax", c.vmax);
+  f("batch_size", c.batch_size);
+  f("horizon", c.horizon);
+  f("lr", c.lr);
+  f("enc_lr_scale", c.enc_lr_scale);
+  f("grad_clip_norm", c.grad_clip_norm);
+  f("rho", c.rho);
+  f("tau", c.tau);
+  f("consistency_coef", c.consistency_coef);
+  f("reward_coef", c.reward_coef);
+  f("value_coef", c.value_coef);
+  f("termination_coef", c.termination_coef);
+  f("entropy_coef", c.entropy_coef);
+  f("log_std_min", c.log_std_min);
+  f("log_std_max", c.log_std_max);
+  f("discount", c.discount);
+  f("episodic", c.episodic);
+  f("buffer_capacity", c.buffer_capacity);
+  f("seed_steps", c.seed_steps);
+  f("prior_ratio", c.prior_ratio);
+  f("prior_capacity", c.prior_capacity);
+  f("bc_coef", c.bc_coef);
+  f("bc_encoder", c.bc_encoder);
+  f("mpc", c.mpc);
+  f("eval_mpc", c.eval_mpc);
+  f("iterations", c.iterations);
+  f("num_samples", c.num_samples);
+  f("num_elites", c.num_elites);
+  f("num_pi_trajs", c.num_pi_trajs);
+  f("min_std", c.min_std);
+  f("max_std", c.max_std);
+  f("temperature", c.temperature);
+  f("planner", c.planner);
+  f("seed", c.seed);
+  f("threads", c.threads);
 }
 }  // namespace
 
@@ -54,17 +88,29 @@ int AgentConfig::DepthFeatureDim() const {
 
 void AgentConfig::ApplyPreset(const std::string& name) {
   if (name == "1M") {
-    enc_dim = 256; mlp_dim = 384; latent_dim = 128; num_q = 2;
+    enc_dim = 256;
+    mlp_dim = 384;
+    latent_dim = 128;
+    num_q = 2;
   } else if (name == "5M") {
-    enc_dim = 256; mlp_dim = 512; latent_dim = 512; num_q = 5;
+    enc_dim = 256;
+    mlp_dim = 512;
+    latent_dim = 512;
+    num_q = 5;
   } else if (name == "cpu") {
     // The CPU training preset, chosen by measurement (docs/results.md): TD-MPC2's 1M sizes on
     // the paper's 96 x 96 depth image, standardised proprioception, behaviour cloning of prior
     // data through the encoder, and the policy prior acting (no MPPI) in training and
     // evaluation.
-    enc_dim = 256; mlp_dim = 384; latent_dim = 128; num_q = 2;
-    obs_norm = true; bc_coef = 1.0f; bc_encoder = true;
-    mpc = false; eval_mpc = false;
+    enc_dim = 256;
+    mlp_dim = 384;
+    latent_dim = 128;
+    num_q = 2;
+    obs_norm = true;
+    bc_coef = 1.0f;
+    bc_encoder = true;
+    mpc = false;
+    eval_mpc = false;
   } else {
     Fail("iwm.agent: unknown preset (got '", name, "', expected '1M', '5M' or 'cpu')");
   }
@@ -124,8 +170,8 @@ void AgentConfig::Validate() const {
   in(threads, 0, 256, "threads");
   const std::vector<std::string> planners = PlannerNames();
   need(std::find(planners.begin(), planners.end(), planner) != planners.end(), "planner",
-       "names no registered planner (got '" + planner + "', expected one of " +
-           PlannerNameList() + ")");
+       "names no registered planner (got '" + planner + "', expected one of " + PlannerNameList() +
+           ")");
 }
 
 Json AgentConfig::ToJson() const {
@@ -149,21 +195,21 @@ AgentConfig AgentConfig::FromJson(const Json& j) {
     const Json& x = j[k];
     using T = std::decay_t<decltype(v)>;
     if constexpr (std::is_same_v<T, bool>) {
-      IWM_CHECK(x.is_boolean(), "iwm.agent: option ", k, " must be a boolean (got ",
-                x.type_name(), ")");
+      IWM_CHECK(x.is_boolean(), "iwm.agent: option ", k, " must be a boolean (got ", x.type_name(),
+                ")");
       v = x.get<bool>();
     } else if constexpr (std::is_same_v<T, std::string>) {
-      IWM_CHECK(x.is_string(), "iwm.agent: option ", k, " must be a string (got ",
-                x.type_name(), ")");
+      IWM_CHECK(x.is_string(), "iwm.agent: option ", k, " must be a string (got ", x.type_name(),
+                ")");
       v = x.get<std::string>();
     } else if constexpr (std::is_integral_v<T>) {
-      IWM_CHECK(x.is_number_integer() ||
-                    (x.is_number_float() && x.get<double>() == static_cast<int64_t>(x.get<double>())),
+      IWM_CHECK(x.is_number_integer() || (x.is_number_float() &&
+                                          x.get<double>() == static_cast<int64_t>(x.get<double>())),
                 "iwm.agent: option ", k, " must be an integer (got ", x.dump(), ")");
       v = static_cast<T>(x.get<double>());
     } else {
-      IWM_CHECK(x.is_number(), "iwm.agent: option ", k, " must be a number (got ",
-                x.type_name(), ")");
+      IWM_CHECK(x.is_number(), "iwm.agent: option ", k, " must be a number (got ", x.type_name(),
+                ")");
       v = x.get<T>();
     }
   });

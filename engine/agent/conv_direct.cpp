@@ -10,12 +10,12 @@ namespace iwm::agent {
 
 namespace {
 
-using simd::v16;
 using simd::Load;
 using simd::Store;
+using simd::v16;
 
 #ifdef __AVX512F__
-constexpr bool kWide = true;   // 32 registers of 16 floats
+constexpr bool kWide = true;  // 32 registers of 16 floats
 #else
 constexpr bool kWide = false;  // 16 registers of 8 floats: a v16 takes two
 #endif
@@ -251,10 +251,17 @@ bool DirectConvSupported(int co) {
 void DirectConvForward(const ConvGeom& g, const float* in, const float* wt, const float* bias,
                        bool relu, float* out) {
   switch (g.co) {
-    case 16: ForwardImage<1>(g, in, wt, bias, relu, out); break;
-    case 32: ForwardImage<2>(g, in, wt, bias, relu, out); break;
-    case 64: ForwardImage<4>(g, in, wt, bias, relu, out); break;
-    default: break;
+    case 16:
+      ForwardImage<1>(g, in, wt, bias, relu, out);
+      break;
+    case 32:
+      ForwardImage<2>(g, in, wt, bias, relu, out);
+      break;
+    case 64:
+      ForwardImage<4>(g, in, wt, bias, relu, out);
+      break;
+    default:
+      break;
   }
 }
 
@@ -262,27 +269,48 @@ void DirectConvWeightGrad(const ConvGeom& g, const float* in, const float* dout,
   if (g.ci == 1) {
     IWM_CHECK(g.k == 7, "DirectConvWeightGrad: first layer kernel ", g.k, " (expected 7)");
     switch (g.co) {
-      case 16: WeightGradImage1<16, 7>(g, in, dout, dw); break;
-      case 32: WeightGradImage1<32, 7>(g, in, dout, dw); break;
-      case 64: WeightGradImage1<64, 7>(g, in, dout, dw); break;
-      default: break;
+      case 16:
+        WeightGradImage1<16, 7>(g, in, dout, dw);
+        break;
+      case 32:
+        WeightGradImage1<32, 7>(g, in, dout, dw);
+        break;
+      case 64:
+        WeightGradImage1<64, 7>(g, in, dout, dw);
+        break;
+      default:
+        break;
     }
     return;
   }
   switch (g.co) {
-    case 16: WeightGradImage<16>(g, in, dout, dw); break;
-    case 32: WeightGradImage<32>(g, in, dout, dw); break;
-    case 64: WeightGradImage<64>(g, in, dout, dw); break;
-    default: break;
+    case 16:
+      WeightGradImage<16>(g, in, dout, dw);
+      break;
+    case 32:
+      WeightGradImage<32>(g, in, dout, dw);
+      break;
+    case 64:
+      WeightGradImage<64>(g, in, dout, dw);
+      break;
+    default:
+      break;
   }
 }
 
 void DirectConvBackwardData(const ConvGeom& g, const float* dout, const float* wp, float* din) {
   switch (g.co) {
-    case 16: BackwardImage<16>(g, dout, wp, din); break;
-    case 32: BackwardImage<32>(g, dout, wp, din); break;
-    case 64: BackwardImage<64>(g, dout, wp, din); break;
-    default: break;
+    case 16:
+      BackwardImage<16>(g, dout, wp, din);
+      break;
+    case 32:
+      BackwardImage<32>(g, dout, wp, din);
+      break;
+    case 64:
+      BackwardImage<64>(g, dout, wp, din);
+      break;
+    default:
+      break;
   }
 }
 

@@ -14,8 +14,8 @@ constexpr int kK[4] = {7, 5, 3, 3};
 constexpr int kS[4] = {2, 2, 2, 1};
 }  // namespace
 
-void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_size,
-                       int channels, int simnorm_dim, int group) {
+void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_size, int channels,
+                       int simnorm_dim, int group) {
   store_ = store;
   ch_ = channels;
   simnorm_ = simnorm_dim;
@@ -64,7 +64,8 @@ void ConvStack::PermuteWeights() {
       for (int c = 0; c < ci; ++c)
         for (int y = 0; y < k; ++y)
           for (int x = 0; x < k; ++x)
-            wp_[l][((size_t(o) * k + y) * k + x) * ci + c] = w[((size_t(o) * ci + c) * k + y) * k + x];
+            wp_[l][((size_t(o) * k + y) * k + x) * ci + c] =
+                w[((size_t(o) * ci + c) * k + y) * k + x];
     // [ky][kx][ci][co] for the direct forward kernel.
     wt_[l].resize(wp_[l].size());
     const size_t kk = size_t(k) * k * ci;
@@ -90,7 +91,9 @@ ConvGeom ConvStack::Geom(int l) const {
 
 bool ConvStack::direct() const { return direct_ && DirectConvSupported(ch_); }
 
-bool ConvStack::Winograd(int l) const { return winograd_ && direct() && WinogradSupported(Geom(l)); }
+bool ConvStack::Winograd(int l) const {
+  return winograd_ && direct() && WinogradSupported(Geom(l));
+}
 
 ConvStack::Scratch& ConvStack::ThreadScratch(int t) { return scratch_[t]; }
 
@@ -230,7 +233,8 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
     for (int l = 0; l < 4; ++l)
       if (Winograd(l)) {
         sc.wmw[l].assign(WinogradGradAccSize(Geom(l)), 0.0f);
-        const size_t need = std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l)));
+        const size_t need =
+            std::max(WinogradScratchSize(Geom(l)), WinogradBackwardScratchSize(Geom(l)));
         sc.wino.resize(std::max(sc.wino.size(), need));
       }
     for (int ck = int(c_begin); ck < int(c_end); ++ck) {
@@ -293,7 +297,8 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
       }
     }
     for (int l = 0; l < 4; ++l)
-      if (Winograd(l)) WinogradWeightGradFinish(Geom(l), sc.wmw[l].data(), sc.grad.data() + goff_[l]);
+      if (Winograd(l))
+        WinogradWeightGradFinish(Geom(l), sc.wmw[l].data(), sc.grad.data() + goff_[l]);
   });
   // Sum the per-thread accumulators in thread order and un-permute into the store.
   for (int l = 0; l < 4; ++l) {
@@ -306,7 +311,8 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
         for (int c = 0; c < ci; ++c)
           for (int y = 0; y < k; ++y)
             for (int x = 0; x < k; ++x)
-              gw[((size_t(o) * ci + c) * k + y) * k + x] += g[size_t(o) * kk + (y * k + x) * ci + c];
+              gw[((size_t(o) * ci + c) * k + y) * k + x] +=
+                  g[size_t(o) * kk + (y * k + x) * ci + c];
       for (int o = 0; o < ch_; ++o) gb[o] += g[size_t(ch_) * kk + o];
     }
   }

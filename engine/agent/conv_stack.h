@@ -21,7 +21,7 @@ struct ConvCache {
   int n = 0;
   FloatBuf input;             // n x image_size^2 (the network input)
   std::vector<FloatBuf> act;  // act[l]: n x H_l x W_l x C (post-ReLU for l < 3)
-  Mat out;                              // n x F, after SimNorm
+  Mat out;                    // n x F, after SimNorm
 };
 
 class ConvStack {
@@ -30,7 +30,7 @@ class ConvStack {
               int simnorm_dim, int group);
   void Init(Rng& rng);  // PyTorch default: U(+-1/sqrt(fan_in)) for weight and bias
   int out_dim() const { return feat_; }
-  int64_t Macs() const;       // per image
+  int64_t Macs() const;  // per image
   int64_t LayerMacs(int l) const;
 
   // x: n images of image_size^2 floats (network input range). Writes out (n x F).
@@ -49,8 +49,8 @@ class ConvStack {
  private:
   struct Scratch {
     FloatBuf col, dcol, tmp, a[4], d[4];
-    FloatBuf grad;  // per-thread parameter gradient accumulator (all layers)
-    FloatBuf wino;  // Winograd transformed input and products of one image
+    FloatBuf grad;    // per-thread parameter gradient accumulator (all layers)
+    FloatBuf wino;    // Winograd transformed input and products of one image
     FloatBuf wmw[4];  // per Winograd layer: weight-gradient accumulator (transform domain)
   };
   void PermuteWeights();
@@ -64,11 +64,11 @@ class ConvStack {
   int cin_[4] = {1, 0, 0, 0};
   int ch_ = 32, feat_ = 0, simnorm_ = 8;
   int wid_[4], bid_[4];
-  size_t goff_[4], gsize_ = 0;    // offsets of each layer's grads in Scratch::grad
-  FloatBuf wp_[4];      // weights permuted to [out, kh, kw, in]
-  FloatBuf wt_[4];      // weights permuted to [kh, kw, in, out] (direct forward)
-  FloatBuf wu_[4];      // Winograd transformed weights (layers where WinogradSupported)
-  FloatBuf wub_[4];     // the same for the input gradient (flipped phase kernels)
+  size_t goff_[4], gsize_ = 0;  // offsets of each layer's grads in Scratch::grad
+  FloatBuf wp_[4];              // weights permuted to [out, kh, kw, in]
+  FloatBuf wt_[4];              // weights permuted to [kh, kw, in, out] (direct forward)
+  FloatBuf wu_[4];              // Winograd transformed weights (layers where WinogradSupported)
+  FloatBuf wub_[4];             // the same for the input gradient (flipped phase kernels)
   bool direct_ = true, winograd_ = true;
   bool Winograd(int l) const;
   std::vector<Scratch> scratch_;

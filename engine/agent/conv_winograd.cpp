@@ -9,9 +9,9 @@ namespace iwm::agent {
 
 namespace {
 
-using simd::v16;
 using simd::Load;
 using simd::Store;
+using simd::v16;
 
 constexpr int kTile = 3;   // outputs per tile side
 constexpr int kAlpha = 5;  // input tile side (kTile + 3 - 1)
@@ -29,7 +29,8 @@ constexpr double kG[kAlpha][3] = {{0.5, 0.0, 0.0},
 void TransformKernel(const double k3[3][3], double* out) {
   double t1[kAlpha][3];  // G k3
   for (int x = 0; x < kAlpha; ++x)
-    for (int b = 0; b < 3; ++b) t1[x][b] = kG[x][0] * k3[0][b] + kG[x][1] * k3[1][b] + kG[x][2] * k3[2][b];
+    for (int b = 0; b < 3; ++b)
+      t1[x][b] = kG[x][0] * k3[0][b] + kG[x][1] * k3[1][b] + kG[x][2] * k3[2][b];
   for (int x = 0; x < kAlpha; ++x)
     for (int y = 0; y < kAlpha; ++y)
       out[x * kAlpha + y] = t1[x][0] * kG[y][0] + t1[x][1] * kG[y][1] + t1[x][2] * kG[y][2];
@@ -234,8 +235,8 @@ void TransformGrad(const ConvGeom& g, const Dims& dm, const float* dout, float* 
       for (int i = 0; i < kTile; ++i)
         for (int j = 0; j < kTile; ++j) {
           const int oy = kTile * ty + i, ox = kTile * tx + j;
-          d[i][j] = oy < g.ho && ox < g.ho ? Load(dout + (size_t(oy) * g.ho + ox) * co + c0)
-                                           : v16{};
+          d[i][j] =
+              oy < g.ho && ox < g.ho ? Load(dout + (size_t(oy) * g.ho + ox) * co + c0) : v16{};
         }
       v16 tm[kAlpha][kTile];
       for (int j = 0; j < kTile; ++j)
@@ -320,7 +321,8 @@ void WinogradTransformWeights(const ConvGeom& g, const float* w, float* u) {
           }
         double t[kPts];
         TransformKernel(k3, t);
-        for (int pt = 0; pt < kPts; ++pt) u[(size_t(pt) * kk + pq * ci + c) * co + o] = float(t[pt]);
+        for (int pt = 0; pt < kPts; ++pt)
+          u[(size_t(pt) * kk + pq * ci + c) * co + o] = float(t[pt]);
       }
 }
 
@@ -343,10 +345,17 @@ void WinogradForward(const ConvGeom& g, const float* in, const float* u, const f
     const int nt = std::min(kGroup, dm.tiles - t0);
     TransformInput(g, dm, in, t0, nt, vbuf);
     switch (g.co) {
-      case 16: Products<1>(dm, nt, vbuf, u, mbuf); break;
-      case 32: Products<2>(dm, nt, vbuf, u, mbuf); break;
-      case 64: Products<4>(dm, nt, vbuf, u, mbuf); break;
-      default: break;
+      case 16:
+        Products<1>(dm, nt, vbuf, u, mbuf);
+        break;
+      case 32:
+        Products<2>(dm, nt, vbuf, u, mbuf);
+        break;
+      case 64:
+        Products<4>(dm, nt, vbuf, u, mbuf);
+        break;
+      default:
+        break;
     }
     TransformOutput(g, dm, mbuf, t0, nt, bias, relu, out);
   }
@@ -360,10 +369,17 @@ void WinogradWeightGradAccumulate(const ConvGeom& g, const float* in, const floa
   TransformInput(g, dm, in, 0, dm.tiles, vbuf);
   TransformGrad(g, dm, dout, gbuf);
   switch (g.co) {
-    case 16: GradProducts<1>(dm, vbuf, gbuf, mw); break;
-    case 32: GradProducts<2>(dm, vbuf, gbuf, mw); break;
-    case 64: GradProducts<4>(dm, vbuf, gbuf, mw); break;
-    default: break;
+    case 16:
+      GradProducts<1>(dm, vbuf, gbuf, mw);
+      break;
+    case 32:
+      GradProducts<2>(dm, vbuf, gbuf, mw);
+      break;
+    case 64:
+      GradProducts<4>(dm, vbuf, gbuf, mw);
+      break;
+    default:
+      break;
   }
 }
 
@@ -437,14 +453,12 @@ void BTransformInput(const ConvGeom& g, const BDims& dm, const float* dout, int 
                      ? Load(dout + (size_t(yy) * g.ho + xx) * co + c0)
                      : v16{};
         }
-        InputT(x[0], x[1], x[2], x[3], x[4], &tm[0][j], &tm[1][j], &tm[2][j], &tm[3][j],
-               &tm[4][j]);
+        InputT(x[0], x[1], x[2], x[3], x[4], &tm[0][j], &tm[1][j], &tm[2][j], &tm[3][j], &tm[4][j]);
       }
       float* dst = vbuf + size_t(t) * co + c0;
       for (int i = 0; i < kAlpha; ++i) {
         v16 v[kAlpha];
-        InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3],
-               &v[4]);
+        InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3], &v[4]);
         for (int j = 0; j < kAlpha; ++j) Store(dst + (i * kAlpha + j) * pt_stride, v[j]);
       }
     }
@@ -502,7 +516,8 @@ void WinogradTransformBackwardWeights(const ConvGeom& g, const float* w, float* 
           }
         double t[kPts];
         TransformKernel(k3, t);
-        for (int pt = 0; pt < kPts; ++pt) ub[(size_t(pt) * co + o) * nn + pq * ci + c] = float(t[pt]);
+        for (int pt = 0; pt < kPts; ++pt)
+          ub[(size_t(pt) * co + o) * nn + pq * ci + c] = float(t[pt]);
       }
     }
 }

@@ -31,9 +31,8 @@ void ParamStore::Allocate() {
 
 void ParamStore::ZeroGrad() {
   float* g = grad_.data();
-  ParallelParts(int64_t(grad_.size()), 65536, [&](int, int64_t i0, int64_t i1) {
-    std::fill(g + i0, g + i1, 0.0f);
-  });
+  ParallelParts(int64_t(grad_.size()), 65536,
+                [&](int, int64_t i0, int64_t i1) { std::fill(g + i0, g + i1, 0.0f); });
 }
 
 int ParamStore::Find(const std::string& name) const {
@@ -97,7 +96,10 @@ void SimNormRows(float* x, int64_t n, int g) {
     float m = v[0];
     for (int j = 1; j < g; ++j) m = std::max(m, v[j]);
     float z = 0.0f;
-    for (int j = 0; j < g; ++j) { v[j] = std::exp(v[j] - m); z += v[j]; }
+    for (int j = 0; j < g; ++j) {
+      v[j] = std::exp(v[j] - m);
+      z += v[j];
+    }
     const float inv = 1.0f / z;
     for (int j = 0; j < g; ++j) v[j] *= inv;
   }
@@ -171,7 +173,9 @@ void Mlp::Init(Rng& rng, bool zero_last) {
     for (int64_t k = 0; k < int64_t(l.out) * l.in; ++k) {
       float v = 0.0f;
       if (!zero) {  // truncated normal at +-2 absolute (= +-100 sigma): plain N(0, 0.02)
-        do { v = 0.02f * rng.NormalF(); } while (std::fabs(v) > 2.0f);
+        do {
+          v = 0.02f * rng.NormalF();
+        } while (std::fabs(v) > 2.0f);
       }
       w[k] = v;
     }
@@ -192,7 +196,12 @@ int64_t Mlp::Macs() const {
 Mat& Mlp::Layer0Output(MlpCache& c, int n) const {
   const size_t nl = layers_.size();
   if (c.a.size() < MlpCache::kMaxLayers + 1) c.a.resize(MlpCache::kMaxLayers + 1);
-  if (c.u.size() < nl) { c.u.resize(nl); c.e.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
+  if (c.u.size() < nl) {
+    c.u.resize(nl);
+    c.e.resize(nl);
+    c.xhat.resize(nl);
+    c.rstd.resize(nl);
+  }
   Mat& h = layers_[0].ln ? c.xhat[0] : c.a[1];
   h.resize(n, layers_[0].out);
   return h;
@@ -201,9 +210,14 @@ Mat& Mlp::Layer0Output(MlpCache& c, int n) const {
 const Mat& Mlp::Forward(MlpCache& c, bool use_mask, bool layer0_done) const {
   const size_t nl = layers_.size();
   IWM_CHECK(c.a.size() >= nl + 1, "Mlp: cache input not set");
-  if (c.u.size() < nl) { c.u.resize(nl); c.e.resize(nl); c.xhat.resize(nl); c.rstd.resize(nl); }
-  const int n = static_cast<int>(layer0_done ? (layers_[0].ln ? c.xhat[0] : c.a[1]).rows()
-                                             : c.a[0].rows());
+  if (c.u.size() < nl) {
+    c.u.resize(nl);
+    c.e.resize(nl);
+    c.xhat.resize(nl);
+    c.rstd.resize(nl);
+  }
+  const int n =
+      static_cast<int>(layer0_done ? (layers_[0].ln ? c.xhat[0] : c.a[1]).rows() : c.a[0].rows());
   IWM_CHECK(layer0_done || c.a[0].cols() == layers_[0].in, "Mlp: input has ", c.a[0].cols(),
             " columns (expected ", layers_[0].in, ")");
   for (size_t i = 0; i < nl; ++i) {
@@ -293,7 +307,8 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
       }
       const Mat& xh = c.xhat[i];
       if (param_grads) {
-        Eigen::Map<Eigen::RowVectorXf>(dg, l.out) += (d.array() * xh.array()).colwise().sum().matrix();
+        Eigen::Map<Eigen::RowVectorXf>(dg, l.out) +=
+            (d.array() * xh.array()).colwise().sum().matrix();
         Eigen::Map<Eigen::RowVectorXf>(dbe, l.out) += d.colwise().sum();
       }
       const float inv_out = 1.0f / float(l.out);
@@ -322,7 +337,8 @@ void Mlp::Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool u
       MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, nxt->data(), l.in);
       std::swap(cur, nxt);
     } else if (dx) {
-      IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "Mlp: dx_col0 ", dx_col0, " (expected 0..", l.in - 1, ")");
+      IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "Mlp: dx_col0 ", dx_col0, " (expected 0..",
+                l.in - 1, ")");
       const int cols = l.in - dx_col0;
       dx->resize(n, cols);
       MatMulAB(n, cols, l.out, d.data(), l.out, W.data() + dx_col0, l.in, 0.0f, dx->data(), cols);

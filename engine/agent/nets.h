@@ -35,8 +35,8 @@ using FloatBuf = std::vector<float, Eigen::aligned_allocator<float>>;
 struct ParamInfo {
   std::string name;
   std::vector<int64_t> shape;
-  size_t offset = 0, size = 0;   // offset is a multiple of 16 floats (64 bytes)
-  int group = 0;   // optimiser parameter group (0: default lr, 1: encoder lr scale)
+  size_t offset = 0, size = 0;  // offset is a multiple of 16 floats (64 bytes)
+  int group = 0;                // optimiser parameter group (0: default lr, 1: encoder lr scale)
 };
 
 class ParamStore {
@@ -64,19 +64,19 @@ enum class Act { kNone, kMish, kReLU, kSimNorm };
 
 struct LayerSpec {
   int in = 0, out = 0;
-  bool ln = true;       // NormedLinear (Linear + LayerNorm) or plain Linear
+  bool ln = true;  // NormedLinear (Linear + LayerNorm) or plain Linear
   Act act = Act::kMish;
 };
 
 struct MlpCache {
   static constexpr int kMaxLayers = 6;
-  std::vector<Mat> a;      // a[0] input, a[i+1] output of layer i
-  std::vector<Mat> u;      // post-LayerNorm pre-activation (Mish layers)
-  std::vector<Mat> e;      // exp(min(u, 20)) (Mish layers)
-  std::vector<Mat> xhat;   // normalised linear output
-  std::vector<Vec> rstd;   // 1/sqrt(var + eps) per row
-  Mat mask;                // dropout mask of layer 0 (scaled keep mask), empty if none
-  Mat d0, d1;              // backward scratch
+  std::vector<Mat> a;     // a[0] input, a[i+1] output of layer i
+  std::vector<Mat> u;     // post-LayerNorm pre-activation (Mish layers)
+  std::vector<Mat> e;     // exp(min(u, 20)) (Mish layers)
+  std::vector<Mat> xhat;  // normalised linear output
+  std::vector<Vec> rstd;  // 1/sqrt(var + eps) per row
+  Mat mask;               // dropout mask of layer 0 (scaled keep mask), empty if none
+  Mat d0, d1;             // backward scratch
   // The input matrix, shaped n x in (reused).
   Mat& Input(int n, int in);
 };
@@ -109,7 +109,9 @@ class Mlp {
   const std::vector<LayerSpec>& layers() const { return layers_; }
   int64_t Macs() const;  // multiply-accumulates per sample (linear layers)
   // Parameter indices of layer i: weight, bias, ln weight, ln bias (-1 when absent).
-  struct Ids { int w = -1, b = -1, g = -1, beta = -1; };
+  struct Ids {
+    int w = -1, b = -1, g = -1, beta = -1;
+  };
   const std::vector<Ids>& ids() const { return ids_; }
   ParamStore* store() const { return store_; }
 
@@ -121,11 +123,11 @@ class Mlp {
 };
 
 // Elementwise kernels shared with the conv stack and the policy.
-void SimNormRows(float* x, int64_t n, int group);                  // in place
+void SimNormRows(float* x, int64_t n, int group);                       // in place
 void SimNormBackward(const float* y, float* dy, int64_t n, int group);  // dy <- dx
 float Mish(float x);
 float MishGrad(float x);
-void MishRows(const Mat& u, Mat* e, Mat* y);          // y = mish(u), e = exp(min(u, 20))
+void MishRows(const Mat& u, Mat* e, Mat* y);           // y = mish(u), e = exp(min(u, 20))
 void MishGradMul(const Mat& u, const Mat& e, Mat* d);  // d *= mish'(u)
 
 // Fills m (rows x cols) with an inverted-dropout keep mask: 1/(1-p) with probability 1-p.

@@ -227,8 +227,7 @@ void PlanRollout::FinishSearch() {
   last_std_ = float(sd_sum / double(n_env_ * A));
 }
 
-void GaussianSearchPlanner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng,
-                                 float* out) {
+void GaussianSearchPlanner::Plan(const Mat& z, const uint8_t* t0, bool eval, Rng& rng, float* out) {
   const int n = ro_.Begin(z);
   ro_.DrawPriorTrajectories(z, rng);
   ro_.StartSearch(t0);

@@ -24,8 +24,8 @@ namespace iwm::agent {
 
 // Optional fixed draws for a deterministic (golden) evaluation of candidate values.
 struct PlanValueInputs {
-  const float* actions = nullptr;   // H x (N*S) x A candidate actions
-  const float* eps_final = nullptr; // (N*S) x A policy noise at z_H
+  const float* actions = nullptr;    // H x (N*S) x A candidate actions
+  const float* eps_final = nullptr;  // (N*S) x A policy noise at z_H
   int pair[2] = {0, 1};
 };
 
@@ -85,16 +85,16 @@ class PlanRollout {
   WorldModel& wm_;
   AgentConfig cfg_;
   int n_env_ = 0;
-  std::vector<float> prev_mean_;          // N x H x A
+  std::vector<float> prev_mean_;  // N x H x A
   float last_std_ = 0.0f;
-  std::vector<float> mean_, std_;         // N x H x A
-  std::vector<Mat> acts_;                 // H of (N*S) x A
-  std::vector<Mat> pi_acts_;              // H of (N*P) x A
+  std::vector<float> mean_, std_;  // N x H x A
+  std::vector<Mat> acts_;          // H of (N*S) x A
+  std::vector<Mat> pi_acts_;       // H of (N*P) x A
   Mat hz_, z_, zp_, a_h_, eps_;
   MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_, term_c_;
   std::vector<float> alive_, values_, qtmp_, qtmp2_;
   std::vector<int> idx_;
-  Rng* mask_rng_ = nullptr;   // set during Evaluate when dropout_in_eval
+  Rng* mask_rng_ = nullptr;  // set during Evaluate when dropout_in_eval
 };
 
 // A planner that searches with a Gaussian over action sequences (MPPI, CEM): per call the

@@ -7,10 +7,10 @@
 namespace iwm::agent {
 
 // The registry: one line per planner, its name and the factory its own file defines.
-#define IWM_PLANNERS(X)                   \
-  X("mppi", NewMppiPlanner)               \
-  X("cem", NewCemPlanner)                 \
-  X("random", NewRandomShootingPlanner)   \
+#define IWM_PLANNERS(X)                 \
+  X("mppi", NewMppiPlanner)             \
+  X("cem", NewCemPlanner)               \
+  X("random", NewRandomShootingPlanner) \
   X("policy", NewPolicyPlanner)
 
 #define IWM_DECLARE_PLANNER(name, factory) \

@@ -11,10 +11,18 @@ PointMassEnv::PointMassEnv(const PointMassConfig& c) : cfg_(c), rng_(c.seed, 0x9
   IWM_CHECK(c.num_envs >= 1, "point_mass: num_envs must be >= 1 (got ", c.num_envs, ")");
   IWM_CHECK(c.image_size >= 8, "point_mass: image_size must be >= 8 (got ", c.image_size, ")");
   const int n = c.num_envs, S2 = c.image_size * c.image_size;
-  pos_.resize(2 * n); vel_.resize(2 * n); goal_.resize(2 * n);
-  t_.resize(n); reached_.resize(n); first_.resize(n); done_.resize(n);
-  depth_.resize(size_t(n) * S2); final_depth_.resize(size_t(n) * S2);
-  prop_.resize(n * kPropDim); final_prop_.resize(n * kPropDim); reward_.resize(n);
+  pos_.resize(2 * n);
+  vel_.resize(2 * n);
+  goal_.resize(2 * n);
+  t_.resize(n);
+  reached_.resize(n);
+  first_.resize(n);
+  done_.resize(n);
+  depth_.resize(size_t(n) * S2);
+  final_depth_.resize(size_t(n) * S2);
+  prop_.resize(n * kPropDim);
+  final_prop_.resize(n * kPropDim);
+  reward_.resize(n);
   ResetAll();
 }
 
@@ -55,7 +63,10 @@ void PointMassEnv::Render(int e, float* img) const {
 }
 
 void PointMassEnv::WriteProp(int e, float* p) const {
-  p[0] = pos_[2 * e]; p[1] = pos_[2 * e + 1]; p[2] = vel_[2 * e]; p[3] = vel_[2 * e + 1];
+  p[0] = pos_[2 * e];
+  p[1] = pos_[2 * e + 1];
+  p[2] = vel_[2 * e];
+  p[3] = vel_[2 * e + 1];
 }
 
 void PointMassEnv::Step(const float* a) {

@@ -38,8 +38,8 @@ class PointMassEnv {
 
   const PointMassConfig& cfg() const { return cfg_; }
   int num_envs() const { return cfg_.num_envs; }
-  const std::vector<float>& depth() const { return depth_; }   // N x S*S (metres)
-  const std::vector<float>& prop() const { return prop_; }     // N x 4
+  const std::vector<float>& depth() const { return depth_; }  // N x S*S (metres)
+  const std::vector<float>& prop() const { return prop_; }    // N x 4
   const std::vector<float>& reward() const { return reward_; }
   const std::vector<uint8_t>& first() const { return first_; }
   // Episodes finished during the last Step, and how many of them succeeded.

@@ -11,7 +11,10 @@ namespace iwm::agent {
 
 ReplayBuffer::ReplayBuffer(int64_t capacity, int image_size, bool use_depth, int prop_dim,
                            int action_dim)
-    : capacity_(capacity), S2_(image_size * image_size), P_(prop_dim), A_(action_dim),
+    : capacity_(capacity),
+      S2_(image_size * image_size),
+      P_(prop_dim),
+      A_(action_dim),
       use_depth_(use_depth) {
   IWM_CHECK(capacity >= 2, "iwm.agent: buffer_capacity must be >= 2 (got ", capacity, ")");
   // Reserve only: pages are touched when written, so a large capacity costs nothing up front.
@@ -92,8 +95,8 @@ void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b, int row0, int 
   eligible_.clear();
   for (size_t i = 0; i < episodes_.size(); ++i)
     if (int64_t(episodes_[i].slots.size()) >= H + 1) eligible_.push_back(int64_t(i));
-  IWM_CHECK(!eligible_.empty(), "agent:update: the replay buffer holds no episode with ",
-            H + 1, " entries yet (observe more steps first)");
+  IWM_CHECK(!eligible_.empty(), "agent:update: the replay buffer holds no episode with ", H + 1,
+            " entries yet (observe more steps first)");
   b->depth.resize(use_depth_ ? size_t(H + 1) * B * S2_ : 0);
   b->prop.resize(size_t(H + 1) * B * P_);
   b->action.resize(size_t(H) * B * A_);
@@ -101,8 +104,8 @@ void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b, int row0, int 
   b->term.resize(size_t(H) * B);
   const float inv = 1.0f / 65535.0f;
   if (rows < 0) rows = B - row0;
-  IWM_CHECK(row0 >= 0 && row0 + rows <= B, "ReplayBuffer::Sample: rows [", row0, ", ",
-            row0 + rows, ") outside a batch of ", B);
+  IWM_CHECK(row0 >= 0 && row0 + rows <= B, "ReplayBuffer::Sample: rows [", row0, ", ", row0 + rows,
+            ") outside a batch of ", B);
   for (int i = row0; i < row0 + rows; ++i) {
     const Episode& e = episodes_[eligible_[rng.Below(eligible_.size())]];
     const int64_t start = int64_t(rng.Below(e.slots.size() - H));
@@ -147,7 +150,8 @@ Json ReplayBuffer::StateJson() const {
   for (const auto& e : episodes_) {
     // Slots of an episode are consecutive in ring order except across interleaving, so
     // store them explicitly.
-    eps.push_back({{"id", e.id}, {"env", e.env},
+    eps.push_back({{"id", e.id},
+                   {"env", e.env},
                    {"slots", std::vector<int64_t>(e.slots.begin(), e.slots.end())}});
   }
   j["episodes"] = eps;

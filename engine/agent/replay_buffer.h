@@ -29,7 +29,10 @@ namespace iwm::agent {
 template <class T>
 class LazyArray {
  public:
-  void Allocate(size_t n) { data_.reset(n ? new T[n] : nullptr); n_ = n; }
+  void Allocate(size_t n) {
+    data_.reset(n ? new T[n] : nullptr);
+    n_ = n;
+  }
   T* data() { return data_.get(); }
   const T* data() const { return data_.get(); }
   T& operator[](size_t i) { return data_[i]; }
@@ -47,8 +50,8 @@ class ReplayBuffer {
 
   // Appends one entry for env. first = true starts a new episode of that env (action,
   // reward and term are then ignored). depth_code: S*S codes (ignored when blind).
-  void Add(int env, bool first, const uint16_t* depth_code, const float* prop,
-           const float* action, float reward, float term);
+  void Add(int env, bool first, const uint16_t* depth_code, const float* prop, const float* action,
+           float reward, float term);
 
   // Samples windows of H+1 entries into batch (time-major, depth as network input): the
   // batch holds batch_size windows, of which this call fills rows [row0, row0 + rows)
@@ -60,7 +63,7 @@ class ReplayBuffer {
 
   int64_t size() const { return size_; }
   int64_t capacity() const { return capacity_; }
-  int64_t num_episodes() const;     // episodes with at least one stored entry
+  int64_t num_episodes() const;  // episodes with at least one stored entry
   int64_t total_added() const { return total_added_; }
   static size_t BytesPerEntry(int image_size, bool use_depth, int prop_dim, int action_dim);
 
@@ -78,7 +81,7 @@ class ReplayBuffer {
   struct Episode {
     int64_t id = 0;
     int env = 0;
-    std::deque<int64_t> slots;   // ring slots in time order
+    std::deque<int64_t> slots;  // ring slots in time order
   };
   Episode* FindEpisode(int64_t id);
 
@@ -88,11 +91,11 @@ class ReplayBuffer {
   LazyArray<uint16_t> depth_;
   LazyArray<float> prop_, action_, reward_;
   LazyArray<uint8_t> term_;
-  LazyArray<int64_t> slot_episode_;     // episode id per slot (valid for slots < size_)
+  LazyArray<int64_t> slot_episode_;  // episode id per slot (valid for slots < size_)
   int64_t head_ = 0, size_ = 0, total_added_ = 0, next_episode_id_ = 0;
-  std::deque<Episode> episodes_;        // increasing id; empty ones dropped from the front
-  std::vector<int64_t> env_episode_;    // current episode id per env (-1 none)
-  std::vector<int64_t> eligible_;       // scratch
+  std::deque<Episode> episodes_;      // increasing id; empty ones dropped from the front
+  std::vector<int64_t> env_episode_;  // current episode id per env (-1 none)
+  std::vector<int64_t> eligible_;     // scratch
 };
 
 }  // namespace iwm::agent

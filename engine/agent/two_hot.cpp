@@ -12,15 +12,22 @@ void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w) {
   const float pos = (y - s.vmin) / s.BinSize();
   int kk = static_cast<int>(std::floor(pos));
   float ww = pos - static_cast<float>(kk);
-  if (kk >= s.num_bins - 1) { kk = s.num_bins - 1; ww = 0.0f; }
-  if (kk < 0) { kk = 0; ww = 0.0f; }
+  if (kk >= s.num_bins - 1) {
+    kk = s.num_bins - 1;
+    ww = 0.0f;
+  }
+  if (kk < 0) {
+    kk = 0;
+    ww = 0.0f;
+  }
   *k = kk;
   *w = ww;
 }
 
 void TwoHot(const TwoHotSpec& s, float x, float* p) {
   std::fill(p, p + s.num_bins, 0.0f);
-  int k; float w;
+  int k;
+  float w;
   TwoHotIndex(s, x, &k, &w);
   p[k] = 1.0f - w;
   if (k + 1 < s.num_bins) p[k + 1] += w;
@@ -37,7 +44,8 @@ float DecodeTwoHot(const TwoHotSpec& s, const float* l, float* probs, float* y_o
     if (probs) probs[j] = e;
   }
   const float inv = 1.0f / z;
-  if (probs) for (int j = 0; j < s.num_bins; ++j) probs[j] *= inv;
+  if (probs)
+    for (int j = 0; j < s.num_bins; ++j) probs[j] *= inv;
   const float y = ey * inv;
   if (y_out) *y_out = y;
   return Symexp(y);
@@ -70,7 +78,8 @@ float SoftCE(const TwoHotSpec& s, const float* l, float x, float scale, float* d
   float z = 0.0f;
   for (int j = 0; j < s.num_bins; ++j) z += std::exp(l[j] - m);
   const float lse = m + std::log(z);
-  int k; float w;
+  int k;
+  float w;
   TwoHotIndex(s, x, &k, &w);
   float loss = -(1.0f - w) * (l[k] - lse);
   if (k + 1 < s.num_bins) loss -= w * (l[k + 1] - lse);

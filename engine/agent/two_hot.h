@@ -30,8 +30,8 @@ float DecodeTwoHot(const TwoHotSpec& s, const float* logits, float* probs = null
 
 // Decodes every row of logits (n x num_bins, row-major) at once (vectorised): out[n];
 // optionally the softmax (probs, n x num_bins row-major) and the symlog values ys[n].
-void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out,
-                float* probs = nullptr, float* ys = nullptr);
+void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, float* probs = nullptr,
+                float* ys = nullptr);
 
 // Soft cross-entropy -sum_j p_j log softmax(l)_j against two-hot(x); if dlogits is non-null
 // it receives scale * (softmax(l) - p) (the gradient of scale * loss).

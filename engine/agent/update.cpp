@@ -185,7 +185,8 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
     if (use_mask) tq_cache_[0].mask = nz.mask_td[h];
     const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0], use_mask);
     DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
-    if (h == 1) for (int r = 0; r < n; ++r) qmin[r] = std::min(qmin[r], q_vals_[r]);
+    if (h == 1)
+      for (int r = 0; r < n; ++r) qmin[r] = std::min(qmin[r], q_vals_[r]);
   }
   for (int r = 0; r < n; ++r) {
     const float cont = cfg_.episodic ? 1.0f - b.term[r] : 1.0f;
@@ -255,8 +256,8 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
     for (int64_t r = r0; r < r1; ++r) {
       const float w = std::pow(cfg_.rho, float(r / B));
-      row_loss_[r] = w * SoftCE(th, rl.row(r).data(), b.reward[r],
-                                cfg_.reward_coef * w / float(n), dlog_.row(r).data());
+      row_loss_[r] = w * SoftCE(th, rl.row(r).data(), b.reward[r], cfg_.reward_coef * w / float(n),
+                                dlog_.row(r).data());
     }
   });
   for (int r = 0; r < n; ++r) rew_loss += row_loss_[r] / float(n);
@@ -381,8 +382,7 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
     for (int r = 0; r < n; ++r) {
       const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
       const float dq = -w / S * 0.5f * std::exp(std::fabs(ys[h][r]));
-      for (int j = 0; j < NB; ++j)
-        dlog_(r, j) = dq * probs[h](r, j) * (th.Bin(j) - ys[h][r]);
+      for (int j = 0; j < NB; ++j) dlog_(r, j) = dq * probs[h](r, j) * (th.Bin(j) - ys[h][r]);
     }
     const bool use_mask = nz.mask_pi[h].size() > 0;
     // Only the action columns of the input gradient are needed (z is sg[.] here).
@@ -466,8 +466,8 @@ double Updater::Flops() const {
   const double R = double(wm.reward().Macs()), Q = double(wm.q(0).Macs());
   const double P = double(wm.pi().Macs());
   const double T = wm.has_termination() ? double(wm.termination().Macs()) : 0.0;
-  const double enc_data = (cfg_.use_depth ? double(wm.depth().LayerMacs(0)) : 0.0) +
-                          first(wm.prop());
+  const double enc_data =
+      (cfg_.use_depth ? double(wm.depth().LayerMacs(0)) : 0.0) + first(wm.prop());
   double macs = double(H) * B * (E + P + 2 * Q);                   // TD targets
   const double fwd = B * E + double(H) * B * (D + R + K * Q + T);  // online forward
   macs += 3.0 * fwd - B * enc_data;                                // + weight and input grads

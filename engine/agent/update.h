@@ -36,14 +36,14 @@ struct UpdateBatch {
 };
 
 struct UpdateNoise {
-  std::vector<int32_t> shift;   // (H+1) x B x 2 (sx, sy) in [0, 2*pad]; empty: no shift
-  std::vector<float> eps_td;    // H x B x A
+  std::vector<int32_t> shift;  // (H+1) x B x 2 (sx, sy) in [0, 2*pad]; empty: no shift
+  std::vector<float> eps_td;   // H x B x A
   std::array<int, 2> td_pair{0, 1};
-  std::array<Mat, 2> mask_td;   // H*B x M, only with dropout_in_eval (paper-era behaviour)
-  std::vector<Mat> mask_val;    // K masks, (H*B) x M (empty matrices: no dropout)
-  std::vector<float> eps_pi;    // (H+1) x B x A
+  std::array<Mat, 2> mask_td;  // H*B x M, only with dropout_in_eval (paper-era behaviour)
+  std::vector<Mat> mask_val;   // K masks, (H*B) x M (empty matrices: no dropout)
+  std::vector<float> eps_pi;   // (H+1) x B x A
   std::array<int, 2> pi_pair{0, 1};
-  std::array<Mat, 2> mask_pi;   // (H+1)*B x M for the two chosen heads
+  std::array<Mat, 2> mask_pi;  // (H+1)*B x M for the two chosen heads
 };
 
 struct UpdateStats {
@@ -101,14 +101,14 @@ class Updater {
   // scratch
   std::vector<float> shifted_;
   EncCache enc_target_, enc_online_;
-  Mat z_next_;            // H*B x L, sg[enc(o_{t+1})]
+  Mat z_next_;  // H*B x L, sg[enc(o_{t+1})]
   MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_, bc_cache_;
   Mat dbc_;
   std::vector<MlpCache> dyn_cache_, q_cache_;
   MlpCache qpi_cache_[2];
-  Mat dxa_;               // policy step: action columns of the Q input gradient
+  Mat dxa_;  // policy step: action columns of the Q input gradient
   Mat dterm_, a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
-  std::vector<Mat> zs_;   // zs_[t], t = 0..H
+  std::vector<Mat> zs_;  // zs_[t], t = 0..H
   std::vector<Mat> dcons_;
   Mat g_, da_, dls_, pprobs_[2];
   std::vector<float> pq_[2], pys_[2];

@@ -29,8 +29,7 @@ WorldModel::WorldModel(const AgentConfig& cfg) : cfg_(cfg) {
   enc_size_ = model_.params().back().offset + model_.params().back().size;
   dyn_.Create(&model_, "dynamics.", Head(L + A, M, L, true, Act::kSimNorm), g);
   rew_.Create(&model_, "reward.", Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
-  if (cfg_.episodic)
-    term_.Create(&model_, "termination.", Head(L, M, 1, false, Act::kNone), g);
+  if (cfg_.episodic) term_.Create(&model_, "termination.", Head(L, M, 1, false, Act::kNone), g);
   q_offset_ = model_.size();  // next offset (a multiple of 16): the first Q parameter
   q_.resize(cfg_.num_q);
   tq_.resize(cfg_.num_q);
@@ -56,8 +55,7 @@ void WorldModel::Init(uint64_t seed) {
   for (auto& q : q_) q.Init(rng, true);
   pi_.Init(rng, false);
   if (cfg_.episodic) term_.Init(rng, false);  // drawn last: non-episodic inits unchanged
-  std::copy(model_.values().begin() + q_offset_, model_.values().end(),
-            target_.values().begin());
+  std::copy(model_.values().begin() + q_offset_, model_.values().end(), target_.values().begin());
 }
 
 int64_t WorldModel::NumLearnable() const {
@@ -110,7 +108,8 @@ void WorldModel::PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log
 
 WorldModel::Rollout WorldModel::RollOut(const Mat& z0, const std::vector<Mat>& actions) {
   const int n = static_cast<int>(z0.rows()), L = latent(), A = cfg_.action_dim;
-  IWM_CHECK(z0.cols() == L, "agent.model:rollout: z has ", z0.cols(), " columns (expected ", L, ")");
+  IWM_CHECK(z0.cols() == L, "agent.model:rollout: z has ", z0.cols(), " columns (expected ", L,
+            ")");
   Rollout r;
   r.latents.push_back(z0);
   MlpCache dc, rc;

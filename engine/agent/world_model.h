@@ -40,8 +40,8 @@ class WorldModel {
   TwoHotSpec two_hot() const { return {cfg_.num_bins, cfg_.vmin, cfg_.vmax}; }
   int latent() const { return cfg_.latent_dim; }
   int feat() const { return feat_; }
-  int64_t NumLearnable() const;   // model + policy parameters (without alignment padding)
-  int64_t EncoderMacs() const;    // per observation
+  int64_t NumLearnable() const;  // model + policy parameters (without alignment padding)
+  int64_t EncoderMacs() const;   // per observation
 
   // Encoder. depth: n x image_size^2 in network range (already shifted), may be null when
   // blind; prop: n x prop_dim. With train_cache the activations are kept for EncodeBackward.

@@ -25,8 +25,8 @@ const Sdf& Assembly::PlugSdf() const {
 }
 
 double MeasureClearance(const TriMesh& plug, const TriMesh& socket, const ClearanceOptions& opt) {
-  IWM_CHECK(plug.num_faces() > 0 && socket.num_faces() > 0, "assets.measure_clearance: empty mesh (",
-            plug.name, ", ", socket.name, ")");
+  IWM_CHECK(plug.num_faces() > 0 && socket.num_faces() > 0,
+            "assets.measure_clearance: empty mesh (", plug.name, ", ", socket.name, ")");
   const MeshQuery sq(socket);
   const double zmin = plug.vertices.col(2).minCoeff();
   const Aabb sb = BoundingBox(socket);
@@ -38,18 +38,24 @@ double MeasureClearance(const TriMesh& plug, const TriMesh& socket, const Cleara
     std::vector<double> cdf(plug.num_faces());
     double total = 0;
     for (int f = 0; f < plug.num_faces(); ++f) {
-      const Vector3d a = plug.vertices.row(plug.faces(f, 0)), b = plug.vertices.row(plug.faces(f, 1)),
+      const Vector3d a = plug.vertices.row(plug.faces(f, 0)),
+                     b = plug.vertices.row(plug.faces(f, 1)),
                      c = plug.vertices.row(plug.faces(f, 2));
       total += 0.5 * (b - a).cross(c - a).norm();
       cdf[f] = total;
     }
     Rng rng(opt.seed);
     for (int i = 0; i < opt.samples && total > 0; ++i) {
-      const int f = std::min<int>(plug.num_faces() - 1,
-                                  std::upper_bound(cdf.begin(), cdf.end(), rng.Uniform() * total) - cdf.begin());
+      const int f = std::min<int>(
+          plug.num_faces() - 1,
+          std::upper_bound(cdf.begin(), cdf.end(), rng.Uniform() * total) - cdf.begin());
       double r1 = rng.Uniform(), r2 = rng.Uniform();
-      if (r1 + r2 > 1) { r1 = 1 - r1; r2 = 1 - r2; }
-      const Vector3d a = plug.vertices.row(plug.faces(f, 0)), b = plug.vertices.row(plug.faces(f, 1)),
+      if (r1 + r2 > 1) {
+        r1 = 1 - r1;
+        r2 = 1 - r2;
+      }
+      const Vector3d a = plug.vertices.row(plug.faces(f, 0)),
+                     b = plug.vertices.row(plug.faces(f, 1)),
                      c = plug.vertices.row(plug.faces(f, 2));
       pts.push_back(a + r1 * (b - a) + r2 * (c - a));
     }
@@ -101,7 +107,8 @@ void BuildSdfs(Assembly& a, const SdfOptions& base, const std::string& cache_dir
 
 std::string DefaultCacheDir() {
   if (const char* d = std::getenv("IWM_CACHE_DIR"); d && *d) return d;
-  if (const char* d = std::getenv("XDG_CACHE_HOME"); d && *d) return std::string(d) + "/insertionwm";
+  if (const char* d = std::getenv("XDG_CACHE_HOME"); d && *d)
+    return std::string(d) + "/insertionwm";
   if (const char* d = std::getenv("HOME"); d && *d) return std::string(d) + "/.cache/insertionwm";
   return "/tmp/insertionwm-cache";
 }

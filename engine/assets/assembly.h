@@ -22,23 +22,23 @@
 
 namespace iwm::assets {
 
-constexpr double kFingertipOffsetM = 0.1034;   // hand origin -> fingertip centre along hand z
+constexpr double kFingertipOffsetM = 0.1034;  // hand origin -> fingertip centre along hand z
 
 struct Assembly {
-  std::string id;                       // five digits, e.g. "00015"
-  std::string source;                   // "automate" or "generated"
-  std::string family;                   // generator family ("" for AutoMate)
-  std::string dir;                      // where it was loaded from
+  std::string id;      // five digits, e.g. "00015"
+  std::string source;  // "automate" or "generated"
+  std::string family;  // generator family ("" for AutoMate)
+  std::string dir;     // where it was loaded from
   std::shared_ptr<const TriMesh> plug, socket;
-  std::shared_ptr<const Sdf> plug_sdf, socket_sdf;   // null until BuildSdfs
-  Pose grasp;                           // X_PH
-  double disassembly_dist_m = 0;        // the data set's value (AutoMate json, or the generator's)
-  double plug_density = 8000, socket_density = 8000;   // kg/m^3
+  std::shared_ptr<const Sdf> plug_sdf, socket_sdf;  // null until BuildSdfs
+  Pose grasp;                                       // X_PH
+  double disassembly_dist_m = 0;  // the data set's value (AutoMate json, or the generator's)
+  double plug_density = 8000, socket_density = 8000;  // kg/m^3
   double plug_friction = 0.5, socket_friction = 0.5;
   double clearance_m = std::numeric_limits<double>::quiet_NaN();              // measured
   double geometric_disassembly_m = std::numeric_limits<double>::quiet_NaN();  // measured
   ValidationReport plug_report, socket_report;
-  Json params = Json::object();         // generator parameters (empty for AutoMate)
+  Json params = Json::object();  // generator parameters (empty for AutoMate)
 
   // Throws a named error if the meshes are missing or the SDFs were not built.
   const Sdf& SocketSdf() const;
@@ -46,14 +46,16 @@ struct Assembly {
 };
 
 struct ClearanceOptions {
-  double seat_ignore_m = 0.001;   // plug points this close above the plug's lowest point are the seat
-  int samples = 20000;            // random surface samples on the plug (plus all its vertices)
+  double seat_ignore_m =
+      0.001;            // plug points this close above the plug's lowest point are the seat
+  int samples = 20000;  // random surface samples on the plug (plus all its vertices)
   uint64_t seed = 7;
 };
 
 // Minimum signed gap between the plug's surface and the socket's in the assembled pose,
 // ignoring the seat; negative where the data interpenetrates. Exact point-to-mesh distances.
-double MeasureClearance(const TriMesh& plug, const TriMesh& socket, const ClearanceOptions& options = {});
+double MeasureClearance(const TriMesh& plug, const TriMesh& socket,
+                        const ClearanceOptions& options = {});
 
 // The lift along the socket axis (+z) at which the plug no longer overlaps the socket's
 // bounding region: socket top minus the lowest plug point above the socket's footprint.

@@ -13,12 +13,14 @@ namespace iwm::assets {
 namespace {
 constexpr const char* kFn = "assets.load";
 
-double Num(const Json& j, const char* key, const std::string& where, double fallback, bool required) {
+double Num(const Json& j, const char* key, const std::string& where, double fallback,
+           bool required) {
   if (!j.contains(key) || j[key].is_null()) {
     IWM_CHECK(!required, kFn, ": ", where, " has no '", key, "'");
     return fallback;
   }
-  IWM_CHECK(j[key].is_number(), kFn, ": ", where, " field '", key, "' must be a number (got ", j[key].dump(), ")");
+  IWM_CHECK(j[key].is_number(), kFn, ": ", where, " field '", key, "' must be a number (got ",
+            j[key].dump(), ")");
   const double v = j[key].get<double>();
   IWM_CHECK(std::isfinite(v), kFn, ": ", where, " field '", key, "' is not finite");
   return v;
@@ -38,9 +40,10 @@ void SaveAssembly(const Assembly& a, const std::string& dir) {
   j["source"] = a.source;
   j["family"] = a.family;
   j["params"] = a.params;
-  j["grasp"] = {{"frame", "hand (palm) in plug frame, hand z down; fingertip centre 0.1034 m along hand z"},
-                {"position", {a.grasp.p.x(), a.grasp.p.y(), a.grasp.p.z()}},
-                {"quat_wxyz", {a.grasp.q.w(), a.grasp.q.x(), a.grasp.q.y(), a.grasp.q.z()}}};
+  j["grasp"] = {
+      {"frame", "hand (palm) in plug frame, hand z down; fingertip centre 0.1034 m along hand z"},
+      {"position", {a.grasp.p.x(), a.grasp.p.y(), a.grasp.p.z()}},
+      {"quat_wxyz", {a.grasp.q.w(), a.grasp.q.x(), a.grasp.q.y(), a.grasp.q.z()}}};
   j["disassembly_dist_m"] = a.disassembly_dist_m;
   j["clearance_m"] = std::isfinite(a.clearance_m) ? Json(a.clearance_m) : Json(nullptr);
   j["plug_density"] = a.plug_density;
@@ -50,7 +53,8 @@ void SaveAssembly(const Assembly& a, const std::string& dir) {
   WriteJsonFile(d + "/assembly.json", j);
 }
 
-void WriteIndex(const std::string& dir, const std::vector<std::string>& ids, const Json& generator) {
+void WriteIndex(const std::string& dir, const std::vector<std::string>& ids,
+                const Json& generator) {
   Json j;
   j["format"] = kAssemblyFormat;
   j["ids"] = ids;
@@ -63,8 +67,9 @@ std::vector<std::string> ListAssemblyIds(const std::string& dir) {
   const std::string index = dir + "/index.json";
   IWM_CHECK(FileExists(index), kFn, ": ", dir, " is not an assembly directory (no index.json)");
   const Json j = ReadJsonFile(index);
-  IWM_CHECK(j.contains("format") && j["format"] == kAssemblyFormat, kFn, ": ", index, " has format ",
-            j.contains("format") ? j["format"].dump() : "none", " (expected \"", kAssemblyFormat, "\")");
+  IWM_CHECK(j.contains("format") && j["format"] == kAssemblyFormat, kFn, ": ", index,
+            " has format ", j.contains("format") ? j["format"].dump() : "none", " (expected \"",
+            kAssemblyFormat, "\")");
   IWM_CHECK(j.contains("ids") && j["ids"].is_array(), kFn, ": ", index, " has no 'ids' list");
   std::vector<std::string> ids;
   for (const Json& e : j["ids"]) {
@@ -75,12 +80,13 @@ std::vector<std::string> ListAssemblyIds(const std::string& dir) {
   return ids;
 }
 
-std::vector<Assembly> LoadAssemblies(const std::string& dir, const std::vector<std::string>& want, bool measure) {
+std::vector<Assembly> LoadAssemblies(const std::string& dir, const std::vector<std::string>& want,
+                                     bool measure) {
   const std::vector<std::string> all = ListAssemblyIds(dir);
   std::vector<std::string> ids = want.empty() ? all : want;
   for (const std::string& id : ids)
-    IWM_CHECK(std::find(all.begin(), all.end(), id) != all.end(), kFn, ": assembly id '", id, "' not in ", dir,
-              "/index.json");
+    IWM_CHECK(std::find(all.begin(), all.end(), id) != all.end(), kFn, ": assembly id '", id,
+              "' not in ", dir, "/index.json");
   std::vector<Assembly> out(ids.size());
   std::vector<std::string> errors(ids.size());
   GlobalPool().ParallelFor(ids.size(), [&](size_t i, int) {
@@ -89,7 +95,8 @@ std::vector<Assembly> LoadAssemblies(const std::string& dir, const std::vector<s
       const std::string d = dir + "/" + ids[i];
       const std::string jf = d + "/assembly.json";
       const Json j = ReadJsonFile(jf);
-      IWM_CHECK(j.value("id", "") == ids[i], kFn, ": ", jf, " has id ", j.value("id", "<none>"), " (expected ", ids[i], ")");
+      IWM_CHECK(j.value("id", "") == ids[i], kFn, ": ", jf, " has id ", j.value("id", "<none>"),
+                " (expected ", ids[i], ")");
       a.id = ids[i];
       a.dir = dir;
       a.source = j.value("source", "generated");
@@ -98,13 +105,15 @@ std::vector<Assembly> LoadAssemblies(const std::string& dir, const std::vector<s
       IWM_CHECK(j.contains("grasp") && j["grasp"].is_object(), kFn, ": ", jf, " has no grasp");
       const Json& g = j["grasp"];
       IWM_CHECK(g.contains("position") && g["position"].is_array() && g["position"].size() == 3 &&
-                    g.contains("quat_wxyz") && g["quat_wxyz"].is_array() && g["quat_wxyz"].size() == 4,
+                    g.contains("quat_wxyz") && g["quat_wxyz"].is_array() &&
+                    g["quat_wxyz"].size() == 4,
                 kFn, ": ", jf, " grasp needs position[3] and quat_wxyz[4]");
       double v[7];
       for (int k = 0; k < 3; ++k) v[k] = g["position"][k].get<double>();
       for (int k = 0; k < 4; ++k) v[3 + k] = g["quat_wxyz"][k].get<double>();
       const Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);
-      IWM_CHECK(std::abs(q.norm() - 1) < 1e-3, kFn, ": ", jf, " grasp quaternion is not unit (norm ", q.norm(), ")");
+      IWM_CHECK(std::abs(q.norm() - 1) < 1e-3, kFn, ": ", jf,
+                " grasp quaternion is not unit (norm ", q.norm(), ")");
       a.grasp = Pose(Eigen::Vector3d(v[0], v[1], v[2]), q);
       a.disassembly_dist_m = Num(j, "disassembly_dist_m", jf, 0, true);
       a.clearance_m = Num(j, "clearance_m", jf, std::nan(""), false);
@@ -112,15 +121,21 @@ std::vector<Assembly> LoadAssemblies(const std::string& dir, const std::vector<s
       a.socket_density = Num(j, "socket_density", jf, 8000, false);
       a.plug_friction = Num(j, "plug_friction", jf, 0.5, false);
       a.socket_friction = Num(j, "socket_friction", jf, 0.5, false);
-      IWM_CHECK(a.plug_density > 0 && a.socket_density > 0 && a.plug_friction >= 0 && a.socket_friction >= 0, kFn,
-                ": ", jf, " densities must be > 0 and frictions >= 0");
+      IWM_CHECK(a.plug_density > 0 && a.socket_density > 0 && a.plug_friction >= 0 &&
+                    a.socket_friction >= 0,
+                kFn, ": ", jf, " densities must be > 0 and frictions >= 0");
       for (const char* part : {"plug", "socket"}) {
         TriMesh m = LoadMesh(d + "/" + part + ".obj");
         ValidationReport r = ValidateMesh(m);
         IWM_CHECK(r.ok(), kFn, ": ", r.errors.front().message);
         auto mp = std::make_shared<const TriMesh>(std::move(m));
-        if (std::string(part) == "plug") { a.plug = mp; a.plug_report = r; }
-        else { a.socket = mp; a.socket_report = r; }
+        if (std::string(part) == "plug") {
+          a.plug = mp;
+          a.plug_report = r;
+        } else {
+          a.socket = mp;
+          a.socket_report = r;
+        }
       }
       a.geometric_disassembly_m = MeasureDisassemblyDistance(*a.plug, *a.socket);
       if (measure || !std::isfinite(a.clearance_m)) Measure(a);

@@ -20,7 +20,8 @@ void SaveAssembly(const Assembly& a, const std::string& dir);  // writes <dir>/<
 void WriteIndex(const std::string& dir, const std::vector<std::string>& ids, const Json& generator);
 // Loads every assembly listed in <dir>/index.json (or the ids given). measure: recompute
 // clearance and disassembly distance from the meshes (otherwise the stored values are used).
-std::vector<Assembly> LoadAssemblies(const std::string& dir, const std::vector<std::string>& ids = {},
+std::vector<Assembly> LoadAssemblies(const std::string& dir,
+                                     const std::vector<std::string>& ids = {},
                                      bool measure = false);
 std::vector<std::string> ListAssemblyIds(const std::string& dir);
 

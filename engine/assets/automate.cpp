@@ -54,38 +54,44 @@ MeshRef MeshFromUrdf(const std::string& urdf_path) {
       auto mesh = std::dynamic_pointer_cast<urdf::Mesh>(g);
       if (!mesh) continue;
       std::string file = mesh->filename;
-      if (file.rfind("package://", 0) == 0) {  // package://<pkg>/rest -> rest, next to the URDF's parent
+      if (file.rfind("package://", 0) ==
+          0) {  // package://<pkg>/rest -> rest, next to the URDF's parent
         const size_t slash = file.find('/', 10);
         file = slash == std::string::npos ? file.substr(10) : "../" + file.substr(slash + 1);
       } else if (file.rfind("file://", 0) == 0) {
         file = file.substr(7);
       }
       MeshRef r;
-      r.path = fs::path(file).is_absolute() ? file : (fs::path(urdf_path).parent_path() / file).lexically_normal().string();
+      r.path = fs::path(file).is_absolute()
+                   ? file
+                   : (fs::path(urdf_path).parent_path() / file).lexically_normal().string();
       r.scale = Eigen::Vector3d(mesh->scale.x, mesh->scale.y, mesh->scale.z);
       IWM_CHECK(r.scale.allFinite() && (r.scale.array() != 0).all() &&
                     (r.scale.array().abs() <= 1e6).all(),
-                kFn, ": URDF ", urdf_path, ": mesh scale is (", r.scale.x(), ", ", r.scale.y(), ", ",
-                r.scale.z(), ") (expected finite, non-zero factors of magnitude at most 1e6)");
+                kFn, ": URDF ", urdf_path, ": mesh scale is (", r.scale.x(), ", ", r.scale.y(),
+                ", ", r.scale.z(),
+                ") (expected finite, non-zero factors of magnitude at most 1e6)");
       return r;
     }
   }
   Fail(kFn, ": URDF ", urdf_path, " has no mesh geometry");
 }
 
-std::shared_ptr<const TriMesh> LoadPart(const std::string& dir, const std::string& id, const char* part,
-                                        ValidationReport* report) {
+std::shared_ptr<const TriMesh> LoadPart(const std::string& dir, const std::string& id,
+                                        const char* part, ValidationReport* report) {
   MeshRef ref;
   ref.path = dir + "/mesh/" + id + "/asset_" + part + ".obj";
   const std::string urdf = dir + "/urdf/" + id + "_" + part + ".urdf";
   if (FileExists(urdf)) ref = MeshFromUrdf(urdf);
-  IWM_CHECK(FileExists(ref.path), kFn, ": assembly ", id, ": ", part, " mesh not found: ", ref.path);
+  IWM_CHECK(FileExists(ref.path), kFn, ": assembly ", id, ": ", part,
+            " mesh not found: ", ref.path);
   TriMesh m = LoadMesh(ref.path);
   for (int k = 0; k < 3; ++k) m.vertices.col(k) *= ref.scale[k];
-  if (ref.scale.prod() < 0) m.faces.col(1).swap(m.faces.col(2));  // a mirroring scale flips orientation
+  if (ref.scale.prod() < 0)
+    m.faces.col(1).swap(m.faces.col(2));  // a mirroring scale flips orientation
   *report = ValidateMesh(m);
-  IWM_CHECK(report->ok(), kFn, ": assembly ", id, ": ", part, " mesh cannot be used: ",
-            report->errors.front().message);
+  IWM_CHECK(report->ok(), kFn, ": assembly ", id, ": ", part,
+            " mesh cannot be used: ", report->errors.front().message);
   return std::make_shared<const TriMesh>(std::move(m));
 }
 
@@ -99,11 +105,13 @@ std::vector<std::string> ListAutomateIds(const std::string& dir) {
   for (const auto& e : fs::directory_iterator(dir + "/mesh")) {
     if (!e.is_directory()) continue;
     const std::string id = e.path().filename().string();
-    if (FileExists(e.path().string() + "/asset_plug.obj") && FileExists(e.path().string() + "/asset_socket.obj"))
+    if (FileExists(e.path().string() + "/asset_plug.obj") &&
+        FileExists(e.path().string() + "/asset_socket.obj"))
       ids.push_back(id);
   }
   std::sort(ids.begin(), ids.end());
-  IWM_CHECK(!ids.empty(), kFn, ": no assemblies under ", dir, "/mesh (expected <id>/asset_plug.obj and asset_socket.obj)");
+  IWM_CHECK(!ids.empty(), kFn, ": no assemblies under ", dir,
+            "/mesh (expected <id>/asset_plug.obj and asset_socket.obj)");
   return ids;
 }
 
@@ -111,8 +119,9 @@ std::vector<Assembly> LoadAutomate(const std::string& dir, const AutomateOptions
   const std::vector<std::string> all = ListAutomateIds(dir);
   std::vector<std::string> ids = options.ids.empty() ? all : options.ids;
   for (const std::string& id : ids) {
-    IWM_CHECK(std::binary_search(all.begin(), all.end(), id), kFn, ": assembly id '", id, "' not found in ", dir,
-              "/mesh (", all.size(), " ids there, from ", all.front(), " to ", all.back(), ")");
+    IWM_CHECK(std::binary_search(all.begin(), all.end(), id), kFn, ": assembly id '", id,
+              "' not found in ", dir, "/mesh (", all.size(), " ids there, from ", all.front(),
+              " to ", all.back(), ")");
   }
   const std::string grasp_file = FindFile(dir, "plug_grasps.json");
   const std::string dist_file = FindFile(dir, "disassembly_dist.json");
@@ -136,35 +145,38 @@ std::vector<Assembly> LoadAutomate(const std::string& dir, const AutomateOptions
               " must be 7 numbers (x, y, z, qw, qx, qy, qz) (got ", g.dump(), ")");
     double v[7];
     for (int k = 0; k < 7; ++k) {
-      IWM_CHECK(g[k].is_number() && std::isfinite(g[k].get<double>()), kFn, ": ", grasp_file, " entry ", key,
-                " value ", k, " is not a finite number");
+      IWM_CHECK(g[k].is_number() && std::isfinite(g[k].get<double>()), kFn, ": ", grasp_file,
+                " entry ", key, " value ", k, " is not a finite number");
       v[k] = g[k].get<double>();
     }
     const Eigen::Quaterniond q(v[3], v[4], v[5], v[6]);  // stored w first
     IWM_CHECK(std::abs(q.norm() - 1) < 1e-3, kFn, ": ", grasp_file, " entry ", key,
               " quaternion is not unit (norm ", q.norm(), ")");
     a.grasp = Pose(Eigen::Vector3d(v[0], v[1], v[2]), q);
-    IWM_CHECK(dists.contains(key) && dists[key].is_number(), kFn, ": ", dist_file, " has no number for ", key);
+    IWM_CHECK(dists.contains(key) && dists[key].is_number(), kFn, ": ", dist_file,
+              " has no number for ", key);
     a.disassembly_dist_m = dists[key].get<double>();
-    IWM_CHECK(std::isfinite(a.disassembly_dist_m) && a.disassembly_dist_m > 0, kFn, ": ", dist_file, " ", key,
-              " must be > 0 (got ", a.disassembly_dist_m, ")");
+    IWM_CHECK(std::isfinite(a.disassembly_dist_m) && a.disassembly_dist_m > 0, kFn, ": ", dist_file,
+              " ", key, " must be > 0 (got ", a.disassembly_dist_m, ")");
     if (info.contains(key)) {
       const Json& e = info[key];
       auto read = [&](const std::string& part, double* density, double* friction) {
         const std::string k = a.id + "_" + part;
         if (!e.contains(k)) return;
         const Json& p = e[k];
-        IWM_CHECK(p.is_object(), kFn, ": ", info_file, " ", k, " must be a mapping (got ", p.dump(), ")");
-        for (auto [name, value] : {std::pair{"density", density}, std::pair{"friction", friction}}) {
+        IWM_CHECK(p.is_object(), kFn, ": ", info_file, " ", k, " must be a mapping (got ", p.dump(),
+                  ")");
+        for (auto [name, value] :
+             {std::pair{"density", density}, std::pair{"friction", friction}}) {
           if (!p.contains(name)) continue;
           const Json& x = p[name];
-          IWM_CHECK(x.is_number() && std::isfinite(x.get<double>()), kFn, ": ", info_file, " ", k, ".",
-                    name, " is ", x.is_number() ? std::to_string(x.get<double>()) : x.dump(),
+          IWM_CHECK(x.is_number() && std::isfinite(x.get<double>()), kFn, ": ", info_file, " ", k,
+                    ".", name, " is ", x.is_number() ? std::to_string(x.get<double>()) : x.dump(),
                     " (expected a finite number)");
           *value = x.get<double>();
         }
-        IWM_CHECK(*density > 0 && *friction >= 0, kFn, ": ", info_file, " ", k, " has density ", *density,
-                  " and friction ", *friction, " (expected > 0 and >= 0)");
+        IWM_CHECK(*density > 0 && *friction >= 0, kFn, ": ", info_file, " ", k, " has density ",
+                  *density, " and friction ", *friction, " (expected > 0 and >= 0)");
       };
       read("plug", &a.plug_density, &a.plug_friction);
       read("socket", &a.socket_density, &a.socket_friction);

@@ -19,9 +19,9 @@
 namespace iwm::assets {
 
 struct AutomateOptions {
-  std::vector<std::string> ids;   // empty: every id found under mesh/
-  bool measure = true;            // compute clearance and geometric disassembly distance
-  bool progress = true;           // show a progress line
+  std::vector<std::string> ids;  // empty: every id found under mesh/
+  bool measure = true;           // compute clearance and geometric disassembly distance
+  bool progress = true;          // show a progress line
 };
 
 // Ids with both meshes under dir/mesh/, sorted. Throws naming dir when it is not an AutoMate

@@ -1,11 +1,12 @@
 #include "assets/generator.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
 #include <map>
-#include <unistd.h>
 
 #include "assets/assembly_io.h"
 #include "assets/mesh_validate.h"
@@ -44,7 +45,10 @@ class MeshBuilder {
     for (const poly::Tri& t : poly::Triangulate(outer, holes)) {
       const int a = V(pts[t[0]].x, pts[t[0]].y, z), b = V(pts[t[1]].x, pts[t[1]].y, z),
                 c = V(pts[t[2]].x, pts[t[2]].y, z);
-      if (up) T(a, b, c); else T(a, c, b);
+      if (up)
+        T(a, b, c);
+      else
+        T(a, c, b);
     }
   }
   // Vertical wall along a CCW ring from z0 to z1; outward = material inside the ring.
@@ -56,8 +60,13 @@ class MeshBuilder {
       const size_t j = (i + 1) % n;
       const int a0 = V(lo[i].x, lo[i].y, z0), b0 = V(lo[j].x, lo[j].y, z0);
       const int a1 = V(hi[i].x, hi[i].y, z1), b1 = V(hi[j].x, hi[j].y, z1);
-      if (outward) { T(a0, b0, b1); T(a0, b1, a1); }
-      else { T(a0, b1, b0); T(a0, a1, b1); }
+      if (outward) {
+        T(a0, b0, b1);
+        T(a0, b1, a1);
+      } else {
+        T(a0, b1, b0);
+        T(a0, a1, b1);
+      }
     }
   }
   TriMesh Finish(const std::string& name) const {
@@ -80,7 +89,9 @@ class MeshBuilder {
 
 Polygon Rect(double hx, double hy) { return {{-hx, -hy}, {hx, -hy}, {hx, hy}, {-hx, hy}}; }
 
-Polygon Circle(int n, double r, double cx = 0, double cy = 0) { return poly::RegularPolygon(n, r, 0, cx, cy); }
+Polygon Circle(int n, double r, double cx = 0, double cy = 0) {
+  return poly::RegularPolygon(n, r, 0, cx, cy);
+}
 
 Polygon Ellipse(int n, double a, double b) {
   Polygon p(n);
@@ -151,39 +162,66 @@ Polygon NotchedCircle(int n, double r, double w, double dep) {
 }
 
 struct Sections {
-  std::vector<Polygon> lower;   // plug sections entering the pocket (two for two_pin)
-  Polygon upper;                // stepped: the wide part; two_pin: the bridge plate
+  std::vector<Polygon> lower;  // plug sections entering the pocket (two for two_pin)
+  Polygon upper;               // stepped: the wide part; two_pin: the bridge plate
 };
 
 Sections PlugSections(const ShapeParams& p) {
   const double s = p.size_m, a = p.aspect;
   Sections out;
   const std::string& f = p.family;
-  if (f == "round") out.lower = {Circle(48, s / 2)};
-  else if (f == "square") out.lower = {Rect(s / 2, s / 2)};
-  else if (f == "rectangle") out.lower = {Rect(s / 2, s * a / 2)};
-  else if (f == "triangle") out.lower = {poly::RegularPolygon(3, s / (2 * std::sqrt(3.0)), -poly::kPi / 2)};
-  else if (f == "hexagon") out.lower = {poly::RegularPolygon(6, s / 2)};
-  else if (f == "star") out.lower = {Star(p.points, s / 2, s / 2 * p.inner_ratio)};
+  if (f == "round")
+    out.lower = {Circle(48, s / 2)};
+  else if (f == "square")
+    out.lower = {Rect(s / 2, s / 2)};
+  else if (f == "rectangle")
+    out.lower = {Rect(s / 2, s * a / 2)};
+  else if (f == "triangle")
+    out.lower = {poly::RegularPolygon(3, s / (2 * std::sqrt(3.0)), -poly::kPi / 2)};
+  else if (f == "hexagon")
+    out.lower = {poly::RegularPolygon(6, s / 2)};
+  else if (f == "star")
+    out.lower = {Star(p.points, s / 2, s / 2 * p.inner_ratio)};
   else if (f == "cross") {
     const double h = s / 2, t = s * a / 2;
-    out.lower = {{{-t, -h}, {t, -h}, {t, -t}, {h, -t}, {h, t}, {t, t}, {t, h}, {-t, h}, {-t, t}, {-h, t}, {-h, -t}, {-t, -t}}};
+    out.lower = {{{-t, -h},
+                  {t, -h},
+                  {t, -t},
+                  {h, -t},
+                  {h, t},
+                  {t, t},
+                  {t, h},
+                  {-t, h},
+                  {-t, t},
+                  {-h, t},
+                  {-h, -t},
+                  {-t, -t}}};
   } else if (f == "l_shape") {
     const double h = s / 2, t = s * a;
     out.lower = {{{-h, -h}, {h, -h}, {h, -h + t}, {-h + t, -h + t}, {-h + t, h}, {-h, h}}};
   } else if (f == "t_shape") {
     const double h = s / 2, t = s * a;
-    out.lower = {{{-t / 2, -h}, {t / 2, -h}, {t / 2, h - t}, {h, h - t}, {h, h}, {-h, h}, {-h, h - t}, {-t / 2, h - t}}};
+    out.lower = {{{-t / 2, -h},
+                  {t / 2, -h},
+                  {t / 2, h - t},
+                  {h, h - t},
+                  {h, h},
+                  {-h, h},
+                  {-h, h - t},
+                  {-t / 2, h - t}}};
   } else if (f == "keyed_round") {
-    if (p.key == "flat") out.lower = {ClipBelow(Circle(48, s / 2), -s / 2 * (1 - 2 * p.inner_ratio))};
+    if (p.key == "flat")
+      out.lower = {ClipBelow(Circle(48, s / 2), -s / 2 * (1 - 2 * p.inner_ratio))};
     else {
       // The groove becomes a ridge in the hole, narrowed by twice the clearance and chamfer:
       // keep at least 1.5 mm of it.
       const double w = std::max(s * 0.22, 2 * (p.clearance_m + p.chamfer_m) + 0.0015);
-      IWM_CHECK(w < 0.6 * s, kFn, ": keyed_round groove too wide for the size (", w, " m for ", s, " m)");
+      IWM_CHECK(w < 0.6 * s, kFn, ": keyed_round groove too wide for the size (", w, " m for ", s,
+                " m)");
       out.lower = {NotchedCircle(48, s / 2, w, s / 2 * p.inner_ratio)};
     }
-  } else if (f == "oval") out.lower = {Ellipse(48, s / 2, s * a / 2)};
+  } else if (f == "oval")
+    out.lower = {Ellipse(48, s / 2, s * a / 2)};
   else if (f == "two_pin") {
     // Pins far enough apart that the two holes (widened by clearance and chamfer) keep a
     // web of at least 2 mm between them.
@@ -212,15 +250,19 @@ double MaxRadius(const std::vector<Polygon>& ps) {
 void Bounds(const std::vector<Polygon>& ps, double* hx, double* hy) {
   *hx = *hy = 0;
   for (const Polygon& p : ps)
-    for (const P2& v : p) { *hx = std::max(*hx, std::abs(v.x)); *hy = std::max(*hy, std::abs(v.y)); }
+    for (const P2& v : p) {
+      *hx = std::max(*hx, std::abs(v.x));
+      *hy = std::max(*hy, std::abs(v.y));
+    }
 }
 
 }  // namespace
 
 const std::vector<std::string>& GeneratorFamilies() {
-  static const std::vector<std::string> f = {"round",     "square",     "rectangle",     "triangle",      "hexagon",
-                                             "star",      "cross",      "l_shape",       "t_shape",       "keyed_round",
-                                             "oval",      "two_pin",    "stepped_round", "stepped_square"};
+  static const std::vector<std::string> f = {
+      "round", "square",  "rectangle",     "triangle",      "hexagon",
+      "star",  "cross",   "l_shape",       "t_shape",       "keyed_round",
+      "oval",  "two_pin", "stepped_round", "stepped_square"};
   return f;
 }
 
@@ -237,11 +279,20 @@ int SymmetryOrder(const ShapeParams& p) {
 }
 
 Json ShapeParams::ToJson() const {
-  Json j = {{"family", family},         {"size_m", size_m},       {"aspect", aspect},
-            {"plug_height_m", plug_height_m}, {"pocket_depth_m", pocket_depth_m}, {"floor_m", floor_m},
-            {"wall_m", wall_m},         {"clearance_m", clearance_m}, {"chamfer_m", chamfer_m},
-            {"outer", outer},           {"points", points},       {"inner_ratio", inner_ratio},
-            {"key", key},               {"grip_depth_m", grip_depth_m}};
+  Json j = {{"family", family},
+            {"size_m", size_m},
+            {"aspect", aspect},
+            {"plug_height_m", plug_height_m},
+            {"pocket_depth_m", pocket_depth_m},
+            {"floor_m", floor_m},
+            {"wall_m", wall_m},
+            {"clearance_m", clearance_m},
+            {"chamfer_m", chamfer_m},
+            {"outer", outer},
+            {"points", points},
+            {"inner_ratio", inner_ratio},
+            {"key", key},
+            {"grip_depth_m", grip_depth_m}};
   return j;
 }
 
@@ -250,7 +301,8 @@ ShapeParams ShapeParams::FromJson(const Json& j, const std::string& where) {
   IWM_CHECK(j.is_object(), where, ": params must be an object");
   auto num = [&](const char* k, double* v) {
     if (!j.contains(k)) return;
-    IWM_CHECK(j[k].is_number() && std::isfinite(j[k].get<double>()), where, ": params.", k, " must be a number");
+    IWM_CHECK(j[k].is_number() && std::isfinite(j[k].get<double>()), where, ": params.", k,
+              " must be a number");
     *v = j[k].get<double>();
   };
   auto str = [&](const char* k, std::string* v) {
@@ -302,11 +354,16 @@ ShapeParams DrawParams(const GeneratorOptions& o, int index) {
   if (f == "two_pin") p.outer = "box";
   p.chamfer_m = (o.chamfer && r.Uniform() < 0.5) ? Quant(r.Uniform(0.0005, 0.0015)) : 0.0;
   p.chamfer_m = std::min(p.chamfer_m, Quant(p.wall_m / 3));
-  if (f == "rectangle") p.aspect = Quant(r.Uniform(0.4, 0.7), 0.01);
-  else if (f == "oval") p.aspect = Quant(r.Uniform(0.5, 0.75), 0.01);
-  else if (f == "cross") p.aspect = Quant(r.Uniform(0.3, 0.45), 0.01);
-  else if (f == "l_shape" || f == "t_shape") p.aspect = Quant(r.Uniform(0.35, 0.5), 0.01);
-  else p.aspect = 1.0;
+  if (f == "rectangle")
+    p.aspect = Quant(r.Uniform(0.4, 0.7), 0.01);
+  else if (f == "oval")
+    p.aspect = Quant(r.Uniform(0.5, 0.75), 0.01);
+  else if (f == "cross")
+    p.aspect = Quant(r.Uniform(0.3, 0.45), 0.01);
+  else if (f == "l_shape" || f == "t_shape")
+    p.aspect = Quant(r.Uniform(0.35, 0.5), 0.01);
+  else
+    p.aspect = 1.0;
   if (f == "star") {
     p.points = 4 + static_cast<int>(r.Below(3));
     p.inner_ratio = Quant(r.Uniform(0.5, 0.65), 0.01);
@@ -314,7 +371,8 @@ ShapeParams DrawParams(const GeneratorOptions& o, int index) {
     p.key = r.Uniform() < 0.5 ? "flat" : "tab";
     p.inner_ratio = Quant(r.Uniform(0.15, 0.3), 0.01);
     if (p.key == "tab")  // the ridge left in the hole must stay >= 1.5 mm wide (PlugSections)
-      p.chamfer_m = std::max(0.0, std::min(p.chamfer_m, Quant((0.55 * p.size_m - 0.0015) / 2 - p.clearance_m)));
+      p.chamfer_m = std::max(
+          0.0, std::min(p.chamfer_m, Quant((0.55 * p.size_m - 0.0015) / 2 - p.clearance_m)));
   } else if (f == "stepped_round" || f == "stepped_square") {
     p.inner_ratio = Quant(r.Uniform(0.55, 0.75), 0.01);
     p.size_m = std::max(p.size_m, 0.012);
@@ -330,11 +388,13 @@ ShapeParams DrawParams(const GeneratorOptions& o, int index) {
 
 Assembly BuildAssembly(const ShapeParams& p, const std::string& id) {
   CheckId(id, kFn);
-  IWM_CHECK(p.size_m > 0.002 && p.size_m < 0.2, kFn, ": ", id, " size_m out of range (got ", p.size_m, ")");
-  IWM_CHECK(p.clearance_m >= 0 && p.clearance_m < 0.005, kFn, ": ", id, " clearance_m out of range (got ",
-            p.clearance_m, ")");
+  IWM_CHECK(p.size_m > 0.002 && p.size_m < 0.2, kFn, ": ", id, " size_m out of range (got ",
+            p.size_m, ")");
+  IWM_CHECK(p.clearance_m >= 0 && p.clearance_m < 0.005, kFn, ": ", id,
+            " clearance_m out of range (got ", p.clearance_m, ")");
   IWM_CHECK(p.pocket_depth_m > 0.002 && p.plug_height_m > p.pocket_depth_m + 0.004, kFn, ": ", id,
-            " plug_height_m must exceed pocket_depth_m by 4 mm (got ", p.plug_height_m, ", ", p.pocket_depth_m, ")");
+            " plug_height_m must exceed pocket_depth_m by 4 mm (got ", p.plug_height_m, ", ",
+            p.pocket_depth_m, ")");
   const Sections plug_sec = PlugSections(p);
   const double c = p.clearance_m;
   std::vector<Polygon> holes;
@@ -355,10 +415,15 @@ Assembly BuildAssembly(const ShapeParams& p, const std::string& id) {
     double hx, hy;
     Bounds(top_rings, &hx, &hy);
     const double rmax = MaxRadius(top_rings);
-    if (p.outer == "box") outer = Rect(Quant(hx + p.wall_m), Quant(hy + p.wall_m));
-    else if (p.outer == "cylinder") outer = Circle(64, Quant(rmax + p.wall_m));
-    else if (p.outer == "hexagon") outer = poly::RegularPolygon(6, Quant(rmax + p.wall_m));
-    else Fail(kFn, ": ", id, " unknown outer shape '", p.outer, "' (expected box, cylinder or hexagon)");
+    if (p.outer == "box")
+      outer = Rect(Quant(hx + p.wall_m), Quant(hy + p.wall_m));
+    else if (p.outer == "cylinder")
+      outer = Circle(64, Quant(rmax + p.wall_m));
+    else if (p.outer == "hexagon")
+      outer = poly::RegularPolygon(6, Quant(rmax + p.wall_m));
+    else
+      Fail(kFn, ": ", id, " unknown outer shape '", p.outer,
+           "' (expected box, cylinder or hexagon)");
   }
   MeshBuilder sock;
   std::vector<Polygon> mouth;  // rings at the socket top (chamfer-widened)
@@ -425,22 +490,26 @@ Assembly BuildAssembly(const ShapeParams& p, const std::string& id) {
   // Hand above the plug, z down (180 degrees about x), fingertips grip_depth below the top.
   const double tip_z = z_plug_top - p.grip_depth_m;
   a.grasp = Pose(Eigen::Vector3d(0, 0, tip_z + kFingertipOffsetM), Eigen::Quaterniond(0, 1, 0, 0));
-  a.disassembly_dist_m = z_top - z_floor;   // the plug's bottom reaches the socket top
-  a.clearance_m = c;                        // by construction; Measure() recomputes it
+  a.disassembly_dist_m = z_top - z_floor;  // the plug's bottom reaches the socket top
+  a.clearance_m = c;                       // by construction; Measure() recomputes it
   a.geometric_disassembly_m = a.disassembly_dist_m;
   return a;
 }
 
 std::vector<Assembly> Generate(const GeneratorOptions& o, const std::string& dir) {
   IWM_CHECK(o.count >= 1 && o.count <= 99999, kFn, ": count must be 1..99999 (got ", o.count, ")");
-  IWM_CHECK(o.first_id >= 0 && o.first_id + o.count - 1 <= 99999, kFn, ": ids would exceed 99999 (first_id ",
-            o.first_id, ", count ", o.count, ")");
-  IWM_CHECK(o.min_clearance_m >= 0 && o.max_clearance_m >= o.min_clearance_m && o.max_clearance_m < 0.005, kFn,
-            ": clearance range must satisfy 0 <= min <= max < 5 mm (got ", o.min_clearance_m, ", ", o.max_clearance_m, ")");
+  IWM_CHECK(o.first_id >= 0 && o.first_id + o.count - 1 <= 99999, kFn,
+            ": ids would exceed 99999 (first_id ", o.first_id, ", count ", o.count, ")");
+  IWM_CHECK(
+      o.min_clearance_m >= 0 && o.max_clearance_m >= o.min_clearance_m && o.max_clearance_m < 0.005,
+      kFn, ": clearance range must satisfy 0 <= min <= max < 5 mm (got ", o.min_clearance_m, ", ",
+      o.max_clearance_m, ")");
   IWM_CHECK(o.min_size_m >= 0.004 && o.max_size_m >= o.min_size_m && o.max_size_m <= 0.1, kFn,
-            ": size range must satisfy 4 mm <= min <= max <= 100 mm (got ", o.min_size_m, ", ", o.max_size_m, ")");
+            ": size range must satisfy 4 mm <= min <= max <= 100 mm (got ", o.min_size_m, ", ",
+            o.max_size_m, ")");
   for (const std::string& f : o.families)
-    IWM_CHECK(std::find(GeneratorFamilies().begin(), GeneratorFamilies().end(), f) != GeneratorFamilies().end(),
+    IWM_CHECK(std::find(GeneratorFamilies().begin(), GeneratorFamilies().end(), f) !=
+                  GeneratorFamilies().end(),
               kFn, ": unknown family '", f, "'");
   std::vector<Assembly> out(o.count);
   std::vector<std::string> ids(o.count);
@@ -456,9 +525,13 @@ std::vector<Assembly> Generate(const GeneratorOptions& o, const std::string& dir
   progress.Update(o.count);
   progress.Finish();
   if (!dir.empty()) {
-    Json gen = {{"seed", o.seed}, {"count", o.count}, {"first_id", o.first_id}, {"version", kGeneratorVersion},
+    Json gen = {{"seed", o.seed},
+                {"count", o.count},
+                {"first_id", o.first_id},
+                {"version", kGeneratorVersion},
                 {"clearance_range_m", {o.min_clearance_m, o.max_clearance_m}},
-                {"size_range_m", {o.min_size_m, o.max_size_m}}, {"chamfer", o.chamfer},
+                {"size_range_m", {o.min_size_m, o.max_size_m}},
+                {"chamfer", o.chamfer},
                 {"families", o.families.empty() ? Json(GeneratorFamilies()) : Json(o.families)}};
     WriteIndex(dir, ids, gen);
   }
@@ -467,10 +540,12 @@ std::vector<Assembly> Generate(const GeneratorOptions& o, const std::string& dir
 
 std::string DefaultSetDir(const std::string& cache_dir) {
   const std::string base = cache_dir.empty() ? DefaultCacheDir() : cache_dir;
-  return base + "/generated-v" + std::to_string(kGeneratorVersion) + "-" + std::to_string(kDefaultSeed);
+  return base + "/generated-v" + std::to_string(kGeneratorVersion) + "-" +
+         std::to_string(kDefaultSeed);
 }
 
-std::vector<Assembly> LoadDefaultSet(const std::string& cache_dir, const std::vector<std::string>& ids) {
+std::vector<Assembly> LoadDefaultSet(const std::string& cache_dir,
+                                     const std::vector<std::string>& ids) {
   const std::string dir = DefaultSetDir(cache_dir);
   if (!FileExists(dir + "/index.json")) {
     // Generate into a private directory, then rename: a concurrent first use never sees half a set.
@@ -483,8 +558,8 @@ std::vector<Assembly> LoadDefaultSet(const std::string& cache_dir, const std::ve
     std::error_code ec;
     std::filesystem::rename(tmp, dir, ec);
     if (ec) std::filesystem::remove_all(tmp);  // someone else won the race: use theirs
-    IWM_CHECK(FileExists(dir + "/index.json"), kFn, ": could not create the default set in ", dir, " (",
-              ec.message(), ")");
+    IWM_CHECK(FileExists(dir + "/index.json"), kFn, ": could not create the default set in ", dir,
+              " (", ec.message(), ")");
   }
   return LoadAssemblies(dir, ids, false);
 }

@@ -1,12 +1,12 @@
 #include "assets/mesh_io.h"
 
-#include <assimp/Exporter.hpp>
-#include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
 #include <algorithm>
 #include <array>
+#include <assimp/Exporter.hpp>
+#include <assimp/Importer.hpp>
 #include <cctype>
 #include <cerrno>
 #include <cmath>
@@ -25,7 +25,8 @@ namespace {
 
 std::string Extension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   return ext;
 }
 
@@ -47,7 +48,8 @@ void AppendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& par
                        base + static_cast<int>(face.mIndices[2])});
     }
   }
-  for (unsigned c = 0; c < node->mNumChildren; ++c) AppendNode(scene, node->mChildren[c], m, verts, faces);
+  for (unsigned c = 0; c < node->mNumChildren; ++c)
+    AppendNode(scene, node->mChildren[c], m, verts, faces);
 }
 
 // A binary STL's triangle count, checked against the file's size before assimp reads it:
@@ -109,9 +111,8 @@ void CheckObjText(const std::string& path) {
         errno = 0;
         const long long idx = std::strtoll(q, &next, 10);
         if (next == q) break;  // not a number: assimp names the defect
-        IWM_CHECK(errno != ERANGE && idx != 0 && idx >= -vertices,
-                  "assets.load_mesh: ", path, ":", line_no, ": face index ",
-                  std::string(q, std::min<size_t>(size_t(next - q), 32)),
+        IWM_CHECK(errno != ERANGE && idx != 0 && idx >= -vertices, "assets.load_mesh: ", path, ":",
+                  line_no, ": face index ", std::string(q, std::min<size_t>(size_t(next - q), 32)),
                   " is out of range (", vertices, " vertices so far; expected 1..", vertices,
                   " or -", vertices, "..-1)");
         if (idx > max_index) max_index = idx, max_line = line_no;
@@ -144,7 +145,8 @@ int WeldExactDuplicates(TriMesh& mesh) {
   std::vector<std::array<double, 3>> kept;
   for (int i = 0; i < mesh.num_vertices(); ++i) {
     std::array<double, 3> key{mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)};
-    for (double& k : key) if (k == 0.0) k = 0.0;  // -0 and +0 weld
+    for (double& k : key)
+      if (k == 0.0) k = 0.0;  // -0 and +0 weld
     auto [it, inserted] = seen.emplace(key, static_cast<int>(kept.size()));
     if (inserted) kept.push_back(key);
     remap[i] = it->second;
@@ -165,7 +167,8 @@ TriMesh LoadMesh(const std::string& path, double scale) {
   IWM_CHECK(FileExists(path), "assets.load_mesh: file not found: ", path);
   const std::string ext = Extension(path);
   IWM_CHECK(ext == ".obj" || ext == ".stl" || ext == ".ply",
-            "assets.load_mesh: unsupported format '", ext, "' for ", path, " (expected .obj, .stl or .ply)");
+            "assets.load_mesh: unsupported format '", ext, "' for ", path,
+            " (expected .obj, .stl or .ply)");
   std::vector<std::array<double, 3>> verts;
   std::vector<std::array<int, 3>> faces;
   if (ext == ".ply") {
@@ -174,10 +177,11 @@ TriMesh LoadMesh(const std::string& path, double scale) {
     if (ext == ".stl") CheckStlCounts(path);
     if (ext == ".obj") CheckObjText(path);
     Assimp::Importer importer;
-    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    const aiScene* scene = importer.ReadFile(
-        path, aiProcess_Triangulate | aiProcess_DropNormals | aiProcess_JoinIdenticalVertices |
-                  aiProcess_SortByPType);
+    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
+                                aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+    const aiScene* scene =
+        importer.ReadFile(path, aiProcess_Triangulate | aiProcess_DropNormals |
+                                    aiProcess_JoinIdenticalVertices | aiProcess_SortByPType);
     IWM_CHECK(scene != nullptr && scene->mRootNode != nullptr, "assets.load_mesh: cannot read ",
               path, ": ", importer.GetErrorString());
     AppendNode(scene, scene->mRootNode, aiMatrix4x4(), verts, faces);
@@ -229,9 +233,9 @@ void SaveMesh(const TriMesh& mesh, const std::string& path) {
   // assimp needs a root node, one material and arrays allocated with new[] (it frees them).
   aiScene scene;
   scene.mRootNode = new aiNode();
-  scene.mMaterials = new aiMaterial*[1]{new aiMaterial()};
+  scene.mMaterials = new aiMaterial* [1] { new aiMaterial() };
   scene.mNumMaterials = 1;
-  scene.mMeshes = new aiMesh*[1]{new aiMesh()};
+  scene.mMeshes = new aiMesh* [1] { new aiMesh() };
   scene.mNumMeshes = 1;
   scene.mRootNode->mMeshes = new unsigned[1]{0};
   scene.mRootNode->mNumMeshes = 1;

@@ -41,12 +41,12 @@ double SignedVolume(const TriMesh& mesh) {
 }
 
 MassProperties ComputeMassProperties(const TriMesh& mesh, double density) {
-  IWM_CHECK(std::isfinite(density) && density > 0, "assets.mass_properties: density must be > 0 (got ",
-            density, ") for ", mesh.name);
+  IWM_CHECK(std::isfinite(density) && density > 0,
+            "assets.mass_properties: density must be > 0 (got ", density, ") for ", mesh.name);
   // Integrals of 1, x, y, z, x^2, y^2, z^2, xy, yz, zx over the solid, relative to a
   // reference point near the mesh (reduces cancellation far from the origin).
-  const Vector3d ref = mesh.num_vertices() ? Vector3d(mesh.vertices.colwise().mean().transpose())
-                                           : Vector3d::Zero();
+  const Vector3d ref =
+      mesh.num_vertices() ? Vector3d(mesh.vertices.colwise().mean().transpose()) : Vector3d::Zero();
   double intg[10] = {0};
   for (int f = 0; f < mesh.num_faces(); ++f) {
     const Vector3d a = mesh.vertices.row(mesh.faces(f, 0)).transpose() - ref;
@@ -75,7 +75,7 @@ MassProperties ComputeMassProperties(const TriMesh& mesh, double density) {
     intg[8] += d[1] * (a[2] * g0[1] + b[2] * g1[1] + c[2] * g2[1]);
     intg[9] += d[2] * (a[0] * g0[2] + b[0] * g1[2] + c[0] * g2[2]);
   }
-  const double mult[10] = {1.0 / 6, 1.0 / 24, 1.0 / 24, 1.0 / 24, 1.0 / 60,
+  const double mult[10] = {1.0 / 6,  1.0 / 24, 1.0 / 24,  1.0 / 24,  1.0 / 60,
                            1.0 / 60, 1.0 / 60, 1.0 / 120, 1.0 / 120, 1.0 / 120};
   for (int i = 0; i < 10; ++i) intg[i] *= mult[i];
   MassProperties mp;

@@ -18,10 +18,10 @@ struct Aabb {
 };
 
 struct MassProperties {
-  double volume = 0;                  // m^3 (negative when the mesh is inward)
-  double mass = 0;                    // kg, density * volume
-  Eigen::Vector3d com = Eigen::Vector3d::Zero();                // centre of mass, mesh frame
-  Eigen::Matrix3d inertia_com = Eigen::Matrix3d::Zero();        // about the centre of mass
+  double volume = 0;                                      // m^3 (negative when the mesh is inward)
+  double mass = 0;                                        // kg, density * volume
+  Eigen::Vector3d com = Eigen::Vector3d::Zero();          // centre of mass, mesh frame
+  Eigen::Matrix3d inertia_com = Eigen::Matrix3d::Zero();  // about the centre of mass
 };
 
 Aabb BoundingBox(const TriMesh& mesh);

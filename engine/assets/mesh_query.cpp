@@ -58,8 +58,10 @@ bool CoplanarOverlap(const Vector3d* t1, const Vector3d* t2, const Vector3d& u, 
       const Vector3d axis = u.cross(t[(e + 1) % 3] - t[e]).normalized();
       double lo1 = 1e300, hi1 = -1e300, lo2 = 1e300, hi2 = -1e300;
       for (int k = 0; k < 3; ++k) {
-        lo1 = std::min(lo1, axis.dot(t1[k])); hi1 = std::max(hi1, axis.dot(t1[k]));
-        lo2 = std::min(lo2, axis.dot(t2[k])); hi2 = std::max(hi2, axis.dot(t2[k]));
+        lo1 = std::min(lo1, axis.dot(t1[k]));
+        hi1 = std::max(hi1, axis.dot(t1[k]));
+        lo2 = std::min(lo2, axis.dot(t2[k]));
+        hi2 = std::max(hi2, axis.dot(t2[k]));
       }
       if (std::min(hi1, hi2) - std::max(lo1, lo2) <= tol) return false;
     }
@@ -96,12 +98,14 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
   faces_.resize(static_cast<size_t>(nf) * 3);
   tri_.resize(nf);
   face_normal_.resize(nf);
-  auto V = [&](int i) { return Vector3d(mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2)); };
+  auto V = [&](int i) {
+    return Vector3d(mesh.vertices(i, 0), mesh.vertices(i, 1), mesh.vertices(i, 2));
+  };
   for (int f = 0; f < nf; ++f) {
     for (int c = 0; c < 3; ++c) {
       const int v = mesh.faces(f, c);
-      IWM_CHECK(v >= 0 && v < nv, "MeshQuery: mesh '", mesh.name, "' face ", f, " has vertex index ",
-                v, " (expected 0..", nv - 1, ")");
+      IWM_CHECK(v >= 0 && v < nv, "MeshQuery: mesh '", mesh.name, "' face ", f,
+                " has vertex index ", v, " (expected 0..", nv - 1, ")");
       faces_[3 * f + c] = v;
     }
     tri_[f] = Tri{V(mesh.faces(f, 0)), V(mesh.faces(f, 1)), V(mesh.faces(f, 2)), f};
@@ -120,7 +124,8 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
       edges[{std::min(a, b), std::max(a, b)}].push_back(a < b ? (3 * f + e + 1) : -(3 * f + e + 1));
     }
   std::vector<unsigned char> vertex_bad(nv, 0), vertex_sharp(nv, 0);
-  std::vector<unsigned char> edge_bad(static_cast<size_t>(nf) * 3, 0), edge_sharp(static_cast<size_t>(nf) * 3, 0);
+  std::vector<unsigned char> edge_bad(static_cast<size_t>(nf) * 3, 0),
+      edge_sharp(static_cast<size_t>(nf) * 3, 0);
   const double cos_sharp = std::cos(kSharpDeg * 3.14159265358979323846 / 180.0);
   edge_normal_.assign(static_cast<size_t>(nf) * 3, Vector3d::Zero());
   for (const auto& [key, uses] : edges) {
@@ -135,7 +140,8 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
     // A knife edge (faces folded back by more than ~100 degrees): the pseudo-normal is short and
     // the two face planes disagree right beside it, so the sign there comes from the winding
     // number.
-    if (good && face_normal_[(std::abs(uses[0]) - 1) / 3].dot(face_normal_[(std::abs(uses[1]) - 1) / 3]) < -0.2)
+    if (good && face_normal_[(std::abs(uses[0]) - 1) / 3].dot(
+                    face_normal_[(std::abs(uses[1]) - 1) / 3]) < -0.2)
       good = false;
     Vector3d n = Vector3d::Zero();
     for (int u : uses) n += face_normal_[(std::abs(u) - 1) / 3];
@@ -154,7 +160,8 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
   for (int f = 0; f < nf; ++f)
     for (int c = 0; c < 3; ++c) {
       const Vector3d p = V(faces_[3 * f + c]);
-      const Vector3d e1 = V(faces_[3 * f + (c + 1) % 3]) - p, e2 = V(faces_[3 * f + (c + 2) % 3]) - p;
+      const Vector3d e1 = V(faces_[3 * f + (c + 1) % 3]) - p,
+                     e2 = V(faces_[3 * f + (c + 2) % 3]) - p;
       const double l1 = e1.norm(), l2 = e2.norm();
       if (l1 <= 0 || l2 <= 0) continue;
       const double ang = std::acos(std::clamp(e1.dot(e2) / (l1 * l2), -1.0, 1.0));
@@ -187,11 +194,18 @@ MeshQuery::MeshQuery(const TriMesh& mesh) {
     };
     for (const Tri& t : tri_) {
       const Vector3d n = face_normal_[t.face];
-      if (n.squaredNorm() == 0) { face_bad[t.face] = 1; continue; }
+      if (n.squaredNorm() == 0) {
+        face_bad[t.face] = 1;
+        continue;
+      }
       const Vector3d c = (t.a + t.b + t.c) / 3.0;
       const Vector3d out = c + eps * n, in = c - eps * n;
-      xs[2 * np] = out[0]; ys[2 * np] = out[1]; zs[2 * np] = out[2];
-      xs[2 * np + 1] = in[0]; ys[2 * np + 1] = in[1]; zs[2 * np + 1] = in[2];
+      xs[2 * np] = out[0];
+      ys[2 * np] = out[1];
+      zs[2 * np] = out[2];
+      xs[2 * np + 1] = in[0];
+      ys[2 * np + 1] = in[1];
+      zs[2 * np + 1] = in[2];
       pending[np++] = t.face;
       if (np == kPacket / 2) flush();
     }
@@ -278,7 +292,8 @@ int MeshQuery::Build(int begin, int end) {
     node.centroid += area * c;
     area_sum += area;
   }
-  node.centroid = area_sum > 0 ? Vector3d(node.centroid / area_sum) : Vector3d(0.5 * (node.lo + node.hi));
+  node.centroid =
+      area_sum > 0 ? Vector3d(node.centroid / area_sum) : Vector3d(0.5 * (node.lo + node.hi));
   node.radius = 0;
   for (int i = begin; i < end; ++i)
     for (const Vector3d* v : {&tri_[i].a, &tri_[i].b, &tri_[i].c})
@@ -368,7 +383,9 @@ struct WithinVisitor {  // FacesWithinDist2
   static constexpr bool kNearestFirst = false;
   double r2;
   std::vector<std::pair<double, int>>* out;
-  bool Open(double box_d2) const { return MeshQuery::OpensAt(box_d2, r2); }  // (rounding: see NearestVisitor)
+  bool Open(double box_d2) const {
+    return MeshQuery::OpensAt(box_d2, r2);
+  }  // (rounding: see NearestVisitor)
   void Take(int face, const Vector3d&, double d2, int) {
     if (d2 <= r2) out->emplace_back(d2, face);
   }
@@ -390,7 +407,8 @@ void MeshQuery::FacesWithin(const Vector3d& p, double radius, std::vector<int>* 
   for (const auto& [d2, f] : found) out->push_back(f);
 }
 
-void MeshQuery::FacesWithinDist2(const Vector3d& p, double radius, std::vector<std::pair<double, int>>* out) const {
+void MeshQuery::FacesWithinDist2(const Vector3d& p, double radius,
+                                 std::vector<std::pair<double, int>>* out) const {
   WithinVisitor v{radius * radius, out};
   Walk(p, v);
 }
@@ -417,7 +435,9 @@ int MeshQuery::BuildBoundary(int begin, int end) {
     if (ext[2] > ext[axis]) axis = 2;
     const int mid = (begin + end) / 2;
     std::nth_element(boundary_.begin() + begin, boundary_.begin() + mid, boundary_.begin() + end,
-                     [axis](const BoundaryEdge& x, const BoundaryEdge& y) { return x.a[axis] + x.b[axis] < y.a[axis] + y.b[axis]; });
+                     [axis](const BoundaryEdge& x, const BoundaryEdge& y) {
+                       return x.a[axis] + x.b[axis] < y.a[axis] + y.b[axis];
+                     });
     node.left = BuildBoundary(begin, mid);
     node.right = BuildBoundary(mid, end);
   }
@@ -459,7 +479,9 @@ double MeshQuery::WindingGradientBound(const Vector3d& p, double r, double limit
   return sum / kFourPi;
 }
 
-double MeshQuery::UnsignedDistance(const Vector3d& p) const { return std::sqrt(ClosestPoint(p).dist2); }
+double MeshQuery::UnsignedDistance(const Vector3d& p) const {
+  return std::sqrt(ClosestPoint(p).dist2);
+}
 
 Vector3d MeshQuery::PseudoNormal(const Closest& c) const {
   if (c.feature == 0) return face_normal_[c.face];
@@ -473,7 +495,8 @@ bool MeshQuery::Suspect(const Closest& c) const {
   return face_suspect_[c.face] != 0;
 }
 
-MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist, int known_side) const {
+MeshQuery::Signed MeshQuery::SignedClosest(const Vector3d& p, double hint_dist,
+                                           int known_side) const {
   double bound = 1e300;
   if (hint_dist >= 0) bound = hint_dist * hint_dist * (1 + 1e-9) + 1e-30;
   Closest c = ClosestPoint(p, bound);
@@ -508,7 +531,8 @@ bool MeshQuery::SignNeedsWinding(const Vector3d& p, const Closest& c) const {
   return d != 0 && NormalSide(p, c, d) == 0;
 }
 
-MeshQuery::Signed MeshQuery::Sign(const Vector3d& p, const Closest& c, int known_side, double w) const {
+MeshQuery::Signed MeshQuery::Sign(const Vector3d& p, const Closest& c, int known_side,
+                                  double w) const {
   IWM_CHECK(c.face >= 0 && c.face < num_faces(), "MeshQuery::Sign: no closest face (", c.face, ")");
   Signed out;
   out.face = c.face;
@@ -536,9 +560,11 @@ double MeshQuery::SignedDistance(const Vector3d& p, double hint_dist) const {
 
 size_t MeshQuery::MemoryBytes() const {
   return sizeof(*this) + tri_.capacity() * sizeof(Tri) + nodes_.capacity() * sizeof(Node) +
-         (face_normal_.capacity() + vertex_normal_.capacity() + edge_normal_.capacity()) * sizeof(Eigen::Vector3d) +
-         (faces_.capacity() + face_tri_.capacity()) * sizeof(int) + face_sharp_.capacity() + face_suspect_.capacity() +
-         boundary_.capacity() * sizeof(BoundaryEdge) + bnodes_.capacity() * sizeof(BoundaryNode);
+         (face_normal_.capacity() + vertex_normal_.capacity() + edge_normal_.capacity()) *
+             sizeof(Eigen::Vector3d) +
+         (faces_.capacity() + face_tri_.capacity()) * sizeof(int) + face_sharp_.capacity() +
+         face_suspect_.capacity() + boundary_.capacity() * sizeof(BoundaryEdge) +
+         bnodes_.capacity() * sizeof(BoundaryNode);
 }
 
 int MeshQuery::num_suspect_faces() const {

@@ -37,8 +37,18 @@ inline double Atan2Lanes(double y, double x) {
   // Horner in z: the sum over k = 0..12 of (-1)^k z^k / (2k + 1) (spelled out: a loop here
   // keeps the caller's lane loop from vectorizing).
   const double poly =
-      1.0 + z * (-1.0 / 3 + z * (1.0 / 5 + z * (-1.0 / 7 + z * (1.0 / 9 + z * (-1.0 / 11 + z * (1.0 / 13 + z * (
-      -1.0 / 15 + z * (1.0 / 17 + z * (-1.0 / 19 + z * (1.0 / 21 + z * (-1.0 / 23 + z * (1.0 / 25))))))))))));
+      1.0 +
+      z * (-1.0 / 3 +
+           z * (1.0 / 5 +
+                z * (-1.0 / 7 +
+                     z * (1.0 / 9 +
+                          z * (-1.0 / 11 +
+                               z * (1.0 / 13 +
+                                    z * (-1.0 / 15 +
+                                         z * (1.0 / 17 +
+                                              z * (-1.0 / 19 +
+                                                   z * (1.0 / 21 +
+                                                        z * (-1.0 / 23 + z * (1.0 / 25))))))))))));
   double r = base + u * poly;
   r = swap ? 0.5 * kPi - r : r;
   r = x < 0 ? kPi - r : r;
@@ -51,25 +61,28 @@ inline double SolidAngle(double px, double py, double pz, const TriangleEdges& t
   const double ax = t.ax - px, ay = t.ay - py, az = t.az - pz;
   const double bx = t.bx - px, by = t.by - py, bz = t.bz - pz;
   const double cx = t.cx - px, cy = t.cy - py, cz = t.cz - pz;
-  const double la = std::sqrt(ax * ax + ay * ay + az * az), lb = std::sqrt(bx * bx + by * by + bz * bz),
+  const double la = std::sqrt(ax * ax + ay * ay + az * az),
+               lb = std::sqrt(bx * bx + by * by + bz * bz),
                lc = std::sqrt(cx * cx + cy * cy + cz * cz);
   const double num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx);
-  const double ab = ax * bx + ay * by + az * bz, bc = bx * cx + by * cy + bz * cz, ca = cx * ax + cy * ay + cz * az;
+  const double ab = ax * bx + ay * by + az * bz, bc = bx * cx + by * cy + bz * cz,
+               ca = cx * ax + cy * ay + cz * az;
   const double den = la * lb * lc + ab * lc + bc * la + ca * lb;
   return 2.0 * Atan2Lanes(num, den);
 }
 
 // TriangleDist2Lanes' loop, inlined into the packet walks' clones.
-__attribute__((always_inline)) inline void TriDist2(const double* xs, const double* ys, const double* zs, int n,
-                                                    const Vector3d& a, const Vector3d& b, const Vector3d& c,
+__attribute__((always_inline)) inline void TriDist2(const double* xs, const double* ys,
+                                                    const double* zs, int n, const Vector3d& a,
+                                                    const Vector3d& b, const Vector3d& c,
                                                     double* out) {
   const TriangleEdges t = MakeTriangleEdges(a, b, c);
   for (int i = 0; i < n; ++i) out[i] = TriangleDist2At(t, xs[i], ys[i], zs[i]);
 }
 
 // Squared distances from the kPacket points (xs, ys, zs) to the box [lo, hi] (0 inside).
-inline void BoxDist2Lanes(const double* xs, const double* ys, const double* zs, const Vector3d& lo, const Vector3d& hi,
-                          double* out) {
+inline void BoxDist2Lanes(const double* xs, const double* ys, const double* zs, const Vector3d& lo,
+                          const Vector3d& hi, double* out) {
   for (int m = 0; m < MeshQuery::kPacket; ++m) {
     const double ex = std::max(std::max(lo[0] - xs[m], 0.0), xs[m] - hi[0]);
     const double ey = std::max(std::max(lo[1] - ys[m], 0.0), ys[m] - hi[1]);
@@ -80,18 +93,20 @@ inline void BoxDist2Lanes(const double* xs, const double* ys, const double* zs, 
 
 }  // namespace
 
-__attribute__((target_clones("avx512f", "default")))
-void TriangleDist2Lanes(const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
-                        const Vector3d& b, const Vector3d& c, double* out) {
+__attribute__((target_clones("avx512f", "default"))) void TriangleDist2Lanes(
+    const double* xs, const double* ys, const double* zs, int n, const Vector3d& a,
+    const Vector3d& b, const Vector3d& c, double* out) {
   TriDist2(xs, ys, zs, n, a, b, c, out);
 }
 
-void MeshQuery::ClosestPoints(const double* xs, const double* ys, const double* zs, int n, const double* max_dist2,
-                              const int* seeds, int num_seeds, Closest* out) const {
-  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::ClosestPoints: ", n, " points (expected 1..", kPacket, ")");
+void MeshQuery::ClosestPoints(const double* xs, const double* ys, const double* zs, int n,
+                              const double* max_dist2, const int* seeds, int num_seeds,
+                              Closest* out) const {
+  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::ClosestPoints: ", n, " points (expected 1..",
+            kPacket, ")");
   for (int s = 0; s < num_seeds; ++s)
-    IWM_CHECK(seeds[s] >= 0 && seeds[s] < num_faces(), "MeshQuery::ClosestPoints: seed face ", seeds[s],
-              " (expected 0..", num_faces() - 1, ")");
+    IWM_CHECK(seeds[s] >= 0 && seeds[s] < num_faces(), "MeshQuery::ClosestPoints: seed face ",
+              seeds[s], " (expected 0..", num_faces() - 1, ")");
   ClosestPacket(xs, ys, zs, n, max_dist2, seeds, num_seeds, out);
 }
 
@@ -100,10 +115,11 @@ void MeshQuery::ClosestPoints(const double* xs, const double* ys, const double* 
 // (summed over the lanes) first, and every opened leaf's triangles are measured in all lanes
 // (TriDist2, the bits of ClosestOnTriangle). Each lane keeps its (distance, face) minimum, as
 // NearestVisitor does, so each result is ClosestPoint's.
-__attribute__((target_clones("avx512f", "default")))
-void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double* zs0, int n, const double* max_dist2,
-                              const int* seeds, int num_seeds, Closest* out) const {
-  alignas(64) double xs[kPacket], ys[kPacket], zs[kPacket], best[kPacket], d2[kPacket], bl[kPacket], br[kPacket];
+__attribute__((target_clones("avx512f", "default"))) void MeshQuery::ClosestPacket(
+    const double* xs0, const double* ys0, const double* zs0, int n, const double* max_dist2,
+    const int* seeds, int num_seeds, Closest* out) const {
+  alignas(64) double xs[kPacket], ys[kPacket], zs[kPacket], best[kPacket], d2[kPacket], bl[kPacket],
+      br[kPacket];
   alignas(64) int64_t bf[kPacket];
   for (int m = 0; m < kPacket; ++m) {
     const int src = m < n ? m : 0;
@@ -178,18 +194,20 @@ void MeshQuery::ClosestPacket(const double* xs0, const double* ys0, const double
   }
 }
 
-void MeshQuery::FacesWithinDist2s(const double* xs, const double* ys, const double* zs, int n, const double* radius,
+void MeshQuery::FacesWithinDist2s(const double* xs, const double* ys, const double* zs, int n,
+                                  const double* radius,
                                   std::vector<std::pair<double, int>>* const* out) const {
-  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::FacesWithinDist2s: ", n, " points (expected 1..", kPacket, ")");
+  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::FacesWithinDist2s: ", n, " points (expected 1..",
+            kPacket, ")");
   WithinPacket(xs, ys, zs, n, radius, out);
 }
 
 // The walk of FacesWithinDist2 for 8 lanes at once (lanes past n take nothing): the same
 // depth-first order, a box opened while any lane's ball may reach it, and each lane's faces
 // appended in the order its own walk would append them.
-__attribute__((target_clones("avx512f", "default")))
-void MeshQuery::WithinPacket(const double* xs0, const double* ys0, const double* zs0, int n, const double* radius,
-                             std::vector<std::pair<double, int>>* const* out) const {
+__attribute__((target_clones("avx512f", "default"))) void MeshQuery::WithinPacket(
+    const double* xs0, const double* ys0, const double* zs0, int n, const double* radius,
+    std::vector<std::pair<double, int>>* const* out) const {
   alignas(64) double xs[kPacket], ys[kPacket], zs[kPacket], r2[kPacket], d2[kPacket], bd[kPacket];
   for (int m = 0; m < kPacket; ++m) {
     const int src = m < n ? m : 0;
@@ -223,11 +241,12 @@ void MeshQuery::WithinPacket(const double* xs0, const double* ys0, const double*
 
 // The far-field (dipole) term of a node at p, and whether p is far enough for it (dist > kBeta
 // * radius); written out per coordinate so that WindingLanes computes the same bits.
-inline bool FarField(const Eigen::Vector3d& centroid, const Eigen::Vector3d& normal_area, double radius, double px,
-                     double py, double pz, double* value) {
+inline bool FarField(const Eigen::Vector3d& centroid, const Eigen::Vector3d& normal_area,
+                     double radius, double px, double py, double pz, double* value) {
   const double rx = centroid[0] - px, ry = centroid[1] - py, rz = centroid[2] - pz;
   const double dist = std::sqrt(rx * rx + ry * ry + rz * rz);
-  *value = (normal_area[0] * rx + normal_area[1] * ry + normal_area[2] * rz) / (dist * dist * dist) * kInv4Pi;
+  *value = (normal_area[0] * rx + normal_area[1] * ry + normal_area[2] * rz) /
+           (dist * dist * dist) * kInv4Pi;
   return dist > kBeta * radius;
 }
 
@@ -235,8 +254,8 @@ inline bool FarField(const Eigen::Vector3d& centroid, const Eigen::Vector3d& nor
 // whose centroid is far (> kBeta * radius) contributes its dipole, a near leaf its triangles'
 // solid angles, a near inner node its children's sum. WindingNumber is one lane of this, so
 // the two give the same bits.
-void MeshQuery::WindingLanes(int id, const double* xs, const double* ys, const double* zs, unsigned lanes,
-                             double* out) const {
+void MeshQuery::WindingLanes(int id, const double* xs, const double* ys, const double* zs,
+                             unsigned lanes, double* out) const {
   const Node& n = nodes_[id];
   double far[kPacket];
   bool is_far[kPacket];
@@ -245,8 +264,10 @@ void MeshQuery::WindingLanes(int id, const double* xs, const double* ys, const d
   unsigned near = 0;
   for (int m = 0; m < kPacket; ++m) {
     if (!((lanes >> m) & 1)) continue;
-    if (is_far[m]) out[m] = far[m];
-    else near |= 1u << m;
+    if (is_far[m])
+      out[m] = far[m];
+    else
+      near |= 1u << m;
   }
   if (near == 0) return;
   if (n.left < 0) {
@@ -270,8 +291,10 @@ void MeshQuery::WindingLanes(int id, const double* xs, const double* ys, const d
     if ((near >> m) & 1) out[m] = l[m] + r[m];
 }
 
-void MeshQuery::WindingNumbers(const double* xs, const double* ys, const double* zs, int n, double* out) const {
-  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::WindingNumbers: ", n, " points (expected 1..", kPacket, ")");
+void MeshQuery::WindingNumbers(const double* xs, const double* ys, const double* zs, int n,
+                               double* out) const {
+  IWM_CHECK(n >= 1 && n <= kPacket, "MeshQuery::WindingNumbers: ", n, " points (expected 1..",
+            kPacket, ")");
   double x[kPacket], y[kPacket], z[kPacket], w[kPacket];
   for (int m = 0; m < kPacket; ++m) {  // lanes past n repeat point 0 (and are not kept)
     x[m] = xs[m < n ? m : 0];

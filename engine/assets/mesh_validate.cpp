@@ -84,7 +84,8 @@ int RepairDegenerate(TriMesh& m) {
   int dropped = 0;
   for (int pass = 0; pass < 8; ++pass) {
     std::vector<std::array<int, 3>> faces(m.num_faces());
-    for (int f = 0; f < m.num_faces(); ++f) faces[f] = {m.faces(f, 0), m.faces(f, 1), m.faces(f, 2)};
+    for (int f = 0; f < m.num_faces(); ++f)
+      faces[f] = {m.faces(f, 0), m.faces(f, 1), m.faces(f, 2)};
     std::multimap<std::pair<int, int>, int> edge_faces;
     for (int f = 0; f < static_cast<int>(faces.size()); ++f)
       for (int e = 0; e < 3; ++e) {
@@ -103,7 +104,8 @@ int RepairDegenerate(TriMesh& m) {
         continue;
       }
       const Vector3d p[3] = {m.vertices.row(t[0]), m.vertices.row(t[1]), m.vertices.row(t[2])};
-      const double len = std::max({(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()});
+      const double len =
+          std::max({(p[1] - p[0]).norm(), (p[2] - p[1]).norm(), (p[0] - p[2]).norm()});
       if ((p[1] - p[0]).cross(p[2] - p[0]).norm() > 1e-12 * len * len) continue;
       if (touched[f]) continue;  // its neighbourhood changed this pass: next pass
       // Longest edge (u, v) and the middle vertex w.
@@ -111,13 +113,19 @@ int RepairDegenerate(TriMesh& m) {
       double best = -1;
       for (int k = 0; k < 3; ++k) {
         const double l = (p[(k + 1) % 3] - p[k]).norm();
-        if (l > best) { best = l; e = k; }
+        if (l > best) {
+          best = l;
+          e = k;
+        }
       }
       const int u = t[e], v = t[(e + 1) % 3], w = t[(e + 2) % 3];
       int other = -1, n_other = 0;
       auto range = edge_faces.equal_range({std::min(u, v), std::max(u, v)});
       for (auto it = range.first; it != range.second; ++it)
-        if (it->second != f && !dead[it->second]) { other = it->second; ++n_other; }
+        if (it->second != f && !dead[it->second]) {
+          other = it->second;
+          ++n_other;
+        }
       if (n_other != 1 || touched[other]) continue;  // cannot split safely (now): keep the sliver
       // other runs v -> u (opposite to the sliver) with third vertex x: split it at w.
       auto g = faces[other];
@@ -179,15 +187,18 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
   r.name = m.name.empty() ? std::string("<unnamed>") : m.name;
   const std::string& name = r.name;
   if (m.num_vertices() == 0 || m.num_faces() == 0) {
-    Add(r.errors, name, "empty", 0, "is empty (" + Plural(m.num_vertices(), "vertex", "vertices") +
-        ", " + Plural(m.num_faces(), "face", "faces") + ")", false);
+    Add(r.errors, name, "empty", 0,
+        "is empty (" + Plural(m.num_vertices(), "vertex", "vertices") + ", " +
+            Plural(m.num_faces(), "face", "faces") + ")",
+        false);
     return r;
   }
   int bad = 0;
   for (int i = 0; i < m.num_vertices(); ++i)
     if (!m.vertices.row(i).allFinite()) ++bad;
   if (bad) {
-    Add(r.errors, name, "non_finite", bad, Plural(bad, "vertex is", "vertices are") + " NaN or infinite", false);
+    Add(r.errors, name, "non_finite", bad,
+        Plural(bad, "vertex is", "vertices are") + " NaN or infinite", false);
     return r;
   }
   bad = 0;
@@ -195,8 +206,10 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
     for (int c = 0; c < 3; ++c)
       if (m.faces(f, c) < 0 || m.faces(f, c) >= m.num_vertices()) ++bad;
   if (bad) {
-    Add(r.errors, name, "bad_index", bad, Plural(bad, "face index is", "face indices are") +
-        " out of range (expected 0.." + std::to_string(m.num_vertices() - 1) + ")", false);
+    Add(r.errors, name, "bad_index", bad,
+        Plural(bad, "face index is", "face indices are") + " out of range (expected 0.." +
+            std::to_string(m.num_vertices() - 1) + ")",
+        false);
     return r;
   }
   const double size = BoundingBox(m).size().maxCoeff();
@@ -212,7 +225,8 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
   r.merged_vertices = MergeClose(work, opt.merge_tol_m);
   if (r.merged_vertices)
     Add(r.warnings, name, "duplicate_vertices", r.merged_vertices,
-        Plural(r.merged_vertices, "duplicate vertex", "duplicate vertices") + " merged", opt.repair);
+        Plural(r.merged_vertices, "duplicate vertex", "duplicate vertices") + " merged",
+        opt.repair);
 
   r.degenerate_faces = RepairDegenerate(work);
   {  // duplicate faces
@@ -232,12 +246,14 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
   if (r.degenerate_faces)
     Add(r.warnings, name, "degenerate_faces", r.degenerate_faces,
         Plural(r.degenerate_faces, "degenerate face", "degenerate faces") +
-            " dropped (slivers first split their neighbour so the surface stays closed)", opt.repair);
+            " dropped (slivers first split their neighbour so the surface stays closed)",
+        opt.repair);
   if (r.duplicate_faces)
     Add(r.warnings, name, "duplicate_faces", r.duplicate_faces,
         Plural(r.duplicate_faces, "duplicate face", "duplicate faces") + " dropped", opt.repair);
   if (work.num_faces() == 0) {
-    Add(r.errors, name, "empty", 0, "has no valid faces left after dropping degenerate ones", false);
+    Add(r.errors, name, "empty", 0, "has no valid faces left after dropping degenerate ones",
+        false);
     return r;
   }
 
@@ -248,7 +264,8 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
       const int a = work.faces(f, e), b = work.faces(f, (e + 1) % 3);
       edges[{std::min(a, b), std::max(a, b)}].push_back({f, a < b});
     }
-  std::vector<std::vector<std::pair<int, bool>>> nbr(work.num_faces());  // neighbour, same direction
+  std::vector<std::vector<std::pair<int, bool>>> nbr(
+      work.num_faces());  // neighbour, same direction
   for (const auto& [key, uses] : edges) {
     if (uses.size() == 1) ++r.boundary_edges;
     if (uses.size() > 2) ++r.non_manifold_edges;
@@ -283,7 +300,8 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
       }
     }
     // Flip the minority, so a mostly right patch changes least.
-    const int flipped = static_cast<int>(std::count_if(patch.begin(), patch.end(), [&](int f) { return flip[f] == 1; }));
+    const int flipped = static_cast<int>(
+        std::count_if(patch.begin(), patch.end(), [&](int f) { return flip[f] == 1; }));
     if (2 * flipped > static_cast<int>(patch.size()))
       for (int f : patch) flip[f] ^= 1;
   }
@@ -294,12 +312,15 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
     }
   if (r.flipped_faces)
     Add(r.warnings, name, "inconsistent_orientation", r.flipped_faces,
-        Plural(r.flipped_faces, "face was", "faces were") + " oriented against their neighbours, flipped",
+        Plural(r.flipped_faces, "face was", "faces were") +
+            " oriented against their neighbours, flipped",
         opt.repair);
   if (conflicts)
     Add(r.warnings, name, "unorientable", conflicts / 2,
-        "cannot be oriented consistently everywhere (" + Plural(conflicts / 2, "conflict", "conflicts") +
-        ", non-orientable or self-overlapping)", false);
+        "cannot be oriented consistently everywhere (" +
+            Plural(conflicts / 2, "conflict", "conflicts") +
+            ", non-orientable or self-overlapping)",
+        false);
 
   // Pieces; flip those that enclose negative volume.
   std::vector<int> comp;
@@ -318,15 +339,19 @@ ValidationReport ValidateMesh(TriMesh& m, const ValidateOptions& opt) {
     for (double v : vol) r.inverted_components += v < 0;
     if (r.inverted_components)
       Add(r.warnings, name, "inward_orientation", r.inverted_components,
-          Plural(r.inverted_components, "piece was", "pieces were") + " oriented inward, flipped", opt.repair);
+          Plural(r.inverted_components, "piece was", "pieces were") + " oriented inward, flipped",
+          opt.repair);
   }
   if (r.non_manifold_edges)
     Add(r.warnings, name, "non_manifold_edges", r.non_manifold_edges,
-        Plural(r.non_manifold_edges, "non-manifold edge", "non-manifold edges") + " (shared by more than two faces)",
+        Plural(r.non_manifold_edges, "non-manifold edge", "non-manifold edges") +
+            " (shared by more than two faces)",
         false);
   if (r.boundary_edges)
     Add(r.warnings, name, "open_boundary", r.boundary_edges,
-        "is open: " + Plural(r.boundary_edges, "boundary edge", "boundary edges") + " (used by one face)", false);
+        "is open: " + Plural(r.boundary_edges, "boundary edge", "boundary edges") +
+            " (used by one face)",
+        false);
   if (r.components > 1)
     Add(r.warnings, name, "several_pieces", r.components,
         "has " + std::to_string(r.components) + " separate pieces", false);

@@ -24,8 +24,8 @@
 namespace iwm::assets {
 
 struct MeshIssue {
-  std::string code;      // e.g. "non_manifold_edges"
-  std::string message;   // "<mesh>: <what> (...)"
+  std::string code;     // e.g. "non_manifold_edges"
+  std::string message;  // "<mesh>: <what> (...)"
   int count = 0;
   bool repaired = false;
 };
@@ -35,13 +35,13 @@ struct ValidationReport {
   std::vector<MeshIssue> errors, warnings;
   int merged_vertices = 0, degenerate_faces = 0, duplicate_faces = 0, flipped_faces = 0;
   int non_manifold_edges = 0, boundary_edges = 0, components = 0, inverted_components = 0;
-  double volume = 0;     // after repair, m^3
+  double volume = 0;  // after repair, m^3
 
   bool ok() const { return errors.empty(); }
   bool watertight() const { return non_manifold_edges == 0 && boundary_edges == 0; }
   bool clean() const { return ok() && warnings.empty(); }
   bool Has(const std::string& code) const;
-  std::string Summary() const;   // one line per issue
+  std::string Summary() const;  // one line per issue
 };
 
 struct ValidateOptions {

@@ -32,10 +32,18 @@ struct Element {
 
 size_t TypeSize(Type t) {
   switch (t) {
-    case Type::kI8: case Type::kU8: return 1;
-    case Type::kI16: case Type::kU16: return 2;
-    case Type::kI32: case Type::kU32: case Type::kF32: return 4;
-    case Type::kF64: return 8;
+    case Type::kI8:
+    case Type::kU8:
+      return 1;
+    case Type::kI16:
+    case Type::kU16:
+      return 2;
+    case Type::kI32:
+    case Type::kU32:
+    case Type::kF32:
+      return 4;
+    case Type::kF64:
+      return 8;
   }
   return 1;
 }
@@ -69,14 +77,40 @@ class Body {
     pos_ += n;
     if (f_ == Format::kBig) std::reverse(raw, raw + n);
     switch (t) {
-      case Type::kI8: return static_cast<int8_t>(raw[0]);
-      case Type::kU8: return raw[0];
-      case Type::kI16: { int16_t v; std::memcpy(&v, raw, 2); return v; }
-      case Type::kU16: { uint16_t v; std::memcpy(&v, raw, 2); return v; }
-      case Type::kI32: { int32_t v; std::memcpy(&v, raw, 4); return v; }
-      case Type::kU32: { uint32_t v; std::memcpy(&v, raw, 4); return v; }
-      case Type::kF32: { float v; std::memcpy(&v, raw, 4); return v; }
-      case Type::kF64: { double v; std::memcpy(&v, raw, 8); return v; }
+      case Type::kI8:
+        return static_cast<int8_t>(raw[0]);
+      case Type::kU8:
+        return raw[0];
+      case Type::kI16: {
+        int16_t v;
+        std::memcpy(&v, raw, 2);
+        return v;
+      }
+      case Type::kU16: {
+        uint16_t v;
+        std::memcpy(&v, raw, 2);
+        return v;
+      }
+      case Type::kI32: {
+        int32_t v;
+        std::memcpy(&v, raw, 4);
+        return v;
+      }
+      case Type::kU32: {
+        uint32_t v;
+        std::memcpy(&v, raw, 4);
+        return v;
+      }
+      case Type::kF32: {
+        float v;
+        std::memcpy(&v, raw, 4);
+        return v;
+      }
+      case Type::kF64: {
+        double v;
+        std::memcpy(&v, raw, 8);
+        return v;
+      }
     }
     return 0;
   }
@@ -116,7 +150,8 @@ size_t ParseHeader(const std::string& bytes, const std::string& ctx, Format* for
                    std::vector<Element>* elements) {
   const size_t end = bytes.find("end_header");
   IWM_CHECK(bytes.rfind("ply", 0) == 0, ctx, ": not a PLY file (expected 'ply' first)");
-  IWM_CHECK(end != std::string::npos, ctx, ": the PLY header has no end_header (truncated or "
+  IWM_CHECK(end != std::string::npos, ctx,
+            ": the PLY header has no end_header (truncated or "
             "corrupt)");
   std::istringstream in(bytes.substr(0, end));
   std::string line;
@@ -130,10 +165,12 @@ size_t ParseHeader(const std::string& bytes, const std::string& ctx, Format* for
       std::string f, version;
       words >> f >> version;
       IWM_CHECK(f == "ascii" || f == "binary_little_endian" || f == "binary_big_endian", ctx,
-                ": PLY format '", f, "' (expected ascii, binary_little_endian or "
+                ": PLY format '", f,
+                "' (expected ascii, binary_little_endian or "
                 "binary_big_endian)");
-      *format = f == "ascii" ? Format::kAscii
-                : f == "binary_little_endian" ? Format::kLittle : Format::kBig;
+      *format = f == "ascii"                  ? Format::kAscii
+                : f == "binary_little_endian" ? Format::kLittle
+                                              : Format::kBig;
       have_format = true;
     } else if (key == "element") {
       Element e;
@@ -154,7 +191,8 @@ size_t ParseHeader(const std::string& bytes, const std::string& ctx, Format* for
         std::string ct, it;
         words >> ct >> it;
         IWM_CHECK(ParseType(ct, &p.count_type) && ParseType(it, &p.type), ctx,
-                  ": PLY list property has types '", ct, "' and '", it, "' (expected integer "
+                  ": PLY list property has types '", ct, "' and '", it,
+                  "' (expected integer "
                   "and scalar type names)");
         p.list = true;
       } else {
@@ -224,8 +262,8 @@ void ReadPly(const std::string& path, std::vector<std::array<double, 3>>* vertic
           continue;
         }
         const int64_t n = body.NextInt(p.count_type, 0, INT_MAX, "list length");
-        IWM_CHECK(uint64_t(n) <= body.remaining(), ctx, ": PLY list of ", n, " values in ",
-                  e.name, " ", i, " runs past the end of the file (truncated or corrupt)");
+        IWM_CHECK(uint64_t(n) <= body.remaining(), ctx, ": PLY list of ", n, " values in ", e.name,
+                  " ", i, " runs past the end of the file (truncated or corrupt)");
         const bool indices = is_face && (p.name == "vertex_indices" || p.name == "vertex_index");
         corners.clear();
         for (int64_t j = 0; j < n; ++j) {

@@ -9,7 +9,9 @@
 namespace iwm::assets::poly {
 namespace {
 
-double Cross(const P2& o, const P2& a, const P2& b) { return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x); }
+double Cross(const P2& o, const P2& a, const P2& b) {
+  return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+}
 double Cross2(double ax, double ay, double bx, double by) { return ax * by - ay * bx; }
 bool Same(const P2& a, const P2& b) { return a.x == b.x && a.y == b.y; }
 
@@ -17,7 +19,8 @@ bool Same(const P2& a, const P2& b) { return a.x == b.x && a.y == b.y; }
 bool SegmentsIntersect(const P2& a, const P2& b, const P2& c, const P2& d) {
   if (Same(a, c) || Same(a, d) || Same(b, c) || Same(b, d)) return false;
   const double d1 = Cross(c, d, a), d2 = Cross(c, d, b), d3 = Cross(a, b, c), d4 = Cross(a, b, d);
-  if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0))) return true;
+  if (((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) && ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0)))
+    return true;
   auto on = [](const P2& p, const P2& q, const P2& r) {  // r on segment pq (collinear assumed)
     return std::min(p.x, q.x) <= r.x && r.x <= std::max(p.x, q.x) && std::min(p.y, q.y) <= r.y &&
            r.y <= std::max(p.y, q.y);
@@ -62,10 +65,22 @@ void SinCos(double a, double* s, double* c) {
   cs = cs * -r2 + 0.5;
   cs = 1.0 - r2 * cs;
   switch (q) {
-    case 0: *s = sn; *c = cs; break;
-    case 1: *s = cs; *c = -sn; break;
-    case 2: *s = -sn; *c = -cs; break;
-    default: *s = -cs; *c = sn; break;
+    case 0:
+      *s = sn;
+      *c = cs;
+      break;
+    case 1:
+      *s = cs;
+      *c = -sn;
+      break;
+    case 2:
+      *s = -sn;
+      *c = -cs;
+      break;
+    default:
+      *s = -cs;
+      *c = sn;
+      break;
   }
 }
 
@@ -80,7 +95,8 @@ double SignedArea(const Polygon& p) {
 }
 
 Polygon RegularPolygon(int n, double apothem, double phase, double cx, double cy) {
-  IWM_CHECK(n >= 3 && apothem > 0, "assets.generate: bad regular polygon (n ", n, ", apothem ", apothem, ")");
+  IWM_CHECK(n >= 3 && apothem > 0, "assets.generate: bad regular polygon (n ", n, ", apothem ",
+            apothem, ")");
   double s, c;
   SinCos(kPi / n, &s, &c);
   const double radius = apothem / c;
@@ -103,7 +119,10 @@ Polygon MitreOffset(const Polygon& p, double d) {
     // Outward unit normals of edges ab and bc (CCW polygon: outward is to the right).
     double e1x = b.x - a.x, e1y = b.y - a.y, e2x = c.x - b.x, e2y = c.y - b.y;
     const double l1 = std::sqrt(e1x * e1x + e1y * e1y), l2 = std::sqrt(e2x * e2x + e2y * e2y);
-    e1x /= l1; e1y /= l1; e2x /= l2; e2y /= l2;
+    e1x /= l1;
+    e1y /= l1;
+    e2x /= l2;
+    e2y /= l2;
     const double n1x = e1y, n1y = -e1x, n2x = e2y, n2y = -e2x;
     const double den = 1.0 + (n1x * n2x + n1y * n2y);
     IWM_CHECK(den > 1e-6, "assets.generate: polygon folds back at a vertex (offset impossible)");
@@ -115,7 +134,10 @@ Polygon MitreOffset(const Polygon& p, double d) {
 
 Polygon Translate(const Polygon& p, double dx, double dy) {
   Polygon q = p;
-  for (P2& v : q) { v.x += dx; v.y += dy; }
+  for (P2& v : q) {
+    v.x += dx;
+    v.y += dy;
+  }
   return q;
 }
 
@@ -123,20 +145,26 @@ std::vector<Tri> Triangulate(const Polygon& outer, const std::vector<Polygon>& h
   std::vector<P2> pts(outer.begin(), outer.end());
   std::vector<int> ring;
   const bool outer_ccw = SignedArea(outer) > 0;
-  for (size_t i = 0; i < outer.size(); ++i) ring.push_back(static_cast<int>(outer_ccw ? i : outer.size() - 1 - i));
-  struct HoleRef { std::vector<int> idx; double max_x; };
+  for (size_t i = 0; i < outer.size(); ++i)
+    ring.push_back(static_cast<int>(outer_ccw ? i : outer.size() - 1 - i));
+  struct HoleRef {
+    std::vector<int> idx;
+    double max_x;
+  };
   std::vector<HoleRef> hs;
   for (const Polygon& h : holes) {
     const int base = static_cast<int>(pts.size());
     pts.insert(pts.end(), h.begin(), h.end());
     HoleRef r;
     const bool ccw = SignedArea(h) > 0;  // holes must run clockwise in the merged ring
-    for (size_t i = 0; i < h.size(); ++i) r.idx.push_back(base + static_cast<int>(ccw ? h.size() - 1 - i : i));
+    for (size_t i = 0; i < h.size(); ++i)
+      r.idx.push_back(base + static_cast<int>(ccw ? h.size() - 1 - i : i));
     r.max_x = -1e300;
     for (const P2& p : h) r.max_x = std::max(r.max_x, p.x);
     hs.push_back(r);
   }
-  std::sort(hs.begin(), hs.end(), [](const HoleRef& a, const HoleRef& b) { return a.max_x > b.max_x; });
+  std::sort(hs.begin(), hs.end(),
+            [](const HoleRef& a, const HoleRef& b) { return a.max_x > b.max_x; });
   for (size_t hi = 0; hi < hs.size(); ++hi) {
     const std::vector<int>& h = hs[hi].idx;
     // Try hole vertices from the rightmost leftwards until one sees a vertex of the ring.
@@ -157,9 +185,11 @@ std::vector<Tri> Triangulate(const Polygon& outer, const std::vector<Polygon>& h
         const P2 A = pts[ring[(k + n - 1) % n]], B = pts[ring[(k + 1) % n]];
         const double vx = M.x - P.x, vy = M.y - P.y;
         const bool convex = Cross(A, P, B) > 0;
-        const double cb = Cross2(B.x - P.x, B.y - P.y, vx, vy), ca = Cross2(vx, vy, A.x - P.x, A.y - P.y);
-        const bool in_cone = convex ? (cb > 0 && ca > 0) : !(Cross2(A.x - P.x, A.y - P.y, vx, vy) >= 0 &&
-                                                            Cross2(vx, vy, B.x - P.x, B.y - P.y) >= 0);
+        const double cb = Cross2(B.x - P.x, B.y - P.y, vx, vy),
+                     ca = Cross2(vx, vy, A.x - P.x, A.y - P.y);
+        const bool in_cone = convex ? (cb > 0 && ca > 0)
+                                    : !(Cross2(A.x - P.x, A.y - P.y, vx, vy) >= 0 &&
+                                        Cross2(vx, vy, B.x - P.x, B.y - P.y) >= 0);
         if (!in_cone) continue;
         bool clear = true;
         for (int e = 0; e < n && clear; ++e)
@@ -169,11 +199,19 @@ std::vector<Tri> Triangulate(const Polygon& outer, const std::vector<Polygon>& h
           for (size_t e = 0; e < o.size() && clear; ++e)
             clear = !SegmentsIntersect(P, M, pts[o[e]], pts[o[(e + 1) % o.size()]]);
         }
-        if (clear) { best = k; best_d = dd; }
+        if (clear) {
+          best = k;
+          best_d = dd;
+        }
       }
-      if (best >= 0) { mi = cand; break; }
+      if (best >= 0) {
+        mi = cand;
+        break;
+      }
     }
-    IWM_CHECK(best >= 0, "assets.generate: cannot bridge a hole into its outline (holes overlap the outline?)");
+    IWM_CHECK(
+        best >= 0,
+        "assets.generate: cannot bridge a hole into its outline (holes overlap the outline?)");
     std::vector<int> merged(ring.begin(), ring.begin() + best + 1);
     for (size_t i = 0; i <= h.size(); ++i) merged.push_back(h[(mi + i) % h.size()]);
     merged.push_back(ring[best]);
@@ -183,8 +221,13 @@ std::vector<Tri> Triangulate(const Polygon& outer, const std::vector<Polygon>& h
   // Ear clipping.
   std::vector<Tri> tris;
   std::list<int> L(ring.begin(), ring.end());
-  auto next = [&](std::list<int>::iterator it) { ++it; return it == L.end() ? L.begin() : it; };
-  auto prev = [&](std::list<int>::iterator it) { return it == L.begin() ? std::prev(L.end()) : std::prev(it); };
+  auto next = [&](std::list<int>::iterator it) {
+    ++it;
+    return it == L.end() ? L.begin() : it;
+  };
+  auto prev = [&](std::list<int>::iterator it) {
+    return it == L.begin() ? std::prev(L.end()) : std::prev(it);
+  };
   int guard = 0;
   while (L.size() > 3) {
     bool clipped = false;
@@ -216,8 +259,8 @@ std::vector<Tri> Triangulate(const Polygon& outer, const std::vector<Polygon>& h
       for (int i : L) scale = std::max({scale, std::abs(pts[i].x), std::abs(pts[i].y)});
       if (std::abs(area2) <= 1e-12 * scale * scale) break;
     }
-    IWM_CHECK(clipped && ++guard < 1000000, "assets.generate: polygon triangulation failed (", L.size(),
-              " vertices left; self-intersecting outline?)");
+    IWM_CHECK(clipped && ++guard < 1000000, "assets.generate: polygon triangulation failed (",
+              L.size(), " vertices left; self-intersecting outline?)");
   }
   if (L.size() == 3) {  // (more than 3 left only for a zero-area slit)
     auto it = L.begin();

@@ -30,7 +30,8 @@ SurfaceSamples SampleSurface(const TriMesh& mesh, int n, Rng& rng) {
     total += area;
     cdf[f] = total;
   }
-  IWM_CHECK(nf > 0 && total > 0, "assets.sample_surface: mesh '", mesh.name, "' has no surface area");
+  IWM_CHECK(nf > 0 && total > 0, "assets.sample_surface: mesh '", mesh.name,
+            "' has no surface area");
   const int m = 6 * n;
   Points cand(m, 3);
   std::vector<int> cand_face(m);
@@ -39,8 +40,12 @@ SurfaceSamples SampleSurface(const TriMesh& mesh, int n, Rng& rng) {
     int f = static_cast<int>(std::upper_bound(cdf.begin(), cdf.end(), u) - cdf.begin());
     f = std::min(f, nf - 1);
     double r1 = rng.Uniform(), r2 = rng.Uniform();
-    if (r1 + r2 > 1) { r1 = 1 - r1; r2 = 1 - r2; }
-    const Vector3d a = Vtx(mesh, mesh.faces(f, 0)), b = Vtx(mesh, mesh.faces(f, 1)), c = Vtx(mesh, mesh.faces(f, 2));
+    if (r1 + r2 > 1) {
+      r1 = 1 - r1;
+      r2 = 1 - r2;
+    }
+    const Vector3d a = Vtx(mesh, mesh.faces(f, 0)), b = Vtx(mesh, mesh.faces(f, 1)),
+                   c = Vtx(mesh, mesh.faces(f, 2));
     cand.row(i) = (a + r1 * (b - a) + r2 * (c - a)).transpose();
     cand_face[i] = f;
   }
@@ -62,7 +67,10 @@ SurfaceSamples SampleSurface(const TriMesh& mesh, int n, Rng& rng) {
       const double dx = cand(i, 0) - px, dy = cand(i, 1) - py, dz = cand(i, 2) - pz;
       const double e = dx * dx + dy * dy + dz * dz;
       if (e < d2[i]) d2[i] = e;
-      if (d2[i] > best) { best = d2[i]; next = i; }
+      if (d2[i] > best) {
+        best = d2[i];
+        next = i;
+      }
     }
     pick = next;
   }
@@ -70,8 +78,8 @@ SurfaceSamples SampleSurface(const TriMesh& mesh, int n, Rng& rng) {
 }
 
 SurfaceSamples SampleSharpEdges(const TriMesh& mesh, double spacing_m, double min_angle_deg) {
-  IWM_CHECK(std::isfinite(spacing_m) && spacing_m > 0, "assets.sample_edges: spacing must be > 0 (got ",
-            spacing_m, ")");
+  IWM_CHECK(std::isfinite(spacing_m) && spacing_m > 0,
+            "assets.sample_edges: spacing must be > 0 (got ", spacing_m, ")");
   std::map<std::pair<int, int>, std::vector<int>> edges;
   for (int f = 0; f < mesh.num_faces(); ++f)
     for (int e = 0; e < 3; ++e) {
@@ -102,7 +110,8 @@ SurfaceSamples SampleSharpEdges(const TriMesh& mesh, double spacing_m, double mi
     }
     for (int v : {key.first, key.second}) {
       auto it = corner.find(v);
-      if (it == corner.end()) it = corner.emplace(v, std::make_pair(Vector3d::Zero().eval(), 0)).first;
+      if (it == corner.end())
+        it = corner.emplace(v, std::make_pair(Vector3d::Zero().eval(), 0)).first;
       auto& c = it->second;
       c.first += n;
       c.second = fs[0] + 1;
@@ -128,8 +137,14 @@ SurfaceSamples Concat(const SurfaceSamples& a, const SurfaceSamples& b) {
   SurfaceSamples s;
   s.points.resize(a.num() + b.num(), 3);
   s.normals.resize(a.num() + b.num(), 3);
-  if (a.num()) { s.points.topRows(a.num()) = a.points; s.normals.topRows(a.num()) = a.normals; }
-  if (b.num()) { s.points.bottomRows(b.num()) = b.points; s.normals.bottomRows(b.num()) = b.normals; }
+  if (a.num()) {
+    s.points.topRows(a.num()) = a.points;
+    s.normals.topRows(a.num()) = a.normals;
+  }
+  if (b.num()) {
+    s.points.bottomRows(b.num()) = b.points;
+    s.normals.bottomRows(b.num()) = b.normals;
+  }
   s.faces = a.faces;
   s.faces.insert(s.faces.end(), b.faces.begin(), b.faces.end());
   return s;

@@ -15,9 +15,9 @@ namespace iwm::assets {
 using Points = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 struct SurfaceSamples {
-  Points points;              // n x 3
-  Points normals;             // n x 3, unit, outward (the face normal; edge points: mean of both faces)
-  std::vector<int> faces;     // face each point lies on (edge points: the first of the two faces)
+  Points points;   // n x 3
+  Points normals;  // n x 3, unit, outward (the face normal; edge points: mean of both faces)
+  std::vector<int> faces;  // face each point lies on (edge points: the first of the two faces)
   int num() const { return static_cast<int>(points.rows()); }
 };
 

@@ -88,8 +88,8 @@ std::vector<double> CoarseLattice(const PreparedMesh& pm, const Lattice& lat, in
 // The blocks that may hold a point with |d| <= band, in block order. The field is
 // 1-Lipschitz, so |d| >= |d(centre)| - half_diag inside a block; only distances are needed
 // (no sign).
-std::vector<int> FineBlocks(const PreparedMesh& pm, const Lattice& lat, const std::vector<double>& coarse_d,
-                            double band, int threads) {
+std::vector<int> FineBlocks(const PreparedMesh& pm, const Lattice& lat,
+                            const std::vector<double>& coarse_d, double band, int threads) {
   const int c1 = lat.nb[1] + 1, c2 = lat.nb[2] + 1;
   const double bs = lat.block_size(), half_diag = lat.half_diag();
   std::vector<unsigned char> flag(lat.num_blocks(), 0);
@@ -106,7 +106,8 @@ std::vector<int> FineBlocks(const PreparedMesh& pm, const Lattice& lat, const st
       const double bound = m + half_diag;
       MeshQuery::Closest cl = pm.query->ClosestPoint(centre, bound * bound * (1 + 1e-9) + 1e-30);
       if (cl.face < 0) cl = pm.query->ClosestPoint(centre);
-      flag[(static_cast<size_t>(i) * lat.nb[1] + j) * lat.nb[2] + k] = std::sqrt(cl.dist2) - half_diag <= band;
+      flag[(static_cast<size_t>(i) * lat.nb[1] + j) * lat.nb[2] + k] =
+          std::sqrt(cl.dist2) - half_diag <= band;
     }
   });
   std::vector<int> fine;
@@ -132,8 +133,9 @@ namespace {
 using Eigen::Vector3d;
 
 // The fine blocks' lists as the field's flat arrays (the blocks' lists are freed on the way).
-void MergeLists(std::vector<BlockLists>* lists, std::vector<int32_t>* list, std::vector<int32_t>* list_begin,
-                std::vector<int32_t>* xbase, std::vector<uint32_t>* xoff, std::vector<uint16_t>* xidx,
+void MergeLists(std::vector<BlockLists>* lists, std::vector<int32_t>* list,
+                std::vector<int32_t>* list_begin, std::vector<int32_t>* xbase,
+                std::vector<uint32_t>* xoff, std::vector<uint16_t>* xidx,
                 std::vector<int32_t>* wcell, std::vector<uint8_t>* wref, std::vector<float>* wval) {
   const size_t nfine = lists->size();
   list_begin->assign(1, 0);
@@ -162,7 +164,8 @@ void MergeLists(std::vector<BlockLists>* lists, std::vector<int32_t>* list, std:
 
 // Per face: its corners and 7 pseudo-normals (face, 3 edges, 3 vertices), stride 30; its
 // suspect bits.
-void StoreTriangles(const sdf_build::PreparedMesh& pm, int stride, std::vector<double>* tri, std::vector<uint8_t>* trusted) {
+void StoreTriangles(const sdf_build::PreparedMesh& pm, int stride, std::vector<double>* tri,
+                    std::vector<uint8_t>* trusted) {
   const TriMesh& mesh = *pm.mesh;
   tri->resize(static_cast<size_t>(mesh.num_faces()) * stride);
   trusted->resize(mesh.num_faces());
@@ -184,7 +187,8 @@ bool Trace() { return std::getenv("IWM_SDF_TRACE") != nullptr; }
 
 std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt) {
   IWM_CHECK(mesh.num_faces() > 0, "assets.sdf: mesh '", mesh.name, "' is empty");
-  IWM_CHECK(opt.band_m > 0 && opt.margin_m >= 0 && opt.min_voxel_m > 0 && opt.max_voxel_m >= opt.min_voxel_m,
+  IWM_CHECK(opt.band_m > 0 && opt.margin_m >= 0 && opt.min_voxel_m > 0 &&
+                opt.max_voxel_m >= opt.min_voxel_m,
             "assets.sdf: bad options for '", mesh.name, "' (", opt.Key(), ")");
   const double t0 = ClockSeconds();
   auto sdf = std::shared_ptr<Sdf>(new Sdf());
@@ -214,8 +218,10 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
       fine_list = sdf_build::FineBlocks(pm, lat, coarse_d, opt.band_m, threads);
       // Per fine block: values, exact-cell bits, bases, and exact-cell lists (measured on the
       // AutoMate sockets: 300-600 bytes per block; 800 allowed).
-      const double estimate_mb = (fine_list.size() * (kBlockVals * 2.0 + 64.0 + 12.0 + 800.0) + lat.num_blocks() * 4.0 +
-                                  s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1)) / 1e6;
+      const double estimate_mb =
+          (fine_list.size() * (kBlockVals * 2.0 + 64.0 + 12.0 + 800.0) + lat.num_blocks() * 4.0 +
+           s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1)) /
+          1e6;
       if (opt.max_memory_mb <= 0 || estimate_mb <= opt.max_memory_mb || attempt == 4) break;
       h *= std::pow(estimate_mb / opt.max_memory_mb, 0.4) * 1.02;
     }
@@ -231,7 +237,9 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
     s.fine_.assign(static_cast<size_t>(s.num_fine_) * kBlockVals, 0);
     s.exact_.assign(static_cast<size_t>(s.num_fine_) * 8, 0);
     lists.assign(fine_list.size(), BlockLists{});
-    if (Trace()) std::fprintf(stderr, "sdf trace: lattice %.2f s, voxel %.4g, %zu fine blocks\n", ClockSeconds() - t0, h, fine_list.size());
+    if (Trace())
+      std::fprintf(stderr, "sdf trace: lattice %.2f s, voxel %.4g, %zu fine blocks\n",
+                   ClockSeconds() - t0, h, fine_list.size());
     const size_t nfine = fine_list.size();
     const size_t stride = std::max<size_t>(1, nfine / 256);
     std::vector<unsigned char> done(nfine, 0);
@@ -247,10 +255,14 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
         bytes += lists[i * stride].Bytes();
         done[i * stride] = 1;
       }
-      const double est = (nfine * (kBlockVals * 2.0 + 64 + 8 + bytes / std::max<size_t>(ns, 1)) + s.block_.size() * 4.0 +
-                          s.coarse_.size() * 4.0 + mesh.num_faces() * (kTriStride * 8.0 + 1) +
-                          (query.balanced() ? 0.0 : static_cast<double>(query.MemoryBytes()))) / 1e6;
-      if (Trace()) std::fprintf(stderr, "sdf trace: pass %d voxel %.4g sample %zu blocks: estimate %.1f MB\n", pass, h, ns, est);
+      const double est = (nfine * (kBlockVals * 2.0 + 64 + 8 + bytes / std::max<size_t>(ns, 1)) +
+                          s.block_.size() * 4.0 + s.coarse_.size() * 4.0 +
+                          mesh.num_faces() * (kTriStride * 8.0 + 1) +
+                          (query.balanced() ? 0.0 : static_cast<double>(query.MemoryBytes()))) /
+                         1e6;
+      if (Trace())
+        std::fprintf(stderr, "sdf trace: pass %d voxel %.4g sample %zu blocks: estimate %.1f MB\n",
+                     pass, h, ns, est);
       if (est > opt.max_memory_mb * 0.99) {
         // Measured: memory goes as about h^-1.6 (fine blocks as h^-2, exact cells per block grow).
         h *= std::pow(est / (0.99 * opt.max_memory_mb), 0.65) * 1.01;
@@ -262,14 +274,18 @@ std::shared_ptr<const Sdf> Sdf::Build(const TriMesh& mesh, const SdfOptions& opt
     });
     break;
   }
-  MergeLists(&lists, &s.list_, &s.list_begin_, &s.xbase_, &s.xoff_, &s.xidx_, &s.wcell_, &s.wref_, &s.wval_);
+  MergeLists(&lists, &s.list_, &s.list_begin_, &s.xbase_, &s.xoff_, &s.xidx_, &s.wcell_, &s.wref_,
+             &s.wval_);
   StoreTriangles(pm, kTriStride, &s.tri_, &s.trusted_);
   if (!query.balanced()) s.open_winding_ = pm.query;
   s.build_s_ = ClockSeconds() - t0;
-  if (Trace()) std::fprintf(stderr, "sdf trace: built in %.2f s, %.1f MB\n", s.build_s_, s.MemoryBytes() / 1e6);
+  if (Trace())
+    std::fprintf(stderr, "sdf trace: built in %.2f s, %.1f MB\n", s.build_s_,
+                 s.MemoryBytes() / 1e6);
   // The estimate above can undershoot (exact-cell lists vary): rebuild coarser if over the cap.
   const double cap = opt.max_memory_mb * 1e6;
-  if (opt.max_memory_mb > 0 && static_cast<double>(s.MemoryBytes()) > cap && h < 4 * opt.max_voxel_m) {
+  if (opt.max_memory_mb > 0 && static_cast<double>(s.MemoryBytes()) > cap &&
+      h < 4 * opt.max_voxel_m) {
     SdfOptions coarser = opt;
     coarser.voxel_m = h * std::pow(s.MemoryBytes() / cap, 0.5) * 1.02;
     auto again = std::const_pointer_cast<Sdf>(Build(mesh, coarser));

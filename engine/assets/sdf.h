@@ -54,17 +54,17 @@ namespace iwm::assets {
 class MeshQuery;
 
 struct SdfOptions {
-  double voxel_m = 0;          // lattice spacing; 0 = from gap_m (or the box when gap_m is 0)
-  double gap_m = 0;            // smallest gap to resolve (e.g. the assembly's clearance)
-  double band_m = 0.002;       // fine blocks cover at least |d| <= band_m
-  double margin_m = 0.005;     // lattice extends this far beyond the mesh box
+  double voxel_m = 0;       // lattice spacing; 0 = from gap_m (or the box when gap_m is 0)
+  double gap_m = 0;         // smallest gap to resolve (e.g. the assembly's clearance)
+  double band_m = 0.002;    // fine blocks cover at least |d| <= band_m
+  double margin_m = 0.005;  // lattice extends this far beyond the mesh box
   double min_voxel_m = 0.0002;
   double max_voxel_m = 0.0004;
-  double max_memory_mb = 32;   // the voxel grows until the field fits (0 = no limit)
-  int threads = 0;             // 0 = the global pool; 1 = build on the calling thread
+  double max_memory_mb = 32;  // the voxel grows until the field fits (0 = no limit)
+  int threads = 0;            // 0 = the global pool; 1 = build on the calling thread
 
   double ResolvedVoxel(double longest_side_m) const;
-  std::string Key() const;     // settings part of the cache key
+  std::string Key() const;  // settings part of the cache key
 };
 
 class Sdf {
@@ -73,7 +73,8 @@ class Sdf {
   // Loads from cache_dir when a file for (mesh, options) exists and is valid; otherwise builds
   // and writes it (atomically). An empty cache_dir builds without caching.
   static std::shared_ptr<const Sdf> BuildCached(const TriMesh& mesh, const SdfOptions& options,
-                                                const std::string& cache_dir, bool* loaded = nullptr);
+                                                const std::string& cache_dir,
+                                                bool* loaded = nullptr);
   static std::shared_ptr<const Sdf> Load(const std::string& path);
   void Save(const std::string& path) const;
   // Hex key of (mesh, options): FNV-1a 64 of the vertex and face bytes and the settings.
@@ -87,7 +88,8 @@ class Sdf {
   // The same split over the global thread pool (threads: 0 = all of it, else at most that
   // many) in static blocks of at least 4096 points; identical results. Inside a running
   // ParallelFor (a simulator stepping environments in parallel) it runs on the calling thread.
-  void QueryParallel(const double* points, int64_t n, double* values, double* gradients, int threads = 0) const;
+  void QueryParallel(const double* points, int64_t n, double* values, double* gradients,
+                     int threads = 0) const;
   double Value(const Eigen::Vector3d& p) const;
   // How many of the points fall in exact cells (a diagnostic for the query cost).
   int64_t CountExact(const double* points, int64_t n) const;
@@ -96,7 +98,7 @@ class Sdf {
   double voxel() const { return h_; }
   double band() const { return band_; }
   const Eigen::Vector3d& origin() const { return origin_; }
-  Eigen::Vector3d extent() const;             // lattice size in metres
+  Eigen::Vector3d extent() const;  // lattice size in metres
   int num_blocks() const { return nb_[0] * nb_[1] * nb_[2]; }
   int num_fine_blocks() const { return num_fine_; }
   int num_exact_cells() const { return static_cast<int>(xoff_.size()) - 1; }
@@ -104,19 +106,21 @@ class Sdf {
   double build_seconds() const { return build_s_; }
   const std::string& name() const { return name_; }
 
-  static constexpr int kBlock = 8;            // cells per block edge
+  static constexpr int kBlock = 8;  // cells per block edge
   static constexpr int kBlockPts = kBlock + 1;
   static constexpr int kBlockVals = kBlockPts * kBlockPts * kBlockPts;
 
  private:
   Sdf() = default;
   double Sample(double x, double y, double z, double* g) const;
-  const void* BlockEntry(const double* p) const;   // &block_[block of p] (clamped), for prefetch
+  const void* BlockEntry(const double* p) const;  // &block_[block of p] (clamped), for prefetch
   // Lattice cell along an axis of n cells of coordinate u (in voxels), clamped; NaN gives 0.
-  static int ClampCell(double u, int n) { return u > 0 ? (u < n - 1 ? static_cast<int>(u) : n - 1) : 0; }
+  static int ClampCell(double u, int n) {
+    return u > 0 ? (u < n - 1 ? static_cast<int>(u) : n - 1) : 0;
+  }
   int ExactRank(int fb, int cell) const;  // the cell's index among the field's exact cells
-  double Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
-               double* g) const;
+  double Exact(const double* x, int fb, int cell, const double* corner, const double* frac,
+               double trilinear, double* g) const;
 
   std::string name_;
   Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
@@ -124,21 +128,21 @@ class Sdf {
   int nb_[3] = {0, 0, 0};                            // blocks per axis
   int num_fine_ = 0;
   double build_s_ = 0;
-  std::vector<int32_t> block_;                       // nb0*nb1*nb2: fine block index or -1
-  std::vector<float> coarse_;                        // (nb0+1)(nb1+1)(nb2+1) corner values
-  std::vector<int16_t> fine_;                        // num_fine * kBlockVals
-  std::vector<int32_t> list_begin_;                  // num_fine + 1: ranges into list_
-  std::vector<int32_t> xbase_;                       // num_fine: index of the block's first exact cell
-  std::vector<uint32_t> xoff_;                       // exact cells + 1: ranges into xidx_
-  std::vector<uint16_t> xidx_;                       // per exact cell: candidate faces (index into its block's list_)
-  std::vector<int32_t> list_;                        // per fine block: the faces its exact cells name
-  std::vector<double> tri_;                          // kTriStride per face: a, b, c, 7 pseudo-normals
+  std::vector<int32_t> block_;       // nb0*nb1*nb2: fine block index or -1
+  std::vector<float> coarse_;        // (nb0+1)(nb1+1)(nb2+1) corner values
+  std::vector<int16_t> fine_;        // num_fine * kBlockVals
+  std::vector<int32_t> list_begin_;  // num_fine + 1: ranges into list_
+  std::vector<int32_t> xbase_;       // num_fine: index of the block's first exact cell
+  std::vector<uint32_t> xoff_;       // exact cells + 1: ranges into xidx_
+  std::vector<uint16_t> xidx_;  // per exact cell: candidate faces (index into its block's list_)
+  std::vector<int32_t> list_;   // per fine block: the faces its exact cells name
+  std::vector<double> tri_;     // kTriStride per face: a, b, c, 7 pseudo-normals
   static constexpr int kTriStride = 30;
-  std::vector<uint8_t> trusted_;                     // per face: MeshQuery::SuspectBits (0: the normal gives the sign)
-  std::vector<uint64_t> exact_;                      // num_fine * 8 words: cell needs the exact path
-  std::vector<int32_t> wcell_;                       // winding cells (sorted exact-cell ranks): sign by winding number
-  std::vector<uint8_t> wref_;                        // per winding cell: its reference point
-  std::vector<float> wval_;                          // per winding cell: winding number at the reference
+  std::vector<uint8_t> trusted_;  // per face: MeshQuery::SuspectBits (0: the normal gives the sign)
+  std::vector<uint64_t> exact_;   // num_fine * 8 words: cell needs the exact path
+  std::vector<int32_t> wcell_;    // winding cells (sorted exact-cell ranks): sign by winding number
+  std::vector<uint8_t> wref_;     // per winding cell: its reference point
+  std::vector<float> wval_;       // per winding cell: winding number at the reference
   // Meshes with open boundaries only: w varies smoothly off the surface, so winding cells
   // evaluate it per query (hierarchically, a few microseconds) from this BVH.
   std::shared_ptr<const MeshQuery> open_winding_;

@@ -22,14 +22,14 @@ namespace iwm::assets::sdf_build {
 struct PreparedMesh {
   const TriMesh* mesh = nullptr;
   std::shared_ptr<const MeshQuery> query;
-  std::vector<Eigen::Vector3d> a, b, c;   // per face
+  std::vector<Eigen::Vector3d> a, b, c;  // per face
 };
 PreparedMesh PrepareMesh(const TriMesh& mesh);
 
 // Where the lattice lies: blocks of Sdf::kBlock cells of size h.
 struct Lattice {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-  int nb[3] = {0, 0, 0};   // blocks per axis
+  int nb[3] = {0, 0, 0};  // blocks per axis
   double h = 0;
   double block_size() const { return Sdf::kBlock * h; }
   double half_diag() const;  // of a block
@@ -42,10 +42,10 @@ struct BlockLists {
   std::vector<int32_t> table;
   std::vector<uint32_t> cell_len;
   std::vector<uint16_t> idx;
-  std::vector<int32_t> wcell;   // winding cells: rank among the block's exact cells
-  std::vector<uint8_t> wref;    // reference point (sdf_internal::WindingRef)
-  std::vector<float> wval;      // winding number there
-  double Bytes() const {        // as stored in the field
+  std::vector<int32_t> wcell;  // winding cells: rank among the block's exact cells
+  std::vector<uint8_t> wref;   // reference point (sdf_internal::WindingRef)
+  std::vector<float> wval;     // winding number there
+  double Bytes() const {       // as stored in the field
     return table.size() * 4.0 + cell_len.size() * 4.0 + idx.size() * 2.0 + wcell.size() * 9.0;
   }
 };
@@ -61,6 +61,7 @@ struct BlockOut {
 // Fills fine block `block` (index into the lattice's blocks): exact signed distances at its
 // 9^3 lattice points (quantised by `scale` metres per step), then each cell's class (trilinear
 // or exact, within `band` of the surface) and the face lists of its exact cells.
-void BuildFineBlock(const PreparedMesh& pm, const Lattice& lat, int block, double scale, double band, BlockOut out);
+void BuildFineBlock(const PreparedMesh& pm, const Lattice& lat, int block, double scale,
+                    double band, BlockOut out);
 
 }  // namespace iwm::assets::sdf_build

@@ -19,7 +19,8 @@ using sdf_internal::kWindingRefs;
 using sdf_internal::WindingRef;
 
 // The winding numbers of pts, MeshQuery::kPacket per walk.
-void WindingNumbersOf(const MeshQuery& q, const std::vector<Vector3d>& pts, std::vector<double>* w) {
+void WindingNumbersOf(const MeshQuery& q, const std::vector<Vector3d>& pts,
+                      std::vector<double>* w) {
   w->resize(pts.size());
   for (size_t i = 0; i < pts.size(); i += MeshQuery::kPacket) {
     const int n = static_cast<int>(std::min<size_t>(MeshQuery::kPacket, pts.size() - i));
@@ -45,8 +46,10 @@ thread_local uint64_t BlockBuilder::generation_ = 0;
 void BlockBuilder::SetCell(int a, int c, int e) {
   cell_ = (a * kBlock + c) * kBlock + e;
   const int at0 = (a * kBlockPts + c) * kBlockPts + e;
-  for (int k = 0; k < 8; ++k) at_[k] = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
-  centre_ = lat_.origin + h_ * Vector3d(bi_ * kBlock + a + 0.5, bj_ * kBlock + c + 0.5, bk_ * kBlock + e + 0.5);
+  for (int k = 0; k < 8; ++k)
+    at_[k] = at0 + (k >> 2) * kBlockPts * kBlockPts + ((k >> 1) & 1) * kBlockPts + (k & 1);
+  centre_ = lat_.origin +
+            h_ * Vector3d(bi_ * kBlock + a + 0.5, bj_ * kBlock + c + 0.5, bk_ * kBlock + e + 0.5);
 }
 
 // The exact distance from x (|x - centre| <= delta) to the candidates, scanned by distance to
@@ -57,7 +60,8 @@ double BlockBuilder::Nearest(const Vector3d& x) const {
   for (const auto& [dist_c, f] : ranked_) {
     if (dist_c - delta > 0 && (dist_c - delta) * (dist_c - delta) >= best) break;
     int feature;
-    const double d2 = (ClosestOnTriangle(x, pm_.a[f], pm_.b[f], pm_.c[f], &feature) - x).squaredNorm();
+    const double d2 =
+        (ClosestOnTriangle(x, pm_.a[f], pm_.b[f], pm_.c[f], &feature) - x).squaredNorm();
     best = std::min(best, d2);
   }
   return std::sqrt(best);
@@ -66,15 +70,17 @@ double BlockBuilder::Nearest(const Vector3d& x) const {
 // Nearest's scan for n points at once across SIMD lanes (n a multiple of 8, so that the kernel
 // runs full vectors; points not active from the start pad): the squared distance pbest from
 // each active point to the candidates, scanned until the next cannot beat its best.
-void BlockBuilder::NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact,
-                                int n, double* pbest) {
+void BlockBuilder::NearestLanes(const double* px, const double* py, const double* pz,
+                                const double* pdelta, bool* pact, int n, double* pbest) {
   double p2[kMaxLanes];
   for (const auto& [dist_c, f] : ranked_) {
     bool any = false;
     for (int m = 0; m < n; ++m)
       if (pact[m]) {
-        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m]) pact[m] = false;
-        else any = true;
+        if (dist_c - pdelta[m] > 0 && (dist_c - pdelta[m]) * (dist_c - pdelta[m]) >= pbest[m])
+          pact[m] = false;
+        else
+          any = true;
       }
     if (!any) break;
     if (HasAvx512()) {
@@ -95,7 +101,8 @@ bool BlockBuilder::Intruder() {
     if (!(d2 <= r2)) continue;
     bool parallel = false;
     for (int k = 0; k < 8 && !parallel; ++k)
-      parallel = face_at_[at_[k]] == f || q_.face_normal(face_at_[at_[k]]).dot(q_.face_normal(f)) >= kCosSeen;
+      parallel = face_at_[at_[k]] == f ||
+                 q_.face_normal(face_at_[at_[k]]).dot(q_.face_normal(f)) >= kCosSeen;
     if (!parallel) return true;
   }
   return false;
@@ -107,7 +114,9 @@ void BlockBuilder::SetProbe(int m, const double* fr, Probes* pr) const {
   for (int k = 0; k < 8; ++k) v += Weighted(dv_[at_[k]], k, fr);
   pr->v[m] = v;
   const Vector3d x = centre_ + h_ * Vector3d(fr[0] - 0.5, fr[1] - 0.5, fr[2] - 0.5);
-  pr->x[m] = x[0]; pr->y[m] = x[1]; pr->z[m] = x[2];
+  pr->x[m] = x[0];
+  pr->y[m] = x[1];
+  pr->z[m] = x[2];
   pr->delta[m] = (x - centre_).norm() * (1 + 1e-12);
   pr->best[m] = 1e300;
   pr->act[m] = true;
@@ -132,7 +141,8 @@ bool BlockBuilder::MeasuredOff() {
   for (int m = 0; m < kPts; ++m) {
     double fr[3];
     if (m < 7) {
-      static constexpr int kFace[7][3] = {{1, 1, 1}, {0, 1, 1}, {2, 1, 1}, {1, 0, 1}, {1, 2, 1}, {1, 1, 0}, {1, 1, 2}};
+      static constexpr int kFace[7][3] = {{1, 1, 1}, {0, 1, 1}, {2, 1, 1}, {1, 0, 1},
+                                          {1, 2, 1}, {1, 1, 0}, {1, 1, 2}};
       for (int k = 0; k < 3; ++k) fr[k] = 0.5 * kFace[m][k];
     } else {
       for (int k = 0; k < 3; ++k) fr[k] = (((m - 7) >> (2 - k)) & 1) ? 0.8 : 0.2;
@@ -180,8 +190,8 @@ bool BlockBuilder::Classify() {
   // makes the cell exact, with the winding-number sign (WindingCell).
   const Corners& k = corners_[cell_];  // (read by SearchCells)
   const int at0 = at_[0];
-  const bool mixed = k.mixed, feature_seen = k.feature_seen, same_feature = k.same_feature, defect = k.defect,
-             any_suspect = k.any_suspect;
+  const bool mixed = k.mixed, feature_seen = k.feature_seen, same_feature = k.same_feature,
+             defect = k.defect, any_suspect = k.any_suspect;
   const double dmin = k.dmin, cos_min = k.cos_min;
   dmin_ = dmin;
   defect_ = defect;
@@ -204,7 +214,8 @@ bool BlockBuilder::Classify() {
     if (rho > 0 && h_ * h_ * trace / 8 <= kCellTolerance) return false;
   }
   // The faces that can be closest to some point of the cell (SearchCells).
-  IWM_CHECK(Searched(k), "assets.sdf: cell ", cell_, " of a block of '", pm_.mesh->name, "' was not searched");
+  IWM_CHECK(Searched(k), "assets.sdf: cell ", cell_, " of a block of '", pm_.mesh->name,
+            "' was not searched");
   const std::vector<std::pair<double, int>>& near2 = near_[cell_];
   const double dc_bound2 = CentreBound2(k);
   double dc2 = dc_bound2;
@@ -220,7 +231,8 @@ bool BlockBuilder::Classify() {
   std::sort(ranked_.begin(), ranked_.end());
   // Corners on faces bent by more than 25 degrees near the surface: a kink crosses the cell.
   // Otherwise the interpolation error is measured.
-  if (defect || (theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r_ < 0.0005)) return true;
+  if (defect || (theta > 25.0 * 3.14159265358979323846 / 180.0 && dmin - cell_r_ < 0.0005))
+    return true;
   return MeasuredOff() || UnseenFacesOff();
 }
 
@@ -244,9 +256,14 @@ void BlockBuilder::ListFaces() {
   double ox[8], oy[8], oz[8], orad[8];
   for (int m = 0; m < 64; ++m) {
     const int o = m >> 3, l = m & 7;
-    const Vector3d x = centre_ + h_ * (Vector3d(2 * (o >> 2) + (l >> 2), 2 * ((o >> 1) & 1) + ((l >> 1) & 1),
-                                                2 * (o & 1) + (l & 1)) / 3.0 - Vector3d::Constant(0.5));
-    gx[m] = x[0]; gy[m] = x[1]; gz[m] = x[2];
+    const Vector3d x =
+        centre_ + h_ * (Vector3d(2 * (o >> 2) + (l >> 2), 2 * ((o >> 1) & 1) + ((l >> 1) & 1),
+                                 2 * (o & 1) + (l & 1)) /
+                            3.0 -
+                        Vector3d::Constant(0.5));
+    gx[m] = x[0];
+    gy[m] = x[1];
+    gz[m] = x[2];
     gdelta[m] = (x - centre_).norm() * (1 + 1e-12);
     gbest[m] = 1e300;
     gfinal[m] = 1e300;
@@ -257,9 +274,13 @@ void BlockBuilder::ListFaces() {
   // margin for rounding (far above it, far below tie: it hardly costs a skip).
   const double orad1 = h_ * (std::sqrt(3.0) / 6) * (1 + 1e-9) + 1e-9;
   for (int o = 0; o < 8; ++o) {
-    const Vector3d c = centre_ + h_ * (Vector3d(2 * (o >> 2) + 0.5, 2 * ((o >> 1) & 1) + 0.5, 2 * (o & 1) + 0.5) / 3.0 -
-                                       Vector3d::Constant(0.5));
-    ox[o] = c[0]; oy[o] = c[1]; oz[o] = c[2];
+    const Vector3d c =
+        centre_ +
+        h_ * (Vector3d(2 * (o >> 2) + 0.5, 2 * ((o >> 1) & 1) + 0.5, 2 * (o & 1) + 0.5) / 3.0 -
+              Vector3d::Constant(0.5));
+    ox[o] = c[0];
+    oy[o] = c[1];
+    oz[o] = c[2];
     orad[o] = orad1;
   }
   size_t scanned = 0;
@@ -267,11 +288,11 @@ void BlockBuilder::ListFaces() {
     if (StopScans(ranked_[scanned].first, tie, scanned, gdelta, gbest, gfinal, gused) == 0) break;
     const int f = ranked_[scanned].second;
     if (HasAvx512())
-      FacePointsAvx512(gx, gy, gz, gused, scanned > 0 ? &BoundOf(f) : nullptr, tie, pm_.a[f], pm_.b[f], pm_.c[f],
-                       &dd_[scanned * 64], gbest);
+      FacePointsAvx512(gx, gy, gz, gused, scanned > 0 ? &BoundOf(f) : nullptr, tie, pm_.a[f],
+                       pm_.b[f], pm_.c[f], &dd_[scanned * 64], gbest);
     else
-      FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f], pm_.c[f],
-                  &dd_[scanned * 64], gbest);
+      FaceOctants(gx, gy, gz, gused, ox, oy, oz, orad, scanned > 0, tie, pm_.a[f], pm_.b[f],
+                  pm_.c[f], &dd_[scanned * 64], gbest);
   }
   for (int m = 0; m < 64; ++m)
     if (gused[m] < 0) {
@@ -316,7 +337,8 @@ void BlockBuilder::WindingCell() {
 // The winding numbers of the block's winding cells (closed meshes), 8 per walk.
 void BlockBuilder::FinishWinding() {
   WindingNumbersOf(q_, cell_wpts_, &wres_);
-  for (size_t i = 0; i < cell_wslot_.size(); ++i) out_.lists->wval[cell_wslot_[i]] = static_cast<float>(wres_[i]);
+  for (size_t i = 0; i < cell_wslot_.size(); ++i)
+    out_.lists->wval[cell_wslot_[i]] = static_cast<float>(wres_[i]);
   cell_wpts_.clear();
   cell_wslot_.clear();
 }
@@ -327,7 +349,8 @@ void BlockBuilder::StoreList() {
   std::sort(sel_.begin(), sel_.end());
   for (int f : sel_) {
     if (table_pos_[f].first != block_gen_) {
-      IWM_CHECK(bl.table.size() < 65535, "assets.sdf: too many faces near one block of '", pm_.mesh->name, "'");
+      IWM_CHECK(bl.table.size() < 65535, "assets.sdf: too many faces near one block of '",
+                pm_.mesh->name, "'");
       table_pos_[f] = {block_gen_, static_cast<int>(bl.table.size())};
       bl.table.push_back(f);
     }
@@ -336,7 +359,8 @@ void BlockBuilder::StoreList() {
   bl.cell_len.push_back(static_cast<uint32_t>(sel_.size()));
 }
 
-void BuildFineBlock(const PreparedMesh& pm, const Lattice& lat, int block, double scale, double band, BlockOut out) {
+void BuildFineBlock(const PreparedMesh& pm, const Lattice& lat, int block, double scale,
+                    double band, BlockOut out) {
   BlockBuilder(pm, lat, block, scale, band, out).Run();
 }
 

@@ -32,20 +32,31 @@ constexpr double kCosSeen = 0.9397;
 constexpr double kWindingMargin = 0.2;
 
 // The winding numbers of pts, MeshQuery::kPacket per walk.
-void WindingNumbersOf(const MeshQuery& q, const std::vector<Eigen::Vector3d>& pts, std::vector<double>* w);
+void WindingNumbersOf(const MeshQuery& q, const std::vector<Eigen::Vector3d>& pts,
+                      std::vector<double>* w);
 
 // Value v of corner k (bit 2: x, bit 1: y, bit 0: z) times its trilinear weight at fractional
 // position fr (multiplied in this order).
 inline double Weighted(double v, int k, const double* fr) {
-  return v * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) * ((k & 1) ? fr[2] : 1 - fr[2]);
+  return v * ((k >> 2) ? fr[0] : 1 - fr[0]) * (((k >> 1) & 1) ? fr[1] : 1 - fr[1]) *
+         ((k & 1) ? fr[2] : 1 - fr[2]);
 }
 
 // The work on one block; its members are the block's samples and the current cell.
 class BlockBuilder {
  public:
-  BlockBuilder(const PreparedMesh& pm, const Lattice& lat, int block, double scale, double band, BlockOut out)
-      : pm_(pm), q_(*pm.query), lat_(lat), scale_(scale), inv_scale_(1.0 / scale), band_(band), out_(out), h_(lat.h),
-        cell_r_(0.5 * std::sqrt(3.0) * lat.h), balanced_(q_.balanced()) {
+  BlockBuilder(const PreparedMesh& pm, const Lattice& lat, int block, double scale, double band,
+               BlockOut out)
+      : pm_(pm),
+        q_(*pm.query),
+        lat_(lat),
+        scale_(scale),
+        inv_scale_(1.0 / scale),
+        band_(band),
+        out_(out),
+        h_(lat.h),
+        cell_r_(0.5 * std::sqrt(3.0) * lat.h),
+        balanced_(q_.balanced()) {
     bi_ = block / (lat.nb[1] * lat.nb[2]);
     bj_ = (block / lat.nb[2]) % lat.nb[1];
     bk_ = block % lat.nb[2];
@@ -84,21 +95,26 @@ class BlockBuilder {
   void SetCell(int a, int c, int e);
   // The current cell's corners as Classify reads them.
   struct Corners {
-    bool mixed = false, feature_seen = false, same_feature = false, defect = false, any_suspect = false;
+    bool mixed = false, feature_seen = false, same_feature = false, defect = false,
+         any_suspect = false;
     double dmin = 1e300, cos_min = 1;
   };
   Corners ReadCorners() const;
   Corners corners_[kBlock * kBlock * kBlock];  // per cell (cell order), read once by SearchCells
   // Whether Classify searches the faces near the cell (not settled by its corners alone), and
   // the squared bound on the distance from its centre to the surface.
-  bool Searched(const Corners& k) const { return (k.mixed || k.defect) && !(k.dmin - cell_r_ > band_); }
-  double CentreBound2(const Corners& k) const { return std::pow(k.dmin + cell_r_, 2) * (1 + 1e-9) + 1e-30; }
+  bool Searched(const Corners& k) const {
+    return (k.mixed || k.defect) && !(k.dmin - cell_r_ > band_);
+  }
+  double CentreBound2(const Corners& k) const {
+    return std::pow(k.dmin + cell_r_, 2) * (1 + 1e-9) + 1e-30;
+  }
   void SearchCells();
   bool Classify();
   double Nearest(const Eigen::Vector3d& x) const;
   static constexpr int kMaxLanes = 16;
-  void NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta, bool* pact, int n,
-                    double* pbest);
+  void NearestLanes(const double* px, const double* py, const double* pz, const double* pdelta,
+                    bool* pact, int n, double* pbest);
   bool Intruder();
   // Points where MeasuredOff and UnseenFacesOff measure the interpolation error: the trilinear
   // value and, for NearestLanes, the point, its distance from the centre, best and activity.
@@ -130,7 +146,8 @@ class BlockBuilder {
     }
     return bounds_[at.second];
   }
-  void Dist2(int f, const double* xs, const double* ys, const double* zs, int n, double* out) const {
+  void Dist2(int f, const double* xs, const double* ys, const double* zs, int n,
+             double* out) const {
     TriangleDist2Lanes(xs, ys, zs, n, pm_.a[f], pm_.b[f], pm_.c[f], out);
   }
   double DistTo(int f, const Eigen::Vector3d& x) const {

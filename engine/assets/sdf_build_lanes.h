@@ -27,8 +27,8 @@ struct FaceBound {
 // ListFaces' per-face steps over the 64 grid points, cloned as TriangleDist2Lanes is.
 // Which points stop scanning before face `scanned` (at distance rj from the centre): those
 // whose best cannot be come within `tie` of any more; returns how many still scan.
-int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, const double* gbest, double* gfinal,
-                  int64_t* gused);
+int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, const double* gbest,
+                  double* gfinal, int64_t* gused);
 
 // ListFaces' work on one face (abc) at the 64 grid points, octant-major (8 octants of 2x2x2
 // points, one 8-lane vector each). An octant is evaluated only when some point of it still
@@ -41,9 +41,10 @@ int64_t StopScans(double rj, double tie, size_t scanned, const double* gdelta, c
 // with -fno-math-errno (CMakeLists.txt): vsqrtpd, correctly rounded in every build (not Eigen's
 // packet sqrt: with AVX-512 enabled at compile time (IWM_NATIVE) and EIGEN_FAST_MATH, its
 // default, that is rsqrt14 plus two Newton steps). Returns the evaluated octants' bits.
-unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const int64_t* gused, const double* ox,
-                     const double* oy, const double* oz, const double* orad, bool bound, double tie, const Eigen::Vector3d& a,
-                     const Eigen::Vector3d& b, const Eigen::Vector3d& c, double* row, double* gbest);
+unsigned FaceOctants(const double* gx, const double* gy, const double* gz, const int64_t* gused,
+                     const double* ox, const double* oy, const double* oz, const double* orad,
+                     bool bound, double tie, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                     const Eigen::Vector3d& c, double* row, double* gbest);
 
 // The bound of face t (ok = false for a face not WellShaped: no bound).
 FaceBound MakeFaceBound(const TriangleEdges& t);
@@ -55,23 +56,29 @@ FaceBound MakeFaceBound(const TriangleEdges& t);
 // The evaluated points are packed into whole vectors (compress), run through the same kernel
 // (TriangleDist2At, lane for lane the same arithmetic) and unpacked into the row (expand; +infinity for
 // the others).
-__attribute__((target("avx512f")))
-void FacePointsAvx512(const double* gx, const double* gy, const double* gz, const int64_t* gused, const FaceBound* fb,
-                      double tie, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c, double* row, double* gbest);
+__attribute__((target("avx512f"))) void FacePointsAvx512(
+    const double* gx, const double* gy, const double* gz, const int64_t* gused, const FaceBound* fb,
+    double tie, const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+    double* row, double* gbest);
 
 // NearestLanes' step on one face where the machine has AVX-512: for each vector of 8 points
 // (n a multiple of 8) holding an active point the face's bound does not put beyond its best
 // (sqrt(pbest)), the squared distances through the same kernel, and pbest lowered where
 // active. A point the bound excludes could not have lowered its best.
-__attribute__((target("avx512f")))
-void NearestStepAvx512(const double* px, const double* py, const double* pz, const bool* pact, int n, const FaceBound& fb,
-                       const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c, double* pbest);
+__attribute__((target("avx512f"))) void NearestStepAvx512(const double* px, const double* py,
+                                                          const double* pz, const bool* pact, int n,
+                                                          const FaceBound& fb,
+                                                          const Eigen::Vector3d& a,
+                                                          const Eigen::Vector3d& b,
+                                                          const Eigen::Vector3d& c, double* pbest);
 
 // How many points that scanned face j (j < gused) have it within `tie` of their best.
-int64_t TieHits(const double* row, int64_t j, const int64_t* gused, const double* gfinal, double tie);
+int64_t TieHits(const double* row, int64_t j, const int64_t* gused, const double* gfinal,
+                double tie);
 
 // Lanes n..lanes-1 copy point 0 and never scan (so the kernel runs whole vectors).
-void PadLanes(int n, int lanes, double* px, double* py, double* pz, double* pdelta, double* pbest, bool* pact);
+void PadLanes(int n, int lanes, double* px, double* py, double* pz, double* pdelta, double* pbest,
+              bool* pact);
 
 // Whether this machine runs the AVX-512 paths (FacePointsAvx512, NearestStepAvx512).
 bool HasAvx512();

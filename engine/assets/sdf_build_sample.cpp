@@ -43,7 +43,8 @@ struct LatticeOrder {
     for (int a = 0; a < last; a += 2)  // e = last, a and c < last
       for (int c = 0; c < last; ++c)
         for (int da = 0; da < 2; ++da) add(a + da, c, last);
-    IWM_CHECK(k == Sdf::kBlockVals, "assets.sdf: the lattice order covers ", k, " of ", Sdf::kBlockVals, " points");
+    IWM_CHECK(k == Sdf::kBlockVals, "assets.sdf: the lattice order covers ", k, " of ",
+              Sdf::kBlockVals, " points");
   }
 };
 
@@ -56,10 +57,12 @@ void BlockBuilder::SampleLattice() {
   int seeds[MeshQuery::kPacket], num_seeds = 0;
   for (int k0 = 0; k0 < kBlockVals; k0 += MeshQuery::kPacket) {
     const int n = std::min(MeshQuery::kPacket, kBlockVals - k0);
-    double xs[MeshQuery::kPacket], ys[MeshQuery::kPacket], zs[MeshQuery::kPacket], unbounded[MeshQuery::kPacket];
+    double xs[MeshQuery::kPacket], ys[MeshQuery::kPacket], zs[MeshQuery::kPacket],
+        unbounded[MeshQuery::kPacket];
     for (int m = 0; m < n; ++m) {
       const int at = order.at[k0 + m];
-      const Vector3d p = LatticePoint(at / (kBlockPts * kBlockPts), (at / kBlockPts) % kBlockPts, at % kBlockPts);
+      const Vector3d p =
+          LatticePoint(at / (kBlockPts * kBlockPts), (at / kBlockPts) % kBlockPts, at % kBlockPts);
       xs[m] = p[0];
       ys[m] = p[1];
       zs[m] = p[2];
@@ -70,7 +73,8 @@ void BlockBuilder::SampleLattice() {
     num_seeds = 0;
     for (int m = 0; m < n; ++m) {
       closest_[order.at[k0 + m]] = found[m];
-      if (std::find(seeds, seeds + num_seeds, found[m].face) == seeds + num_seeds) seeds[num_seeds++] = found[m].face;
+      if (std::find(seeds, seeds + num_seeds, found[m].face) == seeds + num_seeds)
+        seeds[num_seeds++] = found[m].face;
     }
   }
   // Then the signs, point by point in serpentine order (consecutive points adjacent). On a
@@ -101,7 +105,8 @@ void BlockBuilder::SampleLattice() {
     for (size_t i = 0; i < wslot_.size(); ++i) w_at_[wslot_[i]] = wres_[i];
   }
   double prev = -1, prev_sign = 1;
-  double w_ref = std::numeric_limits<double>::quiet_NaN(), w_slack = 0;  // open meshes: last w, its bound
+  double w_ref = std::numeric_limits<double>::quiet_NaN(),
+         w_slack = 0;  // open meshes: last w, its bound
   Vector3d prev_p;
   for (int a = 0; a < kBlockPts; ++a)
     for (int c = 0; c < kBlockPts; ++c) {
@@ -143,7 +148,8 @@ void BlockBuilder::SampleLattice() {
         const double d = sc.d;
         prev = std::abs(d);
         prev_p = p;
-        out_.values[at] = static_cast<int16_t>(std::clamp(std::round(d * inv_scale_), -32767.0, 32767.0));
+        out_.values[at] =
+            static_cast<int16_t>(std::clamp(std::round(d * inv_scale_), -32767.0, 32767.0));
         dv_[at] = out_.values[at] * scale_;
         interior_[at] = sc.feature == 0;
         feature_at_[at] = static_cast<unsigned char>(sc.feature);

@@ -14,7 +14,8 @@ namespace iwm::assets {
 
 SdfCheckReport CheckSdf(const TriMesh& mesh, const Sdf& sdf, const SdfCheckOptions& o) {
   IWM_CHECK(o.random_points >= 0 && o.edge_points >= 0 && o.random_points + o.edge_points > 0,
-            "assets.sdf_check: need points (got random ", o.random_points, ", edge ", o.edge_points, ")");
+            "assets.sdf_check: need points (got random ", o.random_points, ", edge ", o.edge_points,
+            ")");
   IWM_CHECK(o.band_m > 0, "assets.sdf_check: band must be > 0 (got ", o.band_m, ")");
   const MeshQuery query(mesh);
   const Aabb box = BoundingBox(mesh);
@@ -43,7 +44,8 @@ SdfCheckReport CheckSdf(const TriMesh& mesh, const Sdf& sdf, const SdfCheckOptio
   };
   const double grow = o.band_m + 0.001;
   for (int have = 0, round = 0; have < o.random_points; ++round) {
-    IWM_CHECK(round < 100, "assets.sdf_check: too few random points near the surface of '", mesh.name, "'");
+    IWM_CHECK(round < 100, "assets.sdf_check: too few random points near the surface of '",
+              mesh.name, "'");
     std::vector<Eigen::Vector3d> cand(std::max(1000, 2 * (o.random_points - have)));
     for (auto& p : cand)
       for (int k = 0; k < 3; ++k) p[k] = rng.Uniform(box.lo[k] - grow, box.hi[k] + grow);

@@ -1,8 +1,6 @@
 // Sdf's file side: the options key, the cache key (a hash of the mesh and the options), the
 // safetensors format (iwm-sdf-9, every index checked on load) and BuildCached. The build is
 // in sdf.cpp and sdf_build_block.cpp, the queries in sdf_query.cpp and sdf_query_batch.cpp.
-#include "assets/sdf.h"
-
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -15,12 +13,12 @@
 
 #include "assets/mesh_props.h"
 #include "assets/mesh_query.h"
+#include "assets/sdf.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "core/safetensors.h"
 #include "core/thread_pool.h"
-
 
 namespace iwm::assets {
 namespace {
@@ -41,7 +39,8 @@ uint64_t Fnv(uint64_t h, const void* data, size_t n) {
 
 std::string SdfOptions::Key() const {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%s voxel=%.9g gap=%.9g band=%.9g margin=%.9g min=%.9g max=%.9g mem=%.9g", kFormat,
+  std::snprintf(buf, sizeof buf,
+                "%s voxel=%.9g gap=%.9g band=%.9g margin=%.9g min=%.9g max=%.9g mem=%.9g", kFormat,
                 voxel_m, gap_m, band_m, margin_m, min_voxel_m, max_voxel_m, max_memory_mb);
   return buf;
 }
@@ -85,8 +84,9 @@ void Sdf::Save(const std::string& path) const {
 std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   auto file = SafetensorsFile::Open(path);
   const auto md = file->metadata();
-  IWM_CHECK(md.count("format") && md.at("format") == kFormat, "assets.sdf: ", path, " is not an SDF file of format ",
-            kFormat, " (got ", md.count("format") ? md.at("format") : std::string("none"), ")");
+  IWM_CHECK(md.count("format") && md.at("format") == kFormat, "assets.sdf: ", path,
+            " is not an SDF file of format ", kFormat, " (got ",
+            md.count("format") ? md.at("format") : std::string("none"), ")");
   auto sdf = std::shared_ptr<Sdf>(new Sdf());
   Sdf& s = *sdf;
   const double* meta = static_cast<const double*>(file->Get("meta", DType::kF64, {8}).data);
@@ -97,28 +97,34 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   s.scale_ = meta[5];
   s.build_s_ = meta[6];
   s.name_ = md.count("name") ? md.at("name") : path;
-  IWM_CHECK(std::isfinite(s.h_) && s.h_ > 0 && std::isfinite(s.scale_) && s.scale_ > 0 && s.origin_.allFinite(),
+  IWM_CHECK(std::isfinite(s.h_) && s.h_ > 0 && std::isfinite(s.scale_) && s.scale_ > 0 &&
+                s.origin_.allFinite(),
             "assets.sdf: ", path, " has a bad voxel, scale or origin");
-  auto copy = [&](const char* name, DType dt, auto* vec, std::vector<int64_t> shape = {}) -> const TensorView& {
+  auto copy = [&](const char* name, DType dt, auto* vec,
+                  std::vector<int64_t> shape = {}) -> const TensorView& {
     const TensorView& t = shape.empty() ? file->Get(name) : file->Get(name, dt, shape);
-    IWM_CHECK(t.dtype == dt, "assets.sdf: ", path, " tensor '", name, "' has dtype ", DTypeName(t.dtype),
-              " (expected ", DTypeName(dt), ")");
+    IWM_CHECK(t.dtype == dt, "assets.sdf: ", path, " tensor '", name, "' has dtype ",
+              DTypeName(t.dtype), " (expected ", DTypeName(dt), ")");
     using T = typename std::remove_pointer_t<decltype(vec)>::value_type;
-    vec->assign(static_cast<const T*>(t.data), static_cast<const T*>(t.data) + NumElements(t.shape));
+    vec->assign(static_cast<const T*>(t.data),
+                static_cast<const T*>(t.data) + NumElements(t.shape));
     return t;
   };
   const TensorView& block = copy("block", DType::kI32, &s.block_);
-  IWM_CHECK(block.shape.size() == 3, "assets.sdf: ", path, " tensor 'block' has shape ", ShapeString(block.shape));
+  IWM_CHECK(block.shape.size() == 3, "assets.sdf: ", path, " tensor 'block' has shape ",
+            ShapeString(block.shape));
   for (int k = 0; k < 3; ++k) s.nb_[k] = static_cast<int>(block.shape[k]);
   copy("coarse", DType::kF32, &s.coarse_, {s.nb_[0] + 1, s.nb_[1] + 1, s.nb_[2] + 1});
-  for (float v : s.coarse_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite coarse value");
+  for (float v : s.coarse_)
+    IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite coarse value");
   const TensorView& fine = copy("fine", DType::kI16, &s.fine_);
   IWM_CHECK(fine.shape.size() == 4 && fine.shape[1] == kBlockPts && fine.shape[2] == kBlockPts &&
                 fine.shape[3] == kBlockPts,
             "assets.sdf: ", path, " tensor 'fine' has shape ", ShapeString(fine.shape));
   s.num_fine_ = static_cast<int>(fine.shape[0]);
   for (int32_t b : s.block_)
-    IWM_CHECK(b >= -1 && b < s.num_fine_, "assets.sdf: ", path, " has a block index out of range (", b, ")");
+    IWM_CHECK(b >= -1 && b < s.num_fine_, "assets.sdf: ", path, " has a block index out of range (",
+              b, ")");
   copy("exact", DType::kU64, &s.exact_, {s.num_fine_, 8});
   copy("xbase", DType::kI32, &s.xbase_, {s.num_fine_});
   const TensorView& xoff = copy("xoff", DType::kU32, &s.xoff_);
@@ -140,20 +146,24 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
   IWM_CHECK(s.list_begin_[0] == 0, "assets.sdf: ", path, " has a malformed face table");
   int64_t rank = 0;
   for (int i = 0; i < s.num_fine_; ++i) {
-    IWM_CHECK(s.list_begin_[i] <= s.list_begin_[i + 1] && s.list_begin_[i + 1] <= static_cast<int32_t>(s.list_.size()),
+    IWM_CHECK(s.list_begin_[i] <= s.list_begin_[i + 1] &&
+                  s.list_begin_[i + 1] <= static_cast<int32_t>(s.list_.size()),
               "assets.sdf: ", path, " has a malformed face table");
-    IWM_CHECK(s.xbase_[i] == rank, "assets.sdf: ", path, " block ", i, " has a bad exact-cell base");
+    IWM_CHECK(s.xbase_[i] == rank, "assets.sdf: ", path, " block ", i,
+              " has a bad exact-cell base");
     int count = 0;
-    for (int w = 0; w < 8; ++w) count += __builtin_popcountll(s.exact_[8 * static_cast<size_t>(i) + w]);
+    for (int w = 0; w < 8; ++w)
+      count += __builtin_popcountll(s.exact_[8 * static_cast<size_t>(i) + w]);
     IWM_CHECK(rank + count < static_cast<int64_t>(s.xoff_.size()), "assets.sdf: ", path,
               " has more exact cells than lists");
     const int table = s.list_begin_[i + 1] - s.list_begin_[i];
     for (uint32_t j = s.xoff_[rank]; j < s.xoff_[rank + count]; ++j)
-      IWM_CHECK(s.xidx_[j] < table, "assets.sdf: ", path, " block ", i, " names a face outside its table");
+      IWM_CHECK(s.xidx_[j] < table, "assets.sdf: ", path, " block ", i,
+                " names a face outside its table");
     rank += count;
   }
-  IWM_CHECK(rank + 1 == static_cast<int64_t>(s.xoff_.size()), "assets.sdf: ", path,
-            " has ", s.xoff_.size() - 1, " exact-cell lists for ", rank, " exact cells");
+  IWM_CHECK(rank + 1 == static_cast<int64_t>(s.xoff_.size()), "assets.sdf: ", path, " has ",
+            s.xoff_.size() - 1, " exact-cell lists for ", rank, " exact cells");
   const TensorView& wcell = copy("wcell", DType::kI32, &s.wcell_);
   IWM_CHECK(wcell.shape.size() == 1, "assets.sdf: ", path, " tensor 'wcell' malformed");
   copy("wref", DType::kU8, &s.wref_, {wcell.shape[0]});
@@ -163,8 +173,10 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
                   s.wref_[j] < 9 && std::isfinite(s.wval_[j]),
               "assets.sdf: ", path, " has a malformed winding-cell table (entry ", j, ")");
   for (int32_t f : s.list_)
-    IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f, " out of range");
-  for (double v : s.tri_) IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");
+    IWM_CHECK(f >= 0 && f < tri.shape[0], "assets.sdf: ", path, " names triangle ", f,
+              " out of range");
+  for (double v : s.tri_)
+    IWM_CHECK(std::isfinite(v), "assets.sdf: ", path, " has a non-finite triangle");
   const uint8_t open = *static_cast<const uint8_t*>(file->Get("open", DType::kU8, {1}).data);
   IWM_CHECK(open <= 1, "assets.sdf: ", path, " tensor 'open' must be 0 or 1 (got ", int(open), ")");
   if (open) {
@@ -181,7 +193,8 @@ std::shared_ptr<const Sdf> Sdf::Load(const std::string& path) {
     for (int64_t f = 0; f < nf; ++f)
       for (int c = 0; c < 3; ++c) {
         const double* x = &s.tri_[kTriStride * f + 3 * c];
-        const auto [it, added] = index.try_emplace({x[0], x[1], x[2]}, static_cast<int>(verts.size()));
+        const auto [it, added] =
+            index.try_emplace({x[0], x[1], x[2]}, static_cast<int>(verts.size()));
         if (added) verts.push_back(it->first);
         m.faces(f, c) = it->second;
       }

@@ -1,13 +1,12 @@
 // The SDF's queries: trilinear samples, exact cells (candidate faces, winding cells) and
 // the small accessors. The batched Query is in sdf_query_batch.cpp, the build in sdf.cpp, files
 // in sdf_io.cpp.
-#include "assets/sdf.h"
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 
 #include "assets/mesh_query.h"
+#include "assets/sdf.h"
 #include "assets/sdf_internal.h"
 #include "core/error.h"
 
@@ -25,9 +24,9 @@ Eigen::Vector3d Sdf::extent() const { return kBlock * h_ * Vector3d(nb_[0], nb_[
 size_t Sdf::MemoryBytes() const {
   return sizeof(Sdf) + block_.size() * sizeof(int32_t) + coarse_.size() * sizeof(float) +
          fine_.size() * sizeof(int16_t) + xbase_.size() * 4 + xoff_.size() * 4 + xidx_.size() * 2 +
-         list_begin_.size() * 4 + list_.size() * 4 +
-         tri_.size() * sizeof(double) + trusted_.size() + exact_.size() * 8 + wcell_.size() * 4 + wref_.size() +
-         wval_.size() * 4 + (open_winding_ ? open_winding_->MemoryBytes() : 0);
+         list_begin_.size() * 4 + list_.size() * 4 + tri_.size() * sizeof(double) +
+         trusted_.size() + exact_.size() * 8 + wcell_.size() * 4 + wref_.size() + wval_.size() * 4 +
+         (open_winding_ ? open_winding_->MemoryBytes() : 0);
 }
 
 int Sdf::ExactRank(int fb, int cell) const {
@@ -37,8 +36,8 @@ int Sdf::ExactRank(int fb, int cell) const {
   return rank + __builtin_popcountll(w[cell >> 6] & ((uint64_t{1} << (cell & 63)) - 1));
 }
 
-double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac, double trilinear,
-                  double* g) const {
+double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const double* frac,
+                  double trilinear, double* g) const {
   const int rank = ExactRank(fb, cell);
   const int32_t* table = &list_[list_begin_[fb]];
   const uint16_t* idx = &xidx_[xoff_[rank]];
@@ -53,8 +52,9 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     const int f = table[idx[k]];
     const double* t = &tri_[kTriStride * static_cast<size_t>(f)];
     int feature;
-    const Vector3d q = ClosestOnTriangleInline(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
-                                         Vector3d(t[6], t[7], t[8]), &feature);
+    const Vector3d q =
+        ClosestOnTriangleInline(p, Vector3d(t[0], t[1], t[2]), Vector3d(t[3], t[4], t[5]),
+                                Vector3d(t[6], t[7], t[8]), &feature);
     const double d2 = (q - p).squaredNorm();
     if (k < kKeep) d2s[k] = d2;
     if (d2 < best) {
@@ -77,10 +77,12 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
   // A winding cell: w(p) = w(reference) + the signed crossings of the segment reference -> p
   // (entering a face from its front adds 1); inside where w >= 0.5. It overrides the
   // pseudo-normal, which near a defect can disagree with w even inside a trusted face.
-  const auto wit = wcell_.empty() ? wcell_.end() : std::lower_bound(wcell_.begin(), wcell_.end(), rank);
+  const auto wit =
+      wcell_.empty() ? wcell_.end() : std::lower_bound(wcell_.begin(), wcell_.end(), rank);
   if (wit != wcell_.end() && *wit == rank) {
     const size_t j = static_cast<size_t>(wit - wcell_.begin());
-    const Vector3d ref = p + h_ * (Vector3d(0.5 - frac[0], 0.5 - frac[1], 0.5 - frac[2]) + WindingRef(wref_[j]));
+    const Vector3d ref =
+        p + h_ * (Vector3d(0.5 - frac[0], 0.5 - frac[1], 0.5 - frac[2]) + WindingRef(wref_[j]));
     double wn = wval_[j];
     if (open_winding_) {
       wn = open_winding_->WindingNumber(p);  // open boundaries: w is not piecewise constant
@@ -102,8 +104,8 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     Vector3d q = best_q;
     const double* tf = &tri_[kTriStride * static_cast<size_t>(f)];
     if (f != best_face) {
-      q = ClosestOnTriangleInline(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]), Vector3d(tf[6], tf[7], tf[8]),
-                            &feature);
+      q = ClosestOnTriangleInline(p, Vector3d(tf[0], tf[1], tf[2]), Vector3d(tf[3], tf[4], tf[5]),
+                                  Vector3d(tf[6], tf[7], tf[8]), &feature);
       if ((q - p).squaredNorm() > tie2) continue;
     }
     const uint8_t suspect = trusted_[f];
@@ -115,8 +117,10 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
       const Vector3d pn(tf[9 + 3 * feature], tf[10 + 3 * feature], tf[11 + 3 * feature]);
       const double sd = r.dot(pn);
       ok = sd != 0;
-      if (feature >= 1 && feature <= 3) ok &= (r.dot(nf) < 0) == (r.dot(pn - nf) < 0);
-      else if (feature >= 4) ok &= std::abs(sd) >= 0.5 * u * pn.norm();
+      if (feature >= 1 && feature <= 3)
+        ok &= (r.dot(nf) < 0) == (r.dot(pn - nf) < 0);
+      else if (feature >= 4)
+        ok &= std::abs(sd) >= 0.5 * u * pn.norm();
       s_f = sd < 0 ? -1.0 : 1.0;
     }
     if (!ok || (tied_seen && s_f != sign)) {
@@ -133,7 +137,8 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
     // all such corners agree; where pieces overlap or sheets coincide they may not).
     double margin = 0;
     for (int k = 0; k < 8; ++k) {
-      const Vector3d off((((k >> 2) & 1) - frac[0]) * h_, (((k >> 1) & 1) - frac[1]) * h_, ((k & 1) - frac[2]) * h_);
+      const Vector3d off((((k >> 2) & 1) - frac[0]) * h_, (((k >> 1) & 1) - frac[1]) * h_,
+                         ((k & 1) - frac[2]) * h_);
       const double m = std::abs(corner[k]) - off.norm();
       if (m > margin) {
         margin = m;
@@ -143,7 +148,9 @@ double Sdf::Exact(const double* x, int fb, int cell, const double* corner, const
   }
   if (g) {
     Vector3d dir = u > 1e-12 ? Vector3d((p - best_q) * (sign / u)) : n0;
-    g[0] = dir[0]; g[1] = dir[1]; g[2] = dir[2];
+    g[0] = dir[0];
+    g[1] = dir[1];
+    g[2] = dir[2];
   }
   return sign * u;
 }
@@ -154,7 +161,8 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     if (g) g[0] = g[1] = g[2] = std::nan("");
     return std::nan("");
   }
-  const double u[3] = {(x - origin_[0]) * inv_h_, (y - origin_[1]) * inv_h_, (z - origin_[2]) * inv_h_};
+  const double u[3] = {(x - origin_[0]) * inv_h_, (y - origin_[1]) * inv_h_,
+                       (z - origin_[2]) * inv_h_};
   double cu[3], out[3];
   int ci[3];
   double f[3];
@@ -178,8 +186,14 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     const int li = ci[0] & 7, lj = ci[1] & 7, lk = ci[2] & 7;
     const int16_t* p = base + (li * kBlockPts + lj) * kBlockPts + lk;
     constexpr int sx = kBlockPts * kBlockPts, sy = kBlockPts;
-    v[0] = p[0]; v[1] = p[1]; v[2] = p[sy]; v[3] = p[sy + 1];
-    v[4] = p[sx]; v[5] = p[sx + 1]; v[6] = p[sx + sy]; v[7] = p[sx + sy + 1];
+    v[0] = p[0];
+    v[1] = p[1];
+    v[2] = p[sy];
+    v[3] = p[sy + 1];
+    v[4] = p[sx];
+    v[5] = p[sx + 1];
+    v[6] = p[sx + sy];
+    v[7] = p[sx + sy + 1];
     for (double& e : v) e *= scale_;
     cell_size = h_;
     const int cell = (li * kBlock + lj) * kBlock + lk;
@@ -188,8 +202,14 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     const int c1 = nb_[1] + 1, c2 = nb_[2] + 1;
     const float* p = &coarse_[(static_cast<size_t>(bi) * c1 + bj) * c2 + bk];
     const int sx = c1 * c2, sy = c2;
-    v[0] = p[0]; v[1] = p[1]; v[2] = p[sy]; v[3] = p[sy + 1];
-    v[4] = p[sx]; v[5] = p[sx + 1]; v[6] = p[sx + sy]; v[7] = p[sx + sy + 1];
+    v[0] = p[0];
+    v[1] = p[1];
+    v[2] = p[sy];
+    v[3] = p[sy + 1];
+    v[4] = p[sx];
+    v[5] = p[sx + 1];
+    v[6] = p[sx + sy];
+    v[7] = p[sx + sy + 1];
     for (int k = 0; k < 3; ++k) f[k] = (cu[k] - (ci[k] & ~7)) / kBlock;
     cell_size = kBlock * h_;
   }

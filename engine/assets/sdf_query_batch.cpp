@@ -5,8 +5,9 @@
 // multiply-adds), and what is not the same for all lanes (the block table, the corner loads,
 // the exact cells, points beyond the lattice) runs per lane with Sample's own code.
 // Threading: const, no shared scratch (all buffers are on the stack).
-#include <algorithm>
 #include <immintrin.h>
+
+#include <algorithm>
 
 #include "assets/sdf.h"
 #include "core/thread_pool.h"
@@ -115,7 +116,8 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
     for (int j = 0; j < num_pending; ++j) {
       const Pending& e = pending[j];
       const double* x = points + 3 * e.i;
-      values[e.i] = Exact(x, e.fb, e.cell, e.corner, e.frac, values[e.i], gradients ? gradients + 3 * e.i : nullptr);
+      values[e.i] = Exact(x, e.fb, e.cell, e.corner, e.frac, values[e.i],
+                          gradients ? gradients + 3 * e.i : nullptr);
     }
     num_pending = 0;
   };
@@ -141,7 +143,8 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
           const double u = (q[k] - origin_[k]) * inv_h_;
           lc[k] = ClampCell(u, nb_[k] * kBlock) & 7;
         }
-        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] + (lc[0] * kBlockPts + lc[1]) * kBlockPts + lc[2];
+        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] +
+                              (lc[0] * kBlockPts + lc[1]) * kBlockPts + lc[2];
         __builtin_prefetch(cell);
         __builtin_prefetch(cell + sx);
       }
@@ -188,18 +191,31 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
         const int32_t fb = static_cast<int32_t>(fbv[l]);
         if (fb >= 0) {
           const int16_t* p = &fine_[static_cast<size_t>(fb) * kBlockVals] + lcell[l];
-          v[0][l] = p[0]; v[1][l] = p[1]; v[2][l] = p[sy]; v[3][l] = p[sy + 1];
-          v[4][l] = p[sx]; v[5][l] = p[sx + 1]; v[6][l] = p[sx + sy]; v[7][l] = p[sx + sy + 1];
+          v[0][l] = p[0];
+          v[1][l] = p[1];
+          v[2][l] = p[sy];
+          v[3][l] = p[sy + 1];
+          v[4][l] = p[sx];
+          v[5][l] = p[sx + 1];
+          v[6][l] = p[sx + sy];
+          v[7][l] = p[sx + sy + 1];
         } else {
           const float* p = &coarse_[cidx[l]];
-          v[0][l] = p[0]; v[1][l] = p[1]; v[2][l] = p[csy]; v[3][l] = p[csy + 1];
-          v[4][l] = p[csx]; v[5][l] = p[csx + 1]; v[6][l] = p[csx + csy]; v[7][l] = p[csx + csy + 1];
+          v[0][l] = p[0];
+          v[1][l] = p[1];
+          v[2][l] = p[csy];
+          v[3][l] = p[csy + 1];
+          v[4][l] = p[csx];
+          v[5][l] = p[csx + 1];
+          v[6][l] = p[csx + csy];
+          v[7][l] = p[csx + csy + 1];
         }
       }
     }
     for (int k = 0; k < 8; ++k) v[k] = fine ? v[k] * scale : v[k];
     for (int k = 0; k < 3; ++k) {
-      const VD fc = (c[k] - __builtin_convertvector(ci[k] & SplatL(~int64_t{7}), VD)) / Splat(kBlock);
+      const VD fc =
+          (c[k] - __builtin_convertvector(ci[k] & SplatL(~int64_t{7}), VD)) / Splat(kBlock);
       f[k] = fine ? f[k] : fc;
     }
     // Sample's trilinear value and gradient; v index bits: x (4), y (2), z (1).
@@ -231,7 +247,8 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
     for (int l = 0; l < kW; ++l) {
       const int64_t fb = fbv[l];
       if (fb < 0 || outside[l]) continue;
-      const int cell = static_cast<int>((((ci[0][l] & 7) * kBlock + (ci[1][l] & 7)) * kBlock) + (ci[2][l] & 7));
+      const int cell =
+          static_cast<int>((((ci[0][l] & 7) * kBlock + (ci[1][l] & 7)) * kBlock) + (ci[2][l] & 7));
       if (!((exact_[static_cast<size_t>(fb) * 8 + (cell >> 6)] >> (cell & 63)) & 1)) continue;
       Pending& e = pending[num_pending++];
       e.i = kW * gi + l;
@@ -264,8 +281,10 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
       const int32_t fb = *static_cast<const int32_t*>(BlockEntry(q));
       if (fb >= 0) {
         int l[3];
-        for (int k = 0; k < 3; ++k) l[k] = ClampCell((q[k] - origin_[k]) * inv_h_, nb_[k] * kBlock) & 7;
-        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] + (l[0] * kBlockPts + l[1]) * kBlockPts + l[2];
+        for (int k = 0; k < 3; ++k)
+          l[k] = ClampCell((q[k] - origin_[k]) * inv_h_, nb_[k] * kBlock) & 7;
+        const int16_t* cell = &fine_[static_cast<size_t>(fb) * kBlockVals] +
+                              (l[0] * kBlockPts + l[1]) * kBlockPts + l[2];
         __builtin_prefetch(cell);
         __builtin_prefetch(cell + kBlockPts * kBlockPts);
       }
@@ -276,7 +295,8 @@ void Sdf::Query(const double* points, int64_t n, double* values, double* gradien
 }
 #endif
 
-void Sdf::QueryParallel(const double* points, int64_t n, double* values, double* gradients, int threads) const {
+void Sdf::QueryParallel(const double* points, int64_t n, double* values, double* gradients,
+                        int threads) const {
   constexpr int64_t kMinBlock = 4096;
   ThreadPool& pool = GlobalPool();
   int64_t parts = std::min<int64_t>(threads > 0 ? threads : pool.size(), n / kMinBlock);

@@ -123,7 +123,8 @@ Json ParseYamlLite(const std::string& text, const std::string& name) {
         break;
       }
     }
-    IWM_CHECK(colon != std::string::npos, where, ": expected 'key: value' or 'key:' (got '", content, "')");
+    IWM_CHECK(colon != std::string::npos, where, ": expected 'key: value' or 'key:' (got '",
+              content, "')");
     std::string key = Trim(content.substr(0, colon));
     if (key.size() >= 2 && (key.front() == '\'' || key.front() == '"') && key.back() == key.front())
       key = key.substr(1, key.size() - 2);

@@ -65,15 +65,19 @@ constexpr const char* kEnv = "iwm.agent.PointMass";
 
 // Handles to an agent's parts: their Lua user value keeps the agent's userdata alive, and
 // agent:close() ends them too (a named error after, as for the agent itself).
-struct ModelRef { std::weak_ptr<Agent> agent; };
-struct PlannerRef { std::weak_ptr<Agent> agent; };
+struct ModelRef {
+  std::weak_ptr<Agent> agent;
+};
+struct PlannerRef {
+  std::weak_ptr<Agent> agent;
+};
 std::shared_ptr<Agent> LiveAgent(const std::weak_ptr<Agent>& w, const char* fname) {
   std::shared_ptr<Agent> a = w.lock();
-  IWM_CHECK(a != nullptr, fname, ": the agent was closed (agent:close(); expected a part of an "
+  IWM_CHECK(a != nullptr, fname,
+            ": the agent was closed (agent:close(); expected a part of an "
             "open agent)");
   return a;
 }
-
 
 // Reads a rows x cols matrix from a table of tables, a flat table (single row if its length
 // is cols) or a float32 byte string. Returns rows; *single is true for a flat one-row table.
@@ -83,8 +87,8 @@ int ReadRows(lua_State* L, int idx, const char* fname, const char* what, int col
   if (single) *single = false;
   if (IsArray(L, idx)) {  // an iwm.Array (e.g. pool:depth()): no Lua-table round trip
     const auto arr = ToArray(L, idx, fname, what, allow_nan);
-    IWM_CHECK(arr->size() > 0 && arr->size() % cols == 0, fname, ": ", what, " has ",
-              arr->size(), " numbers (expected a multiple of ", cols, ")");
+    IWM_CHECK(arr->size() > 0 && arr->size() % cols == 0, fname, ": ", what, " has ", arr->size(),
+              " numbers (expected a multiple of ", cols, ")");
     out->assign(arr->data.begin(), arr->data.end());
     return int(arr->size() / cols);
   }
@@ -118,8 +122,8 @@ int ReadRows(lua_State* L, int idx, const char* fname, const char* what, int col
     lua_rawgeti(L, idx, i);
     const std::string w = std::string(what) + "[" + std::to_string(i) + "]";
     const std::vector<double> v = CheckNumberArray(L, -1, fname, w.c_str(), allow_nan);
-    IWM_CHECK(int(v.size()) == cols, fname, ": ", w, " has ", v.size(), " numbers (expected ",
-              cols, ")");
+    IWM_CHECK(int(v.size()) == cols, fname, ": ", w, " has ", v.size(), " numbers (expected ", cols,
+              ")");
     out->insert(out->end(), v.begin(), v.end());
     lua_pop(L, 1);
   }
@@ -157,20 +161,18 @@ Obs ReadObs(lua_State* L, int idx, const char* fname, const AgentConfig& cfg) {
     IWM_CHECK(!lua_isnil(L, -1), fname, ": obs.depth is missing (the agent uses depth)");
     const int S2 = cfg.image_size * cfg.image_size;
     const int nd = ReadRows(L, -1, fname, "obs.depth", S2, &o.depth, nullptr, true);
-    IWM_CHECK(nd == o.n, fname, ": obs.depth holds ", nd, " images for ", o.n,
-              " prop vectors");
+    IWM_CHECK(nd == o.n, fname, ": obs.depth holds ", nd, " images for ", o.n, " prop vectors");
   }
   lua_pop(L, 1);
   for (lua_pushnil(L); lua_next(L, idx); lua_pop(L, 1)) {
     const char* k = lua_type(L, -2) == LUA_TSTRING ? lua_tostring(L, -2) : "?";
-    IWM_CHECK(!std::strcmp(k, "prop") || !std::strcmp(k, "depth"), fname,
-              ": unknown obs key '", k, "' (expected depth, prop)");
+    IWM_CHECK(!std::strcmp(k, "prop") || !std::strcmp(k, "depth"), fname, ": unknown obs key '", k,
+              "' (expected depth, prop)");
   }
   return o;
 }
 
-std::vector<uint8_t> ReadFlags(lua_State* L, int idx, int n, const char* fname,
-                               const char* what) {
+std::vector<uint8_t> ReadFlags(lua_State* L, int idx, int n, const char* fname, const char* what) {
   std::vector<uint8_t> f(n, 0);
   if (lua_isnil(L, idx)) return f;
   if (lua_isboolean(L, idx)) {
@@ -202,11 +204,17 @@ Json TableToJson(lua_State* L, int idx, const char* fname) {
     IWM_CHECK(lua_type(L, -2) == LUA_TSTRING, fname, ": option keys must be strings");
     const std::string k = lua_tostring(L, -2);
     switch (lua_type(L, -1)) {
-      case LUA_TBOOLEAN: j[k] = bool(lua_toboolean(L, -1)); break;
-      case LUA_TSTRING: j[k] = std::string(lua_tostring(L, -1)); break;
+      case LUA_TBOOLEAN:
+        j[k] = bool(lua_toboolean(L, -1));
+        break;
+      case LUA_TSTRING:
+        j[k] = std::string(lua_tostring(L, -1));
+        break;
       case LUA_TNUMBER:
-        if (lua_isinteger(L, -1)) j[k] = int64_t(lua_tointeger(L, -1));
-        else j[k] = lua_tonumber(L, -1);
+        if (lua_isinteger(L, -1))
+          j[k] = int64_t(lua_tointeger(L, -1));
+        else
+          j[k] = lua_tonumber(L, -1);
         break;
       default:
         Fail(fname, ": option ", k, " has type ", TypeName(L, -1),
@@ -251,8 +259,10 @@ IWM_LUA_FN(l_act) {
   lua_pop(L, 1);
   opt.PushRaw("planner");  // stays on the stack for the Lua planner
   const int fn = lua_gettop(L);
-  IWM_CHECK(lua_isnil(L, fn) || lua_isfunction(L, fn), "agent:act: planner must be a function "
-            "(got ", TypeName(L, fn), "; agent:configure{planner = name} switches the agent's own)");
+  IWM_CHECK(lua_isnil(L, fn) || lua_isfunction(L, fn),
+            "agent:act: planner must be a function "
+            "(got ",
+            TypeName(L, fn), "; agent:configure{planner = name} switches the agent's own)");
   opt.Finish();
   std::unique_ptr<agent::Planner> lua_planner;
   if (!lua_isnil(L, fn)) {
@@ -267,7 +277,7 @@ IWM_LUA_FN(l_act) {
 }
 
 const OptionKeys kObserveKeys{"agent:observe",
-    {"obs", "first", "action", "reward", "term", "envs", "prior"}};
+                              {"obs", "first", "action", "reward", "term", "envs", "prior"}};
 IWM_LUA_FN(l_observe) {
   CheckArgCount(L, 2, 2, "agent:observe");
   auto& a = Self(L, "agent:observe");
@@ -298,8 +308,8 @@ IWM_LUA_FN(l_observe) {
       (*v)[0] = float(lua_tonumber(L, -1));
     } else if (!lua_isnil(L, -1)) {
       const std::vector<double> d = CheckNumberArray(L, -1, fn, key);
-      IWM_CHECK(int(d.size()) == o.n, fn, ": ", key, " has ", d.size(), " entries (expected ",
-                o.n, ")");
+      IWM_CHECK(int(d.size()) == o.n, fn, ": ", key, " has ", d.size(), " entries (expected ", o.n,
+                ")");
       v->assign(d.begin(), d.end());
     } else {
       IWM_CHECK(!required || all_first, fn, ": ", key, " is required unless every entry is first");
@@ -319,8 +329,7 @@ IWM_LUA_FN(l_observe) {
   const bool prior = opt.Boolean("prior").value_or(false);
   opt.Finish();
   a->Observe(o.depth.empty() ? nullptr : o.depth.data(), o.prop.data(), o.n, action.data(),
-             reward.data(), term.data(), first.data(), envs.empty() ? nullptr : envs.data(),
-             prior);
+             reward.data(), term.data(), first.data(), envs.empty() ? nullptr : envs.data(), prior);
   return 0;
 }
 
@@ -331,7 +340,10 @@ IWM_LUA_FN(l_update) {
   IWM_CHECK(n >= 0 && n <= 10000000, "agent:update: n must be in [0, 1e7] (got ", n, ")");
   const agent::UpdateStats s = a->Update(int(n));
   lua_newtable(L);
-  auto set = [&](const char* k, double v) { lua_pushnumber(L, v); lua_setfield(L, -2, k); };
+  auto set = [&](const char* k, double v) {
+    lua_pushnumber(L, v);
+    lua_setfield(L, -2, k);
+  };
   set("consistency_loss", s.consistency_loss);
   set("reward_loss", s.reward_loss);
   set("value_loss", s.value_loss);
@@ -407,8 +419,10 @@ IWM_LUA_FN(AgentIndex) {  // guarded: a closed agent's error must reach Lua as i
   const char* k = lua_tostring(L, 2);
   if (k && (!std::strcmp(k, "model") || !std::strcmp(k, "planner"))) {
     auto& a = CheckShared<Agent>(L, 1, kAgent, "agent.model");
-    if (k[0] == 'm') PushShared(L, std::make_shared<ModelRef>(ModelRef{a}), kModel);
-    else PushShared(L, std::make_shared<PlannerRef>(PlannerRef{a}), kPlanner);
+    if (k[0] == 'm')
+      PushShared(L, std::make_shared<ModelRef>(ModelRef{a}), kModel);
+    else
+      PushShared(L, std::make_shared<PlannerRef>(PlannerRef{a}), kPlanner);
     lua_pushvalue(L, 1);
     lua_setiuservalue(L, -2, 1);
     return 1;
@@ -462,8 +476,10 @@ IWM_LUA_FN(l_model_rollout) {
   lua_setfield(L, -2, "latents");
   lua_createtable(L, T, 0);
   for (int t = 0; t < T; ++t) {
-    if (single) lua_pushnumber(L, r.rewards[t][0]);
-    else PushNumberArray(L, r.rewards[t].data(), size_t(n));
+    if (single)
+      lua_pushnumber(L, r.rewards[t][0]);
+    else
+      PushNumberArray(L, r.rewards[t].data(), size_t(n));
     lua_rawseti(L, -2, t + 1);
   }
   lua_setfield(L, -2, "rewards");
@@ -503,7 +519,7 @@ IWM_LUA_FN(l_planner_plan) {
 
 // ---- point-mass env ----
 const OptionKeys kPointMassKeys{"iwm.agent.point_mass",
-    {"num_envs", "image_size", "episode_steps", "seed"}};
+                                {"num_envs", "image_size", "episode_steps", "seed"}};
 IWM_LUA_FN(l_point_mass) {
   const char* fn = "iwm.agent.point_mass";
   CheckArgCount(L, 0, 1, fn);
@@ -544,7 +560,8 @@ IWM_LUA_FN(l_env_step) {
   auto& e = CheckShared<agent::PointMassEnv>(L, 1, kEnv, "env:step");
   std::vector<float> a;
   const int n = ReadRows(L, 2, "env:step", "actions", agent::PointMassEnv::kActionDim, &a);
-  IWM_CHECK(n == e->num_envs(), "env:step: actions has ", n, " rows (expected ", e->num_envs(), ")");
+  IWM_CHECK(n == e->num_envs(), "env:step: actions has ", n, " rows (expected ", e->num_envs(),
+            ")");
   e->Step(a.data());
   lua_newtable(L);
   PushNumberArray(L, e->reward().data(), e->reward().size());
@@ -574,9 +591,12 @@ IWM_LUA_FN(l_env_step) {
 }  // namespace
 
 void OpenAgent(lua_State* L, int iwm_table) {
-  static const luaL_Reg agent_methods[] = {{"act", l_act},       {"observe", l_observe},
-                                           {"update", l_update}, {"save", l_save},
-                                           {"info", l_info},     {"configure", l_configure},
+  static const luaL_Reg agent_methods[] = {{"act", l_act},
+                                           {"observe", l_observe},
+                                           {"update", l_update},
+                                           {"save", l_save},
+                                           {"info", l_info},
+                                           {"configure", l_configure},
                                            {"set_act_seed", l_set_act_seed},
                                            {nullptr, nullptr}};
   static const luaL_Reg agent_meta[] = {{"__index", AgentIndex}, {nullptr, nullptr}};
@@ -593,11 +613,13 @@ void OpenAgent(lua_State* L, int iwm_table) {
   RegisterType<ModelRef>(L, {kModel, "Model", model_methods, nullptr});
   static const luaL_Reg planner_methods[] = {{"plan", l_planner_plan}, {nullptr, nullptr}};
   RegisterType<PlannerRef>(L, {kPlanner, "Planner", planner_methods, nullptr});
-  static const luaL_Reg env_methods[] = {{"observation", l_env_observation},
-                                         {"step", l_env_step}, {nullptr, nullptr}};
+  static const luaL_Reg env_methods[] = {
+      {"observation", l_env_observation}, {"step", l_env_step}, {nullptr, nullptr}};
   RegisterType<agent::PointMassEnv>(L, {kEnv, "PointMass", env_methods, nullptr});
-  static const luaL_Reg fns[] = {{"new", l_new},       {"load", l_load},
-                                 {"config", l_config}, {"point_mass", l_point_mass},
+  static const luaL_Reg fns[] = {{"new", l_new},
+                                 {"load", l_load},
+                                 {"config", l_config},
+                                 {"point_mass", l_point_mass},
                                  {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);

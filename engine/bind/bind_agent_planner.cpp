@@ -14,7 +14,10 @@ constexpr const char* kFn = "agent:act";
 class LuaPlanner final : public agent::Planner {
  public:
   LuaPlanner(lua_State* L, int fn, int model, const agent::AgentConfig& cfg, bool single)
-      : L_(L), fn_(lua_absindex(L, fn)), model_(lua_absindex(L, model)), cfg_(cfg),
+      : L_(L),
+        fn_(lua_absindex(L, fn)),
+        model_(lua_absindex(L, model)),
+        cfg_(cfg),
         single_(single) {}
 
   const char* name() const override { return "lua"; }
@@ -65,8 +68,8 @@ class LuaPlanner final : public agent::Planner {
       return;
     }
     const lua_Integer rows = luaL_len(L_, idx);
-    IWM_CHECK(rows == n, kFn, ": planner returned ", rows, " actions (expected ", n,
-              " tables of ", A, " numbers)");
+    IWM_CHECK(rows == n, kFn, ": planner returned ", rows, " actions (expected ", n, " tables of ",
+              A, " numbers)");
     for (int e = 0; e < n; ++e) {
       lua_rawgeti(L_, idx, e + 1);
       Row(lua_gettop(L_), "planner action[" + std::to_string(e + 1) + "]", e, out);

@@ -39,8 +39,8 @@ IWM_LUA_FN(l_array) {
   CheckArgCount(L, 1, 2, fn);
   lua_settop(L, 2);
   std::shared_ptr<FloatArray> a;
-  const bool zeros = lua_istable(L, 1) && lua_rawlen(L, 1) == 0 &&
-                     lua_getfield(L, 1, "shape") != LUA_TNIL;
+  const bool zeros =
+      lua_istable(L, 1) && lua_rawlen(L, 1) == 0 && lua_getfield(L, 1, "shape") != LUA_TNIL;
   if (zeros) {
     a = std::make_shared<FloatArray>(CheckShapeTable(L, 3, fn));
   } else {
@@ -97,7 +97,8 @@ IWM_LUA_FN(l_array_row) {
             ShapeString(a->shape), ")");
   IWM_CHECK(r >= 1 && r <= a->rows(), "Array:row: row out of range (got ", r, ", expected 1..",
             a->rows(), ")");
-  auto out = std::make_shared<FloatArray>(std::vector<int64_t>(a->shape.begin() + 1, a->shape.end()));
+  auto out =
+      std::make_shared<FloatArray>(std::vector<int64_t>(a->shape.begin() + 1, a->shape.end()));
   std::copy_n(a->data.begin() + (r - 1) * a->cols(), a->cols(), out->data.begin());
   PushArray(L, out);
   return 1;
@@ -177,9 +178,9 @@ IWM_LUA_FN(l_array_tostring) {
 }
 
 const luaL_Reg kArrayMethods[] = {
-    {"shape", l_array_shape},     {"size", l_array_size},       {"get", l_array_get},
-    {"set", l_array_set},         {"row", l_array_row},         {"totable", l_array_totable},
-    {"reshape", l_array_reshape}, {"stats", l_array_stats},     {nullptr, nullptr}};
+    {"shape", l_array_shape},     {"size", l_array_size},   {"get", l_array_get},
+    {"set", l_array_set},         {"row", l_array_row},     {"totable", l_array_totable},
+    {"reshape", l_array_reshape}, {"stats", l_array_stats}, {nullptr, nullptr}};
 const luaL_Reg kArrayMeta[] = {{"__index", l_array_index},
                                {"__newindex", l_array_newindex},
                                {"__len", l_array_len},
@@ -188,7 +189,8 @@ const luaL_Reg kArrayMeta[] = {{"__index", l_array_index},
 }  // namespace
 
 void OpenArray(lua_State* L, int iwm_table) {
-  RegisterType<FloatArray>(L, {kArrayType, "iwm.Array", kArrayMethods, kArrayMeta}, l_array_tostring);
+  RegisterType<FloatArray>(L, {kArrayType, "iwm.Array", kArrayMethods, kArrayMeta},
+                           l_array_tostring);
   // __index is a function (numeric indexing), so methods live in a "methods" field.
   luaL_getmetatable(L, kArrayType);
   lua_newtable(L);

@@ -55,7 +55,6 @@ constexpr const char* kMesh = "iwm.assets.Mesh";
 constexpr const char* kSdf = "iwm.assets.Sdf";
 constexpr const char* kAssembly = "iwm.assets.Assembly";
 
-
 void PushVec3(lua_State* L, const Eigen::Vector3d& v) {
   lua_createtable(L, 3, 0);
   for (int k = 0; k < 3; ++k) {
@@ -64,7 +63,9 @@ void PushVec3(lua_State* L, const Eigen::Vector3d& v) {
   }
 }
 
-void PushMesh(lua_State* L, std::shared_ptr<const TriMesh> m) { PushShared(L, std::move(m), kMesh); }
+void PushMesh(lua_State* L, std::shared_ptr<const TriMesh> m) {
+  PushShared(L, std::move(m), kMesh);
+}
 
 std::vector<std::string> CheckIds(lua_State* L, int idx, const char* fname) {
   std::vector<std::string> ids;
@@ -112,7 +113,8 @@ void PushReport(lua_State* L, const assets::ValidationReport& r) {
   lua_setfield(L, -2, "pieces");
   lua_pushnumber(L, r.volume);
   lua_setfield(L, -2, "volume");
-  for (const auto& [name, list] : {std::pair{"errors", &r.errors}, std::pair{"warnings", &r.warnings}}) {
+  for (const auto& [name, list] :
+       {std::pair{"errors", &r.errors}, std::pair{"warnings", &r.warnings}}) {
     lua_createtable(L, static_cast<int>(list->size()), 0);
     int i = 1;
     for (const auto& issue : *list) {
@@ -150,9 +152,12 @@ assets::SdfOptions ReadSdfOptions(lua_State* L, int idx, const OptionKeys& keys,
   if (auto v = o.Integer("threads")) s.threads = static_cast<int>(*v);
   o.Finish();
   IWM_CHECK(s.threads >= 0, fname, ": threads must be >= 0 (got ", s.threads, ")");
-  IWM_CHECK(s.voxel_m >= 0 && s.voxel_m < 0.01, fname, ": voxel must be in [0, 0.01) m (got ", s.voxel_m, ")");
-  IWM_CHECK(s.gap_m >= 0 && s.gap_m < 0.01, fname, ": gap must be in [0, 0.01) m (got ", s.gap_m, ")");
-  IWM_CHECK(s.band_m > 0 && s.band_m < 0.05, fname, ": band must be in (0, 0.05) m (got ", s.band_m, ")");
+  IWM_CHECK(s.voxel_m >= 0 && s.voxel_m < 0.01, fname, ": voxel must be in [0, 0.01) m (got ",
+            s.voxel_m, ")");
+  IWM_CHECK(s.gap_m >= 0 && s.gap_m < 0.01, fname, ": gap must be in [0, 0.01) m (got ", s.gap_m,
+            ")");
+  IWM_CHECK(s.band_m > 0 && s.band_m < 0.05, fname, ": band must be in (0, 0.05) m (got ", s.band_m,
+            ")");
   return s;
 }
 
@@ -160,7 +165,8 @@ assets::SdfOptions ReadSdfOptions(lua_State* L, int idx, const OptionKeys& keys,
 IWM_LUA_FN(l_load_mesh) {
   CheckArgCount(L, 1, 2, "iwm.assets.load_mesh");
   const std::string path = CheckString(L, 1, "iwm.assets.load_mesh", "path");
-  const double scale = lua_isnoneornil(L, 2) ? 1.0 : CheckNumber(L, 2, "iwm.assets.load_mesh", "scale");
+  const double scale =
+      lua_isnoneornil(L, 2) ? 1.0 : CheckNumber(L, 2, "iwm.assets.load_mesh", "scale");
   PushMesh(L, std::make_shared<const TriMesh>(assets::LoadMesh(path, scale)));
   return 1;
 }
@@ -192,8 +198,8 @@ IWM_LUA_FN(l_mesh) {
     const std::vector<double> v = CheckNumberArray(L, -1, fn, "face");
     IWM_CHECK(v.size() == 3, fn, ": faces[", i, "] must have 3 indices (got ", v.size(), ")");
     for (int k = 0; k < 3; ++k) {
-      IWM_CHECK(v[k] == std::floor(v[k]) && v[k] >= 1 && v[k] <= static_cast<double>(nv), fn, ": faces[", i,
-                "] index ", v[k], " out of range (expected 1..", nv, ")");
+      IWM_CHECK(v[k] == std::floor(v[k]) && v[k] >= 1 && v[k] <= static_cast<double>(nv), fn,
+                ": faces[", i, "] index ", v[k], " out of range (expected 1..", nv, ")");
       m.faces(i - 1, k) = static_cast<int>(v[k]) - 1;
     }
     lua_pop(L, 1);
@@ -221,7 +227,8 @@ IWM_LUA_FN(l_automate_ids) {
 }
 
 const OptionKeys kGenerateKeys{"iwm.assets.generate",
-    {"seed", "count", "dir", "first_id", "families", "min_clearance", "max_clearance", "min_size", "max_size", "chamfer"}};
+                               {"seed", "count", "dir", "first_id", "families", "min_clearance",
+                                "max_clearance", "min_size", "max_size", "chamfer"}};
 IWM_LUA_FN(l_generate) {
   constexpr const char* fn = "iwm.assets.generate";
   CheckArgCount(L, 0, 1, fn);
@@ -254,8 +261,8 @@ IWM_LUA_FN(l_generate) {
   o.Finish();
   IWM_CHECK(g.count >= 1 && g.count <= 99999, fn, ": count must be 1..99999 (got ", g.count, ")");
   if (dir.empty())
-    dir = assets::DefaultCacheDir() + "/generated-v" + std::to_string(assets::kGeneratorVersion) + "-seed" +
-          std::to_string(g.seed) + "-n" + std::to_string(g.count);
+    dir = assets::DefaultCacheDir() + "/generated-v" + std::to_string(assets::kGeneratorVersion) +
+          "-seed" + std::to_string(g.seed) + "-n" + std::to_string(g.count);
   PushAssemblies(L, assets::Generate(g, dir));
   return 1;
 }
@@ -420,8 +427,8 @@ int l_mesh_tostring(lua_State* L) {
   if (!box->ptr) {
     lua_pushstring(L, "Mesh (closed)");
   } else {
-    lua_pushfstring(L, "Mesh '%s' (%d vertices, %d faces)", box->ptr->name.c_str(), box->ptr->num_vertices(),
-                    box->ptr->num_faces());
+    lua_pushfstring(L, "Mesh '%s' (%d vertices, %d faces)", box->ptr->name.c_str(),
+                    box->ptr->num_vertices(), box->ptr->num_faces());
   }
   return 1;
 }
@@ -450,7 +457,8 @@ IWM_LUA_FN(l_sdf_query) {
     }
   } else {
     pts = CheckNumberArray(L, 2, fn, "points");
-    IWM_CHECK(pts.size() % 3 == 0, fn, ": a flat points table needs 3 numbers per point (got ", pts.size(), ")");
+    IWM_CHECK(pts.size() % 3 == 0, fn, ": a flat points table needs 3 numbers per point (got ",
+              pts.size(), ")");
   }
   const int64_t np = static_cast<int64_t>(pts.size() / 3);
   std::vector<double> values(np), grads(3 * np);
@@ -536,11 +544,10 @@ int l_asm_tostring(lua_State* L) {
   return 1;
 }
 
-const luaL_Reg kMeshMethods[] = {{"validate", l_mesh_validate}, {"repaired", l_mesh_repaired},
-                                 {"save", l_mesh_save},         {"info", l_mesh_info},
-                                 {"mass_properties", l_mesh_mass}, {"sample", l_mesh_sample},
-                                 {"vertices", l_mesh_vertices}, {"faces", l_mesh_faces},
-                                 {nullptr, nullptr}};
+const luaL_Reg kMeshMethods[] = {
+    {"validate", l_mesh_validate}, {"repaired", l_mesh_repaired},    {"save", l_mesh_save},
+    {"info", l_mesh_info},         {"mass_properties", l_mesh_mass}, {"sample", l_mesh_sample},
+    {"vertices", l_mesh_vertices}, {"faces", l_mesh_faces},          {nullptr, nullptr}};
 
 const OptionKeys kCheckKeys{"sdf:check", {"points", "edge_points", "band", "seed"}};
 IWM_LUA_FN(l_sdf_check) {
@@ -557,8 +564,10 @@ IWM_LUA_FN(l_sdf_check) {
     if (auto v = o.Integer("seed")) c.seed = static_cast<uint64_t>(*v);
     o.Finish();
   }
-  IWM_CHECK(c.random_points >= 0 && c.edge_points >= 0 && c.random_points + c.edge_points <= 10000000, fn,
-            ": points and edge_points must be in [0, 1e7] (got ", c.random_points, ", ", c.edge_points, ")");
+  IWM_CHECK(
+      c.random_points >= 0 && c.edge_points >= 0 && c.random_points + c.edge_points <= 10000000, fn,
+      ": points and edge_points must be in [0, 1e7] (got ", c.random_points, ", ", c.edge_points,
+      ")");
   const assets::SdfCheckReport r = assets::CheckSdf(*m, *s, c);
   PushJson(L, Json{{"points", r.points},
                    {"edge_points", r.edge_points},
@@ -573,11 +582,16 @@ IWM_LUA_FN(l_sdf_check) {
   return 1;
 }
 
-const luaL_Reg kSdfMethods[] = {{"query", l_sdf_query}, {"info", l_sdf_info}, {"check", l_sdf_check}, {nullptr, nullptr}};
-const luaL_Reg kAsmMethods[] = {{"info", l_asm_info},           {"plug", l_asm_plug},
-                                {"socket", l_asm_socket},       {"build_sdfs", l_asm_build_sdfs},
-                                {"socket_sdf", l_asm_socket_sdf}, {"plug_sdf", l_asm_plug_sdf},
-                                {"measure", l_asm_measure},     {nullptr, nullptr}};
+const luaL_Reg kSdfMethods[] = {
+    {"query", l_sdf_query}, {"info", l_sdf_info}, {"check", l_sdf_check}, {nullptr, nullptr}};
+const luaL_Reg kAsmMethods[] = {{"info", l_asm_info},
+                                {"plug", l_asm_plug},
+                                {"socket", l_asm_socket},
+                                {"build_sdfs", l_asm_build_sdfs},
+                                {"socket_sdf", l_asm_socket_sdf},
+                                {"plug_sdf", l_asm_plug_sdf},
+                                {"measure", l_asm_measure},
+                                {nullptr, nullptr}};
 const luaL_Reg kFns[] = {{"load_mesh", l_load_mesh},
                          {"mesh", l_mesh},
                          {"load_automate", l_load_automate},

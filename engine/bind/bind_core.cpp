@@ -32,8 +32,8 @@
 
 #include "bind/modules.h"
 #include "bind/runtime.h"
-#include "core/error.h"
 #include "core/atomic_file.h"
+#include "core/error.h"
 #include "core/half.h"
 #include "core/json.h"
 #include "core/log.h"
@@ -99,10 +99,22 @@ std::string JoinArgs(lua_State* L) {
   return msg;
 }
 
-IWM_LUA_FN(l_log_debug) { Log(LogLevel::kDebug, JoinArgs(L)); return 0; }
-IWM_LUA_FN(l_log_info) { Log(LogLevel::kInfo, JoinArgs(L)); return 0; }
-IWM_LUA_FN(l_log_warn) { Log(LogLevel::kWarn, JoinArgs(L)); return 0; }
-IWM_LUA_FN(l_log_error) { Log(LogLevel::kError, JoinArgs(L)); return 0; }
+IWM_LUA_FN(l_log_debug) {
+  Log(LogLevel::kDebug, JoinArgs(L));
+  return 0;
+}
+IWM_LUA_FN(l_log_info) {
+  Log(LogLevel::kInfo, JoinArgs(L));
+  return 0;
+}
+IWM_LUA_FN(l_log_warn) {
+  Log(LogLevel::kWarn, JoinArgs(L));
+  return 0;
+}
+IWM_LUA_FN(l_log_error) {
+  Log(LogLevel::kError, JoinArgs(L));
+  return 0;
+}
 IWM_LUA_FN(l_log_set_level) {
   CheckArgCount(L, 1, 1, "iwm.log.set_level");
   SetLogLevel(LogLevelFromName(CheckString(L, 1, "iwm.log.set_level", "level")));
@@ -170,30 +182,59 @@ void StoreAs(double v, void* dst, size_t i, const std::string& ctx) {
 
 void StoreValue(DType d, double v, void* dst, size_t i, const std::string& ctx) {
   switch (d) {
-    case DType::kF32: static_cast<float*>(dst)[i] = static_cast<float>(v); break;
-    case DType::kF64: static_cast<double*>(dst)[i] = v; break;
-    case DType::kF16: static_cast<uint16_t*>(dst)[i] = FloatToHalf(static_cast<float>(v)); break;
-    case DType::kU8: StoreAs<uint8_t>(v, dst, i, ctx); break;
-    case DType::kI8: StoreAs<int8_t>(v, dst, i, ctx); break;
-    case DType::kU16: StoreAs<uint16_t>(v, dst, i, ctx); break;
-    case DType::kI16: StoreAs<int16_t>(v, dst, i, ctx); break;
-    case DType::kI32: StoreAs<int32_t>(v, dst, i, ctx); break;
-    case DType::kU32: StoreAs<uint32_t>(v, dst, i, ctx); break;
-    case DType::kI64: StoreAs<int64_t>(v, dst, i, ctx); break;
-    case DType::kU64: StoreAs<uint64_t>(v, dst, i, ctx); break;
+    case DType::kF32:
+      static_cast<float*>(dst)[i] = static_cast<float>(v);
+      break;
+    case DType::kF64:
+      static_cast<double*>(dst)[i] = v;
+      break;
+    case DType::kF16:
+      static_cast<uint16_t*>(dst)[i] = FloatToHalf(static_cast<float>(v));
+      break;
+    case DType::kU8:
+      StoreAs<uint8_t>(v, dst, i, ctx);
+      break;
+    case DType::kI8:
+      StoreAs<int8_t>(v, dst, i, ctx);
+      break;
+    case DType::kU16:
+      StoreAs<uint16_t>(v, dst, i, ctx);
+      break;
+    case DType::kI16:
+      StoreAs<int16_t>(v, dst, i, ctx);
+      break;
+    case DType::kI32:
+      StoreAs<int32_t>(v, dst, i, ctx);
+      break;
+    case DType::kU32:
+      StoreAs<uint32_t>(v, dst, i, ctx);
+      break;
+    case DType::kI64:
+      StoreAs<int64_t>(v, dst, i, ctx);
+      break;
+    case DType::kU64:
+      StoreAs<uint64_t>(v, dst, i, ctx);
+      break;
     case DType::kBool:
       IWM_CHECK(v == 0 || v == 1, ctx, ": BOOL values must be 0 or 1 (got ", v, ")");
       static_cast<uint8_t*>(dst)[i] = static_cast<uint8_t>(v);
       break;
-    default: Fail(ctx, ": dtype ", DTypeName(d), " cannot be written from Lua numbers");
+    default:
+      Fail(ctx, ": dtype ", DTypeName(d), " cannot be written from Lua numbers");
   }
 }
 
 void PushValue(lua_State* L, DType d, const void* src, size_t i) {
   switch (d) {
-    case DType::kF32: lua_pushnumber(L, static_cast<const float*>(src)[i]); return;
-    case DType::kF64: lua_pushnumber(L, static_cast<const double*>(src)[i]); return;
-    case DType::kF16: lua_pushnumber(L, HalfToFloat(static_cast<const uint16_t*>(src)[i])); return;
+    case DType::kF32:
+      lua_pushnumber(L, static_cast<const float*>(src)[i]);
+      return;
+    case DType::kF64:
+      lua_pushnumber(L, static_cast<const double*>(src)[i]);
+      return;
+    case DType::kF16:
+      lua_pushnumber(L, HalfToFloat(static_cast<const uint16_t*>(src)[i]));
+      return;
     case DType::kBF16: {
       uint32_t x = static_cast<uint32_t>(static_cast<const uint16_t*>(src)[i]) << 16;
       float f;
@@ -201,16 +242,31 @@ void PushValue(lua_State* L, DType d, const void* src, size_t i) {
       lua_pushnumber(L, f);
       return;
     }
-    case DType::kU8: case DType::kBool:
-      lua_pushinteger(L, static_cast<const uint8_t*>(src)[i]); return;
-    case DType::kI8: lua_pushinteger(L, static_cast<const int8_t*>(src)[i]); return;
-    case DType::kU16: lua_pushinteger(L, static_cast<const uint16_t*>(src)[i]); return;
-    case DType::kI16: lua_pushinteger(L, static_cast<const int16_t*>(src)[i]); return;
-    case DType::kI32: lua_pushinteger(L, static_cast<const int32_t*>(src)[i]); return;
-    case DType::kU32: lua_pushinteger(L, static_cast<const uint32_t*>(src)[i]); return;
-    case DType::kI64: lua_pushinteger(L, static_cast<const int64_t*>(src)[i]); return;
+    case DType::kU8:
+    case DType::kBool:
+      lua_pushinteger(L, static_cast<const uint8_t*>(src)[i]);
+      return;
+    case DType::kI8:
+      lua_pushinteger(L, static_cast<const int8_t*>(src)[i]);
+      return;
+    case DType::kU16:
+      lua_pushinteger(L, static_cast<const uint16_t*>(src)[i]);
+      return;
+    case DType::kI16:
+      lua_pushinteger(L, static_cast<const int16_t*>(src)[i]);
+      return;
+    case DType::kI32:
+      lua_pushinteger(L, static_cast<const int32_t*>(src)[i]);
+      return;
+    case DType::kU32:
+      lua_pushinteger(L, static_cast<const uint32_t*>(src)[i]);
+      return;
+    case DType::kI64:
+      lua_pushinteger(L, static_cast<const int64_t*>(src)[i]);
+      return;
     case DType::kU64:
-      lua_pushinteger(L, static_cast<lua_Integer>(static_cast<const uint64_t*>(src)[i])); return;
+      lua_pushinteger(L, static_cast<lua_Integer>(static_cast<const uint64_t*>(src)[i]));
+      return;
   }
 }
 
@@ -218,8 +274,9 @@ IWM_LUA_FN(l_save_tensors) {
   const char* fn = "iwm.save_tensors";
   CheckArgCount(L, 2, 3, fn);
   const std::string path = CheckString(L, 1, fn, "path");
-  IWM_CHECK(lua_istable(L, 2), fn, ": tensors must be a table {name = {dtype=, shape=, data=}} (got ",
-            TypeName(L, 2), ")");
+  IWM_CHECK(lua_istable(L, 2), fn,
+            ": tensors must be a table {name = {dtype=, shape=, data=}} (got ", TypeName(L, 2),
+            ")");
   std::map<std::string, std::string> storage;
   TensorMap tensors;
   lua_pushnil(L);
@@ -245,14 +302,14 @@ IWM_LUA_FN(l_save_tensors) {
     if (lua_type(L, -1) == LUA_TSTRING) {
       size_t n;
       const char* s = lua_tolstring(L, -1, &n);
-      IWM_CHECK(n == numel * DTypeSize(v.dtype), ctx, ": data string has ", n,
-                " bytes (expected ", numel * DTypeSize(v.dtype), " for ", DTypeName(v.dtype), " ",
-                ShapeString(v.shape), ")");
+      IWM_CHECK(n == numel * DTypeSize(v.dtype), ctx, ": data string has ", n, " bytes (expected ",
+                numel * DTypeSize(v.dtype), " for ", DTypeName(v.dtype), " ", ShapeString(v.shape),
+                ")");
       bytes.assign(s, n);
     } else if (lua_type(L, -1) == LUA_TTABLE) {
       const lua_Integer n = luaL_len(L, -1);
-      IWM_CHECK(static_cast<size_t>(n) == numel, ctx, ": data has ", n, " values (expected ",
-                numel, " for shape ", ShapeString(v.shape), ")");
+      IWM_CHECK(static_cast<size_t>(n) == numel, ctx, ": data has ", n, " values (expected ", numel,
+                " for shape ", ShapeString(v.shape), ")");
       bytes.resize(numel * DTypeSize(v.dtype));
       for (size_t i = 0; i < numel; ++i) {
         if (lua_rawgeti(L, -1, static_cast<lua_Integer>(i + 1)) != LUA_TNUMBER)
@@ -322,8 +379,10 @@ Json ToJson(lua_State* L, int idx, int depth, const std::string& where) {
   IWM_CHECK(depth < 64, "iwm.json.encode: nesting too deep at ", where);
   idx = lua_absindex(L, idx);
   switch (lua_type(L, idx)) {
-    case LUA_TNIL: return nullptr;
-    case LUA_TBOOLEAN: return lua_toboolean(L, idx) != 0;
+    case LUA_TNIL:
+      return nullptr;
+    case LUA_TBOOLEAN:
+      return lua_toboolean(L, idx) != 0;
     case LUA_TNUMBER: {
       if (lua_isinteger(L, idx)) return static_cast<int64_t>(lua_tointeger(L, idx));
       const double v = lua_tonumber(L, idx);
@@ -331,7 +390,8 @@ Json ToJson(lua_State* L, int idx, int depth, const std::string& where) {
                 " (JSON has no NaN or infinity)");
       return v;
     }
-    case LUA_TSTRING: return std::string(lua_tostring(L, idx));
+    case LUA_TSTRING:
+      return std::string(lua_tostring(L, idx));
     case LUA_TTABLE: {
       luaL_checkstack(L, 4, "iwm.json.encode: nesting");
       if (lua_rawequal(L, idx, lua_upvalueindex(1))) return nullptr;  // iwm.json.null
@@ -425,25 +485,29 @@ IWM_LUA_FN(l_read_file) {
   return 1;
 }
 
-const luaL_Reg kJsonFns[] = {{"encode", l_json_encode}, {"decode", l_json_decode},
-                             {"read", l_json_read},     {"write", l_json_write},
+const luaL_Reg kJsonFns[] = {{"encode", l_json_encode},
+                             {"decode", l_json_decode},
+                             {"read", l_json_read},
+                             {"write", l_json_write},
                              {nullptr, nullptr}};
 
-const luaL_Reg kProgressMethods[] = {{"update", l_progress_update},
-                                     {"advance", l_progress_advance},
-                                     {"finish", l_progress_finish},
-                                     {"line", l_progress_line},
-                                     {"rate", l_progress_rate},
-                                     {nullptr, nullptr}};
+const luaL_Reg kProgressMethods[] = {{"update", l_progress_update}, {"advance", l_progress_advance},
+                                     {"finish", l_progress_finish}, {"line", l_progress_line},
+                                     {"rate", l_progress_rate},     {nullptr, nullptr}};
 
-const luaL_Reg kCoreFns[] = {{"set_seed", l_set_seed},         {"seed", l_seed},
-                             {"threads", l_threads},           {"set_threads", l_set_threads},
-                             {"clock", l_clock},               {"progress", l_progress},
-                             {"save_tensors", l_save_tensors}, {"load_tensors", l_load_tensors},
-                             {"write_file", l_write_file},     {"read_file", l_read_file},
+const luaL_Reg kCoreFns[] = {{"set_seed", l_set_seed},
+                             {"seed", l_seed},
+                             {"threads", l_threads},
+                             {"set_threads", l_set_threads},
+                             {"clock", l_clock},
+                             {"progress", l_progress},
+                             {"save_tensors", l_save_tensors},
+                             {"load_tensors", l_load_tensors},
+                             {"write_file", l_write_file},
+                             {"read_file", l_read_file},
                              {nullptr, nullptr}};
-const luaL_Reg kLogFns[] = {{"debug", l_log_debug}, {"info", l_log_info},
-                            {"warn", l_log_warn},   {"error", l_log_error},
+const luaL_Reg kLogFns[] = {{"debug", l_log_debug},         {"info", l_log_info},
+                            {"warn", l_log_warn},           {"error", l_log_error},
                             {"set_level", l_log_set_level}, {nullptr, nullptr}};
 
 }  // namespace

@@ -222,7 +222,8 @@ void CheckWeights(agent::Agent& a, int64_t update) {
   const uint64_t h = WeightsHash(a.model());
   dist::CheckSame(static_cast<int64_t>(h), "agent:update",
                   ("the weight hash before update " + std::to_string(update) +
-                   " (data-parallel copies drifted apart)").c_str());
+                   " (data-parallel copies drifted apart)")
+                      .c_str());
 }
 
 // Averages the gradients over the ranks; checks the weights every check_every updates (at

@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-#include "bind/modules.h"
 #include "bind/bind_nn_internal.h"
+#include "bind/modules.h"
 #include "bind/runtime.h"
 #include "core/error.h"
 #include "core/rng.h"
@@ -112,7 +112,8 @@ IWM_LUA_FN(l_tensor) {
   auto data = o.NumberArray("data");
   auto image = o.NumberArray("image");
   o.Finish();
-  IWM_CHECK(rows >= 0 && cols >= 0, fn, ": rows and cols must be >= 0 (got ", rows, ", ", cols, ")");
+  IWM_CHECK(rows >= 0 && cols >= 0, fn, ": rows and cols must be >= 0 (got ", rows, ", ", cols,
+            ")");
   Tensor t(rows, cols);
   if (data) {
     IWM_CHECK(static_cast<int64_t>(data->size()) == rows * cols, fn, ": data has ", data->size(),
@@ -142,7 +143,8 @@ IWM_LUA_FN(l_randn) {
   CheckArgCount(L, 2, 3, fn);
   const int64_t r = CheckInteger(L, 1, fn, "rows"), c = CheckInteger(L, 2, fn, "cols");
   IWM_CHECK(r >= 0 && c >= 0, fn, ": shape must be >= 0 (got ", r, ", ", c, ")");
-  Rng rng(lua_isnoneornil(L, 3) ? GlobalSeed() : static_cast<uint64_t>(CheckInteger(L, 3, fn, "seed")));
+  Rng rng(lua_isnoneornil(L, 3) ? GlobalSeed()
+                                : static_cast<uint64_t>(CheckInteger(L, 3, fn, "seed")));
   Tensor t(r, c);
   for (int64_t i = 0; i < t.size(); ++i) t.at(i) = rng.NormalF();
   PushTensor(L, std::move(t));
@@ -167,7 +169,8 @@ void CheckIndex(const Tensor& t, int64_t r, int64_t c, const char* fn) {
 
 IWM_LUA_FN(l_tensor_get) {
   auto& t = CheckTensor(L, 1, "Tensor:get");
-  const int64_t r = CheckInteger(L, 2, "Tensor:get", "row"), c = CheckInteger(L, 3, "Tensor:get", "col");
+  const int64_t r = CheckInteger(L, 2, "Tensor:get", "row"),
+                c = CheckInteger(L, 3, "Tensor:get", "col");
   CheckIndex(*t, r, c, "Tensor:get");
   lua_pushnumber(L, (*t)(r - 1, c - 1));
   return 1;
@@ -175,7 +178,8 @@ IWM_LUA_FN(l_tensor_get) {
 
 IWM_LUA_FN(l_tensor_set) {
   auto& t = CheckTensor(L, 1, "Tensor:set");
-  const int64_t r = CheckInteger(L, 2, "Tensor:set", "row"), c = CheckInteger(L, 3, "Tensor:set", "col");
+  const int64_t r = CheckInteger(L, 2, "Tensor:set", "row"),
+                c = CheckInteger(L, 3, "Tensor:set", "col");
   CheckIndex(*t, r, c, "Tensor:set");
   (*t)(r - 1, c - 1) = static_cast<float>(CheckNumber(L, 4, "Tensor:set", "value"));
   return 0;
@@ -252,7 +256,8 @@ IWM_LUA_FN(l_tape_set_grad) {
 }
 
 IWM_LUA_FN(l_tape_size) {
-  lua_pushinteger(L, static_cast<lua_Integer>(CheckShared<LTape>(L, 1, kTape, "Tape:size")->tape.num_nodes()));
+  lua_pushinteger(
+      L, static_cast<lua_Integer>(CheckShared<LTape>(L, 1, kTape, "Tape:size")->tape.num_nodes()));
   return 1;
 }
 
@@ -414,32 +419,51 @@ IWM_LUA_FN(l_cross_entropy) {
 
 void OpenNn(lua_State* L, int iwm_table) {
   static const luaL_Reg tensor_methods[] = {
-      {"shape", l_tensor_shape}, {"get", l_tensor_get}, {"set", l_tensor_set},
+      {"shape", l_tensor_shape},       {"get", l_tensor_get},   {"set", l_tensor_set},
       {"to_table", l_tensor_to_table}, {"flat", l_tensor_flat}, {nullptr, nullptr}};
   static const luaL_Reg tensor_meta[] = {{"__len", l_tensor_len}, {nullptr, nullptr}};
   RegisterType<Tensor>(L, {kTensor, "Tensor", tensor_methods, tensor_meta}, l_tensor_tostring);
 
-  static const luaL_Reg tape_methods[] = {
-      {"input", l_tape_input}, {"backward", l_tape_backward}, {"reset", l_tape_reset},
-      {"set_grad", l_tape_set_grad}, {"size", l_tape_size}, {nullptr, nullptr}};
+  static const luaL_Reg tape_methods[] = {{"input", l_tape_input}, {"backward", l_tape_backward},
+                                          {"reset", l_tape_reset}, {"set_grad", l_tape_set_grad},
+                                          {"size", l_tape_size},   {nullptr, nullptr}};
   RegisterType<LTape>(L, {kTape, "Tape", tape_methods, nullptr});
 
-  static const luaL_Reg var_methods[] = {
-      {"value", l_var_value}, {"grad", l_var_grad}, {"shape", l_var_shape},
-      {"relu", l_relu}, {"tanh", l_tanh}, {"sigmoid", l_sigmoid}, {"exp", l_exp},
-      {"log", l_log}, {"softplus", l_softplus}, {"mish", l_mish}, {"square", l_square},
-      {"sum", l_sum}, {"mean", l_mean}, {"sum_rows", l_sum_rows}, {"mean_rows", l_mean_rows},
-      {"stop_gradient", l_stop_gradient}, {"simnorm", l_simnorm}, {"softmax", l_softmax},
-      {"log_softmax", l_log_softmax}, {"layer_norm", l_layer_norm}, {"scale", l_scale},
-      {"slice", l_slice}, {nullptr, nullptr}};
-  static const luaL_Reg var_meta[] = {{"__add", l_add}, {"__sub", l_sub}, {"__mul", l_mul},
-                                      {"__unm", l_unm}, {nullptr, nullptr}};
+  static const luaL_Reg var_methods[] = {{"value", l_var_value},
+                                         {"grad", l_var_grad},
+                                         {"shape", l_var_shape},
+                                         {"relu", l_relu},
+                                         {"tanh", l_tanh},
+                                         {"sigmoid", l_sigmoid},
+                                         {"exp", l_exp},
+                                         {"log", l_log},
+                                         {"softplus", l_softplus},
+                                         {"mish", l_mish},
+                                         {"square", l_square},
+                                         {"sum", l_sum},
+                                         {"mean", l_mean},
+                                         {"sum_rows", l_sum_rows},
+                                         {"mean_rows", l_mean_rows},
+                                         {"stop_gradient", l_stop_gradient},
+                                         {"simnorm", l_simnorm},
+                                         {"softmax", l_softmax},
+                                         {"log_softmax", l_log_softmax},
+                                         {"layer_norm", l_layer_norm},
+                                         {"scale", l_scale},
+                                         {"slice", l_slice},
+                                         {nullptr, nullptr}};
+  static const luaL_Reg var_meta[] = {
+      {"__add", l_add}, {"__sub", l_sub}, {"__mul", l_mul}, {"__unm", l_unm}, {nullptr, nullptr}};
   RegisterType<LVar>(L, {kVar, "Var", var_methods, var_meta}, l_var_tostring);
 
-  static const luaL_Reg fns[] = {
-      {"tensor", l_tensor}, {"zeros", l_zeros}, {"randn", l_randn}, {"tape", l_tape},
-      {"concat", l_concat}, {"mse", l_mse}, {"cross_entropy", l_cross_entropy},
-      {nullptr, nullptr}};
+  static const luaL_Reg fns[] = {{"tensor", l_tensor},
+                                 {"zeros", l_zeros},
+                                 {"randn", l_randn},
+                                 {"tape", l_tape},
+                                 {"concat", l_concat},
+                                 {"mse", l_mse},
+                                 {"cross_entropy", l_cross_entropy},
+                                 {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);
   nn_bind::OpenNnModules(L, lua_gettop(L));

@@ -19,8 +19,8 @@ inline constexpr const char* kAdam = "iwm.nn.Adam";
 
 struct LTape {
   nn::Tape tape;
-  uint64_t generation = 0;                    // bumped on reset: older Vars are stale
-  std::vector<std::shared_ptr<void>> keep;    // modules whose parameters the nodes read
+  uint64_t generation = 0;                  // bumped on reset: older Vars are stale
+  std::vector<std::shared_ptr<void>> keep;  // modules whose parameters the nodes read
 };
 
 struct LVar {

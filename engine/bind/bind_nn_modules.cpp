@@ -33,14 +33,14 @@ using nn::Var;
 struct LModule {
   std::unique_ptr<nn::Module> module;
   std::string kind;
-  Rng rng;          // dropout masks in training mode
-  nn::Tape infer;   // inference tape for m(t)
+  Rng rng;         // dropout masks in training mode
+  nn::Tape infer;  // inference tape for m(t)
 };
 
 struct LAdam {
   nn::Adam adam;
   nn::ParameterSet params;
-  std::vector<std::shared_ptr<LModule>> modules;   // keeps parameters alive
+  std::vector<std::shared_ptr<LModule>> modules;  // keeps parameters alive
   float clip = 0;
 };
 
@@ -51,7 +51,8 @@ uint64_t SeedOf(Options& o) {
   return s ? static_cast<uint64_t>(*s) : GlobalSeed();
 }
 
-void PushModule(lua_State* L, std::unique_ptr<nn::Module> m, const std::string& kind, uint64_t seed) {
+void PushModule(lua_State* L, std::unique_ptr<nn::Module> m, const std::string& kind,
+                uint64_t seed) {
   auto box = std::make_shared<LModule>();
   box->module = std::move(m);
   box->kind = kind;
@@ -76,9 +77,13 @@ IWM_LUA_FN(l_linear) {
   const uint64_t seed = SeedOf(o);
   o.Finish();
   nn::LinearInit li = nn::LinearInit::kNormal002;
-  if (init == "zero") li = nn::LinearInit::kZero;
-  else if (init == "torch") li = nn::LinearInit::kTorchDefault;
-  else IWM_CHECK(init == "normal", fn, ": option 'init' is '", init, "' (expected normal, zero or torch)");
+  if (init == "zero")
+    li = nn::LinearInit::kZero;
+  else if (init == "torch")
+    li = nn::LinearInit::kTorchDefault;
+  else
+    IWM_CHECK(init == "normal", fn, ": option 'init' is '", init,
+              "' (expected normal, zero or torch)");
   Rng rng(seed);
   PushModule(L, std::make_unique<nn::Linear>(in, out, rng, li, bias), "Linear", seed);
   return 1;
@@ -100,7 +105,7 @@ nn::MlpConfig ReadMlp(Options& o, const char* fn) {
 }
 
 const OptionKeys kMlpKeys{"iwm.nn.mlp",
-    {"input", "hidden", "output", "act", "dropout", "zero_init", "seed"}};
+                          {"input", "hidden", "output", "act", "dropout", "zero_init", "seed"}};
 IWM_LUA_FN(l_mlp) {
   const char* fn = "iwm.nn.mlp";
   CheckArgCount(L, 1, 1, fn);
@@ -113,7 +118,8 @@ IWM_LUA_FN(l_mlp) {
   return 1;
 }
 
-const OptionKeys kEnsembleKeys{"iwm.nn.ensemble",
+const OptionKeys kEnsembleKeys{
+    "iwm.nn.ensemble",
     {"members", "input", "hidden", "output", "act", "dropout", "zero_init", "seed"}};
 IWM_LUA_FN(l_ensemble) {
   const char* fn = "iwm.nn.ensemble";
@@ -129,7 +135,7 @@ IWM_LUA_FN(l_ensemble) {
 }
 
 const OptionKeys kConv2dKeys{"iwm.nn.conv2d",
-    {"in_channels", "out_channels", "kernel", "stride", "act", "seed"}};
+                             {"in_channels", "out_channels", "kernel", "stride", "act", "seed"}};
 IWM_LUA_FN(l_conv2d) {
   const char* fn = "iwm.nn.conv2d";
   CheckArgCount(L, 1, 1, fn);
@@ -141,8 +147,9 @@ IWM_LUA_FN(l_conv2d) {
   const uint64_t seed = SeedOf(o);
   o.Finish();
   Rng rng(seed);
-  PushModule(L, std::make_unique<nn::Conv2d>(static_cast<int>(ci), static_cast<int>(co),
-                                             static_cast<int>(k), static_cast<int>(s), rng, act),
+  PushModule(L,
+             std::make_unique<nn::Conv2d>(static_cast<int>(ci), static_cast<int>(co),
+                                          static_cast<int>(k), static_cast<int>(s), rng, act),
              "Conv2d", seed);
   return 1;
 }
@@ -219,7 +226,8 @@ IWM_LUA_FN(l_module_load) {
 
 IWM_LUA_FN(l_module_tostring) {
   auto& m = CheckModule(L, 1, "Module:__tostring");
-  lua_pushfstring(L, "%s (%d parameters)", m->kind.c_str(), static_cast<int>(m->module->NumParameters()));
+  lua_pushfstring(L, "%s (%d parameters)", m->kind.c_str(),
+                  static_cast<int>(m->module->NumParameters()));
   return 1;
 }
 
@@ -235,8 +243,9 @@ IWM_LUA_FN(l_adam) {
   if (IsType(L, pidx, kModule)) {
     box->modules.push_back(CheckModule(L, pidx, fn));
   } else {
-    IWM_CHECK(lua_istable(L, pidx), fn, ": option 'params' must be a Module or a list of Modules (got ",
-              TypeName(L, pidx), ")");
+    IWM_CHECK(lua_istable(L, pidx), fn,
+              ": option 'params' must be a Module or a list of Modules (got ", TypeName(L, pidx),
+              ")");
     for (lua_Integer i = 1; i <= luaL_len(L, pidx); ++i) {
       lua_geti(L, pidx, i);
       box->modules.push_back(CheckModule(L, lua_gettop(L), fn));
@@ -296,21 +305,22 @@ IWM_LUA_FN(l_adam_steps) {
 }  // namespace
 
 void OpenNnModules(lua_State* L, int module_idx) {
-  static const luaL_Reg module_methods[] = {
-      {"forward", l_module_forward}, {"parameters", l_module_parameters},
-      {"num_parameters", l_module_num_parameters}, {"save", l_module_save},
-      {"load", l_module_load}, {nullptr, nullptr}};
+  static const luaL_Reg module_methods[] = {{"forward", l_module_forward},
+                                            {"parameters", l_module_parameters},
+                                            {"num_parameters", l_module_num_parameters},
+                                            {"save", l_module_save},
+                                            {"load", l_module_load},
+                                            {nullptr, nullptr}};
   static const luaL_Reg module_meta[] = {{"__call", l_module_call}, {nullptr, nullptr}};
   RegisterType<LModule>(L, {kModule, "Module", module_methods, module_meta}, l_module_tostring);
 
   static const luaL_Reg adam_methods[] = {
       {"step", l_adam_step}, {"zero_grad", l_adam_zero_grad}, {"set_lr", l_adam_set_lr},
-      {"lr", l_adam_lr}, {"steps", l_adam_steps}, {nullptr, nullptr}};
+      {"lr", l_adam_lr},     {"steps", l_adam_steps},         {nullptr, nullptr}};
   RegisterType<LAdam>(L, {kAdam, "Adam", adam_methods, nullptr});
 
-  static const luaL_Reg fns[] = {
-      {"linear", l_linear}, {"mlp", l_mlp}, {"ensemble", l_ensemble}, {"conv2d", l_conv2d},
-      {"adam", l_adam}, {nullptr, nullptr}};
+  static const luaL_Reg fns[] = {{"linear", l_linear}, {"mlp", l_mlp},   {"ensemble", l_ensemble},
+                                 {"conv2d", l_conv2d}, {"adam", l_adam}, {nullptr, nullptr}};
   lua_pushvalue(L, module_idx);
   SetFunctions(L, fns);
   lua_pop(L, 1);

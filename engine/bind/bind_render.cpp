@@ -60,16 +60,16 @@ Pose CheckPose(lua_State* L, int idx, const char* fname) {
     Options o(L, idx, fname);
     p = Vec3(*o.NumberArray("p", true), std::string(fname) + ": pose.p");
     if (auto qv = o.NumberArray("q")) {
-      IWM_CHECK(qv->size() == 4, fname, ": pose.q must have 4 numbers x, y, z, w (got ",
-                qv->size(), ")");
+      IWM_CHECK(qv->size() == 4, fname, ": pose.q must have 4 numbers x, y, z, w (got ", qv->size(),
+                ")");
       q = Eigen::Quaterniond((*qv)[3], (*qv)[0], (*qv)[1], (*qv)[2]);
     }
     o.Finish();
   } else {
     const std::vector<double> v = CheckNumberArray(L, idx, fname, "pose");
     IWM_CHECK(v.size() == 3 || v.size() == 7, fname,
-              ": pose must have 3 (x, y, z) or 7 (x, y, z, qx, qy, qz, qw) numbers (got ",
-              v.size(), ")");
+              ": pose must have 3 (x, y, z) or 7 (x, y, z, qx, qy, qz, qw) numbers (got ", v.size(),
+              ")");
     p = {v[0], v[1], v[2]};
     if (v.size() == 7) q = Eigen::Quaterniond(v[6], v[3], v[4], v[5]);
   }
@@ -112,8 +112,8 @@ std::string PushSceneFile(lua_State* L, const std::optional<std::string>& path_o
     lua_pop(L, 1);
     Fail("iwm.render.camera: error running '", path, "' (", msg, ")");
   }
-  IWM_CHECK(lua_istable(L, -1), "iwm.render.camera: '", path,
-            "' must return a table (got ", TypeName(L, -1), ")");
+  IWM_CHECK(lua_istable(L, -1), "iwm.render.camera: '", path, "' must return a table (got ",
+            TypeName(L, -1), ")");
   return path;
 }
 
@@ -230,8 +230,10 @@ Rng NextNoiseRng(lua_State* L, int cam_idx) {
   return Rng(st->seed, kNoiseStream).Split(st->frame++);
 }
 
-const OptionKeys kCameraKeys{"iwm.render.camera",
-    {"mount", "width", "height", "noise", "near_m", "far_m", "invalid_depth", "seed", "hfov_deg", "vfov_deg", "max_triangles", "scene_file"}};
+const OptionKeys kCameraKeys{
+    "iwm.render.camera",
+    {"mount", "width", "height", "noise", "near_m", "far_m", "invalid_depth", "seed", "hfov_deg",
+     "vfov_deg", "max_triangles", "scene_file"}};
 IWM_LUA_FN(l_camera) {
   const char* fn = "iwm.render.camera";
   CheckArgCount(L, 0, 1, fn);
@@ -268,8 +270,8 @@ IWM_LUA_FN(l_camera) {
     r.noise = render::CameraRequest::Noise::kOverrides;
     r.noise_overrides = ReadNoise(L, -1, "iwm.render.camera: noise");
   } else if (!lua_isnil(L, -1)) {
-    Fail(fn, ": option 'noise' must be a boolean or a table of parameters (got ",
-         TypeName(L, -1), ")");
+    Fail(fn, ": option 'noise' must be a boolean or a table of parameters (got ", TypeName(L, -1),
+         ")");
   }
   lua_pop(L, 1);
   const int64_t seed = o.Integer("seed").value_or(static_cast<int64_t>(GlobalSeed()));
@@ -341,8 +343,10 @@ IWM_LUA_FN(l_cam_render) {
       }
       lua_pop(L, 1);
     }
-    Fail(fn, ": argument 2 must be an iwm.render.Scene or an object with a render_camera "
-         "method such as a sim env (got ", TypeName(L, 2), ")");
+    Fail(fn,
+         ": argument 2 must be an iwm.render.Scene or an object with a render_camera "
+         "method such as a sim env (got ",
+         TypeName(L, 2), ")");
   }
   const Scene& scene = *CheckShared<Scene>(L, 2, kScene, fn);
   const Pose X_WH = lua_isnoneornil(L, 3) ? Pose() : CheckPose(L, 3, fn);
@@ -364,8 +368,11 @@ IWM_LUA_FN(l_cam_intrinsics) {
   lua_setfield(L, -2, "width");
   lua_pushinteger(L, k.height);
   lua_setfield(L, -2, "height");
-  const std::pair<const char*, double> kv[] = {{"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx},
-                                               {"cy", k.cy}, {"hfov_deg", k.HfovDeg()},
+  const std::pair<const char*, double> kv[] = {{"fx", k.fx},
+                                               {"fy", k.fy},
+                                               {"cx", k.cx},
+                                               {"cy", k.cy},
+                                               {"hfov_deg", k.HfovDeg()},
                                                {"vfov_deg", k.VfovDeg()}};
   for (const auto& [key, v] : kv) {
     lua_pushnumber(L, v);
@@ -392,12 +399,14 @@ IWM_LUA_FN(l_cam_info) {
   lua_pushboolean(L, c.noise.enabled);
   lua_setfield(L, -2, "noise");
   lua_createtable(L, 0, 8);
-  const std::pair<const char*, double> kv[] = {
-      {"sigma_abs_m", c.noise.sigma_abs_m},   {"sigma_rel", c.noise.sigma_rel},
-      {"edge_threshold_m", c.noise.edge_threshold_m}, {"edge_dropout", c.noise.edge_dropout},
-      {"grazing_angle_deg", c.noise.grazing_angle_deg},
-      {"grazing_dropout", c.noise.grazing_dropout}, {"random_dropout", c.noise.random_dropout},
-      {"quantum_m", c.noise.quantum_m}};
+  const std::pair<const char*, double> kv[] = {{"sigma_abs_m", c.noise.sigma_abs_m},
+                                               {"sigma_rel", c.noise.sigma_rel},
+                                               {"edge_threshold_m", c.noise.edge_threshold_m},
+                                               {"edge_dropout", c.noise.edge_dropout},
+                                               {"grazing_angle_deg", c.noise.grazing_angle_deg},
+                                               {"grazing_dropout", c.noise.grazing_dropout},
+                                               {"random_dropout", c.noise.random_dropout},
+                                               {"quantum_m", c.noise.quantum_m}};
   for (const auto& [key, v] : kv) {
     lua_pushnumber(L, v);
     lua_setfield(L, -2, key);
@@ -447,7 +456,6 @@ int CameraToString(lua_State* L) {
   return 1;
 }
 
-
 IWM_LUA_FN(l_warm_up) {
   const char* fn = "iwm.render.warm_up";
   CheckArgCount(L, 0, 2, fn);
@@ -459,18 +467,18 @@ IWM_LUA_FN(l_warm_up) {
   return 0;
 }
 
-const luaL_Reg kCameraMethods[] = {
-    {"render", l_cam_render},         {"render_from", l_cam_render_from},
-    {"intrinsics", l_cam_intrinsics}, {"info", l_cam_info},
-    {"project", l_cam_project},       {"width", l_cam_width},
-    {"height", l_cam_height},         {"seed", l_cam_seed},
-    {nullptr, nullptr}};
+const luaL_Reg kCameraMethods[] = {{"render", l_cam_render},
+                                   {"render_from", l_cam_render_from},
+                                   {"intrinsics", l_cam_intrinsics},
+                                   {"info", l_cam_info},
+                                   {"project", l_cam_project},
+                                   {"width", l_cam_width},
+                                   {"height", l_cam_height},
+                                   {"seed", l_cam_seed},
+                                   {nullptr, nullptr}};
 
 const luaL_Reg kCameraFns[] = {
-    {"camera", l_camera},
-    {"mounts", l_mounts},
-    {"warm_up", l_warm_up},
-    {nullptr, nullptr}};
+    {"camera", l_camera}, {"mounts", l_mounts}, {"warm_up", l_warm_up}, {nullptr, nullptr}};
 
 }  // namespace
 

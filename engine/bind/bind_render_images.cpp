@@ -59,8 +59,8 @@ IWM_LUA_FN(l_image) {
   DepthImage img(static_cast<int>(w), static_cast<int>(h), 0.0f);
   if (!lua_isnoneornil(L, 3)) {
     const std::vector<double> v = CheckNumberArray(L, 3, fn, "values");
-    IWM_CHECK(v.size() == img.size(), fn, ": values has ", v.size(), " numbers (expected ", w,
-              "x", h, " = ", img.size(), ")");
+    IWM_CHECK(v.size() == img.size(), fn, ": values has ", v.size(), " numbers (expected ", w, "x",
+              h, " = ", img.size(), ")");
     for (size_t i = 0; i < v.size(); ++i) img.data[i] = static_cast<float>(v[i]);
   }
   PushImage(L, std::move(img));
@@ -91,7 +91,8 @@ IWM_LUA_FN(l_img_at) {
   return 1;
 }
 IWM_LUA_FN(l_img_stats) {
-  const render::DepthStats s = render::ComputeStats(CheckImage(L, 1, "iwm.render.DepthImage:stats"));
+  const render::DepthStats s =
+      render::ComputeStats(CheckImage(L, 1, "iwm.render.DepthImage:stats"));
   lua_createtable(L, 0, 4);
   lua_pushinteger(L, static_cast<lua_Integer>(s.valid));
   lua_setfield(L, -2, "valid");
@@ -110,7 +111,8 @@ IWM_LUA_FN(l_img_to_table) {
 }
 IWM_LUA_FN(l_img_bytes) {
   const DepthImage& img = CheckImage(L, 1, "iwm.render.DepthImage:bytes");
-  lua_pushlstring(L, reinterpret_cast<const char*>(img.data.data()), img.data.size() * sizeof(float));
+  lua_pushlstring(L, reinterpret_cast<const char*>(img.data.data()),
+                  img.data.size() * sizeof(float));
   return 1;
 }
 int ImageToString(lua_State* L) {
@@ -172,7 +174,7 @@ render::Image8 View(const DepthImage& img, const ViewOptions& v) {
 }
 
 const OptionKeys kColorPngKeys{"iwm.render.save_color_png",
-    {"min", "max", "shade", "camera", "scale"}};
+                               {"min", "max", "shade", "camera", "scale"}};
 IWM_LUA_FN(l_save_color_png) {
   const char* fn = "iwm.render.save_color_png";
   CheckArgCount(L, 2, 3, fn);
@@ -187,7 +189,8 @@ IWM_LUA_FN(l_save_color_png) {
 }
 
 const OptionKeys kGridKeys{"iwm.render.save_grid",
-    {"images", "path", "labels", "cols", "cell", "title", "shade", "scale", "camera", "min", "max"}};
+                           {"images", "path", "labels", "cols", "cell", "title", "shade", "scale",
+                            "camera", "min", "max"}};
 IWM_LUA_FN(l_save_grid) {
   const char* fn = "iwm.render.save_grid";
   CheckArgCount(L, 1, 1, fn);
@@ -202,7 +205,8 @@ IWM_LUA_FN(l_save_grid) {
   if (!shade_given) v.shade = v.camera != nullptr;  // shaded when a camera is given
   std::vector<render::Image8> images;
   o.PushRaw("images");
-  IWM_CHECK(lua_istable(L, -1), fn, ": images must be a list of DepthImage (got ", TypeName(L, -1), ")");
+  IWM_CHECK(lua_istable(L, -1), fn, ": images must be a list of DepthImage (got ", TypeName(L, -1),
+            ")");
   const int n = static_cast<int>(luaL_len(L, -1));
   for (int i = 1; i <= n; ++i) {
     lua_rawgeti(L, -1, i);
@@ -224,7 +228,8 @@ IWM_LUA_FN(l_save_grid) {
   lua_pop(L, 1);
   o.Finish();
   const int cell_h = images.empty() ? cell : cell * images[0].height / std::max(1, images[0].width);
-  render::SavePng(render::ComposeGrid(images, labels, cols, cell, std::max(8, cell_h), title), path);
+  render::SavePng(render::ComposeGrid(images, labels, cols, cell, std::max(8, cell_h), title),
+                  path);
   return 0;
 }
 
@@ -236,7 +241,8 @@ struct LuaRecorder {
   std::shared_ptr<DepthCamera> camera_keep, external_keep;  // keep shade cameras alive
 };
 
-const OptionKeys kRecorderKeys{"iwm.render.recorder",
+const OptionKeys kRecorderKeys{
+    "iwm.render.recorder",
     {"path", "fps", "scale", "min", "max", "shade", "quality", "camera", "external_camera"}};
 IWM_LUA_FN(l_recorder) {
   const char* fn = "iwm.render.recorder";
@@ -273,7 +279,8 @@ IWM_LUA_FN(l_rec_add) {
   if (!lua_isnoneornil(L, 3)) {
     const DepthImage& ext = CheckImage(L, 3, fn);
     ViewOptions v = r.external_view;
-    if (v.shade && (v.camera->width() != ext.width || v.camera->height() != ext.height)) v.shade = false;
+    if (v.shade && (v.camera->width() != ext.width || v.camera->height() != ext.height))
+      v.shade = false;
     frame = render::HStack(frame, View(ext, v));
   }
   r.rec->Add(frame);
@@ -281,7 +288,8 @@ IWM_LUA_FN(l_rec_add) {
 }
 
 IWM_LUA_FN(l_rec_frames) {
-  lua_pushinteger(L, CheckShared<LuaRecorder>(L, 1, kRecorder, "iwm.render.Recorder:frames")->rec->frames());
+  lua_pushinteger(
+      L, CheckShared<LuaRecorder>(L, 1, kRecorder, "iwm.render.Recorder:frames")->rec->frames());
   return 1;
 }
 
@@ -299,16 +307,16 @@ const luaL_Reg kImageMethods[] = {
     {"stats", l_img_stats}, {"to_table", l_img_to_table}, {"bytes", l_img_bytes},
     {nullptr, nullptr}};
 const luaL_Reg kImageMeta[] = {{"__len", l_img_len}, {nullptr, nullptr}};
-const luaL_Reg kRecorderMethods[] = {{"add", l_rec_add}, {"frames", l_rec_frames}, {nullptr, nullptr}};
+const luaL_Reg kRecorderMethods[] = {
+    {"add", l_rec_add}, {"frames", l_rec_frames}, {nullptr, nullptr}};
 const luaL_Reg kRecorderMeta[] = {{"__close", l_rec_close}, {nullptr, nullptr}};
-const luaL_Reg kImageFns[] = {
-    {"image", l_image},
-    {"save_depth_png", l_save_depth_png},
-    {"load_depth_png", l_load_depth_png},
-    {"save_color_png", l_save_color_png},
-    {"save_grid", l_save_grid},
-    {"recorder", l_recorder},
-    {nullptr, nullptr}};
+const luaL_Reg kImageFns[] = {{"image", l_image},
+                              {"save_depth_png", l_save_depth_png},
+                              {"load_depth_png", l_load_depth_png},
+                              {"save_color_png", l_save_color_png},
+                              {"save_grid", l_save_grid},
+                              {"recorder", l_recorder},
+                              {nullptr, nullptr}};
 
 }  // namespace
 

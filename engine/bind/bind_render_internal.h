@@ -20,7 +20,8 @@ inline constexpr const char* kScene = "iwm.render.Scene";
 inline constexpr const char* kMesh = "iwm.render.Mesh";
 inline constexpr const char* kImage = "iwm.render.DepthImage";
 inline constexpr const char* kRecorder = "iwm.render.Recorder";
-inline constexpr const char* kAssetsMesh = "iwm.assets.Mesh";  // bind_assets.cpp: shared_ptr<const TriMesh>
+inline constexpr const char* kAssetsMesh =
+    "iwm.assets.Mesh";  // bind_assets.cpp: shared_ptr<const TriMesh>
 
 Eigen::Vector3d Vec3(const std::vector<double>& v, const std::string& what);
 Eigen::Vector3d CheckVec3(lua_State* L, int idx, const char* fname, const char* what);

@@ -49,9 +49,8 @@ std::shared_ptr<const RenderMesh> MeshFromTable(lua_State* L, int idx, const cha
   m.vertices.resize(nv, 3);
   for (int i = 0; i < nv; ++i) {
     lua_rawgeti(L, -1, i + 1);
-    m.vertices.row(i) = Vec3(CheckNumberArray(L, -1, fname, "vertex"), std::string(fname) +
-                                                                          ": vertex " +
-                                                                          std::to_string(i + 1))
+    m.vertices.row(i) = Vec3(CheckNumberArray(L, -1, fname, "vertex"),
+                             std::string(fname) + ": vertex " + std::to_string(i + 1))
                             .transpose();
     lua_pop(L, 1);
   }
@@ -96,7 +95,8 @@ std::shared_ptr<const RenderMesh> CheckMesh(lua_State* L, int idx, const char* f
     }
     lua_pop(L, 1);
   }
-  Fail(fname, ": expected a mesh (iwm.render.Mesh, an iwm.assets mesh or {vertices=, faces=}), got ",
+  Fail(fname,
+       ": expected a mesh (iwm.render.Mesh, an iwm.assets mesh or {vertices=, faces=}), got ",
        TypeName(L, idx));
 }
 
@@ -108,11 +108,10 @@ void PushMesh(lua_State* L, std::shared_ptr<const RenderMesh> m) {
 
 constexpr int kDefaultBudget = 3000;  // as scenes/cameras.lua max_triangles_per_mesh
 
-
 int ObjectIndex(lua_State* L, int idx, const Scene& s, const char* fn) {
   const int64_t i = CheckInteger(L, idx, fn, "object index");
-  IWM_CHECK(i >= 1 && i <= s.size(), fn, ": object index out of range (got ", i,
-            ", expected 1..", s.size(), ")");
+  IWM_CHECK(i >= 1 && i <= s.size(), fn, ": object index out of range (got ", i, ", expected 1..",
+            s.size(), ")");
   return static_cast<int>(i - 1);
 }
 
@@ -127,7 +126,7 @@ IWM_LUA_FN(l_scene_add) {
   CheckArgCount(L, 2, 4, fn);
   Scene& s = *CheckShared<Scene>(L, 1, kScene, fn);
   const std::string name = lua_isnoneornil(L, 4) ? "object " + std::to_string(s.size() + 1)
-                                                  : CheckString(L, 4, fn, "name");
+                                                 : CheckString(L, 4, fn, "name");
   auto mesh = CheckMesh(L, 2, fn, kDefaultBudget, name);
   const Pose X = lua_isnoneornil(L, 3) ? Pose() : CheckPose(L, 3, fn);
   lua_pushinteger(L, s.Add(std::move(mesh), X, name) + 1);
@@ -163,7 +162,8 @@ IWM_LUA_FN(l_scene_size) {
 }
 
 IWM_LUA_FN(l_scene_triangles) {
-  lua_pushinteger(L, CheckShared<Scene>(L, 1, kScene, "iwm.render.Scene:triangles")->num_triangles());
+  lua_pushinteger(L,
+                  CheckShared<Scene>(L, 1, kScene, "iwm.render.Scene:triangles")->num_triangles());
   return 1;
 }
 
@@ -203,7 +203,8 @@ IWM_LUA_FN(l_mesh) {
 }
 
 IWM_LUA_FN(l_mesh_triangles) {
-  lua_pushinteger(L, CheckShared<const RenderMesh>(L, 1, kMesh, "iwm.render.Mesh:triangles")->num_triangles());
+  lua_pushinteger(
+      L, CheckShared<const RenderMesh>(L, 1, kMesh, "iwm.render.Mesh:triangles")->num_triangles());
   return 1;
 }
 IWM_LUA_FN(l_mesh_source_triangles) {
@@ -212,7 +213,8 @@ IWM_LUA_FN(l_mesh_source_triangles) {
   return 1;
 }
 IWM_LUA_FN(l_mesh_name) {
-  lua_pushstring(L, CheckShared<const RenderMesh>(L, 1, kMesh, "iwm.render.Mesh:name")->name().c_str());
+  lua_pushstring(
+      L, CheckShared<const RenderMesh>(L, 1, kMesh, "iwm.render.Mesh:name")->name().c_str());
   return 1;
 }
 
@@ -255,11 +257,12 @@ IWM_LUA_FN(l_cylinder) {
 }
 
 const OptionKeys kBlockKeys{"iwm.render.block_with_hole",
-    {"size", "hole_radius", "hole_depth", "segments"}};
+                            {"size", "hole_radius", "hole_depth", "segments"}};
 IWM_LUA_FN(l_block_with_hole) {
   const char* fn = "iwm.render.block_with_hole";
   Options o(L, 1, fn, kBlockKeys);
-  const Eigen::Vector3d size = Vec3(*o.NumberArray("size", true), "iwm.render.block_with_hole: size");
+  const Eigen::Vector3d size =
+      Vec3(*o.NumberArray("size", true), "iwm.render.block_with_hole: size");
   const double r = *o.Number("hole_radius", true), d = *o.Number("hole_depth", true);
   const int seg = static_cast<int>(o.Integer("segments").value_or(48));
   o.Finish();
@@ -285,30 +288,26 @@ IWM_LUA_FN(l_demo_scene) {
 IWM_LUA_FN(l_look_at) {
   const char* fn = "iwm.render.look_at";
   CheckArgCount(L, 2, 3, fn);
-  const Eigen::Vector3d up = lua_isnoneornil(L, 3) ? Eigen::Vector3d(0, 0, 1) : CheckVec3(L, 3, fn, "up");
+  const Eigen::Vector3d up =
+      lua_isnoneornil(L, 3) ? Eigen::Vector3d(0, 0, 1) : CheckVec3(L, 3, fn, "up");
   PushPose(L, render::LookAt(CheckVec3(L, 1, fn, "eye"), CheckVec3(L, 2, fn, "target"), up));
   return 1;
 }
 
-const luaL_Reg kSceneMethods[] = {
-    {"add", l_scene_add},         {"set_pose", l_scene_set_pose},   {"pose", l_scene_pose},
-    {"set_visible", l_scene_set_visible}, {"size", l_scene_size},   {"triangles", l_scene_triangles},
-    {"name", l_scene_name},       {nullptr, nullptr}};
+const luaL_Reg kSceneMethods[] = {{"add", l_scene_add},   {"set_pose", l_scene_set_pose},
+                                  {"pose", l_scene_pose}, {"set_visible", l_scene_set_visible},
+                                  {"size", l_scene_size}, {"triangles", l_scene_triangles},
+                                  {"name", l_scene_name}, {nullptr, nullptr}};
 const luaL_Reg kSceneMeta[] = {{"__len", l_scene_size}, {nullptr, nullptr}};
 const luaL_Reg kMeshMethods[] = {{"triangles", l_mesh_triangles},
                                  {"source_triangles", l_mesh_source_triangles},
                                  {"name", l_mesh_name},
                                  {nullptr, nullptr}};
-const luaL_Reg kSceneFns[] = {
-    {"scene", l_scene},
-    {"mesh", l_mesh},
-    {"box", l_box},
-    {"plane", l_plane},
-    {"cylinder", l_cylinder},
-    {"block_with_hole", l_block_with_hole},
-    {"look_at", l_look_at},
-    {"demo_scene", l_demo_scene},
-    {nullptr, nullptr}};
+const luaL_Reg kSceneFns[] = {{"scene", l_scene},       {"mesh", l_mesh},
+                              {"box", l_box},           {"plane", l_plane},
+                              {"cylinder", l_cylinder}, {"block_with_hole", l_block_with_hole},
+                              {"look_at", l_look_at},   {"demo_scene", l_demo_scene},
+                              {nullptr, nullptr}};
 
 }  // namespace
 

@@ -54,9 +54,9 @@
 #include <functional>
 #include <map>
 
+#include "bind/bind_sim_scene.h"
 #include "bind/modules.h"
 #include "bind/runtime.h"
-#include "bind/bind_sim_scene.h"
 #include "core/error.h"
 #include "core/rng.h"
 #include "sim/analytic_shapes.h"
@@ -80,7 +80,7 @@ constexpr const char* kPool = "iwm.sim.Pool";
 constexpr const char* kEnv = "iwm.sim.Env";
 constexpr const char* kDemos = "iwm.sim.Demos";
 #ifdef IWM_HAVE_RENDER
-constexpr const char* kCamera = "iwm.render.Camera";      // bind_render.cpp's types
+constexpr const char* kCamera = "iwm.render.Camera";  // bind_render.cpp's types
 constexpr const char* kDepthImage = "iwm.render.DepthImage";
 #endif
 
@@ -93,7 +93,7 @@ struct EnvRef {
 };
 
 const OptionKeys kGenerateDemosKeys{"iwm.sim.generate_demos",
-    {"seed", "scene", "max_attempts", "progress"}};
+                                    {"seed", "scene", "max_attempts", "progress"}};
 IWM_LUA_FN(l_generate_demos) {
   CheckArgCount(L, 2, 3, "iwm.sim.generate_demos");
   auto a = CheckAssembly(L, 1, "iwm.sim.generate_demos");
@@ -107,7 +107,8 @@ IWM_LUA_FN(l_generate_demos) {
   d.progress = o.Boolean("progress").value_or(true);
   o.PushRaw("scene");
   std::shared_ptr<SceneBox> scene =
-      lua_isnil(L, -1) ? DefaultScene(L) : CheckShared<SceneBox>(L, -1, kScene, "iwm.sim.generate_demos");
+      lua_isnil(L, -1) ? DefaultScene(L)
+                       : CheckShared<SceneBox>(L, -1, kScene, "iwm.sim.generate_demos");
   lua_pop(L, 1);
   o.Finish();
   std::shared_ptr<const sim::DemoSet> demos = sim::GenerateDemos(scene->cfg, scene->robot, a, d);
@@ -117,7 +118,8 @@ IWM_LUA_FN(l_generate_demos) {
 
 IWM_LUA_FN(l_load_demos) {
   CheckArgCount(L, 1, 1, "iwm.sim.load_demos");
-  std::shared_ptr<const sim::DemoSet> d = sim::LoadDemos(CheckString(L, 1, "iwm.sim.load_demos", "path"));
+  std::shared_ptr<const sim::DemoSet> d =
+      sim::LoadDemos(CheckString(L, 1, "iwm.sim.load_demos", "path"));
   PushShared(L, d, kDemos);
   return 1;
 }
@@ -146,8 +148,8 @@ IWM_LUA_FN(l_demos_attempts) {
 IWM_LUA_FN(l_demos_path) {
   const auto& d = CheckShared<const sim::DemoSet>(L, 1, kDemos, "demos:path");
   const int64_t i = CheckInteger(L, 2, "demos:path", "index");
-  IWM_CHECK(i >= 1 && i <= static_cast<int64_t>(d->paths.size()), "demos:path: index out of range (got ",
-            i, ", expected 1..", d->paths.size(), ")");
+  IWM_CHECK(i >= 1 && i <= static_cast<int64_t>(d->paths.size()),
+            "demos:path: index out of range (got ", i, ", expected 1..", d->paths.size(), ")");
   const auto& p = d->paths[i - 1];
   PushNumberArray(L, p.data(), static_cast<size_t>(p.size()));
   return 1;
@@ -189,10 +191,11 @@ IWM_LUA_FN(l_pool) {
   std::vector<std::shared_ptr<const sim::DemoSet>> demos;
   if (!lua_isnil(L, -1)) {
     if (IsType(L, -1, kDemos)) {
-      demos.assign(assemblies.size(), CheckShared<const sim::DemoSet>(L, -1, kDemos, "iwm.sim.pool"));
+      demos.assign(assemblies.size(),
+                   CheckShared<const sim::DemoSet>(L, -1, kDemos, "iwm.sim.pool"));
     } else {
-      IWM_CHECK(lua_type(L, -1) == LUA_TTABLE && luaL_len(L, -1) == n, "iwm.sim.pool: 'demos' must ",
-                "be a Demos or a list of ", n, " of them");
+      IWM_CHECK(lua_type(L, -1) == LUA_TTABLE && luaL_len(L, -1) == n,
+                "iwm.sim.pool: 'demos' must ", "be a Demos or a list of ", n, " of them");
       for (lua_Integer i = 1; i <= n; ++i) {
         lua_rawgeti(L, -1, i);
         demos.push_back(CheckShared<const sim::DemoSet>(L, -1, kDemos, "iwm.sim.pool: demos"));
@@ -265,8 +268,8 @@ std::vector<double> ReadBatch(lua_State* L, int idx, int n, int w, const char* f
     return v;
   }
   const lua_Integer rows = luaL_len(L, idx);
-  IWM_CHECK(rows == n, fname, ": ", what, " must have one row per env (got ", rows, ", expected ", n,
-            ")");
+  IWM_CHECK(rows == n, fname, ": ", what, " must have one row per env (got ", rows, ", expected ",
+            n, ")");
   std::vector<double> v;
   v.reserve(static_cast<size_t>(n) * w);
   for (int i = 1; i <= n; ++i) {
@@ -369,13 +372,14 @@ IWM_LUA_FN(l_pool_env) {
 sim::InsertionEnv& CheckEnv(lua_State* L, const char* fname) {
   const auto& e = CheckShared<EnvRef>(L, 1, kEnv, fname);
   const std::shared_ptr<sim::EnvPool> pool = e->pool.lock();
-  IWM_CHECK(pool != nullptr, fname, ": the pool of this env was closed (pool:close(); expected "
+  IWM_CHECK(pool != nullptr, fname,
+            ": the pool of this env was closed (pool:close(); expected "
             "an env of an open pool)");
   return pool->env(e->index);
 }
 
 const OptionKeys kSetResetKeys{"env:set_reset",
-    {"disp_min", "disp_max", "xy_noise", "socket_random"}};
+                               {"disp_min", "disp_max", "xy_noise", "socket_random"}};
 IWM_LUA_FN(l_env_set_reset) {
   sim::InsertionEnv& env = CheckEnv(L, "env:set_reset");
   Options o(L, 2, kSetResetKeys);
@@ -488,7 +492,8 @@ IWM_LUA_FN(l_pool_depth) {
 IWM_LUA_FN(l_pool_final_depth) {
   CheckArgCount(L, 1, 2, "pool:final_depth");
   const auto& p = CheckPool(L, "pool:final_depth");
-  IWM_CHECK(p->camera() != nullptr, "pool:final_depth: no camera (call pool:set_camera(cam) first)");
+  IWM_CHECK(p->camera() != nullptr,
+            "pool:final_depth: no camera (call pool:set_camera(cam) first)");
   const std::vector<int> envs = ReadEnvList(L, 2, p->size(), "pool:final_depth");
   const auto& d = p->camera()->final_depth();
   const size_t px = d.size() / std::max<size_t>(p->size(), 1);
@@ -503,7 +508,8 @@ IWM_LUA_FN(l_pool_final_depth) {
 
 IWM_LUA_FN(l_pool_depth_image) {
   const auto& p = CheckPool(L, "pool:depth_image");
-  IWM_CHECK(p->camera() != nullptr, "pool:depth_image: no camera (call pool:set_camera(cam) first)");
+  IWM_CHECK(p->camera() != nullptr,
+            "pool:depth_image: no camera (call pool:set_camera(cam) first)");
   const int64_t i = CheckInteger(L, 2, "pool:depth_image", "index");
   IWM_CHECK(i >= 1 && i <= p->size(), "pool:depth_image: index out of range (got ", i,
             ", expected 1..", p->size(), ")");
@@ -540,19 +546,25 @@ IWM_LUA_FN(l_env_render_camera) {
 }  // namespace
 
 void OpenSim(lua_State* L, int iwm_table) {
-  static const luaL_Reg demo_methods[] = {{"save", l_demos_save},         {"count", l_demos_count},
-                                          {"length", l_demos_length},     {"attempts", l_demos_attempts},
-                                          {"path", l_demos_path},         {nullptr, nullptr}};
-  static const luaL_Reg pool_methods[] = {
-      {"size", l_pool_size},   {"reset", l_pool_reset},         {"step", l_pool_step},
-      {"step_targets", l_pool_step_targets}, {"obs", l_pool_obs}, {"final_obs", l_pool_final_obs},
-      {"divergences", l_pool_divergences},   {"env", l_pool_env},
-      {"timings", l_pool_timings},
+  static const luaL_Reg demo_methods[] = {
+      {"save", l_demos_save},         {"count", l_demos_count}, {"length", l_demos_length},
+      {"attempts", l_demos_attempts}, {"path", l_demos_path},   {nullptr, nullptr}};
+  static const luaL_Reg pool_methods[] = {{"size", l_pool_size},
+                                          {"reset", l_pool_reset},
+                                          {"step", l_pool_step},
+                                          {"step_targets", l_pool_step_targets},
+                                          {"obs", l_pool_obs},
+                                          {"final_obs", l_pool_final_obs},
+                                          {"divergences", l_pool_divergences},
+                                          {"env", l_pool_env},
+                                          {"timings", l_pool_timings},
 #ifdef IWM_HAVE_RENDER
-      {"set_camera", l_pool_set_camera},     {"depth", l_pool_depth},
-      {"depth_image", l_pool_depth_image},   {"final_depth", l_pool_final_depth},
+                                          {"set_camera", l_pool_set_camera},
+                                          {"depth", l_pool_depth},
+                                          {"depth_image", l_pool_depth_image},
+                                          {"final_depth", l_pool_final_depth},
 #endif
-      {nullptr, nullptr}};
+                                          {nullptr, nullptr}};
   static const luaL_Reg env_methods[] = {{"set_reset", l_env_set_reset},
                                          {"reset_spec", l_env_reset_spec},
                                          {"set_seed", l_env_set_seed},

@@ -12,11 +12,12 @@
 //   iwm.sim.assembly(assets_assembly [, {points=, edge_spacing=}])  the simulator's view of an
 //                                    iwm.assets Assembly (plug samples, SDFs, mass, grasp)
 //   assembly:info()                  {id=, points=, disassembly_dist=, plug_mass=, plug_width=}
+#include "bind/bind_sim_scene.h"
+
 #include <filesystem>
 #include <string>
 #include <vector>
 
-#include "bind/bind_sim_scene.h"
 #include "bind/runtime.h"
 #include "core/error.h"
 #include "sim/analytic_shapes.h"
@@ -44,58 +45,71 @@ struct Section {
 std::vector<Section> Schema(SceneConfig& c) {
   using F = Field;
   return {
-      {"timing", {F{"control_dt", F::kNum, &c.control_dt}, F{"episode_steps", F::kInt, &c.episode_steps}}},
-      {"integrator", {F{"kind", F::kStr, &c.integrator}, F{"accuracy", F::kNum, &c.accuracy},
-                      F{"max_step", F::kNum, &c.max_step},
-                      F{"restart", F::kBool, &c.integrator_restart},
-                      F{"max_steps_per_control", F::kInt, &c.max_steps_per_control}}},
-      {"robot", {F{"urdf", F::kStr, &c.urdf}, F{"ee_link", F::kStr, &c.ee_link},
-                 F{"hand_link", F::kStr, &c.hand_link}, F{"q_reset", F::kVec7, c.q_reset.data()},
-                 F{"joint_stop_stiffness", F::kNum, &c.joint_stop_stiffness},
-                 F{"joint_stop_dissipation", F::kNum, &c.joint_stop_dissipation}}},
-      {"controller", {F{"kp", F::kVec6, c.kp.data()}, F{"kd", F::kVec6, c.kd.data()},
-                      F{"torque_limit", F::kNum, &c.torque_limit},
-                      F{"use_effort_limits", F::kBool, &c.use_effort_limits},
-                      F{"null_space", F::kBool, &c.null_space}, F{"kp_null", F::kNum, &c.kp_null},
-                      F{"kd_null", F::kNum, &c.kd_null}, F{"q_null", F::kVec7, c.q_null.data()},
-                      F{"plug_weight_feedforward", F::kBool, &c.plug_weight_feedforward}}},
-      {"actions", {F{"pos_scale", F::kNum, &c.pos_action_scale},
-                   F{"rot_scale", F::kNum, &c.rot_action_scale}}},
+      {"timing",
+       {F{"control_dt", F::kNum, &c.control_dt}, F{"episode_steps", F::kInt, &c.episode_steps}}},
+      {"integrator",
+       {F{"kind", F::kStr, &c.integrator}, F{"accuracy", F::kNum, &c.accuracy},
+        F{"max_step", F::kNum, &c.max_step}, F{"restart", F::kBool, &c.integrator_restart},
+        F{"max_steps_per_control", F::kInt, &c.max_steps_per_control}}},
+      {"robot",
+       {F{"urdf", F::kStr, &c.urdf}, F{"ee_link", F::kStr, &c.ee_link},
+        F{"hand_link", F::kStr, &c.hand_link}, F{"q_reset", F::kVec7, c.q_reset.data()},
+        F{"joint_stop_stiffness", F::kNum, &c.joint_stop_stiffness},
+        F{"joint_stop_dissipation", F::kNum, &c.joint_stop_dissipation}}},
+      {"controller",
+       {F{"kp", F::kVec6, c.kp.data()}, F{"kd", F::kVec6, c.kd.data()},
+        F{"torque_limit", F::kNum, &c.torque_limit},
+        F{"use_effort_limits", F::kBool, &c.use_effort_limits},
+        F{"null_space", F::kBool, &c.null_space}, F{"kp_null", F::kNum, &c.kp_null},
+        F{"kd_null", F::kNum, &c.kd_null}, F{"q_null", F::kVec7, c.q_null.data()},
+        F{"plug_weight_feedforward", F::kBool, &c.plug_weight_feedforward}}},
+      {"actions",
+       {F{"pos_scale", F::kNum, &c.pos_action_scale},
+        F{"rot_scale", F::kNum, &c.rot_action_scale}}},
       {"table", {F{"z", F::kNum, &c.table_z}}},
-      {"socket", {F{"x", F::kNum, &c.socket_x}, F{"y", F::kNum, &c.socket_y},
-                  F{"xy_range", F::kNum, &c.socket_xy_range}, F{"z_offset", F::kNum, &c.socket_z_offset},
-                  F{"yaw_range", F::kNum, &c.socket_yaw_range}}},
-      {"reset", {F{"plug_xy_noise", F::kNum, &c.plug_xy_noise},
-                 F{"extra_height", F::kNum, &c.reset_extra_height},
-                 F{"settle_steps", F::kInt, &c.settle_steps}, F{"ik_damping", F::kNum, &c.ik_damping},
-                 F{"ik_iterations", F::kInt, &c.ik_iterations}}},
-      {"plug", {F{"density", F::kNum, &c.plug_density},
-                F{"linear_damping", F::kNum, &c.plug_linear_damping},
-                F{"angular_damping", F::kNum, &c.plug_angular_damping}}},
-      {"grasp", {F{"enabled", F::kBool, &c.grasp}, F{"stiffness", F::kVec6, c.bushing_stiffness.data()},
-                 F{"damping", F::kVec6, c.bushing_damping.data()}}},
-      {"contact", {F{"stiffness", F::kNum, &c.contact_stiffness},
-                   F{"dissipation", F::kNum, &c.contact_dissipation},
-                   F{"socket_friction", F::kNum, &c.socket_friction},
-                   F{"table_friction", F::kNum, &c.table_friction},
-                   F{"friction_v_eps", F::kNum, &c.friction_v_eps}}},
-      {"noise", {F{"socket_pos", F::kNum, &c.obs_pos_noise}, F{"socket_rot", F::kNum, &c.obs_rot_noise}}},
-      {"observation", {F{"rotation", F::kStr, &c.obs_rotation},
-                       F{"socket_filter", F::kStr, &c.obs_socket_filter}}},
-      {"success", {F{"keypoint_scale", F::kNum, &c.keypoint_scale},
-                   F{"keypoint_thresh", F::kNum, &c.success_keypoint_thresh},
-                   F{"height_fraction", F::kNum, &c.success_height_fraction}}},
-      {"engage", {F{"keypoint_thresh", F::kNum, &c.engage_keypoint_thresh},
-                  F{"height_fraction", F::kNum, &c.engage_height_fraction}}},
-      {"imitation", {F{"window", F::kInt, &c.imitation_window}, F{"gamma", F::kNum, &c.soft_dtw_gamma}}},
-      {"divergence", {F{"max_speed", F::kNum, &c.max_speed},
-                      F{"max_penetration", F::kNum, &c.max_penetration}}},
-      {"demos", {F{"kp", F::kVec6, c.demo_kp.data()}, F{"kd", F::kVec6, c.demo_kd.data()},
-                 F{"lift_factor", F::kNum, &c.demo_lift_factor},
-                 F{"lift_time", F::kNum, &c.demo_lift_time},
-                 F{"random_pos", F::kNum, &c.demo_random_pos},
-                 F{"random_rot", F::kNum, &c.demo_random_rot},
-                 F{"random_time", F::kNum, &c.demo_random_time}}},
+      {"socket",
+       {F{"x", F::kNum, &c.socket_x}, F{"y", F::kNum, &c.socket_y},
+        F{"xy_range", F::kNum, &c.socket_xy_range}, F{"z_offset", F::kNum, &c.socket_z_offset},
+        F{"yaw_range", F::kNum, &c.socket_yaw_range}}},
+      {"reset",
+       {F{"plug_xy_noise", F::kNum, &c.plug_xy_noise},
+        F{"extra_height", F::kNum, &c.reset_extra_height},
+        F{"settle_steps", F::kInt, &c.settle_steps}, F{"ik_damping", F::kNum, &c.ik_damping},
+        F{"ik_iterations", F::kInt, &c.ik_iterations}}},
+      {"plug",
+       {F{"density", F::kNum, &c.plug_density},
+        F{"linear_damping", F::kNum, &c.plug_linear_damping},
+        F{"angular_damping", F::kNum, &c.plug_angular_damping}}},
+      {"grasp",
+       {F{"enabled", F::kBool, &c.grasp}, F{"stiffness", F::kVec6, c.bushing_stiffness.data()},
+        F{"damping", F::kVec6, c.bushing_damping.data()}}},
+      {"contact",
+       {F{"stiffness", F::kNum, &c.contact_stiffness},
+        F{"dissipation", F::kNum, &c.contact_dissipation},
+        F{"socket_friction", F::kNum, &c.socket_friction},
+        F{"table_friction", F::kNum, &c.table_friction},
+        F{"friction_v_eps", F::kNum, &c.friction_v_eps}}},
+      {"noise",
+       {F{"socket_pos", F::kNum, &c.obs_pos_noise}, F{"socket_rot", F::kNum, &c.obs_rot_noise}}},
+      {"observation",
+       {F{"rotation", F::kStr, &c.obs_rotation},
+        F{"socket_filter", F::kStr, &c.obs_socket_filter}}},
+      {"success",
+       {F{"keypoint_scale", F::kNum, &c.keypoint_scale},
+        F{"keypoint_thresh", F::kNum, &c.success_keypoint_thresh},
+        F{"height_fraction", F::kNum, &c.success_height_fraction}}},
+      {"engage",
+       {F{"keypoint_thresh", F::kNum, &c.engage_keypoint_thresh},
+        F{"height_fraction", F::kNum, &c.engage_height_fraction}}},
+      {"imitation",
+       {F{"window", F::kInt, &c.imitation_window}, F{"gamma", F::kNum, &c.soft_dtw_gamma}}},
+      {"divergence",
+       {F{"max_speed", F::kNum, &c.max_speed}, F{"max_penetration", F::kNum, &c.max_penetration}}},
+      {"demos",
+       {F{"kp", F::kVec6, c.demo_kp.data()}, F{"kd", F::kVec6, c.demo_kd.data()},
+        F{"lift_factor", F::kNum, &c.demo_lift_factor}, F{"lift_time", F::kNum, &c.demo_lift_time},
+        F{"random_pos", F::kNum, &c.demo_random_pos}, F{"random_rot", F::kNum, &c.demo_random_rot},
+        F{"random_time", F::kNum, &c.demo_random_time}}},
   };
 }
 
@@ -151,12 +165,24 @@ void PushScene(lua_State* L, SceneConfig c) {
     lua_newtable(L);
     for (const Field& f : s.fields) {
       switch (f.kind) {
-        case Field::kNum: lua_pushnumber(L, *static_cast<double*>(f.ptr)); break;
-        case Field::kInt: lua_pushinteger(L, *static_cast<int*>(f.ptr)); break;
-        case Field::kBool: lua_pushboolean(L, *static_cast<bool*>(f.ptr)); break;
-        case Field::kStr: lua_pushstring(L, static_cast<std::string*>(f.ptr)->c_str()); break;
-        case Field::kVec6: PushNumberArray(L, static_cast<double*>(f.ptr), 6); break;
-        case Field::kVec7: PushNumberArray(L, static_cast<double*>(f.ptr), 7); break;
+        case Field::kNum:
+          lua_pushnumber(L, *static_cast<double*>(f.ptr));
+          break;
+        case Field::kInt:
+          lua_pushinteger(L, *static_cast<int*>(f.ptr));
+          break;
+        case Field::kBool:
+          lua_pushboolean(L, *static_cast<bool*>(f.ptr));
+          break;
+        case Field::kStr:
+          lua_pushstring(L, static_cast<std::string*>(f.ptr)->c_str());
+          break;
+        case Field::kVec6:
+          PushNumberArray(L, static_cast<double*>(f.ptr), 6);
+          break;
+        case Field::kVec7:
+          PushNumberArray(L, static_cast<double*>(f.ptr), 7);
+          break;
       }
       lua_setfield(L, -2, f.key);
     }
@@ -228,8 +254,8 @@ IWM_LUA_FN(l_scene_get) {
 }
 
 const OptionKeys kRoundPegKeys{"iwm.sim.round_peg",
-    {"hole_radius", "clearance", "hole_depth", "socket_height", "plug_length", "point_pitch",
-     "grasp_depth", "id"}};
+                               {"hole_radius", "clearance", "hole_depth", "socket_height",
+                                "plug_length", "point_pitch", "grasp_depth", "id"}};
 IWM_LUA_FN(l_round_peg) {
   Options o(L, 1, kRoundPegKeys, true);
   sim::RoundPegSpec s;
@@ -251,7 +277,8 @@ IWM_LUA_FN(l_round_peg) {
 
 std::shared_ptr<const sim::ContactAssembly> CheckAssembly(lua_State* L, int idx,
                                                           const char* fname) {
-  if (IsType(L, idx, kAssembly)) return CheckShared<const sim::ContactAssembly>(L, idx, kAssembly, fname);
+  if (IsType(L, idx, kAssembly))
+    return CheckShared<const sim::ContactAssembly>(L, idx, kAssembly, fname);
 #ifdef IWM_HAVE_ASSETS
   if (IsType(L, idx, kAssetsAssembly)) {
     const auto& a = CheckShared<assets::Assembly>(L, idx, kAssetsAssembly, fname);

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <lua.hpp>
-
 #include <string>
 #include <vector>
 
@@ -15,10 +14,10 @@ std::vector<std::string> BuiltModules();
 
 // Per-module openers; each adds its functions to the table at iwm_table.
 void OpenCore(lua_State* L, int iwm_table);
-void OpenArray(lua_State* L, int iwm_table);  // called by OpenCore
+void OpenArray(lua_State* L, int iwm_table);   // called by OpenCore
 void OpenApiDoc(lua_State* L, int iwm_table);  // called by OpenCore (api_doc.cpp)
 #ifdef IWM_HAVE_DIST
-void OpenDist(lua_State* L, int iwm_table);   // after OpenCore (uses iwm.json)
+void OpenDist(lua_State* L, int iwm_table);  // after OpenCore (uses iwm.json)
 #endif
 
 // For the executable's error exits: when this process is one rank of several, prints the

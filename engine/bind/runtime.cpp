@@ -260,7 +260,9 @@ void SetFunctions(lua_State* L, const luaL_Reg* fns) { luaL_setfuncs(L, fns, 0);
 
 namespace iwm::bind {
 
-void PushArray(lua_State* L, std::shared_ptr<FloatArray> a) { PushShared(L, std::move(a), kArrayType); }
+void PushArray(lua_State* L, std::shared_ptr<FloatArray> a) {
+  PushShared(L, std::move(a), kArrayType);
+}
 
 bool IsArray(lua_State* L, int idx) { return IsType(L, idx, kArrayType); }
 
@@ -290,8 +292,10 @@ std::shared_ptr<FloatArray> ToArray(lua_State* L, int idx, const char* fname, co
       }
       for (lua_Integer c = 1; c <= cols; ++c) {
         if (lua_rawgeti(L, -1, c) != LUA_TNUMBER)
-          Fail(fname, ": ", what, "[", r, "][", c, "] must be a number (got ", TypeName(L, -1), ")");
-        a->data[static_cast<size_t>((r - 1) * cols + (c - 1))] = static_cast<float>(lua_tonumber(L, -1));
+          Fail(fname, ": ", what, "[", r, "][", c, "] must be a number (got ", TypeName(L, -1),
+               ")");
+        a->data[static_cast<size_t>((r - 1) * cols + (c - 1))] =
+            static_cast<float>(lua_tonumber(L, -1));
         lua_pop(L, 1);
       }
       lua_pop(L, 1);
@@ -315,13 +319,21 @@ void PushJson(lua_State* L, const Json& j, int null_idx) {
       else
         lua_pushnil(L);
       return;
-    case Json::value_t::boolean: lua_pushboolean(L, j.get<bool>()); return;
-    case Json::value_t::number_integer: lua_pushinteger(L, j.get<int64_t>()); return;
+    case Json::value_t::boolean:
+      lua_pushboolean(L, j.get<bool>());
+      return;
+    case Json::value_t::number_integer:
+      lua_pushinteger(L, j.get<int64_t>());
+      return;
     case Json::value_t::number_unsigned:
       lua_pushinteger(L, static_cast<lua_Integer>(j.get<uint64_t>()));
       return;
-    case Json::value_t::number_float: lua_pushnumber(L, j.get<double>()); return;
-    case Json::value_t::string: lua_pushstring(L, j.get_ref<const std::string&>().c_str()); return;
+    case Json::value_t::number_float:
+      lua_pushnumber(L, j.get<double>());
+      return;
+    case Json::value_t::string:
+      lua_pushstring(L, j.get_ref<const std::string&>().c_str());
+      return;
     case Json::value_t::array: {
       lua_createtable(L, static_cast<int>(j.size()), 0);
       lua_Integer i = 1;
@@ -340,10 +352,11 @@ void PushJson(lua_State* L, const Json& j, int null_idx) {
       }
       return;
     }
-    default: lua_pushnil(L); return;
+    default:
+      lua_pushnil(L);
+      return;
   }
 }
-
 
 void PushPose(lua_State* L, const Pose& X) {
   lua_createtable(L, 0, 2);

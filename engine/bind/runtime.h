@@ -9,10 +9,9 @@
 // Lua runs on the main thread only; nothing here is thread-safe.
 #pragma once
 
-#include <lua.hpp>
-
 #include <cmath>
 #include <initializer_list>
+#include <lua.hpp>
 #include <memory>
 #include <optional>
 #include <set>
@@ -42,11 +41,11 @@ int Guarded(lua_State* L, F&& body) {
 }
 
 // Declares a lua_CFunction whose body is guarded: IWM_LUA_FN(name) { ...; return n; }
-#define IWM_LUA_FN(fname)                                                  \
-  static int fname##_impl(lua_State* L);                                  \
-  static int fname(lua_State* L) {                                        \
-    return ::iwm::bind::Guarded(L, [L] { return fname##_impl(L); });      \
-  }                                                                       \
+#define IWM_LUA_FN(fname)                                            \
+  static int fname##_impl(lua_State* L);                             \
+  static int fname(lua_State* L) {                                   \
+    return ::iwm::bind::Guarded(L, [L] { return fname##_impl(L); }); \
+  }                                                                  \
   static int fname##_impl(lua_State* L)
 
 // ---- typed userdata ----
@@ -56,10 +55,10 @@ struct Box {
 };
 
 struct TypeSpec {
-  const char* tname;            // metatable name, e.g. "iwm.nn.Tensor"
-  const char* display;          // name in messages, e.g. "Tensor"
-  const luaL_Reg* methods;      // __index methods (nullptr-terminated)
-  const luaL_Reg* meta;         // extra metamethods (__len, __call...), may be nullptr
+  const char* tname;        // metatable name, e.g. "iwm.nn.Tensor"
+  const char* display;      // name in messages, e.g. "Tensor"
+  const luaL_Reg* methods;  // __index methods (nullptr-terminated)
+  const luaL_Reg* meta;     // extra metamethods (__len, __call...), may be nullptr
 };
 
 // Creates the metatable once. tostring_fn may be nullptr (then "<display> 0x...").
@@ -75,8 +74,7 @@ void PushShared(lua_State* L, std::shared_ptr<T> p, const char* tname) {
 
 // The object at idx, or a named error if it is of another type or closed.
 template <class T>
-const std::shared_ptr<T>& CheckShared(lua_State* L, int idx, const char* tname,
-                                      const char* fname);
+const std::shared_ptr<T>& CheckShared(lua_State* L, int idx, const char* tname, const char* fname);
 
 // True if the value at idx is a userdata of type tname.
 bool IsType(lua_State* L, int idx, const char* tname);

@@ -48,8 +48,7 @@ void RegisterType(lua_State* L, const TypeSpec& spec, lua_CFunction tostring_fn)
 }
 
 template <class T>
-const std::shared_ptr<T>& CheckShared(lua_State* L, int idx, const char* tname,
-                                      const char* fname) {
+const std::shared_ptr<T>& CheckShared(lua_State* L, int idx, const char* tname, const char* fname) {
   auto* box = static_cast<Box<T>*>(luaL_testudata(L, idx, tname));
   if (!box) {
     Fail(fname, ": argument ", idx, " must be a ", tname, " (got ", TypeName(L, idx), ")");

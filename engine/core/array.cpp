@@ -8,7 +8,8 @@
 namespace iwm {
 
 FloatArray::FloatArray(std::vector<int64_t> s) : shape(std::move(s)) {
-  for (int64_t d : shape) IWM_CHECK(d >= 0, "iwm.array: negative dimension in ", ShapeString(shape));
+  for (int64_t d : shape)
+    IWM_CHECK(d >= 0, "iwm.array: negative dimension in ", ShapeString(shape));
   data.assign(static_cast<size_t>(NumElements(shape)), 0.0f);
 }
 

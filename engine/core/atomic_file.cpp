@@ -89,8 +89,7 @@ void WriteFileAtomicWith(
   };
   try {
     body(append);
-    IWM_CHECK(::fsync(fd) == 0, "write: fsync failed on '", tmp, "' (", std::strerror(errno),
-              ")");
+    IWM_CHECK(::fsync(fd) == 0, "write: fsync failed on '", tmp, "' (", std::strerror(errno), ")");
   } catch (...) {
     ::close(fd);
     // A simulated crash leaves the temporary behind, as a real crash would; a normal

@@ -19,8 +19,9 @@ void WriteFileAtomic(const std::string& path, std::string_view bytes);
 // Streams into a temporary file through `write(fd-like callback)`, then renames.
 // The callback receives an append function; if it throws, the temporary is removed
 // and <path> is untouched.
-void WriteFileAtomicWith(const std::string& path,
-                         const std::function<void(const std::function<void(const void*, size_t)>&)>& body);
+void WriteFileAtomicWith(
+    const std::string& path,
+    const std::function<void(const std::function<void(const void*, size_t)>&)>& body);
 
 // Test hook: when set, WriteFileAtomic* throws after writing this many bytes of the
 // temporary file (simulates a crash mid-write). -1 disables.

@@ -103,7 +103,8 @@ std::vector<std::string> CarriedEntries(const std::string& dir, const CommitOpti
     if (owned.count(name) || name.find(".tmp.") != std::string::npos) continue;  // litter
     std::error_code ec;
     IWM_CHECK(e.is_symlink(ec) || !e.is_directory(ec), o.who, ": '", dir, "' holds a folder '",
-              name, "' that is not part of a checkpoint (expected a checkpoint folder or a "
+              name,
+              "' that is not part of a checkpoint (expected a checkpoint folder or a "
               "new one; move the folder away first)");
     carry.push_back(name);
   }

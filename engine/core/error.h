@@ -33,9 +33,9 @@ template <class... Args>
 }  // namespace iwm
 
 // IWM_CHECK(cond, "name: what (got ", x, ", expected ", y, ")")
-#define IWM_CHECK(cond, ...)                  \
-  do {                                        \
-    if (!(cond)) [[unlikely]] {               \
-      ::iwm::Fail(__VA_ARGS__);               \
-    }                                         \
+#define IWM_CHECK(cond, ...)    \
+  do {                          \
+    if (!(cond)) [[unlikely]] { \
+      ::iwm::Fail(__VA_ARGS__); \
+    }                           \
   } while (0)

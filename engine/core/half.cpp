@@ -14,7 +14,7 @@ uint16_t FloatToHalf(float f) {
   int e = static_cast<int>(exp) - 127 + 15;
   if (e >= 31) return static_cast<uint16_t>(sign | 0x7C00u);  // overflow -> inf
   if (e <= 0) {
-    if (e < -10) return static_cast<uint16_t>(sign);           // underflow -> 0
+    if (e < -10) return static_cast<uint16_t>(sign);  // underflow -> 0
     mant |= 0x800000u;
     const int shift = 14 - e;
     uint32_t h = mant >> shift;

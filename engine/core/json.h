@@ -4,9 +4,8 @@
 // "<who>: '<file>' key '<key>' must be ... (got ...)", never a raw nlohmann exception.
 #pragma once
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 

@@ -16,11 +16,17 @@ LogLevel GetLogLevel();
 LogLevel LogLevelFromName(const std::string& name);
 
 template <class... Args>
-void LogInfo(Args&&... a) { Log(LogLevel::kInfo, detail::Concat(std::forward<Args>(a)...)); }
+void LogInfo(Args&&... a) {
+  Log(LogLevel::kInfo, detail::Concat(std::forward<Args>(a)...));
+}
 template <class... Args>
-void LogWarn(Args&&... a) { Log(LogLevel::kWarn, detail::Concat(std::forward<Args>(a)...)); }
+void LogWarn(Args&&... a) {
+  Log(LogLevel::kWarn, detail::Concat(std::forward<Args>(a)...));
+}
 template <class... Args>
-void LogError(Args&&... a) { Log(LogLevel::kError, detail::Concat(std::forward<Args>(a)...)); }
+void LogError(Args&&... a) {
+  Log(LogLevel::kError, detail::Concat(std::forward<Args>(a)...));
+}
 
 // Seconds since the process started (monotonic clock).
 double ClockSeconds();

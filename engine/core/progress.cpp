@@ -23,7 +23,9 @@ std::string FormatDuration(double s) {
 }
 
 Progress::Progress(int64_t total, std::string label, bool force_tty)
-    : total_(total), label_(std::move(label)), start_s_(ClockSeconds()),
+    : total_(total),
+      label_(std::move(label)),
+      start_s_(ClockSeconds()),
       tty_(force_tty || isatty(STDERR_FILENO)) {
   IWM_CHECK(total >= 0, "iwm.progress: total must be >= 0 (got ", total, ")");
   if (const char* env = std::getenv("IWM_PROGRESS_SECONDS")) {

@@ -21,12 +21,12 @@ class Rng {
 
   uint64_t NextU64();
   uint32_t NextU32() { return static_cast<uint32_t>(NextU64() >> 32); }
-  double Uniform();                        // [0, 1), 53 bits
-  double Uniform(double lo, double hi);    // [lo, hi)
-  float UniformF();                        // [0, 1), 24 bits
-  double Normal();                         // standard normal (Box-Muller, cached pair)
+  double Uniform();                      // [0, 1), 53 bits
+  double Uniform(double lo, double hi);  // [lo, hi)
+  float UniformF();                      // [0, 1), 24 bits
+  double Normal();                       // standard normal (Box-Muller, cached pair)
   float NormalF() { return static_cast<float>(Normal()); }
-  uint64_t Below(uint64_t n);              // uniform integer in [0, n), unbiased
+  uint64_t Below(uint64_t n);  // uniform integer in [0, n), unbiased
 
   uint64_t seed() const { return seed_; }
   uint64_t stream() const { return stream_; }
@@ -40,7 +40,7 @@ class Rng {
   };
   State GetState() const;
   void SetState(const State& st);
-  std::string StateString() const;          // hex words, for JSON records
+  std::string StateString() const;  // hex words, for JSON records
   static Rng FromStateString(const std::string& text);
 
  private:

@@ -23,10 +23,10 @@ struct DTypeInfo {
   size_t size;
 };
 constexpr DTypeInfo kDTypes[] = {
-    {DType::kBool, "BOOL", 1}, {DType::kU8, "U8", 1},     {DType::kI8, "I8", 1},
-    {DType::kI16, "I16", 2},   {DType::kU16, "U16", 2},   {DType::kF16, "F16", 2},
-    {DType::kBF16, "BF16", 2}, {DType::kI32, "I32", 4},   {DType::kU32, "U32", 4},
-    {DType::kF32, "F32", 4},   {DType::kF64, "F64", 8},   {DType::kI64, "I64", 8},
+    {DType::kBool, "BOOL", 1}, {DType::kU8, "U8", 1},   {DType::kI8, "I8", 1},
+    {DType::kI16, "I16", 2},   {DType::kU16, "U16", 2}, {DType::kF16, "F16", 2},
+    {DType::kBF16, "BF16", 2}, {DType::kI32, "I32", 4}, {DType::kU32, "U32", 4},
+    {DType::kF32, "F32", 4},   {DType::kF64, "F64", 8}, {DType::kI64, "I64", 8},
     {DType::kU64, "U64", 8},
 };
 constexpr uint64_t kMaxHeader = 100u << 20;  // the reference library's limit: 100 MB
@@ -53,7 +53,8 @@ int64_t NumElements(const std::vector<int64_t>& shape) {
 uint64_t CheckedByteCount(DType d, const std::vector<int64_t>& shape, const std::string& ctx) {
   bool zero = false;
   for (int64_t s : shape) {
-    IWM_CHECK(s >= 0, ctx, ": shape ", ShapeString(shape), " has a negative dimension (expected "
+    IWM_CHECK(s >= 0, ctx, ": shape ", ShapeString(shape),
+              " has a negative dimension (expected "
               "sizes >= 0)");
     zero = zero || s == 0;
   }
@@ -62,7 +63,8 @@ uint64_t CheckedByteCount(DType d, const std::vector<int64_t>& shape, const std:
   for (int64_t s : shape) {
     bytes *= static_cast<uint64_t>(s);
     IWM_CHECK(bytes <= kMaxTensorBytes, ctx, ": shape ", ShapeString(shape),
-              " has too many elements (its ", DTypeName(d), " data would pass 2^62 bytes; "
+              " has too many elements (its ", DTypeName(d),
+              " data would pass 2^62 bytes; "
               "the element count overflows)");
   }
   return static_cast<uint64_t>(bytes);
@@ -128,13 +130,11 @@ std::string EncodeSafetensors(const TensorMap& tensors, const Metadata& metadata
   std::string out;
   AppendU64(out, header.size());
   out += header;
-  for (auto* kv : order)
-    out.append(static_cast<const char*>(kv->second.data), kv->second.nbytes());
+  for (auto* kv : order) out.append(static_cast<const char*>(kv->second.data), kv->second.nbytes());
   return out;
 }
 
-void SaveSafetensors(const std::string& path, const TensorMap& tensors,
-                     const Metadata& metadata) {
+void SaveSafetensors(const std::string& path, const TensorMap& tensors, const Metadata& metadata) {
   auto [header, order] = BuildHeader(tensors, metadata);
   WriteFileAtomicWith(path, [&](const auto& append) {
     std::string len;
@@ -188,10 +188,10 @@ void SafetensorsFile::Parse(const uint8_t* base, size_t size) {
             " bytes, expected at least 8)");
   uint64_t n = 0;
   for (int i = 0; i < 8; ++i) n |= static_cast<uint64_t>(base[i]) << (8 * i);
-  IWM_CHECK(n <= kMaxHeader, ctx, ": header length too large (got ", n, ", expected <= ",
-            kMaxHeader, ")");
-  IWM_CHECK(n <= size - 8, ctx, ": truncated header (header length ", n, ", but only ",
-            size - 8, " bytes follow)");
+  IWM_CHECK(n <= kMaxHeader, ctx, ": header length too large (got ", n,
+            ", expected <= ", kMaxHeader, ")");
+  IWM_CHECK(n <= size - 8, ctx, ": truncated header (header length ", n, ", but only ", size - 8,
+            " bytes follow)");
   const char* hbeg = reinterpret_cast<const char*>(base + 8);
   const nlohmann::json h = ParseJson(std::string(hbeg, n), ctx, "header");
   IWM_CHECK(h.is_object(), ctx, ": header is not a JSON object");
@@ -214,9 +214,9 @@ void SafetensorsFile::Parse(const uint8_t* base, size_t size) {
     IWM_CHECK(e.is_object(), tctx, " is not an object");
     IWM_CHECK(e.contains("dtype") && e["dtype"].is_string(), tctx, ": missing string 'dtype'");
     IWM_CHECK(e.contains("shape") && e["shape"].is_array(), tctx, ": missing array 'shape'");
-    IWM_CHECK(e.contains("data_offsets") && e["data_offsets"].is_array() &&
-                  e["data_offsets"].size() == 2,
-              tctx, ": 'data_offsets' must be an array of 2 integers");
+    IWM_CHECK(
+        e.contains("data_offsets") && e["data_offsets"].is_array() && e["data_offsets"].size() == 2,
+        tctx, ": 'data_offsets' must be an array of 2 integers");
     TensorView v;
     v.dtype = DTypeFromName(e["dtype"].get<std::string>(), tctx);
     for (const auto& s : e["shape"]) {
@@ -234,8 +234,8 @@ void SafetensorsFile::Parse(const uint8_t* base, size_t size) {
     IWM_CHECK(en <= data_size, tctx, ": data_offsets out of range (got ", off.dump(),
               ", data section is ", data_size, " bytes; file truncated?)");
     IWM_CHECK(en - b == expect, tctx, ": size does not match dtype x shape (got ", en - b,
-              " bytes, expected ", expect, " for ", DTypeName(v.dtype), " ",
-              ShapeString(v.shape), ")");
+              " bytes, expected ", expect, " for ", DTypeName(v.dtype), " ", ShapeString(v.shape),
+              ")");
     v.data = data + b;
     ranges.push_back({b, en});
     range_names.push_back(name);

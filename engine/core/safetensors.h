@@ -22,7 +22,7 @@ namespace iwm {
 enum class DType { kBool, kU8, kI8, kI16, kU16, kF16, kBF16, kI32, kU32, kF32, kF64, kI64, kU64 };
 
 size_t DTypeSize(DType d);
-const char* DTypeName(DType d);          // "F32", ...
+const char* DTypeName(DType d);  // "F32", ...
 DType DTypeFromName(const std::string& name, const std::string& context);
 
 int64_t NumElements(const std::vector<int64_t>& shape);
@@ -35,7 +35,7 @@ uint64_t CheckedByteCount(DType d, const std::vector<int64_t>& shape, const std:
 struct TensorView {
   DType dtype = DType::kF32;
   std::vector<int64_t> shape;
-  const void* data = nullptr;            // DTypeSize(dtype) * NumElements(shape) bytes
+  const void* data = nullptr;  // DTypeSize(dtype) * NumElements(shape) bytes
   size_t nbytes() const { return DTypeSize(dtype) * static_cast<size_t>(NumElements(shape)); }
 };
 

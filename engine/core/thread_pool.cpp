@@ -29,8 +29,8 @@ bool SpinUntil(int us, Done done) {
 }  // namespace
 
 ThreadPool::ThreadPool(int num_threads) : num_threads_(num_threads) {
-  IWM_CHECK(num_threads >= 1 && num_threads <= 256,
-            "ThreadPool: thread count out of range (got ", num_threads, ", expected 1..256)");
+  IWM_CHECK(num_threads >= 1 && num_threads <= 256, "ThreadPool: thread count out of range (got ",
+            num_threads, ", expected 1..256)");
   for (int w = 1; w < num_threads_; ++w) threads_.emplace_back([this, w] { WorkerLoop(w); });
 }
 

@@ -13,8 +13,8 @@
 namespace iwm::dist {
 namespace {
 
-bool g_started = false;   // Init ran (whether or not it started MPI)
-bool g_active = false;    // MPI_Init succeeded and MPI_Finalize has not run
+bool g_started = false;  // Init ran (whether or not it started MPI)
+bool g_active = false;   // MPI_Init succeeded and MPI_Finalize has not run
 int g_rank = 0, g_size = 1;
 size_t g_bucket_bytes = size_t{4} << 20;
 
@@ -159,14 +159,13 @@ void CheckSame(int64_t value, const char* fname, const char* what) {
   if (g_size == 1) return;
   int64_t v[2] = {value, -value};
   Check(MPI_Allreduce(MPI_IN_PLACE, v, 2, MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD), fname);
-  IWM_CHECK(v[0] == -v[1], fname, ": ", what, " differs between ranks (from ", -v[1], " to ",
-            v[0], "; rank ", g_rank, " has ", value, ")");
+  IWM_CHECK(v[0] == -v[1], fname, ": ", what, " differs between ranks (from ", -v[1], " to ", v[0],
+            "; rank ", g_rank, " has ", value, ")");
 }
 
 size_t BucketBytes() { return g_bucket_bytes; }
 void SetBucketBytes(size_t bytes) {
-  IWM_CHECK(bytes >= 64, "iwm.dist.set_bucket_bytes: bucket must be >= 64 bytes (got ", bytes,
-            ")");
+  IWM_CHECK(bytes >= 64, "iwm.dist.set_bucket_bytes: bucket must be >= 64 bytes (got ", bytes, ")");
   IWM_CHECK(bytes <= (size_t{1} << 30), "iwm.dist.set_bucket_bytes: bucket must be <= 1 GiB (got ",
             bytes, ")");
   g_bucket_bytes = bytes;

@@ -78,7 +78,8 @@ void AddParameters(const ParameterSet& params, const std::string& prefix, Tensor
 void LoadParameters(const SafetensorsFile& file, const ParameterSet& params,
                     const std::string& prefix, bool strict) {
   std::vector<Expect> expect;
-  for (const auto& [name, p] : params.items()) expect.push_back({prefix + name, p->shape, &p->value});
+  for (const auto& [name, p] : params.items())
+    expect.push_back({prefix + name, p->shape, &p->value});
   LoadAll(file, expect, prefix, strict);
 }
 

@@ -31,8 +31,8 @@ void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
 void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& prefix = "");
 
 // Whole-file helpers: a parameter set (and optionally an optimiser under "optim.").
-void SaveCheckpoint(const std::string& path, const ParameterSet& params,
-                    const Adam* adam = nullptr, const Metadata& metadata = {});
+void SaveCheckpoint(const std::string& path, const ParameterSet& params, const Adam* adam = nullptr,
+                    const Metadata& metadata = {});
 void LoadCheckpoint(const std::string& path, const ParameterSet& params, Adam* adam = nullptr);
 
 }  // namespace iwm::nn

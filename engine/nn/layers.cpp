@@ -9,11 +9,16 @@ namespace iwm::nn {
 
 const char* ActName(Act a) {
   switch (a) {
-    case Act::kNone: return "none";
-    case Act::kMish: return "mish";
-    case Act::kRelu: return "relu";
-    case Act::kTanh: return "tanh";
-    case Act::kSimNorm: return "simnorm";
+    case Act::kNone:
+      return "none";
+    case Act::kMish:
+      return "mish";
+    case Act::kRelu:
+      return "relu";
+    case Act::kTanh:
+      return "tanh";
+    case Act::kSimNorm:
+      return "simnorm";
   }
   return "?";
 }
@@ -27,11 +32,16 @@ Act ActFromName(const std::string& name) {
 
 Var Activate(Var x, Act act) {
   switch (act) {
-    case Act::kNone: return x;
-    case Act::kMish: return Mish(x);
-    case Act::kRelu: return Relu(x);
-    case Act::kTanh: return Tanh(x);
-    case Act::kSimNorm: return SimNorm(x, 8);
+    case Act::kNone:
+      return x;
+    case Act::kMish:
+      return Mish(x);
+    case Act::kRelu:
+      return Relu(x);
+    case Act::kTanh:
+      return Tanh(x);
+    case Act::kSimNorm:
+      return SimNorm(x, 8);
   }
   return x;
 }
@@ -65,7 +75,9 @@ Var Dropped(Var y, float p, const Ctx& ctx, const char* who) {
 Linear::Linear(int64_t in, int64_t out, Rng& rng, LinearInit init, bool bias)
     : weight("weight", {out, in}, out, in),
       bias("bias", {bias ? out : 0}, 1, bias ? out : 0),
-      in_(in), out_(out), has_bias_(bias) {
+      in_(in),
+      out_(out),
+      has_bias_(bias) {
   CheckDims("linear", in, out);
   if (init == LinearInit::kNormal002) {
     for (int64_t i = 0; i < weight.value.size(); ++i) weight.value.at(i) = 0.02f * rng.NormalF();
@@ -94,7 +106,11 @@ Conv2d::Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& r
     : weight("weight", {out_channels, in_channels, kernel, kernel}, out_channels,
              int64_t{in_channels} * kernel * kernel),
       bias("bias", {out_channels}, 1, out_channels),
-      in_c_(in_channels), out_c_(out_channels), kernel_(kernel), stride_(stride), act_(act) {
+      in_c_(in_channels),
+      out_c_(out_channels),
+      kernel_(kernel),
+      stride_(stride),
+      act_(act) {
   IWM_CHECK(act == Act::kNone || act == Act::kRelu, "nn.conv2d: activation ", ActName(act),
             " cannot be fused (expected none or relu)");
   IWM_CHECK(in_channels >= 1 && out_channels >= 1 && kernel >= 1 && stride >= 1,
@@ -125,7 +141,8 @@ LayerNorm::LayerNorm(int64_t dim, int64_t groups)
              1, dim * groups),
       bias("bias", groups == 1 ? std::vector<int64_t>{dim} : std::vector<int64_t>{groups, dim}, 1,
            dim * groups),
-      dim_(dim), groups_(groups) {
+      dim_(dim),
+      groups_(groups) {
   CheckDims("layer_norm", dim, groups);
   weight.value.Fill(1.0f);
 }
@@ -144,7 +161,8 @@ void LayerNorm::CollectParameters(ParameterSet& out, const std::string& prefix) 
 // ---- NormedLinear ----
 NormedLinear::NormedLinear(int64_t in, int64_t out, Act act_in, float p, Rng& rng)
     : linear(in, out, rng), ln(out), act(act_in), dropout(p) {
-  IWM_CHECK(p >= 0.0f && p < 1.0f, "nn.normed_linear: dropout ", p, " out of range (expected [0, 1))");
+  IWM_CHECK(p >= 0.0f && p < 1.0f, "nn.normed_linear: dropout ", p,
+            " out of range (expected [0, 1))");
 }
 
 Var NormedLinear::Forward(Var x, const Ctx& ctx) {
@@ -183,8 +201,8 @@ Mlp::Mlp(const MlpConfig& config, Rng& rng) : config_(config) {
 }
 
 Var Mlp::Forward(Var x, const Ctx& ctx) {
-  IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.mlp: input has ",
-            x.valid() ? x.cols() : 0, " features (expected ", config_.in, ")");
+  IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.mlp: input has ", x.valid() ? x.cols() : 0,
+            " features (expected ", config_.in, ")");
   for (auto& h : hidden_) x = h->Forward(x, ctx);
   return last_linear_ ? last_linear_->Forward(x, ctx) : last_normed_->Forward(x, ctx);
 }
@@ -219,14 +237,12 @@ Ensemble::Ensemble(int members, const MlpConfig& config, Rng& rng) : k_(members)
     const std::string p = std::to_string(i) + ".";
     const bool last = i + 1 == nl;
     const bool normed = !last || config.out_act != Act::kNone;
-    layers_.push_back(Layer{Parameter(p + "weight", {K, out, in}, K * out, in),
-                            Parameter(p + "bias", Shape2(K, out), 1, K * out),
-                            Parameter(p + "ln.weight", normed ? Shape2(K, out) : Shape2(K, 0), 1,
-                                      normed ? K * out : 0),
-                            Parameter(p + "ln.bias", normed ? Shape2(K, out) : Shape2(K, 0), 1,
-                                      normed ? K * out : 0),
-                            in, out, normed, last ? config.out_act : Act::kMish,
-                            i == 0 ? config.dropout : 0.0f});
+    layers_.push_back(Layer{
+        Parameter(p + "weight", {K, out, in}, K * out, in),
+        Parameter(p + "bias", Shape2(K, out), 1, K * out),
+        Parameter(p + "ln.weight", normed ? Shape2(K, out) : Shape2(K, 0), 1, normed ? K * out : 0),
+        Parameter(p + "ln.bias", normed ? Shape2(K, out) : Shape2(K, 0), 1, normed ? K * out : 0),
+        in, out, normed, last ? config.out_act : Act::kMish, i == 0 ? config.dropout : 0.0f});
   }
   // Member k = an Mlp initialised from rng.Split(k), copied into the stacked layout.
   for (int k = 0; k < members; ++k) {
@@ -240,7 +256,8 @@ Ensemble::Ensemble(int members, const MlpConfig& config, Rng& rng) : k_(members)
       L.weight.value.map().middleRows(k * L.out, L.out) = w->value.map();
       L.bias.value.map().middleCols(k * L.out, L.out) = b->value.map();
       if (L.normed) {
-        L.ln_weight.value.map().middleCols(k * L.out, L.out) = ps.Find(base + "ln.weight")->value.map();
+        L.ln_weight.value.map().middleCols(k * L.out, L.out) =
+            ps.Find(base + "ln.weight")->value.map();
         L.ln_bias.value.map().middleCols(k * L.out, L.out) = ps.Find(base + "ln.bias")->value.map();
       }
     }
@@ -266,7 +283,8 @@ Var Ensemble::Forward(Var x, const Ctx& ctx) {
 }
 
 Var Ensemble::Member(Var y, int k) const {
-  IWM_CHECK(k >= 0 && k < k_, "nn.ensemble: member ", k, " out of range (expected 0..", k_ - 1, ")");
+  IWM_CHECK(k >= 0 && k < k_, "nn.ensemble: member ", k, " out of range (expected 0..", k_ - 1,
+            ")");
   return SliceCols(y, int64_t{k} * config_.out, config_.out);
 }
 

@@ -25,14 +25,14 @@ namespace iwm::nn {
 
 // How a forward pass runs.
 struct Ctx {
-  bool train = false;       // dropout on (train) or off (eval)
-  Rng* rng = nullptr;       // dropout masks; required when train and a dropout p > 0
-  bool frozen = false;      // record no gradient path into this layer's parameters
+  bool train = false;   // dropout on (train) or off (eval)
+  Rng* rng = nullptr;   // dropout masks; required when train and a dropout p > 0
+  bool frozen = false;  // record no gradient path into this layer's parameters
 };
 
 enum class Act { kNone, kMish, kRelu, kTanh, kSimNorm };
 const char* ActName(Act a);
-Act ActFromName(const std::string& name);   // "none", "mish", "relu", "tanh", "simnorm"
+Act ActFromName(const std::string& name);  // "none", "mish", "relu", "tanh", "simnorm"
 // Applies act (SimNorm with groups of 8).
 Var Activate(Var x, Act act);
 
@@ -57,8 +57,8 @@ class Linear : public Module {
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   int64_t in() const { return in_; }
   int64_t out() const { return out_; }
-  Parameter weight;   // [out, in]
-  Parameter bias;     // [out] (empty if no bias)
+  Parameter weight;  // [out, in]
+  Parameter bias;    // [out] (empty if no bias)
 
  private:
   int64_t in_, out_;
@@ -68,8 +68,7 @@ class Linear : public Module {
 class Conv2d : public Module {
  public:
   // act: kNone or kRelu (fused into the op: TD-MPC2's conv -> ReLU in one pass).
-  Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng,
-         Act act = Act::kNone);
+  Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng, Act act = Act::kNone);
   // x: image batch with in_channels channels.
   Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
@@ -79,8 +78,8 @@ class Conv2d : public Module {
   int kernel() const { return kernel_; }
   int stride() const { return stride_; }
   Act act() const { return act_; }
-  Parameter weight;   // [out, in, k, k]
-  Parameter bias;     // [out]
+  Parameter weight;  // [out, in, k, k]
+  Parameter bias;    // [out]
 
  private:
   int in_c_, out_c_, kernel_, stride_;
@@ -93,8 +92,8 @@ class LayerNorm : public Module {
   explicit LayerNorm(int64_t dim, int64_t groups = 1);
   Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
-  Parameter weight;   // [dim] or [groups, dim], init 1
-  Parameter bias;     // init 0
+  Parameter weight;  // [dim] or [groups, dim], init 1
+  Parameter bias;    // init 0
 
  private:
   int64_t dim_, groups_;
@@ -122,7 +121,7 @@ struct MlpConfig {
   int64_t out = 0;
   Act out_act = Act::kNone;
   float dropout = 0.0f;
-  bool zero_init_output = false;   // zero the last layer's weight (reward and Q heads)
+  bool zero_init_output = false;  // zero the last layer's weight (reward and Q heads)
 };
 
 class Mlp : public Module {
@@ -136,8 +135,8 @@ class Mlp : public Module {
  private:
   MlpConfig config_;
   std::vector<std::unique_ptr<NormedLinear>> hidden_;
-  std::unique_ptr<NormedLinear> last_normed_;   // when out_act != kNone
-  std::unique_ptr<Linear> last_linear_;         // when out_act == kNone
+  std::unique_ptr<NormedLinear> last_normed_;  // when out_act != kNone
+  std::unique_ptr<Linear> last_linear_;        // when out_act == kNone
 };
 
 // K independent Mlps of one config, evaluated as one batched op. The input [B, in] is shared

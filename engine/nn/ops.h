@@ -42,8 +42,8 @@ int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch);
 Var Add(Var a, Var b);
 Var Sub(Var a, Var b);
 Var Mul(Var a, Var b);
-Var Scale(Var x, float s);          // s * x
-Var AddScalar(Var x, float s);      // x + s
+Var Scale(Var x, float s);      // s * x
+Var AddScalar(Var x, float s);  // x + s
 Var Square(Var x);
 inline Var operator+(Var a, Var b) { return Add(a, b); }
 inline Var operator-(Var a, Var b) { return Sub(a, b); }
@@ -58,9 +58,9 @@ Var Relu(Var x);
 Var Tanh(Var x);
 Var Sigmoid(Var x);
 Var Exp(Var x);
-Var Log(Var x);                     // inputs must be > 0 (NaN otherwise, as in PyTorch)
-Var Softplus(Var x);                // log(1 + e^x); x above 20 passes through (PyTorch)
-Var Mish(Var x);                    // x * tanh(softplus(x))
+Var Log(Var x);       // inputs must be > 0 (NaN otherwise, as in PyTorch)
+Var Softplus(Var x);  // log(1 + e^x); x above 20 passes through (PyTorch)
+Var Mish(Var x);      // x * tanh(softplus(x))
 
 // ---- shape ----
 // Concatenation on the feature axis (all inputs have the same rows).
@@ -79,10 +79,10 @@ Var Reshape(Var x, int64_t rows, int64_t cols);
 Var StopGradient(Var x);
 
 // ---- reductions ----
-Var Sum(Var x);                     // 1 x 1
-Var Mean(Var x);                    // 1 x 1
-Var SumRows(Var x);                 // [B, 1], sum of each row
-Var MeanRows(Var x);                // [B, 1]
+Var Sum(Var x);       // 1 x 1
+Var Mean(Var x);      // 1 x 1
+Var SumRows(Var x);   // [B, 1], sum of each row
+Var MeanRows(Var x);  // [B, 1]
 
 // ---- normalisation and softmax ----
 // Layer norm over each group of columns, eps inside the square root (PyTorch), then

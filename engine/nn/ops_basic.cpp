@@ -152,7 +152,8 @@ void ConcatBackward(Tape& t, Node& n) {
   int64_t c0 = 0;
   for (size_t k = 0; k < n.inputs.size(); ++k) {
     const int64_t w = t.node(n.inputs[k]).out().cols();
-    if (Needs(t, n, static_cast<int>(k))) Accum(t, n, static_cast<int>(k), n.grad.cols_block(c0, w));
+    if (Needs(t, n, static_cast<int>(k)))
+      Accum(t, n, static_cast<int>(k), n.grad.cols_block(c0, w));
     c0 += w;
   }
 }
@@ -311,9 +312,8 @@ void Split(Var x, std::initializer_list<int64_t> sizes, Var* out) {
 Var Reshape(Var x, int64_t rows, int64_t cols) {
   Tape& t = TapeOf(x, "reshape");
   const Tensor& xv = x.value();
-  IWM_CHECK(rows >= 0 && cols >= 0 && rows * cols == xv.size(), "nn.reshape: ",
-            xv.ShapeString(), " cannot be viewed as [", rows, ", ", cols, "] (expected ",
-            xv.size(), " elements)");
+  IWM_CHECK(rows >= 0 && cols >= 0 && rows * cols == xv.size(), "nn.reshape: ", xv.ShapeString(),
+            " cannot be viewed as [", rows, ", ", cols, "] (expected ", xv.size(), " elements)");
   Node& n = t.NewNode("reshape", ReshapeBackward, {x});
   n.value.Resize(rows, cols);
   A(n.value) = A(xv);
@@ -323,7 +323,7 @@ Var Reshape(Var x, int64_t rows, int64_t cols) {
 Var StopGradient(Var x) {
   Tape& t = TapeOf(x, "stop_gradient");
   Node& n = t.NewNode("stop_gradient", nullptr, {x});
-  n.ext_value = &x.value();   // an alias: no copy
+  n.ext_value = &x.value();  // an alias: no copy
   n.requires_grad = false;
   return t.VarOf(n);
 }

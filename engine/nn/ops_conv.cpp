@@ -46,7 +46,9 @@ int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
 }
 
 namespace {
-int64_t ChunkSamples(const Geom& g, int64_t batch) { return ConvChunkSamples(g.p() * g.ckk(), batch); }
+int64_t ChunkSamples(const Geom& g, int64_t batch) {
+  return ConvChunkSamples(g.p() * g.ckk(), batch);
+}
 
 // Patch matrix in the [C*k*k, P] layout: row (c, ky, kx) holds input plane c sampled at
 // (oy*s + ky, ox*s + kx) for all output pixels, so each row is OH runs of OW values (long
@@ -89,17 +91,23 @@ void Col2ImAddS(const Geom& g, const float* cols, float* dx) {
 
 void Im2Col(const Geom& g, const float* x, float* cols) {
   switch (g.s) {
-    case 1: return Im2ColS<1>(g, x, cols);
-    case 2: return Im2ColS<2>(g, x, cols);
-    default: return Im2ColS<0>(g, x, cols);
+    case 1:
+      return Im2ColS<1>(g, x, cols);
+    case 2:
+      return Im2ColS<2>(g, x, cols);
+    default:
+      return Im2ColS<0>(g, x, cols);
   }
 }
 
 void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
   switch (g.s) {
-    case 1: return Col2ImAddS<1>(g, cols, dx);
-    case 2: return Col2ImAddS<2>(g, cols, dx);
-    default: return Col2ImAddS<0>(g, cols, dx);
+    case 1:
+      return Col2ImAddS<1>(g, cols, dx);
+    case 2:
+      return Col2ImAddS<2>(g, cols, dx);
+    default:
+      return Col2ImAddS<0>(g, cols, dx);
   }
 }
 
@@ -198,10 +206,9 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
             " is not an image batch (expected [B, CxHxW])");
   IWM_CHECK(kernel >= 1 && stride >= 1, "nn.conv2d: kernel ", kernel, " and stride ", stride,
             " must be >= 1");
-  Geom g{xv.channels(), xv.height(), xv.width(), kernel, stride, 0, 0,
-         static_cast<int>(wv.rows())};
-  IWM_CHECK(wv.cols() == g.ckk(), "nn.conv2d: weight ", wv.ShapeString(), " does not fit ",
-            g.c, " input channels and kernel ", kernel, " (expected [O, ", g.ckk(), "])");
+  Geom g{xv.channels(), xv.height(), xv.width(), kernel, stride, 0, 0, static_cast<int>(wv.rows())};
+  IWM_CHECK(wv.cols() == g.ckk(), "nn.conv2d: weight ", wv.ShapeString(), " does not fit ", g.c,
+            " input channels and kernel ", kernel, " (expected [O, ", g.ckk(), "])");
   IWM_CHECK(g.h >= kernel && g.w >= kernel, "nn.conv2d: image ", g.h, "x", g.w,
             " is smaller than the kernel ", kernel);
   g.oh = (g.h - kernel) / stride + 1;

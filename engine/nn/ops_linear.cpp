@@ -12,8 +12,8 @@ void CheckLinearShapes(const char* name, const Tensor& x, const Tensor& w, const
                        int64_t groups) {
   IWM_CHECK(x.cols() == groups * w.cols(), "nn.", name, ": input has ", x.cols(),
             " features (expected ", groups * w.cols(), " = weight in-features x ", groups, ")");
-  IWM_CHECK(w.rows() % groups == 0, "nn.", name, ": weight rows ", w.rows(),
-            " do not split into ", groups, " groups");
+  IWM_CHECK(w.rows() % groups == 0, "nn.", name, ": weight rows ", w.rows(), " do not split into ",
+            groups, " groups");
   if (b) {
     IWM_CHECK(b->rows() == 1 && b->cols() == w.rows(), "nn.", name, ": bias shape ",
               b->ShapeString(), " (expected [1, ", w.rows(), "])");

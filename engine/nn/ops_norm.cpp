@@ -87,56 +87,56 @@ void LayerNormBackward(Tape& t, Node& n) {
     }
   }
   auto rows_fn = [&](int64_t r0, int64_t r1, int slot) {
-  float* dg_base = dgamma ? (split ? n.scratch[slot].row(0) : dgamma->data()) : nullptr;
-  float* db_base = dbeta ? (split ? n.scratch[slot].row(1) : dbeta->data()) : nullptr;
-  for (int64_t r = r0; r < r1; ++r) {
-    for (int64_t k = 0; k < ng; ++k) {
-      const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
-      const float* xr = x.row(r) + k * g;
-      const float* dr = dy.row(r) + k * g;
-      const float* gm = gam + k * g;
-      float m1 = 0.0f, m2 = 0.0f;
-      if (dgamma && dbeta) {
-        float* dgr = dg_base + k * g;
-        float* dbr = db_base + k * g;
+    float* dg_base = dgamma ? (split ? n.scratch[slot].row(0) : dgamma->data()) : nullptr;
+    float* db_base = dbeta ? (split ? n.scratch[slot].row(1) : dbeta->data()) : nullptr;
+    for (int64_t r = r0; r < r1; ++r) {
+      for (int64_t k = 0; k < ng; ++k) {
+        const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
+        const float* xr = x.row(r) + k * g;
+        const float* dr = dy.row(r) + k * g;
+        const float* gm = gam + k * g;
+        float m1 = 0.0f, m2 = 0.0f;
+        if (dgamma && dbeta) {
+          float* dgr = dg_base + k * g;
+          float* dbr = db_base + k * g;
 #pragma omp simd reduction(+ : m1, m2)
-        for (int64_t j = 0; j < g; ++j) {
-          const float xh = (xr[j] - mean) * rstd;
-          const float gy = dr[j] * gm[j];
-          dgr[j] += dr[j] * xh;
-          dbr[j] += dr[j];
-          m1 += gy;
-          m2 += gy * xh;
+          for (int64_t j = 0; j < g; ++j) {
+            const float xh = (xr[j] - mean) * rstd;
+            const float gy = dr[j] * gm[j];
+            dgr[j] += dr[j] * xh;
+            dbr[j] += dr[j];
+            m1 += gy;
+            m2 += gy * xh;
+          }
+        } else {
+          if (dgamma) Seg(dg_base + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
+          if (dbeta) Seg(db_base + k * g, g) += CSeg(dr, g);
+          if (!dx) continue;
+#pragma omp simd reduction(+ : m1, m2)
+          for (int64_t j = 0; j < g; ++j) {
+            const float xh = (xr[j] - mean) * rstd;
+            const float gy = dr[j] * gm[j];
+            m1 += gy;
+            m2 += gy * xh;
+          }
         }
-      } else {
-        if (dgamma) Seg(dg_base + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
-        if (dbeta) Seg(db_base + k * g, g) += CSeg(dr, g);
         if (!dx) continue;
-#pragma omp simd reduction(+ : m1, m2)
-        for (int64_t j = 0; j < g; ++j) {
-          const float xh = (xr[j] - mean) * rstd;
-          const float gy = dr[j] * gm[j];
-          m1 += gy;
-          m2 += gy * xh;
-        }
-      }
-      if (!dx) continue;
-      m1 *= inv_g;
-      m2 *= inv_g;
-      float* dxr = dx->row(r) + k * g;
-      if (first_x) {
+        m1 *= inv_g;
+        m2 *= inv_g;
+        float* dxr = dx->row(r) + k * g;
+        if (first_x) {
 #pragma omp simd
-        for (int64_t j = 0; j < g; ++j) {
-          dxr[j] = rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
-        }
-      } else {
+          for (int64_t j = 0; j < g; ++j) {
+            dxr[j] = rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
+          }
+        } else {
 #pragma omp simd
-        for (int64_t j = 0; j < g; ++j) {
-          dxr[j] += rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
+          for (int64_t j = 0; j < g; ++j) {
+            dxr[j] += rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
+          }
         }
       }
     }
-  }
   };
   const int slots = RowBlocks(x.rows(), x.size(), rows_fn);
   if (split && slots > 1) {
@@ -205,7 +205,7 @@ void SoftmaxRow(const float* x, float* p, int64_t cols, int64_t g, float* lse_ou
     }
     return;
   }
-  for (int64_t k = 0; k < ng; ++k) {   // many groups: one at a time, no scratch needed
+  for (int64_t k = 0; k < ng; ++k) {  // many groups: one at a time, no scratch needed
     const float m = xs.col(k).maxCoeff();
     ps.col(k) = (xs.col(k).array() - m).exp().matrix();
     const float sum = ps.col(k).sum();
@@ -274,7 +274,8 @@ Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   detail::KeepImageShape(xv, n.value);
   if (!log) {
     auto rows_fn = [&](int64_t r0, int64_t r1, int) {
-      for (int64_t r = r0; r < r1; ++r) SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
+      for (int64_t r = r0; r < r1; ++r)
+        SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
     };
     RowBlocks(xv.rows(), xv.size(), rows_fn);
   } else {
@@ -349,8 +350,7 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
   Tape& t = TapeOf(x, "layer_norm");
   const Tensor& xv = x.value();
   const int64_t g = GroupOf(xv, group, "layer_norm");
-  IWM_CHECK(gamma.valid() == beta.valid(),
-            "nn.layer_norm: give both gamma and beta, or neither");
+  IWM_CHECK(gamma.valid() == beta.valid(), "nn.layer_norm: give both gamma and beta, or neither");
   const float* gp = nullptr;
   const float* bp = nullptr;
   if (gamma.valid()) {
@@ -370,22 +370,22 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
   n.aux[0].Resize(xv.rows(), ng);
   n.aux[1].Resize(xv.rows(), ng);
   auto rows_fn = [&](int64_t r0, int64_t r1, int) {
-  for (int64_t r = r0; r < r1; ++r) {
-    for (int64_t k = 0; k < ng; ++k) {
-      CSeg xs(xv.row(r) + k * g, g);
-      const float mean = xs.mean();
-      const float var = (xs - mean).square().mean();
-      const float rstd = 1.0f / std::sqrt(var + eps);
-      n.aux[0](r, k) = mean;
-      n.aux[1](r, k) = rstd;
-      Seg ys(n.value.row(r) + k * g, g);
-      if (gp) {
-        ys = (xs - mean) * rstd * CSeg(gp + k * g, g) + CSeg(bp + k * g, g);
-      } else {
-        ys = (xs - mean) * rstd;
+    for (int64_t r = r0; r < r1; ++r) {
+      for (int64_t k = 0; k < ng; ++k) {
+        CSeg xs(xv.row(r) + k * g, g);
+        const float mean = xs.mean();
+        const float var = (xs - mean).square().mean();
+        const float rstd = 1.0f / std::sqrt(var + eps);
+        n.aux[0](r, k) = mean;
+        n.aux[1](r, k) = rstd;
+        Seg ys(n.value.row(r) + k * g, g);
+        if (gp) {
+          ys = (xs - mean) * rstd * CSeg(gp + k * g, g) + CSeg(bp + k * g, g);
+        } else {
+          ys = (xs - mean) * rstd;
+        }
       }
     }
-  }
   };
   RowBlocks(xv.rows(), xv.size(), rows_fn);
   return t.VarOf(n);
@@ -436,7 +436,8 @@ Var Mse(Var a, Var b) {
 
 Var Dropout(Var x, float p, Rng& rng) {
   Tape& t = TapeOf(x, "dropout");
-  IWM_CHECK(p >= 0.0f && p < 1.0f, "nn.dropout: probability ", p, " out of range (expected [0, 1))");
+  IWM_CHECK(p >= 0.0f && p < 1.0f, "nn.dropout: probability ", p,
+            " out of range (expected [0, 1))");
   if (p == 0.0f) return x;
   const Tensor& xv = x.value();
   Node& n = t.NewNode("dropout", DropoutBackward, {x});

@@ -21,8 +21,8 @@ int Adam::AddGroup(const ParameterSet& params, float lr, const std::string& name
       IWM_CHECK(s.param != p, "nn.adam: parameter '", n, "' is already in group '", s.name, "'");
     }
   }
-  Group g{params, lr, name.empty() ? "group" + std::to_string(groups_.size()) : name,
-          slots_.size(), params.size()};
+  Group g{params, lr, name.empty() ? "group" + std::to_string(groups_.size()) : name, slots_.size(),
+          params.size()};
   for (const auto& [n, p] : params.items()) {
     slots_.push_back(Slot{p, n, Tensor(p->value.rows(), p->value.cols()),
                           Tensor(p->value.rows(), p->value.cols())});

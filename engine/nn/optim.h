@@ -42,7 +42,7 @@ class Adam {
   // Moments, for checkpoints (nn/checkpoint.h): m and v of parameter i of group g.
   struct Slot {
     Parameter* param;
-    std::string name;    // full name in its group's set
+    std::string name;  // full name in its group's set
     Tensor m, v;
   };
   std::vector<Slot>& slots() { return slots_; }

@@ -6,8 +6,7 @@
 
 namespace iwm::nn {
 
-Parameter::Parameter(std::string name_in, std::vector<int64_t> shape_in, int64_t rows,
-                     int64_t cols)
+Parameter::Parameter(std::string name_in, std::vector<int64_t> shape_in, int64_t rows, int64_t cols)
     : name(std::move(name_in)), shape(std::move(shape_in)), value(rows, cols), grad(rows, cols) {
   IWM_CHECK(NumElements(shape) == rows * cols, "nn.parameter: '", name, "' shape ",
             ShapeString(shape), " does not fill ", rows, " x ", cols);

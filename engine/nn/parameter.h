@@ -25,10 +25,10 @@ struct Parameter {
   Parameter(const Parameter&) = default;
   Parameter& operator=(const Parameter&) = default;
 
-  std::string name;             // local name inside its module ("weight", "ln.bias")
-  std::vector<int64_t> shape;   // PyTorch shape, for checkpoints
+  std::string name;            // local name inside its module ("weight", "ln.bias")
+  std::vector<int64_t> shape;  // PyTorch shape, for checkpoints
   Tensor value;
-  Tensor grad;                  // accumulated by Tape::Backward, cleared by ZeroGrad
+  Tensor grad;  // accumulated by Tape::Backward, cleared by ZeroGrad
   // While true, tape ops that read this parameter record no gradient path into it (see
   // FreezeGuard). Gradients still flow through it into the op's other inputs.
   bool frozen = false;
@@ -75,8 +75,8 @@ class FreezeGuard {
   FreezeGuard& operator=(const FreezeGuard&) = delete;
 
  private:
-  const ParameterSet* set_;                          // must outlive the guard
-  std::vector<std::pair<Parameter*, bool>> saved_;   // only when some were frozen already
+  const ParameterSet* set_;                         // must outlive the guard
+  std::vector<std::pair<Parameter*, bool>> saved_;  // only when some were frozen already
 };
 
 }  // namespace iwm::nn

@@ -54,9 +54,8 @@ Node& Tape::NewNode(const char* op, BackwardFn backward, std::initializer_list<V
 
 void Tape::CheckVar(Var v, const char* fname) const {
   IWM_CHECK(v.tape == this, "nn.", fname, ": input belongs to another tape");
-  IWM_CHECK(v.id >= 0 && static_cast<size_t>(v.id) < size_, "nn.", fname,
-            ": stale input (node ", v.id, " of a tape recorded again since; expected < ",
-            size_, ")");
+  IWM_CHECK(v.id >= 0 && static_cast<size_t>(v.id) < size_, "nn.", fname, ": stale input (node ",
+            v.id, " of a tape recorded again since; expected < ", size_, ")");
 }
 
 Var Tape::Input(const Tensor& t, bool requires_grad) {

@@ -41,7 +41,7 @@ struct Var {
   int32_t id = -1;
 
   bool valid() const { return tape != nullptr && id >= 0; }
-  const Tensor& value() const;     // the node's output
+  const Tensor& value() const;  // the node's output
   int64_t rows() const { return value().rows(); }
   int64_t cols() const { return value().cols(); }
   bool requires_grad() const;
@@ -52,20 +52,20 @@ struct Node;
 using BackwardFn = void (*)(Tape& tape, Node& node);
 
 struct Node {
-  const char* op = "";              // op name, for messages
-  int32_t id = -1;                  // position on the tape
-  BackwardFn backward = nullptr;    // nullptr for leaves
-  std::vector<int32_t> inputs;      // ids of input nodes (capacity reused)
-  Tensor value;                     // output (unused if ext_value is set)
+  const char* op = "";                // op name, for messages
+  int32_t id = -1;                    // position on the tape
+  BackwardFn backward = nullptr;      // nullptr for leaves
+  std::vector<int32_t> inputs;        // ids of input nodes (capacity reused)
+  Tensor value;                       // output (unused if ext_value is set)
   const Tensor* ext_value = nullptr;  // output living elsewhere (a parameter's value)
-  Tensor grad;                      // d loss / d value
-  Parameter* param = nullptr;       // leaf parameter: gradient goes to param->grad
-  Tensor aux[3];                    // what the backward needs (masks, statistics, ...)
-  std::vector<Tensor> scratch;      // per-worker buffers (im2col, partial sums)
-  float f[4] = {0, 0, 0, 0};        // op attributes
+  Tensor grad;                        // d loss / d value
+  Parameter* param = nullptr;         // leaf parameter: gradient goes to param->grad
+  Tensor aux[3];                      // what the backward needs (masks, statistics, ...)
+  std::vector<Tensor> scratch;        // per-worker buffers (im2col, partial sums)
+  float f[4] = {0, 0, 0, 0};          // op attributes
   int64_t i[4] = {0, 0, 0, 0};
   bool requires_grad = false;
-  bool grad_ready = false;          // grad holds a value (else it is the first write)
+  bool grad_ready = false;  // grad holds a value (else it is the first write)
 
   const Tensor& out() const { return ext_value ? *ext_value : value; }
 };

@@ -42,8 +42,13 @@ Tensor& Tensor::operator=(const Tensor& other) {
 }
 
 Tensor::Tensor(Tensor&& o) noexcept
-    : data_(std::move(o.data_)), rows_(o.rows_), cols_(o.cols_), capacity_(o.capacity_),
-      c_(o.c_), h_(o.h_), w_(o.w_) {
+    : data_(std::move(o.data_)),
+      rows_(o.rows_),
+      cols_(o.cols_),
+      capacity_(o.capacity_),
+      c_(o.c_),
+      h_(o.h_),
+      w_(o.w_) {
   o.rows_ = o.cols_ = o.capacity_ = 0;
   o.c_ = o.h_ = o.w_ = 0;
 }
@@ -89,8 +94,8 @@ void Tensor::Resize(int64_t rows, int64_t cols) {
 }
 
 void Tensor::ResizeImage(int64_t n, int c, int h, int w) {
-  IWM_CHECK(c > 0 && h > 0 && w > 0, "nn.tensor: image shape must be positive (got ", c, "x",
-            h, "x", w, ")");
+  IWM_CHECK(c > 0 && h > 0 && w > 0, "nn.tensor: image shape must be positive (got ", c, "x", h,
+            "x", w, ")");
   Resize(n, static_cast<int64_t>(c) * h * w);
   c_ = c;
   h_ = h;

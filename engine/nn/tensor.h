@@ -7,7 +7,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -26,14 +25,14 @@ using ConstStridedMap = Eigen::Map<const Matrix, 0, Stride>;
 class Tensor {
  public:
   Tensor() = default;
-  Tensor(int64_t rows, int64_t cols);          // zero-filled
+  Tensor(int64_t rows, int64_t cols);  // zero-filled
   // An image batch of n samples of c x h x w (cols = c*h*w), zero-filled.
   static Tensor Image(int64_t n, int c, int h, int w);
   // rows x cols filled from values (row-major); values.size() must equal rows*cols.
   static Tensor FromVector(int64_t rows, int64_t cols, const std::vector<float>& values);
 
   Tensor(const Tensor& other);
-  Tensor& operator=(const Tensor& other);      // copies, reusing capacity
+  Tensor& operator=(const Tensor& other);  // copies, reusing capacity
   Tensor(Tensor&& other) noexcept;
   Tensor& operator=(Tensor&& other) noexcept;
   ~Tensor() = default;

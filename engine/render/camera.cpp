@@ -83,11 +83,11 @@ double Intrinsics::VfovDeg() const { return 2 * std::atan(height / (2 * fy)) / k
 void CameraConfig::Validate() const {
   const auto& k = intrinsics;
   IWM_CHECK(k.width >= 1 && k.width <= 4096 && k.height >= 1 && k.height <= 4096,
-            "iwm.render.camera: width and height must be in 1..4096 (got ", k.width, "x",
-            k.height, ")");
+            "iwm.render.camera: width and height must be in 1..4096 (got ", k.width, "x", k.height,
+            ")");
   IWM_CHECK(std::isfinite(k.fx) && std::isfinite(k.fy) && k.fx > 0 && k.fy > 0,
-            "iwm.render.camera: focal lengths must be finite and > 0 (got fx=", k.fx,
-            ", fy=", k.fy, ")");
+            "iwm.render.camera: focal lengths must be finite and > 0 (got fx=", k.fx, ", fy=", k.fy,
+            ")");
   IWM_CHECK(std::isfinite(k.cx) && std::isfinite(k.cy),
             "iwm.render.camera: principal point must be finite (got ", k.cx, ", ", k.cy, ")");
   IWM_CHECK(std::isfinite(near_m) && std::isfinite(far_m) && near_m > 0 && far_m > near_m,
@@ -97,7 +97,8 @@ void CameraConfig::Validate() const {
   // like a real surface to it.
   IWM_CHECK(std::isfinite(invalid_depth) && invalid_depth <= 0,
             "iwm.render.camera: invalid_depth must be 0 (a D435's value) or negative, which the "
-            "agent reads as no return (got ", invalid_depth, ")");
+            "agent reads as no return (got ",
+            invalid_depth, ")");
   IWM_CHECK(mount.p.allFinite() && mount.q.coeffs().allFinite(),
             "iwm.render.camera: mount pose must be finite");
   IWM_CHECK(max_triangles_per_mesh == 0 || max_triangles_per_mesh >= 4,
@@ -106,8 +107,7 @@ void CameraConfig::Validate() const {
   noise.Validate("iwm.render.camera");
 }
 
-Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& look_at,
-            const Eigen::Vector3d& up) {
+Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& look_at, const Eigen::Vector3d& up) {
   const Eigen::Vector3d fwd = look_at - eye;
   IWM_CHECK(fwd.norm() > 1e-9, "iwm.render: look_at must differ from the eye position");
   const Eigen::Vector3d z = fwd.normalized();
@@ -125,8 +125,7 @@ Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& look_at,
 
 // ---- RenderMesh ----
 
-std::shared_ptr<const RenderMesh> RenderMesh::Make(const assets::TriMesh& mesh,
-                                                   int max_triangles) {
+std::shared_ptr<const RenderMesh> RenderMesh::Make(const assets::TriMesh& mesh, int max_triangles) {
   const std::string label = mesh.name.empty() ? std::string("(unnamed)") : mesh.name;
   const int nv = mesh.num_vertices();
   IWM_CHECK(mesh.vertices.allFinite(), "iwm.render: mesh '", label,
@@ -134,8 +133,8 @@ std::shared_ptr<const RenderMesh> RenderMesh::Make(const assets::TriMesh& mesh,
   for (int f = 0; f < mesh.num_faces(); ++f) {
     for (int j = 0; j < 3; ++j) {
       const int i = mesh.faces(f, j);
-      IWM_CHECK(i >= 0 && i < nv, "iwm.render: mesh '", label, "' face ", f,
-                " has vertex index ", i, " (expected 0..", nv - 1, ")");
+      IWM_CHECK(i >= 0 && i < nv, "iwm.render: mesh '", label, "' face ", f, " has vertex index ",
+                i, " (expected 0..", nv - 1, ")");
     }
   }
   std::shared_ptr<RenderMesh> out(new RenderMesh());
@@ -175,8 +174,7 @@ int Scene::Add(const assets::TriMesh& mesh, const Pose& X_WO, const std::string&
   return Add(RenderMesh::Make(mesh, max_triangles), X_WO, name);
 }
 
-int Scene::Add(std::shared_ptr<const RenderMesh> mesh, const Pose& X_WO,
-               const std::string& name) {
+int Scene::Add(std::shared_ptr<const RenderMesh> mesh, const Pose& X_WO, const std::string& name) {
   IWM_CHECK(mesh != nullptr, "iwm.render.scene:add: mesh is null");
   IWM_CHECK(X_WO.p.allFinite() && X_WO.q.coeffs().allFinite(), "iwm.render.scene:add: pose of '",
             name, "' is not finite");
@@ -234,11 +232,10 @@ DepthCamera::DepthCamera(const CameraConfig& config) : config_(config) {
   const double n = gl_near_, f = gl_far_;
   // Row-major P, rows 0 and 1 map the optical frame to the image convention of camera.h
   // with image row 0 at window y = 0 (so the depth buffer needs no flip).
-  const double P[4][4] = {
-      {2 * k.fx / W, 0, 1 - 2 * k.cx / W, 0},
-      {0, -2 * k.fy / H, 1 - 2 * k.cy / H, 0},
-      {0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)},
-      {0, 0, -1, 0}};
+  const double P[4][4] = {{2 * k.fx / W, 0, 1 - 2 * k.cx / W, 0},
+                          {0, -2 * k.fy / H, 1 - 2 * k.cy / H, 0},
+                          {0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)},
+                          {0, 0, -1, 0}};
   for (int r = 0; r < 4; ++r)
     for (int c = 0; c < 4; ++c) projection_[c * 4 + r] = static_cast<float>(P[r][c]);
 }
@@ -264,8 +261,8 @@ void DepthCamera::RenderFromCamera(const Scene& scene, const Pose& X_WC, std::sp
 
 void DepthCamera::RenderView(const Scene& scene, const Pose& X_WC, std::span<float> out,
                              Rng* noise_rng) const {
-  IWM_CHECK(out.size() == num_pixels(), "iwm.render.camera:render: output buffer has ",
-            out.size(), " floats (expected ", width(), "x", height(), " = ", num_pixels(), ")");
+  IWM_CHECK(out.size() == num_pixels(), "iwm.render.camera:render: output buffer has ", out.size(),
+            " floats (expected ", width(), "x", height(), " = ", num_pixels(), ")");
   GlContext& gl = GlContext::ForThisThread(width(), height());
   gl.Begin();
   gl.SetProjection(projection_);
@@ -286,8 +283,7 @@ void DepthCamera::RenderView(const Scene& scene, const Pose& X_WC, std::span<flo
   for (int i = 0; i < static_cast<int>(objects.size()); ++i) {
     const auto& o = objects[i];
     if (!o.visible || o.mesh->num_triangles() == 0) continue;
-    const Eigen::Vector3d centre =
-        0.5 * (o.mesh->bbox_lo() + o.mesh->bbox_hi()).cast<double>();
+    const Eigen::Vector3d centre = 0.5 * (o.mesh->bbox_lo() + o.mesh->bbox_hi()).cast<double>();
     order.emplace_back((X_CW * (o.X_WO * centre)).z(), i);
   }
   std::sort(order.begin(), order.end());

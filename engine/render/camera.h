@@ -67,13 +67,13 @@ inline constexpr double kD435DepthHfovDeg = 87.0;
 inline constexpr double kD435DepthVfovDeg = 58.0;
 
 struct CameraConfig {
-  std::string name = "default";   // mount name, for messages and records
+  std::string name = "default";  // mount name, for messages and records
   Intrinsics intrinsics = Intrinsics::FromFov(96, 96, kD435DepthHfovDeg, kD435DepthVfovDeg);
-  double near_m = 0.03;           // valid range of the sensor
+  double near_m = 0.03;  // valid range of the sensor
   double far_m = 1.0;
-  float invalid_depth = 0.0f;     // value of pixels with no valid depth
-  Pose mount;                     // X_HC: the camera frame in the hand frame
-  NoiseParams noise;              // noise.enabled = false: exact depth
+  float invalid_depth = 0.0f;         // value of pixels with no valid depth
+  Pose mount;                         // X_HC: the camera frame in the hand frame
+  NoiseParams noise;                  // noise.enabled = false: exact depth
   int max_triangles_per_mesh = 4000;  // Scene::Add decimates meshes above this
 
   // Throws iwm::Error naming the field if a value is out of range (sizes 1..4096,
@@ -83,8 +83,7 @@ struct CameraConfig {
 
 // Mount pose from an eye position, a target point and an up hint, all in the hand frame:
 // the optical axis (+z) points at `look_at`, image up (-y) is as close to `up` as possible.
-Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& look_at,
-            const Eigen::Vector3d& up);
+Pose LookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& look_at, const Eigen::Vector3d& up);
 
 // A mesh prepared for rendering: float vertices and uint32 indices, welded, decimated to
 // a triangle budget. Immutable; shared by every Scene that shows it. Each thread's GL
@@ -98,8 +97,7 @@ class RenderMesh {
   // Validates the mesh (finite vertices, indices in range; the error names mesh.name),
   // decimates it by vertex clustering when it has more than max_triangles faces
   // (max_triangles <= 0: never), and converts it.
-  static std::shared_ptr<const RenderMesh> Make(const assets::TriMesh& mesh,
-                                                int max_triangles);
+  static std::shared_ptr<const RenderMesh> Make(const assets::TriMesh& mesh, int max_triangles);
   uint64_t id() const { return id_; }
   int num_triangles() const { return static_cast<int>(indices_.size() / 3); }
   int num_vertices() const { return static_cast<int>(vertices_.size() / 3); }
@@ -182,8 +180,7 @@ class DepthCamera {
   Eigen::Vector3d Project(const Eigen::Vector3d& p_C) const;
 
  private:
-  void RenderView(const Scene& scene, const Pose& X_WC, std::span<float> out,
-                  Rng* noise_rng) const;
+  void RenderView(const Scene& scene, const Pose& X_WC, std::span<float> out, Rng* noise_rng) const;
   CameraConfig config_;
   double gl_near_ = 0, gl_far_ = 0;  // GL clip planes (near_m / 2, far_m)
   float projection_[16] = {};        // column-major, rows flipped (image row 0 = window y 0)

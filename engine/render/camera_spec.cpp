@@ -36,7 +36,8 @@ CameraConfig FromFile(const CameraFile& f, const CameraRequest& r, const std::st
   if (f.near_m) c.near_m = *f.near_m;
   if (f.far_m) c.far_m = *f.far_m;
   if (f.invalid_depth) c.invalid_depth = static_cast<float>(*f.invalid_depth);
-  if (f.max_triangles_per_mesh) c.max_triangles_per_mesh = static_cast<int>(*f.max_triangles_per_mesh);
+  if (f.max_triangles_per_mesh)
+    c.max_triangles_per_mesh = static_cast<int>(*f.max_triangles_per_mesh);
   f.noise.ApplyTo(&c.noise, f.path + ": noise");
   *hfov = f.hfov_deg;
   *vfov = f.vfov_deg;
@@ -78,7 +79,8 @@ CameraConfig ResolveCamera(const CameraFile& file, const CameraRequest& r, const
   if (r.hfov_deg) hfov = *r.hfov_deg;
   if (r.vfov_deg) vfov = *r.vfov_deg;
   if (r.width || r.height || r.hfov_deg || r.vfov_deg) {
-    const int64_t w = r.width.value_or(c.intrinsics.width), h = r.height.value_or(c.intrinsics.height);
+    const int64_t w = r.width.value_or(c.intrinsics.width),
+                  h = r.height.value_or(c.intrinsics.height);
     CheckSize(w, h, who);
     c.intrinsics = Intrinsics::FromFov(static_cast<int>(w), static_cast<int>(h), hfov, vfov, fit);
   }
@@ -87,8 +89,12 @@ CameraConfig ResolveCamera(const CameraFile& file, const CameraRequest& r, const
   if (r.invalid_depth) c.invalid_depth = static_cast<float>(*r.invalid_depth);
   if (r.max_triangles) c.max_triangles_per_mesh = static_cast<int>(*r.max_triangles);
   switch (r.noise) {
-    case CameraRequest::Noise::kOff: c.noise.enabled = false; break;
-    case CameraRequest::Noise::kOn: c.noise.enabled = true; break;
+    case CameraRequest::Noise::kOff:
+      c.noise.enabled = false;
+      break;
+    case CameraRequest::Noise::kOn:
+      c.noise.enabled = true;
+      break;
     case CameraRequest::Noise::kOverrides:
       r.noise_overrides.ApplyTo(&c.noise, who + ": noise");
       c.noise.enabled = true;

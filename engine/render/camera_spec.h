@@ -19,8 +19,8 @@ namespace iwm::render {
 // Some of NoiseParams' values (a scene file's noise table, a request's noise table).
 struct NoiseOverrides {
   std::optional<bool> enabled;
-  std::optional<double> sigma_abs_m, sigma_rel, edge_threshold_m, edge_dropout,
-      grazing_angle_deg, grazing_dropout, random_dropout, quantum_m;
+  std::optional<double> sigma_abs_m, sigma_rel, edge_threshold_m, edge_dropout, grazing_angle_deg,
+      grazing_dropout, random_dropout, quantum_m;
   // Writes the given values into p, then validates it (errors name who).
   void ApplyTo(NoiseParams* p, const std::string& who) const;
 };

@@ -19,8 +19,7 @@ DemoScene MakeInsertionDemoScene(const DemoSceneOptions& o) {
   DemoScene s;
   const double socket_h = 0.04;
   // Table top at z = 0 (a tessellated slab, as a visual mesh would be).
-  s.table = s.scene.Add(MakeBox({1.0, 1.0, 0.04}, 8 * d), At(0, 0, -0.02),
-                        "table", 0);
+  s.table = s.scene.Add(MakeBox({1.0, 1.0, 0.04}, 8 * d), At(0, 0, -0.02), "table", 0);
   s.socket = s.scene.Add(MakeBlockWithHole({0.08, 0.08, socket_h}, o.hole_radius_m, 0.03, 64 * d),
                          Pose(), "socket", 0);
   // Gripper pointing down: hand z = world -z.
@@ -37,9 +36,9 @@ DemoScene MakeInsertionDemoScene(const DemoSceneOptions& o) {
   // Finger boxes reach from z = 0.0584 (their joint) to the fingertip and a little beyond.
   const Pose box_offset = At(0, 0, 0.0584 + finger.z() / 2 - 0.1034);
   s.finger_left = s.scene.Add(MakeBox(finger, 2 * d), s.X_WH * X_HL * box_offset, "finger_left", 0);
-  s.finger_right = s.scene.Add(MakeBox(finger, 2 * d), s.X_WH * X_HR * box_offset, "finger_right", 0);
-  s.hand = s.scene.Add(MakeBox({0.06, 0.2, 0.066}, 5 * d),
-                       s.X_WH * At(0, 0, 0.033), "hand", 0);
+  s.finger_right =
+      s.scene.Add(MakeBox(finger, 2 * d), s.X_WH * X_HR * box_offset, "finger_right", 0);
+  s.hand = s.scene.Add(MakeBox({0.06, 0.2, 0.066}, 5 * d), s.X_WH * At(0, 0, 0.033), "hand", 0);
   return s;
 }
 

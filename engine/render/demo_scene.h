@@ -13,13 +13,13 @@ namespace iwm::render {
 
 struct DemoScene {
   Scene scene;
-  Pose X_WH;                   // hand pose (gripper pointing down)
+  Pose X_WH;  // hand pose (gripper pointing down)
   int table = 0, socket = 0, plug = 0, finger_left = 0, finger_right = 0, hand = 0;
 };
 
 struct DemoSceneOptions {
-  int detail = 2;              // tessellation: 1 ~ 1.8k triangles, 2 ~ 5.8k, 3 ~ 12k
-  double plug_gap_m = 0.01;    // plug bottom above the socket top
+  int detail = 2;            // tessellation: 1 ~ 1.8k triangles, 2 ~ 5.8k, 3 ~ 12k
+  double plug_gap_m = 0.01;  // plug bottom above the socket top
   double plug_radius_m = 0.011;
   double plug_length_m = 0.05;
   double hole_radius_m = 0.012;

@@ -1,9 +1,9 @@
 #include "render/gl_context.h"
 
 #define GL_GLEXT_PROTOTYPES 1
-#include <GL/osmesa.h>
 #include <GL/gl.h>
 #include <GL/glext.h>
+#include <GL/osmesa.h>
 
 #include <atomic>
 #include <cstdlib>
@@ -105,8 +105,9 @@ GlContext::GlContext(int width, int height)
     OSMesaDestroyContext(ctx);
     ctx_ = nullptr;
     tls_current = nullptr;
-    Fail("iwm.render: the OSMesa context has no GL version (gl* calls are bound to another "
-         "libGL; link OSMesa first and never -lGL)");
+    Fail(
+        "iwm.render: the OSMesa context has no GL version (gl* calls are bound to another "
+        "libGL; link OSMesa first and never -lGL)");
   }
   GLint bits = 0;
   glGetIntegerv(GL_DEPTH_BITS, &bits);
@@ -192,7 +193,10 @@ void GlContext::Draw(const std::shared_ptr<const RenderMesh>& mesh, const float*
   if (g.count == 0) return;
   if (mesh->closed() != cull_) {
     cull_ = mesh->closed();
-    if (cull_) glEnable(GL_CULL_FACE); else glDisable(GL_CULL_FACE);
+    if (cull_)
+      glEnable(GL_CULL_FACE);
+    else
+      glDisable(GL_CULL_FACE);
   }
   glLoadMatrixf(modelview);
   glBindBuffer(GL_ARRAY_BUFFER, g.vbo);
@@ -207,8 +211,8 @@ const uint32_t* GlContext::End() {
   void* buf = nullptr;
   const GLboolean ok = OSMesaGetDepthBuffer(static_cast<OSMesaContext>(ctx_), &w, &h, &bpv, &buf);
   IWM_CHECK(ok && buf != nullptr && w == fb_width_ && h == height_ && bpv == 4,
-            "iwm.render: OSMesaGetDepthBuffer gave no 32-bit depth buffer (got ", w, "x", h,
-            ", ", bpv, " bytes per value, expected ", fb_width_, "x", height_, ", 4)");
+            "iwm.render: OSMesaGetDepthBuffer gave no 32-bit depth buffer (got ", w, "x", h, ", ",
+            bpv, " bytes per value, expected ", fb_width_, "x", height_, ", 4)");
   if ((++frames_ & 255) == 0) CollectGarbage();
   return static_cast<const uint32_t*>(buf);
 }

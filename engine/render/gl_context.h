@@ -63,7 +63,7 @@ class GlContext {
     int count = 0;
     std::weak_ptr<const RenderMesh> owner;
   };
-  void* ctx_ = nullptr;  // OSMesaContext
+  void* ctx_ = nullptr;          // OSMesaContext
   std::vector<uint8_t> colour_;  // sized once; Mesa writes into it on flush
   int width_ = 0, height_ = 0, fb_width_ = 0;
   int depth_bits_ = 24;

@@ -51,7 +51,8 @@ void WritePng(const cv::Mat& m, const std::string& path, const char* fname, int 
     Fail(fname, ": cannot encode PNG for '", path, "' (", e.what(), ")");
   }
   IWM_CHECK(ok, fname, ": cannot encode PNG for '", path, "'");
-  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+  WriteFileAtomic(path,
+                  std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 }  // namespace
@@ -92,9 +93,9 @@ DepthImage LoadDepthPng16(const std::string& path, float invalid_depth) {
   const std::string bytes = ReadFile(path);
   cv::Mat m;
   try {
-    m = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1,
-                             const_cast<char*>(bytes.data())),
-                     cv::IMREAD_UNCHANGED);
+    m = cv::imdecode(
+        cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data())),
+        cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     Fail("iwm.render.load_depth_png: cannot decode '", path, "' (", e.what(), ")");
   }
@@ -216,16 +217,17 @@ Image8 ComposeGrid(const std::vector<Image8>& images, const std::vector<std::str
   IWM_CHECK(cols >= 1, "iwm.render.save_grid: cols must be >= 1 (got ", cols, ")");
   IWM_CHECK(cell_w >= 8 && cell_h >= 8 && cell_w <= 4096 && cell_h <= 4096,
             "iwm.render.save_grid: cell size must be in 8..4096 (got ", cell_w, "x", cell_h, ")");
-  IWM_CHECK(labels.empty() || labels.size() == images.size(), "iwm.render.save_grid: ",
-            labels.size(), " labels for ", images.size(), " images (expected as many)");
+  IWM_CHECK(labels.empty() || labels.size() == images.size(),
+            "iwm.render.save_grid: ", labels.size(), " labels for ", images.size(),
+            " images (expected as many)");
   const int n = static_cast<int>(images.size());
   const int rows = (n + cols - 1) / cols;
   const int label_h = labels.empty() ? 0 : 16, pad = 4, title_h = title.empty() ? 0 : 24;
   const int W = cols * (cell_w + pad) + pad, H = title_h + rows * (cell_h + label_h + pad) + pad;
   cv::Mat out(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   if (!title.empty())
-    cv::putText(out, title, cv::Point(pad, 17), cv::FONT_HERSHEY_SIMPLEX, 0.5,
-                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    cv::putText(out, title, cv::Point(pad, 17), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0),
+                1, cv::LINE_AA);
   for (int i = 0; i < n; ++i) {
     const cv::Mat src = ToBgr(images[i]);
     IWM_CHECK(!src.empty(), "iwm.render.save_grid: image ", i + 1, " is empty");
@@ -233,7 +235,8 @@ Image8 ComposeGrid(const std::vector<Image8>& images, const std::vector<std::str
     const int w = std::max(1, int(src.cols * s)), h = std::max(1, int(src.rows * s));
     cv::Mat scaled;
     cv::resize(src, scaled, cv::Size(w, h), 0, 0, s >= 1 ? cv::INTER_NEAREST : cv::INTER_AREA);
-    const int x0 = pad + (i % cols) * (cell_w + pad), y0 = title_h + pad + (i / cols) * (cell_h + label_h + pad);
+    const int x0 = pad + (i % cols) * (cell_w + pad),
+              y0 = title_h + pad + (i / cols) * (cell_h + label_h + pad);
     scaled.copyTo(out(cv::Rect(x0 + (cell_w - w) / 2, y0 + (cell_h - h) / 2, w, h)));
     if (!labels.empty())
       cv::putText(out, labels[i], cv::Point(x0 + 2, y0 + cell_h + 12), cv::FONT_HERSHEY_SIMPLEX,
@@ -242,8 +245,8 @@ Image8 ComposeGrid(const std::vector<Image8>& images, const std::vector<std::str
   return FromMat(out);
 }
 
-void PutText(Image8& img, const std::string& text, int x, int y, double scale, uint8_t b,
-             uint8_t g, uint8_t r) {
+void PutText(Image8& img, const std::string& text, int x, int y, double scale, uint8_t b, uint8_t g,
+             uint8_t r) {
   cv::Mat m = AsMat(img);
   cv::putText(m, text, cv::Point(x, y), cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(b, g, r), 1,
               cv::LINE_AA);

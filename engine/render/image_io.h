@@ -64,8 +64,8 @@ Image8 HStack(const Image8& a, const Image8& b);
 Image8 ComposeGrid(const std::vector<Image8>& images, const std::vector<std::string>& labels,
                    int cols, int cell_w, int cell_h, const std::string& title = "");
 // Draws text at (x, y) (baseline, pixels) in the given BGR colour.
-void PutText(Image8& img, const std::string& text, int x, int y, double scale = 0.4,
-             uint8_t b = 0, uint8_t g = 0, uint8_t r = 0);
+void PutText(Image8& img, const std::string& text, int x, int y, double scale = 0.4, uint8_t b = 0,
+             uint8_t g = 0, uint8_t r = 0);
 
 // PNG (any Image8). Throws naming the path on failure.
 void SavePng(const Image8& img, const std::string& path);

@@ -65,8 +65,8 @@ class PolarNormal {
 void ApplyNoise(const NoiseParams& p, const Intrinsics& k, double near_m, double far_m,
                 float invalid_depth, std::span<float> img, Rng& rng) {
   const int W = k.width, H = k.height;
-  IWM_CHECK(img.size() == static_cast<size_t>(W) * H, "iwm.render.noise: image has ",
-            img.size(), " pixels (expected ", W, "x", H, ")");
+  IWM_CHECK(img.size() == static_cast<size_t>(W) * H, "iwm.render.noise: image has ", img.size(),
+            " pixels (expected ", W, "x", H, ")");
   // Per-thread scratch, sized once: the clean image and the ray slopes of rows and columns.
   thread_local std::vector<float> clean, ray_x, ray_y;
   clean.assign(img.begin(), img.end());
@@ -92,7 +92,7 @@ void ApplyNoise(const NoiseParams& p, const Intrinsics& k, double near_m, double
       const size_t i = static_cast<size_t>(r) * W + c;
       const float z = z0[i];
       if (z == bad) continue;
-      const bool has_u = c > 0, has_d = c < W - 1, has_t = r > 0, has_b = r < H - 1;
+      const bool has_u = c > 0, has_d = c<W - 1, has_t = r> 0, has_b = r < H - 1;
       const float zl = has_u ? z0[i - 1] : z, zr = has_d ? z0[i + 1] : z;
       const float zt = has_t ? z0[i - W] : z, zb = has_b ? z0[i + W] : z;
       // 1. discontinuities (an invalid neighbour counts as one; the image border does not).
@@ -112,8 +112,10 @@ void ApplyNoise(const NoiseParams& p, const Intrinsics& k, double near_m, double
         const bool ok_r = has_d && zr != bad, ok_l = has_u && zl != bad;
         const bool ok_b = has_b && zb != bad, ok_t = has_t && zt != bad;
         if ((ok_r || ok_l) && (ok_b || ok_t)) {
-          const Eigen::Vector3f a = ok_r ? point(r, c + 1, zr) : P, b = ok_l ? point(r, c - 1, zl) : P;
-          const Eigen::Vector3f d = ok_b ? point(r + 1, c, zb) : P, t = ok_t ? point(r - 1, c, zt) : P;
+          const Eigen::Vector3f a = ok_r ? point(r, c + 1, zr) : P,
+                                b = ok_l ? point(r, c - 1, zl) : P;
+          const Eigen::Vector3f d = ok_b ? point(r + 1, c, zb) : P,
+                                t = ok_t ? point(r - 1, c, zt) : P;
           const Eigen::Vector3f nrm = (a - b).cross(d - t);
           const float dot = nrm.dot(P);
           const float len2 = nrm.squaredNorm() * P.squaredNorm();

@@ -58,12 +58,12 @@ assets::TriMesh MakeBox(const Eigen::Vector3d& size, int subdivisions) {
   const Eigen::Vector3d X(size.x(), 0, 0), Y(0, size.y(), 0), Z(0, 0, size.z());
   Builder b;
   const int n = subdivisions;
-  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), h.z()), X, Y, n);    // +z
-  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), -h.z()), Y, X, n);   // -z
-  b.Patch(Eigen::Vector3d(h.x(), -h.y(), -h.z()), Y, Z, n);    // +x
-  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), -h.z()), Z, Y, n);   // -x
-  b.Patch(Eigen::Vector3d(-h.x(), h.y(), -h.z()), Z, X, n);    // +y
-  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), -h.z()), X, Z, n);   // -y
+  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), h.z()), X, Y, n);   // +z
+  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), -h.z()), Y, X, n);  // -z
+  b.Patch(Eigen::Vector3d(h.x(), -h.y(), -h.z()), Y, Z, n);   // +x
+  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), -h.z()), Z, Y, n);  // -x
+  b.Patch(Eigen::Vector3d(-h.x(), h.y(), -h.z()), Z, X, n);   // +y
+  b.Patch(Eigen::Vector3d(-h.x(), -h.y(), -h.z()), X, Z, n);  // -y
   return b.Build("box");
 }
 
@@ -161,7 +161,7 @@ assets::TriMesh MakeBlockWithHole(const Eigen::Vector3d& size, double hole_radiu
   for (int k = 0; k < no; ++k) {
     const int l = (k + 1) % no;
     b.Quad(bottom_ring[k], bottom_ring[l], top_ring[l], top_ring[k]);  // sides, outward
-    b.Tri(bottom_c, bottom_ring[l], bottom_ring[k]);                    // bottom, normal -z
+    b.Tri(bottom_c, bottom_ring[l], bottom_ring[k]);                   // bottom, normal -z
   }
   return b.Build("block_with_hole");
 }

@@ -28,8 +28,8 @@ VideoRecorder::VideoRecorder(const std::string& path, double fps, int quality)
   IWM_CHECK(!path.empty(), "iwm.render.recorder: path is empty");
   IWM_CHECK(std::isfinite(fps) && fps > 0 && fps <= 1000,
             "iwm.render.recorder: fps must be in (0, 1000] (got ", fps, ")");
-  IWM_CHECK(quality >= 1 && quality <= 100,
-            "iwm.render.recorder: quality must be in 1..100 (got ", quality, ")");
+  IWM_CHECK(quality >= 1 && quality <= 100, "iwm.render.recorder: quality must be in 1..100 (got ",
+            quality, ")");
   const std::filesystem::path p(path);
   if (p.has_parent_path()) MakeDirs(p.parent_path().string());
   // The temporary keeps the .avi extension: OpenCV picks the container from it.
@@ -46,10 +46,10 @@ VideoRecorder::~VideoRecorder() {
 
 void VideoRecorder::Add(const Image8& frame) {
   IWM_CHECK(!closed_, "iwm.render.recorder:add: the recorder for '", path_, "' is closed");
-  IWM_CHECK(frame.width > 0 && frame.height > 0 &&
-                (frame.channels == 1 || frame.channels == 3) &&
-                frame.data.size() == static_cast<size_t>(frame.width) * frame.height * frame.channels,
-            "iwm.render.recorder:add: frame is empty or inconsistent");
+  IWM_CHECK(
+      frame.width > 0 && frame.height > 0 && (frame.channels == 1 || frame.channels == 3) &&
+          frame.data.size() == static_cast<size_t>(frame.width) * frame.height * frame.channels,
+      "iwm.render.recorder:add: frame is empty or inconsistent");
   if (frames_ == 0) {
     width_ = frame.width;
     height_ = frame.height;

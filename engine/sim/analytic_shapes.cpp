@@ -111,9 +111,9 @@ std::shared_ptr<ContactAssembly> MakeAnalyticRoundPeg(const RoundPegSpec& s,
                           (2 * M_PI * rr / pitch + 1) * (s.plug_length / pitch + 1);
     constexpr double kMaxPoints = 200000;
     IWM_CHECK(points <= kMaxPoints, "sim.analytic_peg: about ", static_cast<int64_t>(points),
-              " plug sample points (hole_radius ", s.hole_radius, ", plug_length ",
-              s.plug_length, ", point_pitch ", s.point_pitch, "); at most ",
-              static_cast<int64_t>(kMaxPoints), ": raise point_pitch");
+              " plug sample points (hole_radius ", s.hole_radius, ", plug_length ", s.plug_length,
+              ", point_pitch ", s.point_pitch, "); at most ", static_cast<int64_t>(kMaxPoints),
+              ": raise point_pitch");
   }
   auto a = std::make_shared<ContactAssembly>();
   a->id = id;
@@ -131,8 +131,8 @@ std::shared_ptr<ContactAssembly> MakeAnalyticRoundPeg(const RoundPegSpec& s,
   const int ring = static_cast<int>(std::ceil(2 * M_PI * r / s.point_pitch));
   for (double z = z0; z <= z1 + 1e-12; z += s.point_pitch)
     for (int k = 0; k < ring; ++k) {
-      const double t = 2 * M_PI * (k + 0.5 * (static_cast<int>((z - z0) / s.point_pitch) % 2)) /
-                       ring;
+      const double t =
+          2 * M_PI * (k + 0.5 * (static_cast<int>((z - z0) / s.point_pitch) % 2)) / ring;
       pts.emplace_back(r * std::cos(t), r * std::sin(t), z);
     }
   a->plug_points.resize(static_cast<Eigen::Index>(pts.size()), 3);
@@ -143,15 +143,16 @@ std::shared_ptr<ContactAssembly> MakeAnalyticRoundPeg(const RoundPegSpec& s,
   a->plug_mass = s.density * M_PI * r * r * s.plug_length;
   a->plug_com = Eigen::Vector3d(0, 0, 0.5 * (z0 + z1));
   const double m = a->plug_mass, L = s.plug_length;
-  a->plug_inertia = Eigen::Vector3d(m * (3 * r * r + L * L) / 12, m * (3 * r * r + L * L) / 12,
-                                    m * r * r / 2).asDiagonal();
+  a->plug_inertia =
+      Eigen::Vector3d(m * (3 * r * r + L * L) / 12, m * (3 * r * r + L * L) / 12, m * r * r / 2)
+          .asDiagonal();
   a->plug_width = 2 * r;
   a->socket_top = s.socket_height;
 #ifdef IWM_SIM_HAVE_RENDER
   // Visual meshes for the depth camera, from the render layer's primitives.
-  a->plug_mesh = std::make_shared<const assets::TriMesh>(render::Transformed(
-      render::MakeCylinder(r, s.plug_length, 32), Eigen::Matrix3d::Identity(),
-      Eigen::Vector3d(0, 0, z0)));
+  a->plug_mesh = std::make_shared<const assets::TriMesh>(
+      render::Transformed(render::MakeCylinder(r, s.plug_length, 32), Eigen::Matrix3d::Identity(),
+                          Eigen::Vector3d(0, 0, z0)));
   a->socket_mesh = std::make_shared<const assets::TriMesh>(render::MakeBlockWithHole(
       Eigen::Vector3d(2 * s.socket_half_width, 2 * s.socket_half_width, s.socket_height),
       s.hole_radius, s.hole_depth, 48));

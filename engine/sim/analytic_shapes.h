@@ -18,10 +18,10 @@ struct RoundPegSpec {
   double hole_depth = 0.020;     // m
   double socket_height = 0.030;  // m (socket block, base at z = 0)
   double socket_half_width = 0.02;
-  double plug_length = 0.040;    // m
-  double point_pitch = 0.0015;   // m between plug sample points
-  double density = 8000;         // kg/m^3
-  double grasp_depth = 0.010;    // fingertip centre this far below the plug top (m)
+  double plug_length = 0.040;   // m
+  double point_pitch = 0.0015;  // m between plug sample points
+  double density = 8000;        // kg/m^3
+  double grasp_depth = 0.010;   // fingertip centre this far below the plug top (m)
 };
 
 // SDF of a box minus a blind cylindrical hole from its top face (socket frame).

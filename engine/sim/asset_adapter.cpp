@@ -39,8 +39,8 @@ std::shared_ptr<const ContactAssembly> FromAssetsAssembly(assets::Assembly& a,
   out->socket_sdf = std::make_shared<AssetsSdf>(a.socket_sdf);
   out->plug_sdf = std::make_shared<AssetsSdf>(a.plug_sdf);
   out->X_plug_hand = a.grasp;
-  out->disassembly_dist = a.disassembly_dist_m > 0 ? a.disassembly_dist_m
-                                                   : a.geometric_disassembly_m;
+  out->disassembly_dist =
+      a.disassembly_dist_m > 0 ? a.disassembly_dist_m : a.geometric_disassembly_m;
   const assets::MassProperties mp = assets::ComputeMassProperties(*a.plug, a.plug_density);
   IWM_CHECK(mp.mass > 0, who, ": plug mass is not positive (got ", mp.mass,
             " kg; is the mesh inside out?)");

@@ -15,9 +15,9 @@
 namespace iwm::sim {
 
 struct AdapterOptions {
-  int surface_points = 1000;    // AutoMate samples 1000 points on the plug for its rewards
-  double edge_spacing = 0.0015; // m between points along sharp edges (0: none)
-  uint64_t seed = 7;            // sampling stream
+  int surface_points = 1000;     // AutoMate samples 1000 points on the plug for its rewards
+  double edge_spacing = 0.0015;  // m between points along sharp edges (0: none)
+  uint64_t seed = 7;             // sampling stream
 };
 
 std::shared_ptr<const ContactAssembly> FromAssetsAssembly(assets::Assembly& a,

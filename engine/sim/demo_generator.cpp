@@ -19,7 +19,8 @@ Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> Attempt(InsertionEnv& 
   env.SetReset(r);
   env.Reset();
   const Pose goal_tip = env.GoalFingertip();
-  const int lift_steps = std::max(1, static_cast<int>(std::lround(c.demo_lift_time / c.control_dt)));
+  const int lift_steps =
+      std::max(1, static_cast<int>(std::lround(c.demo_lift_time / c.control_dt)));
   const int rand_steps =
       std::max(1, static_cast<int>(std::lround(c.demo_random_time / c.control_dt)));
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> path(1 + lift_steps + rand_steps, 3);

@@ -120,8 +120,9 @@ std::shared_ptr<DemoSet> LoadDemos(const std::string& path) {
   auto out = std::make_shared<DemoSet>();
   IWM_CHECK(f->Has("fingertip_pos"), "sim.load_demos: ", path, ": no tensor fingertip_pos");
   const TensorView& t = f->Get("fingertip_pos");
-  IWM_CHECK(t.dtype == DType::kF64 && t.shape.size() == 3 && t.shape[2] == 3, "sim.load_demos: ",
-            path, ": fingertip_pos must be F64 N x T x 3 (got ", ShapeString(t.shape), ")");
+  IWM_CHECK(t.dtype == DType::kF64 && t.shape.size() == 3 && t.shape[2] == 3,
+            "sim.load_demos: ", path, ": fingertip_pos must be F64 N x T x 3 (got ",
+            ShapeString(t.shape), ")");
   IWM_CHECK(t.shape[0] <= kMaxDemos && t.shape[1] <= kMaxDemoLength, "sim.load_demos: ", path,
             ": fingertip_pos has shape ", ShapeString(t.shape), " (expected at most ", kMaxDemos,
             " paths of at most ", kMaxDemoLength, " points)");

@@ -20,9 +20,9 @@ namespace iwm::sim {
 
 struct DemoSet {
   std::string assembly_id;
-  int length = 0;                                   // T points per path
+  int length = 0;  // T points per path
   std::vector<Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>> paths;  // assembly order
-  int attempts = 0;                                 // generation attempts (successes = paths)
+  int attempts = 0;  // generation attempts (successes = paths)
 };
 
 void SaveDemos(const DemoSet& demos, const std::string& path);
@@ -34,8 +34,8 @@ double SoftDtw(const double* a, int n, const double* b, int m, double gamma,
 
 class ImitationWindow {
  public:
-  void Reset(int size, const Eigen::Vector3d& p);   // fills the window with p
-  void Push(const Eigen::Vector3d& p);              // drops the oldest
+  void Reset(int size, const Eigen::Vector3d& p);  // fills the window with p
+  void Push(const Eigen::Vector3d& p);             // drops the oldest
   const Eigen::Vector3d& oldest() const { return pts_[head_]; }
   // The W points oldest-first, written to out (W x 3, row-major).
   void Ordered(std::vector<double>* out) const;

@@ -108,8 +108,8 @@ EnvPool::Timings EnvPool::timings() const {
 }
 
 InsertionEnv& EnvPool::env(int i) {
-  IWM_CHECK(i >= 0 && i < size(), "sim.pool: env index out of range (got ", i + 1,
-            ", expected 1..", size(), ")");
+  IWM_CHECK(i >= 0 && i < size(), "sim.pool: env index out of range (got ", i + 1, ", expected 1..",
+            size(), ")");
   return *envs_[i];
 }
 

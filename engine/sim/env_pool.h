@@ -42,7 +42,7 @@ class EnvPool {
   void SetCamera(std::shared_ptr<const render::DepthCamera> camera);
   const PoolCamera* camera() const { return camera_.get(); }
 
-  const std::vector<double>& obs() const { return obs_; }        // size() x 24
+  const std::vector<double>& obs() const { return obs_; }  // size() x 24
   const std::vector<double>& final_obs() const { return final_obs_; }
   const BatchTerms& terms() const { return terms_; }
   const std::vector<std::string>& reasons() const { return reasons_; }  // last end reason

@@ -40,7 +40,8 @@ assets::TriMesh ShapeMesh(const ShapeSpec& s) {
       return render::MakeBox(s.size);
     case ShapeSpec::Kind::kCylinder:  // URDF cylinders are centred; MakeCylinder starts at z = 0
       return render::Transformed(render::MakeCylinder(s.size.x(), s.size.z(), 24),
-                                 Eigen::Matrix3d::Identity(), Eigen::Vector3d(0, 0, -0.5 * s.size.z()));
+                                 Eigen::Matrix3d::Identity(),
+                                 Eigen::Vector3d(0, 0, -0.5 * s.size.z()));
     case ShapeSpec::Kind::kSphere:
       return render::MakeBox(Eigen::Vector3d::Constant(2 * s.size.x()));
     case ShapeSpec::Kind::kMesh:
@@ -52,17 +53,18 @@ assets::TriMesh ShapeMesh(const ShapeSpec& s) {
 struct View {
   render::Scene scene;
   int socket = -1, plug = -1;
-  std::vector<std::pair<int, int>> links;  // (scene object, link index)
-  std::vector<Pose> link_shape_pose;       // X_LS per object in links
+  std::vector<std::pair<int, int> > links;  // (scene object, link index)
+  std::vector<Pose> link_shape_pose;        // X_LS per object in links
 };
 
 // Shared prepared meshes: robot primitives (same for every env) and per-assembly meshes.
 struct MeshCache {
-  std::vector<std::shared_ptr<const render::RenderMesh>> robot_meshes;  // per (link, visual)
-  std::vector<std::pair<int, Pose>> robot_owner;                  // link and X_LS
+  std::vector<std::shared_ptr<const render::RenderMesh> > robot_meshes;  // per (link, visual)
+  std::vector<std::pair<int, Pose> > robot_owner;                        // link and X_LS
   std::shared_ptr<const render::RenderMesh> table;
   std::map<const ContactAssembly*, std::pair<std::shared_ptr<const render::RenderMesh>,
-                                             std::shared_ptr<const render::RenderMesh>>> assemblies;
+                                             std::shared_ptr<const render::RenderMesh> > >
+      assemblies;
 
   void Build(const RobotSpec& robot, int budget) {
     if (table) return;
@@ -77,7 +79,7 @@ struct MeshCache {
       }
   }
   const std::pair<std::shared_ptr<const render::RenderMesh>,
-                  std::shared_ptr<const render::RenderMesh>>&
+                  std::shared_ptr<const render::RenderMesh> >&
   For(const ContactAssembly& a, int budget) {
     auto it = assemblies.find(&a);
     if (it != assemblies.end()) return it->second;
@@ -141,8 +143,8 @@ void PoolCamera::Render(int i, const InsertionEnv& env) {
   View& v = views_->views[i];
   UpdateView(v, env);
   Rng* rng = camera_->config().noise.enabled ? &rngs_[i] : nullptr;
-  camera_->Render(v.scene, env.Poses().hand, depth_.data() + static_cast<size_t>(i) * camera_->num_pixels(),
-                  rng);
+  camera_->Render(v.scene, env.Poses().hand,
+                  depth_.data() + static_cast<size_t>(i) * camera_->num_pixels(), rng);
 }
 
 void PoolCamera::RenderFinal(int i, const InsertionEnv& env, bool valid) {

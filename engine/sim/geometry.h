@@ -30,16 +30,16 @@ class SdfField {
 
 struct ContactAssembly {
   std::string id;
-  Points3 plug_points;          // surface samples in the plug frame (contact and rewards)
+  Points3 plug_points;  // surface samples in the plug frame (contact and rewards)
   std::shared_ptr<const SdfField> socket_sdf;  // socket frame
   std::shared_ptr<const SdfField> plug_sdf;    // plug frame (distance reward)
   Pose X_plug_hand;             // the hand (palm) frame in the plug frame when grasped
   double disassembly_dist = 0;  // lift at which plug and socket separate (m)
   double plug_mass = 0;         // kg
-  Eigen::Vector3d plug_com = Eigen::Vector3d::Zero();            // plug frame
+  Eigen::Vector3d plug_com = Eigen::Vector3d::Zero();                 // plug frame
   Eigen::Matrix3d plug_inertia = Eigen::Matrix3d::Identity() * 1e-6;  // about the COM
-  double plug_width = 0.02;     // across the fingers (m), for the finger opening
-  double socket_top = 0.0;      // height of the socket's top face in its frame (m)
+  double plug_width = 0.02;  // across the fingers (m), for the finger opening
+  double socket_top = 0.0;   // height of the socket's top face in its frame (m)
   // The socket's bounding box (socket frame): plug points outside it (plus the contact margin)
   // cannot touch the socket, so the contact force skips their SDF query.
   Eigen::Vector3d socket_box_min = Eigen::Vector3d::Constant(-1e30);
@@ -48,7 +48,7 @@ struct ContactAssembly {
   // Visual meshes for the depth camera (assembly frame; may be null: nothing drawn).
   std::shared_ptr<const assets::TriMesh> plug_mesh, socket_mesh;
 
-  void Check() const;           // throws iwm::Error naming what is missing or wrong
+  void Check() const;  // throws iwm::Error naming what is missing or wrong
 };
 
 }  // namespace iwm::sim

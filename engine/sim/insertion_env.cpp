@@ -126,10 +126,9 @@ void InsertionEnv::Reset() {
 
 void InsertionEnv::CheckAction(const double* a) const {
   for (int i = 0; i < kActionDim; ++i) {
-    IWM_CHECK(std::isfinite(a[i]), "pool:step: action ", i + 1, " is not finite (got ", a[i],
-              ")");
-    IWM_CHECK(a[i] >= -1.0 && a[i] <= 1.0, "pool:step: action ", i + 1,
-              " is out of range (got ", a[i], ", expected [-1, 1])");
+    IWM_CHECK(std::isfinite(a[i]), "pool:step: action ", i + 1, " is not finite (got ", a[i], ")");
+    IWM_CHECK(a[i] >= -1.0 && a[i] <= 1.0, "pool:step: action ", i + 1, " is out of range (got ",
+              a[i], ", expected [-1, 1])");
   }
 }
 
@@ -174,8 +173,8 @@ const StepTerms& InsertionEnv::StepToTarget(const Pose& target) {
     const double v_ee = world_->FingertipVelocity().tail<3>().norm();
     if (std::max(v_plug, v_ee) > cfg_->max_speed) {
       terms_.done = Done::kDiverged;
-      terms_.reason = "diverged: speed " + std::to_string(std::max(v_plug, v_ee)) +
-                      " m/s above max_speed";
+      terms_.reason =
+          "diverged: speed " + std::to_string(std::max(v_plug, v_ee)) + " m/s above max_speed";
     } else if (terms_.max_penetration > cfg_->max_penetration) {
       terms_.done = Done::kDiverged;
       terms_.reason = "diverged: penetration " + std::to_string(terms_.max_penetration) +

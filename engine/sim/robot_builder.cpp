@@ -19,8 +19,8 @@ SimTK::Body::Rigid MakeBody(const LinkSpec& l) {
   const SimTK::Inertia I_com(SimTK::Vec3(I(0, 0), I(1, 1), I(2, 2)),
                              SimTK::Vec3(I(0, 1), I(0, 2), I(1, 2)));
   // Simbody wants the inertia about the body origin: shift it from the mass centre.
-  const SimTK::Inertia I_origin = l.mass > 0 ? I_com.shiftFromMassCenter(com, l.mass)
-                                             : SimTK::Inertia(0);
+  const SimTK::Inertia I_origin =
+      l.mass > 0 ? I_com.shiftFromMassCenter(com, l.mass) : SimTK::Inertia(0);
   return SimTK::Body::Rigid(SimTK::MassProperties(l.mass, com, I_origin));
 }
 
@@ -28,8 +28,7 @@ SimTK::Body::Rigid MakeBody(const LinkSpec& l) {
 
 SimTK::Transform ToTransform(const Pose& X) {
   const Eigen::Quaterniond q = X.q.normalized();
-  return SimTK::Transform(SimTK::Rotation(SimTK::Quaternion(q.w(), q.x(), q.y(), q.z())),
-                          V3(X.p));
+  return SimTK::Transform(SimTK::Rotation(SimTK::Quaternion(q.w(), q.x(), q.y(), q.z())), V3(X.p));
 }
 
 Pose ToPose(const SimTK::Transform& X) {

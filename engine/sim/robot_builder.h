@@ -6,13 +6,12 @@
 // Never `using namespace SimTK` at global scope here (it breaks Eigen, native-stack.md 10.1).
 #pragma once
 
-#include "sim/simbody.h"
-
 #include <map>
 #include <string>
 #include <vector>
 
 #include "sim/robot_spec.h"
+#include "sim/simbody.h"
 
 namespace iwm::sim {
 

@@ -173,14 +173,23 @@ RobotSpec ParseUrdf(const std::string& xml, const std::string& source) {
           IWM_CHECK(Finite(js.X_PJ.p) && js.X_PJ.q.coeffs().allFinite(), jwhere,
                     ": origin is not finite");
           switch (j.type) {
-            case urdf::Joint::REVOLUTE: js.type = JointType::kRevolute; break;
-            case urdf::Joint::CONTINUOUS: js.type = JointType::kContinuous; break;
-            case urdf::Joint::PRISMATIC: js.type = JointType::kPrismatic; break;
-            case urdf::Joint::FIXED: js.type = JointType::kFixed; break;
+            case urdf::Joint::REVOLUTE:
+              js.type = JointType::kRevolute;
+              break;
+            case urdf::Joint::CONTINUOUS:
+              js.type = JointType::kContinuous;
+              break;
+            case urdf::Joint::PRISMATIC:
+              js.type = JointType::kPrismatic;
+              break;
+            case urdf::Joint::FIXED:
+              js.type = JointType::kFixed;
+              break;
             default:
               Fail(jwhere, ": unsupported joint type (got ",
                    j.type == urdf::Joint::FLOATING ? "floating"
-                   : j.type == urdf::Joint::PLANAR ? "planar" : "unknown",
+                   : j.type == urdf::Joint::PLANAR ? "planar"
+                                                   : "unknown",
                    ", expected revolute, continuous, prismatic or fixed)");
           }
           if (js.type != JointType::kFixed) {

@@ -19,15 +19,15 @@ enum class JointType { kRevolute, kContinuous, kPrismatic, kFixed };
 struct ShapeSpec {
   enum class Kind { kBox, kCylinder, kSphere, kMesh } kind = Kind::kBox;
   Eigen::Vector3d size = Eigen::Vector3d::Zero();  // box: full sizes; cylinder: (r, r, length)
-  std::string mesh_file;                            // kMesh only (path as written)
+  std::string mesh_file;                           // kMesh only (path as written)
   Eigen::Vector3d mesh_scale = Eigen::Vector3d::Ones();
-  Pose X_LS;                                        // shape frame in the link frame
+  Pose X_LS;  // shape frame in the link frame
 };
 
 struct LinkSpec {
   std::string name;
   double mass = 0.0;
-  Eigen::Vector3d com_L = Eigen::Vector3d::Zero();      // centre of mass in the link frame
+  Eigen::Vector3d com_L = Eigen::Vector3d::Zero();          // centre of mass in the link frame
   Eigen::Matrix3d inertia_com_L = Eigen::Matrix3d::Zero();  // about the COM, link axes
   std::vector<ShapeSpec> visuals;
   int parent_joint = -1;  // index into RobotSpec::joints, -1 for the root
@@ -37,7 +37,7 @@ struct JointSpec {
   std::string name;
   JointType type = JointType::kFixed;
   int parent_link = -1, child_link = -1;
-  Pose X_PJ;                                       // joint frame in the parent link frame
+  Pose X_PJ;                                        // joint frame in the parent link frame
   Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();  // unit, joint frame
   bool has_limits = false;
   double lower = 0.0, upper = 0.0, effort = 0.0, velocity = 0.0, damping = 0.0;
@@ -45,8 +45,8 @@ struct JointSpec {
 
 struct RobotSpec {
   std::string name;
-  std::string source;            // file name, for messages
-  std::vector<LinkSpec> links;   // root first, then depth-first (a parent before its children)
+  std::string source;           // file name, for messages
+  std::vector<LinkSpec> links;  // root first, then depth-first (a parent before its children)
   std::vector<JointSpec> joints;
 
   int FindLink(const std::string& name) const;   // -1 if absent

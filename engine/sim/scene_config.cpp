@@ -23,14 +23,15 @@ void Finite(double v, const char* name) {
 void SceneConfig::Validate() const {
   Positive(control_dt, "control_dt");
   IWM_CHECK(episode_steps > 0, "sim.scene: episode_steps must be > 0 (got ", episode_steps, ")");
-  IWM_CHECK(integrator == "cpodes" || integrator == "semi_explicit_euler2" ||
-                integrator == "rk_merson",
-            "sim.scene: integrator must be cpodes, semi_explicit_euler2 or rk_merson (got '",
-            integrator, "')");
+  IWM_CHECK(
+      integrator == "cpodes" || integrator == "semi_explicit_euler2" || integrator == "rk_merson",
+      "sim.scene: integrator must be cpodes, semi_explicit_euler2 or rk_merson (got '", integrator,
+      "')");
   Positive(accuracy, "accuracy");
   Positive(max_step, "max_step");
-  IWM_CHECK(max_steps_per_control >= 1, "sim.scene: integrator.max_steps_per_control must be >= 1 (got ",
-            max_steps_per_control, ")");
+  IWM_CHECK(max_steps_per_control >= 1,
+            "sim.scene: integrator.max_steps_per_control must be >= 1 (got ", max_steps_per_control,
+            ")");
   IWM_CHECK(max_step <= 0.005, "sim.scene: max_step must be <= 0.005 s so contact cannot ",
             "tunnel (got ", max_step, ")");
   for (int i = 0; i < 6; ++i) {

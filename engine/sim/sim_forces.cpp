@@ -102,8 +102,7 @@ void SdfContactForce::calcForce(const SimTK::State& s,
   const double k = cfg_.contact_stiffness, c = cfg_.contact_dissipation;
   const double eps = cfg_.friction_v_eps;
   Eigen::Vector3d F = Eigen::Vector3d::Zero(), T = Eigen::Vector3d::Zero();
-  auto contact = [&](const Eigen::Vector3d& r, const Eigen::Vector3d& n, double depth,
-                     double mu) {
+  auto contact = [&](const Eigen::Vector3d& r, const Eigen::Vector3d& n, double depth, double mu) {
     const Eigen::Vector3d vp = v + w.cross(r);
     const double vn = vp.dot(n);
     const double fn = k * depth * std::max(0.0, 1.0 - c * vn);
@@ -145,10 +144,15 @@ ImpedanceForce::ImpedanceForce(const SceneConfig& cfg, const SimTK::SimbodyMatte
                                std::vector<SimTK::MobilizedBodyIndex> arm,
                                std::vector<double> effort, SimTK::MobilizedBodyIndex plug,
                                double plug_mass, Eigen::Vector3d plug_com)
-    : cfg_(cfg), matter_(matter), ee_(ee), plug_(plug), arm_(std::move(arm)),
-      plug_mass_(plug_mass), plug_com_(S3(plug_com)) {
-  IWM_CHECK(arm_.size() == 7, "sim: the impedance controller needs a 7-dof arm (got ",
-            arm_.size(), " movable joints)");
+    : cfg_(cfg),
+      matter_(matter),
+      ee_(ee),
+      plug_(plug),
+      arm_(std::move(arm)),
+      plug_mass_(plug_mass),
+      plug_com_(S3(plug_com)) {
+  IWM_CHECK(arm_.size() == 7, "sim: the impedance controller needs a 7-dof arm (got ", arm_.size(),
+            " movable joints)");
   limit_.resize(7);
   for (int i = 0; i < 7; ++i) {
     double lim = cfg_.torque_limit;
@@ -159,10 +163,8 @@ ImpedanceForce::ImpedanceForce(const SceneConfig& cfg, const SimTK::SimbodyMatte
   gains_ = {cfg_.kp, cfg_.kd};
 }
 
-void ImpedanceForce::calcForce(const SimTK::State& s,
-                               SimTK::Vector_<SimTK::SpatialVec>&,
-                               SimTK::Vector_<SimTK::Vec3>&,
-                               SimTK::Vector& mobility_forces) const {
+void ImpedanceForce::calcForce(const SimTK::State& s, SimTK::Vector_<SimTK::SpatialVec>&,
+                               SimTK::Vector_<SimTK::Vec3>&, SimTK::Vector& mobility_forces) const {
   if (!enabled_) return;
   const SimTK::MobilizedBody& ee = matter_.getMobilizedBody(ee_);
   const SimTK::Transform& X_GE = ee.getBodyTransform(s);

@@ -11,8 +11,6 @@
 // Frames: G ground (= robot base), P plug, S socket, E fingertip frame. SpatialVec = (moment, force).
 #pragma once
 
-#include "sim/simbody.h"
-
 #include <Eigen/Core>
 #include <memory>
 #include <vector>
@@ -20,6 +18,7 @@
 #include "core/pose.h"
 #include "sim/geometry.h"
 #include "sim/scene_config.h"
+#include "sim/simbody.h"
 
 namespace iwm::sim {
 

@@ -28,7 +28,7 @@ struct StepTerms {
   bool success_any = false;    // ... at any step of this episode
   bool engaged = false;
   Done done = Done::kNone;
-  std::string reason;          // why the episode ended ("" while running)
+  std::string reason;  // why the episode ended ("" while running)
 };
 
 // A number per env and step: its Lua name, its field, what it measures.

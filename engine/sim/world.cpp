@@ -35,8 +35,8 @@ std::unique_ptr<SimTK::Integrator> MakeIntegrator(const SceneConfig& cfg,
                                                   SimTK::MultibodySystem& sys) {
   std::unique_ptr<SimTK::Integrator> integ;
   if (cfg.integrator == "cpodes")
-    integ = std::make_unique<SimTK::CPodesIntegrator>(sys, SimTK::CPodes::BDF,
-                                                      SimTK::CPodes::Newton);
+    integ =
+        std::make_unique<SimTK::CPodesIntegrator>(sys, SimTK::CPodes::BDF, SimTK::CPodes::Newton);
   else if (cfg.integrator == "semi_explicit_euler2")
     integ = std::make_unique<SimTK::SemiExplicitEuler2Integrator>(sys);
   else if (cfg.integrator == "rk_merson")
@@ -55,7 +55,10 @@ std::unique_ptr<SimTK::Integrator> MakeIntegrator(const SceneConfig& cfg,
 
 World::World(const SceneConfig& cfg, std::shared_ptr<const RobotSpec> robot,
              std::shared_ptr<const ContactAssembly> assembly)
-    : cfg_(cfg), robot_(std::move(robot)), asm_(std::move(assembly)), matter_(system_),
+    : cfg_(cfg),
+      robot_(std::move(robot)),
+      asm_(std::move(assembly)),
+      matter_(system_),
       forces_(system_) {
   asm_->Check();
   const int ee_link = robot_->FindLink(cfg.ee_link), hand_link = robot_->FindLink(cfg.hand_link);
@@ -88,8 +91,8 @@ World::World(const SceneConfig& cfg, std::shared_ptr<const RobotSpec> robot,
   // The grasp: hand frame H on the hand, X_PH on the plug.
   if (cfg.grasp)
     bushing_ = SimTK::Force::LinearBushing(forces_, matter_.getMobilizedBody(hand_),
-                                         SimTK::Transform(), plug, ToTransform(asm_->X_plug_hand),
-                                         S6(cfg.bushing_stiffness), S6(cfg.bushing_damping));
+                                           SimTK::Transform(), plug, ToTransform(asm_->X_plug_hand),
+                                           S6(cfg.bushing_stiffness), S6(cfg.bushing_damping));
   contact_ = new SdfContactForce(cfg_, matter_, asm_, plug_);
   SimTK::Force::Custom(forces_, contact_);
   ctrl_ = new ImpedanceForce(cfg_, matter_, ee_, built_.dof_body, built_.effort, plug_,
@@ -212,13 +215,13 @@ void World::Advance(double dt) {
       const SimTK::Integrator::SuccessfulStepStatus status = integ_->stepTo(t_end);
       IWM_CHECK(status != SimTK::Integrator::ReachedStepLimit || needed > kInternalStepLimit / 2,
                 "sim: integrator reached its internal step limit (CPodes mxstep, ",
-                kInternalStepLimit, " steps) at t = ", integ_->getTime(), " before ", t_end,
-                " (", integ_->getNumStepsAttempted() - attempts0, " step attempts where ",
+                kInternalStepLimit, " steps) at t = ", integ_->getTime(), " before ", t_end, " (",
+                integ_->getNumStepsAttempted() - attempts0, " step attempts where ",
                 std::ceil(needed), " steps of max_step would do)");
       const int attempts = integ_->getNumStepsAttempted() - attempts0;
-      IWM_CHECK(attempts <= cfg_.max_steps_per_control, "sim: integrator stalled at t = ",
-                integ_->getTime(), " (", attempts, " step attempts in one control step, limit ",
-                cfg_.max_steps_per_control, ")");
+      IWM_CHECK(attempts <= cfg_.max_steps_per_control,
+                "sim: integrator stalled at t = ", integ_->getTime(), " (", attempts,
+                " step attempts in one control step, limit ", cfg_.max_steps_per_control, ")");
     }
   } catch (const iwm::Error&) {
     throw;

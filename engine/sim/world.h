@@ -6,8 +6,6 @@
 // Frames: G ground = robot base; E fingertip frame; H hand; P plug; S socket.
 #pragma once
 
-#include "sim/simbody.h"
-
 #include <Eigen/Core>
 #include <memory>
 #include <string>
@@ -16,6 +14,7 @@
 #include "sim/robot_builder.h"
 #include "sim/scene_config.h"
 #include "sim/sim_forces.h"
+#include "sim/simbody.h"
 
 namespace iwm::sim {
 
@@ -53,7 +52,7 @@ class World {
   Pose FingertipPose() const;
   Eigen::Matrix<double, 6, 1> FingertipVelocity() const;  // (w, v) in G
   Pose PlugPose() const;
-  Eigen::Matrix<double, 6, 1> PlugVelocity() const;       // (w, v) of the plug origin
+  Eigen::Matrix<double, 6, 1> PlugVelocity() const;  // (w, v) of the plug origin
   Pose HandPose() const;
   Pose LinkPose(int link) const;  // any robot link (for rendering)
   const Pose& socket_pose() const { return contact_->socket_pose(); }

@@ -1,6 +1,8 @@
 // Agent: replay buffer (FIFO, windows inside episodes, determinism), planner behaviour and
 // allocation-free steady state, config strictness, and resume continuity (a loaded
 // checkpoint continues bit-for-bit like the uninterrupted run).
+#include "agent/agent.h"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -12,9 +14,7 @@
 #include <map>
 #include <new>
 
-#include "agent/agent.h"
 #include "agent/point_mass_env.h"
-#include "small_config.h"
 #include "core/atomic_file.h"
 #include "core/dir_commit.h"
 #include "core/error.h"
@@ -52,14 +52,22 @@ AgentConfig Tiny(bool depth = true) { return TinyAgentConfig(depth); }
 
 struct Runner {
   PointMassEnv env;
-  explicit Runner(int img) : env([&] { PointMassConfig e; e.num_envs = 3; e.image_size = img;
-                                         e.episode_steps = 10; return e; }()) {}
+  explicit Runner(int img)
+      : env([&] {
+          PointMassConfig e;
+          e.num_envs = 3;
+          e.image_size = img;
+          e.episode_steps = 10;
+          return e;
+        }()) {}
   // One vector step: act, step, observe (+ first entries of reset envs); returns actions.
   std::vector<float> Step(Agent& a, const std::vector<float>* forced = nullptr) {
     const int n = env.num_envs(), S2 = env.cfg().image_size * env.cfg().image_size;
     std::vector<float> act(n * 2);
-    if (forced) act = *forced;
-    else a.Act(env.depth().data(), env.prop().data(), n, false, act.data());
+    if (forced)
+      act = *forced;
+    else
+      a.Act(env.depth().data(), env.prop().data(), n, false, act.data());
     env.Step(act.data());
     std::vector<float> d = env.depth(), p = env.prop();
     for (int e = 0; e < n; ++e)
@@ -68,7 +76,8 @@ struct Runner {
         std::copy_n(env.final_prop().data() + e * 4, 4, p.data() + e * 4);
       }
     std::vector<uint8_t> zeros(n, 0), ones(1, 1);
-    if (!forced) a.Observe(d.data(), p.data(), n, act.data(), env.reward().data(), nullptr, zeros.data());
+    if (!forced)
+      a.Observe(d.data(), p.data(), n, act.data(), env.reward().data(), nullptr, zeros.data());
     for (int e = 0; e < n; ++e)
       if (env.done()[e] && !forced)
         a.Observe(env.depth().data() + size_t(e) * S2, env.prop().data() + e * 4, 1, act.data(),
@@ -259,8 +268,10 @@ TEST(AgentEpisodic, TerminationHeadTrainedSavedAndRequired) {
   auto step = [&](Agent& a, Runner& r, const std::vector<float>* forced) {
     const int n = r.env.num_envs(), S2 = c.image_size * c.image_size;
     std::vector<float> act(n * 2);
-    if (forced) act = *forced;
-    else a.Act(r.env.depth().data(), r.env.prop().data(), n, false, act.data());
+    if (forced)
+      act = *forced;
+    else
+      a.Act(r.env.depth().data(), r.env.prop().data(), n, false, act.data());
     r.env.Step(act.data());
     std::vector<float> d = r.env.depth(), p = r.env.prop(), term(n, 0.0f);
     for (int e = 0; e < n; ++e)
@@ -500,11 +511,11 @@ TEST(AgentCheckpoint, SaveRefusesNonFiniteValues) {
   expect(m.values().data(), INFINITY, "weight '" + m.params().front().name + "' element 0 is inf",
          false);
   ParamStore& pi = t.a.model().policy();
-  expect(pi.values().data(), -INFINITY, "policy weight '" + pi.params().front().name +
-         "' element 0 is -inf", false);
+  expect(pi.values().data(), -INFINITY,
+         "policy weight '" + pi.params().front().name + "' element 0 is -inf", false);
   ParamStore& tq = t.a.model().target();
-  expect(tq.values().data(), NAN, "target weight '" + tq.params().front().name +
-         "' element 0 is nan", true);
+  expect(tq.values().data(), NAN,
+         "target weight '" + tq.params().front().name + "' element 0 is nan", true);
   expect(t.a.updater().model_adam().v.data(), NAN,
          "optimiser model exp_avg_sq of '" + m.params().front().name + "' element 0 is nan", true);
   t.a.Save(dir);  // finite again: saves

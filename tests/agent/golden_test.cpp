@@ -96,8 +96,7 @@ void CheckOneUpdate(const std::string& pre) {
   auto mp = F32(*f, pre + "noise.mask_pi");
   for (int h = 0; h < 2; ++h) {
     nz.mask_pi[h].resize((H + 1) * B, M);
-    std::memcpy(nz.mask_pi[h].data(), mp.data() + size_t(h) * (H + 1) * B * M,
-                4 * (H + 1) * B * M);
+    std::memcpy(nz.mask_pi[h].data(), mp.data() + size_t(h) * (H + 1) * B * M, 4 * (H + 1) * B * M);
   }
   const UpdateStats s = up.Step(b, nz);
   const Json st = Json::parse(f->metadata().at(pre + "stats"));
@@ -114,9 +113,9 @@ void CheckOneUpdate(const std::string& pre) {
   double worst_grad = 0, worst_after = 0;
   int tensors = 0;
   for (const auto& p : wm.model().params()) {
-    worst_grad = std::max(worst_grad, Compare("grad." + p.name,
-                                              up.last_model_grad().data() + p.offset,
-                                              F32(*f, pre + "grad." + p.name)));
+    worst_grad =
+        std::max(worst_grad, Compare("grad." + p.name, up.last_model_grad().data() + p.offset,
+                                     F32(*f, pre + "grad." + p.name)));
     ++tensors;
   }
   for (const auto& p : wm.policy().params()) {
@@ -126,14 +125,14 @@ void CheckOneUpdate(const std::string& pre) {
   }
   for (ParamStore* store : {&wm.model(), &wm.policy(), &wm.target()})
     for (const auto& p : store->params()) {
-      worst_after = std::max(worst_after, Compare("after." + p.name,
-                                                  store->values().data() + p.offset,
-                                                  F32(*f, pre + "after." + p.name)));
+      worst_after =
+          std::max(worst_after, Compare("after." + p.name, store->values().data() + p.offset,
+                                        F32(*f, pre + "after." + p.name)));
     }
-  std::printf("golden update%s: %d gradient tensors, worst relative error %.2e (grads), %.2e (params)\n",
-              pre.empty() ? "" : " (episodic)", tensors, worst_grad, worst_after);
+  std::printf(
+      "golden update%s: %d gradient tensors, worst relative error %.2e (grads), %.2e (params)\n",
+      pre.empty() ? "" : " (episodic)", tensors, worst_grad, worst_after);
 }
-
 
 TEST(AgentGolden, OneUpdateMatchesPyTorch) { CheckOneUpdate(""); }
 

@@ -3,6 +3,8 @@
 // reducer leaves every bit as without one, and what the reducer writes is what Adam uses.
 // (The MPI reducer itself, the mean over ranks, is tested in tests/lua/dist_test.lua under
 // mpirun.)
+#include "agent/grad_reducer.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -10,7 +12,6 @@
 #include <vector>
 
 #include "agent/agent.h"
-#include "agent/grad_reducer.h"
 #include "agent/point_mass_env.h"
 #include "core/rng.h"
 #include "small_config.h"

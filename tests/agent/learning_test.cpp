@@ -22,7 +22,9 @@ AgentConfig SmallConfig(bool use_depth) {
   return c;
 }
 
-struct Result { double train_success, eval_success; };
+struct Result {
+  double train_success, eval_success;
+};
 
 Result Train(bool use_depth, int vector_steps, int eval_episodes) {
   AgentConfig cfg = SmallConfig(use_depth);
@@ -56,7 +58,8 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
     if (!reset.empty()) {
       std::vector<float> d0, p0;
       for (int e : reset) {
-        d0.insert(d0.end(), env.depth().begin() + size_t(e) * S2, env.depth().begin() + size_t(e + 1) * S2);
+        d0.insert(d0.end(), env.depth().begin() + size_t(e) * S2,
+                  env.depth().begin() + size_t(e + 1) * S2);
         p0.insert(p0.end(), env.prop().begin() + e * 4, env.prop().begin() + (e + 1) * 4);
       }
       const int m = int(reset.size());
@@ -64,10 +67,16 @@ Result Train(bool use_depth, int vector_steps, int eval_episodes) {
       agent.Observe(d0.data(), p0.data(), m, act.data(), zr.data(), nullptr, f.data(),
                     reset.data());
     }
-    if (s * n >= vector_steps * n * 3 / 4) { fin += env.finished(); succ += env.succeeded(); }
+    if (s * n >= vector_steps * n * 3 / 4) {
+      fin += env.finished();
+      succ += env.succeeded();
+    }
     if (agent.env_steps() >= cfg.seed_steps) {
-      if (!seeded) { agent.Update(cfg.seed_steps / 2); seeded = true; }
-      else agent.Update(n * 3 / 4);
+      if (!seeded) {
+        agent.Update(cfg.seed_steps / 2);
+        seeded = true;
+      } else
+        agent.Update(n * 3 / 4);
     }
   }
   // Evaluation: fresh episodes, eval mode.

@@ -38,7 +38,10 @@ TEST(AgentModel, TwoHotRoundTrip) {
   for (float x : {-3000.0f, -2.5f, 0.0f, 0.7f, 13.0f, 20000.0f}) {
     TwoHot(s, x, p);
     float sum = 0, ey = 0;
-    for (int j = 0; j < 101; ++j) { sum += p[j]; ey += p[j] * s.Bin(j); }
+    for (int j = 0; j < 101; ++j) {
+      sum += p[j];
+      ey += p[j] * s.Bin(j);
+    }
     EXPECT_NEAR(sum, 1.0f, 1e-6f);
     EXPECT_NEAR(Symexp(ey), x, std::fabs(x) * 1e-4f + 1e-5f);
   }
@@ -99,8 +102,10 @@ TEST(AgentModel, GradientsMatchFiniteDifferences) {
       const size_t i = p.offset + (k * 7919) % p.size;
       const float old = vals[i];
       const float h = 1e-3f;
-      vals[i] = old + h; const double lp = loss();
-      vals[i] = old - h; const double lm = loss();
+      vals[i] = old + h;
+      const double lp = loss();
+      vals[i] = old - h;
+      const double lm = loss();
       vals[i] = old;
       const double fd = (lp - lm) / (2 * h);
       EXPECT_NEAR(g[i], fd, 2e-3 + 2e-2 * std::fabs(fd)) << p.name << "[" << i - p.offset << "]";
@@ -120,7 +125,8 @@ TEST(AgentModel, DirectConvMatchesIm2colGemm) {
     WorldModel wm(c);
     wm.Init(7);
     ConvStack& conv = wm.depth();
-    if (!DirectConvSupported(ch)) GTEST_SKIP() << "the direct conv kernels need AVX-512; this build uses im2col + GEMM";
+    if (!DirectConvSupported(ch))
+      GTEST_SKIP() << "the direct conv kernels need AVX-512; this build uses im2col + GEMM";
     ASSERT_TRUE(conv.direct());
     iwm::Rng rng(9);
     const int n = 11, S2 = 48 * 48;
@@ -178,7 +184,8 @@ TEST(AgentModel, WinogradConvMatchesDirect) {
       std::vector<float> wt(w.size());
       for (int o = 0; o < co; ++o)
         for (int c = 0; c < g.ci; ++c)
-          for (int k = 0; k < 25; ++k) wt[(size_t(k) * g.ci + c) * co + o] = w[(size_t(o) * g.ci + c) * 25 + k];
+          for (int k = 0; k < 25; ++k)
+            wt[(size_t(k) * g.ci + c) * co + o] = w[(size_t(o) * g.ci + c) * 25 + k];
       std::vector<float> u(WinogradWeightSize(g)), scratch(WinogradScratchSize(g));
       WinogradTransformWeights(g, w.data(), u.data());
       for (bool relu : {false, true}) {
@@ -217,7 +224,8 @@ TEST(AgentModel, WinogradConvMatchesDirect) {
       std::vector<float> bscratch(WinogradBackwardScratchSize(g));
       for (int o = 0; o < co; ++o)
         for (int c = 0; c < g.ci; ++c)
-          for (int k = 0; k < 25; ++k) wp[(size_t(o) * 25 + k) * g.ci + c] = w[(size_t(o) * g.ci + c) * 25 + k];
+          for (int k = 0; k < 25; ++k)
+            wp[(size_t(o) * 25 + k) * g.ci + c] = w[(size_t(o) * g.ci + c) * 25 + k];
       WinogradTransformBackwardWeights(g, w.data(), ub.data());
       std::vector<float> din1(in.size(), -3.0f), din2(in.size(), -5.0f);
       DirectConvBackwardData(g, dout.data(), wp.data(), din1.data());

@@ -66,11 +66,14 @@ TEST(AgentPlanners, RegistryNamesAndErrors) {
   WorldModel wm(Tiny("mppi"));
   EXPECT_EQ(ErrorOf([&] { MakePlanner("mpi", wm, Tiny("mppi")); }),
             "iwm.agent: unknown planner 'mpi' " + list);
-  EXPECT_EQ(ErrorOf([] { AgentConfig::FromJson({{"planner", "cme"}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              AgentConfig::FromJson({{"planner", "cme"}});
+            }),
             "iwm.agent: option planner names no registered planner (got 'cme', expected one of "
             "cem, mppi, policy, random)");
-  EXPECT_NE(ErrorOf([] { AgentConfig::FromJson({{"planner", 3}}); })
-                .find("option planner must be a string"),
+  EXPECT_NE(ErrorOf([] {
+              AgentConfig::FromJson({{"planner", 3}});
+            }).find("option planner must be a string"),
             std::string::npos);
   for (const std::string& name : PlannerNames()) {
     Agent a(Tiny(name));
@@ -81,8 +84,9 @@ TEST(AgentPlanners, RegistryNamesAndErrors) {
   Agent a(Tiny("mppi"));
   a.Reconfigure({{"planner", "cem"}});
   EXPECT_STREQ(a.planner().name(), "cem");
-  EXPECT_NE(ErrorOf([&] { a.Reconfigure({{"planner", "nope"}}); })
-                .find("expected one of cem, mppi, policy, random"),
+  EXPECT_NE(ErrorOf([&] {
+              a.Reconfigure({{"planner", "nope"}});
+            }).find("expected one of cem, mppi, policy, random"),
             std::string::npos);
   EXPECT_STREQ(a.planner().name(), "cem");
   EXPECT_EQ(a.cfg().planner, "cem");

@@ -139,8 +139,9 @@ TEST(Repl, InteractiveSessionThroughPty) {
 TEST(Repl, TabCompletesNamesAndHelpPrintsSignatures) {
   // Tab goes through libedit's completion hook to iwm.complete: a unique match is completed
   // in the line, so the expression evaluates the completed name (nil if it was not).
-  const bool have_sim = Shell(std::string(IWM_EXE) + " -e 'print(iwm.sim ~= nil)'").out.find(
-                            "true") != std::string::npos;
+  const bool have_sim =
+      Shell(std::string(IWM_EXE) + " -e 'print(iwm.sim ~= nil)'").out.find("true") !=
+      std::string::npos;
   Pty t;
   ASSERT_TRUE(t.Expect("> ")) << t.pending();
   t.Send("type(iwm.prog");
@@ -178,7 +179,8 @@ TEST(Repl, TabCompletesNamesAndHelpPrintsSignatures) {
 
 TEST(Repl, PipedInput) {
   const Result r = Shell(std::string("printf 'x = 1\\nx + 1\\nfunction g()\\n return 7\\nend\\n"
-                                   "g()\\nerror(\"boom\")\\nprint(\"after\")\\n' | ") + IWM_EXE);
+                                     "g()\\nerror(\"boom\")\\nprint(\"after\")\\n' | ") +
+                         IWM_EXE);
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("2\n"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("7\n"), std::string::npos) << r.out;
@@ -227,7 +229,7 @@ TEST(Cli, ArgTableAsInLua) {
 
 TEST(Cli, PackagePathFindsProjectLuaFromAnyDirectory) {
   const Result r = Shell(std::string("cd / && ") + IWM_EXE +
-                       " -e 'local T = require(\"iwm.test\"); print(type(T.case))'");
+                         " -e 'local T = require(\"iwm.test\"); print(type(T.case))'");
   EXPECT_EQ(r.status, 0) << r.out;
   EXPECT_NE(r.out.find("function"), std::string::npos) << r.out;
 }

@@ -1,13 +1,14 @@
 // The AutoMate loader on the shared set (skips when ../shared is absent): all 90 load and
 // validate; grasps are read w-first; the measured clearance and geometric disassembly
 // distance agree with the data within the stated tolerances.
+#include "assets/automate.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 
-#include "assets/automate.h"
 #include "assets/mesh_io.h"
 #include "assets/yaml_lite.h"
 #include "core/atomic_file.h"
@@ -37,7 +38,8 @@ void CheckAllLoad(const std::vector<Assembly>& all) {
 }
 
 void CheckGraspIsWFirst(const std::vector<Assembly>& all) {
-  const Assembly& a = *std::find_if(all.begin(), all.end(), [](const Assembly& x) { return x.id == "00015"; });
+  const Assembly& a =
+      *std::find_if(all.begin(), all.end(), [](const Assembly& x) { return x.id == "00015"; });
   // plug_grasps.json asset_00015: [0.00320, 0.00040, 0.14289, 0.0, 0.99955, -0.02996, 0.0]
   EXPECT_NEAR(a.grasp.p.z(), 0.14289, 1e-5);
   EXPECT_NEAR(a.grasp.q.w(), 0.0, 1e-6);
@@ -62,8 +64,10 @@ void CheckClearanceAndDisassembly(const std::vector<Assembly>& all) {
   EXPECT_GE(penetrating, 5);
   EXPECT_LE(penetrating, 12);
   // Values measured independently in insertion-env.md section 10.
-  for (const auto& [id, gap] : std::vector<std::pair<std::string, double>>{{"00015", 0.48e-3}, {"00296", 0.50e-3}}) {
-    const Assembly& a = *std::find_if(all.begin(), all.end(), [&](const Assembly& x) { return x.id == id; });
+  for (const auto& [id, gap] :
+       std::vector<std::pair<std::string, double>>{{"00015", 0.48e-3}, {"00296", 0.50e-3}}) {
+    const Assembly& a =
+        *std::find_if(all.begin(), all.end(), [&](const Assembly& x) { return x.id == id; });
     EXPECT_NEAR(a.clearance_m, gap, 0.03e-3) << id;
   }
 }
@@ -71,7 +75,8 @@ void CheckClearanceAndDisassembly(const std::vector<Assembly>& all) {
 class Automate : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!std::filesystem::exists(Dir() + "/mesh")) GTEST_SKIP() << "AutoMate assets absent (" << Dir() << ")";
+    if (!std::filesystem::exists(Dir() + "/mesh"))
+      GTEST_SKIP() << "AutoMate assets absent (" << Dir() << ")";
   }
 };
 
@@ -168,7 +173,8 @@ TEST(AutomateInfo, NonFiniteDensityAndFrictionAreNamedErrors) {
       {"    density: inf\n", "00001_plug.density is \"inf\" (expected a finite number)"},
   };
   for (const auto& [line, needle] : bad) {
-    const std::string dir = MiniAutomate("automate_info_bad", "asset_00001:\n  00001_plug:\n" + line);
+    const std::string dir =
+        MiniAutomate("automate_info_bad", "asset_00001:\n  00001_plug:\n" + line);
     try {
       LoadAutomate(dir, o);
       ADD_FAILURE() << "loaded with " << line;

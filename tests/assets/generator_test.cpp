@@ -1,12 +1,13 @@
 // Procedural generator: every family builds clean meshes; same seed, same bytes; the
 // measured clearance and disassembly distance of a round peg equal the analytic values.
+#include "assets/generator.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <map>
 
 #include "assets/assembly_io.h"
-#include "assets/generator.h"
 #include "assets/mesh_props.h"
 #include "core/atomic_file.h"
 #include "core/log.h"
@@ -34,7 +35,8 @@ TEST(Generator, EveryFamilyIsCleanAndMeasuresItsClearance) {
     EXPECT_TRUE(a.plug_report.clean() && a.socket_report.clean()) << a.id << " " << a.family;
     Assembly m = a;
     Measure(m);
-    EXPECT_NEAR(m.clearance_m, a.params["clearance_m"].get<double>(), 1e-6) << a.id << " " << a.family;
+    EXPECT_NEAR(m.clearance_m, a.params["clearance_m"].get<double>(), 1e-6)
+        << a.id << " " << a.family;
     EXPECT_NEAR(m.geometric_disassembly_m, a.params["pocket_depth_m"].get<double>(), 1e-9) << a.id;
     const Aabb pb = BoundingBox(*a.plug), sb = BoundingBox(*a.socket);
     EXPECT_GE(pb.size().head<2>().maxCoeff(), 0.008 - 1e-9) << a.id;
@@ -63,7 +65,7 @@ TEST(Generator, RoundPegAnalyticClearanceAndDisassembly) {
   EXPECT_NEAR(a.disassembly_dist_m, 0.018, 1e-12);
   // The plug's section: 48-gon with apothem 8 mm; the hole's apothem is 8.25 mm.
   const Aabb pb = BoundingBox(*a.plug);
-  EXPECT_NEAR(pb.hi.x(), 0.008 / std::cos(M_PI / 48) * std::cos(M_PI / 48 * 1) , 1e-5);
+  EXPECT_NEAR(pb.hi.x(), 0.008 / std::cos(M_PI / 48) * std::cos(M_PI / 48 * 1), 1e-5);
   // Hand above the plug, z down, fingertips below the top.
   EXPECT_NEAR(a.grasp.q.w(), 0.0, 1e-12);
   EXPECT_NEAR(std::abs(a.grasp.q.x()), 1.0, 1e-12);
@@ -109,7 +111,8 @@ TEST(Generator, HundredInUnderAMinuteAndReload) {
   ASSERT_EQ(back.size(), 100u);
   EXPECT_EQ(back.front().id, "00001");
   EXPECT_EQ(back.back().id, "00100");
-  for (const Assembly& a : back) EXPECT_TRUE(a.plug_report.clean() && a.socket_report.clean()) << a.id;
+  for (const Assembly& a : back)
+    EXPECT_TRUE(a.plug_report.clean() && a.socket_report.clean()) << a.id;
   const IdSplit split = SplitIds(ListAssemblyIds(d));
   ASSERT_EQ(split.test.size(), 10u);
   EXPECT_EQ(split.test.front(), "00091");

@@ -93,8 +93,8 @@ TEST(MeshValidate, DuplicateVerticesAreMerged) {
 TEST(MeshValidate, DegenerateAndDuplicateFacesAreDropped) {
   TriMesh m = Box(0.02, 0.02, 0.02);
   m.faces.conservativeResize(14, 3);
-  m.faces.row(12) << 0, 0, 1;           // repeated vertex
-  m.faces.row(13) = m.faces.row(5);     // duplicate
+  m.faces.row(12) << 0, 0, 1;        // repeated vertex
+  m.faces.row(13) = m.faces.row(5);  // duplicate
   const ValidationReport r = ValidateMesh(m);
   EXPECT_TRUE(r.Has("degenerate_faces"));
   EXPECT_TRUE(r.Has("duplicate_faces"));
@@ -215,9 +215,11 @@ TEST(MeshIo, SaveAndLoadEveryFormat) {
   // A small file whose header claims 1e9 vertices is refused before anything is allocated
   // for them (assimp took 3.2 GB for it): 12 bytes per float vertex, 1 per face's count.
   f = std::fopen((dir + "/huge.ply").c_str(), "wb");
-  std::fputs("ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
-             "property float y\nproperty float z\nelement face 1\nproperty list uchar int "
-             "vertex_indices\nend_header\n0123456789", f);
+  std::fputs(
+      "ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+      "property float y\nproperty float z\nelement face 1\nproperty list uchar int "
+      "vertex_indices\nend_header\n0123456789",
+      f);
   std::fclose(f);
   try {
     LoadMesh(dir + "/huge.ply");
@@ -253,8 +255,10 @@ TEST(MeshIo, CountsAndCoordinatesCheckedBeforeUse) {
   auto expect = [&](const std::string& name, const std::string& bytes, const std::string& needle) {
     WriteBytes(dir + "/" + name, bytes);
     const std::string m = LoadError(dir + "/" + name);
-    if (needle.empty()) EXPECT_EQ(m, "") << name;
-    else EXPECT_NE(m.find(name + needle), std::string::npos) << m;
+    if (needle.empty())
+      EXPECT_EQ(m, "") << name;
+    else
+      EXPECT_NE(m.find(name + needle), std::string::npos) << m;
   };
   // A binary STL claiming 85899346 triangles in 88 bytes: 50 x that count is 2^32 + 4, so a
   // 32-bit size check passes and a reader would run gigabytes past the end.
@@ -262,8 +266,9 @@ TEST(MeshIo, CountsAndCoordinatesCheckedBeforeUse) {
   const uint32_t count = 85899346;
   stl.append(reinterpret_cast<const char*>(&count), 4);
   stl.append(4, '\0');
-  expect("huge.stl", stl, ": the binary STL header claims 85899346 triangles, which need "
-                          "4294967384 bytes (got 88 bytes");
+  expect("huge.stl", stl,
+         ": the binary STL header claims 85899346 triangles, which need "
+         "4294967384 bytes (got 88 bytes");
   // Truncated: the header claims 12 triangles, the file holds 2.
   SaveMesh(Box(0.02, 0.02, 0.02), dir + "/box.stl");
   std::string bytes = ReadFile(dir + "/box.stl");
@@ -275,7 +280,8 @@ TEST(MeshIo, CountsAndCoordinatesCheckedBeforeUse) {
          ":5: face index 4000000000 is out of range (the file has 3 vertices");
   expect("overflow.obj", verts + "f 1 2 99999999999999999999999\n",
          ":4: face index 99999999999999999999999 is out of range");
-  expect("back.obj", verts + "f -1 -2 -4\n", ":4: face index -4 is out of range (3 vertices so far");
+  expect("back.obj", verts + "f -1 -2 -4\n",
+         ":4: face index -4 is out of range (3 vertices so far");
   expect("relative.obj", verts + "f -3 -2/1 -1//1\n", "");  // relative indices are valid OBJ
   // A NaN or infinite vertex is named, not welded into another one.
   expect("nan.obj", verts + "v nan 0 0\nf 1 2 3\nf 1 2 4\n",
@@ -292,7 +298,8 @@ TEST(MeshIo, CountsAndCoordinatesCheckedBeforeUse) {
     ADD_FAILURE() << "coordinates scaled past double's range loaded";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("x scale 1e+10 (expected finite coordinates)"),
-              std::string::npos) << e.what();
+              std::string::npos)
+        << e.what();
   }
 }
 
@@ -312,8 +319,8 @@ TEST(MeshQuery, OpenMeshSignFromWindingNumber) {
   TriMesh m = Box(0.02, 0.02, 0.02);
   m.faces.conservativeResize(10, 3);  // the whole top (z = 0.02) is missing
   const MeshQuery q(m);
-  EXPECT_LT(q.SignedDistance({0.01, 0.01, 0.012}), 0);   // inside, below the hole
-  EXPECT_GT(q.SignedDistance({0.01, 0.01, 0.03}), 0);    // above the hole
+  EXPECT_LT(q.SignedDistance({0.01, 0.01, 0.012}), 0);  // inside, below the hole
+  EXPECT_GT(q.SignedDistance({0.01, 0.01, 0.03}), 0);   // above the hole
   EXPECT_GT(q.SignedDistance({0.03, 0.01, 0.01}), 0);
   EXPECT_LT(q.SignedDistance({0.01, 0.01, 0.004}), 0);
 }
@@ -358,7 +365,8 @@ TriMesh GridBox(int n, double s, double jitter, uint64_t seed) {
   TriMesh m;
   m.name = "grid box";
   m.vertices.resize(static_cast<int>(verts.size()), 3);
-  for (size_t i = 0; i < verts.size(); ++i) m.vertices.row(static_cast<int>(i)) = verts[i].transpose();
+  for (size_t i = 0; i < verts.size(); ++i)
+    m.vertices.row(static_cast<int>(i)) = verts[i].transpose();
   m.faces.resize(static_cast<int>(faces.size()), 3);
   for (size_t f = 0; f < faces.size(); ++f)
     for (int k = 0; k < 3; ++k) m.faces(static_cast<int>(f), k) = faces[f][k];
@@ -376,8 +384,8 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
       Eigen::Vector3d a(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
       Eigen::Vector3d b(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
       Eigen::Vector3d c(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
-      if (t % 7 == 0) c = a;                // degenerate: a point twice
-      if (t % 11 == 0) c = 0.5 * (a + b);   // degenerate: collinear
+      if (t % 7 == 0) c = a;               // degenerate: a point twice
+      if (t % 11 == 0) c = 0.5 * (a + b);  // degenerate: collinear
       for (int m = 0; m < 64; ++m) {
         xs[m] = 2 * rng.Uniform(-1, 1);
         ys[m] = 2 * rng.Uniform(-1, 1);
@@ -389,8 +397,8 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
         const Eigen::Vector3d p(xs[m], ys[m], zs[m]);
         int feature;
         const double want = SquaredDistance(ClosestOnTriangle(p, a, b, c, &feature), p);
-        ASSERT_EQ(std::memcmp(&want, &d2[m], sizeof(double)), 0) << "triangle " << t << " point " << m << ": " << want
-                                                                  << " vs " << d2[m];
+        ASSERT_EQ(std::memcmp(&want, &d2[m], sizeof(double)), 0)
+            << "triangle " << t << " point " << m << ": " << want << " vs " << d2[m];
       }
     }
   }
@@ -426,7 +434,8 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
       for (int m = 0; m < n; ++m) {
         const Eigen::Vector3d p(xs[m], ys[m], zs[m]);
         const MeshQuery::Closest want = q.ClosestPoint(p, bound[m]);
-        ASSERT_EQ(got[m].face, want.face) << "jitter " << jitter << " packet " << t << " point " << m;
+        ASSERT_EQ(got[m].face, want.face)
+            << "jitter " << jitter << " packet " << t << " point " << m;
         ASSERT_EQ(std::memcmp(&got[m].dist2, &want.dist2, sizeof(double)), 0);
         if (want.face < 0) {
           ++found_none;
@@ -443,7 +452,8 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
           q.WindingNumbers(xs, ys, zs, n, w);
           for (int k = 0; k < n; ++k) {
             const double want_w = q.WindingNumber(Eigen::Vector3d(xs[k], ys[k], zs[k]));
-            ASSERT_EQ(std::memcmp(&w[k], &want_w, sizeof(double)), 0) << "winding, packet " << t << " point " << k;
+            ASSERT_EQ(std::memcmp(&w[k], &want_w, sizeof(double)), 0)
+                << "winding, packet " << t << " point " << k;
           }
           if (n < 8) {
             EXPECT_EQ(w[n], -7);
@@ -474,7 +484,8 @@ TEST(MeshQuery, PacketWalksMatchOnePointWalks) {
       q.WindingNumbers(xs, ys, zs, 8, w);
       for (int m = 0; m < 8; ++m) {
         const double want_w = q.WindingNumber(Eigen::Vector3d(xs[m], ys[m], zs[m]));
-        ASSERT_EQ(std::memcmp(&w[m], &want_w, sizeof(double)), 0) << "open mesh winding, point " << m;
+        ASSERT_EQ(std::memcmp(&w[m], &want_w, sizeof(double)), 0)
+            << "open mesh winding, point " << m;
       }
     }
   }
@@ -499,7 +510,8 @@ TEST(Sampling, EvenSeededAndOnTheSurface) {
   for (int i = 0; i < a.num(); ++i) {
     EXPECT_LT(q.UnsignedDistance(a.points.row(i).transpose()), 1e-12);
     EXPECT_NEAR(a.normals.row(i).norm(), 1.0, 1e-12);
-    for (int j = 0; j < i; ++j) min_gap = std::min(min_gap, (a.points.row(i) - a.points.row(j)).norm());
+    for (int j = 0; j < i; ++j)
+      min_gap = std::min(min_gap, (a.points.row(i) - a.points.row(j)).norm());
   }
   // 600 points on 2400 mm^2: a hexagonal packing would space them ~2.1 mm. Random sampling
   // would put a pair within ~0.05 mm; the farthest-point thinning keeps them > 1 mm apart.
@@ -513,7 +525,8 @@ TEST(Sampling, SharpEdgesOfABox) {
   // 12 edges of 20 mm at 2 mm spacing (10 each), plus 8 corners; face diagonals are flat.
   EXPECT_EQ(e.num(), 12 * 10 + 8);
   const MeshQuery q(box);
-  for (int i = 0; i < e.num(); ++i) EXPECT_LT(q.UnsignedDistance(e.points.row(i).transpose()), 1e-12);
+  for (int i = 0; i < e.num(); ++i)
+    EXPECT_LT(q.UnsignedDistance(e.points.row(i).transpose()), 1e-12);
 }
 
 }  // namespace

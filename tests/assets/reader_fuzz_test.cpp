@@ -49,11 +49,12 @@ TEST(ReaderFuzz, Obj) {
   const auto load = MeshLoader("fuzz.obj");
   const std::string valid = Saved("box.obj");
   fuzz::Run(load, valid, 300, 3);
-  fuzz::ExpectNamedError(load, valid + "f 1 2 4294967297\n", "face index 4294967297 is out of range",
-                         "index past 32 bits");
+  fuzz::ExpectNamedError(load, valid + "f 1 2 4294967297\n",
+                         "face index 4294967297 is out of range", "index past 32 bits");
   fuzz::ExpectNamedError(load, valid + "f 1 2 -9223372036854775808\n", "is out of range",
                          "most negative index");
-  fuzz::ExpectNamedError(load, valid + "v 1e999 0 0\n", "has coordinate inf", "coordinate past double");
+  fuzz::ExpectNamedError(load, valid + "v 1e999 0 0\n", "has coordinate inf",
+                         "coordinate past double");
   std::string many = valid + "f";
   for (int i = 0; i < 20000; ++i) many.append(" ").append(std::to_string(1 + i % 8));
   fuzz::Outcome o;
@@ -166,10 +167,11 @@ TEST(ReaderFuzz, AutomateUrdf) {
   };
   fuzz::Run(load, kPlugUrdf, 200, 8);
   for (const char* scale : {"nan 1 1", "1 inf 1", "0 1 1", "1e300 1e300 1e300", "1 1"}) {
-    fuzz::ExpectNamedError(load, Replace(Replace(kPlugUrdf, "scale=\"1 1 1\"",
-                                                 std::string("scale=\"") + scale + "\""),
-                                         "scale=\"1 1 1\"", std::string("scale=\"") + scale + "\""),
-                           "", std::string("scale ") + scale);
+    fuzz::ExpectNamedError(
+        load,
+        Replace(Replace(kPlugUrdf, "scale=\"1 1 1\"", std::string("scale=\"") + scale + "\""),
+                "scale=\"1 1 1\"", std::string("scale=\"") + scale + "\""),
+        "", std::string("scale ") + scale);
   }
 }
 
@@ -183,7 +185,8 @@ TEST(ReaderFuzz, YamlAssetInfo) {
   fuzz::Run(load, valid, 400, 9);
   // Oversized: 2000 nested levels, a 1 MB line, 100000 keys.
   std::string deep;
-  for (int i = 0; i < 2000; ++i) deep += std::string(size_t(i), ' ') + "k" + std::to_string(i) + ":\n";
+  for (int i = 0; i < 2000; ++i)
+    deep += std::string(size_t(i), ' ') + "k" + std::to_string(i) + ":\n";
   fuzz::Outcome o;
   fuzz::Expect(load, deep, "deep nesting", &o);
   std::string line(1 << 20, 'x');

@@ -1,6 +1,8 @@
 // Signed distance fields: accuracy against analytic shapes and exact point-to-mesh distances
 // (including shared AutoMate sockets), sign on imperfect meshes, cache, batched and parallel
 // queries.
+#include "assets/sdf.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,9 +16,8 @@
 #include "assets/mesh_props.h"
 #include "assets/mesh_query.h"
 #include "assets/mesh_validate.h"
-#include "assets/sdf.h"
-#include "assets/sdf_check.h"
 #include "assets/sampling.h"
+#include "assets/sdf_check.h"
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/rng.h"
@@ -42,7 +43,8 @@ struct ErrorStats {
 
 // Points near the surface of a box [lo, hi] whose exact |d| <= 2 mm: half uniform in the box
 // grown by 3 mm, half concentrated around its 12 edges and 8 corners (offset 2 mm * u^3).
-ErrorStats CompareBox(const Sdf& sdf, const Vector3d& lo, const Vector3d& hi, int n, uint64_t seed) {
+ErrorStats CompareBox(const Sdf& sdf, const Vector3d& lo, const Vector3d& hi, int n,
+                      uint64_t seed) {
   Rng rng(seed);
   std::vector<double> err;
   ErrorStats s;
@@ -84,7 +86,8 @@ TEST(Sdf, BoxMatchesAnalyticDistance) {
     EXPECT_LE(s.max, 2e-5) << "max |error| within 2 mm of the surface (m), voxel " << sdf->voxel();
     EXPECT_EQ(s.wrong_sign_far, 0);
     // The library's own checker agrees (exact distances from MeshQuery).
-    const SdfCheckReport r = CheckSdf(box, *sdf, {.random_points = 5000, .edge_points = 5000, .seed = 2});
+    const SdfCheckReport r =
+        CheckSdf(box, *sdf, {.random_points = 5000, .edge_points = 5000, .seed = 2});
     EXPECT_LE(r.max_error, 2e-5);
     EXPECT_EQ(r.wrong_sign_far, 0);
     EXPECT_GT(r.edge_points, 4000);
@@ -119,7 +122,8 @@ TEST(Sdf, CylinderMatchesExactDistance) {
   SdfOptions o;
   o.gap_m = p.clearance_m;
   auto sdf = Sdf::Build(*a.plug, o);
-  const SdfCheckReport r = CheckSdf(*a.plug, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 2});
+  const SdfCheckReport r =
+      CheckSdf(*a.plug, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 2});
   EXPECT_LE(r.max_error, 2e-5);
   EXPECT_EQ(r.wrong_sign_far, 0);
   EXPECT_GT(r.edge_points, 9000);
@@ -130,7 +134,8 @@ TEST(Sdf, CylinderMatchesExactDistance) {
   EXPECT_NEAR(sdf->Value({0.0110, 0.0, p.floor_m + 0.01}), 0.0010, 2e-5);
   // And the socket around it (a pocket 0.4 mm wider: concave edges and the entry rim).
   auto socket = Sdf::Build(*a.socket, o);
-  const SdfCheckReport rs = CheckSdf(*a.socket, *socket, {.random_points = 20000, .edge_points = 10000, .seed = 3});
+  const SdfCheckReport rs =
+      CheckSdf(*a.socket, *socket, {.random_points = 20000, .edge_points = 10000, .seed = 3});
   EXPECT_LE(rs.max_error, 2e-5);
   EXPECT_EQ(rs.wrong_sign_far, 0);
 }
@@ -162,7 +167,8 @@ TEST(Sdf, SignRightOnAnOpenMesh) {
   auto loaded = Sdf::Load(path);
   std::vector<double> pts;
   for (int i = 0; i < 4000; ++i)
-    for (int k = 0; k < 3; ++k) pts.push_back(k == 2 ? rng.Uniform(0.018, 0.022) : rng.Uniform(-0.002, 0.022));
+    for (int k = 0; k < 3; ++k)
+      pts.push_back(k == 2 ? rng.Uniform(0.018, 0.022) : rng.Uniform(-0.002, 0.022));
   std::vector<double> va(4000), vb(4000);
   sdf->Query(pts.data(), 4000, va.data(), nullptr);
   loaded->Query(pts.data(), 4000, vb.data(), nullptr);
@@ -170,7 +176,8 @@ TEST(Sdf, SignRightOnAnOpenMesh) {
   // The hierarchy is rebuilt from the stored triangles with their corners welded again, so it
   // is the built one (not a soup in which every edge is a boundary edge).
   EXPECT_EQ(loaded->MemoryBytes(), sdf->MemoryBytes());
-  const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 6});
+  const SdfCheckReport r =
+      CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 6});
   EXPECT_EQ(r.wrong_sign_far, 0);
 }
 
@@ -196,7 +203,8 @@ TEST(Sdf, WindingGradientBoundHoldsOnAnOpenMesh) {
       Vector3d dir(rng.Normal(), rng.Normal(), rng.Normal());
       const Vector3d x = p + r * dir.normalized();
       const double dw = std::abs(q.WindingNumberExact(x) - q.WindingNumberExact(p));
-      ASSERT_LE(dw, r * bound * (1 + 1e-9) + 1e-12) << "at " << p.transpose() << " to " << x.transpose();
+      ASSERT_LE(dw, r * bound * (1 + 1e-9) + 1e-12)
+          << "at " << p.transpose() << " to " << x.transpose();
       if (dw > 1e-3) tightest = std::min(tightest, r * bound / dw);
       ++checked;
     }
@@ -242,10 +250,13 @@ TEST(Sdf, SignRightWhereFacesOverlapOrCoincide) {
     std::vector<double> pts;
     while (checked < 20000) {
       // Half the points near the buried and coincident faces (x in 8..22 mm or z near 20 mm).
-      Vector3d p(rng.Uniform(-0.002, 0.032), rng.Uniform(-0.002, 0.027), rng.Uniform(-0.002, 0.042));
+      Vector3d p(rng.Uniform(-0.002, 0.032), rng.Uniform(-0.002, 0.027),
+                 rng.Uniform(-0.002, 0.042));
       if (checked % 2) {
-        if (rng.Below(2)) p.x() = rng.Uniform(0.008, 0.022);
-        else p.z() = rng.Uniform(0.018, 0.022);
+        if (rng.Below(2))
+          p.x() = rng.Uniform(0.008, 0.022);
+        else
+          p.z() = rng.Uniform(0.018, 0.022);
       }
       const double u = q.UnsignedDistance(p);
       if (u > 0.002) continue;
@@ -273,8 +284,10 @@ TEST(Sdf, SignRightWhereFacesOverlapOrCoincide) {
     EXPECT_NEAR(sdf->Value({0.005, 0.01, 0.0203}), -0.0003, 2e-5);
     EXPECT_LT(sdf->Value({0.0102, 0.012, 0.01}), 0);  // beside B's buried face x = 10 mm
     EXPECT_LT(sdf->Value({0.0198, 0.012, 0.01}), 0);  // beside A's buried face x = 20 mm
-    const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 5});
-    EXPECT_LE(r.max_error, 2e-5) << "worst at (" << r.worst_point.transpose() << "), exact " << r.worst_exact;
+    const SdfCheckReport r =
+        CheckSdf(m, *sdf, {.random_points = 10000, .edge_points = 5000, .seed = 5});
+    EXPECT_LE(r.max_error, 2e-5) << "worst at (" << r.worst_point.transpose() << "), exact "
+                                 << r.worst_exact;
     EXPECT_EQ(r.wrong_sign_far, 0);
   }
 }
@@ -300,14 +313,16 @@ TEST(Sdf, CacheRoundTripAndBatchedQueries) {
   b->Query(pts.data(), n, vb.data(), gb.data());
   EXPECT_EQ(va, vb);
   EXPECT_EQ(ga, gb);
-  for (int i = 0; i < n; ++i) EXPECT_EQ(a->Value({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}), va[i]);
+  for (int i = 0; i < n; ++i)
+    EXPECT_EQ(a->Value({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}), va[i]);
   // Concurrent const queries from the pool give the same answers.
   GlobalPool().ParallelFor(40, [&](size_t c, int) {
     a->Query(pts.data() + 3 * 100 * c, 100, vp.data() + 100 * c, gp.data() + 300 * c);
   });
   EXPECT_EQ(vp, va);
   // A corrupt cache file is rebuilt, not trusted.
-  for (const auto& e : std::filesystem::directory_iterator(dir)) WriteFileAtomic(e.path().string(), "garbage");
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    WriteFileAtomic(e.path().string(), "garbage");
   auto c = Sdf::BuildCached(box, SdfOptions{.voxel_m = 0.0004}, dir, &loaded);
   EXPECT_FALSE(loaded);
   EXPECT_THROW(Sdf::Load(dir + "/none.safetensors"), Error);
@@ -324,7 +339,8 @@ TEST(Sdf, CacheRoundTripAndBatchedQueries) {
   }
   const std::string old_path = dir + "/old_format.safetensors";
   const double meta[8] = {0, 0, 0, 0.0004, 0.002, 1e-7, 0, 1};
-  SaveSafetensors(old_path, {{"meta", TensorView{DType::kF64, {8}, meta}}}, {{"format", "iwm-sdf-6"}});
+  SaveSafetensors(old_path, {{"meta", TensorView{DType::kF64, {8}, meta}}},
+                  {{"format", "iwm-sdf-6"}});
   try {
     Sdf::Load(old_path);
     ADD_FAILURE() << "old format accepted";
@@ -335,30 +351,36 @@ TEST(Sdf, CacheRoundTripAndBatchedQueries) {
 
 TEST(Sdf, AutomateSocketsMatchExactDistance) {
   const std::string dir = std::string(IWM_SHARED_DIR) + "/assets/automate";
-  if (!std::filesystem::exists(dir + "/mesh")) GTEST_SKIP() << "AutoMate assets absent (" << dir << ")";
+  if (!std::filesystem::exists(dir + "/mesh"))
+    GTEST_SKIP() << "AutoMate assets absent (" << dir << ")";
   // Five sockets fit the CI budget (scripts/sdf_accuracy.lua checks all 90): one with defects
   // repaired on load (00083), the tightest-clearance kind with the largest box (00783, memory
   // cap), the densest mesh (00015, 10,624 faces), and two below.
   // Two former failures at the 0.4 mm voxel of wide or interpenetrating assemblies: 00615
   // (overlapping pieces and coincident faces: the sign was wrong 0.5 mm from the surface) and
   // 00014 (a thin slot inside trilinear cells: 0.077 mm error).
-  const std::pair<const char*, double> cases[] = {
-      {"00083", 0.0004}, {"00783", 0.0004}, {"00015", 0.0004}, {"00615", 0.0008}, {"00014", 0.0008}};
+  const std::pair<const char*, double> cases[] = {{"00083", 0.0004},
+                                                  {"00783", 0.0004},
+                                                  {"00015", 0.0004},
+                                                  {"00615", 0.0008},
+                                                  {"00014", 0.0008}};
   for (const auto& [id, gap] : cases) {
     TriMesh m = LoadMesh(dir + "/mesh/" + id + "/asset_socket.obj");
     ValidateMesh(m);
     SdfOptions o;
     o.gap_m = gap;  // 0.4 mm: the median AutoMate gap (voxel 0.2 mm); 0.8 mm: voxel 0.4 mm
     auto sdf = Sdf::BuildCached(m, o, std::string(IWM_TEST_TMP) + "/assets_sdf_automate");
-    const SdfCheckReport r = CheckSdf(m, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 4});
-    EXPECT_LE(r.max_error, 2e-5) << id << " worst at (" << r.worst_point.transpose() << "), exact " << r.worst_exact;
+    const SdfCheckReport r =
+        CheckSdf(m, *sdf, {.random_points = 20000, .edge_points = 10000, .seed = 4});
+    EXPECT_LE(r.max_error, 2e-5) << id << " worst at (" << r.worst_point.transpose() << "), exact "
+                                 << r.worst_exact;
     EXPECT_EQ(r.wrong_sign_far, 0) << id;
     EXPECT_GT(r.edge_points, 5000) << id;
     EXPECT_LE(sdf->MemoryBytes(), 32e6) << id;
     RecordProperty(std::string("max_error_um_") + id, static_cast<int>(r.max_error * 1e6));
-    std::printf("%s: voxel %.3f mm, %d points (%d near edges), p99 %.4f mm, max %.4f mm, %.1f MB\n", id,
-                sdf->voxel() * 1e3, r.points, r.edge_points, r.p99_error * 1e3, r.max_error * 1e3,
-                sdf->MemoryBytes() / 1e6);
+    std::printf("%s: voxel %.3f mm, %d points (%d near edges), p99 %.4f mm, max %.4f mm, %.1f MB\n",
+                id, sdf->voxel() * 1e3, r.points, r.edge_points, r.p99_error * 1e3,
+                r.max_error * 1e3, sdf->MemoryBytes() / 1e6);
   }
 }
 
@@ -369,11 +391,15 @@ TEST(Sdf, AutomateSocketsMatchExactDistance) {
 // coordinates, every batch length around the lane width and the prefetching threshold, and
 // calls without gradients.
 TEST(Sdf, BatchedQueryBitIdenticalToScalar) {
-  auto same = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b)); };
+  auto same = [](double a, double b) {
+    return std::memcmp(&a, &b, sizeof a) == 0 || (std::isnan(a) && std::isnan(b));
+  };
   TriMesh open_box = testing::Box(0.02, 0.02, 0.02);
   open_box.faces.conservativeResize(10, 3);
-  const TriMesh overlap = testing::Join(testing::Join(testing::Box(0.02, 0.02, 0.02), testing::Box(0.02, 0.02, 0.02, 0.01, 0.005, 0.0)),
-                                        testing::Box(0.02, 0.02, 0.02, 0.0, 0.0, 0.02));
+  const TriMesh overlap =
+      testing::Join(testing::Join(testing::Box(0.02, 0.02, 0.02),
+                                  testing::Box(0.02, 0.02, 0.02, 0.01, 0.005, 0.0)),
+                    testing::Box(0.02, 0.02, 0.02, 0.0, 0.0, 0.02));
   GeneratorOptions gen;
   gen.seed = 3;
   gen.count = 12;
@@ -393,13 +419,15 @@ TEST(Sdf, BatchedQueryBitIdenticalToScalar) {
     std::vector<double> pts;
     // Near the surface (many exact and winding cells), anywhere in the lattice, and beyond it.
     Rng srng(4);
-    const SurfaceSamples ss = Concat(SampleSurface(*c.mesh, 6000, srng), SampleSharpEdges(*c.mesh, 0.0003));
+    const SurfaceSamples ss =
+        Concat(SampleSurface(*c.mesh, 6000, srng), SampleSharpEdges(*c.mesh, 0.0003));
     for (int i = 0; i < ss.num(); ++i)
       for (int k = 0; k < 3; ++k) pts.push_back(ss.points(i, k) + rng.Uniform(-0.0006, 0.0006));
     for (int i = 0; i < 6000; ++i)
       for (int k = 0; k < 3; ++k) pts.push_back(rng.Uniform(lo[k] - 0.004, hi[k] + 0.004));
     const double inf = std::numeric_limits<double>::infinity(), nan = std::nan("");
-    const double odd[][3] = {{nan, 0.01, 0.01}, {0.01, 0.01, inf}, {-inf, 0.0, 0.0}, {0.01, nan, nan}};
+    const double odd[][3] = {
+        {nan, 0.01, 0.01}, {0.01, 0.01, inf}, {-inf, 0.0, 0.0}, {0.01, nan, nan}};
     for (const auto& o : odd) pts.insert(pts.end(), o, o + 3);
     const int64_t n = static_cast<int64_t>(pts.size() / 3);
     EXPECT_GT(sdf->CountExact(pts.data(), n), n / 20) << c.name;
@@ -408,9 +436,11 @@ TEST(Sdf, BatchedQueryBitIdenticalToScalar) {
       Vector3d g;
       ref[i] = sdf->ValueAndGradient({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}, &g);
       for (int k = 0; k < 3; ++k) ref_g[3 * i + k] = g[k];
-      ASSERT_TRUE(same(ref[i], sdf->Value({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]}))) << c.name << " point " << i;
+      ASSERT_TRUE(same(ref[i], sdf->Value({pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]})))
+          << c.name << " point " << i;
     }
-    for (int k = 0; k < 4; ++k) EXPECT_TRUE(std::isnan(ref[n - 4 + k]) == (k != 1 && k != 2)) << c.name;
+    for (int k = 0; k < 4; ++k)
+      EXPECT_TRUE(std::isnan(ref[n - 4 + k]) == (k != 1 && k != 2)) << c.name;
     // Whole batch, with and without gradients, then batches of every length 1..40 and around
     // 4096 (the prefetching threshold) at shifting offsets.
     std::vector<std::pair<int64_t, int64_t>> batches = {{0, n}};
@@ -425,8 +455,9 @@ TEST(Sdf, BatchedQueryBitIdenticalToScalar) {
         bool ok = same(v[i], ref[at + i]) && same(v_only[i], ref[at + i]);
         for (int k = 0; k < 3; ++k) ok &= same(g[3 * i + k], ref_g[3 * (at + i) + k]);
         if (!ok && bad++ < 5)
-          ADD_FAILURE() << c.name << ": point " << at + i << " (" << pts[3 * (at + i)] << ", " << pts[3 * (at + i) + 1]
-                        << ", " << pts[3 * (at + i) + 2] << ") batched " << v[i] << " scalar " << ref[at + i];
+          ADD_FAILURE() << c.name << ": point " << at + i << " (" << pts[3 * (at + i)] << ", "
+                        << pts[3 * (at + i) + 1] << ", " << pts[3 * (at + i) + 2] << ") batched "
+                        << v[i] << " scalar " << ref[at + i];
       }
     }
     EXPECT_EQ(bad, 0) << c.name;

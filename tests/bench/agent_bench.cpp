@@ -72,7 +72,8 @@ void BM_Update(benchmark::State& st, const char* preset, bool depth) {
     up.DrawNoise(rng, &nz);
     benchmark::DoNotOptimize(up.Step(b, nz));
   }
-  st.counters["GFLOP/s"] = benchmark::Counter(up.Flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["GFLOP/s"] =
+      benchmark::Counter(up.Flops() * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["GFLOP"] = up.Flops() * 1e-9;
   st.counters["faults/it"] = double(MinorFaults() - f0) / double(st.iterations());
 }
@@ -92,7 +93,8 @@ void BM_Plan(benchmark::State& st, const char* preset, bool depth) {
   const long f0 = MinorFaults();
   for (auto _ : st) agent.Act(depth ? d.data() : nullptr, p.data(), n, false, out.data());
   const double flops = agent.planner().FlopsPerCall(n) + 2.0 * n * agent.model().EncoderMacs();
-  st.counters["GFLOP/s"] = benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["GFLOP/s"] =
+      benchmark::Counter(flops * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
   st.counters["GFLOP"] = flops * 1e-9;
   st.counters["faults/it"] = double(MinorFaults() - f0) / double(st.iterations());
 }
@@ -127,8 +129,8 @@ void BM_Gemm(benchmark::State& st) {
     run();
     benchmark::DoNotOptimize(c.data());
   }
-  st.counters["GFLOP/s"] = benchmark::Counter(2.0 * m * k * n * 1e-9,
-                                              benchmark::Counter::kIsIterationInvariantRate);
+  st.counters["GFLOP/s"] =
+      benchmark::Counter(2.0 * m * k * n * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
 // A small agent (the learning test's size: latent 64, mlp 128, 16 channels, 48x48 depth,
@@ -197,15 +199,46 @@ BENCHMARK(BM_SmallBusy)
     ->ArgsProduct({{1, 2}, {0, 1, 2}, {0, 1}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
-BENCHMARK(BM_Gemm)->ArgsProduct({{1, 2}, {256, 1024}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Gemm)
+    ->ArgsProduct({{1, 2}, {256, 1024}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_Encode256)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Update, 1M_blind, "1M", false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Update, 1M_depth, "1M", true)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Update, 5M_blind, "5M", false)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Update, 5M_depth, "5M", true)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Plan, 1M_blind, "1M", false)->ArgsProduct({{1, 2}, {1, 16}})->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Plan, 1M_depth, "1M", true)->ArgsProduct({{1, 2}, {1, 16}})->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Plan, 5M_blind, "5M", false)->ArgsProduct({{1, 2}, {1, 16}})->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK_CAPTURE(BM_Plan, 5M_depth, "5M", true)->ArgsProduct({{1, 2}, {1, 16}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK_CAPTURE(BM_Update, 1M_blind, "1M", false)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Update, 1M_depth, "1M", true)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Update, 5M_blind, "5M", false)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Update, 5M_depth, "5M", true)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Plan, 1M_blind, "1M", false)
+    ->ArgsProduct({{1, 2}, {1, 16}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Plan, 1M_depth, "1M", true)
+    ->ArgsProduct({{1, 2}, {1, 16}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Plan, 5M_blind, "5M", false)
+    ->ArgsProduct({{1, 2}, {1, 16}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_Plan, 5M_depth, "5M", true)
+    ->ArgsProduct({{1, 2}, {1, 16}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 BENCHMARK_MAIN();

@@ -93,7 +93,9 @@ void RunSocketBuild(benchmark::State& state, const char* id) {
   state.SetLabel(id);
 }
 
-void BM_SdfBuildAutomateSocket(benchmark::State& state) { RunSocketBuild(state, kIds[state.range(0)]); }
+void BM_SdfBuildAutomateSocket(benchmark::State& state) {
+  RunSocketBuild(state, kIds[state.range(0)]);
+}
 BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 5)->Unit(benchmark::kSecond)->Iterations(1);
 
 // The sockets that took over 10 s on one core (session 3's full run), built as above;
@@ -101,7 +103,9 @@ BENCHMARK(BM_SdfBuildAutomateSocket)->DenseRange(0, 5)->Unit(benchmark::kSecond)
 // outside the timed loop).
 const char* kSlowIds[] = {"00471", "00004", "00320", "00074", "00681", "00301", "00192", "00030"};
 
-void BM_SdfBuildSlowSocket(benchmark::State& state) { RunSocketBuild(state, kSlowIds[state.range(0)]); }
+void BM_SdfBuildSlowSocket(benchmark::State& state) {
+  RunSocketBuild(state, kSlowIds[state.range(0)]);
+}
 BENCHMARK(BM_SdfBuildSlowSocket)->DenseRange(0, 7)->Unit(benchmark::kSecond)->Iterations(1);
 
 // The BVH walk the build leans on (MeshQuery::Walk): 20,000 points near socket 00015 (its
@@ -114,7 +118,8 @@ void BM_MeshQueryWalk(benchmark::State& state) {
   std::vector<Eigen::Vector3d> pts;
   for (int i = 0; i < 20000; ++i) {
     const int v = i % l.socket.num_vertices();
-    pts.emplace_back(l.socket.vertices(v, 0) + rng.Uniform(-0.001, 0.001), l.socket.vertices(v, 1) + rng.Uniform(-0.001, 0.001),
+    pts.emplace_back(l.socket.vertices(v, 0) + rng.Uniform(-0.001, 0.001),
+                     l.socket.vertices(v, 1) + rng.Uniform(-0.001, 0.001),
                      l.socket.vertices(v, 2) + rng.Uniform(-0.001, 0.001));
   }
   std::vector<std::pair<double, int>> found;
@@ -137,7 +142,8 @@ BENCHMARK(BM_MeshQueryWalk)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 void RunQuery(benchmark::State& state, bool random, int threads = 0) {
   if (!HaveData(state)) return;
   const Loaded& l = Get(0);
-  static std::shared_ptr<const Sdf> sdf = Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
+  static std::shared_ptr<const Sdf> sdf =
+      Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
   const int n = static_cast<int>(state.range(0));
   std::vector<double> pts(3 * static_cast<size_t>(n)), val(n), grad(3 * static_cast<size_t>(n));
   Rng rng(3);
@@ -149,16 +155,20 @@ void RunQuery(benchmark::State& state, bool random, int threads = 0) {
     Rng srng(1);
     const SurfaceSamples s = SampleSurface(l.plug, std::min(n, 2000), srng);
     for (int i = 0; i < n; ++i)
-      for (int k = 0; k < 3; ++k) pts[3 * i + k] = s.points(i % s.num(), k) + rng.Uniform(-0.001, 0.001);
+      for (int k = 0; k < 3; ++k)
+        pts[3 * i + k] = s.points(i % s.num(), k) + rng.Uniform(-0.001, 0.001);
   }
   for (auto _ : state) {
-    if (threads > 0) sdf->QueryParallel(pts.data(), n, val.data(), grad.data(), threads);
-    else sdf->Query(pts.data(), n, val.data(), grad.data());
+    if (threads > 0)
+      sdf->QueryParallel(pts.data(), n, val.data(), grad.data(), threads);
+    else
+      sdf->Query(pts.data(), n, val.data(), grad.data());
     benchmark::DoNotOptimize(val.data());
   }
   state.SetItemsProcessed(state.iterations() * n);
-  state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(state.iterations()) * n * 1e-9,
-                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["ns_per_point"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * n * 1e-9,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 void BM_SdfQuery(benchmark::State& state) { RunQuery(state, false); }
 void BM_SdfQueryRandom(benchmark::State& state) { RunQuery(state, true); }
@@ -166,7 +176,9 @@ BENCHMARK(BM_SdfQuery)->Arg(1000)->Arg(16384);
 BENCHMARK(BM_SdfQueryRandom)->Arg(16384);
 // Sdf::QueryParallel over <threads> pool workers; ns_per_point is wall time per point (use
 // --benchmark_filter with real time in mind: UseRealTime).
-void BM_SdfQueryRandomParallel(benchmark::State& state) { RunQuery(state, true, static_cast<int>(state.range(1))); }
+void BM_SdfQueryRandomParallel(benchmark::State& state) {
+  RunQuery(state, true, static_cast<int>(state.range(1)));
+}
 BENCHMARK(BM_SdfQueryRandomParallel)->ArgsProduct({{16384, 65536}, {1, 2}})->UseRealTime();
 
 void BM_SdfQueryContact(benchmark::State& state) {
@@ -174,11 +186,13 @@ void BM_SdfQueryContact(benchmark::State& state) {
   const int which = static_cast<int>(state.range(0));
   const Loaded& l = Get(which);
   static std::map<int, std::shared_ptr<const Sdf>> sdfs;
-  if (!sdfs.count(which)) sdfs[which] = Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
+  if (!sdfs.count(which))
+    sdfs[which] = Sdf::BuildCached(l.socket, OptionsFor(l), "/tmp/iwm_bench_sdf_cache");
   const Sdf& sdf = *sdfs[which];
   const int n = static_cast<int>(state.range(1));
   Rng srng(1);
-  const SurfaceSamples s = Concat(SampleSurface(l.plug, std::max(1, n * 3 / 4), srng), SampleSharpEdges(l.plug, 0.002));
+  const SurfaceSamples s =
+      Concat(SampleSurface(l.plug, std::max(1, n * 3 / 4), srng), SampleSharpEdges(l.plug, 0.002));
   const int m = std::min(n, s.num());
   std::vector<double> body(3 * static_cast<size_t>(m)), val(m), grad(body.size());
   for (int i = 0; i < m; ++i)
@@ -189,7 +203,8 @@ void BM_SdfQueryContact(benchmark::State& state) {
   int64_t exact_points = 0;
   for (int step = 0; step < kPoses; ++step) {
     // The plug in the socket frame: lifted by z (0-3 mm), tilted by a about x (up to 0.1 deg).
-    const double z = 0.0015 * (1 + std::cos(step * 2 * 3.14159265358979 / kPoses)), a = 0.002 * std::sin(step * 0.1);
+    const double z = 0.0015 * (1 + std::cos(step * 2 * 3.14159265358979 / kPoses)),
+                 a = 0.002 * std::sin(step * 0.1);
     const double ca = std::cos(a), sa = std::sin(a);
     for (int i = 0; i < m; ++i) {
       const double* b = &body[3 * i];
@@ -207,9 +222,11 @@ void BM_SdfQueryContact(benchmark::State& state) {
     step = (step + 1) % kPoses;
   }
   state.SetItemsProcessed(state.iterations() * m);
-  state.counters["ns_per_point"] = benchmark::Counter(static_cast<double>(state.iterations()) * m * 1e-9,
-                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["exact_share"] = static_cast<double>(exact_points) / (static_cast<double>(kPoses) * m);
+  state.counters["ns_per_point"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * m * 1e-9,
+                         benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["exact_share"] =
+      static_cast<double>(exact_points) / (static_cast<double>(kPoses) * m);
   state.counters["points"] = m;
   state.SetLabel(kIds[which]);
 }

@@ -41,10 +41,11 @@ void StartCpu() { g_cpu0 = ProcessCpu(); }
 void Rate(benchmark::State& state, double flops_per_iter, long faults) {
   const double cpu = ProcessCpu() - g_cpu0;
   state.counters["GFLOP/cpu-s"] = flops_per_iter * state.iterations() / std::max(cpu, 1e-9) / 1e9;
-  state.counters["GFLOP/s"] = benchmark::Counter(flops_per_iter * state.iterations(),
-                                                 benchmark::Counter::kIsRate,
-                                                 benchmark::Counter::kIs1000);
-  state.counters["faults/iter"] = static_cast<double>(faults) / std::max<int64_t>(1, state.iterations());
+  state.counters["GFLOP/s"] =
+      benchmark::Counter(flops_per_iter * state.iterations(), benchmark::Counter::kIsRate,
+                         benchmark::Counter::kIs1000);
+  state.counters["faults/iter"] =
+      static_cast<double>(faults) / std::max<int64_t>(1, state.iterations());
 }
 
 void Randomise(Tensor& t, Rng& rng) {
@@ -97,17 +98,22 @@ void BM_LinearFwdBwd(benchmark::State& state) {
   state.SetLabel(std::to_string(threads) + " thread(s), ThreadPool");
   SetGlobalThreads(1);
 }
-BENCHMARK(BM_LinearFwdBwd)->Args({256, 1})->Args({256, 2})->Args({1024, 1})->Args({1024, 2})
-    ->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_LinearFwdBwd)
+    ->Args({256, 1})
+    ->Args({256, 2})
+    ->Args({1024, 1})
+    ->Args({1024, 2})
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 
 // ---- conv stack ----
 struct ConvSpec {
-  int c, o, k, s, h;   // in channels, out channels, kernel, stride, input size
+  int c, o, k, s, h;  // in channels, out channels, kernel, stride, input size
   int oh() const { return (h - k) / s + 1; }
   double macs(int b) const { return double(b) * oh() * oh() * o * c * k * k; }
 };
-constexpr ConvSpec kStack[4] = {{1, 32, 7, 2, 96}, {32, 32, 5, 2, 45}, {32, 32, 3, 2, 21},
-                                {32, 32, 3, 1, 10}};
+constexpr ConvSpec kStack[4] = {
+    {1, 32, 7, 2, 96}, {32, 32, 5, 2, 45}, {32, 32, 3, 2, 21}, {32, 32, 3, 1, 10}};
 
 // fwd + dW for all layers, dX for all but the first (its input is the image).
 double ConvStackFlops(int b) {
@@ -162,7 +168,8 @@ void BM_ConvStackFwdBwd(benchmark::State& state) {
   std::vector<std::unique_ptr<Conv2d>> convs;
   for (int l = 0; l < 4; ++l) {
     const ConvSpec& s = kStack[l];
-    convs.push_back(std::make_unique<Conv2d>(s.c, s.o, s.k, s.s, rng, l < 3 ? Act::kRelu : Act::kNone));
+    convs.push_back(
+        std::make_unique<Conv2d>(s.c, s.o, s.k, s.s, rng, l < 3 ? Act::kRelu : Act::kNone));
   }
   Tensor img = Tensor::Image(b, 1, 96, 96);
   for (int64_t i = 0; i < img.size(); ++i) img.at(i) = rng.UniformF() - 0.5f;
@@ -173,7 +180,7 @@ void BM_ConvStackFwdBwd(benchmark::State& state) {
     t.Reset();
     Var h = t.Input(img);
     for (int l = 0; l < 4; ++l) {
-      h = convs[l]->Forward(h);   // ReLU fused into the first three
+      h = convs[l]->Forward(h);  // ReLU fused into the first three
     }
     t.Backward(h, seed);
   };
@@ -188,8 +195,12 @@ void BM_ConvStackFwdBwd(benchmark::State& state) {
   state.SetLabel(std::to_string(threads) + " thread(s)");
   SetGlobalThreads(1);
 }
-BENCHMARK(BM_ConvStackFwdBwd)->Args({256, 1})->Args({256, 2})->Unit(benchmark::kMillisecond)
-    ->UseRealTime()->MinTime(3.0);
+BENCHMARK(BM_ConvStackFwdBwd)
+    ->Args({256, 1})
+    ->Args({256, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(3.0);
 
 // ---- row ops ----
 // FLOPs counted per element: layer norm fwd 8 (mean, centre, square, sum, scale, affine),
@@ -206,8 +217,9 @@ void BM_OnePassReference(benchmark::State& state) {
     benchmark::DoNotOptimize(y.data());
   }
   Rate(state, 2.0 * x.size(), 0);
-  state.counters["GB/s"] = benchmark::Counter(8.0 * x.size() * state.iterations(),
-                                              benchmark::Counter::kIsRate, benchmark::Counter::kIs1000);
+  state.counters["GB/s"] =
+      benchmark::Counter(8.0 * x.size() * state.iterations(), benchmark::Counter::kIsRate,
+                         benchmark::Counter::kIs1000);
   state.SetLabel("y = 2x + 1, one pass (read x, write y)");
 }
 BENCHMARK(BM_OnePassReference)->Unit(benchmark::kMicrosecond)->UseRealTime();
@@ -238,16 +250,25 @@ void BM_RowOpFwdBwd(benchmark::State& state) {
   Rate(state, (kLayerNorm ? 20.0 : 10.0) * x.size(), MinorFaults() - f0);
   // Forward reads x, writes y; backward reads x (or y), dy, writes dx: 5 tensor passes,
   // plus the input copy onto the tape (read + write).
-  state.counters["GB/s"] = benchmark::Counter(7.0 * 4 * x.size() * state.iterations(),
-                                              benchmark::Counter::kIsRate, benchmark::Counter::kIs1000);
+  state.counters["GB/s"] =
+      benchmark::Counter(7.0 * 4 * x.size() * state.iterations(), benchmark::Counter::kIsRate,
+                         benchmark::Counter::kIs1000);
   state.SetLabel(std::string(kLayerNorm ? "layer norm" : "SimNorm(8)") + " 256x512 fwd+bwd, " +
                  std::to_string(threads) + " thread(s)");
   SetGlobalThreads(1);
 }
-BENCHMARK(BM_RowOpFwdBwd<true>)->Name("BM_LayerNormFwdBwd")->Arg(1)->Arg(2)
-    ->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK(BM_RowOpFwdBwd<false>)->Name("BM_SimNormFwdBwd")->Arg(1)->Arg(2)
-    ->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_RowOpFwdBwd<true>)
+    ->Name("BM_LayerNormFwdBwd")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
+BENCHMARK(BM_RowOpFwdBwd<false>)
+    ->Name("BM_SimNormFwdBwd")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace iwm::nn

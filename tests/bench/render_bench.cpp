@@ -44,7 +44,11 @@ void BM_RenderOneThread(benchmark::State& state) {
   state.counters["triangles"] = d.scene.num_triangles();
 }
 BENCHMARK(BM_RenderOneThread)
-    ->Args({1, 96})->Args({2, 96})->Args({3, 96})->Args({2, 160})->Args({2, 320})
+    ->Args({1, 96})
+    ->Args({2, 96})
+    ->Args({3, 96})
+    ->Args({2, 160})
+    ->Args({2, 320})
     ->Unit(benchmark::kMicrosecond);
 
 // Two envs (scenes) rendered in parallel by a pool of n threads, 8 frames per env per call,
@@ -55,13 +59,14 @@ void BM_RenderPool(benchmark::State& state) {
   ThreadPool pool(threads);
   std::vector<DemoScene> scenes;
   for (int i = 0; i < envs; ++i) {
-    scenes.push_back(MakeInsertionDemoScene({.detail = static_cast<int>(state.range(0)),
-                                             .plug_gap_m = 0.005 + 0.002 * i}));
+    scenes.push_back(MakeInsertionDemoScene(
+        {.detail = static_cast<int>(state.range(0)), .plug_gap_m = 0.005 + 0.002 * i}));
   }
   const DepthCamera cam(Config(96, false));
   WarmUpContexts(pool, 96, 96);
   std::vector<std::vector<float>> out(envs, std::vector<float>(cam.num_pixels()));
-  pool.ParallelFor(envs, [&](size_t i, int) { cam.Render(scenes[i].scene, scenes[i].X_WH, out[i]); });
+  pool.ParallelFor(envs,
+                   [&](size_t i, int) { cam.Render(scenes[i].scene, scenes[i].X_WH, out[i]); });
   constexpr int kFrames = 8;
   for (auto _ : state) {
     pool.ParallelFor(envs, [&](size_t i, int) {
@@ -73,8 +78,18 @@ void BM_RenderPool(benchmark::State& state) {
 }
 // Wall-clock rate (what a training loop sees) and rate per process CPU-second (per core,
 // the figure that does not depend on what else runs on the machine).
-BENCHMARK(BM_RenderPool)->Args({2, 1})->Args({2, 2})->Args({1, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_RenderPool)->Args({2, 1})->Args({2, 2})->Args({1, 2})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime();
+BENCHMARK(BM_RenderPool)
+    ->Args({2, 1})
+    ->Args({2, 2})
+    ->Args({1, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_RenderPool)
+    ->Args({2, 1})
+    ->Args({2, 2})
+    ->Args({1, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime();
 
 void BM_RenderWithNoise(benchmark::State& state) {
   const DemoScene d = MakeInsertionDemoScene({.detail = 2});
@@ -110,7 +125,8 @@ BENCHMARK(BM_NoiseOnly)->Unit(benchmark::kMicrosecond);
 
 // Decimating a 100k-triangle visual mesh to the 3000-triangle budget (done once per mesh).
 void BM_Decimate(benchmark::State& state) {
-  const assets::TriMesh heavy = Concat(MakeCylinder(0.01, 0.04, 4000), MakeBox({0.03, 0.03, 0.01}, 80));
+  const assets::TriMesh heavy =
+      Concat(MakeCylinder(0.01, 0.04, 4000), MakeBox({0.03, 0.03, 0.01}, 80));
   for (auto _ : state) {
     assets::TriMesh d = Decimate(heavy, 3000);
     benchmark::DoNotOptimize(d.faces.data());

@@ -8,7 +8,6 @@
 // assemblies. The oracle action keeps the plug in contact for most of the episode, which is the
 // expensive case. Counters: integrator steps and contact evaluations per control step.
 #include <benchmark/benchmark.h>
-
 #include <sys/resource.h>
 #include <time.h>
 
@@ -19,8 +18,8 @@
 #include "assets/automate.h"
 #include "assets/generator.h"
 #include "core/thread_pool.h"
-#include "sim/asset_adapter.h"
 #include "sim/analytic_shapes.h"
+#include "sim/asset_adapter.h"
 #include "sim/env_pool.h"
 #include "sim/insertion_env.h"
 #include "sim/world.h"
@@ -47,8 +46,10 @@ void OracleAction(const InsertionEnv& env, double* a) {
   const Eigen::Vector3d e = p.goal_fingertip.p - p.fingertip.p;
   const double h = (p.plug.p - p.goal_plug.p).z();
   Eigen::Vector3d d = e;
-  if (e.head<2>().norm() > 0.0007 && h > dd - 0.002) d.z() = std::max(0.0, dd + 0.004 - h);
-  else d.z() = std::max(e.z(), -0.006);
+  if (e.head<2>().norm() > 0.0007 && h > dd - 0.002)
+    d.z() = std::max(0.0, dd + 0.004 - h);
+  else
+    d.z() = std::max(e.z(), -0.006);
   const Eigen::Vector3d r = RotationError(p.goal_fingertip.q, p.fingertip.q);
   for (int k = 0; k < 3; ++k) {
     a[k] = std::clamp(d(k) / 0.01, -1.0, 1.0);
@@ -151,8 +152,14 @@ void BM_EnvStepAssembly(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_EnvStepAssembly)
-    ->Args({0, 0})->Args({0, 1})->Args({1, 0})->Args({1, 1})->Args({2, 0})->Args({2, 1})
-    ->Unit(benchmark::kMillisecond)->MinTime(2.0);
+    ->Args({0, 0})
+    ->Args({0, 1})
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(2.0);
 
 void BM_EnvPhysics(benchmark::State& state) {
   InsertionEnv env(std::make_shared<SceneConfig>(), Panda(), Peg(), Rng(1));
@@ -222,11 +229,22 @@ void BM_Pool(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n * 128);
 }
 BENCHMARK(BM_Pool)
-    ->Args({2, 1, 0})->Args({2, 2, 0})->Args({8, 1, 0})->Args({8, 2, 0})->Args({32, 1, 0})
+    ->Args({2, 1, 0})
+    ->Args({2, 2, 0})
+    ->Args({8, 1, 0})
+    ->Args({8, 2, 0})
+    ->Args({32, 1, 0})
     ->Args({32, 2, 0})
-    ->Args({2, 1, 1})->Args({2, 2, 1})->Args({8, 1, 1})->Args({8, 2, 1})->Args({32, 1, 1})
+    ->Args({2, 1, 1})
+    ->Args({2, 2, 1})
+    ->Args({8, 1, 1})
+    ->Args({8, 2, 1})
+    ->Args({32, 1, 1})
     ->Args({32, 2, 1})
-    ->Unit(benchmark::kMillisecond)->MinTime(1.0)->UseRealTime()->MeasureProcessCPUTime();
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime();
 
 // How well N envs split over 2 threads, independent of the machine's load: every env step of
 // a pool (oracle actions, auto-reset included) is timed on its own with the thread's CPU clock
@@ -288,8 +306,14 @@ void BM_PoolBalance(benchmark::State& state) {
   state.counters["speedup_lpt"] = serial / lpt2;
   state.counters["reset_share"] = reset_share / serial;
 }
-BENCHMARK(BM_PoolBalance)->Args({2, 0})->Args({8, 0})->Args({32, 0})->Args({2, 1})->Args({8, 1})
-    ->Iterations(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PoolBalance)
+    ->Args({2, 0})
+    ->Args({8, 0})
+    ->Args({32, 0})
+    ->Args({2, 1})
+    ->Args({8, 1})
+    ->Iterations(1)
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace iwm::sim

@@ -62,8 +62,10 @@ std::shared_ptr<const ContactAssembly> SquarePeg() {
 void Oracle(const Pose& tip, const Pose& goal_tip, double height, double dd, double* a) {
   const Eigen::Vector3d e = goal_tip.p - tip.p;
   Eigen::Vector3d d = e;
-  if (e.head<2>().norm() > 0.0007 && height > dd - 0.002) d.z() = std::max(0.0, dd + 0.004 - height);
-  else d.z() = std::max(e.z(), -0.006);
+  if (e.head<2>().norm() > 0.0007 && height > dd - 0.002)
+    d.z() = std::max(0.0, dd + 0.004 - height);
+  else
+    d.z() = std::max(e.z(), -0.006);
   const Eigen::Vector3d r = RotationError(goal_tip.q, tip.q);
   for (int k = 0; k < 3; ++k) {
     a[k] = std::clamp(d(k) / 0.01, -1.0, 1.0);
@@ -76,7 +78,8 @@ Pose ActionTarget(const Pose& tip, const double* a) {
   Pose t = tip;
   t.p += 0.01 * Eigen::Vector3d(a[0], a[1], a[2]);
   const Eigen::Vector3d w = 0.01 * Eigen::Vector3d(a[3], a[4], a[5]);
-  if (w.norm() > 1e-6) t.q = (Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized())) * tip.q).normalized();
+  if (w.norm() > 1e-6)
+    t.q = (Eigen::Quaterniond(Eigen::AngleAxisd(w.norm(), w.normalized())) * tip.q).normalized();
   return t;
 }
 
@@ -173,7 +176,8 @@ class MjTwin {
     mj_kinematics(m, d);
     const double* hp = d->xpos + 3 * hand_;
     const double* hq = d->xquat + 4 * hand_;
-    const Pose X_GH(Eigen::Vector3d(hp[0], hp[1], hp[2]), Eigen::Quaterniond(hq[0], hq[1], hq[2], hq[3]));
+    const Pose X_GH(Eigen::Vector3d(hp[0], hp[1], hp[2]),
+                    Eigen::Quaterniond(hq[0], hq[1], hq[2], hq[3]));
     SetPose(d->qpos + plug_qadr_, d->qpos + plug_qadr_ + 3, X_GH * X_HP);
     plug_offset_ = (X_GH * X_HP).p - p.plug.p;
     // Robot gravity compensation: +m g at every robot body's centre of mass.
@@ -291,8 +295,8 @@ void BM_MuJoCo(benchmark::State& state) {
     return;
   }
   const double offset_um = mj.plug_offset().norm() * 1e6;
-  state.SetLabel("MuJoCo " + std::string(mj_versionString()) + ", " +
-                 std::to_string(kSubsteps) + " substeps");
+  state.SetLabel("MuJoCo " + std::string(mj_versionString()) + ", " + std::to_string(kSubsteps) +
+                 " substeps");
   const double dd = env.assembly().disassembly_dist;
   const TruePoses p0 = env.Poses();
   Pose goal_tip = p0.goal_fingertip, goal_plug = p0.goal_plug;

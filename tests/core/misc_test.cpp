@@ -59,10 +59,10 @@ TEST(Progress, LogsALineNowAndThenWhenNotATerminal) {
   testing::internal::CaptureStderr();
   {
     Progress p(100, "evaluate", false);
-    p.Update(10);                          // too soon after the start: quiet
+    p.Update(10);  // too soon after the start: quiet
     std::this_thread::sleep_for(std::chrono::milliseconds(700));
-    p.Update(20, "ok");                    // the interval has passed: one log line
-    p.Update(30);                          // too soon again
+    p.Update(20, "ok");  // the interval has passed: one log line
+    p.Update(30);        // too soon again
     p.Finish();
   }
   const std::string out = testing::internal::GetCapturedStderr();
@@ -70,7 +70,8 @@ TEST(Progress, LogsALineNowAndThenWhenNotATerminal) {
   EXPECT_EQ(out.find('\r'), std::string::npos) << "no terminal control in a log: " << out;
   EXPECT_NE(out.find("evaluate  20/100"), std::string::npos) << out;
   EXPECT_EQ(out.find("10/100"), std::string::npos) << out;
-  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 2) << "the interval line and the summary: " << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 2)
+      << "the interval line and the summary: " << out;
   EXPECT_LT(out.find("20/100"), out.find("30/100")) << "the summary comes last: " << out;
 }
 

@@ -84,8 +84,8 @@ TEST(ReaderFuzz, Json) {
   // Oversized: nesting far past the limit, numbers past double, a very long number.
   fuzz::ExpectNamedError(LoadJson, std::string(100000, '['), "nests arrays and objects too deeply",
                          "100000 open brackets");
-  fuzz::ExpectNamedError(LoadJson, std::string(5000, '{') + "\"a\":1", "nests arrays and objects too deeply",
-                         "5000 open braces");
+  fuzz::ExpectNamedError(LoadJson, std::string(5000, '{') + "\"a\":1",
+                         "nests arrays and objects too deeply", "5000 open braces");
   fuzz::Outcome big;
   fuzz::Expect(LoadJson, "[1e999, -1e999]", "numbers past double", &big);
   std::string digits(100002, '9'), text(1 << 20, 'x');

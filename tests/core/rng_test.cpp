@@ -1,11 +1,12 @@
 #include "core/rng.h"
-#include "core/error.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <set>
 #include <vector>
+
+#include "core/error.h"
 
 namespace iwm {
 namespace {

@@ -77,10 +77,9 @@ TEST(Safetensors, StandardLayout) {
   std::vector<float> a = {1, 2, 3};
   std::vector<uint8_t> b = {9};
   std::vector<int64_t> c = {5};
-  const std::string bytes =
-      EncodeSafetensors({{"a", {DType::kF32, {3}, a.data()}},
-                         {"b", {DType::kU8, {1}, b.data()}},
-                         {"c", {DType::kI64, {1}, c.data()}}});
+  const std::string bytes = EncodeSafetensors({{"a", {DType::kF32, {3}, a.data()}},
+                                               {"b", {DType::kU8, {1}, b.data()}},
+                                               {"c", {DType::kI64, {1}, c.data()}}});
   const uint64_t n = HeaderLen(bytes);
   EXPECT_EQ((8 + n) % 8, 0u);  // data starts 8-byte aligned
   const auto h = nlohmann::json::parse(bytes.substr(8, n));
@@ -143,12 +142,14 @@ TEST(Safetensors, RejectsEveryKindOfCorruptHeader) {
   ExpectCorrupt(h(R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]},
                       "b":{"dtype":"F32","shape":[18446744073709551615,0],"data_offsets":[12,12]}})"),
                 "tensor 'b': shape entries must be non-negative 64-bit integers");
-  ExpectCorrupt(h(R"({"a":{"dtype":"F64","shape":[4294967296,4294967296,4],"data_offsets":[0,12]}})"),
-                "tensor 'a': shape [4294967296,4294967296,4] has too many elements");
+  ExpectCorrupt(
+      h(R"({"a":{"dtype":"F64","shape":[4294967296,4294967296,4],"data_offsets":[0,12]}})"),
+      "tensor 'a': shape [4294967296,4294967296,4] has too many elements");
   ExpectCorrupt(h(R"({"a":{"dtype":"U8","shape":[4611686018427387904,2],"data_offsets":[0,12]}})"),
                 "the element count overflows");
-  ExpectCorrupt(h(R"({"__metadata__":{"k":1},"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]}})"),
-                "metadata");
+  ExpectCorrupt(
+      h(R"({"__metadata__":{"k":1},"a":{"dtype":"F32","shape":[3],"data_offsets":[0,12]}})"),
+      "metadata");
 }
 
 TEST(Safetensors, WriterRefusesShapesWhoseCountOverflows) {
@@ -161,7 +162,8 @@ TEST(Safetensors, WriterRefusesShapesWhoseCountOverflows) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("save_tensors: tensor 'w': shape [1099511627776,"
                                          "1099511627776] has too many elements"),
-              std::string::npos) << e.what();
+              std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(SaveSafetensors(Tmp("overflow"), {{"w", {DType::kU8, {big, big, 0}, nullptr}},
                                                  {"v", {DType::kU8, {big, big}, nullptr}}}),
@@ -185,7 +187,8 @@ TEST(Safetensors, TruncatedFileOnDisk) {
 
 TEST(Safetensors, GetChecksNameDtypeShape) {
   std::vector<float> a = {1, 2};
-  auto f = SafetensorsFile::FromBytes(EncodeSafetensors({{"a", {DType::kF32, {2}, a.data()}}}), "x");
+  auto f =
+      SafetensorsFile::FromBytes(EncodeSafetensors({{"a", {DType::kF32, {2}, a.data()}}}), "x");
   EXPECT_THROW(f->Get("b"), Error);
   EXPECT_THROW(f->Get("a", DType::kF16, {2}), Error);
   EXPECT_THROW(f->Get("a", DType::kF32, {1, 2}), Error);

@@ -3,6 +3,8 @@
 // reduced result against its own serial sum. Run as a single rank (no launcher: every
 // collective is the identity) and under `mpirun -np 2` (tests/dist/CMakeLists.txt). Uses
 // EXPECT only around collectives, so a failing rank still joins every later collective.
+#include "dist/dist.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -10,7 +12,6 @@
 #include <vector>
 
 #include "core/error.h"
-#include "dist/dist.h"
 
 namespace iwm::dist {
 namespace {
@@ -115,7 +116,8 @@ TEST(Dist, BadArgumentsFailOnEveryRankBeforeAnyMessage) {
     ADD_FAILURE() << "root out of range accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("iwm.dist.broadcast: root must be a rank (got "),
-              std::string::npos) << e.what();
+              std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(Gather("x", -1), Error);
   EXPECT_THROW(SetBucketBytes(8), Error);

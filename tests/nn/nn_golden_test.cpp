@@ -85,8 +85,8 @@ TEST(NnGolden, MatchesPyTorchOutputsAndGradients) {
   Var log_std = AddScalar(Scale(AddScalar(Tanh(raw), 1.0f), 6.0f), -10.0f);
   Var u = mu + Exp(log_std) * eps;
   Var a_pi = Tanh(u);
-  Var loss_pi = Mean(Log(AddScalar(Scale(Square(a_pi), -1.0f), 1.0f + 1e-6f))) +
-                Mean(Softplus(u)) + Mean(Sigmoid(mu));
+  Var loss_pi = Mean(Log(AddScalar(Scale(Square(a_pi), -1.0f), 1.0f + 1e-6f))) + Mean(Softplus(u)) +
+                Mean(Sigmoid(mu));
   Var loss = Scale(loss_cons, 20.0f) + Scale(loss_q, 0.1f) + loss_pi;
   all.ZeroGrad();
   t.Backward(loss);

@@ -82,7 +82,10 @@ TEST_F(NnGradCheck, Elementwise) {
   GradCheck("add row", {&a, &row}, [&](Tape& t) { return t.Param(a) + t.Param(row); });
   GradCheck("sub row", {&a, &row}, [&](Tape& t) { return t.Param(a) - t.Param(row); });
   GradCheck("mul row", {&a, &row}, [&](Tape& t) { return t.Param(a) * t.Param(row); });
-  GradCheck("mul self", {&a}, [&](Tape& t) { Var x = t.Param(a); return x * x; });
+  GradCheck("mul self", {&a}, [&](Tape& t) {
+    Var x = t.Param(a);
+    return x * x;
+  });
   GradCheck("scale", {&a}, [&](Tape& t) { return Scale(t.Param(a), -1.7f); });
   GradCheck("add_scalar", {&a}, [&](Tape& t) { return AddScalar(t.Param(a), 0.3f); });
   GradCheck("square", {&a}, [&](Tape& t) { return Square(t.Param(a)); });
@@ -97,7 +100,9 @@ TEST_F(NnGradCheck, Elementwise) {
 
 TEST_F(NnGradCheck, ShapeAndReductions) {
   Parameter a = MakeParam("a", 3, 5, rng), b = MakeParam("b", 3, 2, rng);
-  GradCheck("concat", {&a, &b}, [&](Tape& t) { return Concat({t.Param(a), t.Param(b), t.Param(a)}); });
+  GradCheck("concat", {&a, &b}, [&](Tape& t) {
+    return Concat({t.Param(a), t.Param(b), t.Param(a)});
+  });
   GradCheck("slice", {&a}, [&](Tape& t) { return SliceCols(t.Param(a), 1, 3); });
   GradCheck("two slices", {&a}, [&](Tape& t) {
     Var x = t.Param(a);
@@ -161,7 +166,7 @@ TEST_F(NnGradCheck, NormsSoftmaxLosses) {
   GradCheck("log_softmax", {&x}, [&](Tape& t) { return LogSoftmax(t.Param(x)); });
   GradCheck("log_softmax groups", {&x}, [&](Tape& t) { return LogSoftmax(t.Param(x), 4); });
   Tensor target(3, 16);
-  for (int r = 0; r < 3; ++r) {   // two-hot rows
+  for (int r = 0; r < 3; ++r) {  // two-hot rows
     target(r, 2 + 3 * r) = 0.3f;
     target(r, 3 + 3 * r) = 0.7f;
   }

@@ -73,14 +73,18 @@ TEST(NnTape, ReuseInferenceAndErrors) {
   ExpectError([&] { Relu(y3); }, "stale input");
   Var a = t.Input(Tensor(2, 4)), b = t.Input(Tensor(3, 4));
   ExpectError([&] { Add(a, b); }, "nn.add: shapes [2, 4] and [3, 4] differ");
-  ExpectError([&] { lin.Forward(b.valid() ? t.Input(Tensor(2, 5)) : b); }, "input has 5 features (expected 4");
+  ExpectError([&] { lin.Forward(b.valid() ? t.Input(Tensor(2, 5)) : b); },
+              "input has 5 features (expected 4");
   ExpectError([&] { t.Backward(a); }, "loss must be 1 x 1");
   Var parts[2];
   ExpectError([&] { Split(a, {1, 2}, parts); }, "nn.split: widths sum to 3 (expected 4 columns)");
   ExpectError([&] { SimNorm(t.Input(Tensor(2, 12)), 8); }, "do not split into groups of 8");
   ExpectError([&] { Conv2dOp(a, t.Input(Tensor(2, 9)), Var{}, 3, 1); }, "not an image batch");
-  ExpectError([&] { CheckFinite(Tensor::FromVector(1, 2, {1.0f, NAN}), "nn.input"); },
-                   "nn.input: non-finite value nan at row 1, col 2");
+  ExpectError(
+      [&] {
+        CheckFinite(Tensor::FromVector(1, 2, {1.0f, NAN}), "nn.input");
+      },
+      "nn.input: non-finite value nan at row 1, col 2");
 }
 
 TEST(NnOps, ValuesMatchHandComputation) {
@@ -173,7 +177,8 @@ TEST(NnOps, ShiftAugmentReplicatesEdges) {
         bool all = true;
         for (int y = 0; y < 5 && all; ++y)
           for (int x = 0; x < 5 && all; ++x)
-            all = out(s, y * 5 + x) == img(s, std::clamp(y + dy, 0, 4) * 5 + std::clamp(x + dx, 0, 4));
+            all = out(s, y * 5 + x) ==
+                  img(s, std::clamp(y + dy, 0, 4) * 5 + std::clamp(x + dx, 0, 4));
         found = all;
         shifted += all && (dx != 0 || dy != 0);
       }
@@ -189,7 +194,8 @@ TEST(NnLayers, InitNamesAndShapes) {
   double m = 0, v = 0;
   for (int64_t i = 0; i < lin.weight.value.size(); ++i) m += lin.weight.value.at(i);
   m /= lin.weight.value.size();
-  for (int64_t i = 0; i < lin.weight.value.size(); ++i) v += std::pow(lin.weight.value.at(i) - m, 2);
+  for (int64_t i = 0; i < lin.weight.value.size(); ++i)
+    v += std::pow(lin.weight.value.at(i) - m, 2);
   EXPECT_NEAR(std::sqrt(v / lin.weight.value.size()), 0.02, 0.001);
   EXPECT_EQ(lin.bias.value.flat().norm(), 0.0f);
   Conv2d conv(32, 32, 3, 1, rng);
@@ -199,11 +205,10 @@ TEST(NnLayers, InitNamesAndShapes) {
   ParameterSet ps = q.Parameters("q.");
   std::vector<std::string> names;
   for (size_t i = 0; i < ps.size(); ++i) names.push_back(ps.name(i));
-  EXPECT_EQ(names, (std::vector<std::string>{"q.0.weight", "q.0.bias", "q.0.ln.weight",
-                                             "q.0.ln.bias", "q.1.weight", "q.1.bias",
-                                             "q.1.ln.weight", "q.1.ln.bias", "q.2.weight",
-                                             "q.2.bias"}));
-  EXPECT_EQ(ps.Find("q.2.weight")->value.flat().norm(), 0.0f);   // zero-init head
+  EXPECT_EQ(names, (std::vector<std::string>{
+                       "q.0.weight", "q.0.bias", "q.0.ln.weight", "q.0.ln.bias", "q.1.weight",
+                       "q.1.bias", "q.1.ln.weight", "q.1.ln.bias", "q.2.weight", "q.2.bias"}));
+  EXPECT_EQ(ps.Find("q.2.weight")->value.flat().norm(), 0.0f);  // zero-init head
   EXPECT_EQ(q.NumParameters(), 518 * 512 + 512 + 1024 + 512 * 512 + 512 + 1024 + 512 * 101 + 101);
   Ensemble ens(5, {518, {512, 512}, 101, Act::kNone, 0.01f, true}, rng);
   EXPECT_EQ(ens.Parameters().Find("0.weight")->shape, (std::vector<int64_t>{5, 512, 518}));
@@ -288,7 +293,7 @@ TEST(NnOptim, AdamMatchesTheTorchRule) {
   }
   p.grad.at(0) = NAN;
   ExpectError([&] { opt.Step(); }, "nn.adam: non-finite gradient in 'p'");
-  EXPECT_NEAR(p.value.at(1), val[1], 1e-6);   // unchanged
+  EXPECT_NEAR(p.value.at(1), val[1], 1e-6);  // unchanged
   ExpectError([&] { opt.AddGroup(ps, 0.1f); }, "already in group");
 }
 
@@ -301,7 +306,7 @@ TEST(NnOptim, ClipAndPolyak) {
   ps.Add(b, "b");
   EXPECT_FLOAT_EQ(ClipGradNorm(ps, 1.0f), 5.0f);
   EXPECT_NEAR(GradNorm(ps), 1.0f, 1e-5);
-  EXPECT_FLOAT_EQ(ClipGradNorm(ps, 20.0f), GradNorm(ps));   // below the limit: unchanged
+  EXPECT_FLOAT_EQ(ClipGradNorm(ps, 20.0f), GradNorm(ps));  // below the limit: unchanged
   Parameter ta("a", {2}, 1, 2), tb("b", {2}, 1, 2);
   ParameterSet target;
   target.Add(ta, "a");
@@ -334,7 +339,8 @@ TEST(NnCheckpoint, RoundTripAndExactMismatchMessages) {
   opt2.AddGroup(ps2, 1e-3f);
   LoadCheckpoint(path, ps2, &opt2);
   for (size_t i = 0; i < ps.size(); ++i) {
-    for (int64_t k = 0; k < ps[i].value.size(); ++k) ASSERT_EQ(ps[i].value.at(k), ps2[i].value.at(k));
+    for (int64_t k = 0; k < ps[i].value.size(); ++k)
+      ASSERT_EQ(ps[i].value.at(k), ps2[i].value.at(k));
   }
   EXPECT_EQ(opt2.steps(), 1);
   EXPECT_EQ(opt2.slots()[0].m.at(0), opt.slots()[0].m.at(0));
@@ -347,12 +353,13 @@ TEST(NnCheckpoint, RoundTripAndExactMismatchMessages) {
   Mlp wider({6, {8}, 5, Act::kNone}, rng3);
   ParameterSet ps3 = wider.Parameters("pi.");
   const Tensor before = ps3[0].value;
-  ExpectError([&] { LoadParameters(*file, ps3, "", false); },
-                   "'pi.1.weight' has shape [4,8] (expected [5,8]); 'pi.1.bias' has shape [4] (expected [5])");
-  EXPECT_EQ(ps3[0].value.at(0), before.at(0));   // all or nothing
+  ExpectError(
+      [&] { LoadParameters(*file, ps3, "", false); },
+      "'pi.1.weight' has shape [4,8] (expected [5,8]); 'pi.1.bias' has shape [4] (expected [5])");
+  EXPECT_EQ(ps3[0].value.at(0), before.at(0));  // all or nothing
   ParameterSet renamed = net.Parameters("policy.");
   ExpectError([&] { LoadParameters(*file, renamed, "", false); },
-                   "missing 'policy.0.weight' (expected F32 [8,6])");
+              "missing 'policy.0.weight' (expected F32 [8,6])");
   ParameterSet fewer;
   fewer.Add(net.Parameters("pi.")[0], "pi.0.weight");
   ExpectError([&] { LoadParameters(*file, fewer, "pi.", true); }, "unexpected 'pi.0.bias' F32 [8]");

@@ -110,7 +110,7 @@ TEST(NnTrain, SameSeedAndThreadsIsBitwiseRepeatable) {
 
 TEST(NnTrain, OneAndTwoThreadsAgree) {
   Rng rng(10);
-  Tensor x(520, 96);   // 520 x 5*128 layer norms exceed the row-split threshold
+  Tensor x(520, 96);  // 520 x 5*128 layer norms exceed the row-split threshold
   for (int64_t i = 0; i < x.size(); ++i) x.at(i) = rng.NormalF();
   Tensor img = Tensor::Image(12, 1, 40, 40);
   for (int64_t i = 0; i < img.size(); ++i) img.at(i) = rng.NormalF();

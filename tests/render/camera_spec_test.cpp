@@ -1,9 +1,10 @@
 // The camera construction rules (render/camera_spec.h): a scene file's sensor and mounts, the
 // external view's own intrinsics, a request's overrides and noise, and the named errors.
+#include "render/camera_spec.h"
+
 #include <gtest/gtest.h>
 
 #include "core/error.h"
-#include "render/camera_spec.h"
 
 namespace iwm::render {
 namespace {
@@ -86,8 +87,9 @@ TEST(CameraSpec, CustomPoseAndUnknownMount) {
   EXPECT_EQ(ResolveCamera(File(), r, "t").name, "custom");
   CameraRequest bad;
   bad.mount = "side";
-  EXPECT_NE(ErrorOf(File(), bad).find("unknown mount 'side' (expected one of: alt, default, "
-                                      "external)"),
+  EXPECT_NE(ErrorOf(File(), bad)
+                .find("unknown mount 'side' (expected one of: alt, default, "
+                      "external)"),
             std::string::npos);
 }
 

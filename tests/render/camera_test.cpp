@@ -1,4 +1,6 @@
 // Exact geometry, clipping, determinism and threading of the depth camera.
+#include "render/camera.h"
+
 #include <gtest/gtest.h>
 
 #include <cstring>
@@ -7,7 +9,6 @@
 
 #include "core/error.h"
 #include "core/thread_pool.h"
-#include "render/camera.h"
 #include "render/gl_context.h"
 #include "render/primitives.h"
 #include "test_scenes.h"
@@ -94,15 +95,17 @@ TEST(DepthCamera, NearAndFarClipToTheInvalidValue) {
   // its centre is inside [near, far] (pixels within 1 mm of a limit are not judged).
   const double a = 70 * M_PI / 180;  // rotated about x: depth grows with the image row
   Scene s;
-  s.Add(MakePlane(10, 10), Pose(Eigen::Vector3d(0, 0, 0.35),
-                                Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()))),
+  s.Add(MakePlane(10, 10),
+        Pose(Eigen::Vector3d(0, 0, 0.35),
+             Eigen::Quaterniond(Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()))),
         "ramp", 0);
   const std::vector<float> img = RenderAt(cam, s);
   const auto& k = c.intrinsics;
   int valid = 0, invalid = 0;
   for (int r = 0; r < 96; ++r) {
     // Ray through the pixel centre: (x, y, 1) t; plane: n . (p - p0) = 0.
-    const Eigen::Vector3d nrm = Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d nrm =
+        Eigen::AngleAxisd(a, Eigen::Vector3d::UnitX()) * Eigen::Vector3d::UnitZ();
     const Eigen::Vector3d ray((48.5 - k.cx) / k.fx, (r + 0.5 - k.cy) / k.fy, 1.0);
     const double t = nrm.dot(Eigen::Vector3d(0, 0, 0.35)) / nrm.dot(ray);
     const double zp = t;  // ray z component is 1
@@ -208,7 +211,8 @@ TEST(DepthCamera, MeshesUploadOnceAndAreFreedAfterTheirLastOwner) {
 TEST(DepthCamera, ResolutionsAndSizesAreChecked) {
   // Sizes interleaved on one thread (each size has its own context).
   for (int rep = 0; rep < 2; ++rep) {
-    for (auto [w, h] : {std::pair{96, 96}, std::pair{320, 240}, std::pair{64, 48}, std::pair{17, 5}}) {
+    for (auto [w, h] :
+         {std::pair{96, 96}, std::pair{320, 240}, std::pair{64, 48}, std::pair{17, 5}}) {
       const DepthCamera cam(TestConfig(w, h));
       const auto img = RenderAt(cam, PlaneScene(0.4));
       ASSERT_EQ(img.size(), static_cast<size_t>(w * h));
@@ -266,8 +270,10 @@ namespace {
 TEST(RenderMesh, ClosedMeshesAreCulledAndInwardOnesFlipped) {
   EXPECT_TRUE(RenderMesh::Make(MakeBox({1, 1, 1}, 3), 0)->closed());
   EXPECT_TRUE(RenderMesh::Make(MakeCylinder(0.1, 0.2, 17), 0)->closed());
-  EXPECT_TRUE(RenderMesh::Make(MakeBlockWithHole({0.08, 0.06, 0.04}, 0.012, 0.03, 32), 0)->closed());
-  EXPECT_TRUE(RenderMesh::Make(MakeBlockWithHole({0.08, 0.08, 0.04}, 0.012, 0.03, 64), 0)->closed());
+  EXPECT_TRUE(
+      RenderMesh::Make(MakeBlockWithHole({0.08, 0.06, 0.04}, 0.012, 0.03, 32), 0)->closed());
+  EXPECT_TRUE(
+      RenderMesh::Make(MakeBlockWithHole({0.08, 0.08, 0.04}, 0.012, 0.03, 64), 0)->closed());
   EXPECT_FALSE(RenderMesh::Make(MakePlane(1, 1), 0)->closed());
   // An inside-out box renders exactly like the box.
   assets::TriMesh box = MakeBox({0.2, 0.2, 0.2}, 2), inverted = box;
@@ -278,7 +284,8 @@ TEST(RenderMesh, ClosedMeshesAreCulledAndInwardOnesFlipped) {
   EXPECT_TRUE(b->closed());
   const DepthCamera cam(testing::TestConfig());
   Scene sa, sb;
-  const Pose X(Eigen::Vector3d(0.03, -0.02, 0.5), Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(1, 1, 0).normalized())));
+  const Pose X(Eigen::Vector3d(0.03, -0.02, 0.5),
+               Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d(1, 1, 0).normalized())));
   sa.Add(a, X, "box");
   sb.Add(b, X, "inverted");
   std::vector<float> ia(cam.num_pixels()), ib(cam.num_pixels());

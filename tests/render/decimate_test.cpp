@@ -1,11 +1,12 @@
 // Vertex-clustering decimation: budgets, shape preservation, determinism, robustness.
+#include "render/decimate.h"
+
 #include <gtest/gtest.h>
 
 #include <vector>
 
 #include "core/error.h"
 #include "render/camera.h"
-#include "render/decimate.h"
 #include "render/primitives.h"
 #include "test_scenes.h"
 
@@ -14,9 +15,10 @@ namespace {
 
 assets::TriMesh HeavyMesh() {
   // A finely tessellated plug-like shape: 19k triangles.
-  assets::TriMesh m = Concat(MakeCylinder(0.01, 0.04, 2000),
-                             Transformed(MakeBox({0.03, 0.03, 0.01}, 30), Eigen::Matrix3d::Identity(),
-                                         Eigen::Vector3d(0, 0, 0.045)));
+  assets::TriMesh m =
+      Concat(MakeCylinder(0.01, 0.04, 2000),
+             Transformed(MakeBox({0.03, 0.03, 0.01}, 30), Eigen::Matrix3d::Identity(),
+                         Eigen::Vector3d(0, 0, 0.045)));
   m.name = "heavy";
   return m;
 }
@@ -41,8 +43,10 @@ TEST(Decimate, KeepsTheShapeInDepth) {
   const assets::TriMesh heavy = HeavyMesh();
   const assets::TriMesh light = Decimate(heavy, 1500);
   // Bounding boxes agree to within a cell.
-  const Eigen::RowVector3d lo_h = heavy.vertices.colwise().minCoeff(), hi_h = heavy.vertices.colwise().maxCoeff();
-  const Eigen::RowVector3d lo_l = light.vertices.colwise().minCoeff(), hi_l = light.vertices.colwise().maxCoeff();
+  const Eigen::RowVector3d lo_h = heavy.vertices.colwise().minCoeff(),
+                           hi_h = heavy.vertices.colwise().maxCoeff();
+  const Eigen::RowVector3d lo_l = light.vertices.colwise().minCoeff(),
+                           hi_l = light.vertices.colwise().maxCoeff();
   EXPECT_LT((lo_h - lo_l).cwiseAbs().maxCoeff(), 0.004);
   EXPECT_LT((hi_h - hi_l).cwiseAbs().maxCoeff(), 0.004);
   // Depth images from 6-12 cm differ little.
@@ -64,8 +68,8 @@ TEST(Decimate, KeepsTheShapeInDepth) {
     }
   }
   ASSERT_GT(both, 500);
-  EXPECT_LT(err / both, 0.001);          // mean depth error under 1 mm
-  EXPECT_LT(differ, both / 10);          // silhouettes agree on 90% of the object
+  EXPECT_LT(err / both, 0.001);  // mean depth error under 1 mm
+  EXPECT_LT(differ, both / 10);  // silhouettes agree on 90% of the object
 }
 
 TEST(Decimate, DeterministicAndRobust) {

@@ -1,4 +1,6 @@
 // PNG writers and the MJPG episode recorder.
+#include "render/image_io.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -7,7 +9,6 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
-#include "render/image_io.h"
 #include "render/recorder.h"
 #include "test_scenes.h"
 

@@ -1,4 +1,6 @@
 // The noise model's statistics match its parameters.
+#include "render/noise.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,7 +8,6 @@
 
 #include "core/error.h"
 #include "render/camera.h"
-#include "render/noise.h"
 #include "test_scenes.h"
 
 namespace iwm::render {
@@ -120,15 +121,15 @@ TEST(Noise, GrazingSurfacesDropAndFacingOnesDoNot) {
   const DepthCamera cam(c);
   auto dropped_fraction = [&](double tilt_deg) {
     Scene s;
-    s.Add(MakePlane(20, 20), Pose(Eigen::Vector3d(0, 0, 0.5),
-                                  Eigen::Quaterniond(Eigen::AngleAxisd(
-                                      tilt_deg * M_PI / 180, Eigen::Vector3d::UnitY()))),
+    s.Add(MakePlane(20, 20),
+          Pose(Eigen::Vector3d(0, 0, 0.5), Eigen::Quaterniond(Eigen::AngleAxisd(
+                                               tilt_deg * M_PI / 180, Eigen::Vector3d::UnitY()))),
           "plane", 0);
     std::vector<float> img(cam.num_pixels());
     cam.RenderFromCamera(s, Pose(), img);
     // Count only pixels whose viewing angle is clearly on one side of the threshold.
-    const Eigen::Vector3d n =
-        Eigen::AngleAxisd(tilt_deg * M_PI / 180, Eigen::Vector3d::UnitY()) * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d n = Eigen::AngleAxisd(tilt_deg * M_PI / 180, Eigen::Vector3d::UnitY()) *
+                              Eigen::Vector3d::UnitZ();
     std::vector<char> judged(img.size(), 0);
     std::vector<float> clean = img;
     Rng rng(9);

@@ -17,7 +17,9 @@ inline CameraConfig TestConfig(int w = 96, int h = 96) {
   return c;
 }
 
-inline Pose At(double x, double y, double z) { return Pose(Eigen::Vector3d(x, y, z), Eigen::Quaterniond::Identity()); }
+inline Pose At(double x, double y, double z) {
+  return Pose(Eigen::Vector3d(x, y, z), Eigen::Quaterniond::Identity());
+}
 
 // A plane facing the camera (identity camera pose looks along +z) at depth z.
 inline Scene PlaneScene(double z, double size = 20.0) {
@@ -34,7 +36,8 @@ inline Scene ClutterScene(double shift = 0.0) {
   s.Add(MakePlane(2, 2, 4), Pose(Eigen::Vector3d(0, 0, 0.5), down), "table", 0);
   s.Add(MakeBlockWithHole({0.08, 0.06, 0.04}, 0.012, 0.03, 32),
         Pose(Eigen::Vector3d(0.02 + shift, 0.01, 0.5), down), "socket", 0);
-  s.Add(MakeCylinder(0.01, 0.05, 24), Pose(Eigen::Vector3d(-0.01, 0, 0.3 + shift), down), "plug", 0);
+  s.Add(MakeCylinder(0.01, 0.05, 24), Pose(Eigen::Vector3d(-0.01, 0, 0.3 + shift), down), "plug",
+        0);
   s.Add(MakeBox({0.02, 0.01, 0.05}), At(-0.01, 0.02, 0.28), "finger_l", 0);
   s.Add(MakeBox({0.02, 0.01, 0.05}), At(-0.01, -0.02, 0.28), "finger_r", 0);
   return s;

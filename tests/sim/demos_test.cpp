@@ -1,4 +1,6 @@
 // Disassembly demonstrations (generated in the simulator) and the imitation term.
+#include "sim/demos.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,7 +10,6 @@
 #include "core/thread_pool.h"
 #include "sim/analytic_shapes.h"
 #include "sim/demo_generator.h"
-#include "sim/demos.h"
 
 namespace iwm::sim {
 namespace {
@@ -50,7 +51,8 @@ TEST(Demos, NonFinitePathsAreNamedErrors) {
     } catch (const Error& e) {
       const std::string m = e.what();
       EXPECT_NE(m.find("sim.load_demos: " + path + ": fingertip_pos[2][3][3] is "),
-                std::string::npos) << m;
+                std::string::npos)
+          << m;
       EXPECT_NE(m.find("(expected finite positions in metres)"), std::string::npos) << m;
     }
   }

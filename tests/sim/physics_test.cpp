@@ -74,8 +74,10 @@ bool ScriptedInsert(InsertionEnv& env, double* final_height) {
     const double h = (p.plug.p - p.goal_plug.p).z();
     double a[6];
     Eigen::Vector3d d = e;
-    if (lateral > 0.0007 && h > dd - 0.002) d.z() = std::max(0.0, (dd + 0.004) - h);
-    else d.z() = std::max(e.z(), -0.006);
+    if (lateral > 0.0007 && h > dd - 0.002)
+      d.z() = std::max(0.0, (dd + 0.004) - h);
+    else
+      d.z() = std::max(e.z(), -0.006);
     for (int k = 0; k < 3; ++k) a[k] = std::clamp(d(k) / 0.01, -1.0, 1.0);
     const Eigen::Vector3d r = RotationError(p.goal_fingertip.q, p.fingertip.q);
     for (int k = 0; k < 3; ++k) a[3 + k] = std::clamp(r(k) / 0.01, -1.0, 1.0);

@@ -45,7 +45,8 @@ TEST(ReaderFuzz, Demos) {
 }
 
 TEST(ReaderFuzz, RobotUrdf) {
-  const std::string valid = ReadFile(std::string(IWM_SOURCE_DIR) + "/models/franka_panda/panda.urdf");
+  const std::string valid =
+      ReadFile(std::string(IWM_SOURCE_DIR) + "/models/franka_panda/panda.urdf");
   const fuzz::Loader load = [](const std::string& xml) { ParseUrdf(xml, "fuzz.urdf"); };
   fuzz::Run(load, valid, 250, 11);
   // Oversized values: masses, inertias and limits past double, NaN, a huge joint count.

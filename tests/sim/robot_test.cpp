@@ -44,8 +44,9 @@ TEST(RobotSpec, LoadsOurFrankaModel) {
   EXPECT_DOUBLE_EQ(tip.X_PJ.p.z(), 0.1034);
   double total = 0;
   for (const auto& l : r.links) total += l.mass;
-  EXPECT_NEAR(total, 0.629769 + 4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 +
-                         0.735522 + 0.73 + 2 * 0.0297 + 1e-6,
+  EXPECT_NEAR(total,
+              0.629769 + 4.970684 + 0.646926 + 3.228604 + 3.587895 + 1.225946 + 1.666555 +
+                  0.735522 + 0.73 + 2 * 0.0297 + 1e-6,
               1e-9);
 }
 
