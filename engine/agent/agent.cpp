@@ -78,7 +78,8 @@ void Agent::SetReducer(GradientReducer* reducer) {
 // the same bits on every copy.
 void Agent::SyncPropStats() {
   const int P = cfg_.prop_dim;
-  std::vector<double> v(1 + 2 * size_t(P));
+  std::vector<double>& v = sync_sums_;  // sized once: no allocation per update
+  v.resize(1 + 2 * size_t(P));
   const double pn = double(pending_.n);
   v[0] = pn;
   for (int j = 0; j < P; ++j) {

@@ -121,6 +121,7 @@ class Agent {
   };
   bool sync_stats_ = false;
   Moments synced_, pending_;
+  std::vector<double> sync_sums_;  // SyncPropStats' scratch
   Rng rng_act_, rng_update_;
   int64_t env_steps_ = 0, updates_ = 0, episodes_ = 0;
   std::vector<uint8_t> t0_;  // per env: the next Act starts an episode
