@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "agent/parallel.h"
 #include "core/error.h"
 #include "core/thread_pool.h"
 

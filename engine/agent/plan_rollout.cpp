@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include "agent/parallel.h"
 #include "agent/planner.h"
 #include "core/rng.h"
 
@@ -37,7 +36,8 @@ int PlanRollout::Begin(const Mat& z) {
 
 // Layer 0 of a [z, a] head at t = 0, where the S samples of an env share z: W_z z + b once
 // per env, plus W_a a per sample (saves (S - 1) L M multiply-adds per env and head).
-void PlanRollout::SharedFirstLayer(const Mlp& m, MlpCache& c, const Mat& z_env, int rows) {
+void PlanRollout::SharedFirstLayer(const MlpBlock& m, MlpBlockCache& c, const Mat& z_env,
+                                   int rows) {
   const int L = cfg_.latent_dim, A = cfg_.action_dim, S = cfg_.num_samples;
   const int out = m.first_out();
   MatMap W(m.store()->Value(m.ids()[0].w), out, L + A);

@@ -80,7 +80,7 @@ class PlanRollout {
 
  private:
   void Rollout(const Mat& z_env, int rows, const int pair[2], const float* eps_final);
-  void SharedFirstLayer(const Mlp& m, MlpCache& c, const Mat& z_env, int rows);
+  void SharedFirstLayer(const MlpBlock& m, MlpBlockCache& c, const Mat& z_env, int rows);
 
   WorldModel& wm_;
   AgentConfig cfg_;
@@ -91,7 +91,7 @@ class PlanRollout {
   std::vector<Mat> acts_;          // H of (N*S) x A
   std::vector<Mat> pi_acts_;       // H of (N*P) x A
   Mat hz_, z_, zp_, a_h_, eps_;
-  MlpCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_, term_c_;
+  MlpBlockCache dyn_c_, rew_c_, q_c_, pi_c_, prior_pi_c_, prior_dyn_c_, term_c_;
   std::vector<float> alive_, values_, qtmp_, qtmp2_;
   std::vector<int> idx_;
   Rng* mask_rng_ = nullptr;  // set during Evaluate when dropout_in_eval

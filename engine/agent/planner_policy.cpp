@@ -38,7 +38,7 @@ class PolicyPlanner final : public Planner {
   WorldModel& wm_;
   AgentConfig cfg_;
   int n_env_ = 0;
-  MlpCache pi_c_;
+  MlpBlockCache pi_c_;
   std::vector<float> eps_;
   Mat a_;
 };

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "agent/parallel.h"
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/kernels.h"
 
 namespace iwm::agent {
 
@@ -101,61 +101,22 @@ void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* ds
 float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
   FloatBuf& g = store.grads();
   if (reducer_ != nullptr) reducer_->Reduce(g.data(), g.size());  // data-parallel mean
-  // Squared norm in fixed parts summed in order: the same result for any thread count.
-  constexpr int kParts = 64;
-  const size_t total = g.size();
-  double part[kParts];
-  ParallelParts(kParts, 8, [&](int, int64_t q0, int64_t q1) {
-    for (int64_t q = q0; q < q1; ++q) {
-      // Eight interleaved sums (lane i % 8 from the part's start), added in lane order:
-      // a fixed order that vectorizes.
-      const float* gp = g.data();
-      const size_t e0 = total * q / kParts, e1 = total * (q + 1) / kParts;
-      double lane[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-      size_t i = e0;
-      for (; i + 8 <= e1; i += 8)
-        for (int j = 0; j < 8; ++j) lane[j] += double(gp[i + j]) * gp[i + j];
-      for (int j = 0; i < e1; ++i, ++j) lane[j] += double(gp[i]) * gp[i];
-      double acc = 0.0;
-      for (int j = 0; j < 8; ++j) acc += lane[j];
-      part[q] = acc;
-    }
-  });
-  double sq = 0.0;
-  for (int q = 0; q < kParts; ++q) sq += part[q];
-  const float norm = static_cast<float>(std::sqrt(sq));
-  const float coef = std::min(1.0f, cfg_.grad_clip_norm / (norm + 1e-6f));
+  const float norm = static_cast<float>(std::sqrt(nn::SquaredNorm(g.data(), int64_t(g.size()))));
+  const float coef = nn::ClipCoef(norm, cfg_.grad_clip_norm);
   st.step += 1;
-  const float b1 = 0.9f, b2 = 0.999f;
-  const float bc1 = 1.0f - static_cast<float>(std::pow(0.9, double(st.step)));
-  const float bc2s = std::sqrt(1.0f - static_cast<float>(std::pow(0.999, double(st.step))));
-  float* __restrict p = store.values().data();
-  float* __restrict m = st.m.data();
-  float* __restrict v = st.v.data();
-  const float* __restrict gr = g.data();
+  const nn::AdamStepScale scale(0.9, 0.999, eps, st.step);
   // One parallel pass over the whole store (elementwise, so any split gives the same bits);
   // each part walks the parameters overlapping its range for their learning rates. The
   // clipped gradient is not stored back (the grads keep their pre-clip values until the
-  // next ZeroGrad): one memory stream less. update.cpp builds with -fno-math-errno, so the
-  // square roots vectorize.
+  // next ZeroGrad): one memory stream less.
   const auto& params = store.params();
-  ParallelParts(int64_t(total), 65536, [&](int, int64_t e0, int64_t e1) {
+  ParallelParts(int64_t(g.size()), 65536, [&](int, int64_t e0, int64_t e1) {
     for (const ParamInfo& info : params) {
       const int64_t lo = std::max(e0, int64_t(info.offset));
       const int64_t hi = std::min(e1, int64_t(info.offset + info.size));
       if (lo >= hi) continue;
-      const float lr = info.group == 1 ? lr_group1 : cfg_.lr;
-      const float step_size = lr / bc1;
-#pragma omp simd
-      for (int64_t i = lo; i < hi; ++i) {
-        const float gi = gr[i] * coef;
-        const float mi = m[i] * b1 + (1.0f - b1) * gi;
-        const float vi = v[i] * b2 + (1.0f - b2) * gi * gi;
-        m[i] = mi;
-        v[i] = vi;
-        const float denom = std::sqrt(vi) / bc2s + eps;
-        p[i] -= step_size * (mi / denom);
-      }
+      nn::AdamUpdate(scale, info.group == 1 ? lr_group1 : cfg_.lr, coef, g.data(), st.m.data(),
+                     st.v.data(), store.values().data(), lo, hi);
     }
   });
   return norm;
@@ -265,7 +226,7 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   wm_.reward().Backward(rew_cache_, dlog_, true, &dx_sum_);
   float val_loss = 0.0f;
   for (int k = 0; k < K; ++k) {
-    MlpCache& qc = q_cache_[k];
+    MlpBlockCache& qc = q_cache_[k];
     qc.Input(n, L + A) = x;
     const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
     if (use_mask) qc.mask = nz.mask_val[k];
@@ -328,7 +289,7 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
   std::vector<float>* ys = pys_;
   Mat* probs = pprobs_;
   for (int h = 0; h < 2; ++h) {
-    MlpCache& c = qpi_cache_[h];
+    MlpBlockCache& c = qpi_cache_[h];
     WorldModel::Concat(z, a_pi_, &c.Input(n, L + A));
     const bool use_mask = nz.mask_pi[h].size() > 0;
     if (use_mask) c.mask = nz.mask_pi[h];
@@ -442,16 +403,8 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
   PolicyStep(b, nz, &s);
   // Polyak update of the target Q ensemble.
   FloatBuf& tv = wm_.target().values();
-  const FloatBuf& mv = wm_.model().values();
-  const size_t off = wm_.q_offset();
-  // Elementwise, so the parallel split does not change any bit.
-  const float tau = cfg_.tau;
-  ParallelParts(int64_t(tv.size()), 65536, [&](int, int64_t i0, int64_t i1) {
-    float* __restrict t = tv.data();
-    const float* __restrict mm = mv.data() + off;
-#pragma omp simd
-    for (int64_t i = i0; i < i1; ++i) t[i] += tau * (mm[i] - t[i]);
-  });
+  nn::PolyakAverage(tv.data(), wm_.model().values().data() + wm_.q_offset(), int64_t(tv.size()),
+                    cfg_.tau);
   return s;
 }
 
@@ -461,7 +414,7 @@ double Updater::Flops() const {
   // input gradients are never formed).
   const int H = cfg_.horizon, B = cfg_.batch_size, K = cfg_.num_q;
   WorldModel& wm = wm_;
-  auto first = [](const Mlp& m) { return double(m.layers()[0].in) * m.layers()[0].out; };
+  auto first = [](const MlpBlock& m) { return double(m.layers()[0].in) * m.layers()[0].out; };
   const double E = double(wm.EncoderMacs()), D = double(wm.dynamics().Macs());
   const double R = double(wm.reward().Macs()), Q = double(wm.q(0).Macs());
   const double P = double(wm.pi().Macs());

@@ -102,10 +102,10 @@ class Updater {
   std::vector<float> shifted_;
   EncCache enc_target_, enc_online_;
   Mat z_next_;  // H*B x L, sg[enc(o_{t+1})]
-  MlpCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_, bc_cache_;
+  MlpBlockCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_, bc_cache_;
   Mat dbc_;
-  std::vector<MlpCache> dyn_cache_, q_cache_;
-  MlpCache qpi_cache_[2];
+  std::vector<MlpBlockCache> dyn_cache_, q_cache_;
+  MlpBlockCache qpi_cache_[2];
   Mat dxa_;  // policy step: action columns of the Q input gradient
   Mat dterm_, a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
   std::vector<Mat> zs_;  // zs_[t], t = 0..H

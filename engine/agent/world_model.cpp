@@ -112,7 +112,7 @@ WorldModel::Rollout WorldModel::RollOut(const Mat& z0, const std::vector<Mat>& a
             ")");
   Rollout r;
   r.latents.push_back(z0);
-  MlpCache dc, rc;
+  MlpBlockCache dc, rc;
   for (size_t t = 0; t < actions.size(); ++t) {
     const Mat& a = actions[t];
     IWM_CHECK(a.rows() == n && a.cols() == A, "agent.model:rollout: actions[", t + 1, "] is ",

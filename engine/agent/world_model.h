@@ -14,16 +14,46 @@
 #include <vector>
 
 #include "agent/config.h"
-#include "agent/conv_stack.h"
-#include "agent/nets.h"
-#include "agent/two_hot.h"
+#include "nn/block.h"
+#include "nn/conv_stack.h"
+#include "nn/parallel.h"
+#include "nn/two_hot.h"
 
 namespace iwm::agent {
+
+// The nn blocks and kernels the world model is composed of, by their names in the agent.
+using nn::Act;
+using nn::ConvCache;
+using nn::ConvStack;
+using nn::DecodeRows;
+using nn::DecodeTwoHot;
+using nn::DropoutMask;
+using nn::FloatBuf;
+using nn::LayerSpec;
+using nn::Mat;
+using nn::MatMap;
+using nn::MatMulAB;
+using nn::MatMulABt;
+using nn::MatMulAtB;
+using nn::MlpBlock;
+using nn::MlpBlockCache;
+using nn::ParallelParts;
+using nn::ParamInfo;
+using nn::ParamStore;
+using nn::SoftCE;
+using nn::Symexp;
+using nn::Symlog;
+using nn::ThreadScope;
+using nn::TwoHot;
+using nn::TwoHotIndex;
+using nn::TwoHotSpec;
+using nn::Vec;
+using nn::VecMap;
 
 struct EncCache {
   ConvCache conv;
   Mat depth_feat;
-  MlpCache prop, fuse;
+  MlpBlockCache prop, fuse;
   Mat ds;  // backward scratch: gradient at the fused sum
 };
 
@@ -66,16 +96,16 @@ class WorldModel {
   ParamStore& policy() { return policy_; }
   ParamStore& target() { return target_; }
   ConvStack& depth() { return depth_; }
-  Mlp& prop() { return prop_; }
-  Mlp& fuse() { return fuse_; }
-  Mlp& dynamics() { return dyn_; }
-  Mlp& reward() { return rew_; }
-  Mlp& q(int k) { return q_[k]; }
-  Mlp& target_q(int k) { return tq_[k]; }
-  Mlp& pi() { return pi_; }
+  MlpBlock& prop() { return prop_; }
+  MlpBlock& fuse() { return fuse_; }
+  MlpBlock& dynamics() { return dyn_; }
+  MlpBlock& reward() { return rew_; }
+  MlpBlock& q(int k) { return q_[k]; }
+  MlpBlock& target_q(int k) { return tq_[k]; }
+  MlpBlock& pi() { return pi_; }
   // Termination head [z] -> 1 logit; exists only when cfg.episodic.
   bool has_termination() const { return cfg_.episodic; }
-  Mlp& termination() { return term_; }
+  MlpBlock& termination() { return term_; }
   // Range of the Q ensemble inside model().values() (mirrors target().values()).
   size_t q_offset() const { return q_offset_; }
   size_t encoder_size() const { return enc_size_; }
@@ -88,8 +118,8 @@ class WorldModel {
   int feat_ = 0;
   ParamStore model_, policy_, target_;
   ConvStack depth_;
-  Mlp prop_, fuse_, dyn_, rew_, pi_, term_;
-  std::vector<Mlp> q_, tq_;
+  MlpBlock prop_, fuse_, dyn_, rew_, pi_, term_;
+  std::vector<MlpBlock> q_, tq_;
   size_t q_offset_ = 0, enc_size_ = 0;
 };
 

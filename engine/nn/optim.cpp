@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "nn/kernels.h"
 #include "nn/op_util.h"
 
 namespace iwm::nn {
@@ -59,20 +60,12 @@ void Adam::Step() {
     if (!s.param->grad.AllFinite()) Fail("nn.adam: non-finite gradient in '", s.name, "'");
   }
   ++steps_;
-  const float b1 = config_.beta1, b2 = config_.beta2, eps = config_.eps;
-  const double bc1 = 1.0 - std::pow(static_cast<double>(b1), static_cast<double>(steps_));
-  const double bc2 = 1.0 - std::pow(static_cast<double>(b2), static_cast<double>(steps_));
-  const float rbc2 = static_cast<float>(1.0 / std::sqrt(bc2));
+  const AdamStepScale scale(config_.beta1, config_.beta2, config_.eps, steps_);
   for (const Group& g : groups_) {
-    const float step = static_cast<float>(g.lr / bc1);
     for (size_t i = g.first_slot; i < g.first_slot + g.num_slots; ++i) {
       Slot& s = slots_[i];
-      auto m = s.m.flat().array();
-      auto v = s.v.flat().array();
-      auto grad = s.param->grad.flat().array();
-      m = b1 * m + (1.0f - b1) * grad;
-      v = b2 * v + (1.0f - b2) * grad.square();
-      s.param->value.flat().array() -= step * m / (v.sqrt() * rbc2 + eps);
+      AdamUpdate(scale, g.lr, 1.0f, s.param->grad.data(), s.m.data(), s.v.data(),
+                 s.param->value.data(), 0, s.param->value.size());
     }
   }
 }
@@ -84,7 +77,7 @@ void Adam::ZeroGrad() {
 float GradNorm(const ParameterSet& params) {
   double sum = 0.0;
   for (const auto& item : params.items()) {
-    sum += static_cast<double>(item.second->grad.flat().squaredNorm());
+    sum += SquaredNorm(item.second->grad.data(), item.second->grad.size());
   }
   return static_cast<float>(std::sqrt(sum));
 }
@@ -92,7 +85,7 @@ float GradNorm(const ParameterSet& params) {
 float ClipGradNorm(const ParameterSet& params, float max_norm) {
   IWM_CHECK(max_norm > 0, "nn.clip_grad_norm: max norm must be > 0 (got ", max_norm, ")");
   const float norm = GradNorm(params);
-  const float coef = max_norm / (norm + 1e-6f);
+  const float coef = ClipCoef(norm, max_norm);
   if (coef < 1.0f) {
     for (const auto& item : params.items()) item.second->grad.flat() *= coef;
   }
@@ -116,8 +109,7 @@ void PolyakUpdate(const ParameterSet& target, const ParameterSet& source, float 
   CheckMatch(target, source, "polyak");
   IWM_CHECK(tau >= 0 && tau <= 1, "nn.polyak: tau ", tau, " out of range (expected [0, 1])");
   for (size_t i = 0; i < target.size(); ++i) {
-    auto t = target[i].value.flat().array();
-    t += tau * (source[i].value.flat().array() - t);
+    PolyakAverage(target[i].value.data(), source[i].value.data(), target[i].value.size(), tau);
   }
 }
 

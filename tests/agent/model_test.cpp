@@ -6,12 +6,13 @@
 #include <vector>
 
 #include "agent/running_scale.h"
-#include "agent/two_hot.h"
 #include "agent/world_model.h"
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/two_hot.h"
 
 using namespace iwm::agent;
+using namespace iwm::nn;  // the conv kernels
 
 TEST(AgentModel, FiveMPresetHasExactParameterCount) {
   AgentConfig c;
@@ -58,7 +59,7 @@ TEST(AgentModel, RunningScalePercentilesMatchTorchQuantile) {
   EXPECT_NEAR(rs.value(), 1.0f + 0.01f * 228.5f, 1e-4f);
 }
 
-// Finite differences of a scalar loss sum(w . out) through an Mlp and the conv stack.
+// Finite differences of a scalar loss sum(w . out) through an MlpBlock and the conv stack.
 TEST(AgentModel, GradientsMatchFiniteDifferences) {
   AgentConfig c;
   c.image_size = 40;
@@ -261,7 +262,7 @@ TEST(AgentModel, RollOutComposesDynamicsAndReward) {
   const WorldModel::Rollout two = wm.RollOut(z, {a0, a1});
   ASSERT_EQ(two.latents.size(), 3u);
   ASSERT_EQ(two.rewards.size(), 2u);
-  MlpCache dc, rc;
+  MlpBlockCache dc, rc;
   WorldModel::Concat(z, a0, &dc.Input(3, 18));
   rc.Input(3, 18) = dc.Input(3, 18);
   const Mat z1 = wm.dynamics().Forward(dc);

@@ -100,7 +100,7 @@ TEST(AgentPlanners, PolicyPlannerActsWithThePolicyMean) {
   const int n = env.num_envs(), A = 2;
   Mat z;
   a.Encode(env.depth().data(), env.prop().data(), n, &z);
-  MlpCache c;
+  MlpBlockCache c;
   c.Input(n, 16) = z;
   const Mat po = a.model().pi().Forward(c);
   std::vector<float> act(n * A);

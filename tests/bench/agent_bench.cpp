@@ -13,9 +13,9 @@
 
 #include "../agent/small_config.h"
 #include "agent/agent.h"
-#include "agent/parallel.h"
 #include "core/log.h"
 #include "nn/gemm.h"
+#include "nn/parallel.h"
 
 using namespace iwm;
 using namespace iwm::agent;

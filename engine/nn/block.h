@@ -1,15 +1,16 @@
-// Network building blocks of the agent with hand-written, fused forward and backward passes
-// (the `nn` layer's tape is not used on the hot path: every TD-MPC2 block is a fixed
-// composition, so a fused kernel per block is both simpler and faster).
+// The fused blocks the world model is made of, on flat parameter storage:
 //  - ParamStore: one contiguous float buffer per set of parameters (values, gradients),
 //    named as PyTorch's module tree names them; Adam, clipping, Polyak and checkpoints work
 //    on the flat buffer.
-//  - Mlp: TD-MPC2's mlp() (NormedLinear = Linear -> [Dropout] -> LayerNorm -> act, last
-//    layer plain Linear or NormedLinear with an activation), weights [out, in] row-major.
-//  - MlpCache: the activations of one forward call, reused across calls of the same shape
+//  - MlpBlock: TD-MPC2's mlp() (NormedLinear = Linear -> [Dropout] -> LayerNorm -> act, last
+//    layer plain Linear or NormedLinear with an activation), weights [out, in] row-major. Its
+//    forward and backward are a fixed schedule of the shared kernels (nn/kernels.h: the
+//    products, NormActForward / NormActBackward), the same kernels the tape ops call, so
+//    iwm.nn's Mlp and this block compute the same function.
+//  - MlpBlockCache: the activations of one forward call, reused across calls of the same shape
 //    (Eigen resize is a no-op for an unchanged shape, so steady-state calls do not allocate).
 // Matrices are row-major batch x features, float32. Threading: a forward/backward call may
-// split its products (nn::Gemm) and row passes over core's ThreadPool (agent/parallel.h);
+// split its products (nn::Gemm) and row passes over core's ThreadPool (nn/parallel.h);
 // distinct caches may be used from distinct threads.
 #pragma once
 
@@ -18,11 +19,13 @@
 #include <string>
 #include <vector>
 
+#include "nn/kernels.h"
+
 namespace iwm {
 class Rng;
 }
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using Vec = Eigen::VectorXf;
@@ -60,15 +63,13 @@ class ParamStore {
   size_t total_ = 0;
 };
 
-enum class Act { kNone, kMish, kReLU, kSimNorm };
-
 struct LayerSpec {
   int in = 0, out = 0;
   bool ln = true;  // NormedLinear (Linear + LayerNorm) or plain Linear
   Act act = Act::kMish;
 };
 
-struct MlpCache {
+struct MlpBlockCache {
   static constexpr int kMaxLayers = 6;
   std::vector<Mat> a;     // a[0] input, a[i+1] output of layer i
   std::vector<Mat> u;     // post-LayerNorm pre-activation (Mish layers)
@@ -81,9 +82,9 @@ struct MlpCache {
   Mat& Input(int n, int in);
 };
 
-class Mlp {
+class MlpBlock {
  public:
-  Mlp() = default;
+  MlpBlock() = default;
   // Declares parameters named prefix + "<layer>.weight", ".bias", ".ln.weight", ".ln.bias".
   void Create(ParamStore* store, const std::string& prefix, std::vector<LayerSpec> layers,
               int simnorm_dim, int group = 0);
@@ -94,13 +95,13 @@ class Mlp {
   // linear output (dropout). Returns the output (cache.a[layers]).
   // With layer0_done the caller has already written layer 0's linear output (W x + b,
   // n x out0) into Layer0Output(c, n); cache.a[0] is then not read.
-  const Mat& Forward(MlpCache& c, bool use_mask = false, bool layer0_done = false) const;
-  Mat& Layer0Output(MlpCache& c, int n) const;
+  const Mat& Forward(MlpBlockCache& c, bool use_mask = false, bool layer0_done = false) const;
+  Mat& Layer0Output(MlpBlockCache& c, int n) const;
   // Backward of dy (n x out). Accumulates parameter gradients if param_grads; writes the
   // input gradient into *dx if non-null.
   // With dx_col0 > 0 only the input-gradient columns [dx_col0, in) are formed (dx is
   // n x (in - dx_col0)); each is the same product as in the full dx.
-  void Backward(MlpCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false,
+  void Backward(MlpBlockCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false,
                 int dx_col0 = 0);
 
   int in_dim() const { return layers_.front().in; }
@@ -116,21 +117,15 @@ class Mlp {
   ParamStore* store() const { return store_; }
 
  private:
+  NormAct NormSpec(size_t i, int64_t rows) const;  // layer i's LayerNorm + activation
+
   ParamStore* store_ = nullptr;
   std::vector<LayerSpec> layers_;
   std::vector<Ids> ids_;
   int simnorm_dim_ = 8;
 };
 
-// Elementwise kernels shared with the conv stack and the policy.
-void SimNormRows(float* x, int64_t n, int group);                       // in place
-void SimNormBackward(const float* y, float* dy, int64_t n, int group);  // dy <- dx
-float Mish(float x);
-float MishGrad(float x);
-void MishRows(const Mat& u, Mat* e, Mat* y);           // y = mish(u), e = exp(min(u, 20))
-void MishGradMul(const Mat& u, const Mat& e, Mat* d);  // d *= mish'(u)
-
-// Fills m (rows x cols) with an inverted-dropout keep mask: 1/(1-p) with probability 1-p.
+// Fills m (rows x cols) with an inverted-dropout keep mask (nn/kernels.h DropoutMask).
 void DropoutMask(Rng& rng, float p, Mat* m);
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

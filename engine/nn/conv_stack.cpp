@@ -1,13 +1,13 @@
-#include "agent/conv_stack.h"
+#include "nn/conv_stack.h"
 
 #include <cmath>
 #include <cstring>
 
-#include "agent/conv_direct.h"
-#include "agent/parallel.h"
 #include "core/rng.h"
+#include "nn/conv_direct.h"
+#include "nn/parallel.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 namespace {
 constexpr int kK[4] = {7, 5, 3, 3};
@@ -179,7 +179,7 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
           float* dst = out->row(b0 + b).data();
           for (int p = 0; p < s4; ++p)
             for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = fs[size_t(p) * ch_ + c];
-          SimNormRows(dst, feat_, simnorm_);
+          SoftmaxGroups(dst, feat_, simnorm_);
         }
         continue;
       }
@@ -207,7 +207,7 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
         float* dst = out->row(b0 + b).data();
         for (int p = 0; p < s4; ++p)
           for (int c = 0; c < ch_; ++c) dst[size_t(c) * s4 + p] = src[size_t(p) * ch_ + c];
-        SimNormRows(dst, feat_, simnorm_);
+        SoftmaxGroups(dst, feat_, simnorm_);
       }
     }
   });
@@ -244,7 +244,7 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
       sc.tmp.resize(feat_);
       for (int b = 0; b < cb; ++b) {
         std::memcpy(sc.tmp.data(), dy_in.row(b0 + b).data(), sizeof(float) * feat_);
-        SimNormBackward(cache.out.row(b0 + b).data(), sc.tmp.data(), feat_, simnorm_);
+        SoftmaxGroupsBackward(cache.out.row(b0 + b).data(), sc.tmp.data(), feat_, simnorm_);
         float* dst = sc.d[3].data() + size_t(b) * s4 * ch_;
         for (int p = 0; p < s4; ++p)
           for (int c = 0; c < ch_; ++c) dst[size_t(p) * ch_ + c] = sc.tmp[size_t(c) * s4 + p];
@@ -318,4 +318,4 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
   }
 }
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

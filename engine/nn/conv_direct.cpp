@@ -1,12 +1,12 @@
-#include "agent/conv_direct.h"
+#include "nn/conv_direct.h"
 
 #include <algorithm>
 #include <cstring>
 
-#include "agent/simd16.h"
 #include "core/error.h"
+#include "nn/simd16.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 namespace {
 
@@ -314,4 +314,4 @@ void DirectConvBackwardData(const ConvGeom& g, const float* dout, const float* w
   }
 }
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

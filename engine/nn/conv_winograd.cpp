@@ -1,11 +1,11 @@
-#include "agent/conv_winograd.h"
+#include "nn/conv_winograd.h"
 
 #include <algorithm>
 #include <cstring>
 
-#include "agent/simd16.h"
+#include "nn/simd16.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 namespace {
 
@@ -547,4 +547,4 @@ void WinogradBackwardData(const ConvGeom& g, const float* dout, const float* ub,
   }
 }
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

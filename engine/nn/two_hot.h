@@ -6,7 +6,7 @@
 
 #include <cmath>
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 inline float Symlog(float x) { return std::copysign(std::log1p(std::fabs(x)), x); }
 inline float Symexp(float y) { return std::copysign(std::expm1(std::fabs(y)), y); }
@@ -37,4 +37,4 @@ void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, flo
 // it receives scale * (softmax(l) - p) (the gradient of scale * loss).
 float SoftCE(const TwoHotSpec& s, const float* logits, float x, float scale, float* dlogits);
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

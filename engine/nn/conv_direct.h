@@ -9,7 +9,7 @@
 
 #include <cstddef>
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 struct ConvGeom {
   int k = 1, s = 1, ci = 1, hi = 1, ho = 1, co = 16;  // kernel, stride, channels, sizes
@@ -31,4 +31,4 @@ void DirectConvBackwardData(const ConvGeom& g, const float* dout, const float* w
 // ci = 1 needs k = 7) of dout given the layer input in.
 void DirectConvWeightGrad(const ConvGeom& g, const float* in, const float* dout, float* dw);
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

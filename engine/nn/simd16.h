@@ -6,7 +6,7 @@
 
 #include <cstring>
 
-namespace iwm::agent::simd {
+namespace iwm::nn::simd {
 
 typedef float v16 __attribute__((vector_size(64)));
 
@@ -17,4 +17,4 @@ inline v16 Load(const float* p) {
 }
 inline void Store(float* p, v16 v) { std::memcpy(p, &v, sizeof(v)); }
 
-}  // namespace iwm::agent::simd
+}  // namespace iwm::nn::simd

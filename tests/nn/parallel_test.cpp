@@ -1,7 +1,7 @@
-// agent/parallel.h: ParallelParts covers [0, n) once in contiguous static parts, nests
+// nn/parallel.h: ParallelParts covers [0, n) once in contiguous static parts, nests
 // serially, keeps the scope's thread count, and ThreadScope turns the pool's polling on for
 // its duration only; the pool still propagates exceptions with polling on.
-#include "agent/parallel.h"
+#include "nn/parallel.h"
 
 #include <gtest/gtest.h>
 
@@ -11,7 +11,7 @@
 
 #include "core/thread_pool.h"
 
-using namespace iwm::agent;
+using namespace iwm::nn;
 
 TEST(AgentParallel, PartsCoverRangeOnceAndNestSerially) {
   iwm::SetGlobalThreads(2);

@@ -11,11 +11,11 @@
 
 #include <vector>
 
-#include "agent/conv_direct.h"
-#include "agent/conv_winograd.h"
-#include "agent/nets.h"
+#include "nn/block.h"
+#include "nn/conv_direct.h"
+#include "nn/conv_winograd.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 struct ConvCache {
   int n = 0;
@@ -75,4 +75,4 @@ class ConvStack {
   static constexpr int kChunk = 8;
 };
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

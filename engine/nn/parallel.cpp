@@ -1,4 +1,4 @@
-#include "agent/parallel.h"
+#include "nn/parallel.h"
 
 #include <algorithm>
 #include <cstdlib>
@@ -7,7 +7,7 @@
 #include "core/thread_pool.h"
 #include "nn/gemm.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 namespace {
 thread_local int tl_threads = 0;  // 0: no scope
@@ -96,4 +96,4 @@ void MatMulAtB(int m, int n, int k, const float* a, int lda, const float* b, int
            tl_in_part ? 1 : AgentThreads());
 }
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

@@ -1,11 +1,11 @@
-#include "agent/two_hot.h"
+#include "nn/two_hot.h"
 
 #include <Eigen/Dense>
 #include <algorithm>
 
-#include "agent/parallel.h"
+#include "nn/parallel.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w) {
   const float y = std::clamp(Symlog(x), s.vmin, s.vmax);
@@ -91,4 +91,4 @@ float SoftCE(const TwoHotSpec& s, const float* l, float x, float scale, float* d
   return loss;
 }
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

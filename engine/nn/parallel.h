@@ -14,7 +14,7 @@
 #include <cstdint>
 #include <type_traits>
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 int AgentThreads();
 
@@ -63,4 +63,4 @@ void MatMulAB(int m, int n, int k, const float* a, int lda, const float* b, int 
 void MatMulAtB(int m, int n, int k, const float* a, int lda, const float* b, int ldb, float beta,
                float* c, int ldc);
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

@@ -14,9 +14,9 @@
 
 #include <cstddef>
 
-#include "agent/conv_direct.h"
+#include "nn/conv_direct.h"
 
-namespace iwm::agent {
+namespace iwm::nn {
 
 // True for k = 5, s = 2, ci and co multiples of 16 (co <= 64), AVX-512.
 bool WinogradSupported(const ConvGeom& g);
@@ -51,4 +51,4 @@ size_t WinogradBackwardScratchSize(const ConvGeom& g);
 void WinogradBackwardData(const ConvGeom& g, const float* dout, const float* ub, float* scratch,
                           float* din);
 
-}  // namespace iwm::agent
+}  // namespace iwm::nn

@@ -1,0 +1,213 @@
+#include "nn/block.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "nn/parallel.h"
+
+namespace iwm::nn {
+
+// ---------------- ParamStore ----------------
+int ParamStore::Add(const std::string& name, std::vector<int64_t> shape, int group) {
+  IWM_CHECK(value_.empty(), "ParamStore: Add after Allocate (", name, ")");
+  ParamInfo p;
+  p.name = name;
+  p.size = 1;
+  for (int64_t d : shape) p.size *= static_cast<size_t>(d);
+  p.shape = std::move(shape);
+  p.offset = total_;
+  p.group = group;
+  total_ += (p.size + 15) / 16 * 16;
+  params_.push_back(std::move(p));
+  return static_cast<int>(params_.size()) - 1;
+}
+
+void ParamStore::Allocate() {
+  value_.assign(total_, 0.0f);
+  grad_.assign(total_, 0.0f);
+}
+
+void ParamStore::ZeroGrad() {
+  float* g = grad_.data();
+  ParallelParts(int64_t(grad_.size()), 65536,
+                [&](int, int64_t i0, int64_t i1) { std::fill(g + i0, g + i1, 0.0f); });
+}
+
+int ParamStore::Find(const std::string& name) const {
+  for (size_t i = 0; i < params_.size(); ++i)
+    if (params_[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+void DropoutMask(Rng& rng, float p, Mat* m) { DropoutMask(rng, p, m->data(), m->size()); }
+
+// ---------------- Mlp ----------------
+Mat& MlpBlockCache::Input(int n, int in) {
+  // Sized once for the deepest MlpBlock, so references to a[0] survive Forward.
+  if (a.size() < kMaxLayers + 1) a.resize(kMaxLayers + 1);
+  a[0].resize(n, in);
+  return a[0];
+}
+
+void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<LayerSpec> layers,
+                      int simnorm_dim, int group) {
+  store_ = store;
+  layers_ = std::move(layers);
+  IWM_CHECK(layers_.size() <= size_t(MlpBlockCache::kMaxLayers), "MlpBlock: too many layers");
+  simnorm_dim_ = simnorm_dim;
+  ids_.clear();
+  for (size_t i = 0; i < layers_.size(); ++i) {
+    const LayerSpec& l = layers_[i];
+    const std::string p = prefix + std::to_string(i) + ".";
+    Ids id;
+    id.w = store->Add(p + "weight", {l.out, l.in}, group);
+    id.b = store->Add(p + "bias", {l.out}, group);
+    if (l.ln) {
+      id.g = store->Add(p + "ln.weight", {l.out}, group);
+      id.beta = store->Add(p + "ln.bias", {l.out}, group);
+    }
+    ids_.push_back(id);
+  }
+}
+
+void MlpBlock::Init(Rng& rng, bool zero_last) {
+  for (size_t i = 0; i < layers_.size(); ++i) {
+    const LayerSpec& l = layers_[i];
+    float* w = store_->Value(ids_[i].w);
+    const bool zero = zero_last && i + 1 == layers_.size();
+    for (int64_t k = 0; k < int64_t(l.out) * l.in; ++k) {
+      float v = 0.0f;
+      if (!zero) {  // truncated normal at +-2 absolute (= +-100 sigma): plain N(0, 0.02)
+        do {
+          v = 0.02f * rng.NormalF();
+        } while (std::fabs(v) > 2.0f);
+      }
+      w[k] = v;
+    }
+    std::fill(store_->Value(ids_[i].b), store_->Value(ids_[i].b) + l.out, 0.0f);
+    if (l.ln) {
+      std::fill(store_->Value(ids_[i].g), store_->Value(ids_[i].g) + l.out, 1.0f);
+      std::fill(store_->Value(ids_[i].beta), store_->Value(ids_[i].beta) + l.out, 0.0f);
+    }
+  }
+}
+
+int64_t MlpBlock::Macs() const {
+  int64_t m = 0;
+  for (const auto& l : layers_) m += int64_t(l.in) * l.out;
+  return m;
+}
+
+NormAct MlpBlock::NormSpec(size_t i, int64_t rows) const {
+  NormAct k;
+  k.rows = rows;
+  k.cols = layers_[i].out;
+  k.gamma = store_->Value(ids_[i].g);
+  k.beta = store_->Value(ids_[i].beta);
+  k.act = layers_[i].act;
+  k.simnorm_group = simnorm_dim_;
+  return k;
+}
+
+Mat& MlpBlock::Layer0Output(MlpBlockCache& c, int n) const {
+  const size_t nl = layers_.size();
+  if (c.a.size() < MlpBlockCache::kMaxLayers + 1) c.a.resize(MlpBlockCache::kMaxLayers + 1);
+  if (c.u.size() < nl) {
+    c.u.resize(nl);
+    c.e.resize(nl);
+    c.xhat.resize(nl);
+    c.rstd.resize(nl);
+  }
+  Mat& h = layers_[0].ln ? c.xhat[0] : c.a[1];
+  h.resize(n, layers_[0].out);
+  return h;
+}
+
+const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) const {
+  const size_t nl = layers_.size();
+  IWM_CHECK(c.a.size() >= nl + 1, "MlpBlock: cache input not set");
+  if (c.u.size() < nl) {
+    c.u.resize(nl);
+    c.e.resize(nl);
+    c.xhat.resize(nl);
+    c.rstd.resize(nl);
+  }
+  const int n =
+      static_cast<int>(layer0_done ? (layers_[0].ln ? c.xhat[0] : c.a[1]).rows() : c.a[0].rows());
+  IWM_CHECK(layer0_done || c.a[0].cols() == layers_[0].in, "MlpBlock: input has ", c.a[0].cols(),
+            " columns (expected ", layers_[0].in, ")");
+  for (size_t i = 0; i < nl; ++i) {
+    const LayerSpec& l = layers_[i];
+    const Ids& id = ids_[i];
+    MatMap W(store_->Value(id.w), l.out, l.in);
+    VecMap b(store_->Value(id.b), l.out);
+    Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
+    const bool add_bias = !(i == 0 && layer0_done);
+    const bool mask = i == 0 && use_mask;
+    if (add_bias) {
+      h.resize(n, l.out);
+      MatMulABt(n, l.out, l.in, c.a[i].data(), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
+    }
+    if (!l.ln) {
+      if (add_bias) h.rowwise() += b.transpose();
+      if (mask) h.array() *= c.mask.array();
+      continue;
+    }
+    Mat& y = c.a[i + 1];
+    y.resize(n, l.out);
+    c.rstd[i].resize(n);
+    const bool mish = l.act == Act::kMish;
+    if (mish) {
+      c.u[i].resize(n, l.out);
+      c.e[i].resize(n, l.out);
+    }
+    NormActForward(NormSpec(i, n), h.data(), add_bias ? b.data() : nullptr,
+                   mask ? c.mask.data() : nullptr, c.rstd[i].data(), mish ? c.u[i].data() : nullptr,
+                   mish ? c.e[i].data() : nullptr, y.data());
+  }
+  return c.a[nl];
+}
+
+void MlpBlock::Backward(MlpBlockCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask,
+                        int dx_col0) {
+  const int nl = static_cast<int>(layers_.size());
+  const int n = static_cast<int>(c.a[0].rows());
+  Mat* cur = &c.d0;
+  Mat* nxt = &c.d1;
+  *cur = dy;
+  for (int i = nl - 1; i >= 0; --i) {
+    const LayerSpec& l = layers_[i];
+    const Ids& id = ids_[i];
+    Mat& d = *cur;  // gradient w.r.t. the layer output, becomes dh in place
+    if (l.ln) {
+      const bool mish = l.act == Act::kMish;
+      NormActBackward(NormSpec(i, n), d.data(), c.a[i + 1].data(), mish ? c.u[i].data() : nullptr,
+                      mish ? c.e[i].data() : nullptr, c.xhat[i].data(), c.rstd[i].data(),
+                      param_grads ? store_->Grad(id.g) : nullptr,
+                      param_grads ? store_->Grad(id.beta) : nullptr);
+    }
+    if (i == 0 && use_mask) d.array() *= c.mask.array();
+    MatMap W(store_->Value(id.w), l.out, l.in);
+    if (param_grads) {
+      MatMap dW(store_->Grad(id.w), l.out, l.in);
+      VecMap db(store_->Grad(id.b), l.out);
+      MatMulAtB(l.out, l.in, n, d.data(), l.out, c.a[i].data(), l.in, 1.0f, dW.data(), l.in);
+      db += d.colwise().sum().transpose();
+    }
+    if (i > 0) {
+      nxt->resize(n, l.in);
+      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, nxt->data(), l.in);
+      std::swap(cur, nxt);
+    } else if (dx) {
+      IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "MlpBlock: dx_col0 ", dx_col0, " (expected 0..",
+                l.in - 1, ")");
+      const int cols = l.in - dx_col0;
+      dx->resize(n, cols);
+      MatMulAB(n, cols, l.out, d.data(), l.out, W.data() + dx_col0, l.in, 0.0f, dx->data(), cols);
+    }
+  }
+}
+
+}  // namespace iwm::nn
