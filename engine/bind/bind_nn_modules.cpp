@@ -7,7 +7,9 @@
 //   m(t)                             inference on a Tensor -> Tensor (no gradients)
 //   m:parameters()                   {name = Tensor copy} in PyTorch names and layout
 //   m:num_parameters()               count of learnable numbers
-//   m:save(path) / m:load(path)      safetensors checkpoint (strict load, named mismatches)
+//   m:save(path)                     safetensors checkpoint
+//   m:load(path [, {prefix=}])       strict load, every mismatch named; prefix: the module is
+//                                    the file's tensors prefix + name (one head of a bigger file)
 //   iwm.nn.adam{params=, lr=, beta1=, beta2=, eps=, clip=}  Adam over a module or a list of
 //                                    modules; clip = global grad-norm limit (default none)
 //   opt:step() -> grad norm          clip (if set), update, and zero the gradients
@@ -217,10 +219,23 @@ IWM_LUA_FN(l_module_save) {
   return 0;
 }
 
+// m:load(path [, {prefix = "dynamics."}]): with a prefix, the module's parameters are the
+// file's tensors named prefix + name (e.g. one head of an agent's model.safetensors) and the
+// file may hold others.
+const OptionKeys kLoadKeys{"m:load", {"prefix"}};
 IWM_LUA_FN(l_module_load) {
-  auto& m = CheckModule(L, 1, "Module:load");
-  const std::string path = CheckString(L, 2, "Module:load", "path");
-  nn::LoadCheckpoint(path, m->module->Parameters(), nullptr);
+  const char* fn = "Module:load";
+  CheckArgCount(L, 2, 3, fn);
+  auto& m = CheckModule(L, 1, fn);
+  const std::string path = CheckString(L, 2, fn, "path");
+  if (lua_isnoneornil(L, 3)) {
+    nn::LoadCheckpoint(path, m->module->Parameters(), nullptr);
+    return 0;
+  }
+  Options o(L, 3, fn, kLoadKeys);
+  const std::string prefix = o.String("prefix").value_or("");
+  o.Finish();
+  nn::LoadParameters(*SafetensorsFile::Open(path), m->module->Parameters(), prefix, true);
   return 0;
 }
 

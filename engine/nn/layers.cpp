@@ -46,6 +46,12 @@ Var Activate(Var x, Act act) {
   return x;
 }
 
+// act(layer norm) with the activation fused into the norm's node (tanh is applied after).
+Var NormThenAct(Var x, Var gamma, Var beta, Act act, int64_t group) {
+  if (act == Act::kTanh) return Tanh(NormActOp(x, gamma, beta, Act::kNone, group));
+  return NormActOp(x, gamma, beta, act, group);
+}
+
 Var Module::Forward(Var, const Ctx&) { Fail("nn: this module has no Forward"); }
 
 ParameterSet Module::Parameters(const std::string& prefix) {
@@ -150,7 +156,7 @@ LayerNorm::LayerNorm(int64_t dim, int64_t groups)
 Var LayerNorm::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid(), "nn.layer_norm: input is an empty Var");
   Tape& t = *x.tape;
-  return LayerNormOp(x, t.Param(weight, ctx.frozen), t.Param(bias, ctx.frozen), dim_);
+  return NormThenAct(x, t.Param(weight, ctx.frozen), t.Param(bias, ctx.frozen), Act::kNone, dim_);
 }
 
 void LayerNorm::CollectParameters(ParameterSet& out, const std::string& prefix) {
@@ -168,7 +174,9 @@ NormedLinear::NormedLinear(int64_t in, int64_t out, Act act_in, float p, Rng& rn
 Var NormedLinear::Forward(Var x, const Ctx& ctx) {
   Var y = linear.Forward(x, ctx);
   y = Dropped(y, dropout, ctx, "normed_linear");
-  return Activate(ln.Forward(y, ctx), act);
+  Tape& t = *y.tape;
+  return NormThenAct(y, t.Param(ln.weight, ctx.frozen), t.Param(ln.bias, ctx.frozen), act,
+                     ln.dim());
 }
 
 void NormedLinear::CollectParameters(ParameterSet& out, const std::string& prefix) {
@@ -275,8 +283,8 @@ Var Ensemble::Forward(Var x, const Ctx& ctx) {
     x = i == 0 ? LinearOp(x, w, b) : GroupedLinear(x, w, b, k_);
     if (L.normed) {
       x = Dropped(x, L.dropout, ctx, "ensemble");
-      x = LayerNormOp(x, t.Param(L.ln_weight, ctx.frozen), t.Param(L.ln_bias, ctx.frozen), L.out);
-      x = Activate(x, L.act);
+      x = NormThenAct(x, t.Param(L.ln_weight, ctx.frozen), t.Param(L.ln_bias, ctx.frozen), L.act,
+                      L.out);
     }
   }
   return x;

@@ -30,11 +30,13 @@ struct Ctx {
   bool frozen = false;  // record no gradient path into this layer's parameters
 };
 
-enum class Act { kNone, kMish, kRelu, kTanh, kSimNorm };
 const char* ActName(Act a);
 Act ActFromName(const std::string& name);  // "none", "mish", "relu", "tanh", "simnorm"
 // Applies act (SimNorm with groups of 8).
 Var Activate(Var x, Act act);
+// act(layer norm of x in groups of `group` columns) with the activation fused into the norm's
+// node (NormActOp; tanh is applied after it).
+Var NormThenAct(Var x, Var gamma, Var beta, Act act, int64_t group);
 
 class Module {
  public:
@@ -94,6 +96,7 @@ class LayerNorm : public Module {
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   Parameter weight;  // [dim] or [groups, dim], init 1
   Parameter bias;    // init 0
+  int64_t dim() const { return dim_; }
 
  private:
   int64_t dim_, groups_;

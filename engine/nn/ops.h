@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <initializer_list>
 
+#include "nn/kernels.h"
 #include "nn/tape.h"
 
 namespace iwm {
@@ -88,6 +89,9 @@ Var MeanRows(Var x);  // [B, 1]
 // Layer norm over each group of columns, eps inside the square root (PyTorch), then
 // gamma * xhat + beta with gamma, beta [1, cols] (invalid Vars: no affine).
 Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group = 0, float eps = 1e-5f);
+// act(LayerNormOp(x, gamma, beta)) as one node (NormActForward: what a NormedLinear layer
+// of the world model runs); act is kNone, kMish, kRelu or kSimNorm (groups of 8).
+Var NormActOp(Var x, Var gamma, Var beta, Act act, int64_t group = 0, float eps = 1e-5f);
 // Softmax within consecutive groups of `group` columns (TD-MPC2 SimNorm, V = 8).
 Var SimNorm(Var x, int64_t group = 8);
 Var Softmax(Var x, int64_t group = 0);

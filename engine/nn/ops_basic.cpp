@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "core/error.h"
+#include "nn/kernels.h"
 #include "nn/op_util.h"
 #include "nn/ops.h"
 
@@ -137,14 +138,13 @@ void SoftplusBackward(Tape& t, Node& n) {
   AccumFlat(t, n, 0, A(n.grad) * x.logistic());
 }
 
-// Mish with e = exp(min(x, 20)): tanh(softplus(x)) = e(e+2) / (e(e+2) + 2).
+// Mish: aux[0] = e = exp(min(x, 20)) (nn/kernels.h MishForward / MishBackwardMul).
 void MishBackward(Tape& t, Node& n) {
-  const CArr x = A(In(t, n, 0));
-  const auto e = x.min(20.0f).exp();
-  const auto q = e * (e + 2.0f);
-  const auto tsp = q / (q + 2.0f);
-  const auto sig = e / (e + 1.0f);
-  AccumFlat(t, n, 0, A(n.grad) * (tsp + x * (1.0f - tsp * tsp) * sig));
+  Tensor& d = n.aux[1];
+  d.Resize(n.grad.rows(), n.grad.cols());
+  A(d) = A(n.grad);
+  MishBackwardMul(In(t, n, 0).data(), n.aux[0].data(), d.data(), d.size());
+  AccumFlat(t, n, 0, A(d));
 }
 
 // ---- shape ----
@@ -248,10 +248,8 @@ Var Softplus(Var x) {
 
 Var Mish(Var x) {
   Node& n = UnaryNode("mish", MishBackward, x);
-  const CArr xv = A(x.value());
-  const auto e = xv.min(20.0f).exp();
-  const auto q = e * (e + 2.0f);
-  A(n.value) = (xv > 20.0f).select(xv, xv * (q / (q + 2.0f)));
+  n.aux[0].Resize(x.value().rows(), x.value().cols());
+  MishForward(x.value().data(), n.aux[0].data(), n.value.data(), n.value.size());
   return x.tape->VarOf(n);
 }
 

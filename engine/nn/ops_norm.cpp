@@ -1,9 +1,11 @@
-// Row ops: layer norm, (grouped) softmax, log-softmax and SimNorm, soft-target cross-entropy,
-// MSE and dropout. Row ops work one row at a time so each row is read from memory once.
+// Row ops: layer norm (with its activation fused), (grouped) softmax, log-softmax and
+// SimNorm, soft-target cross-entropy, MSE and dropout. The row math is nn/kernels.h's, the
+// same kernels the world model's fused blocks call; these functions record it on the tape.
 #include <cmath>
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/kernels.h"
 #include "nn/op_util.h"
 #include "nn/ops.h"
 
@@ -28,220 +30,60 @@ int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
   return group;
 }
 
-// Splits rows over the pool when an op touches at least this many elements (a pool wake-up
-// costs tens of microseconds on a loaded machine; 256 x 512 measured no faster on 2 threads).
-constexpr int64_t kParallelElems = 256 * 1024;
-
-// Runs f(r0, r1, slot) over row blocks: serially (one slot) for small tensors, else one
-// block per pool worker (slot = block index, stable for a thread count). Returns the number
-// of slots used, so callers can reduce per-slot partial sums in a fixed order.
-template <class F>
-int RowBlocks(int64_t rows, int64_t elems, F& f) {
-  const int threads = detail::PoolThreads();
-  if (threads == 1 || elems < kParallelElems || rows < 2 * threads) {
-    f(int64_t{0}, rows, 0);
-    return 1;
+// Accumulates src (the shape of input k) into input k's gradient.
+void AccumInto(Tape& t, const Node& n, int k, const Tensor& src) {
+  bool first;
+  Tensor& g = t.GradTarget(n.inputs[k], &first);
+  if (first) {
+    Seg(g.data(), g.size()) = CSeg(src.data(), src.size());
+  } else {
+    Seg(g.data(), g.size()) += CSeg(src.data(), src.size());
   }
-  auto task = [&](size_t i, int) {
-    f(rows * static_cast<int64_t>(i) / threads, rows * static_cast<int64_t>(i + 1) / threads,
-      static_cast<int>(i));
-  };
-  detail::ParallelTasks(static_cast<size_t>(threads), task);
-  return threads;
 }
 
-// ---- layer norm: aux[0] = mean, aux[1] = rstd, both [rows, groups] ----
-void LayerNormBackward(Tape& t, Node& n) {
-  const Tensor& x = In(t, n, 0);
-  const Tensor& dy = n.grad;
-  const int64_t g = n.i[0], cols = x.cols(), ng = cols / g;
+// ---- layer norm + activation: aux[0] = xhat, aux[1] = rstd [rows, groups]; Mish layers
+// keep u and e in scratch[0], scratch[1]; scratch[2] is the backward's dh ----
+NormAct NormActOf(const Tape& t, const Node& n) {
+  const Tensor& x = t.node(n.inputs[0]).out();
+  NormAct k;
+  k.rows = x.rows();
+  k.cols = x.cols();
+  k.group = n.i[0];
+  k.act = static_cast<Act>(n.i[1]);
+  k.eps = n.f[0];
+  if (n.inputs[1] >= 0) {
+    k.gamma = t.node(n.inputs[1]).out().data();
+    k.beta = t.node(n.inputs[2]).out().data();
+  }
+  return k;
+}
+
+void NormActBackwardOp(Tape& t, Node& n) {
+  const NormAct k = NormActOf(t, n);
   const bool affine = n.inputs[1] >= 0;
-  const float* gamma = affine ? In(t, n, 1).data() : nullptr;
-  const bool need_x = Needs(t, n, 0);
-  const bool need_g = affine && Needs(t, n, 1);
-  const bool need_b = affine && Needs(t, n, 2);
-  bool first_x = false, fg = false, fb = false;
-  Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first_x) : nullptr;
-  Tensor* dgamma = need_g ? &t.GradTarget(n.inputs[1], &fg) : nullptr;
-  Tensor* dbeta = need_b ? &t.GradTarget(n.inputs[2], &fb) : nullptr;
+  bool fg = false, fb = false;
+  Tensor* dgamma = affine && Needs(t, n, 1) ? &t.GradTarget(n.inputs[1], &fg) : nullptr;
+  Tensor* dbeta = affine && Needs(t, n, 2) ? &t.GradTarget(n.inputs[2], &fb) : nullptr;
   if (dgamma && fg) dgamma->SetZero();
   if (dbeta && fb) dbeta->SetZero();
-  // Two sweeps per group, both in L1: (1) the reductions m1 = sum(gy), m2 = sum(gy * xhat)
-  // with gy = dy * gamma, fused with the dgamma/dbeta accumulation; (2) dx.
-  Tensor& ones = n.aux[2];
-  if (!gamma) {
-    ones.Resize(1, cols);
-    ones.Fill(1.0f);
-  }
-  const float* gam = gamma ? gamma : ones.data();
-  const float inv_g = 1.0f / static_cast<float>(g);
-  // With several row blocks, dgamma/dbeta accumulate into per-block partials (scratch rows)
-  // that are summed in block order afterwards: deterministic for a thread count.
-  const int threads = detail::PoolThreads();
-  const bool split = threads > 1 && x.size() >= kParallelElems && x.rows() >= 2 * threads;
-  if (split && (dgamma || dbeta)) {
-    if (static_cast<int>(n.scratch.size()) < threads) n.scratch.resize(threads);
-    for (int i = 0; i < threads; ++i) {
-      n.scratch[i].Resize(2, cols);
-      n.scratch[i].SetZero();
-    }
-  }
-  auto rows_fn = [&](int64_t r0, int64_t r1, int slot) {
-    float* dg_base = dgamma ? (split ? n.scratch[slot].row(0) : dgamma->data()) : nullptr;
-    float* db_base = dbeta ? (split ? n.scratch[slot].row(1) : dbeta->data()) : nullptr;
-    for (int64_t r = r0; r < r1; ++r) {
-      for (int64_t k = 0; k < ng; ++k) {
-        const float mean = n.aux[0](r, k), rstd = n.aux[1](r, k);
-        const float* xr = x.row(r) + k * g;
-        const float* dr = dy.row(r) + k * g;
-        const float* gm = gam + k * g;
-        float m1 = 0.0f, m2 = 0.0f;
-        if (dgamma && dbeta) {
-          float* dgr = dg_base + k * g;
-          float* dbr = db_base + k * g;
-#pragma omp simd reduction(+ : m1, m2)
-          for (int64_t j = 0; j < g; ++j) {
-            const float xh = (xr[j] - mean) * rstd;
-            const float gy = dr[j] * gm[j];
-            dgr[j] += dr[j] * xh;
-            dbr[j] += dr[j];
-            m1 += gy;
-            m2 += gy * xh;
-          }
-        } else {
-          if (dgamma) Seg(dg_base + k * g, g) += CSeg(dr, g) * (CSeg(xr, g) - mean) * rstd;
-          if (dbeta) Seg(db_base + k * g, g) += CSeg(dr, g);
-          if (!dx) continue;
-#pragma omp simd reduction(+ : m1, m2)
-          for (int64_t j = 0; j < g; ++j) {
-            const float xh = (xr[j] - mean) * rstd;
-            const float gy = dr[j] * gm[j];
-            m1 += gy;
-            m2 += gy * xh;
-          }
-        }
-        if (!dx) continue;
-        m1 *= inv_g;
-        m2 *= inv_g;
-        float* dxr = dx->row(r) + k * g;
-        if (first_x) {
-#pragma omp simd
-          for (int64_t j = 0; j < g; ++j) {
-            dxr[j] = rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
-          }
-        } else {
-#pragma omp simd
-          for (int64_t j = 0; j < g; ++j) {
-            dxr[j] += rstd * (dr[j] * gm[j] - m1 - (xr[j] - mean) * rstd * m2);
-          }
-        }
-      }
-    }
-  };
-  const int slots = RowBlocks(x.rows(), x.size(), rows_fn);
-  if (split && slots > 1) {
-    for (int i = 0; i < slots; ++i) {
-      if (dgamma) dgamma->map() += n.scratch[i].map().row(0);
-      if (dbeta) dbeta->map() += n.scratch[i].map().row(1);
-    }
-  }
+  Tensor& d = n.scratch[2];
+  d.Resize(n.grad.rows(), n.grad.cols());
+  Seg(d.data(), d.size()) = CSeg(n.grad.data(), n.grad.size());
+  const bool mish = k.act == Act::kMish;
+  NormActBackward(k, d.data(), n.value.data(), mish ? n.scratch[0].data() : nullptr,
+                  mish ? n.scratch[1].data() : nullptr, n.aux[0].data(), n.aux[1].data(),
+                  dgamma ? dgamma->data() : nullptr, dbeta ? dbeta->data() : nullptr);
+  if (Needs(t, n, 0)) AccumInto(t, n, 0, d);
 }
 
-// ---- softmax family: aux[0] = softmax probabilities (log-softmax keeps them too) ----
-// Writes softmax of each group of row x into p; returns nothing. Row-wide exp is one
-// vectorised pass.
-// A row of `cols` values seen as a g x (cols/g) column-major matrix: column k is group k,
-// so per-group reductions are vectorised column reductions (SimNorm: 64 columns of 8).
-using GroupView = Eigen::Map<Eigen::MatrixXf>;
-using CGroupView = Eigen::Map<const Eigen::MatrixXf>;
-
-// Groups of a compile-time width G (SimNorm's 8): each group is one SIMD packet, so max,
-// exp, sum and scale are single packet operations.
-template <int G>
-void SoftmaxRowFixed(const float* x, float* p, int64_t ng, float* lse_out) {
-  using V = Eigen::Matrix<float, G, 1>;
-  for (int64_t k = 0; k < ng; ++k) {
-    Eigen::Map<const V> xs(x + k * G);
-    Eigen::Map<V> ps(p + k * G);
-    const float m = xs.maxCoeff();
-    ps = (xs.array() - m).exp().matrix();
-    const float sum = ps.sum();
-    ps *= 1.0f / sum;
-    if (lse_out) lse_out[k] = m + std::log(sum);
-  }
-}
-
-template <int G>
-void SoftmaxBackRowFixed(const float* y, const float* dy, float* dx, int64_t ng, bool first) {
-  using V = Eigen::Matrix<float, G, 1>;
-  for (int64_t k = 0; k < ng; ++k) {
-    Eigen::Map<const V> ys(y + k * G), ds(dy + k * G);
-    Eigen::Map<V> xs(dx + k * G);
-    const float s = ys.dot(ds);
-    if (first) {
-      xs.array() = ys.array() * (ds.array() - s);
-    } else {
-      xs.array() += ys.array() * (ds.array() - s);
-    }
-  }
-}
-
-// Softmax of each group of row x into p; if lse_out, also log-sum-exp per group.
-void SoftmaxRow(const float* x, float* p, int64_t cols, int64_t g, float* lse_out) {
-  const int64_t ng = cols / g;
-  if (g == 8) return SoftmaxRowFixed<8>(x, p, ng, lse_out);
-  if (g == 16) return SoftmaxRowFixed<16>(x, p, ng, lse_out);
-  CGroupView xs(x, g, ng);
-  GroupView ps(p, g, ng);
-  float mx_buf[64];
-  Eigen::Map<Eigen::RowVectorXf> mx(mx_buf, ng <= 64 ? ng : 0);
-  if (ng <= 64) {
-    mx = xs.colwise().maxCoeff();
-    ps = (xs.rowwise() - mx).array().exp().matrix();
-    for (int64_t k = 0; k < ng; ++k) {
-      const float sum = ps.col(k).sum();
-      ps.col(k) *= 1.0f / sum;
-      if (lse_out) lse_out[k] = mx_buf[k] + std::log(sum);
-    }
-    return;
-  }
-  for (int64_t k = 0; k < ng; ++k) {  // many groups: one at a time, no scratch needed
-    const float m = xs.col(k).maxCoeff();
-    ps.col(k) = (xs.col(k).array() - m).exp().matrix();
-    const float sum = ps.col(k).sum();
-    ps.col(k) *= 1.0f / sum;
-    if (lse_out) lse_out[k] = m + std::log(sum);
-  }
-}
-
+// ---- softmax family: Softmax keeps its output (value), LogSoftmax the probabilities in
+// aux[0] ----
 void SoftmaxBackward(Tape& t, Node& n) {
-  const Tensor& y = n.value;
-  const Tensor& dy = n.grad;
-  const int64_t g = n.i[0], cols = y.cols(), ng = cols / g;
-  bool first;
-  Tensor& dx = t.GradTarget(n.inputs[0], &first);
-  if (g == 8 || g == 16) {
-    auto rows_fn = [&](int64_t r0, int64_t r1, int) {
-      for (int64_t r = r0; r < r1; ++r) {
-        if (g == 8) SoftmaxBackRowFixed<8>(y.row(r), dy.row(r), dx.row(r), ng, first);
-        if (g == 16) SoftmaxBackRowFixed<16>(y.row(r), dy.row(r), dx.row(r), ng, first);
-      }
-    };
-    RowBlocks(y.rows(), y.size(), rows_fn);
-    return;
-  }
-  for (int64_t r = 0; r < y.rows(); ++r) {
-    CGroupView ys(y.row(r), g, ng), ds(dy.row(r), g, ng);
-    GroupView xs(dx.row(r), g, ng);
-    for (int64_t k = 0; k < ng; ++k) {
-      const float s = ys.col(k).dot(ds.col(k));
-      if (first) {
-        xs.col(k).array() = ys.col(k).array() * (ds.col(k).array() - s);
-      } else {
-        xs.col(k).array() += ys.col(k).array() * (ds.col(k).array() - s);
-      }
-    }
-  }
+  Tensor& d = n.aux[0];
+  d.Resize(n.grad.rows(), n.grad.cols());
+  Seg(d.data(), d.size()) = CSeg(n.grad.data(), n.grad.size());
+  SoftmaxGroupsBackward(n.value.data(), d.data(), d.size(), static_cast<int>(n.i[0]));
+  AccumInto(t, n, 0, d);
 }
 
 void LogSoftmaxBackward(Tape& t, Node& n) {
@@ -273,19 +115,16 @@ Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   n.value.Resize(xv.rows(), xv.cols());
   detail::KeepImageShape(xv, n.value);
   if (!log) {
-    auto rows_fn = [&](int64_t r0, int64_t r1, int) {
-      for (int64_t r = r0; r < r1; ++r)
-        SoftmaxRow(xv.row(r), n.value.row(r), xv.cols(), g, nullptr);
-    };
-    RowBlocks(xv.rows(), xv.size(), rows_fn);
+    Seg(n.value.data(), xv.size()) = CSeg(xv.data(), xv.size());
+    SoftmaxGroups(n.value.data(), xv.size(), static_cast<int>(g));
   } else {
     n.aux[0].Resize(xv.rows(), xv.cols());
-    n.aux[1].Resize(1, xv.cols() / g);
-    float* lse = n.aux[1].data();
+    n.aux[1].Resize(xv.rows(), xv.cols() / g);
+    Seg(n.aux[0].data(), xv.size()) = CSeg(xv.data(), xv.size());
+    SoftmaxGroups(n.aux[0].data(), xv.size(), static_cast<int>(g), n.aux[1].data());
     for (int64_t r = 0; r < xv.rows(); ++r) {
-      SoftmaxRow(xv.row(r), n.aux[0].row(r), xv.cols(), g, lse);
       for (int64_t k = 0; k < xv.cols() / g; ++k) {
-        Seg(n.value.row(r) + k * g, g) = CSeg(xv.row(r) + k * g, g) - lse[k];
+        Seg(n.value.row(r) + k * g, g) = CSeg(xv.row(r) + k * g, g) - n.aux[1](r, k);
       }
     }
   }
@@ -346,13 +185,12 @@ void DropoutBackward(Tape& t, Node& n) {
 
 }  // namespace
 
-Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
+Var NormActOp(Var x, Var gamma, Var beta, Act act, int64_t group, float eps) {
   Tape& t = TapeOf(x, "layer_norm");
   const Tensor& xv = x.value();
   const int64_t g = GroupOf(xv, group, "layer_norm");
   IWM_CHECK(gamma.valid() == beta.valid(), "nn.layer_norm: give both gamma and beta, or neither");
-  const float* gp = nullptr;
-  const float* bp = nullptr;
+  IWM_CHECK(act != Act::kTanh, "nn.layer_norm: tanh is not a fused activation (apply nn.tanh)");
   if (gamma.valid()) {
     t.CheckVar(gamma, "layer_norm");
     t.CheckVar(beta, "layer_norm");
@@ -360,35 +198,29 @@ Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
       IWM_CHECK(p->rows() == 1 && p->cols() == xv.cols(), "nn.layer_norm: affine shape ",
                 p->ShapeString(), " (expected [1, ", xv.cols(), "])");
     }
-    gp = gamma.value().data();
-    bp = beta.value().data();
   }
-  Node& n = t.NewNode("layer_norm", LayerNormBackward, {x, gamma, beta});
+  Node& n = t.NewNode("layer_norm", NormActBackwardOp, {x, gamma, beta});
   n.i[0] = g;
-  const int64_t ng = xv.cols() / g;
+  n.i[1] = static_cast<int64_t>(act);
+  n.f[0] = eps;
+  if (n.scratch.size() < 3) n.scratch.resize(3);
   n.value.Resize(xv.rows(), xv.cols());
-  n.aux[0].Resize(xv.rows(), ng);
-  n.aux[1].Resize(xv.rows(), ng);
-  auto rows_fn = [&](int64_t r0, int64_t r1, int) {
-    for (int64_t r = r0; r < r1; ++r) {
-      for (int64_t k = 0; k < ng; ++k) {
-        CSeg xs(xv.row(r) + k * g, g);
-        const float mean = xs.mean();
-        const float var = (xs - mean).square().mean();
-        const float rstd = 1.0f / std::sqrt(var + eps);
-        n.aux[0](r, k) = mean;
-        n.aux[1](r, k) = rstd;
-        Seg ys(n.value.row(r) + k * g, g);
-        if (gp) {
-          ys = (xs - mean) * rstd * CSeg(gp + k * g, g) + CSeg(bp + k * g, g);
-        } else {
-          ys = (xs - mean) * rstd;
-        }
-      }
-    }
-  };
-  RowBlocks(xv.rows(), xv.size(), rows_fn);
+  n.aux[0].Resize(xv.rows(), xv.cols());
+  n.aux[1].Resize(xv.rows(), xv.cols() / g);
+  Seg(n.aux[0].data(), xv.size()) = CSeg(xv.data(), xv.size());
+  const bool mish = act == Act::kMish;
+  if (mish) {
+    n.scratch[0].Resize(xv.rows(), xv.cols());
+    n.scratch[1].Resize(xv.rows(), xv.cols());
+  }
+  NormActForward(NormActOf(t, n), n.aux[0].data(), nullptr, nullptr, n.aux[1].data(),
+                 mish ? n.scratch[0].data() : nullptr, mish ? n.scratch[1].data() : nullptr,
+                 n.value.data());
   return t.VarOf(n);
+}
+
+Var LayerNormOp(Var x, Var gamma, Var beta, int64_t group, float eps) {
+  return NormActOp(x, gamma, beta, Act::kNone, group, eps);
 }
 
 Var SimNorm(Var x, int64_t group) { return SoftmaxImpl("simnorm", x, group, false); }
@@ -407,9 +239,10 @@ Var SoftCrossEntropy(Var logits, Var target) {
   n.value.Resize(xv.rows(), 1);
   n.aux[0].Resize(xv.rows(), xv.cols());
   n.aux[1].Resize(xv.rows(), 1);
+  Seg(n.aux[0].data(), xv.size()) = CSeg(xv.data(), xv.size());
   for (int64_t r = 0; r < xv.rows(); ++r) {
     float lse;
-    SoftmaxRow(xv.row(r), n.aux[0].row(r), xv.cols(), xv.cols(), &lse);
+    SoftmaxGroups(n.aux[0].row(r), xv.cols(), static_cast<int>(xv.cols()), &lse);
     CSeg xs(xv.row(r), xv.cols()), ts(tv.row(r), xv.cols());
     const float s = ts.sum();
     n.aux[1](r, 0) = s;
@@ -444,9 +277,8 @@ Var Dropout(Var x, float p, Rng& rng) {
   n.value.Resize(xv.rows(), xv.cols());
   detail::KeepImageShape(xv, n.value);
   n.aux[0].Resize(xv.rows(), xv.cols());
-  const float keep = 1.0f / (1.0f - p);
   float* m = n.aux[0].data();
-  for (int64_t i = 0, k = xv.size(); i < k; ++i) m[i] = rng.UniformF() < p ? 0.0f : keep;
+  DropoutMask(rng, p, m, xv.size());
   Seg(n.value.data(), xv.size()) = CSeg(xv.data(), xv.size()) * CSeg(m, xv.size());
   return t.VarOf(n);
 }

@@ -99,4 +99,45 @@ T.case("bad input gives named errors", function()
   T.fails(function() nn.tensor{rows = 2, cols = 2, data = {1}} end, "data has 1 values")
 end)
 
+-- Issue 17: iwm.nn's layers are the world model's. An nn.mlp loaded with a trained agent's
+-- dynamics head (m:load with a prefix) computes what the agent's rollout computes, to the bit:
+-- both run the same kernels (nn/kernels.h) in the same order.
+T.case("nn.mlp with an agent's dynamics head equals the agent's rollout", function()
+  local cfg = {preset = "1M", action_dim = 2, prop_dim = 4, use_depth = false, mlp_dim = 32,
+               latent_dim = 16, enc_dim = 32, batch_size = 8, seed_steps = 10, threads = 1,
+               buffer_capacity = 200, seed = 3}
+  local a = iwm.agent.new(cfg)
+  local env = iwm.agent.point_mass{num_envs = 2, image_size = 40, episode_steps = 8, seed = 4}
+  a:observe{obs = env:observation(), first = true}
+  for _ = 1, 12 do
+    local acts = a:act(env:observation())
+    local r = env:step(acts)
+    a:observe{obs = r.next_obs, action = acts, reward = r.reward}
+  end
+  a:update(3)  -- weights away from their initial values
+  local dir = T.tmpdir() .. "/nn_head_ckpt"
+  a:save(dir)
+  local dyn = nn.mlp{input = 16 + 2, hidden = {32, 32}, output = 16, act = "simnorm"}
+  dyn:load(dir .. "/model.safetensors", {prefix = "dynamics."})
+  local z = a.model:encode(env:observation())
+  local acts = {{0.5, -0.25}, {-1, 0.75}}
+  local next_z = a.model:rollout(z, {acts}).latents[2]
+  local rows = {}
+  for i = 1, 2 do
+    local row = {}
+    for j = 1, 16 do row[j] = z[i][j] end
+    row[17], row[18] = acts[i][1], acts[i][2]
+    rows[i] = row
+  end
+  local y = dyn(nn.tensor(rows)):to_table()
+  local worst = 0
+  for i = 1, 2 do
+    for j = 1, 16 do worst = math.max(worst, math.abs(y[i][j] - next_z[i][j])) end
+  end
+  T.eq(worst, 0.0)
+  T.fails(function() dyn:load(dir .. "/model.safetensors", {prefix = "reward."}) end,
+          "'reward%.2%.weight' has shape %[101,32%]")
+  T.fails(function() dyn:load(dir .. "/model.safetensors", {prefx = "x"}) end, "prefx")
+end)
+
 T.run()
