@@ -155,9 +155,10 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   }
 }
 
-void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
+// The latent rollout of the model step: z_0 = enc(o_0) (shift-augmented), z_{t+1} = d(z_t, a_t).
+void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
-  const int S2 = cfg_.image_size * cfg_.image_size, K = cfg_.num_q, NB = cfg_.num_bins;
+  const int S2 = cfg_.image_size * cfg_.image_size;
   const float* depth = nullptr;
   if (cfg_.use_depth) {
     shifted_.resize(size_t(B) * S2);
@@ -171,109 +172,140 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     x.rightCols(A) = Eigen::Map<const Mat>(b.action.data() + size_t(t) * B * A, B, A);
     zs_[t + 1] = wm_.dynamics().Forward(dyn_cache_[t]);
   }
-  // Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2.
-  std::vector<Mat>& dcons = dcons_;  // member: sized once, no per-step allocation
-  dcons.resize(H + 1);
+}
+
+// Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2. Writes the gradient of
+// consistency_coef x loss at z_{t+1} into dcons_[t + 1].
+float Updater::ConsistencyLoss() {
+  const int H = cfg_.horizon, B = cfg_.batch_size, L = cfg_.latent_dim;
+  dcons_.resize(H + 1);  // member: sized once, no per-step allocation
   float cons = 0.0f, rho_t = 1.0f;
   for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
-    Mat& diff = dcons[t + 1];
+    Mat& diff = dcons_[t + 1];
     diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
     cons += rho_t * diff.squaredNorm() / float(B * L) / H;
     diff *= 2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H;
   }
-  s->consistency_loss = cons;
-  // Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, plain mean over
-  // H x B (no rho); its gradient joins the consistency gradient of z_{t+1}.
+  return cons;
+}
+
+// Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, plain mean over
+// H x B (no rho); its gradient joins the consistency gradient of z_{t+1}.
+float Updater::TerminationLoss(const UpdateBatch& b) {
+  if (!wm_.has_termination()) return 0.0f;
+  const int H = cfg_.horizon, B = cfg_.batch_size, L = cfg_.latent_dim, n = H * B;
+  Mat& tx = term_cache_.Input(n, L);
+  for (int t = 0; t < H; ++t) tx.middleRows(size_t(t) * B, B) = zs_[t + 1];
+  const Mat& lg = wm_.termination().Forward(term_cache_);
+  dterm_.resize(n, 1);
   float term_loss = 0.0f;
-  if (wm_.has_termination()) {
-    const int n = H * B;
-    Mat& tx = term_cache_.Input(n, L);
-    for (int t = 0; t < H; ++t) tx.middleRows(size_t(t) * B, B) = zs_[t + 1];
-    const Mat& lg = wm_.termination().Forward(term_cache_);
-    dterm_.resize(n, 1);
-    for (int r = 0; r < n; ++r) {
-      const float x = lg(r, 0), y = b.term[r];
-      term_loss += (std::max(x, 0.0f) - x * y + std::log1p(std::exp(-std::fabs(x)))) / float(n);
-      dterm_(r, 0) = cfg_.termination_coef * (1.0f / (1.0f + std::exp(-x)) - y) / float(n);
-    }
-    wm_.termination().Backward(term_cache_, dterm_, true, &dx_);
-    for (int t = 0; t < H; ++t) dcons[t + 1] += dx_.middleRows(size_t(t) * B, B);
+  for (int r = 0; r < n; ++r) {
+    const float x = lg(r, 0), y = b.term[r];
+    term_loss += (std::max(x, 0.0f) - x * y + std::log1p(std::exp(-std::fabs(x)))) / float(n);
+    dterm_(r, 0) = cfg_.termination_coef * (1.0f / (1.0f + std::exp(-x)) - y) / float(n);
   }
-  s->termination_loss = term_loss;
-  // Reward and value on z_0..z_{H-1}.
-  const int n = H * B;
-  Mat& x = rew_cache_.Input(n, L + A);
+  wm_.termination().Backward(term_cache_, dterm_, true, &dx_);
+  for (int t = 0; t < H; ++t) dcons_[t + 1] += dx_.middleRows(size_t(t) * B, B);
+  return term_loss;
+}
+
+// The rho-weighted two-hot cross-entropy of one head's logits (n = H x B rows, time-major)
+// against targets[r]; writes coef x its gradient into dlog_ and adds the loss (mean over the
+// rows, divided further by `members` for an ensemble's share) into *loss row by row.
+void Updater::TwoHotLoss(const Mat& logits, const float* targets, float coef, int members,
+                         float* loss) {
+  const int B = cfg_.batch_size, n = int(logits.rows());
+  const TwoHotSpec th = wm_.two_hot();
+  dlog_.resize(n, cfg_.num_bins);
+  row_loss_.resize(n);
+  // Row losses in parallel (rows are independent), summed in row order.
+  ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
+    for (int64_t r = r0; r < r1; ++r) {
+      const float w = std::pow(cfg_.rho, float(r / B));
+      row_loss_[r] = w * SoftCE(th, logits.row(r).data(), targets[r], coef * w / float(n * members),
+                                dlog_.row(r).data());
+    }
+  });
+  for (int r = 0; r < n; ++r) *loss += row_loss_[r] / float(n * members);
+}
+
+// Reward: two-hot CE of R(z_t, a_t) against r_t; the input gradient goes to dx_sum_.
+float Updater::RewardLoss(const UpdateBatch& b) {
+  float loss = 0.0f;
+  TwoHotLoss(wm_.reward().Forward(rew_cache_), b.reward.data(), cfg_.reward_coef, 1, &loss);
+  wm_.reward().Backward(rew_cache_, dlog_, true, &dx_sum_);
+  return loss;
+}
+
+// Value: two-hot CE of each Q_k(z_t, a_t) (dropout on) against the TD target; the input
+// gradients add into dx_sum_.
+float Updater::ValueLoss(const UpdateNoise& nz) {
+  const int K = cfg_.num_q;
+  const Mat& x = rew_cache_.a[0];
+  float val_loss = 0.0f;
+  for (int k = 0; k < K; ++k) {
+    MlpBlockCache& qc = q_cache_[k];
+    qc.Input(int(x.rows()), int(x.cols())) = x;
+    const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
+    if (use_mask) qc.mask = nz.mask_val[k];
+    TwoHotLoss(wm_.q(k).Forward(qc, use_mask), td_y_.data(), cfg_.value_coef, K, &val_loss);
+    wm_.q(k).Backward(qc, dlog_, true, &dx_, use_mask);
+    dx_sum_ += dx_;
+  }
+  return val_loss;
+}
+
+// Behaviour cloning through the encoder (bc_encoder, MoDem's pretraining objective): the BC
+// loss of the prior rows at t = 0, pi(enc(o_0)) against a_0, also shapes the latent, so z
+// keeps what the expert acts on. Only dz (added into g) is formed here; the policy's own
+// parameters get the same term in PolicyStep.
+void Updater::BcEncoderGrad(const UpdateBatch& b, Mat* g) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  const int pr = std::min(b.prior_rows, B);
+  if (!(cfg_.bc_coef > 0 && cfg_.bc_encoder && pr > 0)) return;
+  Mat& zin = bc_cache_.Input(pr, L);
+  zin = zs_[0].bottomRows(pr);
+  const Mat& out = wm_.pi().Forward(bc_cache_);
+  dbc_.setZero(pr, 2 * A);
+  const float w = cfg_.bc_coef / float((H + 1) * B);
+  for (int r = 0; r < pr; ++r) {
+    const float* act = b.action.data() + size_t(B - pr + r) * A;
+    for (int j = 0; j < A; ++j) {
+      const float m = std::tanh(out(r, j));
+      dbc_(r, j) = w * 2.0f * (m - act[j]) * (1.0f - m * m);
+    }
+  }
+  wm_.pi().Backward(bc_cache_, dbc_, false, &dx_);
+  g->bottomRows(pr) += dx_;
+}
+
+// The model's losses (tdmpc2.md section 4), each in its own function above, then one backward
+// pass through the rollout and the encoder.
+void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  RollOutLatents(b, nz);
+  s->consistency_loss = ConsistencyLoss();
+  s->termination_loss = TerminationLoss(b);
+  // Reward and value heads read (z_t, a_t), t = 0..H-1, time-major.
+  Mat& x = rew_cache_.Input(H * B, L + A);
   for (int t = 0; t < H; ++t) {
     x.block(size_t(t) * B, 0, B, L) = zs_[t];
     x.block(size_t(t) * B, L, B, A) =
         Eigen::Map<const Mat>(b.action.data() + size_t(t) * B * A, B, A);
   }
-  const TwoHotSpec th = wm_.two_hot();
-  const Mat& rl = wm_.reward().Forward(rew_cache_);
-  dlog_.resize(n, NB);
-  float rew_loss = 0.0f;
-  // Row losses in parallel (rows are independent), summed in row order as before.
-  row_loss_.resize(n);
-  ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
-    for (int64_t r = r0; r < r1; ++r) {
-      const float w = std::pow(cfg_.rho, float(r / B));
-      row_loss_[r] = w * SoftCE(th, rl.row(r).data(), b.reward[r], cfg_.reward_coef * w / float(n),
-                                dlog_.row(r).data());
-    }
-  });
-  for (int r = 0; r < n; ++r) rew_loss += row_loss_[r] / float(n);
-  s->reward_loss = rew_loss;
-  wm_.reward().Backward(rew_cache_, dlog_, true, &dx_sum_);
-  float val_loss = 0.0f;
-  for (int k = 0; k < K; ++k) {
-    MlpBlockCache& qc = q_cache_[k];
-    qc.Input(n, L + A) = x;
-    const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
-    if (use_mask) qc.mask = nz.mask_val[k];
-    const Mat& ql = wm_.q(k).Forward(qc, use_mask);
-    ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
-      for (int64_t r = r0; r < r1; ++r) {
-        const float w = std::pow(cfg_.rho, float(r / B));
-        row_loss_[r] = w * SoftCE(th, ql.row(r).data(), td_y_(r, 0),
-                                  cfg_.value_coef * w / float(n * K), dlog_.row(r).data());
-      }
-    });
-    for (int r = 0; r < n; ++r) val_loss += row_loss_[r] / float(n * K);
-    wm_.q(k).Backward(qc, dlog_, true, &dx_, use_mask);
-    dx_sum_ += dx_;
-  }
-  s->value_loss = val_loss;
-  s->total_loss = cfg_.consistency_coef * cons + cfg_.reward_coef * rew_loss +
-                  cfg_.value_coef * val_loss + cfg_.termination_coef * term_loss;
-  // Back through the rollout.
+  s->reward_loss = RewardLoss(b);
+  s->value_loss = ValueLoss(nz);
+  s->total_loss = cfg_.consistency_coef * s->consistency_loss + cfg_.reward_coef * s->reward_loss +
+                  cfg_.value_coef * s->value_loss + cfg_.termination_coef * s->termination_loss;
+  // Back through the rollout: dz_t = d(dynamics)/dz_t + the heads' dx + consistency at z_t.
   Mat& g = g_;
-  g = dcons[H];
+  g = dcons_[H];
   for (int t = H - 1; t >= 0; --t) {
     wm_.dynamics().Backward(dyn_cache_[t], g, true, &dx_);
     g = dx_.leftCols(L) + dx_sum_.block(size_t(t) * B, 0, B, L);
-    if (t >= 1) g += dcons[t];
+    if (t >= 1) g += dcons_[t];
   }
-  // Behaviour cloning through the encoder (bc_encoder, MoDem's pretraining objective): the
-  // BC loss of the prior rows at t = 0, pi(enc(o_0)) against a_0, also shapes the latent,
-  // so z keeps what the expert acts on. Only dz is formed here; the policy's own parameters
-  // get the same term in PolicyStep.
-  const int pr = std::min(b.prior_rows, B);
-  if (cfg_.bc_coef > 0 && cfg_.bc_encoder && pr > 0) {
-    Mat& zin = bc_cache_.Input(pr, L);
-    zin = zs_[0].bottomRows(pr);
-    const Mat& out = wm_.pi().Forward(bc_cache_);
-    dbc_.setZero(pr, 2 * A);
-    const float w = cfg_.bc_coef / float((H + 1) * B);
-    for (int r = 0; r < pr; ++r) {
-      const float* act = b.action.data() + size_t(B - pr + r) * A;
-      for (int j = 0; j < A; ++j) {
-        const float m = std::tanh(out(r, j));
-        dbc_(r, j) = w * 2.0f * (m - act[j]) * (1.0f - m * m);
-      }
-    }
-    wm_.pi().Backward(bc_cache_, dbc_, false, &dx_);
-    g.bottomRows(pr) += dx_;
-  }
+  BcEncoderGrad(b, &g);
   wm_.EncodeBackward(enc_online_, g);
 }
 

@@ -88,7 +88,15 @@ class Updater {
   void ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const;
   float ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1);
   void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
+  // The model step, one function per loss of tdmpc2.md section 4 (update.cpp).
   void ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
+  void RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz);
+  float ConsistencyLoss();
+  float TerminationLoss(const UpdateBatch& b);
+  void TwoHotLoss(const Mat& logits, const float* targets, float coef, int members, float* loss);
+  float RewardLoss(const UpdateBatch& b);
+  float ValueLoss(const UpdateNoise& nz);
+  void BcEncoderGrad(const UpdateBatch& b, Mat* g);
   void PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
 
   WorldModel& wm_;

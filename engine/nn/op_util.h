@@ -44,27 +44,6 @@ void ParallelTasks(size_t n, F& f) {
   GlobalPool().ParallelFor(n, [fp](size_t i, int worker) { (*fp)(i, worker); });
 }
 
-// Below this many multiply-adds a product runs on the calling thread.
-constexpr double kParallelMacs = 1.5e6;
-
 inline int PoolThreads() { return GlobalPool().size(); }
-
-// Runs f(k, r0, r1) for `count` products of `rows` rows each: serially when small, else
-// split into equal row blocks so every worker gets the same work (static, deterministic
-// for a thread count).
-template <class F>
-void SplitRows(int64_t count, int64_t rows, double macs_each, F&& f) {
-  const int threads = PoolThreads();
-  if (threads == 1 || macs_each * count < kParallelMacs || rows < 2 * threads) {
-    for (int64_t k = 0; k < count; ++k) f(k, int64_t{0}, rows);
-    return;
-  }
-  const int64_t t = threads;
-  auto task = [&](size_t i, int) {
-    const int64_t k = static_cast<int64_t>(i) / t, j = static_cast<int64_t>(i) % t;
-    f(k, rows * j / t, rows * (j + 1) / t);
-  };
-  ParallelTasks(static_cast<size_t>(count * t), task);
-}
 
 }  // namespace iwm::nn::detail

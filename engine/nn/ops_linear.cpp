@@ -1,7 +1,8 @@
-// Linear and grouped (block-diagonal) linear ops: products split over the pool by rows.
+// Linear and grouped (block-diagonal) linear ops on the register-blocked GEMM (nn/gemm.h).
 #include "core/error.h"
 #include "nn/op_util.h"
 #include "nn/ops.h"
+#include "nn/parallel.h"
 
 namespace iwm::nn {
 namespace {
@@ -20,24 +21,17 @@ void CheckLinearShapes(const char* name, const Tensor& x, const Tensor& w, const
   }
 }
 
-// y_k = x_k W_k^T + b_k for k in [0, groups); groups = 1 is the plain linear.
+// y_k = x_k W_k^T + b_k for k in [0, groups); groups = 1 is the plain linear. The products are
+// nn::Gemm through nn/parallel.h's MatMul* (the world model's MlpBlock makes the same calls),
+// the bias is added after the product, as MlpBlock adds it.
 void Forward(const Tensor& x, const Tensor& w, const Tensor* b, int64_t groups, Tensor& y) {
-  const int64_t batch = x.rows(), in = w.cols(), out = w.rows() / groups;
+  const int batch = int(x.rows()), in = int(w.cols()), out = int(w.rows() / groups);
   y.Resize(batch, w.rows());
-  auto body = [&](int64_t k, int64_t r0, int64_t r1) {
-    const int64_t n = r1 - r0;
-    if (n <= 0) return;
-    ConstStridedMap xk(x.data() + r0 * x.cols() + k * in, n, in, Stride(x.cols()));
-    StridedMap yk(y.data() + r0 * y.cols() + k * out, n, out, Stride(y.cols()));
-    ConstMatMap wk(w.data() + k * out * in, out, in);
-    if (b) {
-      yk.rowwise() = Eigen::Map<const Eigen::RowVectorXf>(b->data() + k * out, out);
-      yk.noalias() += xk * wk.transpose();
-    } else {
-      yk.noalias() = xk * wk.transpose();
-    }
-  };
-  detail::SplitRows(groups, batch, double(batch) * in * out, body);
+  for (int64_t k = 0; k < groups; ++k) {
+    MatMulABt(batch, out, in, x.data() + k * in, int(x.cols()), w.data() + k * out * in, in, 0.0f,
+              y.data() + k * out, int(y.cols()));
+  }
+  if (b) y.map().rowwise() += Eigen::Map<const Eigen::RowVectorXf>(b->data(), b->cols());
 }
 
 void Backward(Tape& t, Node& n) {
@@ -45,41 +39,22 @@ void Backward(Tape& t, Node& n) {
   const Tensor& x = In(t, n, 0);
   const Tensor& w = In(t, n, 1);
   const Tensor& dy = n.grad;
-  const int64_t batch = x.rows(), in = w.cols(), out = w.rows() / groups;
+  const int batch = int(x.rows()), in = int(w.cols()), out = int(w.rows() / groups);
   if (Needs(t, n, 0)) {
     bool first;
     Tensor& dx = t.GradTarget(n.inputs[0], &first);
-    auto body = [&](int64_t k, int64_t r0, int64_t r1) {
-      const int64_t m = r1 - r0;
-      if (m <= 0) return;
-      ConstStridedMap dyk(dy.data() + r0 * dy.cols() + k * out, m, out, Stride(dy.cols()));
-      StridedMap dxk(dx.data() + r0 * dx.cols() + k * in, m, in, Stride(dx.cols()));
-      ConstMatMap wk(w.data() + k * out * in, out, in);
-      if (first) {
-        dxk.noalias() = dyk * wk;
-      } else {
-        dxk.noalias() += dyk * wk;
-      }
-    };
-    detail::SplitRows(groups, batch, double(batch) * in * out, body);
+    for (int64_t k = 0; k < groups; ++k) {  // dx_k (+)= dy_k W_k
+      MatMulAB(batch, in, out, dy.data() + k * out, int(dy.cols()), w.data() + k * out * in, in,
+               first ? 0.0f : 1.0f, dx.data() + k * in, int(dx.cols()));
+    }
   }
   if (Needs(t, n, 1)) {
     bool first;
     Tensor& dw = t.GradTarget(n.inputs[1], &first);
-    // dW_k rows [r0, r1) = dy_k[:, r0:r1]^T x_k.
-    auto body = [&](int64_t k, int64_t r0, int64_t r1) {
-      const int64_t m = r1 - r0;
-      if (m <= 0) return;
-      ConstStridedMap dyk(dy.data() + k * out + r0, batch, m, Stride(dy.cols()));
-      ConstStridedMap xk(x.data() + k * in, batch, in, Stride(x.cols()));
-      MatMap dwk(dw.data() + (k * out + r0) * in, m, in);
-      if (first) {
-        dwk.noalias() = dyk.transpose() * xk;
-      } else {
-        dwk.noalias() += dyk.transpose() * xk;
-      }
-    };
-    detail::SplitRows(groups, out, double(batch) * in * out, body);
+    for (int64_t k = 0; k < groups; ++k) {  // dW_k (+)= dy_k^T x_k
+      MatMulAtB(out, in, batch, dy.data() + k * out, int(dy.cols()), x.data() + k * in,
+                int(x.cols()), first ? 0.0f : 1.0f, dw.data() + k * out * in, in);
+    }
   }
   if (n.inputs[2] >= 0 && Needs(t, n, 2)) {
     detail::Accum(t, n, 2, dy.map().colwise().sum());

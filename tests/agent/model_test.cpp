@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "nn/two_hot.h"
+#include "small_config.h"
 
 using namespace iwm::agent;
 using namespace iwm::nn;  // the conv kernels
@@ -61,15 +62,7 @@ TEST(AgentModel, RunningScalePercentilesMatchTorchQuantile) {
 
 // Finite differences of a scalar loss sum(w . out) through an MlpBlock and the conv stack.
 TEST(AgentModel, GradientsMatchFiniteDifferences) {
-  AgentConfig c;
-  c.image_size = 40;
-  c.num_channels = 4;
-  c.enc_dim = 16;
-  c.latent_dim = 16;
-  c.mlp_dim = 16;
-  c.prop_dim = 5;
-  c.action_dim = 2;
-  c.simnorm_dim = 4;
+  const AgentConfig c = GradCheckConfig();
   WorldModel wm(c);
   wm.Init(3);
   iwm::Rng rng(5);

@@ -62,4 +62,19 @@ inline AgentConfig TinyAgentConfig(bool use_depth = true) {
   return c;
 }
 
+// The gradient checks' model: 40x40 depth, 4 conv channels, every width 16, SimNorm groups of
+// 4, 5 proprioception values and 2 actions (finite differences stay cheap and accurate).
+inline AgentConfig GradCheckConfig() {
+  AgentConfig c;
+  c.image_size = 40;
+  c.num_channels = 4;
+  c.enc_dim = 16;
+  c.latent_dim = 16;
+  c.mlp_dim = 16;
+  c.prop_dim = 5;
+  c.action_dim = 2;
+  c.simnorm_dim = 4;
+  return c;
+}
+
 }  // namespace iwm::agent

@@ -13,7 +13,7 @@
 
 using namespace iwm::nn;
 
-TEST(AgentParallel, PartsCoverRangeOnceAndNestSerially) {
+TEST(NnParallel, PartsCoverRangeOnceAndNestSerially) {
   iwm::SetGlobalThreads(2);
   ThreadScope ts(2);
   EXPECT_EQ(AgentThreads(), 2);
@@ -40,7 +40,7 @@ TEST(AgentParallel, PartsCoverRangeOnceAndNestSerially) {
   EXPECT_EQ(parts, 1);
 }
 
-TEST(AgentParallel, ScopeRestoresThreadsAndPolling) {
+TEST(NnParallel, ScopeRestoresThreadsAndPolling) {
   iwm::SetGlobalThreads(2);
   const int spin0 = iwm::GlobalPool().spin_micros();
   {
@@ -57,7 +57,7 @@ TEST(AgentParallel, ScopeRestoresThreadsAndPolling) {
   EXPECT_EQ(AgentThreads(), iwm::GlobalThreads());
 }
 
-TEST(AgentParallel, ExceptionsPropagateWithPolling) {
+TEST(NnParallel, ExceptionsPropagateWithPolling) {
   iwm::SetGlobalThreads(2);
   ThreadScope ts(2);
   EXPECT_THROW(ParallelParts(100, 1,
