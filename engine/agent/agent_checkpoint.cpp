@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "core/json.h"
 #include "core/safetensors.h"
+#include "nn/checkpoint.h"
 
 namespace iwm::agent {
 
@@ -29,18 +30,6 @@ const std::vector<std::string> kAgentFiles = {"model.safetensors", "train_state.
 bool PlainName(const std::string& n) {
   return !n.empty() && n[0] != '.' && n.find('/') == std::string::npos &&
          std::find(kAgentFiles.begin(), kAgentFiles.end(), n) == kAgentFiles.end();
-}
-
-// Copies a checkpoint tensor into dst (aligned, ours) and checks every value there.
-void CopyChecked(const SafetensorsFile& f, const std::string& name,
-                 const std::vector<int64_t>& shape, float* dst, bool non_negative = false) {
-  const TensorView& v = f.Get(name, DType::kF32, shape);
-  std::memcpy(dst, v.data, v.nbytes());
-  const size_t n = size_t(NumElements(shape));
-  for (size_t i = 0; i < n; ++i)
-    IWM_CHECK(std::isfinite(dst[i]) && !(non_negative && dst[i] < 0), kLoad, ": '", f.path(),
-              "' tensor '", name, "' element ", i, " is ", dst[i], " (expected a finite",
-              non_negative ? ", non-negative" : "", " value)");
 }
 
 // A save refuses non-finite values (a diverged update): they would be written, and a later
@@ -146,8 +135,7 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
   TensorMap weights;
   for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()}) {
     if (!training_state && st == &self.wm_->target()) continue;  // a copy of Q: rebuilt on load
-    for (const auto& p : st->params())
-      weights[p.name] = {DType::kF32, p.shape, st->values().data() + p.offset};
+    nn::AddTensors(nn::TensorsOf(*st, st->values().data()), weights);
   }
   SaveSafetensors(dir + "/model.safetensors", weights,
                   {{"format", "insertionwm.tdmpc2"}, {"version", std::to_string(kFormatVersion)}});
@@ -167,12 +155,9 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
   }
   TensorMap state;
   auto add_adam = [&](const char* tag, ParamStore& st, AdamState& a) {
-    for (const auto& p : st.params()) {
-      state[std::string("optim.") + tag + ".exp_avg." + p.name] = {DType::kF32, p.shape,
-                                                                   a.m.data() + p.offset};
-      state[std::string("optim.") + tag + ".exp_avg_sq." + p.name] = {DType::kF32, p.shape,
-                                                                      a.v.data() + p.offset};
-    }
+    const std::string base = std::string("optim.") + tag;
+    nn::AddTensors(nn::TensorsOf(st, a.m.data(), base + ".exp_avg."), state);
+    nn::AddTensors(nn::TensorsOf(st, a.v.data(), base + ".exp_avg_sq."), state);
   };
   add_adam("model", self.wm_->model(), self.updater_->model_adam());
   add_adam("pi", self.wm_->policy(), self.updater_->pi_adam());
@@ -218,12 +203,13 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
   auto agent = std::make_unique<Agent>(cfg);
   Agent& a = *agent;
   const bool training = f.Has("training_state") ? f.Bool("training_state") : true;
-  auto w = SafetensorsFile::Open(dir + "/model.safetensors");
+  std::vector<nn::NamedTensor> weights;
   for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()}) {
     if (!training && st == &a.wm_->target()) continue;
-    for (const auto& p : st->params())
-      CopyChecked(*w, p.name, p.shape, st->values().data() + p.offset);
+    const auto t = nn::TensorsOf(*st, st->values().data());
+    weights.insert(weights.end(), t.begin(), t.end());
   }
+  nn::LoadTensors(*SafetensorsFile::Open(dir + "/model.safetensors"), weights, "", false, kLoad);
   a.RestorePropStats(f);
   a.updater_->scale().set_value(float(f.Number("running_scale", 1e-30, 1e30)));
   a.env_steps_ = f.Int("env_steps", 0, kMaxCount);
@@ -244,11 +230,10 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
 void Agent::RestoreTrainState(const std::string& path, const JsonFields& f) {
   auto s = SafetensorsFile::Open(path);
   auto load_adam = [&](const char* tag, ParamStore& st, AdamState& ad) {
-    for (const auto& p : st.params()) {
-      const std::string base = std::string("optim.") + tag;
-      CopyChecked(*s, base + ".exp_avg." + p.name, p.shape, ad.m.data() + p.offset);
-      CopyChecked(*s, base + ".exp_avg_sq." + p.name, p.shape, ad.v.data() + p.offset, true);
-    }
+    const std::string base = std::string("optim.") + tag;
+    nn::LoadTensors(*s, nn::TensorsOf(st, ad.m.data(), base + ".exp_avg."), "", false, kLoad);
+    nn::LoadTensors(*s, nn::TensorsOf(st, ad.v.data(), base + ".exp_avg_sq.", true), "", false,
+                    kLoad);
   };
   load_adam("model", wm_->model(), updater_->model_adam());
   load_adam("pi", wm_->policy(), updater_->pi_adam());
@@ -261,7 +246,8 @@ void Agent::RestoreTrainState(const std::string& path, const JsonFields& f) {
     if (!means)
       f.Fail("planner_envs", "is ", penv, " but planner '", cfg_.planner,
              "' keeps no warm start (expected 0)");
-    CopyChecked(*s, "planner.mean", {penv, cfg_.horizon, cfg_.action_dim}, means->data());
+    nn::LoadTensors(*s, {{"planner.mean", {penv, cfg_.horizon, cfg_.action_dim}, means->data()}},
+                    "", false, kLoad);
   }
   buffer_->Restore(*s, f.Object("buffer"));
   if (f.Has("prior_buffer")) {

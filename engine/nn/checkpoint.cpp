@@ -1,5 +1,6 @@
 #include "nn/checkpoint.h"
 
+#include <cmath>
 #include <cstring>
 #include <set>
 #include <sstream>
@@ -7,25 +8,31 @@
 #include "core/error.h"
 
 namespace iwm::nn {
-namespace {
 
-TensorView ViewOf(const Tensor& t, const std::vector<int64_t>& shape) {
-  TensorView v;
-  v.dtype = DType::kF32;
-  v.shape = shape;
-  v.data = t.data();
-  return v;
+std::vector<NamedTensor> TensorsOf(const ParameterSet& params, const std::string& prefix) {
+  std::vector<NamedTensor> out;
+  for (const auto& [name, p] : params.items())
+    out.push_back({prefix + name, p->shape, p->value.data()});
+  return out;
 }
 
-struct Expect {
-  std::string name;
-  std::vector<int64_t> shape;
-  Tensor* dst;
-};
+std::vector<NamedTensor> TensorsOf(const ParamStore& store, float* base, const std::string& prefix,
+                                   bool non_negative) {
+  std::vector<NamedTensor> out;
+  for (const ParamInfo& p : store.params())
+    out.push_back({prefix + p.name, p.shape, base + p.offset, non_negative});
+  return out;
+}
 
-// Checks every expected tensor, lists all differences, then copies (all or nothing).
-void LoadAll(const SafetensorsFile& file, const std::vector<Expect>& expect,
-             const std::string& prefix, bool strict) {
+void AddTensors(const std::vector<NamedTensor>& tensors, TensorMap& out) {
+  for (const NamedTensor& t : tensors) {
+    IWM_CHECK(!out.count(t.name), "nn.save: duplicate tensor name '", t.name, "'");
+    out[t.name] = {DType::kF32, t.shape, t.data};
+  }
+}
+
+void LoadTensors(const SafetensorsFile& file, const std::vector<NamedTensor>& tensors,
+                 const std::string& prefix, bool strict, const char* who) {
   std::ostringstream diff;
   int problems = 0;
   auto note = [&](const std::string& s) {
@@ -33,7 +40,7 @@ void LoadAll(const SafetensorsFile& file, const std::vector<Expect>& expect,
     ++problems;
   };
   std::set<std::string> wanted;
-  for (const Expect& e : expect) {
+  for (const NamedTensor& e : tensors) {
     wanted.insert(e.name);
     auto it = file.tensors().find(e.name);
     if (it == file.tensors().end()) {
@@ -57,30 +64,33 @@ void LoadAll(const SafetensorsFile& file, const std::vector<Expect>& expect,
   }
   if (problems > 0) {
     if (problems > 20) diff << "; and " << problems - 20 << " more";
-    Fail("nn.load: checkpoint '", file.path(), "' does not match: ", diff.str());
+    Fail(who, ": checkpoint '", file.path(), "' does not match: ", diff.str());
   }
-  for (const Expect& e : expect) {
+  // Values are read with memcpy: the file's data need not be 4-byte aligned.
+  for (const NamedTensor& e : tensors) {
     const TensorView& v = file.tensors().at(e.name);
-    std::memcpy(e.dst->data(), v.data, v.nbytes());
+    const char* bytes = static_cast<const char*>(v.data);
+    for (size_t i = 0, n = v.nbytes() / sizeof(float); i < n; ++i) {
+      float x;
+      std::memcpy(&x, bytes + i * sizeof(float), sizeof x);
+      IWM_CHECK(std::isfinite(x) && !(e.non_negative && x < 0), who, ": '", file.path(),
+                "' tensor '", e.name, "' element ", i, " is ", x, " (expected a finite",
+                e.non_negative ? ", non-negative" : "", " value)");
+    }
+  }
+  for (const NamedTensor& e : tensors) {
+    const TensorView& v = file.tensors().at(e.name);
+    std::memcpy(e.data, v.data, v.nbytes());
   }
 }
 
-}  // namespace
-
 void AddParameters(const ParameterSet& params, const std::string& prefix, TensorMap& out) {
-  for (const auto& [name, p] : params.items()) {
-    const std::string full = prefix + name;
-    IWM_CHECK(!out.count(full), "nn.save: duplicate tensor name '", full, "'");
-    out[full] = ViewOf(p->value, p->shape);
-  }
+  AddTensors(TensorsOf(params, prefix), out);
 }
 
 void LoadParameters(const SafetensorsFile& file, const ParameterSet& params,
                     const std::string& prefix, bool strict) {
-  std::vector<Expect> expect;
-  for (const auto& [name, p] : params.items())
-    expect.push_back({prefix + name, p->shape, &p->value});
-  LoadAll(file, expect, prefix, strict);
+  LoadTensors(file, TensorsOf(params, prefix), prefix, strict, "nn.load");
 }
 
 void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
@@ -91,22 +101,25 @@ void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
   step.shape = {1};
   step.data = storage.data();
   out[prefix + "step"] = step;
+  std::vector<NamedTensor> moments;
   for (const Adam::Slot& s : adam.slots()) {
-    out[prefix + s.name + ".exp_avg"] = ViewOf(s.m, s.param->shape);
-    out[prefix + s.name + ".exp_avg_sq"] = ViewOf(s.v, s.param->shape);
+    moments.push_back(
+        {prefix + s.name + ".exp_avg", s.param->shape, const_cast<float*>(s.m.data())});
+    moments.push_back(
+        {prefix + s.name + ".exp_avg_sq", s.param->shape, const_cast<float*>(s.v.data()), true});
   }
+  AddTensors(moments, out);
 }
 
 void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& prefix) {
   const TensorView& step = file.Get(prefix + "step", DType::kI64, {1});
-  std::vector<Expect> expect;
+  std::vector<NamedTensor> moments;
   for (Adam::Slot& s : adam.slots()) {
-    expect.push_back({prefix + s.name + ".exp_avg", s.param->shape, &s.m});
-    expect.push_back({prefix + s.name + ".exp_avg_sq", s.param->shape, &s.v});
+    moments.push_back({prefix + s.name + ".exp_avg", s.param->shape, s.m.data()});
+    moments.push_back({prefix + s.name + ".exp_avg_sq", s.param->shape, s.v.data(), true});
   }
-  // The step tensor sits under the prefix too; LoadAll's strict check must not flag it.
-  std::vector<Expect> all = expect;
-  LoadAll(file, all, prefix, false);
+  // The step tensor sits under the prefix too; the strict check must not flag it.
+  LoadTensors(file, moments, prefix, false, "nn.load");
   int64_t steps;
   std::memcpy(&steps, step.data, sizeof(steps));
   IWM_CHECK(steps >= 0, "nn.load: '", prefix, "step' is negative (got ", steps, ")");
@@ -125,8 +138,6 @@ void SaveCheckpoint(const std::string& path, const ParameterSet& params, const A
 void LoadCheckpoint(const std::string& path, const ParameterSet& params, Adam* adam) {
   auto file = SafetensorsFile::Open(path);
   // Parameters: strict about everything that is not optimiser state.
-  std::vector<Expect> expect;
-  for (const auto& [name, p] : params.items()) expect.push_back({name, p->shape, &p->value});
   {
     std::ostringstream extra;
     int n = 0;
@@ -140,7 +151,7 @@ void LoadCheckpoint(const std::string& path, const ParameterSet& params, Adam* a
     IWM_CHECK(file->Has("optim.step"), "nn.load: checkpoint '", path,
               "' holds no optimiser state (expected 'optim.step')");
   }
-  LoadAll(*file, expect, "", false);
+  LoadTensors(*file, TensorsOf(params), "", false, "nn.load");
   if (adam) LoadAdamState(*file, *adam, "optim.");
 }
 

@@ -12,10 +12,35 @@
 #include <string>
 
 #include "core/safetensors.h"
+#include "nn/block.h"
 #include "nn/optim.h"
 #include "nn/parameter.h"
 
 namespace iwm::nn {
+
+// One float32 tensor of a checkpoint: its name in the file, its shape and its values. The one
+// path by which parameter sets (iwm.nn) and ParamStores (the world model) reach a file.
+struct NamedTensor {
+  std::string name;
+  std::vector<int64_t> shape;
+  float* data = nullptr;
+  bool non_negative = false;  // e.g. Adam's second moments
+};
+// A parameter set's values, named prefix + name.
+std::vector<NamedTensor> TensorsOf(const ParameterSet& params, const std::string& prefix = "");
+// A buffer laid out like store (its values, gradients or an optimiser moment), named prefix +
+// parameter name.
+std::vector<NamedTensor> TensorsOf(const ParamStore& store, float* base,
+                                   const std::string& prefix = "", bool non_negative = false);
+// Adds views (no copy) of the tensors to out; a name already there is an error.
+void AddTensors(const std::vector<NamedTensor>& tensors, TensorMap& out);
+// Checks every tensor against the file, all differences named in one error ("<who>:
+// checkpoint '<file>' does not match: missing 'x' (expected F32 [2, 3]); 'y' has shape ...;
+// unexpected 'z'" (strict: tensors under prefix that are not listed), "<who>: '<file>' tensor
+// 'x' element 4 is nan (expected a finite value)"), then copies them all. Nothing is
+// modified unless everything matches.
+void LoadTensors(const SafetensorsFile& file, const std::vector<NamedTensor>& tensors,
+                 const std::string& prefix, bool strict, const char* who);
 
 // Adds views of the parameter values (no copy) named prefix + full name. The views point
 // into the parameters: write the map before the parameters change.
