@@ -26,7 +26,6 @@ using nn::Act;
 using nn::ConvCache;
 using nn::ConvStack;
 using nn::DecodeRows;
-using nn::DecodeTwoHot;
 using nn::DropoutMask;
 using nn::FloatBuf;
 using nn::LayerSpec;

@@ -33,24 +33,6 @@ void TwoHot(const TwoHotSpec& s, float x, float* p) {
   if (k + 1 < s.num_bins) p[k + 1] += w;
 }
 
-float DecodeTwoHot(const TwoHotSpec& s, const float* l, float* probs, float* y_out) {
-  float m = l[0];
-  for (int j = 1; j < s.num_bins; ++j) m = std::max(m, l[j]);
-  float z = 0.0f, ey = 0.0f;
-  for (int j = 0; j < s.num_bins; ++j) {
-    const float e = std::exp(l[j] - m);
-    z += e;
-    ey += e * s.Bin(j);
-    if (probs) probs[j] = e;
-  }
-  const float inv = 1.0f / z;
-  if (probs)
-    for (int j = 0; j < s.num_bins; ++j) probs[j] *= inv;
-  const float y = ey * inv;
-  if (y_out) *y_out = y;
-  return Symexp(y);
-}
-
 void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, float* probs,
                 float* ys) {
   using RM = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;

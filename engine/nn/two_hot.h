@@ -23,11 +23,6 @@ void TwoHot(const TwoHotSpec& s, float x, float* p);
 // Index k and upper weight w of x's two-hot encoding: p_k = 1-w, p_{k+1} = w.
 void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w);
 
-// Decodes one row of logits: softmax, expectation in symlog space, symexp. If probs is
-// non-null the softmax is written there, and *y_out receives the symlog-space value.
-float DecodeTwoHot(const TwoHotSpec& s, const float* logits, float* probs = nullptr,
-                   float* y_out = nullptr);
-
 // Decodes every row of logits (n x num_bins, row-major) at once (vectorised): out[n];
 // optionally the softmax (probs, n x num_bins row-major) and the symlog values ys[n].
 void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, float* probs = nullptr,
