@@ -266,7 +266,12 @@ function train.run(o)
     after_eval = fill(n, true)
   end
   if o.on_eval and o.eval_every and step == 0 then evaluate_now() end
-  local p = iwm.progress{total = o.steps, label = o.label or "train"}
+  -- The progress line is the job's: rank 0 shows every rank's env steps (ranks step in lock
+  -- step); episodes and success are rank 0's own. Other ranks show none.
+  local label = o.label or "train"
+  if ranks > 1 then label = string.format("%s (%d ranks; episodes, success: rank 0)", label, ranks) end
+  local p = rank == 0 and iwm.progress{total = o.steps * ranks, label = label}
+            or {update = function() end, finish = function() end}
   while step < o.steps do
     local obs = train.observe(pool, layout, prop)
     local actions
@@ -347,7 +352,7 @@ function train.run(o)
     end
     prop = next_prop
     local lvl = mean_level(curricula)
-    p:update(math.min(step, o.steps), string.format("episodes %d  success(last 50) %.2f%s%s", episodes,
+    p:update(math.min(step, o.steps) * ranks, string.format("episodes %d  success(last 50) %.2f%s%s", episodes,
                                                     recent_rate(),
                                                     lvl == lvl and string.format("  level %.2f", lvl) or "",
                                                     last_eval and string.format("  eval %.2f", last_eval) or ""))

@@ -21,8 +21,15 @@ same_weights() {
     fi
   done
 }
-"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 256 "${args[@]}" || exit $?
+"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 256 "${args[@]}" \
+  > "$out/first.log" 2>&1 || { cat "$out/first.log"; exit 1; }
 same_weights "after 256 steps"
+# The progress line counts the job's env steps (2 x 256), and only rank 0 prints it.
+if ! grep -q "train (2 ranks; episodes, success: rank 0) *512/512" "$out/first.log"; then
+  echo "specialist_ranks.sh: no progress line counting both ranks' 512 env steps:"
+  grep "train" "$out/first.log" | tail -5
+  exit 1
+fi
 "$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 384 "${args[@]}" \
   --resume "$out/run/checkpoint" || exit $?
 same_weights "after resuming to 384 steps"
