@@ -232,7 +232,7 @@ void PushTerms(lua_State* L, const sim::EnvPool& p) {
     }
     lua_setfield(L, -2, sim::kStepFlags[k].name);
   }
-  const std::vector<uint8_t>& done = t.flag("done");
+  const std::vector<uint8_t>& done = t.flags[sim::kDoneFlag];
   lua_createtable(L, static_cast<int>(n), 0);
   for (size_t i = 0; i < n; ++i) {
     lua_pushstring(L, done[i] ? p.reasons()[i].c_str() : "");

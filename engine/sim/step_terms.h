@@ -65,6 +65,14 @@ inline constexpr StepFlag kStepFlags[] = {
 };
 inline constexpr int kNumStepTerms = static_cast<int>(std::size(kStepTerms));
 inline constexpr int kNumStepFlags = static_cast<int>(std::size(kStepFlags));
+// The index of a flag in kStepFlags (-1 if absent), at compile time for the hot paths.
+constexpr int StepFlagIndex(std::string_view name) {
+  for (int k = 0; k < kNumStepFlags; ++k)
+    if (std::string_view(kStepFlags[k].name) == name) return k;
+  return -1;
+}
+inline constexpr int kDoneFlag = StepFlagIndex("done");
+static_assert(kDoneFlag >= 0, "kStepFlags has no 'done'");
 
 // The terms of n envs, one array per table entry (same order as the tables).
 struct BatchTerms {
