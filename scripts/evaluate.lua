@@ -28,7 +28,7 @@ local o = cli.parse(arg or {...}, {
   noise = {false, "depth sensor noise"},
   scene = {"", "scene file (default: the checkpoint's, else AutoMate's values)"},
   socket_filter = {"", "socket pose filter: none or mean (default: the checkpoint's, else the scene's)"},
-  agent = {"", "planner overrides for the loaded agent, e.g. {eval_mpc=true, num_samples=128}"},
+  agent = {"", "planner overrides for the loaded agent, e.g. {planner=\"cem\", eval_mpc=true, num_samples=128}"},
   video = {"", "also write a video of one episode (wrist depth beside the external view) here"},
   seed = {1, "seed of the evaluation scenes"},
   out = {"out/evaluate", "output directory"},
