@@ -116,24 +116,6 @@ function recipe.scene(file, socket_filter)
   return iwm.sim.scene(over)
 end
 
--- A resumed run must observe as its checkpoint's run did: a policy trained on the filtered
--- socket pose meets another input on the raw one. saved: the observation options the
--- checkpoint recorded (nil before they were recorded, when socket_filter was always "none");
--- now: this run's scene:get().observation.
-function recipe.check_resumed_observation(saved, now, path)
-  for _, key in ipairs({"socket_filter", "rotation"}) do
-    local was = (saved or {})[key]
-    if was == nil and key == "socket_filter" then was = "none" end
-    if was ~= nil and was ~= now[key] then
-      error(string.format("--resume %s: the checkpoint was trained with observation.%s = '%s', this "
-                          .. "run's scene gives '%s'; pass the same%s", path, key, tostring(was),
-                          tostring(now[key]), key == "socket_filter"
-                            and string.format(" --socket-filter %s (or --scene)", tostring(was))
-                            or " --scene"), 0)
-    end
-  end
-end
-
 -- The reward of a run (--reward): "" the paper's (reward.composite{}); a table of
 -- reward.composite's weights, "{success=20, imitation=0}"; a Lua function of pool:step's
 -- per-step terms (iwm.sim.terms), "function(terms, i, prev) return -terms.keypoint_dist[i] end",
@@ -174,15 +156,34 @@ function recipe.reward(spec)
   end
 end
 
--- What a resumed run must share with its checkpoint besides the assemblies: the flags that
--- change what the agent learnt from (saved in lua_state.json's meta).
+-- What a resumed run must share with its checkpoint besides the assemblies and the camera:
+-- the flags that change what the agent learnt from (lua_state.json's meta, "" when not given)
+-- and the scene's observation options (its observation: a policy trained on the filtered
+-- socket pose meets another input on the raw one). `before`: the value of checkpoints written
+-- before the entry was recorded (nil: such checkpoints are not checked); `pass`: what to pass.
 local RESUME_FLAGS = {"reward", "scene"}
+local RESUME_CHECKS = {
+  {part = "meta", key = "reward", pass = "--reward"},
+  {part = "meta", key = "scene", pass = "--scene"},
+  {part = "observation", key = "socket_filter", before = "none",
+   pass = "--socket-filter %s (or --scene)"},
+  {part = "observation", key = "rotation", pass = "--scene"},
+}
 
-function recipe.check_resumed_meta(saved, flags, path)
-  for _, k in ipairs(RESUME_FLAGS) do
-    if saved and saved[k] ~= nil and saved[k] ~= (flags[k] or "") then
-      error(string.format("--resume %s: the checkpoint was trained with --%s '%s', this run gives " ..
-                          "'%s'; pass the same --%s", path, k, saved[k], flags[k] or "", k), 0)
+-- saved, now: {meta = {reward =, scene =}, observation = scene:get().observation}; the saved
+-- parts are nil for checkpoints written before they were recorded.
+function recipe.check_resumed(saved, now, path)
+  for _, c in ipairs(RESUME_CHECKS) do
+    local was = (saved[c.part] or {})[c.key]
+    if was == nil then was = c.before end
+    local is = now[c.part][c.key]
+    if c.part == "meta" then is = is or "" end
+    if was ~= nil and was ~= is then
+      local what = c.part == "meta" and string.format("--%s '%s'", c.key, tostring(was))
+                   or string.format("observation.%s = '%s'", c.key, tostring(was))
+      local gives = c.part == "meta" and "this run gives" or "this run's scene gives"
+      error(string.format("--resume %s: the checkpoint was trained with %s, %s '%s'; pass the same %s",
+                          path, what, gives, tostring(is), string.format(c.pass, tostring(was))), 0)
     end
   end
 end
@@ -347,9 +348,9 @@ function recipe.run(o)
   if o.resume and o.resume ~= "" then
     local saved, saved_observation
     agent, start_step, curricula, wall0, saved, saved_observation = train.resume(o.resume)
-    recipe.check_resumed_meta(saved, meta, o.resume)
+    recipe.check_resumed({meta = saved, observation = saved_observation},
+                         {meta = meta, observation = observation}, o.resume)
     recipe.check_camera(agent, o.resume, o.camera, o.script)
-    recipe.check_resumed_observation(saved_observation, observation, o.resume)
     print(string.format("resumed from %s at step %d (%.1f min of wall-clock so far)", o.resume,
                         start_step, wall0 / 60))
   elseif o.from and o.from ~= "" then

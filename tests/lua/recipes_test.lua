@@ -118,14 +118,18 @@ T.case("a resume with other assemblies than its checkpoint's is a named error", 
                           "--out", root .. "/wrong_resume"})
   end, "trained with observation.socket_filter = 'none', this run's scene gives 'mean'; pass the "
        .. "same %-%-socket%-filter none")
-  local now = {rotation = "relative", socket_filter = "mean"}
-  T.fails(function() recipe.check_resumed_observation(nil, now, "old") end,
+  local meta = {reward = "", scene = ""}
+  local now = {meta = meta, observation = {rotation = "relative", socket_filter = "mean"}}
+  T.fails(function() recipe.check_resumed({meta = meta}, now, "old") end,
           "socket_filter = 'none'")  -- checkpoints from before the filter: always none
-  recipe.check_resumed_observation(nil, {rotation = "relative", socket_filter = "none"}, "old")
-  recipe.check_resumed_observation({rotation = "relative", socket_filter = "mean"}, now, "x")
-  T.fails(function() recipe.check_resumed_observation({rotation = "world", socket_filter = "mean"},
-                                                     now, "x") end,
-          "observation.rotation = 'world'")
+  recipe.check_resumed({}, {meta = meta, observation = {rotation = "relative",
+                                                        socket_filter = "none"}}, "old")
+  recipe.check_resumed({meta = meta, observation = now.observation}, now, "x")
+  T.fails(function() recipe.check_resumed({observation = {rotation = "world", socket_filter = "mean"}},
+                                          now, "x") end,
+          "observation.rotation = 'world', this run's scene gives 'relative'; pass the same %-%-scene")
+  T.fails(function() recipe.check_resumed({meta = {scene = "a.lua"}}, now, "x") end,
+          "trained with %-%-scene 'a.lua', this run gives ''; pass the same %-%-scene")
   T.fails(function() recipe.options({socket_filter = "median", expert = "observed",
                                      expert_buffer = "prior", steps = 1, seed = 1, demos = 0,
                                      expert_episodes = 0}, {}) end,
