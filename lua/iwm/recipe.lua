@@ -116,45 +116,8 @@ function recipe.scene(file, socket_filter)
   return iwm.sim.scene(over)
 end
 
--- The reward of a run (--reward): "" the paper's (reward.composite{}); a table of
--- reward.composite's weights, "{success=20, imitation=0}"; a Lua function of pool:step's
--- per-step terms (iwm.sim.terms), "function(terms, i, prev) return -terms.keypoint_dist[i] end",
--- that returns env i's reward (prev: its reward of the step before); or the path of a Lua
--- file that returns either. -> fn(terms, i, prev)
-function recipe.reward(spec)
-  if spec == nil or spec == "" then return reward_lib.composite{} end
-  if type(spec) ~= "string" then
-    error("--reward: expected a string (got " .. type(spec) .. ")", 0)
-  end
-  local env = setmetatable({}, {__index = _G})
-  local chunk, err
-  if spec:match("^%s*{") or spec:match("^%s*function") then
-    chunk, err = load("return " .. spec, "=--reward", "t", env)
-  else
-    chunk, err = loadfile(spec, "t", env)
-    if not chunk then err = "cannot load the reward file '" .. spec .. "' (" .. err .. ")" end
-  end
-  if not chunk then error("--reward: " .. err, 0) end
-  local ok, v = pcall(chunk)
-  if not ok then error("--reward: " .. tostring(v), 0) end
-  if type(v) == "table" then
-    local made, fn = pcall(reward_lib.composite, v)
-    if not made then error("--reward: " .. tostring(fn), 0) end
-    return fn
-  end
-  if type(v) ~= "function" then
-    error("--reward: expected a table of weights (distance, imitation, success, floor_m, p0_m, " ..
-          "pmax_m) or a function(terms, i, prev) (got " .. type(v) .. ")", 0)
-  end
-  return function(terms, i, prev)
-    local r = v(terms, i, prev)
-    if math.type(r) == nil or r ~= r or r == math.huge or r == -math.huge then
-      error(string.format("--reward: the function returned %s for env %d (expected a finite number)",
-                          tostring(r), i), 0)
-    end
-    return r
-  end
-end
+-- The reward of a run (--reward): reward.from_spec (lua/iwm/reward.lua).
+function recipe.reward(spec) return reward_lib.from_spec(spec) end
 
 -- What a resumed run must share with its checkpoint besides the assemblies and the camera:
 -- the flags that change what the agent learnt from (lua_state.json's meta, "" when not given)
