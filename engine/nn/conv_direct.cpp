@@ -250,68 +250,26 @@ bool DirectConvSupported(int co) {
 
 void DirectConvForward(const ConvGeom& g, const float* in, const float* wt, const float* bias,
                        bool relu, float* out) {
-  switch (g.co) {
-    case 16:
-      ForwardImage<1>(g, in, wt, bias, relu, out);
-      break;
-    case 32:
-      ForwardImage<2>(g, in, wt, bias, relu, out);
-      break;
-    case 64:
-      ForwardImage<4>(g, in, wt, bias, relu, out);
-      break;
-    default:
-      break;
-  }
+  ForVectorChannels(g.co,
+                    [&](auto v) { ForwardImage<decltype(v)::value>(g, in, wt, bias, relu, out); });
 }
 
 void DirectConvWeightGrad(const ConvGeom& g, const float* in, const float* dout, float* dw) {
-  if (g.ci == 1) {
-    IWM_CHECK(g.k == 7, "DirectConvWeightGrad: first layer kernel ", g.k, " (expected 7)");
-    switch (g.co) {
-      case 16:
-        WeightGradImage1<16, 7>(g, in, dout, dw);
-        break;
-      case 32:
-        WeightGradImage1<32, 7>(g, in, dout, dw);
-        break;
-      case 64:
-        WeightGradImage1<64, 7>(g, in, dout, dw);
-        break;
-      default:
-        break;
+  IWM_CHECK(g.ci != 1 || g.k == 7, "DirectConvWeightGrad: first layer kernel ", g.k,
+            " (expected 7)");
+  ForVectorChannels(g.co, [&](auto v) {
+    constexpr int kCo = 16 * decltype(v)::value;
+    if (g.ci == 1) {
+      WeightGradImage1<kCo, 7>(g, in, dout, dw);
+    } else {
+      WeightGradImage<kCo>(g, in, dout, dw);
     }
-    return;
-  }
-  switch (g.co) {
-    case 16:
-      WeightGradImage<16>(g, in, dout, dw);
-      break;
-    case 32:
-      WeightGradImage<32>(g, in, dout, dw);
-      break;
-    case 64:
-      WeightGradImage<64>(g, in, dout, dw);
-      break;
-    default:
-      break;
-  }
+  });
 }
 
 void DirectConvBackwardData(const ConvGeom& g, const float* dout, const float* wp, float* din) {
-  switch (g.co) {
-    case 16:
-      BackwardImage<16>(g, dout, wp, din);
-      break;
-    case 32:
-      BackwardImage<32>(g, dout, wp, din);
-      break;
-    case 64:
-      BackwardImage<64>(g, dout, wp, din);
-      break;
-    default:
-      break;
-  }
+  ForVectorChannels(g.co,
+                    [&](auto v) { BackwardImage<16 * decltype(v)::value>(g, dout, wp, din); });
 }
 
 }  // namespace iwm::nn

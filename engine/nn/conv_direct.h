@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstddef>
+#include <type_traits>
 
 namespace iwm::nn {
 
@@ -17,6 +18,15 @@ struct ConvGeom {
 
 // True when the direct kernels handle co (a multiple of 16, at most 64).
 bool DirectConvSupported(int co);
+
+// Runs f(std::integral_constant<int, co / 16>{}) for the channel counts the vector kernels
+// are instantiated for (16, 32, 64); nothing for others.
+template <class F>
+void ForVectorChannels(int co, F&& f) {
+  if (co == 16) f(std::integral_constant<int, 1>{});
+  if (co == 32) f(std::integral_constant<int, 2>{});
+  if (co == 64) f(std::integral_constant<int, 4>{});
+}
 
 // One image: in (hi x hi x ci), wt [ky][kx][ci][co] (channels last), bias (co); writes out
 // (ho x ho x co), ReLU'd if relu.

@@ -1,19 +1,18 @@
 // ConvStack: h_depth, the TD-MPC2 image encoder on one depth channel:
 //   Conv(1->C,k7,s2) ReLU Conv(C->C,k5,s2) ReLU Conv(C->C,k3,s2) ReLU Conv(C->C,k3,s1)
 //   -> flatten in PyTorch's (C, H, W) order -> SimNorm.
-// With channels % 16 == 0 the convolutions run as direct NHWC kernels (conv_direct.h),
-// otherwise as im2col + GEMM; either way on chunks of images, in parallel over chunks
-// (core's ThreadPool, static parts, so results depend only on the thread count). Activations are
-// NHWC internally. Weights use PyTorch's layout [out, in, kh, kw] (named "<prefix>conv<i>.weight").
-// The training forward keeps the activations in a ConvCache for the backward; inference keeps
-// only per-thread chunk scratch. Buffers are sized once per shape and reused.
+// Each convolution is a ConvLayer (conv_layer.h: direct NHWC kernels when channels % 16 == 0,
+// Winograd for the k5 s2 layer, otherwise im2col + GEMM), run on chunks of images in parallel
+// over chunks (core's ThreadPool, static parts, so results depend only on the thread count).
+// Activations are NHWC internally. Weights use PyTorch's layout [out, in, kh, kw] (named
+// "<prefix>conv<i>.weight"). The training forward keeps the activations in a ConvCache for the
+// backward; inference keeps only per-thread chunk scratch. Buffers are sized once per shape.
 #pragma once
 
 #include <vector>
 
 #include "nn/block.h"
-#include "nn/conv_direct.h"
-#include "nn/conv_winograd.h"
+#include "nn/conv_layer.h"
 
 namespace iwm::nn {
 
@@ -48,29 +47,20 @@ class ConvStack {
 
  private:
   struct Scratch {
-    FloatBuf col, dcol, tmp, a[4], d[4];
-    FloatBuf grad;    // per-thread parameter gradient accumulator (all layers)
-    FloatBuf wino;    // Winograd transformed input and products of one image
-    FloatBuf wmw[4];  // per Winograd layer: weight-gradient accumulator (transform domain)
+    FloatBuf work, tmp, a[4], d[4];
+    FloatBuf acc[4];  // per layer: parameter-gradient accumulator (ConvLayer::GradFloats)
   };
-  void PermuteWeights();
-  void Im2Col(const float* in, int cb, int l, float* col) const;
-  void Col2Im(const float* col, int cb, int l, float* din) const;
-  Scratch& ThreadScratch(int t);
-  ConvGeom Geom(int l) const;
+  void Prepare();  // the layers and their weights for this pass
 
   ParamStore* store_ = nullptr;
   int size_[5] = {0, 0, 0, 0, 0};  // spatial size of the input of layer l (size_[4] output)
   int cin_[4] = {1, 0, 0, 0};
   int ch_ = 32, feat_ = 0, simnorm_ = 8;
   int wid_[4], bid_[4];
-  size_t goff_[4], gsize_ = 0;  // offsets of each layer's grads in Scratch::grad
-  FloatBuf wp_[4];              // weights permuted to [out, kh, kw, in]
-  FloatBuf wt_[4];              // weights permuted to [kh, kw, in, out] (direct forward)
-  FloatBuf wu_[4];              // Winograd transformed weights (layers where WinogradSupported)
-  FloatBuf wub_[4];             // the same for the input gradient (flipped phase kernels)
+  ConvLayer layer_[4];
+  FloatBuf prep_[4], prep_back_[4];  // ConvLayer::Prepare / PrepareBackward of each layer
+  size_t work_ = 0;                  // floats of Scratch::work
   bool direct_ = true, winograd_ = true;
-  bool Winograd(int l) const;
   std::vector<Scratch> scratch_;
   static constexpr int kChunk = 8;
 };

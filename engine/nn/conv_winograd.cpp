@@ -344,19 +344,7 @@ void WinogradForward(const ConvGeom& g, const float* in, const float* u, const f
   for (int t0 = 0; t0 < dm.tiles; t0 += kGroup) {
     const int nt = std::min(kGroup, dm.tiles - t0);
     TransformInput(g, dm, in, t0, nt, vbuf);
-    switch (g.co) {
-      case 16:
-        Products<1>(dm, nt, vbuf, u, mbuf);
-        break;
-      case 32:
-        Products<2>(dm, nt, vbuf, u, mbuf);
-        break;
-      case 64:
-        Products<4>(dm, nt, vbuf, u, mbuf);
-        break;
-      default:
-        break;
-    }
+    ForVectorChannels(g.co, [&](auto v) { Products<decltype(v)::value>(dm, nt, vbuf, u, mbuf); });
     TransformOutput(g, dm, mbuf, t0, nt, bias, relu, out);
   }
 }
@@ -368,19 +356,7 @@ void WinogradWeightGradAccumulate(const ConvGeom& g, const float* in, const floa
   float* gbuf = scratch + size_t(kPts) * dm.tiles * dm.kk;
   TransformInput(g, dm, in, 0, dm.tiles, vbuf);
   TransformGrad(g, dm, dout, gbuf);
-  switch (g.co) {
-    case 16:
-      GradProducts<1>(dm, vbuf, gbuf, mw);
-      break;
-    case 32:
-      GradProducts<2>(dm, vbuf, gbuf, mw);
-      break;
-    case 64:
-      GradProducts<4>(dm, vbuf, gbuf, mw);
-      break;
-    default:
-      break;
-  }
+  ForVectorChannels(g.co, [&](auto v) { GradProducts<decltype(v)::value>(dm, vbuf, gbuf, mw); });
 }
 
 void WinogradWeightGradFinish(const ConvGeom& g, const float* mw, float* dw) {

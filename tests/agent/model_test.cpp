@@ -9,6 +9,7 @@
 #include "agent/world_model.h"
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/conv_winograd.h"
 #include "nn/two_hot.h"
 
 using namespace iwm::agent;
