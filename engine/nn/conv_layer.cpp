@@ -60,6 +60,7 @@ int64_t ConvLayer::WorkFloats(int n, bool input_grad) const {
   const int64_t cols = int64_t{n} * oh_ * ow_ * taps();
   int64_t f = 0;
   if (fwd_ == Path::kGemm || wgrad_ == Path::kGemm) f = cols;
+  if (fwd_ == Path::kGemm && co_ < 16) f += int64_t{n} * out_floats();
   if (input_grad && dgrad_ == Path::kGemm) f = std::max(f, cols);
   if (fwd_ == Path::kWinograd) {
     f = std::max<int64_t>(f, WinogradScratchSize(Geom()));  // forward and weight gradient
@@ -123,8 +124,16 @@ void ConvLayer::Forward(const float* prep, const float* bias, bool relu, const f
   }
   const int rows = n * oh_ * ow_, kk = int(taps());
   Im2Col(in, n, work);
-  MatMulABt(rows, co_, kk, work, kk, prep, kk, 0.0f, out, co_);
   Eigen::Map<Mat> o(out, rows, co_);
+  if (co_ < 16) {
+    // Few channels: the product's 32-wide column tiles run full as W cols^T (the same sums
+    // term by term, so the same bits with the native GEMM), then transposed into place.
+    float* t = work + size_t(rows) * kk;
+    MatMulABt(co_, rows, kk, prep, kk, work, kk, 0.0f, t, rows);
+    o = Eigen::Map<const Mat>(t, co_, rows).transpose();
+  } else {
+    MatMulABt(rows, co_, kk, work, kk, prep, kk, 0.0f, out, co_);
+  }
   if (bias) o.rowwise() += Eigen::Map<const Vec>(bias, co_).transpose();
   if (relu) o = o.cwiseMax(0.0f);
 }
@@ -181,6 +190,7 @@ void ConvLayer::AddGrad(float* acc, float* gw, float* gb) const {
 }
 
 void ChwToHwc(const float* chw, int c, int64_t hw, float* hwc) {
+  if (c == 1) return static_cast<void>(std::memcpy(hwc, chw, sizeof(float) * hw));
   for (int64_t p = 0; p < hw; ++p)
     for (int ch = 0; ch < c; ++ch) hwc[p * c + ch] = chw[ch * hw + p];
 }

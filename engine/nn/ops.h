@@ -30,11 +30,11 @@ Var LinearOp(Var x, Var w, Var b);
 Var GroupedLinear(Var x, Var w, Var b, int64_t groups);
 // 2-D convolution, no padding. x: image batch [B, C*H*W] (Tensor::is_image), w [O, C*k*k]
 // (PyTorch [O, C, k, k]), b [1, O] or none -> y image batch [B, O*OH*OW],
-// OH = (H - k) / stride + 1. Per sample: im2col then GEMM in the output's [O, P] layout;
-// chunks of samples are split over the pool. relu: fuse max(0, .) into the output (saves
-// two passes over the activation).
+// OH = (H - k) / stride + 1. Chunks of samples are split over the pool and run on ConvLayer
+// (conv_layer.h) in channels-last order: direct or Winograd kernels when the shapes allow,
+// else im2col + GEMM. relu: fuse max(0, .) into the output (saves two passes over it).
 Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu = false);
-// Samples per pool task: about kConvChunkFloats floats of patches, >= 1.
+// Samples per pool task: about kConvChunkFloats floats of im2col patches, >= 1.
 constexpr int64_t kConvChunkFloats = 192 * 1024;
 int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch);
 

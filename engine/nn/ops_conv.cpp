@@ -1,15 +1,17 @@
-// Conv2d (no padding) as im2col + GEMM over chunks of samples, and the DrQ shift augment.
-// Patch matrix of one sample: [C*k*k, P] (P = OH*OW), row c*k*k + ky*k + kx matching
-// PyTorch's weight [O, C, k, k] flattened. Products run per sample in the output's [O, P]
-// layout: y = W cols, dW += dy cols^T, dcols = W^T dy; no transposes are materialised.
-// Chunks are split over the pool in static blocks; each worker owns its scratch (patches,
-// products, partial weight gradients), and partial gradients are summed in worker order,
+// Conv2d (no padding) on ConvLayer (conv_layer.h), and the DrQ shift augment.
+// The op's images are [B, C*H*W] in PyTorch's (C, H, W) order; each chunk of samples is
+// transposed to channels last at the boundary (input forward; output gradient and, for the
+// weight gradient, the input again in the backward) and back (output, input gradient), so
+// the op runs the same kernels as the world model's encoder, direct or Winograd when its
+// shapes allow. Chunks are split over the pool in static blocks; each worker owns its scratch
+// (NHWC chunks, work, a gradient accumulator), and accumulators are summed in worker order,
 // so results depend on the thread count only.
 #include <algorithm>
 #include <cstring>
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/conv_layer.h"
 #include "nn/op_util.h"
 #include "nn/ops.h"
 
@@ -18,105 +20,24 @@ namespace {
 using detail::In;
 using detail::Needs;
 
-struct Geom {
-  int c, h, w, k, s, oh, ow, o;
-  int64_t p() const { return int64_t{oh} * ow; }
-  int64_t ckk() const { return int64_t{c} * k * k; }
-};
-
-Geom GeomOf(const Node& n) {
-  return Geom{static_cast<int>(n.i[0] >> 32), static_cast<int>(n.i[0] & 0xffffffff),
-              static_cast<int>(n.i[1] >> 32), static_cast<int>(n.i[1] & 0xffffffff),
-              static_cast<int>(n.i[2] >> 32), static_cast<int>(n.i[2] & 0xffffffff),
-              static_cast<int>(n.i[3] >> 32), static_cast<int>(n.i[3] & 0xffffffff)};
-}
-void StoreGeom(Node& n, const Geom& g) {
-  auto pack = [](int a, int b) { return (int64_t{a} << 32) | static_cast<uint32_t>(b); };
-  n.i[0] = pack(g.c, g.h);
-  n.i[1] = pack(g.w, g.k);
-  n.i[2] = pack(g.s, g.oh);
-  n.i[3] = pack(g.ow, g.o);
+// The layer of node n with input x and weight w (n.i: kernel, stride).
+ConvLayer LayerOf(const Node& n, const Tensor& x, const Tensor& w) {
+  return ConvLayer(x.channels(), x.height(), x.width(), static_cast<int>(w.rows()),
+                   static_cast<int>(n.i[0]), static_cast<int>(n.i[1]));
 }
 
-}  // namespace
-
-int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
-  return std::clamp<int64_t>(kConvChunkFloats / std::max<int64_t>(patch_floats_per_sample, 1), 1,
-                             std::max<int64_t>(batch, 1));
-}
-
-namespace {
-int64_t ChunkSamples(const Geom& g, int64_t batch) {
-  return ConvChunkSamples(g.p() * g.ckk(), batch);
-}
-
-// Patch matrix in the [C*k*k, P] layout: row (c, ky, kx) holds input plane c sampled at
-// (oy*s + ky, ox*s + kx) for all output pixels, so each row is OH runs of OW values (long
-// inner loops; stride 1 is a plain copy).
-template <int S>
-void Im2ColS(const Geom& g, const float* x, float* cols) {
-  const int s = S > 0 ? S : g.s;
-  const int64_t P = g.p();
-  for (int c = 0; c < g.c; ++c) {
-    for (int ky = 0; ky < g.k; ++ky) {
-      for (int kx = 0; kx < g.k; ++kx) {
-        float* dst = cols + ((int64_t{c} * g.k + ky) * g.k + kx) * P;
-        for (int oy = 0; oy < g.oh; ++oy) {
-          const float* src = x + (int64_t{c} * g.h + oy * s + ky) * g.w + kx;
-          float* d = dst + int64_t{oy} * g.ow;
-          for (int ox = 0; ox < g.ow; ++ox) d[ox] = src[ox * s];
-        }
-      }
-    }
-  }
-}
-
-template <int S>
-void Col2ImAddS(const Geom& g, const float* cols, float* dx) {
-  const int s = S > 0 ? S : g.s;
-  const int64_t P = g.p();
-  for (int c = 0; c < g.c; ++c) {
-    for (int ky = 0; ky < g.k; ++ky) {
-      for (int kx = 0; kx < g.k; ++kx) {
-        const float* src = cols + ((int64_t{c} * g.k + ky) * g.k + kx) * P;
-        for (int oy = 0; oy < g.oh; ++oy) {
-          float* dst = dx + (int64_t{c} * g.h + oy * s + ky) * g.w + kx;
-          const float* sr = src + int64_t{oy} * g.ow;
-          for (int ox = 0; ox < g.ow; ++ox) dst[ox * s] += sr[ox];
-        }
-      }
-    }
-  }
-}
-
-void Im2Col(const Geom& g, const float* x, float* cols) {
-  switch (g.s) {
-    case 1:
-      return Im2ColS<1>(g, x, cols);
-    case 2:
-      return Im2ColS<2>(g, x, cols);
-    default:
-      return Im2ColS<0>(g, x, cols);
-  }
-}
-
-void Col2ImAdd(const Geom& g, const float* cols, float* dx) {
-  switch (g.s) {
-    case 1:
-      return Col2ImAddS<1>(g, cols, dx);
-    case 2:
-      return Col2ImAddS<2>(g, cols, dx);
-    default:
-      return Col2ImAddS<0>(g, cols, dx);
-  }
-}
-
-constexpr int kScratch = 5;  // per worker: patches, product, d patches, dW, db
+// Per worker: x chunk (NHWC), y or dy chunk (NHWC), work, dx chunk (NHWC), grad accumulator.
+// n.aux[0] holds the prepared weights, n.aux[1] the input gradient's.
+constexpr int kScratch = 5;
 
 Tensor& Scratch(Node& n, int worker, int j) { return n.scratch[worker * kScratch + j]; }
 
 void EnsureScratch(Node& n, int threads) {
   if (static_cast<int>(n.scratch.size()) < threads * kScratch) n.scratch.resize(threads * kScratch);
+}
+
+int64_t ChunkOf(const ConvLayer& l, int64_t batch) {
+  return ConvChunkSamples(int64_t{l.oh()} * l.ow() * l.taps(), batch);
 }
 
 // Runs body(first_sample, count, worker) over chunks split statically over the pool.
@@ -130,69 +51,75 @@ void ForChunks(int64_t batch, int64_t per_chunk, F& body) {
   detail::ParallelTasks(static_cast<size_t>(chunks), task);
 }
 
+// Samples [s0, s0 + ns) of an image batch to channels last, into rows of dst.
+void ToHwc(const Tensor& src, int c, int64_t s0, int64_t ns, Tensor& dst) {
+  const int64_t hw = src.cols() / c;
+  for (int64_t s = 0; s < ns; ++s) ChwToHwc(src.row(s0 + s), c, hw, dst.row(s));
+}
+
 void ConvBackward(Tape& t, Node& n) {
-  const Geom g = GeomOf(n);
   const Tensor& x = In(t, n, 0);
   const Tensor& w = In(t, n, 1);
-  const int64_t batch = x.rows(), P = g.p(), CKK = g.ckk();
+  const ConvLayer layer = LayerOf(n, x, w);
+  const int64_t batch = x.rows();
+  const int c = x.channels(), o = static_cast<int>(w.rows());
   const bool need_x = Needs(t, n, 0), need_w = Needs(t, n, 1);
   const bool need_b = n.inputs[2] >= 0 && Needs(t, n, 2);
   const bool relu = n.f[0] != 0.0f;
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
   for (int wk = 0; wk < threads; ++wk) {
-    if (need_w) Scratch(n, wk, 3).Resize(g.o, CKK), Scratch(n, wk, 3).SetZero();
-    if (need_b) Scratch(n, wk, 4).Resize(1, g.o), Scratch(n, wk, 4).SetZero();
+    Scratch(n, wk, 4).Resize(1, layer.GradFloats());
+    Scratch(n, wk, 4).SetZero();
   }
+  Tensor& prep_back = n.aux[1];
+  prep_back.Resize(1, std::max<int64_t>(layer.BackwardPreparedFloats(), 1));
+  if (need_x) layer.PrepareBackward(w.data(), prep_back.data());
   bool first_x = false;
   Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first_x) : nullptr;
-  // On first write each worker zeroes its own samples' rows just before scattering into
-  // them (cache-hot), instead of a separate pass over the whole gradient.
-  const int64_t per = ChunkSamples(g, batch);
-  ConstMatMap wm(w.data(), g.o, CKK);
-  // Per sample, in the output's own [O, P] layout (no transposes):
-  //   dW += dY_s cols_s^T,  db += rowsum(dY_s),  dcols_s = W^T dY_s  -> col2im into dx_s.
-  // With a fused ReLU, dY_s is masked in place (n.grad belongs to this node).
-  Tensor& dyw = n.grad;
+  const int64_t per = ChunkOf(layer, batch);
+  const int64_t work = std::max<int64_t>(layer.WorkFloats(static_cast<int>(per), need_x), 1);
+  // With a fused ReLU, dy is masked in place (n.grad belongs to this node).
+  Tensor& dy = n.grad;
   auto body = [&](int64_t s0, int64_t ns, int worker) {
-    Tensor& cols = Scratch(n, worker, 0);
-    Tensor& dcols = Scratch(n, worker, 2);
-    cols.Resize(CKK, P);
-    dcols.Resize(CKK, P);
-    for (int64_t s = s0; s < s0 + ns; ++s) {
-      MatMap dys(dyw.row(s), g.o, P);
-      if (relu) {
-        ConstMatMap ys(n.value.row(s), g.o, P);
-        dys = (ys.array() > 0.0f).select(dys.array(), 0.0f).matrix();
-      }
-      if (need_b) Scratch(n, worker, 4).map() += dys.rowwise().sum().transpose();
-      if (need_w) {
-        Im2Col(g, x.row(s), cols.data());
-        Scratch(n, worker, 3).map().noalias() += dys * cols.map().transpose();
-      }
-      if (need_x) {
-        dcols.map().noalias() = wm.transpose() * dys;
-        if (first_x) std::memset(dx->row(s), 0, sizeof(float) * dx->cols());
-        Col2ImAdd(g, dcols.data(), dx->row(s));
-      }
+    Tensor &xh = Scratch(n, worker, 0), &dyh = Scratch(n, worker, 1);
+    Tensor& wb = Scratch(n, worker, 2);
+    xh.Resize(per, layer.in_floats());
+    dyh.Resize(per, layer.out_floats());
+    wb.Resize(1, work);
+    if (relu) ReluGradMask(n.value.row(s0), ns * n.value.cols(), dy.row(s0));
+    ToHwc(dy, o, s0, ns, dyh);
+    if (need_w || need_b) {
+      ToHwc(x, c, s0, ns, xh);
+      layer.AccumulateGrad(xh.data(), dyh.data(), static_cast<int>(ns), wb.data(),
+                           Scratch(n, worker, 4).data());
+    }
+    if (need_x) {
+      Tensor& dxh = Scratch(n, worker, 3);
+      dxh.Resize(per, layer.in_floats());
+      layer.BackwardData(n.aux[0].data(), prep_back.data(), dyh.data(), static_cast<int>(ns),
+                         wb.data(), dxh.data());
+      const int64_t hw = x.cols() / c;
+      for (int64_t s = 0; s < ns; ++s) HwcToChw(dxh.row(s), c, hw, dx->row(s0 + s), !first_x);
     }
   };
   ForChunks(batch, per, body);
-  if (need_w) {
-    bool first;
-    Tensor& dw = t.GradTarget(n.inputs[1], &first);
-    if (first) dw.SetZero();
-    for (int wk = 0; wk < threads; ++wk) dw.map() += Scratch(n, wk, 3).map();
-  }
-  if (need_b) {
-    bool first;
-    Tensor& db = t.GradTarget(n.inputs[2], &first);
-    if (first) db.SetZero();
-    for (int wk = 0; wk < threads; ++wk) db.map() += Scratch(n, wk, 4).map();
-  }
+  if (!need_w && !need_b) return;
+  bool first;
+  Tensor* dw = need_w ? &t.GradTarget(n.inputs[1], &first) : nullptr;
+  if (dw && first) dw->SetZero();
+  Tensor* db = need_b ? &t.GradTarget(n.inputs[2], &first) : nullptr;
+  if (db && first) db->SetZero();
+  for (int wk = 0; wk < threads; ++wk)
+    layer.AddGrad(Scratch(n, wk, 4).data(), dw ? dw->data() : nullptr, db ? db->data() : nullptr);
 }
 
 }  // namespace
+
+int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
+  return std::clamp<int64_t>(kConvChunkFloats / std::max<int64_t>(patch_floats_per_sample, 1), 1,
+                             std::max<int64_t>(batch, 1));
+}
 
 Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
   IWM_CHECK(x.valid() && w.valid(), "nn.conv2d: input and weight are required");
@@ -206,43 +133,44 @@ Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
             " is not an image batch (expected [B, CxHxW])");
   IWM_CHECK(kernel >= 1 && stride >= 1, "nn.conv2d: kernel ", kernel, " and stride ", stride,
             " must be >= 1");
-  Geom g{xv.channels(), xv.height(), xv.width(), kernel, stride, 0, 0, static_cast<int>(wv.rows())};
-  IWM_CHECK(wv.cols() == g.ckk(), "nn.conv2d: weight ", wv.ShapeString(), " does not fit ", g.c,
-            " input channels and kernel ", kernel, " (expected [O, ", g.ckk(), "])");
-  IWM_CHECK(g.h >= kernel && g.w >= kernel, "nn.conv2d: image ", g.h, "x", g.w,
+  const int c = xv.channels(), h = xv.height(), wd = xv.width(), o = static_cast<int>(wv.rows());
+  const int64_t ckk = int64_t{c} * kernel * kernel;
+  IWM_CHECK(wv.cols() == ckk, "nn.conv2d: weight ", wv.ShapeString(), " does not fit ", c,
+            " input channels and kernel ", kernel, " (expected [O, ", ckk, "])");
+  IWM_CHECK(h >= kernel && wd >= kernel, "nn.conv2d: image ", h, "x", wd,
             " is smaller than the kernel ", kernel);
-  g.oh = (g.h - kernel) / stride + 1;
-  g.ow = (g.w - kernel) / stride + 1;
   const Tensor* bv = b.valid() ? &b.value() : nullptr;
   if (bv) {
-    IWM_CHECK(bv->rows() == 1 && bv->cols() == g.o, "nn.conv2d: bias ", bv->ShapeString(),
-              " (expected [1, ", g.o, "])");
+    IWM_CHECK(bv->rows() == 1 && bv->cols() == o, "nn.conv2d: bias ", bv->ShapeString(),
+              " (expected [1, ", o, "])");
   }
   Node& n = t.NewNode("conv2d", ConvBackward, {x, w, b});
-  StoreGeom(n, g);
+  n.i[0] = kernel;
+  n.i[1] = stride;
   n.f[0] = relu ? 1.0f : 0.0f;
-  const int64_t batch = xv.rows(), P = g.p(), CKK = g.ckk();
-  n.value.ResizeImage(batch, g.o, g.oh, g.ow);
+  const ConvLayer layer = LayerOf(n, xv, wv);
+  const int64_t batch = xv.rows();
+  n.value.ResizeImage(batch, o, layer.oh(), layer.ow());
+  // The weights stay as they are until the backward (the tape's contract), so it reuses these.
+  n.aux[0].Resize(1, layer.PreparedFloats());
+  layer.Prepare(wv.data(), n.aux[0].data());
   const int threads = detail::PoolThreads();
   EnsureScratch(n, threads);
-  ConstMatMap wm(wv.data(), g.o, CKK);
-  // Per sample: y_s [O, P] = W cols_s (+ b, ReLU), written in place.
+  const int64_t per = ChunkOf(layer, batch);
+  const int64_t work = std::max<int64_t>(layer.WorkFloats(static_cast<int>(per), false), 1);
+  const int64_t ohw = int64_t{layer.oh()} * layer.ow();
   auto body = [&](int64_t s0, int64_t ns, int worker) {
-    Tensor& cols = Scratch(n, worker, 0);
-    cols.Resize(CKK, P);
-    for (int64_t s = s0; s < s0 + ns; ++s) {
-      Im2Col(g, xv.row(s), cols.data());
-      MatMap ys(n.value.row(s), g.o, P);
-      if (bv) {
-        ys.colwise() = Eigen::Map<const Eigen::VectorXf>(bv->data(), g.o);
-        ys.noalias() += wm * cols.map();
-      } else {
-        ys.noalias() = wm * cols.map();
-      }
-      if (relu) ys = ys.cwiseMax(0.0f);
-    }
+    Tensor &xh = Scratch(n, worker, 0), &yh = Scratch(n, worker, 1);
+    Tensor& wb = Scratch(n, worker, 2);
+    xh.Resize(per, layer.in_floats());
+    yh.Resize(per, layer.out_floats());
+    wb.Resize(1, work);
+    ToHwc(xv, c, s0, ns, xh);
+    layer.Forward(n.aux[0].data(), bv ? bv->data() : nullptr, relu, xh.data(), static_cast<int>(ns),
+                  wb.data(), yh.data());
+    for (int64_t s = 0; s < ns; ++s) HwcToChw(yh.row(s), o, ohw, n.value.row(s0 + s));
   };
-  ForChunks(batch, ChunkSamples(g, batch), body);
+  ForChunks(batch, per, body);
   return t.VarOf(n);
 }
 

@@ -126,7 +126,7 @@ void BM_RawConvGemms(benchmark::State& state) {
   const int b = static_cast<int>(state.range(0));
   TuneAllocator();
   Rng rng(2);
-  // The op's per-sample products: y [O, P] = W cols, dW += dy cols^T, dcols = W^T dy.
+  // A reference: the per-sample [O, P] products the op ran before it moved onto ConvLayer.
   struct L {
     Tensor cols, w, y, dcols, dw;
   };
