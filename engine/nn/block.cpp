@@ -163,7 +163,7 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
       c.u[i].resize(n, l.out);
       c.e[i].resize(n, l.out);
     }
-    NormActForward(NormSpec(i, n), h.data(), add_bias ? b.data() : nullptr,
+    NormActForward(NormSpec(i, n), h.data(), h.data(), add_bias ? b.data() : nullptr,
                    mask ? c.mask.data() : nullptr, c.rstd[i].data(), mish ? c.u[i].data() : nullptr,
                    mish ? c.e[i].data() : nullptr, y.data());
   }

@@ -25,17 +25,18 @@ int64_t GroupOf(const NormAct& k) {
 // Rows are independent, so splitting them over threads does not change any result. Bias and
 // mask are applied in the same pass as the statistics (the same float operations as separate
 // passes over the whole matrix).
-void NormActForward(const NormAct& k, float* h, const float* bias, const float* mask, float* rstd,
-                    float* u, float* e, float* y) {
+void NormActForward(const NormAct& k, const float* h, float* xhat, const float* bias,
+                    const float* mask, float* rstd, float* u, float* e, float* y) {
   IWM_CHECK(k.act != Act::kTanh, "nn: tanh is not a fused LayerNorm activation");
   const int64_t g = GroupOf(k), ng = k.cols / g, cols = k.cols;
   const float inv_g = 1.0f / float(g);
   const bool mish = k.act == Act::kMish;
-  ParallelParts(k.rows, 32, [&](int, int64_t r0, int64_t r1) {
+  ParallelParts(k.rows, k.min_rows_per_part, [&](int, int64_t r0, int64_t r1) {
     for (int64_t r = r0; r < r1; ++r) {
       for (int64_t s = 0; s < ng; ++s) {
         const int64_t off = r * cols + s * g;
-        Seg hr(h + off, g);
+        Seg hr(xhat + off, g);
+        if (xhat != h) hr = CSeg(h + off, g);
         if (bias) hr += CSeg(bias + s * g, g);
         if (mask) hr *= CSeg(mask + off, g);
         const float mu = hr.sum() * inv_g;
@@ -78,13 +79,15 @@ void NormActBackward(const NormAct& k, float* d, const float* y, const float* u,
   } else if (k.act == Act::kSimNorm) {
     SoftmaxGroupsBackward(y, d, n, k.simnorm_group);
   }
+  // Column sums by Eigen's partial reduction (its summation order is part of the world model's
+  // bits: a row-order loop differs in the last place).
   Eigen::Map<const RowMat> dm(d, k.rows, cols), xm(xhat, k.rows, cols);
   if (dgamma)
     Eigen::Map<Eigen::RowVectorXf>(dgamma, cols) +=
         (dm.array() * xm.array()).colwise().sum().matrix();
   if (dbeta) Eigen::Map<Eigen::RowVectorXf>(dbeta, cols) += dm.colwise().sum();
   const float inv_g = 1.0f / float(g);
-  ParallelParts(k.rows, 32, [&](int, int64_t r0, int64_t r1) {
+  ParallelParts(k.rows, k.min_rows_per_part, [&](int, int64_t r0, int64_t r1) {
     for (int64_t r = r0; r < r1; ++r) {
       for (int64_t s = 0; s < ng; ++s) {
         const int64_t off = r * cols + s * g;

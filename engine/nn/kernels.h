@@ -30,15 +30,20 @@ struct NormAct {
   Act act = Act::kNone;                   // kTanh is not fused (NormActForward throws)
   int simnorm_group = 8;                  // SimNorm's group (act == kSimNorm)
   float eps = 1e-5f;
+  // Rows per thread part at least (rows are independent: the split changes no result). The
+  // world model's calls run inside a polling ThreadScope, where 32 rows pay; the tape's use
+  // a larger one (a pool wake-up costs tens of microseconds otherwise).
+  int64_t min_rows_per_part = 32;
 };
 
 // y = act(gamma * xhat + beta), xhat = LayerNorm(h + bias) * mask per group.
-// h holds the pre-norm values and is overwritten with xhat; bias (cols) and mask
-// (rows x cols) are optional (nullptr). rstd receives rows x (cols / group) values.
+// h holds the pre-norm values; xhat receives the normalised ones (xhat == h: in place);
+// bias (cols) and mask (rows x cols) are optional (nullptr). rstd receives
+// rows x (cols / group) values.
 // Mish layers also keep u = gamma * xhat + beta and e = exp(min(u, 20)) (both rows x cols;
 // nullptr for other activations). y may not alias h.
-void NormActForward(const NormAct& k, float* h, const float* bias, const float* mask, float* rstd,
-                    float* u, float* e, float* y);
+void NormActForward(const NormAct& k, const float* h, float* xhat, const float* bias,
+                    const float* mask, float* rstd, float* u, float* e, float* y);
 // Backward of NormActForward: d holds dy and is overwritten with dh (the gradient of the
 // pre-norm h + bias, before the mask). y, u, e, xhat, rstd are the forward's. dgamma and
 // dbeta (cols) are accumulated when non-null.

@@ -1,6 +1,7 @@
 // Row ops: layer norm (with its activation fused), (grouped) softmax, log-softmax and
 // SimNorm, soft-target cross-entropy, MSE and dropout. The row math is nn/kernels.h's, the
 // same kernels the world model's fused blocks call; these functions record it on the tape.
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.h"
@@ -51,6 +52,8 @@ NormAct NormActOf(const Tape& t, const Node& n) {
   k.group = n.i[0];
   k.act = static_cast<Act>(n.i[1]);
   k.eps = n.f[0];
+  // Split over the pool only from 256k elements (a wake-up costs as much as the op below).
+  k.min_rows_per_part = std::max<int64_t>(32, (int64_t{1} << 18) / std::max<int64_t>(k.cols, 1));
   if (n.inputs[1] >= 0) {
     k.gamma = t.node(n.inputs[1]).out().data();
     k.beta = t.node(n.inputs[2]).out().data();
@@ -66,14 +69,19 @@ void NormActBackwardOp(Tape& t, Node& n) {
   Tensor* dbeta = affine && Needs(t, n, 2) ? &t.GradTarget(n.inputs[2], &fb) : nullptr;
   if (dgamma && fg) dgamma->SetZero();
   if (dbeta && fb) dbeta->SetZero();
-  Tensor& d = n.scratch[2];
+  // dh is formed in place: in the input's gradient when this is its first contribution,
+  // else in scratch and added.
+  const bool need_x = Needs(t, n, 0);
+  bool first = false;
+  Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first) : nullptr;
+  Tensor& d = first ? *dx : n.scratch[2];
   d.Resize(n.grad.rows(), n.grad.cols());
   Seg(d.data(), d.size()) = CSeg(n.grad.data(), n.grad.size());
   const bool mish = k.act == Act::kMish;
   NormActBackward(k, d.data(), n.value.data(), mish ? n.scratch[0].data() : nullptr,
                   mish ? n.scratch[1].data() : nullptr, n.aux[0].data(), n.aux[1].data(),
                   dgamma ? dgamma->data() : nullptr, dbeta ? dbeta->data() : nullptr);
-  if (Needs(t, n, 0)) AccumInto(t, n, 0, d);
+  if (need_x && !first) Seg(dx->data(), dx->size()) += CSeg(d.data(), d.size());
 }
 
 // ---- softmax family: Softmax keeps its output (value), LogSoftmax the probabilities in
@@ -207,13 +215,12 @@ Var NormActOp(Var x, Var gamma, Var beta, Act act, int64_t group, float eps) {
   n.value.Resize(xv.rows(), xv.cols());
   n.aux[0].Resize(xv.rows(), xv.cols());
   n.aux[1].Resize(xv.rows(), xv.cols() / g);
-  Seg(n.aux[0].data(), xv.size()) = CSeg(xv.data(), xv.size());
   const bool mish = act == Act::kMish;
   if (mish) {
     n.scratch[0].Resize(xv.rows(), xv.cols());
     n.scratch[1].Resize(xv.rows(), xv.cols());
   }
-  NormActForward(NormActOf(t, n), n.aux[0].data(), nullptr, nullptr, n.aux[1].data(),
+  NormActForward(NormActOf(t, n), xv.data(), n.aux[0].data(), nullptr, nullptr, n.aux[1].data(),
                  mish ? n.scratch[0].data() : nullptr, mish ? n.scratch[1].data() : nullptr,
                  n.value.data());
   return t.VarOf(n);
