@@ -29,6 +29,9 @@ void NormActForward(const NormAct& k, const float* h, float* xhat, const float* 
                     const float* mask, float* rstd, float* u, float* e, float* y) {
   IWM_CHECK(k.act != Act::kTanh, "nn: tanh is not a fused LayerNorm activation");
   const int64_t g = GroupOf(k), ng = k.cols / g, cols = k.cols;
+  IWM_CHECK(k.act != Act::kSimNorm || (k.simnorm_group > 0 && g % k.simnorm_group == 0),
+            "nn.simnorm: ", g, " columns do not split into groups of ", k.simnorm_group,
+            " (expected a divisor)");
   const float inv_g = 1.0f / float(g);
   const bool mish = k.act == Act::kMish;
   ParallelParts(k.rows, k.min_rows_per_part, [&](int, int64_t r0, int64_t r1) {

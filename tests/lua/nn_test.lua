@@ -91,6 +91,8 @@ T.case("bad input gives named errors", function()
   T.fails(function() net(nn.zeros(1, 5)) end, "input has 5 features")
   T.fails(function() nn.mlp{input = 4, output = 2, hiden = {3}} end, "hiden")
   T.fails(function() nn.mlp{input = 4, output = 2, act = "gelu"} end, "unknown activation 'gelu'")
+  T.fails(function() nn.mlp{input = 4, output = 5, act = "simnorm"} end,
+          "SimNorm output needs a multiple of 8 features %(got 5%)")
   T.fails(function() nn.tensor{{1, 2}, {3}} end, "row 2 has 1 values %(expected 2")
   T.fails(function() tape:backward(a) end, "loss must be 1 x 1")
   tape:reset()
