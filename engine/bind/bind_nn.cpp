@@ -21,6 +21,9 @@
 //   iwm.nn.concat{v1, v2, ...}       concatenation on the feature axis
 //   iwm.nn.mse(a, b)                 mean squared error (1 x 1 Var)
 //   iwm.nn.cross_entropy(logits, target) per-row soft-target cross-entropy ([B, 1] Var)
+//   iwm.nn.two_hot_cross_entropy(logits, targets [, {bins=, vmin=, vmax=}])  per-row two-hot
+//                                    cross-entropy of [B, 1] scalar targets: the world model's
+//                                    reward and value loss (default 101 bins on [-10, 10])
 #include <cmath>
 #include <memory>
 #include <string>
@@ -415,6 +418,24 @@ IWM_LUA_FN(l_cross_entropy) {
   return 1;
 }
 
+const OptionKeys kTwoHotKeys{"iwm.nn.two_hot_cross_entropy", {"bins", "vmin", "vmax"}};
+IWM_LUA_FN(l_two_hot_cross_entropy) {
+  const char* fn = "iwm.nn.two_hot_cross_entropy";
+  CheckArgCount(L, 2, 3, fn);
+  std::shared_ptr<LTape> tape;
+  Var a = CheckVar(L, 1, fn, &tape), b = CheckVar(L, 2, fn);
+  nn::TwoHotSpec spec;
+  if (!lua_isnoneornil(L, 3)) {
+    Options o(L, 3, fn, kTwoHotKeys);
+    spec.num_bins = static_cast<int>(o.Integer("bins").value_or(spec.num_bins));
+    spec.vmin = static_cast<float>(o.Number("vmin").value_or(spec.vmin));
+    spec.vmax = static_cast<float>(o.Number("vmax").value_or(spec.vmax));
+    o.Finish();
+  }
+  PushVar(L, tape, nn::TwoHotCrossEntropy(a, b, spec));
+  return 1;
+}
+
 }  // namespace
 
 void OpenNn(lua_State* L, int iwm_table) {
@@ -463,6 +484,7 @@ void OpenNn(lua_State* L, int iwm_table) {
                                  {"concat", l_concat},
                                  {"mse", l_mse},
                                  {"cross_entropy", l_cross_entropy},
+                                 {"two_hot_cross_entropy", l_two_hot_cross_entropy},
                                  {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);

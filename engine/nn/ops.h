@@ -15,6 +15,7 @@
 
 #include "nn/kernels.h"
 #include "nn/tape.h"
+#include "nn/two_hot.h"
 
 namespace iwm {
 class Rng;
@@ -101,6 +102,10 @@ Var LogSoftmax(Var x, int64_t group = 0);
 // Per-row cross-entropy against soft targets: [B, 1] with -sum_j target_j log_softmax(x)_j.
 // target [B, C] (e.g. two-hot) receives no gradient.
 Var SoftCrossEntropy(Var logits, Var target);
+// Per-row two-hot cross-entropy against scalar targets ([B, 1], no gradient), the world
+// model's reward and value loss (nn/two_hot.h SoftCE, the same kernel): logits [B, bins] ->
+// [B, 1] with -sum_j twohot(symlog(target))_j log_softmax(logits)_j.
+Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec);
 // Mean over all elements of (a - b)^2: 1 x 1. Gradients flow to both sides that need them.
 Var Mse(Var a, Var b);
 

@@ -159,6 +159,22 @@ void SoftCeBackward(Tape& t, Node& n) {
   }
 }
 
+// ---- two-hot cross-entropy: aux[0] = softmax - twohot (the gradient of each row's loss) ----
+void TwoHotCeBackward(Tape& t, Node& n) {
+  if (!Needs(t, n, 0)) return;
+  const Tensor& g = n.aux[0];
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  for (int64_t r = 0; r < g.rows(); ++r) {
+    const float d = n.grad(r, 0);
+    if (first) {
+      Seg(dx.row(r), g.cols()) = d * CSeg(g.row(r), g.cols());
+    } else {
+      Seg(dx.row(r), g.cols()) += d * CSeg(g.row(r), g.cols());
+    }
+  }
+}
+
 void MseBackward(Tape& t, Node& n) {
   const Tensor& a = In(t, n, 0);
   const Tensor& b = In(t, n, 1);
@@ -255,6 +271,28 @@ Var SoftCrossEntropy(Var logits, Var target) {
     n.aux[1](r, 0) = s;
     n.value(r, 0) = s * lse - (ts * xs).sum();
   }
+  return t.VarOf(n);
+}
+
+Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec) {
+  Tape& t = TapeOf(logits, "two_hot_cross_entropy");
+  TapeOf(targets, "two_hot_cross_entropy");
+  IWM_CHECK(targets.tape == &t, "nn.two_hot_cross_entropy: inputs belong to another tape");
+  const Tensor& xv = logits.value();
+  const Tensor& tv = targets.value();
+  IWM_CHECK(spec.num_bins >= 2 && spec.vmax > spec.vmin,
+            "nn.two_hot_cross_entropy: ", spec.num_bins, " bins on [", spec.vmin, ", ", spec.vmax,
+            "] (expected at least 2 bins and vmax > vmin)");
+  IWM_CHECK(xv.cols() == spec.num_bins, "nn.two_hot_cross_entropy: logits have ", xv.cols(),
+            " columns (expected ", spec.num_bins, " bins)");
+  IWM_CHECK(tv.rows() == xv.rows() && tv.cols() == 1, "nn.two_hot_cross_entropy: targets ",
+            tv.ShapeString(), " (expected [", xv.rows(), ", 1])");
+  CheckFinite(tv, "nn.two_hot_cross_entropy: targets");
+  Node& n = t.NewNode("two_hot_cross_entropy", TwoHotCeBackward, {logits, targets});
+  n.value.Resize(xv.rows(), 1);
+  n.aux[0].Resize(xv.rows(), xv.cols());
+  for (int64_t r = 0; r < xv.rows(); ++r)
+    n.value(r, 0) = SoftCE(spec, xv.row(r), tv(r, 0), 1.0f, n.aux[0].row(r));
   return t.VarOf(n);
 }
 

@@ -140,6 +140,18 @@ T.case("nn.mlp with an agent's dynamics head equals the agent's rollout", functi
   T.fails(function() dyn:load(dir .. "/model.safetensors", {prefix = "reward."}) end,
           "'reward%.2%.weight' has shape %[101,32%]")
   T.fails(function() dyn:load(dir .. "/model.safetensors", {prefx = "x"}) end, "prefx")
+  -- The agent's reward loss on the tape: two-hot cross-entropy of scalar targets.
+  local tape = nn.tape()
+  local logits = tape:input(nn.tensor{{0, 1, 2, 3, 4}, {4, 3, 2, 1, 0}}, true)
+  local l = nn.two_hot_cross_entropy(logits, tape:input(nn.tensor{{0.5}, {-0.5}}),
+                                     {bins = 5, vmin = -2, vmax = 2})
+  tape:backward(l:sum())
+  local grad = logits:grad():to_table()
+  local s = 0
+  for j = 1, 5 do s = s + grad[1][j] end
+  T.near(s, 0.0, 1e-6)  -- softmax minus a distribution: each row's gradient sums to zero
+  T.fails(function() nn.two_hot_cross_entropy(logits, tape:input(nn.zeros(2, 1))) end,
+          "logits have 5 columns %(expected 101 bins%)")
 end)
 
 T.run()

@@ -172,6 +172,20 @@ TEST_F(NnGradCheck, NormsSoftmaxLosses) {
   }
   GradCheck("soft_cross_entropy", {&x},
             [&](Tape& t) { return SoftCrossEntropy(t.Param(x), t.Input(target)); });
+  // The world model's reward/value loss: two-hot targets of scalars (the first two rows fall
+  // between bins, the last one is clamped to the top bin).
+  const TwoHotSpec spec{16, -2.0f, 2.0f};
+  const Tensor scalars = Tensor::FromVector(3, 1, {0.3f, -1.7f, 50.0f});
+  GradCheck("two_hot_cross_entropy", {&x},
+            [&](Tape& t) { return TwoHotCrossEntropy(t.Param(x), t.Input(scalars), spec); });
+  {  // the same loss as the dense soft-target cross-entropy of the two-hot encoding
+    Tensor dense(3, 16);
+    for (int r = 0; r < 3; ++r) TwoHot(spec, scalars(r, 0), dense.row(r));
+    Tape t;
+    Var a = TwoHotCrossEntropy(t.Param(x), t.Input(scalars), spec);
+    Var b = SoftCrossEntropy(t.Param(x), t.Input(dense));
+    for (int r = 0; r < 3; ++r) EXPECT_NEAR(a.value()(r, 0), b.value()(r, 0), 1e-5f) << r;
+  }
   GradCheck("mse", {&x, &y}, [&](Tape& t) { return Mse(t.Param(x), t.Param(y)); });
   GradCheck("dropout", {&x}, [&](Tape& t) {
     Rng r(5);
