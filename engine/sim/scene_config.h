@@ -25,6 +25,11 @@ struct SceneConfig {
   // Stall guard: more integrator step attempts than this in one control step end the episode
   // as diverged ("integrator stalled"); a normal control step takes 10-20.
   int max_steps_per_control = 5000;
+  // CPodes' internal step limit (mxstep, 500 steps per call) reached in a control step that
+  // needs ~9 steps at max_step (a stiff contact: the error control takes ~30 us steps) ends
+  // the episode as diverged when true; when false the integration goes on, error-controlled,
+  // and only the stall guard above ends it.
+  bool step_limit_diverges = true;
   // robot
   std::string urdf = "models/franka_panda/panda.urdf";  // relative to the source tree
   std::string ee_link = "panda_fingertip_centered";

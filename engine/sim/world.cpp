@@ -213,7 +213,8 @@ void World::Advance(double dt) {
     const double needed = (t_end - integ_->getTime()) / cfg_.max_step;
     while (integ_->getTime() < t_end - 1e-12) {
       const SimTK::Integrator::SuccessfulStepStatus status = integ_->stepTo(t_end);
-      IWM_CHECK(status != SimTK::Integrator::ReachedStepLimit || needed > kInternalStepLimit / 2,
+      IWM_CHECK(!cfg_.step_limit_diverges || status != SimTK::Integrator::ReachedStepLimit ||
+                    needed > kInternalStepLimit / 2,
                 "sim: integrator reached its internal step limit (CPodes mxstep, ",
                 kInternalStepLimit, " steps) at t = ", integ_->getTime(), " before ", t_end, " (",
                 integ_->getNumStepsAttempted() - attempts0, " step attempts where ",

@@ -43,6 +43,15 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
   T.eq(terms.diverged, {true})
   T.ok(terms.reason[1]:find("integrator stalled"), "reason names the stall: " .. tostring(terms.reason[1]))
   T.eq(pool:divergences()[1], 1)
+  -- integrator.step_limit_diverges = false: the same step goes on (error-controlled, in more
+  -- CPodes calls) and only the stall guard could end it.
+  local lenient = iwm.sim.scene({reset = {settle_steps = 0},
+                                 integrator = {accuracy = 1e-12, step_limit_diverges = false}})
+  local p3 = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, scene = lenient, seed = 3}
+  p3:reset()
+  local _, t3 = p3:step({0, 0, 0, 0, 0, 0})
+  T.eq(t3.diverged, {false})
+  T.eq(p3:divergences()[1], 0)
   local obs = pool:step({0, 0, 0, 0, 0, 0})
   T.eq(#obs, 24, "the pool keeps stepping after the stall")
   T.eq(pool:divergences()[1], 2)
