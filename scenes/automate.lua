@@ -15,7 +15,7 @@ return {
     max_step = 2e-3,           -- always capped: no tunnelling (native-stack.md 10.3)
     restart = false,           -- restart at every target change (2.5x the force evaluations)
     max_steps_per_control = 5000,  -- stall guard: more step attempts end the episode (diverged)
-    step_limit_diverges = true,    -- ours: CPodes' mxstep in a control step ends it too
+    step_limit_diverges = false,   -- ours: true makes CPodes' mxstep in a control step end it too
   },
   robot = {
     urdf = "models/franka_panda/panda.urdf",

@@ -27,9 +27,10 @@ struct SceneConfig {
   int max_steps_per_control = 5000;
   // CPodes' internal step limit (mxstep, 500 steps per call) reached in a control step that
   // needs ~9 steps at max_step (a stiff contact: the error control takes ~30 us steps) ends
-  // the episode as diverged when true; when false the integration goes on, error-controlled,
-  // and only the stall guard above ends it.
-  bool step_limit_diverges = true;
+  // the episode as diverged when true; when false (the default) the integration goes on,
+  // error-controlled, and only the stall guard above ends it (docs/sim.md: on AutoMate 00648
+  // the rule ended 13-28 points of successful insertions).
+  bool step_limit_diverges = false;
   // robot
   std::string urdf = "models/franka_panda/panda.urdf";  // relative to the source tree
   std::string ee_link = "panda_fingertip_centered";

@@ -43,10 +43,9 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
   T.eq(terms.diverged, {true})
   T.ok(terms.reason[1]:find("integrator stalled"), "reason names the stall: " .. tostring(terms.reason[1]))
   T.eq(pool:divergences()[1], 1)
-  -- integrator.step_limit_diverges = false: the same step goes on (error-controlled, in more
-  -- CPodes calls) and only the stall guard could end it.
-  local lenient = iwm.sim.scene({reset = {settle_steps = 0},
-                                 integrator = {accuracy = 1e-12, step_limit_diverges = false}})
+  -- The default, integrator.step_limit_diverges = false: the same step goes on
+  -- (error-controlled, in more CPodes calls) and only the stall guard could end it.
+  local lenient = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {accuracy = 1e-12}})
   local p3 = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, scene = lenient, seed = 3}
   p3:reset()
   local _, t3 = p3:step({0, 0, 0, 0, 0, 0})
@@ -64,11 +63,12 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
   T.eq(t2.diverged, {false})
 end)
 
-T.case("CPodes' internal step limit (mxstep) is a divergence with its reason", function()
+T.case("CPodes' internal step limit (mxstep): a divergence with its reason only when asked", function()
   -- An accuracy of 1e-12 makes CPodes crawl (as stiff contact does): 500 steps (mxstep) where
   -- 9 of max_step would do, under the stall guard's 5000 attempts. It printed "[CPODES ERROR]
   -- ... mxstep" and counted nothing.
-  local scene = iwm.sim.scene({reset = {settle_steps = 0}, integrator = {accuracy = 1e-12}})
+  local scene = iwm.sim.scene({reset = {settle_steps = 0},
+                               integrator = {accuracy = 1e-12, step_limit_diverges = true}})
   local pool = iwm.sim.pool{assemblies = {iwm.sim.round_peg{}}, scene = scene, seed = 3}
   pool:reset()
   local _, terms = pool:step({0, 0, 0, 0, 0, 0})

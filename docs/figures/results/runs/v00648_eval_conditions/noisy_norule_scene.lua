@@ -1,0 +1,1 @@
+return {name = "noisy_norule", integrator = {step_limit_diverges = false}}
