@@ -34,7 +34,13 @@ add_compile_options(-Wall -Wextra -Wno-maybe-uninitialized ${IWM_ARCH_FLAGS})
 if(IWM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  set(iwm_timeout_scale 10)  # code under ASan runs 2-10x slower
+else()
+  set(iwm_timeout_scale 1)
 endif()
+# Every ctest time limit (and the MPI tests' job limits) is multiplied by this.
+set(IWM_TEST_TIMEOUT_SCALE ${iwm_timeout_scale} CACHE STRING
+    "Factor on every test's time limit (default 10 with IWM_SANITIZE, else 1)")
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
 set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g -DNDEBUG")
 
@@ -78,6 +84,7 @@ if(IWM_BUILD_TESTS)
     if(NOT A_TIMEOUT)
       set(A_TIMEOUT 300)
     endif()
+    math(EXPR A_TIMEOUT "${A_TIMEOUT} * ${IWM_TEST_TIMEOUT_SCALE}")
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
       PROPERTIES TIMEOUT ${A_TIMEOUT} LABELS "${A_LABELS}")
   endfunction()
@@ -88,6 +95,7 @@ if(IWM_BUILD_TESTS)
     if(NOT A_TIMEOUT)
       set(A_TIMEOUT 300)
     endif()
+    math(EXPR A_TIMEOUT "${A_TIMEOUT} * ${IWM_TEST_TIMEOUT_SCALE}")
     add_test(NAME lua.${stem} COMMAND iwm ${file}
              WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
     set_tests_properties(lua.${stem} PROPERTIES TIMEOUT ${A_TIMEOUT} LABELS lua

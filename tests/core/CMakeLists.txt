@@ -11,6 +11,7 @@ if(IWM_PYTHON3)
   add_test(NAME core_safetensors_interop
            COMMAND ${IWM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/safetensors_interop.py
                    $<TARGET_FILE:iwm> ${CMAKE_BINARY_DIR}/test_tmp/interop)
-  set_tests_properties(core_safetensors_interop PROPERTIES TIMEOUT 60)
+  math(EXPR interop_timeout "60 * ${IWM_TEST_TIMEOUT_SCALE}")
+  set_tests_properties(core_safetensors_interop PROPERTIES TIMEOUT ${interop_timeout})
 endif()
 iwm_add_test(core_reader_fuzz_test reader_fuzz_test.cpp LIBS iwm_core TIMEOUT 60)

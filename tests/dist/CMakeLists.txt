@@ -4,7 +4,8 @@ endif()
 # The collectives as one rank (discovered, like every GoogleTest) and as a 2-rank job.
 add_executable(dist_test dist_test.cpp)
 target_link_libraries(dist_test PRIVATE iwm_dist GTest::gtest)
-gtest_discover_tests(dist_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60 LABELS dist)
+math(EXPR dist_timeout "60 * ${IWM_TEST_TIMEOUT_SCALE}")
+gtest_discover_tests(dist_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${dist_timeout} LABELS dist)
 
 # iwm_add_mpi_test(<name> <np> [FAILS pattern] COMMAND ...): a ctest that runs COMMAND as
 # an np-rank job through mpi_run.sh (skipped when mpirun is absent; killed when it hangs).
@@ -13,6 +14,7 @@ function(iwm_add_mpi_test name np)
   if(NOT A_TIMEOUT)
     set(A_TIMEOUT 120)
   endif()
+  math(EXPR A_TIMEOUT "${A_TIMEOUT} * ${IWM_TEST_TIMEOUT_SCALE}")
   set(fails)
   if(A_FAILS)
     set(fails --fails ${A_FAILS})
@@ -48,6 +50,7 @@ function(iwm_add_dist_script_test name script timeout)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/${script} $<TARGET_FILE:iwm>
                    ${CMAKE_BINARY_DIR}/test_tmp/${name}
            WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  math(EXPR timeout "${timeout} * ${IWM_TEST_TIMEOUT_SCALE}")
   math(EXPR job_timeout "${timeout} / 2")
   set_tests_properties(${name} PROPERTIES TIMEOUT ${timeout} SKIP_RETURN_CODE 77
     LABELS "dist;mpi" ENVIRONMENT "IWM_MPI_TIMEOUT_S=${job_timeout};IWM_THREADS=1")

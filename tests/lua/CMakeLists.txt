@@ -12,4 +12,5 @@ endforeach()
 
 # docs/lua-api.md must match the binding export lists and the live iwm table.
 add_test(NAME lua_api_doc COMMAND iwm ${IWM_SOURCE_DIR}/scripts/lua_api.lua --check)
-set_tests_properties(lua_api_doc PROPERTIES TIMEOUT 60 LABELS lua)
+math(EXPR api_timeout "60 * ${IWM_TEST_TIMEOUT_SCALE}")
+set_tests_properties(lua_api_doc PROPERTIES TIMEOUT ${api_timeout} LABELS lua)
