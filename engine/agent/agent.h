@@ -24,7 +24,7 @@
 // D435 writes it, and NaN both mean no return and read as depth_max_m), prop
 // n x prop_dim. Depth is quantised to 16-bit codes (replay_buffer.h) before the network
 // sees it, in acting as in training. Not thread-safe; calls split their work over core's
-// ThreadPool (agent/parallel.h, `threads` of the config).
+// ThreadPool (nn/parallel.h, `threads` of the config).
 #pragma once
 
 #include <map>

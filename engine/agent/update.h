@@ -7,7 +7,7 @@
 // Every random draw of a step is an explicit UpdateNoise, drawn from an Rng by DrawNoise,
 // so a step is a pure function of (state, batch, noise): this is what the golden test
 // against PyTorch feeds in. All buffers are members sized on first use.
-// Not thread-safe; splits its work over core's ThreadPool (agent/parallel.h).
+// Not thread-safe; splits its work over core's ThreadPool (nn/parallel.h).
 #pragma once
 
 #include <array>

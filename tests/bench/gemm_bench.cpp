@@ -2,7 +2,7 @@
 // shapes, on 1 and 2 threads. Kinds: 0 "h=aW^T" (m x 512 from m x k times (512 x k)^T, the
 // forward of a linear layer), 1 "dx=dW" (m x 512 from m x k times k x 512), 2 "dW+=d^Ta"
 // (k x 512 accumulated over m rows: d is m x k, a is m x 512). Counter GFLOP/s = 2 m n k / s.
-// The pool polls for 100 us before sleeping, as during agent calls (agent/parallel.h).
+// The pool polls for 100 us before sleeping, as during agent calls (nn/parallel.h).
 //   build/tests/bench/gemm_bench --benchmark_filter='Gemm/.*/512/'
 #include <benchmark/benchmark.h>
 
