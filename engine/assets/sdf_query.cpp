@@ -11,6 +11,20 @@
 #include "core/error.h"
 
 namespace iwm::assets {
+namespace {
+// The 8 corner values of the cell whose first corner is p (x stride sx, y stride sy).
+template <class T>
+inline void CellCorners(const T* p, int sx, int sy, double* v) {
+  v[0] = p[0];
+  v[1] = p[1];
+  v[2] = p[sy];
+  v[3] = p[sy + 1];
+  v[4] = p[sx];
+  v[5] = p[sx + 1];
+  v[6] = p[sx + sy];
+  v[7] = p[sx + sy + 1];
+}
+}  // namespace
 
 using Eigen::Vector3d;
 using sdf_internal::SegmentCrossing;
@@ -186,14 +200,7 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     const int li = ci[0] & 7, lj = ci[1] & 7, lk = ci[2] & 7;
     const int16_t* p = base + (li * kBlockPts + lj) * kBlockPts + lk;
     constexpr int sx = kBlockPts * kBlockPts, sy = kBlockPts;
-    v[0] = p[0];
-    v[1] = p[1];
-    v[2] = p[sy];
-    v[3] = p[sy + 1];
-    v[4] = p[sx];
-    v[5] = p[sx + 1];
-    v[6] = p[sx + sy];
-    v[7] = p[sx + sy + 1];
+    CellCorners(p, sx, sy, v);
     for (double& e : v) e *= scale_;
     cell_size = h_;
     const int cell = (li * kBlock + lj) * kBlock + lk;
@@ -202,14 +209,7 @@ double Sdf::Sample(double x_in, double y_in, double z_in, double* g) const {
     const int c1 = nb_[1] + 1, c2 = nb_[2] + 1;
     const float* p = &coarse_[(static_cast<size_t>(bi) * c1 + bj) * c2 + bk];
     const int sx = c1 * c2, sy = c2;
-    v[0] = p[0];
-    v[1] = p[1];
-    v[2] = p[sy];
-    v[3] = p[sy + 1];
-    v[4] = p[sx];
-    v[5] = p[sx + 1];
-    v[6] = p[sx + sy];
-    v[7] = p[sx + sy + 1];
+    CellCorners(p, sx, sy, v);
     for (int k = 0; k < 3; ++k) f[k] = (cu[k] - (ci[k] & ~7)) / kBlock;
     cell_size = kBlock * h_;
   }
