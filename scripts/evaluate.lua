@@ -27,7 +27,7 @@ local o = cli.parse(arg or {...}, {
   camera = {"", "camera mount: default, alt or none (default: what the checkpoint was trained with)"},
   noise = {false, "depth sensor noise"},
   scene = {"", "scene file (default: the checkpoint's, else AutoMate's values)"},
-  socket_filter = {"", "socket pose filter: none or mean (default: the checkpoint's, else the scene's)"},
+  socket_filter = {"", "socket pose filter: none, mean or table (default: the checkpoint's, else the scene's)"},
   agent = {"", "planner overrides for the loaded agent, e.g. {planner=\"cem\", eval_mpc=true, num_samples=128}"},
   video = {"", "also write a video of one episode (wrist depth beside the external view) here"},
   seed = {1, "seed of the evaluation scenes"},

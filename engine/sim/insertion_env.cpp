@@ -35,7 +35,9 @@ InsertionEnv::InsertionEnv(std::shared_ptr<const SceneConfig> cfg,
                            std::shared_ptr<const ContactAssembly> assembly, Rng rng)
     : cfg_(std::move(cfg)), asm_(std::move(assembly)), robot_(std::move(robot)), rng_(rng) {
   cfg_->Validate();
-  socket_mean_ = cfg_->obs_socket_filter == "mean";
+  socket_filter_ = cfg_->obs_socket_filter == "mean"    ? SocketFilter::kMean
+                   : cfg_->obs_socket_filter == "table" ? SocketFilter::kTable
+                                                        : SocketFilter::kNone;
   world_ = std::make_unique<World>(*cfg_, robot_, asm_);
   const Eigen::Index n = asm_->plug_points.rows();
   scratch_p_.resize(n, 3);
@@ -260,7 +262,7 @@ void InsertionEnv::Observe(double* o) {
 }
 
 Pose InsertionEnv::ObservedSocket(const Pose& noisy) {
-  if (!socket_mean_) return noisy;
+  if (socket_filter_ == SocketFilter::kNone) return noisy;
   // The socket does not move within an episode, so the mean of the samples converges on it.
   // q and -q are one rotation: each sample joins the sum on the sum's side, then the
   // normalised sum is the mean orientation (the chordal L2 mean for samples this close).
@@ -272,6 +274,13 @@ Pose InsertionEnv::ObservedSocket(const Pose& noisy) {
   Pose mean;
   mean.p = socket_p_sum_ / socket_samples_;
   mean.q.coeffs() = socket_q_sum_.normalized();
+  if (socket_filter_ == SocketFilter::kTable) {
+    // The socket stands on the horizontal table: its z axis is the world's, so only the yaw
+    // of the mean orientation is kept (the heading of its x axis in the table plane).
+    const Eigen::Vector3d x = mean.q * Eigen::Vector3d::UnitX();
+    mean.q =
+        Eigen::Quaterniond(Eigen::AngleAxisd(std::atan2(x.y(), x.x()), Eigen::Vector3d::UnitZ()));
+  }
   return mean;
 }
 

@@ -58,7 +58,7 @@ class InsertionEnv {
   const StepTerms& StepToTarget(const Pose& X_GE_target);
 
   // Draws the per-step socket noise from the env's rng; with the scene's socket_filter
-  // "mean", obs 15..24 come from the running mean of the noisy samples since reset.
+  // "mean" / "table", obs 15..24 come from the running mean of the noisy samples since reset.
   void Observe(double* obs24);
   TruePoses Poses() const;
   const StepTerms& terms() const { return terms_; }
@@ -83,7 +83,8 @@ class InsertionEnv {
   void ComputeTerms();
   void CheckAction(const double* a) const;
   // The socket pose the policy is given: this step's noisy sample, or (socket_filter "mean")
-  // the mean of all samples since reset, this one included.
+  // the mean of all samples since reset, this one included; "table" keeps only the mean's
+  // yaw (the socket stands on the table).
   Pose ObservedSocket(const Pose& noisy);
 
   std::shared_ptr<const SceneConfig> cfg_;
@@ -97,8 +98,9 @@ class InsertionEnv {
   ImitationWindow window_;
   int steps_ = 0;
   double disp_ = 0;
-  // Running sums of the noisy socket samples since reset (socket_filter "mean").
-  bool socket_mean_ = false;
+  // Running sums of the noisy socket samples since reset (socket_filter "mean" or "table").
+  enum class SocketFilter { kNone, kMean, kTable };
+  SocketFilter socket_filter_ = SocketFilter::kNone;
   int socket_samples_ = 0;
   Eigen::Vector3d socket_p_sum_ = Eigen::Vector3d::Zero();
   Eigen::Vector4d socket_q_sum_ = Eigen::Vector4d::Zero();

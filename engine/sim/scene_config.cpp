@@ -75,9 +75,10 @@ void SceneConfig::Validate() const {
   IWM_CHECK(obs_rotation == "relative" || obs_rotation == "world",
             "sim.scene: observation.rotation must be 'relative' or 'world' (got '", obs_rotation,
             "')");
-  IWM_CHECK(obs_socket_filter == "none" || obs_socket_filter == "mean",
-            "sim.scene: observation.socket_filter must be 'none' or 'mean' (got '",
-            obs_socket_filter, "')");
+  IWM_CHECK(
+      obs_socket_filter == "none" || obs_socket_filter == "mean" || obs_socket_filter == "table",
+      "sim.scene: observation.socket_filter must be 'none', 'mean' or 'table' (got '",
+      obs_socket_filter, "')");
   Positive(keypoint_scale, "keypoint_scale");
   Positive(success_keypoint_thresh, "success_keypoint_thresh");
   Positive(success_height_fraction, "success_height_fraction");

@@ -88,7 +88,9 @@ struct SceneConfig {
   // mean of the samples since reset (positions averaged; orientations as the normalised sum
   // of the sample quaternions, each sign-aligned to the first), as a pose estimator on a
   // real robot filters a static socket. Ours, not the paper's: with a long plug the +-5 deg
-  // rotation noise moves the observed goal by millimetres every step (docs/sim.md).
+  // rotation noise moves the observed goal by millimetres every step (docs/sim.md). "table":
+  // the mean, with the orientation reduced to its yaw: the socket stands on the horizontal
+  // table, so its roll and pitch are zero (that noise then never reaches the goal block).
   std::string obs_socket_filter = "none";
   // success / engagement (AM-IGE check_plug_inserted_in_socket)
   double keypoint_scale = 1.0;  // m, 4 keypoints along the plug z

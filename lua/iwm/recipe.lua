@@ -439,7 +439,7 @@ function recipe.flags(extra)
     expert_episodes = {4, "scripted-expert episodes per env stored before training (0: none)"},
     expert_buffer = {"prior", "where expert episodes go: prior (own buffer, RLPD-style sampling) or online"},
     expert = {"observed", "the scripted expert: observed (acts on the agent's noisy observation) or oracle (true poses)"},
-    socket_filter = {"", "the socket pose the policy sees: none (this step's noisy sample, AutoMate's) or mean (the running mean since reset, ours: docs/sim.md); default: the scene's (none)"},
+    socket_filter = {"", "the socket pose the policy sees: none (this step's noisy sample, AutoMate's), mean (the running mean since reset, ours: docs/sim.md) or table (the mean with the socket upright on the table); default: the scene's (none)"},
     pretrain = {500, "gradient updates on the expert episodes before online training"},
     eval_episodes = {20, "evaluation episodes per assembly at the end (hardest reset)"},
     eval_envs = {10, "parallel envs in an evaluation (divided among the assemblies)"},
@@ -472,8 +472,8 @@ function recipe.options(o, assemblies)
     error("--expert: expected oracle or observed (got '" .. tostring(o.expert) .. "')", 0)
   end
   if o.socket_filter ~= nil and o.socket_filter ~= "" and o.socket_filter ~= "none"
-     and o.socket_filter ~= "mean" then
-    error("--socket-filter: expected none or mean (got '" .. tostring(o.socket_filter) .. "')", 0)
+     and o.socket_filter ~= "mean" and o.socket_filter ~= "table" then
+    error("--socket-filter: expected none, mean or table (got '" .. tostring(o.socket_filter) .. "')", 0)
   end
   r.pretrain = math.floor(o.pretrain)
   r.eval_episodes = math.floor(o.eval_episodes)

@@ -133,7 +133,7 @@ T.case("a resume with other assemblies than its checkpoint's is a named error", 
   T.fails(function() recipe.options({socket_filter = "median", expert = "observed",
                                      expert_buffer = "prior", steps = 1, seed = 1, demos = 0,
                                      expert_episodes = 0}, {}) end,
-          "%-%-socket%-filter: expected none or mean %(got 'median'%)")
+          "%-%-socket%-filter: expected none, mean or table %(got 'median'%)")
 end)
 
 T.case("finetune from the generalist, with an evaluation curve", function()

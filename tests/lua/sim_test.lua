@@ -155,7 +155,7 @@ T.case("socket_filter: none is the per-step noise as before, mean is the scene o
   local mean = iwm.sim.scene({observation = {socket_filter = "mean"}})
   T.eq(mean:get().observation.socket_filter, "mean")
   T.fails(function() iwm.sim.scene({observation = {socket_filter = "median"}}) end,
-          "observation.socket_filter must be 'none' or 'mean' %(got 'median'%)")
+          "observation.socket_filter must be 'none', 'mean' or 'table' %(got 'median'%)")
   -- The noisy socket pose (obs 15..21) of the first 3 steps, seed 3, as the build before the
   -- filter existed (commit a0cc479) wrote it: "none" leaves it bit for bit.
   local before = {

@@ -172,6 +172,56 @@ TEST(InsertionEnv, SocketFilterMeanConvergesOnTheTrueSocket) {
   for (int k = 14; k < 21; ++k) EXPECT_NEAR(raw.obs[0][k], mean.obs[0][k], 1e-15);
 }
 
+TEST(InsertionEnv, SocketFilterTableKeepsTheMeanPositionAndOnlyItsYaw) {
+  const Episode mean = Hold("mean", 100, 11), table = Hold("table", 100, 11);
+  const Pose X_SE = table.socket.Inverse() * table.goal_fingertip;
+  double worst_goal_mean = 0, worst_goal_table = 0;
+  for (int t = 0; t <= 100; ++t) {
+    const Pose m = SocketObs(mean.obs[t]), x = SocketObs(table.obs[t]);
+    // The same samples: the positions are the mean's bit for bit, the arm too.
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(m.p(k), x.p(k)) << "step " << t;
+    for (int k = 0; k < 14; ++k) ASSERT_EQ(mean.obs[t][k], table.obs[t][k]) << "step " << t;
+    // Upright: the socket's z axis is the world's, the rotation a yaw near the mean's.
+    EXPECT_NEAR((x.q * Eigen::Vector3d::UnitZ()).z(), 1.0, 1e-12) << "step " << t;
+    EXPECT_LT(QuatAngle(x.q, table.socket.q), 0.0873 + 1e-9) << "step " << t;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(table.obs[t][21 + k], (x * X_SE).p(k) - table.obs[t][7 + k], 1e-9);
+    }
+    if (t >= 10) {
+      const auto lateral = [&](const Episode& e) {
+        const Eigen::Vector3d g = (SocketObs(e.obs[t]) * X_SE).p - e.goal_fingertip.p;
+        return std::hypot(g.x(), g.y());
+      };
+      worst_goal_mean = std::max(worst_goal_mean, lateral(mean));
+      worst_goal_table = std::max(worst_goal_table, lateral(table));
+    }
+  }
+  // The roll and pitch noise no longer reaches the goal: from step 10 on its lateral error is
+  // the position mean's alone (+-2 mm uniform per axis over >= 11 samples).
+  EXPECT_LT(worst_goal_table, 1.2e-3);
+  EXPECT_LT(worst_goal_table, worst_goal_mean);
+}
+
+TEST(InsertionEnv, SocketFilterTableFollowsTheSocketsYaw) {
+  auto cfg = Scene();
+  cfg->obs_socket_filter = "table";
+  cfg->socket_yaw_range = 0.5;
+  InsertionEnv env(cfg, Panda(), MakeAnalyticRoundPeg(RoundPegSpec{}), Rng(5));
+  std::array<double, kObsDim> o;
+  for (int episode = 0; episode < 3; ++episode) {
+    env.Reset();
+    const Pose S = env.Poses().socket, hold = env.Poses().fingertip;
+    for (int t = 0; t < 40; ++t) {
+      if (t > 0) env.StepToTarget(hold);
+      env.Observe(o.data());
+    }
+    const Pose x = SocketObs(o);
+    EXPECT_NEAR((x.q * Eigen::Vector3d::UnitZ()).z(), 1.0, 1e-12);
+    // The yaw of up to 0.5 rad is kept; after 40 samples its mean is within 2 degrees.
+    EXPECT_LT(QuatAngle(x.q, S.q), 0.035) << "episode " << episode;
+  }
+}
+
 TEST(InsertionEnv, SocketFilterRestartsAtReset) {
   auto cfg = Scene();
   cfg->obs_socket_filter = "mean";
@@ -195,17 +245,19 @@ TEST(InsertionEnv, SocketFilterRestartsAtReset) {
   }
 }
 
-TEST(SceneConfig, SocketFilterIsNoneOrMean) {
+TEST(SceneConfig, SocketFilterIsNoneMeanOrTable) {
   SceneConfig c;
   EXPECT_EQ(c.obs_socket_filter, "none");
   c.obs_socket_filter = "mean";
+  EXPECT_NO_THROW(c.Validate());
+  c.obs_socket_filter = "table";
   EXPECT_NO_THROW(c.Validate());
   c.obs_socket_filter = "median";
   try {
     c.Validate();
     ADD_FAILURE() << "median accepted";
   } catch (const iwm::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("socket_filter must be 'none' or 'mean'"),
+    EXPECT_NE(std::string(e.what()).find("socket_filter must be 'none', 'mean' or 'table'"),
               std::string::npos)
         << e.what();
   }

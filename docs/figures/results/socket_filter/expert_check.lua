@@ -1,6 +1,6 @@
 -- A scripted expert (oracle: true poses; observed: the observation) on one AutoMate assembly
 -- from the hardest reset, ENVS envs x EPISODES episodes each: how many insert. From the root:
---   build/iwm docs/figures/results/socket_filter/expert_check.lua none|mean observed|oracle ID ENVS EPISODES
+--   build/iwm docs/figures/results/socket_filter/expert_check.lua none|mean|table observed|oracle ID ENVS EPISODES
 local recipe = require("iwm.recipe")
 local train = require("iwm.train")
 local oracle = require("iwm.oracle")

@@ -1,10 +1,10 @@
 -- The observed goal (obs 22..24 + the fingertip, obs 8..10) over steps 50..100 of one episode
 -- from the hardest reset holding still (zero actions): its std per axis and its mean minus the
 -- true goal fingertip position. From the repository root (AutoMate set in ../shared):
---   build/iwm docs/figures/results/socket_filter/goal_spread.lua none|mean ID...
+--   build/iwm docs/figures/results/socket_filter/goal_spread.lua none|mean|table ID...
 local recipe = require("iwm.recipe")
 local train = require("iwm.train")
-local scene = iwm.sim.scene(arg[1] == "mean" and {observation = {socket_filter = "mean"}} or nil)
+local scene = recipe.scene(nil, arg[1])
 for i = 2, #arg do
   local id = arg[i]
   local set = recipe.assemblies{automate = "../shared/assets/automate", ids = {id}}
