@@ -122,6 +122,7 @@ void InsertionEnv::Reset() {
   socket_p_sum_.setZero();
   socket_q_sum_.setZero();
   terms_ = StepTerms();
+  step_limit_hits0_ = world_->step_limit_hits();
   window_.Reset(c.imitation_window, world_->FingertipPose().p - GoalFingertip().p);
   ComputeTerms();
 }
@@ -159,6 +160,7 @@ const StepTerms& InsertionEnv::StepToTarget(const Pose& target) {
   }
   ++steps_;
   if (failure.empty()) ComputeTerms();
+  terms_.step_limit_steps = static_cast<double>(world_->step_limit_hits() - step_limit_hits0_);
   terms_.success_any = was_success || terms_.success;
   terms_.done = Done::kNone;
   terms_.reason.clear();

@@ -97,6 +97,7 @@ class InsertionEnv {
   StepTerms terms_;
   ImitationWindow window_;
   int steps_ = 0;
+  long step_limit_hits0_ = 0;  // the world's step-limit count at the end of the last reset
   double disp_ = 0;
   // Running sums of the noisy socket samples since reset (socket_filter "mean" or "table").
   enum class SocketFilter { kNone, kMean, kTable };

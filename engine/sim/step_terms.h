@@ -24,8 +24,11 @@ struct StepTerms {
   double imitation = 0;        // AutoMate imitation term (0 without demos)
   double keypoint_dist = 0;    // mean keypoint distance to the goal (m)
   double height = 0;           // plug origin above its goal along the socket z (m)
-  bool success = false;        // AutoMate's test this step
-  bool success_any = false;    // ... at any step of this episode
+  // Control steps of this episode so far in which the integrator reached CPodes' internal
+  // step limit (World::step_limit_hits; the reset's settling steps not counted).
+  double step_limit_steps = 0;
+  bool success = false;      // AutoMate's test this step
+  bool success_any = false;  // ... at any step of this episode
   bool engaged = false;
   Done done = Done::kNone;
   std::string reason;  // why the episode ended ("" while running)
@@ -50,6 +53,9 @@ inline constexpr StepTerm kStepTerms[] = {
     {"imitation", &StepTerms::imitation, "AutoMate's imitation term (0 without demos)"},
     {"keypoint_dist", &StepTerms::keypoint_dist, "mean keypoint distance to the goal (m)"},
     {"height", &StepTerms::height, "plug origin above its goal along the socket z (m)"},
+    {"step_limit_steps", &StepTerms::step_limit_steps,
+     "control steps of this episode in which the integrator reached CPodes' internal step "
+     "limit (mxstep: a stiff contact)"},
 };
 inline constexpr StepFlag kStepFlags[] = {
     {"success", [](const StepTerms& t) { return t.success; }, "AutoMate's success test this step"},

@@ -211,10 +211,14 @@ void World::Advance(double dt) {
     // that only printed "[CPODES ERROR] mxstep steps taken" and the loop went on. A long
     // interval (a test's Advance(1.5)) simply takes more than the limit, in several calls.
     const double needed = (t_end - integ_->getTime()) / cfg_.max_step;
+    bool hit = false;
     while (integ_->getTime() < t_end - 1e-12) {
       const SimTK::Integrator::SuccessfulStepStatus status = integ_->stepTo(t_end);
-      IWM_CHECK(!cfg_.step_limit_diverges || status != SimTK::Integrator::ReachedStepLimit ||
-                    needed > kInternalStepLimit / 2,
+      const bool crawling =
+          status == SimTK::Integrator::ReachedStepLimit && needed <= kInternalStepLimit / 2;
+      if (crawling && !hit) ++step_limit_hits_;
+      hit = hit || crawling;
+      IWM_CHECK(!cfg_.step_limit_diverges || !crawling,
                 "sim: integrator reached its internal step limit (CPodes mxstep, ",
                 kInternalStepLimit, " steps) at t = ", integ_->getTime(), " before ", t_end, " (",
                 integ_->getNumStepsAttempted() - attempts0, " step attempts where ",

@@ -63,6 +63,10 @@ class World {
   const ContactAssembly& assembly() const { return *asm_; }
   const RobotSpec& robot() const { return *robot_; }
   long integrator_steps() const;
+  // Control steps (Advance calls) so far in which CPodes reached its internal step limit
+  // (mxstep) in an interval that needs far fewer steps: a stiff contact, which CPodes only
+  // prints ("[CPODES ERROR] mxstep steps taken"); see SceneConfig::step_limit_diverges.
+  long step_limit_hits() const { return step_limit_hits_; }
   int contact_evaluations() const { return contact_->num_evaluations(); }
 
  private:
@@ -82,6 +86,7 @@ class World {
   SimTK::State default_;
   std::unique_ptr<SimTK::Integrator> integ_;
   bool running_ = false;
+  long step_limit_hits_ = 0;
   Pose X_HE_;
 };
 

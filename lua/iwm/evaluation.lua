@@ -5,10 +5,13 @@
 --                       (also image_size=, noise=, scene=, reward=: as for train.pool)
 --                       -> on rank 0: {per_assembly = {id = {episodes=, successes=, rate=}},
 --                       success_rate=, episodes=, rows = {{id, episode, success (0/1),
---                       return, final height m, end reason}, ...} of every rank in (assembly,
+--                       return, final height m, end reason, step-limit steps}, ...} of every
+--                       rank in (assembly,
 --                       episode) order}; on other ranks: their own share (rows left out)
 --   evaluation.write_episodes(path, rows)   episodes.csv: assembly, episode, success,
---                       return, final_height_m, end_reason (numbers as %.17g: exact)
+--                       return, final_height_m, end_reason, step_limit_steps (numbers as
+--                       %.17g: exact; step_limit_steps: control steps in which the integrator
+--                       reached CPodes' internal step limit)
 -- The work is cut into blocks of envs_per_assembly episodes of one assembly (the last block
 -- of an assembly may be shorter); block j goes to rank j % size. A block runs as one pool
 -- of envs_per_assembly envs stepped together under one planner call, each env seeded by
@@ -78,8 +81,9 @@ local function run_block(o, pool, layout, b, reward)
         prev[i], ret[i] = r, ret[i] + r
         success[i] = success[i] or terms.success_any[i] == true or terms.success_any[i] == 1
         if terms.done[i] == true or terms.done[i] == 1 then
+          local limit = terms.step_limit_steps
           result[i] = {b.id, b.first + i - 1, success[i] and 1 or 0, ret[i], terms.height[i],
-                       terms.reason and terms.reason[i] or ""}
+                       terms.reason and terms.reason[i] or "", limit and limit[i] or 0}
           open = open - 1
         end
       end
@@ -165,10 +169,10 @@ function evaluation.run(o)
 end
 
 function evaluation.write_episodes(path, rows)
-  local lines = {"assembly,episode,success,return,final_height_m,end_reason"}
+  local lines = {"assembly,episode,success,return,final_height_m,end_reason,step_limit_steps"}
   for _, r in ipairs(rows) do
-    lines[#lines + 1] = string.format("%s,%d,%d,%.17g,%.17g,%s", r[1], r[2], r[3], r[4], r[5],
-                                      (tostring(r[6]):gsub("[,\n\"]", " ")))
+    lines[#lines + 1] = string.format("%s,%d,%d,%.17g,%.17g,%s,%d", r[1], r[2], r[3], r[4], r[5],
+                                      (tostring(r[6]):gsub("[,\n\"]", " ")), r[7] or 0)
   end
   iwm.write_file(path, table.concat(lines, "\n") .. "\n")
   return path

@@ -24,7 +24,7 @@ local Log = {}
 Log.__index = Log
 
 runlog.EPISODE_COLUMNS = {"episode", "env_step", "env", "assembly", "success", "return", "length",
-                          "curriculum_level", "end_reason"}
+                          "curriculum_level", "end_reason", "step_limit_steps"}
 runlog.TRAIN_COLUMNS = {
   "env_step", "wall_s", "episodes", "train_success", "curriculum_level", "updates",
   "consistency_loss", "reward_loss", "value_loss", "termination_loss", "pi_loss", "pi_entropy",
@@ -84,7 +84,7 @@ function Log:episode(r)
   self.episodes[#self.episodes + 1] = {
     episode = #self.episodes + 1, env_step = r.env_step, env = r.env, assembly = r.assembly,
     success = r.success and 1 or 0, ["return"] = r.ret, length = r.length,
-    curriculum_level = r.level, end_reason = r.reason or ""}
+    curriculum_level = r.level, end_reason = r.reason or "", step_limit_steps = r.step_limit_steps}
 end
 
 -- Orders the episode rows by env step, then env (rows gathered from other ranks arrive

@@ -312,10 +312,12 @@ function train.run(o)
         local level = cur and cur:level() or 1
         local moved = cur and cur:record(ep_success[i]) or false
         rows[#rows + 1] = {episodes, step, i, id, ep_success[i] and 1 or 0, ep_return[i], ep_len[i],
-                           level, terms.reason and terms.reason[i] or ""}
+                           level, terms.reason and terms.reason[i] or "",
+                           terms.step_limit_steps and terms.step_limit_steps[i] or 0}
         local row = {env_step = step * ranks, env = rank * n + i, assembly = id,
                      success = ep_success[i], ret = ep_return[i], length = ep_len[i],
-                     level = level, reason = terms.reason and terms.reason[i] or ""}
+                     level = level, reason = terms.reason and terms.reason[i] or "",
+                     step_limit_steps = terms.step_limit_steps and terms.step_limit_steps[i] or 0}
         if log then log:episode(row) elseif rank > 0 then remote[#remote + 1] = row end
         successes_recent[#successes_recent + 1] = ep_success[i] and 1 or 0
         if #successes_recent > 50 then table.remove(successes_recent, 1) end
@@ -371,7 +373,7 @@ function train.run(o)
   elseif out and train.rank() == 0 then
     plot.write_csv(out .. "/episodes.csv",
                    {"episode", "env_step", "env", "assembly", "success", "return", "length",
-                    "curriculum_level", "end_reason"}, rows)
+                    "curriculum_level", "end_reason", "step_limit_steps"}, rows)
   end
   return {steps = step, episodes = episodes, rows = rows, losses = last_losses,
           curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval}

@@ -69,7 +69,7 @@ T.case("episodes are seeded by (assembly, episode): rows repeat, blocks are inde
   local path = T.tmpdir() .. "/episodes.csv"
   evaluation.write_episodes(path, b.rows)
   local text = iwm.read_file(path)
-  T.ok(text:find("^assembly,episode,success,return,final_height_m,end_reason\n"), text)
+  T.ok(text:find("^assembly,episode,success,return,final_height_m,end_reason,step_limit_steps\n"), text)
   T.eq(select(2, text:gsub("\n", "")), 5, "a header and four rows")
   T.fails(function() run(0) end, "evaluation.run: episodes must be in 1..")
   T.fails(function()

@@ -51,6 +51,13 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
   local _, t3 = p3:step({0, 0, 0, 0, 0, 0})
   T.eq(t3.diverged, {false})
   T.eq(p3:divergences()[1], 0)
+  -- ... but each such control step is counted, per episode (issue 18: it printed only).
+  T.eq(t3.step_limit_steps, {1})
+  _, t3 = p3:step({0, 0, 0, 0, 0, 0})
+  T.ok(t3.step_limit_steps[1] >= 1, "the count only grows within an episode")
+  p3:reset()
+  _, t3 = p3:step({0, 0, 0, 0, 0, 0})
+  T.eq(t3.step_limit_steps, {1}, "the count restarts at the reset")
   local obs = pool:step({0, 0, 0, 0, 0, 0})
   T.eq(#obs, 24, "the pool keeps stepping after the stall")
   T.eq(pool:divergences()[1], 2)
@@ -61,6 +68,7 @@ T.case("a stalled integrator ends the episode with a reason, the pool goes on", 
   ok_pool:reset()
   local _, t2 = ok_pool:step({0, 0, 0, 0, 0, 0})
   T.eq(t2.diverged, {false})
+  T.eq(t2.step_limit_steps, {0})
 end)
 
 T.case("CPodes' internal step limit (mxstep): a divergence with its reason only when asked", function()
@@ -83,6 +91,7 @@ T.case("CPodes' internal step limit (mxstep): a divergence with its reason only 
   p2:reset()
   local _, t2 = p2:step({0, 0, 0, 0, 0, 0})
   T.eq(t2.diverged, {false})
+  T.eq(t2.step_limit_steps, {0}, "a long interval in several calls is not counted")
 end)
 
 T.case("pool steps, returns arrays and terms, resets on time limit", function()

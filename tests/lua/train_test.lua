@@ -46,6 +46,10 @@ T.case("train, checkpoint, resume, evaluate, report", function()
   T.ok(info.updates >= 5, "updates ran after the seed steps")
   local csv = iwm.read_file(out .. "/episodes.csv")
   T.ok(csv:find("^episode,env_step"), "episodes.csv header")
+  local eps = require("iwm.plot").read_csv(out .. "/episodes.csv").rows
+  T.eq(#eps, 2)
+  T.ok(tonumber(eps[1].step_limit_steps) ~= nil,
+       "each episode counts its integrator step-limit steps: " .. tostring(eps[1].step_limit_steps))
   -- The run's logs: a diagnostics row every 64 env steps (the last one at the end), the
   -- evaluations with their intervals, and the plots.
   local plot = require("iwm.plot")
