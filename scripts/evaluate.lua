@@ -67,9 +67,9 @@ local seconds = iwm.clock() - t0
 if rank ~= 0 then return eval end
 local video
 if o.video ~= "" then
-  video = recipe.record_episode{agent = agent, assembly = set[1], path = o.video, camera = camera,
-                                image_size = image_size, seed = math.floor(o.seed) + 1, scene = scene,
-                                noise = noise}
+  video = require("iwm.video").record_episode{
+    agent = agent, assembly = set[1], path = o.video, camera = camera, image_size = image_size,
+    seed = math.floor(o.seed) + 1, scene = scene, noise = noise}
   print(string.format("video: %s (%d frames, %s)", o.video, video.frames,
                       video.success and "inserted" or "not inserted"))
 end
