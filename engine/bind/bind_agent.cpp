@@ -1,10 +1,9 @@
 // Lua module iwm.agent: the TD-MPC2 agent. Exports:
+// (the point-mass test env: bind_agent_point_mass.cpp)
 //   iwm.agent.new{preset=, action_dim=, prop_dim=, use_depth=, ...}  an Agent; every key of
 //                                    AgentConfig (docs/agent.md) may be given, unknown keys fail
 //   iwm.agent.load(dir)              an Agent restored from a checkpoint directory (full state)
 //   iwm.agent.config([preset])       the default configuration table (preset "1M", "5M" or "cpu")
-//   iwm.agent.point_mass{num_envs=, image_size=, episode_steps=, seed=}
-//                                    the built-in point-mass test environment (PointMass)
 //   agent:act(obs [, {eval=, first=, planner=}])  actions for n observations (the agent's
 //                                    planner, MPPI by default; random in seed steps); first
 //                                    flags envs starting an unobserved episode; planner =
@@ -33,9 +32,6 @@
 //   agent.model:num_params()         learnable parameter count
 //   agent.planner:plan(z [, {eval=, t0=}])  the agent's planner's actions for latents z (one
 //                                    call for all)
-//   env:observation()                {depth = float32 byte string, prop = n tables}
-//   env:step(actions)                {reward=, done=, next_obs=, finished=, succeeded=}:
-//                                    next_obs ends each step (the final one where done)
 // Observations: obs = {depth = D, prop = P}; P is n tables of prop_dim numbers (or one flat
 // table for a single observation); D is n tables of image_size^2 depths in metres, one flat
 // table, an iwm.Array (pool:depth(), the fast path) or a string of n*image_size^2
@@ -45,44 +41,16 @@
 #include <memory>
 
 #include "agent/agent.h"
-#include "agent/point_mass_env.h"
 #include "bind/bind_agent_internal.h"
 #include "bind/modules.h"
 #include "bind/runtime.h"
 #include "core/error.h"
 
 namespace iwm::bind {
-namespace {
+namespace agent_bind {
 
-using agent::Agent;
-using agent::AgentConfig;
-using agent::Mat;
-
-constexpr const char* kAgent = "iwm.agent.Agent";
-constexpr const char* kModel = "iwm.agent.Model";
-constexpr const char* kPlanner = "iwm.agent.Planner";
-constexpr const char* kEnv = "iwm.agent.PointMass";
-
-// Handles to an agent's parts: their Lua user value keeps the agent's userdata alive, and
-// agent:close() ends them too (a named error after, as for the agent itself).
-struct ModelRef {
-  std::weak_ptr<Agent> agent;
-};
-struct PlannerRef {
-  std::weak_ptr<Agent> agent;
-};
-std::shared_ptr<Agent> LiveAgent(const std::weak_ptr<Agent>& w, const char* fname) {
-  std::shared_ptr<Agent> a = w.lock();
-  IWM_CHECK(a != nullptr, fname,
-            ": the agent was closed (agent:close(); expected a part of an "
-            "open agent)");
-  return a;
-}
-
-// Reads a rows x cols matrix from a table of tables, a flat table (single row if its length
-// is cols) or a float32 byte string. Returns rows; *single is true for a flat one-row table.
 int ReadRows(lua_State* L, int idx, const char* fname, const char* what, int cols,
-             std::vector<float>* out, bool* single = nullptr, bool allow_nan = false) {
+             std::vector<float>* out, bool* single, bool allow_nan) {
   idx = lua_absindex(L, idx);
   if (single) *single = false;
   if (IsArray(L, idx)) {  // an iwm.Array (e.g. pool:depth()): no Lua-table round trip
@@ -140,6 +108,37 @@ void PushRows(lua_State* L, const float* data, int rows, int cols, bool single) 
     PushNumberArray(L, data + size_t(r) * cols, size_t(cols));
     lua_rawseti(L, -2, r + 1);
   }
+}
+
+}  // namespace agent_bind
+
+namespace {
+
+using agent_bind::PushRows;
+using agent_bind::ReadRows;
+
+using agent::Agent;
+using agent::AgentConfig;
+using agent::Mat;
+
+constexpr const char* kAgent = "iwm.agent.Agent";
+constexpr const char* kModel = "iwm.agent.Model";
+constexpr const char* kPlanner = "iwm.agent.Planner";
+
+// Handles to an agent's parts: their Lua user value keeps the agent's userdata alive, and
+// agent:close() ends them too (a named error after, as for the agent itself).
+struct ModelRef {
+  std::weak_ptr<Agent> agent;
+};
+struct PlannerRef {
+  std::weak_ptr<Agent> agent;
+};
+std::shared_ptr<Agent> LiveAgent(const std::weak_ptr<Agent>& w, const char* fname) {
+  std::shared_ptr<Agent> a = w.lock();
+  IWM_CHECK(a != nullptr, fname,
+            ": the agent was closed (agent:close(); expected a part of an "
+            "open agent)");
+  return a;
 }
 
 struct Obs {
@@ -517,77 +516,6 @@ IWM_LUA_FN(l_planner_plan) {
   return 1;
 }
 
-// ---- point-mass env ----
-const OptionKeys kPointMassKeys{"iwm.agent.point_mass",
-                                {"num_envs", "image_size", "episode_steps", "seed"}};
-IWM_LUA_FN(l_point_mass) {
-  const char* fn = "iwm.agent.point_mass";
-  CheckArgCount(L, 0, 1, fn);
-  agent::PointMassConfig c;
-  Options opt(L, 1, fn, kPointMassKeys, true);
-  // Bounded before the env allocates its images (image_size = 100000 ran without end).
-  const auto bounded = [&](const char* key, int def, int64_t lo, int64_t hi) {
-    const int64_t v = opt.Integer(key).value_or(def);
-    IWM_CHECK(v >= lo && v <= hi, fn, ": ", key, " must be in ", lo, "..", hi, " (got ", v, ")");
-    return static_cast<int>(v);
-  };
-  c.num_envs = bounded("num_envs", c.num_envs, 1, 1024);
-  c.image_size = bounded("image_size", c.image_size, 1, 512);
-  c.episode_steps = bounded("episode_steps", c.episode_steps, 1, 1000000);
-  c.seed = uint64_t(opt.Integer("seed").value_or(int64_t(c.seed)));
-  opt.Finish();
-  PushShared(L, std::make_shared<agent::PointMassEnv>(c), kEnv);
-  return 1;
-}
-
-void PushEnvObs(lua_State* L, const agent::PointMassEnv& e, const std::vector<float>& depth,
-                const std::vector<float>& prop) {
-  lua_newtable(L);
-  lua_pushlstring(L, reinterpret_cast<const char*>(depth.data()), depth.size() * 4);
-  lua_setfield(L, -2, "depth");
-  PushRows(L, prop.data(), e.num_envs(), agent::PointMassEnv::kPropDim, false);
-  lua_setfield(L, -2, "prop");
-}
-
-IWM_LUA_FN(l_env_observation) {
-  auto& e = CheckShared<agent::PointMassEnv>(L, 1, kEnv, "env:observation");
-  PushEnvObs(L, *e, e->depth(), e->prop());
-  return 1;
-}
-
-IWM_LUA_FN(l_env_step) {
-  CheckArgCount(L, 2, 2, "env:step");
-  auto& e = CheckShared<agent::PointMassEnv>(L, 1, kEnv, "env:step");
-  std::vector<float> a;
-  const int n = ReadRows(L, 2, "env:step", "actions", agent::PointMassEnv::kActionDim, &a);
-  IWM_CHECK(n == e->num_envs(), "env:step: actions has ", n, " rows (expected ", e->num_envs(),
-            ")");
-  e->Step(a.data());
-  lua_newtable(L);
-  PushNumberArray(L, e->reward().data(), e->reward().size());
-  lua_setfield(L, -2, "reward");
-  // The observation that ends each step (the final one for envs that were reset).
-  std::vector<float> depth = e->depth(), prop = e->prop();
-  const int S2 = e->cfg().image_size * e->cfg().image_size;
-  lua_newtable(L);
-  for (int i = 0; i < n; ++i) {
-    lua_pushboolean(L, e->done()[i]);
-    lua_rawseti(L, -2, i + 1);
-    if (e->done()[i]) {
-      std::copy_n(e->final_depth().data() + size_t(i) * S2, S2, depth.data() + size_t(i) * S2);
-      std::copy_n(e->final_prop().data() + i * 4, 4, prop.data() + i * 4);
-    }
-  }
-  lua_setfield(L, -2, "done");
-  PushEnvObs(L, *e, depth, prop);
-  lua_setfield(L, -2, "next_obs");
-  lua_pushinteger(L, e->finished());
-  lua_setfield(L, -2, "finished");
-  lua_pushinteger(L, e->succeeded());
-  lua_setfield(L, -2, "succeeded");
-  return 1;
-}
-
 }  // namespace
 
 void OpenAgent(lua_State* L, int iwm_table) {
@@ -613,16 +541,11 @@ void OpenAgent(lua_State* L, int iwm_table) {
   RegisterType<ModelRef>(L, {kModel, "Model", model_methods, nullptr});
   static const luaL_Reg planner_methods[] = {{"plan", l_planner_plan}, {nullptr, nullptr}};
   RegisterType<PlannerRef>(L, {kPlanner, "Planner", planner_methods, nullptr});
-  static const luaL_Reg env_methods[] = {
-      {"observation", l_env_observation}, {"step", l_env_step}, {nullptr, nullptr}};
-  RegisterType<agent::PointMassEnv>(L, {kEnv, "PointMass", env_methods, nullptr});
-  static const luaL_Reg fns[] = {{"new", l_new},
-                                 {"load", l_load},
-                                 {"config", l_config},
-                                 {"point_mass", l_point_mass},
-                                 {nullptr, nullptr}};
+  static const luaL_Reg fns[] = {
+      {"new", l_new}, {"load", l_load}, {"config", l_config}, {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);
+  agent_bind::OpenPointMass(L, lua_gettop(L));
   lua_setfield(L, iwm_table, "agent");
 }
 

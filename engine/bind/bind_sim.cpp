@@ -1,5 +1,5 @@
-// Lua module iwm.sim: environments, their pool and cameras, demonstrations. Exports:
-// (the scene and the assemblies: bind_sim_scene.cpp)
+// Lua module iwm.sim: environments, their pool and cameras. Exports:
+// (the scene and the assemblies: bind_sim_scene.cpp; demonstrations: bind_sim_demos.cpp)
 //   iwm.sim.pool{assemblies=, scene=, seed=, demos=}   a Pool of #assemblies envs (demos: a
 //                                    Demos or a list of them, one per env)
 //   pool:size()                      number of envs
@@ -7,8 +7,8 @@
 //   pool:step(actions)               actions: flat size*6 or {{6}, ...} in [-1, 1]
 //                                    -> obs (flat size*24), terms (table of per-env arrays:
 //                                    sdf_dist, max_penetration, imitation, keypoint_dist,
-//                                    height, success, success_any, engaged, done, time_limit,
-//                                    diverged, reason)
+//                                    height, step_limit_steps, success, success_any, engaged,
+//                                    done, time_limit, diverged, reason: iwm.sim.terms)
 //   pool:step_targets(targets)       absolute fingertip targets, flat size*7 (p, quat xyzw)
 //   pool:obs()                       the last observations (flat size*24)
 //   pool:final_obs([envs])           each env's observation at its last episode end (before
@@ -38,12 +38,6 @@
 //   env:render_external(cam)         -> DepthImage from cam's mount read as a pose in the
 //                                    socket frame (the "external" view: a fixed camera that
 //                                    follows the socket, for videos)
-//   iwm.sim.generate_demos(assembly, n [, {seed=, scene=, max_attempts=, progress=}])
-//                                    -> Demos (AutoMate disassembly paths, reversed)
-//   iwm.sim.load_demos(path)         -> Demos
-//   demos:save(path)                 writes safetensors (disassembly order)
-//   demos:count(), demos:length(), demos:attempts()  paths, steps per path, attempts made
-//   demos:path(i)                    path i -> flat T*3
 //   iwm.sim.obs_dim, iwm.sim.action_dim   24 and 6
 //   iwm.sim.terms                    the per-step terms of pool:step, declared once in
 //                                    sim/step_terms.h: a list of {name=, kind= "number" or
@@ -78,7 +72,6 @@ using sim::SceneConfig;
 
 constexpr const char* kPool = "iwm.sim.Pool";
 constexpr const char* kEnv = "iwm.sim.Env";
-constexpr const char* kDemos = "iwm.sim.Demos";
 #ifdef IWM_HAVE_RENDER
 constexpr const char* kCamera = "iwm.render.Camera";  // bind_render.cpp's types
 constexpr const char* kDepthImage = "iwm.render.DepthImage";
@@ -91,69 +84,6 @@ struct EnvRef {
   std::weak_ptr<sim::EnvPool> pool;
   int index;
 };
-
-const OptionKeys kGenerateDemosKeys{"iwm.sim.generate_demos",
-                                    {"seed", "scene", "max_attempts", "progress"}};
-IWM_LUA_FN(l_generate_demos) {
-  CheckArgCount(L, 2, 3, "iwm.sim.generate_demos");
-  auto a = CheckAssembly(L, 1, "iwm.sim.generate_demos");
-  const int64_t n = CheckInteger(L, 2, "iwm.sim.generate_demos", "n");
-  IWM_CHECK(n >= 1 && n <= 100000, "iwm.sim.generate_demos: n must be in 1..100000 (got ", n, ")");
-  Options o(L, 3, kGenerateDemosKeys, true);
-  sim::DemoOptions d;
-  d.count = static_cast<int>(n);
-  d.seed = static_cast<uint64_t>(o.Integer("seed").value_or(static_cast<int64_t>(GlobalSeed())));
-  d.max_attempts = static_cast<int>(o.Integer("max_attempts").value_or(0));
-  d.progress = o.Boolean("progress").value_or(true);
-  o.PushRaw("scene");
-  std::shared_ptr<SceneBox> scene =
-      lua_isnil(L, -1) ? DefaultScene(L)
-                       : CheckShared<SceneBox>(L, -1, kScene, "iwm.sim.generate_demos");
-  lua_pop(L, 1);
-  o.Finish();
-  std::shared_ptr<const sim::DemoSet> demos = sim::GenerateDemos(scene->cfg, scene->robot, a, d);
-  PushShared(L, demos, kDemos);
-  return 1;
-}
-
-IWM_LUA_FN(l_load_demos) {
-  CheckArgCount(L, 1, 1, "iwm.sim.load_demos");
-  std::shared_ptr<const sim::DemoSet> d =
-      sim::LoadDemos(CheckString(L, 1, "iwm.sim.load_demos", "path"));
-  PushShared(L, d, kDemos);
-  return 1;
-}
-
-IWM_LUA_FN(l_demos_save) {
-  const auto& d = CheckShared<const sim::DemoSet>(L, 1, kDemos, "demos:save");
-  sim::SaveDemos(*d, CheckString(L, 2, "demos:save", "path"));
-  return 0;
-}
-
-IWM_LUA_FN(l_demos_count) {
-  lua_pushinteger(L, CheckShared<const sim::DemoSet>(L, 1, kDemos, "demos:count")->paths.size());
-  return 1;
-}
-
-IWM_LUA_FN(l_demos_length) {
-  lua_pushinteger(L, CheckShared<const sim::DemoSet>(L, 1, kDemos, "demos:length")->length);
-  return 1;
-}
-
-IWM_LUA_FN(l_demos_attempts) {
-  lua_pushinteger(L, CheckShared<const sim::DemoSet>(L, 1, kDemos, "demos:attempts")->attempts);
-  return 1;
-}
-
-IWM_LUA_FN(l_demos_path) {
-  const auto& d = CheckShared<const sim::DemoSet>(L, 1, kDemos, "demos:path");
-  const int64_t i = CheckInteger(L, 2, "demos:path", "index");
-  IWM_CHECK(i >= 1 && i <= static_cast<int64_t>(d->paths.size()),
-            "demos:path: index out of range (got ", i, ", expected 1..", d->paths.size(), ")");
-  const auto& p = d->paths[i - 1];
-  PushNumberArray(L, p.data(), static_cast<size_t>(p.size()));
-  return 1;
-}
 
 // ---- pool ----
 const OptionKeys kPoolKeys{"iwm.sim.pool", {"assemblies", "scene", "seed", "demos"}};
@@ -546,9 +476,6 @@ IWM_LUA_FN(l_env_render_camera) {
 }  // namespace
 
 void OpenSim(lua_State* L, int iwm_table) {
-  static const luaL_Reg demo_methods[] = {
-      {"save", l_demos_save},         {"count", l_demos_count}, {"length", l_demos_length},
-      {"attempts", l_demos_attempts}, {"path", l_demos_path},   {nullptr, nullptr}};
   static const luaL_Reg pool_methods[] = {{"size", l_pool_size},
                                           {"reset", l_pool_reset},
                                           {"step", l_pool_step},
@@ -575,16 +502,13 @@ void OpenSim(lua_State* L, int iwm_table) {
                                          {"render_external", l_env_render_external},
 #endif
                                          {nullptr, nullptr}};
-  RegisterType<const sim::DemoSet>(L, {kDemos, "sim.Demos", demo_methods, nullptr});
   RegisterType<sim::EnvPool>(L, {kPool, "sim.Pool", pool_methods, nullptr});
   RegisterType<EnvRef>(L, {kEnv, "sim.Env", env_methods, nullptr});
-  static const luaL_Reg fns[] = {{"pool", l_pool},
-                                 {"generate_demos", l_generate_demos},
-                                 {"load_demos", l_load_demos},
-                                 {nullptr, nullptr}};
+  static const luaL_Reg fns[] = {{"pool", l_pool}, {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);
   OpenSimScene(L, lua_gettop(L));
+  OpenSimDemos(L, lua_gettop(L));
   lua_pushinteger(L, sim::kObsDim);
   lua_setfield(L, -2, "obs_dim");
   lua_pushinteger(L, sim::kActionDim);

@@ -1,5 +1,5 @@
 // The sim module's scene and assembly objects (iwm.sim.Scene, iwm.sim.Assembly), shared by
-// bind_sim.cpp (pools and demos take them) and bind_sim_scene.cpp (the schema naming every
+// bind_sim.cpp (pools take them), bind_sim_demos.cpp and bind_sim_scene.cpp (the schema naming every
 // scene value, scene files and overrides; the assemblies). Owner: bind (sim). Lua thread only. Units: those of sim/scene_config.h.
 #pragma once
 
@@ -15,6 +15,7 @@ namespace iwm::bind {
 
 inline constexpr const char* kScene = "iwm.sim.Scene";
 inline constexpr const char* kAssembly = "iwm.sim.Assembly";
+inline constexpr const char* kDemos = "iwm.sim.Demos";  // bind_sim_demos.cpp's
 #ifdef IWM_HAVE_ASSETS
 inline constexpr const char* kAssetsAssembly = "iwm.assets.Assembly";  // bind_assets.cpp's
 #endif
@@ -33,5 +34,7 @@ std::shared_ptr<const sim::ContactAssembly> CheckAssembly(lua_State* L, int idx,
 
 // Registers the Scene and Assembly types, iwm.sim.scene, round_peg and assembly and iwm.sim.scene into the table at sim_table.
 void OpenSimScene(lua_State* L, int sim_table);
+// Registers the Demos type, iwm.sim.generate_demos and load_demos (bind_sim_demos.cpp).
+void OpenSimDemos(lua_State* L, int sim_table);
 
 }  // namespace iwm::bind
