@@ -190,8 +190,12 @@ T.case("specialist --export, evaluate the exported policy, curves over runs", fu
   T.ok(io.open(exp .. "/train_state.safetensors") == nil, "weights and config only")
   -- evaluate.lua takes the camera from recipe.json: no --camera needed for a blind policy.
   local eval = script("evaluate", {"--checkpoint", exp, "--ids", "00001", "--episodes", "2",
-                                   "--envs-per-assembly", "2", "--out", root .. "/evexp"})
+                                   "--envs-per-assembly", "2", "--out", root .. "/evexp",
+                                   "--video", root .. "/evexp.avi"})
   T.eq(eval.episodes, 2)
+  local avi = iwm.read_file(root .. "/evexp.avi")
+  T.ok(#avi > 10000 and avi:sub(1, 4) == "RIFF", "--video writes the episode (iwm.video)")
+  T.eq(iwm.json.read(root .. "/evexp/report.json").meta.video.path, root .. "/evexp.avi")
   T.eq(iwm.json.read(root .. "/evexp/report.json").meta.socket_filter, "mean",
        "evaluate.lua takes the socket filter from recipe.json")
   local rows = require("iwm.plot").read_csv(out .. "/eval.csv").rows
