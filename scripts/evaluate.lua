@@ -15,6 +15,7 @@ local cli = require("iwm.cli")
 local evaluation = require("iwm.evaluation")
 local recipe = require("iwm.recipe")
 local train = require("iwm.train")
+local video_lib = require("iwm.video")
 
 local o = cli.parse(arg or {...}, {
   checkpoint = {"", "agent checkpoint or shipped policy directory (required)"},
@@ -67,7 +68,7 @@ local seconds = iwm.clock() - t0
 if rank ~= 0 then return eval end
 local video
 if o.video ~= "" then
-  video = require("iwm.video").record_episode{
+  video = video_lib.record_episode{
     agent = agent, assembly = set[1], path = o.video, camera = camera, image_size = image_size,
     seed = math.floor(o.seed) + 1, scene = scene, noise = noise}
   print(string.format("video: %s (%d frames, %s)", o.video, video.frames,

@@ -77,7 +77,8 @@ IWM_LUA_FN(l_env_step) {
     lua_rawseti(L, -2, i + 1);
     if (e->done()[i]) {
       std::copy_n(e->final_depth().data() + size_t(i) * S2, S2, depth.data() + size_t(i) * S2);
-      std::copy_n(e->final_prop().data() + i * 4, 4, prop.data() + i * 4);
+      constexpr int P = agent::PointMassEnv::kPropDim;
+      std::copy_n(e->final_prop().data() + i * P, P, prop.data() + i * P);
     }
   }
   lua_setfield(L, -2, "done");
@@ -96,8 +97,8 @@ void OpenPointMass(lua_State* L, int agent_table) {
   static const luaL_Reg env_methods[] = {
       {"observation", l_env_observation}, {"step", l_env_step}, {nullptr, nullptr}};
   RegisterType<agent::PointMassEnv>(L, {kEnv, "PointMass", env_methods, nullptr});
-  lua_pushcfunction(L, l_point_mass);
-  lua_setfield(L, agent_table, "point_mass");
+  static const luaL_Reg fns[] = {{"point_mass", l_point_mass}, {nullptr, nullptr}};
+  SetFunctions(L, agent_table, fns);
 }
 
 }  // namespace iwm::bind::agent_bind

@@ -91,9 +91,7 @@ void OpenSimDemos(lua_State* L, int sim_table) {
   RegisterType<const sim::DemoSet>(L, {kDemos, "sim.Demos", demo_methods, nullptr});
   static const luaL_Reg fns[] = {
       {"generate_demos", l_generate_demos}, {"load_demos", l_load_demos}, {nullptr, nullptr}};
-  lua_pushvalue(L, sim_table);
-  SetFunctions(L, fns);
-  lua_pop(L, 1);
+  SetFunctions(L, sim_table, fns);
 }
 
 }  // namespace iwm::bind

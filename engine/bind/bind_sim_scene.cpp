@@ -347,10 +347,7 @@ void OpenSimScene(lua_State* L, int sim_table) {
                                  {"assembly", l_assembly},
 #endif
                                  {nullptr, nullptr}};
-  for (const luaL_Reg* f = fns; f->name; ++f) {
-    lua_pushcfunction(L, f->func);
-    lua_setfield(L, sim_table, f->name);
-  }
+  SetFunctions(L, sim_table, fns);
 }
 
 }  // namespace iwm::bind

@@ -256,6 +256,14 @@ void PushNumberArray(lua_State* L, const float* data, size_t n) {
 
 void SetFunctions(lua_State* L, const luaL_Reg* fns) { luaL_setfuncs(L, fns, 0); }
 
+void SetFunctions(lua_State* L, int table, const luaL_Reg* fns) {
+  table = lua_absindex(L, table);
+  for (const luaL_Reg* f = fns; f->name; ++f) {
+    lua_pushcfunction(L, f->func);
+    lua_setfield(L, table, f->name);
+  }
+}
+
 }  // namespace iwm::bind
 
 namespace iwm::bind {

@@ -156,6 +156,8 @@ void PushPose(lua_State* L, const Pose& X);
 
 // Sets field `name` of the table on top of the stack to a C function.
 void SetFunctions(lua_State* L, const luaL_Reg* fns);
+// The same into the table at stack index `table` (a module's part adding to its table).
+void SetFunctions(lua_State* L, int table, const luaL_Reg* fns);
 
 }  // namespace iwm::bind
 

@@ -216,8 +216,10 @@ void World::Advance(double dt) {
       const SimTK::Integrator::SuccessfulStepStatus status = integ_->stepTo(t_end);
       const bool crawling =
           status == SimTK::Integrator::ReachedStepLimit && needed <= kInternalStepLimit / 2;
-      if (crawling && !hit) ++step_limit_hits_;
-      hit = hit || crawling;
+      if (crawling && !hit) {  // counted once per control step
+        hit = true;
+        ++step_limit_hits_;
+      }
       IWM_CHECK(!cfg_.step_limit_diverges || !crawling,
                 "sim: integrator reached its internal step limit (CPodes mxstep, ",
                 kInternalStepLimit, " steps) at t = ", integ_->getTime(), " before ", t_end, " (",

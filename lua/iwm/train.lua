@@ -40,6 +40,7 @@
 local curriculum_lib = require("iwm.curriculum")
 local reward_lib = require("iwm.reward")
 local plot = require("iwm.plot")
+local runlog = require("iwm.runlog")
 
 local train = {}
 
@@ -311,13 +312,13 @@ function train.run(o)
         local cur = curricula[id]
         local level = cur and cur:level() or 1
         local moved = cur and cur:record(ep_success[i]) or false
+        local reason = terms.reason and terms.reason[i] or ""
+        local limit_steps = terms.step_limit_steps and terms.step_limit_steps[i] or 0
         rows[#rows + 1] = {episodes, step, i, id, ep_success[i] and 1 or 0, ep_return[i], ep_len[i],
-                           level, terms.reason and terms.reason[i] or "",
-                           terms.step_limit_steps and terms.step_limit_steps[i] or 0}
+                           level, reason, limit_steps}
         local row = {env_step = step * ranks, env = rank * n + i, assembly = id,
                      success = ep_success[i], ret = ep_return[i], length = ep_len[i],
-                     level = level, reason = terms.reason and terms.reason[i] or "",
-                     step_limit_steps = terms.step_limit_steps and terms.step_limit_steps[i] or 0}
+                     level = level, reason = reason, step_limit_steps = limit_steps}
         if log then log:episode(row) elseif rank > 0 then remote[#remote + 1] = row end
         successes_recent[#successes_recent + 1] = ep_success[i] and 1 or 0
         if #successes_recent > 50 then table.remove(successes_recent, 1) end
@@ -371,9 +372,7 @@ function train.run(o)
   if log then
     log:flush()
   elseif out and train.rank() == 0 then
-    plot.write_csv(out .. "/episodes.csv",
-                   {"episode", "env_step", "env", "assembly", "success", "return", "length",
-                    "curriculum_level", "end_reason", "step_limit_steps"}, rows)
+    plot.write_csv(out .. "/episodes.csv", runlog.EPISODE_COLUMNS, rows)
   end
   return {steps = step, episodes = episodes, rows = rows, losses = last_losses,
           curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval}

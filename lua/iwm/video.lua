@@ -30,13 +30,11 @@ function video.record_episode(o)
   while true do
     local a = o.agent:act(train.observe(pool, layout, prop), {eval = true, first = {first}})
     first = false
-    local done_env = false
     -- Record the last frame of the episode before the pool's auto-reset replaces the scene.
     local next_prop, terms = pool:step(a)
     steps = steps + 1
     success = success or terms.success_any[1] == true
-    done_env = terms.done[1] == true
-    if done_env then break end
+    if terms.done[1] == true then break end
     rec:add(layout.camera and pool:depth_image(1) or wrist:render(env), env:render_external(ext))
     prop = next_prop
   end
