@@ -23,6 +23,10 @@
 //                   threads=}
 //                                    changes the planner's and other shape-free knobs of a live
 //                                    agent (kept in its checkpoints); other keys are errors
+//   agent:act_stream([state])        -> the acting RNG stream's state (a string); with
+//                                    state, continues the stream from it instead (a
+//                                    caller that acts on the side, such as an evaluation
+//                                    during training, puts the stream back after)
 //   agent:set_act_seed(seed [, stream])  restarts the acting RNG stream (planner samples)
 //                                    at Rng(seed, stream): evaluation seeds each batch of
 //                                    episodes by its own indices (lua/iwm/evaluation.lua)
@@ -408,6 +412,21 @@ IWM_LUA_FN(l_set_act_seed) {
   return 0;
 }
 
+IWM_LUA_FN(l_act_stream) {
+  const char* fn = "agent:act_stream";
+  CheckArgCount(L, 1, 2, fn);
+  auto& a = Self(L, fn);
+  lua_pushstring(L, a->act_rng().StateString().c_str());
+  if (!lua_isnoneornil(L, 2)) {
+    IWM_CHECK(lua_type(L, 2) == LUA_TSTRING, fn,
+              ": state must be a string (what "
+              "agent:act_stream() returned) (got ",
+              TypeName(L, 2), ")");
+    a->act_rng() = Rng::FromStateString(lua_tostring(L, 2));
+  }
+  return 1;
+}
+
 IWM_LUA_FN(l_info) {
   CheckArgCount(L, 1, 1, "agent:info");
   PushJson(L, Self(L, "agent:info")->Info());
@@ -526,6 +545,7 @@ void OpenAgent(lua_State* L, int iwm_table) {
                                            {"info", l_info},
                                            {"configure", l_configure},
                                            {"set_act_seed", l_set_act_seed},
+                                           {"act_stream", l_act_stream},
                                            {nullptr, nullptr}};
   static const luaL_Reg agent_meta[] = {{"__index", AgentIndex}, {nullptr, nullptr}};
   RegisterType<Agent>(L, {kAgent, "Agent", nullptr, agent_meta});

@@ -4,6 +4,15 @@
 //                                    Demos or a list of them, one per env)
 //   pool:size()                      number of envs
 //   pool:reset()                     resets every env -> obs (flat, size*24)
+//   pool:reset_records()             what each env's last reset drew from: a list of
+//                                    {rng=, camera_rng= (with a camera), disp_min=, disp_max=,
+//                                    xy_noise=, socket_random=} (streams as state strings,
+//                                    the distribution as the env held it; plain values, so a
+//                                    checkpoint can keep them as JSON)
+//   pool:replay_resets(records)      puts every env back at the start of the episode its
+//                                    record began, bit for bit (observations, images, the
+//                                    streams after it) -> obs; sets each env's reset
+//                                    distribution to its record's
 //   pool:step(actions)               actions: flat size*6 or {{6}, ...} in [-1, 1]
 //                                    -> obs (flat size*24), terms (table of per-env arrays:
 //                                    sdf_dist, max_penetration, imitation, keypoint_dist,
@@ -26,9 +35,10 @@
 //                                    iwm.Array {#envs, h*w} (invalid depth after a divergence)
 //   env:set_reset{disp_min=, disp_max=, xy_noise=, socket_random=}  reset distribution
 //   env:reset_spec()                 the current reset distribution (table)
-//   env:set_seed(seed [, stream])    restarts the env's random stream (resets, observation
-//                                    noise) at Rng(seed, stream): an episode seeded by its
-//                                    own indices is the same whichever pool runs it
+//   env:set_seed(seed [, stream])    restarts the env's random streams (resets, observation
+//                                    noise, camera noise) at Rng(seed, stream): an episode
+//                                    seeded by its own indices is the same whichever pool
+//                                    runs it
 //   env:state()                      true poses and counters: {fingertip=, plug=, socket=,
 //                                    goal_plug=, goal_fingertip=, hand= (each {p={3}, q={4}}),
 //                                    q={7}, step=, height=, disassembly_dist=, initial_disp=,
@@ -183,6 +193,72 @@ IWM_LUA_FN(l_pool_reset) {
   return 1;
 }
 
+IWM_LUA_FN(l_pool_reset_records) {
+  const auto& p = CheckPool(L, "pool:reset_records");
+  const auto& recs = p->reset_records();
+  lua_createtable(L, static_cast<int>(recs.size()), 0);
+  for (size_t i = 0; i < recs.size(); ++i) {
+    const auto& r = recs[i];
+    lua_createtable(L, 0, 6);
+    lua_pushstring(L, r.env_rng.StateString().c_str());
+    lua_setfield(L, -2, "rng");
+    if (r.has_camera_rng) {
+      lua_pushstring(L, r.camera_rng.StateString().c_str());
+      lua_setfield(L, -2, "camera_rng");
+    }
+    // The distribution as the env holds it (< 0: the scene's or the hardest default).
+    lua_pushnumber(L, r.spec.disp_min);
+    lua_setfield(L, -2, "disp_min");
+    lua_pushnumber(L, r.spec.disp_max);
+    lua_setfield(L, -2, "disp_max");
+    lua_pushnumber(L, r.spec.xy_noise);
+    lua_setfield(L, -2, "xy_noise");
+    lua_pushboolean(L, r.spec.socket_random);
+    lua_setfield(L, -2, "socket_random");
+    lua_rawseti(L, -2, static_cast<lua_Integer>(i + 1));
+  }
+  return 1;
+}
+
+IWM_LUA_FN(l_pool_replay_resets) {
+  const char* fn = "pool:replay_resets";
+  CheckArgCount(L, 2, 2, fn);
+  const auto& p = CheckPool(L, fn);
+  IWM_CHECK(lua_type(L, 2) == LUA_TTABLE, fn,
+            ": records must be a table (pool:reset_records()'s "
+            "list) (got ",
+            TypeName(L, 2), ")");
+  std::vector<sim::EnvPool::ResetRecord> recs(lua_rawlen(L, 2));
+  for (size_t i = 0; i < recs.size(); ++i) {
+    lua_rawgeti(L, 2, static_cast<lua_Integer>(i + 1));
+    const int top = lua_gettop(L);
+    IWM_CHECK(lua_type(L, top) == LUA_TTABLE, fn, ": record ", i + 1, " must be a table (got ",
+              TypeName(L, top), ")");
+    // Plain fields of pool:reset_records()'s tables (no OptionKeys: not an options table of
+    // the API); a key that is not read here is an error naming the record.
+    const std::string what = std::string(fn) + ": record " + std::to_string(i + 1);
+    Options o(L, top, what.c_str());
+    auto& r = recs[i];
+    r.env_rng = Rng::FromStateString(*o.String("rng", true));
+    if (auto c = o.String("camera_rng")) {
+      r.camera_rng = Rng::FromStateString(*c);
+      r.has_camera_rng = true;
+    }
+    r.spec.disp_min = *o.Number("disp_min", true);
+    r.spec.disp_max = *o.Number("disp_max", true);
+    r.spec.xy_noise = *o.Number("xy_noise", true);
+    r.spec.socket_random = *o.Boolean("socket_random", true);
+    o.Finish();
+    IWM_CHECK(std::isfinite(r.spec.disp_min) && std::isfinite(r.spec.disp_max) &&
+                  std::isfinite(r.spec.xy_noise),
+              fn, ": record ", i + 1, ": values must be finite");
+    lua_settop(L, top - 1);
+  }
+  p->ReplayResets(recs);
+  PushNumberArray(L, p->obs().data(), p->obs().size());
+  return 1;
+}
+
 // Reads a flat list of numbers or a list of per-env lists (each of width w).
 std::vector<double> ReadBatch(lua_State* L, int idx, int n, int w, const char* fname,
                               const char* what) {
@@ -328,12 +404,13 @@ IWM_LUA_FN(l_env_set_reset) {
 IWM_LUA_FN(l_env_set_seed) {
   const char* fn = "env:set_seed";
   CheckArgCount(L, 2, 3, fn);
-  sim::InsertionEnv& env = CheckEnv(L, fn);
+  CheckEnv(L, fn);
+  const auto& e = CheckShared<EnvRef>(L, 1, kEnv, fn);
   const int64_t seed = CheckInteger(L, 2, fn, "seed");
   const int64_t stream = lua_isnoneornil(L, 3) ? 0 : CheckInteger(L, 3, fn, "stream");
   IWM_CHECK(seed >= 0 && stream >= 0, fn, ": seed and stream must be >= 0 (got ", seed, ", ",
             stream, ")");
-  env.rng() = Rng(static_cast<uint64_t>(seed), static_cast<uint64_t>(stream));
+  e->pool.lock()->SeedEnv(e->index, static_cast<uint64_t>(seed), static_cast<uint64_t>(stream));
   return 0;
 }
 
@@ -478,6 +555,8 @@ IWM_LUA_FN(l_env_render_camera) {
 void OpenSim(lua_State* L, int iwm_table) {
   static const luaL_Reg pool_methods[] = {{"size", l_pool_size},
                                           {"reset", l_pool_reset},
+                                          {"reset_records", l_pool_reset_records},
+                                          {"replay_resets", l_pool_replay_resets},
                                           {"step", l_pool_step},
                                           {"step_targets", l_pool_step_targets},
                                           {"obs", l_pool_obs},

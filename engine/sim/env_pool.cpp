@@ -81,6 +81,7 @@ EnvPool::EnvPool(std::shared_ptr<const SceneConfig> cfg, std::shared_ptr<const R
   physics_s_.assign(n, 0.0);
   render_s_.assign(n, 0.0);
   targets_.resize(n);
+  records_.resize(n);
 }
 
 EnvPool::~EnvPool() = default;
@@ -113,14 +114,54 @@ InsertionEnv& EnvPool::env(int i) {
   return *envs_[i];
 }
 
+void EnvPool::ResetEnv(int i) {
+  InsertionEnv& e = *envs_[i];
+  ResetRecord& r = records_[i];
+  r.env_rng = e.rng();
+  r.has_camera_rng = camera_ != nullptr;
+  if (camera_) r.camera_rng = camera_->rng(i);
+  r.spec = e.reset_spec();
+  e.Reset();
+  e.Observe(&obs_[static_cast<size_t>(i) * kObsDim]);
+}
+
 void EnvPool::Reset() {
   ForEachEnv(envs_.size(), [&](size_t i) {
-    envs_[i]->Reset();
-    envs_[i]->Observe(&obs_[i * kObsDim]);
+    ResetEnv(static_cast<int>(i));
     if (camera_) camera_->Render(static_cast<int>(i), *envs_[i]);
   });
   terms_.Resize(size());
   was_reset_ = true;
+}
+
+void EnvPool::ReplayResets(const std::vector<ResetRecord>& records) {
+  IWM_CHECK(records.size() == envs_.size(), "pool:replay_resets: ", records.size(),
+            " records for a pool of ", size(), " envs (expected one per env)");
+  for (size_t i = 0; i < records.size(); ++i)
+    IWM_CHECK(records[i].has_camera_rng || !camera_, "pool:replay_resets: record ", i + 1,
+              " has no camera stream, but this pool renders (expected the records of a pool "
+              "with a camera)");
+  // A record's distribution is checked as env:set_reset checks one: on a bad one every env
+  // keeps the distribution it had.
+  std::vector<ResetSpec> before;
+  for (const auto& e : envs_) before.push_back(e->reset_spec());
+  try {
+    for (size_t i = 0; i < records.size(); ++i) envs_[i]->SetReset(records[i].spec);
+  } catch (...) {
+    for (size_t i = 0; i < envs_.size(); ++i) envs_[i]->SetReset(before[i]);
+    throw;
+  }
+  for (size_t i = 0; i < records.size(); ++i) {
+    envs_[i]->rng() = records[i].env_rng;
+    if (camera_) camera_->rng(static_cast<int>(i)) = records[i].camera_rng;
+  }
+  Reset();
+}
+
+void EnvPool::SeedEnv(int i, uint64_t seed, uint64_t stream) {
+  InsertionEnv& e = env(i);
+  e.rng() = Rng(seed, stream);
+  if (camera_) camera_->rng(i) = e.rng().Split(0xCA3E7A);
 }
 
 void EnvPool::AfterStep(int i) {
@@ -144,8 +185,7 @@ void EnvPool::AfterStep(int i) {
   // The ended episode's last image, before the reset replaces the scene (the step's image,
   // rendered after this, is the new episode's first).
   if (camera_) camera_->RenderFinal(i, e, !diverged);
-  e.Reset();
-  e.Observe(o);
+  ResetEnv(i);
 }
 
 void EnvPool::Step(const double* actions, size_t count) {

@@ -30,6 +30,27 @@ class EnvPool {
   const SceneConfig& config() const { return *cfg_; }
 
   void Reset();  // every env, in parallel
+
+  // What env i's last reset drew from: its random stream and its camera noise stream as they
+  // were when the reset began, and the reset distribution it used. A reset depends on
+  // nothing else (InsertionEnv::PlaceAt starts from the reset posture whatever came before),
+  // so ReplayResets(records) puts every env back at the start of the episode its record
+  // began, bit for bit, with the streams where that episode had them: a checkpoint taken
+  // when every env has just been reset resumes the run exactly (train.run). Replaying sets
+  // each env's reset distribution to the record's (set the current one after). Records of
+  // another pool size, or without a camera stream while this pool renders, are a named
+  // error before any env changes.
+  struct ResetRecord {
+    Rng env_rng, camera_rng;
+    bool has_camera_rng = false;
+    ResetSpec spec;
+  };
+  const std::vector<ResetRecord>& reset_records() const { return records_; }
+  void ReplayResets(const std::vector<ResetRecord>& records);
+  // Restarts env i's streams at Rng(seed, stream) (resets, observation noise) and its camera
+  // noise stream at a child of it, so an episode seeded by its own indices is the same
+  // whichever pool runs it, camera noise included.
+  void SeedEnv(int i, uint64_t seed, uint64_t stream);
   // Step and StepTargets before the first Reset are a named error.
   // actions: size() x 6 row-major, each in [-1, 1]; checked before anything moves.
   void Step(const double* actions, size_t count);
@@ -58,6 +79,7 @@ class EnvPool {
 
  private:
   void AfterStep(int i);
+  void ResetEnv(int i);  // records the reset, resets and observes (no rendering)
   std::shared_ptr<const SceneConfig> cfg_;
   std::vector<std::unique_ptr<InsertionEnv>> envs_;
   std::vector<double> obs_, final_obs_;
@@ -67,6 +89,7 @@ class EnvPool {
   std::vector<double> physics_s_, render_s_;  // per env (each written by one worker)
   std::vector<Pose> targets_;
   std::unique_ptr<PoolCamera> camera_;
+  std::vector<ResetRecord> records_;
   uint64_t seed_ = 0;
   int64_t steps_ = 0;
   bool was_reset_ = false;

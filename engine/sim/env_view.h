@@ -38,6 +38,8 @@ class PoolCamera {
   const std::vector<float>& depth() const { return depth_; }              // n x (h * w)
   const std::vector<float>& final_depth() const { return final_depth_; }  // n x (h * w)
   const render::DepthCamera& camera() const { return *camera_; }
+  // Env i's noise stream (drawn from only when the camera's noise model is on).
+  Rng& rng(int i) { return rngs_[i]; }
 
  private:
   struct Views;

@@ -307,10 +307,10 @@ function recipe.run(o)
   local reward = recipe.reward(o.reward)
   local meta = {}
   for _, k in ipairs(RESUME_FLAGS) do meta[k] = o[k] or "" end
-  local agent, start_step, curricula, wall0
+  local agent, start_step, curricula, wall0, loop
   if o.resume and o.resume ~= "" then
     local saved, saved_observation
-    agent, start_step, curricula, wall0, saved, saved_observation = train.resume(o.resume)
+    agent, start_step, curricula, wall0, saved, saved_observation, loop = train.resume(o.resume)
     recipe.check_resumed({meta = saved, observation = saved_observation},
                          {meta = meta, observation = observation}, o.resume)
     recipe.check_camera(agent, o.resume, o.camera, o.script)
@@ -380,9 +380,12 @@ function recipe.run(o)
   local curve = {}
   if (o.eval_every or 0) > 0 and rank == 0 then
     local epool, elayout = eval_pool(o.assemblies, o.seed + 7919)
+    -- Each evaluation of the curve is seeded by its env step and leaves the training streams
+    -- as they were, so a resumed run evaluates as the uninterrupted one.
     eval_fn = function(step, wall_s)
       local e = train.evaluate{pool = epool, layout = elayout, agent = agent,
-                               episodes = o.curve_episodes or o.eval_episodes}
+                               episodes = o.curve_episodes or o.eval_episodes,
+                               seed = o.seed + 7919, stream = step}
       curve[#curve + 1] = {step = step, wall_s = wall_s, success_rate = e.success_rate}
       local lo, hi = runlog.wilson(math.floor(e.success_rate * e.episodes + 0.5), e.episodes)
       print(string.format("  step %d: evaluation success %.3f (%d episodes, 95%% CI %.2f-%.2f)", step,
@@ -398,11 +401,11 @@ function recipe.run(o)
                             log_every = o.log_every, wall_offset = (wall0 or 0) + iwm.clock(),
                             seed_updates = o.seed_updates, checkpoint_every = o.checkpoint_every,
                             eval_every = eval_fn and o.eval_every or nil, on_eval = eval_fn,
-                            observation = observation}
+                            observation = observation, loop = loop}
   if o.out then
     train.checkpoint(o.out .. "/checkpoint", agent, {step = summary.steps, curricula = curricula,
                                                       wall_s = summary.wall_s, meta = meta,
-                                                      observation = observation})
+                                                      observation = observation, loop = summary.loop})
   end
   local evals = {}
   -- Rank 0 evaluates and reports; the other ranks are done.

@@ -12,9 +12,19 @@
 --   train.observe(pool, layout)   the agent's observation {prop=, depth=} of the whole pool
 --   train.run{pool=, layout=, agent=, steps=, reward=, curriculum=, utd=, seed_updates=,
 --             out=, checkpoint_every=, eval_every=, on_eval=, policy=, learn=, label=,
---             prior=, log=, log_every=, wall_offset=, meta=, observation=}
+--             prior=, log=, log_every=, wall_offset=, meta=, observation=, loop=}
 --                       trains for `steps` env steps (all envs together) and returns a
---                       summary; writes out/checkpoint (full state, atomic). log: an
+--                       summary (summary.loop: the loop's state at the end, for the
+--                       caller's last checkpoint); writes out/checkpoint (full state,
+--                       atomic) about every checkpoint_every env steps, at the first step
+--                       from there on at which every env has just begun an episode (envs
+--                       run in step: at most one episode later), so that the checkpoint
+--                       holds the whole run's state and a resume continues it bit for bit
+--                       (loop: what train.resume returned; every env's episode is replayed
+--                       from its reset record, pool:replay_resets). Envs out of step (one
+--                       diverged) are checkpointed at once; a resume from such a checkpoint,
+--                       from a last one taken mid-episode, or with a pool of another size
+--                       starts from freshly reset envs (and says so). log: an
 --                       iwm.runlog that gets every episode, a diagnostics row every
 --                       log_every env steps (losses, Q, gradient norms, planner std, the
 --                       time split plan / update / physics / render / Lua / eval) and each
@@ -24,36 +34,35 @@
 --                       agent:act (scripted experts); learn=false stores transitions without
 --                       updating; prior=true stores them in the agent's prior-data buffer;
 --                       observation: the scene's observation options, kept in checkpoints
---   train.evaluate{pool=, layout=, agent=, episodes=}
+--   train.evaluate{pool=, layout=, agent=, episodes=, seed=, stream=}
 --                       success per assembly over `episodes` episodes each, from the hardest
---                       reset (the full initial-state distribution), planner in eval mode
+--                       reset (the full initial-state distribution), planner in eval mode.
+--                       seed: the evaluation's own streams (env i restarts at Rng(seed,
+--                       4097 stream + i), the planner at Rng(seed, 4097 stream), and the
+--                       agent's acting stream is put back after), so an evaluation depends
+--                       on the weights and (seed, stream) alone and leaves training as it
+--                       was; without seed the envs and the planner continue their streams
 --   train.report(summary, eval, out)   writes out/report.json, out/success.svg, and prints
 --                       the success-rate table
 --   train.rank()        -> this process's rank and the number of ranks (0, 1 without mpirun)
 --   train.checkpoint(dir, agent, state) / train.resume(dir) -> agent, step, curricula, wall_s,
---                       meta, observation (state.meta: a table the caller keeps with the
+--                       meta, observation, loop (state.meta: a table the caller keeps with the
 --                       checkpoint, e.g. the flags a resume must repeat; state.observation:
---                       the scene's observation options; train.run{meta=, observation=}
---                       saves both at each checkpoint). Rank r > 0 of a multi-rank run
+--                       the scene's observation options; state.loop: train.run's loop state,
+--                       summary.loop for a last checkpoint; train.run{meta=, observation=}
+--                       saves all three at each checkpoint). Rank r > 0 of a multi-rank run
 --                       writes and reads <dir>.rank<r> (its own buffer, RNG streams and
 --                       curricula); rank 0 and a single rank use dir itself
-local curriculum_lib = require("iwm.curriculum")
 local reward_lib = require("iwm.reward")
+local train_state = require("iwm.train_state")
 local plot = require("iwm.plot")
 local runlog = require("iwm.runlog")
 
 local train = {}
 
-function train.rank()
-  if iwm.dist then return iwm.dist.rank(), iwm.dist.size() end
-  return 0, 1
-end
-
--- The checkpoint directory of this rank: dir for rank 0, dir.rank<r> for the others.
-local function rank_dir(dir)
-  local rank = train.rank()
-  return rank == 0 and dir or string.format("%s.rank%d", dir, rank)
-end
+train.rank = train_state.rank
+train.checkpoint = train_state.checkpoint
+train.resume = train_state.resume
 
 local function sim_assembly(a)
   if iwm.assets and type(a) == "userdata" and tostring(a):find("iwm.assets") then
@@ -146,7 +155,8 @@ function train.run(o)
                         log_every = "integer?", start_step = "integer?", on_episode = "function?",
                         eval_every = "integer?", on_eval = "function?", policy = "function?",
                         learn = "boolean?", label = "string?", prior = "boolean?", log = "table?",
-                        wall_offset = "number?", meta = "table?", observation = "table?"},
+                        wall_offset = "number?", meta = "table?", observation = "table?",
+                        loop = "table?"},
                     "train.run")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
@@ -175,19 +185,46 @@ function train.run(o)
     error(string.format("train.run: checkpoint_every must be >= 0 (got %d)", o.checkpoint_every), 0)
   end
   if out then os.execute("mkdir -p '" .. out .. "'") end
-  apply_curricula(pool, layout, curricula)
 
-  local prop = pool:reset()
-  agent:observe{obs = train.observe(pool, layout, prop), first = fill(n, true), prior = prior}
+  -- A resume from a checkpoint taken when every env had just begun an episode replays those
+  -- resets: the envs, and the agent's buffer (which holds their first observations already),
+  -- are where the earlier sitting had them. Otherwise the envs start afresh.
+  local loop = o.loop
+  local exact = loop ~= nil and loop.exact == true and type(loop.envs) == "table" and #loop.envs == n
+                and type(loop.ranges) == "table" and #loop.ranges == n
+  local prop
+  if exact then
+    prop = pool:replay_resets(loop.envs)
+    -- Each env's reset distribution as it was (an env takes its curriculum's new range when
+    -- its own episode moved it, so envs of one assembly may differ).
+    for i, r in ipairs(loop.ranges) do
+      pool:env(i):set_reset{disp_min = r.disp_min, disp_max = r.disp_max, xy_noise = r.xy_noise,
+                            socket_random = r.socket_random}
+    end
+  else
+    if loop then
+      print(string.format("train.run: %s: this sitting starts from freshly reset envs, so it does not "
+                          .. "continue the earlier run bit for bit",
+                          not loop.exact and "the checkpoint was taken mid-episode"
+                          or string.format("the checkpoint's pool had %d envs, this one has %d",
+                                           type(loop.envs) == "table" and #loop.envs or 0, n)))
+    end
+    apply_curricula(pool, layout, curricula)
+    prop = pool:reset()
+    agent:observe{obs = train.observe(pool, layout, prop), first = fill(n, true), prior = prior}
+  end
   local step = o.start_step or 0
   local prev_r, ep_return, ep_len, ep_success = fill(n, 0), fill(n, 0), fill(n, 0), fill(n, false)
   local episodes, rows = 0, {}
-  local successes_recent = {}
+  -- The last 50 episodes' successes, the last evaluation and the update statistics of the
+  -- open log interval carry over an exact resume (the train.csv columns of both sittings are
+  -- then the uninterrupted run's, timing aside).
+  local successes_recent = exact and loop.successes_recent or {}
   local last_losses = {}
   local seeded = step > seed_steps
   local learn = o.learn ~= false
   local after_eval = nil
-  local last_eval = nil
+  local last_eval = exact and loop.last_eval or nil
   -- Time split (seconds) of the current log interval, and its update statistics.
   local clock = iwm.clock
   local t_start = clock()
@@ -195,7 +232,7 @@ function train.run(o)
   local acc = {plan = 0, update = 0, pool = 0, eval = 0}
   local interval_t0, interval_step = t_start, step
   local timings0 = pool:timings()
-  local stats = {}
+  local stats = exact and loop.stats or {}
   local function recent_rate()
     local sr = 0
     for _, v in ipairs(successes_recent) do sr = sr + v end
@@ -267,6 +304,40 @@ function train.run(o)
     after_eval = fill(n, true)
   end
   if o.on_eval and o.eval_every and step == 0 then evaluate_now() end
+  -- The loop's state for a checkpoint now; exact when every env (of every rank) has just
+  -- begun an episode. in_step: all envs (of all ranks) are at the same step of their episodes.
+  local function loop_state()
+    local aligned, in_step = 1, 1
+    for i = 1, n do
+      if ep_len[i] ~= 0 then aligned = 0 end
+      if ep_len[i] ~= ep_len[1] then in_step = 0 end
+    end
+    if ranks > 1 then
+      local t = iwm.dist.allreduce({aligned, in_step, ep_len[1]})
+      aligned = t[1] == ranks and 1 or 0
+      -- Every rank's first env at the same episode step as rank 0's (the mean of equal values).
+      in_step = (t[2] == ranks and t[3] == ep_len[1] * ranks) and 1 or 0
+    end
+    local st = {exact = aligned == 1, in_step = in_step == 1}
+    if st.exact then
+      st.envs, st.ranges = pool:reset_records(), {}
+      for i = 1, n do
+        local r = pool:env(i):reset_spec()
+        st.ranges[i] = {disp_min = r.disp_min, disp_max = r.disp_max, xy_noise = r.xy_noise,
+                        socket_random = r.socket_random}
+      end
+      st.successes_recent, st.last_eval = successes_recent, last_eval
+      st.stats = {}
+      for k, row in ipairs(stats) do
+        st.stats[k] = {}
+        for key, v in pairs(row) do
+          if v == v and v ~= math.huge and v ~= -math.huge then st.stats[k][key] = v end
+        end
+      end
+    end
+    return st
+  end
+  local checkpoint_due = false
   -- The progress line is the job's: rank 0 shows every rank's env steps (ranks step in lock
   -- step); episodes and success are rank 0's own. Other ranks show none.
   local label = o.label or "train"
@@ -360,10 +431,16 @@ function train.run(o)
                                                     lvl == lvl and string.format("  level %.2f", lvl) or "",
                                                     last_eval and string.format("  eval %.2f", last_eval) or ""))
     if (log or ranks > 1) and step % log_every < n then log_row() end
-    if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then
-      train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
-                                                      wall_s = wall0 + clock() - t_start,
-                                                      meta = o.meta, observation = o.observation})
+    if out and (o.checkpoint_every or 0) > 0 and step % o.checkpoint_every < n then checkpoint_due = true end
+    if checkpoint_due then
+      local st = loop_state()
+      if st.exact or not st.in_step then
+        train.checkpoint(out .. "/checkpoint", agent, {step = step, curricula = curricula,
+                                                        wall_s = wall0 + clock() - t_start,
+                                                        meta = o.meta, observation = o.observation,
+                                                        loop = st})
+        checkpoint_due = false
+      end
     end
     if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
@@ -375,62 +452,27 @@ function train.run(o)
     plot.write_csv(out .. "/episodes.csv", runlog.EPISODE_COLUMNS, rows)
   end
   return {steps = step, episodes = episodes, rows = rows, losses = last_losses,
-          curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval}
-end
-
--- Checkpoint: the agent's complete state and the Lua side (step, curricula, wall-clock, and
--- the agent's counters at the save) in one commit of the folder (agent:save's files): a kill
--- at any moment leaves the previous checkpoint or this one, whole.
-function train.checkpoint(dir, agent, state)
-  dir = rank_dir(dir)
-  local cur = {}
-  for id, c in pairs(state.curricula or {}) do cur[id] = c:state() end
-  local info = agent:info()
-  local lua_state = {step = state.step, curricula = cur, wall_s = state.wall_s,
-                     agent_env_steps = info.env_steps, agent_updates = info.updates,
-                     meta = state.meta, observation = state.observation}
-  agent:save(dir, {files = {["lua_state.json"] = iwm.json.encode(lua_state, 2)}})
-end
-
--- -> agent, step, curricula, wall-clock seconds the run had spent at the checkpoint, and the
--- scene's observation options it was saved with (nil if not recorded). The Lua state must
--- belong to the agent state beside it (same counters), else a named error.
-function train.resume(dir)
-  dir = rank_dir(dir)
-  local agent = iwm.agent.load(dir)
-  local path = dir .. "/lua_state.json"
-  local st = iwm.json.read(path)
-  local function bad(key, what, got)
-    error(string.format("train.resume: '%s' key '%s' %s (got %s)", path, key, what, tostring(got)), 0)
-  end
-  if type(st) ~= "table" then bad("(top)", "must be an object", type(st)) end
-  if math.type(st.step) ~= "integer" or st.step < 0 then bad("step", "must be an integer >= 0", st.step) end
-  if st.wall_s ~= nil and (type(st.wall_s) ~= "number" or st.wall_s ~= st.wall_s or st.wall_s < 0) then
-    bad("wall_s", "must be a number >= 0", st.wall_s)
-  end
-  if st.curricula ~= nil and type(st.curricula) ~= "table" then bad("curricula", "must be an object", st.curricula) end
-  if st.meta ~= nil and type(st.meta) ~= "table" then bad("meta", "must be an object", st.meta) end
-  if st.observation ~= nil and type(st.observation) ~= "table" then
-    bad("observation", "must be an object", st.observation)
-  end
-  local info = agent:info()
-  if st.agent_env_steps ~= nil and (st.agent_env_steps ~= info.env_steps or st.agent_updates ~= info.updates) then
-    error(string.format("train.resume: '%s' belongs to an agent at %s env steps and %s updates, but "
-                        .. "'%s/agent.json' holds %d and %d (the Lua state and the agent state are "
-                        .. "from different saves)", path, tostring(st.agent_env_steps),
-                        tostring(st.agent_updates), dir, info.env_steps, info.updates), 0)
-  end
-  local cur = {}
-  for id, t in pairs(st.curricula or {}) do cur[id] = curriculum_lib.from_state(t) end
-  return agent, st.step, cur, st.wall_s or 0, st.meta, st.observation
+          curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval,
+          loop = loop_state()}
 end
 
 function train.evaluate(o)
   iwm.check_options(o, {pool = "userdata", layout = "table", agent = "userdata",
-                        episodes = "integer?"}, "train.evaluate")
+                        episodes = "integer?", seed = "integer?", stream = "integer?"},
+                    "train.evaluate")
   local pool, layout, agent = o.pool, o.layout, o.agent
   local n = pool:size()
   local want = o.episodes or 10
+  local act_stream = nil
+  if o.seed then
+    local stream = o.stream or 0
+    if o.seed < 0 or stream < 0 then
+      error(string.format("train.evaluate: seed and stream must be >= 0 (got %d, %d)", o.seed, stream), 2)
+    end
+    for i = 1, n do pool:env(i):set_seed(o.seed, 4097 * stream + i) end
+    act_stream = agent:act_stream()
+    agent:set_act_seed(o.seed, 4097 * stream)
+  end
   -- Hardest reset: the full initial-state distribution.
   for i = 1, n do
     local spec = pool:env(i):reset_spec()
@@ -466,6 +508,7 @@ function train.evaluate(o)
     prop = next_prop
   end
   p:finish()
+  if act_stream then agent:act_stream(act_stream) end
   local total_s, total_e = 0, 0
   for _, r in pairs(per) do
     r.rate = r.successes / math.max(r.episodes, 1)

@@ -2,7 +2,9 @@
 # specialist_ranks.sh IWM OUT: a 2-rank data-parallel specialist run at toy size trains,
 # checkpoints (rank 0 into OUT/checkpoint, rank 1 into OUT/checkpoint.rank1), resumes from
 # both, and keeps the two ranks' weights identical (the files byte for byte; the run itself
-# also compares weight hashes every 100 updates); rank 0 alone writes the report.
+# also compares weight hashes every 100 updates); rank 0 alone writes the report. The
+# resumed job ends exactly where one uninterrupted job of the same length does: every
+# rank's weights, optimiser state and buffer byte for byte, and the same episodes.
 set -uo pipefail
 iwm="$1"
 out="$2"
@@ -12,7 +14,7 @@ rm -rf "$out"
 mkdir -p "$out"
 tiny="{mlp_dim=64, latent_dim=32, enc_dim=32, num_samples=32, num_elites=8, num_pi_trajs=4, iterations=2, batch_size=16, seed_steps=64, threads=1}"
 args=(--envs 2 --camera none --agent "$tiny" --eval-episodes 1 --demos 0 --expert-episodes 0
-      --checkpoint-every 128 --log-every 128 --out "$out/run")
+      --checkpoint-every 128 --log-every 128)
 same_weights() {
   for f in model.safetensors; do
     if ! cmp "$out/run/checkpoint/$f" "$out/run/checkpoint.rank1/$f"; then
@@ -21,7 +23,7 @@ same_weights() {
     fi
   done
 }
-"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 256 "${args[@]}" \
+"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 256 "${args[@]}" --out "$out/run" \
   > "$out/first.log" 2>&1 || { cat "$out/first.log"; exit 1; }
 same_weights "after 256 steps"
 # The progress line counts the job's env steps (2 x 256), and only rank 0 prints it.
@@ -30,7 +32,7 @@ if ! grep -q "train (2 ranks; episodes, success: rank 0) *512/512" "$out/first.l
   grep "train" "$out/first.log" | tail -5
   exit 1
 fi
-"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 384 "${args[@]}" \
+"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 384 "${args[@]}" --out "$out/run" \
   --resume "$out/run/checkpoint" || exit $?
 same_weights "after resuming to 384 steps"
 for r in checkpoint checkpoint.rank1; do
@@ -56,4 +58,21 @@ if [ "$envs" != "11" ]; then
   echo "specialist_ranks.sh: episodes.csv must hold episodes of both ranks' envs, each once (got '$envs')"
   exit 1
 fi
-echo "specialist_ranks.sh: 2 ranks trained, checkpointed and resumed with identical weights"
+# One sitting to 384: the same files as the two sittings (the first ended at 256 env steps
+# per rank, where both envs of each rank had just begun an episode, so its checkpoint holds
+# the whole job's state).
+"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 384 "${args[@]}" --out "$out/one" \
+  > "$out/one.log" 2>&1 || { cat "$out/one.log"; exit 1; }
+for r in checkpoint checkpoint.rank1; do
+  for f in model.safetensors train_state.safetensors; do
+    if ! cmp "$out/one/$r/$f" "$out/run/$r/$f"; then
+      echo "specialist_ranks.sh: $r/$f of the resumed job differs from the uninterrupted job's"
+      exit 1
+    fi
+  done
+done
+if ! cmp "$out/one/episodes.csv" "$out/run/episodes.csv"; then
+  echo "specialist_ranks.sh: the resumed job's episodes.csv differs from the uninterrupted job's"
+  exit 1
+fi
+echo "specialist_ranks.sh: 2 ranks trained, checkpointed and resumed with identical weights, as one sitting"

@@ -1,5 +1,6 @@
 -- The training run that kill_test.lua kills: a toy agent on a round peg, resumed from
--- OUT/checkpoint when one exists, checkpointing every 16 env steps, logging to OUT.
+-- OUT/checkpoint when one exists, checkpointing every 16 env steps (episodes of 8 steps on
+-- 2 envs: every checkpoint falls on an episode boundary and resumes exactly), logging to OUT.
 --   iwm tests/lua/kill_child.lua OUT STEPS
 local train = require("iwm.train")
 local curriculum = require("iwm.curriculum")
@@ -8,9 +9,10 @@ local runlog = require("iwm.runlog")
 local out, steps = arg[1], math.tointeger(tonumber(arg[2]))
 local ckpt = out .. "/checkpoint"
 local pool, layout = train.pool{assemblies = {iwm.sim.round_peg{clearance = 0.0005}},
-                                envs_per_assembly = 2, seed = 7, camera = false}
+                                envs_per_assembly = 2, seed = 7, camera = false,
+                                scene = iwm.sim.scene({timing = {episode_steps = 8}})}
 local id = layout.ids[1]
-local ok, agent, start, cur = pcall(train.resume, ckpt)
+local ok, agent, start, cur, _, _, _, loop = pcall(train.resume, ckpt)
 if not ok then
   if not tostring(agent):find("holds no checkpoint") then error(agent, 0) end
   -- Wide layers so that a checkpoint (about 20 MB with the optimiser) takes a while to write.
@@ -23,6 +25,6 @@ end
 local log = runlog.new{dir = out, resume_step = start, label = "kill"}
 local summary = train.run{pool = pool, layout = layout, agent = agent, steps = steps,
                           start_step = start, curriculum = cur, utd = 0.5, seed_updates = 4,
-                          out = out, checkpoint_every = 16, log = log, log_every = 16}
-train.checkpoint(ckpt, agent, {step = summary.steps, curricula = cur})
+                          out = out, checkpoint_every = 16, log = log, log_every = 16, loop = loop}
+train.checkpoint(ckpt, agent, {step = summary.steps, curricula = cur, loop = summary.loop})
 print("finished at step " .. summary.steps)

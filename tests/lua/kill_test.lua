@@ -3,7 +3,9 @@
 -- while a checkpoint is being written), each time resumed by the next sitting. Every
 -- checkpoint left behind must load whole: the Lua step equals the agent's env steps, the
 -- step never goes back, no temporary survives a load, and the logs of the finished run
--- read as one run (episodes numbered 1..N, env steps non-decreasing). Kill points are
+-- read as one run (episodes numbered 1..N, env steps non-decreasing). Every resume is
+-- exact (the checkpoints fall on episode boundaries), so the killed run ends with the
+-- weights, optimiser state and buffer of one uninterrupted run, byte for byte. Kill points are
 -- taken relative to the sitting's progress (its first new checkpoint, or a commit under
 -- way), not to its start, so a slow, shared machine moves them but does not defeat them.
 local T = require("iwm.test")
@@ -123,6 +125,16 @@ T.case("killed 20 times, every resume continues from a whole checkpoint", functi
   for i = 2, #tr do
     T.ok(tonumber(tr[i].env_step) > tonumber(tr[i - 1].env_step), "train.csv rows in order")
   end
+  -- The same run in one sitting ends in the same state.
+  local one = T.tmpdir()
+  os.execute("mkdir -p '" .. one .. "'")
+  wait_gone(start(one, target), 300)
+  for _, f in ipairs({"model.safetensors", "train_state.safetensors"}) do
+    T.ok(sh("cmp '" .. ckpt .. "/" .. f .. "' '" .. one .. "/checkpoint/" .. f .. "' && echo same") == "same\n",
+         f .. " after 21 sittings differs from the uninterrupted run's")
+  end
+  T.eq(sh("cut -d, -f1-8 '" .. out .. "/episodes.csv'"), sh("cut -d, -f1-8 '" .. one .. "/episodes.csv'"),
+       "the episodes of the killed run are the uninterrupted run's")
 end)
 
 T.run()

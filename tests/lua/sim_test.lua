@@ -371,6 +371,71 @@ T.case("step and step_targets before the first reset are named errors", function
   T.eq(#pool:step{0, 0, 0, 0, 0, 0}, 24)
 end)
 
+T.case("reset records replay each env's episode start bit for bit, camera noise included", function()
+  -- Episodes of 3 steps with a curriculum-like change of the reset range after the first:
+  -- the records keep the range each reset used, and a second pool of another seed, replayed
+  -- from them, observes, renders and steps exactly as the first.
+  local scene = iwm.sim.scene({timing = {episode_steps = 3}, observation = {socket_filter = "table"}})
+  local peg = iwm.sim.round_peg{clearance = 0.0005}
+  local function make(seed)
+    local pool = iwm.sim.pool{assemblies = {peg, peg}, scene = scene, seed = seed}
+    if iwm.render then
+      pool:set_camera(iwm.render.camera{mount = "default", width = 24, height = 24,
+                                        noise = {random_dropout = 0.2}})
+    end
+    return pool
+  end
+  local a = make(5)
+  a:reset()
+  local act = {0, 0, -0.5, 0, 0, 0.1, 0.2, 0, 0, 0, 0, 0.1}
+  for _ = 1, 2 do a:step(act) end
+  local _, terms = a:step(act)  -- both episodes end and reset
+  T.eq(terms.done, {true, true})
+  a:env(2):set_reset{disp_min = 0.01, disp_max = 0.02}  -- as a curriculum moves after the end
+  local recs = iwm.json.decode(iwm.json.encode(a:reset_records()))  -- plain values, as in a checkpoint
+  T.eq(#recs, 2)
+  T.eq(type(recs[1].rng), "string")
+  T.eq(recs[2].disp_min, -1, "the range the reset used, not the one set after")
+  T.eq(recs[1].camera_rng ~= nil, iwm.render ~= nil)
+  local b = make(99)
+  local obs_b = b:replay_resets(recs)
+  T.eq(obs_b, a:obs(), "the same first observation")
+  if iwm.render then T.eq(b:depth():totable(), a:depth():totable(), "the same first image") end
+  T.eq(b:env(2):reset_spec(), a:env(1):reset_spec(), "replaying sets the record's range (the default)")
+  b:env(2):set_reset{disp_min = 0.01, disp_max = 0.02}
+  for k = 1, 4 do  -- through the next auto-reset (from the new range)
+    local oa, ta = a:step(act)
+    local ob, tb = b:step(act)
+    T.eq(ob, oa, "step " .. k .. ": the same observation")
+    T.eq(tb.sdf_dist, ta.sdf_dist)
+    if iwm.render then T.eq(b:depth():totable(), a:depth():totable(), "step " .. k .. ": the same image") end
+  end
+  -- Without a replay the other seed's pool starts elsewhere (the check can fail).
+  local c = make(99)
+  T.ok(not pcall(T.eq, c:reset(), make(5):reset()), "seeds 5 and 99 start differently")
+
+  -- Bad records: named errors, and no env's reset range changes.
+  T.fails(function() b:replay_resets({recs[1]}) end,
+          "pool:replay_resets: 1 records for a pool of 2 envs %(expected one per env%)")
+  T.fails(function() b:replay_resets(3) end, "pool:replay_resets: records must be a table")
+  local bad = iwm.json.decode(iwm.json.encode(recs))
+  bad[2].rng = "zz"
+  T.fails(function() b:replay_resets(bad) end, "Rng state: malformed state string %(got 'zz'")
+  bad = iwm.json.decode(iwm.json.encode(recs))
+  bad[2].disp_max = 0.9
+  local before = b:env(1):reset_spec()
+  T.fails(function() b:replay_resets(bad) end, "disp_max must be <= 0.5 m %(got 0.9%)")
+  T.eq(b:env(1):reset_spec(), before, "a bad record leaves every env's range as it was")
+  bad = iwm.json.decode(iwm.json.encode(recs))
+  bad[1].seed = 3
+  T.fails(function() b:replay_resets(bad) end, "pool:replay_resets: record 1: unknown option .seed.")
+  if iwm.render then
+    bad = iwm.json.decode(iwm.json.encode(recs))
+    bad[1].camera_rng = nil
+    T.fails(function() b:replay_resets(bad) end, "record 1 has no camera stream, but this pool renders")
+  end
+end)
+
 T.case("round_peg sizes are bounded before allocation", function()
   -- hole_radius = 10 once built 2 GB of sample points in 12 s.
   local t0 = iwm.clock()
