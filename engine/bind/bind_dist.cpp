@@ -3,10 +3,13 @@
 //   iwm.dist.size()                  the number of ranks (1 without mpirun)
 //   iwm.dist.describe()              e.g. "rank 1 of 2 (MPI 3.1, host vm)"
 //   iwm.dist.barrier()               waits until every rank has reached it
-//   iwm.dist.allreduce(values [, op]) in place over all ranks, op "sum" (default) or
-//                                    "mean": an iwm.Array (float32) or a table of numbers
-//                                    (float64); returns values. Every rank passes the same
-//                                    length (checked: a mismatch fails on every rank)
+//   iwm.dist.allreduce(values [, op [, precision]])  in place over all ranks, op "sum"
+//                                    (default) or "mean": an iwm.Array (float32) or a table
+//                                    of numbers (float64); returns values. Every rank passes
+//                                    the same length (checked: a mismatch fails on every
+//                                    rank). precision "float16" (Arrays only) sends the
+//                                    values as half floats, scaled by a common power of two:
+//                                    half the bytes, 11 significant bits (dist::AllreduceHalf)
 //   iwm.dist.broadcast(value, root)  root's value on every rank (the others' argument is
 //                                    ignored): an iwm.Array (a copy, shape kept) or a plain
 //                                    Lua value (nil, boolean, number, string, table), sent
@@ -14,14 +17,16 @@
 //   iwm.dist.gather(value, root)     at root, the list of every rank's value (entry r+1 is
 //                                    rank r's; Arrays or plain values as for broadcast);
 //                                    nil on the other ranks
-//   iwm.dist.data_parallel(agent [, {check_every=}])  makes agent one data-parallel copy:
-//                                    rank 0's weights go to every rank now, and each
-//                                    agent:update averages the gradients of all ranks
-//                                    (allreduce mean) before clipping and Adam, and
+//   iwm.dist.data_parallel(agent [, {check_every=, precision=}])  makes agent one
+//                                    data-parallel copy: rank 0's weights go to every rank
+//                                    now, and each agent:update averages the gradients of
+//                                    all ranks (allreduce mean) before clipping and Adam, and
 //                                    merges the running Q scale's batch range and the
 //                                    obs_norm statistics of all ranks; every
 //                                    check_every updates (default 100; 0: never) the weight
-//                                    hashes are compared and a difference is an error
+//                                    hashes are compared and a difference is an error;
+//                                    precision: the gradients' on the wire, "float32"
+//                                    (default) or "float16" (half the bytes; see allreduce)
 //   iwm.dist.weights_hash(agent)     64-bit FNV-1a hash of the agent's weights (model,
 //                                    policy, target), as an integer
 // Every rank calls the collectives in the same order. Under mpirun a non-zero os.exit, or
@@ -76,22 +81,37 @@ IWM_LUA_FN(l_barrier) {
   return 0;
 }
 
+// "float32" (false) or "float16" (true); anything else is an error naming fname.
+bool ParseHalf(const std::string& name, const char* fname) {
+  IWM_CHECK(name == "float32" || name == "float16", fname, ": unknown precision '", name,
+            "' (expected float32 or float16)");
+  return name == "float16";
+}
+
 IWM_LUA_FN(l_allreduce) {
   const char* fn = "iwm.dist.allreduce";
-  CheckArgCount(L, 1, 2, fn);
+  CheckArgCount(L, 1, 3, fn);
   const dist::ReduceOp op = lua_isnoneornil(L, 2)
                                 ? dist::ReduceOp::kSum
                                 : dist::ParseReduceOp(CheckString(L, 2, fn, "op"), fn);
+  const bool half = !lua_isnoneornil(L, 3) && ParseHalf(CheckString(L, 3, fn, "precision"), fn);
   lua_settop(L, 1);
   if (IsArray(L, 1)) {
     auto& a = CheckShared<FloatArray>(L, 1, kArrayType, fn);
     a->CheckFinite(fn, "values");
     dist::CheckSame(a->size(), fn, "the array size");
-    dist::Allreduce(a->data.data(), a->data.size(), op);
+    if (half) {
+      dist::AllreduceHalf(a->data.data(), a->data.size(), op);
+    } else {
+      dist::Allreduce(a->data.data(), a->data.size(), op);
+    }
     return 1;
   }
   IWM_CHECK(lua_istable(L, 1), fn, ": values must be an iwm.Array or a table of numbers (got ",
             TypeName(L, 1), ")");
+  IWM_CHECK(!half, fn,
+            ": precision float16 takes an iwm.Array (a table of numbers is reduced "
+            "in float64)");
   std::vector<double> v = CheckNumberArray(L, 1, fn, "values");
   dist::CheckSame(static_cast<int64_t>(v.size()), fn, "the table length");
   dist::Allreduce(v.data(), v.size(), op);
@@ -230,13 +250,18 @@ void CheckWeights(agent::Agent& a, int64_t update) {
 // the model store's reduction, i.e. before that update changes anything).
 class DistReducer : public agent::GradientReducer {
  public:
-  DistReducer(agent::Agent* a, int64_t check_every) : agent_(a), check_every_(check_every) {}
+  DistReducer(agent::Agent* a, int64_t check_every, bool half)
+      : agent_(a), check_every_(check_every), half_(half) {}
   void Reduce(float* grad, size_t n) override {
     if (grad == agent_->model().model().grads().data()) {
       if (check_every_ > 0 && updates_ % check_every_ == 0) CheckWeights(*agent_, updates_);
       ++updates_;
     }
-    dist::Allreduce(grad, n, dist::ReduceOp::kMean);
+    if (half_) {
+      dist::AllreduceHalf(grad, n, dist::ReduceOp::kMean);
+    } else {
+      dist::Allreduce(grad, n, dist::ReduceOp::kMean);
+    }
   }
   void Sum(double* v, size_t n) override { dist::Allreduce(v, n, dist::ReduceOp::kSum); }
   int copies() const override { return dist::Size(); }
@@ -244,6 +269,7 @@ class DistReducer : public agent::GradientReducer {
  private:
   agent::Agent* agent_;
   int64_t check_every_;
+  bool half_;
   int64_t updates_ = 0;
 };
 
@@ -253,7 +279,7 @@ std::map<const agent::Agent*, std::unique_ptr<DistReducer>>& Reducers() {
   return m;
 }
 
-const OptionKeys kDataParallelKeys{"iwm.dist.data_parallel", {"check_every"}};
+const OptionKeys kDataParallelKeys{"iwm.dist.data_parallel", {"check_every", "precision"}};
 
 IWM_LUA_FN(l_data_parallel) {
   const char* fn = "iwm.dist.data_parallel";
@@ -261,14 +287,16 @@ IWM_LUA_FN(l_data_parallel) {
   auto& a = CheckShared<agent::Agent>(L, 1, kAgentType, fn);
   Options o(L, 2, kDataParallelKeys, true);
   const int64_t every = o.Integer("check_every").value_or(100);
+  const bool half = ParseHalf(o.String("precision").value_or("float32"), fn);
   o.Finish();
   IWM_CHECK(every >= 0, fn, ": check_every must be >= 0 (got ", every, ")");
   dist::CheckSame(every, fn, "check_every");
+  dist::CheckSame(half ? 1 : 0, fn, "the gradient precision");
   for (agent::ParamStore* s : {&a->model().model(), &a->model().policy(), &a->model().target()}) {
     dist::CheckSame(static_cast<int64_t>(s->size()), fn, "the parameter count");
     dist::Broadcast(s->values().data(), s->size() * sizeof(float), 0);
   }
-  auto r = std::make_unique<DistReducer>(a.get(), every);
+  auto r = std::make_unique<DistReducer>(a.get(), every, half);
   a->SetReducer(r.get());
   Reducers()[a.get()] = std::move(r);
   return 0;

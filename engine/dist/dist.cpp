@@ -4,11 +4,13 @@
 
 #include <algorithm>
 #include <climits>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
 #include "core/error.h"
+#include "core/half.h"
 
 namespace iwm::dist {
 namespace {
@@ -53,6 +55,20 @@ void AllreduceImpl(T* data, size_t n, ReduceOp op, MPI_Datatype type) {
     const T s = static_cast<T>(g_size);
     for (size_t i = 0; i < n; ++i) data[i] /= s;
   }
+}
+
+// MPI's reduction for float16 values carried as 16-bit words: the float32 sum of each pair,
+// rounded to half (round to nearest even).
+void HalfSum(void* in, void* inout, int* len, MPI_Datatype*) {
+  const auto* a = static_cast<const uint16_t*>(in);
+  auto* b = static_cast<uint16_t*>(inout);
+  for (int i = 0; i < *len; ++i) b[i] = FloatToHalf(HalfToFloat(a[i]) + HalfToFloat(b[i]));
+}
+
+MPI_Op HalfSumOp() {
+  static MPI_Op op = MPI_OP_NULL;
+  if (op == MPI_OP_NULL) Check(MPI_Op_create(&HalfSum, 1, &op), "iwm.dist.allreduce (float16)");
+  return op;
 }
 
 }  // namespace
@@ -104,6 +120,36 @@ void Barrier() {
 
 void Allreduce(float* data, size_t n, ReduceOp op) { AllreduceImpl(data, n, op, MPI_FLOAT); }
 void Allreduce(double* data, size_t n, ReduceOp op) { AllreduceImpl(data, n, op, MPI_DOUBLE); }
+
+void AllreduceHalf(float* data, size_t n, ReduceOp op) {
+  IWM_CHECK(data != nullptr || n == 0, "iwm.dist.allreduce: null data");
+  if (g_size == 1) return;
+  float amax = 0.0f;
+  for (size_t i = 0; i < n; ++i) amax = std::max(amax, std::fabs(data[i]));  // NaN: skipped
+  bool finite = true;
+  for (size_t i = 0; i < n && finite; ++i) finite = std::isfinite(data[i]);
+  // The largest magnitude of all ranks, and whether any rank holds a NaN or an infinity.
+  float probe[2] = {amax, finite ? 0.0f : 1.0f};
+  Check(MPI_Allreduce(MPI_IN_PLACE, probe, 2, MPI_FLOAT, MPI_MAX, MPI_COMM_WORLD),
+        "iwm.dist.allreduce");
+  if (probe[1] != 0.0f) return AllreduceImpl(data, n, op, MPI_FLOAT);
+  if (probe[0] == 0.0f) return;  // all zeros: the sum is zero, so is the mean
+  // 2^k with size * amax * 2^k <= 2^15.
+  const int k = static_cast<int>(std::floor(std::log2(32768.0 / (double(probe[0]) * g_size))));
+  const float scale = std::ldexp(1.0f, k), unscale = std::ldexp(1.0f, -k);
+  static std::vector<uint16_t> words;  // the bucket as float16 (main thread only)
+  const size_t bucket = std::max<size_t>(1, g_bucket_bytes / sizeof(uint16_t));
+  words.resize(std::min(bucket, n));
+  const float mean = op == ReduceOp::kMean ? 1.0f / static_cast<float>(g_size) : 1.0f;
+  for (size_t i = 0; i < n; i += bucket) {
+    const size_t count = std::min(bucket, n - i);
+    for (size_t j = 0; j < count; ++j) words[j] = FloatToHalf(data[i + j] * scale);
+    Check(MPI_Allreduce(MPI_IN_PLACE, words.data(), static_cast<int>(count), MPI_UINT16_T,
+                        HalfSumOp(), MPI_COMM_WORLD),
+          "iwm.dist.allreduce");
+    for (size_t j = 0; j < count; ++j) data[i + j] = HalfToFloat(words[j]) * unscale * mean;
+  }
+}
 
 void Broadcast(void* data, size_t bytes, int root) {
   CheckRoot(root, "iwm.dist.broadcast");

@@ -39,6 +39,16 @@ void Barrier();
 // data. n must be the same on every rank.
 void Allreduce(float* data, size_t n, ReduceOp op);
 void Allreduce(double* data, size_t n, ReduceOp op);
+// The same for float32 data sent as IEEE float16: half the bytes on the wire, each value and
+// each partial sum rounded to 11 significant bits. One small allreduce first finds the
+// largest |value| of all ranks, and every value is scaled by the same power of two (exact)
+// so that the sum of all ranks stays below 2^15 (half's range ends at 65504), then the
+// buckets are reduced with a float16 sum and scaled back (kMean divides by the rank count
+// after). Values smaller than 2^-24 of the scale are lost (flushed to zero); data with a
+// NaN or an infinity go through the float32 path unchanged. Every rank ends with the same
+// bits (the sum is commutative; the hash checks of data-parallel training watch it). With
+// one rank the data are left as they are.
+void AllreduceHalf(float* data, size_t n, ReduceOp op);
 // Root's bytes to every rank (in buckets). bytes must be the same on every rank.
 void Broadcast(void* data, size_t bytes, int root);
 // Root's blob to every rank, whatever length the others passed.

@@ -325,7 +325,9 @@ function recipe.run(o)
     -- Each rank explores on its own stream (a resumed one continues its saved stream).
     if ranks > 1 then agent:set_act_seed(o.seed, 1 + rank) end
   end
-  if ranks > 1 then iwm.dist.data_parallel(agent, {check_every = 100}) end
+  if ranks > 1 then
+    iwm.dist.data_parallel(agent, {check_every = 100, precision = o.grad_precision or "float32"})
+  end
   local image_size = agent:info().config.image_size
   -- The logs count the job's env steps (every rank's: train.run).
   local log = o.out and rank == 0 and runlog.new{dir = o.out, resume_step = start_step and start_step * ranks,
@@ -454,6 +456,7 @@ function recipe.flags(extra)
     seed = {1, "seed"},
     agent = {"", "agent overrides as a Lua table, e.g. {mlp_dim=64, num_samples=128}"},
     checkpoint_every = {2000, "env steps between checkpoints"},
+    grad_precision = {"float32", "the gradients on the wire under mpirun: float32, or float16 (half the bytes, 11 significant bits: docs/distributed.md)"},
     resume = {"", "checkpoint directory to continue from"},
   }
   for k, v in pairs(extra or {}) do f[k] = v end
@@ -470,6 +473,9 @@ function recipe.options(o, assemblies)
   r.expert_episodes = math.floor(o.expert_episodes)
   if o.expert_buffer ~= "prior" and o.expert_buffer ~= "online" then
     error("--expert-buffer: expected prior or online (got '" .. tostring(o.expert_buffer) .. "')", 0)
+  end
+  if o.grad_precision ~= nil and o.grad_precision ~= "float32" and o.grad_precision ~= "float16" then
+    error("--grad-precision: expected float32 or float16 (got '" .. tostring(o.grad_precision) .. "')", 0)
   end
   if not recipe.experts[o.expert] then
     error("--expert: expected oracle or observed (got '" .. tostring(o.expert) .. "')", 0)

@@ -7,7 +7,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -84,6 +86,55 @@ TEST(Dist, AllreduceLargerThanTheDefaultBucket) {
   size_t wrong = 0;
   for (size_t i = 0; i < n; ++i) wrong += v[i] != sum[i] / static_cast<float>(Size());
   EXPECT_EQ(wrong, 0u);
+}
+
+// A value of rank r at index i with magnitudes over six decades, so the common scale matters.
+float Spread(int rank, size_t i) {
+  return static_cast<float>(std::sin(0.37 * double(i) + rank) * std::pow(10.0, double(i % 7) - 4));
+}
+
+TEST(Dist, AllreduceHalfIsNearTheSumAndTheSameOnEveryRank) {
+  BucketGuard small(512);  // 256 halves a bucket
+  const size_t n = 256 * 5 + 3;
+  std::vector<float> v(n), want(n, 0.0f), size(n, 0.0f);
+  for (size_t i = 0; i < n; ++i) v[i] = Spread(Rank(), i);
+  const std::vector<float> mine = v;
+  for (int r = 0; r < Size(); ++r)
+    for (size_t i = 0; i < n; ++i) {
+      want[i] += Spread(r, i) / static_cast<float>(Size());
+      size[i] += std::fabs(Spread(r, i)) / static_cast<float>(Size());
+    }
+  AllreduceHalf(v.data(), n, ReduceOp::kMean);
+  if (Size() == 1) {
+    EXPECT_EQ(v, mine) << "one rank: the data are left as they are";
+  } else {
+    // Each value and each partial sum is rounded to 11 significant bits (relative 2^-11 of
+    // the operands, so of the mean of the |values| when they cancel); the common scale puts
+    // the largest sum near 2^15, so the smallest values (1e-4 of the largest) keep their bits.
+    size_t bad = 0;
+    for (size_t i = 0; i < n; ++i) bad += std::fabs(v[i] - want[i]) > 2e-3f * size[i] + 1e-9f;
+    EXPECT_EQ(bad, 0u);
+    size_t exact = 0;
+    for (size_t i = 0; i < n; ++i) exact += v[i] == want[i];
+    EXPECT_LT(exact, n) << "float16 rounding leaves some values not exact";
+  }
+  // Every rank holds the same bits.
+  uint64_t h = 1469598103934665603ull;
+  for (float x : v) {
+    uint32_t w;
+    std::memcpy(&w, &x, sizeof w);
+    h = (h ^ w) * 1099511628211ull;
+  }
+  EXPECT_NO_THROW(CheckSame(static_cast<int64_t>(h), "test", "the float16 result"));
+  // Zeros stay zeros; a NaN goes through the float32 path (and stays a NaN).
+  std::vector<float> z(10, 0.0f);
+  AllreduceHalf(z.data(), z.size(), ReduceOp::kSum);
+  EXPECT_EQ(z, std::vector<float>(10, 0.0f));
+  std::vector<float> q(10, 1.0f);
+  if (Rank() == 0) q[3] = std::nanf("");
+  AllreduceHalf(q.data(), q.size(), ReduceOp::kSum);
+  EXPECT_TRUE(std::isnan(q[3]));
+  EXPECT_EQ(q[4], static_cast<float>(Size()));
 }
 
 TEST(Dist, BroadcastBytesAndBlobs) {

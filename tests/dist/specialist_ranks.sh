@@ -4,7 +4,8 @@
 # both, and keeps the two ranks' weights identical (the files byte for byte; the run itself
 # also compares weight hashes every 100 updates); rank 0 alone writes the report. The
 # resumed job ends exactly where one uninterrupted job of the same length does: every
-# rank's weights, optimiser state and buffer byte for byte, and the same episodes.
+# rank's weights, optimiser state and buffer byte for byte, and the same episodes. With
+# float16 gradients the ranks stay identical too.
 set -uo pipefail
 iwm="$1"
 out="$2"
@@ -26,6 +27,7 @@ same_weights() {
 "$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 256 "${args[@]}" --out "$out/run" \
   > "$out/first.log" 2>&1 || { cat "$out/first.log"; exit 1; }
 same_weights "after 256 steps"
+cp "$out/run/checkpoint/model.safetensors" "$out/model256.safetensors"
 # The progress line counts the job's env steps (2 x 256), and only rank 0 prints it.
 if ! grep -q "train (2 ranks; episodes, success: rank 0) *512/512" "$out/first.log"; then
   echo "specialist_ranks.sh: no progress line counting both ranks' 512 env steps:"
@@ -73,6 +75,16 @@ for r in checkpoint checkpoint.rank1; do
 done
 if ! cmp "$out/one/episodes.csv" "$out/run/episodes.csv"; then
   echo "specialist_ranks.sh: the resumed job's episodes.csv differs from the uninterrupted job's"
+  exit 1
+fi
+# Gradients sent as float16: the ranks still hold the same weights, and the weights are
+# not the float32 run's.
+"$here/mpi_run.sh" 2 "$iwm" "$root/scripts/specialist.lua" --steps 256 "${args[@]}" --out "$out/half" \
+  --grad-precision float16 > "$out/half.log" 2>&1 || { cat "$out/half.log"; exit 1; }
+cmp "$out/half/checkpoint/model.safetensors" "$out/half/checkpoint.rank1/model.safetensors" ||
+  { echo "specialist_ranks.sh: float16 gradients: the ranks' weights differ"; exit 1; }
+if cmp -s "$out/half/checkpoint/model.safetensors" "$out/model256.safetensors"; then
+  echo "specialist_ranks.sh: --grad-precision float16 trained the float32 weights"
   exit 1
 fi
 echo "specialist_ranks.sh: 2 ranks trained, checkpointed and resumed with identical weights, as one sitting"

@@ -43,6 +43,15 @@ T.case("allreduce of tables (float64) and Arrays (float32), sum and mean", funct
   local want = serial_sum(6, f)
   for i = 1, 6 do T.eq(a[i], want[i] / size) end
   T.eq(a:shape(), {2, 3})
+  -- float16 on the wire: within half's 11 significant bits of the float32 mean.
+  local h = iwm.array(serial_sum(1000, function() return 0 end), {1000})
+  local g = function(r, i) return math.sin(i * (r + 1)) * 1e-3 end
+  for i = 1, 1000 do h[i] = g(rank, i) end
+  T.ok(d.allreduce(h, "mean", "float16") == h, "in place")
+  local exact = serial_sum(1000, g)
+  for i = 1, 1000 do T.near(h[i], exact[i] / size, 2e-3 * 1e-3 * size) end
+  T.fails(function() d.allreduce({1, 2}, "sum", "float16") end, "precision float16 takes an iwm.Array")
+  T.fails(function() d.allreduce(h, "sum", "half") end, "unknown precision 'half'")
 end)
 
 T.case("broadcast and gather of Arrays and plain values", function()
@@ -121,6 +130,21 @@ T.case("data-parallel updates keep the weights identical on every rank", functio
   local hb = d.gather(d.weights_hash(b), 0)
   if rank == 0 and size > 1 then T.ok(hb[1] ~= hb[2], "independent copies drift apart") end
   if size == 1 then T.eq(hb[1], h, "one rank: the reduction is the identity") end
+  -- Gradients sent as float16: the copies stay identical too, and (with two ranks) end
+  -- near, not at, the float32 weights.
+  local c = agent()
+  T.fails(function() d.data_parallel(c, {precision = "bfloat16"}) end,
+          "iwm.dist.data_parallel: unknown precision 'bfloat16' %(expected float32 or float16%)")
+  d.data_parallel(c, {check_every = 1, precision = "float16"})
+  feed(c)
+  c:update(3)
+  local hc = d.weights_hash(c)
+  local allc = d.gather(hc, 0)
+  if rank == 0 then
+    for r = 1, size do T.eq(allc[r], hc, "float16: rank " .. (r - 1) .. "'s weights") end
+    if size > 1 then T.ok(hc ~= h, "float16 gradients are not the float32 ones") end
+    if size == 1 then T.eq(hc, h, "one rank: float16 leaves the gradients as they are") end
+  end
 end)
 
 T.case("data-parallel copies merge their observation statistics and Q scale", function()
