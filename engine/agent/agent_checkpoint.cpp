@@ -154,7 +154,7 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
     return;
   }
   TensorMap state;
-  auto add_adam = [&](const char* tag, ParamStore& st, AdamState& a) {
+  auto add_adam = [&](const char* tag, ParamStore& st, nn::AdamMoments& a) {
     const std::string base = std::string("optim.") + tag;
     nn::AddTensors(nn::TensorsOf(st, a.m.data(), base + ".exp_avg."), state);
     nn::AddTensors(nn::TensorsOf(st, a.v.data(), base + ".exp_avg_sq."), state);
@@ -229,7 +229,7 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
 
 void Agent::RestoreTrainState(const std::string& path, const JsonFields& f) {
   auto s = SafetensorsFile::Open(path);
-  auto load_adam = [&](const char* tag, ParamStore& st, AdamState& ad) {
+  auto load_adam = [&](const char* tag, ParamStore& st, nn::AdamMoments& ad) {
     const std::string base = std::string("optim.") + tag;
     nn::LoadTensors(*s, nn::TensorsOf(st, ad.m.data(), base + ".exp_avg."), "", false, kLoad);
     nn::LoadTensors(*s, nn::TensorsOf(st, ad.v.data(), base + ".exp_avg_sq.", true), "", false,

@@ -14,10 +14,8 @@ constexpr float kHalfLog2Pi = 0.91893853320467274f;
 }
 
 Updater::Updater(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()), scale_(cfg_.tau) {
-  model_adam_.m.assign(wm_.model().size(), 0.0f);
-  model_adam_.v.assign(wm_.model().size(), 0.0f);
-  pi_adam_.m.assign(wm_.policy().size(), 0.0f);
-  pi_adam_.v.assign(wm_.policy().size(), 0.0f);
+  model_adam_.Resize(wm_.model().size());
+  pi_adam_.Resize(wm_.policy().size());
   dyn_cache_.resize(cfg_.horizon);
   q_cache_.resize(cfg_.num_q);
   zs_.resize(cfg_.horizon + 1);
@@ -98,7 +96,7 @@ void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* ds
   });
 }
 
-float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1) {
+float Updater::ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, float lr_group1) {
   FloatBuf& g = store.grads();
   if (reducer_ != nullptr) reducer_->Reduce(g.data(), g.size());  // data-parallel mean
   const float norm = static_cast<float>(std::sqrt(nn::SquaredNorm(g.data(), int64_t(g.size()))));
@@ -115,8 +113,8 @@ float Updater::ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr
       const int64_t lo = std::max(e0, int64_t(info.offset));
       const int64_t hi = std::min(e1, int64_t(info.offset + info.size));
       if (lo >= hi) continue;
-      nn::AdamUpdate(scale, info.group == 1 ? lr_group1 : cfg_.lr, coef, g.data(), st.m.data(),
-                     st.v.data(), store.values().data(), lo, hi);
+      st.Update(scale, info.group == 1 ? lr_group1 : cfg_.lr, coef, g.data() + lo,
+                store.values().data() + lo, size_t(lo), hi - lo);
     }
   });
   return norm;

@@ -16,6 +16,7 @@
 #include "agent/grad_reducer.h"
 #include "agent/running_scale.h"
 #include "agent/world_model.h"
+#include "nn/optim.h"
 
 namespace iwm {
 class Rng;
@@ -53,11 +54,6 @@ struct UpdateStats {
   float bc_loss = 0;  // mean squared error of tanh(mu) to the prior data's actions (bc rows)
 };
 
-struct AdamState {
-  std::vector<float> m, v;
-  int64_t step = 0;
-};
-
 class Updater {
  public:
   explicit Updater(WorldModel& wm);
@@ -69,8 +65,8 @@ class Updater {
 
   // Replaces the training knobs that need no new buffers (Agent::Reconfigure checks which).
   void set_config(const AgentConfig& cfg) { cfg_ = cfg; }
-  AdamState& model_adam() { return model_adam_; }
-  AdamState& pi_adam() { return pi_adam_; }
+  nn::AdamMoments& model_adam() { return model_adam_; }
+  nn::AdamMoments& pi_adam() { return pi_adam_; }
   RunningScale& scale() { return scale_; }
   // Pre-clip gradients of the last step (model, policy) — for tests.
   const std::vector<float>& last_model_grad() const { return last_model_grad_; }
@@ -86,7 +82,7 @@ class Updater {
 
  private:
   void ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const;
-  float ClipAndStep(ParamStore& store, AdamState& st, float eps, float lr_group1);
+  float ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, float lr_group1);
   void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
   // The model step, one function per loss of tdmpc2.md section 4 (update.cpp).
   void ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
@@ -101,7 +97,7 @@ class Updater {
 
   WorldModel& wm_;
   AgentConfig cfg_;
-  AdamState model_adam_, pi_adam_;
+  nn::AdamMoments model_adam_, pi_adam_;
   RunningScale scale_;
   bool keep_grads_ = false;
   GradientReducer* reducer_ = nullptr;

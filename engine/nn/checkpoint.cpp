@@ -102,11 +102,11 @@ void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
   step.data = storage.data();
   out[prefix + "step"] = step;
   std::vector<NamedTensor> moments;
+  auto& mo = const_cast<AdamMoments&>(adam.moments());
   for (const Adam::Slot& s : adam.slots()) {
+    moments.push_back({prefix + s.name + ".exp_avg", s.param->shape, mo.m.data() + s.offset});
     moments.push_back(
-        {prefix + s.name + ".exp_avg", s.param->shape, const_cast<float*>(s.m.data())});
-    moments.push_back(
-        {prefix + s.name + ".exp_avg_sq", s.param->shape, const_cast<float*>(s.v.data()), true});
+        {prefix + s.name + ".exp_avg_sq", s.param->shape, mo.v.data() + s.offset, true});
   }
   AddTensors(moments, out);
 }
@@ -114,9 +114,11 @@ void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
 void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& prefix) {
   const TensorView& step = file.Get(prefix + "step", DType::kI64, {1});
   std::vector<NamedTensor> moments;
-  for (Adam::Slot& s : adam.slots()) {
-    moments.push_back({prefix + s.name + ".exp_avg", s.param->shape, s.m.data()});
-    moments.push_back({prefix + s.name + ".exp_avg_sq", s.param->shape, s.v.data(), true});
+  AdamMoments& mo = adam.moments();
+  for (const Adam::Slot& s : adam.slots()) {
+    moments.push_back({prefix + s.name + ".exp_avg", s.param->shape, mo.m.data() + s.offset});
+    moments.push_back(
+        {prefix + s.name + ".exp_avg_sq", s.param->shape, mo.v.data() + s.offset, true});
   }
   // The step tensor sits under the prefix too; the strict check must not flag it.
   LoadTensors(file, moments, prefix, false, "nn.load");

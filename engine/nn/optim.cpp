@@ -25,8 +25,8 @@ int Adam::AddGroup(const ParameterSet& params, float lr, const std::string& name
   Group g{params, lr, name.empty() ? "group" + std::to_string(groups_.size()) : name, slots_.size(),
           params.size()};
   for (const auto& [n, p] : params.items()) {
-    slots_.push_back(Slot{p, n, Tensor(p->value.rows(), p->value.cols()),
-                          Tensor(p->value.rows(), p->value.cols())});
+    slots_.push_back(Slot{p, n, moments_.size()});
+    moments_.Resize(moments_.size() + static_cast<size_t>(p->value.size()));
   }
   groups_.push_back(std::move(g));
   return static_cast<int>(groups_.size()) - 1;
@@ -59,13 +59,13 @@ void Adam::Step() {
   for (const Slot& s : slots_) {
     if (!s.param->grad.AllFinite()) Fail("nn.adam: non-finite gradient in '", s.name, "'");
   }
-  ++steps_;
-  const AdamStepScale scale(config_.beta1, config_.beta2, config_.eps, steps_);
+  ++moments_.step;
+  const AdamStepScale scale(config_.beta1, config_.beta2, config_.eps, moments_.step);
   for (const Group& g : groups_) {
     for (size_t i = g.first_slot; i < g.first_slot + g.num_slots; ++i) {
-      Slot& s = slots_[i];
-      AdamUpdate(scale, g.lr, 1.0f, s.param->grad.data(), s.m.data(), s.v.data(),
-                 s.param->value.data(), 0, s.param->value.size());
+      const Slot& s = slots_[i];
+      moments_.Update(scale, g.lr, 1.0f, s.param->grad.data(), s.param->value.data(), s.offset,
+                      s.param->value.size());
     }
   }
 }

@@ -9,10 +9,32 @@
 #include <string>
 #include <vector>
 
+#include "nn/block.h"
 #include "nn/parameter.h"
 #include "nn/tensor.h"
 
 namespace iwm::nn {
+
+// Adam's state over a flat run of parameter elements: first and second moments, element for
+// element, and the step count. The engine's one optimiser-state holder: nn::Adam keeps one
+// over all its parameters (each slot an offset into it), the world model one per ParamStore
+// (agent/update.h); both step it through the one AdamUpdate kernel (nn/kernels.h).
+struct AdamMoments {
+  FloatBuf m, v;
+  int64_t step = 0;
+  // n elements, zero moments (the elements already there keep theirs).
+  void Resize(size_t n) {
+    m.resize(n, 0.0f);
+    v.resize(n, 0.0f);
+  }
+  size_t size() const { return m.size(); }
+  // One Adam step of the n elements from moment element `first`, from coef * g: g and p
+  // point at that element's gradient and value.
+  void Update(const AdamStepScale& s, float lr, float coef, const float* g, float* p, size_t first,
+              int64_t n) {
+    AdamUpdate(s, lr, coef, g, m.data() + first, v.data() + first, p, 0, n);
+  }
+};
 
 struct AdamConfig {
   float beta1 = 0.9f;
@@ -37,17 +59,20 @@ class Adam {
   // gradient throws "nn.adam: non-finite gradient in '<name>'" before anything changes).
   void Step();
   void ZeroGrad();
-  int64_t steps() const { return steps_; }
+  int64_t steps() const { return moments_.step; }
 
-  // Moments, for checkpoints (nn/checkpoint.h): m and v of parameter i of group g.
+  // The parameters in group order, each with its place in the moments (for checkpoints,
+  // nn/checkpoint.h: slot s's moments are moments().m / .v from s.offset, as many as its
+  // parameter has elements).
   struct Slot {
     Parameter* param;
     std::string name;  // full name in its group's set
-    Tensor m, v;
+    size_t offset;
   };
-  std::vector<Slot>& slots() { return slots_; }
   const std::vector<Slot>& slots() const { return slots_; }
-  void set_steps(int64_t s) { steps_ = s; }
+  AdamMoments& moments() { return moments_; }
+  const AdamMoments& moments() const { return moments_; }
+  void set_steps(int64_t s) { moments_.step = s; }
 
  private:
   struct Group {
@@ -59,7 +84,7 @@ class Adam {
   AdamConfig config_;
   std::vector<Group> groups_;
   std::vector<Slot> slots_;
-  int64_t steps_ = 0;
+  AdamMoments moments_;
 };
 
 // The L2 norm over all gradients of the set.

@@ -343,7 +343,7 @@ TEST(NnCheckpoint, RoundTripAndExactMismatchMessages) {
       ASSERT_EQ(ps[i].value.at(k), ps2[i].value.at(k));
   }
   EXPECT_EQ(opt2.steps(), 1);
-  EXPECT_EQ(opt2.slots()[0].m.at(0), opt.slots()[0].m.at(0));
+  EXPECT_EQ(opt2.moments().m[opt2.slots()[0].offset], opt.moments().m[opt.slots()[0].offset]);
   // PyTorch names and shapes in the file.
   auto file = SafetensorsFile::Open(path);
   EXPECT_EQ(file->Get("pi.0.weight").shape, (std::vector<int64_t>{8, 6}));
