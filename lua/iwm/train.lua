@@ -313,10 +313,11 @@ function train.run(o)
       if ep_len[i] ~= ep_len[1] then in_step = 0 end
     end
     if ranks > 1 then
-      local t = iwm.dist.allreduce({aligned, in_step, ep_len[1]})
+      -- Sums only, so every rank reaches the same answer: the ranks' first envs are at one
+      -- episode step iff N sum(x^2) = (sum x)^2 (exact: small integers in float64).
+      local t = iwm.dist.allreduce({aligned, in_step, ep_len[1], ep_len[1] * ep_len[1]})
       aligned = t[1] == ranks and 1 or 0
-      -- Every rank's first env at the same episode step as rank 0's (the mean of equal values).
-      in_step = (t[2] == ranks and t[3] == ep_len[1] * ranks) and 1 or 0
+      in_step = (t[2] == ranks and ranks * t[4] == t[3] * t[3]) and 1 or 0
     end
     local st = {exact = aligned == 1, in_step = in_step == 1}
     if st.exact then
