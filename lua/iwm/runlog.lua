@@ -7,6 +7,7 @@
 --   log:order_episodes()  sorts the episode rows by env step and env (rows gathered from
 --                       other ranks), numbering them again
 --   log:train{...}      one diagnostics row (runlog.TRAIN_COLUMNS; missing values are blank)
+--   log:drop_train_rows(from)   drops the diagnostics rows at env_step >= from
 --   log:eval{env_step=, wall_s=, episodes=, successes=}   one evaluation point (hardest reset)
 --   log:flush()         writes every CSV and SVG (below)
 --   log:wall_offset()   wall-clock seconds already spent by the run before this sitting
@@ -99,6 +100,16 @@ function Log:order_episodes()
 end
 
 function Log:train(r) self.trains[#self.trains + 1] = r end
+
+-- Drops the diagnostics rows at env_step >= from (a sitting's closing row, which an exact
+-- resume writes again as the uninterrupted run's).
+function Log:drop_train_rows(from)
+  local kept = {}
+  for _, r in ipairs(self.trains) do
+    if tonumber(r.env_step) < from then kept[#kept + 1] = r end
+  end
+  self.trains = kept
+end
 
 function Log:eval(r)
   local lo, hi = runlog.wilson(r.successes, r.episodes)

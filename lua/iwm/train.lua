@@ -194,6 +194,7 @@ function train.run(o)
                 and type(loop.ranges) == "table" and #loop.ranges == n
   local prop
   if exact then
+    if log and loop.partial_row then log:drop_train_rows((o.start_step or 0) * ranks) end
     prop = pool:replay_resets(loop.envs)
     -- Each env's reset distribution as it was (an env takes its curriculum's new range when
     -- its own episode moved it, so envs of one assembly may differ).
@@ -446,7 +447,12 @@ function train.run(o)
     if o.on_eval and o.eval_every and step % o.eval_every < n then evaluate_now() end
   end
   p:finish()
-  if (log or ranks > 1) and step ~= interval_step then log_row() end
+  -- The state for the caller's last checkpoint is taken before the sitting's closing log row
+  -- (an interval cut short at the end): a resume drops that row and goes on with the open
+  -- interval's statistics, as the uninterrupted run does.
+  local final_loop = loop_state()
+  final_loop.partial_row = (log ~= nil or ranks > 1) and step ~= interval_step
+  if final_loop.partial_row then log_row() end
   if log then
     log:flush()
   elseif out and train.rank() == 0 then
@@ -454,7 +460,7 @@ function train.run(o)
   end
   return {steps = step, episodes = episodes, rows = rows, losses = last_losses,
           curricula = curricula, wall_s = wall0 + clock() - t_start, last_eval = last_eval,
-          loop = loop_state()}
+          loop = final_loop}
 end
 
 function train.evaluate(o)

@@ -3,7 +3,8 @@
 -- with sensor noise, demonstrations for the imitation term, the "table" socket filter, a
 -- learning curve) trained to 512 env steps in one sitting and in two (256, then --resume to
 -- 512) ends with byte-identical weights, optimiser state and replay buffer, and the same
--- episodes, evaluations and losses in its logs. A checkpoint due mid-episode waits for the
+-- episodes, evaluations and losses in its logs (log rows every 96 env steps: the first
+-- sitting's closing row at 256 cuts an interval short, and the resume takes it back). A checkpoint due mid-episode waits for the
 -- episode boundary; one taken mid-episode says so and resumes from fresh envs.
 local T = require("iwm.test")
 local plot = require("iwm.plot")
@@ -21,7 +22,7 @@ local root = T.tmpdir()
 local function specialist(out, steps, extra)
   local cmd = string.format("'%s' '%s/scripts/specialist.lua' --steps %d --envs 2 --noise --socket-filter table "
                             .. "--agent '%s' --eval-episodes 1 --demos 2 --demo-cache '%s/demos' "
-                            .. "--expert-episodes 0 --checkpoint-every 128 --log-every 128 --eval-every 256 "
+                            .. "--expert-episodes 0 --checkpoint-every 128 --log-every 96 --eval-every 256 "
                             .. "--curve-episodes 2 --out '%s' %s 2>&1",
                             arg[-1], iwm.root, steps, TINY, root, out, extra or "")
   local f = io.popen(cmd)
@@ -69,6 +70,7 @@ T.case("two sittings end where one does, bit for bit", function()
   T.eq(bytes(root .. "/two/episodes.csv"), bytes(root .. "/one/episodes.csv"))
   T.eq(columns(root .. "/two/eval.csv", TIMING), columns(root .. "/one/eval.csv", TIMING))
   T.eq(columns(root .. "/two/train.csv", TIMING), columns(root .. "/one/train.csv", TIMING))
+  T.eq(#plot.read_csv(root .. "/one/train.csv").rows, 6, "rows at 96, 192, 288, 384, 480 and 512")
   T.eq(#plot.read_csv(root .. "/one/eval.csv").rows, 3, "evaluations at 0, 256 and 512")
 end)
 
