@@ -1,6 +1,10 @@
 #include "core/half.h"
 
 #include <cstring>
+#if defined(__F16C__) && defined(__AVX__)
+#include <immintrin.h>
+#define IWM_HALF_F16C 1
+#endif
 
 namespace iwm {
 
@@ -53,6 +57,45 @@ float HalfToFloat(uint16_t h) {
   float f;
   std::memcpy(&f, &x, 4);
   return f;
+}
+
+void FloatsToHalves(const float* x, float scale, uint16_t* out, size_t n) {
+  size_t i = 0;
+#ifdef IWM_HALF_F16C
+  const __m256 s = _mm256_set1_ps(scale);
+  for (; i + 8 <= n; i += 8) {
+    const __m256 v = _mm256_mul_ps(_mm256_loadu_ps(x + i), s);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i),
+                     _mm256_cvtps_ph(v, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC));
+  }
+#endif
+  for (; i < n; ++i) out[i] = FloatToHalf(x[i] * scale);
+}
+
+void HalvesToFloats(const uint16_t* h, float scale, float* out, size_t n) {
+  size_t i = 0;
+#ifdef IWM_HALF_F16C
+  const __m256 s = _mm256_set1_ps(scale);
+  for (; i + 8 <= n; i += 8) {
+    const __m256 v = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(h + i)));
+    _mm256_storeu_ps(out + i, _mm256_mul_ps(v, s));
+  }
+#endif
+  for (; i < n; ++i) out[i] = HalfToFloat(h[i]) * scale;
+}
+
+void AddHalves(const uint16_t* a, uint16_t* out, size_t n) {
+  size_t i = 0;
+#ifdef IWM_HALF_F16C
+  for (; i + 8 <= n; i += 8) {
+    const __m256 x = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(a + i)));
+    const __m256 y = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(out + i)));
+    _mm_storeu_si128(
+        reinterpret_cast<__m128i*>(out + i),
+        _mm256_cvtps_ph(_mm256_add_ps(x, y), _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC));
+  }
+#endif
+  for (; i < n; ++i) out[i] = FloatToHalf(HalfToFloat(a[i]) + HalfToFloat(out[i]));
 }
 
 }  // namespace iwm

@@ -60,9 +60,8 @@ void AllreduceImpl(T* data, size_t n, ReduceOp op, MPI_Datatype type) {
 // MPI's reduction for float16 values carried as 16-bit words: the float32 sum of each pair,
 // rounded to half (round to nearest even).
 void HalfSum(void* in, void* inout, int* len, MPI_Datatype*) {
-  const auto* a = static_cast<const uint16_t*>(in);
-  auto* b = static_cast<uint16_t*>(inout);
-  for (int i = 0; i < *len; ++i) b[i] = FloatToHalf(HalfToFloat(a[i]) + HalfToFloat(b[i]));
+  AddHalves(static_cast<const uint16_t*>(in), static_cast<uint16_t*>(inout),
+            static_cast<size_t>(*len));
 }
 
 MPI_Op HalfSumOp() {
@@ -143,11 +142,11 @@ void AllreduceHalf(float* data, size_t n, ReduceOp op) {
   const float mean = op == ReduceOp::kMean ? 1.0f / static_cast<float>(g_size) : 1.0f;
   for (size_t i = 0; i < n; i += bucket) {
     const size_t count = std::min(bucket, n - i);
-    for (size_t j = 0; j < count; ++j) words[j] = FloatToHalf(data[i + j] * scale);
+    FloatsToHalves(data + i, scale, words.data(), count);
     Check(MPI_Allreduce(MPI_IN_PLACE, words.data(), static_cast<int>(count), MPI_UINT16_T,
                         HalfSumOp(), MPI_COMM_WORLD),
           "iwm.dist.allreduce");
-    for (size_t j = 0; j < count; ++j) data[i + j] = HalfToFloat(words[j]) * unscale * mean;
+    HalvesToFloats(words.data(), unscale * mean, data + i, count);
   }
 }
 

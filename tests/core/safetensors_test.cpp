@@ -2,9 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <vector>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -206,6 +208,56 @@ TEST(Half, RoundTripAndRounding) {
     if (((h >> 10) & 0x1F) == 0x1F && (h & 0x3FF)) continue;  // NaNs
     ASSERT_EQ(FloatToHalf(HalfToFloat(uint16_t(h))), h) << h;
   }
+}
+
+// The array conversions (8 at a time with F16C where the build has it) give the scalar
+// functions' bits: every half value, and float bit patterns over the whole range (normal,
+// subnormal, overflowing, ties), times a power-of-two scale; a tail shorter than 8 included.
+TEST(Half, ArraysMatchTheScalarConversions) {
+  std::vector<uint16_t> all(0x10000);
+  for (uint32_t h = 0; h < 0x10000; ++h) all[h] = uint16_t(h);
+  std::vector<float> f(all.size());
+  HalvesToFloats(all.data(), 1.0f, f.data(), f.size());
+  for (uint32_t h = 0; h < 0x10000; ++h) {
+    if (((h >> 10) & 0x1F) == 0x1F && (h & 0x3FF)) continue;  // NaNs: payloads may differ
+    const float want = HalfToFloat(uint16_t(h));
+    ASSERT_EQ(std::memcmp(&f[h], &want, 4), 0) << h;
+  }
+  std::vector<float> x;
+  for (uint64_t b = 0; b < (uint64_t{1} << 32); b += 4093) {  // about a million patterns
+    uint32_t w = static_cast<uint32_t>(b);
+    float v;
+    std::memcpy(&v, &w, 4);
+    if (!std::isnan(v)) x.push_back(v);
+  }
+  x.push_back(65520.0f);         // ties to even: rounds up to inf
+  x.push_back(65519.99f);        // the largest that rounds to 65504
+  x.push_back(2.98023224e-08f);  // half the smallest subnormal: ties to 0
+  x.resize(x.size() + 5, 1.5f);  // a tail
+  for (float scale : {1.0f, 0.0078125f, 1024.0f}) {
+    std::vector<uint16_t> h(x.size());
+    FloatsToHalves(x.data(), scale, h.data(), x.size());
+    size_t bad = 0;
+    for (size_t i = 0; i < x.size(); ++i) bad += h[i] != FloatToHalf(x[i] * scale);
+    EXPECT_EQ(bad, 0u) << "scale " << scale;
+  }
+  // The float16 sum: every pair of a sample of halves.
+  std::vector<uint16_t> a, b;
+  for (uint32_t i = 0; i < 0x10000; i += 7) {
+    for (uint32_t j = 0; j < 0x10000; j += 1531) {
+      a.push_back(uint16_t(i));
+      b.push_back(uint16_t(j));
+    }
+  }
+  std::vector<uint16_t> sum = b;
+  AddHalves(a.data(), sum.data(), sum.size());
+  size_t bad = 0;
+  for (size_t k = 0; k < a.size(); ++k) {
+    const float s = HalfToFloat(a[k]) + HalfToFloat(b[k]);
+    if (std::isnan(s)) continue;
+    bad += sum[k] != FloatToHalf(s);
+  }
+  EXPECT_EQ(bad, 0u);
 }
 
 }  // namespace
