@@ -133,8 +133,10 @@ void AllreduceHalf(float* data, size_t n, ReduceOp op) {
         "iwm.dist.allreduce");
   if (probe[1] != 0.0f) return AllreduceImpl(data, n, op, MPI_FLOAT);
   if (probe[0] == 0.0f) return;  // all zeros: the sum is zero, so is the mean
-  // 2^k with size * amax * 2^k <= 2^15.
-  const int k = static_cast<int>(std::floor(std::log2(32768.0 / (double(probe[0]) * g_size))));
+  // 2^k with size * amax * 2^k <= 2^15, k within +-120 so that 2^k and 2^-k are normal floats
+  // (gradients below 2^-105 are then lost to half's range, as any below 2^-24 of the scale).
+  const int k = std::clamp(
+      static_cast<int>(std::floor(std::log2(32768.0 / (double(probe[0]) * g_size)))), -120, 120);
   const float scale = std::ldexp(1.0f, k), unscale = std::ldexp(1.0f, -k);
   static std::vector<uint16_t> words;  // the bucket as float16 (main thread only)
   const size_t bucket = std::max<size_t>(1, g_bucket_bytes / sizeof(uint16_t));

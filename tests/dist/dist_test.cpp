@@ -126,6 +126,15 @@ TEST(Dist, AllreduceHalfIsNearTheSumAndTheSameOnEveryRank) {
     h = (h ^ w) * 1099511628211ull;
   }
   EXPECT_NO_THROW(CheckSame(static_cast<int64_t>(h), "test", "the float16 result"));
+  // Tiny and huge magnitudes keep a finite, normal scale.
+  for (float m : {1e-38f, 3e30f}) {
+    std::vector<float> t(16, m);
+    AllreduceHalf(t.data(), t.size(), ReduceOp::kMean);
+    for (float x : t) EXPECT_TRUE(std::isfinite(x)) << m;
+    if (Size() > 1 && m > 1) {
+      EXPECT_NEAR(t[0], m, m * 1e-3f);
+    }
+  }
   // Zeros stay zeros; a NaN goes through the float32 path (and stays a NaN).
   std::vector<float> z(10, 0.0f);
   AllreduceHalf(z.data(), z.size(), ReduceOp::kSum);
