@@ -16,6 +16,7 @@ namespace iwm::bind {
 inline constexpr const char* kScene = "iwm.sim.Scene";
 inline constexpr const char* kAssembly = "iwm.sim.Assembly";
 inline constexpr const char* kDemos = "iwm.sim.Demos";  // bind_sim_demos.cpp's
+inline constexpr const char* kPool = "iwm.sim.Pool";    // bind_sim.cpp's
 #ifdef IWM_HAVE_ASSETS
 inline constexpr const char* kAssetsAssembly = "iwm.assets.Assembly";  // bind_assets.cpp's
 #endif
@@ -36,5 +37,8 @@ std::shared_ptr<const sim::ContactAssembly> CheckAssembly(lua_State* L, int idx,
 void OpenSimScene(lua_State* L, int sim_table);
 // Registers the Demos type, iwm.sim.generate_demos and load_demos (bind_sim_demos.cpp).
 void OpenSimDemos(lua_State* L, int sim_table);
+// pool:reset_records() and pool:replay_resets(records) (bind_sim_records.cpp).
+int PoolResetRecords(lua_State* L);
+int PoolReplayResets(lua_State* L);
 
 }  // namespace iwm::bind
