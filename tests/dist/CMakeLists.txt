@@ -41,6 +41,9 @@ if(TARGET iwm)
     COMMAND $<TARGET_FILE:iwm> -e "if iwm.dist.rank() == 1 then local pid = io.open('/proc/self/stat'):read('n') os.execute('kill -9 ' .. pid) end iwm.dist.barrier()")
   iwm_add_mpi_test(lua.dist_test_mpi2 2 TIMEOUT 90
     COMMAND $<TARGET_FILE:iwm> ${IWM_SOURCE_DIR}/tests/lua/dist_test.lua)
+  # Three ranks decide alike whether a due checkpoint waits for an episode boundary.
+  iwm_add_mpi_test(dist_mpi3_out_of_step 3 TIMEOUT 90
+    COMMAND $<TARGET_FILE:iwm> ${IWM_SOURCE_DIR}/tests/dist/out_of_step_ranks.lua)
 endif()
 
 # iwm_add_dist_script_test(<name> <script.sh> <timeout s>): a test script of this folder run
