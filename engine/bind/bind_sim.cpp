@@ -49,6 +49,8 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <memory>
+#include <utility>
 
 #include "bind/bind_sim_scene.h"
 #include "bind/modules.h"
@@ -300,13 +302,19 @@ IWM_LUA_FN(l_pool_env) {
   return 1;
 }
 
-sim::InsertionEnv& CheckEnv(lua_State* L, const char* fname) {
+// The env at stack index 1 with its (open) pool.
+std::pair<std::shared_ptr<sim::EnvPool>, int> CheckEnvInPool(lua_State* L, const char* fname) {
   const auto& e = CheckShared<EnvRef>(L, 1, kEnv, fname);
-  const std::shared_ptr<sim::EnvPool> pool = e->pool.lock();
+  std::shared_ptr<sim::EnvPool> pool = e->pool.lock();
   IWM_CHECK(pool != nullptr, fname,
             ": the pool of this env was closed (pool:close(); expected "
             "an env of an open pool)");
-  return pool->env(e->index);
+  return {std::move(pool), e->index};
+}
+
+sim::InsertionEnv& CheckEnv(lua_State* L, const char* fname) {
+  const auto [pool, index] = CheckEnvInPool(L, fname);
+  return pool->env(index);  // the env lives while its pool's userdata does
 }
 
 const OptionKeys kSetResetKeys{"env:set_reset",
@@ -329,13 +337,12 @@ IWM_LUA_FN(l_env_set_reset) {
 IWM_LUA_FN(l_env_set_seed) {
   const char* fn = "env:set_seed";
   CheckArgCount(L, 2, 3, fn);
-  CheckEnv(L, fn);
-  const auto& e = CheckShared<EnvRef>(L, 1, kEnv, fn);
+  const auto [pool, index] = CheckEnvInPool(L, fn);
   const int64_t seed = CheckInteger(L, 2, fn, "seed");
   const int64_t stream = lua_isnoneornil(L, 3) ? 0 : CheckInteger(L, 3, fn, "stream");
   IWM_CHECK(seed >= 0 && stream >= 0, fn, ": seed and stream must be >= 0 (got ", seed, ", ",
             stream, ")");
-  e->pool.lock()->SeedEnv(e->index, static_cast<uint64_t>(seed), static_cast<uint64_t>(stream));
+  pool->SeedEnv(index, static_cast<uint64_t>(seed), static_cast<uint64_t>(stream));
   return 0;
 }
 

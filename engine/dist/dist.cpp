@@ -124,9 +124,13 @@ void AllreduceHalf(float* data, size_t n, ReduceOp op) {
   IWM_CHECK(data != nullptr || n == 0, "iwm.dist.allreduce: null data");
   if (g_size == 1) return;
   float amax = 0.0f;
-  for (size_t i = 0; i < n; ++i) amax = std::max(amax, std::fabs(data[i]));  // NaN: skipped
   bool finite = true;
-  for (size_t i = 0; i < n && finite; ++i) finite = std::isfinite(data[i]);
+  for (size_t i = 0; i < n; ++i) {
+    if (!std::isfinite(data[i]))
+      finite = false;
+    else
+      amax = std::max(amax, std::fabs(data[i]));
+  }
   // The largest magnitude of all ranks, and whether any rank holds a NaN or an infinity.
   float probe[2] = {amax, finite ? 0.0f : 1.0f};
   Check(MPI_Allreduce(MPI_IN_PLACE, probe, 2, MPI_FLOAT, MPI_MAX, MPI_COMM_WORLD),

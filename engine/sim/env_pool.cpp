@@ -141,17 +141,10 @@ void EnvPool::ReplayResets(const std::vector<ResetRecord>& records) {
     IWM_CHECK(records[i].has_camera_rng || !camera_, "pool:replay_resets: record ", i + 1,
               " has no camera stream, but this pool renders (expected the records of a pool "
               "with a camera)");
-  // A record's distribution is checked as env:set_reset checks one: on a bad one every env
-  // keeps the distribution it had.
-  std::vector<ResetSpec> before;
-  for (const auto& e : envs_) before.push_back(e->reset_spec());
-  try {
-    for (size_t i = 0; i < records.size(); ++i) envs_[i]->SetReset(records[i].spec);
-  } catch (...) {
-    for (size_t i = 0; i < envs_.size(); ++i) envs_[i]->SetReset(before[i]);
-    throw;
-  }
+  // Every record's distribution is checked as env:set_reset checks one before any env changes.
+  for (size_t i = 0; i < records.size(); ++i) envs_[i]->CheckReset(records[i].spec);
   for (size_t i = 0; i < records.size(); ++i) {
+    envs_[i]->SetReset(records[i].spec);
     envs_[i]->rng() = records[i].env_rng;
     if (camera_) camera_->rng(static_cast<int>(i)) = records[i].camera_rng;
   }
@@ -161,7 +154,7 @@ void EnvPool::ReplayResets(const std::vector<ResetRecord>& records) {
 void EnvPool::SeedEnv(int i, uint64_t seed, uint64_t stream) {
   InsertionEnv& e = env(i);
   e.rng() = Rng(seed, stream);
-  if (camera_) camera_->rng(i) = e.rng().Split(0xCA3E7A);
+  if (camera_) camera_->rng(i) = PoolCamera::NoiseStream(e.rng());
 }
 
 void EnvPool::AfterStep(int i) {

@@ -131,7 +131,7 @@ PoolCamera::PoolCamera(std::shared_ptr<const render::DepthCamera> camera,
   depth_.assign(envs.size() * camera_->num_pixels(), camera_->config().invalid_depth);
   final_depth_ = depth_;
   const Rng root(seed);
-  for (size_t i = 0; i < envs.size(); ++i) rngs_.push_back(root.Split(i).Split(0xCA3E7A));
+  for (size_t i = 0; i < envs.size(); ++i) rngs_.push_back(NoiseStream(root.Split(i)));
 }
 
 PoolCamera::~PoolCamera() = default;

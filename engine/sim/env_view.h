@@ -40,6 +40,8 @@ class PoolCamera {
   const render::DepthCamera& camera() const { return *camera_; }
   // Env i's noise stream (drawn from only when the camera's noise model is on).
   Rng& rng(int i) { return rngs_[i]; }
+  // The noise stream of an env whose own stream starts as env_stream (a child of it).
+  static Rng NoiseStream(const Rng& env_stream) { return env_stream.Split(0xCA3E7A); }
 
  private:
   struct Views;

@@ -48,7 +48,7 @@ InsertionEnv::InsertionEnv(std::shared_ptr<const SceneConfig> cfg,
 
 InsertionEnv::~InsertionEnv() = default;
 
-void InsertionEnv::SetReset(const ResetSpec& r) {
+void InsertionEnv::CheckReset(const ResetSpec& r) const {
   const double hardest = asm_->disassembly_dist + cfg_->reset_extra_height;
   ResetSpec c = r;
   if (c.disp_max < 0) c.disp_max = hardest;
@@ -57,6 +57,10 @@ void InsertionEnv::SetReset(const ResetSpec& r) {
             c.disp_min, " and ", c.disp_max, ")");
   IWM_CHECK(c.disp_max <= 0.5, "env:set_reset: disp_max must be <= 0.5 m (got ", c.disp_max, ")");
   IWM_CHECK(c.xy_noise <= 0.1, "env:set_reset: xy_noise must be <= 0.1 m (got ", c.xy_noise, ")");
+}
+
+void InsertionEnv::SetReset(const ResetSpec& r) {
+  CheckReset(r);
   reset_ = r;
 }
 

@@ -48,6 +48,8 @@ class InsertionEnv {
   InsertionEnv& operator=(const InsertionEnv&) = delete;
 
   void SetReset(const ResetSpec& r);
+  // SetReset's checks alone (a named error for a distribution SetReset would refuse).
+  void CheckReset(const ResetSpec& r) const;
   const ResetSpec& reset_spec() const { return reset_; }
   void SetDemos(std::shared_ptr<const DemoSet> demos) { demos_ = std::move(demos); }
 

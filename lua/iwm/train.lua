@@ -192,9 +192,10 @@ function train.run(o)
   local loop = o.loop
   local exact = loop ~= nil and loop.exact == true and type(loop.envs) == "table" and #loop.envs == n
                 and type(loop.ranges) == "table" and #loop.ranges == n
+  local step = o.start_step or 0
   local prop
   if exact then
-    if log and loop.partial_row then log:drop_train_rows((o.start_step or 0) * ranks) end
+    if log and loop.partial_row then log:drop_train_rows(step * ranks) end
     prop = pool:replay_resets(loop.envs)
     -- Each env's reset distribution as it was (an env takes its curriculum's new range when
     -- its own episode moved it, so envs of one assembly may differ).
@@ -214,7 +215,6 @@ function train.run(o)
     prop = pool:reset()
     agent:observe{obs = train.observe(pool, layout, prop), first = fill(n, true), prior = prior}
   end
-  local step = o.start_step or 0
   local prev_r, ep_return, ep_len, ep_success = fill(n, 0), fill(n, 0), fill(n, 0), fill(n, false)
   local episodes, rows = 0, {}
   -- The last 50 episodes' successes, the last evaluation and the update statistics of the
