@@ -5,6 +5,7 @@
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/op_util.h"
 #include "nn/parallel.h"
 
 namespace iwm::nn {
@@ -27,6 +28,20 @@ int ParamStore::Add(const std::string& name, std::vector<int64_t> shape, int gro
 void ParamStore::Allocate() {
   value_.assign(total_, 0.0f);
   grad_.assign(total_, 0.0f);
+  views_.clear();
+  views_.reserve(params_.size());
+  for (const ParamInfo& p : params_) {
+    const int64_t rows = p.shape.size() >= 2 ? p.shape[0] : 1;
+    const int64_t cols = rows > 0 ? int64_t(p.size) / rows : 0;
+    views_.emplace_back(p.name, p.shape, value_.data() + p.offset, grad_.data() + p.offset, rows,
+                        cols);
+  }
+}
+
+ParameterSet ParamStore::Parameters(const std::string& prefix) {
+  ParameterSet s;
+  for (size_t i = 0; i < views_.size(); ++i) s.Add(views_[i], prefix + params_[i].name);
+  return s;
 }
 
 void ParamStore::ZeroGrad() {
@@ -55,7 +70,8 @@ void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<
                       int simnorm_dim, int group) {
   store_ = store;
   layers_ = std::move(layers);
-  IWM_CHECK(layers_.size() <= size_t(MlpBlockCache::kMaxLayers), "MlpBlock: too many layers");
+  IWM_CHECK(layers_.size() <= size_t(MlpBlockCache::kMaxLayers), "MlpBlock: ", layers_.size(),
+            " layers (expected at most ", MlpBlockCache::kMaxLayers, ")");
   simnorm_dim_ = simnorm_dim;
   ids_.clear();
   for (size_t i = 0; i < layers_.size(); ++i) {
@@ -170,8 +186,8 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
   return c.a[nl];
 }
 
-void MlpBlock::Backward(MlpBlockCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask,
-                        int dx_col0) {
+void MlpBlock::Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool param_grads,
+                        Mat* dx, bool use_mask, int dx_col0) {
   const int nl = static_cast<int>(layers_.size());
   const int n = static_cast<int>(c.a[0].rows());
   Mat* cur = &c.d0;
@@ -208,6 +224,54 @@ void MlpBlock::Backward(MlpBlockCache& c, const Mat& dy, bool param_grads, Mat* 
       MatMulAB(n, cols, l.out, d.data(), l.out, W.data() + dx_col0, l.in, 0.0f, dx->data(), cols);
     }
   }
+}
+
+// ---------------- MlpBlockOp ----------------
+namespace {
+struct MlpOpState : OpState {
+  MlpBlock* block = nullptr;
+  MlpBlockCache cache;
+  Mat dx;
+  bool mask = false, param_grads = false;
+};
+
+void MlpBlockBackward(Tape& t, Node& n) {
+  auto& st = static_cast<MlpOpState&>(*n.state);
+  const bool dx = detail::Needs(t, n, 0);
+  st.block->Backward(st.cache, n.grad.map(), st.param_grads, dx ? &st.dx : nullptr, st.mask);
+  if (dx) detail::Accum(t, n, 0, st.dx);
+}
+}  // namespace
+
+Var MlpBlockOp(MlpBlock& block, const Var* in, size_t n, Rng* dropout_rng, float p) {
+  IWM_CHECK(n >= 1 && in[0].valid(), "nn.mlp: input is an empty Var");
+  const Tensor& x = in[0].value();
+  IWM_CHECK(x.cols() == block.in_dim(), "nn.mlp: input has ", x.cols(), " features (expected ",
+            block.in_dim(), ")");
+  Tape& t = *in[0].tape;
+  size_t need = 0;
+  for (size_t k = 1; k < n; ++k) need += in[k].requires_grad() ? 1 : 0;
+  IWM_CHECK(need == 0 || need == n - 1, "nn.mlp: ", need, " of its ", n - 1,
+            " parameters need gradients (expected all or none: freeze a block as a whole)");
+  Node& node = t.NewNode("mlp", MlpBlockBackward, in, n);
+  auto* st = dynamic_cast<MlpOpState*>(node.state.get());
+  if (st == nullptr) {
+    node.state = std::make_unique<MlpOpState>();
+    st = static_cast<MlpOpState*>(node.state.get());
+  }
+  st->block = &block;
+  st->param_grads = need > 0;
+  const int rows = static_cast<int>(x.rows());
+  st->cache.Input(rows, block.in_dim()) = x.map();
+  st->mask = dropout_rng != nullptr && p > 0.0f;
+  if (st->mask) {
+    st->cache.mask.resize(rows, block.first_out());
+    DropoutMask(*dropout_rng, p, &st->cache.mask);
+  }
+  const Mat& y = block.Forward(st->cache, st->mask);
+  node.value.Resize(y.rows(), y.cols());
+  node.value.map() = y;
+  return t.VarOf(node);
 }
 
 }  // namespace iwm::nn

@@ -9,6 +9,10 @@
 //    iwm.nn's Mlp and this block compute the same function.
 //  - MlpBlockCache: the activations of one forward call, reused across calls of the same shape
 //    (Eigen resize is a no-op for an unchanged shape, so steady-state calls do not allocate).
+//  - MlpBlockOp: a whole MlpBlock as one op of the tape (iwm.nn's Mlp is an MlpBlock run
+//    through it), so the tape and the world model run the same block code.
+// A ParamStore's parameters are also nn::Parameters (views of its buffers, Parameter(i)), so
+// the tape, Adam, clipping and checkpoints of parameter sets work on a store's memory.
 // Matrices are row-major batch x features, float32. Threading: a forward/backward call may
 // split its products (nn::Gemm) and row passes over core's ThreadPool (nn/parallel.h);
 // distinct caches may be used from distinct threads.
@@ -20,6 +24,8 @@
 #include <vector>
 
 #include "nn/kernels.h"
+#include "nn/parameter.h"
+#include "nn/tape.h"
 
 namespace iwm {
 class Rng;
@@ -44,6 +50,9 @@ struct ParamInfo {
 
 class ParamStore {
  public:
+  ParamStore() = default;
+  ParamStore(const ParamStore&) = delete;  // its Parameters are views of its buffers
+  ParamStore& operator=(const ParamStore&) = delete;
   // Declares a parameter; returns its index. Call before Allocate().
   int Add(const std::string& name, std::vector<int64_t> shape, int group = 0);
   void Allocate();
@@ -56,9 +65,15 @@ class ParamStore {
   const FloatBuf& values() const { return value_; }
   void ZeroGrad();
   int Find(const std::string& name) const;  // -1 if absent
+  // Parameter i as views of its value and gradient (after Allocate; PyTorch shape [d0, ...]
+  // laid out d0 x the rest, a 1-D [n] as 1 x n, as nn layers lay theirs out).
+  Parameter& param(int i) { return views_[i]; }
+  // Every parameter as views, named prefix + its name.
+  ParameterSet Parameters(const std::string& prefix = "");
 
  private:
   std::vector<ParamInfo> params_;
+  std::vector<Parameter> views_;
   FloatBuf value_, grad_;
   size_t total_ = 0;
 };
@@ -70,7 +85,7 @@ struct LayerSpec {
 };
 
 struct MlpBlockCache {
-  static constexpr int kMaxLayers = 6;
+  static constexpr int kMaxLayers = 16;
   std::vector<Mat> a;     // a[0] input, a[i+1] output of layer i
   std::vector<Mat> u;     // post-LayerNorm pre-activation (Mish layers)
   std::vector<Mat> e;     // exp(min(u, 20)) (Mish layers)
@@ -101,8 +116,8 @@ class MlpBlock {
   // input gradient into *dx if non-null.
   // With dx_col0 > 0 only the input-gradient columns [dx_col0, in) are formed (dx is
   // n x (in - dx_col0)); each is the same product as in the full dx.
-  void Backward(MlpBlockCache& c, const Mat& dy, bool param_grads, Mat* dx, bool use_mask = false,
-                int dx_col0 = 0);
+  void Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool param_grads, Mat* dx,
+                bool use_mask = false, int dx_col0 = 0);
 
   int in_dim() const { return layers_.front().in; }
   int out_dim() const { return layers_.back().out; }
@@ -127,5 +142,13 @@ class MlpBlock {
 
 // Fills m (rows x cols) with an inverted-dropout keep mask (nn/kernels.h DropoutMask).
 void DropoutMask(Rng& rng, float p, Mat* m);
+
+// block's forward on the tape of in[0] (x, rows x block.in_dim()); in[1..n) are the leaves
+// of the block's parameters (Tape::Param of its store's views, all needing gradients or
+// none). With dropout_rng, layer 0 gets a dropout-p mask (one DropoutMask draw per call).
+// Backward is block.Backward from the activations the node keeps. The block must outlive
+// the recording.
+Var MlpBlockOp(MlpBlock& block, const Var* in, size_t n, Rng* dropout_rng = nullptr,
+               float p = 0.0f);
 
 }  // namespace iwm::nn

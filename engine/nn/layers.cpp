@@ -164,66 +164,50 @@ void LayerNorm::CollectParameters(ParameterSet& out, const std::string& prefix) 
   out.Add(bias, prefix + "bias");
 }
 
-// ---- NormedLinear ----
-NormedLinear::NormedLinear(int64_t in, int64_t out, Act act_in, float p, Rng& rng)
-    : linear(in, out, rng), ln(out), act(act_in), dropout(p) {
-  IWM_CHECK(p >= 0.0f && p < 1.0f, "nn.normed_linear: dropout ", p,
-            " out of range (expected [0, 1))");
-}
-
-Var NormedLinear::Forward(Var x, const Ctx& ctx) {
-  Var y = linear.Forward(x, ctx);
-  y = Dropped(y, dropout, ctx, "normed_linear");
-  Tape& t = *y.tape;
-  return NormThenAct(y, t.Param(ln.weight, ctx.frozen), t.Param(ln.bias, ctx.frozen), act,
-                     ln.dim());
-}
-
-void NormedLinear::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  linear.CollectParameters(out, prefix);
-  ln.CollectParameters(out, prefix + "ln.");
-}
-
 // ---- Mlp ----
 Mlp::Mlp(const MlpConfig& config, Rng& rng) : config_(config) {
   CheckDims("mlp", config.in, config.out);
   IWM_CHECK(config.dropout >= 0.0f && config.dropout < 1.0f, "nn.mlp: dropout ", config.dropout,
             " out of range (expected [0, 1))");
+  IWM_CHECK(config.out_act != Act::kSimNorm || config.out % 8 == 0,
+            "nn.mlp: SimNorm output needs a multiple of 8 features (got ", config.out, ")");
+  std::vector<LayerSpec> layers;
   int64_t in = config.in;
-  for (size_t i = 0; i < config.hidden.size(); ++i) {
-    hidden_.push_back(std::make_unique<NormedLinear>(in, config.hidden[i], Act::kMish,
-                                                     i == 0 ? config.dropout : 0.0f, rng));
-    in = config.hidden[i];
+  for (int64_t h : config.hidden) {
+    CheckDims("mlp", in, h);
+    layers.push_back({int(in), int(h), true, Act::kMish});
+    in = h;
   }
-  if (config.out_act == Act::kNone) {
-    last_linear_ = std::make_unique<Linear>(
-        in, config.out, rng, config.zero_init_output ? LinearInit::kZero : LinearInit::kNormal002);
-  } else {
-    last_normed_ = std::make_unique<NormedLinear>(in, config.out, config.out_act, 0.0f, rng);
-    if (config.zero_init_output) last_normed_->linear.weight.value.SetZero();
-  }
-  if (config.out_act == Act::kSimNorm) {
-    IWM_CHECK(config.out % 8 == 0, "nn.mlp: SimNorm output needs a multiple of 8 features (got ",
-              config.out, ")");
-  }
+  const bool normed = config.out_act != Act::kNone;
+  layers.push_back({int(in), int(config.out), normed,
+                    normed && config.out_act != Act::kTanh ? config.out_act : Act::kNone});
+  block_.Create(&store_, "", std::move(layers), 8);
+  store_.Allocate();
+  // A zeroed normed output layer still draws its weights first (iwm.nn always did).
+  block_.Init(rng, config.zero_init_output && !normed);
+  if (config.zero_init_output && normed) store_.param(block_.ids().back().w).value.SetZero();
 }
 
 Var Mlp::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.mlp: input has ", x.valid() ? x.cols() : 0,
             " features (expected ", config_.in, ")");
-  for (auto& h : hidden_) x = h->Forward(x, ctx);
-  return last_linear_ ? last_linear_->Forward(x, ctx) : last_normed_->Forward(x, ctx);
+  Tape& t = *x.tape;
+  Var in[1 + 4 * MlpBlockCache::kMaxLayers];
+  size_t n = 0;
+  in[n++] = x;
+  for (size_t i = 0; i < store_.params().size(); ++i) {
+    in[n++] = t.Param(store_.param(int(i)), ctx.frozen);
+  }
+  const bool drop = ctx.train && config_.dropout > 0.0f && !config_.hidden.empty();
+  IWM_CHECK(!drop || ctx.rng != nullptr,
+            "nn.mlp: dropout in training mode needs an Rng (Ctx::rng)");
+  Var y = MlpBlockOp(block_, in, n, drop ? ctx.rng : nullptr, config_.dropout);
+  return config_.out_act == Act::kTanh ? Tanh(y) : y;
 }
 
 void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  for (size_t i = 0; i < hidden_.size(); ++i) {
-    hidden_[i]->CollectParameters(out, prefix + std::to_string(i) + ".");
-  }
-  const std::string last = prefix + std::to_string(hidden_.size()) + ".";
-  if (last_linear_) {
-    last_linear_->CollectParameters(out, last);
-  } else {
-    last_normed_->CollectParameters(out, last);
+  for (size_t i = 0; i < store_.params().size(); ++i) {
+    out.Add(store_.param(int(i)), prefix + store_.params()[i].name);
   }
 }
 

@@ -1,7 +1,8 @@
 // Layers with the TD-MPC2 conventions (tdmpc2.md section 2): Linear (N(0, 0.02) weights,
-// zero bias; zero-init option), Conv2d (PyTorch default uniform init), LayerNorm,
-// NormedLinear (linear -> dropout -> layer norm -> activation), Mlp (TD-MPC2's mlp()),
-// and Ensemble (K identical Mlps evaluated as one batched op, outputs side by side).
+// zero bias; zero-init option), Conv2d (PyTorch default uniform init), LayerNorm, Mlp
+// (TD-MPC2's mlp(): NormedLinear layers, linear -> dropout -> layer norm -> activation, as
+// the world model's MlpBlock), and Ensemble (K identical Mlps evaluated as one batched op,
+// outputs side by side).
 // Every layer's Forward records onto the tape of its input Var: with a grad-enabled tape
 // it is the training path, with SetGradEnabled(false) the allocation-free inference path.
 // Parameter names follow PyTorch's state_dict of the same module (see parameter.h).
@@ -13,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "nn/block.h"
 #include "nn/ops.h"
 #include "nn/parameter.h"
 #include "nn/tape.h"
@@ -102,18 +104,6 @@ class LayerNorm : public Module {
   int64_t dim_, groups_;
 };
 
-// y = act(LayerNorm(Dropout_p(W x + b))). Names: weight, bias, ln.weight, ln.bias.
-class NormedLinear : public Module {
- public:
-  NormedLinear(int64_t in, int64_t out, Act act, float dropout, Rng& rng);
-  Var Forward(Var x, const Ctx& ctx = {}) override;
-  void CollectParameters(ParameterSet& out, const std::string& prefix) override;
-  Linear linear;
-  LayerNorm ln;
-  Act act;
-  float dropout;
-};
-
 // TD-MPC2's mlp(in, hidden, out, act, dropout): hidden layers NormedLinear + Mish, dropout
 // only on the first; the last layer a plain Linear when out_act is kNone, else
 // NormedLinear(out_act) (Linear -> LN -> act, e.g. SimNorm). Names "0.weight",
@@ -127,6 +117,8 @@ struct MlpConfig {
   bool zero_init_output = false;  // zero the last layer's weight (reward and Q heads)
 };
 
+// It is the world model's own block (nn/block.h MlpBlock on a ParamStore of its own), run on
+// the tape as one MlpBlockOp node; a tanh output is a Tanh op after it.
 class Mlp : public Module {
  public:
   Mlp(const MlpConfig& config, Rng& rng);
@@ -134,12 +126,12 @@ class Mlp : public Module {
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   const MlpConfig& config() const { return config_; }
   size_t num_layers() const { return config_.hidden.size() + 1; }
+  MlpBlock& block() { return block_; }
 
  private:
   MlpConfig config_;
-  std::vector<std::unique_ptr<NormedLinear>> hidden_;
-  std::unique_ptr<NormedLinear> last_normed_;  // when out_act != kNone
-  std::unique_ptr<Linear> last_linear_;        // when out_act == kNone
+  ParamStore store_;
+  MlpBlock block_;
 };
 
 // K independent Mlps of one config, evaluated as one batched op. The input [B, in] is shared

@@ -12,6 +12,13 @@ Parameter::Parameter(std::string name_in, std::vector<int64_t> shape_in, int64_t
             ShapeString(shape), " does not fill ", rows, " x ", cols);
 }
 
+Parameter::Parameter(std::string name_in, std::vector<int64_t> shape_in, float* v, float* g,
+                     int64_t rows, int64_t cols)
+    : name(std::move(name_in)),
+      shape(std::move(shape_in)),
+      value(Tensor::View(v, rows, cols)),
+      grad(Tensor::View(g, rows, cols)) {}
+
 void ParameterSet::Add(Module& module, const std::string& prefix) {
   module.CollectParameters(*this, prefix);
 }

@@ -1,5 +1,6 @@
 // Parameter and ParameterSet: the learnable tensors of a network and named views of them.
-// A Parameter owns its value and its gradient (same 2-D layout) and carries its PyTorch
+// A Parameter holds its value and its gradient (same 2-D layout), either its own or views
+// into a ParamStore's flat buffers (nn/block.h: the store's Parameter(i)), and carries its PyTorch
 // shape for checkpoints: a linear weight is [out, in] stored as out x in; a conv weight
 // [out, in, kh, kw] is stored as out x (in*kh*kw); a bias [n] is 1 x n; an ensemble of K
 // linear layers holds weight [K, out, in] as (K*out) x in and bias [K, out] as 1 x (K*out).
@@ -22,8 +23,13 @@ class Module;
 struct Parameter {
   // rows*cols must equal the product of shape.
   Parameter(std::string name, std::vector<int64_t> shape, int64_t rows, int64_t cols);
-  Parameter(const Parameter&) = default;
+  // Views of rows x cols floats at value and grad (owned elsewhere: a ParamStore).
+  Parameter(std::string name, std::vector<int64_t> shape, float* value, float* grad, int64_t rows,
+            int64_t cols);
+  Parameter(const Parameter&) = default;  // a copy owns its tensors (even of a view)
   Parameter& operator=(const Parameter&) = default;
+  Parameter(Parameter&&) = default;  // a moved view stays a view
+  Parameter& operator=(Parameter&&) = default;
 
   std::string name;            // local name inside its module ("weight", "ln.bias")
   std::vector<int64_t> shape;  // PyTorch shape, for checkpoints

@@ -50,6 +50,11 @@ struct Var {
 // ---- internals shared by the op implementations (nn/ops*.cpp) ----
 struct Node;
 using BackwardFn = void (*)(Tape& tape, Node& node);
+// What an op keeps between its forward and backward beyond Tensors (a fused block's
+// activations): it lives in the node, so the next recording's op at that place reuses it.
+struct OpState {
+  virtual ~OpState() = default;
+};
 
 struct Node {
   const char* op = "";                // op name, for messages
@@ -62,6 +67,7 @@ struct Node {
   Parameter* param = nullptr;         // leaf parameter: gradient goes to param->grad
   Tensor aux[3];                      // what the backward needs (masks, statistics, ...)
   std::vector<Tensor> scratch;        // per-worker buffers (im2col, partial sums)
+  std::unique_ptr<OpState> state;     // an op's own buffers (MlpBlockOp), reused
   float f[4] = {0, 0, 0, 0};          // op attributes
   int64_t i[4] = {0, 0, 0, 0};
   bool requires_grad = false;

@@ -10,7 +10,9 @@
 
 namespace iwm::nn {
 
-void Tensor::Free::operator()(float* p) const { std::free(p); }
+void TensorFree::operator()(float* p) const {
+  if (owned) std::free(p);
+}
 
 Tensor::Tensor(int64_t rows, int64_t cols) {
   Resize(rows, cols);
@@ -34,6 +36,15 @@ Tensor Tensor::FromVector(int64_t rows, int64_t cols, const std::vector<float>& 
   return t;
 }
 
+Tensor Tensor::View(float* data, int64_t rows, int64_t cols) {
+  Tensor t;
+  t.data_ = std::unique_ptr<float[], Free>(data, Free{false});
+  t.rows_ = rows;
+  t.cols_ = cols;
+  t.capacity_ = rows * cols;
+  return t;
+}
+
 Tensor::Tensor(const Tensor& other) { CopyFrom(other); }
 
 Tensor& Tensor::operator=(const Tensor& other) {
@@ -53,8 +64,10 @@ Tensor::Tensor(Tensor&& o) noexcept
   o.c_ = o.h_ = o.w_ = 0;
 }
 
-Tensor& Tensor::operator=(Tensor&& o) noexcept {
-  if (this != &o) {
+Tensor& Tensor::operator=(Tensor&& o) {
+  if (is_view()) {
+    CopyFrom(o);  // a view keeps its memory: assigning to it writes the values there
+  } else if (this != &o) {
     data_ = std::move(o.data_);
     rows_ = o.rows_;
     cols_ = o.cols_;
@@ -70,6 +83,7 @@ Tensor& Tensor::operator=(Tensor&& o) noexcept {
 
 void Tensor::Reserve(int64_t n) {
   if (n <= capacity_) return;
+  IWM_CHECK(!is_view(), "nn.tensor: a view of ", capacity_, " floats cannot grow to ", n);
   // Round up to a whole cache line; aligned_alloc needs a multiple of the alignment.
   const int64_t cap = (n + 15) / 16 * 16;
   void* p = std::aligned_alloc(64, static_cast<size_t>(cap) * sizeof(float));
@@ -83,6 +97,8 @@ void Tensor::Reserve(int64_t n) {
 void Tensor::Resize(int64_t rows, int64_t cols) {
   IWM_CHECK(rows >= 0 && cols >= 0, "nn.tensor: negative shape (got ", rows, " x ", cols, ")");
   if (rows * cols > capacity_) {
+    IWM_CHECK(!is_view(), "nn.tensor: a view of ", capacity_, " floats cannot grow to ",
+              rows * cols);
     data_.reset();
     capacity_ = 0;
     rows_ = cols_ = 0;

@@ -2,6 +2,9 @@
 // is batch x (C*H*W) with its (C, H, W) recorded beside. Storage is 64-byte aligned and has
 // a capacity: Resize within the capacity never allocates, so buffers sized once (tape
 // nodes, scratch, planner batches) are reused step after step without touching the heap.
+// A view (Tensor::View) reads and writes memory it does not own (a parameter inside a
+// ParamStore's flat buffer): it can be reshaped within its size, never grown; a copy of a
+// view is an ordinary owning tensor.
 // Owner: nn. Threading: a Tensor is a plain value; concurrent reads are fine, writes are
 // the owner's business. Units: none (numbers of the network).
 #pragma once
@@ -22,6 +25,12 @@ using Stride = Eigen::OuterStride<>;
 using StridedMap = Eigen::Map<Matrix, 0, Stride>;
 using ConstStridedMap = Eigen::Map<const Matrix, 0, Stride>;
 
+// Frees a Tensor's storage unless the Tensor is a view.
+struct TensorFree {
+  bool owned = true;
+  void operator()(float* p) const;
+};
+
 class Tensor {
  public:
   Tensor() = default;
@@ -30,11 +39,13 @@ class Tensor {
   static Tensor Image(int64_t n, int c, int h, int w);
   // rows x cols filled from values (row-major); values.size() must equal rows*cols.
   static Tensor FromVector(int64_t rows, int64_t cols, const std::vector<float>& values);
+  // rows x cols over data (not owned; it must outlive the view and hold rows*cols floats).
+  static Tensor View(float* data, int64_t rows, int64_t cols);
 
   Tensor(const Tensor& other);
   Tensor& operator=(const Tensor& other);  // copies, reusing capacity
   Tensor(Tensor&& other) noexcept;
-  Tensor& operator=(Tensor&& other) noexcept;
+  Tensor& operator=(Tensor&& other);  // into a view: copies (throws if too big)
   ~Tensor() = default;
 
   int64_t rows() const { return rows_; }
@@ -42,6 +53,7 @@ class Tensor {
   int64_t size() const { return rows_ * cols_; }
   bool empty() const { return size() == 0; }
   int64_t capacity() const { return capacity_; }
+  bool is_view() const { return !data_.get_deleter().owned; }
 
   // Image shape; 0 when the tensor is not an image batch.
   bool is_image() const { return c_ > 0; }
@@ -93,9 +105,7 @@ class Tensor {
   std::vector<float> ToVector() const;
 
  private:
-  struct Free {
-    void operator()(float* p) const;
-  };
+  using Free = TensorFree;
   std::unique_ptr<float[], Free> data_;
   int64_t rows_ = 0, cols_ = 0, capacity_ = 0;
   int c_ = 0, h_ = 0, w_ = 0;

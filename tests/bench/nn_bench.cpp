@@ -6,6 +6,8 @@
 //   conv stack fwd+bwd (TD-MPC2's 4 convs, 32 channels) on 256 images 1x96x96
 //     reference: the same im2col GEMM shapes, chunk by chunk, raw Eigen, 1 thread
 //   layer norm and SimNorm fwd+bwd on 256 x 512
+//   TD-MPC2's Q head as an iwm.nn Mlp (518 -> 512 -> 512 -> 101, LN Mish, dropout 0.01 on
+//     the first layer) fwd+bwd on 768 rows (H x B of the 5M update), 1 and 2 threads
 //     reference: one fused element-wise pass y = 2x + 1 over the same data ("one pass")
 // Run: build/tests/bench/nn_bench [--benchmark_filter=...]
 #include <benchmark/benchmark.h>
@@ -46,6 +48,20 @@ void Rate(benchmark::State& state, double flops_per_iter, long faults) {
                          benchmark::Counter::kIs1000);
   state.counters["faults/iter"] =
       static_cast<double>(faults) / std::max<int64_t>(1, state.iterations());
+}
+
+// Times step() (one warm-up call first), keeping the tape's input gradient alive, and reports
+// the rates of flops_per_iter.
+template <class Step>
+void TapeSteps(benchmark::State& state, Tape& t, Step& step, double flops_per_iter) {
+  step();
+  const long f0 = MinorFaults();
+  StartCpu();
+  for (auto _ : state) {
+    step();
+    benchmark::DoNotOptimize(t.Grad(Var{&t, 0}).data());
+  }
+  Rate(state, flops_per_iter, MinorFaults() - f0);
 }
 
 void Randomise(Tensor& t, Rng& rng) {
@@ -240,14 +256,7 @@ void BM_RowOpFwdBwd(benchmark::State& state) {
     Var y = kLayerNorm ? ln.Forward(in) : SimNorm(in, 8);
     t.Backward(y, seed);
   };
-  step();
-  const long f0 = MinorFaults();
-  StartCpu();
-  for (auto _ : state) {
-    step();
-    benchmark::DoNotOptimize(t.Grad(Var{&t, 0}).data());
-  }
-  Rate(state, (kLayerNorm ? 20.0 : 10.0) * x.size(), MinorFaults() - f0);
+  TapeSteps(state, t, step, (kLayerNorm ? 20.0 : 10.0) * x.size());
   // Forward reads x, writes y; backward reads x (or y), dy, writes dx: 5 tensor passes,
   // plus the input copy onto the tape (read + write).
   state.counters["GB/s"] =
@@ -269,6 +278,28 @@ BENCHMARK(BM_RowOpFwdBwd<false>)
     ->Arg(2)
     ->Unit(benchmark::kMicrosecond)
     ->UseRealTime();
+
+// ---- an Mlp (the world model's Q head) on the tape ----
+void BM_MlpFwdBwd(benchmark::State& state) {
+  TuneAllocator();
+  const int threads = static_cast<int>(state.range(0));
+  SetGlobalThreads(threads);
+  Rng rng(7);
+  Mlp q({518, {512, 512}, 101, Act::kNone, 0.01f}, rng);
+  Tensor x(768, 518), seed(768, 101);
+  Randomise(x, rng), Randomise(seed, rng);
+  Rng drop(8);
+  Tape t;
+  auto step = [&] {
+    t.Reset();
+    Var y = q.Forward(t.Input(x, true), Ctx{true, &drop});
+    t.Backward(y, seed);
+  };
+  TapeSteps(state, t, step, 6.0 * 768 * (518 * 512 + 512 * 512 + 512 * 101));
+  state.SetLabel("Q head 518-512-512-101, 768 rows, " + std::to_string(threads) + " thread(s)");
+  SetGlobalThreads(1);
+}
+BENCHMARK(BM_MlpFwdBwd)->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace
 }  // namespace iwm::nn

@@ -213,11 +213,11 @@ TEST_F(NnGradCheck, Layers) {
   Perturb(lin, rng);
   GradCheck("Linear", All(lin), [&](Tape& t) { return lin.Forward(t.Input(in)); });
 
-  NormedLinear nl(6, 8, Act::kMish, 0.2f, rng);
-  Perturb(nl, rng);
-  GradCheck("NormedLinear (train, dropout)", All(nl), [&](Tape& t) {
+  Mlp mt({6, {8}, 4, Act::kTanh, 0.2f}, rng);
+  Perturb(mt, rng);
+  GradCheck("Mlp tanh (train, dropout)", All(mt), [&](Tape& t) {
     Rng r(11);
-    return nl.Forward(t.Input(in), Ctx{true, &r, false});
+    return mt.Forward(t.Input(in), Ctx{true, &r, false});
   });
 
   Mlp mlp({6, {8, 8}, 16, Act::kSimNorm, 0.1f}, rng);

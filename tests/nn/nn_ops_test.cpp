@@ -1,6 +1,6 @@
-// Values, contracts and error messages of the nn layer: tensors, tape reuse and inference
+// Values, contracts and error messages of the nn layer: tensors (and views), tape reuse and inference
 // mode, op values against hand computations, layer conventions (init, names, shapes,
-// ensemble = K Mlps), Adam against the PyTorch update rule, clipping, Polyak, checkpoints
+// ensemble = K Mlps, a ParamStore's Parameter views, the MlpBlock tape op), Adam against the PyTorch update rule, clipping, Polyak, checkpoints
 // (round trip and exact mismatch messages), dropout and shift augmentation.
 #include <gtest/gtest.h>
 
@@ -44,6 +44,91 @@ TEST(NnTensor, ResizeWithinCapacityKeepsStorage) {
   EXPECT_EQ(t.ShapeString(), "[2, 1x4x4]");
   ExpectError([&] { t.SetImageShape(3, 4, 4); }, "does not match 16 columns");
   ExpectError([&] { Tensor::FromVector(2, 2, {1, 2, 3}); }, "3 values do not fill a 2 x 2");
+}
+
+TEST(NnTensor, ViewsWriteThroughAndNeverGrow) {
+  std::vector<float> mem(12, 1.0f);
+  Tensor v = Tensor::View(mem.data(), 3, 4);
+  EXPECT_TRUE(v.is_view());
+  EXPECT_EQ(v.data(), mem.data());
+  v.Fill(2.0f);
+  EXPECT_EQ(mem[11], 2.0f);
+  v = Tensor::FromVector(2, 2, {5, 6, 7, 8});  // assigning writes into the viewed memory
+  EXPECT_TRUE(v.is_view());
+  EXPECT_EQ(mem[3], 8.0f);
+  v.Resize(3, 4);
+  ExpectError([&] { v.Resize(4, 4); }, "a view of 12 floats cannot grow to 16");
+  ExpectError([&] { v = Tensor(5, 5); }, "cannot grow to 25");
+  Tensor c = v;  // a copy owns its memory
+  EXPECT_FALSE(c.is_view());
+  c.Fill(9.0f);
+  EXPECT_EQ(mem[0], 5.0f);
+  Tensor m = std::move(v);  // a moved view stays a view
+  EXPECT_TRUE(m.is_view());
+  EXPECT_EQ(m.data(), mem.data());
+}
+
+// A ParamStore's parameters are views: the tape reads the store's values and adds into its
+// gradients, and an MlpBlock run through MlpBlockOp gives the block's own outputs and
+// gradients, bit for bit.
+TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
+  ParamStore store;
+  MlpBlock block;
+  block.Create(&store, "head.", {{10, 16, true, Act::kMish}, {16, 3, false, Act::kNone}}, 8);
+  store.Allocate();
+  Rng rng(21);
+  block.Init(rng, false);
+  ParameterSet ps = store.Parameters("m.");
+  ASSERT_EQ(ps.size(), 6u);
+  EXPECT_EQ(ps.name(0), "m.head.0.weight");
+  EXPECT_EQ(ps[0].value.data(), store.Value(0));
+  EXPECT_EQ(ps[0].value.rows(), 16);
+  EXPECT_EQ(ps[1].value.rows(), 1);  // a bias [16] is 1 x 16
+  EXPECT_EQ(ps[1].value.cols(), 16);
+  Tensor x(5, 10), seed(5, 3);
+  Rng d(22);
+  for (int64_t i = 0; i < x.size(); ++i) x.at(i) = d.NormalF();
+  for (int64_t i = 0; i < seed.size(); ++i) seed.at(i) = d.NormalF();
+  // The block by hand.
+  MlpBlockCache c;
+  c.Input(5, 10) = x.map();
+  const Mat y = block.Forward(c);
+  Mat dx;
+  block.Backward(c, seed.map(), true, &dx);
+  const std::vector<float> g_hand(store.grads().begin(), store.grads().end());
+  store.ZeroGrad();
+  // The block on the tape, through the store's Parameter views.
+  Tape t;
+  Var in[7];
+  in[0] = t.Input(x, true);
+  for (int i = 0; i < 6; ++i) in[i + 1] = t.Param(store.param(i));
+  Var out = MlpBlockOp(block, in, 7);
+  t.Backward(out, seed);
+  for (int64_t i = 0; i < y.size(); ++i) ASSERT_EQ(out.value().at(i), y.data()[i]);
+  for (int64_t i = 0; i < dx.size(); ++i) ASSERT_EQ(t.Grad(in[0]).at(i), dx.data()[i]);
+  for (size_t i = 0; i < g_hand.size(); ++i) ASSERT_EQ(store.grads()[i], g_hand[i]);
+  // Freezing a block in part is refused; as a whole it gives no parameter gradients.
+  t.Reset();
+  in[0] = t.Input(x, true);
+  for (int i = 0; i < 6; ++i) in[i + 1] = t.Param(store.param(i), /*frozen=*/i == 2);
+  ExpectError([&] { MlpBlockOp(block, in, 7); }, "nn.mlp: 5 of its 6 parameters need gradients");
+  store.ZeroGrad();
+  {
+    FreezeGuard freeze(ps);
+    t.Reset();
+    in[0] = t.Input(x, true);
+    for (int i = 0; i < 6; ++i) in[i + 1] = t.Param(store.param(i));
+    t.Backward(MlpBlockOp(block, in, 7), seed);
+    EXPECT_EQ(t.Grad(in[0]).at(0), dx(0, 0));
+  }
+  for (float g : store.grads()) ASSERT_EQ(g, 0.0f);
+  // Adam over the views steps the store.
+  Adam adam;
+  adam.AddGroup(ps, 0.1f);
+  const float before = store.Value(0)[0];
+  store.grads()[0] = 1.0f;
+  adam.Step();
+  EXPECT_NEAR(store.Value(0)[0], before - 0.1f, 1e-6f);
 }
 
 TEST(NnTape, ReuseInferenceAndErrors) {
