@@ -30,22 +30,6 @@ Act ActFromName(const std::string& name) {
   Fail("nn: unknown activation '", name, "' (expected none, mish, relu, tanh or simnorm)");
 }
 
-Var Activate(Var x, Act act) {
-  switch (act) {
-    case Act::kNone:
-      return x;
-    case Act::kMish:
-      return Mish(x);
-    case Act::kRelu:
-      return Relu(x);
-    case Act::kTanh:
-      return Tanh(x);
-    case Act::kSimNorm:
-      return SimNorm(x, 8);
-  }
-  return x;
-}
-
 // act(layer norm) with the activation fused into the norm's node (tanh is applied after).
 Var NormThenAct(Var x, Var gamma, Var beta, Act act, int64_t group) {
   if (act == Act::kTanh) return Tanh(NormActOp(x, gamma, beta, Act::kNone, group));

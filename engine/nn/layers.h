@@ -34,8 +34,6 @@ struct Ctx {
 
 const char* ActName(Act a);
 Act ActFromName(const std::string& name);  // "none", "mish", "relu", "tanh", "simnorm"
-// Applies act (SimNorm with groups of 8).
-Var Activate(Var x, Act act);
 // act(layer norm of x in groups of `group` columns) with the activation fused into the norm's
 // node (NormActOp; tanh is applied after it).
 Var NormThenAct(Var x, Var gamma, Var beta, Act act, int64_t group);
@@ -76,7 +74,6 @@ class Conv2d : public Module {
   // x: image batch with in_channels channels.
   Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
-  int OutSize(int in_size) const { return (in_size - kernel_) / stride_ + 1; }
   int in_channels() const { return in_c_; }
   int out_channels() const { return out_c_; }
   int kernel() const { return kernel_; }

@@ -113,9 +113,4 @@ void PolyakUpdate(const ParameterSet& target, const ParameterSet& source, float 
   }
 }
 
-void CopyParameters(const ParameterSet& target, const ParameterSet& source) {
-  CheckMatch(target, source, "copy_parameters");
-  for (size_t i = 0; i < target.size(); ++i) target[i].value.flat() = source[i].value.flat();
-}
-
 }  // namespace iwm::nn

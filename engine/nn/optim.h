@@ -95,7 +95,5 @@ float ClipGradNorm(const ParameterSet& params, float max_norm);
 // target <- target + tau * (source - target), element-wise; sets must match in names and
 // shapes (checked, "nn.polyak: ...").
 void PolyakUpdate(const ParameterSet& target, const ParameterSet& source, float tau);
-// target <- source (same checks as PolyakUpdate).
-void CopyParameters(const ParameterSet& target, const ParameterSet& source);
 
 }  // namespace iwm::nn
