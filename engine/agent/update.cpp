@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "nn/kernels.h"
+#include "nn/ops.h"
 
 namespace iwm::agent {
 
@@ -16,9 +17,8 @@ constexpr float kHalfLog2Pi = 0.91893853320467274f;
 Updater::Updater(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()), scale_(cfg_.tau) {
   model_adam_.Resize(wm_.model().size());
   pi_adam_.Resize(wm_.policy().size());
-  dyn_cache_.resize(cfg_.horizon);
-  q_cache_.resize(cfg_.num_q);
-  zs_.resize(cfg_.horizon + 1);
+  z_.resize(cfg_.horizon + 1);
+  x_.resize(cfg_.horizon);
 }
 
 void Updater::DrawNoise(Rng& rng, UpdateNoise* nz) const {
@@ -141,7 +141,7 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   q_vals_.resize(n);
   for (int h = 0; h < 2; ++h) {
     const bool use_mask = nz.mask_td[h].size() > 0;
-    if (use_mask) tq_cache_[0].mask = nz.mask_td[h];
+    tq_cache_[0].ext_mask = use_mask ? &nz.mask_td[h] : nullptr;
     const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0], use_mask);
     DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
     if (h == 1)
@@ -153,165 +153,129 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   }
 }
 
-// The latent rollout of the model step: z_0 = enc(o_0) (shift-augmented), z_{t+1} = d(z_t, a_t).
+// The model step is recorded on a tape (nn/tape.h) of the world model's own blocks
+// (MlpBlockOp, ConvStackOp) and losses; Tape::Backward forms every gradient, so a loss or a
+// head added here needs no backward pass of its own.
+
+// rows x cols floats of src copied onto the tape as a data input.
+nn::Var Updater::Data(const float* src, int rows, int cols) {
+  nn::Var v = tape_.Input(rows, cols);
+  std::copy(src, src + size_t(rows) * cols, tape_.MutableValue(v).data());
+  return v;
+}
+
+// The latent rollout: z_0 = enc(o_0) (shift-augmented), z_{t+1} = d(z_t, a_t); the heads read
+// x_t = [z_t, a_t], t = 0..H-1, stacked time-major.
 void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
-  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim;
   const int S2 = cfg_.image_size * cfg_.image_size;
-  const float* depth = nullptr;
+  nn::Var img;
   if (cfg_.use_depth) {
-    shifted_.resize(size_t(B) * S2);
-    ShiftInto(b.depth.data(), B, nz.shift.empty() ? nullptr : nz.shift.data(), shifted_.data());
-    depth = shifted_.data();
+    img = tape_.Input(B, S2);
+    ShiftInto(b.depth.data(), B, nz.shift.empty() ? nullptr : nz.shift.data(),
+              tape_.MutableValue(img).data());
   }
-  wm_.Encode(depth, b.prop.data(), B, &zs_[0], &enc_online_, true);
+  z_[0] = wm_.Encode(img, Data(b.prop.data(), B, cfg_.prop_dim));
   for (int t = 0; t < H; ++t) {
-    Mat& x = dyn_cache_[t].Input(B, L + A);
-    x.leftCols(L) = zs_[t];
-    x.rightCols(A) = Eigen::Map<const Mat>(b.action.data() + size_t(t) * B * A, B, A);
-    zs_[t + 1] = wm_.dynamics().Forward(dyn_cache_[t]);
+    x_[t] = nn::Concat({z_[t], Data(b.action.data() + size_t(t) * B * A, B, A)});
+    z_[t + 1] = nn::MlpBlockOp(wm_.dynamics(), x_[t], true);
   }
+  heads_in_ = nn::StackRows(x_.data(), H);
 }
 
-// Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2. Writes the gradient of
-// consistency_coef x loss at z_{t+1} into dcons_[t + 1].
-float Updater::ConsistencyLoss() {
+// Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2.
+nn::Var Updater::ConsistencyLoss() {
   const int H = cfg_.horizon, B = cfg_.batch_size, L = cfg_.latent_dim;
-  dcons_.resize(H + 1);  // member: sized once, no per-step allocation
-  float cons = 0.0f, rho_t = 1.0f;
+  nn::Var loss;
+  float rho_t = 1.0f;
   for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
-    Mat& diff = dcons_[t + 1];
-    diff = zs_[t + 1] - z_next_.middleRows(size_t(t) * B, B);
-    cons += rho_t * diff.squaredNorm() / float(B * L) / H;
-    diff *= 2.0f * cfg_.consistency_coef * rho_t / float(B * L) / H;
+    nn::Var term = nn::Mse(z_[t + 1], Data(z_next_.data() + size_t(t) * B * L, B, L));
+    term = nn::Scale(term, rho_t / float(H));
+    loss = t == 0 ? term : nn::Add(loss, term);
   }
-  return cons;
-}
-
-// Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, plain mean over
-// H x B (no rho); its gradient joins the consistency gradient of z_{t+1}.
-float Updater::TerminationLoss(const UpdateBatch& b) {
-  if (!wm_.has_termination()) return 0.0f;
-  const int H = cfg_.horizon, B = cfg_.batch_size, L = cfg_.latent_dim, n = H * B;
-  Mat& tx = term_cache_.Input(n, L);
-  for (int t = 0; t < H; ++t) tx.middleRows(size_t(t) * B, B) = zs_[t + 1];
-  const Mat& lg = wm_.termination().Forward(term_cache_);
-  dterm_.resize(n, 1);
-  float term_loss = 0.0f;
-  for (int r = 0; r < n; ++r) {
-    const float x = lg(r, 0), y = b.term[r];
-    term_loss += (std::max(x, 0.0f) - x * y + std::log1p(std::exp(-std::fabs(x)))) / float(n);
-    dterm_(r, 0) = cfg_.termination_coef * (1.0f / (1.0f + std::exp(-x)) - y) / float(n);
-  }
-  wm_.termination().Backward(term_cache_, dterm_, true, &dx_);
-  for (int t = 0; t < H; ++t) dcons_[t + 1] += dx_.middleRows(size_t(t) * B, B);
-  return term_loss;
-}
-
-// The rho-weighted two-hot cross-entropy of one head's logits (n = H x B rows, time-major)
-// against targets[r]; writes coef x its gradient into dlog_ and adds the loss (mean over the
-// rows, divided further by `members` for an ensemble's share) into *loss row by row.
-void Updater::TwoHotLoss(const Mat& logits, const float* targets, float coef, int members,
-                         float* loss) {
-  const int B = cfg_.batch_size, n = int(logits.rows());
-  const TwoHotSpec th = wm_.two_hot();
-  dlog_.resize(n, cfg_.num_bins);
-  row_loss_.resize(n);
-  // Row losses in parallel (rows are independent), summed in row order.
-  ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
-    for (int64_t r = r0; r < r1; ++r) {
-      const float w = std::pow(cfg_.rho, float(r / B));
-      row_loss_[r] = w * SoftCE(th, logits.row(r).data(), targets[r], coef * w / float(n * members),
-                                dlog_.row(r).data());
-    }
-  });
-  for (int r = 0; r < n; ++r) *loss += row_loss_[r] / float(n * members);
-}
-
-// Reward: two-hot CE of R(z_t, a_t) against r_t; the input gradient goes to dx_sum_.
-float Updater::RewardLoss(const UpdateBatch& b) {
-  float loss = 0.0f;
-  TwoHotLoss(wm_.reward().Forward(rew_cache_), b.reward.data(), cfg_.reward_coef, 1, &loss);
-  wm_.reward().Backward(rew_cache_, dlog_, true, &dx_sum_);
   return loss;
 }
 
-// Value: two-hot CE of each Q_k(z_t, a_t) (dropout on) against the TD target; the input
-// gradients add into dx_sum_.
-float Updater::ValueLoss(const UpdateNoise& nz) {
+// The rho-weighted two-hot cross-entropy of a head's logits (H x B rows, time-major) against
+// targets ([HB, 1]): (1/(HB)) sum_r rho^t(r) CE_r.
+nn::Var Updater::TwoHotLoss(nn::Var logits, nn::Var targets) {
+  return nn::Sum(nn::Mul(nn::TwoHotCrossEntropy(logits, targets, wm_.two_hot()), rho_rows_));
+}
+
+// Reward: two-hot CE of R(z_t, a_t) against r_t.
+nn::Var Updater::RewardLoss(const UpdateBatch& b) {
+  const int n = cfg_.horizon * cfg_.batch_size;
+  return TwoHotLoss(nn::MlpBlockOp(wm_.reward(), heads_in_, true), Data(b.reward.data(), n, 1));
+}
+
+// Value: the mean over the ensemble of each Q_k(z_t, a_t)'s two-hot CE (dropout on) against
+// the TD target.
+nn::Var Updater::ValueLoss(const UpdateNoise& nz) {
   const int K = cfg_.num_q;
-  const Mat& x = rew_cache_.a[0];
-  float val_loss = 0.0f;
+  nn::Var td = Data(td_y_.data(), int(td_y_.rows()), 1), loss;
   for (int k = 0; k < K; ++k) {
-    MlpBlockCache& qc = q_cache_[k];
-    qc.Input(int(x.rows()), int(x.cols())) = x;
     const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
-    if (use_mask) qc.mask = nz.mask_val[k];
-    TwoHotLoss(wm_.q(k).Forward(qc, use_mask), td_y_.data(), cfg_.value_coef, K, &val_loss);
-    wm_.q(k).Backward(qc, dlog_, true, &dx_, use_mask);
-    dx_sum_ += dx_;
+    nn::Var q = nn::MlpBlockOp(wm_.q(k), heads_in_, true, use_mask ? &nz.mask_val[k] : nullptr);
+    nn::Var term = TwoHotLoss(q, td);
+    loss = k == 0 ? term : nn::Add(loss, term);
   }
-  return val_loss;
+  return nn::Scale(loss, 1.0f / float(K));
+}
+
+// Termination (episodic): BCE with logits of T(z_{t+1}) against term_t, a plain mean over
+// H x B (no rho): softplus(x) - x y.
+nn::Var Updater::TerminationLoss(const UpdateBatch& b) {
+  const int H = cfg_.horizon, n = H * cfg_.batch_size;
+  nn::Var lg = nn::MlpBlockOp(wm_.termination(), nn::StackRows(z_.data() + 1, H), true);
+  return nn::Mean(nn::Sub(nn::Softplus(lg), nn::Mul(lg, Data(b.term.data(), n, 1))));
 }
 
 // Behaviour cloning through the encoder (bc_encoder, MoDem's pretraining objective): the BC
 // loss of the prior rows at t = 0, pi(enc(o_0)) against a_0, also shapes the latent, so z
-// keeps what the expert acts on. Only dz (added into g) is formed here; the policy's own
-// parameters get the same term in PolicyStep.
-void Updater::BcEncoderGrad(const UpdateBatch& b, Mat* g) {
-  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+// keeps what the expert acts on. The policy's parameters get no gradient here (they get the
+// same term in PolicyStep): bc_coef / ((H+1) B) sum (tanh(mu) - a)^2.
+nn::Var Updater::BcEncoderLoss(const UpdateBatch& b) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim;
   const int pr = std::min(b.prior_rows, B);
-  if (!(cfg_.bc_coef > 0 && cfg_.bc_encoder && pr > 0)) return;
-  Mat& zin = bc_cache_.Input(pr, L);
-  zin = zs_[0].bottomRows(pr);
-  const Mat& out = wm_.pi().Forward(bc_cache_);
-  dbc_.setZero(pr, 2 * A);
-  const float w = cfg_.bc_coef / float((H + 1) * B);
-  for (int r = 0; r < pr; ++r) {
-    const float* act = b.action.data() + size_t(B - pr + r) * A;
-    for (int j = 0; j < A; ++j) {
-      const float m = std::tanh(out(r, j));
-      dbc_(r, j) = w * 2.0f * (m - act[j]) * (1.0f - m * m);
-    }
-  }
-  wm_.pi().Backward(bc_cache_, dbc_, false, &dx_);
-  g->bottomRows(pr) += dx_;
+  if (!(cfg_.bc_coef > 0 && cfg_.bc_encoder && pr > 0)) return {};
+  nn::Var out = nn::MlpBlockOp(wm_.pi(), nn::SliceRows(z_[0], B - pr, pr), false);
+  nn::Var err = nn::Sub(nn::Tanh(nn::SliceCols(out, 0, A)),
+                        Data(b.action.data() + size_t(B - pr) * A, pr, A));
+  return nn::Scale(nn::Sum(nn::Square(err)), cfg_.bc_coef / float((H + 1) * B));
 }
 
-// The model's losses (tdmpc2.md section 4), each in its own function above, then one backward
-// pass through the rollout and the encoder.
+// The model's losses (tdmpc2.md section 4), each in its own function above, then one
+// backward pass of the tape.
 void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
-  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
+  const int H = cfg_.horizon, B = cfg_.batch_size, n = H * B;
+  tape_.Reset();
+  rho_rows_ = tape_.Input(n, 1);
+  nn::Tensor& w = tape_.MutableValue(rho_rows_);
+  for (int r = 0; r < n; ++r) w(r, 0) = std::pow(cfg_.rho, float(r / B)) / float(n);
   RollOutLatents(b, nz);
-  s->consistency_loss = ConsistencyLoss();
-  s->termination_loss = TerminationLoss(b);
-  // Reward and value heads read (z_t, a_t), t = 0..H-1, time-major.
-  Mat& x = rew_cache_.Input(H * B, L + A);
-  for (int t = 0; t < H; ++t) {
-    x.block(size_t(t) * B, 0, B, L) = zs_[t];
-    x.block(size_t(t) * B, L, B, A) =
-        Eigen::Map<const Mat>(b.action.data() + size_t(t) * B * A, B, A);
+  const nn::Var cons = ConsistencyLoss(), rew = RewardLoss(b), val = ValueLoss(nz);
+  nn::Var total =
+      nn::Add(nn::Add(nn::Scale(cons, cfg_.consistency_coef), nn::Scale(rew, cfg_.reward_coef)),
+              nn::Scale(val, cfg_.value_coef));
+  s->consistency_loss = cons.value()(0, 0);
+  s->reward_loss = rew.value()(0, 0);
+  s->value_loss = val.value()(0, 0);
+  if (wm_.has_termination()) {
+    const nn::Var term = TerminationLoss(b);
+    s->termination_loss = term.value()(0, 0);
+    total = nn::Add(total, nn::Scale(term, cfg_.termination_coef));
   }
-  s->reward_loss = RewardLoss(b);
-  s->value_loss = ValueLoss(nz);
+  if (const nn::Var bc = BcEncoderLoss(b); bc.valid()) total = nn::Add(total, bc);
   s->total_loss = cfg_.consistency_coef * s->consistency_loss + cfg_.reward_coef * s->reward_loss +
                   cfg_.value_coef * s->value_loss + cfg_.termination_coef * s->termination_loss;
-  // Back through the rollout: dz_t = d(dynamics)/dz_t + the heads' dx + consistency at z_t.
-  Mat& g = g_;
-  g = dcons_[H];
-  for (int t = H - 1; t >= 0; --t) {
-    wm_.dynamics().Backward(dyn_cache_[t], g, true, &dx_);
-    g = dx_.leftCols(L) + dx_sum_.block(size_t(t) * B, 0, B, L);
-    if (t >= 1) g += dcons_[t];
-  }
-  BcEncoderGrad(b, &g);
-  wm_.EncodeBackward(enc_online_, g);
+  tape_.Backward(total);
 }
 
 void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
   const int n = (H + 1) * B, NB = cfg_.num_bins;
   Mat& z = pi_train_.Input(n, L);
-  for (int t = 0; t <= H; ++t) z.middleRows(size_t(t) * B, B) = zs_[t];
+  for (int t = 0; t <= H; ++t) z.middleRows(size_t(t) * B, B) = z_[t].value().map();
   const Mat& out = wm_.pi().Forward(pi_train_);
   wm_.PolicySample(out, nz.eps_pi.data(), &a_pi_, &ls_pi_);
   const TwoHotSpec th = wm_.two_hot();
@@ -322,7 +286,7 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
     MlpBlockCache& c = qpi_cache_[h];
     WorldModel::Concat(z, a_pi_, &c.Input(n, L + A));
     const bool use_mask = nz.mask_pi[h].size() > 0;
-    if (use_mask) c.mask = nz.mask_pi[h];
+    c.ext_mask = use_mask ? &nz.mask_pi[h] : nullptr;
     const Mat& ql = wm_.q(nz.pi_pair[h]).Forward(c, use_mask);
     q[h].resize(n);
     ys[h].resize(n);

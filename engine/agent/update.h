@@ -1,9 +1,12 @@
 // Updater: one TD-MPC2 gradient step exactly as tdmpc2.md section 4 (TD targets with the
 // target Q pair minimum, latent rollout with rho weighting, consistency / reward / value
-// losses, global-norm clipping, model Adam with the encoder group at enc_lr_scale, then the
-// termination BCE when episodic, policy step through the updated Q (dropout on) with the
-// entropy computed directly as
-// -A * gaussian log-prob, the running Q scale, and the Polyak target update).
+// losses and the termination BCE when episodic, global-norm clipping, model Adam with the
+// encoder group at enc_lr_scale, then the policy step through the updated Q (dropout on) with
+// the entropy computed directly as -A * gaussian log-prob, the running Q scale, and the Polyak
+// target update). The model's losses are recorded on an nn::Tape of the world model's blocks
+// (nn::MlpBlockOp, nn::ConvStackOp), whose Backward forms their gradients; the policy step's
+// gradient through the squashed Gaussian is written out (only the action columns of the Q
+// input gradient are formed there).
 // Every random draw of a step is an explicit UpdateNoise, drawn from an Rng by DrawNoise,
 // so a step is a pure function of (state, batch, noise): this is what the golden test
 // against PyTorch feeds in. All buffers are members sized on first use.
@@ -17,6 +20,7 @@
 #include "agent/running_scale.h"
 #include "agent/world_model.h"
 #include "nn/optim.h"
+#include "nn/tape.h"
 
 namespace iwm {
 class Rng;
@@ -84,15 +88,17 @@ class Updater {
   void ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const;
   float ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, float lr_group1);
   void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
-  // The model step, one function per loss of tdmpc2.md section 4 (update.cpp).
+  // The model step on tape_, one function per loss of tdmpc2.md section 4 (update.cpp), each
+  // returning its loss as a node of the tape; ModelLosses sums them and runs the backward.
   void ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
+  nn::Var Data(const float* src, int rows, int cols);
   void RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz);
-  float ConsistencyLoss();
-  float TerminationLoss(const UpdateBatch& b);
-  void TwoHotLoss(const Mat& logits, const float* targets, float coef, int members, float* loss);
-  float RewardLoss(const UpdateBatch& b);
-  float ValueLoss(const UpdateNoise& nz);
-  void BcEncoderGrad(const UpdateBatch& b, Mat* g);
+  nn::Var ConsistencyLoss();
+  nn::Var TwoHotLoss(nn::Var logits, nn::Var targets);
+  nn::Var RewardLoss(const UpdateBatch& b);
+  nn::Var ValueLoss(const UpdateNoise& nz);
+  nn::Var TerminationLoss(const UpdateBatch& b);
+  nn::Var BcEncoderLoss(const UpdateBatch& b);
   void PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
 
   WorldModel& wm_;
@@ -104,19 +110,18 @@ class Updater {
   std::vector<float> last_model_grad_, last_pi_grad_;
   // scratch
   std::vector<float> shifted_;
-  EncCache enc_target_, enc_online_;
-  Mat z_next_;  // H*B x L, sg[enc(o_{t+1})]
-  MlpBlockCache pi_cache_, tq_cache_[2], rew_cache_, pi_train_, term_cache_, bc_cache_;
-  Mat dbc_;
-  std::vector<MlpBlockCache> dyn_cache_, q_cache_;
+  EncCache enc_target_;
+  Mat z_next_;                   // H*B x L, sg[enc(o_{t+1})]
+  nn::Tape tape_;                // the model step (reused: no allocation once warm)
+  std::vector<nn::Var> z_, x_;   // z_t (t = 0..H) and x_t = [z_t, a_t] (t < H) on tape_
+  nn::Var heads_in_, rho_rows_;  // the x_t stacked (H*B rows); rho^t / (H B) per row
+  MlpBlockCache pi_cache_, tq_cache_[2], pi_train_;
   MlpBlockCache qpi_cache_[2];
   Mat dxa_;  // policy step: action columns of the Q input gradient
-  Mat dterm_, a_td_, td_y_, zs_all_, x_hb_, dlog_, dx_, dx_sum_, dz_[2], a_pi_, ls_pi_, dout_pi_;
-  std::vector<Mat> zs_;  // zs_[t], t = 0..H
-  std::vector<Mat> dcons_;
-  Mat g_, da_, dls_, pprobs_[2];
+  Mat a_td_, td_y_, dlog_, a_pi_, ls_pi_, dout_pi_;
+  Mat da_, dls_, pprobs_[2];
   std::vector<float> pq_[2], pys_[2];
-  std::vector<float> q_vals_, qmin_, row_loss_;
+  std::vector<float> q_vals_, qmin_;
 };
 
 }  // namespace iwm::agent

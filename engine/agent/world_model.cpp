@@ -4,6 +4,7 @@
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "nn/ops.h"
 
 namespace iwm::agent {
 
@@ -85,10 +86,12 @@ void WorldModel::Encode(const float* depth, const float* prop, int n, Mat* z, En
   *z = fuse_.Forward(c->fuse);
 }
 
-void WorldModel::EncodeBackward(EncCache& c, const Mat& dz) {
-  fuse_.Backward(c.fuse, dz, true, &c.ds);
-  prop_.Backward(c.prop, c.ds, true, nullptr);
-  if (cfg_.use_depth) depth_.Backward(c.conv, c.ds);
+nn::Var WorldModel::Encode(nn::Var depth, nn::Var prop) {
+  IWM_CHECK(depth.valid() == cfg_.use_depth, "WorldModel: depth input ",
+            depth.valid() ? "given to a blind model" : "missing for a depth model");
+  nn::Var feat = nn::MlpBlockOp(prop_, prop, true);
+  if (cfg_.use_depth) feat = nn::Add(nn::ConvStackOp(depth_, depth), feat);
+  return nn::MlpBlockOp(fuse_, feat, true);
 }
 
 void WorldModel::PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log_std) const {

@@ -53,7 +53,6 @@ struct EncCache {
   ConvCache conv;
   Mat depth_feat;
   MlpBlockCache prop, fuse;
-  Mat ds;  // backward scratch: gradient at the fused sum
 };
 
 class WorldModel {
@@ -73,10 +72,14 @@ class WorldModel {
   int64_t EncoderMacs() const;   // per observation
 
   // Encoder. depth: n x image_size^2 in network range (already shifted), may be null when
-  // blind; prop: n x prop_dim. With train_cache the activations are kept for EncodeBackward.
+  // blind; prop: n x prop_dim. With keep_for_backward the activations are kept in the cache
+  // for the blocks' own Backward calls.
   void Encode(const float* depth, const float* prop, int n, Mat* z, EncCache* cache,
               bool keep_for_backward);
-  void EncodeBackward(EncCache& cache, const Mat& dz);
+  // The same encoder on a tape (the model step's path, agent/update.cpp): depth (n x
+  // image_size^2 images in network range; an invalid Var when blind) and prop (n x prop_dim)
+  // -> z (n x latent); Tape::Backward adds into every encoder parameter's gradient.
+  nn::Var Encode(nn::Var depth, nn::Var prop);
 
   // Policy read-out: out is n x 2A from pi; eps n x A. Writes a = tanh(mu + sigma*eps)
   // and (optionally) log sigma.

@@ -63,7 +63,14 @@ Mat& MlpBlockCache::Input(int n, int in) {
   // Sized once for the deepest MlpBlock, so references to a[0] survive Forward.
   if (a.size() < kMaxLayers + 1) a.resize(kMaxLayers + 1);
   a[0].resize(n, in);
+  ext_in = nullptr;
   return a[0];
+}
+
+void MlpBlockCache::External(const float* x, int n) {
+  if (a.size() < kMaxLayers + 1) a.resize(kMaxLayers + 1);
+  ext_in = x;
+  ext_rows = n;
 }
 
 void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<LayerSpec> layers,
@@ -150,10 +157,9 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
     c.xhat.resize(nl);
     c.rstd.resize(nl);
   }
-  const int n =
-      static_cast<int>(layer0_done ? (layers_[0].ln ? c.xhat[0] : c.a[1]).rows() : c.a[0].rows());
-  IWM_CHECK(layer0_done || c.a[0].cols() == layers_[0].in, "MlpBlock: input has ", c.a[0].cols(),
-            " columns (expected ", layers_[0].in, ")");
+  const int n = layer0_done ? int((layers_[0].ln ? c.xhat[0] : c.a[1]).rows()) : c.rows();
+  IWM_CHECK(layer0_done || c.ext_in || c.a[0].cols() == layers_[0].in, "MlpBlock: input has ",
+            c.a[0].cols(), " columns (expected ", layers_[0].in, ")");
   for (size_t i = 0; i < nl; ++i) {
     const LayerSpec& l = layers_[i];
     const Ids& id = ids_[i];
@@ -164,11 +170,11 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
     const bool mask = i == 0 && use_mask;
     if (add_bias) {
       h.resize(n, l.out);
-      MatMulABt(n, l.out, l.in, c.a[i].data(), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
+      MatMulABt(n, l.out, l.in, c.In(i), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
     }
     if (!l.ln) {
       if (add_bias) h.rowwise() += b.transpose();
-      if (mask) h.array() *= c.mask.array();
+      if (mask) h.array() *= c.Mask().array();
       continue;
     }
     Mat& y = c.a[i + 1];
@@ -180,8 +186,8 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
       c.e[i].resize(n, l.out);
     }
     NormActForward(NormSpec(i, n), h.data(), h.data(), add_bias ? b.data() : nullptr,
-                   mask ? c.mask.data() : nullptr, c.rstd[i].data(), mish ? c.u[i].data() : nullptr,
-                   mish ? c.e[i].data() : nullptr, y.data());
+                   mask ? c.Mask().data() : nullptr, c.rstd[i].data(),
+                   mish ? c.u[i].data() : nullptr, mish ? c.e[i].data() : nullptr, y.data());
   }
   return c.a[nl];
 }
@@ -189,7 +195,7 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
 void MlpBlock::Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool param_grads,
                         Mat* dx, bool use_mask, int dx_col0) {
   const int nl = static_cast<int>(layers_.size());
-  const int n = static_cast<int>(c.a[0].rows());
+  const int n = c.rows();
   Mat* cur = &c.d0;
   Mat* nxt = &c.d1;
   *cur = dy;
@@ -204,12 +210,12 @@ void MlpBlock::Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool 
                       param_grads ? store_->Grad(id.g) : nullptr,
                       param_grads ? store_->Grad(id.beta) : nullptr);
     }
-    if (i == 0 && use_mask) d.array() *= c.mask.array();
+    if (i == 0 && use_mask) d.array() *= c.Mask().array();
     MatMap W(store_->Value(id.w), l.out, l.in);
     if (param_grads) {
       MatMap dW(store_->Grad(id.w), l.out, l.in);
       VecMap db(store_->Grad(id.b), l.out);
-      MatMulAtB(l.out, l.in, n, d.data(), l.out, c.a[i].data(), l.in, 1.0f, dW.data(), l.in);
+      MatMulAtB(l.out, l.in, n, d.data(), l.out, c.In(i), l.in, 1.0f, dW.data(), l.in);
       db += d.colwise().sum().transpose();
     }
     if (i > 0) {
@@ -243,30 +249,33 @@ void MlpBlockBackward(Tape& t, Node& n) {
 }
 }  // namespace
 
-Var MlpBlockOp(MlpBlock& block, const Var* in, size_t n, Rng* dropout_rng, float p) {
-  IWM_CHECK(n >= 1 && in[0].valid(), "nn.mlp: input is an empty Var");
-  const Tensor& x = in[0].value();
-  IWM_CHECK(x.cols() == block.in_dim(), "nn.mlp: input has ", x.cols(), " features (expected ",
+Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask, Rng* rng, float p) {
+  IWM_CHECK(x.valid(), "nn.mlp: input is an empty Var");
+  const Tensor& xv = x.value();
+  IWM_CHECK(xv.cols() == block.in_dim(), "nn.mlp: input has ", xv.cols(), " features (expected ",
             block.in_dim(), ")");
-  Tape& t = *in[0].tape;
-  size_t need = 0;
-  for (size_t k = 1; k < n; ++k) need += in[k].requires_grad() ? 1 : 0;
-  IWM_CHECK(need == 0 || need == n - 1, "nn.mlp: ", need, " of its ", n - 1,
-            " parameters need gradients (expected all or none: freeze a block as a whole)");
-  Node& node = t.NewNode("mlp", MlpBlockBackward, in, n);
+  Tape& t = *x.tape;
+  Node& node = t.NewNode("mlp", MlpBlockBackward, {x});
+  node.requires_grad = t.grad_enabled() && (node.requires_grad || param_grads);
   auto* st = dynamic_cast<MlpOpState*>(node.state.get());
   if (st == nullptr) {
     node.state = std::make_unique<MlpOpState>();
     st = static_cast<MlpOpState*>(node.state.get());
   }
   st->block = &block;
-  st->param_grads = need > 0;
-  const int rows = static_cast<int>(x.rows());
-  st->cache.Input(rows, block.in_dim()) = x.map();
-  st->mask = dropout_rng != nullptr && p > 0.0f;
-  if (st->mask) {
+  st->param_grads = param_grads && node.requires_grad;
+  const int rows = static_cast<int>(xv.rows());
+  st->cache.External(xv.data(), rows);
+  st->mask = mask != nullptr || (rng != nullptr && p > 0.0f);
+  if (mask != nullptr) {
+    IWM_CHECK(mask->rows() == rows && mask->cols() == block.first_out(), "nn.mlp: mask is ",
+              mask->rows(), " x ", mask->cols(), " (expected ", rows, " x ", block.first_out(),
+              ")");
+  }
+  st->cache.ext_mask = mask;
+  if (mask == nullptr && st->mask) {
     st->cache.mask.resize(rows, block.first_out());
-    DropoutMask(*dropout_rng, p, &st->cache.mask);
+    DropoutMask(*rng, p, &st->cache.mask);
   }
   const Mat& y = block.Forward(st->cache, st->mask);
   node.value.Resize(y.rows(), y.cols());

@@ -86,15 +86,24 @@ struct LayerSpec {
 
 struct MlpBlockCache {
   static constexpr int kMaxLayers = 16;
-  std::vector<Mat> a;     // a[0] input, a[i+1] output of layer i
-  std::vector<Mat> u;     // post-LayerNorm pre-activation (Mish layers)
-  std::vector<Mat> e;     // exp(min(u, 20)) (Mish layers)
-  std::vector<Mat> xhat;  // normalised linear output
-  std::vector<Vec> rstd;  // 1/sqrt(var + eps) per row
-  Mat mask;               // dropout mask of layer 0 (scaled keep mask), empty if none
-  Mat d0, d1;             // backward scratch
+  std::vector<Mat> a;             // a[0] input, a[i+1] output of layer i
+  std::vector<Mat> u;             // post-LayerNorm pre-activation (Mish layers)
+  std::vector<Mat> e;             // exp(min(u, 20)) (Mish layers)
+  std::vector<Mat> xhat;          // normalised linear output
+  std::vector<Vec> rstd;          // 1/sqrt(var + eps) per row
+  Mat mask;                       // dropout mask of layer 0 (scaled keep mask), empty if none
+  const Mat* ext_mask = nullptr;  // if set, the mask used instead of `mask` (not copied)
+  const Mat& Mask() const { return ext_mask ? *ext_mask : mask; }
+  Mat d0, d1;  // backward scratch
   // The input matrix, shaped n x in (reused).
   Mat& Input(int n, int in);
+  // Or an input read in place: n rows of the block's in_dim floats at x, which must stay
+  // unchanged until the backward (a tape node's value).
+  void External(const float* x, int n);
+  const float* ext_in = nullptr;
+  int ext_rows = 0;
+  const float* In(size_t i) const { return i == 0 && ext_in ? ext_in : a[i].data(); }
+  int rows() const { return ext_in ? ext_rows : int(a[0].rows()); }
 };
 
 class MlpBlock {
@@ -106,7 +115,7 @@ class MlpBlock {
   // Weights ~ N(0, 0.02) (bias 0, LN 1/0); if zero_last the last weight is zeroed.
   void Init(Rng& rng, bool zero_last);
 
-  // Forward from cache.a[0]. If use_mask, cache.mask (n x out0) multiplies layer 0's
+  // Forward from cache.a[0]. If use_mask, cache.Mask() (n x out0) multiplies layer 0's
   // linear output (dropout). Returns the output (cache.a[layers]).
   // With layer0_done the caller has already written layer 0's linear output (W x + b,
   // n x out0) into Layer0Output(c, n); cache.a[0] is then not read.
@@ -143,12 +152,12 @@ class MlpBlock {
 // Fills m (rows x cols) with an inverted-dropout keep mask (nn/kernels.h DropoutMask).
 void DropoutMask(Rng& rng, float p, Mat* m);
 
-// block's forward on the tape of in[0] (x, rows x block.in_dim()); in[1..n) are the leaves
-// of the block's parameters (Tape::Param of its store's views, all needing gradients or
-// none). With dropout_rng, layer 0 gets a dropout-p mask (one DropoutMask draw per call).
-// Backward is block.Backward from the activations the node keeps. The block must outlive
-// the recording.
-Var MlpBlockOp(MlpBlock& block, const Var* in, size_t n, Rng* dropout_rng = nullptr,
-               float p = 0.0f);
+// block's forward on the tape of x (rows x block.in_dim()) as one node; its backward is
+// block.Backward from the activations the node keeps, and adds into the block's parameter
+// gradients (its store's grads) when param_grads. Layer 0's dropout mask: *mask (rows x
+// block.first_out(), read in place: it must live until the backward) or, with rng, drawn (DropoutMask, probability p); none if both
+// are null. The block must outlive the recording.
+Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask = nullptr,
+               Rng* rng = nullptr, float p = 0.0f);
 
 }  // namespace iwm::nn

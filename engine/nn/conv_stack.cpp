@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "core/error.h"
 #include "core/rng.h"
 #include "nn/parallel.h"
 
@@ -111,7 +112,7 @@ void ConvStack::Forward(const float* x, int n, Mat* out, ConvCache* cache) {
   if (cache) cache->out = *out;
 }
 
-void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
+void ConvStack::Backward(ConvCache& cache, const Eigen::Ref<const Mat>& dy_in) {
   const int n = cache.n;
   const int chunks = (n + kChunk - 1) / kChunk;
   const int nt = PartsFor(chunks, 1);
@@ -155,6 +156,41 @@ void ConvStack::Backward(ConvCache& cache, const Mat& dy_in) {
   for (int l = 0; l < 4; ++l)
     for (int t = 0; t < nt; ++t)
       layer_[l].AddGrad(scratch_[t].acc[l].data(), store_->Grad(wid_[l]), store_->Grad(bid_[l]));
+}
+
+namespace {
+struct ConvOpState : OpState {
+  ConvStack* stack = nullptr;
+  ConvCache cache;
+  Mat out;
+};
+
+void ConvStackBackward(Tape&, Node& n) {
+  auto& st = static_cast<ConvOpState&>(*n.state);
+  st.stack->Backward(st.cache, n.grad.map());
+}
+}  // namespace
+
+Var ConvStackOp(ConvStack& stack, Var x) {
+  IWM_CHECK(x.valid(), "nn.conv_stack: input is an empty Var");
+  Tape& t = *x.tape;
+  const Tensor& xv = x.value();
+  const int s = stack.image_size();
+  IWM_CHECK(xv.cols() == int64_t(s) * s, "nn.conv_stack: input has ", xv.cols(),
+            " columns (expected ", s, " x ", s, " images)");
+  Node& node = t.NewNode("conv_stack", ConvStackBackward, {x});
+  node.requires_grad = t.grad_enabled();
+  auto* st = dynamic_cast<ConvOpState*>(node.state.get());
+  if (st == nullptr) {
+    node.state = std::make_unique<ConvOpState>();
+    st = static_cast<ConvOpState*>(node.state.get());
+  }
+  st->stack = &stack;
+  stack.Forward(xv.data(), static_cast<int>(xv.rows()), &st->out,
+                node.requires_grad ? &st->cache : nullptr);
+  node.value.Resize(st->out.rows(), st->out.cols());
+  node.value.map() = st->out;
+  return t.VarOf(node);
 }
 
 }  // namespace iwm::nn

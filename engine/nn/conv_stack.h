@@ -7,6 +7,7 @@
 // Activations are NHWC internally. Weights use PyTorch's layout [out, in, kh, kw] (named
 // "<prefix>conv<i>.weight"). The training forward keeps the activations in a ConvCache for the
 // backward; inference keeps only per-thread chunk scratch. Buffers are sized once per shape.
+// ConvStackOp runs the stack as one op of the tape (the world model's update records it).
 #pragma once
 
 #include <vector>
@@ -29,6 +30,7 @@ class ConvStack {
               int simnorm_dim, int group);
   void Init(Rng& rng);  // PyTorch default: U(+-1/sqrt(fan_in)) for weight and bias
   int out_dim() const { return feat_; }
+  int image_size() const { return size_[0]; }
   int64_t Macs() const;  // per image
   int64_t LayerMacs(int l) const;
 
@@ -36,7 +38,7 @@ class ConvStack {
   // With cache non-null the activations are kept for Backward.
   void Forward(const float* x, int n, Mat* out, ConvCache* cache);
   // dy: n x F gradient of the output; accumulates the parameter gradients.
-  void Backward(ConvCache& cache, const Mat& dy);
+  void Backward(ConvCache& cache, const Eigen::Ref<const Mat>& dy);
   // Direct kernels (conv_direct.h) when channels % 16 == 0; false forces im2col + GEMM
   // (for tests comparing the two).
   void set_direct(bool d) { direct_ = d; }
@@ -64,5 +66,10 @@ class ConvStack {
   std::vector<Scratch> scratch_;
   static constexpr int kChunk = 8;
 };
+
+// stack's forward on the tape of x (n images of image_size^2 floats, data: no gradient is
+// formed for it) as one node whose backward adds into the stack's parameter gradients (with
+// a grad-enabled tape; otherwise the inference forward). The stack must outlive the recording.
+Var ConvStackOp(ConvStack& stack, Var x);
 
 }  // namespace iwm::nn

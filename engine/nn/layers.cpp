@@ -175,17 +175,15 @@ Mlp::Mlp(const MlpConfig& config, Rng& rng) : config_(config) {
 Var Mlp::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.mlp: input has ", x.valid() ? x.cols() : 0,
             " features (expected ", config_.in, ")");
-  Tape& t = *x.tape;
-  Var in[1 + 4 * MlpBlockCache::kMaxLayers];
-  size_t n = 0;
-  in[n++] = x;
-  for (size_t i = 0; i < store_.params().size(); ++i) {
-    in[n++] = t.Param(store_.param(int(i)), ctx.frozen);
-  }
+  size_t frozen = 0;
+  for (size_t i = 0; i < store_.params().size(); ++i) frozen += store_.param(int(i)).frozen;
+  IWM_CHECK(frozen == 0 || frozen == store_.params().size(), "nn.mlp: ", frozen, " of its ",
+            store_.params().size(), " parameters are frozen (expected all or none)");
   const bool drop = ctx.train && config_.dropout > 0.0f && !config_.hidden.empty();
   IWM_CHECK(!drop || ctx.rng != nullptr,
             "nn.mlp: dropout in training mode needs an Rng (Ctx::rng)");
-  Var y = MlpBlockOp(block_, in, n, drop ? ctx.rng : nullptr, config_.dropout);
+  Var y = MlpBlockOp(block_, x, !ctx.frozen && frozen == 0, nullptr, drop ? ctx.rng : nullptr,
+                     config_.dropout);
   return config_.out_act == Act::kTanh ? Tanh(y) : y;
 }
 

@@ -70,6 +70,10 @@ Var Concat(std::initializer_list<Var> parts);
 Var Concat(const Var* parts, size_t n);
 // Columns [begin, begin + n).
 Var SliceCols(Var x, int64_t begin, int64_t n);
+// Concatenation on the batch axis (all inputs have the same columns): parts[0]'s rows first.
+Var StackRows(const Var* parts, size_t n);
+// Rows [begin, begin + n).
+Var SliceRows(Var x, int64_t begin, int64_t n);
 // Splits the columns into consecutive parts of the given widths (their sum must equal
 // x.cols()), writing one Var per part to out[0..sizes.size()). E.g. (mu, log_std) of the
 // policy head: Var parts[2]; Split(y, {A, A}, parts).

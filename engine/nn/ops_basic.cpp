@@ -147,22 +147,72 @@ void MishBackward(Tape& t, Node& n) {
   AccumFlat(t, n, 0, A(d));
 }
 
-// ---- shape ----
-void ConcatBackward(Tape& t, Node& n) {
-  int64_t c0 = 0;
+// ---- shape: joins and slices along the batch axis (rows) or the feature axis (cols) ----
+// The part [at, at + len) of t along that axis.
+template <class T>
+auto Along(T& t, bool rows, int64_t at, int64_t len) {
+  return rows ? t.map().block(at, 0, len, t.cols()) : t.map().block(0, at, t.rows(), len);
+}
+
+void JoinBackward(Tape& t, Node& n) {  // i[2]: 1 rows, 0 columns
+  const bool rows = n.i[2] != 0;
+  int64_t at = 0;
   for (size_t k = 0; k < n.inputs.size(); ++k) {
-    const int64_t w = t.node(n.inputs[k]).out().cols();
+    const Tensor& v = t.node(n.inputs[k]).out();
+    const int64_t len = rows ? v.rows() : v.cols();
     if (Needs(t, n, static_cast<int>(k)))
-      Accum(t, n, static_cast<int>(k), n.grad.cols_block(c0, w));
-    c0 += w;
+      Accum(t, n, static_cast<int>(k), Along(n.grad, rows, at, len));
+    at += len;
   }
 }
 
-void SliceBackward(Tape& t, Node& n) {
+void SliceBackward(Tape& t, Node& n) {  // i[0] begin, i[1] count, i[2] rows
   bool first;
   Tensor& g = t.GradTarget(n.inputs[0], &first);
   if (first) g.SetZero();
-  g.cols_block(n.i[0], n.i[1]) += n.grad.map();
+  Along(g, n.i[2] != 0, n.i[0], n.i[1]) += n.grad.map();
+}
+
+Var Join(const char* name, const Var* parts, size_t count, bool rows) {
+  IWM_CHECK(count >= 1, "nn.", name, ": no inputs (expected at least one)");
+  Tape& t = TapeOf(parts[0], name);
+  const int64_t fixed = rows ? parts[0].value().cols() : parts[0].value().rows();
+  int64_t total = 0;
+  for (size_t k = 0; k < count; ++k) {
+    TapeOf(parts[k], name);
+    IWM_CHECK(parts[k].tape == &t, "nn.", name, ": inputs belong to different tapes");
+    const Tensor& v = parts[k].value();
+    IWM_CHECK((rows ? v.cols() : v.rows()) == fixed, "nn.", name, ": input ", k + 1, " has ",
+              rows ? v.cols() : v.rows(), rows ? " columns" : " rows", " (expected ", fixed, ")");
+    total += rows ? v.rows() : v.cols();
+  }
+  Node& n = t.NewNode(name, JoinBackward, parts, count);
+  n.i[2] = rows;
+  n.value.Resize(rows ? total : fixed, rows ? fixed : total);
+  int64_t at = 0;
+  for (size_t k = 0; k < count; ++k) {
+    const Tensor& v = parts[k].value();
+    const int64_t len = rows ? v.rows() : v.cols();
+    Along(n.value, rows, at, len) = v.map();
+    at += len;
+  }
+  return t.VarOf(n);
+}
+
+Var Slice(const char* name, Var x, int64_t begin, int64_t count, bool rows) {
+  Tape& t = TapeOf(x, name);
+  const Tensor& xv = x.value();
+  const int64_t size = rows ? xv.rows() : xv.cols();
+  IWM_CHECK(begin >= 0 && count >= 0 && begin + count <= size, "nn.", name, ": ",
+            rows ? "rows [" : "columns [", begin, ", ", begin + count,
+            ") out of range (expected within [0, ", size, "])");
+  Node& n = t.NewNode(name, SliceBackward, {x});
+  n.i[0] = begin;
+  n.i[1] = count;
+  n.i[2] = rows;
+  n.value.Resize(rows ? count : xv.rows(), rows ? xv.cols() : count);
+  n.value.map() = Along(xv, rows, begin, count);
+  return t.VarOf(n);
 }
 
 void ReshapeBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad)); }
@@ -253,42 +303,18 @@ Var Mish(Var x) {
   return x.tape->VarOf(n);
 }
 
-Var Concat(const Var* parts, size_t count) {
-  IWM_CHECK(count >= 1, "nn.concat: no inputs (expected at least one)");
-  Tape& t = TapeOf(parts[0], "concat");
-  const int64_t rows = parts[0].value().rows();
-  int64_t cols = 0;
-  for (size_t k = 0; k < count; ++k) {
-    TapeOf(parts[k], "concat");
-    IWM_CHECK(parts[k].tape == &t, "nn.concat: inputs belong to different tapes");
-    IWM_CHECK(parts[k].value().rows() == rows, "nn.concat: input ", k + 1, " has ",
-              parts[k].value().rows(), " rows (expected ", rows, ")");
-    cols += parts[k].value().cols();
-  }
-  Node& n = t.NewNode("concat", ConcatBackward, parts, count);
-  n.value.Resize(rows, cols);
-  int64_t c0 = 0;
-  for (size_t k = 0; k < count; ++k) {
-    const Tensor& v = parts[k].value();
-    n.value.cols_block(c0, v.cols()) = v.map();
-    c0 += v.cols();
-  }
-  return t.VarOf(n);
-}
+Var Concat(const Var* parts, size_t count) { return Join("concat", parts, count, false); }
 
 Var Concat(std::initializer_list<Var> parts) { return Concat(parts.begin(), parts.size()); }
 
 Var SliceCols(Var x, int64_t begin, int64_t count) {
-  Tape& t = TapeOf(x, "slice_cols");
-  const Tensor& xv = x.value();
-  IWM_CHECK(begin >= 0 && count >= 0 && begin + count <= xv.cols(), "nn.slice_cols: columns [",
-            begin, ", ", begin + count, ") out of range (expected within [0, ", xv.cols(), "])");
-  Node& n = t.NewNode("slice_cols", SliceBackward, {x});
-  n.i[0] = begin;
-  n.i[1] = count;
-  n.value.Resize(xv.rows(), count);
-  n.value.map() = xv.cols_block(begin, count);
-  return t.VarOf(n);
+  return Slice("slice_cols", x, begin, count, false);
+}
+
+Var StackRows(const Var* parts, size_t count) { return Join("stack_rows", parts, count, true); }
+
+Var SliceRows(Var x, int64_t begin, int64_t count) {
+  return Slice("slice_rows", x, begin, count, true);
 }
 
 void Split(Var x, std::initializer_list<int64_t> sizes, Var* out) {

@@ -9,6 +9,7 @@
 #include "nn/kernels.h"
 #include "nn/op_util.h"
 #include "nn/ops.h"
+#include "nn/parallel.h"
 
 namespace iwm::nn {
 namespace {
@@ -291,8 +292,10 @@ Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec) {
   Node& n = t.NewNode("two_hot_cross_entropy", TwoHotCeBackward, {logits, targets});
   n.value.Resize(xv.rows(), 1);
   n.aux[0].Resize(xv.rows(), xv.cols());
-  for (int64_t r = 0; r < xv.rows(); ++r)
-    n.value(r, 0) = SoftCE(spec, xv.row(r), tv(r, 0), 1.0f, n.aux[0].row(r));
+  ParallelParts(xv.rows(), 64, [&](int, int64_t r0, int64_t r1) {  // rows are independent
+    for (int64_t r = r0; r < r1; ++r)
+      n.value(r, 0) = SoftCE(spec, xv.row(r), tv(r, 0), 1.0f, n.aux[0].row(r));
+  });
   return t.VarOf(n);
 }
 

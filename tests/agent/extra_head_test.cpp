@@ -1,7 +1,7 @@
 // The worked example of docs/agent.md "Adding a head": an extra head on the world model's
-// latent z, declared as an nn::MlpBlock, with its loss, its backward pass into the encoder,
-// and its two checks: central finite differences of every parameter it touches, and the same
-// head built from iwm::nn layers on the tape (which must give the same loss and gradients).
+// latent z, declared as an nn::MlpBlock, its loss recorded on a tape (no backward pass of its
+// own), and two checks: central finite differences of every parameter it touches, and the
+// blocks' own backward calls chained by hand (which must give the same gradients).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,12 +10,13 @@
 #include "agent/world_model.h"
 #include "core/rng.h"
 #include "nn/nn.h"
+#include "nn/ops.h"
 #include "small_config.h"
 
 namespace {
 using namespace iwm::agent;
 
-TEST(AgentExtraHead, GradientsMatchFiniteDifferencesAndTheTape) {
+TEST(AgentExtraHead, TapeGradientsMatchFiniteDifferencesAndTheBlocks) {
   const AgentConfig c = GradCheckConfig();
   WorldModel wm(c);
   wm.Init(3);
@@ -37,28 +38,22 @@ TEST(AgentExtraHead, GradientsMatchFiniteDifferencesAndTheTape) {
   for (auto& v : prop) v = rng.NormalF();
   for (auto& v : target) v = rng.NormalF();
 
-  // 2. Its loss, mean (head(enc(o)) - target)^2, and 3. its backward: the head's own
-  //    parameter gradients, then dz through the encoder.
+  // 2. Its loss on a tape, as the model step (agent/update.cpp) records its losses: the
+  //    encoder (WorldModel::Encode), the head (nn::MlpBlockOp), mean (head(z) - target)^2.
+  //    3. No backward of its own: Tape::Backward forms the head's gradients and sends dz on
+  //    through the encoder.
+  iwm::nn::Tape tape;
+  auto input = [&](const std::vector<float>& v, int cols) {
+    iwm::nn::Var x = tape.Input(n, cols);
+    std::memcpy(tape.MutableValue(x).data(), v.data(), sizeof(float) * n * cols);
+    return x;
+  };
   auto loss_of = [&](bool backward) {
-    EncCache enc;
-    Mat z;
-    wm.Encode(depth.data(), prop.data(), n, &z, &enc, backward);
-    MlpBlockCache hc;
-    hc.Input(n, L) = z;
-    const Mat& y = head.Forward(hc);
-    double loss = 0;
-    Mat dy(n, 1);
-    const float s = 2.0f / float(n);
-    for (int r = 0; r < n; ++r) {
-      loss += double(y(r, 0) - target[r]) * (y(r, 0) - target[r]) / n;
-      dy(r, 0) = s * (y(r, 0) - target[r]);
-    }
-    if (backward) {
-      Mat dz;
-      head.Backward(hc, dy, true, &dz);
-      wm.EncodeBackward(enc, dz);
-    }
-    return loss;
+    tape.Reset();
+    iwm::nn::Var z = wm.Encode(input(depth, S2), input(prop, 5));
+    iwm::nn::Var l = iwm::nn::Mse(iwm::nn::MlpBlockOp(head, z, true), input(target, 1));
+    if (backward) tape.Backward(l);
+    return double(l.value()(0, 0));
   };
   wm.model().ZeroGrad();
   store.ZeroGrad();
@@ -89,34 +84,32 @@ TEST(AgentExtraHead, GradientsMatchFiniteDifferencesAndTheTape) {
   check(wm.model(), wm.encoder_size());
   EXPECT_GT(checked, 40);
 
-  // 5. The same head from iwm::nn layers on the tape, given the block's weights (the names
-  //    match: "contact." + the nn::Mlp's own names). Both run the same kernels in the same
-  //    order, so the loss and the head's gradients agree to the bit.
-  iwm::Rng unused(1);
-  iwm::nn::Mlp ref({L, {M}, 1, iwm::nn::Act::kNone}, unused);
-  iwm::nn::ParameterSet ps = ref.Parameters("contact.");
-  for (const auto& p : store.params()) {
-    iwm::nn::Parameter* q = ps.Find(p.name);
-    ASSERT_NE(q, nullptr) << p.name;
-    ASSERT_EQ(size_t(q->value.size()), p.size) << p.name;
-    std::memcpy(q->value.data(), store.values().data() + p.offset, p.size * sizeof(float));
-  }
+  // 5. The tape adds nothing to the numbers: the blocks' own backward calls, chained by
+  //    hand, give the same gradients to the bit.
+  const std::vector<float> g_head(store.grads().begin(), store.grads().end());
+  const std::vector<float> g_model(wm.model().grads().begin(), wm.model().grads().end());
+  wm.model().ZeroGrad();
+  store.ZeroGrad();
   EncCache enc;
-  Mat z;
-  wm.Encode(depth.data(), prop.data(), n, &z, &enc, false);
-  iwm::nn::Tensor zt(n, L), tt(n, 1);
-  std::memcpy(zt.data(), z.data(), sizeof(float) * n * L);
-  std::memcpy(tt.data(), target.data(), sizeof(float) * n);
-  iwm::nn::Tape tape;
-  iwm::nn::Var zv = tape.Input(zt, true);
-  iwm::nn::Var l = iwm::nn::Mse(ref.Forward(zv), tape.Input(tt));
-  tape.Backward(l);
-  EXPECT_NEAR(l.value()(0, 0), loss, 1e-6 * std::fabs(loss));
-  for (const auto& p : store.params()) {
-    const iwm::nn::Parameter* q = ps.Find(p.name);
-    for (size_t i = 0; i < p.size; ++i)
-      ASSERT_EQ(q->grad.data()[i], store.grads()[p.offset + i]) << p.name << "[" << i << "]";
+  Mat z, dz;
+  wm.Encode(depth.data(), prop.data(), n, &z, &enc, true);
+  MlpBlockCache hc;
+  hc.Input(n, L) = z;
+  const Mat& y = head.Forward(hc);
+  Mat dy(n, 1);
+  double hand_loss = 0;
+  for (int r = 0; r < n; ++r) {
+    hand_loss += double(y(r, 0) - target[r]) * (y(r, 0) - target[r]) / n;
+    dy(r, 0) = 2.0f / float(n) * (y(r, 0) - target[r]);
   }
+  EXPECT_NEAR(hand_loss, loss, 1e-6 * loss);
+  head.Backward(hc, dy, true, &dz);
+  Mat ds;
+  wm.fuse().Backward(enc.fuse, dz, true, &ds);
+  wm.prop().Backward(enc.prop, ds, true, nullptr);
+  wm.depth().Backward(enc.conv, ds);
+  for (size_t i = 0; i < g_head.size(); ++i) ASSERT_EQ(store.grads()[i], g_head[i]) << i;
+  for (size_t i = 0; i < g_model.size(); ++i) ASSERT_EQ(wm.model().grads()[i], g_model[i]) << i;
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // of the fused blocks.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -10,6 +11,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "nn/conv_winograd.h"
+#include "nn/tape.h"
 #include "nn/two_hot.h"
 #include "small_config.h"
 
@@ -61,7 +63,8 @@ TEST(AgentModel, RunningScalePercentilesMatchTorchQuantile) {
   EXPECT_NEAR(rs.value(), 1.0f + 0.01f * 228.5f, 1e-4f);
 }
 
-// Finite differences of a scalar loss sum(w . out) through an MlpBlock and the conv stack.
+// Finite differences of a scalar loss sum(w . z) through the encoder's blocks (the conv stack
+// and two MlpBlocks) on a tape.
 TEST(AgentModel, GradientsMatchFiniteDifferences) {
   const AgentConfig c = GradCheckConfig();
   WorldModel wm(c);
@@ -75,8 +78,6 @@ TEST(AgentModel, GradientsMatchFiniteDifferences) {
   for (auto& v : prop) v = rng.NormalF();
   Mat w(n, 16);
   for (int i = 0; i < w.size(); ++i) w.data()[i] = rng.NormalF();
-  EncCache cache;
-  Mat z;
   auto loss = [&]() {
     EncCache c2;
     Mat z2;
@@ -85,9 +86,16 @@ TEST(AgentModel, GradientsMatchFiniteDifferences) {
     for (int i = 0; i < z2.size(); ++i) l += double(z2.data()[i]) * w.data()[i];
     return l;
   };
+  // The gradient of sum(w . z) from the encoder's blocks on a tape (seed w at z).
   wm.model().ZeroGrad();
-  wm.Encode(depth.data(), prop.data(), n, &z, &cache, true);
-  wm.EncodeBackward(cache, w);
+  iwm::nn::Tape tape;
+  iwm::nn::Var d = tape.Input(n, S2), q = tape.Input(n, 5);
+  std::copy(depth.begin(), depth.end(), tape.MutableValue(d).data());
+  std::copy(prop.begin(), prop.end(), tape.MutableValue(q).data());
+  iwm::nn::Var z = wm.Encode(d, q);
+  iwm::nn::Tensor seed(n, 16);
+  seed.map() = w;
+  tape.Backward(z, seed);
   std::vector<float> g(wm.model().grads().begin(), wm.model().grads().end());
   auto& vals = wm.model().values();
   int checked = 0;

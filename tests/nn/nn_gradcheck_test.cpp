@@ -113,6 +113,15 @@ TEST_F(NnGradCheck, ShapeAndReductions) {
     Split(t.Param(a), {2, 1, 2}, parts);
     return Concat({parts[2] * parts[0], Square(parts[1])});
   });
+  Parameter c = MakeParam("c", 2, 5, rng);
+  GradCheck("stack_rows", {&a, &c}, [&](Tape& t) {
+    Var parts[3] = {t.Param(a), t.Param(c), t.Param(a)};
+    return StackRows(parts, 3);
+  });
+  GradCheck("slice_rows", {&a}, [&](Tape& t) {
+    Var x = t.Param(a);
+    return SliceRows(x, 0, 2) * SliceRows(x, 1, 2);
+  });
   GradCheck("reshape", {&a}, [&](Tape& t) { return Reshape(Square(t.Param(a)), 5, 3); });
   GradCheck("sum", {&a}, [&](Tape& t) { return Sum(Square(t.Param(a))); });
   GradCheck("mean", {&a}, [&](Tape& t) { return Mean(Square(t.Param(a))); });

@@ -97,31 +97,35 @@ TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
   block.Backward(c, seed.map(), true, &dx);
   const std::vector<float> g_hand(store.grads().begin(), store.grads().end());
   store.ZeroGrad();
-  // The block on the tape, through the store's Parameter views.
+  // The block on the tape.
   Tape t;
-  Var in[7];
-  in[0] = t.Input(x, true);
-  for (int i = 0; i < 6; ++i) in[i + 1] = t.Param(store.param(i));
-  Var out = MlpBlockOp(block, in, 7);
+  Var xin = t.Input(x, true);
+  Var out = MlpBlockOp(block, xin, /*param_grads=*/true);
   t.Backward(out, seed);
   for (int64_t i = 0; i < y.size(); ++i) ASSERT_EQ(out.value().at(i), y.data()[i]);
-  for (int64_t i = 0; i < dx.size(); ++i) ASSERT_EQ(t.Grad(in[0]).at(i), dx.data()[i]);
+  for (int64_t i = 0; i < dx.size(); ++i) ASSERT_EQ(t.Grad(xin).at(i), dx.data()[i]);
   for (size_t i = 0; i < g_hand.size(); ++i) ASSERT_EQ(store.grads()[i], g_hand[i]);
-  // Freezing a block in part is refused; as a whole it gives no parameter gradients.
-  t.Reset();
-  in[0] = t.Input(x, true);
-  for (int i = 0; i < 6; ++i) in[i + 1] = t.Param(store.param(i), /*frozen=*/i == 2);
-  ExpectError([&] { MlpBlockOp(block, in, 7); }, "nn.mlp: 5 of its 6 parameters need gradients");
+  // Without parameter gradients only the input's.
   store.ZeroGrad();
-  {
-    FreezeGuard freeze(ps);
-    t.Reset();
-    in[0] = t.Input(x, true);
-    for (int i = 0; i < 6; ++i) in[i + 1] = t.Param(store.param(i));
-    t.Backward(MlpBlockOp(block, in, 7), seed);
-    EXPECT_EQ(t.Grad(in[0]).at(0), dx(0, 0));
-  }
+  t.Reset();
+  xin = t.Input(x, true);
+  t.Backward(MlpBlockOp(block, xin, false), seed);
+  EXPECT_EQ(t.Grad(xin).at(0), dx(0, 0));
   for (float g : store.grads()) ASSERT_EQ(g, 0.0f);
+  // The tape reads the store through its views: a linear op on layer 0's weight and bias
+  // adds its gradient into the store.
+  t.Reset();
+  Var lin = LinearOp(t.Input(x), t.Param(store.param(0)), t.Param(store.param(1)));
+  t.Backward(Sum(lin));
+  EXPECT_NE(store.Grad(0)[0], 0.0f);
+  EXPECT_EQ(store.Grad(1)[0], 5.0f);  // d sum / d bias = the 5 rows
+  store.ZeroGrad();
+  // An Mlp freezes as a whole: part of it frozen is refused.
+  Rng r2(23);
+  Mlp mlp({10, {16}, 3}, r2);
+  ParameterSet mp = mlp.Parameters();
+  mp[2].frozen = true;
+  ExpectError([&] { mlp.Forward(t.Input(x)); }, "nn.mlp: 1 of its 6 parameters are frozen");
   // Adam over the views steps the store.
   Adam adam;
   adam.AddGroup(ps, 0.1f);
@@ -199,6 +203,20 @@ TEST(NnOps, ValuesMatchHandComputation) {
   EXPECT_EQ(c.value().ShapeString(), "[1, 1x1x2]");
   EXPECT_FLOAT_EQ(c.value().at(0), 3.0f);
   EXPECT_FLOAT_EQ(c.value().at(1), 7.0f);
+}
+
+TEST(NnOps, StackAndSliceRows) {
+  Tape t;
+  Var a = t.Input(Tensor::FromVector(2, 2, {1, 2, 3, 4}));
+  Var b = t.Input(Tensor::FromVector(1, 2, {5, 6}));
+  Var parts[2] = {a, b};
+  Var s = StackRows(parts, 2);
+  EXPECT_EQ(s.value().ToVector(), (std::vector<float>{1, 2, 3, 4, 5, 6}));
+  EXPECT_EQ(SliceRows(s, 1, 2).value().ToVector(), (std::vector<float>{3, 4, 5, 6}));
+  Var c = t.Input(Tensor(1, 3));
+  Var bad[2] = {a, c};
+  ExpectError([&] { StackRows(bad, 2); }, "nn.stack_rows: input 2 has 3 columns (expected 2)");
+  ExpectError([&] { SliceRows(s, 2, 2); }, "nn.slice_rows: rows [2, 4) out of range");
 }
 
 TEST(NnOps, FusedConvReluEqualsConvThenRelu) {
