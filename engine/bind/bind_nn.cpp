@@ -18,7 +18,9 @@
 //   v:simnorm([group]) :softmax([group]) :log_softmax([group]) :layer_norm([group])
 //   v:sum() :mean() :sum_rows() :mean_rows() :scale(s) :slice(first, count) :stop_gradient()
 //   v + w, v - w, v * w, v * s, s * v, v + s, -v   element-wise (w may be one row)
+//   v:slice_rows(first, count)       rows first..first+count-1 (the batch axis)
 //   iwm.nn.concat{v1, v2, ...}       concatenation on the feature axis
+//   iwm.nn.stack_rows{v1, v2, ...}   concatenation on the batch axis (v1's rows first)
 //   iwm.nn.mse(a, b)                 mean squared error (1 x 1 Var)
 //   iwm.nn.cross_entropy(logits, target) per-row soft-target cross-entropy ([B, 1] Var)
 //   iwm.nn.two_hot_cross_entropy(logits, targets [, {bins=, vmin=, vmax=}])  per-row two-hot
@@ -343,14 +345,17 @@ IWM_LUA_FN(l_scale) {
   return 1;
 }
 
-IWM_LUA_FN(l_slice) {
+// v:slice (columns) and v:slice_rows, 1-based.
+int Slice(lua_State* L, const char* fn, bool rows) {
   std::shared_ptr<LTape> tape;
-  Var v = CheckVar(L, 1, "Var:slice", &tape);
-  const int64_t first = CheckInteger(L, 2, "Var:slice", "first column");
-  const int64_t count = CheckInteger(L, 3, "Var:slice", "count");
-  PushVar(L, tape, nn::SliceCols(v, first - 1, count));
+  Var v = CheckVar(L, 1, fn, &tape);
+  const int64_t first = CheckInteger(L, 2, fn, rows ? "first row" : "first column");
+  const int64_t count = CheckInteger(L, 3, fn, "count");
+  PushVar(L, tape, rows ? nn::SliceRows(v, first - 1, count) : nn::SliceCols(v, first - 1, count));
   return 1;
 }
+IWM_LUA_FN(l_slice) { return Slice(L, "Var:slice", false); }
+IWM_LUA_FN(l_slice_rows) { return Slice(L, "Var:slice_rows", true); }
 
 // a op b where either side may be a number.
 int Arith(lua_State* L, int op, const char* fn) {
@@ -382,8 +387,8 @@ IWM_LUA_FN(l_unm) {
   return 1;
 }
 
-IWM_LUA_FN(l_concat) {
-  const char* fn = "iwm.nn.concat";
+// iwm.nn.concat (feature axis) and iwm.nn.stack_rows (batch axis) of a list of Vars.
+int Join(lua_State* L, const char* fn, bool rows) {
   CheckArgCount(L, 1, 1, fn);
   luaL_checktype(L, 1, LUA_TTABLE);
   const lua_Integer n = luaL_len(L, 1);
@@ -398,9 +403,13 @@ IWM_LUA_FN(l_concat) {
     if (i == 1) tape = ti;
     IWM_CHECK(ti == tape, fn, ": input ", i, " belongs to another tape");
   }
-  PushVar(L, tape, nn::Concat(parts.data(), parts.size()));
+  PushVar(
+      L, tape,
+      rows ? nn::StackRows(parts.data(), parts.size()) : nn::Concat(parts.data(), parts.size()));
   return 1;
 }
+IWM_LUA_FN(l_concat) { return Join(L, "iwm.nn.concat", false); }
+IWM_LUA_FN(l_stack_rows) { return Join(L, "iwm.nn.stack_rows", true); }
 
 IWM_LUA_FN(l_mse) {
   CheckArgCount(L, 2, 2, "iwm.nn.mse");
@@ -472,6 +481,7 @@ void OpenNn(lua_State* L, int iwm_table) {
                                          {"layer_norm", l_layer_norm},
                                          {"scale", l_scale},
                                          {"slice", l_slice},
+                                         {"slice_rows", l_slice_rows},
                                          {nullptr, nullptr}};
   static const luaL_Reg var_meta[] = {
       {"__add", l_add}, {"__sub", l_sub}, {"__mul", l_mul}, {"__unm", l_unm}, {nullptr, nullptr}};
@@ -482,6 +492,7 @@ void OpenNn(lua_State* L, int iwm_table) {
                                  {"randn", l_randn},
                                  {"tape", l_tape},
                                  {"concat", l_concat},
+                                 {"stack_rows", l_stack_rows},
                                  {"mse", l_mse},
                                  {"cross_entropy", l_cross_entropy},
                                  {"two_hot_cross_entropy", l_two_hot_cross_entropy},

@@ -26,6 +26,20 @@ T.case("gradients of a small graph", function()
   T.eq(x:grad():to_table(), {{2, 4}, {6, 8}})
   local s = tape:input(nn.tensor{{0, 0, 0, 0, 0, 0, 0, 0}}):simnorm(8)
   T.near(s:value():get(1, 3), 0.125, 1e-7)
+  -- The batch axis: stack rows, slice them, and the gradient finds its way back.
+  tape:reset()
+  local p = tape:input(nn.tensor{{1, 2}}, true)
+  local q = tape:input(nn.tensor{{3, 4}, {5, 6}}, true)
+  local st = nn.stack_rows{p, q}
+  T.eq(st:value():to_table(), {{1, 2}, {3, 4}, {5, 6}})
+  local mid = st:slice_rows(2, 2)                 -- rows 2..3: q
+  T.eq(mid:value():to_table(), {{3, 4}, {5, 6}})
+  tape:backward((mid * mid):sum() + st:slice_rows(1, 1):sum())
+  T.eq(p:grad():to_table(), {{1, 1}})
+  T.eq(q:grad():to_table(), {{6, 8}, {10, 12}})
+  T.fails(function() st:slice_rows(3, 2) end, "nn.slice_rows: rows %[2, 4%) out of range")
+  T.fails(function() nn.stack_rows{p, tape:input(nn.zeros(1, 3))} end,
+          "nn.stack_rows: input 2 has 3 columns %(expected 2%)")
 end)
 
 T.case("an mlp learns a regression", function()
