@@ -11,7 +11,8 @@
 namespace iwm::nn {
 
 // ---------------- ParamStore ----------------
-int ParamStore::Add(const std::string& name, std::vector<int64_t> shape, int group) {
+int ParamStore::Add(const std::string& name, std::vector<int64_t> shape, int group,
+                    int64_t view_rows) {
   IWM_CHECK(value_.empty(), "ParamStore: Add after Allocate (", name, ")");
   ParamInfo p;
   p.name = name;
@@ -20,6 +21,7 @@ int ParamStore::Add(const std::string& name, std::vector<int64_t> shape, int gro
   p.shape = std::move(shape);
   p.offset = total_;
   p.group = group;
+  p.view_rows = view_rows > 0 ? view_rows : (p.shape.size() >= 2 ? p.shape[0] : 1);
   total_ += (p.size + 15) / 16 * 16;
   params_.push_back(std::move(p));
   return static_cast<int>(params_.size()) - 1;
@@ -31,10 +33,9 @@ void ParamStore::Allocate() {
   views_.clear();
   views_.reserve(params_.size());
   for (const ParamInfo& p : params_) {
-    const int64_t rows = p.shape.size() >= 2 ? p.shape[0] : 1;
-    const int64_t cols = rows > 0 ? int64_t(p.size) / rows : 0;
-    views_.emplace_back(p.name, p.shape, value_.data() + p.offset, grad_.data() + p.offset, rows,
-                        cols);
+    const int64_t cols = p.view_rows > 0 ? int64_t(p.size) / p.view_rows : 0;
+    views_.emplace_back(p.name, p.shape, value_.data() + p.offset, grad_.data() + p.offset,
+                        p.view_rows, cols);
   }
 }
 
@@ -74,7 +75,10 @@ void MlpBlockCache::External(const float* x, int n) {
 }
 
 void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<LayerSpec> layers,
-                      int simnorm_dim, int group) {
+                      int simnorm_dim, int group, int members) {
+  IWM_CHECK(members >= 1, "MlpBlock: members must be >= 1 (got ", members, ")");
+  members_ = members;
+  member_ = 0;
   store_ = store;
   layers_ = std::move(layers);
   IWM_CHECK(layers_.size() <= size_t(MlpBlockCache::kMaxLayers), "MlpBlock: ", layers_.size(),
@@ -85,11 +89,19 @@ void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<
     const LayerSpec& l = layers_[i];
     const std::string p = prefix + std::to_string(i) + ".";
     Ids id;
-    id.w = store->Add(p + "weight", {l.out, l.in}, group);
-    id.b = store->Add(p + "bias", {l.out}, group);
+    if (members == 1) {
+      id.w = store->Add(p + "weight", {l.out, l.in}, group);
+      id.b = store->Add(p + "bias", {l.out}, group);
+    } else {  // stacked as the official TD-MPC2 Ensemble: [K, out, in] as (K out) x in
+      id.w = store->Add(p + "weight", {members, l.out, l.in}, group, int64_t(members) * l.out);
+      id.b = store->Add(p + "bias", {members, l.out}, group, 1);
+    }
     if (l.ln) {
-      id.g = store->Add(p + "ln.weight", {l.out}, group);
-      id.beta = store->Add(p + "ln.bias", {l.out}, group);
+      const int64_t rows = members == 1 ? 0 : 1;
+      std::vector<int64_t> shape =
+          members == 1 ? std::vector<int64_t>{l.out} : std::vector<int64_t>{members, l.out};
+      id.g = store->Add(p + "ln.weight", shape, group, rows);
+      id.beta = store->Add(p + "ln.bias", shape, group, rows);
     }
     ids_.push_back(id);
   }
@@ -98,7 +110,7 @@ void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<
 void MlpBlock::Init(Rng& rng, bool zero_last) {
   for (size_t i = 0; i < layers_.size(); ++i) {
     const LayerSpec& l = layers_[i];
-    float* w = store_->Value(ids_[i].w);
+    float* w = V(ids_[i].w, int64_t(l.out) * l.in);
     const bool zero = zero_last && i + 1 == layers_.size();
     for (int64_t k = 0; k < int64_t(l.out) * l.in; ++k) {
       float v = 0.0f;
@@ -109,12 +121,23 @@ void MlpBlock::Init(Rng& rng, bool zero_last) {
       }
       w[k] = v;
     }
-    std::fill(store_->Value(ids_[i].b), store_->Value(ids_[i].b) + l.out, 0.0f);
+    std::fill(V(ids_[i].b, l.out), V(ids_[i].b, l.out) + l.out, 0.0f);
     if (l.ln) {
-      std::fill(store_->Value(ids_[i].g), store_->Value(ids_[i].g) + l.out, 1.0f);
-      std::fill(store_->Value(ids_[i].beta), store_->Value(ids_[i].beta) + l.out, 0.0f);
+      std::fill(V(ids_[i].g, l.out), V(ids_[i].g, l.out) + l.out, 1.0f);
+      std::fill(V(ids_[i].beta, l.out), V(ids_[i].beta, l.out) + l.out, 0.0f);
     }
   }
+}
+
+MlpBlock MlpBlock::Member(int k) const {
+  IWM_CHECK(k >= 0 && k < members_, "MlpBlock: member ", k, " of ", members_);
+  MlpBlock m = *this;
+  m.member_ = k;
+  return m;
+}
+
+float* MlpBlock::weight(size_t i) const {
+  return V(ids_[i].w, int64_t(layers_[i].out) * layers_[i].in);
 }
 
 int64_t MlpBlock::Macs() const {
@@ -127,8 +150,8 @@ NormAct MlpBlock::NormSpec(size_t i, int64_t rows) const {
   NormAct k;
   k.rows = rows;
   k.cols = layers_[i].out;
-  k.gamma = store_->Value(ids_[i].g);
-  k.beta = store_->Value(ids_[i].beta);
+  k.gamma = V(ids_[i].g, k.cols);
+  k.beta = V(ids_[i].beta, k.cols);
   k.act = layers_[i].act;
   k.simnorm_group = simnorm_dim_;
   return k;
@@ -163,8 +186,8 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
   for (size_t i = 0; i < nl; ++i) {
     const LayerSpec& l = layers_[i];
     const Ids& id = ids_[i];
-    MatMap W(store_->Value(id.w), l.out, l.in);
-    VecMap b(store_->Value(id.b), l.out);
+    MatMap W(V(id.w, int64_t(l.out) * l.in), l.out, l.in);
+    VecMap b(V(id.b, l.out), l.out);
     Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
     const bool add_bias = !(i == 0 && layer0_done);
     const bool mask = i == 0 && use_mask;
@@ -196,32 +219,32 @@ void MlpBlock::Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool 
                         Mat* dx, bool use_mask, int dx_col0) {
   const int nl = static_cast<int>(layers_.size());
   const int n = c.rows();
-  Mat* cur = &c.d0;
-  Mat* nxt = &c.d1;
-  *cur = dy;
+  // c.d[i]: the gradient w.r.t. layer i's output, one buffer a layer so that each keeps its
+  // shape from call to call (Eigen reallocates on every change of size).
+  if (c.d.size() < size_t(nl)) c.d.resize(nl);
+  c.d[nl - 1] = dy;
   for (int i = nl - 1; i >= 0; --i) {
     const LayerSpec& l = layers_[i];
     const Ids& id = ids_[i];
-    Mat& d = *cur;  // gradient w.r.t. the layer output, becomes dh in place
+    Mat& d = c.d[i];  // becomes dh in place
     if (l.ln) {
       const bool mish = l.act == Act::kMish;
       NormActBackward(NormSpec(i, n), d.data(), c.a[i + 1].data(), mish ? c.u[i].data() : nullptr,
                       mish ? c.e[i].data() : nullptr, c.xhat[i].data(), c.rstd[i].data(),
-                      param_grads ? store_->Grad(id.g) : nullptr,
-                      param_grads ? store_->Grad(id.beta) : nullptr);
+                      param_grads ? G(id.g, l.out) : nullptr,
+                      param_grads ? G(id.beta, l.out) : nullptr);
     }
     if (i == 0 && use_mask) d.array() *= c.Mask().array();
-    MatMap W(store_->Value(id.w), l.out, l.in);
+    MatMap W(V(id.w, int64_t(l.out) * l.in), l.out, l.in);
     if (param_grads) {
-      MatMap dW(store_->Grad(id.w), l.out, l.in);
-      VecMap db(store_->Grad(id.b), l.out);
+      MatMap dW(G(id.w, int64_t(l.out) * l.in), l.out, l.in);
+      VecMap db(G(id.b, l.out), l.out);
       MatMulAtB(l.out, l.in, n, d.data(), l.out, c.In(i), l.in, 1.0f, dW.data(), l.in);
       db += d.colwise().sum().transpose();
     }
     if (i > 0) {
-      nxt->resize(n, l.in);
-      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, nxt->data(), l.in);
-      std::swap(cur, nxt);
+      c.d[i - 1].resize(n, l.in);
+      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, c.d[i - 1].data(), l.in);
     } else if (dx) {
       IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "MlpBlock: dx_col0 ", dx_col0, " (expected 0..",
                 l.in - 1, ")");
@@ -242,7 +265,7 @@ struct MlpOpState : OpState {
 };
 
 void MlpBlockBackward(Tape& t, Node& n) {
-  auto& st = static_cast<MlpOpState&>(*n.state);
+  auto& st = *static_cast<MlpOpState*>(n.state);
   const bool dx = detail::Needs(t, n, 0);
   st.block->Backward(st.cache, n.grad.map(), st.param_grads, dx ? &st.dx : nullptr, st.mask);
   if (dx) detail::Accum(t, n, 0, st.dx);
@@ -257,11 +280,7 @@ Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask, Rng* r
   Tape& t = *x.tape;
   Node& node = t.NewNode("mlp", MlpBlockBackward, {x});
   node.requires_grad = t.grad_enabled() && (node.requires_grad || param_grads);
-  auto* st = dynamic_cast<MlpOpState*>(node.state.get());
-  if (st == nullptr) {
-    node.state = std::make_unique<MlpOpState>();
-    st = static_cast<MlpOpState*>(node.state.get());
-  }
+  MlpOpState* st = &t.StateOf<MlpOpState>(node, &block, xv.rows());
   st->block = &block;
   st->param_grads = param_grads && node.requires_grad;
   const int rows = static_cast<int>(xv.rows());

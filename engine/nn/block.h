@@ -46,6 +46,7 @@ struct ParamInfo {
   std::vector<int64_t> shape;
   size_t offset = 0, size = 0;  // offset is a multiple of 16 floats (64 bytes)
   int group = 0;                // optimiser parameter group (0: default lr, 1: encoder lr scale)
+  int64_t view_rows = 1;        // rows of its Parameter view (the rest of the size its columns)
 };
 
 class ParamStore {
@@ -53,8 +54,10 @@ class ParamStore {
   ParamStore() = default;
   ParamStore(const ParamStore&) = delete;  // its Parameters are views of its buffers
   ParamStore& operator=(const ParamStore&) = delete;
-  // Declares a parameter; returns its index. Call before Allocate().
-  int Add(const std::string& name, std::vector<int64_t> shape, int group = 0);
+  // Declares a parameter; returns its index. Call before Allocate(). view_rows: the rows of
+  // its Parameter view (0: shape[0], a 1-D [n] as 1 x n).
+  int Add(const std::string& name, std::vector<int64_t> shape, int group = 0,
+          int64_t view_rows = 0);
   void Allocate();
   float* Value(int i) { return value_.data() + params_[i].offset; }
   float* Grad(int i) { return grad_.data() + params_[i].offset; }
@@ -94,7 +97,7 @@ struct MlpBlockCache {
   Mat mask;                       // dropout mask of layer 0 (scaled keep mask), empty if none
   const Mat* ext_mask = nullptr;  // if set, the mask used instead of `mask` (not copied)
   const Mat& Mask() const { return ext_mask ? *ext_mask : mask; }
-  Mat d0, d1;  // backward scratch
+  std::vector<Mat> d;  // backward: d[i] the gradient at layer i's output
   // The input matrix, shaped n x in (reused).
   Mat& Input(int n, int in);
   // Or an input read in place: n rows of the block's in_dim floats at x, which must stay
@@ -110,8 +113,12 @@ class MlpBlock {
  public:
   MlpBlock() = default;
   // Declares parameters named prefix + "<layer>.weight", ".bias", ".ln.weight", ".ln.bias".
+  // With members = K > 1 each is stacked for K blocks of these layers (weight [K, out, in],
+  // the others [K, out], as the official TD-MPC2 Ensemble); Member(k) is block k of them.
   void Create(ParamStore* store, const std::string& prefix, std::vector<LayerSpec> layers,
-              int simnorm_dim, int group = 0);
+              int simnorm_dim, int group = 0, int members = 1);
+  MlpBlock Member(int k) const;
+  float* weight(size_t layer) const;  // this block's (member's) weight of a layer
   // Weights ~ N(0, 0.02) (bias 0, LN 1/0); if zero_last the last weight is zeroed.
   void Init(Rng& rng, bool zero_last);
 
@@ -142,11 +149,15 @@ class MlpBlock {
 
  private:
   NormAct NormSpec(size_t i, int64_t rows) const;  // layer i's LayerNorm + activation
+  // Parameter id's value / gradient for this member (per_member: its elements per member).
+  float* V(int id, int64_t per_member) const { return store_->Value(id) + member_ * per_member; }
+  float* G(int id, int64_t per_member) const { return store_->Grad(id) + member_ * per_member; }
 
   ParamStore* store_ = nullptr;
   std::vector<LayerSpec> layers_;
   std::vector<Ids> ids_;
   int simnorm_dim_ = 8;
+  int members_ = 1, member_ = 0;
 };
 
 // Fills m (rows x cols) with an inverted-dropout keep mask (nn/kernels.h DropoutMask).

@@ -166,7 +166,7 @@ struct ConvOpState : OpState {
 };
 
 void ConvStackBackward(Tape&, Node& n) {
-  auto& st = static_cast<ConvOpState&>(*n.state);
+  auto& st = *static_cast<ConvOpState*>(n.state);
   st.stack->Backward(st.cache, n.grad.map());
 }
 }  // namespace
@@ -180,11 +180,7 @@ Var ConvStackOp(ConvStack& stack, Var x) {
             " columns (expected ", s, " x ", s, " images)");
   Node& node = t.NewNode("conv_stack", ConvStackBackward, {x});
   node.requires_grad = t.grad_enabled();
-  auto* st = dynamic_cast<ConvOpState*>(node.state.get());
-  if (st == nullptr) {
-    node.state = std::make_unique<ConvOpState>();
-    st = static_cast<ConvOpState*>(node.state.get());
-  }
+  ConvOpState* st = &t.StateOf<ConvOpState>(node, &stack, xv.rows());
   st->stack = &stack;
   stack.Forward(xv.data(), static_cast<int>(xv.rows()), &st->out,
                 node.requires_grad ? &st->cache : nullptr);

@@ -54,11 +54,6 @@ void CheckDims(const char* name, int64_t in, int64_t out) {
   IWM_CHECK(in >= 1 && out >= 1, "nn.", name, ": sizes must be >= 1 (got in=", in, ", out=", out,
             ")");
 }
-Var Dropped(Var y, float p, const Ctx& ctx, const char* who) {
-  if (!ctx.train || p <= 0.0f) return y;
-  IWM_CHECK(ctx.rng != nullptr, "nn.", who, ": dropout in training mode needs an Rng (Ctx::rng)");
-  return Dropout(y, p, *ctx.rng);
-}
 }  // namespace
 
 // ---- Linear ----
@@ -149,111 +144,107 @@ void LayerNorm::CollectParameters(ParameterSet& out, const std::string& prefix) 
 }
 
 // ---- Mlp ----
-Mlp::Mlp(const MlpConfig& config, Rng& rng) : config_(config) {
-  CheckDims("mlp", config.in, config.out);
-  IWM_CHECK(config.dropout >= 0.0f && config.dropout < 1.0f, "nn.mlp: dropout ", config.dropout,
-            " out of range (expected [0, 1))");
-  IWM_CHECK(config.out_act != Act::kSimNorm || config.out % 8 == 0,
-            "nn.mlp: SimNorm output needs a multiple of 8 features (got ", config.out, ")");
+namespace {
+// An Mlp's layers: hidden NormedLinear + Mish, the last plain Linear or NormedLinear(out_act)
+// (tanh is a Tanh op after the block).
+std::vector<LayerSpec> MlpLayers(const MlpConfig& config, const char* who) {
+  CheckDims(who, config.in, config.out);
+  IWM_CHECK(config.dropout >= 0.0f && config.dropout < 1.0f, "nn.", who, ": dropout ",
+            config.dropout, " out of range (expected [0, 1))");
+  IWM_CHECK(config.out_act != Act::kSimNorm || config.out % 8 == 0, "nn.", who,
+            ": SimNorm output needs a multiple of 8 features (got ", config.out, ")");
   std::vector<LayerSpec> layers;
   int64_t in = config.in;
   for (int64_t h : config.hidden) {
-    CheckDims("mlp", in, h);
+    CheckDims(who, in, h);
     layers.push_back({int(in), int(h), true, Act::kMish});
     in = h;
   }
   const bool normed = config.out_act != Act::kNone;
   layers.push_back({int(in), int(config.out), normed,
                     normed && config.out_act != Act::kTanh ? config.out_act : Act::kNone});
-  block_.Create(&store_, "", std::move(layers), 8);
+  return layers;
+}
+
+// TD-MPC2's init of an Mlp; a zeroed normed output layer still draws its weights first (as
+// iwm.nn always did).
+void InitMlp(MlpBlock& block, const MlpConfig& config, Rng& rng) {
+  const bool normed = config.out_act != Act::kNone;
+  block.Init(rng, config.zero_init_output && !normed);
+  if (config.zero_init_output && normed) {
+    const LayerSpec& last = block.layers().back();
+    std::fill(block.weight(block.layers().size() - 1),
+              block.weight(block.layers().size() - 1) + int64_t(last.out) * last.in, 0.0f);
+  }
+}
+
+// Whether a block whose parameters are `params` records parameter gradients: all or none
+// of them may be frozen.
+bool ParamGrads(ParamStore& store, const Ctx& ctx, const char* who) {
+  size_t frozen = 0;
+  for (size_t i = 0; i < store.params().size(); ++i) frozen += store.param(int(i)).frozen;
+  IWM_CHECK(frozen == 0 || frozen == store.params().size(), "nn.", who, ": ", frozen, " of its ",
+            store.params().size(), " parameters are frozen (expected all or none)");
+  return !ctx.frozen && frozen == 0;
+}
+
+void CollectStore(ParamStore& store, ParameterSet& out, const std::string& prefix) {
+  for (size_t i = 0; i < store.params().size(); ++i) {
+    out.Add(store.param(int(i)), prefix + store.params()[i].name);
+  }
+}
+
+// The dropout Rng of a training call, or null.
+Rng* DropRng(const MlpConfig& config, const Ctx& ctx, const char* who) {
+  const bool drop = ctx.train && config.dropout > 0.0f && !config.hidden.empty();
+  IWM_CHECK(!drop || ctx.rng != nullptr, "nn.", who,
+            ": dropout in training mode needs an Rng (Ctx::rng)");
+  return drop ? ctx.rng : nullptr;
+}
+}  // namespace
+
+Mlp::Mlp(const MlpConfig& config, Rng& rng) : config_(config) {
+  block_.Create(&store_, "", MlpLayers(config, "mlp"), 8);
   store_.Allocate();
-  // A zeroed normed output layer still draws its weights first (iwm.nn always did).
-  block_.Init(rng, config.zero_init_output && !normed);
-  if (config.zero_init_output && normed) store_.param(block_.ids().back().w).value.SetZero();
+  InitMlp(block_, config, rng);
 }
 
 Var Mlp::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.mlp: input has ", x.valid() ? x.cols() : 0,
             " features (expected ", config_.in, ")");
-  size_t frozen = 0;
-  for (size_t i = 0; i < store_.params().size(); ++i) frozen += store_.param(int(i)).frozen;
-  IWM_CHECK(frozen == 0 || frozen == store_.params().size(), "nn.mlp: ", frozen, " of its ",
-            store_.params().size(), " parameters are frozen (expected all or none)");
-  const bool drop = ctx.train && config_.dropout > 0.0f && !config_.hidden.empty();
-  IWM_CHECK(!drop || ctx.rng != nullptr,
-            "nn.mlp: dropout in training mode needs an Rng (Ctx::rng)");
-  Var y = MlpBlockOp(block_, x, !ctx.frozen && frozen == 0, nullptr, drop ? ctx.rng : nullptr,
-                     config_.dropout);
+  Var y = MlpBlockOp(block_, x, ParamGrads(store_, ctx, "mlp"), nullptr,
+                     DropRng(config_, ctx, "mlp"), config_.dropout);
   return config_.out_act == Act::kTanh ? Tanh(y) : y;
 }
 
 void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  for (size_t i = 0; i < store_.params().size(); ++i) {
-    out.Add(store_.param(int(i)), prefix + store_.params()[i].name);
-  }
+  CollectStore(store_, out, prefix);
 }
 
 // ---- Ensemble ----
-namespace {
-std::vector<int64_t> Shape2(int64_t k, int64_t n) { return {k, n}; }
-}  // namespace
-
 Ensemble::Ensemble(int members, const MlpConfig& config, Rng& rng) : k_(members), config_(config) {
   IWM_CHECK(members >= 1, "nn.ensemble: members must be >= 1 (got ", members, ")");
-  std::vector<int64_t> dims{config.in};
-  for (int64_t h : config.hidden) dims.push_back(h);
-  dims.push_back(config.out);
-  const size_t nl = dims.size() - 1;
-  layers_.reserve(nl);
-  const int64_t K = members;
-  for (size_t i = 0; i < nl; ++i) {
-    const int64_t in = dims[i], out = dims[i + 1];
-    const std::string p = std::to_string(i) + ".";
-    const bool last = i + 1 == nl;
-    const bool normed = !last || config.out_act != Act::kNone;
-    layers_.push_back(Layer{
-        Parameter(p + "weight", {K, out, in}, K * out, in),
-        Parameter(p + "bias", Shape2(K, out), 1, K * out),
-        Parameter(p + "ln.weight", normed ? Shape2(K, out) : Shape2(K, 0), 1, normed ? K * out : 0),
-        Parameter(p + "ln.bias", normed ? Shape2(K, out) : Shape2(K, 0), 1, normed ? K * out : 0),
-        in, out, normed, last ? config.out_act : Act::kMish, i == 0 ? config.dropout : 0.0f});
-  }
-  // Member k = an Mlp initialised from rng.Split(k), copied into the stacked layout.
+  MlpBlock stacked;
+  stacked.Create(&store_, "", MlpLayers(config, "ensemble"), 8, 0, members);
+  store_.Allocate();
+  outs_.resize(members);
   for (int k = 0; k < members; ++k) {
+    blocks_.push_back(stacked.Member(k));
     Rng member_rng = rng.Split(static_cast<uint64_t>(k));
-    Mlp m(config, member_rng);
-    ParameterSet ps = m.Parameters();
-    for (auto& L : layers_) {
-      const std::string base = L.weight.name.substr(0, L.weight.name.size() - 6);  // "i."
-      Parameter* w = ps.Find(base + "weight");
-      Parameter* b = ps.Find(base + "bias");
-      L.weight.value.map().middleRows(k * L.out, L.out) = w->value.map();
-      L.bias.value.map().middleCols(k * L.out, L.out) = b->value.map();
-      if (L.normed) {
-        L.ln_weight.value.map().middleCols(k * L.out, L.out) =
-            ps.Find(base + "ln.weight")->value.map();
-        L.ln_bias.value.map().middleCols(k * L.out, L.out) = ps.Find(base + "ln.bias")->value.map();
-      }
-    }
+    InitMlp(blocks_.back(), config, member_rng);
   }
 }
 
 Var Ensemble::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.ensemble: input has ",
             x.valid() ? x.cols() : 0, " features (expected ", config_.in, ")");
-  Tape& t = *x.tape;
-  for (size_t i = 0; i < layers_.size(); ++i) {
-    Layer& L = layers_[i];
-    Var w = t.Param(L.weight, ctx.frozen);
-    Var b = t.Param(L.bias, ctx.frozen);
-    x = i == 0 ? LinearOp(x, w, b) : GroupedLinear(x, w, b, k_);
-    if (L.normed) {
-      x = Dropped(x, L.dropout, ctx, "ensemble");
-      x = NormThenAct(x, t.Param(L.ln_weight, ctx.frozen), t.Param(L.ln_bias, ctx.frozen), L.act,
-                      L.out);
-    }
+  const bool grads = ParamGrads(store_, ctx, "ensemble");
+  Rng* drop = DropRng(config_, ctx, "ensemble");
+  for (int k = 0; k < k_; ++k) {
+    outs_[k] = MlpBlockOp(blocks_[k], x, grads, nullptr, drop, config_.dropout);
+    if (config_.out_act == Act::kTanh) outs_[k] = Tanh(outs_[k]);
   }
-  return x;
+  return Concat(outs_.data(), outs_.size());
 }
 
 Var Ensemble::Member(Var y, int k) const {
@@ -263,14 +254,7 @@ Var Ensemble::Member(Var y, int k) const {
 }
 
 void Ensemble::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  for (auto& L : layers_) {
-    out.Add(L.weight, prefix + L.weight.name);
-    out.Add(L.bias, prefix + L.bias.name);
-    if (L.normed) {
-      out.Add(L.ln_weight, prefix + L.ln_weight.name);
-      out.Add(L.ln_bias, prefix + L.ln_bias.name);
-    }
-  }
+  CollectStore(store_, out, prefix);
 }
 
 }  // namespace iwm::nn

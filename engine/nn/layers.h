@@ -131,12 +131,11 @@ class Mlp : public Module {
   MlpBlock block_;
 };
 
-// K independent Mlps of one config, evaluated as one batched op. The input [B, in] is shared
-// by all members (one GEMM with the K first-layer weights stacked); the output is
-// [B, K*out], member k in columns [k*out, (k+1)*out) (Member() slices it). Dropout draws
-// one mask element per member element, so members get independent masks. Parameters are
-// stacked as in the official TD-MPC2 Ensemble: "0.weight" [K, out, in], "0.ln.weight"
-// [K, out], ... Member k is initialised exactly like an Mlp built from rng.Split(k).
+// K independent Mlps of one config on one input [B, in]: K MlpBlocks (one MlpBlockOp each)
+// whose outputs stand side by side, [B, K*out], member k in columns [k*out, (k+1)*out)
+// (Member() slices it). Each member draws its own dropout mask. Parameters are stacked as in
+// the official TD-MPC2 Ensemble: "0.weight" [K, out, in], "0.ln.weight" [K, out], ...; member
+// k is initialised exactly like an Mlp built from rng.Split(k).
 class Ensemble : public Module {
  public:
   Ensemble(int members, const MlpConfig& config, Rng& rng);
@@ -147,19 +146,12 @@ class Ensemble : public Module {
   int members() const { return k_; }
   const MlpConfig& config() const { return config_; }
 
-  struct Layer {
-    Parameter weight, bias, ln_weight, ln_bias;
-    int64_t in, out;
-    bool normed;
-    Act act;
-    float dropout;
-  };
-  std::vector<Layer>& layers() { return layers_; }
-
  private:
   int k_;
   MlpConfig config_;
-  std::vector<Layer> layers_;
+  ParamStore store_;
+  std::vector<MlpBlock> blocks_;  // blocks_[k]: member k of the stacked parameters
+  std::vector<Var> outs_;         // the members' outputs of a Forward call
 };
 
 }  // namespace iwm::nn

@@ -26,9 +26,6 @@ namespace iwm::nn {
 // ---- products ----
 // y = x W^T + b. x [B, in], w [out, in], b [1, out] (or an invalid Var for no bias).
 Var LinearOp(Var x, Var w, Var b);
-// Block-diagonal linear for K members side by side: x [B, K*in], w [K*out, in] (member k's
-// [out, in] block at rows k*out..), b [1, K*out] or none -> y [B, K*out].
-Var GroupedLinear(Var x, Var w, Var b, int64_t groups);
 // 2-D convolution, no padding. x: image batch [B, C*H*W] (Tensor::is_image), w [O, C*k*k]
 // (PyTorch [O, C, k, k]), b [1, O] or none -> y image batch [B, O*OH*OW],
 // OH = (H - k) / stride + 1. Chunks of samples are split over the pool and run on ConvLayer

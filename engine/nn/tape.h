@@ -5,7 +5,9 @@
 // Reuse without reallocation: Reset() rewinds the tape but keeps every node and its
 // buffers; the next recording reuses node i's tensors for the i-th op, so a training loop
 // that records the same graph each step allocates nothing after the first step (batch
-// sizes may vary below the largest seen). Values of a rewound tape stay readable until
+// sizes may vary below the largest seen; a block op, MlpBlockOp or ConvStackOp, keeps its
+// buffers per block and batch size, the last four at each place, so a batch size new to it
+// allocates once). Values of a rewound tape stay readable until
 // an op overwrites them.
 //
 // Inference: SetGradEnabled(false) records no backward and builds no gradient buffers;
@@ -51,24 +53,29 @@ struct Var {
 struct Node;
 using BackwardFn = void (*)(Tape& tape, Node& node);
 // What an op keeps between its forward and backward beyond Tensors (a fused block's
-// activations): it lives in the node, so the next recording's op at that place reuses it.
+// activations, Eigen matrices sized exactly): it lives in the node, one per (key, rows) of
+// the last kMaxStates seen there, so the next recording's op at that place reuses it, also
+// when two graphs alternate on one tape or the batch size alternates between a few values.
 struct OpState {
   virtual ~OpState() = default;
+  const void* key = nullptr;  // what the state belongs to (the block)
+  int64_t rows = -1;          // the batch size it is sized for
 };
 
 struct Node {
-  const char* op = "";                // op name, for messages
-  int32_t id = -1;                    // position on the tape
-  BackwardFn backward = nullptr;      // nullptr for leaves
-  std::vector<int32_t> inputs;        // ids of input nodes (capacity reused)
-  Tensor value;                       // output (unused if ext_value is set)
-  const Tensor* ext_value = nullptr;  // output living elsewhere (a parameter's value)
-  Tensor grad;                        // d loss / d value
-  Parameter* param = nullptr;         // leaf parameter: gradient goes to param->grad
-  Tensor aux[3];                      // what the backward needs (masks, statistics, ...)
-  std::vector<Tensor> scratch;        // per-worker buffers (im2col, partial sums)
-  std::unique_ptr<OpState> state;     // an op's own buffers (MlpBlockOp), reused
-  float f[4] = {0, 0, 0, 0};          // op attributes
+  const char* op = "";                           // op name, for messages
+  int32_t id = -1;                               // position on the tape
+  BackwardFn backward = nullptr;                 // nullptr for leaves
+  std::vector<int32_t> inputs;                   // ids of input nodes (capacity reused)
+  Tensor value;                                  // output (unused if ext_value is set)
+  const Tensor* ext_value = nullptr;             // output living elsewhere (a parameter's value)
+  Tensor grad;                                   // d loss / d value
+  Parameter* param = nullptr;                    // leaf parameter: gradient goes to param->grad
+  Tensor aux[3];                                 // what the backward needs (masks, statistics, ...)
+  std::vector<Tensor> scratch;                   // per-worker buffers (im2col, partial sums)
+  std::vector<std::unique_ptr<OpState>> states;  // an op's own buffers (MlpBlockOp), reused
+  OpState* state = nullptr;                      // the one this recording's op uses
+  float f[4] = {0, 0, 0, 0};                     // op attributes
   int64_t i[4] = {0, 0, 0, 0};
   bool requires_grad = false;
   bool grad_ready = false;  // grad holds a value (else it is the first write)
@@ -120,6 +127,11 @@ class Tape {
   // The gradient buffer of input node id for accumulation: resized and flagged; *first is
   // true when the caller must assign (=) rather than add (+=). Parameters always add.
   Tensor& GradTarget(int32_t id, bool* first);
+  // The state of type S of node n for (key, rows), made if new (the oldest of more than
+  // kMaxStates is dropped); sets n.state to it.
+  template <class S>
+  S& StateOf(Node& n, const void* key, int64_t rows);
+  static constexpr size_t kMaxStates = 4;
   // Checks that v belongs to this tape and is current; names fname in the error.
   void CheckVar(Var v, const char* fname) const;
 
@@ -131,5 +143,19 @@ class Tape {
   bool grad_enabled_ = true;
   bool backward_done_ = false;
 };
+
+template <class S>
+S& Tape::StateOf(Node& n, const void* key, int64_t rows) {
+  for (auto& st : n.states) {
+    if (st->key == key && st->rows == rows) {
+      if (auto* s = dynamic_cast<S*>(st.get())) return *static_cast<S*>(n.state = s);
+    }
+  }
+  if (n.states.size() >= kMaxStates) n.states.erase(n.states.begin());
+  n.states.push_back(std::make_unique<S>());
+  n.states.back()->key = key;
+  n.states.back()->rows = rows;
+  return *static_cast<S*>(n.state = n.states.back().get());
+}
 
 }  // namespace iwm::nn

@@ -65,9 +65,10 @@ Tensor::Tensor(Tensor&& o) noexcept
 }
 
 Tensor& Tensor::operator=(Tensor&& o) {
+  if (this == &o) return *this;
   if (is_view()) {
     CopyFrom(o);  // a view keeps its memory: assigning to it writes the values there
-  } else if (this != &o) {
+  } else {
     data_ = std::move(o.data_);
     rows_ = o.rows_;
     cols_ = o.cols_;

@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <vector>
 
 #include "nn/parallel.h"
 
@@ -36,17 +37,26 @@ void TwoHot(const TwoHotSpec& s, float x, float* p) {
 void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, float* probs,
                 float* ys) {
   using RM = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  using Row = Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>, Eigen::AlignedMax>;
+  using Buf = std::vector<float, Eigen::aligned_allocator<float>>;
   const int nb = s.num_bins;
   Eigen::Map<const RM> L(logits, n, nb);
-  Eigen::RowVectorXf bins(nb);
+  // Per-thread scratch (allocated once per thread and size), aligned as a heap Eigen array
+  // is, so the reductions run the same way (same bits).
+  thread_local Buf bins_buf;
+  bins_buf.resize(size_t(nb));
+  Row bins(bins_buf.data(), nb);
   for (int j = 0; j < nb; ++j) bins(j) = s.Bin(j);
   // Rows are independent: splitting them over threads changes no result.
   ParallelParts(n, 64, [&](int, int64_t r0, int64_t r1) {
+    thread_local Buf e_buf;
+    e_buf.resize(size_t(nb));
+    Row e(e_buf.data(), nb);
     for (int64_t r = r0; r < r1; ++r) {
       const float m = L.row(r).maxCoeff();
-      Eigen::Array<float, 1, Eigen::Dynamic> e = (L.row(r).array() - m).exp();
+      e = (L.row(r).array() - m).exp();
       const float z = e.sum();
-      const float y = (e * bins.array()).sum() / z;
+      const float y = (e * bins).sum() / z;
       if (probs) Eigen::Map<Eigen::RowVectorXf>(probs + size_t(r) * nb, nb) = (e / z).matrix();
       if (ys) ys[r] = y;
       out[r] = Symexp(y);

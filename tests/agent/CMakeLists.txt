@@ -6,3 +6,7 @@ iwm_add_test(agent_extra_head_test extra_head_test.cpp LIBS iwm_agent TIMEOUT 60
 iwm_add_test(agent_grad_reducer_test grad_reducer_test.cpp LIBS iwm_agent TIMEOUT 60)
 iwm_add_test(agent_planner_test planner_test.cpp LIBS iwm_agent TIMEOUT 120)
 iwm_add_test(agent_checkpoint_fuzz_test checkpoint_fuzz_test.cpp LIBS iwm_agent TIMEOUT 120)
+# It replaces malloc (tests/alloc_counter.h), which AddressSanitizer's allocator cannot share.
+if(NOT IWM_SANITIZE)
+  iwm_add_test(agent_alloc_test alloc_test.cpp LIBS iwm_agent TIMEOUT 60)
+endif()

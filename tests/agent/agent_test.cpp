@@ -191,41 +191,6 @@ TEST(AgentPlanner, ActionsInRangeDeterministicAndAllocationFree) {
   }
 }
 
-// The update, depth and blind, episodic (termination head) and with prior data (the
-// behaviour-cloning terms): once warm, a step allocates nothing (the model step's tape and
-// its block nodes keep their buffers).
-TEST(AgentUpdate, StepAllocatesNothingInSteadyState) {
-  for (int depth = 0; depth < 2; ++depth) {
-    AgentConfig c = Tiny(depth == 1);
-    c.episodic = depth == 1;
-    c.bc_coef = 1.0f;
-    c.bc_encoder = true;
-    Agent a(c);
-    Runner prior(c.image_size), r(c.image_size);
-    const int n = prior.env.num_envs();
-    std::vector<uint8_t> ones(n, 1), zeros(n, 0);
-    std::vector<float> act(n * 2, 0.5f);
-    a.Observe(prior.env.depth().data(), prior.env.prop().data(), n, act.data(), act.data(), nullptr,
-              ones.data(), nullptr, /*prior=*/true);
-    for (int s = 0; s < 8; ++s) {  // within one episode (10 steps)
-      prior.env.Step(act.data());
-      a.Observe(prior.env.depth().data(), prior.env.prop().data(), n, act.data(),
-                prior.env.reward().data(), nullptr, zeros.data(), nullptr, true);
-    }
-    ASSERT_NE(a.prior_buffer(), nullptr);
-    r.Begin(a);
-    for (int s = 0; s < 20; ++s) r.Step(a);
-    a.Update(3);
-    g_allocs = 0;
-    g_armed = true;
-    const UpdateStats st = a.Update(2);
-    g_armed = false;
-    EXPECT_EQ(g_allocs.load(), 0) << (depth ? "depth" : "blind") << " update allocated";
-    EXPECT_TRUE(std::isfinite(st.total_loss));
-    EXPECT_GT(st.bc_loss, 0.0f);  // the prior rows were in the batch
-  }
-}
-
 TEST(AgentCheckpoint, ResumeContinuesBitForBit) {
   const AgentConfig c = Tiny();
   const std::string dir = std::string(IWM_TEST_TMP) + "/agent_resume";

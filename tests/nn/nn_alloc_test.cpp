@@ -4,53 +4,12 @@
 // cross-entropy, MSE, a frozen-Q policy pass, clipping, Adam, Polyak) and a planning-style
 // inference pass, on 1 and 2 threads. After warm-up steps the count must stay at zero.
 #include <gtest/gtest.h>
-#include <malloc.h>
-
-#include <atomic>
-#include <cstdlib>
 
 #include "core/rng.h"
 #include "core/thread_pool.h"
 #include "nn/nn.h"
-
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-}
-
-namespace {
-std::atomic<long> g_allocs{0};
-}
-
-extern "C" {
-void* malloc(size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* calloc(size_t a, size_t b) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(a, b);
-}
-void* realloc(void* p, size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(size_t al, size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_memalign(al, n);
-}
-void* memalign(size_t al, size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  return __libc_memalign(al, n);
-}
-int posix_memalign(void** out, size_t al, size_t n) {
-  g_allocs.fetch_add(1, std::memory_order_relaxed);
-  *out = __libc_memalign(al, n);
-  return *out ? 0 : 12;
-}
-}
+// Last: its malloc definitions must follow the library headers' declarations.
+#include "../alloc_counter.h"  // NOLINT(build/include_order)
 
 namespace iwm::nn {
 namespace {

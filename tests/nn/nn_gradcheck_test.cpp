@@ -145,10 +145,6 @@ TEST_F(NnGradCheck, Products) {
             [&](Tape& t) { return LinearOp(t.Param(x), t.Param(w), t.Param(bias)); });
   GradCheck("linear no bias", {&x, &w},
             [&](Tape& t) { return LinearOp(t.Param(x), t.Param(w), Var{}); });
-  // 3 groups: x [4, 3*2], w [3*4, 2], b [1, 12].
-  Parameter gw = MakeParam("gw", 12, 2, rng), gb = MakeParam("gb", 1, 12, rng);
-  GradCheck("grouped_linear", {&x, &gw, &gb},
-            [&](Tape& t) { return GroupedLinear(t.Param(x), t.Param(gw), t.Param(gb), 3); });
   // Conv: 2 images 2x9x8, 3 filters 3x3, stride 2 and stride 1.
   Parameter img = MakeParam("img", 2, 2 * 9 * 8, rng);
   Parameter cw = MakeParam("cw", 3, 2 * 3 * 3, rng), cb = MakeParam("cb", 1, 3, rng);

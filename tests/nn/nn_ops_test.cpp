@@ -343,13 +343,12 @@ TEST(NnLayers, EnsembleMembersGetIndependentDropoutMasksAndCanBeFrozen) {
   MlpConfig cfg{6, {32}, 4, Act::kNone, 0.5f};
   Ensemble ens(3, cfg, rng);
   // Make the members identical, so only their dropout masks can tell them apart.
-  for (auto& L : ens.layers()) {
-    for (Parameter* p : {&L.weight, &L.bias, &L.ln_weight, &L.ln_bias}) {
-      if (p->value.empty()) continue;
-      const int64_t block = p->value.size() / 3;
-      for (int k = 1; k < 3; ++k)
-        std::copy(p->value.data(), p->value.data() + block, p->value.data() + k * block);
-    }
+  ParameterSet stacked = ens.Parameters();
+  for (size_t i = 0; i < stacked.size(); ++i) {
+    Parameter* p = &stacked[i];
+    const int64_t block = p->value.size() / 3;
+    for (int k = 1; k < 3; ++k)
+      std::copy(p->value.data(), p->value.data() + block, p->value.data() + k * block);
   }
   Tensor x(8, 6);
   for (int64_t i = 0; i < x.size(); ++i) x.at(i) = rng.NormalF();
