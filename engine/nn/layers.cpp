@@ -178,8 +178,8 @@ void InitMlp(MlpBlock& block, const MlpConfig& config, Rng& rng) {
   }
 }
 
-// Whether a block whose parameters are `params` records parameter gradients: all or none
-// of them may be frozen.
+// Whether a block on `store` records parameter gradients (not when ctx freezes it or its
+// parameters are frozen; a store frozen in part is an error).
 bool ParamGrads(ParamStore& store, const Ctx& ctx, const char* who) {
   size_t frozen = 0;
   for (size_t i = 0; i < store.params().size(); ++i) frozen += store.param(int(i)).frozen;
