@@ -29,6 +29,17 @@ void Accum(Tape& t, const Node& n, int k, const Expr& e) {
   }
 }
 
+// The tape of a product op's input x, weight w and optional bias b (each checked to be a
+// current node of it); name is the op's, for messages.
+inline Tape& ProductTape(Var x, Var w, Var b, const char* name) {
+  IWM_CHECK(x.valid() && w.valid(), "nn.", name, ": input and weight are required");
+  Tape& t = *x.tape;
+  t.CheckVar(x, name);
+  t.CheckVar(w, name);
+  if (b.valid()) t.CheckVar(b, name);
+  return t;
+}
+
 // Copies the image shape of src onto dst when src is an image batch of the same width.
 inline void KeepImageShape(const Tensor& src, Tensor& dst) {
   if (src.is_image() && src.cols() == dst.cols()) {

@@ -122,11 +122,7 @@ int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch) {
 }
 
 Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu) {
-  IWM_CHECK(x.valid() && w.valid(), "nn.conv2d: input and weight are required");
-  Tape& t = *x.tape;
-  t.CheckVar(x, "conv2d");
-  t.CheckVar(w, "conv2d");
-  if (b.valid()) t.CheckVar(b, "conv2d");
+  Tape& t = detail::ProductTape(x, w, b, "conv2d");
   const Tensor& xv = x.value();
   const Tensor& wv = w.value();
   IWM_CHECK(xv.is_image(), "nn.conv2d: input ", xv.ShapeString(),

@@ -32,11 +32,7 @@ void Backward(Tape& t, Node& n) {
 }  // namespace
 
 Var LinearOp(Var x, Var w, Var b) {
-  IWM_CHECK(x.valid() && w.valid(), "nn.linear: input and weight are required");
-  Tape& t = *x.tape;
-  t.CheckVar(x, "linear");
-  t.CheckVar(w, "linear");
-  if (b.valid()) t.CheckVar(b, "linear");
+  Tape& t = detail::ProductTape(x, w, b, "linear");
   const Tensor& xv = x.value();
   const Tensor& wv = w.value();
   IWM_CHECK(xv.cols() == wv.cols(), "nn.linear: input has ", xv.cols(), " features (expected ",
