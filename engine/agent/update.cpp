@@ -265,9 +265,8 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
     s->termination_loss = term.value()(0, 0);
     total = nn::Add(total, nn::Scale(term, cfg_.termination_coef));
   }
+  s->total_loss = total.value()(0, 0);  // the paper's total, without the BC shaping term
   if (const nn::Var bc = BcEncoderLoss(b); bc.valid()) total = nn::Add(total, bc);
-  s->total_loss = cfg_.consistency_coef * s->consistency_loss + cfg_.reward_coef * s->reward_loss +
-                  cfg_.value_coef * s->value_loss + cfg_.termination_coef * s->termination_loss;
   tape_.Backward(total);
 }
 

@@ -188,12 +188,6 @@ bool ParamGrads(ParamStore& store, const Ctx& ctx, const char* who) {
   return !ctx.frozen && frozen == 0;
 }
 
-void CollectStore(ParamStore& store, ParameterSet& out, const std::string& prefix) {
-  for (size_t i = 0; i < store.params().size(); ++i) {
-    out.Add(store.param(int(i)), prefix + store.params()[i].name);
-  }
-}
-
 // The dropout Rng of a training call, or null.
 Rng* DropRng(const MlpConfig& config, const Ctx& ctx, const char* who) {
   const bool drop = ctx.train && config.dropout > 0.0f && !config.hidden.empty();
@@ -218,7 +212,7 @@ Var Mlp::Forward(Var x, const Ctx& ctx) {
 }
 
 void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  CollectStore(store_, out, prefix);
+  out.Append(store_.Parameters(), prefix);
 }
 
 // ---- Ensemble ----
@@ -254,7 +248,7 @@ Var Ensemble::Member(Var y, int k) const {
 }
 
 void Ensemble::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  CollectStore(store_, out, prefix);
+  out.Append(store_.Parameters(), prefix);
 }
 
 }  // namespace iwm::nn

@@ -123,7 +123,6 @@ class Mlp : public Module {
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   const MlpConfig& config() const { return config_; }
   size_t num_layers() const { return config_.hidden.size() + 1; }
-  MlpBlock& block() { return block_; }
 
  private:
   MlpConfig config_;

@@ -50,6 +50,14 @@ void Rate(benchmark::State& state, double flops_per_iter, long faults) {
       static_cast<double>(faults) / std::max<int64_t>(1, state.iterations());
 }
 
+// Sets up a benchmark that runs on state.range(arg) threads; returns the thread count.
+int UseThreads(benchmark::State& state, int arg) {
+  TuneAllocator();
+  const int threads = static_cast<int>(state.range(arg));
+  SetGlobalThreads(threads);
+  return threads;
+}
+
 // Times step() (one warm-up call first), keeping the tape's input gradient alive, and reports
 // the rates of flops_per_iter.
 template <class Step>
@@ -90,9 +98,7 @@ BENCHMARK(BM_RawLinearGemms)->Arg(256)->Arg(1024)->Unit(benchmark::kMicrosecond)
 
 void BM_LinearFwdBwd(benchmark::State& state) {
   const int64_t b = state.range(0);
-  const int threads = static_cast<int>(state.range(1));
-  TuneAllocator();
-  SetGlobalThreads(threads);
+  const int threads = UseThreads(state, 1);
   Rng rng(1);
   Linear lin(512, 512, rng);
   Tensor x(b, 512), seed(b, 512);
@@ -177,9 +183,7 @@ BENCHMARK(BM_RawConvGemms)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime
 
 void BM_ConvStackFwdBwd(benchmark::State& state) {
   const int b = static_cast<int>(state.range(0));
-  const int threads = static_cast<int>(state.range(1));
-  TuneAllocator();
-  SetGlobalThreads(threads);
+  const int threads = UseThreads(state, 1);
   Rng rng(3);
   std::vector<std::unique_ptr<Conv2d>> convs;
   for (int l = 0; l < 4; ++l) {
@@ -242,9 +246,7 @@ BENCHMARK(BM_OnePassReference)->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 template <bool kLayerNorm>
 void BM_RowOpFwdBwd(benchmark::State& state) {
-  TuneAllocator();
-  const int threads = static_cast<int>(state.range(0));
-  SetGlobalThreads(threads);
+  const int threads = UseThreads(state, 0);
   Rng rng(5);
   Tensor x(256, 512), seed(256, 512);
   Randomise(x, rng), Randomise(seed, rng);
@@ -281,9 +283,7 @@ BENCHMARK(BM_RowOpFwdBwd<false>)
 
 // ---- an Mlp (the world model's Q head) on the tape ----
 void BM_MlpFwdBwd(benchmark::State& state) {
-  TuneAllocator();
-  const int threads = static_cast<int>(state.range(0));
-  SetGlobalThreads(threads);
+  const int threads = UseThreads(state, 0);
   Rng rng(7);
   Mlp q({518, {512, 512}, 101, Act::kNone, 0.01f}, rng);
   Tensor x(768, 518), seed(768, 101);
