@@ -12,7 +12,14 @@ namespace iwm::agent {
 
 namespace {
 constexpr float kHalfLog2Pi = 0.91893853320467274f;
+
+// rows x cols floats of src copied onto tape t as a data input.
+nn::Var Data(nn::Tape& t, const float* src, int rows, int cols) {
+  nn::Var v = t.Input(rows, cols);
+  std::copy(src, src + size_t(rows) * cols, t.MutableValue(v).data());
+  return v;
 }
+}  // namespace
 
 Updater::Updater(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()), scale_(cfg_.tau) {
   model_adam_.Resize(wm_.model().size());
@@ -157,13 +164,6 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
 // (MlpBlockOp, ConvStackOp) and losses; Tape::Backward forms every gradient, so a loss or a
 // head added here needs no backward pass of its own.
 
-// rows x cols floats of src copied onto the tape as a data input.
-nn::Var Updater::Data(const float* src, int rows, int cols) {
-  nn::Var v = tape_.Input(rows, cols);
-  std::copy(src, src + size_t(rows) * cols, tape_.MutableValue(v).data());
-  return v;
-}
-
 // The latent rollout: z_0 = enc(o_0) (shift-augmented), z_{t+1} = d(z_t, a_t); the heads read
 // x_t = [z_t, a_t], t = 0..H-1, stacked time-major.
 void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
@@ -175,9 +175,9 @@ void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
     ShiftInto(b.depth.data(), B, nz.shift.empty() ? nullptr : nz.shift.data(),
               tape_.MutableValue(img).data());
   }
-  z_[0] = wm_.Encode(img, Data(b.prop.data(), B, cfg_.prop_dim));
+  z_[0] = wm_.Encode(img, Data(tape_, b.prop.data(), B, cfg_.prop_dim));
   for (int t = 0; t < H; ++t) {
-    x_[t] = nn::Concat({z_[t], Data(b.action.data() + size_t(t) * B * A, B, A)});
+    x_[t] = nn::Concat({z_[t], Data(tape_, b.action.data() + size_t(t) * B * A, B, A)});
     z_[t + 1] = nn::MlpBlockOp(wm_.dynamics(), x_[t], true);
   }
   heads_in_ = nn::StackRows(x_.data(), H);
@@ -189,7 +189,7 @@ nn::Var Updater::ConsistencyLoss() {
   nn::Var loss;
   float rho_t = 1.0f;
   for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
-    nn::Var term = nn::Mse(z_[t + 1], Data(z_next_.data() + size_t(t) * B * L, B, L));
+    nn::Var term = nn::Mse(z_[t + 1], Data(tape_, z_next_.data() + size_t(t) * B * L, B, L));
     term = nn::Scale(term, rho_t / float(H));
     loss = t == 0 ? term : nn::Add(loss, term);
   }
@@ -205,14 +205,15 @@ nn::Var Updater::TwoHotLoss(nn::Var logits, nn::Var targets) {
 // Reward: two-hot CE of R(z_t, a_t) against r_t.
 nn::Var Updater::RewardLoss(const UpdateBatch& b) {
   const int n = cfg_.horizon * cfg_.batch_size;
-  return TwoHotLoss(nn::MlpBlockOp(wm_.reward(), heads_in_, true), Data(b.reward.data(), n, 1));
+  return TwoHotLoss(nn::MlpBlockOp(wm_.reward(), heads_in_, true),
+                    Data(tape_, b.reward.data(), n, 1));
 }
 
 // Value: the mean over the ensemble of each Q_k(z_t, a_t)'s two-hot CE (dropout on) against
 // the TD target.
 nn::Var Updater::ValueLoss(const UpdateNoise& nz) {
   const int K = cfg_.num_q;
-  nn::Var td = Data(td_y_.data(), int(td_y_.rows()), 1), loss;
+  nn::Var td = Data(tape_, td_y_.data(), int(td_y_.rows()), 1), loss;
   for (int k = 0; k < K; ++k) {
     const bool use_mask = nz.mask_val.size() == size_t(K) && nz.mask_val[k].size() > 0;
     nn::Var q = nn::MlpBlockOp(wm_.q(k), heads_in_, true, use_mask ? &nz.mask_val[k] : nullptr);
@@ -227,7 +228,7 @@ nn::Var Updater::ValueLoss(const UpdateNoise& nz) {
 nn::Var Updater::TerminationLoss(const UpdateBatch& b) {
   const int H = cfg_.horizon, n = H * cfg_.batch_size;
   nn::Var lg = nn::MlpBlockOp(wm_.termination(), nn::StackRows(z_.data() + 1, H), true);
-  return nn::Mean(nn::Sub(nn::Softplus(lg), nn::Mul(lg, Data(b.term.data(), n, 1))));
+  return nn::Mean(nn::Sub(nn::Softplus(lg), nn::Mul(lg, Data(tape_, b.term.data(), n, 1))));
 }
 
 // Behaviour cloning through the encoder (bc_encoder, MoDem's pretraining objective): the BC
@@ -240,7 +241,7 @@ nn::Var Updater::BcEncoderLoss(const UpdateBatch& b) {
   if (!(cfg_.bc_coef > 0 && cfg_.bc_encoder && pr > 0)) return {};
   nn::Var out = nn::MlpBlockOp(wm_.pi(), nn::SliceRows(z_[0], B - pr, pr), false);
   nn::Var err = nn::Sub(nn::Tanh(nn::SliceCols(out, 0, A)),
-                        Data(b.action.data() + size_t(B - pr) * A, pr, A));
+                        Data(tape_, b.action.data() + size_t(B - pr) * A, pr, A));
   return nn::Scale(nn::Sum(nn::Square(err)), cfg_.bc_coef / float((H + 1) * B));
 }
 
@@ -270,31 +271,67 @@ void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateSta
   tape_.Backward(total);
 }
 
+// Behaviour cloning on the prior-data rows that have an action (t < H): bc_coef x the squared
+// error of the mean action tanh(mu) to the stored action, weighted like J (w: rho^t / ((H+1)
+// B) per row), so the policy prior starts from the expert where it has data.
+nn::Var Updater::BcPolicyLoss(const UpdateBatch& b, nn::Var mu, nn::Var w, UpdateStats* s) {
+  const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, n = (H + 1) * B;
+  const int pr = std::min(b.prior_rows, B);
+  if (!(cfg_.bc_coef > 0 && pr > 0)) return {};
+  nn::Tape& t = pi_tape_;
+  const nn::Var act = t.Input(n, A), wbc = t.Input(n, 1);
+  nn::Tensor &av = t.MutableValue(act), &wb = t.MutableValue(wbc);
+  av.SetZero();
+  wb.SetZero();
+  for (int r = 0; r < H * B; ++r) {
+    if (r % B < B - pr) continue;
+    wb(r, 0) = cfg_.bc_coef * w.value()(r, 0);
+    std::copy_n(b.action.data() + size_t(r) * A, A, av.row(r));
+  }
+  const nn::Var err2 = nn::SumRows(nn::Square(nn::Tanh(mu) - act));
+  float bc = 0.0f;
+  for (int r = 0; r < H * B; ++r)
+    if (r % B >= B - pr) bc += err2.value()(r, 0) / float(H * pr * A);
+  s->bc_loss = bc;
+  return nn::Sum(err2 * wbc);
+}
+
+// The policy step (tdmpc2.md section 4) on its own tape: a = tanh(mu + sigma eps) with
+// log sigma = lo + span/2 (tanh(x) + 1), through the two chosen Q heads (dropout on, no
+// parameter gradients; z = sg[z], so their input gradient forms only the action columns):
+// J = sum_t rho^t / (H+1) mean_b -(alpha Hs + q / S), Hs = -A * gaussian log-prob, plus
+// behaviour cloning on the prior rows (below). Tape::Backward forms the policy's gradient.
 void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
-  const int n = (H + 1) * B, NB = cfg_.num_bins;
-  Mat& z = pi_train_.Input(n, L);
-  for (int t = 0; t <= H; ++t) z.middleRows(size_t(t) * B, B) = z_[t].value().map();
-  const Mat& out = wm_.pi().Forward(pi_train_);
-  wm_.PolicySample(out, nz.eps_pi.data(), &a_pi_, &ls_pi_);
-  const TwoHotSpec th = wm_.two_hot();
-  std::vector<float>* q = pq_;
-  std::vector<float>* ys = pys_;
-  Mat* probs = pprobs_;
-  for (int h = 0; h < 2; ++h) {
-    MlpBlockCache& c = qpi_cache_[h];
-    WorldModel::Concat(z, a_pi_, &c.Input(n, L + A));
-    const bool use_mask = nz.mask_pi[h].size() > 0;
-    c.ext_mask = use_mask ? &nz.mask_pi[h] : nullptr;
-    const Mat& ql = wm_.q(nz.pi_pair[h]).Forward(c, use_mask);
-    q[h].resize(n);
-    ys[h].resize(n);
-    probs[h].resize(n, NB);
-    DecodeRows(th, ql.data(), n, q[h].data(), probs[h].data(), ys[h].data());
+  const int n = (H + 1) * B;
+  nn::Tape& t = pi_tape_;
+  t.Reset();
+  const nn::Var z = t.Input(n, L), eps = Data(t, nz.eps_pi.data(), n, A);
+  for (int h = 0; h <= H; ++h)
+    t.MutableValue(z).map().middleRows(size_t(h) * B, B) = z_[h].value().map();
+  // Row weights rho^t / ((H+1) B); the log-prob's constant sum_j (e_j^2 / 2 + log(2 pi) / 2).
+  const nn::Var w = t.Input(n, 1), lp_const = t.Input(n, 1);
+  for (int r = 0; r < n; ++r) {
+    t.MutableValue(w)(r, 0) = std::pow(cfg_.rho, float(r / B)) / float(n);
+    float c = 0.0f;
+    for (int j = 0; j < A; ++j)
+      c += 0.5f * nz.eps_pi[size_t(r) * A + j] * nz.eps_pi[size_t(r) * A + j] + kHalfLog2Pi;
+    t.MutableValue(lp_const)(r, 0) = c;
   }
-  q_vals_.resize(n);
-  for (int r = 0; r < n; ++r) q_vals_[r] = 0.5f * (q[0][r] + q[1][r]);
-  float range = scale_.Range(q_vals_.data(), B);
+  const nn::Var out = nn::MlpBlockOp(wm_.pi(), z, true);
+  const float span = cfg_.log_std_max - cfg_.log_std_min;
+  const nn::Var mu = nn::SliceCols(out, 0, A);
+  const nn::Var ls = nn::Tanh(nn::SliceCols(out, A, A)) + 1.0f;
+  const nn::Var log_std = nn::Scale(ls, 0.5f * span) + cfg_.log_std_min;
+  const nn::Var a = nn::Tanh(mu + nn::Exp(log_std) * eps);
+  const nn::Var x = nn::Concat({z, a});
+  nn::Var q[2];
+  for (int h = 0; h < 2; ++h) {
+    const Mat* mask = nz.mask_pi[h].size() > 0 ? &nz.mask_pi[h] : nullptr;
+    q[h] = nn::TwoHotDecode(nn::MlpBlockOp(wm_.q(nz.pi_pair[h]), x, false, mask), wm_.two_hot());
+  }
+  const nn::Var qm = nn::Scale(q[0] + q[1], 0.5f);
+  float range = scale_.Range(qm.value().data(), B);
   if (reducer_ != nullptr) {  // data-parallel: every copy steps with the mean range
     double sum = range;
     reducer_->Sum(&sum, 1);
@@ -302,82 +339,24 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
   }
   scale_.Step(range);
   const float S = scale_.value();
-  // J = sum_t rho^t / (H+1) * mean_b -(alpha * Hs + q / S), Hs = -A * gaussian log-prob.
-  float J = 0.0f, ent = 0.0f, sent = 0.0f, qmean = 0.0f;
-  Mat& da = da_;
-  Mat& dls = dls_;
-  da.setZero(n, A);
-  dls.setZero(n, A);
-  for (int r = 0; r < n; ++r) {
-    const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
-    float lg = 0.0f, corr = 0.0f;
-    for (int j = 0; j < A; ++j) {
-      const float e = nz.eps_pi[size_t(r) * A + j];
-      lg += -0.5f * e * e - ls_pi_(r, j) - kHalfLog2Pi;
-      const float a = a_pi_(r, j);
-      corr += std::log(std::max(1.0f - a * a, 0.0f) + 1e-6f);
-    }
-    const float hs = -float(A) * lg;
-    J += w * -(cfg_.entropy_coef * hs + q_vals_[r] / S);
-    ent += -(lg - corr) / n;
-    sent += hs / n;
-    qmean += q_vals_[r] / n;
-    // dJ/dlog_sigma_j from the entropy term: -w * alpha * A.
-    for (int j = 0; j < A; ++j) dls(r, j) = -w * cfg_.entropy_coef * float(A);
-  }
-  s->pi_loss = J;
-  s->pi_entropy = ent;
-  s->pi_scaled_entropy = sent;
+  // Hs = -A * sum_j (-e_j^2 / 2 - log sigma_j - log 2pi / 2).
+  const nn::Var hs = nn::Scale(nn::SumRows(log_std) + lp_const, float(A));
+  const nn::Var per_row = nn::Scale(hs, cfg_.entropy_coef) + nn::Scale(qm, 1.0f / S);
+  const nn::Var J = nn::Scale(nn::Sum(per_row * w), -1.0f);
+  s->pi_loss = J.value()(0, 0);
   s->pi_scale = S;
-  s->q_mean = qmean;
-  // Back through the two Q heads to the action (no parameter gradients).
-  for (int h = 0; h < 2; ++h) {
-    dlog_.resize(n, NB);
-    for (int r = 0; r < n; ++r) {
-      const float w = std::pow(cfg_.rho, float(r / B)) / float((H + 1) * B);
-      const float dq = -w / S * 0.5f * std::exp(std::fabs(ys[h][r]));
-      for (int j = 0; j < NB; ++j) dlog_(r, j) = dq * probs[h](r, j) * (th.Bin(j) - ys[h][r]);
-    }
-    const bool use_mask = nz.mask_pi[h].size() > 0;
-    // Only the action columns of the input gradient are needed (z is sg[.] here).
-    wm_.q(nz.pi_pair[h]).Backward(qpi_cache_[h], dlog_, false, &dxa_, use_mask, L);
-    da += dxa_;
-  }
-  // Back through a = tanh(mu + sigma * eps), log sigma = lo + span/2 (tanh(x) + 1).
-  dout_pi_.resize(n, 2 * A);
-  const float span = cfg_.log_std_max - cfg_.log_std_min;
-  for (int r = 0; r < n; ++r)
-    for (int j = 0; j < A; ++j) {
-      const float a = a_pi_(r, j);
-      const float du = da(r, j) * (1.0f - a * a);
-      const float e = nz.eps_pi[size_t(r) * A + j];
-      const float dl = dls(r, j) + du * std::exp(ls_pi_(r, j)) * e;
-      const float tx = std::tanh(out(r, A + j));
-      dout_pi_(r, j) = du;
-      dout_pi_(r, A + j) = dl * 0.5f * span * (1.0f - tx * tx);
-    }
-  // Behaviour cloning on the prior-data rows that have an action (t < H): bc_coef x the
-  // squared error of the mean action tanh(mu) to the stored action, weighted like J
-  // (rho^t / ((H+1) B)), so the policy prior starts from the expert where it has data.
-  const int pr = std::min(b.prior_rows, B);
-  if (cfg_.bc_coef > 0 && pr > 0) {
-    float bc = 0.0f;
-    for (int t = 0; t < H; ++t)
-      for (int i = B - pr; i < B; ++i) {
-        const int r = t * B + i;
-        const float w = std::pow(cfg_.rho, float(t)) / float((H + 1) * B);
-        const float* act = b.action.data() + (size_t(t) * B + i) * A;
-        for (int j = 0; j < A; ++j) {
-          const float m = std::tanh(out(r, j));
-          const float e = m - act[j];
-          bc += e * e / float(H * pr * A);
-          dout_pi_(r, j) += cfg_.bc_coef * w * 2.0f * e * (1.0f - m * m);
-        }
-      }
-    s->bc_loss = bc;
+  s->pi_entropy = s->pi_scaled_entropy = s->q_mean = 0.0f;
+  for (int r = 0; r < n; ++r) {  // the entropy of the squashed action: tanh's log-det added
+    float corr = 0.0f;
+    for (const float* ar = a.value().row(r); ar < a.value().row(r) + A; ++ar)
+      corr += std::log(std::max(1.0f - *ar * *ar, 0.0f) + 1e-6f);
+    s->pi_entropy += (hs.value()(r, 0) / float(A) + corr) / n;
+    s->pi_scaled_entropy += hs.value()(r, 0) / n;
+    s->q_mean += qm.value()(r, 0) / n;
   }
   wm_.policy().ZeroGrad();
-  wm_.pi().Backward(pi_train_, dout_pi_, true, nullptr);
+  const nn::Var bc = BcPolicyLoss(b, mu, w, s);
+  t.Backward(bc.valid() ? nn::Add(J, bc) : J);
   if (keep_grads_) last_pi_grad_.assign(wm_.policy().grads().begin(), wm_.policy().grads().end());
   s->pi_grad_norm = ClipAndStep(wm_.policy(), pi_adam_, 1e-5f, cfg_.lr);
 }

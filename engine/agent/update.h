@@ -3,10 +3,9 @@
 // losses and the termination BCE when episodic, global-norm clipping, model Adam with the
 // encoder group at enc_lr_scale, then the policy step through the updated Q (dropout on) with
 // the entropy computed directly as -A * gaussian log-prob, the running Q scale, and the Polyak
-// target update). The model's losses are recorded on an nn::Tape of the world model's blocks
-// (nn::MlpBlockOp, nn::ConvStackOp), whose Backward forms their gradients; the policy step's
-// gradient through the squashed Gaussian is written out (only the action columns of the Q
-// input gradient are formed there).
+// target update). The model's losses and the policy objective are recorded on nn::Tapes of
+// the world model's blocks (nn::MlpBlockOp, nn::ConvStackOp) and the nn ops, whose Backward
+// forms every gradient.
 // Every random draw of a step is an explicit UpdateNoise, drawn from an Rng by DrawNoise,
 // so a step is a pure function of (state, batch, noise): this is what the golden test
 // against PyTorch feeds in. All buffers are members sized on first use.
@@ -91,7 +90,6 @@ class Updater {
   // The model step on tape_, one function per loss of tdmpc2.md section 4 (update.cpp), each
   // returning its loss as a node of the tape; ModelLosses sums them and runs the backward.
   void ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
-  nn::Var Data(const float* src, int rows, int cols);
   void RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz);
   nn::Var ConsistencyLoss();
   nn::Var TwoHotLoss(nn::Var logits, nn::Var targets);
@@ -100,6 +98,7 @@ class Updater {
   nn::Var TerminationLoss(const UpdateBatch& b);
   nn::Var BcEncoderLoss(const UpdateBatch& b);
   void PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s);
+  nn::Var BcPolicyLoss(const UpdateBatch& b, nn::Var mu, nn::Var w, UpdateStats* s);
 
   WorldModel& wm_;
   AgentConfig cfg_;
@@ -111,16 +110,13 @@ class Updater {
   // scratch
   std::vector<float> shifted_;
   EncCache enc_target_;
-  Mat z_next_;                   // H*B x L, sg[enc(o_{t+1})]
-  nn::Tape tape_;                // the model step (reused: no allocation once warm)
-  std::vector<nn::Var> z_, x_;   // z_t (t = 0..H) and x_t = [z_t, a_t] (t < H) on tape_
-  nn::Var heads_in_, rho_rows_;  // the x_t stacked (H*B rows); rho^t / (H B) per row
-  MlpBlockCache pi_cache_, tq_cache_[2], pi_train_;
-  MlpBlockCache qpi_cache_[2];
-  Mat dxa_;  // policy step: action columns of the Q input gradient
-  Mat a_td_, td_y_, dlog_, a_pi_, ls_pi_, dout_pi_;
-  Mat da_, dls_, pprobs_[2];
-  std::vector<float> pq_[2], pys_[2];
+  Mat z_next_;                            // H*B x L, sg[enc(o_{t+1})]
+  nn::Tape tape_;                         // the model step (reused: no allocation once warm)
+  std::vector<nn::Var> z_, x_;            // z_t (t = 0..H) and x_t = [z_t, a_t] (t < H) on tape_
+  nn::Var heads_in_, rho_rows_;           // the x_t stacked (H*B rows); rho^t / (H B) per row
+  MlpBlockCache pi_cache_, tq_cache_[2];  // TD targets
+  nn::Tape pi_tape_;                      // the policy step (reused)
+  Mat a_td_, td_y_;
   std::vector<float> q_vals_, qmin_;
 };
 

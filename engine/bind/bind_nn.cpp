@@ -26,6 +26,8 @@
 //   iwm.nn.two_hot_cross_entropy(logits, targets [, {bins=, vmin=, vmax=}])  per-row two-hot
 //                                    cross-entropy of [B, 1] scalar targets: the world model's
 //                                    reward and value loss (default 101 bins on [-10, 10])
+//   iwm.nn.two_hot_decode(logits [, {bins=, vmin=, vmax=}])  per-row symexp of the expected
+//                                    bin: the world model's reward and Q read-out ([B, 1] Var)
 #include <cmath>
 #include <memory>
 #include <string>
@@ -428,20 +430,34 @@ IWM_LUA_FN(l_cross_entropy) {
 }
 
 const OptionKeys kTwoHotKeys{"iwm.nn.two_hot_cross_entropy", {"bins", "vmin", "vmax"}};
+const OptionKeys kDecodeKeys{"iwm.nn.two_hot_decode", {"bins", "vmin", "vmax"}};
+// The bins of a two-hot call from its optional options table at idx.
+nn::TwoHotSpec TwoHotArg(lua_State* L, int idx, const OptionKeys& keys) {
+  nn::TwoHotSpec spec;
+  if (lua_isnoneornil(L, idx)) return spec;
+  Options o(L, idx, keys.fname, keys);
+  spec.num_bins = static_cast<int>(o.Integer("bins").value_or(spec.num_bins));
+  spec.vmin = static_cast<float>(o.Number("vmin").value_or(spec.vmin));
+  spec.vmax = static_cast<float>(o.Number("vmax").value_or(spec.vmax));
+  o.Finish();
+  return spec;
+}
+
 IWM_LUA_FN(l_two_hot_cross_entropy) {
-  const char* fn = "iwm.nn.two_hot_cross_entropy";
+  const char* fn = kTwoHotKeys.fname;
   CheckArgCount(L, 2, 3, fn);
   std::shared_ptr<LTape> tape;
   Var a = CheckVar(L, 1, fn, &tape), b = CheckVar(L, 2, fn);
-  nn::TwoHotSpec spec;
-  if (!lua_isnoneornil(L, 3)) {
-    Options o(L, 3, fn, kTwoHotKeys);
-    spec.num_bins = static_cast<int>(o.Integer("bins").value_or(spec.num_bins));
-    spec.vmin = static_cast<float>(o.Number("vmin").value_or(spec.vmin));
-    spec.vmax = static_cast<float>(o.Number("vmax").value_or(spec.vmax));
-    o.Finish();
-  }
-  PushVar(L, tape, nn::TwoHotCrossEntropy(a, b, spec));
+  PushVar(L, tape, nn::TwoHotCrossEntropy(a, b, TwoHotArg(L, 3, kTwoHotKeys)));
+  return 1;
+}
+
+IWM_LUA_FN(l_two_hot_decode) {
+  const char* fn = kDecodeKeys.fname;
+  CheckArgCount(L, 1, 2, fn);
+  std::shared_ptr<LTape> tape;
+  Var a = CheckVar(L, 1, fn, &tape);
+  PushVar(L, tape, nn::TwoHotDecode(a, TwoHotArg(L, 2, kDecodeKeys)));
   return 1;
 }
 
@@ -496,6 +512,7 @@ void OpenNn(lua_State* L, int iwm_table) {
                                  {"mse", l_mse},
                                  {"cross_entropy", l_cross_entropy},
                                  {"two_hot_cross_entropy", l_two_hot_cross_entropy},
+                                 {"two_hot_decode", l_two_hot_decode},
                                  {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "core/error.h"
 #include "core/rng.h"
@@ -264,11 +265,46 @@ struct MlpOpState : OpState {
   bool mask = false, param_grads = false;
 };
 
+// The leading input columns no gradient flows on from: those of a concat input's parts before
+// its first part that needs one (the policy step's z = sg[z], before the action).
+int64_t DeadColumns(Tape& t, const Node& in) {
+  if (std::strcmp(in.op, "concat") != 0) return 0;
+  int64_t cols = 0;
+  for (int32_t id : in.inputs) {
+    if (t.node(id).requires_grad) break;
+    cols += t.node(id).out().cols();
+  }
+  return cols;
+}
+
+// The layer shapes of a block as a state key: blocks of one shape (an ensemble's members,
+// the policy step's two Q heads drawn from K) share the node's buffers.
+uint64_t ShapeKey(const MlpBlock& block) {
+  uint64_t h = 1469598103934665603ull;  // FNV-1a over (in, out, ln, act) per layer
+  for (const LayerSpec& l : block.layers())
+    for (int64_t v : {int64_t(l.in), int64_t(l.out), int64_t(l.ln), int64_t(l.act)})
+      h = (h ^ uint64_t(v)) * 1099511628211ull;
+  return h;
+}
+
 void MlpBlockBackward(Tape& t, Node& n) {
   auto& st = *static_cast<MlpOpState*>(n.state);
-  const bool dx = detail::Needs(t, n, 0);
-  st.block->Backward(st.cache, n.grad.map(), st.param_grads, dx ? &st.dx : nullptr, st.mask);
-  if (dx) detail::Accum(t, n, 0, st.dx);
+  if (!detail::Needs(t, n, 0)) {
+    st.block->Backward(st.cache, n.grad.map(), st.param_grads, nullptr, st.mask);
+    return;
+  }
+  // Only the input-gradient columns that reach something are formed; the dead ones are 0.
+  const int64_t c0 = DeadColumns(t, t.node(n.inputs[0]));
+  st.block->Backward(st.cache, n.grad.map(), st.param_grads, &st.dx, st.mask, int(c0));
+  bool first;
+  Tensor& g = t.GradTarget(n.inputs[0], &first);
+  MatMap gm = g.map();
+  if (first) {
+    gm.leftCols(c0).setZero();
+    gm.rightCols(st.dx.cols()) = st.dx;
+  } else {
+    gm.rightCols(st.dx.cols()) += st.dx;
+  }
 }
 }  // namespace
 
@@ -280,7 +316,7 @@ Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask, Rng* r
   Tape& t = *x.tape;
   Node& node = t.NewNode("mlp", MlpBlockBackward, {x});
   node.requires_grad = t.grad_enabled() && (node.requires_grad || param_grads);
-  MlpOpState* st = &t.StateOf<MlpOpState>(node, &block, xv.rows());
+  MlpOpState* st = &t.StateOf<MlpOpState>(node, ShapeKey(block), xv.rows());
   st->block = &block;
   st->param_grads = param_grads && node.requires_grad;
   const int rows = static_cast<int>(xv.rows());

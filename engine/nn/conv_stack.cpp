@@ -180,7 +180,7 @@ Var ConvStackOp(ConvStack& stack, Var x) {
             " columns (expected ", s, " x ", s, " images)");
   Node& node = t.NewNode("conv_stack", ConvStackBackward, {x});
   node.requires_grad = t.grad_enabled();
-  ConvOpState* st = &t.StateOf<ConvOpState>(node, &stack, xv.rows());
+  ConvOpState* st = &t.StateOf<ConvOpState>(node, reinterpret_cast<uintptr_t>(&stack), xv.rows());
   st->stack = &stack;
   stack.Forward(xv.data(), static_cast<int>(xv.rows()), &st->out,
                 node.requires_grad ? &st->cache : nullptr);

@@ -107,6 +107,9 @@ Var SoftCrossEntropy(Var logits, Var target);
 // model's reward and value loss (nn/two_hot.h SoftCE, the same kernel): logits [B, bins] ->
 // [B, 1] with -sum_j twohot(symlog(target))_j log_softmax(logits)_j.
 Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec);
+// Per-row two-hot decode, the world model's reward and Q value read-out: logits [B, bins] ->
+// [B, 1] with symexp(sum_j softmax(logits)_j bin_j) (nn/two_hot.h DecodeRows, the same kernel).
+Var TwoHotDecode(Var logits, const TwoHotSpec& spec);
 // Mean over all elements of (a - b)^2: 1 x 1. Gradients flow to both sides that need them.
 Var Mse(Var a, Var b);
 

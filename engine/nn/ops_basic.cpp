@@ -229,9 +229,18 @@ void SumBackward(Tape& t, Node& n) {
   }
 }
 
-void SumRowsBackward(Tape& t, Node& n) {
-  const Tensor& x = In(t, n, 0);
-  Accum(t, n, 0, (n.grad.map() * n.f[0]).replicate(1, x.cols()));
+void SumRowsBackward(Tape& t, Node& n) {  // row r's gradient is dy_r * f[0] in every column
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  for (int64_t r = 0; r < dx.rows(); ++r) {
+    Arr row(dx.row(r), dx.cols());
+    const float g = n.grad(r, 0) * n.f[0];
+    if (first) {
+      row.setConstant(g);
+    } else {
+      row += g;
+    }
+  }
 }
 
 }  // namespace

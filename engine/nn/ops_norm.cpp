@@ -176,6 +176,33 @@ void TwoHotCeBackward(Tape& t, Node& n) {
   }
 }
 
+// ---- two-hot decode: aux[0] = softmax, aux[1] = the symlog values y [rows, 1];
+// d symexp(y) / d logit_j = exp(|y|) p_j (bin_j - y) ----
+void CheckTwoHot(const Tensor& logits, const TwoHotSpec& spec, const char* name) {
+  IWM_CHECK(spec.num_bins >= 2 && spec.vmax > spec.vmin, "nn.", name, ": ", spec.num_bins,
+            " bins on [", spec.vmin, ", ", spec.vmax,
+            "] (expected at least 2 bins and vmax > vmin)");
+  IWM_CHECK(logits.cols() == spec.num_bins, "nn.", name, ": logits have ", logits.cols(),
+            " columns (expected ", spec.num_bins, " bins)");
+}
+
+TwoHotSpec SpecOf(const Node& n) { return TwoHotSpec{int(n.i[0]), n.f[0], n.f[1]}; }
+
+void TwoHotDecodeBackward(Tape& t, Node& n) {
+  const TwoHotSpec spec = SpecOf(n);
+  const Tensor& p = n.aux[0];
+  bool first;
+  Tensor& dx = t.GradTarget(n.inputs[0], &first);
+  for (int64_t r = 0; r < p.rows(); ++r) {
+    const float y = n.aux[1](r, 0), d = n.grad(r, 0) * std::exp(std::fabs(y));
+    float* g = dx.row(r);
+    for (int j = 0; j < spec.num_bins; ++j) {
+      const float v = d * p(r, j) * (spec.Bin(j) - y);
+      g[j] = first ? v : g[j] + v;
+    }
+  }
+}
+
 void MseBackward(Tape& t, Node& n) {
   const Tensor& a = In(t, n, 0);
   const Tensor& b = In(t, n, 1);
@@ -281,11 +308,7 @@ Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec) {
   IWM_CHECK(targets.tape == &t, "nn.two_hot_cross_entropy: inputs belong to another tape");
   const Tensor& xv = logits.value();
   const Tensor& tv = targets.value();
-  IWM_CHECK(spec.num_bins >= 2 && spec.vmax > spec.vmin,
-            "nn.two_hot_cross_entropy: ", spec.num_bins, " bins on [", spec.vmin, ", ", spec.vmax,
-            "] (expected at least 2 bins and vmax > vmin)");
-  IWM_CHECK(xv.cols() == spec.num_bins, "nn.two_hot_cross_entropy: logits have ", xv.cols(),
-            " columns (expected ", spec.num_bins, " bins)");
+  CheckTwoHot(xv, spec, "two_hot_cross_entropy");
   IWM_CHECK(tv.rows() == xv.rows() && tv.cols() == 1, "nn.two_hot_cross_entropy: targets ",
             tv.ShapeString(), " (expected [", xv.rows(), ", 1])");
   CheckFinite(tv, "nn.two_hot_cross_entropy: targets");
@@ -296,6 +319,21 @@ Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec) {
     for (int64_t r = r0; r < r1; ++r)
       n.value(r, 0) = SoftCE(spec, xv.row(r), tv(r, 0), 1.0f, n.aux[0].row(r));
   });
+  return t.VarOf(n);
+}
+
+Var TwoHotDecode(Var logits, const TwoHotSpec& spec) {
+  Tape& t = TapeOf(logits, "two_hot_decode");
+  const Tensor& xv = logits.value();
+  CheckTwoHot(xv, spec, "two_hot_decode");
+  Node& n = t.NewNode("two_hot_decode", TwoHotDecodeBackward, {logits});
+  n.i[0] = spec.num_bins;
+  n.f[0] = spec.vmin;
+  n.f[1] = spec.vmax;
+  n.value.Resize(xv.rows(), 1);
+  n.aux[0].Resize(xv.rows(), xv.cols());
+  n.aux[1].Resize(xv.rows(), 1);
+  DecodeRows(spec, xv.data(), int(xv.rows()), n.value.data(), n.aux[0].data(), n.aux[1].data());
   return t.VarOf(n);
 }
 

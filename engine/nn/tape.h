@@ -6,9 +6,8 @@
 // buffers; the next recording reuses node i's tensors for the i-th op, so a training loop
 // that records the same graph each step allocates nothing after the first step (batch
 // sizes may vary below the largest seen; a block op, MlpBlockOp or ConvStackOp, keeps its
-// buffers per block and batch size, the last four at each place, so a batch size new to it
-// allocates once). Values of a rewound tape stay readable until
-// an op overwrites them.
+// buffers per block shape and batch size, the last four at each place, so a batch size new
+// to it allocates once). Values of a rewound tape stay readable until an op overwrites them.
 //
 // Inference: SetGradEnabled(false) records no backward and builds no gradient buffers;
 // the same layer code then runs as plain, allocation-free inference (planning).
@@ -54,12 +53,12 @@ struct Node;
 using BackwardFn = void (*)(Tape& tape, Node& node);
 // What an op keeps between its forward and backward beyond Tensors (a fused block's
 // activations, Eigen matrices sized exactly): it lives in the node, one per (key, rows) of
-// the last kMaxStates seen there, so the next recording's op at that place reuses it, also
+// the last kMaxStates seen there (key: what fixes its shapes besides the rows), so the next recording's op at that place reuses it, also
 // when two graphs alternate on one tape or the batch size alternates between a few values.
 struct OpState {
   virtual ~OpState() = default;
-  const void* key = nullptr;  // what the state belongs to (the block)
-  int64_t rows = -1;          // the batch size it is sized for
+  uint64_t key = 0;   // the shapes it holds (MlpBlockOp: its block's layers)
+  int64_t rows = -1;  // the batch size it is sized for
 };
 
 struct Node {
@@ -130,7 +129,7 @@ class Tape {
   // The state of type S of node n for (key, rows), made if new (the oldest of more than
   // kMaxStates is dropped); sets n.state to it.
   template <class S>
-  S& StateOf(Node& n, const void* key, int64_t rows);
+  S& StateOf(Node& n, uint64_t key, int64_t rows);
   static constexpr size_t kMaxStates = 4;
   // Checks that v belongs to this tape and is current; names fname in the error.
   void CheckVar(Var v, const char* fname) const;
@@ -145,7 +144,7 @@ class Tape {
 };
 
 template <class S>
-S& Tape::StateOf(Node& n, const void* key, int64_t rows) {
+S& Tape::StateOf(Node& n, uint64_t key, int64_t rows) {
   for (auto& st : n.states) {
     if (st->key == key && st->rows == rows) {
       if (auto* s = dynamic_cast<S*>(st.get())) return *static_cast<S*>(n.state = s);

@@ -166,6 +166,16 @@ T.case("nn.mlp with an agent's dynamics head equals the agent's rollout", functi
   T.near(s, 0.0, 1e-6)  -- softmax minus a distribution: each row's gradient sums to zero
   T.fails(function() nn.two_hot_cross_entropy(logits, tape:input(nn.zeros(2, 1))) end,
           "logits have 5 columns %(expected 101 bins%)")
+  -- Its read-out: symexp of the expected bin; equal logits give the middle bin, symexp(0) = 0.
+  local flat = tape:input(nn.zeros(1, 5), true)
+  local q = nn.two_hot_decode(flat, {bins = 5, vmin = -2, vmax = 2})
+  T.near(q:value():to_table()[1][1], 0.0, 1e-7)
+  local peaked = nn.two_hot_decode(tape:input(nn.tensor{{0, 0, 0, 0, 30}}), {bins = 5, vmin = -2,
+                                   vmax = 2})
+  T.near(peaked:value():to_table()[1][1], math.exp(2) - 1, 1e-4)  -- all mass on the top bin, symlog 2
+  tape:backward(q:sum())
+  T.near(flat:grad():to_table()[1][5], 0.2 * 2, 1e-6)  -- p_j (bin_j - y) exp(|y|) at y = 0: 0.2 x 2
+  T.fails(function() nn.two_hot_decode(flat, {bins = 5, vmn = 0}) end, "vmn")
 end)
 
 T.run()

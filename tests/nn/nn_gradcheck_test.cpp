@@ -183,6 +183,7 @@ TEST_F(NnGradCheck, NormsSoftmaxLosses) {
   const Tensor scalars = Tensor::FromVector(3, 1, {0.3f, -1.7f, 50.0f});
   GradCheck("two_hot_cross_entropy", {&x},
             [&](Tape& t) { return TwoHotCrossEntropy(t.Param(x), t.Input(scalars), spec); });
+  GradCheck("two_hot_decode", {&x}, [&](Tape& t) { return TwoHotDecode(t.Param(x), spec); });
   {  // the same loss as the dense soft-target cross-entropy of the two-hot encoding
     Tensor dense(3, 16);
     for (int r = 0; r < 3; ++r) TwoHot(spec, scalars(r, 0), dense.row(r));

@@ -135,6 +135,52 @@ TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
   EXPECT_NEAR(store.Value(0)[0], before - 0.1f, 1e-6f);
 }
 
+// A block on [z, a] with z a constant (the policy step's sg[z]): its backward forms only a's
+// columns of the input gradient, each the same as in the full one; z's columns are zero.
+TEST(NnLayers, BlockOpFormsOnlyTheLiveInputColumns) {
+  ParamStore store;
+  MlpBlock block;
+  block.Create(&store, "", {{12, 16, true, Act::kMish}, {16, 5, false, Act::kNone}}, 8);
+  store.Allocate();
+  Rng rng(31);
+  block.Init(rng, false);
+  Tensor z(6, 9), a(6, 3), seed(6, 5);
+  for (Tensor* m : {&z, &a, &seed})
+    for (int64_t i = 0; i < m->size(); ++i) m->at(i) = rng.NormalF();
+  Tensor full_grad;
+  for (bool z_grad : {true, false}) {
+    Tape t;
+    Var zv = t.Input(z, z_grad), av = t.Input(a, true);
+    Var x = Concat({zv, av});
+    t.Backward(MlpBlockOp(block, x, false), seed);
+    if (z_grad) {
+      full_grad = t.Grad(x);
+      continue;
+    }
+    for (int64_t r = 0; r < 6; ++r) {
+      for (int64_t c = 0; c < 12; ++c)
+        ASSERT_EQ(t.Grad(x)(r, c), c < 9 ? 0.0f : full_grad(r, c)) << r << " " << c;
+      for (int64_t c = 0; c < 3; ++c) ASSERT_EQ(t.Grad(av)(r, c), full_grad(r, 9 + c));
+    }
+  }
+}
+
+// The two-hot read-out of the reward and Q heads on the tape is DecodeRows, row for row.
+TEST(NnOps, TwoHotDecodeIsTheKernel) {
+  const TwoHotSpec spec{11, -3.0f, 3.0f};
+  Rng rng(32);
+  Tensor logits(4, 11);
+  for (int64_t i = 0; i < logits.size(); ++i) logits.at(i) = 2.0f * rng.NormalF();
+  std::vector<float> q(4);
+  DecodeRows(spec, logits.data(), 4, q.data());
+  Tape t;
+  Var y = TwoHotDecode(t.Input(logits), spec);
+  ASSERT_EQ(y.cols(), 1);
+  for (int r = 0; r < 4; ++r) EXPECT_EQ(y.value()(r, 0), q[r]) << r;
+  ExpectError([&] { TwoHotDecode(t.Input(Tensor(2, 10)), spec); },
+              "nn.two_hot_decode: logits have 10 columns (expected 11 bins)");
+}
+
 TEST(NnTape, ReuseInferenceAndErrors) {
   Rng rng(1);
   Linear lin(4, 3, rng);
