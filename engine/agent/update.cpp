@@ -107,23 +107,14 @@ float Updater::ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, fl
   FloatBuf& g = store.grads();
   if (reducer_ != nullptr) reducer_->Reduce(g.data(), g.size());  // data-parallel mean
   const float norm = static_cast<float>(std::sqrt(nn::SquaredNorm(g.data(), int64_t(g.size()))));
-  const float coef = nn::ClipCoef(norm, cfg_.grad_clip_norm);
-  st.step += 1;
-  const nn::AdamStepScale scale(0.9, 0.999, eps, st.step);
-  // One parallel pass over the whole store (elementwise, so any split gives the same bits);
-  // each part walks the parameters overlapping its range for their learning rates. The
-  // clipped gradient is not stored back (the grads keep their pre-clip values until the
-  // next ZeroGrad): one memory stream less.
-  const auto& params = store.params();
-  ParallelParts(int64_t(g.size()), 65536, [&](int, int64_t e0, int64_t e1) {
-    for (const ParamInfo& info : params) {
-      const int64_t lo = std::max(e0, int64_t(info.offset));
-      const int64_t hi = std::min(e1, int64_t(info.offset + info.size));
-      if (lo >= hi) continue;
-      st.Update(scale, info.group == 1 ? lr_group1 : cfg_.lr, coef, g.data() + lo,
-                store.values().data() + lo, size_t(lo), hi - lo);
-    }
-  });
+  // The moments are laid out as the store. The clipped gradient is not stored back (the grads
+  // keep their pre-clip values until the next ZeroGrad): one memory stream less.
+  spans_.clear();
+  for (const ParamInfo& info : store.params()) {
+    spans_.push_back({store.values().data() + info.offset, g.data() + info.offset, info.offset,
+                      int64_t(info.size), info.group == 1 ? lr_group1 : cfg_.lr});
+  }
+  nn::AdamStep(st, 0.9, 0.999, eps, nn::ClipCoef(norm, cfg_.grad_clip_norm), spans_);
   return norm;
 }
 

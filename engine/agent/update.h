@@ -116,6 +116,7 @@ class Updater {
   nn::Var heads_in_, rho_rows_;           // the x_t stacked (H*B rows); rho^t / (H B) per row
   MlpBlockCache pi_cache_, tq_cache_[2];  // TD targets
   nn::Tape pi_tape_;                      // the policy step (reused)
+  std::vector<nn::AdamSpan> spans_;       // ClipAndStep's view of a store
   Mat a_td_, td_y_;
   std::vector<float> q_vals_, qmin_;
 };

@@ -1,10 +1,12 @@
 #include "nn/optim.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/error.h"
 #include "nn/kernels.h"
 #include "nn/op_util.h"
+#include "nn/parallel.h"
 
 namespace iwm::nn {
 
@@ -55,19 +57,35 @@ const std::string& Adam::group_name(int group) const {
   return groups_[group].name;
 }
 
+void AdamStep(AdamMoments& st, double beta1, double beta2, float eps, float coef,
+              const std::vector<AdamSpan>& spans) {
+  st.step += 1;
+  const AdamStepScale scale(beta1, beta2, eps, st.step);
+  // Each part of the moment range walks the spans overlapping it.
+  ParallelParts(int64_t(st.size()), 65536, [&](int, int64_t e0, int64_t e1) {
+    for (const AdamSpan& sp : spans) {
+      const int64_t lo = std::max(e0, int64_t(sp.first)) - int64_t(sp.first);
+      const int64_t hi = std::min(e1, int64_t(sp.first) + sp.n) - int64_t(sp.first);
+      if (lo >= hi) continue;
+      AdamUpdate(scale, sp.lr, coef, sp.grad, st.m.data() + sp.first, st.v.data() + sp.first,
+                 sp.value, lo, hi);
+    }
+  });
+}
+
 void Adam::Step() {
   for (const Slot& s : slots_) {
     if (!s.param->grad.AllFinite()) Fail("nn.adam: non-finite gradient in '", s.name, "'");
   }
-  ++moments_.step;
-  const AdamStepScale scale(config_.beta1, config_.beta2, config_.eps, moments_.step);
+  spans_.clear();
   for (const Group& g : groups_) {
     for (size_t i = g.first_slot; i < g.first_slot + g.num_slots; ++i) {
       const Slot& s = slots_[i];
-      moments_.Update(scale, g.lr, 1.0f, s.param->grad.data(), s.param->value.data(), s.offset,
-                      s.param->value.size());
+      spans_.push_back(
+          {s.param->value.data(), s.param->grad.data(), s.offset, s.param->value.size(), g.lr});
     }
   }
+  AdamStep(moments_, config_.beta1, config_.beta2, config_.eps, 1.0f, spans_);
 }
 
 void Adam::ZeroGrad() {

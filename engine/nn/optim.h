@@ -18,7 +18,7 @@ namespace iwm::nn {
 // Adam's state over a flat run of parameter elements: first and second moments, element for
 // element, and the step count. The engine's one optimiser-state holder: nn::Adam keeps one
 // over all its parameters (each slot an offset into it), the world model one per ParamStore
-// (agent/update.h); both step it through the one AdamUpdate kernel (nn/kernels.h).
+// (agent/update.h, moments laid out as the store); both step it through AdamStep below.
 struct AdamMoments {
   FloatBuf m, v;
   int64_t step = 0;
@@ -28,13 +28,23 @@ struct AdamMoments {
     v.resize(n, 0.0f);
   }
   size_t size() const { return m.size(); }
-  // One Adam step of the n elements from moment element `first`, from coef * g: g and p
-  // point at that element's gradient and value.
-  void Update(const AdamStepScale& s, float lr, float coef, const float* g, float* p, size_t first,
-              int64_t n) {
-    AdamUpdate(s, lr, coef, g, m.data() + first, v.data() + first, p, 0, n);
-  }
 };
+
+// n parameter elements stepped from moment element `first` with learning rate lr.
+struct AdamSpan {
+  float* value;
+  const float* grad;
+  size_t first;
+  int64_t n;
+  float lr;
+};
+
+// The engine's one Adam step (nn::Adam's and the world model's): counts the step, then
+// updates every span from coef * grad (coef: the clipping factor, 1 for none) through the
+// AdamUpdate kernel, in one pass over the moments split over the pool (element-wise, so any
+// split gives the same bits). The bias corrections take the betas in double as given.
+void AdamStep(AdamMoments& st, double beta1, double beta2, float eps, float coef,
+              const std::vector<AdamSpan>& spans);
 
 struct AdamConfig {
   float beta1 = 0.9f;
@@ -55,7 +65,7 @@ class Adam {
   const std::string& group_name(int group) const;
   const AdamConfig& config() const { return config_; }
 
-  // One update of every parameter from its grad (grads must be finite: a NaN or infinite
+  // One update of every parameter from its grad (AdamStep; grads must be finite: a NaN or infinite
   // gradient throws "nn.adam: non-finite gradient in '<name>'" before anything changes).
   void Step();
   void ZeroGrad();
@@ -84,6 +94,7 @@ class Adam {
   AdamConfig config_;
   std::vector<Group> groups_;
   std::vector<Slot> slots_;
+  std::vector<AdamSpan> spans_;  // Step's view of the slots (kept: no allocation per step)
   AdamMoments moments_;
 };
 

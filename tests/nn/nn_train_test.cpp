@@ -144,5 +144,51 @@ TEST(NnTrain, OneAndTwoThreadsAgree) {
   SetGlobalThreads(1);
 }
 
+// nn::Adam steps through AdamStep, the world model's Adam driver: one pass over the moments
+// split over the pool. Parameters spanning several parts (a 300 x 300 weight, two groups at
+// their own rates) get the same bits on 1 and 2 threads, and the bits of the kernel run
+// serially element by element.
+TEST(NnTrain, AdamIsTheKernelOnAnyThreadCount) {
+  std::vector<std::vector<float>> outs;
+  for (int threads : {1, 2}) {
+    SetGlobalThreads(threads);
+    Rng rng(12);
+    Linear a(300, 300, rng), b(7, 5, rng);
+    Adam opt;
+    opt.AddGroup(a.Parameters("a."), 1e-2f);
+    opt.AddGroup(b.Parameters("b."), 3e-3f);
+    ParameterSet all = a.Parameters("a.");
+    all.Add(b, "b.");
+    std::vector<float> ref;  // the kernel, serially, from the same start
+    AdamMoments mo;
+    for (size_t k = 0; k < all.size(); ++k) {
+      auto v = all[k].value.ToVector();
+      ref.insert(ref.end(), v.begin(), v.end());
+    }
+    mo.Resize(ref.size());
+    for (int step = 1; step <= 3; ++step) {
+      size_t at = 0;
+      const AdamStepScale s(0.9f, 0.999f, 1e-8f, step);
+      for (size_t k = 0; k < all.size(); ++k) {
+        for (int64_t i = 0; i < all[k].grad.size(); ++i) all[k].grad.at(i) = rng.NormalF();
+        const float lr = k < 2 ? 1e-2f : 3e-3f;
+        AdamUpdate(s, lr, 1.0f, all[k].grad.data(), mo.m.data() + at, mo.v.data() + at,
+                   ref.data() + at, 0, all[k].grad.size());
+        at += size_t(all[k].grad.size());
+      }
+      opt.Step();
+    }
+    std::vector<float> got;
+    for (size_t k = 0; k < all.size(); ++k) {
+      auto v = all[k].value.ToVector();
+      got.insert(got.end(), v.begin(), v.end());
+    }
+    ASSERT_EQ(got, ref) << threads << " thread(s)";
+    outs.push_back(got);
+  }
+  EXPECT_EQ(outs[0], outs[1]);
+  SetGlobalThreads(1);
+}
+
 }  // namespace
 }  // namespace iwm::nn
