@@ -287,8 +287,8 @@ nn::Var Updater::BcPolicyLoss(const UpdateBatch& b, nn::Var mu, nn::Var w, Updat
   return nn::Sum(err2 * wbc);
 }
 
-// The policy step (tdmpc2.md section 4) on its own tape: a = tanh(mu + sigma eps) with
-// log sigma = lo + span/2 (tanh(x) + 1), through the two chosen Q heads (dropout on, no
+// The policy step (tdmpc2.md section 4) on its own tape: the squashed Gaussian sample
+// (nn::SquashedGaussian, the kernel of WorldModel::PolicySample), through the two chosen Q heads (dropout on, no
 // parameter gradients; z = sg[z], so their input gradient forms only the action columns):
 // J = sum_t rho^t / (H+1) mean_b -(alpha Hs + q / S), Hs = -A * gaussian log-prob, plus
 // behaviour cloning on the prior rows (below). Tape::Backward forms the policy's gradient.
@@ -310,11 +310,8 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
     t.MutableValue(lp_const)(r, 0) = c;
   }
   const nn::Var out = nn::MlpBlockOp(wm_.pi(), z, true);
-  const float span = cfg_.log_std_max - cfg_.log_std_min;
-  const nn::Var mu = nn::SliceCols(out, 0, A);
-  const nn::Var ls = nn::Tanh(nn::SliceCols(out, A, A)) + 1.0f;
-  const nn::Var log_std = nn::Scale(ls, 0.5f * span) + cfg_.log_std_min;
-  const nn::Var a = nn::Tanh(mu + nn::Exp(log_std) * eps);
+  const nn::Var sample = nn::SquashedGaussian(out, eps, cfg_.log_std_min, cfg_.log_std_max);
+  const nn::Var a = nn::SliceCols(sample, 0, A), log_std = nn::SliceCols(sample, A, A);
   const nn::Var x = nn::Concat({z, a});
   nn::Var q[2];
   for (int h = 0; h < 2; ++h) {
@@ -346,7 +343,7 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
     s->q_mean += qm.value()(r, 0) / n;
   }
   wm_.policy().ZeroGrad();
-  const nn::Var bc = BcPolicyLoss(b, mu, w, s);
+  const nn::Var bc = BcPolicyLoss(b, nn::SliceCols(out, 0, A), w, s);
   t.Backward(bc.valid() ? nn::Add(J, bc) : J);
   if (keep_grads_) last_pi_grad_.assign(wm_.policy().grads().begin(), wm_.policy().grads().end());
   s->pi_grad_norm = ClipAndStep(wm_.policy(), pi_adam_, 1e-5f, cfg_.lr);

@@ -95,18 +95,11 @@ nn::Var WorldModel::Encode(nn::Var depth, nn::Var prop) {
 }
 
 void WorldModel::PolicySample(const Mat& out, const float* eps, Mat* a, Mat* log_std) const {
-  const int n = static_cast<int>(out.rows()), A = cfg_.action_dim;
-  a->resize(n, A);
-  if (log_std) log_std->resize(n, A);
-  const float lo = cfg_.log_std_min, span = cfg_.log_std_max - cfg_.log_std_min;
-  for (int r = 0; r < n; ++r) {
-    for (int j = 0; j < A; ++j) {
-      const float mu = out(r, j);
-      const float ls = lo + 0.5f * span * (std::tanh(out(r, A + j)) + 1.0f);
-      if (log_std) (*log_std)(r, j) = ls;
-      (*a)(r, j) = std::tanh(mu + std::exp(ls) * eps[size_t(r) * A + j]);
-    }
-  }
+  a->resize(out.rows(), cfg_.action_dim);
+  if (log_std) log_std->resize(out.rows(), cfg_.action_dim);
+  nn::SquashedGaussianForward(out.data(), eps, out.rows(), cfg_.action_dim, cfg_.log_std_min,
+                              cfg_.log_std_max, a->data(), log_std ? log_std->data() : nullptr,
+                              cfg_.action_dim);
 }
 
 WorldModel::Rollout WorldModel::RollOut(const Mat& z0, const std::vector<Mat>& actions) {

@@ -28,6 +28,9 @@
 //                                    reward and value loss (default 101 bins on [-10, 10])
 //   iwm.nn.two_hot_decode(logits [, {bins=, vmin=, vmax=}])  per-row symexp of the expected
 //                                    bin: the world model's reward and Q read-out ([B, 1] Var)
+//   iwm.nn.squashed_gaussian(out, eps, lo, hi)  the policy's sample from its head's [mu | x]
+//                                    ([B, 2A]) and noise eps ([B, A]): [a | log sigma], a =
+//                                    tanh(mu + sigma eps), log sigma = lo + (hi-lo)/2 (tanh x + 1)
 #include <cmath>
 #include <memory>
 #include <string>
@@ -452,6 +455,17 @@ IWM_LUA_FN(l_two_hot_cross_entropy) {
   return 1;
 }
 
+IWM_LUA_FN(l_squashed_gaussian) {
+  const char* fn = "iwm.nn.squashed_gaussian";
+  CheckArgCount(L, 4, 4, fn);
+  std::shared_ptr<LTape> tape;
+  Var out = CheckVar(L, 1, fn, &tape), eps = CheckVar(L, 2, fn);
+  const float lo = static_cast<float>(luaL_checknumber(L, 3));
+  const float hi = static_cast<float>(luaL_checknumber(L, 4));
+  PushVar(L, tape, nn::SquashedGaussian(out, eps, lo, hi));
+  return 1;
+}
+
 IWM_LUA_FN(l_two_hot_decode) {
   const char* fn = kDecodeKeys.fname;
   CheckArgCount(L, 1, 2, fn);
@@ -513,6 +527,7 @@ void OpenNn(lua_State* L, int iwm_table) {
                                  {"cross_entropy", l_cross_entropy},
                                  {"two_hot_cross_entropy", l_two_hot_cross_entropy},
                                  {"two_hot_decode", l_two_hot_decode},
+                                 {"squashed_gaussian", l_squashed_gaussian},
                                  {nullptr, nullptr}};
   lua_newtable(L);
   SetFunctions(L, fns);

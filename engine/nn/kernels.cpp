@@ -215,6 +215,34 @@ AdamStepScale::AdamStepScale(double beta1, double beta2, float epsilon, int64_t 
 }
 
 // kernels.cpp builds with -fno-math-errno, so the square roots vectorize.
+void SquashedGaussianForward(const float* out, const float* eps, int64_t n, int A, float lo,
+                             float hi, float* a, float* log_std, int64_t ld) {
+  const float span = hi - lo;
+  for (int64_t r = 0; r < n; ++r) {
+    for (int j = 0; j < A; ++j) {
+      const float ls = lo + 0.5f * span * (std::tanh(out[r * 2 * A + A + j]) + 1.0f);
+      if (log_std) log_std[r * ld + j] = ls;
+      a[r * ld + j] = std::tanh(out[r * 2 * A + j] + std::exp(ls) * eps[r * A + j]);
+    }
+  }
+}
+
+void SquashedGaussianBackward(const float* out, const float* eps, const float* a,
+                              const float* log_std, const float* da, const float* dls, int64_t ld,
+                              int64_t n, int A, float lo, float hi, float* dout) {
+  const float span = hi - lo;
+  for (int64_t r = 0; r < n; ++r) {
+    for (int j = 0; j < A; ++j) {
+      const int64_t i = r * ld + j;
+      const float du = da[i] * (1.0f - a[i] * a[i]);  // through a = tanh(u)
+      const float dl = dls[i] + du * std::exp(log_std[i]) * eps[r * A + j];
+      const float tx = std::tanh(out[r * 2 * A + A + j]);
+      dout[r * 2 * A + j] = du;
+      dout[r * 2 * A + A + j] = dl * 0.5f * span * (1.0f - tx * tx);
+    }
+  }
+}
+
 void AdamUpdate(const AdamStepScale& s, float lr, float coef, const float* __restrict gr,
                 float* __restrict m, float* __restrict v, float* __restrict p, int64_t lo,
                 int64_t hi) {

@@ -1,6 +1,7 @@
 // The row and element kernels of the network math, each forward and backward side by side:
 // LayerNorm with its affine and activation fused (Mish, ReLU, SimNorm or none), Mish,
-// grouped softmax (SimNorm), the dropout mask, and the optimiser passes (squared gradient
+// grouped softmax (SimNorm), the dropout mask, the squashed Gaussian policy sample, and the
+// optimiser passes (squared gradient
 // norm, Adam, Polyak averaging). They are the only implementation of these operations in
 // the engine: the tape ops of nn (ops_norm.cpp, ops_basic.cpp, optim.cpp) and the fused
 // blocks the world model is made of (block.h, conv_stack.h) both call them.
@@ -65,6 +66,18 @@ void SoftmaxGroupsBackward(const float* y, float* dy, int64_t n, int g);
 // An inverted-dropout keep mask over n values: 1/(1-p) with probability 1-p, else 0
 // (drops drawn as geometric gaps: about p n uniform draws instead of n).
 void DropoutMask(Rng& rng, float p, float* m, int64_t n);
+
+// ---- TD-MPC2's squashed Gaussian policy ----
+// From the policy head's rows [mu | x] (out, n x 2A) and noise eps (n x A): log sigma =
+// lo + (hi - lo) / 2 (tanh(x) + 1) and a = tanh(mu + exp(log sigma) eps), A values a row at
+// a row stride of ld floats (A, or 2A for [a | log sigma] side by side; log_std may be null).
+void SquashedGaussianForward(const float* out, const float* eps, int64_t n, int A, float lo,
+                             float hi, float* a, float* log_std, int64_t ld);
+// Its backward: dout (n x 2A) = d[mu | x] from da and dls, the gradients of a and of log
+// sigma (row stride ld as a and log_std), given the forward's out, eps, a and log_std.
+void SquashedGaussianBackward(const float* out, const float* eps, const float* a,
+                              const float* log_std, const float* da, const float* dls, int64_t ld,
+                              int64_t n, int A, float lo, float hi, float* dout);
 
 // ---- optimiser passes ----
 // Sum of squares of g[0..n) in double, in 64 fixed parts of eight interleaved lanes each:

@@ -113,6 +113,12 @@ Var TwoHotDecode(Var logits, const TwoHotSpec& spec);
 // Mean over all elements of (a - b)^2: 1 x 1. Gradients flow to both sides that need them.
 Var Mse(Var a, Var b);
 
+// ---- policy ----
+// TD-MPC2's squashed Gaussian sample (nn/kernels.h SquashedGaussianForward) of the policy
+// head's output [mu | x] ([B, 2A]) with noise eps ([B, A], no gradient): [a | log sigma]
+// ([B, 2A]), a = tanh(mu + sigma eps), log sigma = lo + (hi - lo) / 2 (tanh(x) + 1).
+Var SquashedGaussian(Var out, Var eps, float lo, float hi);
+
 // ---- regularisation ----
 // Inverted dropout: zeroes each element with probability p (one rng.UniformF() per element,
 // row-major order) and scales the rest by 1/(1-p). p = 0 is the identity. Members of an

@@ -203,6 +203,18 @@ void TwoHotDecodeBackward(Tape& t, Node& n) {
   }
 }
 
+// ---- squashed Gaussian: value [a | log sigma], aux[0] = d out ----
+void SquashedGaussianBackwardOp(Tape& t, Node& n) {
+  const Tensor& out = In(t, n, 0);
+  const int A = int(out.cols() / 2);
+  const float* y = n.value.data();
+  const float* dy = n.grad.data();
+  n.aux[0].Resize(out.rows(), 2 * A);
+  SquashedGaussianBackward(out.data(), In(t, n, 1).data(), y, y + A, dy, dy + A, 2 * A, out.rows(),
+                           A, n.f[0], n.f[1], n.aux[0].data());
+  AccumInto(t, n, 0, n.aux[0]);
+}
+
 void MseBackward(Tape& t, Node& n) {
   const Tensor& a = In(t, n, 0);
   const Tensor& b = In(t, n, 1);
@@ -334,6 +346,27 @@ Var TwoHotDecode(Var logits, const TwoHotSpec& spec) {
   n.aux[0].Resize(xv.rows(), xv.cols());
   n.aux[1].Resize(xv.rows(), 1);
   DecodeRows(spec, xv.data(), int(xv.rows()), n.value.data(), n.aux[0].data(), n.aux[1].data());
+  return t.VarOf(n);
+}
+
+Var SquashedGaussian(Var out, Var eps, float lo, float hi) {
+  Tape& t = TapeOf(out, "squashed_gaussian");
+  TapeOf(eps, "squashed_gaussian");
+  IWM_CHECK(eps.tape == &t, "nn.squashed_gaussian: inputs belong to another tape");
+  const Tensor& ov = out.value();
+  const Tensor& ev = eps.value();
+  IWM_CHECK(ov.cols() % 2 == 0 && ev.rows() == ov.rows() && ev.cols() * 2 == ov.cols(),
+            "nn.squashed_gaussian: output ", ov.ShapeString(), " and noise ", ev.ShapeString(),
+            " (expected [B, 2A] and [B, A])");
+  IWM_CHECK(hi > lo, "nn.squashed_gaussian: log sigma range [", lo, ", ", hi,
+            "] (expected hi > lo)");
+  const int A = int(ev.cols());
+  Node& n = t.NewNode("squashed_gaussian", SquashedGaussianBackwardOp, {out, eps});
+  n.f[0] = lo;
+  n.f[1] = hi;
+  n.value.Resize(ov.rows(), 2 * A);
+  float* y = n.value.data();
+  SquashedGaussianForward(ov.data(), ev.data(), ov.rows(), A, lo, hi, y, y + A, 2 * A);
   return t.VarOf(n);
 }
 

@@ -176,6 +176,13 @@ T.case("nn.mlp with an agent's dynamics head equals the agent's rollout", functi
   tape:backward(q:sum())
   T.near(flat:grad():to_table()[1][5], 0.2 * 2, 1e-6)  -- p_j (bin_j - y) exp(|y|) at y = 0: 0.2 x 2
   T.fails(function() nn.two_hot_decode(flat, {bins = 5, vmn = 0}) end, "vmn")
+  -- The policy's squashed Gaussian: mu = 0.5, x = 0 on [-2, 2] gives log sigma = 0 (sigma 1).
+  local out = tape:input(nn.tensor{{0.5, 0}}, true)
+  local pa = nn.squashed_gaussian(out, tape:input(nn.tensor{{0.25}}), -2, 2):value():to_table()
+  T.near(pa[1][1], math.tanh(0.75), 1e-6)
+  T.near(pa[1][2], 0.0, 1e-7)
+  T.fails(function() nn.squashed_gaussian(out, tape:input(nn.zeros(1, 2)), -2, 2) end,
+          "expected %[B, 2A%] and %[B, A%]")
 end)
 
 T.run()

@@ -184,6 +184,13 @@ TEST_F(NnGradCheck, NormsSoftmaxLosses) {
   GradCheck("two_hot_cross_entropy", {&x},
             [&](Tape& t) { return TwoHotCrossEntropy(t.Param(x), t.Input(scalars), spec); });
   GradCheck("two_hot_decode", {&x}, [&](Tape& t) { return TwoHotDecode(t.Param(x), spec); });
+  {  // the policy's squashed Gaussian: [a | log sigma] of [mu | x] (A = 8) with fixed noise
+    Tensor eps(3, 8);
+    Rng e(41);
+    for (int64_t i = 0; i < eps.size(); ++i) eps.at(i) = e.NormalF();
+    GradCheck("squashed_gaussian", {&x},
+              [&](Tape& t) { return SquashedGaussian(t.Param(x), t.Input(eps), -10.0f, 2.0f); });
+  }
   {  // the same loss as the dense soft-target cross-entropy of the two-hot encoding
     Tensor dense(3, 16);
     for (int r = 0; r < 3; ++r) TwoHot(spec, scalars(r, 0), dense.row(r));
