@@ -29,6 +29,35 @@ void Accum(Tape& t, const Node& n, int k, const Expr& e) {
   }
 }
 
+// A tensor's values as one flat array.
+inline Eigen::Map<const Eigen::ArrayXf> Flat(const Tensor& t) { return {t.data(), t.size()}; }
+inline Eigen::Map<Eigen::ArrayXf> Flat(Tensor& t) { return {t.data(), t.size()}; }
+
+// g(input k) = e on first write, += e after; e is a flat array of the input's size.
+template <class Expr>
+void AccumFlat(Tape& t, const Node& n, int k, const Expr& e) {
+  bool first;
+  Tensor& g = t.GradTarget(n.inputs[k], &first);
+  if (first) {
+    Flat(g) = e;
+  } else {
+    Flat(g) += e;
+  }
+}
+
+// The tape of x, checked to be a current node of it; name is the op's, for messages.
+inline Tape& TapeOf(Var x, const char* name) {
+  IWM_CHECK(x.valid(), "nn.", name, ": input is an empty Var (expected the result of an op)");
+  x.tape->CheckVar(x, name);
+  return *x.tape;
+}
+// The one tape of a and b.
+inline Tape& TapeOf(Var a, Var b, const char* name) {
+  Tape& t = TapeOf(a, name);
+  IWM_CHECK(&TapeOf(b, name) == &t, "nn.", name, ": inputs belong to another tape");
+  return t;
+}
+
 // The tape of a product op's input x, weight w and optional bias b (each checked to be a
 // current node of it); name is the op's, for messages.
 inline Tape& ProductTape(Var x, Var w, Var b, const char* name) {

@@ -10,31 +10,15 @@
 namespace iwm::nn {
 namespace {
 using detail::Accum;
+using detail::AccumFlat;
 using detail::In;
 using detail::Needs;
+using detail::TapeOf;
 using Arr = Eigen::Map<Eigen::ArrayXf>;
 using CArr = Eigen::Map<const Eigen::ArrayXf>;
 
-CArr A(const Tensor& t) { return CArr(t.data(), t.size()); }
-Arr A(Tensor& t) { return Arr(t.data(), t.size()); }
-
-// Adds expr (a flat array of the input's size) into input k's gradient.
-template <class Expr>
-void AccumFlat(Tape& t, const Node& n, int k, const Expr& e) {
-  bool first;
-  Tensor& g = t.GradTarget(n.inputs[k], &first);
-  if (first) {
-    A(g) = e;
-  } else {
-    A(g) += e;
-  }
-}
-
-Tape& TapeOf(Var x, const char* name) {
-  IWM_CHECK(x.valid(), "nn.", name, ": input is an empty Var (expected the result of an op)");
-  x.tape->CheckVar(x, name);
-  return *x.tape;
-}
+CArr A(const Tensor& t) { return detail::Flat(t); }
+Arr A(Tensor& t) { return detail::Flat(t); }
 
 Node& UnaryNode(const char* name, BackwardFn bw, Var x) {
   Tape& t = TapeOf(x, name);

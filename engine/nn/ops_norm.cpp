@@ -16,31 +16,15 @@ namespace {
 using detail::Accum;
 using detail::In;
 using detail::Needs;
+using detail::TapeOf;
 using Seg = Eigen::Map<Eigen::ArrayXf>;
 using CSeg = Eigen::Map<const Eigen::ArrayXf>;
-
-Tape& TapeOf(Var x, const char* name) {
-  IWM_CHECK(x.valid(), "nn.", name, ": input is an empty Var (expected the result of an op)");
-  x.tape->CheckVar(x, name);
-  return *x.tape;
-}
 
 int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
   if (group == 0) group = x.cols();
   IWM_CHECK(group > 0 && x.cols() % group == 0, "nn.", name, ": ", x.cols(),
             " columns do not split into groups of ", group, " (expected a divisor)");
   return group;
-}
-
-// Accumulates src (the shape of input k) into input k's gradient.
-void AccumInto(Tape& t, const Node& n, int k, const Tensor& src) {
-  bool first;
-  Tensor& g = t.GradTarget(n.inputs[k], &first);
-  if (first) {
-    Seg(g.data(), g.size()) = CSeg(src.data(), src.size());
-  } else {
-    Seg(g.data(), g.size()) += CSeg(src.data(), src.size());
-  }
 }
 
 // ---- layer norm + activation: aux[0] = xhat, aux[1] = rstd [rows, groups]; Mish layers
@@ -92,7 +76,7 @@ void SoftmaxBackward(Tape& t, Node& n) {
   d.Resize(n.grad.rows(), n.grad.cols());
   Seg(d.data(), d.size()) = CSeg(n.grad.data(), n.grad.size());
   SoftmaxGroupsBackward(n.value.data(), d.data(), d.size(), static_cast<int>(n.i[0]));
-  AccumInto(t, n, 0, d);
+  detail::AccumFlat(t, n, 0, detail::Flat(d));
 }
 
 void LogSoftmaxBackward(Tape& t, Node& n) {
@@ -162,22 +146,9 @@ void SoftCeBackward(Tape& t, Node& n) {
 
 // ---- two-hot cross-entropy: aux[0] = softmax - twohot (the gradient of each row's loss) ----
 void TwoHotCeBackward(Tape& t, Node& n) {
-  if (!Needs(t, n, 0)) return;
-  const Tensor& g = n.aux[0];
-  bool first;
-  Tensor& dx = t.GradTarget(n.inputs[0], &first);
-  for (int64_t r = 0; r < g.rows(); ++r) {
-    const float d = n.grad(r, 0);
-    if (first) {
-      Seg(dx.row(r), g.cols()) = d * CSeg(g.row(r), g.cols());
-    } else {
-      Seg(dx.row(r), g.cols()) += d * CSeg(g.row(r), g.cols());
-    }
-  }
+  if (Needs(t, n, 0)) Accum(t, n, 0, n.grad.map().col(0).asDiagonal() * n.aux[0].map());
 }
 
-// ---- two-hot decode: aux[0] = softmax, aux[1] = the symlog values y [rows, 1];
-// d symexp(y) / d logit_j = exp(|y|) p_j (bin_j - y) ----
 void CheckTwoHot(const Tensor& logits, const TwoHotSpec& spec, const char* name) {
   IWM_CHECK(spec.num_bins >= 2 && spec.vmax > spec.vmin, "nn.", name, ": ", spec.num_bins,
             " bins on [", spec.vmin, ", ", spec.vmax,
@@ -212,39 +183,22 @@ void SquashedGaussianBackwardOp(Tape& t, Node& n) {
   n.aux[0].Resize(out.rows(), 2 * A);
   SquashedGaussianBackward(out.data(), In(t, n, 1).data(), y, y + A, dy, dy + A, 2 * A, out.rows(),
                            A, n.f[0], n.f[1], n.aux[0].data());
-  AccumInto(t, n, 0, n.aux[0]);
+  detail::AccumFlat(t, n, 0, detail::Flat(n.aux[0]));
 }
 
 void MseBackward(Tape& t, Node& n) {
   const Tensor& a = In(t, n, 0);
   const Tensor& b = In(t, n, 1);
   const float s = 2.0f * n.grad(0, 0) / static_cast<float>(a.size());
-  CSeg av(a.data(), a.size()), bv(b.data(), b.size());
   for (int k = 0; k < 2; ++k) {
-    if (!Needs(t, n, k)) continue;
-    bool first;
-    Tensor& g = t.GradTarget(n.inputs[k], &first);
-    Seg gs(g.data(), g.size());
-    const float sk = k == 0 ? s : -s;
-    if (first) {
-      gs = sk * (av - bv);
-    } else {
-      gs += sk * (av - bv);
-    }
+    if (Needs(t, n, k))
+      detail::AccumFlat(t, n, k,
+                        (k == 0 ? s : -s) * (CSeg(a.data(), a.size()) - CSeg(b.data(), b.size())));
   }
 }
 
 void DropoutBackward(Tape& t, Node& n) {
-  const Tensor& mask = n.aux[0];
-  bool first;
-  Tensor& dx = t.GradTarget(n.inputs[0], &first);
-  Seg dxs(dx.data(), dx.size());
-  CSeg ms(mask.data(), mask.size()), dys(n.grad.data(), n.grad.size());
-  if (first) {
-    dxs = dys * ms;
-  } else {
-    dxs += dys * ms;
-  }
+  detail::AccumFlat(t, n, 0, detail::Flat(n.grad) * detail::Flat(n.aux[0]));
 }
 
 }  // namespace
@@ -291,9 +245,7 @@ Var Softmax(Var x, int64_t group) { return SoftmaxImpl("softmax", x, group, fals
 Var LogSoftmax(Var x, int64_t group) { return SoftmaxImpl("log_softmax", x, group, true); }
 
 Var SoftCrossEntropy(Var logits, Var target) {
-  Tape& t = TapeOf(logits, "soft_cross_entropy");
-  TapeOf(target, "soft_cross_entropy");
-  IWM_CHECK(target.tape == &t, "nn.soft_cross_entropy: inputs belong to another tape");
+  Tape& t = TapeOf(logits, target, "soft_cross_entropy");
   const Tensor& xv = logits.value();
   const Tensor& tv = target.value();
   IWM_CHECK(xv.SameShape(tv), "nn.soft_cross_entropy: target shape ", tv.ShapeString(),
@@ -315,9 +267,7 @@ Var SoftCrossEntropy(Var logits, Var target) {
 }
 
 Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec) {
-  Tape& t = TapeOf(logits, "two_hot_cross_entropy");
-  TapeOf(targets, "two_hot_cross_entropy");
-  IWM_CHECK(targets.tape == &t, "nn.two_hot_cross_entropy: inputs belong to another tape");
+  Tape& t = TapeOf(logits, targets, "two_hot_cross_entropy");
   const Tensor& xv = logits.value();
   const Tensor& tv = targets.value();
   CheckTwoHot(xv, spec, "two_hot_cross_entropy");
@@ -350,9 +300,7 @@ Var TwoHotDecode(Var logits, const TwoHotSpec& spec) {
 }
 
 Var SquashedGaussian(Var out, Var eps, float lo, float hi) {
-  Tape& t = TapeOf(out, "squashed_gaussian");
-  TapeOf(eps, "squashed_gaussian");
-  IWM_CHECK(eps.tape == &t, "nn.squashed_gaussian: inputs belong to another tape");
+  Tape& t = TapeOf(out, eps, "squashed_gaussian");
   const Tensor& ov = out.value();
   const Tensor& ev = eps.value();
   IWM_CHECK(ov.cols() % 2 == 0 && ev.rows() == ov.rows() && ev.cols() * 2 == ov.cols(),
@@ -371,9 +319,7 @@ Var SquashedGaussian(Var out, Var eps, float lo, float hi) {
 }
 
 Var Mse(Var a, Var b) {
-  Tape& t = TapeOf(a, "mse");
-  TapeOf(b, "mse");
-  IWM_CHECK(b.tape == &t, "nn.mse: inputs belong to another tape");
+  Tape& t = TapeOf(a, b, "mse");
   const Tensor& av = a.value();
   const Tensor& bv = b.value();
   IWM_CHECK(av.SameShape(bv), "nn.mse: shapes ", av.ShapeString(), " and ", bv.ShapeString(),

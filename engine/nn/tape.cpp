@@ -16,10 +16,7 @@ bool Var::requires_grad() const { return valid() && tape->node(id).requires_grad
 Tape::Tape() = default;
 Tape::~Tape() = default;
 
-void Tape::Reset() {
-  size_ = 0;
-  backward_done_ = false;
-}
+void Tape::Reset() { size_ = 0; }
 
 Node& Tape::NewNode(const char* op, BackwardFn backward, const Var* inputs, size_t n) {
   if (size_ == nodes_.size()) nodes_.push_back(std::make_unique<Node>());
@@ -130,13 +127,7 @@ void Tape::Backward(Var loss) {
   const Tensor& v = Value(loss);
   IWM_CHECK(v.rows() == 1 && v.cols() == 1, "nn.backward: loss must be 1 x 1 (got ",
             v.ShapeString(), ")");
-  for (size_t k = 0; k < size_; ++k) nodes_[k]->grad_ready = false;
-  Node& n = node(loss.id);
-  if (!n.requires_grad) return;  // nothing upstream needs a gradient
-  bool first;
-  Tensor& g = GradTarget(loss.id, &first);
-  g(0, 0) = first ? 1.0f : g(0, 0) + 1.0f;
-  RunBackward(loss.id);
+  BackwardFrom(loss, nullptr);
 }
 
 void Tape::Backward(Var out, const Tensor& seed) {
@@ -144,15 +135,20 @@ void Tape::Backward(Var out, const Tensor& seed) {
   const Tensor& v = Value(out);
   IWM_CHECK(seed.SameShape(v), "nn.backward: seed gradient shape ", seed.ShapeString(),
             " differs from the output (expected ", v.ShapeString(), ")");
+  BackwardFrom(out, &seed);
+}
+
+// Seeds out's gradient (1 when seed is null) and runs every backward from it.
+void Tape::BackwardFrom(Var out, const Tensor* seed) {
   for (size_t k = 0; k < size_; ++k) nodes_[k]->grad_ready = false;
-  Node& n = node(out.id);
-  if (!n.requires_grad) return;
+  if (!node(out.id).requires_grad) return;  // nothing upstream needs a gradient
   bool first;
   Tensor& g = GradTarget(out.id, &first);
-  if (first) {
-    g.map() = seed.map();
+  if (first) g.SetZero();
+  if (seed) {
+    g.map() += seed->map();
   } else {
-    g.map() += seed.map();
+    g(0, 0) += 1.0f;
   }
   RunBackward(out.id);
 }
@@ -163,7 +159,6 @@ void Tape::RunBackward(int32_t from) {
     if (!n.requires_grad || !n.grad_ready || n.backward == nullptr) continue;
     n.backward(*this, n);
   }
-  backward_done_ = true;
 }
 
 }  // namespace iwm::nn

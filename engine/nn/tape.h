@@ -135,12 +135,12 @@ class Tape {
   void CheckVar(Var v, const char* fname) const;
 
  private:
+  void BackwardFrom(Var out, const Tensor* seed);
   void RunBackward(int32_t from);
 
   std::vector<std::unique_ptr<Node>> nodes_;
   size_t size_ = 0;
   bool grad_enabled_ = true;
-  bool backward_done_ = false;
 };
 
 template <class S>
