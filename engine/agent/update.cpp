@@ -48,34 +48,18 @@ void Updater::DrawNoise(Rng& rng, UpdateNoise* nz) const {
     p[1] = static_cast<int>(rng.Below(K - 1));
     if (p[1] >= p[0]) ++p[1];
   };
+  // A rows x M dropout mask when on, else an empty matrix.
+  auto mask = [&](Mat& m, int rows, bool on) {
+    m.resize(on ? rows : 0, on ? M : 0);
+    if (on) DropoutMask(rng, cfg_.dropout, &m);
+  };
   pair(nz->td_pair);
-  for (int h = 0; h < 2; ++h) {
-    if (cfg_.dropout_in_eval && cfg_.dropout > 0) {
-      nz->mask_td[h].resize(H * B, M);
-      DropoutMask(rng, cfg_.dropout, &nz->mask_td[h]);
-    } else {
-      nz->mask_td[h].resize(0, 0);
-    }
-  }
+  for (Mat& m : nz->mask_td) mask(m, H * B, cfg_.dropout_in_eval && cfg_.dropout > 0);
   nz->mask_val.resize(K);
-  for (int k = 0; k < K; ++k) {
-    if (cfg_.dropout > 0) {
-      nz->mask_val[k].resize(H * B, M);
-      DropoutMask(rng, cfg_.dropout, &nz->mask_val[k]);
-    } else {
-      nz->mask_val[k].resize(0, 0);
-    }
-  }
+  for (Mat& m : nz->mask_val) mask(m, H * B, cfg_.dropout > 0);
   normals(nz->eps_pi, size_t(H + 1) * B * A);
   pair(nz->pi_pair);
-  for (int h = 0; h < 2; ++h) {
-    if (cfg_.dropout > 0) {
-      nz->mask_pi[h].resize((H + 1) * B, M);
-      DropoutMask(rng, cfg_.dropout, &nz->mask_pi[h]);
-    } else {
-      nz->mask_pi[h].resize(0, 0);
-    }
-  }
+  for (Mat& m : nz->mask_pi) mask(m, (H + 1) * B, cfg_.dropout > 0);
 }
 
 void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const {
@@ -288,10 +272,11 @@ nn::Var Updater::BcPolicyLoss(const UpdateBatch& b, nn::Var mu, nn::Var w, Updat
 }
 
 // The policy step (tdmpc2.md section 4) on its own tape: the squashed Gaussian sample
-// (nn::SquashedGaussian, the kernel of WorldModel::PolicySample), through the two chosen Q heads (dropout on, no
-// parameter gradients; z = sg[z], so their input gradient forms only the action columns):
-// J = sum_t rho^t / (H+1) mean_b -(alpha Hs + q / S), Hs = -A * gaussian log-prob, plus
-// behaviour cloning on the prior rows (below). Tape::Backward forms the policy's gradient.
+// (nn::SquashedGaussian, the kernel of WorldModel::PolicySample) through the two chosen Q
+// heads (dropout on, no parameter gradients; z = sg[z], so their input gradient forms only
+// the action columns): J = sum_t rho^t / (H+1) mean_b -(alpha Hs + q / S), Hs = -A * gaussian
+// log-prob, plus behaviour cloning on the prior rows (BcPolicyLoss). Tape::Backward forms
+// the policy's gradient.
 void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
   const int n = (H + 1) * B;

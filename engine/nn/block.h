@@ -166,8 +166,10 @@ void DropoutMask(Rng& rng, float p, Mat* m);
 // block's forward on the tape of x (rows x block.in_dim()) as one node; its backward is
 // block.Backward from the activations the node keeps, and adds into the block's parameter
 // gradients (its store's grads) when param_grads. Layer 0's dropout mask: *mask (rows x
-// block.first_out(), read in place: it must live until the backward) or, with rng, drawn (DropoutMask, probability p); none if both
-// are null. The block must outlive the recording.
+// block.first_out(), read in place: it must live until the backward) or, with rng, drawn
+// (DropoutMask, probability p); none if both are null. The block must outlive the
+// recording. When x is a Concat, the input-gradient columns of its leading parts that need
+// no gradient are not formed (they are zero; the policy step's [sg[z], a]).
 Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask = nullptr,
                Rng* rng = nullptr, float p = 0.0f);
 

@@ -29,6 +29,14 @@ Node& UnaryNode(const char* name, BackwardFn bw, Var x) {
   return n;
 }
 
+// An element-wise op: f(y, x) writes the output's flat values from the input's.
+template <class F>
+Var Elementwise(const char* name, BackwardFn bw, Var x, F f) {
+  Node& n = UnaryNode(name, bw, x);
+  f(A(n.value), A(x.value()));
+  return x.tape->VarOf(n);
+}
+
 // ---- binary, with b either the same shape or one row broadcast over a's rows ----
 bool Broadcast(const Tensor& a, const Tensor& b, const char* name) {
   if (a.SameShape(b)) return false;
@@ -76,9 +84,7 @@ void BinaryBackward(Tape& t, Node& n) {
 }
 
 Var Binary(const char* name, BinOp op, Var a, Var b) {
-  Tape& t = TapeOf(a, name);
-  TapeOf(b, name);
-  IWM_CHECK(a.tape == b.tape, "nn.", name, ": inputs belong to another tape");
+  Tape& t = TapeOf(a, b, name);
   const Tensor& av = a.value();
   const Tensor& bv = b.value();
   const bool bc = Broadcast(av, bv, name);
@@ -241,52 +247,36 @@ Var Scale(Var x, float s) {
 }
 
 Var AddScalar(Var x, float s) {
-  Node& n = UnaryNode("add_scalar", AddScalarBackward, x);
-  A(n.value) = A(x.value()) + s;
-  return x.tape->VarOf(n);
+  return Elementwise("add_scalar", AddScalarBackward, x, [s](Arr y, CArr a) { y = a + s; });
 }
 
 Var Square(Var x) {
-  Node& n = UnaryNode("square", SquareBackward, x);
-  A(n.value) = A(x.value()).square();
-  return x.tape->VarOf(n);
+  return Elementwise("square", SquareBackward, x, [](Arr y, CArr a) { y = a.square(); });
 }
 
 Var Relu(Var x) {
-  Node& n = UnaryNode("relu", ReluBackward, x);
-  A(n.value) = A(x.value()).max(0.0f);
-  return x.tape->VarOf(n);
+  return Elementwise("relu", ReluBackward, x, [](Arr y, CArr a) { y = a.max(0.0f); });
 }
 
 Var Tanh(Var x) {
-  Node& n = UnaryNode("tanh", TanhBackward, x);
-  A(n.value) = A(x.value()).tanh();
-  return x.tape->VarOf(n);
+  return Elementwise("tanh", TanhBackward, x, [](Arr y, CArr a) { y = a.tanh(); });
 }
 
 Var Sigmoid(Var x) {
-  Node& n = UnaryNode("sigmoid", SigmoidBackward, x);
-  A(n.value) = A(x.value()).logistic();
-  return x.tape->VarOf(n);
+  return Elementwise("sigmoid", SigmoidBackward, x, [](Arr y, CArr a) { y = a.logistic(); });
 }
 
 Var Exp(Var x) {
-  Node& n = UnaryNode("exp", ExpBackward, x);
-  A(n.value) = A(x.value()).exp();
-  return x.tape->VarOf(n);
+  return Elementwise("exp", ExpBackward, x, [](Arr y, CArr a) { y = a.exp(); });
 }
 
 Var Log(Var x) {
-  Node& n = UnaryNode("log", LogBackward, x);
-  A(n.value) = A(x.value()).log();
-  return x.tape->VarOf(n);
+  return Elementwise("log", LogBackward, x, [](Arr y, CArr a) { y = a.log(); });
 }
 
 Var Softplus(Var x) {
-  Node& n = UnaryNode("softplus", SoftplusBackward, x);
-  const CArr xv = A(x.value());
-  A(n.value) = (xv > 20.0f).select(xv, xv.min(20.0f).exp().log1p());
-  return x.tape->VarOf(n);
+  return Elementwise("softplus", SoftplusBackward, x,
+                     [](Arr y, CArr a) { y = (a > 20.0f).select(a, a.min(20.0f).exp().log1p()); });
 }
 
 Var Mish(Var x) {

@@ -90,12 +90,6 @@ const Tensor& Tape::Value(Var v) const {
   return node(v.id).out();
 }
 
-bool Tape::HasGrad(Var v) const {
-  CheckVar(v, "grad");
-  const Node& n = node(v.id);
-  return n.param ? n.requires_grad : n.grad_ready;
-}
-
 const Tensor& Tape::Grad(Var v) const {
   CheckVar(v, "grad");
   const Node& n = node(v.id);

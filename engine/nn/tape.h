@@ -53,8 +53,9 @@ struct Node;
 using BackwardFn = void (*)(Tape& tape, Node& node);
 // What an op keeps between its forward and backward beyond Tensors (a fused block's
 // activations, Eigen matrices sized exactly): it lives in the node, one per (key, rows) of
-// the last kMaxStates seen there (key: what fixes its shapes besides the rows), so the next recording's op at that place reuses it, also
-// when two graphs alternate on one tape or the batch size alternates between a few values.
+// the last kMaxStates seen there (key: what fixes its shapes besides the rows), so the next
+// recording's op at that place reuses it, also when two graphs alternate on one tape or the
+// batch size alternates between a few values.
 struct OpState {
   virtual ~OpState() = default;
   uint64_t key = 0;   // the shapes it holds (MlpBlockOp: its block's layers)
@@ -107,7 +108,6 @@ class Tape {
   const Tensor& Value(Var v) const;
   // d loss / d v after Backward. Throws if v got no gradient (it did not require one).
   const Tensor& Grad(Var v) const;
-  bool HasGrad(Var v) const;
 
   // Backpropagates from a 1 x 1 loss (seed 1). Can be called once per recording.
   void Backward(Var loss);

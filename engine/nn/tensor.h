@@ -20,10 +20,6 @@ namespace iwm::nn {
 using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using MatMap = Eigen::Map<Matrix>;
 using ConstMatMap = Eigen::Map<const Matrix>;
-// A block of columns of a row-major matrix (row stride = the full width).
-using Stride = Eigen::OuterStride<>;
-using StridedMap = Eigen::Map<Matrix, 0, Stride>;
-using ConstStridedMap = Eigen::Map<const Matrix, 0, Stride>;
 
 // Frees a Tensor's storage unless the Tensor is a view.
 struct TensorFree {
@@ -81,13 +77,6 @@ class Tensor {
 
   MatMap map() { return MatMap(data(), rows_, cols_); }
   ConstMatMap map() const { return ConstMatMap(data(), rows_, cols_); }
-  // Columns [c0, c0+n) of all rows.
-  StridedMap cols_block(int64_t c0, int64_t n) {
-    return StridedMap(data() + c0, rows_, n, Stride(cols_));
-  }
-  ConstStridedMap cols_block(int64_t c0, int64_t n) const {
-    return ConstStridedMap(data() + c0, rows_, n, Stride(cols_));
-  }
   Eigen::Map<Eigen::VectorXf> flat() { return Eigen::Map<Eigen::VectorXf>(data(), size()); }
   Eigen::Map<const Eigen::VectorXf> flat() const {
     return Eigen::Map<const Eigen::VectorXf>(data(), size());

@@ -279,8 +279,8 @@ TEST(NnOps, FusedConvReluEqualsConvThenRelu) {
   Var xa = t.Input(img, true), xb = t.Input(img, true);
   Var a = fused.Forward(xa), b = Relu(plain.Forward(xb));
   Tensor seed2(3, 240);
-  seed2.cols_block(0, 120) = seed.map();
-  seed2.cols_block(120, 120) = seed.map();
+  seed2.map().leftCols(120) = seed.map();
+  seed2.map().rightCols(120) = seed.map();
   t.Backward(Concat({a, b}), seed2);
   for (int64_t i = 0; i < a.value().size(); ++i) ASSERT_FLOAT_EQ(a.value().at(i), b.value().at(i));
   for (int64_t i = 0; i < img.size(); ++i) ASSERT_NEAR(t.Grad(xa).at(i), t.Grad(xb).at(i), 1e-6);
