@@ -61,16 +61,25 @@ int ParamStore::Find(const std::string& name) const {
 void DropoutMask(Rng& rng, float p, Mat* m) { DropoutMask(rng, p, m->data(), m->size()); }
 
 // ---------------- Mlp ----------------
-Mat& MlpBlockCache::Input(int n, int in) {
-  // Sized once for the deepest MlpBlock, so references to a[0] survive Forward.
+void MlpBlockCache::Reserve(size_t layers) {
+  // a is sized once for the deepest MlpBlock, so references to a[0] survive Forward.
   if (a.size() < kMaxLayers + 1) a.resize(kMaxLayers + 1);
+  if (u.size() >= layers) return;
+  u.resize(layers);
+  e.resize(layers);
+  xhat.resize(layers);
+  rstd.resize(layers);
+}
+
+Mat& MlpBlockCache::Input(int n, int in) {
+  Reserve(0);
   a[0].resize(n, in);
   ext_in = nullptr;
   return a[0];
 }
 
 void MlpBlockCache::External(const float* x, int n) {
-  if (a.size() < kMaxLayers + 1) a.resize(kMaxLayers + 1);
+  Reserve(0);
   ext_in = x;
   ext_rows = n;
 }
@@ -159,14 +168,7 @@ NormAct MlpBlock::NormSpec(size_t i, int64_t rows) const {
 }
 
 Mat& MlpBlock::Layer0Output(MlpBlockCache& c, int n) const {
-  const size_t nl = layers_.size();
-  if (c.a.size() < MlpBlockCache::kMaxLayers + 1) c.a.resize(MlpBlockCache::kMaxLayers + 1);
-  if (c.u.size() < nl) {
-    c.u.resize(nl);
-    c.e.resize(nl);
-    c.xhat.resize(nl);
-    c.rstd.resize(nl);
-  }
+  c.Reserve(layers_.size());
   Mat& h = layers_[0].ln ? c.xhat[0] : c.a[1];
   h.resize(n, layers_[0].out);
   return h;
@@ -175,12 +177,7 @@ Mat& MlpBlock::Layer0Output(MlpBlockCache& c, int n) const {
 const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) const {
   const size_t nl = layers_.size();
   IWM_CHECK(c.a.size() >= nl + 1, "MlpBlock: cache input not set");
-  if (c.u.size() < nl) {
-    c.u.resize(nl);
-    c.e.resize(nl);
-    c.xhat.resize(nl);
-    c.rstd.resize(nl);
-  }
+  c.Reserve(nl);
   const int n = layer0_done ? int((layers_[0].ln ? c.xhat[0] : c.a[1]).rows()) : c.rows();
   IWM_CHECK(layer0_done || c.ext_in || c.a[0].cols() == layers_[0].in, "MlpBlock: input has ",
             c.a[0].cols(), " columns (expected ", layers_[0].in, ")");

@@ -107,6 +107,8 @@ struct MlpBlockCache {
   int ext_rows = 0;
   const float* In(size_t i) const { return i == 0 && ext_in ? ext_in : a[i].data(); }
   int rows() const { return ext_in ? ext_rows : int(a[0].rows()); }
+  // Sizes the per-layer vectors for a block of `layers` layers.
+  void Reserve(size_t layers);
 };
 
 class MlpBlock {
