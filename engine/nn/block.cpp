@@ -290,7 +290,8 @@ void MlpBlockBackward(Tape& t, Node& n) {
     st.block->Backward(st.cache, n.grad.map(), st.param_grads, nullptr, st.mask);
     return;
   }
-  // Only the input-gradient columns that reach something are formed; the dead ones are 0.
+  // Only the input-gradient columns that reach something are formed; the op adds nothing
+  // to the dead ones (zeroed when it writes the buffer first).
   const int64_t c0 = DeadColumns(t, t.node(n.inputs[0]));
   st.block->Backward(st.cache, n.grad.map(), st.param_grads, &st.dx, st.mask, int(c0));
   bool first;

@@ -171,7 +171,8 @@ void DropoutMask(Rng& rng, float p, Mat* m);
 // block.first_out(), read in place: it must live until the backward) or, with rng, drawn
 // (DropoutMask, probability p); none if both are null. The block must outlive the
 // recording. When x is a Concat, the input-gradient columns of its leading parts that need
-// no gradient are not formed (they are zero; the policy step's [sg[z], a]).
+// no gradient are not formed (the op adds nothing there, nothing reads them; the policy
+// step's [sg[z], a]).
 Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask = nullptr,
                Rng* rng = nullptr, float p = 0.0f);
 
