@@ -122,7 +122,6 @@ class Mlp : public Module {
   Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
   const MlpConfig& config() const { return config_; }
-  size_t num_layers() const { return config_.hidden.size() + 1; }
 
  private:
   MlpConfig config_;

@@ -16,21 +16,21 @@ Adam::Adam(const AdamConfig& config) : config_(config) {
   IWM_CHECK(config.eps > 0, "nn.adam: eps must be > 0 (got ", config.eps, ")");
 }
 
-int Adam::AddGroup(const ParameterSet& params, float lr, const std::string& name) {
+int Adam::AddGroup(const ParameterSet& params, float lr) {
   IWM_CHECK(lr >= 0 && std::isfinite(lr), "nn.adam: learning rate ", lr,
             " (expected a finite number >= 0)");
   for (const auto& [n, p] : params.items()) {
     for (const Slot& s : slots_) {
-      IWM_CHECK(s.param != p, "nn.adam: parameter '", n, "' is already in group '", s.name, "'");
+      IWM_CHECK(s.param != p, "nn.adam: parameter '", n, "' is already in a group (as '", s.name,
+                "')");
     }
   }
-  Group g{params, lr, name.empty() ? "group" + std::to_string(groups_.size()) : name, slots_.size(),
-          params.size()};
+  const Group g{lr, slots_.size(), params.size()};
   for (const auto& [n, p] : params.items()) {
     slots_.push_back(Slot{p, n, moments_.size()});
     moments_.Resize(moments_.size() + static_cast<size_t>(p->value.size()));
   }
-  groups_.push_back(std::move(g));
+  groups_.push_back(g);
   return static_cast<int>(groups_.size()) - 1;
 }
 
@@ -45,16 +45,6 @@ void Adam::SetLr(int group, float lr) {
 float Adam::lr(int group) const {
   IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group);
   return groups_[group].lr;
-}
-
-const ParameterSet& Adam::group_params(int group) const {
-  IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group);
-  return groups_[group].params;
-}
-
-const std::string& Adam::group_name(int group) const {
-  IWM_CHECK(group >= 0 && group < num_groups(), "nn.adam: no group ", group);
-  return groups_[group].name;
 }
 
 void AdamStep(AdamMoments& st, double beta1, double beta2, float eps, float coef,

@@ -57,12 +57,10 @@ class Adam {
   explicit Adam(const AdamConfig& config = {});
 
   // Adds a group; returns its index. A parameter may be in one group only.
-  int AddGroup(const ParameterSet& params, float lr, const std::string& name = "");
+  int AddGroup(const ParameterSet& params, float lr);
   void SetLr(int group, float lr);
   float lr(int group) const;
   int num_groups() const { return static_cast<int>(groups_.size()); }
-  const ParameterSet& group_params(int group) const;
-  const std::string& group_name(int group) const;
   const AdamConfig& config() const { return config_; }
 
   // One update of every parameter from its grad (AdamStep; grads must be finite: a NaN or infinite
@@ -86,9 +84,7 @@ class Adam {
 
  private:
   struct Group {
-    ParameterSet params;
     float lr;
-    std::string name;
     size_t first_slot, num_slots;
   };
   AdamConfig config_;

@@ -442,7 +442,7 @@ TEST(NnOptim, AdamMatchesTheTorchRule) {
   p.grad.at(0) = NAN;
   ExpectError([&] { opt.Step(); }, "nn.adam: non-finite gradient in 'p'");
   EXPECT_NEAR(p.value.at(1), val[1], 1e-6);  // unchanged
-  ExpectError([&] { opt.AddGroup(ps, 0.1f); }, "already in group");
+  ExpectError([&] { opt.AddGroup(ps, 0.1f); }, "already in a group (as ");
 }
 
 TEST(NnOptim, ClipAndPolyak) {
