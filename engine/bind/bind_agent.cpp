@@ -33,6 +33,8 @@
 //   agent:close()                    releases the agent (later use is an error)
 //   agent.model:encode(obs)          latents (n tables of latent_dim numbers)
 //   agent.model:rollout(z, actions)  {latents = {z_0..z_T}, rewards = {r_0..r_{T-1}}}
+//   agent.model:policy(z, eps)       the policy prior's actions for latents z and noise eps
+//                                    (n tables of action_dim numbers): tanh(mu + sigma eps)
 //   agent.model:num_params()         learnable parameter count
 //   agent.planner:plan(z [, {eval=, t0=}])  the agent's planner's actions for latents z (one
 //                                    call for all)
@@ -504,6 +506,24 @@ IWM_LUA_FN(l_model_rollout) {
   return 1;
 }
 
+IWM_LUA_FN(l_model_policy) {
+  const char* fn = "agent.model:policy";
+  CheckArgCount(L, 3, 3, fn);
+  auto a = LiveAgent(CheckShared<ModelRef>(L, 1, kModel, fn)->agent, fn);
+  const AgentConfig& c = a->cfg();
+  std::vector<float> zv, ev;
+  bool single = false;
+  const int n = ReadRows(L, 2, fn, "z", c.latent_dim, &zv, &single);
+  const int ne = ReadRows(L, 3, fn, "eps", c.action_dim, &ev);
+  IWM_CHECK(ne == n, fn, ": eps has ", ne, " rows (expected ", n, ", one per latent)");
+  agent::MlpBlockCache cache;
+  cache.Input(n, c.latent_dim) = Eigen::Map<Mat>(zv.data(), n, c.latent_dim);
+  Mat act;
+  a->model().PolicySample(a->model().pi().Forward(cache), ev.data(), &act, nullptr);
+  PushRows(L, act.data(), n, c.action_dim, single);
+  return 1;
+}
+
 IWM_LUA_FN(l_model_num_params) {
   auto a = LiveAgent(CheckShared<ModelRef>(L, 1, kModel, "agent.model:num_params")->agent,
                      "agent.model:num_params");
@@ -556,6 +576,7 @@ void OpenAgent(lua_State* L, int iwm_table) {
   lua_setfield(L, LUA_REGISTRYINDEX, "iwm.agent.Agent.methods");
   static const luaL_Reg model_methods[] = {{"encode", l_model_encode},
                                            {"rollout", l_model_rollout},
+                                           {"policy", l_model_policy},
                                            {"num_params", l_model_num_params},
                                            {nullptr, nullptr}};
   RegisterType<ModelRef>(L, {kModel, "Model", model_methods, nullptr});

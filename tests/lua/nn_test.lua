@@ -154,6 +154,21 @@ T.case("nn.mlp with an agent's dynamics head equals the agent's rollout", functi
   T.fails(function() dyn:load(dir .. "/model.safetensors", {prefix = "reward."}) end,
           "'reward%.2%.weight' has shape %[101,32%]")
   T.fails(function() dyn:load(dir .. "/model.safetensors", {prefx = "x"}) end, "prefx")
+  -- The policy prior likewise: its head in an nn.mlp, then nn.squashed_gaussian (the kernel
+  -- the agent acts with), gives agent.model:policy's actions to the bit.
+  local pi = nn.mlp{input = 16, hidden = {32, 32}, output = 4}
+  pi:load(dir .. "/model.safetensors", {prefix = "pi."})
+  local eps = {{0.3, -1.2}, {0.8, 0.1}}
+  local want = a.model:policy(z, eps)
+  local pt = nn.tape()
+  local got = nn.squashed_gaussian(pi:forward(pt:input(nn.tensor(z))), pt:input(nn.tensor(eps)),
+                                   -10, 2):value():to_table()
+  local worst_pi = 0
+  for i = 1, 2 do
+    for j = 1, 2 do worst_pi = math.max(worst_pi, math.abs(got[i][j] - want[i][j])) end
+  end
+  T.eq(worst_pi, 0.0)
+  T.fails(function() a.model:policy(z, {{0, 0}}) end, "eps has 1 rows %(expected 2")
   -- The agent's reward loss on the tape: two-hot cross-entropy of scalar targets.
   local tape = nn.tape()
   local logits = tape:input(nn.tensor{{0, 1, 2, 3, 4}, {4, 3, 2, 1, 0}}, true)
