@@ -3,8 +3,8 @@
 //   iwm.nn.mlp{input=, hidden=, output=, act=, dropout=, zero_init=, seed=}  TD-MPC2 mlp
 //   iwm.nn.ensemble{members=, input=, hidden=, output=, act=, dropout=, zero_init=, seed=}
 //   iwm.nn.conv2d{in_channels=, out_channels=, kernel=, stride=, act=, seed=}
-//   m:forward(v [, {train=, frozen=}]) -> Var on v's tape (train: dropout on, seeded)
-//   m(t)                             inference on a Tensor -> Tensor (no gradients)
+//   m:forward(v [, {train=, frozen=}]) -> Var on v's tape (train: dropout on, seeded); and
+//                                    m(t): inference on a Tensor -> Tensor (no gradients)
 //   m:parameters()                   {name = Tensor copy} in PyTorch names and layout
 //   m:num_parameters()               count of learnable numbers
 //   m:save(path)                     safetensors checkpoint
