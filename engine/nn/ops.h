@@ -101,7 +101,7 @@ Var LogSoftmax(Var x, int64_t group = 0);
 
 // ---- losses ----
 // Per-row cross-entropy against soft targets: [B, 1] with -sum_j target_j log_softmax(x)_j.
-// target [B, C] (e.g. two-hot) receives no gradient.
+// target [B, C] (e.g. two-hot) receives no gradient. A composition of the ops above.
 Var SoftCrossEntropy(Var logits, Var target);
 // Per-row two-hot cross-entropy against scalar targets ([B, 1], no gradient), the world
 // model's reward and value loss (nn/two_hot.h SoftCE, the same kernel): logits [B, bins] ->

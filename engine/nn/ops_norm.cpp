@@ -1,5 +1,5 @@
 // Row ops: layer norm (with its activation fused), (grouped) softmax, log-softmax and
-// SimNorm, soft-target cross-entropy, MSE and dropout. The row math is nn/kernels.h's, the
+// SimNorm, the cross-entropies, MSE and dropout. The row math is nn/kernels.h's, the
 // same kernels the world model's fused blocks call; these functions record it on the tape.
 #include <algorithm>
 #include <cmath>
@@ -124,26 +124,6 @@ Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   return t.VarOf(n);
 }
 
-// ---- soft cross-entropy: aux[0] = softmax, aux[1] = target row sums [rows, 1] ----
-void SoftCeBackward(Tape& t, Node& n) {
-  if (!Needs(t, n, 0)) return;
-  const Tensor& p = n.aux[0];
-  const Tensor& target = In(t, n, 1);
-  const Tensor& dy = n.grad;
-  bool first;
-  Tensor& dx = t.GradTarget(n.inputs[0], &first);
-  for (int64_t r = 0; r < p.rows(); ++r) {
-    const float s = n.aux[1](r, 0), d = dy(r, 0);
-    CSeg ps(p.row(r), p.cols()), ts(target.row(r), p.cols());
-    Seg dxs(dx.row(r), p.cols());
-    if (first) {
-      dxs = d * (s * ps - ts);
-    } else {
-      dxs += d * (s * ps - ts);
-    }
-  }
-}
-
 // ---- two-hot cross-entropy: aux[0] = softmax - twohot (the gradient of each row's loss) ----
 void TwoHotCeBackward(Tape& t, Node& n) {
   if (Needs(t, n, 0)) Accum(t, n, 0, n.grad.map().col(0).asDiagonal() * n.aux[0].map());
@@ -245,25 +225,12 @@ Var Softmax(Var x, int64_t group) { return SoftmaxImpl("softmax", x, group, fals
 Var LogSoftmax(Var x, int64_t group) { return SoftmaxImpl("log_softmax", x, group, true); }
 
 Var SoftCrossEntropy(Var logits, Var target) {
-  Tape& t = TapeOf(logits, target, "soft_cross_entropy");
-  const Tensor& xv = logits.value();
-  const Tensor& tv = target.value();
-  IWM_CHECK(xv.SameShape(tv), "nn.soft_cross_entropy: target shape ", tv.ShapeString(),
-            " differs from logits (expected ", xv.ShapeString(), ")");
-  Node& n = t.NewNode("soft_cross_entropy", SoftCeBackward, {logits, target});
-  n.value.Resize(xv.rows(), 1);
-  n.aux[0].Resize(xv.rows(), xv.cols());
-  n.aux[1].Resize(xv.rows(), 1);
-  Seg(n.aux[0].data(), xv.size()) = CSeg(xv.data(), xv.size());
-  for (int64_t r = 0; r < xv.rows(); ++r) {
-    float lse;
-    SoftmaxGroups(n.aux[0].row(r), xv.cols(), static_cast<int>(xv.cols()), &lse);
-    CSeg xs(xv.row(r), xv.cols()), ts(tv.row(r), xv.cols());
-    const float s = ts.sum();
-    n.aux[1](r, 0) = s;
-    n.value(r, 0) = s * lse - (ts * xs).sum();
-  }
-  return t.VarOf(n);
+  TapeOf(logits, target, "soft_cross_entropy");
+  IWM_CHECK(logits.value().SameShape(target.value()), "nn.soft_cross_entropy: target shape ",
+            target.value().ShapeString(), " differs from logits (expected ",
+            logits.value().ShapeString(), ")");
+  // -sum_j target_j log_softmax(logits)_j; the target gets no gradient.
+  return Scale(SumRows(Mul(StopGradient(target), LogSoftmax(logits))), -1.0f);
 }
 
 Var TwoHotCrossEntropy(Var logits, Var targets, const TwoHotSpec& spec) {
