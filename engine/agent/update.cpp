@@ -19,6 +19,14 @@ nn::Var Data(nn::Tape& t, const float* src, int rows, int cols) {
   std::copy(src, src + size_t(rows) * cols, t.MutableValue(v).data());
   return v;
 }
+
+// The row weights of `steps` time slices of B rows on tape t: rho^t / (steps B) per row.
+nn::Var RhoRows(nn::Tape& t, int steps, int B, float rho) {
+  nn::Var v = t.Input(int64_t(steps) * B, 1);
+  nn::Tensor& w = t.MutableValue(v);
+  for (int r = 0; r < steps * B; ++r) w(r, 0) = std::pow(rho, float(r / B)) / float(steps * B);
+  return v;
+}
 }  // namespace
 
 Updater::Updater(WorldModel& wm) : wm_(wm), cfg_(wm.cfg()), scale_(cfg_.tau) {
@@ -223,11 +231,9 @@ nn::Var Updater::BcEncoderLoss(const UpdateBatch& b) {
 // The model's losses (tdmpc2.md section 4), each in its own function above, then one
 // backward pass of the tape.
 void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
-  const int H = cfg_.horizon, B = cfg_.batch_size, n = H * B;
+  const int H = cfg_.horizon, B = cfg_.batch_size;
   tape_.Reset();
-  rho_rows_ = tape_.Input(n, 1);
-  nn::Tensor& w = tape_.MutableValue(rho_rows_);
-  for (int r = 0; r < n; ++r) w(r, 0) = std::pow(cfg_.rho, float(r / B)) / float(n);
+  rho_rows_ = RhoRows(tape_, H, B, cfg_.rho);
   RollOutLatents(b, nz);
   const nn::Var cons = ConsistencyLoss(), rew = RewardLoss(b), val = ValueLoss(nz);
   nn::Var total =
@@ -286,9 +292,8 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
   for (int h = 0; h <= H; ++h)
     t.MutableValue(z).map().middleRows(size_t(h) * B, B) = z_[h].value().map();
   // Row weights rho^t / ((H+1) B); the log-prob's constant sum_j (e_j^2 / 2 + log(2 pi) / 2).
-  const nn::Var w = t.Input(n, 1), lp_const = t.Input(n, 1);
+  const nn::Var w = RhoRows(t, H + 1, B, cfg_.rho), lp_const = t.Input(n, 1);
   for (int r = 0; r < n; ++r) {
-    t.MutableValue(w)(r, 0) = std::pow(cfg_.rho, float(r / B)) / float(n);
     float c = 0.0f;
     for (int j = 0; j < A; ++j)
       c += 0.5f * nz.eps_pi[size_t(r) * A + j] * nz.eps_pi[size_t(r) * A + j] + kHalfLog2Pi;
@@ -321,8 +326,10 @@ void Updater::PolicyStep(const UpdateBatch& b, const UpdateNoise& nz, UpdateStat
   s->pi_entropy = s->pi_scaled_entropy = s->q_mean = 0.0f;
   for (int r = 0; r < n; ++r) {  // the entropy of the squashed action: tanh's log-det added
     float corr = 0.0f;
-    for (const float* ar = a.value().row(r); ar < a.value().row(r) + A; ++ar)
-      corr += std::log(std::max(1.0f - *ar * *ar, 0.0f) + 1e-6f);
+    for (int j = 0; j < A; ++j) {
+      const float aj = a.value()(r, j);
+      corr += std::log(std::max(1.0f - aj * aj, 0.0f) + 1e-6f);
+    }
     s->pi_entropy += (hs.value()(r, 0) / float(A) + corr) / n;
     s->pi_scaled_entropy += hs.value()(r, 0) / n;
     s->q_mean += qm.value()(r, 0) / n;

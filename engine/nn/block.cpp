@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 
 #include "core/error.h"
 #include "core/rng.h"
@@ -262,18 +261,6 @@ struct MlpOpState : OpState {
   bool mask = false, param_grads = false;
 };
 
-// The leading input columns no gradient flows on from: those of a concat input's parts before
-// its first part that needs one (the policy step's z = sg[z], before the action).
-int64_t DeadColumns(Tape& t, const Node& in) {
-  if (std::strcmp(in.op, "concat") != 0) return 0;
-  int64_t cols = 0;
-  for (int32_t id : in.inputs) {
-    if (t.node(id).requires_grad) break;
-    cols += t.node(id).out().cols();
-  }
-  return cols;
-}
-
 // The layer shapes of a block as a state key: blocks of one shape (an ensemble's members,
 // the policy step's two Q heads drawn from K) share the node's buffers.
 uint64_t ShapeKey(const MlpBlock& block) {
@@ -292,7 +279,7 @@ void MlpBlockBackward(Tape& t, Node& n) {
   }
   // Only the input-gradient columns that reach something are formed; the op adds nothing
   // to the dead ones (zeroed when it writes the buffer first).
-  const int64_t c0 = DeadColumns(t, t.node(n.inputs[0]));
+  const int64_t c0 = detail::LeadingConstantColumns(t, t.node(n.inputs[0]));
   st.block->Backward(st.cache, n.grad.map(), st.param_grads, &st.dx, st.mask, int(c0));
   bool first;
   Tensor& g = t.GradTarget(n.inputs[0], &first);

@@ -69,6 +69,11 @@ inline Tape& ProductTape(Var x, Var w, Var b, const char* name) {
   return t;
 }
 
+// The leading columns of node n that no gradient flows on from: when n is a column Concat,
+// the columns of its parts before the first part that needs a gradient; else 0. An op
+// reading n may skip forming its gradient there (MlpBlockOp on the policy step's [sg[z], a]).
+int64_t LeadingConstantColumns(const Tape& t, const Node& n);
+
 // Copies the image shape of src onto dst when src is an image batch of the same width.
 inline void KeepImageShape(const Tensor& src, Tensor& dst) {
   if (src.is_image() && src.cols() == dst.cols()) {

@@ -235,6 +235,18 @@ void SumRowsBackward(Tape& t, Node& n) {  // row r's gradient is dy_r * f[0] in 
 
 }  // namespace
 
+namespace detail {
+int64_t LeadingConstantColumns(const Tape& t, const Node& n) {
+  if (n.backward != JoinBackward || n.i[2] != 0) return 0;  // a column concat only
+  int64_t cols = 0;
+  for (int32_t id : n.inputs) {
+    if (t.node(id).requires_grad) break;
+    cols += t.node(id).out().cols();
+  }
+  return cols;
+}
+}  // namespace detail
+
 Var Add(Var a, Var b) { return Binary("add", kAdd, a, b); }
 Var Sub(Var a, Var b) { return Binary("sub", kSub, a, b); }
 Var Mul(Var a, Var b) { return Binary("mul", kMul, a, b); }

@@ -14,6 +14,8 @@
 namespace iwm::nn {
 namespace {
 using detail::Accum;
+using detail::AccumFlat;
+using detail::Flat;
 using detail::In;
 using detail::Needs;
 using detail::TapeOf;
@@ -61,12 +63,12 @@ void NormActBackwardOp(Tape& t, Node& n) {
   Tensor* dx = need_x ? &t.GradTarget(n.inputs[0], &first) : nullptr;
   Tensor& d = first ? *dx : n.scratch[2];
   d.Resize(n.grad.rows(), n.grad.cols());
-  Seg(d.data(), d.size()) = CSeg(n.grad.data(), n.grad.size());
+  Flat(d) = Flat(n.grad);
   const bool mish = k.act == Act::kMish;
   NormActBackward(k, d.data(), n.value.data(), mish ? n.scratch[0].data() : nullptr,
                   mish ? n.scratch[1].data() : nullptr, n.aux[0].data(), n.aux[1].data(),
                   dgamma ? dgamma->data() : nullptr, dbeta ? dbeta->data() : nullptr);
-  if (need_x && !first) Seg(dx->data(), dx->size()) += CSeg(d.data(), d.size());
+  if (need_x && !first) Flat(*dx) += Flat(d);
 }
 
 // ---- softmax family: Softmax keeps its output (value), LogSoftmax the probabilities in
@@ -74,9 +76,9 @@ void NormActBackwardOp(Tape& t, Node& n) {
 void SoftmaxBackward(Tape& t, Node& n) {
   Tensor& d = n.aux[0];
   d.Resize(n.grad.rows(), n.grad.cols());
-  Seg(d.data(), d.size()) = CSeg(n.grad.data(), n.grad.size());
+  Flat(d) = Flat(n.grad);
   SoftmaxGroupsBackward(n.value.data(), d.data(), d.size(), static_cast<int>(n.i[0]));
-  detail::AccumFlat(t, n, 0, detail::Flat(d));
+  AccumFlat(t, n, 0, Flat(d));
 }
 
 void LogSoftmaxBackward(Tape& t, Node& n) {
@@ -108,12 +110,12 @@ Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   n.value.Resize(xv.rows(), xv.cols());
   detail::KeepImageShape(xv, n.value);
   if (!log) {
-    Seg(n.value.data(), xv.size()) = CSeg(xv.data(), xv.size());
+    Flat(n.value) = Flat(xv);
     SoftmaxGroups(n.value.data(), xv.size(), static_cast<int>(g));
   } else {
     n.aux[0].Resize(xv.rows(), xv.cols());
     n.aux[1].Resize(xv.rows(), xv.cols() / g);
-    Seg(n.aux[0].data(), xv.size()) = CSeg(xv.data(), xv.size());
+    Flat(n.aux[0]) = Flat(xv);
     SoftmaxGroups(n.aux[0].data(), xv.size(), static_cast<int>(g), n.aux[1].data());
     for (int64_t r = 0; r < xv.rows(); ++r) {
       for (int64_t k = 0; k < xv.cols() / g; ++k) {
@@ -163,7 +165,7 @@ void SquashedGaussianBackwardOp(Tape& t, Node& n) {
   n.aux[0].Resize(out.rows(), 2 * A);
   SquashedGaussianBackward(out.data(), In(t, n, 1).data(), y, y + A, dy, dy + A, 2 * A, out.rows(),
                            A, n.f[0], n.f[1], n.aux[0].data());
-  detail::AccumFlat(t, n, 0, detail::Flat(n.aux[0]));
+  AccumFlat(t, n, 0, Flat(n.aux[0]));
 }
 
 void MseBackward(Tape& t, Node& n) {
@@ -171,15 +173,11 @@ void MseBackward(Tape& t, Node& n) {
   const Tensor& b = In(t, n, 1);
   const float s = 2.0f * n.grad(0, 0) / static_cast<float>(a.size());
   for (int k = 0; k < 2; ++k) {
-    if (Needs(t, n, k))
-      detail::AccumFlat(t, n, k,
-                        (k == 0 ? s : -s) * (CSeg(a.data(), a.size()) - CSeg(b.data(), b.size())));
+    if (Needs(t, n, k)) AccumFlat(t, n, k, (k == 0 ? s : -s) * (Flat(a) - Flat(b)));
   }
 }
 
-void DropoutBackward(Tape& t, Node& n) {
-  detail::AccumFlat(t, n, 0, detail::Flat(n.grad) * detail::Flat(n.aux[0]));
-}
+void DropoutBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, Flat(n.grad) * Flat(n.aux[0])); }
 
 }  // namespace
 
@@ -294,8 +292,7 @@ Var Mse(Var a, Var b) {
   IWM_CHECK(av.size() > 0, "nn.mse: empty inputs");
   Node& n = t.NewNode("mse", MseBackward, {a, b});
   n.value.Resize(1, 1);
-  n.value(0, 0) = (CSeg(av.data(), av.size()) - CSeg(bv.data(), bv.size())).square().sum() /
-                  static_cast<float>(av.size());
+  n.value(0, 0) = (Flat(av) - Flat(bv)).square().sum() / static_cast<float>(av.size());
   return t.VarOf(n);
 }
 
@@ -309,9 +306,8 @@ Var Dropout(Var x, float p, Rng& rng) {
   n.value.Resize(xv.rows(), xv.cols());
   detail::KeepImageShape(xv, n.value);
   n.aux[0].Resize(xv.rows(), xv.cols());
-  float* m = n.aux[0].data();
-  DropoutMask(rng, p, m, xv.size());
-  Seg(n.value.data(), xv.size()) = CSeg(xv.data(), xv.size()) * CSeg(m, xv.size());
+  DropoutMask(rng, p, n.aux[0].data(), xv.size());
+  Flat(n.value) = Flat(xv) * Flat(n.aux[0]);
   return t.VarOf(n);
 }
 

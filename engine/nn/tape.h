@@ -109,7 +109,8 @@ class Tape {
   // d loss / d v after Backward. Throws if v got no gradient (it did not require one).
   const Tensor& Grad(Var v) const;
 
-  // Backpropagates from a 1 x 1 loss (seed 1). Can be called once per recording.
+  // Backpropagates from a 1 x 1 loss (seed 1). Once per recording: a second call would add
+  // the parameters' gradients again.
   void Backward(Var loss);
   // Backpropagates from any node with the given seed gradient (same shape as its value).
   void Backward(Var out, const Tensor& seed);

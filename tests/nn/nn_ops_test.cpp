@@ -68,16 +68,22 @@ TEST(NnTensor, ViewsWriteThroughAndNeverGrow) {
   EXPECT_EQ(m.data(), mem.data());
 }
 
+// A block of NormedLinear(in, 16) + Mish and Linear(16, out) on its own store, initialised.
+void TwoLayerBlock(ParamStore* store, MlpBlock* block, const char* prefix, int in, int out,
+                   Rng& rng) {
+  block->Create(store, prefix, {{in, 16, true, Act::kMish}, {16, out, false, Act::kNone}}, 8);
+  store->Allocate();
+  block->Init(rng, false);
+}
+
 // A ParamStore's parameters are views: the tape reads the store's values and adds into its
 // gradients, and an MlpBlock run through MlpBlockOp gives the block's own outputs and
 // gradients, bit for bit.
 TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
   ParamStore store;
   MlpBlock block;
-  block.Create(&store, "head.", {{10, 16, true, Act::kMish}, {16, 3, false, Act::kNone}}, 8);
-  store.Allocate();
   Rng rng(21);
-  block.Init(rng, false);
+  TwoLayerBlock(&store, &block, "head.", 10, 3, rng);
   ParameterSet ps = store.Parameters("m.");
   ASSERT_EQ(ps.size(), 6u);
   EXPECT_EQ(ps.name(0), "m.head.0.weight");
@@ -140,10 +146,8 @@ TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
 TEST(NnLayers, BlockOpFormsOnlyTheLiveInputColumns) {
   ParamStore store;
   MlpBlock block;
-  block.Create(&store, "", {{12, 16, true, Act::kMish}, {16, 5, false, Act::kNone}}, 8);
-  store.Allocate();
   Rng rng(31);
-  block.Init(rng, false);
+  TwoLayerBlock(&store, &block, "", 12, 5, rng);
   Tensor z(6, 9), a(6, 3), seed(6, 5);
   for (Tensor* m : {&z, &a, &seed})
     for (int64_t i = 0; i < m->size(); ++i) m->at(i) = rng.NormalF();
