@@ -253,42 +253,28 @@ void Agent::Observe(const float* depth, const float* prop, int n, const float* a
                 "terminal transition, expected none; create the agent with episodic = true)");
     }
   }
-  if (prior) {
-    if (!prior_)
-      prior_ = std::make_unique<ReplayBuffer>(cfg_.prior_capacity, cfg_.image_size, cfg_.use_depth,
-                                              cfg_.prop_dim, cfg_.action_dim);
-    if (cfg_.use_depth) {
-      codes_.resize(size_t(n) * S2);
-      DepthToCodes(depth, n, codes_.data());
-    }
-    for (int e = 0; e < n; ++e) {
-      const int env = envs ? envs[e] : e;
-      IWM_CHECK(env >= 0 && env < 65536, "agent:observe: env index ", env + 1,
-                " out of range (expected 1..65536)");
-      prior_->Add(env, first[e] != 0, cfg_.use_depth ? codes_.data() + size_t(e) * S2 : nullptr,
-                  prop + size_t(e) * cfg_.prop_dim, action + size_t(e) * A, reward[e],
-                  term ? term[e] : 0.0f);
-    }
-    AddPropStats(prop, n);
-    return;
-  }
+  // Prior data (expert rollouts) go to their own buffer and count as no env step.
+  if (prior && !prior_)
+    prior_ = std::make_unique<ReplayBuffer>(cfg_.prior_capacity, cfg_.image_size, cfg_.use_depth,
+                                            cfg_.prop_dim, cfg_.action_dim);
+  ReplayBuffer& buf = prior ? *prior_ : *buffer_;
   int max_env = n - 1;
-  if (envs)
-    for (int e = 0; e < n; ++e) {
-      IWM_CHECK(envs[e] >= 0 && envs[e] < 65536, "agent:observe: env index ", envs[e] + 1,
-                " out of range (expected 1..65536)");
-      max_env = std::max(max_env, envs[e]);
-    }
-  if (static_cast<int>(t0_.size()) <= max_env) t0_.resize(max_env + 1, 1);
+  for (int e = 0; envs && e < n; ++e) {
+    IWM_CHECK(envs[e] >= 0 && envs[e] < 65536, "agent:observe: env index ", envs[e] + 1,
+              " out of range (expected 1..65536)");
+    max_env = std::max(max_env, envs[e]);
+  }
+  if (!prior && static_cast<int>(t0_.size()) <= max_env) t0_.resize(max_env + 1, 1);
   if (cfg_.use_depth) {
     codes_.resize(size_t(n) * S2);
     DepthToCodes(depth, n, codes_.data());
   }
   for (int e = 0; e < n; ++e) {
     const int env = envs ? envs[e] : e;
-    buffer_->Add(env, first[e] != 0, cfg_.use_depth ? codes_.data() + size_t(e) * S2 : nullptr,
-                 prop + size_t(e) * cfg_.prop_dim, action + size_t(e) * A, reward[e],
-                 term ? term[e] : 0.0f);
+    buf.Add(env, first[e] != 0, cfg_.use_depth ? codes_.data() + size_t(e) * S2 : nullptr,
+            prop + size_t(e) * cfg_.prop_dim, action + size_t(e) * A, reward[e],
+            term ? term[e] : 0.0f);
+    if (prior) continue;
     if (first[e]) {
       t0_[env] = 1;
       ++episodes_;
@@ -322,20 +308,13 @@ UpdateStats Agent::Update(int n) {
     updater_->DrawNoise(rng_update_, &noise_);
     const UpdateStats s = updater_->Step(batch_, noise_);
     ++updates_;
+    using U = UpdateStats;
     const float w = 1.0f / float(n);
-    mean.consistency_loss += w * s.consistency_loss;
-    mean.reward_loss += w * s.reward_loss;
-    mean.value_loss += w * s.value_loss;
-    mean.termination_loss += w * s.termination_loss;
-    mean.total_loss += w * s.total_loss;
-    mean.grad_norm += w * s.grad_norm;
-    mean.pi_loss += w * s.pi_loss;
-    mean.pi_grad_norm += w * s.pi_grad_norm;
-    mean.pi_entropy += w * s.pi_entropy;
-    mean.pi_scaled_entropy += w * s.pi_scaled_entropy;
-    mean.q_mean += w * s.q_mean;
-    mean.td_target_mean += w * s.td_target_mean;
-    mean.bc_loss += w * s.bc_loss;
+    for (float U::*f :
+         {&U::consistency_loss, &U::reward_loss, &U::value_loss, &U::termination_loss,
+          &U::total_loss, &U::grad_norm, &U::pi_loss, &U::pi_grad_norm, &U::pi_entropy,
+          &U::pi_scaled_entropy, &U::q_mean, &U::td_target_mean, &U::bc_loss})
+      mean.*f += w * s.*f;
     mean.pi_scale = s.pi_scale;
   }
   return mean;

@@ -34,9 +34,9 @@ bool PlainName(const std::string& n) {
 
 // A save refuses non-finite values (a diverged update): they would be written, and a later
 // load refuses them, so the run's last good checkpoint would be replaced by an unusable one.
-void CheckFiniteForSave(const char* what, const std::vector<ParamInfo>& params, const float* base,
-                        const std::string& dir) {
-  for (const ParamInfo& p : params)
+void CheckFiniteForSave(const char* what, const std::vector<nn::ParamInfo>& params,
+                        const float* base, const std::string& dir) {
+  for (const nn::ParamInfo& p : params)
     for (size_t i = 0; i < p.size; ++i)
       IWM_CHECK(std::isfinite(base[p.offset + i]), "agent:save: ", what, " '", p.name, "' element ",
                 i, " is ", base[p.offset + i],

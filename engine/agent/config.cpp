@@ -7,13 +7,11 @@
 
 #include "agent/planner.h"
 #include "core/error.h"
+#include "nn/conv_stack.h"
 
 namespace iwm::agent {
 
 namespace {
-constexpr int kKernels[4] = {7, 5, 3, 3};
-constexpr int kStrides[4] = {2, 2, 2, 1};
-
 // One table of (key -> reader/writer) keeps ToJson and FromJson in step.
 template <class F>
 void ForEachField(AgentConfig& c, F&& f) {
@@ -77,7 +75,8 @@ void ForEachField(AgentConfig& c, F&& f) {
 
 int AgentConfig::ConvOutSize(int layer) const {
   int s = image_size;
-  for (int i = 0; i <= layer; ++i) s = (s - kKernels[i]) / kStrides[i] + 1;
+  for (int i = 0; i <= layer; ++i)
+    s = (s - nn::ConvStack::kKernel[i]) / nn::ConvStack::kStride[i] + 1;
   return s;
 }
 

@@ -40,19 +40,19 @@ void PlanRollout::SharedFirstLayer(const MlpBlock& m, MlpBlockCache& c, const Ma
                                    int rows) {
   const int L = cfg_.latent_dim, A = cfg_.action_dim, S = cfg_.num_samples;
   const int out = m.first_out();
-  MatMap W(m.store()->Value(m.ids()[0].w), out, L + A);
-  VecMap b(m.store()->Value(m.ids()[0].b), out);
+  nn::MatMap W(m.store()->Value(m.ids()[0].w), out, L + A);
+  nn::VecMap b(m.store()->Value(m.ids()[0].b), out);
   hz_.resize(z_env.rows(), out);
-  MatMulABt(int(z_env.rows()), out, L, z_env.data(), L, W.data(), L + A, 0.0f, hz_.data(), out);
+  nn::MatMulABt(int(z_env.rows()), out, L, z_env.data(), L, W.data(), L + A, 0.0f, hz_.data(), out);
   hz_.rowwise() += b.transpose();
   Mat& h = m.Layer0Output(c, rows);
-  MatMulABt(rows, out, A, acts_[0].data(), A, W.data() + L, L + A, 0.0f, h.data(), out);
+  nn::MatMulABt(rows, out, A, acts_[0].data(), A, W.data() + L, L + A, 0.0f, h.data(), out);
   for (int r = 0; r < rows; ++r) h.row(r) += hz_.row(r / S);
 }
 
 void PlanRollout::Rollout(const Mat& z_env, int rows, const int pair[2], const float* eps_final) {
   const int H = cfg_.horizon, L = cfg_.latent_dim, A = cfg_.action_dim;
-  const TwoHotSpec th = wm_.two_hot();
+  const nn::TwoHotSpec th = wm_.two_hot();
   std::fill(values_.begin(), values_.begin() + rows, 0.0f);
   // Episodic: alive_[r] drops to 0 once T(z_{t+1}) says terminated (logit > 0, i.e.
   // sigmoid > 0.5); later rewards and the terminal value are masked (tdmpc2.md 5.4b).
@@ -71,7 +71,7 @@ void PlanRollout::Rollout(const Mat& z_env, int rows, const int pair[2], const f
       rew_c_.Input(rows, L + A) = x;
     }
     const Mat& rl = wm_.reward().Forward(rew_c_, false, first);
-    DecodeRows(th, rl.data(), rows, qtmp_.data());
+    nn::DecodeRows(th, rl.data(), rows, qtmp_.data());
     if (episodic) {
       for (int r = 0; r < rows; ++r) values_[r] += disc * alive_[r] * qtmp_[r];
     } else {
@@ -93,10 +93,10 @@ void PlanRollout::Rollout(const Mat& z_env, int rows, const int pair[2], const f
     const bool use_mask = mask_rng_ != nullptr;
     if (use_mask) {
       q_c_.mask.resize(rows, cfg_.mlp_dim);
-      DropoutMask(*mask_rng_, cfg_.dropout, &q_c_.mask);
+      nn::DropoutMask(*mask_rng_, cfg_.dropout, &q_c_.mask);
     }
     const Mat& ql = wm_.q(pair[h]).Forward(q_c_, use_mask);
-    DecodeRows(th, ql.data(), rows, h == 0 ? qtmp_.data() : qtmp2_.data());
+    nn::DecodeRows(th, ql.data(), rows, h == 0 ? qtmp_.data() : qtmp2_.data());
   }
   for (int r = 0; r < rows; ++r) qtmp_[r] = 0.5f * (qtmp_[r] + qtmp2_[r]);
   for (int r = 0; r < rows; ++r) {
@@ -181,9 +181,7 @@ void PlanRollout::Evaluate(const Mat& z, Rng& rng) {
   const int K = cfg_.num_q, rows = n_env_ * cfg_.num_samples;
   for (int i = 0; i < rows * cfg_.action_dim; ++i) eps_.data()[i] = rng.NormalF();
   int pair[2];
-  pair[0] = static_cast<int>(rng.Below(K));
-  pair[1] = static_cast<int>(rng.Below(K - 1));
-  if (pair[1] >= pair[0]) ++pair[1];
+  WorldModel::DrawQPair(rng, K, pair);
   mask_rng_ = cfg_.dropout_in_eval && cfg_.dropout > 0 ? &rng : nullptr;
   Rollout(z, rows, pair, eps_.data());
   mask_rng_ = nullptr;

@@ -50,59 +50,28 @@ void Updater::DrawNoise(Rng& rng, UpdateNoise* nz) const {
     for (auto& x : v) x = rng.NormalF();
   };
   normals(nz->eps_td, size_t(H) * B * A);
-  auto pair = [&](std::array<int, 2>& p) {
-    // First two entries of a uniform random permutation of {0..K-1}.
-    p[0] = static_cast<int>(rng.Below(K));
-    p[1] = static_cast<int>(rng.Below(K - 1));
-    if (p[1] >= p[0]) ++p[1];
-  };
   // A rows x M dropout mask when on, else an empty matrix.
   auto mask = [&](Mat& m, int rows, bool on) {
     m.resize(on ? rows : 0, on ? M : 0);
-    if (on) DropoutMask(rng, cfg_.dropout, &m);
+    if (on) nn::DropoutMask(rng, cfg_.dropout, &m);
   };
-  pair(nz->td_pair);
+  WorldModel::DrawQPair(rng, K, nz->td_pair.data());
   for (Mat& m : nz->mask_td) mask(m, H * B, cfg_.dropout_in_eval && cfg_.dropout > 0);
   nz->mask_val.resize(K);
   for (Mat& m : nz->mask_val) mask(m, H * B, cfg_.dropout > 0);
   normals(nz->eps_pi, size_t(H + 1) * B * A);
-  pair(nz->pi_pair);
+  WorldModel::DrawQPair(rng, K, nz->pi_pair.data());
   for (Mat& m : nz->mask_pi) mask(m, (H + 1) * B, cfg_.dropout > 0);
 }
 
-void Updater::ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const {
-  const int S = cfg_.image_size, pad = cfg_.shift_pad;
-  // Images in parallel (each is a pure copy, so the split does not matter). A shifted row is
-  // the clamped edge value, a contiguous run of the source row, and the other edge value.
-  ParallelParts(n, 16, [&](int, int64_t i0, int64_t i1) {
-    for (int64_t i = i0; i < i1; ++i) {
-      const float* in = src + size_t(i) * S * S;
-      float* out = dst + size_t(i) * S * S;
-      if (!shift) {
-        std::copy(in, in + size_t(S) * S, out);
-        continue;
-      }
-      const int dx = shift[2 * i] - pad, sy = shift[2 * i + 1];
-      const int x0 = std::clamp(-dx, 0, S), x1 = std::clamp(S - dx, x0, S);  // [x0, x1): inside
-      for (int y = 0; y < S; ++y) {
-        const float* row = in + size_t(std::clamp(y + sy - pad, 0, S - 1)) * S;
-        float* o = out + size_t(y) * S;
-        std::fill(o, o + x0, row[0]);
-        std::copy(row + x0 + dx, row + x1 + dx, o + x0);
-        std::fill(o + x1, o + S, row[S - 1]);
-      }
-    }
-  });
-}
-
 float Updater::ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, float lr_group1) {
-  FloatBuf& g = store.grads();
+  nn::FloatBuf& g = store.grads();
   if (reducer_ != nullptr) reducer_->Reduce(g.data(), g.size());  // data-parallel mean
   const float norm = static_cast<float>(std::sqrt(nn::SquaredNorm(g.data(), int64_t(g.size()))));
   // The moments are laid out as the store. The clipped gradient is not stored back (the grads
   // keep their pre-clip values until the next ZeroGrad): one memory stream less.
   spans_.clear();
-  for (const ParamInfo& info : store.params()) {
+  for (const nn::ParamInfo& info : store.params()) {
     spans_.push_back({store.values().data() + info.offset, g.data() + info.offset, info.offset,
                       int64_t(info.size), info.group == 1 ? lr_group1 : cfg_.lr});
   }
@@ -112,19 +81,20 @@ float Updater::ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, fl
 
 void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
-  const int S2 = cfg_.image_size * cfg_.image_size, P = cfg_.prop_dim, n = H * B;
+  const int S = cfg_.image_size, S2 = S * S, P = cfg_.prop_dim, n = H * B;
   const float* depth = nullptr;
   if (cfg_.use_depth) {
     shifted_.resize(size_t(n) * S2);
-    ShiftInto(b.depth.data() + size_t(B) * S2, n,
-              nz.shift.empty() ? nullptr : nz.shift.data() + size_t(B) * 2, shifted_.data());
+    nn::ShiftImages(b.depth.data() + size_t(B) * S2, n, 1, S, S,
+                    nz.shift.empty() ? nullptr : nz.shift.data() + size_t(B) * 2, cfg_.shift_pad,
+                    shifted_.data());
     depth = shifted_.data();
   }
   wm_.Encode(depth, b.prop.data() + size_t(B) * P, n, &z_next_, &enc_target_, false);
   pi_cache_.Input(n, L) = z_next_;
   wm_.PolicySample(wm_.pi().Forward(pi_cache_), nz.eps_td.data(), &a_td_, nullptr);
   WorldModel::Concat(z_next_, a_td_, &tq_cache_[0].Input(n, L + A));
-  const TwoHotSpec th = wm_.two_hot();
+  const nn::TwoHotSpec th = wm_.two_hot();
   td_y_.resize(n, 1);
   std::vector<float>& qmin = qmin_;
   qmin.resize(n);
@@ -133,7 +103,7 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
     const bool use_mask = nz.mask_td[h].size() > 0;
     tq_cache_[0].ext_mask = use_mask ? &nz.mask_td[h] : nullptr;
     const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0], use_mask);
-    DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
+    nn::DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
     if (h == 1)
       for (int r = 0; r < n; ++r) qmin[r] = std::min(qmin[r], q_vals_[r]);
   }
@@ -151,12 +121,12 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
 // x_t = [z_t, a_t], t = 0..H-1, stacked time-major.
 void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim;
-  const int S2 = cfg_.image_size * cfg_.image_size;
+  const int S = cfg_.image_size, S2 = S * S;
   nn::Var img;
   if (cfg_.use_depth) {
     img = tape_.Input(B, S2);
-    ShiftInto(b.depth.data(), B, nz.shift.empty() ? nullptr : nz.shift.data(),
-              tape_.MutableValue(img).data());
+    nn::ShiftImages(b.depth.data(), B, 1, S, S, nz.shift.empty() ? nullptr : nz.shift.data(),
+                    cfg_.shift_pad, tape_.MutableValue(img).data());
   }
   z_[0] = wm_.Encode(img, Data(tape_, b.prop.data(), B, cfg_.prop_dim));
   for (int t = 0; t < H; ++t) {
@@ -354,7 +324,7 @@ UpdateStats Updater::Step(const UpdateBatch& b, const UpdateNoise& nz) {
   s.grad_norm = ClipAndStep(wm_.model(), model_adam_, 1e-8f, cfg_.lr * cfg_.enc_lr_scale);
   PolicyStep(b, nz, &s);
   // Polyak update of the target Q ensemble.
-  FloatBuf& tv = wm_.target().values();
+  nn::FloatBuf& tv = wm_.target().values();
   nn::PolyakAverage(tv.data(), wm_.model().values().data() + wm_.q_offset(), int64_t(tv.size()),
                     cfg_.tau);
   return s;

@@ -84,7 +84,6 @@ class Updater {
   double Flops() const;
 
  private:
-  void ShiftInto(const float* src, int n, const int32_t* shift, float* dst) const;
   float ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, float lr_group1);
   void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
   // The model step on tape_, one function per loss of tdmpc2.md section 4 (update.cpp), each

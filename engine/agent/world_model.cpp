@@ -9,7 +9,7 @@
 namespace iwm::agent {
 
 namespace {
-std::vector<LayerSpec> Head(int in, int mid, int out, bool ln_last, Act last) {
+std::vector<nn::LayerSpec> Head(int in, int mid, int out, bool ln_last, Act last) {
   return {{in, mid, true, Act::kMish}, {mid, mid, true, Act::kMish}, {mid, out, ln_last, last}};
 }
 }  // namespace
@@ -119,7 +119,7 @@ WorldModel::Rollout WorldModel::RollOut(const Mat& z0, const std::vector<Mat>& a
     rc.Input(n, L + A) = x;
     const Mat& logits = rew_.Forward(rc);
     std::vector<float> rew(n);
-    DecodeRows(two_hot(), logits.data(), n, rew.data());
+    nn::DecodeRows(two_hot(), logits.data(), n, rew.data());
     r.rewards.push_back(std::move(rew));
     r.latents.push_back(dyn_.Forward(dc));
   }
@@ -130,6 +130,12 @@ void WorldModel::Concat(const Mat& z, const Mat& a, Mat* x) {
   x->resize(z.rows(), z.cols() + a.cols());
   x->leftCols(z.cols()) = z;
   x->rightCols(a.cols()) = a;
+}
+
+void WorldModel::DrawQPair(Rng& rng, int K, int* pair) {
+  pair[0] = static_cast<int>(rng.Below(K));
+  pair[1] = static_cast<int>(rng.Below(K - 1));
+  if (pair[1] >= pair[0]) ++pair[1];
 }
 
 }  // namespace iwm::agent

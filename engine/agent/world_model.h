@@ -21,36 +21,16 @@
 
 namespace iwm::agent {
 
-// The nn blocks and kernels the world model is composed of, by their names in the agent.
+// The nn names the agent uses most; the rest it calls by their nn:: names.
 using nn::Act;
-using nn::ConvCache;
-using nn::ConvStack;
-using nn::DecodeRows;
-using nn::DropoutMask;
-using nn::FloatBuf;
-using nn::LayerSpec;
 using nn::Mat;
-using nn::MatMap;
-using nn::MatMulAB;
-using nn::MatMulABt;
-using nn::MatMulAtB;
 using nn::MlpBlock;
 using nn::MlpBlockCache;
-using nn::ParallelParts;
-using nn::ParamInfo;
 using nn::ParamStore;
-using nn::SoftCE;
-using nn::Symexp;
-using nn::Symlog;
 using nn::ThreadScope;
-using nn::TwoHot;
-using nn::TwoHotIndex;
-using nn::TwoHotSpec;
-using nn::Vec;
-using nn::VecMap;
 
 struct EncCache {
-  ConvCache conv;
+  nn::ConvCache conv;
   Mat depth_feat;
   MlpBlockCache prop, fuse;
 };
@@ -65,7 +45,7 @@ class WorldModel {
   void Init(uint64_t seed);
 
   const AgentConfig& cfg() const { return cfg_; }
-  TwoHotSpec two_hot() const { return {cfg_.num_bins, cfg_.vmin, cfg_.vmax}; }
+  nn::TwoHotSpec two_hot() const { return {cfg_.num_bins, cfg_.vmin, cfg_.vmax}; }
   int latent() const { return cfg_.latent_dim; }
   int feat() const { return feat_; }
   int64_t NumLearnable() const;  // model + policy parameters (without alignment padding)
@@ -97,7 +77,7 @@ class WorldModel {
   ParamStore& model() { return model_; }
   ParamStore& policy() { return policy_; }
   ParamStore& target() { return target_; }
-  ConvStack& depth() { return depth_; }
+  nn::ConvStack& depth() { return depth_; }
   MlpBlock& prop() { return prop_; }
   MlpBlock& fuse() { return fuse_; }
   MlpBlock& dynamics() { return dyn_; }
@@ -114,12 +94,14 @@ class WorldModel {
 
   // Fills x (n x (L + A)) with [z, a].
   static void Concat(const Mat& z, const Mat& a, Mat* x);
+  // Two distinct Q heads of K: the first two entries of a uniform random permutation.
+  static void DrawQPair(Rng& rng, int K, int* pair);
 
  private:
   AgentConfig cfg_;
   int feat_ = 0;
   ParamStore model_, policy_, target_;
-  ConvStack depth_;
+  nn::ConvStack depth_;
   MlpBlock prop_, fuse_, dyn_, rew_, pi_, term_;
   std::vector<MlpBlock> q_, tq_;
   size_t q_offset_ = 0, enc_size_ = 0;

@@ -93,6 +93,19 @@ void LoadParameters(const SafetensorsFile& file, const ParameterSet& params,
   LoadTensors(file, TensorsOf(params, prefix), prefix, strict, "nn.load");
 }
 
+namespace {
+// Adam's moments, "<prefix><param name>.exp_avg" and ".exp_avg_sq".
+std::vector<NamedTensor> MomentTensors(Adam& adam, const std::string& prefix) {
+  std::vector<NamedTensor> out;
+  AdamMoments& mo = adam.moments();
+  for (const Adam::Slot& s : adam.slots()) {
+    out.push_back({prefix + s.name + ".exp_avg", s.param->shape, mo.m.data() + s.offset});
+    out.push_back({prefix + s.name + ".exp_avg_sq", s.param->shape, mo.v.data() + s.offset, true});
+  }
+  return out;
+}
+}  // namespace
+
 void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
                   std::vector<int64_t>& storage) {
   storage.assign(1, adam.steps());
@@ -101,27 +114,13 @@ void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
   step.shape = {1};
   step.data = storage.data();
   out[prefix + "step"] = step;
-  std::vector<NamedTensor> moments;
-  auto& mo = const_cast<AdamMoments&>(adam.moments());
-  for (const Adam::Slot& s : adam.slots()) {
-    moments.push_back({prefix + s.name + ".exp_avg", s.param->shape, mo.m.data() + s.offset});
-    moments.push_back(
-        {prefix + s.name + ".exp_avg_sq", s.param->shape, mo.v.data() + s.offset, true});
-  }
-  AddTensors(moments, out);
+  AddTensors(MomentTensors(const_cast<Adam&>(adam), prefix), out);
 }
 
 void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& prefix) {
   const TensorView& step = file.Get(prefix + "step", DType::kI64, {1});
-  std::vector<NamedTensor> moments;
-  AdamMoments& mo = adam.moments();
-  for (const Adam::Slot& s : adam.slots()) {
-    moments.push_back({prefix + s.name + ".exp_avg", s.param->shape, mo.m.data() + s.offset});
-    moments.push_back(
-        {prefix + s.name + ".exp_avg_sq", s.param->shape, mo.v.data() + s.offset, true});
-  }
   // The step tensor sits under the prefix too; the strict check must not flag it.
-  LoadTensors(file, moments, prefix, false, "nn.load");
+  LoadTensors(file, MomentTensors(adam, prefix), prefix, false, "nn.load");
   int64_t steps;
   std::memcpy(&steps, step.data, sizeof(steps));
   IWM_CHECK(steps >= 0, "nn.load: '", prefix, "step' is negative (got ", steps, ")");

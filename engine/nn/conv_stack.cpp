@@ -10,11 +10,6 @@
 
 namespace iwm::nn {
 
-namespace {
-constexpr int kK[4] = {7, 5, 3, 3};
-constexpr int kS[4] = {2, 2, 2, 1};
-}  // namespace
-
 void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_size, int channels,
                        int simnorm_dim, int group) {
   store_ = store;
@@ -23,9 +18,9 @@ void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_s
   size_[0] = image_size;
   for (int l = 0; l < 4; ++l) {
     cin_[l] = l == 0 ? 1 : ch_;
-    size_[l + 1] = (size_[l] - kK[l]) / kS[l] + 1;
+    size_[l + 1] = (size_[l] - kKernel[l]) / kStride[l] + 1;
     const std::string p = prefix + "conv" + std::to_string(l) + ".";
-    wid_[l] = store->Add(p + "weight", {ch_, cin_[l], kK[l], kK[l]}, group);
+    wid_[l] = store->Add(p + "weight", {ch_, cin_[l], kKernel[l], kKernel[l]}, group);
     bid_[l] = store->Add(p + "bias", {ch_}, group);
   }
   feat_ = ch_ * size_[4] * size_[4];
@@ -33,7 +28,7 @@ void ConvStack::Create(ParamStore* store, const std::string& prefix, int image_s
 
 void ConvStack::Init(Rng& rng) {
   for (int l = 0; l < 4; ++l) {
-    const int fan_in = cin_[l] * kK[l] * kK[l];
+    const int fan_in = cin_[l] * kKernel[l] * kKernel[l];
     const float bound = 1.0f / std::sqrt(static_cast<float>(fan_in));
     float* w = store_->Value(wid_[l]);
     for (int i = 0; i < ch_ * fan_in; ++i) w[i] = static_cast<float>(rng.Uniform(-bound, bound));
@@ -47,13 +42,14 @@ int64_t ConvStack::Macs() const {
 }
 
 int64_t ConvStack::LayerMacs(int l) const {
-  return int64_t(size_[l + 1]) * size_[l + 1] * ch_ * cin_[l] * kK[l] * kK[l];
+  return int64_t(size_[l + 1]) * size_[l + 1] * ch_ * cin_[l] * kKernel[l] * kKernel[l];
 }
 
 void ConvStack::Prepare() {
   work_ = 0;
   for (int l = 0; l < 4; ++l) {
-    layer_[l] = ConvLayer(cin_[l], size_[l], size_[l], ch_, kK[l], kS[l], direct_, winograd_);
+    layer_[l] =
+        ConvLayer(cin_[l], size_[l], size_[l], ch_, kKernel[l], kStride[l], direct_, winograd_);
     prep_[l].resize(layer_[l].PreparedFloats());
     layer_[l].Prepare(store_->Value(wid_[l]), prep_[l].data());
     // The first layer's input gradient is never needed.

@@ -26,6 +26,7 @@ struct ConvCache {
 
 class ConvStack {
  public:
+  static constexpr int kKernel[4] = {7, 5, 3, 3}, kStride[4] = {2, 2, 2, 1};
   void Create(ParamStore* store, const std::string& prefix, int image_size, int channels,
               int simnorm_dim, int group);
   void Init(Rng& rng);  // PyTorch default: U(+-1/sqrt(fan_in)) for weight and bias

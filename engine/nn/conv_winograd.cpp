@@ -56,6 +56,36 @@ inline void OutputT(v16 x0, v16 x1, v16 x2, v16 x3, v16 x4, v16* y0, v16* y1, v1
   *y2 = s12 + 4.0f * x3 + x4;
 }
 
+// V = B^T d B of one 5x5 tile, d[i][j] = load(i, j); point (i, j) goes to dst + (5 i + j)
+// pt_stride.
+template <class L>
+inline void InputTile(L&& load, float* dst, size_t pt_stride) {
+  v16 tm[kAlpha][kAlpha];
+#pragma GCC unroll 5
+  for (int j = 0; j < kAlpha; ++j)
+    InputT(load(0, j), load(1, j), load(2, j), load(3, j), load(4, j), &tm[0][j], &tm[1][j],
+           &tm[2][j], &tm[3][j], &tm[4][j]);
+#pragma GCC unroll 5
+  for (int i = 0; i < kAlpha; ++i) {
+    v16 v[kAlpha];
+    InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3], &v[4]);
+#pragma GCC unroll 5
+    for (int j = 0; j < kAlpha; ++j) Store(dst + (i * kAlpha + j) * pt_stride, v[j]);
+  }
+}
+
+// y = A^T M A: the 3x3 tile of the 25 points at src (point (i, j) at src + (5 i + j) pt_stride).
+inline void OutputTile(const float* src, size_t pt_stride, v16 y[kTile][kTile]) {
+  v16 s[kTile][kAlpha];
+  for (int j = 0; j < kAlpha; ++j) {
+    v16 x[kAlpha];
+    for (int i = 0; i < kAlpha; ++i) x[i] = Load(src + (i * kAlpha + j) * pt_stride);
+    OutputT(x[0], x[1], x[2], x[3], x[4], &s[0][j], &s[1][j], &s[2][j]);
+  }
+  for (int i = 0; i < kTile; ++i)
+    OutputT(s[i][0], s[i][1], s[i][2], s[i][3], s[i][4], &y[i][0], &y[i][1], &y[i][2]);
+}
+
 struct Dims {
   int t1, tiles, kk;  // tiles per side, tiles per image, 4 ci
 };
@@ -105,22 +135,8 @@ void TransformInput(const ConvGeom& g, const Dims& dm, const float* in, int t0, 
           rs = kAlpha * 16;
           cs = 16;
         }
-        v16 tm[kAlpha][kAlpha];
-#pragma GCC unroll 5
-        for (int j = 0; j < kAlpha; ++j) {
-          const float* col = base + j * cs;
-          InputT(Load(col), Load(col + rs), Load(col + 2 * rs), Load(col + 3 * rs),
-                 Load(col + 4 * rs), &tm[0][j], &tm[1][j], &tm[2][j], &tm[3][j], &tm[4][j]);
-        }
-        float* dst = vbuf + size_t(t) * dm.kk + pq * ci + c0;
-#pragma GCC unroll 5
-        for (int i = 0; i < kAlpha; ++i) {
-          v16 v[kAlpha];
-          InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3],
-                 &v[4]);
-#pragma GCC unroll 5
-          for (int j = 0; j < kAlpha; ++j) Store(dst + (i * kAlpha + j) * pt_stride, v[j]);
-        }
+        InputTile([&](int i, int j) { return Load(base + j * cs + i * rs); },
+                  vbuf + size_t(t) * dm.kk + pq * ci + c0, pt_stride);
       }
     }
   }
@@ -189,23 +205,16 @@ void TransformOutput(const ConvGeom& g, const Dims& dm, const float* mbuf, int t
   for (int t = 0; t < nt; ++t) {
     const int ty = (t0 + t) / dm.t1, tx = (t0 + t) % dm.t1;
     for (int c0 = 0; c0 < co; c0 += 16) {
-      const float* src = mbuf + size_t(t) * co + c0;
-      v16 s[kTile][kAlpha];
-      for (int j = 0; j < kAlpha; ++j) {
-        v16 x[kAlpha];
-        for (int i = 0; i < kAlpha; ++i) x[i] = Load(src + (i * kAlpha + j) * pt_stride);
-        OutputT(x[0], x[1], x[2], x[3], x[4], &s[0][j], &s[1][j], &s[2][j]);
-      }
+      v16 y[kTile][kTile];
+      OutputTile(mbuf + size_t(t) * co + c0, pt_stride, y);
       const v16 b = Load(bias + c0);
       for (int i = 0; i < kTile; ++i) {
         const int oy = kTile * ty + i;
         if (oy >= g.ho) break;
-        v16 y[kTile];
-        OutputT(s[i][0], s[i][1], s[i][2], s[i][3], s[i][4], &y[0], &y[1], &y[2]);
         for (int j = 0; j < kTile; ++j) {
           const int ox = kTile * tx + j;
           if (ox >= g.ho) break;
-          v16 r = y[j] + b;
+          v16 r = y[i][j] + b;
           if (relu) r = r > zero ? r : zero;
           Store(out + (size_t(oy) * g.ho + ox) * co + c0, r);
         }
@@ -366,23 +375,16 @@ void WinogradWeightGradFinish(const ConvGeom& g, const float* mw, float* dw) {
     const int p = pq >> 1, q = pq & 1;
     for (int c = 0; c < ci; ++c)
       for (int o0 = 0; o0 < co; o0 += 16) {
-        const float* src = mw + size_t(pq * ci + c) * co + o0;
-        v16 s[kTile][kAlpha];
-        for (int j = 0; j < kAlpha; ++j) {
-          v16 x[kAlpha];
-          for (int i = 0; i < kAlpha; ++i) x[i] = Load(src + (i * kAlpha + j) * pt_stride);
-          OutputT(x[0], x[1], x[2], x[3], x[4], &s[0][j], &s[1][j], &s[2][j]);
-        }
+        v16 y[kTile][kTile];
+        OutputTile(mw + size_t(pq * ci + c) * co + o0, pt_stride, y);
         for (int a = 0; a < kTile; ++a) {
-          v16 y[kTile];
-          OutputT(s[a][0], s[a][1], s[a][2], s[a][3], s[a][4], &y[0], &y[1], &y[2]);
           const int ky = 2 * a + p;
           if (ky >= 5) continue;
           for (int b = 0; b < kTile; ++b) {
             const int kx = 2 * b + q;
             if (kx >= 5) continue;
             for (int l = 0; l < 16; ++l)
-              dw[(size_t(o0 + l) * 25 + ky * 5 + kx) * ci + c] += y[b][l];
+              dw[(size_t(o0 + l) * 25 + ky * 5 + kx) * ci + c] += y[a][b][l];
           }
         }
       }
@@ -419,24 +421,13 @@ void BTransformInput(const ConvGeom& g, const BDims& dm, const float* dout, int 
     const int y0 = kTile * ty - 2, x0 = kTile * tx - 2;
     const bool inside = y0 >= 0 && x0 >= 0 && y0 + kAlpha <= g.ho && x0 + kAlpha <= g.ho;
     for (int c0 = 0; c0 < co; c0 += 16) {
-      v16 tm[kAlpha][kAlpha];
-      for (int j = 0; j < kAlpha; ++j) {
-        v16 x[kAlpha];
-        const int xx = x0 + j;
-        for (int i = 0; i < kAlpha; ++i) {
-          const int yy = y0 + i;
-          x[i] = inside || (yy >= 0 && yy < g.ho && xx >= 0 && xx < g.ho)
-                     ? Load(dout + (size_t(yy) * g.ho + xx) * co + c0)
-                     : v16{};
-        }
-        InputT(x[0], x[1], x[2], x[3], x[4], &tm[0][j], &tm[1][j], &tm[2][j], &tm[3][j], &tm[4][j]);
-      }
-      float* dst = vbuf + size_t(t) * co + c0;
-      for (int i = 0; i < kAlpha; ++i) {
-        v16 v[kAlpha];
-        InputT(tm[i][0], tm[i][1], tm[i][2], tm[i][3], tm[i][4], &v[0], &v[1], &v[2], &v[3], &v[4]);
-        for (int j = 0; j < kAlpha; ++j) Store(dst + (i * kAlpha + j) * pt_stride, v[j]);
-      }
+      auto load = [&](int i, int j) {
+        const int yy = y0 + i, xx = x0 + j;
+        return inside || (yy >= 0 && yy < g.ho && xx >= 0 && xx < g.ho)
+                   ? Load(dout + (size_t(yy) * g.ho + xx) * co + c0)
+                   : v16{};
+      };
+      InputTile(load, vbuf + size_t(t) * co + c0, pt_stride);
     }
   }
 }
@@ -451,22 +442,15 @@ void BTransformOutput(const ConvGeom& g, const BDims& dm, const float* mbuf, int
     const int ty = (t0 + t) / dm.t1, tx = (t0 + t) % dm.t1;
     for (int n0 = 0; n0 < nn; n0 += 16) {
       const int pq = n0 / ci, c0 = n0 % ci, p = pq >> 1, q = pq & 1;
-      const float* src = mbuf + size_t(t) * nn + n0;
-      v16 s[kTile][kAlpha];
-      for (int j = 0; j < kAlpha; ++j) {
-        v16 x[kAlpha];
-        for (int i = 0; i < kAlpha; ++i) x[i] = Load(src + (i * kAlpha + j) * pt_stride);
-        OutputT(x[0], x[1], x[2], x[3], x[4], &s[0][j], &s[1][j], &s[2][j]);
-      }
+      v16 r[kTile][kTile];
+      OutputTile(mbuf + size_t(t) * nn + n0, pt_stride, r);
       for (int i = 0; i < kTile; ++i) {
         const int y = 2 * (kTile * ty + i) + p;
         if (y >= hi) break;
-        v16 r[kTile];
-        OutputT(s[i][0], s[i][1], s[i][2], s[i][3], s[i][4], &r[0], &r[1], &r[2]);
         for (int j = 0; j < kTile; ++j) {
           const int x = 2 * (kTile * tx + j) + q;
           if (x >= hi) break;
-          Store(din + (size_t(y) * hi + x) * ci + c0, r[j]);
+          Store(din + (size_t(y) * hi + x) * ci + c0, r[i][j]);
         }
       }
     }

@@ -47,24 +47,13 @@ void NormActForward(const NormAct& k, const float* h, float* xhat, const float* 
         const float rs = 1.0f / std::sqrt(hr.square().sum() * inv_g + k.eps);
         rstd[r * ng + s] = rs;
         hr *= rs;
-        Seg yr(y + off, g);
-        if (mish) {
-          Seg ur(u + off, g), er(e + off, g);
-          if (k.gamma) {
-            ur = hr * CSeg(k.gamma + s * g, g) + CSeg(k.beta + s * g, g);
-          } else {
-            ur = hr;
-          }
-          er = ur.min(20.0f).exp();
-          yr = er * (er + 2.0f);
-          yr = ur * yr / (yr + 2.0f);
-          continue;
-        }
+        Seg yr(y + off, g), ar(mish ? u + off : y + off, g);  // ar: the affine output
         if (k.gamma) {
-          yr = hr * CSeg(k.gamma + s * g, g) + CSeg(k.beta + s * g, g);
+          ar = hr * CSeg(k.gamma + s * g, g) + CSeg(k.beta + s * g, g);
         } else {
-          yr = hr;
+          ar = hr;
         }
+        if (mish) MishForward(u + off, e + off, y + off, g);
         if (k.act == Act::kRelu) yr = yr.max(0.0f);
         if (k.act == Act::kSimNorm) SoftmaxGroups(y + off, g, k.simnorm_group);
       }

@@ -1,5 +1,5 @@
 // Internal helpers of the op implementations (not part of the public API): input access,
-// gradient accumulation, and allocation-free parallel splitting over the global pool.
+// gradient accumulation, shape checks.
 // Owner: nn. Threading: called from the recording thread only.
 #pragma once
 
@@ -7,7 +7,6 @@
 #include <cstdint>
 
 #include "core/error.h"
-#include "core/thread_pool.h"
 #include "nn/tape.h"
 
 namespace iwm::nn::detail {
@@ -80,15 +79,5 @@ inline void KeepImageShape(const Tensor& src, Tensor& dst) {
     dst.SetImageShape(src.channels(), src.height(), src.width());
   }
 }
-
-// Runs f(i, worker) for i in [0, n) on the global pool without heap allocation (the
-// std::function holds one pointer, inside its small buffer).
-template <class F>
-void ParallelTasks(size_t n, F& f) {
-  F* fp = &f;
-  GlobalPool().ParallelFor(n, [fp](size_t i, int worker) { (*fp)(i, worker); });
-}
-
-inline int PoolThreads() { return GlobalPool().size(); }
 
 }  // namespace iwm::nn::detail

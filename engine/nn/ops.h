@@ -130,6 +130,11 @@ Var Dropout(Var x, float p, Rng& rng);
 // integer offset (dx, dy) in [0, 2*pad] drawn per sample (rng.Below(2*pad+1), x first).
 // in: image batch; out is resized to match (in-place not allowed).
 void ShiftAugment(const Tensor& in, Tensor& out, int pad, Rng& rng);
+// Its kernel, also the world model update's: n images of c x h x w (CHW rows) shifted by
+// given offsets, shift[2i], shift[2i+1] in [0, 2*pad] for image i (x, y); null: a copy.
+// Images in parallel (pure copies: any split gives the same result).
+void ShiftImages(const float* src, int64_t n, int c, int h, int w, const int32_t* shift, int pad,
+                 float* dst);
 
 // Throws "<what>: non-finite value at row r, col c" if t holds a NaN or infinity.
 void CheckFinite(const Tensor& t, const char* what);

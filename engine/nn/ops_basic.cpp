@@ -53,33 +53,25 @@ void BinaryBackward(Tape& t, Node& n) {
   const Tensor& a = In(t, n, 0);
   const Tensor& b = In(t, n, 1);
   const Tensor& dy = n.grad;
+  const float sb = op == kSub ? -1.0f : 1.0f;  // d(a - b) / db
   if (Needs(t, n, 0)) {
-    if (op == kMul) {
-      if (bc) {
-        Accum(t, n, 0, (dy.map().array().rowwise() * b.map().row(0).array()).matrix());
-      } else {
-        AccumFlat(t, n, 0, A(dy) * A(b));
-      }
-    } else {
+    if (op != kMul) {
       AccumFlat(t, n, 0, A(dy));
+    } else if (bc) {
+      Accum(t, n, 0, (dy.map().array().rowwise() * b.map().row(0).array()).matrix());
+    } else {
+      AccumFlat(t, n, 0, A(dy) * A(b));
     }
   }
-  if (Needs(t, n, 1)) {
-    if (bc) {
-      if (op == kMul) {
-        Accum(t, n, 1, (dy.map().array() * a.map().array()).matrix().colwise().sum());
-      } else if (op == kAdd) {
-        Accum(t, n, 1, dy.map().colwise().sum());
-      } else {
-        Accum(t, n, 1, -dy.map().colwise().sum());
-      }
-    } else if (op == kMul) {
-      AccumFlat(t, n, 1, A(dy) * A(a));
-    } else if (op == kAdd) {
-      AccumFlat(t, n, 1, A(dy));
-    } else {
-      AccumFlat(t, n, 1, -A(dy));
-    }
+  if (!Needs(t, n, 1)) return;
+  if (op == kMul && bc) {
+    Accum(t, n, 1, (dy.map().array() * a.map().array()).matrix().colwise().sum());
+  } else if (op == kMul) {
+    AccumFlat(t, n, 1, A(dy) * A(a));
+  } else if (bc) {
+    Accum(t, n, 1, sb * dy.map().colwise().sum());
+  } else {
+    AccumFlat(t, n, 1, sb * A(dy));
   }
 }
 
@@ -208,29 +200,37 @@ Var Slice(const char* name, Var x, int64_t begin, int64_t count, bool rows) {
 void ReshapeBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, A(n.grad)); }
 
 // ---- reductions ----
-void SumBackward(Tape& t, Node& n) {
-  const float g = n.grad(0, 0) * n.f[0];
-  bool first;
-  Tensor& dx = t.GradTarget(n.inputs[0], &first);
-  if (first) {
-    dx.Fill(g);
-  } else {
-    A(dx) += g;
-  }
-}
-
-void SumRowsBackward(Tape& t, Node& n) {  // row r's gradient is dy_r * f[0] in every column
+// Sum and mean over everything (i[0] = 0) or over each row (i[0] = 1), times f[0]: every
+// input element's gradient is its output's gradient times f[0].
+void ReduceBackward(Tape& t, Node& n) {
   bool first;
   Tensor& dx = t.GradTarget(n.inputs[0], &first);
   for (int64_t r = 0; r < dx.rows(); ++r) {
     Arr row(dx.row(r), dx.cols());
-    const float g = n.grad(r, 0) * n.f[0];
+    const float g = n.grad(n.i[0] ? r : 0, 0) * n.f[0];
     if (first) {
       row.setConstant(g);
     } else {
       row += g;
     }
   }
+}
+
+Var Reduce(const char* name, Var x, bool rows, bool mean) {
+  Tape& t = TapeOf(x, name);
+  const Tensor& xv = x.value();
+  const int64_t count = rows ? xv.cols() : xv.size();
+  IWM_CHECK(!mean || count > 0, "nn.", name, ": empty input (got ", xv.ShapeString(), ")");
+  Node& n = t.NewNode(name, ReduceBackward, {x});
+  n.i[0] = rows;
+  n.f[0] = mean ? 1.0f / static_cast<float>(count) : 1.0f;
+  n.value.Resize(rows ? xv.rows() : 1, 1);
+  if (rows) {
+    n.value.map() = xv.map().rowwise().sum() * n.f[0];
+  } else {
+    n.value(0, 0) = A(xv).sum() * n.f[0];
+  }
+  return t.VarOf(n);
 }
 
 }  // namespace
@@ -347,45 +347,10 @@ Var StopGradient(Var x) {
   return t.VarOf(n);
 }
 
-Var Sum(Var x) {
-  Tape& t = TapeOf(x, "sum");
-  Node& n = t.NewNode("sum", SumBackward, {x});
-  n.f[0] = 1.0f;
-  n.value.Resize(1, 1);
-  n.value(0, 0) = A(x.value()).sum();
-  return t.VarOf(n);
-}
-
-Var Mean(Var x) {
-  Tape& t = TapeOf(x, "mean");
-  const Tensor& xv = x.value();
-  IWM_CHECK(xv.size() > 0, "nn.mean: empty input (got ", xv.ShapeString(), ")");
-  Node& n = t.NewNode("mean", SumBackward, {x});
-  n.f[0] = 1.0f / static_cast<float>(xv.size());
-  n.value.Resize(1, 1);
-  n.value(0, 0) = A(xv).sum() * n.f[0];
-  return t.VarOf(n);
-}
-
-Var SumRows(Var x) {
-  Tape& t = TapeOf(x, "sum_rows");
-  Node& n = t.NewNode("sum_rows", SumRowsBackward, {x});
-  n.f[0] = 1.0f;
-  n.value.Resize(x.value().rows(), 1);
-  n.value.map() = x.value().map().rowwise().sum();
-  return t.VarOf(n);
-}
-
-Var MeanRows(Var x) {
-  Tape& t = TapeOf(x, "mean_rows");
-  const Tensor& xv = x.value();
-  IWM_CHECK(xv.cols() > 0, "nn.mean_rows: no columns (got ", xv.ShapeString(), ")");
-  Node& n = t.NewNode("mean_rows", SumRowsBackward, {x});
-  n.f[0] = 1.0f / static_cast<float>(xv.cols());
-  n.value.Resize(xv.rows(), 1);
-  n.value.map() = xv.map().rowwise().sum() * n.f[0];
-  return t.VarOf(n);
-}
+Var Sum(Var x) { return Reduce("sum", x, false, false); }
+Var Mean(Var x) { return Reduce("mean", x, false, true); }
+Var SumRows(Var x) { return Reduce("sum_rows", x, true, false); }
+Var MeanRows(Var x) { return Reduce("mean_rows", x, true, true); }
 
 void CheckFinite(const Tensor& t, const char* what) {
   const float* p = t.data();

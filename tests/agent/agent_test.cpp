@@ -343,7 +343,7 @@ struct Trained {
 };
 struct Snapshot {
   int64_t env_steps, updates;
-  FloatBuf weights;
+  nn::FloatBuf weights;
   explicit Snapshot(Agent& a)
       : env_steps(a.env_steps()), updates(a.updates()), weights(a.model().model().values()) {}
   bool operator==(const Snapshot& o) const {
@@ -505,7 +505,7 @@ TEST(AgentCheckpoint, SaveRefusesNonFiniteValues) {
     EXPECT_EQ(ReadFile(dir + "/model.safetensors"), good) << "the folder is untouched";
   };
   ParamStore& m = t.a.model().model();
-  const ParamInfo& last = m.params().back();
+  const nn::ParamInfo& last = m.params().back();
   expect(m.values().data() + last.offset + 3, NAN, "weight '" + last.name + "' element 3 is nan",
          true);
   expect(m.values().data(), INFINITY, "weight '" + m.params().front().name + "' element 0 is inf",
