@@ -45,6 +45,18 @@ void CheckFiniteForSave(const char* what, const std::vector<nn::ParamInfo>& para
                 dir, "')");
 }
 
+// The weights of model.safetensors: model, policy and (with the training state) the target
+// Q, a copy of Q that a weights-only load rebuilds.
+std::vector<nn::NamedTensor> WeightTensors(WorldModel& wm, bool with_target) {
+  std::vector<nn::NamedTensor> out;
+  for (ParamStore* st : {&wm.model(), &wm.policy(), &wm.target()}) {
+    if (!with_target && st == &wm.target()) continue;
+    const auto t = nn::TensorsOf(*st, st->values().data());
+    out.insert(out.end(), t.begin(), t.end());
+  }
+  return out;
+}
+
 Rng RngFrom(const JsonFields& f, const char* key) {
   try {
     return Rng::FromStateString(f.String(key));
@@ -133,10 +145,7 @@ void Agent::Save(const std::string& dir, bool training_state,
 void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
   Agent& self = const_cast<Agent&>(*this);
   TensorMap weights;
-  for (ParamStore* st : {&self.wm_->model(), &self.wm_->policy(), &self.wm_->target()}) {
-    if (!training_state && st == &self.wm_->target()) continue;  // a copy of Q: rebuilt on load
-    nn::AddTensors(nn::TensorsOf(*st, st->values().data()), weights);
-  }
+  nn::AddTensors(WeightTensors(*self.wm_, training_state), weights);
   SaveSafetensors(dir + "/model.safetensors", weights,
                   {{"format", "insertionwm.tdmpc2"}, {"version", std::to_string(kFormatVersion)}});
   Json j;
@@ -203,13 +212,8 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
   auto agent = std::make_unique<Agent>(cfg);
   Agent& a = *agent;
   const bool training = f.Has("training_state") ? f.Bool("training_state") : true;
-  std::vector<nn::NamedTensor> weights;
-  for (ParamStore* st : {&a.wm_->model(), &a.wm_->policy(), &a.wm_->target()}) {
-    if (!training && st == &a.wm_->target()) continue;
-    const auto t = nn::TensorsOf(*st, st->values().data());
-    weights.insert(weights.end(), t.begin(), t.end());
-  }
-  nn::LoadTensors(*SafetensorsFile::Open(dir + "/model.safetensors"), weights, "", false, kLoad);
+  nn::LoadTensors(*SafetensorsFile::Open(dir + "/model.safetensors"),
+                  WeightTensors(*a.wm_, training), "", false, kLoad);
   a.RestorePropStats(f);
   a.updater_->scale().set_value(float(f.Number("running_scale", 1e-30, 1e30)));
   a.env_steps_ = f.Int("env_steps", 0, kMaxCount);

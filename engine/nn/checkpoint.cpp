@@ -84,10 +84,6 @@ void LoadTensors(const SafetensorsFile& file, const std::vector<NamedTensor>& te
   }
 }
 
-void AddParameters(const ParameterSet& params, const std::string& prefix, TensorMap& out) {
-  AddTensors(TensorsOf(params, prefix), out);
-}
-
 void LoadParameters(const SafetensorsFile& file, const ParameterSet& params,
                     const std::string& prefix, bool strict) {
   LoadTensors(file, TensorsOf(params, prefix), prefix, strict, "nn.load");
@@ -104,8 +100,8 @@ std::vector<NamedTensor> MomentTensors(Adam& adam, const std::string& prefix) {
   }
   return out;
 }
-}  // namespace
 
+// Adam moments and step count; `storage` receives the step tensor and must outlive out.
 void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
                   std::vector<int64_t>& storage) {
   storage.assign(1, adam.steps());
@@ -126,11 +122,12 @@ void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& p
   IWM_CHECK(steps >= 0, "nn.load: '", prefix, "step' is negative (got ", steps, ")");
   adam.set_steps(steps);
 }
+}  // namespace
 
 void SaveCheckpoint(const std::string& path, const ParameterSet& params, const Adam* adam,
                     const Metadata& metadata) {
   TensorMap map;
-  AddParameters(params, "", map);
+  AddTensors(TensorsOf(params), map);
   std::vector<int64_t> storage;
   if (adam) AddAdamState(*adam, "optim.", map, storage);
   SaveSafetensors(path, map, metadata);

@@ -42,18 +42,10 @@ void AddTensors(const std::vector<NamedTensor>& tensors, TensorMap& out);
 void LoadTensors(const SafetensorsFile& file, const std::vector<NamedTensor>& tensors,
                  const std::string& prefix, bool strict, const char* who);
 
-// Adds views of the parameter values (no copy) named prefix + full name. The views point
-// into the parameters: write the map before the parameters change.
-void AddParameters(const ParameterSet& params, const std::string& prefix, TensorMap& out);
 // Copies matching tensors from file into params (all-or-nothing, see above). strict: also
 // fail on tensors under prefix that params do not name.
 void LoadParameters(const SafetensorsFile& file, const ParameterSet& params,
                     const std::string& prefix = "", bool strict = true);
-
-// Adam moments and step count; `storage` receives the step tensor and must outlive out.
-void AddAdamState(const Adam& adam, const std::string& prefix, TensorMap& out,
-                  std::vector<int64_t>& storage);
-void LoadAdamState(const SafetensorsFile& file, Adam& adam, const std::string& prefix = "");
 
 // Whole-file helpers: a parameter set (and optionally an optimiser under "optim.").
 void SaveCheckpoint(const std::string& path, const ParameterSet& params, const Adam* adam = nullptr,

@@ -142,23 +142,25 @@ void TransformInput(const ConvGeom& g, const Dims& dm, const float* in, int t0, 
   }
 }
 
-// M[t0 .. t0+P) (16 NV columns) = V rows (kk, row stride lda) x U (kk x 16 NV, row stride
-// ldu); sums over kk in order. M rows are ldm apart.
-template <int NV, int P>
-inline void PointBlock(const float* a, int lda, int kk, const float* u, int ldu, float* m,
-                       int ldm) {
+// The register block of both products: P rows of 16 NV columns of M (rows ldm apart) =
+// (M if Acc, else 0) + sum over k < kk in order of x(p, k) U[k], x(p, k) = a[p ars + k aks],
+// U rows ldu apart. The forward's V x U per point has ars = 4ci, aks = 1; the weight
+// gradient's V^T Gd has ars = 1, aks = 4ci, k over the tiles.
+template <int NV, int P, bool Acc = false>
+inline void PointBlock(const float* a, size_t ars, size_t aks, int kk, const float* u, size_t ldu,
+                       float* m, size_t ldm) {
   v16 acc[P][NV];
 #pragma GCC unroll 16
   for (int p = 0; p < P; ++p)
 #pragma GCC unroll 4
-    for (int v = 0; v < NV; ++v) acc[p][v] = v16{};
+    for (int v = 0; v < NV; ++v) acc[p][v] = Acc ? Load(m + p * ldm + 16 * v) : v16{};
   for (int k = 0; k < kk; ++k) {
     v16 w[NV];
 #pragma GCC unroll 4
     for (int v = 0; v < NV; ++v) w[v] = Load(u + size_t(k) * ldu + 16 * v);
 #pragma GCC unroll 16
     for (int p = 0; p < P; ++p) {
-      const float x = a[size_t(p) * lda + k];
+      const float x = a[p * ars + k * aks];
 #pragma GCC unroll 4
       for (int v = 0; v < NV; ++v) acc[p][v] += x * w[v];
     }
@@ -166,7 +168,7 @@ inline void PointBlock(const float* a, int lda, int kk, const float* u, int ldu,
 #pragma GCC unroll 16
   for (int p = 0; p < P; ++p)
 #pragma GCC unroll 4
-    for (int v = 0; v < NV; ++v) Store(m + size_t(p) * ldm + 16 * v, acc[p][v]);
+    for (int v = 0; v < NV; ++v) Store(m + p * ldm + 16 * v, acc[p][v]);
 }
 
 // Rows [0, nt) of one point's product; blocks of P tiles, then 7, 4, 1.
@@ -175,13 +177,13 @@ inline void PointRows(int nt, const float* a, int lda, int kk, const float* u, i
                       int ldm) {
   int t = 0;
   for (; t + P <= nt; t += P)
-    PointBlock<NV, P>(a + size_t(t) * lda, lda, kk, u, ldu, m + size_t(t) * ldm, ldm);
+    PointBlock<NV, P>(a + size_t(t) * lda, lda, 1, kk, u, ldu, m + size_t(t) * ldm, ldm);
   for (; t + 7 <= nt; t += 7)
-    PointBlock<NV, 7>(a + size_t(t) * lda, lda, kk, u, ldu, m + size_t(t) * ldm, ldm);
+    PointBlock<NV, 7>(a + size_t(t) * lda, lda, 1, kk, u, ldu, m + size_t(t) * ldm, ldm);
   for (; t + 4 <= nt; t += 4)
-    PointBlock<NV, 4>(a + size_t(t) * lda, lda, kk, u, ldu, m + size_t(t) * ldm, ldm);
+    PointBlock<NV, 4>(a + size_t(t) * lda, lda, 1, kk, u, ldu, m + size_t(t) * ldm, ldm);
   for (; t < nt; ++t)
-    PointBlock<NV, 1>(a + size_t(t) * lda, lda, kk, u, ldu, m + size_t(t) * ldm, ldm);
+    PointBlock<NV, 1>(a + size_t(t) * lda, lda, 1, kk, u, ldu, m + size_t(t) * ldm, ldm);
 }
 
 template <int NV>
@@ -260,33 +262,6 @@ void TransformGrad(const ConvGeom& g, const Dims& dm, const float* dout, float* 
   }
 }
 
-// acc[pt][k0 .. k0+KB)[co] += sum_t V[pt][t][k] Gd[pt][t][co], tiles in order.
-template <int NV, int KB>
-inline void GradBlock(const float* v, int kk, const float* gd, int tiles, float* acc_mem) {
-  constexpr int CO = 16 * NV;
-  v16 acc[KB][NV];
-#pragma GCC unroll 16
-  for (int k = 0; k < KB; ++k)
-#pragma GCC unroll 4
-    for (int n = 0; n < NV; ++n) acc[k][n] = Load(acc_mem + size_t(k) * CO + 16 * n);
-  for (int t = 0; t < tiles; ++t) {
-    v16 gv[NV];
-#pragma GCC unroll 4
-    for (int n = 0; n < NV; ++n) gv[n] = Load(gd + size_t(t) * CO + 16 * n);
-    const float* vr = v + size_t(t) * kk;
-#pragma GCC unroll 16
-    for (int k = 0; k < KB; ++k) {
-      const float x = vr[k];
-#pragma GCC unroll 4
-      for (int n = 0; n < NV; ++n) acc[k][n] += x * gv[n];
-    }
-  }
-#pragma GCC unroll 16
-  for (int k = 0; k < KB; ++k)
-#pragma GCC unroll 4
-    for (int n = 0; n < NV; ++n) Store(acc_mem + size_t(k) * CO + 16 * n, acc[k][n]);
-}
-
 template <int NV>
 void GradProducts(const Dims& dm, const float* vbuf, const float* gbuf, float* mw) {
   constexpr int CO = 16 * NV;
@@ -296,8 +271,11 @@ void GradProducts(const Dims& dm, const float* vbuf, const float* gbuf, float* m
     const float* gd = gbuf + size_t(pt) * dm.tiles * CO;
     float* m = mw + size_t(pt) * dm.kk * CO;
     int k = 0;
-    for (; k + KB <= dm.kk; k += KB) GradBlock<NV, KB>(v + k, dm.kk, gd, dm.tiles, m + k * CO);
-    for (; k + 4 <= dm.kk; k += 4) GradBlock<NV, 4>(v + k, dm.kk, gd, dm.tiles, m + k * CO);
+    // mw[pt][k0 .. k0 + KB)[co] += sum_t V[pt][t][k] Gd[pt][t][co], tiles in order.
+    for (; k + KB <= dm.kk; k += KB)
+      PointBlock<NV, KB, true>(v + k, 1, dm.kk, dm.tiles, gd, CO, m + k * CO, CO);
+    for (; k + 4 <= dm.kk; k += 4)
+      PointBlock<NV, 4, true>(v + k, 1, dm.kk, dm.tiles, gd, CO, m + k * CO, CO);
   }
 }
 

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <new>
 #include <sstream>
+#include <utility>
 
 #include "core/error.h"
 
@@ -52,34 +53,26 @@ Tensor& Tensor::operator=(const Tensor& other) {
   return *this;
 }
 
-Tensor::Tensor(Tensor&& o) noexcept
-    : data_(std::move(o.data_)),
-      rows_(o.rows_),
-      cols_(o.cols_),
-      capacity_(o.capacity_),
-      c_(o.c_),
-      h_(o.h_),
-      w_(o.w_) {
-  o.rows_ = o.cols_ = o.capacity_ = 0;
-  o.c_ = o.h_ = o.w_ = 0;
-}
+Tensor::Tensor(Tensor&& o) noexcept { Swap(o); }
 
 Tensor& Tensor::operator=(Tensor&& o) {
   if (this == &o) return *this;
   if (is_view()) {
     CopyFrom(o);  // a view keeps its memory: assigning to it writes the values there
   } else {
-    data_ = std::move(o.data_);
-    rows_ = o.rows_;
-    cols_ = o.cols_;
-    capacity_ = o.capacity_;
-    c_ = o.c_;
-    h_ = o.h_;
-    w_ = o.w_;
-    o.rows_ = o.cols_ = o.capacity_ = 0;
-    o.c_ = o.h_ = o.w_ = 0;
+    Swap(o);  // o takes the old storage (freed with o)
   }
   return *this;
+}
+
+void Tensor::Swap(Tensor& o) noexcept {
+  std::swap(data_, o.data_);
+  std::swap(rows_, o.rows_);
+  std::swap(cols_, o.cols_);
+  std::swap(capacity_, o.capacity_);
+  std::swap(c_, o.c_);
+  std::swap(h_, o.h_);
+  std::swap(w_, o.w_);
 }
 
 void Tensor::Reserve(int64_t n) {

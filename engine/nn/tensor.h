@@ -94,6 +94,7 @@ class Tensor {
   std::vector<float> ToVector() const;
 
  private:
+  void Swap(Tensor& o) noexcept;
   using Free = TensorFree;
   std::unique_ptr<float[], Free> data_;
   int64_t rows_ = 0, cols_ = 0, capacity_ = 0;
