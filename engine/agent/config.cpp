@@ -75,8 +75,10 @@ void ForEachField(AgentConfig& c, F&& f) {
 
 int AgentConfig::ConvOutSize(int layer) const {
   int s = image_size;
-  for (int i = 0; i <= layer; ++i)
-    s = (s - nn::ConvStack::kKernel[i]) / nn::ConvStack::kStride[i] + 1;
+  for (const nn::ConvSpec& c : nn::ConvStack::Encoder(1)) {
+    s = (s - c.k) / c.s + 1;
+    if (layer-- == 0) break;
+  }
   return s;
 }
 

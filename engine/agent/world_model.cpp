@@ -22,7 +22,8 @@ WorldModel::WorldModel(const AgentConfig& cfg) : cfg_(cfg) {
   // both models have the same h_prop and h_fuse).
   feat_ = cfg_.DepthFeatureDim();
   if (cfg_.use_depth)
-    depth_.Create(&model_, "encoder.depth.", cfg_.image_size, cfg_.num_channels, g, 1);
+    depth_.Create(&model_, "encoder.depth.", nn::ConvStack::Encoder(cfg_.num_channels),
+                  cfg_.image_size, cfg_.image_size, g, 1);
   prop_.Create(&model_, "encoder.prop.",
                {{cfg_.prop_dim, E, true, Act::kMish}, {E, feat_, true, Act::kSimNorm}}, g, 1);
   fuse_.Create(&model_, "encoder.fuse.",
@@ -78,7 +79,8 @@ void WorldModel::Encode(const float* depth, const float* prop, int n, Mat* z, En
   Mat& s = c->fuse.Input(n, feat_);
   if (cfg_.use_depth) {
     IWM_CHECK(depth != nullptr, "WorldModel: depth input missing for a depth model");
-    depth_.Forward(depth, n, &c->depth_feat, keep ? &c->conv : nullptr);
+    c->depth_feat.resize(n, feat_);
+    depth_.Forward(depth, n, c->depth_feat.data(), keep ? &c->conv : nullptr);
     s.noalias() = c->depth_feat + pf;
   } else {
     s = pf;

@@ -8,7 +8,7 @@
 # and avoids the glibc trim/page-fault pitfall (native-stack.md sections 9 and 13).
 iwm_add_library(nn
   SOURCES tensor.cpp parameter.cpp tape.cpp ops_basic.cpp ops_linear.cpp ops_norm.cpp
-          ops_conv.cpp layers.cpp optim.cpp checkpoint.cpp gemm.cpp kernels.cpp block.cpp
+          ops_image.cpp layers.cpp optim.cpp checkpoint.cpp gemm.cpp kernels.cpp block.cpp
           conv_stack.cpp conv_layer.cpp conv_direct.cpp conv_winograd.cpp two_hot.cpp parallel.cpp
   DEPS iwm_core Eigen3::Eigen)
 target_compile_definitions(iwm_nn PUBLIC EIGEN_STACK_ALLOCATION_LIMIT=2097152)

@@ -1,6 +1,6 @@
 // ConvLayer: one 2-D convolution (no padding) on NHWC images, the engine's only conv
-// implementation: the world model's encoder (ConvStack) and the tape op behind nn.conv2d
-// (Conv2dOp, which transposes CHW <-> NHWC at its boundary) both run on it. Each operation
+// implementation, run by ConvStack (conv_stack.h: the world model's encoder and iwm.nn's
+// Conv2d layer, which transposes CHW <-> NHWC at its boundary). Each operation
 // picks its kernel at construction: Winograd (conv_winograd.h) for k5 s2 with ci and co
 // multiples of 16; the direct kernels (conv_direct.h) for square images with co = 16, 32 or
 // 64 (weight gradient: ci % 16 == 0 or ci = 1 with k7; input gradient: ci % 16 == 0); else

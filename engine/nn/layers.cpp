@@ -86,40 +86,6 @@ void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
   if (has_bias_) out.Add(bias, prefix + "bias");
 }
 
-// ---- Conv2d ----
-Conv2d::Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng, Act act)
-    : weight("weight", {out_channels, in_channels, kernel, kernel}, out_channels,
-             int64_t{in_channels} * kernel * kernel),
-      bias("bias", {out_channels}, 1, out_channels),
-      in_c_(in_channels),
-      out_c_(out_channels),
-      kernel_(kernel),
-      stride_(stride),
-      act_(act) {
-  IWM_CHECK(act == Act::kNone || act == Act::kRelu, "nn.conv2d: activation ", ActName(act),
-            " cannot be fused (expected none or relu)");
-  IWM_CHECK(in_channels >= 1 && out_channels >= 1 && kernel >= 1 && stride >= 1,
-            "nn.conv2d: channels, kernel and stride must be >= 1 (got ", in_channels, ", ",
-            out_channels, ", ", kernel, ", ", stride, ")");
-  const float bound = 1.0f / std::sqrt(static_cast<float>(in_channels * kernel * kernel));
-  InitUniform(weight.value, bound, rng);
-  InitUniform(bias.value, bound, rng);
-}
-
-Var Conv2d::Forward(Var x, const Ctx& ctx) {
-  IWM_CHECK(x.valid(), "nn.conv2d: input is an empty Var");
-  IWM_CHECK(x.value().is_image() && x.value().channels() == in_c_, "nn.conv2d: input ",
-            x.value().ShapeString(), " (expected an image batch with ", in_c_, " channels)");
-  Tape& t = *x.tape;
-  return Conv2dOp(x, t.Param(weight, ctx.frozen), t.Param(bias, ctx.frozen), kernel_, stride_,
-                  act_ == Act::kRelu);
-}
-
-void Conv2d::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  out.Add(weight, prefix + "weight");
-  out.Add(bias, prefix + "bias");
-}
-
 // ---- LayerNorm ----
 LayerNorm::LayerNorm(int64_t dim, int64_t groups)
     : weight("weight", groups == 1 ? std::vector<int64_t>{dim} : std::vector<int64_t>{groups, dim},
@@ -213,6 +179,36 @@ Var Mlp::Forward(Var x, const Ctx& ctx) {
 
 void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
   out.Append(store_.Parameters(), prefix);
+}
+
+// ---- Conv2d ----
+Conv2d::Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng, Act act)
+    : in_c_(in_channels), out_c_(out_channels), kernel_(kernel), stride_(stride), act_(act) {
+  IWM_CHECK(act == Act::kNone || act == Act::kRelu, "nn.conv2d: activation ", ActName(act),
+            " cannot be fused (expected none or relu)");
+  IWM_CHECK(in_channels >= 1 && out_channels >= 1 && kernel >= 1 && stride >= 1,
+            "nn.conv2d: channels, kernel and stride must be >= 1 (got ", in_channels, ", ",
+            out_channels, ", ", kernel, ", ", stride, ")");
+  stack_.Create(&store_, "", {{in_channels, out_channels, kernel, stride, act == Act::kRelu}},
+                kernel, kernel, 0, 0);
+  store_.Allocate();
+  stack_.Init(rng);
+}
+
+Var Conv2d::Forward(Var x, const Ctx& ctx) {
+  IWM_CHECK(x.valid(), "nn.conv2d: input is an empty Var");
+  const Tensor& xv = x.value();
+  IWM_CHECK(xv.is_image() && xv.channels() == in_c_, "nn.conv2d: input ", xv.ShapeString(),
+            " (expected an image batch with ", in_c_, " channels)");
+  stack_.SetInput(xv.height(), xv.width());
+  Var y = ConvStackOp(stack_, x, ParamGrads(store_, ctx, "conv2d"));
+  x.tape->MutableValue(y).SetImageShape(out_c_, stack_.out_h(), stack_.out_w());
+  return y;
+}
+
+void Conv2d::CollectParameters(ParameterSet& out, const std::string& prefix) {
+  out.Add(weight(), prefix + "weight");
+  out.Add(bias(), prefix + "bias");
 }
 
 // ---- Ensemble ----

@@ -1,5 +1,6 @@
 // Layers with the TD-MPC2 conventions (tdmpc2.md section 2): Linear (N(0, 0.02) weights,
-// zero bias; zero-init option), Conv2d (PyTorch default uniform init), LayerNorm, Mlp
+// zero bias; zero-init option), Conv2d (PyTorch default uniform init, the encoder's
+// ConvStack), LayerNorm, Mlp
 // (TD-MPC2's mlp(): NormedLinear layers, linear -> dropout -> layer norm -> activation, as
 // the world model's MlpBlock), and Ensemble (K identical Mlps evaluated as one batched op,
 // outputs side by side).
@@ -15,6 +16,7 @@
 #include <vector>
 
 #include "nn/block.h"
+#include "nn/conv_stack.h"
 #include "nn/ops.h"
 #include "nn/parameter.h"
 #include "nn/tape.h"
@@ -67,6 +69,8 @@ class Linear : public Module {
   bool has_bias_;
 };
 
+// A stack of one convolution (nn/conv_stack.h, the world model's encoder block) on a
+// ParamStore of its own, run on the tape as one ConvStackOp node for any input image size.
 class Conv2d : public Module {
  public:
   // act: kNone or kRelu (fused into the op: TD-MPC2's conv -> ReLU in one pass).
@@ -79,12 +83,14 @@ class Conv2d : public Module {
   int kernel() const { return kernel_; }
   int stride() const { return stride_; }
   Act act() const { return act_; }
-  Parameter weight;  // [out, in, k, k]
-  Parameter bias;    // [out]
+  Parameter& weight() { return store_.param(0); }  // [out, in, k, k]
+  Parameter& bias() { return store_.param(1); }    // [out]
 
  private:
   int in_c_, out_c_, kernel_, stride_;
   Act act_;
+  ParamStore store_;
+  ConvStack stack_;
 };
 
 class LayerNorm : public Module {

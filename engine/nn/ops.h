@@ -26,15 +26,7 @@ namespace iwm::nn {
 // ---- products ----
 // y = x W^T + b. x [B, in], w [out, in], b [1, out] (or an invalid Var for no bias).
 Var LinearOp(Var x, Var w, Var b);
-// 2-D convolution, no padding. x: image batch [B, C*H*W] (Tensor::is_image), w [O, C*k*k]
-// (PyTorch [O, C, k, k]), b [1, O] or none -> y image batch [B, O*OH*OW],
-// OH = (H - k) / stride + 1. Chunks of samples are split over the pool and run on ConvLayer
-// (conv_layer.h) in channels-last order: direct or Winograd kernels when the shapes allow,
-// else im2col + GEMM. relu: fuse max(0, .) into the output (saves two passes over it).
-Var Conv2dOp(Var x, Var w, Var b, int kernel, int stride, bool relu = false);
-// Samples per pool task: about kConvChunkFloats floats of im2col patches, >= 1.
-constexpr int64_t kConvChunkFloats = 192 * 1024;
-int64_t ConvChunkSamples(int64_t patch_floats_per_sample, int64_t batch);
+// Convolutions: nn/conv_stack.h (ConvStackOp; the layer nn::Conv2d in nn/layers.h).
 
 // ---- element-wise arithmetic (same shapes; b may also be [1, cols], broadcast over rows,
 // for Add/Sub/Mul) ----

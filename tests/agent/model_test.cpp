@@ -142,7 +142,8 @@ TEST(AgentModel, DirectConvMatchesIm2colGemm) {
       conv.set_winograd(false);  // the Winograd layer is compared on its own below
       ConvCache cache;
       wm.model().ZeroGrad();
-      conv.Forward(x.data(), n, out, &cache);
+      out->resize(n, conv.out_dim());
+      conv.Forward(x.data(), n, out->data(), &cache);
       conv.Backward(cache, dy);
       grad->assign(wm.model().grads().begin(), wm.model().grads().begin() + wm.encoder_size());
     };

@@ -209,7 +209,7 @@ void BM_ConvStackFwdBwd(benchmark::State& state) {
   StartCpu();
   for (auto _ : state) {
     step();
-    benchmark::DoNotOptimize(convs[0]->weight.grad.data());
+    benchmark::DoNotOptimize(convs[0]->weight().grad.data());
   }
   Rate(state, ConvStackFlops(b), MinorFaults() - f0);
   state.SetLabel(std::to_string(threads) + " thread(s)");

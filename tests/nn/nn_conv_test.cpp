@@ -1,8 +1,8 @@
-// nn.conv2d (Conv2dOp on ConvLayer) against a naive reference loop in double: forward, input,
+// nn.conv2d (a one-layer ConvStack on ConvLayer) against a naive reference loop in double: forward, input,
 // weight and bias gradients, for shapes that take the direct kernels (16 channels), Winograd
 // (k5 s2), a one-channel first layer (direct forward and weight gradient, im2col input
 // gradient), and im2col + GEMM (odd channel counts, non-square images); with and without
-// bias and fused ReLU.
+// (zero) bias and fused ReLU.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -108,15 +108,15 @@ TEST(NnConv, OpMatchesNaiveLoopOnEveryKernelPath) {
     const int batch = 3;
     Tensor x = Tensor::Image(batch, cs.c, cs.h, cs.w);
     for (int64_t i = 0; i < x.size(); ++i) x.at(i) = rng.NormalF();
-    Parameter w("weight", {cs.o, cs.c, cs.k, cs.k}, cs.o, int64_t{cs.c} * cs.k * cs.k);
-    Parameter b("bias", {cs.o}, 1, cs.o);
+    Rng init(1);
+    Conv2d conv(cs.c, cs.o, cs.k, cs.s, init, cs.relu ? Act::kRelu : Act::kNone);
+    Parameter &w = conv.weight(), &b = conv.bias();
     for (int64_t i = 0; i < w.value.size(); ++i) w.value.at(i) = 0.2f * rng.NormalF();
     for (int64_t i = 0; i < b.value.size(); ++i) b.value.at(i) = 0.2f * rng.NormalF();
-    w.grad.SetZero();
-    b.grad.SetZero();
+    if (!cs.bias) b.value.SetZero();  // the reference then has none
     Tape t;
     Var xv = t.Input(x, true);
-    Var y = Conv2dOp(xv, t.Param(w), cs.bias ? t.Param(b) : Var{}, cs.k, cs.s, cs.relu);
+    Var y = conv.Forward(xv);
     Tensor seed(y.rows(), y.cols());
     for (int64_t i = 0; i < seed.size(); ++i) seed.at(i) = rng.NormalF();
     t.Backward(y, seed);

@@ -147,14 +147,14 @@ TEST_F(NnGradCheck, Products) {
             [&](Tape& t) { return LinearOp(t.Param(x), t.Param(w), Var{}); });
   // Conv: 2 images 2x9x8, 3 filters 3x3, stride 2 and stride 1.
   Parameter img = MakeParam("img", 2, 2 * 9 * 8, rng);
-  Parameter cw = MakeParam("cw", 3, 2 * 3 * 3, rng), cb = MakeParam("cb", 1, 3, rng);
   for (int stride : {1, 2}) {
-    GradCheck("conv2d stride " + std::to_string(stride), {&img, &cw, &cb}, [&](Tape& t) {
-      Var xi = t.Param(img);
-      Var shaped = Reshape(xi, 2, 2 * 9 * 8);
-      t.MutableValue(shaped).SetImageShape(2, 9, 8);
-      return Conv2dOp(shaped, t.Param(cw), t.Param(cb), 3, stride);
-    });
+    Conv2d conv(2, 3, 3, stride, rng);
+    GradCheck("conv2d stride " + std::to_string(stride), {&img, &conv.weight(), &conv.bias()},
+              [&](Tape& t) {
+                Var shaped = Reshape(t.Param(img), 2, 2 * 9 * 8);
+                t.MutableValue(shaped).SetImageShape(2, 9, 8);
+                return conv.Forward(shaped);
+              });
   }
 }
 

@@ -218,7 +218,7 @@ TEST(NnTape, ReuseInferenceAndErrors) {
   Var parts[2];
   ExpectError([&] { Split(a, {1, 2}, parts); }, "nn.split: widths sum to 3 (expected 4 columns)");
   ExpectError([&] { SimNorm(t.Input(Tensor(2, 12)), 8); }, "do not split into groups of 8");
-  ExpectError([&] { Conv2dOp(a, t.Input(Tensor(2, 9)), Var{}, 3, 1); }, "not an image batch");
+  ExpectError([&] { Conv2d(1, 2, 3, 1, rng).Forward(a); }, "(expected an image batch with 1");
   ExpectError(
       [&] {
         CheckFinite(Tensor::FromVector(1, 2, {1.0f, NAN}), "nn.input");
@@ -248,8 +248,11 @@ TEST(NnOps, ValuesMatchHandComputation) {
   // Conv2d with a 1x1 kernel of weight 2 and bias 1 on a 1x2x3 image.
   Tensor img = Tensor::FromVector(1, 6, {1, 2, 3, 4, 5, 6});
   img.SetImageShape(1, 2, 3);
-  Var c = Conv2dOp(t.Input(img), t.Input(Tensor::FromVector(1, 1, {2.0f})),
-                   t.Input(Tensor::FromVector(1, 1, {1.0f})), 1, 2);
+  Rng rng(1);
+  Conv2d conv(1, 1, 1, 2, rng);
+  conv.weight().value.at(0) = 2.0f;
+  conv.bias().value.at(0) = 1.0f;
+  Var c = conv.Forward(t.Input(img));
   EXPECT_EQ(c.value().ShapeString(), "[1, 1x1x2]");
   EXPECT_FLOAT_EQ(c.value().at(0), 3.0f);
   EXPECT_FLOAT_EQ(c.value().at(1), 7.0f);
@@ -275,8 +278,8 @@ TEST(NnOps, FusedConvReluEqualsConvThenRelu) {
   for (int64_t i = 0; i < img.size(); ++i) img.at(i) = rng.NormalF();
   Conv2d fused(2, 4, 3, 2, rng, Act::kRelu);
   Conv2d plain(2, 4, 3, 2, rng);
-  plain.weight.value = fused.weight.value;
-  plain.bias.value = fused.bias.value;
+  plain.weight().value = fused.weight().value;
+  plain.bias().value = fused.bias().value;
   Tensor seed(3, 4 * 6 * 5);
   for (int64_t i = 0; i < seed.size(); ++i) seed.at(i) = rng.NormalF();
   Tape t;
@@ -288,8 +291,8 @@ TEST(NnOps, FusedConvReluEqualsConvThenRelu) {
   t.Backward(Concat({a, b}), seed2);
   for (int64_t i = 0; i < a.value().size(); ++i) ASSERT_FLOAT_EQ(a.value().at(i), b.value().at(i));
   for (int64_t i = 0; i < img.size(); ++i) ASSERT_NEAR(t.Grad(xa).at(i), t.Grad(xb).at(i), 1e-6);
-  for (int64_t i = 0; i < fused.weight.grad.size(); ++i)
-    ASSERT_NEAR(fused.weight.grad.at(i), plain.weight.grad.at(i), 1e-5);
+  for (int64_t i = 0; i < fused.weight().grad.size(); ++i)
+    ASSERT_NEAR(fused.weight().grad.at(i), plain.weight().grad.at(i), 1e-5);
 }
 
 TEST(NnOps, DropoutIsInvertedAndSeeded) {
@@ -352,8 +355,8 @@ TEST(NnLayers, InitNamesAndShapes) {
   EXPECT_NEAR(std::sqrt(v / lin.weight.value.size()), 0.02, 0.001);
   EXPECT_EQ(lin.bias.value.flat().norm(), 0.0f);
   Conv2d conv(32, 32, 3, 1, rng);
-  EXPECT_LE(conv.weight.value.flat().cwiseAbs().maxCoeff(), 1.0f / std::sqrt(288.0f));
-  EXPECT_EQ(conv.weight.shape, (std::vector<int64_t>{32, 32, 3, 3}));
+  EXPECT_LE(conv.weight().value.flat().cwiseAbs().maxCoeff(), 1.0f / std::sqrt(288.0f));
+  EXPECT_EQ(conv.weight().shape, (std::vector<int64_t>{32, 32, 3, 3}));
   Mlp q({518, {512, 512}, 101, Act::kNone, 0.01f, true}, rng);
   ParameterSet ps = q.Parameters("q.");
   std::vector<std::string> names;
