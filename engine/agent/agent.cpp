@@ -169,17 +169,14 @@ int Agent::Threads() const { return cfg_.threads > 0 ? cfg_.threads : GlobalThre
 void Agent::DepthToCodes(const float* d, int n, uint16_t* codes) const {
   const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
   const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
-  for (size_t i = 0; i < m; ++i) {
-    codes[i] = DepthCode(d[i], lo, inv);
-  }
+  for (size_t i = 0; i < m; ++i) codes[i] = DepthCode(d[i], lo, inv);
 }
 
 void Agent::DepthToInput(const float* d, int n, float* input) const {
   const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
   const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
-  for (size_t i = 0; i < m; ++i) {
+  for (size_t i = 0; i < m; ++i)
     input[i] = float(DepthCode(d[i], lo, inv)) * (1.0f / 65535.0f) - 0.5f;
-  }
 }
 
 void Agent::CheckObs(const char* fname, const float* depth, const float* prop, int n) const {

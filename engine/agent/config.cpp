@@ -103,10 +103,7 @@ void AgentConfig::ApplyPreset(const std::string& name) {
     // the paper's 96 x 96 depth image, standardised proprioception, behaviour cloning of prior
     // data through the encoder, and the policy prior acting (no MPPI) in training and
     // evaluation.
-    enc_dim = 256;
-    mlp_dim = 384;
-    latent_dim = 128;
-    num_q = 2;
+    ApplyPreset("1M");
     obs_norm = true;
     bc_coef = 1.0f;
     bc_encoder = true;

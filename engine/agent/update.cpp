@@ -96,20 +96,19 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   WorldModel::Concat(z_next_, a_td_, &tq_cache_[0].Input(n, L + A));
   const nn::TwoHotSpec th = wm_.two_hot();
   td_y_.resize(n, 1);
-  std::vector<float>& qmin = qmin_;
-  qmin.resize(n);
+  qmin_.resize(n);
   q_vals_.resize(n);
   for (int h = 0; h < 2; ++h) {
     const bool use_mask = nz.mask_td[h].size() > 0;
     tq_cache_[0].ext_mask = use_mask ? &nz.mask_td[h] : nullptr;
     const Mat& logits = wm_.target_q(nz.td_pair[h]).Forward(tq_cache_[0], use_mask);
-    nn::DecodeRows(th, logits.data(), n, h == 0 ? qmin.data() : q_vals_.data());
+    nn::DecodeRows(th, logits.data(), n, h == 0 ? qmin_.data() : q_vals_.data());
     if (h == 1)
-      for (int r = 0; r < n; ++r) qmin[r] = std::min(qmin[r], q_vals_[r]);
+      for (int r = 0; r < n; ++r) qmin_[r] = std::min(qmin_[r], q_vals_[r]);
   }
   for (int r = 0; r < n; ++r) {
     const float cont = cfg_.episodic ? 1.0f - b.term[r] : 1.0f;
-    td_y_(r, 0) = b.reward[r] + cfg_.discount * cont * qmin[r];
+    td_y_(r, 0) = b.reward[r] + cfg_.discount * cont * qmin_[r];
   }
 }
 

@@ -30,16 +30,15 @@ WorldModel::WorldModel(const AgentConfig& cfg) : cfg_(cfg) {
                {{feat_, E, true, Act::kMish}, {E, L, true, Act::kSimNorm}}, g, 1);
   enc_size_ = model_.params().back().offset + model_.params().back().size;
   dyn_.Create(&model_, "dynamics.", Head(L + A, M, L, true, Act::kSimNorm), g);
-  rew_.Create(&model_, "reward.", Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
+  const std::vector<nn::LayerSpec> bins = Head(L + A, M, cfg_.num_bins, false, Act::kNone);
+  rew_.Create(&model_, "reward.", bins, g);
   if (cfg_.episodic) term_.Create(&model_, "termination.", Head(L, M, 1, false, Act::kNone), g);
   q_offset_ = model_.size();  // next offset (a multiple of 16): the first Q parameter
   q_.resize(cfg_.num_q);
   tq_.resize(cfg_.num_q);
   for (int k = 0; k < cfg_.num_q; ++k) {
-    q_[k].Create(&model_, "q." + std::to_string(k) + ".",
-                 Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
-    tq_[k].Create(&target_, "target_q." + std::to_string(k) + ".",
-                  Head(L + A, M, cfg_.num_bins, false, Act::kNone), g);
+    q_[k].Create(&model_, "q." + std::to_string(k) + ".", bins, g);
+    tq_[k].Create(&target_, "target_q." + std::to_string(k) + ".", bins, g);
   }
   pi_.Create(&policy_, "pi.", Head(L, M, 2 * A, false, Act::kNone), g);
   model_.Allocate();

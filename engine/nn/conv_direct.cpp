@@ -89,29 +89,21 @@ void ForwardImage(const ConvGeom& g, const float* in, const float* wt, const flo
     // 32 channels: up to 12 pixels x 2 vectors = 24 accumulators. The block width is chosen
     // per layer to cover a row with the least work (ceil(ho / P) blocks of P + ~2 pixels of
     // fixed cost each); every pixel gets the same arithmetic whatever P is.
+    using Rows = void (*)(const ConvGeom&, const float*, const float*, const float*, bool, float*);
     constexpr int kP[] = {12, 10, 8, 7, 6};
-    int best = 6;
+    constexpr Rows kRows[] = {ForwardRows<V, 12>, ForwardRows<V, 10>, ForwardRows<V, 8>,
+                              ForwardRows<V, 7>, ForwardRows<V, 6>};
+    int best = 4;  // 6 pixels when the row is narrower than every block
     long best_cost = 1L << 30;
-    for (int p : kP) {
-      if (p > g.ho) continue;
-      const long cost = long((g.ho + p - 1) / p) * (p + 2);
+    for (int i = 0; i < 5; ++i) {
+      if (kP[i] > g.ho) continue;
+      const long cost = long((g.ho + kP[i] - 1) / kP[i]) * (kP[i] + 2);
       if (cost < best_cost) {
         best_cost = cost;
-        best = p;
+        best = i;
       }
     }
-    switch (best) {
-      case 12:
-        return ForwardRows<V, 12>(g, in, wt, bias, relu, out);
-      case 10:
-        return ForwardRows<V, 10>(g, in, wt, bias, relu, out);
-      case 8:
-        return ForwardRows<V, 8>(g, in, wt, bias, relu, out);
-      case 7:
-        return ForwardRows<V, 7>(g, in, wt, bias, relu, out);
-      default:
-        return ForwardRows<V, 6>(g, in, wt, bias, relu, out);
-    }
+    kRows[best](g, in, wt, bias, relu, out);
   } else {
     ForwardRows<V, BlockPixels<V>()>(g, in, wt, bias, relu, out);
   }

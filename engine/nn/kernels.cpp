@@ -14,13 +14,14 @@ using Seg = Eigen::Map<Eigen::ArrayXf>;
 using CSeg = Eigen::Map<const Eigen::ArrayXf>;
 using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-int64_t GroupOf(const NormAct& k) {
-  const int64_t g = k.group == 0 ? k.cols : k.group;
-  IWM_CHECK(g > 0 && k.cols % g == 0, "nn.layer_norm: ", k.cols,
+}  // namespace
+
+int64_t GroupSize(int64_t cols, int64_t group, const char* name) {
+  const int64_t g = group == 0 ? cols : group;
+  IWM_CHECK(g > 0 && cols % g == 0, "nn.", name, ": ", cols,
             " columns do not split into groups of ", g, " (expected a divisor)");
   return g;
 }
-}  // namespace
 
 // Rows are independent, so splitting them over threads does not change any result. Bias and
 // mask are applied in the same pass as the statistics (the same float operations as separate
@@ -28,7 +29,7 @@ int64_t GroupOf(const NormAct& k) {
 void NormActForward(const NormAct& k, const float* h, float* xhat, const float* bias,
                     const float* mask, float* rstd, float* u, float* e, float* y) {
   IWM_CHECK(k.act != Act::kTanh, "nn: tanh is not a fused LayerNorm activation");
-  const int64_t g = GroupOf(k), ng = k.cols / g, cols = k.cols;
+  const int64_t g = GroupSize(k.cols, k.group, "layer_norm"), ng = k.cols / g, cols = k.cols;
   IWM_CHECK(k.act != Act::kSimNorm || (k.simnorm_group > 0 && g % k.simnorm_group == 0),
             "nn.simnorm: ", g, " columns do not split into groups of ", k.simnorm_group,
             " (expected a divisor)");
@@ -63,7 +64,8 @@ void NormActForward(const NormAct& k, const float* h, float* xhat, const float* 
 
 void NormActBackward(const NormAct& k, float* d, const float* y, const float* u, const float* e,
                      const float* xhat, const float* rstd, float* dgamma, float* dbeta) {
-  const int64_t g = GroupOf(k), ng = k.cols / g, cols = k.cols, n = k.rows * cols;
+  const int64_t g = GroupSize(k.cols, k.group, "layer_norm"), ng = k.cols / g, cols = k.cols,
+                n = k.rows * cols;
   if (k.act == Act::kMish) {
     MishBackwardMul(u, e, d, n);
   } else if (k.act == Act::kRelu) {

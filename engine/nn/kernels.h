@@ -22,6 +22,10 @@ namespace iwm::nn {
 
 enum class Act { kNone, kMish, kRelu, kTanh, kSimNorm };
 
+// The size of `group`-column groups of a row of cols (0: the whole row), checked to divide
+// it ("nn.<name>: ... (expected a divisor)").
+int64_t GroupSize(int64_t cols, int64_t group, const char* name);
+
 // ---- LayerNorm + affine + activation ----
 // Inputs of NormActForward / NormActBackward. Pointers to rows x cols buffers unless said.
 struct NormAct {

@@ -22,13 +22,6 @@ using detail::TapeOf;
 using Seg = Eigen::Map<Eigen::ArrayXf>;
 using CSeg = Eigen::Map<const Eigen::ArrayXf>;
 
-int64_t GroupOf(const Tensor& x, int64_t group, const char* name) {
-  if (group == 0) group = x.cols();
-  IWM_CHECK(group > 0 && x.cols() % group == 0, "nn.", name, ": ", x.cols(),
-            " columns do not split into groups of ", group, " (expected a divisor)");
-  return group;
-}
-
 // ---- layer norm + activation: aux[0] = xhat, aux[1] = rstd [rows, groups]; Mish layers
 // keep u and e in scratch[0], scratch[1]; scratch[2] is the backward's dh ----
 NormAct NormActOf(const Tape& t, const Node& n) {
@@ -104,7 +97,7 @@ void LogSoftmaxBackward(Tape& t, Node& n) {
 Var SoftmaxImpl(const char* name, Var x, int64_t group, bool log) {
   Tape& t = TapeOf(x, name);
   const Tensor& xv = x.value();
-  const int64_t g = GroupOf(xv, group, name);
+  const int64_t g = GroupSize(xv.cols(), group, name);
   Node& n = t.NewNode(name, log ? LogSoftmaxBackward : SoftmaxBackward, {x});
   n.i[0] = g;
   n.value.Resize(xv.rows(), xv.cols());
@@ -184,7 +177,7 @@ void DropoutBackward(Tape& t, Node& n) { AccumFlat(t, n, 0, Flat(n.grad) * Flat(
 Var NormActOp(Var x, Var gamma, Var beta, Act act, int64_t group, float eps) {
   Tape& t = TapeOf(x, "layer_norm");
   const Tensor& xv = x.value();
-  const int64_t g = GroupOf(xv, group, "layer_norm");
+  const int64_t g = GroupSize(xv.cols(), group, "layer_norm");
   IWM_CHECK(gamma.valid() == beta.valid(), "nn.layer_norm: give both gamma and beta, or neither");
   IWM_CHECK(act != Act::kTanh, "nn.layer_norm: tanh is not a fused activation (apply nn.tanh)");
   if (gamma.valid()) {

@@ -56,10 +56,9 @@ void Tape::CheckVar(Var v, const char* fname) const {
 }
 
 Var Tape::Input(const Tensor& t, bool requires_grad) {
-  Node& n = NewNode("input", nullptr, nullptr, 0);
-  n.value.CopyFrom(t);
-  n.requires_grad = grad_enabled_ && requires_grad;
-  return VarOf(n);
+  const Var v = Input(t.rows(), t.cols(), requires_grad);
+  node(v.id).value.CopyFrom(t);
+  return v;
 }
 
 Var Tape::Input(int64_t rows, int64_t cols, bool requires_grad) {

@@ -1,5 +1,6 @@
 #include "nn/tensor.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -125,10 +126,7 @@ void Tensor::SetZero() {
   if (size() > 0) std::memset(data(), 0, size() * sizeof(float));
 }
 
-void Tensor::Fill(float v) {
-  float* p = data();
-  for (int64_t i = 0, n = size(); i < n; ++i) p[i] = v;
-}
+void Tensor::Fill(float v) { std::fill(data(), data() + size(), v); }
 
 void Tensor::CopyFrom(const Tensor& other) {
   Resize(other.rows_, other.cols_);
@@ -139,11 +137,7 @@ void Tensor::CopyFrom(const Tensor& other) {
 }
 
 bool Tensor::AllFinite() const {
-  const float* p = data();
-  for (int64_t i = 0, n = size(); i < n; ++i) {
-    if (!std::isfinite(p[i])) return false;
-  }
-  return true;
+  return std::all_of(data(), data() + size(), [](float x) { return std::isfinite(x); });
 }
 
 std::string Tensor::ShapeString() const {

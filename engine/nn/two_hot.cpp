@@ -13,12 +13,8 @@ void TwoHotIndex(const TwoHotSpec& s, float x, int* k, float* w) {
   const float pos = (y - s.vmin) / s.BinSize();
   int kk = static_cast<int>(std::floor(pos));
   float ww = pos - static_cast<float>(kk);
-  if (kk >= s.num_bins - 1) {
-    kk = s.num_bins - 1;
-    ww = 0.0f;
-  }
-  if (kk < 0) {
-    kk = 0;
+  if (kk < 0 || kk >= s.num_bins - 1) {  // at or past an end: all weight on the end bin
+    kk = std::clamp(kk, 0, s.num_bins - 1);
     ww = 0.0f;
   }
   *k = kk;
