@@ -88,6 +88,12 @@ T.case("layers, parameters and checkpoints", function()
   local conv = nn.conv2d{in_channels = 1, out_channels = 2, kernel = 3, stride = 2, act = "relu"}
   local out = conv(nn.tensor{rows = 1, cols = 25, image = {1, 5, 5}})
   T.eq(select(2, out:shape()), 8)
+  -- One layer serves any image size; a bad one is a named error.
+  T.eq({conv(nn.tensor{rows = 2, cols = 49, image = {1, 7, 7}}):shape()}, {2, 18, 2, 3, 3})
+  T.fails(function() conv(nn.tensor{rows = 1, cols = 4, image = {1, 2, 2}}) end,
+          "nn.conv2d: image 2x2 is smaller than the kernel 3")
+  T.fails(function() conv(nn.tensor{rows = 1, cols = 50, image = {2, 5, 5}}) end,
+          "expected an image batch with 1 channels")
 end)
 
 T.case("bad input gives named errors", function()

@@ -128,5 +128,38 @@ TEST(NnConv, OpMatchesNaiveLoopOnEveryKernelPath) {
   }
 }
 
+// One Conv2d layer on two image sizes in one recording: each node keeps its input size, so the
+// first node's backward, run after the second's forward, works on its own geometry again; the
+// weight and bias gradients are the sums of the two taken apart.
+TEST(NnConv, OneLayerServesTwoImageSizesOnOneTape) {
+  Rng init(3), rng(4);
+  Conv2d conv(16, 16, 5, 2, init, Act::kRelu);
+  Tensor a = Tensor::Image(3, 16, 25, 25), b = Tensor::Image(2, 16, 13, 13);
+  for (Tensor* x : {&a, &b})
+    for (int64_t i = 0; i < x->size(); ++i) x->at(i) = rng.NormalF();
+  auto grads = [&](bool use_a, bool use_b) {
+    conv.weight().grad.SetZero();
+    conv.bias().grad.SetZero();
+    Tape t;
+    Var loss;
+    if (use_a) loss = Sum(Square(conv.Forward(t.Input(a))));
+    if (use_b) {
+      Var lb = Sum(Square(conv.Forward(t.Input(b))));
+      loss = use_a ? Add(loss, lb) : lb;
+    }
+    t.Backward(loss);
+    std::vector<float> g = conv.weight().grad.ToVector(), gb = conv.bias().grad.ToVector();
+    g.insert(g.end(), gb.begin(), gb.end());
+    return g;
+  };
+  const std::vector<float> ga = grads(true, false), gb = grads(false, true),
+                           both = grads(true, true);
+  float scale = 0.0f;
+  for (float v : both) scale = std::max(scale, std::fabs(v));
+  ASSERT_GT(scale, 0.0f);
+  for (size_t i = 0; i < both.size(); ++i)
+    ASSERT_NEAR(both[i], ga[i] + gb[i], 1e-5f * scale) << "gradient element " << i;
+}
+
 }  // namespace
 }  // namespace iwm::nn
