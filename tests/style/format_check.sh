@@ -26,11 +26,26 @@ if [ "${#files[@]}" -eq 0 ]; then
   echo "format_check.sh: no C++ files to check"
   exit 0
 fi
+# A file fails only on a formatting difference (clang-format's -Wclang-format-violations); a
+# run of clang-format that fails otherwise (killed, out of resources: seen once under a full
+# ctest -j2) is retried once, then reported as what it is.
+err="$(mktemp)"
+trap 'rm -f "$err"' EXIT
 bad=()
+broken=()
 for f in "${files[@]}"; do
   [ -f "$f" ] || continue
-  if ! "$fmt" --style=file --dry-run --Werror "$f" > /dev/null 2>&1; then bad+=("$f"); fi
+  for attempt in 1 2; do
+    if "$fmt" --style=file --dry-run --Werror "$f" > /dev/null 2> "$err"; then break; fi
+    if grep -q 'clang-format-violations' "$err"; then bad+=("$f"); break; fi
+    if [ "$attempt" -eq 2 ]; then broken+=("$f: $(head -c 300 "$err")"); fi
+  done
 done
+if [ "${#broken[@]}" -gt 0 ]; then
+  echo "format_check.sh: clang-format itself failed (not a formatting difference) on:"
+  printf '  %s\n' "${broken[@]}"
+  exit 1
+fi
 if [ "${#bad[@]}" -gt 0 ]; then
   echo "format_check.sh: ${#bad[@]} of ${#files[@]} files differ from .clang-format ($("$fmt" --version)):"
   printf '  %s\n' "${bad[@]}"
