@@ -175,8 +175,7 @@ void Agent::DepthToCodes(const float* d, int n, uint16_t* codes) const {
 void Agent::DepthToInput(const float* d, int n, float* input) const {
   const size_t m = size_t(n) * cfg_.image_size * cfg_.image_size;
   const float lo = cfg_.depth_min_m, inv = 1.0f / (cfg_.depth_max_m - cfg_.depth_min_m);
-  for (size_t i = 0; i < m; ++i)
-    input[i] = float(DepthCode(d[i], lo, inv)) * (1.0f / 65535.0f) - 0.5f;
+  for (size_t i = 0; i < m; ++i) input[i] = DepthCodeToInput(DepthCode(d[i], lo, inv));
 }
 
 void Agent::CheckObs(const char* fname, const float* depth, const float* prop, int n) const {

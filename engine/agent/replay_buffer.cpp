@@ -102,7 +102,6 @@ void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b, int row0, int 
   b->action.resize(size_t(H) * B * A_);
   b->reward.resize(size_t(H) * B);
   b->term.resize(size_t(H) * B);
-  const float inv = 1.0f / 65535.0f;
   if (rows < 0) rows = B - row0;
   IWM_CHECK(row0 >= 0 && row0 + rows <= B, "ReplayBuffer::Sample: rows [", row0, ", ", row0 + rows,
             ") outside a batch of ", B);
@@ -115,7 +114,7 @@ void ReplayBuffer::Sample(int B, int H, Rng& rng, UpdateBatch* b, int row0, int 
       if (use_depth_) {
         const uint16_t* src = depth_.data() + size_t(s) * S2_;
         float* dst = b->depth.data() + row * S2_;
-        for (int k = 0; k < S2_; ++k) dst[k] = float(src[k]) * inv - 0.5f;
+        for (int k = 0; k < S2_; ++k) dst[k] = DepthCodeToInput(src[k]);
       }
       std::copy_n(prop_.data() + size_t(s) * P_, P_, b->prop.data() + row * P_);
       if (t >= 1) {

@@ -24,6 +24,9 @@
 
 namespace iwm::agent {
 
+// The network input of a stored depth code (acting and training both read depth through it).
+inline float DepthCodeToInput(uint16_t code) { return float(code) * (1.0f / 65535.0f) - 0.5f; }
+
 // An array whose pages are touched only when written (no value-initialisation), so a
 // 1M-entry buffer costs memory only as it fills.
 template <class T>
