@@ -41,6 +41,7 @@ void ConvStack::Create(ParamStore* store, const std::string& prefix, std::vector
 }
 
 void ConvStack::SetInput(int h, int w) {
+  if (!layer_.empty() && h == h_[0] && w == w_[0]) return;  // built for this size already
   const int L = int(specs_.size());
   h_.assign(L + 1, h);
   w_.assign(L + 1, w);
@@ -100,11 +101,13 @@ bool ConvStack::direct() const {
 
 void ConvStack::set_direct(bool d) {
   direct_ = d;
+  layer_.clear();  // rebuilt with the new kernel choice
   SetInput(h_[0], w_[0]);
 }
 
 void ConvStack::set_winograd(bool w) {
   winograd_ = w;
+  layer_.clear();  // rebuilt with the new kernel choice
   SetInput(h_[0], w_[0]);
 }
 
@@ -200,10 +203,13 @@ void ConvStack::Backward(ConvCache& cache, const Eigen::Ref<const Mat>& dy_in, b
       sc.d[L - 1].resize(kChunk * osz);
       sc.tmp.resize(feat_);
       for (int b = 0; b < cb; ++b) {
-        std::memcpy(sc.tmp.data(), dy_in.row(b0 + b).data(), sizeof(float) * feat_);
-        if (simnorm_ > 0)
+        const float* g = dy_in.row(b0 + b).data();
+        if (simnorm_ > 0) {  // on a copy: dy belongs to the caller
+          std::memcpy(sc.tmp.data(), g, sizeof(float) * feat_);
           SoftmaxGroupsBackward(cache.out.row(b0 + b).data(), sc.tmp.data(), feat_, simnorm_);
-        ChwToHwc(sc.tmp.data(), co, ohw, sc.d[L - 1].data() + b * osz);
+          g = sc.tmp.data();
+        }
+        ChwToHwc(g, co, ohw, sc.d[L - 1].data() + b * osz);
       }
       if (specs_[L - 1].relu)
         ReluGradMask(cache.act[L - 1].data() + b0 * osz, cb * osz, sc.d[L - 1].data());

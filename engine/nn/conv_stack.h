@@ -43,7 +43,7 @@ class ConvStack {
   void Create(ParamStore* store, const std::string& prefix, std::vector<ConvSpec> layers, int h,
               int w, int simnorm_dim, int group);
   void Init(Rng& rng);  // PyTorch default: U(+-1/sqrt(fan_in)) for weight and bias
-  // A new input image size (the parameters do not depend on it).
+  // A new input image size (the parameters do not depend on it); the same size is a no-op.
   void SetInput(int h, int w);
   int in_dim() const { return specs_[0].ci * h_[0] * w_[0]; }
   int out_dim() const { return feat_; }

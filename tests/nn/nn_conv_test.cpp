@@ -124,7 +124,7 @@ TEST(NnConv, OpMatchesNaiveLoopOnEveryKernelPath) {
     ExpectClose(ref.y, y.value(), name + " forward");
     ExpectClose(ref.dx, t.Grad(xv), name + " input gradient");
     ExpectClose(ref.dw, w.grad, name + " weight gradient");
-    if (cs.bias) ExpectClose(ref.db, b.grad, name + " bias gradient");
+    ExpectClose(ref.db, b.grad, name + " bias gradient");  // the layer always has one
   }
 }
 
