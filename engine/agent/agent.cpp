@@ -27,6 +27,7 @@ Agent::Agent(const AgentConfig& cfg)
   updater_ = std::make_unique<Updater>(*wm_);
   planner_ = MakePlanner(cfg_.planner, *wm_, cfg_);
   policy_ = MakePlanner("policy", *wm_, cfg_);
+  enc_tape_.SetGradEnabled(false);
   buffer_ = std::make_unique<ReplayBuffer>(cfg_.buffer_capacity, cfg_.image_size, cfg_.use_depth,
                                            cfg_.prop_dim, cfg_.action_dim);
   prop_mean_.assign(cfg_.prop_dim, 0.0);
@@ -195,18 +196,16 @@ void Agent::CheckObs(const char* fname, const float* depth, const float* prop, i
 void Agent::Encode(const float* depth, const float* prop, int n, Mat* z) {
   CheckObs("agent.model:encode", depth, prop, n);
   ThreadScope ts(Threads());
-  const float* in = nullptr;
+  nn::Tape& t = enc_tape_;  // grad-disabled: the inference path, no allocation once warm
+  t.Reset();
+  nn::Var img;
   if (cfg_.use_depth) {
-    input_.resize(size_t(n) * cfg_.image_size * cfg_.image_size);
-    DepthToInput(depth, n, input_.data());
-    in = input_.data();
+    img = t.Input(n, cfg_.image_size * cfg_.image_size);
+    DepthToInput(depth, n, t.MutableValue(img).data());
   }
-  if (cfg_.obs_norm) {
-    prop_in_.resize(size_t(n) * cfg_.prop_dim);
-    PropToInput(prop, n, prop_in_.data());
-    prop = prop_in_.data();
-  }
-  wm_->Encode(in, prop, n, z, &enc_, false);
+  const nn::Var q = t.Input(n, cfg_.prop_dim);
+  PropToInput(prop, n, t.MutableValue(q).data());
+  *z = wm_->Encode(img, q).value().map();
 }
 
 void Agent::Act(const float* depth, const float* prop, int n, bool eval, float* out,

@@ -127,8 +127,7 @@ class Agent {
   std::vector<uint8_t> t0_;  // per env: the next Act starts an episode
   // scratch
   std::vector<uint16_t> codes_;
-  std::vector<float> input_, prop_in_;
-  EncCache enc_;
+  nn::Tape enc_tape_;  // Encode's inference recording
   Mat z_;
   UpdateBatch batch_;
   UpdateNoise noise_;

@@ -79,21 +79,30 @@ float Updater::ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, fl
   return norm;
 }
 
+// The shift-augmented depth images of the time slices [t0, t0 + steps) on tape_ (an invalid
+// Var when blind).
+nn::Var Updater::Depth(const UpdateBatch& b, const UpdateNoise& nz, int t0, int steps) {
+  if (!cfg_.use_depth) return {};
+  const int B = cfg_.batch_size, S = cfg_.image_size, n = steps * B;
+  const nn::Var img = tape_.Input(n, S * S);
+  nn::ShiftImages(b.depth.data() + size_t(t0) * B * S * S, n, 1, S, S,
+                  nz.shift.empty() ? nullptr : nz.shift.data() + size_t(t0) * B * 2, cfg_.shift_pad,
+                  tape_.MutableValue(img).data());
+  return img;
+}
+
+// The step's recording starts here: sg[enc(o_{t+1})] on tape_ without gradient (the
+// consistency loss reads it there), then the TD targets from the target Q pair's minimum.
 void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim, L = cfg_.latent_dim;
-  const int S = cfg_.image_size, S2 = S * S, P = cfg_.prop_dim, n = H * B;
-  const float* depth = nullptr;
-  if (cfg_.use_depth) {
-    shifted_.resize(size_t(n) * S2);
-    nn::ShiftImages(b.depth.data() + size_t(B) * S2, n, 1, S, S,
-                    nz.shift.empty() ? nullptr : nz.shift.data() + size_t(B) * 2, cfg_.shift_pad,
-                    shifted_.data());
-    depth = shifted_.data();
-  }
-  wm_.Encode(depth, b.prop.data() + size_t(B) * P, n, &z_next_, &enc_target_, false);
-  pi_cache_.Input(n, L) = z_next_;
+  const int P = cfg_.prop_dim, n = H * B;
+  tape_.Reset();
+  tape_.SetGradEnabled(false);
+  z_next_ = wm_.Encode(Depth(b, nz, 1, H), Data(tape_, b.prop.data() + size_t(B) * P, n, P));
+  tape_.SetGradEnabled(true);
+  const Mat& z_next = pi_cache_.Input(n, L) = z_next_.value().map();
   wm_.PolicySample(wm_.pi().Forward(pi_cache_), nz.eps_td.data(), &a_td_, nullptr);
-  WorldModel::Concat(z_next_, a_td_, &tq_cache_[0].Input(n, L + A));
+  WorldModel::Concat(z_next, a_td_, &tq_cache_[0].Input(n, L + A));
   const nn::TwoHotSpec th = wm_.two_hot();
   td_y_.resize(n, 1);
   qmin_.resize(n);
@@ -120,14 +129,7 @@ void Updater::TdTargets(const UpdateBatch& b, const UpdateNoise& nz) {
 // x_t = [z_t, a_t], t = 0..H-1, stacked time-major.
 void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
   const int H = cfg_.horizon, B = cfg_.batch_size, A = cfg_.action_dim;
-  const int S = cfg_.image_size, S2 = S * S;
-  nn::Var img;
-  if (cfg_.use_depth) {
-    img = tape_.Input(B, S2);
-    nn::ShiftImages(b.depth.data(), B, 1, S, S, nz.shift.empty() ? nullptr : nz.shift.data(),
-                    cfg_.shift_pad, tape_.MutableValue(img).data());
-  }
-  z_[0] = wm_.Encode(img, Data(tape_, b.prop.data(), B, cfg_.prop_dim));
+  z_[0] = wm_.Encode(Depth(b, nz, 0, 1), Data(tape_, b.prop.data(), B, cfg_.prop_dim));
   for (int t = 0; t < H; ++t) {
     x_[t] = nn::Concat({z_[t], Data(tape_, b.action.data() + size_t(t) * B * A, B, A)});
     z_[t + 1] = nn::MlpBlockOp(wm_.dynamics(), x_[t], true);
@@ -137,11 +139,11 @@ void Updater::RollOutLatents(const UpdateBatch& b, const UpdateNoise& nz) {
 
 // Consistency: (1/H) sum_t rho^t mean (z_{t+1} - sg[enc(o_{t+1})])^2.
 nn::Var Updater::ConsistencyLoss() {
-  const int H = cfg_.horizon, B = cfg_.batch_size, L = cfg_.latent_dim;
+  const int H = cfg_.horizon, B = cfg_.batch_size;
   nn::Var loss;
   float rho_t = 1.0f;
   for (int t = 0; t < H; ++t, rho_t *= cfg_.rho) {
-    nn::Var term = nn::Mse(z_[t + 1], Data(tape_, z_next_.data() + size_t(t) * B * L, B, L));
+    nn::Var term = nn::Mse(z_[t + 1], nn::SliceRows(z_next_, int64_t(t) * B, B));
     term = nn::Scale(term, rho_t / float(H));
     loss = t == 0 ? term : nn::Add(loss, term);
   }
@@ -201,7 +203,6 @@ nn::Var Updater::BcEncoderLoss(const UpdateBatch& b) {
 // backward pass of the tape.
 void Updater::ModelLosses(const UpdateBatch& b, const UpdateNoise& nz, UpdateStats* s) {
   const int H = cfg_.horizon, B = cfg_.batch_size;
-  tape_.Reset();
   rho_rows_ = RhoRows(tape_, H, B, cfg_.rho);
   RollOutLatents(b, nz);
   const nn::Var cons = ConsistencyLoss(), rew = RewardLoss(b), val = ValueLoss(nz);

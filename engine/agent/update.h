@@ -85,6 +85,7 @@ class Updater {
 
  private:
   float ClipAndStep(ParamStore& store, nn::AdamMoments& st, float eps, float lr_group1);
+  nn::Var Depth(const UpdateBatch& b, const UpdateNoise& nz, int t0, int steps);
   void TdTargets(const UpdateBatch& b, const UpdateNoise& nz);
   // The model step on tape_, one function per loss of tdmpc2.md section 4 (update.cpp), each
   // returning its loss as a node of the tape; ModelLosses sums them and runs the backward.
@@ -107,12 +108,10 @@ class Updater {
   GradientReducer* reducer_ = nullptr;
   std::vector<float> last_model_grad_, last_pi_grad_;
   // scratch
-  std::vector<float> shifted_;
-  EncCache enc_target_;
-  Mat z_next_;                            // H*B x L, sg[enc(o_{t+1})]
-  nn::Tape tape_;                         // the model step (reused: no allocation once warm)
-  std::vector<nn::Var> z_, x_;            // z_t (t = 0..H) and x_t = [z_t, a_t] (t < H) on tape_
-  nn::Var heads_in_, rho_rows_;           // the x_t stacked (H*B rows); rho^t / (H B) per row
+  nn::Tape tape_;                // the model step (reused: no allocation once warm)
+  nn::Var z_next_;               // H*B x L, sg[enc(o_{t+1})], recorded on tape_ without gradient
+  std::vector<nn::Var> z_, x_;   // z_t (t = 0..H) and x_t = [z_t, a_t] (t < H) on tape_
+  nn::Var heads_in_, rho_rows_;  // the x_t stacked (H*B rows); rho^t / (H B) per row
   MlpBlockCache pi_cache_, tq_cache_[2];  // TD targets
   nn::Tape pi_tape_;                      // the policy step (reused)
   std::vector<nn::AdamSpan> spans_;       // ClipAndStep's view of a store

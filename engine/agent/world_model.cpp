@@ -70,23 +70,6 @@ int64_t WorldModel::EncoderMacs() const {
   return (cfg_.use_depth ? depth_.Macs() : 0) + prop_.Macs() + fuse_.Macs();
 }
 
-void WorldModel::Encode(const float* depth, const float* prop, int n, Mat* z, EncCache* c,
-                        bool keep) {
-  Mat& pin = c->prop.Input(n, cfg_.prop_dim);
-  std::copy(prop, prop + size_t(n) * cfg_.prop_dim, pin.data());
-  const Mat& pf = prop_.Forward(c->prop);
-  Mat& s = c->fuse.Input(n, feat_);
-  if (cfg_.use_depth) {
-    IWM_CHECK(depth != nullptr, "WorldModel: depth input missing for a depth model");
-    c->depth_feat.resize(n, feat_);
-    depth_.Forward(depth, n, c->depth_feat.data(), keep ? &c->conv : nullptr);
-    s.noalias() = c->depth_feat + pf;
-  } else {
-    s = pf;
-  }
-  *z = fuse_.Forward(c->fuse);
-}
-
 nn::Var WorldModel::Encode(nn::Var depth, nn::Var prop) {
   IWM_CHECK(depth.valid() == cfg_.use_depth, "WorldModel: depth input ",
             depth.valid() ? "given to a blind model" : "missing for a depth model");
@@ -114,10 +97,8 @@ WorldModel::Rollout WorldModel::RollOut(const Mat& z0, const std::vector<Mat>& a
     const Mat& a = actions[t];
     IWM_CHECK(a.rows() == n && a.cols() == A, "agent.model:rollout: actions[", t + 1, "] is ",
               a.rows(), " x ", a.cols(), " (expected ", n, " x ", A, ")");
-    Mat& x = dc.Input(n, L + A);
-    x.leftCols(L) = r.latents.back();
-    x.rightCols(A) = a;
-    rc.Input(n, L + A) = x;
+    Concat(r.latents.back(), a, &dc.Input(n, L + A));
+    rc.Input(n, L + A) = dc.a[0];
     const Mat& logits = rew_.Forward(rc);
     std::vector<float> rew(n);
     nn::DecodeRows(two_hot(), logits.data(), n, rew.data());

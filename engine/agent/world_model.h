@@ -29,12 +29,6 @@ using nn::MlpBlockCache;
 using nn::ParamStore;
 using nn::ThreadScope;
 
-struct EncCache {
-  nn::ConvCache conv;
-  Mat depth_feat;
-  MlpBlockCache prop, fuse;
-};
-
 class WorldModel {
  public:
   explicit WorldModel(const AgentConfig& cfg);
@@ -51,14 +45,11 @@ class WorldModel {
   int64_t NumLearnable() const;  // model + policy parameters (without alignment padding)
   int64_t EncoderMacs() const;   // per observation
 
-  // Encoder. depth: n x image_size^2 in network range (already shifted), may be null when
-  // blind; prop: n x prop_dim. With keep_for_backward the activations are kept in the cache
-  // for the blocks' own Backward calls.
-  void Encode(const float* depth, const float* prop, int n, Mat* z, EncCache* cache,
-              bool keep_for_backward);
-  // The same encoder on a tape (the model step's path, agent/update.cpp): depth (n x
-  // image_size^2 images in network range; an invalid Var when blind) and prop (n x prop_dim)
-  // -> z (n x latent); Tape::Backward adds into every encoder parameter's gradient.
+  // The encoder on a tape: depth (n x image_size^2 images in network range, already
+  // shifted; an invalid Var when blind) and prop (n x prop_dim) -> z (n x latent). On a
+  // grad-enabled tape (the model step, agent/update.cpp) Tape::Backward adds into every
+  // encoder parameter's gradient; on a grad-disabled one it is the inference path (acting,
+  // the TD targets' sg[enc(o_{t+1})]).
   nn::Var Encode(nn::Var depth, nn::Var prop);
 
   // Policy read-out: out is n x 2A from pi; eps n x A. Writes a = tanh(mu + sigma*eps)

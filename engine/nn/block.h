@@ -33,9 +33,7 @@ class Rng;
 
 namespace iwm::nn {
 
-using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using Vec = Eigen::VectorXf;
-using MatMap = Eigen::Map<Mat>;
 using VecMap = Eigen::Map<Vec>;
 // 64-byte aligned storage: Eigen reductions over a Map peel to the first aligned element, so
 // unaligned buffers would make results depend on heap addresses (and break bitwise resume).

@@ -17,9 +17,10 @@
 
 namespace iwm::nn {
 
-using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using MatMap = Eigen::Map<Matrix>;
-using ConstMatMap = Eigen::Map<const Matrix>;
+// The row-major float32 matrix of every network buffer (tensors, block activations).
+using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using MatMap = Eigen::Map<Mat>;
+using ConstMatMap = Eigen::Map<const Mat>;
 
 // Frees a Tensor's storage unless the Tensor is a view.
 struct TensorFree {

@@ -90,11 +90,14 @@ TEST(AgentExtraHead, TapeGradientsMatchFiniteDifferencesAndTheBlocks) {
   const std::vector<float> g_model(wm.model().grads().begin(), wm.model().grads().end());
   wm.model().ZeroGrad();
   store.ZeroGrad();
-  EncCache enc;
-  Mat z, dz;
-  wm.Encode(depth.data(), prop.data(), n, &z, &enc, true);
-  MlpBlockCache hc;
-  hc.Input(n, L) = z;
+  // The encoder z = fuse(depth(x) + prop(q)), its activations kept for the backward.
+  iwm::nn::ConvCache conv;
+  MlpBlockCache pc, fc, hc;
+  Mat feat(n, wm.feat()), dz;
+  wm.depth().Forward(depth.data(), n, feat.data(), &conv);
+  pc.Input(n, 5) = Eigen::Map<const Mat>(prop.data(), n, 5);
+  fc.Input(n, wm.feat()) = feat + wm.prop().Forward(pc);
+  hc.Input(n, L) = wm.fuse().Forward(fc);
   const Mat& y = head.Forward(hc);
   Mat dy(n, 1);
   double hand_loss = 0;
@@ -105,9 +108,9 @@ TEST(AgentExtraHead, TapeGradientsMatchFiniteDifferencesAndTheBlocks) {
   EXPECT_NEAR(hand_loss, loss, 1e-6 * loss);
   head.Backward(hc, dy, true, &dz);
   Mat ds;
-  wm.fuse().Backward(enc.fuse, dz, true, &ds);
-  wm.prop().Backward(enc.prop, ds, true, nullptr);
-  wm.depth().Backward(enc.conv, ds);
+  wm.fuse().Backward(fc, dz, true, &ds);
+  wm.prop().Backward(pc, ds, true, nullptr);
+  wm.depth().Backward(conv, ds);
   for (size_t i = 0; i < g_head.size(); ++i) ASSERT_EQ(store.grads()[i], g_head[i]) << i;
   for (size_t i = 0; i < g_model.size(); ++i) ASSERT_EQ(wm.model().grads()[i], g_model[i]) << i;
 }

@@ -78,21 +78,24 @@ TEST(AgentModel, GradientsMatchFiniteDifferences) {
   for (auto& v : prop) v = rng.NormalF();
   Mat w(n, 16);
   for (int i = 0; i < w.size(); ++i) w.data()[i] = rng.NormalF();
-  auto loss = [&]() {
-    EncCache c2;
-    Mat z2;
-    wm.Encode(depth.data(), prop.data(), n, &z2, &c2, false);
+  iwm::nn::Tape tape;
+  auto encode = [&](bool grad) {
+    tape.Reset();
+    tape.SetGradEnabled(grad);
+    iwm::nn::Var d = tape.Input(n, S2), q = tape.Input(n, 5);
+    std::copy(depth.begin(), depth.end(), tape.MutableValue(d).data());
+    std::copy(prop.begin(), prop.end(), tape.MutableValue(q).data());
+    return wm.Encode(d, q);
+  };
+  auto loss = [&]() {  // the inference path (a grad-disabled tape)
+    const iwm::nn::Tensor& z2 = encode(false).value();
     double l = 0;
     for (int i = 0; i < z2.size(); ++i) l += double(z2.data()[i]) * w.data()[i];
     return l;
   };
   // The gradient of sum(w . z) from the encoder's blocks on a tape (seed w at z).
   wm.model().ZeroGrad();
-  iwm::nn::Tape tape;
-  iwm::nn::Var d = tape.Input(n, S2), q = tape.Input(n, 5);
-  std::copy(depth.begin(), depth.end(), tape.MutableValue(d).data());
-  std::copy(prop.begin(), prop.end(), tape.MutableValue(q).data());
-  iwm::nn::Var z = wm.Encode(d, q);
+  iwm::nn::Var z = encode(true);
   iwm::nn::Tensor seed(n, 16);
   seed.map() = w;
   tape.Backward(z, seed);

@@ -106,11 +106,21 @@ void BM_Encode256(benchmark::State& st) {
   WorldModel wm(c);
   wm.Init(1);
   ThreadScope ts(threads);
-  std::vector<float> d(256 * 96 * 96, 0.1f), p(256 * 24, 0.2f);
-  Mat z;
-  EncCache cache;
-  wm.Encode(d.data(), p.data(), 256, &z, &cache, false);
-  for (auto _ : st) wm.Encode(d.data(), p.data(), 256, &z, &cache, false);
+  // The inference path (a grad-disabled tape, as acting and the TD targets record it). The
+  // inputs are written once: a rewound tape's input nodes keep their values.
+  nn::Tape tape;
+  tape.SetGradEnabled(false);
+  auto encode = [&](bool fill) {
+    tape.Reset();
+    const nn::Var d = tape.Input(256, 96 * 96), p = tape.Input(256, 24);
+    if (fill) {
+      tape.MutableValue(d).Fill(0.1f);
+      tape.MutableValue(p).Fill(0.2f);
+    }
+    benchmark::DoNotOptimize(wm.Encode(d, p).value().data());
+  };
+  encode(true);
+  for (auto _ : st) encode(false);
   st.counters["GFLOP/s"] = benchmark::Counter(2.0 * 256 * wm.EncoderMacs() * 1e-9,
                                               benchmark::Counter::kIsIterationInvariantRate);
 }
