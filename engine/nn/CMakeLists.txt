@@ -7,7 +7,7 @@
 # on the stack instead of malloc, which keeps steady-state forward+backward allocation-free
 # and avoids the glibc trim/page-fault pitfall (native-stack.md sections 9 and 13).
 iwm_add_library(nn
-  SOURCES tensor.cpp parameter.cpp tape.cpp ops_basic.cpp ops_linear.cpp ops_norm.cpp
+  SOURCES tensor.cpp parameter.cpp tape.cpp ops_basic.cpp ops_norm.cpp
           ops_image.cpp layers.cpp optim.cpp checkpoint.cpp gemm.cpp kernels.cpp block.cpp
           conv_stack.cpp conv_layer.cpp conv_direct.cpp conv_winograd.cpp two_hot.cpp parallel.cpp
   DEPS iwm_core Eigen3::Eigen)

@@ -100,10 +100,10 @@ void MlpBlock::Create(ParamStore* store, const std::string& prefix, std::vector<
     Ids id;
     if (members == 1) {
       id.w = store->Add(p + "weight", {l.out, l.in}, group);
-      id.b = store->Add(p + "bias", {l.out}, group);
+      if (l.bias) id.b = store->Add(p + "bias", {l.out}, group);
     } else {  // stacked as the official TD-MPC2 Ensemble: [K, out, in] as (K out) x in
       id.w = store->Add(p + "weight", {members, l.out, l.in}, group, int64_t(members) * l.out);
-      id.b = store->Add(p + "bias", {members, l.out}, group, 1);
+      if (l.bias) id.b = store->Add(p + "bias", {members, l.out}, group, 1);
     }
     if (l.ln) {
       const int64_t rows = members == 1 ? 0 : 1;
@@ -130,7 +130,7 @@ void MlpBlock::Init(Rng& rng, bool zero_last) {
       }
       w[k] = v;
     }
-    std::fill(V(ids_[i].b, l.out), V(ids_[i].b, l.out) + l.out, 0.0f);
+    if (l.bias) std::fill(V(ids_[i].b, l.out), V(ids_[i].b, l.out) + l.out, 0.0f);
     if (l.ln) {
       std::fill(V(ids_[i].g, l.out), V(ids_[i].g, l.out) + l.out, 1.0f);
       std::fill(V(ids_[i].beta, l.out), V(ids_[i].beta, l.out) + l.out, 0.0f);
@@ -184,49 +184,52 @@ const Mat& MlpBlock::Forward(MlpBlockCache& c, bool use_mask, bool layer0_done) 
     const LayerSpec& l = layers_[i];
     const Ids& id = ids_[i];
     MatMap W(V(id.w, int64_t(l.out) * l.in), l.out, l.in);
-    VecMap b(V(id.b, l.out), l.out);
-    Mat& h = l.ln ? c.xhat[i] : c.a[i + 1];
+    const float* b = l.bias ? V(id.b, l.out) : nullptr;
+    float* y =
+        i + 1 == nl && c.ext_out ? c.ext_out : (c.a[i + 1].resize(n, l.out), c.a[i + 1].data());
+    MatMap h(l.ln ? (c.xhat[i].resize(n, l.out), c.xhat[i].data()) : y, n, l.out);
     const bool add_bias = !(i == 0 && layer0_done);
     const bool mask = i == 0 && use_mask;
-    if (add_bias) {
-      h.resize(n, l.out);
-      MatMulABt(n, l.out, l.in, c.In(i), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
-    }
+    if (add_bias) MatMulABt(n, l.out, l.in, c.In(i), l.in, W.data(), l.in, 0.0f, h.data(), l.out);
     if (!l.ln) {
-      if (add_bias) h.rowwise() += b.transpose();
+      if (add_bias && b) h.rowwise() += Eigen::Map<const Vec>(b, l.out).transpose();
       if (mask) h.array() *= c.Mask().array();
       continue;
     }
-    Mat& y = c.a[i + 1];
-    y.resize(n, l.out);
     c.rstd[i].resize(n);
     const bool mish = l.act == Act::kMish;
     if (mish) {
       c.u[i].resize(n, l.out);
       c.e[i].resize(n, l.out);
     }
-    NormActForward(NormSpec(i, n), h.data(), h.data(), add_bias ? b.data() : nullptr,
+    NormActForward(NormSpec(i, n), h.data(), h.data(), add_bias ? b : nullptr,
                    mask ? c.Mask().data() : nullptr, c.rstd[i].data(),
-                   mish ? c.u[i].data() : nullptr, mish ? c.e[i].data() : nullptr, y.data());
+                   mish ? c.u[i].data() : nullptr, mish ? c.e[i].data() : nullptr, y);
   }
   return c.a[nl];
 }
 
 void MlpBlock::Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool param_grads,
-                        Mat* dx, bool use_mask, int dx_col0) {
+                        float* dx, int ldx, bool add, bool use_mask, int dx_col0) {
   const int nl = static_cast<int>(layers_.size());
   const int n = c.rows();
   // c.d[i]: the gradient w.r.t. layer i's output, one buffer a layer so that each keeps its
   // shape from call to call (Eigen reallocates on every change of size).
+  // dy itself serves as the last layer's unless that layer rewrites it (LayerNorm, mask).
   if (c.d.size() < size_t(nl)) c.d.resize(nl);
-  c.d[nl - 1] = dy;
+  const bool copy_dy = layers_.back().ln || (nl == 1 && use_mask);
+  if (copy_dy) c.d[nl - 1] = dy;
   for (int i = nl - 1; i >= 0; --i) {
     const LayerSpec& l = layers_[i];
     const Ids& id = ids_[i];
     Mat& d = c.d[i];  // becomes dh in place
+    const bool own = i < nl - 1 || copy_dy;
+    const float* dp = own ? d.data() : dy.data();
+    const int ldd = own ? l.out : int(dy.outerStride());
     if (l.ln) {
       const bool mish = l.act == Act::kMish;
-      NormActBackward(NormSpec(i, n), d.data(), c.a[i + 1].data(), mish ? c.u[i].data() : nullptr,
+      const float* y = i + 1 == nl && c.ext_out ? c.ext_out : c.a[i + 1].data();
+      NormActBackward(NormSpec(i, n), d.data(), y, mish ? c.u[i].data() : nullptr,
                       mish ? c.e[i].data() : nullptr, c.xhat[i].data(), c.rstd[i].data(),
                       param_grads ? G(id.g, l.out) : nullptr,
                       param_grads ? G(id.beta, l.out) : nullptr);
@@ -235,19 +238,19 @@ void MlpBlock::Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool 
     MatMap W(V(id.w, int64_t(l.out) * l.in), l.out, l.in);
     if (param_grads) {
       MatMap dW(G(id.w, int64_t(l.out) * l.in), l.out, l.in);
-      VecMap db(G(id.b, l.out), l.out);
-      MatMulAtB(l.out, l.in, n, d.data(), l.out, c.In(i), l.in, 1.0f, dW.data(), l.in);
-      db += d.colwise().sum().transpose();
+      MatMulAtB(l.out, l.in, n, dp, ldd, c.In(i), l.in, 1.0f, dW.data(), l.in);
+      using Strided = Eigen::Map<const Mat, 0, Eigen::OuterStride<>>;
+      const Strided dm(dp, n, l.out, Eigen::OuterStride<>(ldd));
+      if (l.bias) VecMap(G(id.b, l.out), l.out) += dm.colwise().sum().transpose();
     }
     if (i > 0) {
       c.d[i - 1].resize(n, l.in);
-      MatMulAB(n, l.in, l.out, d.data(), l.out, W.data(), l.in, 0.0f, c.d[i - 1].data(), l.in);
+      MatMulAB(n, l.in, l.out, dp, ldd, W.data(), l.in, 0.0f, c.d[i - 1].data(), l.in);
     } else if (dx) {
       IWM_CHECK(dx_col0 >= 0 && dx_col0 < l.in, "MlpBlock: dx_col0 ", dx_col0, " (expected 0..",
                 l.in - 1, ")");
-      const int cols = l.in - dx_col0;
-      dx->resize(n, cols);
-      MatMulAB(n, cols, l.out, d.data(), l.out, W.data() + dx_col0, l.in, 0.0f, dx->data(), cols);
+      MatMulAB(n, l.in - dx_col0, l.out, dp, ldd, W.data() + dx_col0, l.in, add ? 1.0f : 0.0f, dx,
+               ldx);
     }
   }
 }
@@ -257,7 +260,6 @@ namespace {
 struct MlpOpState : OpState {
   MlpBlock* block = nullptr;
   MlpBlockCache cache;
-  Mat dx;
   bool mask = false, param_grads = false;
 };
 
@@ -271,25 +273,21 @@ uint64_t ShapeKey(const MlpBlock& block) {
   return h;
 }
 
+// The input gradient goes straight into the input's gradient buffer. Only its columns that
+// reach something are formed; the op adds nothing to the dead ones (zeroed when it writes the
+// buffer first).
 void MlpBlockBackward(Tape& t, Node& n) {
   auto& st = *static_cast<MlpOpState*>(n.state);
-  if (!detail::Needs(t, n, 0)) {
-    st.block->Backward(st.cache, n.grad.map(), st.param_grads, nullptr, st.mask);
-    return;
+  Tensor* g = nullptr;
+  bool first = false;
+  int64_t c0 = 0;
+  if (detail::Needs(t, n, 0)) {
+    c0 = detail::LeadingConstantColumns(t, t.node(n.inputs[0]));
+    g = &t.GradTarget(n.inputs[0], &first);
+    if (first) g->map().leftCols(c0).setZero();
   }
-  // Only the input-gradient columns that reach something are formed; the op adds nothing
-  // to the dead ones (zeroed when it writes the buffer first).
-  const int64_t c0 = detail::LeadingConstantColumns(t, t.node(n.inputs[0]));
-  st.block->Backward(st.cache, n.grad.map(), st.param_grads, &st.dx, st.mask, int(c0));
-  bool first;
-  Tensor& g = t.GradTarget(n.inputs[0], &first);
-  MatMap gm = g.map();
-  if (first) {
-    gm.leftCols(c0).setZero();
-    gm.rightCols(st.dx.cols()) = st.dx;
-  } else {
-    gm.rightCols(st.dx.cols()) += st.dx;
-  }
+  st.block->Backward(st.cache, n.grad.map(), st.param_grads, g ? g->data() + c0 : nullptr,
+                     g ? int(g->cols()) : 0, !first, st.mask, int(c0));
 }
 }  // namespace
 
@@ -317,9 +315,9 @@ Var MlpBlockOp(MlpBlock& block, Var x, bool param_grads, const Mat* mask, Rng* r
     st->cache.mask.resize(rows, block.first_out());
     DropoutMask(*rng, p, &st->cache.mask);
   }
-  const Mat& y = block.Forward(st->cache, st->mask);
-  node.value.Resize(y.rows(), y.cols());
-  node.value.map() = y;
+  node.value.Resize(rows, block.out_dim());
+  st->cache.ext_out = node.value.data();  // written and read in place: no copy
+  block.Forward(st->cache, st->mask);
   return t.VarOf(node);
 }
 

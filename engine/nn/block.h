@@ -83,6 +83,7 @@ struct LayerSpec {
   int in = 0, out = 0;
   bool ln = true;  // NormedLinear (Linear + LayerNorm) or plain Linear
   Act act = Act::kMish;
+  bool bias = true;  // false: no bias parameter (iwm.nn's Linear{bias = false})
 };
 
 struct MlpBlockCache {
@@ -103,6 +104,9 @@ struct MlpBlockCache {
   void External(const float* x, int n);
   const float* ext_in = nullptr;
   int ext_rows = 0;
+  // If set, the last layer writes its output there (rows x out, row-major) instead of into
+  // a.back(), and the backward reads it there (a tape node's value; not with layer0_done).
+  float* ext_out = nullptr;
   const float* In(size_t i) const { return i == 0 && ext_in ? ext_in : a[i].data(); }
   int rows() const { return ext_in ? ext_rows : int(a[0].rows()); }
   // Sizes the per-layer vectors for a block of `layers` layers.
@@ -123,17 +127,18 @@ class MlpBlock {
   void Init(Rng& rng, bool zero_last);
 
   // Forward from cache.a[0]. If use_mask, cache.Mask() (n x out0) multiplies layer 0's
-  // linear output (dropout). Returns the output (cache.a[layers]).
+  // linear output (dropout). Returns the output (cache.a[layers]; unset with ext_out).
   // With layer0_done the caller has already written layer 0's linear output (W x + b,
   // n x out0) into Layer0Output(c, n); cache.a[0] is then not read.
   const Mat& Forward(MlpBlockCache& c, bool use_mask = false, bool layer0_done = false) const;
   Mat& Layer0Output(MlpBlockCache& c, int n) const;
-  // Backward of dy (n x out). Accumulates parameter gradients if param_grads; writes the
-  // input gradient into *dx if non-null.
-  // With dx_col0 > 0 only the input-gradient columns [dx_col0, in) are formed (dx is
-  // n x (in - dx_col0)); each is the same product as in the full dx.
-  void Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool param_grads, Mat* dx,
-                bool use_mask = false, int dx_col0 = 0);
+  // Backward of dy (n x out). Accumulates parameter gradients if param_grads; with dx
+  // non-null writes the input gradient there (rows ldx apart; add: adds to what is there).
+  // With dx_col0 > 0 only the input-gradient columns [dx_col0, in) are formed (dx points at
+  // column dx_col0); each is the same product as in the full dx.
+  void Backward(MlpBlockCache& c, const Eigen::Ref<const Mat>& dy, bool param_grads,
+                float* dx = nullptr, int ldx = 0, bool add = false, bool use_mask = false,
+                int dx_col0 = 0);
 
   int in_dim() const { return layers_.front().in; }
   int out_dim() const { return layers_.back().out; }

@@ -57,33 +57,23 @@ void CheckDims(const char* name, int64_t in, int64_t out) {
 }  // namespace
 
 // ---- Linear ----
-Linear::Linear(int64_t in, int64_t out, Rng& rng, LinearInit init, bool bias)
-    : weight("weight", {out, in}, out, in),
-      bias("bias", {bias ? out : 0}, 1, bias ? out : 0),
-      in_(in),
-      out_(out),
-      has_bias_(bias) {
+Linear::Linear(int64_t in, int64_t out, Rng& rng, LinearInit init, bool bias) {
   CheckDims("linear", in, out);
+  block_.Create(&store_, "", {{int(in), int(out), false, Act::kNone, bias}}, 8);
+  store_.Allocate();  // zero-filled: kZero's weight, every init's bias but kTorchDefault's
+  Tensor& w = weight().value;
   if (init == LinearInit::kNormal002) {
-    for (int64_t i = 0; i < weight.value.size(); ++i) weight.value.at(i) = 0.02f * rng.NormalF();
+    for (int64_t i = 0; i < w.size(); ++i) w.at(i) = 0.02f * rng.NormalF();
   } else if (init == LinearInit::kTorchDefault) {
     const float bound = 1.0f / std::sqrt(static_cast<float>(in));
-    InitUniform(weight.value, bound, rng);
-    InitUniform(this->bias.value, bound, rng);
+    InitUniform(w, bound, rng);
+    if (bias) InitUniform(this->bias().value, bound, rng);
   }
 }
 
-Var Linear::Forward(Var x, const Ctx& ctx) {
-  IWM_CHECK(x.valid(), "nn.linear: input is an empty Var");
-  Tape& t = *x.tape;
-  Var w = t.Param(weight, ctx.frozen);
-  Var b = has_bias_ ? t.Param(bias, ctx.frozen) : Var{};
-  return LinearOp(x, w, b);
-}
-
-void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  out.Add(weight, prefix + "weight");
-  if (has_bias_) out.Add(bias, prefix + "bias");
+Parameter& Linear::bias() {
+  IWM_CHECK(has_bias(), "nn.linear: the layer has no bias");
+  return store_.param(1);
 }
 
 // ---- LayerNorm ----
@@ -179,6 +169,17 @@ Var Mlp::Forward(Var x, const Ctx& ctx) {
 
 void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
   out.Append(store_.Parameters(), prefix);
+}
+
+Var Linear::Forward(Var x, const Ctx& ctx) {
+  IWM_CHECK(x.valid() && x.cols() == in(), "nn.linear: input has ", x.valid() ? x.cols() : 0,
+            " features (expected ", in(), ")");
+  return MlpBlockOp(block_, x, ParamGrads(store_, ctx, "linear"));
+}
+
+void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
+  out.Add(weight(), prefix + "weight");
+  if (has_bias()) out.Add(bias(), prefix + "bias");
 }
 
 // ---- Conv2d ----

@@ -53,20 +53,23 @@ class Module {
 
 enum class LinearInit { kNormal002, kZero, kTorchDefault };
 
+// A one-layer MlpBlock (a plain Linear layer, nn/block.h) on a ParamStore of its own, run on
+// the tape as one MlpBlockOp node, as Mlp is.
 class Linear : public Module {
  public:
   Linear(int64_t in, int64_t out, Rng& rng, LinearInit init = LinearInit::kNormal002,
          bool bias = true);
   Var Forward(Var x, const Ctx& ctx = {}) override;
   void CollectParameters(ParameterSet& out, const std::string& prefix) override;
-  int64_t in() const { return in_; }
-  int64_t out() const { return out_; }
-  Parameter weight;  // [out, in]
-  Parameter bias;    // [out] (empty if no bias)
+  int64_t in() const { return block_.in_dim(); }
+  int64_t out() const { return block_.out_dim(); }
+  bool has_bias() const { return block_.layers()[0].bias; }
+  Parameter& weight() { return store_.param(0); }  // [out, in]
+  Parameter& bias();                               // [out]; only with a bias
 
  private:
-  int64_t in_, out_;
-  bool has_bias_;
+  ParamStore store_;
+  MlpBlock block_;
 };
 
 // A stack of one convolution (nn/conv_stack.h, the world model's encoder block) on a

@@ -57,17 +57,6 @@ inline Tape& TapeOf(Var a, Var b, const char* name) {
   return t;
 }
 
-// The tape of a product op's input x, weight w and optional bias b (each checked to be a
-// current node of it); name is the op's, for messages.
-inline Tape& ProductTape(Var x, Var w, Var b, const char* name) {
-  IWM_CHECK(x.valid() && w.valid(), "nn.", name, ": input and weight are required");
-  Tape& t = *x.tape;
-  t.CheckVar(x, name);
-  t.CheckVar(w, name);
-  if (b.valid()) t.CheckVar(b, name);
-  return t;
-}
-
 // The leading columns of node n that no gradient flows on from: when n is a column Concat,
 // the columns of its parts before the first part that needs a gradient; else 0. An op
 // reading n may skip forming its gradient there (MlpBlockOp on the policy step's [sg[z], a]).

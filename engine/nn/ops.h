@@ -3,8 +3,8 @@
 // rows = batch. "group" arguments split the feature axis into consecutive chunks of that
 // many columns treated independently (0 = the whole row): an ensemble of K members laid
 // out as [B, K*F] normalises with group F. Every op checks its shapes and throws
-// iwm::Error "nn.<op>: <what> (got X, expected Y)". The ops behind the Linear, Conv2d and
-// LayerNorm layers carry an Op suffix so the layer classes keep the plain names.
+// iwm::Error "nn.<op>: <what> (got X, expected Y)". The ops behind the Conv2d and LayerNorm
+// layers carry an Op suffix so the layer classes keep the plain names.
 // Element-wise ops make one pass over their data forward and one backward; row ops
 // (layer norm, softmax, SimNorm) work row by row in cache (one pass over memory).
 // Owner: nn. Threading: see tape.h; large products split over the global ThreadPool.
@@ -24,9 +24,8 @@ class Rng;
 namespace iwm::nn {
 
 // ---- products ----
-// y = x W^T + b. x [B, in], w [out, in], b [1, out] (or an invalid Var for no bias).
-Var LinearOp(Var x, Var w, Var b);
-// Convolutions: nn/conv_stack.h (ConvStackOp; the layer nn::Conv2d in nn/layers.h).
+// The linear and MLP layers are one op, nn/block.h's MlpBlockOp (the layers nn::Linear, Mlp,
+// Ensemble in nn/layers.h); convolutions nn/conv_stack.h's ConvStackOp (nn::Conv2d).
 
 // ---- element-wise arithmetic (same shapes; b may also be [1, cols], broadcast over rows,
 // for Add/Sub/Mul) ----

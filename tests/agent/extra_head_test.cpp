@@ -93,7 +93,7 @@ TEST(AgentExtraHead, TapeGradientsMatchFiniteDifferencesAndTheBlocks) {
   // The encoder z = fuse(depth(x) + prop(q)), its activations kept for the backward.
   iwm::nn::ConvCache conv;
   MlpBlockCache pc, fc, hc;
-  Mat feat(n, wm.feat()), dz;
+  Mat feat(n, wm.feat()), dz(n, L), ds(n, wm.feat());
   wm.depth().Forward(depth.data(), n, feat.data(), &conv);
   pc.Input(n, 5) = Eigen::Map<const Mat>(prop.data(), n, 5);
   fc.Input(n, wm.feat()) = feat + wm.prop().Forward(pc);
@@ -106,10 +106,9 @@ TEST(AgentExtraHead, TapeGradientsMatchFiniteDifferencesAndTheBlocks) {
     dy(r, 0) = 2.0f / float(n) * (y(r, 0) - target[r]);
   }
   EXPECT_NEAR(hand_loss, loss, 1e-6 * loss);
-  head.Backward(hc, dy, true, &dz);
-  Mat ds;
-  wm.fuse().Backward(fc, dz, true, &ds);
-  wm.prop().Backward(pc, ds, true, nullptr);
+  head.Backward(hc, dy, true, dz.data(), L);
+  wm.fuse().Backward(fc, dz, true, ds.data(), wm.feat());
+  wm.prop().Backward(pc, ds, true);
   wm.depth().Backward(conv, ds);
   for (size_t i = 0; i < g_head.size(); ++i) ASSERT_EQ(store.grads()[i], g_head[i]) << i;
   for (size_t i = 0; i < g_model.size(); ++i) ASSERT_EQ(wm.model().grads()[i], g_model[i]) << i;

@@ -114,7 +114,7 @@ void BM_LinearFwdBwd(benchmark::State& state) {
   StartCpu();
   for (auto _ : state) {
     step();
-    benchmark::DoNotOptimize(lin.weight.grad.data());
+    benchmark::DoNotOptimize(lin.weight().grad.data());
   }
   Rate(state, 6.0 * b * 512 * 512, MinorFaults() - f0);
   state.SetLabel(std::to_string(threads) + " thread(s), ThreadPool");

@@ -139,12 +139,15 @@ TEST_F(NnGradCheck, StopGradientBlocksThePath) {
 }
 
 TEST_F(NnGradCheck, Products) {
-  Parameter x = MakeParam("x", 4, 6, rng), w = MakeParam("w", 5, 6, rng);
-  Parameter bias = MakeParam("b", 1, 5, rng);
-  GradCheck("linear", {&x, &w, &bias},
-            [&](Tape& t) { return LinearOp(t.Param(x), t.Param(w), t.Param(bias)); });
-  GradCheck("linear no bias", {&x, &w},
-            [&](Tape& t) { return LinearOp(t.Param(x), t.Param(w), Var{}); });
+  // Linear (an MlpBlockOp of one plain layer): input, weight and bias gradients.
+  Parameter x = MakeParam("x", 4, 6, rng);
+  for (bool bias : {true, false}) {
+    Linear lin(6, 5, rng, LinearInit::kTorchDefault, bias);
+    std::vector<Parameter*> ps{&x, &lin.weight()};
+    if (bias) ps.push_back(&lin.bias());
+    GradCheck(bias ? "linear" : "linear no bias", ps,
+              [&](Tape& t) { return lin.Forward(t.Param(x)); });
+  }
   // Conv: 2 images 2x9x8, 3 filters 3x3, stride 2 and stride 1.
   Parameter img = MakeParam("img", 2, 2 * 9 * 8, rng);
   for (int stride : {1, 2}) {

@@ -99,8 +99,8 @@ TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
   MlpBlockCache c;
   c.Input(5, 10) = x.map();
   const Mat y = block.Forward(c);
-  Mat dx;
-  block.Backward(c, seed.map(), true, &dx);
+  Mat dx(5, 10);
+  block.Backward(c, seed.map(), true, dx.data(), 10);
   const std::vector<float> g_hand(store.grads().begin(), store.grads().end());
   store.ZeroGrad();
   // The block on the tape.
@@ -118,13 +118,13 @@ TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
   t.Backward(MlpBlockOp(block, xin, false), seed);
   EXPECT_EQ(t.Grad(xin).at(0), dx(0, 0));
   for (float g : store.grads()) ASSERT_EQ(g, 0.0f);
-  // The tape reads the store through its views: a linear op on layer 0's weight and bias
-  // adds its gradient into the store.
+  // The tape reads the store through its views: an op on layer 0's weight and bias adds its
+  // gradient into the store.
   t.Reset();
-  Var lin = LinearOp(t.Input(x), t.Param(store.param(0)), t.Param(store.param(1)));
-  t.Backward(Sum(lin));
-  EXPECT_NE(store.Grad(0)[0], 0.0f);
-  EXPECT_EQ(store.Grad(1)[0], 5.0f);  // d sum / d bias = the 5 rows
+  t.Backward(Sum(Mul(t.Param(store.param(0)), t.Param(store.param(0)))) +
+             Sum(t.Param(store.param(1))));
+  EXPECT_EQ(store.Grad(0)[0], 2.0f * store.Value(0)[0]);
+  EXPECT_EQ(store.Grad(1)[0], 1.0f);
   store.ZeroGrad();
   // An Mlp freezes as a whole: part of it frozen is refused.
   Rng r2(23);
@@ -348,12 +348,12 @@ TEST(NnLayers, InitNamesAndShapes) {
   Rng rng(5);
   Linear lin(512, 256, rng);
   double m = 0, v = 0;
-  for (int64_t i = 0; i < lin.weight.value.size(); ++i) m += lin.weight.value.at(i);
-  m /= lin.weight.value.size();
-  for (int64_t i = 0; i < lin.weight.value.size(); ++i)
-    v += std::pow(lin.weight.value.at(i) - m, 2);
-  EXPECT_NEAR(std::sqrt(v / lin.weight.value.size()), 0.02, 0.001);
-  EXPECT_EQ(lin.bias.value.flat().norm(), 0.0f);
+  for (int64_t i = 0; i < lin.weight().value.size(); ++i) m += lin.weight().value.at(i);
+  m /= lin.weight().value.size();
+  for (int64_t i = 0; i < lin.weight().value.size(); ++i)
+    v += std::pow(lin.weight().value.at(i) - m, 2);
+  EXPECT_NEAR(std::sqrt(v / lin.weight().value.size()), 0.02, 0.001);
+  EXPECT_EQ(lin.bias().value.flat().norm(), 0.0f);
   Conv2d conv(32, 32, 3, 1, rng);
   EXPECT_LE(conv.weight().value.flat().cwiseAbs().maxCoeff(), 1.0f / std::sqrt(288.0f));
   EXPECT_EQ(conv.weight().shape, (std::vector<int64_t>{32, 32, 3, 3}));
