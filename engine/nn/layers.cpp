@@ -134,16 +134,6 @@ void InitMlp(MlpBlock& block, const MlpConfig& config, Rng& rng) {
   }
 }
 
-// Whether a block on `store` records parameter gradients (not when ctx freezes it or its
-// parameters are frozen; a store frozen in part is an error).
-bool ParamGrads(ParamStore& store, const Ctx& ctx, const char* who) {
-  size_t frozen = 0;
-  for (size_t i = 0; i < store.params().size(); ++i) frozen += store.param(int(i)).frozen;
-  IWM_CHECK(frozen == 0 || frozen == store.params().size(), "nn.", who, ": ", frozen, " of its ",
-            store.params().size(), " parameters are frozen (expected all or none)");
-  return !ctx.frozen && frozen == 0;
-}
-
 // The dropout Rng of a training call, or null.
 Rng* DropRng(const MlpConfig& config, const Ctx& ctx, const char* who) {
   const bool drop = ctx.train && config.dropout > 0.0f && !config.hidden.empty();
@@ -162,8 +152,8 @@ Mlp::Mlp(const MlpConfig& config, Rng& rng) : config_(config) {
 Var Mlp::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.mlp: input has ", x.valid() ? x.cols() : 0,
             " features (expected ", config_.in, ")");
-  Var y = MlpBlockOp(block_, x, ParamGrads(store_, ctx, "mlp"), nullptr,
-                     DropRng(config_, ctx, "mlp"), config_.dropout);
+  Var y =
+      MlpBlockOp(block_, x, !ctx.frozen, nullptr, DropRng(config_, ctx, "mlp"), config_.dropout);
   return config_.out_act == Act::kTanh ? Tanh(y) : y;
 }
 
@@ -174,7 +164,7 @@ void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
 Var Linear::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == in(), "nn.linear: input has ", x.valid() ? x.cols() : 0,
             " features (expected ", in(), ")");
-  return MlpBlockOp(block_, x, ParamGrads(store_, ctx, "linear"));
+  return MlpBlockOp(block_, x, !ctx.frozen);
 }
 
 void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
@@ -202,7 +192,7 @@ Var Conv2d::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(xv.is_image() && xv.channels() == in_c_, "nn.conv2d: input ", xv.ShapeString(),
             " (expected an image batch with ", in_c_, " channels)");
   stack_.SetInput(xv.height(), xv.width());
-  Var y = ConvStackOp(stack_, x, ParamGrads(store_, ctx, "conv2d"));
+  Var y = ConvStackOp(stack_, x, !ctx.frozen);
   x.tape->MutableValue(y).SetImageShape(out_c_, stack_.out_h(), stack_.out_w());
   return y;
 }
@@ -229,7 +219,7 @@ Ensemble::Ensemble(int members, const MlpConfig& config, Rng& rng) : k_(members)
 Var Ensemble::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.ensemble: input has ",
             x.valid() ? x.cols() : 0, " features (expected ", config_.in, ")");
-  const bool grads = ParamGrads(store_, ctx, "ensemble");
+  const bool grads = !ctx.frozen;
   Rng* drop = DropRng(config_, ctx, "ensemble");
   for (int k = 0; k < k_; ++k) {
     outs_[k] = MlpBlockOp(blocks_[k], x, grads, nullptr, drop, config_.dropout);

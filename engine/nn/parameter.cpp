@@ -49,26 +49,4 @@ void ParameterSet::ZeroGrad() const {
   for (const auto& item : items_) item.second->ZeroGrad();
 }
 
-void ParameterSet::SetFrozen(bool frozen) const {
-  for (const auto& item : items_) item.second->frozen = frozen;
-}
-
-FreezeGuard::FreezeGuard(const ParameterSet& set) : set_(&set) {
-  // Common case (nothing frozen yet) needs no record, so a guard per step allocates nothing.
-  bool any = false;
-  for (const auto& item : set.items()) any = any || item.second->frozen;
-  if (any) {
-    for (const auto& item : set.items()) saved_.emplace_back(item.second, item.second->frozen);
-  }
-  set.SetFrozen(true);
-}
-
-FreezeGuard::~FreezeGuard() {
-  if (saved_.empty()) {
-    set_->SetFrozen(false);
-  } else {
-    for (auto& [p, was] : saved_) p->frozen = was;
-  }
-}
-
 }  // namespace iwm::nn

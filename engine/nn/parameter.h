@@ -35,9 +35,6 @@ struct Parameter {
   std::vector<int64_t> shape;  // PyTorch shape, for checkpoints
   Tensor value;
   Tensor grad;  // accumulated by Tape::Backward, cleared by ZeroGrad
-  // While true, tape ops that read this parameter record no gradient path into it (see
-  // FreezeGuard). Gradients still flow through it into the op's other inputs.
-  bool frozen = false;
 
   void ZeroGrad() { grad.SetZero(); }
 };
@@ -61,28 +58,9 @@ class ParameterSet {
 
   int64_t NumElements() const;
   void ZeroGrad() const;
-  void SetFrozen(bool frozen) const;
 
  private:
   std::vector<std::pair<std::string, Parameter*>> items_;
-};
-
-// Freezes a set of parameters for the lifetime of the guard (the policy loss backpropagates
-// through Q into the actions without giving Q's parameters gradients):
-//   { FreezeGuard freeze(q_params); auto q = q_net.Forward(tape.Input(z), ctx); ...;
-//     tape.Backward(loss); }
-// Freezing is read when an op is recorded, so record and backward inside the guard.
-// The set must outlive the guard. Allocation-free unless a parameter was already frozen.
-class FreezeGuard {
- public:
-  explicit FreezeGuard(const ParameterSet& set);
-  ~FreezeGuard();
-  FreezeGuard(const FreezeGuard&) = delete;
-  FreezeGuard& operator=(const FreezeGuard&) = delete;
-
- private:
-  const ParameterSet* set_;                         // must outlive the guard
-  std::vector<std::pair<Parameter*, bool>> saved_;  // only when some were frozen already
 };
 
 }  // namespace iwm::nn

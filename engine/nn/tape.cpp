@@ -80,7 +80,7 @@ Var Tape::Param(Parameter& p, bool frozen) {
   Node& n = NewNode("param", nullptr, nullptr, 0);
   n.ext_value = &p.value;
   n.param = &p;
-  n.requires_grad = grad_enabled_ && !frozen && !p.frozen;
+  n.requires_grad = grad_enabled_ && !frozen;
   return VarOf(n);
 }
 

@@ -13,7 +13,7 @@
 // the same layer code then runs as plain, allocation-free inference (planning).
 //
 // Gradients: inputs do not require grad unless asked; a parameter requires grad unless it
-// is frozen (Param(p, true) or a FreezeGuard). A node requires grad if any input does;
+// is frozen (Param(p, true); a layer's Forward with Ctx::frozen). A node requires grad if any input does;
 // StopGradient cuts the path. Backward adds into Parameter::grad (zero it yourself with
 // ParameterSet::ZeroGrad or Adam::ZeroGrad); gradients of non-parameter nodes are readable
 // with Grad() after Backward.

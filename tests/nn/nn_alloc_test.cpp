@@ -78,10 +78,9 @@ struct Model {
     // Policy pass through a frozen Q.
     t.Reset();
     {
-      FreezeGuard freeze(qset);
       Var zs = t.Input(target_z);
       Var a = Tanh(SliceCols(pi.Forward(zs), 0, 6));
-      Var qa = q.Forward(Concat({zs, a}), train);
+      Var qa = q.Forward(Concat({zs, a}), Ctx{true, &drop, true});
       Var lp = Scale(Mean(Softmax(q.Member(qa, 0))), -1.0f);
       t.Backward(lp);
     }

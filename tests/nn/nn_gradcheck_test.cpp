@@ -266,20 +266,14 @@ TEST_F(NnGradCheck, InputGradientsThroughFrozenParameters) {
   Perturb(qnet, rng);
   Parameter act = MakeParam("act", 3, 6, rng);
   ParameterSet qp = qnet.Parameters();
-  GradCheck("frozen mlp input grad", {&act}, [&](Tape& t) {
-    FreezeGuard freeze(qp);
-    return qnet.Forward(t.Param(act));
-  });
+  const Ctx frozen{false, nullptr, true};
+  GradCheck("frozen mlp input grad", {&act},
+            [&](Tape& t) { return qnet.Forward(t.Param(act), frozen); });
   qp.ZeroGrad();
   Tape t;
-  {
-    FreezeGuard freeze(qp);
-    Var y = Sum(qnet.Forward(t.Param(act)));
-    t.Backward(y);
-  }
+  t.Backward(Sum(qnet.Forward(t.Param(act), frozen)));
   for (size_t i = 0; i < qp.size(); ++i) EXPECT_EQ(qp[i].grad.flat().norm(), 0.0f) << qp.name(i);
   EXPECT_GT(act.grad.flat().norm(), 0.0f);
-  EXPECT_FALSE(qp[0].frozen);  // the guard restored the flags
 }
 
 }  // namespace

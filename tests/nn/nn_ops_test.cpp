@@ -126,12 +126,6 @@ TEST(NnLayers, StoreParametersAreViewsAndTheBlockOpIsTheBlock) {
   EXPECT_EQ(store.Grad(0)[0], 2.0f * store.Value(0)[0]);
   EXPECT_EQ(store.Grad(1)[0], 1.0f);
   store.ZeroGrad();
-  // An Mlp freezes as a whole: part of it frozen is refused.
-  Rng r2(23);
-  Mlp mlp({10, {16}, 3}, r2);
-  ParameterSet mp = mlp.Parameters();
-  mp[2].frozen = true;
-  ExpectError([&] { mlp.Forward(t.Input(x)); }, "nn.mlp: 1 of its 6 parameters are frozen");
   // Adam over the views steps the store.
   Adam adam;
   adam.AddGroup(ps, 0.1f);
