@@ -34,15 +34,12 @@ bool PlainName(const std::string& n) {
 
 // A save refuses non-finite values (a diverged update): they would be written, and a later
 // load refuses them, so the run's last good checkpoint would be replaced by an unusable one.
-void CheckFiniteForSave(const char* what, const std::vector<nn::ParamInfo>& params,
-                        const float* base, const std::string& dir) {
-  for (const nn::ParamInfo& p : params)
-    for (size_t i = 0; i < p.size; ++i)
-      IWM_CHECK(std::isfinite(base[p.offset + i]), "agent:save: ", what, " '", p.name, "' element ",
-                i, " is ", base[p.offset + i],
-                " (expected finite values; the "
-                "training diverged, so nothing was written to '",
-                dir, "')");
+void CheckFiniteForSave(const std::vector<nn::NamedTensor>& tensors, const std::string& dir) {
+  for (const nn::NamedTensor& t : tensors)
+    for (int64_t i = 0, n = NumElements(t.shape); i < n; ++i)
+      IWM_CHECK(std::isfinite(t.data[i]), "agent:save: '", t.name, "' element ", i, " is ",
+                t.data[i], " (expected finite values; the training diverged, so nothing was ",
+                "written to '", dir, "')");
 }
 
 // The weights of model.safetensors: model, policy and (with the training state) the target
@@ -53,6 +50,20 @@ std::vector<nn::NamedTensor> WeightTensors(WorldModel& wm, bool with_target) {
     if (!with_target && st == &wm.target()) continue;
     const auto t = nn::TensorsOf(*st, st->values().data());
     out.insert(out.end(), t.begin(), t.end());
+  }
+  return out;
+}
+
+// The Adam moments of train_state.safetensors, laid out as their stores:
+// optim.<model|pi>.exp_avg.<name> and .exp_avg_sq.<name> (non-negative).
+std::vector<nn::NamedTensor> MomentTensors(Updater& u, WorldModel& wm) {
+  std::vector<nn::NamedTensor> out;
+  for (auto [tag, st, adam] : {std::tuple{"model", &wm.model(), &u.model_adam()},
+                               std::tuple{"pi", &wm.policy(), &u.pi_adam()}}) {
+    const std::string base = std::string("optim.") + tag;
+    for (const auto& t : {nn::TensorsOf(*st, adam->m.data(), base + ".exp_avg."),
+                          nn::TensorsOf(*st, adam->v.data(), base + ".exp_avg_sq.", true)})
+      out.insert(out.end(), t.begin(), t.end());
   }
   return out;
 }
@@ -111,21 +122,8 @@ void Agent::Save(const std::string& dir, bool training_state,
               "other than "
               "model.safetensors, train_state.safetensors, agent.json and manifest.json)");
   Agent& self = const_cast<Agent&>(*this);
-  CheckFiniteForSave("weight", self.wm_->model().params(), self.wm_->model().values().data(), dir);
-  CheckFiniteForSave("policy weight", self.wm_->policy().params(),
-                     self.wm_->policy().values().data(), dir);
-  if (training_state) {
-    CheckFiniteForSave("target weight", self.wm_->target().params(),
-                       self.wm_->target().values().data(), dir);
-    for (auto [tag, st, adam] :
-         {std::tuple{"model", &self.wm_->model(), &self.updater_->model_adam()},
-          std::tuple{"pi", &self.wm_->policy(), &self.updater_->pi_adam()}}) {
-      const std::string m = std::string("optimiser ") + tag + " exp_avg of";
-      const std::string v = std::string("optimiser ") + tag + " exp_avg_sq of";
-      CheckFiniteForSave(m.c_str(), st->params(), adam->m.data(), dir);
-      CheckFiniteForSave(v.c_str(), st->params(), adam->v.data(), dir);
-    }
-  }
+  CheckFiniteForSave(WeightTensors(*self.wm_, training_state), dir);
+  if (training_state) CheckFiniteForSave(MomentTensors(*self.updater_, *self.wm_), dir);
   const float scale = self.updater_->scale().value();
   IWM_CHECK(std::isfinite(scale), "agent:save: the running Q scale is ", scale,
             " (expected a finite value; nothing was written to '", dir, "')");
@@ -163,13 +161,7 @@ void Agent::WriteCheckpoint(const std::string& dir, bool training_state) const {
     return;
   }
   TensorMap state;
-  auto add_adam = [&](const char* tag, ParamStore& st, nn::AdamMoments& a) {
-    const std::string base = std::string("optim.") + tag;
-    nn::AddTensors(nn::TensorsOf(st, a.m.data(), base + ".exp_avg."), state);
-    nn::AddTensors(nn::TensorsOf(st, a.v.data(), base + ".exp_avg_sq."), state);
-  };
-  add_adam("model", self.wm_->model(), self.updater_->model_adam());
-  add_adam("pi", self.wm_->policy(), self.updater_->pi_adam());
+  nn::AddTensors(MomentTensors(*self.updater_, *self.wm_), state);
   // The planner's state (warm-start means; none for a stateless planner).
   std::vector<float>* means = self.planner_->warm_start();
   const int penv = means && !means->empty() ? self.planner_->num_envs() : 0;
@@ -233,14 +225,7 @@ std::unique_ptr<Agent> Agent::Load(const std::string& dir) {
 
 void Agent::RestoreTrainState(const std::string& path, const JsonFields& f) {
   auto s = SafetensorsFile::Open(path);
-  auto load_adam = [&](const char* tag, ParamStore& st, nn::AdamMoments& ad) {
-    const std::string base = std::string("optim.") + tag;
-    nn::LoadTensors(*s, nn::TensorsOf(st, ad.m.data(), base + ".exp_avg."), "", false, kLoad);
-    nn::LoadTensors(*s, nn::TensorsOf(st, ad.v.data(), base + ".exp_avg_sq.", true), "", false,
-                    kLoad);
-  };
-  load_adam("model", wm_->model(), updater_->model_adam());
-  load_adam("pi", wm_->policy(), updater_->pi_adam());
+  nn::LoadTensors(*s, MomentTensors(*updater_, *wm_), "", false, kLoad);
   updater_->model_adam().step = f.Int("optim_model_step", 0, kMaxCount);
   updater_->pi_adam().step = f.Int("optim_pi_step", 0, kMaxCount);
   const int penv = int(f.Int("planner_envs", 0, 65536));

@@ -83,7 +83,6 @@ struct AgentConfig {
   // Derived.
   int DepthFeatureDim() const;  // num_channels * s4 * s4 after the conv stack
   int ConvOutSize(int layer) const;
-  float BinSize() const { return (vmax - vmin) / static_cast<float>(num_bins - 1); }
 
   // Applies a preset ("1M" and "5M": TD-MPC2's sizes, everything else TD-MPC2's defaults;
   // "cpu": the measured CPU training preset of docs/results.md); throws on an unknown name.

@@ -506,18 +506,15 @@ TEST(AgentCheckpoint, SaveRefusesNonFiniteValues) {
   };
   ParamStore& m = t.a.model().model();
   const nn::ParamInfo& last = m.params().back();
-  expect(m.values().data() + last.offset + 3, NAN, "weight '" + last.name + "' element 3 is nan",
-         true);
-  expect(m.values().data(), INFINITY, "weight '" + m.params().front().name + "' element 0 is inf",
-         false);
+  expect(m.values().data() + last.offset + 3, NAN, "'" + last.name + "' element 3 is nan", true);
+  expect(m.values().data(), INFINITY, "'" + m.params().front().name + "' element 0 is inf", false);
   ParamStore& pi = t.a.model().policy();
-  expect(pi.values().data(), -INFINITY,
-         "policy weight '" + pi.params().front().name + "' element 0 is -inf", false);
+  expect(pi.values().data(), -INFINITY, "'" + pi.params().front().name + "' element 0 is -inf",
+         false);
   ParamStore& tq = t.a.model().target();
-  expect(tq.values().data(), NAN,
-         "target weight '" + tq.params().front().name + "' element 0 is nan", true);
+  expect(tq.values().data(), NAN, "'" + tq.params().front().name + "' element 0 is nan", true);
   expect(t.a.updater().model_adam().v.data(), NAN,
-         "optimiser model exp_avg_sq of '" + m.params().front().name + "' element 0 is nan", true);
+         "'optim.model.exp_avg_sq." + m.params().front().name + "' element 0 is nan", true);
   t.a.Save(dir);  // finite again: saves
   EXPECT_TRUE(Snapshot(*Agent::Load(dir)) == saved);
 }
