@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/thread_pool.h"
+#include "nn/tensor.h"
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
@@ -275,9 +276,8 @@ void Run(const Job& g, int nt) {
 }
 #endif
 
-using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using CMap = Eigen::Map<const RowMat, 0, Eigen::OuterStride<>>;
-using MMap = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
+using CMap = Eigen::Map<const Mat, 0, Eigen::OuterStride<>>;
+using MMap = Eigen::Map<Mat, 0, Eigen::OuterStride<>>;
 
 // Rows [i0, i1) of C with Eigen's (single-threaded) product.
 void EigenRows(const Job& g, int i0, int i1) {

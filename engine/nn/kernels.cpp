@@ -7,13 +7,12 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "nn/parallel.h"
+#include "nn/tensor.h"
 
 namespace iwm::nn {
 namespace {
 using Seg = Eigen::Map<Eigen::ArrayXf>;
 using CSeg = Eigen::Map<const Eigen::ArrayXf>;
-using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-
 }  // namespace
 
 int64_t GroupSize(int64_t cols, int64_t group, const char* name) {
@@ -75,7 +74,7 @@ void NormActBackward(const NormAct& k, float* d, const float* y, const float* u,
   }
   // Column sums by Eigen's partial reduction (its summation order is part of the world model's
   // bits: a row-order loop differs in the last place).
-  Eigen::Map<const RowMat> dm(d, k.rows, cols), xm(xhat, k.rows, cols);
+  Eigen::Map<const Mat> dm(d, k.rows, cols), xm(xhat, k.rows, cols);
   if (dgamma)
     Eigen::Map<Eigen::RowVectorXf>(dgamma, cols) +=
         (dm.array() * xm.array()).colwise().sum().matrix();

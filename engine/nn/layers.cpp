@@ -76,6 +76,17 @@ Parameter& Linear::bias() {
   return store_.param(1);
 }
 
+Var Linear::Forward(Var x, const Ctx& ctx) {
+  IWM_CHECK(x.valid() && x.cols() == in(), "nn.linear: input has ", x.valid() ? x.cols() : 0,
+            " features (expected ", in(), ")");
+  return MlpBlockOp(block_, x, !ctx.frozen);
+}
+
+void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
+  out.Add(weight(), prefix + "weight");
+  if (has_bias()) out.Add(bias(), prefix + "bias");
+}
+
 // ---- LayerNorm ----
 LayerNorm::LayerNorm(int64_t dim, int64_t groups)
     : weight("weight", groups == 1 ? std::vector<int64_t>{dim} : std::vector<int64_t>{groups, dim},
@@ -161,17 +172,6 @@ void Mlp::CollectParameters(ParameterSet& out, const std::string& prefix) {
   out.Append(store_.Parameters(), prefix);
 }
 
-Var Linear::Forward(Var x, const Ctx& ctx) {
-  IWM_CHECK(x.valid() && x.cols() == in(), "nn.linear: input has ", x.valid() ? x.cols() : 0,
-            " features (expected ", in(), ")");
-  return MlpBlockOp(block_, x, !ctx.frozen);
-}
-
-void Linear::CollectParameters(ParameterSet& out, const std::string& prefix) {
-  out.Add(weight(), prefix + "weight");
-  if (has_bias()) out.Add(bias(), prefix + "bias");
-}
-
 // ---- Conv2d ----
 Conv2d::Conv2d(int in_channels, int out_channels, int kernel, int stride, Rng& rng, Act act)
     : in_c_(in_channels), out_c_(out_channels), kernel_(kernel), stride_(stride), act_(act) {
@@ -219,10 +219,9 @@ Ensemble::Ensemble(int members, const MlpConfig& config, Rng& rng) : k_(members)
 Var Ensemble::Forward(Var x, const Ctx& ctx) {
   IWM_CHECK(x.valid() && x.cols() == config_.in, "nn.ensemble: input has ",
             x.valid() ? x.cols() : 0, " features (expected ", config_.in, ")");
-  const bool grads = !ctx.frozen;
   Rng* drop = DropRng(config_, ctx, "ensemble");
   for (int k = 0; k < k_; ++k) {
-    outs_[k] = MlpBlockOp(blocks_[k], x, grads, nullptr, drop, config_.dropout);
+    outs_[k] = MlpBlockOp(blocks_[k], x, !ctx.frozen, nullptr, drop, config_.dropout);
     if (config_.out_act == Act::kTanh) outs_[k] = Tanh(outs_[k]);
   }
   return Concat(outs_.data(), outs_.size());

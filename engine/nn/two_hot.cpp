@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "nn/parallel.h"
+#include "nn/tensor.h"
 
 namespace iwm::nn {
 
@@ -32,11 +33,10 @@ void TwoHot(const TwoHotSpec& s, float x, float* p) {
 
 void DecodeRows(const TwoHotSpec& s, const float* logits, int n, float* out, float* probs,
                 float* ys) {
-  using RM = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   using Row = Eigen::Map<Eigen::Array<float, 1, Eigen::Dynamic>, Eigen::AlignedMax>;
   using Buf = std::vector<float, Eigen::aligned_allocator<float>>;
   const int nb = s.num_bins;
-  Eigen::Map<const RM> L(logits, n, nb);
+  Eigen::Map<const Mat> L(logits, n, nb);
   // Per-thread scratch (allocated once per thread and size), aligned as a heap Eigen array
   // is, so the reductions run the same way (same bits).
   thread_local Buf bins_buf;
